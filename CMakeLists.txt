@@ -1,0 +1,50 @@
+cmake_minimum_required(VERSION 3.20)
+project(cloudbake VERSION 0.1.0 LANGUAGES CXX)
+
+# Conventions shared by every target: C++17, y-up world, vertex-centred voxels
+# (OpenVDB's convention: voxel (i,j,k) sits at index position (i,j,k)).
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(CLOUDBAKE_BUILD_TESTS "Build the unit and integration tests" ON)
+option(CLOUDBAKE_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(CLOUDBAKE_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
+
+list(APPEND CMAKE_MODULE_PATH "/usr/lib/x86_64-linux-gnu/cmake/OpenVDB" "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+
+find_package(OpenVDB REQUIRED)
+find_package(TBB REQUIRED)
+find_package(OpenImageIO REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(Threads REQUIRED)
+
+# Warnings live on an interface target, not in global flags.
+add_library(cloudbake_warnings INTERFACE)
+target_compile_options(cloudbake_warnings INTERFACE -Wall -Wextra -Wno-deprecated-declarations)
+
+if(CLOUDBAKE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+set(CLOUDBAKE_VERSION_STRING "${PROJECT_VERSION}")
+
+add_subdirectory(common)
+add_subdirectory(bake)
+add_subdirectory(render)
+
+if(CLOUDBAKE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+if(CLOUDBAKE_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()
+
+install(TARGETS cloudbake cloudrender RUNTIME DESTINATION bin)

@@ -1,0 +1,14 @@
+# cloudbake::common — plumbing shared by the baker and the renderer:
+# error kinds and exit codes, atomic output, signal handling, progress, JSON with locations.
+add_library(cloudbake_common STATIC
+  src/error.cpp
+  src/atomic_output.cpp
+  src/signals.cpp
+  src/progress.cpp
+  src/json.cpp
+  src/system.cpp
+)
+add_library(cloudbake::common ALIAS cloudbake_common)
+target_include_directories(cloudbake_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_compile_definitions(cloudbake_common PUBLIC CLOUDBAKE_VERSION="${CLOUDBAKE_VERSION_STRING}")
+target_link_libraries(cloudbake_common PUBLIC Threads::Threads PRIVATE cloudbake_warnings)

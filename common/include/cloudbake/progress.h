@@ -1,0 +1,43 @@
+// cloudbake/progress.h — a progress bar with ETA on a terminal, silence otherwise.
+//
+// The bar is drawn on stderr only when stderr is a TTY and not quiet. advance() is
+// thread-safe (an atomic counter) and redraws at most ~10 times a second. The caller
+// prints its own one-line summary when done (summary() helps: only when not quiet).
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <mutex>
+#include <string>
+
+namespace cloudbake {
+
+class Progress {
+public:
+    Progress(std::string label, uint64_t total, bool quiet);
+    ~Progress();
+    void advance(uint64_t n = 1);
+    void finish();
+    double elapsedSeconds() const;
+    bool drawing() const { return mDraw; }
+
+private:
+    void draw(uint64_t done, bool final);
+    std::string mLabel;
+    uint64_t mTotal;
+    bool mDraw;
+    bool mFinished = false;
+    std::atomic<uint64_t> mDone{0};
+    std::atomic<int64_t> mLastDrawMs{-1000};
+    std::mutex mMutex;
+    std::chrono::steady_clock::time_point mStart;
+};
+
+// Print one summary line to stderr unless quiet ("cloudbake: wrote x.vdb: ...").
+void summary(const char* program, bool quiet, const std::string& line);
+
+// True when stderr is a terminal.
+bool stderrIsTerminal();
+
+} // namespace cloudbake

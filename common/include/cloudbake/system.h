@@ -1,0 +1,18 @@
+// cloudbake/system.h — facts about the machine used for limits.
+#pragma once
+
+#include <cstdint>
+
+namespace cloudbake {
+
+// Physical memory in bytes (sysconf); 0 when unknown.
+uint64_t physicalMemoryBytes();
+
+// Default --max-voxels: active voxels whose build-time cost (about 16 bytes each with
+// leaf overhead, value and mask, plus the write buffer) fits in half of physical memory.
+uint64_t defaultMaxVoxels();
+
+// Hard limit on an image side (SPEC §9).
+constexpr int kMaxImageSide = 65536;
+
+} // namespace cloudbake

@@ -1,0 +1,66 @@
+#include "cloudbake/progress.h"
+
+#include "cloudbake/error.h"
+
+#include <cstdio>
+#include <unistd.h>
+
+namespace cloudbake {
+
+bool stderrIsTerminal() { return ::isatty(STDERR_FILENO) == 1; }
+
+Progress::Progress(std::string label, uint64_t total, bool quiet)
+    : mLabel(std::move(label)), mTotal(total ? total : 1), mDraw(!quiet && stderrIsTerminal()),
+      mStart(std::chrono::steady_clock::now())
+{
+}
+
+Progress::~Progress() { finish(); }
+
+double Progress::elapsedSeconds() const
+{
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - mStart).count();
+}
+
+void Progress::advance(uint64_t n)
+{
+    const uint64_t done = mDone.fetch_add(n) + n;
+    if (!mDraw) return;
+    const int64_t nowMs = int64_t(elapsedSeconds() * 1000.0);
+    int64_t last = mLastDrawMs.load();
+    if (nowMs - last < 100) return;
+    if (!mLastDrawMs.compare_exchange_strong(last, nowMs)) return;
+    draw(done, false);
+}
+
+void Progress::finish()
+{
+    if (mFinished) return;
+    mFinished = true;
+    if (mDraw) {
+        draw(mTotal, true);
+        std::fputc('\n', stderr);
+    }
+}
+
+void Progress::draw(uint64_t done, bool final)
+{
+    std::lock_guard<std::mutex> lock(mMutex);
+    if (done > mTotal) done = mTotal;
+    const double frac = double(done) / double(mTotal);
+    const double t = elapsedSeconds();
+    constexpr int width = 30;
+    const int fill = int(frac * width + 0.5);
+    std::string bar(size_t(fill), '#');
+    bar.resize(width, '.');
+    std::string eta = final ? formatSeconds(t) : (frac > 0.01 ? "ETA " + formatSeconds(t * (1.0 - frac) / frac) : "ETA --");
+    std::fprintf(stderr, "\r%s [%s] %3d%% %s   ", mLabel.c_str(), bar.c_str(), int(frac * 100.0 + 0.5), eta.c_str());
+    std::fflush(stderr);
+}
+
+void summary(const char* program, bool quiet, const std::string& line)
+{
+    if (!quiet) std::fprintf(stderr, "%s: %s\n", program, line.c_str());
+}
+
+} // namespace cloudbake
