@@ -34,7 +34,14 @@ TEST(Json, ParsesNestedValuesWithLocations)
 
 TEST(Json, RefusesMalformedInputWithPosition)
 {
-    EXPECTNE:;
+    EXPECT_NE(errorOf("").find("empty"), std::string::npos);
+    EXPECT_NE(errorOf("{\"a\": 1,}").find("t.json:1:9: trailing comma"), std::string::npos) << errorOf("{\"a\": 1,}");
+    EXPECT_NE(errorOf("{\"a\": 1, \"a\": 2}").find("duplicate key \"a\""), std::string::npos);
+    EXPECT_NE(errorOf("\xEF\xBB\xBF{}").find("byte-order mark"), std::string::npos);
+    EXPECT_NE(errorOf("{\"a\": \"\xff\"}").find("invalid UTF-8"), std::string::npos);
+    EXPECT_NE(errorOf("{\"a\": 1e400}").find("out of range"), std::string::npos);
+    EXPECT_NE(errorOf("{\"a\": [1, 2").find("truncated"), std::string::npos);
+    EXPECT_NE(errorOf(std::string(500, '[')).find("nesting"), std::string::npos);
 }
 
 TEST(Json, ObjectReaderRefusesUnknownKeysWithSuggestion)
