@@ -10,7 +10,7 @@ PKGS=(
   libopenimageio-dev openimageio-tools
   libcli11-dev nlohmann-json3-dev
   libgtest-dev googletest
-  libopenvdb-tools python3-openvdb python3-numpy
+  libopenvdb-tools python3-openvdb python3-numpy python3-jsonschema python3-pil python3-openimageio
   clang libclang-rt-14-dev
   blender povray
   zip
