@@ -1,0 +1,125 @@
+"""cloudbake for Blender: import baked clouds (OpenVDB fog volumes) and cloudbake scenes.
+
+File > Import > cloudbake VDB (.vdb)     -> bpy.ops.import_scene.cloudbake_vdb(filepath=...)
+File > Import > cloudbake scene (.json)  -> bpy.ops.import_scene.cloudbake_scene(filepath=...)
+
+Both operators work from the interface and headless (`blender -b`). Conventions
+(y-up metres, kappa, half-voxel shift) are documented in importer.py and docs/blender.md.
+"""
+
+bl_info = {
+    "name": "cloudbake",
+    "author": "cloudbake developers",
+    "version": (0, 1, 0),
+    "blender": (3, 4, 0),
+    "location": "File > Import > cloudbake VDB / cloudbake scene",
+    "description": "Import clouds baked by cloudbake (OpenVDB) upright with a Cycles "
+                   "volume material, and camera, sun and sky from a cloudbake scene file",
+    "category": "Import-Export",
+}
+
+if "bpy" in locals():  # support F3 > Reload Scripts
+    import importlib
+    importlib.reload(vdb_meta)  # noqa: F821
+    importlib.reload(convert)  # noqa: F821
+    importlib.reload(importer)  # noqa: F821
+    importlib.reload(scene_setup)  # noqa: F821
+
+import bpy
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, StringProperty
+from bpy_extras.io_utils import ImportHelper
+
+from . import convert, importer, scene_setup, vdb_meta  # noqa: F401
+
+
+class IMPORT_OT_cloudbake_vdb(bpy.types.Operator, ImportHelper):
+    """Import a cloudbake VDB (or any fog-volume VDB) with a Cycles volume material"""
+    bl_idname = "import_scene.cloudbake_vdb"
+    bl_label = "Import cloudbake VDB"
+    bl_options = {"REGISTER", "UNDO", "PRESET"}
+
+    filename_ext = ".vdb"
+    filter_glob: StringProperty(default="*.vdb", options={"HIDDEN"})
+
+    kappa: FloatProperty(
+        name="Kappa (1/m)", default=importer.DEFAULT_KAPPA, min=1e-9, soft_max=1.0,
+        precision=5,
+        description="Extinction per metre per unit of density, as cloudrender's --kappa")
+    scale: FloatProperty(
+        name="Scale (units/m)", default=1.0, min=1e-9, soft_min=1e-4, soft_max=10.0,
+        precision=5, description="Scene units per metre; the density multiplier is "
+                                 "kappa / scale so the cloud's optical depth is kept")
+    sequence: BoolProperty(
+        name="Numbered files as sequence", default=True,
+        description="Read cloud_0001.vdb, cloud_0002.vdb, ... (cloudbake --variations) "
+                    "as a volume sequence, one file per frame")
+    half_voxel: EnumProperty(
+        name="Half-voxel shift",
+        items=[("AUTO", "cloudbake grids", "Shift cloudbake grids only"),
+               ("ON", "Always", "Shift every grid by -1/2 voxel"),
+               ("OFF", "Never", "Place the grid as Blender reads it")],
+        default="AUTO",
+        description="Move the object by -1/2 voxel so Cycles' cell-centred sampling "
+                    "matches OpenVDB's vertex-centred voxels")
+    grid: StringProperty(
+        name="Grid", default="",
+        description="Grid to render (empty: 'density', else the first float grid)")
+
+    def execute(self, context):
+        try:
+            ob = importer.import_vdb(context, self.filepath, kappa=self.kappa,
+                                     scale=self.scale, sequence=self.sequence,
+                                     half_voxel=self.half_voxel, grid_name=self.grid)
+        except importer.ImportError_ as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        for o in context.selected_objects:
+            o.select_set(False)
+        ob.select_set(True)
+        context.view_layer.objects.active = ob
+        self.report({"INFO"}, "Imported %s (%s)" % (ob.name, "cloudbake grid, upright"
+                    if "cloudbake_version" in ob else "foreign grid, as is"))
+        return {"FINISHED"}
+
+
+class IMPORT_OT_cloudbake_scene(bpy.types.Operator, ImportHelper):
+    """Set up camera, sun and sky from a cloudbake scene file"""
+    bl_idname = "import_scene.cloudbake_scene"
+    bl_label = "Set up cloudbake scene"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filename_ext = ".json"
+    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
+    scale: FloatProperty(name="Scale (units/m)", default=1.0, min=1e-9, precision=5,
+                         description="Scene units per metre, as for the VDB import")
+
+    def execute(self, context):
+        try:
+            _, made = scene_setup.setup_from_scene(context, self.filepath, self.scale)
+        except scene_setup.SceneError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        self.report({"INFO"}, "Set up %s" % (", ".join(made) or "nothing (no camera, "
+                                              "sun or background in the file)"))
+        return {"FINISHED"}
+
+
+def _menu_import(self, context):
+    self.layout.operator(IMPORT_OT_cloudbake_vdb.bl_idname, text="cloudbake VDB (.vdb)")
+    self.layout.operator(IMPORT_OT_cloudbake_scene.bl_idname,
+                         text="cloudbake scene (.json)")
+
+
+_classes = (IMPORT_OT_cloudbake_vdb, IMPORT_OT_cloudbake_scene)
+
+
+def register():
+    for c in _classes:
+        bpy.utils.register_class(c)
+    bpy.types.TOPBAR_MT_file_import.append(_menu_import)
+
+
+def unregister():
+    bpy.types.TOPBAR_MT_file_import.remove(_menu_import)
+    for c in reversed(_classes):
+        bpy.utils.unregister_class(c)

@@ -1,0 +1,169 @@
+"""Import a fog-volume VDB as a Blender volume object with a Cycles volume material.
+
+Units and conventions
+---------------------
+* cloudbake grids are y-up in metres. They get the object rotation R_x(+90 deg)
+  (VDB (x, y, z) -> Blender (x, -z, y)) and the uniform object scale `scale`
+  (scene units per metre). Grids without `cloudbake_version` metadata come from other
+  tools and are imported as they are (no rotation).
+* Extinction. cloudrender's kappa is extinction per metre per unit of density:
+  tau = kappa * integral(rho ds), ds in metres (docs/CONVENTIONS.md). Cycles' Principled
+  Volume `Density` is the extinction coefficient per unit of *world* length per unit of
+  the density attribute when the volume's render space is WORLD (set below). A path of
+  L metres is scale * L scene units long, so the multiplier that keeps tau is
+      density_multiplier = kappa / scale          [per scene unit per unit density]
+  (with render space OBJECT Cycles would undo the object scale itself; we use WORLD so
+  that the number in the material is the physical one.)
+* Cycles 3.4 treats voxel (i, j, k) as the cell [i, i+1]^3 in index space, OpenVDB (and
+  cloudrender, POV-Ray through our export) as the vertex i, i.e. the cell
+  [i - 1/2, i + 1/2]. Measured here with a 10^3 unit box: the Blender picture sits
+  +0.5 voxel off along each index axis. The importer moves the object by -1/2 voxel
+  along each index axis (through the grid transform) to put the density back where the
+  VDB says it is. `half_voxel='AUTO'` does that for cloudbake grids only.
+"""
+import os
+import re
+
+import bpy
+from mathutils import Matrix, Vector
+
+from . import convert, vdb_meta
+
+DEFAULT_KAPPA = 0.01  # 1/m per unit density; cloudrender's default (docs/CONVENTIONS.md)
+
+_NUMBERED = re.compile(r"^(?P<stem>.*?)(?P<num>\d+)(?P<ext>\.vdb)$", re.IGNORECASE)
+
+
+class ImportError_(RuntimeError):
+    """A user error while importing (bad file, no float grid, ...)."""
+
+
+def find_sequence(filepath):
+    """(first_number, count) of the numbered files around `filepath`, or None.
+
+    cloudbake --variations K writes cloud_0001.vdb ... cloud_000K.vdb; Blender reads a
+    volume sequence by substituting the frame number into the digits of the name.
+    The run is the contiguous block of equally wide numbers that contains `filepath`.
+    """
+    folder, name = os.path.split(os.path.abspath(filepath))
+    m = _NUMBERED.match(name)
+    if not m:
+        return None
+    stem, width, num = m.group("stem"), len(m.group("num")), int(m.group("num"))
+
+    def exists(n):
+        return os.path.isfile(os.path.join(folder, "%s%0*d%s" % (stem, width, n, m.group("ext"))))
+
+    first = num
+    while first > 0 and exists(first - 1):
+        first -= 1
+    last = num
+    while exists(last + 1):
+        last += 1
+    count = last - first + 1
+    return (first, count) if count > 1 else None
+
+
+def _pick_grid(grids, path, grid_name):
+    names = ", ".join("%s (%s)" % (g["name"], g["type"]) for g in grids) or "none"
+    if grid_name:
+        for g in grids:
+            if g["name"] == grid_name:
+                if not vdb_meta.is_float_grid(g):
+                    raise ImportError_("%s: grid '%s' is not a float grid; grids: %s"
+                                       % (path, grid_name, names))
+                return g
+        raise ImportError_("%s: no grid named '%s'; grids: %s" % (path, grid_name, names))
+    floats = [g for g in grids if vdb_meta.is_float_grid(g)]
+    for g in floats:
+        if g["name"] == "density":
+            return g
+    fogs = [g for g in floats if g["metadata"].get("class") == "fog volume"]
+    if fogs or floats:
+        return (fogs or floats)[0]
+    raise ImportError_("%s: no float grid to render; grids: %s" % (path, names))
+
+
+def make_material(name, grid_name, density_multiplier):
+    """Principled Volume reading `grid_name`, white scattering, no emission."""
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes.clear()
+    out = nodes.new("ShaderNodeOutputMaterial")
+    out.location = (300, 0)
+    pv = nodes.new("ShaderNodeVolumePrincipled")
+    pv.location = (0, 0)
+    pv.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    pv.inputs["Density"].default_value = density_multiplier
+    pv.inputs["Density Attribute"].default_value = grid_name
+    pv.inputs["Absorption Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    links.new(pv.outputs["Volume"], out.inputs["Volume"])
+    return mat
+
+
+def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
+               half_voxel="AUTO", grid_name=""):
+    """Import `filepath`; returns the new object. Raises ImportError_ on bad input."""
+    if not os.path.isfile(filepath):
+        raise ImportError_("%s: no such file" % filepath)
+    if not (kappa > 0.0):
+        raise ImportError_("kappa must be > 0 (got %r)" % kappa)
+    if not (scale > 0.0):
+        raise ImportError_("scale must be > 0 (got %r)" % scale)
+    try:
+        grids, reader = vdb_meta.read_header(filepath)
+    except (OSError, vdb_meta.VDBFormatError) as e:
+        raise ImportError_("%s: cannot read VDB file: %s" % (filepath, e))
+    grid = _pick_grid(grids, filepath, grid_name)
+    meta = {k: v for k, v in grid["metadata"].items() if k.startswith("cloudbake_")}
+    is_cloudbake = "cloudbake_version" in meta
+
+    # Volume data-block (Blender 3.4 has no volumes.load: set filepath, then load).
+    base = os.path.splitext(os.path.basename(filepath))[0]
+    name = str(meta.get("cloudbake_name") or base)
+    vol = bpy.data.volumes.new(name)
+    vol.filepath = filepath
+    seq = find_sequence(filepath) if sequence else None
+    if seq:
+        first, count = seq
+        vol.is_sequence = True
+        vol.frame_duration = count
+        vol.frame_start = 1
+        # The file number used at scene frame f is f - frame_start + 1 + frame_offset.
+        vol.frame_offset = first - 1
+        vol.sequence_mode = "EXTEND"
+    if not vol.grids.load() or len(vol.grids) == 0:
+        msg = vol.grids.error_message or "Blender found no grids"
+        bpy.data.volumes.remove(vol)
+        raise ImportError_("%s: Blender cannot load the file: %s" % (filepath, msg))
+    blender_grid = vol.grids.get(grid["name"])
+    if blender_grid is None:
+        bpy.data.volumes.remove(vol)
+        raise ImportError_("%s: Blender does not see grid '%s'" % (filepath, grid["name"]))
+    vol.grids.active_index = list(vol.grids).index(blender_grid)
+    # Blender renders at half precision unless told otherwise.
+    vol.render.precision = "FULL"
+    vol.render.space = "WORLD"
+    vol.materials.append(make_material(name + " volume", grid["name"], kappa / scale))
+
+    ob = bpy.data.objects.new(name, vol)
+    context.collection.objects.link(ob)
+    rotation = convert.YUP_TO_ZUP if is_cloudbake else Matrix.Identity(3)
+    if is_cloudbake:
+        ob.rotation_euler = convert.YUP_TO_ZUP_EULER
+    ob.scale = (scale, scale, scale)
+    # Move the picture back by half a voxel (see the module docstring).
+    if half_voxel == "ON" or (half_voxel == "AUTO" and is_cloudbake):
+        index_to_object = blender_grid.matrix_object.to_3x3()
+        offset = index_to_object @ Vector((-0.5, -0.5, -0.5))
+        ob.location = scale * (rotation @ offset)
+        ob["cloudbake_half_voxel_shift"] = True
+    ob["cloudbake_kappa"] = kappa
+    ob["cloudbake_scale"] = scale
+    ob["cloudbake_metadata_reader"] = reader
+    for k in ("cloudbake_version", "cloudbake_name", "cloudbake_seed",
+              "cloudbake_noise_seed", "cloudbake_voxel_size", "cloudbake_up_axis"):
+        if k in meta:
+            ob[k] = meta[k]
+    return ob
