@@ -1,3 +1,21 @@
-# PLACEHOLDER — the bake owner replaces this file.
+# cloudbake::bake — templates, scenes, noise, density, baking and VDB output; and the
+# `cloudbake` executable (a flag parser over the library).
+# OpenVDB's headers are compiled only in baker.cpp and vdb_io.cpp.
+add_library(cloudbake_bake STATIC
+  src/noise.cpp
+  src/variation.cpp
+  src/template.cpp
+  src/scene.cpp
+  src/density.cpp
+  src/baker.cpp
+  src/vdb_io.cpp
+  src/job.cpp
+)
+add_library(cloudbake::bake ALIAS cloudbake_bake)
+target_include_directories(cloudbake_bake PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(cloudbake_bake
+  PUBLIC cloudbake::common TBB::tbb
+  PRIVATE OpenVDB::openvdb cloudbake_warnings)
+
 add_executable(cloudbake main.cpp)
-target_link_libraries(cloudbake PRIVATE cloudbake::common)
+target_link_libraries(cloudbake PRIVATE cloudbake::bake CLI11::CLI11 cloudbake_warnings)

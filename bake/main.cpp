@@ -1,1 +1,58 @@
-int main(){return 0;}
+// cloudbake — bake a cloud template or scene into a sparse OpenVDB density grid (SPEC §6).
+// Parses flags into a BakeJob, checks them, and runs it; everything else is the library.
+#include "cloudbake/bake/job.h"
+#include "cloudbake/error.h"
+#include "cloudbake/signals.h"
+#include "cloudbake/system.h"
+
+#include <CLI/CLI.hpp>
+
+#include <cmath>
+#include <cstdio>
+
+int main(int argc, char** argv)
+{
+    cloudbake::installSignalHandlers();
+    return cloudbake::runMain("cloudbake", [&]() -> int {
+        cloudbake::bake::BakeJob job;
+        int64_t seed = -1;
+        double voxelSize = 0.0;
+        bool version = false;
+
+        CLI::App app{"cloudbake: bake a cloud template or scene (JSON) into a sparse OpenVDB fog volume"};
+        app.set_version_flag("--version", std::string("cloudbake ") + CLOUDBAKE_VERSION);
+        (void)version;
+        app.add_option("input", job.input, "template or scene file (.json)")->required();
+        app.add_option("-o,--output", job.output, "output grid: OUT.vdb (OpenVDB) or OUT.nvdb (NanoVDB)")->required();
+        app.add_option("--threads", job.threads, "worker threads (0: all cores)")->check(CLI::Range(0, 1024));
+        auto* seedOpt = app.add_option("--seed", seed, "variation seed (eq. 2.50-2.55); for a scene, added to every instance seed")
+                            ->check(CLI::Range(int64_t(0), int64_t(1) << 53));
+        auto* voxelOpt = app.add_option("--voxel-size", voxelSize, "voxel size in world units (overrides the file)");
+        app.add_option("--variations", job.variations,
+                       "write K variations OUT_0001.vdb ... OUT_000K.vdb (variation i uses seed base+i-1)")
+            ->check(CLI::Range(1, 9999));
+        app.add_flag("--half", job.half, "store values as 16-bit half floats");
+        app.add_option("--max-voxels", job.maxVoxels, "refuse bakes estimated past this many active voxels (default: from memory)")
+            ->default_val(cloudbake::defaultMaxVoxels())
+            ->check(CLI::Range(uint64_t(1), uint64_t(1) << 50));
+        app.add_flag("-q,--quiet", job.quiet, "no progress bar and no summary line");
+
+        try {
+            app.parse(argc, argv);
+        } catch (const CLI::CallForHelp& e) {
+            return app.exit(e);
+        } catch (const CLI::CallForVersion& e) {
+            return app.exit(e);
+        } catch (const CLI::ParseError& e) {
+            throw cloudbake::Error(cloudbake::ExitCode::Usage, std::string(e.what()) + " (see cloudbake --help)");
+        }
+
+        if (*seedOpt) job.seed = seed;
+        if (*voxelOpt) {
+            if (!(voxelSize > 0.0) || !std::isfinite(voxelSize))
+                cloudbake::throwUsage("--voxel-size: found " + std::to_string(voxelSize) + ", expected a finite number > 0");
+            job.voxelSize = voxelSize;
+        }
+        return cloudbake::bake::runBakeJob(job);
+    });
+}

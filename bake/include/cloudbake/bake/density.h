@@ -1,0 +1,81 @@
+// cloudbake/bake/density.h — the density field ρ(p), Taxén (1999) eq. 2.47–2.49.
+//
+// For ellipsoid i with centre c_i, radii (a_i, b_i, c_i) and rotation R_i about +y,
+//   P_i = diag(1/a_i, 1/b_i, 1/c_i) · R_iᵀ · (p − c_i)       (‖P_i‖ = 1 on the boundary)
+//   q_i = scale · P_i + c_i   ("space": "ellipsoid", the thesis's form)
+//   q   = p / feature_size    ("space": "world")
+//   t   = t_B · ‖P_i‖^n                                       eq. 2.48
+//   ρ_i = Turbulence(q_i) if Turbulence(q_i) > t, else 0      eq. 2.47
+//   ρ(p) = Σ density_scale_i · ρ_i over the ellipsoids containing p (‖P_i‖ < 1)   eq. 2.49
+// All positions are world positions in double; ellipsoid contributions are summed in float
+// in ellipsoid order, the same order everywhere (so the sparse bake and a dense evaluation
+// give identical values).
+//
+// Octave count (SPEC §5, the thesis's `while (s > pixelsize)`): pixelsize is one voxel
+// measured in the noise domain. In ellipsoid space q changes by scale/radius per world
+// unit along an axis, so a voxel spans voxel_size·scale/r; we use the smallest radius r of
+// that ellipsoid (the axis where the noise is most compressed, so no axis is under-resolved).
+// In world space a voxel spans voxel_size/feature_size. `noise.octaves` > 0 fixes the count.
+//
+// Thread-safety: a DensityField is immutable; evaluate it from any number of threads.
+#pragma once
+
+#include "cloudbake/bake/noise.h"
+#include "cloudbake/bake/scene.h"
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+namespace cloudbake::bake {
+
+struct FieldEllipsoid {
+    Vec3 center{};  // world
+    Vec3 radii{};   // world
+    double cosY = 1.0, sinY = 0.0;  // rotation about +y
+    NoiseSpace space = NoiseSpace::Ellipsoid;
+    double scale = 1.0;          // ellipsoid space
+    double invFeature = 1.0;     // world space: 1 / feature_size
+    int octaves = 1;
+    float t_B = 0.6f;
+    double n = 2.0;
+    float densityScale = 1.0f;
+    uint32_t noiseIndex = 0;     // into DensityField::noises()
+    Vec3 boxMin{}, boxMax{};     // world-space bounding box
+
+    // P_i for a world position.
+    Vec3 normalized(const Vec3& worldPos) const;
+    double minRadius() const;
+};
+
+class DensityField {
+public:
+    DensityField(std::vector<FieldEllipsoid> ellipsoids, std::vector<Noise> noises);
+
+    const std::vector<FieldEllipsoid>& ellipsoids() const { return mEllipsoids; }
+    const std::vector<Noise>& noises() const { return mNoises; }
+
+    // density_scale_i · ρ_i(p) (eq. 2.47–2.48); 0 outside the ellipsoid.
+    float contribution(size_t i, const Vec3& worldPos) const;
+    // ρ(p), eq. 2.49, over every ellipsoid.
+    float density(const Vec3& worldPos) const;
+    // ρ(p) over a subset (ascending indices), as the baker evaluates one leaf.
+    float densityOver(const uint32_t* indices, size_t count, const Vec3& worldPos) const;
+
+    // Conservative: false only when ellipsoid i is zero on the whole world-space ball.
+    bool mayTouchBall(size_t i, const Vec3& centre, double radius) const;
+
+    // Union of the ellipsoids' world boxes.
+    Vec3 boxMin() const { return mBoxMin; }
+    Vec3 boxMax() const { return mBoxMax; }
+
+private:
+    std::vector<FieldEllipsoid> mEllipsoids;
+    std::vector<Noise> mNoises;
+    Vec3 mBoxMin{}, mBoxMax{};
+};
+
+// Build the field for placed instances at a voxel size (which sets the octave counts).
+DensityField buildDensityField(const std::vector<Instance>& instances, double voxelSize);
+
+} // namespace cloudbake::bake

@@ -1,0 +1,62 @@
+// cloudbake/bake/noise.h — improved Perlin noise and the thesis's Turbulence loop.
+//
+// Noise() is Perlin's improved gradient noise (Perlin 2002, "Improving Noise") with a
+// permutation shuffled from a seed, so `noise.seed` selects the microstructure. It is
+// periodic with period kPeriod = 256 in every coordinate (the permutation has 256
+// entries). Values are clamped to [-1, 1] (the raw function peaks slightly above 1),
+// which makes Turbulence provably bounded by the sum of its amplitudes.
+//
+// Precision far from the origin (SPEC §5): turbulence() takes its point in double and
+// reduces every octave's coordinate q·2^k modulo 256 in double before the float
+// evaluation. The reduction is exact (a multiplication by a power of two and fmod are
+// exact in binary floating point), so a cloud 100 km from the origin sees the same noise
+// as one at the origin, with float precision relative to the period, not to 100 km.
+//
+// Thread-safety: a Noise is immutable after construction; share it freely.
+#pragma once
+
+#include <array>
+#include <cstdint>
+
+namespace cloudbake::bake {
+
+using Vec3 = std::array<double, 3>;
+
+class Noise {
+public:
+    static constexpr int kPeriod = 256;
+
+    explicit Noise(uint64_t seed);
+
+    // Gradient noise in [-1, 1]; coordinates should be in [0, 256) for best precision
+    // (any float works, the function is periodic).
+    float operator()(float x, float y, float z) const;
+
+    uint64_t seed() const { return mSeed; }
+
+private:
+    uint64_t mSeed;
+    std::array<uint8_t, 512> mPerm;  // the permutation twice, so p[X + 1] never wraps
+};
+
+// The largest octave count accepted from templates and derived from voxel sizes.
+constexpr int kMaxOctaves = 30;
+
+// Taxén (1999) §2.2.3, the Turbulence loop:
+//   s = 1; while (s > pixelsize) { t += |Noise(q / s)| · s; s /= 2; }
+// Returns the number of iterations for a pixel size measured in the noise domain
+// (at least 1, at most kMaxOctaves).
+int octavesForPixelSize(double pixelSize);
+
+// Σ_{k<octaves} 2^-k: the bound on Turbulence (|Noise| ≤ 1).
+double turbulenceBound(int octaves);
+
+// Turbulence(q) = Σ_{k<octaves} |Noise(q · 2^k)| · 2^-k, q in double (see the header note).
+float turbulence(const Noise& noise, const Vec3& q, int octaves);
+
+// Taxén (1999) eq. 2.47 for one ellipsoid: Turbulence(q) when it exceeds t, else 0.
+// Stops early once the octaves still to come cannot lift the sum above t, so cells far
+// under the threshold cost one or two octaves. Returns exactly turbulence() when > t.
+float thresholdedTurbulence(const Noise& noise, const Vec3& q, int octaves, float t);
+
+} // namespace cloudbake::bake

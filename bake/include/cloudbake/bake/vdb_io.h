@@ -1,0 +1,42 @@
+// cloudbake/bake/vdb_io.h — write a baked grid as .vdb (OpenVDB) or .nvdb (NanoVDB).
+//
+// .vdb: Blosc compression with the active mask (io::COMPRESS_BLOSC | COMPRESS_ACTIVE_MASK),
+// grid metadata of docs/CONVENTIONS.md, optional half-float storage. OpenVDB writes a random
+// UUID into every file header; we serialize into memory and replace those 36 characters by a
+// UUID hashed from the file's bytes, so the same grid gives the same file (SPEC §6).
+// .nvdb: NanoVDB float grid (Fp16 with half), uncompressed; NanoVDB has no string metadata,
+// so only the grid name "density" and class fog volume survive.
+// Every write goes through AtomicOutput: a temporary file in the target's folder, renamed
+// when complete; failures are Error(Output) and leave no partial file.
+#pragma once
+
+#include "cloudbake/bake/baker.h"
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace cloudbake::bake {
+
+struct GridMetadata {
+    std::string name;
+    std::string source;      // full text of the template or scene
+    std::string sourceKind;  // "template" or "scene"
+    int64_t seed = -1;       // variation seed, -1 when none
+    int64_t noiseSeed = 0;
+    double voxelSize = 0;
+};
+
+enum class OutputFormat { Vdb, NanoVdb };
+
+// From the extension: ".vdb" or ".nvdb"; anything else is Error(Usage).
+OutputFormat outputFormatFor(const std::string& path);
+
+// Serialize to bytes (deterministic).
+std::string serializeGrid(const BakedGrid& g, const GridMetadata& meta, OutputFormat format, bool half);
+
+// Serialize and write atomically; refuses to overwrite any of `inputs`. Returns bytes written.
+size_t writeGrid(const BakedGrid& g, const GridMetadata& meta, const std::string& path, bool half,
+                 const std::vector<std::string>& inputs);
+
+} // namespace cloudbake::bake

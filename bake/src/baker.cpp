@@ -1,0 +1,209 @@
+// Sparse bake of a DensityField into an OpenVDB FloatGrid (see baker.h).
+#include "cloudbake/bake/baker.h"
+
+#include "cloudbake/error.h"
+#include "cloudbake/progress.h"
+
+#include <openvdb/openvdb.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+
+namespace cloudbake::bake {
+namespace {
+
+using LeafT = openvdb::FloatTree::LeafNodeType;
+constexpr int kLeafDim = int(LeafT::DIM);  // 8
+
+// OpenVDB indexes with int32; keep every index (plus a leaf of margin) well inside.
+constexpr double kMaxIndex = double(1 << 30);
+
+std::string fmt(double v)
+{
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.3g", v);
+    return buf;
+}
+
+int64_t floorDiv(int64_t a, int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+
+struct IndexBox {
+    int64_t lo[3], hi[3];
+};
+
+// Index box of ellipsoid i: voxels whose positions (index·voxelSize) may lie inside.
+IndexBox indexBoxOf(const FieldEllipsoid& e, double voxelSize)
+{
+    IndexBox b;
+    for (int k = 0; k < 3; ++k) {
+        b.lo[k] = int64_t(std::floor(e.boxMin[size_t(k)] / voxelSize));
+        b.hi[k] = int64_t(std::ceil(e.boxMax[size_t(k)] / voxelSize));
+    }
+    return b;
+}
+
+struct LeafTask {
+    openvdb::Coord origin;
+    std::vector<uint32_t> ellipsoids;  // ascending
+};
+
+// Candidate leaves with the ellipsoids that may touch them, sorted by origin (fixed order).
+std::vector<LeafTask> listLeaves(const DensityField& field, double voxelSize)
+{
+    std::vector<std::pair<openvdb::Coord, uint32_t>> pairs;
+    // A leaf's voxel positions lie within 3.5·√3 voxels of its centre.
+    const double leafRadius = 0.5 * (kLeafDim - 1) * std::sqrt(3.0) * voxelSize * 1.0001;
+    const auto& es = field.ellipsoids();
+    for (size_t i = 0; i < es.size(); ++i) {
+        const IndexBox b = indexBoxOf(es[i], voxelSize);
+        int64_t lo[3], hi[3];
+        for (int k = 0; k < 3; ++k) {
+            lo[k] = floorDiv(b.lo[k], kLeafDim);
+            hi[k] = floorDiv(b.hi[k], kLeafDim);
+        }
+        for (int64_t x = lo[0]; x <= hi[0]; ++x)
+            for (int64_t y = lo[1]; y <= hi[1]; ++y)
+                for (int64_t z = lo[2]; z <= hi[2]; ++z) {
+                    const Vec3 centre = {(double(x * kLeafDim) + 0.5 * (kLeafDim - 1)) * voxelSize,
+                                         (double(y * kLeafDim) + 0.5 * (kLeafDim - 1)) * voxelSize,
+                                         (double(z * kLeafDim) + 0.5 * (kLeafDim - 1)) * voxelSize};
+                    if (!field.mayTouchBall(i, centre, leafRadius)) continue;
+                    pairs.emplace_back(openvdb::Coord(int(x * kLeafDim), int(y * kLeafDim), int(z * kLeafDim)), uint32_t(i));
+                }
+    }
+    std::sort(pairs.begin(), pairs.end(), [](const auto& a, const auto& b) {
+        return a.first < b.first || (a.first == b.first && a.second < b.second);
+    });
+    std::vector<LeafTask> tasks;
+    for (const auto& p : pairs) {
+        if (tasks.empty() || tasks.back().origin != p.first) tasks.push_back({p.first, {}});
+        tasks.back().ellipsoids.push_back(p.second);
+    }
+    return tasks;
+}
+
+} // namespace
+
+BakeEstimate estimateBake(const DensityField& field, double voxelSize)
+{
+    BakeEstimate e;
+    const auto& es = field.ellipsoids();
+    const double leaf = double(kLeafDim) * voxelSize;
+    for (const FieldEllipsoid& el : es) {
+        // Volume of the ellipsoid in voxels: (4/3)π·a·b·c / voxel³ (divided first: no overflow).
+        e.activeVoxels += 4.18879020478639098 * (el.radii[0] / voxelSize) * (el.radii[1] / voxelSize) *
+                          (el.radii[2] / voxelSize);
+        double leaves = 1.0;
+        for (int k = 0; k < 3; ++k)
+            leaves *= std::floor(el.boxMax[size_t(k)] / leaf) - std::floor(el.boxMin[size_t(k)] / leaf) + 1.0;
+        e.candidateVoxels += leaves * double(kLeafDim * kLeafDim * kLeafDim);
+    }
+    if (es.empty()) return e;
+    double bbox = 1.0;
+    for (int k = 0; k < 3; ++k) {
+        const double lo = std::floor(field.boxMin()[size_t(k)] / voxelSize);
+        const double hi = std::ceil(field.boxMax()[size_t(k)] / voxelSize);
+        e.indexMin[size_t(k)] = int64_t(std::clamp(lo, -4e18, 4e18));
+        e.indexMax[size_t(k)] = int64_t(std::clamp(hi, -4e18, 4e18));
+        bbox *= (hi - lo + 1.0);
+    }
+    e.bboxVoxels = bbox;
+    return e;
+}
+
+void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels, const SourceRef& voxelRef)
+{
+    // Index range first: a voxel size tiny relative to the cloud is a template error, not a limit.
+    for (int k = 0; k < 3; ++k) {
+        const double lo = double(e.indexMin[size_t(k)]), hi = double(e.indexMax[size_t(k)]);
+        if (std::fabs(lo) >= kMaxIndex || std::fabs(hi) >= kMaxIndex)
+            voxelRef.fail("found voxel size " + fmt(voxelSize) +
+                          ", too small for the cloud: its voxel indices pass ±2^30 (OpenVDB's 32-bit index range); "
+                          "expected a voxel size of at least " +
+                          fmt(voxelSize * std::max(std::fabs(lo), std::fabs(hi)) / (kMaxIndex / 2)));
+    }
+    if (!std::isfinite(e.activeVoxels) || !std::isfinite(e.bboxVoxels))
+        voxelRef.fail("found voxel size " + fmt(voxelSize) + ", too small for the cloud (the voxel count overflows)");
+    const auto span = [&](int k) { return std::to_string(e.indexMax[size_t(k)] - e.indexMin[size_t(k)] + 1); };
+    // Thin ellipsoids have little volume but many leaves to visit: bound the work too.
+    if (e.candidateVoxels > 8.0 * double(maxVoxels))
+        throwLimit("refusing to bake: the ellipsoids' leaf boxes hold " + fmt(e.candidateVoxels) +
+                   " voxels to evaluate (estimated active voxels " + fmt(e.activeVoxels) + ", voxel size " +
+                   fmt(voxelSize) + "), more than 8 x --max-voxels " + std::to_string(maxVoxels) +
+                   "; use a larger --voxel-size or raise --max-voxels");
+    if (e.activeVoxels > double(maxVoxels)) {
+        throwLimit("refusing to bake: an estimated " + fmt(e.activeVoxels) +
+                   " active voxels (the ellipsoids' volume at voxel size " + fmt(voxelSize) + "; index bbox " + span(0) +
+                   "x" + span(1) + "x" + span(2) + " = " + fmt(e.bboxVoxels) + " voxels) exceeds --max-voxels " +
+                   std::to_string(maxVoxels) + "; use a larger --voxel-size or raise --max-voxels");
+    }
+}
+
+size_t countCandidateLeaves(const DensityField& field, double voxelSize)
+{
+    return listLeaves(field, voxelSize).size();
+}
+
+BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef)
+{
+    openvdb::initialize();
+    const std::vector<LeafTask> tasks = listLeaves(field, voxelSize);
+
+    // Fill every candidate leaf in parallel; each task owns its leaf (no shared accessor).
+    std::vector<std::unique_ptr<LeafT>> leaves(tasks.size());
+    std::atomic<bool> nonFinite{false};
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, tasks.size(), 1), [&](const tbb::blocked_range<size_t>& range) {
+        for (size_t t = range.begin(); t != range.end(); ++t) {
+            const LeafTask& task = tasks[t];
+            auto leaf = std::make_unique<LeafT>(task.origin, 0.0f, false);
+            bool any = false;
+            for (auto it = leaf->beginValueAll(); it; ++it) {
+                const openvdb::Coord ijk = it.getCoord();
+                const Vec3 worldPos = {ijk.x() * voxelSize, ijk.y() * voxelSize, ijk.z() * voxelSize};
+                const float rho = field.densityOver(task.ellipsoids.data(), task.ellipsoids.size(), worldPos);
+                if (!std::isfinite(rho)) {
+                    nonFinite = true;
+                    continue;
+                }
+                if (rho > 0.0f) {  // only voxels with density > 0 are active (SPEC §6)
+                    it.setValue(rho);
+                    it.setValueOn(true);
+                    any = true;
+                }
+            }
+            if (any) leaves[t] = std::move(leaf);
+            if (progress) progress->advance();
+        }
+    });
+    if (nonFinite)
+        densityRef.fail("the density is not finite somewhere in the cloud (NaN or Inf); expected a smaller density_scale");
+
+    // Insert the non-empty leaves serially, in the fixed (sorted) order.
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    grid->setName("density");
+    grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+    grid->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
+    openvdb::FloatTree& tree = grid->tree();
+    BakedGrid out;
+    for (auto& leaf : leaves)
+        if (leaf) {
+            tree.addLeaf(leaf.release());
+            ++out.leafCount;
+        }
+    out.activeVoxels = tree.activeVoxelCount();
+    openvdb::CoordBBox box;
+    if (tree.evalActiveVoxelBoundingBox(box))
+        for (int k = 0; k < 3; ++k) {
+            out.activeMin[size_t(k)] = box.min()[k];
+            out.activeMax[size_t(k)] = box.max()[k];
+        }
+    out.voxelSize = voxelSize;
+    out.grid = grid;
+    return out;
+}
+
+} // namespace cloudbake::bake

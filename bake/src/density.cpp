@@ -1,0 +1,130 @@
+// The density field, Taxén (1999) eq. 2.47–2.49 (see density.h for the definitions).
+#include "cloudbake/bake/density.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace cloudbake::bake {
+namespace {
+constexpr double kDegToRad = 3.14159265358979323846 / 180.0;
+}
+
+Vec3 FieldEllipsoid::normalized(const Vec3& p) const
+{
+    const double dx = p[0] - center[0], dy = p[1] - center[1], dz = p[2] - center[2];
+    // R_yᵀ · d: undo the instance's rotation about +y.
+    const double lx = cosY * dx - sinY * dz;
+    const double lz = sinY * dx + cosY * dz;
+    return {lx / radii[0], dy / radii[1], lz / radii[2]};
+}
+
+double FieldEllipsoid::minRadius() const { return std::min({radii[0], radii[1], radii[2]}); }
+
+DensityField::DensityField(std::vector<FieldEllipsoid> ellipsoids, std::vector<Noise> noises)
+    : mEllipsoids(std::move(ellipsoids)), mNoises(std::move(noises))
+{
+    for (size_t i = 0; i < mEllipsoids.size(); ++i)
+        for (int k = 0; k < 3; ++k) {
+            mBoxMin[size_t(k)] = i == 0 ? mEllipsoids[i].boxMin[size_t(k)] : std::min(mBoxMin[size_t(k)], mEllipsoids[i].boxMin[size_t(k)]);
+            mBoxMax[size_t(k)] = i == 0 ? mEllipsoids[i].boxMax[size_t(k)] : std::max(mBoxMax[size_t(k)], mEllipsoids[i].boxMax[size_t(k)]);
+        }
+}
+
+float DensityField::contribution(size_t i, const Vec3& p) const
+{
+    const FieldEllipsoid& e = mEllipsoids[i];
+    const Vec3 P = e.normalized(p);
+    const double r2 = P[0] * P[0] + P[1] * P[1] + P[2] * P[2];
+    if (!(r2 < 1.0)) return 0.0f;  // outside: ρ_i = 0 (eq. 2.49 sums only containing ellipsoids)
+
+    // eq. 2.48: t = t_B · ‖P_i‖^n (n = 2 and 1 are common; skip pow for them).
+    double rn;
+    if (e.n == 2.0) rn = r2;
+    else if (e.n == 1.0) rn = std::sqrt(r2);
+    else if (e.n == 0.0) rn = 1.0;
+    else rn = std::pow(r2, 0.5 * e.n);
+    const float t = float(e.t_B * rn);
+
+    // Noise coordinates: the thesis's q_i = scale·P_i + c_i, or world space p / feature_size.
+    Vec3 q;
+    if (e.space == NoiseSpace::Ellipsoid)
+        q = {e.scale * P[0] + e.center[0], e.scale * P[1] + e.center[1], e.scale * P[2] + e.center[2]};
+    else
+        q = {p[0] * e.invFeature, p[1] * e.invFeature, p[2] * e.invFeature};
+
+    // eq. 2.47: ρ_i = Turbulence(q_i) where it exceeds t, else 0.
+    return thresholdedTurbulence(mNoises[e.noiseIndex], q, e.octaves, t) * e.densityScale;
+}
+
+float DensityField::densityOver(const uint32_t* indices, size_t count, const Vec3& p) const
+{
+    // eq. 2.49: ρ(P) = Σ ρ_i over the ellipsoids containing P, in ascending index order.
+    float rho = 0.0f;
+    for (size_t k = 0; k < count; ++k) rho += contribution(indices[k], p);
+    return rho;
+}
+
+float DensityField::density(const Vec3& p) const
+{
+    // Same order and arithmetic as densityOver(), so sparse and dense evaluations agree exactly.
+    float rho = 0.0f;
+    for (size_t i = 0; i < mEllipsoids.size(); ++i) rho += contribution(i, p);
+    return rho;
+}
+
+bool DensityField::mayTouchBall(size_t i, const Vec3& c, double radius) const
+{
+    // P is Lipschitz with constant 1/minRadius, so a ball of radius r around c maps into a
+    // ball of radius r/minRadius around P(c): it can reach ‖P‖ < 1 only if ‖P(c)‖ < 1 + that.
+    const FieldEllipsoid& e = mEllipsoids[i];
+    const Vec3 P = e.normalized(c);
+    const double reach = 1.0 + radius / e.minRadius();
+    return P[0] * P[0] + P[1] * P[1] + P[2] * P[2] < reach * reach;
+}
+
+DensityField buildDensityField(const std::vector<Instance>& instances, double voxelSize)
+{
+    std::vector<FieldEllipsoid> out;
+    std::vector<Noise> noises;
+    noises.reserve(instances.size());
+    for (const Instance& inst : instances) {
+        const Template& t = *inst.tmpl;
+        const uint32_t noiseIndex = uint32_t(noises.size());
+        noises.emplace_back(inst.noiseSeed);
+        const double theta = inst.rotate_y * kDegToRad;
+        const double c = std::cos(theta), s = std::sin(theta);
+        for (const Ellipsoid& el : inst.ellipsoids) {
+            FieldEllipsoid e;
+            // world = translate + R_y(θ)·(scale·local); R_y maps (x, z) to (x c + z s, −x s + z c).
+            const Vec3 l = {el.center[0] * inst.scale, el.center[1] * inst.scale, el.center[2] * inst.scale};
+            e.center = {inst.translate[0] + c * l[0] + s * l[2], inst.translate[1] + l[1],
+                        inst.translate[2] - s * l[0] + c * l[2]};
+            e.radii = {el.radii[0] * inst.scale, el.radii[1] * inst.scale, el.radii[2] * inst.scale};
+            e.cosY = c;
+            e.sinY = s;
+            e.space = t.noise.space;
+            e.scale = t.noise.scale;
+            e.invFeature = 1.0 / t.noise.feature_size;
+            // Octaves: the thesis's loop with pixelsize = one voxel in the noise domain (density.h).
+            const double pixelSize = t.noise.space == NoiseSpace::Ellipsoid ? voxelSize * t.noise.scale / e.minRadius()
+                                                                            : voxelSize * e.invFeature;
+            e.octaves = t.noise.octaves > 0 ? t.noise.octaves : octavesForPixelSize(pixelSize);
+            e.t_B = float(t.threshold.boundary);
+            e.n = t.threshold.falloff;
+            e.densityScale = float(t.density_scale);
+            e.noiseIndex = noiseIndex;
+            // World box of the rotated ellipsoid: half extents of R·diag(a,b,c) along x, y, z.
+            const double hx = std::hypot(c * e.radii[0], s * e.radii[2]);
+            const double hz = std::hypot(s * e.radii[0], c * e.radii[2]);
+            const Vec3 h = {hx, e.radii[1], hz};
+            for (int k = 0; k < 3; ++k) {
+                e.boxMin[size_t(k)] = e.center[size_t(k)] - h[size_t(k)];
+                e.boxMax[size_t(k)] = e.center[size_t(k)] + h[size_t(k)];
+            }
+            out.push_back(e);
+        }
+    }
+    return DensityField(std::move(out), std::move(noises));
+}
+
+} // namespace cloudbake::bake

@@ -1,0 +1,134 @@
+// Improved Perlin noise (Perlin 2002) with a seeded permutation, and Turbulence (Taxén 1999 §2.2.3).
+#include "cloudbake/bake/noise.h"
+
+#include "cloudbake/bake/variation.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace cloudbake::bake {
+namespace {
+
+inline float fade(float t) { return t * t * t * (t * (t * 6.0f - 15.0f) + 10.0f); }
+inline float lerp(float t, float a, float b) { return a + t * (b - a); }
+
+// Perlin 2002: the 12 cube-edge gradients (4 repeated), selected by the low 4 bits.
+inline float grad(int hash, float x, float y, float z)
+{
+    const int h = hash & 15;
+    const float u = h < 8 ? x : y;
+    const float v = h < 4 ? y : (h == 12 || h == 14 ? x : z);
+    return ((h & 1) == 0 ? u : -u) + ((h & 2) == 0 ? v : -v);
+}
+
+// Reduce x modulo the noise period in double; exact (fmod of binary floats is exact).
+inline double reducePeriod(double x)
+{
+    constexpr double P = Noise::kPeriod;
+    double r = std::fmod(x, P);
+    if (r < 0.0) r += P;
+    if (r >= P) r -= P;  // r + P may round up to P for tiny negative r
+    return r;
+}
+
+} // namespace
+
+Noise::Noise(uint64_t seed) : mSeed(seed)
+{
+    // Fisher–Yates shuffle of 0..255 with a portable generator (std::shuffle is not portable).
+    std::array<uint8_t, 256> p{};
+    for (int i = 0; i < 256; ++i) p[size_t(i)] = uint8_t(i);
+    Rng rng(mixSeeds(seed, 0x6e6f697365ULL /* "noise" */));
+    for (int i = 255; i > 0; --i) {
+        const int j = int(rng.next() % uint64_t(i + 1));
+        std::swap(p[size_t(i)], p[size_t(j)]);
+    }
+    for (int i = 0; i < 512; ++i) mPerm[size_t(i)] = p[size_t(i & 255)];
+}
+
+float Noise::operator()(float x, float y, float z) const
+{
+    const float fx = std::floor(x), fy = std::floor(y), fz = std::floor(z);
+    const int X = int(fx) & 255, Y = int(fy) & 255, Z = int(fz) & 255;
+    x -= fx;
+    y -= fy;
+    z -= fz;
+    const float u = fade(x), v = fade(y), w = fade(z);
+    const uint8_t* p = mPerm.data();
+    const int A = p[X] + Y, AA = p[A] + Z, AB = p[A + 1] + Z;
+    const int B = p[X + 1] + Y, BA = p[B] + Z, BB = p[B + 1] + Z;
+    const float n = lerp(w,
+                         lerp(v, lerp(u, grad(p[AA], x, y, z), grad(p[BA], x - 1, y, z)),
+                              lerp(u, grad(p[AB], x, y - 1, z), grad(p[BB], x - 1, y - 1, z))),
+                         lerp(v, lerp(u, grad(p[AA + 1], x, y, z - 1), grad(p[BA + 1], x - 1, y, z - 1)),
+                              lerp(u, grad(p[AB + 1], x, y - 1, z - 1), grad(p[BB + 1], x - 1, y - 1, z - 1))));
+    // The raw function peaks slightly above 1 (≈1.04); clamp so |Noise| ≤ 1 holds exactly.
+    return std::clamp(n, -1.0f, 1.0f);
+}
+
+int octavesForPixelSize(double pixelSize)
+{
+    // Taxén (1999) §2.2.3: s = 1, 1/2, 1/4, ... while s > pixelsize.
+    if (!(pixelSize > 0.0)) return kMaxOctaves;  // NaN or 0: the finest we allow
+    int octaves = 0;
+    double s = 1.0;
+    while (s > pixelSize && octaves < kMaxOctaves) {
+        ++octaves;
+        s *= 0.5;
+    }
+    return std::max(octaves, 1);  // a voxel larger than the noise's feature still gets one octave
+}
+
+double turbulenceBound(int octaves)
+{
+    double sum = 0.0, s = 1.0;
+    for (int k = 0; k < octaves; ++k, s *= 0.5) sum += s;
+    return sum;
+}
+
+namespace {
+
+// Octave k's coordinates: (q · 2^k) mod 256, from q already reduced mod 256. Exact in double.
+struct OctaveCoords {
+    double r[3];
+    explicit OctaveCoords(const Vec3& q) : r{reducePeriod(q[0]), reducePeriod(q[1]), reducePeriod(q[2])} {}
+    void next()
+    {
+        for (double& c : r) c = reducePeriod(c * 2.0);
+    }
+    float noise(const Noise& n) const { return n(float(r[0]), float(r[1]), float(r[2])); }
+};
+
+} // namespace
+
+float turbulence(const Noise& noise, const Vec3& q, int octaves)
+{
+    // t += |Noise(q / s)| · s with s = 2^-k: q / s = q · 2^k.
+    OctaveCoords c(q);
+    float t = 0.0f, s = 1.0f;
+    for (int k = 0; k < octaves; ++k) {
+        if (k > 0) c.next();
+        t += std::fabs(c.noise(noise)) * s;
+        s *= 0.5f;
+    }
+    return t;
+}
+
+float thresholdedTurbulence(const Noise& noise, const Vec3& q, int octaves, float t)
+{
+    OctaveCoords c(q);
+    float sum = 0.0f, s = 1.0f;
+    // Remaining amplitude Σ_{j≥k} 2^-j = 2·s − 2^-(octaves-1) for the current s; kept
+    // conservative (slightly larger) so the early exit never drops a value above t.
+    const float last = std::ldexp(1.0f, -(octaves - 1));
+    for (int k = 0; k < octaves; ++k) {
+        if (k > 0) c.next();
+        const float remaining = 2.0f * s - last;  // includes this octave
+        if (sum + remaining * 1.0001f <= t) return 0.0f;  // cannot exceed t any more
+        sum += std::fabs(c.noise(noise)) * s;
+        s *= 0.5f;
+    }
+    return sum > t ? sum : 0.0f;
+}
+
+} // namespace cloudbake::bake
