@@ -93,18 +93,26 @@ std::string serializeVdb(const BakedGrid& g, const GridMetadata& meta, bool half
     return bytes;
 }
 
+template <typename HandleT>
+std::string nanoBytes(const HandleT& handle)
+{
+    // nanovdb::io::writeGrid seeks past its header before writing it; a string stream cannot
+    // seek past its end, so reserve the header's bytes first and start at 0.
+    nanovdb::io::Segment segment(nanovdb::io::Codec::NONE);
+    segment.add(handle);
+    std::stringstream os(std::ios_base::in | std::ios_base::out | std::ios_base::binary);
+    os << std::string(size_t(segment.memUsage()), '\0');
+    os.seekp(0);
+    nanovdb::io::writeGrid(os, handle, nanovdb::io::Codec::NONE);
+    if (!os) throw std::runtime_error("nanovdb: failed to serialize the grid");
+    return os.str();
+}
+
 std::string serializeNanoVdb(const BakedGrid& g, bool half)
 {
     const openvdb::FloatGrid& grid = *gridOf(g);
-    std::ostringstream os(std::ios_base::binary);
-    if (half) {
-        auto handle = nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::FloatTree, nanovdb::Fp16>(grid);
-        nanovdb::io::writeGrid(os, handle, nanovdb::io::Codec::NONE);
-    } else {
-        auto handle = nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::FloatTree, float>(grid);
-        nanovdb::io::writeGrid(os, handle, nanovdb::io::Codec::NONE);
-    }
-    return os.str();
+    if (half) return nanoBytes(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::FloatTree, nanovdb::Fp16>(grid));
+    return nanoBytes(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::FloatTree, float>(grid));
 }
 
 } // namespace
