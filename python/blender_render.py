@@ -50,6 +50,9 @@ DEFAULT_SUN = {"direction": (0.3, 1.0, 0.4), "color": (1.0, 0.97, 0.9), "strengt
 DEFAULT_SKY = {"zenith": (0.22, 0.42, 0.78), "horizon": (0.62, 0.74, 0.90)}
 
 
+_registered = False
+
+
 class UserError(Exception):
     def __init__(self, code, message):
         super().__init__(message)
@@ -146,8 +149,6 @@ def parse_args(argv):
         raise UserError(EXIT_USAGE, "expected IN.vdb OUT.png, found %d positional "
                         "argument(s)\n%s" % (len(positional), USAGE))
     opts["input"], opts["output"] = positional
-    if opts["look_at"] is not None and opts["camera"] is None:
-        pass  # allowed: default position, custom target is not; see resolve_camera
     return opts
 
 
@@ -222,8 +223,14 @@ def render(opts):
     import cloudbake_blender
     from cloudbake_blender import importer, scene_setup
 
-    if not hasattr(bpy.types, "IMPORT_OT_cloudbake_vdb"):
-        cloudbake_blender.register()
+    global _registered
+    if not _registered:
+        # Enable the add-on from python/ itself, so --factory-startup is enough.
+        try:
+            cloudbake_blender.register()
+        except ValueError:  # already registered (installed and enabled by the user)
+            pass
+        _registered = True
     check_output(opts["output"])
     scene_file = {}
     if opts["scene"]:
@@ -244,7 +251,10 @@ def render(opts):
         raise UserError(EXIT_INPUT, "%s: no such file" % opts["input"])
     try:
         ob = importer.import_vdb(bpy.context, os.path.abspath(opts["input"]), kappa=kappa,
-                                 scale=scale, sequence=False, grid_name=opts["grid"])
+                                 scale=scale, sequence=False, grid_name=opts["grid"],
+                                 # Put every grid where OpenVDB (and cloudrender) say
+                                 # its voxels are, not only cloudbake's.
+                                 half_voxel="ON")
     except importer.ImportError_ as e:
         raise UserError(EXIT_INPUT, str(e))
 
@@ -258,18 +268,17 @@ def render(opts):
         bbox = active_world_bbox(ob)
         if bbox is None:
             bbox = ((-1.0, -1.0, -1.0), (1.0, 1.0, 1.0))
-        if "cloudbake_version" not in ob:
-            # A foreign grid is imported as it is: its world is already Blender's, and
-            # the framing is computed in it; convert back to y-up for the common code.
-            pass
         position, look_at = default_camera(bbox, fov, res[0] / res[1])
         if opts["look_at"] is not None:
             look_at = opts["look_at"]
     up = opts["up"] or file_cam.get("up") or (0.0, 1.0, 0.0)
+    # The flags are in the VDB's world, which reaches Blender through the object's own
+    # rotation: y-up -> z-up for cloudbake grids, none for grids imported as they are.
+    yup = "cloudbake_version" in ob
     try:
-        scene_setup.setup_camera(scene, position, look_at, up, fov, res, scale)
+        scene_setup.setup_camera(scene, position, look_at, up, fov, res, scale, yup=yup)
         sun = scene_file.get("sun", DEFAULT_SUN)
-        scene_setup.setup_sun(scene, **sun)
+        scene_setup.setup_sun(scene, yup=yup, **sun)
         scene_setup.setup_world(scene, **scene_file.get("background", DEFAULT_SKY))
     except scene_setup.SceneError as e:
         raise UserError(EXIT_USAGE, str(e))
@@ -305,6 +314,9 @@ def render(opts):
     folder = os.path.dirname(os.path.abspath(opts["output"]))
     fd, tmp = tempfile.mkstemp(prefix=".blender_render.", suffix=ext, dir=folder)
     os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual permissions
     try:
         bpy.data.images["Render Result"].save_render(tmp)
         if os.path.getsize(tmp) == 0:

@@ -22,6 +22,11 @@ def yup_to_zup(v, scale=1.0):
     return Vector((x * scale, -z * scale, y * scale))
 
 
+def as_is(v, scale=1.0):
+    """A point or direction of a grid imported without rotation, in scene units."""
+    return Vector(v) * scale
+
+
 def look_at_matrix(position, target, up):
     """World matrix of a Blender camera at `position` looking at `target` (all z-up).
 

@@ -31,7 +31,7 @@ from . import convert, vdb_meta
 
 DEFAULT_KAPPA = 0.01  # 1/m per unit density; cloudrender's default (docs/CONVENTIONS.md)
 
-_NUMBERED = re.compile(r"^(?P<stem>.*?)(?P<num>\d+)(?P<ext>\.vdb)$", re.IGNORECASE)
+_NUMBERED = re.compile(r"^(?P<stem>.*_)(?P<num>\d+)(?P<ext>\.vdb)$", re.IGNORECASE)
 
 
 class ImportError_(RuntimeError):
@@ -43,7 +43,8 @@ def find_sequence(filepath):
 
     cloudbake --variations K writes cloud_0001.vdb ... cloud_000K.vdb; Blender reads a
     volume sequence by substituting the frame number into the digits of the name.
-    The run is the contiguous block of equally wide numbers that contains `filepath`.
+    The run is the contiguous block of equally wide numbers that contains `filepath`;
+    only names ending in `_<digits>.vdb` count, so c1.vdb and c2.vdb stay two clouds.
     """
     folder, name = os.path.split(os.path.abspath(filepath))
     m = _NUMBERED.match(name)
@@ -124,15 +125,6 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
     name = str(meta.get("cloudbake_name") or base)
     vol = bpy.data.volumes.new(name)
     vol.filepath = filepath
-    seq = find_sequence(filepath) if sequence else None
-    if seq:
-        first, count = seq
-        vol.is_sequence = True
-        vol.frame_duration = count
-        vol.frame_start = 1
-        # The file number used at scene frame f is f - frame_start + 1 + frame_offset.
-        vol.frame_offset = first - 1
-        vol.sequence_mode = "EXTEND"
     if not vol.grids.load() or len(vol.grids) == 0:
         msg = vol.grids.error_message or "Blender found no grids"
         bpy.data.volumes.remove(vol)
@@ -142,6 +134,21 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
         bpy.data.volumes.remove(vol)
         raise ImportError_("%s: Blender does not see grid '%s'" % (filepath, grid["name"]))
     vol.grids.active_index = list(vol.grids).index(blender_grid)
+    # Copy what we need now: changing is_sequence below frees the loaded grids, and
+    # touching `blender_grid` afterwards would crash Blender 3.4.
+    index_to_object = blender_grid.matrix_object.to_3x3()
+    del blender_grid
+    # Make it a sequence only after the grids are loaded from the file itself: the
+    # original data-block has no frame yet and would look for frame 0's file.
+    seq = find_sequence(filepath) if sequence else None
+    if seq:
+        first, count = seq
+        vol.is_sequence = True
+        vol.frame_duration = count
+        vol.frame_start = 1
+        # Blender 3.4 reads file number f - frame_start + 1 + frame_offset at scene frame f.
+        vol.frame_offset = first - 1
+        vol.sequence_mode = "EXTEND"
     # Blender renders at half precision unless told otherwise.
     vol.render.precision = "FULL"
     vol.render.space = "WORLD"
@@ -155,7 +162,6 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
     ob.scale = (scale, scale, scale)
     # Move the picture back by half a voxel (see the module docstring).
     if half_voxel == "ON" or (half_voxel == "AUTO" and is_cloudbake):
-        index_to_object = blender_grid.matrix_object.to_3x3()
         offset = index_to_object @ Vector((-0.5, -0.5, -0.5))
         ob.location = scale * (rotation @ offset)
         ob["cloudbake_half_voxel_shift"] = True

@@ -101,8 +101,10 @@ def load_scene_file(path):
 
 
 def setup_camera(scene, position, look_at, up=(0.0, 1.0, 0.0), fov=30.0,
-                 resolution=None, scale=1.0, clip_end=None):
-    """Make (or reuse) the scene camera; all arguments in cloudbake's y-up metres."""
+                 resolution=None, scale=1.0, clip_end=None, yup=True):
+    """Make (or reuse) the scene camera; all arguments in cloudbake's y-up metres
+    (or, with yup=False, already in Blender's world, for grids imported as they are)."""
+    to_blender = convert.yup_to_zup if yup else convert.as_is
     cam = scene.camera
     if cam is None or cam.type != "CAMERA":
         data = bpy.data.cameras.new("cloudbake camera")
@@ -111,15 +113,14 @@ def setup_camera(scene, position, look_at, up=(0.0, 1.0, 0.0), fov=30.0,
         scene.camera = cam
     try:
         cam.matrix_world = convert.look_at_matrix(
-            convert.yup_to_zup(position, scale), convert.yup_to_zup(look_at, scale),
-            convert.yup_to_zup(up))
+            to_blender(position, scale), to_blender(look_at, scale), to_blender(up))
     except ValueError as e:
         raise SceneError("camera: %s" % e)
     cam.data.type = "PERSP"
     # cloudrender's --fov is the vertical angle: fit the sensor vertically.
     cam.data.sensor_fit = "VERTICAL"
     cam.data.angle_y = math.radians(fov)
-    distance = (convert.yup_to_zup(position, scale) - convert.yup_to_zup(look_at, scale)).length
+    distance = (to_blender(position, scale) - to_blender(look_at, scale)).length
     cam.data.clip_start = max(1e-3, 1e-4 * distance)
     cam.data.clip_end = clip_end if clip_end else max(1000.0, 100.0 * distance)
     if resolution:
@@ -129,8 +130,9 @@ def setup_camera(scene, position, look_at, up=(0.0, 1.0, 0.0), fov=30.0,
     return cam
 
 
-def setup_sun(scene, direction, color=(1.0, 1.0, 1.0), strength=4.0):
+def setup_sun(scene, direction, color=(1.0, 1.0, 1.0), strength=4.0, yup=True):
     """A sun lamp with light coming from `direction` (towards the sun, y-up)."""
+    to_blender = convert.yup_to_zup if yup else convert.as_is
     sun = next((o for o in scene.objects if o.type == "LIGHT" and o.data.type == "SUN"
                 and o.get("cloudbake_sun")), None)
     if sun is None:
@@ -140,7 +142,7 @@ def setup_sun(scene, direction, color=(1.0, 1.0, 1.0), strength=4.0):
         scene.collection.objects.link(sun)
     try:
         sun.rotation_mode = "QUATERNION"
-        sun.rotation_quaternion = convert.sun_rotation(convert.yup_to_zup(direction))
+        sun.rotation_quaternion = convert.sun_rotation(to_blender(direction))
     except ValueError as e:
         raise SceneError("sun: %s" % e)
     sun.data.color = color
