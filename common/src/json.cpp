@@ -134,10 +134,19 @@ private:
     size_t pos = 0;
     int line = 1;
     size_t lineStart = 0;
+    // JSON pointer of the value being parsed, so syntax errors inside a field name it too.
+    std::vector<std::string> path;
 
     Location loc() const { return {line, int(pos - lineStart) + 1}; }
 
-    [[noreturn]] void error(const std::string& msg) const { fail(file, loc(), "", msg); }
+    std::string pointer() const
+    {
+        std::string p;
+        for (const auto& seg : path) p += "/" + pointerEscape(seg);
+        return p;
+    }
+
+    [[noreturn]] void error(const std::string& msg) const { fail(file, loc(), pointer(), msg); }
 
     std::string here() const
     {
@@ -230,7 +239,7 @@ private:
             std::string key = string();
             for (size_t i = 0; i < v.members.size(); ++i) {
                 if (v.members[i].first == key)
-                    fail(file, keyLoc, "", "duplicate key \"" + key + "\" (first at line " +
+                    fail(file, keyLoc, pointer() + "/" + pointerEscape(key), "duplicate key \"" + key + "\" (first at line " +
                                                std::to_string(v.keyLocs[i].line) + ", column " +
                                                std::to_string(v.keyLocs[i].column) + ")");
             }
@@ -238,7 +247,9 @@ private:
             if (pos >= s.size()) error("unexpected end of file (truncated?), expected ':'");
             if (s[pos] != ':') error("unexpected " + here() + ", expected ':' after the key \"" + key + "\"");
             ++pos;
+            path.push_back(key);
             Value member = value(depth + 1);
+            path.pop_back();
             v.members.emplace_back(std::move(key), std::move(member));
             v.keyLocs.push_back(keyLoc);
             skipWs();
@@ -269,7 +280,9 @@ private:
         while (true) {
             skipWs();
             if (pos < s.size() && s[pos] == ']') error("trailing comma before ']'; remove the last ','");
+            path.push_back(std::to_string(v.items.size()));
             v.items.push_back(value(depth + 1));
+            path.pop_back();
             skipWs();
             if (pos >= s.size()) error("unexpected end of file (truncated?), expected ',' or ']'");
             if (s[pos] == ',') {
@@ -431,7 +444,7 @@ private:
         errno = 0;
         v.number = std::strtod(v.text.c_str(), nullptr);
         if (!std::isfinite(v.number))
-            fail(file, v.loc, "", "the number " + v.text + " is out of range, expected a finite number");
+            fail(file, v.loc, pointer(), "the number " + v.text + " is out of range, expected a finite number");
         return v;
     }
 };
@@ -479,7 +492,17 @@ void ObjectReader::failAt(const std::string& key, const std::string& message) co
 const Value& ObjectReader::require(const std::string& key, const char* expected)
 {
     const Value* v = get(key);
-    if (!v) failHere(std::string("missing required field \"") + key + "\", expected " + expected);
+    if (!v) {
+        // A missing required field is most often a typo of it: point at the typo instead.
+        for (size_t i = 0; i < mValue->members.size(); ++i) {
+            const std::string& other = mValue->members[i].first;
+            if (!mKnown.count(other) && !closest(other, {key}).empty())
+                fail(mFile, mValue->keyLocs[i], childPointer(other),
+                     "unknown field \"" + other + "\"; did you mean \"" + key + "\"? (a required field, expected " +
+                         expected + ")");
+        }
+        failHere(std::string("missing required field \"") + key + "\", expected " + expected);
+    }
     return *v;
 }
 

@@ -1,0 +1,102 @@
+// libFuzzer target: the renderer's VDB reader, cloudbake::render::loadFogGrid, on
+// arbitrary bytes written to a file (it takes a path, like cloudrender does).
+//
+// Properties, beyond "does not crash, hang, leak or allocate without bound" (the run's
+// -rss_limit_mb / -malloc_limit_mb / -timeout catch the last three):
+//  - the only exceptions are cloudbake::Error with ExitCode::Input (exit 3) or
+//    ExitCode::Limit (exit 4), and the message names the file's path;
+//  - listGrids() agrees: it either throws the same way or lists grids;
+//  - an accepted grid has a finite, non-degenerate transform, an index box inside the
+//    documented limits, a finite maximum value, and round-trips index → world → index.
+#include "cloudbake/error.h"
+#include "cloudbake/render/grid_io.h"
+
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <unistd.h>
+
+namespace {
+
+std::string gPath;
+
+[[noreturn]] void violated(const char* what, const std::string& detail)
+{
+    std::fprintf(stderr, "fuzz_vdb: property violated: %s: %s\n", what, detail.c_str());
+    std::abort();
+}
+
+void checkError(const cloudbake::Error& e, const char* where)
+{
+    const std::string m = e.what();
+    if (e.code() != cloudbake::ExitCode::Input && e.code() != cloudbake::ExitCode::Limit)
+        violated(where, "exit code " + std::to_string(int(e.code())) + ": " + m);
+    if (m.find(gPath) == std::string::npos) violated("the message names the path", m);
+}
+
+bool finite(const cloudbake::render::Vec3& v)
+{
+    return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]);
+}
+
+} // namespace
+
+extern "C" int LLVMFuzzerInitialize(int*, char***)
+{
+    // tmpfs when there is one: the file is rewritten for every input.
+    const char* dir = ::access("/dev/shm", W_OK) == 0 ? "/dev/shm" : "/tmp";
+    gPath = std::string(dir) + "/fuzz_vdb." + std::to_string(::getpid()) + ".vdb";
+    return 0;
+}
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size)
+{
+    if (gPath.empty()) LLVMFuzzerInitialize(nullptr, nullptr);
+    FILE* f = std::fopen(gPath.c_str(), "wb");
+    if (!f) std::abort();
+    if (size && std::fwrite(data, 1, size, f) != size) std::abort();
+    std::fclose(f);
+
+    using namespace cloudbake::render;
+    bool listed = false;
+    try {
+        const std::vector<GridInfo> grids = listGrids(gPath);
+        (void)describeGrids(grids);
+        listed = true;
+    } catch (const cloudbake::Error& e) {
+        checkError(e, "listGrids errors are input (3) or limit (4) errors");
+    }
+    try {
+        const FogGrid g = loadFogGrid(gPath, "");
+        if (!listed) violated("a file that loads also lists its grids", gPath);
+        if (!g.valid()) violated("loadFogGrid returns a valid grid", "");
+        const Vec3 vs = g.voxelSize();
+        if (!finite(vs) || !(vs[0] > 0) || !(vs[1] > 0) || !(vs[2] > 0)) violated("voxel size finite and > 0", "");
+        if (!std::isfinite(g.maxValue())) violated("max value finite", std::to_string(g.maxValue()));
+        if (!g.empty()) {
+            const BBox3 ib = g.indexBBox();
+            const BBox3 wb = g.worldBBox();
+            if (!finite(ib.min) || !finite(ib.max) || !finite(wb.min) || !finite(wb.max))
+                violated("bounding boxes finite", "");
+            for (int i = 0; i < 3; ++i) {
+                if (ib.max[i] - ib.min[i] + 1 > double(kMaxIndexExtent)) violated("index extent within limit", "");
+                if (std::fabs(ib.min[i]) > double(kMaxIndexCoord) || std::fabs(ib.max[i]) > double(kMaxIndexCoord))
+                    violated("index coordinates within limit", "");
+            }
+            // index → world → index round trip at the box's corners.
+            for (const Vec3& p : {ib.min, ib.max}) {
+                const Vec3 w = g.indexToWorld(p);
+                const Vec3 q = g.worldToIndex(w);
+                if (!finite(w) || !finite(q)) violated("transform finite", "");
+                for (int i = 0; i < 3; ++i)
+                    if (std::fabs(q[i] - p[i]) > 1e-3 * (1.0 + std::fabs(p[i])))
+                        violated("index -> world -> index round trip", std::to_string(q[i] - p[i]));
+            }
+        }
+    } catch (const cloudbake::Error& e) {
+        checkError(e, "loadFogGrid errors are input (3) or limit (4) errors");
+    }
+    return 0;
+}
