@@ -1,0 +1,73 @@
+// cloudbake/render/grid_io.h — open a VDB file, choose the fog-volume grid, validate it.
+//
+// This is the only place that catches OpenVDB exceptions: every failure is re-reported
+// as Error(ExitCode::Input) (exit 3) naming the path and, where the file could be read
+// that far, its grids and their types. Before OpenVDB reads a byte, the file's structure
+// (header, metadata, grid descriptors, and the chosen grid's topology and compressed
+// buffers) is walked by a bounded parser that checks every length and offset against
+// the file size, so no bytes make OpenVDB's reader allocate unboundedly, overrun a
+// buffer or loop (OpenVDB trusts the lengths it reads). The file is then read with
+// delayed loading off.
+//
+// Grid choice (SPEC §7): `gridName` if given, else `density`, else the first float grid
+// of class fog volume (or of unknown class: many tools leave the class unset), never a
+// level set or a non-float grid.
+#pragma once
+
+#include "cloudbake/render/vec3.h"
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace cloudbake::render {
+
+struct GridInfo {
+    std::string name;
+    std::string type;       // OpenVDB type name, e.g. "Tree_float_5_4_3", "Tree_vec3s_5_4_3"
+    std::string gridClass;  // "fog volume", "level set", "unknown", ...
+    bool half = false;      // stored as half floats
+};
+
+struct FogGridData;  // the OpenVDB grid and its derived acceleration data (vdb_grid.h)
+
+// A validated float fog volume, ready to render. Cheap to copy (shared, immutable).
+class FogGrid {
+public:
+    FogGrid() = default;
+    explicit FogGrid(std::shared_ptr<const FogGridData> data) : mData(std::move(data)) {}
+
+    const FogGridData& data() const { return *mData; }
+    bool valid() const { return bool(mData); }
+
+    const std::string& name() const;
+    const std::string& path() const;
+    bool empty() const;                 // no active voxels: renders as background
+    uint64_t activeVoxelCount() const;
+    BBox3 worldBBox() const;            // world-space box of the active voxels' corners (index bbox ± 0.5... see .cpp)
+    BBox3 indexBBox() const;            // active voxels, inclusive, in index space
+    Vec3 voxelSize() const;             // world length of one index step along each index axis
+    float maxValue() const;             // largest finite active value (0 for an empty grid)
+    Vec3 indexToWorld(const Vec3& indexPos) const;
+    Vec3 worldToIndex(const Vec3& worldPos) const;
+
+private:
+    std::shared_ptr<const FogGridData> mData;
+};
+
+// Open `path` and return the chosen grid. Throws Error(Input) on every malformed,
+// unsupported or unrenderable input; Error(Limit) when the grid would not fit in memory.
+FogGrid loadFogGrid(const std::string& path, const std::string& gridName /* "" = default choice */);
+
+// The grids a file holds (also validated structurally); throws Error(Input).
+std::vector<GridInfo> listGrids(const std::string& path);
+
+// "density (Tree_float_5_4_3, fog volume), velocity (Tree_vec3s_5_4_3, unknown)"
+std::string describeGrids(const std::vector<GridInfo>& grids);
+
+// Limits that keep every later step bounded (exit 3 when exceeded).
+constexpr int64_t kMaxIndexExtent = int64_t(1) << 20;  // voxels per axis of the active box
+constexpr int64_t kMaxIndexCoord = int64_t(1) << 30;   // |index coordinate| of any node
+
+} // namespace cloudbake::render

@@ -1,0 +1,77 @@
+// cloudbake/render/marcher.h — integrate eye rays through a fog grid, and render images.
+//
+// The march (per ray):
+//  - The world ray is transformed into index space with the grid's full affine transform
+//    (rotation, non-uniform scale, translation); the index direction is normalized and
+//    `worldPerIndex` = 1/|M⁻¹·d| converts index lengths back to world lengths along it.
+//  - A hierarchical DDA (OpenVDB's math::VolumeHDDA over the active topology dilated by
+//    one voxel) yields the spans that touch active leaves or tiles; empty space costs
+//    one DDA step per empty node.
+//  - Samples sit at fixed positions t_k = (k + ½)·step along the index ray (step in voxels,
+//    --step, default 1), whatever the spans, so the work per pixel does not depend on the
+//    thread count or tile order: output is identical for any --threads.
+//  - Density is trilinear (vertex-centred voxels); negative and NaN samples count as 0.
+//  - Optical depth τ = κ Σ ρ_k·Δs with Δs = step·worldPerIndex in world units, so the
+//    opacity o = 1 − exp(−τ) is eq. 3.17 and does not depend on the voxel size.
+//  - The ray's altitude is the mean of the samples' normalized world altitude weighted by
+//    each sample's contribution to the opacity, T_k·(1 − exp(−Δτ_k)) (for a ray through
+//    a homogeneous column this is the density-weighted mean of the visible part). Those
+//    weights sum to o, and what lies behind the point where transmittance T falls under
+//    kMinTransmittance can change o by less than T: the march stops there (early ray
+//    termination). Bound: |Δo| < 2⁻¹¹ ≈ 4.9e-4, under half an 8-bit step (1/510) and
+//    under a half float's resolution near 1.
+#pragma once
+
+#include "cloudbake/render/camera.h"
+#include "cloudbake/render/grid_io.h"
+#include "cloudbake/render/scene.h"
+
+#include <memory>
+#include <vector>
+
+namespace cloudbake::render {
+
+constexpr double kMinTransmittance = 1.0 / 2048.0;
+
+struct RayResult {
+    double opacity = 0.0;   // eq. 3.17
+    double altitude = 0.0;  // normalized mean altitude in [0, 1] (meaningful when opacity > 0)
+    uint64_t samples = 0;
+};
+
+// One per thread: holds OpenVDB accessors (not thread-safe). The FogGrid must outlive it.
+class Marcher {
+public:
+    Marcher(const FogGrid& grid, double kappa, double stepVoxels);
+    ~Marcher();
+    Marcher(const Marcher&) = delete;
+    Marcher& operator=(const Marcher&) = delete;
+    RayResult march(const Ray& worldRay);
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> mImpl;
+};
+
+// Linear RGBA, alpha-premultiplied, rows from the top.
+struct Image {
+    int width = 0, height = 0;
+    std::vector<float> rgba;
+};
+
+struct RenderOptions {
+    double stepVoxels = 1.0;  // --step
+    int threads = 0;          // 0 = all cores
+    bool transparent = false; // --transparent: no background, alpha = opacity
+    bool quiet = false;
+};
+
+// Work estimate (samples) for the budget check: pixels × the longest possible ray.
+double estimateSamples(const FogGrid& grid, const Camera& camera, double stepVoxels);
+constexpr double kMaxSamples = 4e10;  // about ten minutes on two cores
+
+// Render the image (eq. 3.16–3.20 per pixel). Throws Error(Limit) before allocating when
+// the image or the estimated work is too large.
+Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& scene, const RenderOptions& options);
+
+} // namespace cloudbake::render

@@ -1,0 +1,149 @@
+#include "cloudbake/render/pov_export.h"
+#include "cloudbake/render/vdb_grid.h"
+
+#include "cloudbake/atomic_output.h"
+#include "cloudbake/error.h"
+#include "cloudbake/system.h"
+
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+namespace cloudbake::render {
+
+std::string df3PathFor(const std::string& povPath)
+{
+    const std::string ext = ".pov";
+    if (povPath.size() > ext.size() && povPath.compare(povPath.size() - ext.size(), ext.size(), ext) == 0)
+        return povPath.substr(0, povPath.size() - ext.size()) + ".df3";
+    return povPath + ".df3";
+}
+
+namespace {
+
+std::string vec(const Vec3& v)
+{
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "<%.9g, %.9g, %.9g>", v.x, v.y, v.z);
+    return buf;
+}
+
+std::string rgb(const Vec3& v)
+{
+    return "rgb " + vec(v);
+}
+
+std::string baseOf(const std::string& p)
+{
+    const auto s = p.find_last_of('/');
+    return s == std::string::npos ? p : p.substr(s + 1);
+}
+
+void putU16(std::string& out, unsigned v)
+{
+    out.push_back(char((v >> 8) & 0xff));
+    out.push_back(char(v & 0xff));
+}
+
+} // namespace
+
+PovExportResult exportPov(const FogGrid& grid, const Camera& cam, const RenderScene& scene, bool transparent,
+                          const std::string& povPath, const std::vector<std::string>& inputs)
+{
+    PovExportResult res;
+    res.povPath = povPath;
+    res.df3Path = df3PathFor(povPath);
+    checkOutputPath(res.povPath, inputs);
+    checkOutputPath(res.df3Path, inputs);
+    const FogGridData& d = grid.data();
+
+    // The padded index box: active voxels plus one empty voxel on every side.
+    openvdb::Coord lo(0, 0, 0), hi(0, 0, 0);
+    if (!grid.empty()) {
+        lo = d.indexBBox.min().offsetBy(-1);
+        hi = d.indexBBox.max().offsetBy(1);
+    }
+    const int64_t nx = int64_t(hi.x()) - lo.x() + 1, ny = int64_t(hi.y()) - lo.y() + 1, nz = int64_t(hi.z()) - lo.z() + 1;
+    const double voxels = double(nx) * double(ny) * double(nz);
+    if (nx > 65535 || ny > 65535 || nz > 65535 || voxels > kMaxDf3Voxels)
+        throwLimit(res.df3Path + ": a dense df3 of " + std::to_string(nx) + "x" + std::to_string(ny) + "x" + std::to_string(nz) +
+                   " voxels (" + formatBytes(voxels * 2) + ") is too large (at most 65535 per side and " + formatCount(kMaxDf3Voxels) +
+                   " voxels)");
+    const uint64_t mem = physicalMemoryBytes();
+    if (mem && voxels * 2 > double(mem) / 4)
+        throwLimit(res.df3Path + ": a dense df3 of " + formatBytes(voxels * 2) + " exceeds a quarter of this machine's memory");
+    res.nx = int(nx);
+    res.ny = int(ny);
+    res.nz = int(nz);
+
+    // Dense, x fastest, big-endian uint16 of ρ/ρ_max.
+    std::string df3;
+    df3.reserve(size_t(6 + voxels * 2));
+    putU16(df3, unsigned(nx));
+    putU16(df3, unsigned(ny));
+    putU16(df3, unsigned(nz));
+    const double rhoMax = grid.maxValue() > 0 ? double(grid.maxValue()) : 1.0;
+    openvdb::FloatGrid::ConstAccessor acc = d.grid->getConstAccessor();
+    for (int64_t k = 0; k < nz; ++k)
+        for (int64_t j = 0; j < ny; ++j)
+            for (int64_t i = 0; i < nx; ++i) {
+                const float v = grid.empty() ? 0.f : acc.getValue(openvdb::Coord(int(lo.x() + i), int(lo.y() + j), int(lo.z() + k)));
+                double q = (v > 0 && std::isfinite(v)) ? std::round(65535.0 * std::min(1.0, double(v) / rhoMax)) : 0.0;
+                putU16(df3, unsigned(q));
+            }
+
+    // Extinction per world unit for df3 value 1 (= ρ_max): τ = κ∫ρ ds as in cloudrender.
+    const double sigma = scene.shading.kappa * rhoMax;
+    const Sun& sun = scene.sun;
+    const Background& bg = scene.background;
+    const Vec3 ambient = bg.gradient ? (bg.zenith + bg.horizon) * 0.5 : bg.color;
+    const openvdb::Mat4d& m = d.indexToWorld;
+    const double aspect = double(cam.width()) / double(cam.height());
+
+    std::ostringstream pov;
+    pov.precision(9);
+    pov << "// Written by cloudrender " << CLOUDBAKE_VERSION << " from " << grid.path() << " (grid '" << grid.name() << "').\n"
+        << "// Render: povray +I" << baseOf(povPath) << " +W" << cam.width() << " +H" << cam.height()
+        << (transparent ? " +UA" : "") << "\n"
+        << "// Coordinates are the VDB's y-up right-handed world; the negative `right` vector below\n"
+        << "// mirrors POV-Ray's left-handed view back. `angle` is the horizontal field of view.\n"
+        << "#version 3.7;\n"
+        << "global_settings { assumed_gamma 1.0 max_trace_level 8 }\n\n"
+        << "camera {\n  perspective\n  location " << vec(cam.position()) << "\n  sky " << vec(cam.upHint())
+        << "\n  up <0, 1, 0>\n  right <" << -aspect << ", 0, 0>\n  angle " << cam.horizontalFovDeg()
+        << "  // vertical fov " << cam.fovDeg() << "\n  look_at " << vec(cam.lookAt()) << "\n}\n\n";
+    if (!transparent) {
+        if (bg.gradient)
+            pov << "sky_sphere {\n  pigment {\n    gradient y\n    color_map { [0.0 " << rgb(bg.horizon) << "] [1.0 " << rgb(bg.zenith)
+                << "] }\n  }\n}\n\n";
+        else
+            pov << "background { " << rgb(bg.color) << " }\n\n";
+    }
+    const Vec3 sunDir = normalize(sun.direction);
+    const double extent = length(grid.worldBBox().extent()) + length(cam.position() - grid.worldBBox().center());
+    pov << "light_source {\n  " << vec(grid.worldBBox().center() + sunDir * (10.0 * extent + 1.0)) << "\n  color "
+        << rgb(sun.color) << "\n  parallel\n  point_at " << vec(grid.worldBBox().center())
+        << "\n  media_interaction on\n  media_attenuation on\n}\n\n";
+    pov << "// κ = " << scene.shading.kappa << " per world unit per unit density, ρ_max = " << rhoMax << "\n"
+        << "#declare CloudExtinction = " << sigma << ";\n\n"
+        << "box {\n  <0, 0, 0>, <1, 1, 1>\n  hollow\n  pigment { rgbt 1 }\n  interior {\n    media {\n"
+        << "      method 3\n      intervals 1\n      samples 40, 80\n"
+        << "      scattering { 1, rgb CloudExtinction extinction 1 }\n"
+        << "      emission " << rgb(ambient * (0.35 * sigma)) << "\n"
+        << "      density {\n        density_file df3 \"" << baseOf(res.df3Path) << "\" interpolate 1\n"
+        << "        color_map { [0 rgb 0] [1 rgb 1] }\n      }\n    }\n  }\n"
+        << "  // df3 sample i of n sits at i/n: scale by n, move to the padded box's first voxel,\n"
+        << "  // then the grid's index-to-world matrix.\n"
+        << "  scale <" << nx << ", " << ny << ", " << nz << ">\n"
+        << "  translate <" << lo.x() << ", " << lo.y() << ", " << lo.z() << ">\n"
+        << "  matrix <" << m(0, 0) << ", " << m(0, 1) << ", " << m(0, 2) << ",\n          " << m(1, 0) << ", " << m(1, 1) << ", "
+        << m(1, 2) << ",\n          " << m(2, 0) << ", " << m(2, 1) << ", " << m(2, 2) << ",\n          " << m(3, 0) << ", "
+        << m(3, 1) << ", " << m(3, 2) << ">\n}\n";
+
+    // Both files appear whole or not at all; the df3 first so the .pov never names a missing file.
+    writeFileAtomic(res.df3Path, df3, inputs);
+    writeFileAtomic(res.povPath, pov.str(), inputs);
+    return res;
+}
+
+} // namespace cloudbake::render

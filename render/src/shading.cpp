@@ -1,0 +1,37 @@
+#include "cloudbake/render/shading.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace cloudbake::render {
+
+namespace {
+double clamp01(double v) { return std::isfinite(v) ? std::min(1.0, std::max(0.0, v)) : 0.0; }
+} // namespace
+
+Vec3 Background::radiance(const Vec3& d) const
+{
+    if (!gradient) return color;
+    const double up = std::max(0.0, d.y);  // sin(elevation) of a unit direction
+    return lerp(horizon, zenith, std::sqrt(up));
+}
+
+double baseShadowWeight(const ShadingParams& p, double alt)
+{
+    // Taxén eq. 3.20 with alt flipped: the text's intent is that the base (alt = 0) is shadowed.
+    return std::pow(1.0 - clamp01(alt), std::max(0.0, p.a_e));
+}
+
+Vec3 shade(const ShadingParams& p, double o, double alt, const Vec3& I_bg)
+{
+    o = clamp01(o);
+    // Eq. 3.16: weights of background, sunlit and shadowed colour by opacity (eq. 3.18 splines).
+    const Vec3 cloud = p.I_c * p.k_c(o) + p.I_s * p.k_s(o);
+    const double a = baseShadowWeight(p, alt);
+    // Eq. 3.19 on the cloud's own light, I_l weighted by opacity (see shading.h).
+    Vec3 I = I_bg * p.k_bg(o) + cloud * (1.0 - a) + p.I_l * (p.a_k * a * o);
+    if (!isFinite(I)) I = Vec3{0, 0, 0};
+    return I;
+}
+
+} // namespace cloudbake::render
