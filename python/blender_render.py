@@ -45,9 +45,10 @@ USAGE = ("usage: blender -b --factory-startup -P python/blender_render.py -- IN.
 # Defaults shared with cloudrender (render/): fov, resolution, up vector.
 DEFAULT_FOV = 30.0
 DEFAULT_RES = (540, 360)
-# Sun and sky when no scene file gives them (docs/CONVENTIONS.md's example values).
+# Sun and sky when no scene file gives them: cloudrender's defaults (render/include/
+# cloudbake/render/scene.h Sun, shading.h Background), linear RGB.
 DEFAULT_SUN = {"direction": (0.3, 1.0, 0.4), "color": (1.0, 0.97, 0.9), "strength": 4.0}
-DEFAULT_SKY = {"zenith": (0.22, 0.42, 0.78), "horizon": (0.62, 0.74, 0.90)}
+DEFAULT_SKY = {"zenith": (0.16, 0.34, 0.72), "horizon": (0.58, 0.70, 0.88)}
 
 
 _registered = False
@@ -166,44 +167,53 @@ def check_output(path):
 
 
 def active_world_bbox(ob):
-    """The imported grid's active-voxel box in the VDB's own world (y-up metres).
+    """cloudrender's FogGrid::worldBBox() for the imported grid, in the VDB's world.
 
-    OpenVDB stores the active index box in the grid metadata (file_bbox_min/max); the
-    grid's index-to-world transform comes from Blender (VolumeGrid.matrix_object).
-    Voxel centres, as cloudrender uses: indexToWorld of the min and max voxels.
+    The support of the trilinear density: index box of the active voxels (OpenVDB
+    stores it in the grid metadata, file_bbox_min/max) grown by one voxel on every side,
+    its 8 corners mapped by the grid's index-to-world transform (VolumeGrid.matrix_object
+    in Blender). None for an empty grid.
     """
     from cloudbake_blender import vdb_meta
+    from mathutils import Vector
     vol = ob.data
     grid = vol.grids[vol.grids.active_index]
     grids, _ = vdb_meta.read_header(vol.filepath)
-    md = next(g["metadata"] for g in grids if g["name"] == grid.name)
+    md = next((g["metadata"] for g in grids if g["name"] == grid.name), {})
     if "file_bbox_min" not in md:
-        raise UserError(EXIT_INPUT, "%s: grid '%s' has no active-box metadata"
-                        % (vol.filepath, grid.name))
+        raise UserError(EXIT_INPUT, "%s: grid '%s' has no active-box metadata "
+                        "(file_bbox_min/max); give --camera" % (vol.filepath, grid.name))
     lo, hi = md["file_bbox_min"], md["file_bbox_max"]
     if any(h < l for l, h in zip(lo, hi)):
         return None  # empty grid
-    from mathutils import Vector
     m = grid.matrix_object
-    corners = [m @ Vector((x, y, z)) for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-               for z in (lo[2], hi[2])]
+    corners = [m @ Vector((x, y, z)) for x in (lo[0] - 1, hi[0] + 1)
+               for y in (lo[1] - 1, hi[1] + 1) for z in (lo[2] - 1, hi[2] + 1)]
     return (tuple(min(c[i] for c in corners) for i in range(3)),
             tuple(max(c[i] for c in corners) for i in range(3)))
 
 
-def default_camera(bbox, fov_deg, aspect):
-    """cloudrender's default framing: look at the box centre from +z.
+def default_camera(bbox, fov_deg, aspect, look_at=None):
+    """cloudrender's frameCamera() (render/src/camera.cpp) without --camera.
 
-    Mirrors render/ (see docs/blender.md): distance so that the box's bounding sphere
-    fits the smaller of the two fields of view, then step back from the box's +z face.
+    Look at the box centre (or --look-at) from +z; the box's x/y extent with a 10%
+    margin (0.55 = 1.1 / 2) must fit the vertical and the horizontal field of view; the
+    distance is measured from the box's +z face. An empty grid frames a unit box.
     """
-    (lo, hi) = bbox
-    centre = tuple(0.5 * (a + b) for a, b in zip(lo, hi))
-    radius = 0.5 * math.sqrt(sum((b - a) ** 2 for a, b in zip(lo, hi)))
-    half_v = math.radians(fov_deg) / 2.0
-    half_h = math.atan(math.tan(half_v) * aspect)
-    distance = radius / math.sin(min(half_v, half_h))
-    return (centre[0], centre[1], centre[2] + distance), centre
+    if bbox is None:
+        centre, ext, front_z = (0.0, 0.0, 0.0), (1.0, 1.0, 1.0), None
+    else:
+        lo, hi = bbox
+        centre = tuple(0.5 * (a + b) for a, b in zip(lo, hi))
+        ext = tuple(b - a for a, b in zip(lo, hi))
+        front_z = hi[2]
+    target = tuple(look_at) if look_at is not None else centre
+    tan_half = math.tan(math.radians(fov_deg) / 2.0)
+    dist = max(0.55 * ext[1] / tan_half, 0.55 * ext[0] / (tan_half * aspect))
+    if not dist > 0.0:
+        dist = 1.0
+    z = (centre[2] if front_z is None else front_z) + dist
+    return (target[0], target[1], z), target
 
 
 def clear_scene():
@@ -261,16 +271,17 @@ def render(opts):
     # Camera: flags, else the scene file's, else cloudrender's default framing.
     if opts["camera"] is not None:
         position = opts["camera"]
-        look_at = opts["look_at"] or (0.0, 0.0, 0.0)
+        # cloudrender: --camera without --look-at looks at the active box's centre.
+        look_at = opts["look_at"]
+        if look_at is None:
+            bbox = active_world_bbox(ob)
+            look_at = (tuple(0.5 * (a + b) for a, b in zip(*bbox)) if bbox else
+                       tuple(p - d for p, d in zip(position, (0.0, 0.0, 1.0))))
     elif file_cam:
         position, look_at = file_cam["position"], opts["look_at"] or file_cam["look_at"]
     else:
-        bbox = active_world_bbox(ob)
-        if bbox is None:
-            bbox = ((-1.0, -1.0, -1.0), (1.0, 1.0, 1.0))
-        position, look_at = default_camera(bbox, fov, res[0] / res[1])
-        if opts["look_at"] is not None:
-            look_at = opts["look_at"]
+        position, look_at = default_camera(active_world_bbox(ob), fov, res[0] / res[1],
+                                           opts["look_at"])
     up = opts["up"] or file_cam.get("up") or (0.0, 1.0, 0.0)
     # The flags are in the VDB's world, which reaches Blender through the object's own
     # rotation: y-up -> z-up for cloudbake grids, none for grids imported as they are.

@@ -8,8 +8,9 @@ are converted to Blender's z-up world and multiplied by `scale` (scene units per
   cloudrender), `resolution` [w, h].
 * sun: `direction` points from the scene towards the sun; a Blender sun shines along its
   local -Z, so its +Z is aimed along the converted direction. `color`, `strength`.
-* background: `zenith` and `horizon` colours give a world gradient over the up
-  component of the view direction; `color` gives a constant world.
+* background: `zenith` and `horizon` colours give cloudrender's sky gradient
+  (mixed by the square root of the view direction's up component); `color` gives a
+  constant world. Colours are linear RGB, as in cloudrender.
 """
 import json
 import math
@@ -155,6 +156,9 @@ def setup_world(scene, zenith=None, horizon=None, color=None):
     world = scene.world or bpy.data.worlds.new("cloudbake sky")
     scene.world = world
     world.use_nodes = True
+    # A smooth sky needs no importance map; building Cycles' default one takes seconds
+    # (3.5 s of a 5 s 160x107 render, measured here), longer than the render itself.
+    world.cycles.sampling_method = "NONE"
     nodes, links = world.node_tree.nodes, world.node_tree.links
     nodes.clear()
     out = nodes.new("ShaderNodeOutputWorld")
@@ -163,7 +167,9 @@ def setup_world(scene, zenith=None, horizon=None, color=None):
     if color is not None:
         bg.inputs["Color"].default_value = tuple(color) + (1.0,)
         return world
-    # Gradient: t = clamp(view direction's z, 0, 1), colour = mix(horizon, zenith, t).
+    # cloudrender's sky (render/src/shading.cpp): t = sqrt(clamp(view direction's up
+    # component, 0, 1)), colour = mix(horizon, zenith, t). The world's Generated
+    # coordinate is the view direction; Blender's up is z.
     coord = nodes.new("ShaderNodeTexCoord")
     sep = nodes.new("ShaderNodeSeparateXYZ")
     mix = nodes.new("ShaderNodeMixRGB")
@@ -173,7 +179,10 @@ def setup_world(scene, zenith=None, horizon=None, color=None):
     links.new(coord.outputs["Generated"], sep.inputs["Vector"])
     clamp = nodes.new("ShaderNodeClamp")
     links.new(sep.outputs["Z"], clamp.inputs["Value"])
-    links.new(clamp.outputs["Result"], mix.inputs["Fac"])
+    root = nodes.new("ShaderNodeMath")
+    root.operation = "SQRT"
+    links.new(clamp.outputs["Result"], root.inputs[0])
+    links.new(root.outputs["Value"], mix.inputs["Fac"])
     links.new(mix.outputs["Color"], bg.inputs["Color"])
     return world
 

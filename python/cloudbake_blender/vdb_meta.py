@@ -13,7 +13,7 @@ The layout read here is OpenVDB's ``io::Archive`` format, versions 222–224
 
     int64  magic 0x56444220 ("VDB ")
     uint32 file version; uint32 library major, minor
-    char   has grid offsets (always 1 since version 212)
+    char   has grid offsets (1 from io::File; 0 from io::Stream, see below)
     char[36] UUID
     MetaMap  file metadata
     int32  grid count
@@ -24,6 +24,7 @@ The layout read here is OpenVDB's ``io::Archive`` format, versions 222–224
              then the value (strings are their raw bytes).
     string:  int32 length, bytes.
 """
+import os
 import struct
 
 VDB_MAGIC = 0x56444220
@@ -86,7 +87,8 @@ class _Reader:
 
 
 def read_header_pure(path):
-    """Pure-Python reader: [{'name', 'type', 'metadata'}] for every grid in the file."""
+    """Pure-Python reader: [{'name', 'type', 'metadata'}] for every grid in the file
+    (only the first grid for files without grid offsets)."""
     with open(path, "rb") as f:
         r = _Reader(f, path)
         (magic,) = r.unpack("<q")
@@ -96,9 +98,11 @@ def read_header_pure(path):
         if not MIN_VERSION <= version <= MAX_VERSION:
             raise VDBFormatError("%s: VDB file version %d is not supported (%d-%d)"
                                  % (path, version, MIN_VERSION, MAX_VERSION))
+        # Files written through io::Stream (to a memory buffer, as cloudbake does for
+        # its atomic write) carry no grid offsets: the grids follow one another, and
+        # the end of a grid is only found by parsing its tree. Then only the first
+        # grid's metadata is read (cloudbake writes one grid).
         (has_offsets,) = r.unpack("<b")
-        if not has_offsets:
-            raise VDBFormatError("%s: VDB file without grid offsets is not supported" % path)
         r.bytes(36)  # UUID
         r.metamap()  # file-level metadata
         (grid_count,) = r.unpack("<i")
@@ -110,13 +114,18 @@ def read_header_pure(path):
             name = r.string().split("\x1e")[0]
             type_name = r.string()
             r.string()  # instance parent
-            grid_pos, _block_pos, end_pos = r.unpack("<3q")
-            f.seek(grid_pos)
+            if not has_offsets:
+                r.unpack("<3q")  # stream positions, written as zeros
+            else:
+                grid_pos, _block_pos, end_pos = r.unpack("<3q")
+                f.seek(grid_pos)
             r.unpack("<I")  # compression flags
             meta = r.metamap()
             grids.append({"name": name,
                           "type": type_name.replace("_HalfFloat", ""),
                           "metadata": meta})
+            if not has_offsets:
+                break
             f.seek(end_pos)
         return grids
 
@@ -139,6 +148,9 @@ def read_header(path):
     tree type ("Tree_float_5_4_3"); callers use `is_float_grid`.
     """
     try:
+        # CLOUDBAKE_PURE_VDB_READER=1 forces the fallback (tests use it).
+        if os.environ.get("CLOUDBAKE_PURE_VDB_READER") == "1":
+            raise ImportError("pure-Python reader requested")
         import pyopenvdb  # noqa: F401
     except Exception:  # ImportError, or an ABI mismatch with Blender's Python
         return read_header_pure(path), "pure-python"
