@@ -129,18 +129,18 @@ void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels
     if (!std::isfinite(e.activeVoxels) || !std::isfinite(e.bboxVoxels))
         voxelRef.fail("found voxel size " + fmt(voxelSize) + ", too small for the cloud (the voxel count overflows)");
     const auto span = [&](int k) { return std::to_string(e.indexMax[size_t(k)] - e.indexMin[size_t(k)] + 1); };
-    // Thin ellipsoids have little volume but many leaves to visit: bound the work too.
-    if (e.candidateVoxels > 8.0 * double(maxVoxels))
-        throwLimit("refusing to bake: the ellipsoids' leaf boxes hold " + fmt(e.candidateVoxels) +
-                   " voxels to evaluate (estimated active voxels " + fmt(e.activeVoxels) + ", voxel size " +
-                   fmt(voxelSize) + "), more than 8 x --max-voxels " + std::to_string(maxVoxels) +
-                   "; use a larger --voxel-size or raise --max-voxels");
     if (e.activeVoxels > double(maxVoxels)) {
         throwLimit("refusing to bake: an estimated " + fmt(e.activeVoxels) +
                    " active voxels (the ellipsoids' volume at voxel size " + fmt(voxelSize) + "; index bbox " + span(0) +
                    "x" + span(1) + "x" + span(2) + " = " + fmt(e.bboxVoxels) + " voxels) exceeds --max-voxels " +
                    std::to_string(maxVoxels) + "; use a larger --voxel-size or raise --max-voxels");
     }
+    // Thin ellipsoids have little volume but many leaves to visit: bound the work too.
+    if (e.candidateVoxels > 8.0 * double(maxVoxels))
+        throwLimit("refusing to bake: the ellipsoids' leaf boxes hold " + fmt(e.candidateVoxels) +
+                   " voxels to evaluate (estimated active voxels " + fmt(e.activeVoxels) + ", voxel size " +
+                   fmt(voxelSize) + "), more than 8 x --max-voxels " + std::to_string(maxVoxels) +
+                   "; use a larger --voxel-size or raise --max-voxels");
 }
 
 size_t countCandidateLeaves(const DensityField& field, double voxelSize)

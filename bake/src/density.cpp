@@ -18,6 +18,17 @@ Vec3 FieldEllipsoid::normalized(const Vec3& p) const
     return {lx / radii[0], dy / radii[1], lz / radii[2]};
 }
 
+float FieldEllipsoid::thresholdAt(double r2) const
+{
+    // eq. 2.48: t = t_B · ‖P_i‖^n (n = 2 and 1 are common; skip pow for them).
+    double rn;
+    if (n == 2.0) rn = r2;
+    else if (n == 1.0) rn = std::sqrt(r2);
+    else if (n == 0.0) rn = 1.0;
+    else rn = std::pow(r2, 0.5 * n);
+    return float(t_B * rn);
+}
+
 double FieldEllipsoid::minRadius() const { return std::min({radii[0], radii[1], radii[2]}); }
 
 DensityField::DensityField(std::vector<FieldEllipsoid> ellipsoids, std::vector<Noise> noises)
@@ -37,13 +48,7 @@ float DensityField::contribution(size_t i, const Vec3& p) const
     const double r2 = P[0] * P[0] + P[1] * P[1] + P[2] * P[2];
     if (!(r2 < 1.0)) return 0.0f;  // outside: ρ_i = 0 (eq. 2.49 sums only containing ellipsoids)
 
-    // eq. 2.48: t = t_B · ‖P_i‖^n (n = 2 and 1 are common; skip pow for them).
-    double rn;
-    if (e.n == 2.0) rn = r2;
-    else if (e.n == 1.0) rn = std::sqrt(r2);
-    else if (e.n == 0.0) rn = 1.0;
-    else rn = std::pow(r2, 0.5 * e.n);
-    const float t = float(e.t_B * rn);
+    const float t = e.thresholdAt(r2);  // eq. 2.48
 
     // Noise coordinates: the thesis's q_i = scale·P_i + c_i, or world space p / feature_size.
     Vec3 q;

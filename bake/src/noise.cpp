@@ -21,13 +21,14 @@ inline float grad(int hash, float x, float y, float z)
     return ((h & 1) == 0 ? u : -u) + ((h & 2) == 0 ? v : -v);
 }
 
-// Reduce x modulo the noise period in double; exact (fmod of binary floats is exact).
+// Reduce x modulo the noise period in double. Exact: x/256 and 256·floor(x/256) are exact
+// (powers of two), and the difference is a multiple of ulp(x) smaller than 256.
 inline double reducePeriod(double x)
 {
     constexpr double P = Noise::kPeriod;
-    double r = std::fmod(x, P);
-    if (r < 0.0) r += P;
-    if (r >= P) r -= P;  // r + P may round up to P for tiny negative r
+    double r = x - P * std::floor(x * (1.0 / P));
+    if (r >= P) r -= P;  // guards x slightly below a multiple of 256 after rounding
+    if (r < 0.0) r = 0.0;
     return r;
 }
 
@@ -92,9 +93,13 @@ namespace {
 struct OctaveCoords {
     double r[3];
     explicit OctaveCoords(const Vec3& q) : r{reducePeriod(q[0]), reducePeriod(q[1]), reducePeriod(q[2])} {}
+    // From octave k to k + 1: double (exact) and subtract the period once (exact, 2r < 512).
     void next()
     {
-        for (double& c : r) c = reducePeriod(c * 2.0);
+        for (double& c : r) {
+            c *= 2.0;
+            if (c >= double(Noise::kPeriod)) c -= double(Noise::kPeriod);
+        }
     }
     float noise(const Noise& n) const { return n(float(r[0]), float(r[1]), float(r[2])); }
 };

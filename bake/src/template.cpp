@@ -30,11 +30,21 @@ bool isTemplateDocument(const json::Value& root)
 
 namespace {
 
-std::string num(double v)
+// A number as the file wrote it ("1e300", not "1.0000000000000001e+300").
+std::string found(const json::Value& v)
 {
+    if (v.kind == json::Kind::Number && !v.text.empty()) return v.text;
     char buf[64];
-    std::snprintf(buf, sizeof buf, "%.17g", v);
+    std::snprintf(buf, sizeof buf, "%.17g", v.number);
     return buf;
+}
+
+// Range check that quotes the number as written.
+void checkIn(json::ObjectReader& r, const std::string& key, double v, double lo, double hi, const char* expected)
+{
+    if (v >= lo && v <= hi) return;
+    const json::Value* val = r.value().find(key);
+    r.failAt(key, "found " + (val ? found(*val) : std::string("?")) + ", expected " + expected);
 }
 
 SourceRef refOf(const json::ObjectReader& r, const std::string& key)
@@ -55,12 +65,11 @@ Vec3 readVec3(json::ObjectReader& r, const std::string& key, bool positive)
     for (size_t k = 0; k < 3; ++k) {
         const std::string p = r.childPointer(key) + "/" + std::to_string(k);
         const double x = v[k];
-        if (!std::isfinite(x)) json::fail(r.file(), arr.items[k].loc, p, "found " + num(x) + ", expected a finite number");
-        if (positive && !(x > 0.0))
-            json::fail(r.file(), arr.items[k].loc, p, "found " + num(x) + ", expected a radius > 0");
+        const std::string f = found(arr.items[k]);
+        if (!std::isfinite(x)) json::fail(r.file(), arr.items[k].loc, p, "found " + f + ", expected a finite number");
+        if (positive && !(x > 0.0)) json::fail(r.file(), arr.items[k].loc, p, "found " + f + ", expected a radius > 0");
         if (std::fabs(x) > kMaxCoordinate)
-            json::fail(r.file(), arr.items[k].loc, p,
-                       "found " + num(x) + ", expected a length within ±1e12 world units");
+            json::fail(r.file(), arr.items[k].loc, p, "found " + f + ", expected a length within ±1e12 world units");
     }
     return v;
 }
@@ -88,8 +97,7 @@ Template parseTemplate(const json::Value& root, const std::string& file)
 
     t.density_scale = r.number("density_scale", 1.0);
     // ρ ≤ density_scale · 2 (the Turbulence bound); keep it comfortably inside float range.
-    if (r.has("density_scale")) r.checkRange("density_scale", t.density_scale, 1e-30, 1e30);
-    r.checkPositive("density_scale", t.density_scale);
+    checkIn(r, "density_scale", t.density_scale, 1e-30, 1e30, "a number in [1e-30, 1e30]");
 
     if (r.has("noise")) {
         json::ObjectReader n = r.object("noise");
@@ -99,11 +107,9 @@ Template parseTemplate(const json::Value& root, const std::string& file)
         else if (space == "world") t.noise.space = NoiseSpace::World;
         else n.failAt("space", "found \"" + space + "\", expected \"ellipsoid\" or \"world\"");
         t.noise.scale = n.number("scale", 1.0);
-        n.checkPositive("scale", t.noise.scale);
-        n.checkRange("scale", t.noise.scale, 1e-6, 1e6);
+        checkIn(n, "scale", t.noise.scale, 1e-6, 1e6, "a number in [1e-6, 1e6]");
         t.noise.feature_size = n.number("feature_size", 200.0);
-        n.checkPositive("feature_size", t.noise.feature_size);
-        n.checkRange("feature_size", t.noise.feature_size, 1e-6, kMaxCoordinate);
+        checkIn(n, "feature_size", t.noise.feature_size, 1e-6, kMaxCoordinate, "a length in [1e-6, 1e12]");
         const int64_t octaves = n.integer("octaves", 0);
         if (octaves < 0 || octaves > kMaxOctaves)
             n.failAt("octaves", "found " + std::to_string(octaves) + ", expected 0 (derived from the voxel size) to " +
@@ -115,9 +121,9 @@ Template parseTemplate(const json::Value& root, const std::string& file)
     if (r.has("threshold")) {
         json::ObjectReader th = r.object("threshold");
         t.threshold.boundary = th.number("boundary", 0.6);
-        th.checkRange("boundary", t.threshold.boundary, 0.0, 1e6);
+        checkIn(th, "boundary", t.threshold.boundary, 0.0, 1e6, "t_B in [0, 1e6]");
         t.threshold.falloff = th.number("falloff", 2.0);
-        th.checkRange("falloff", t.threshold.falloff, 0.0, 1000.0);
+        checkIn(th, "falloff", t.threshold.falloff, 0.0, 1000.0, "n in [0, 1000]");
         th.finish();
     }
 
@@ -140,10 +146,10 @@ Template parseTemplate(const json::Value& root, const std::string& file)
         t.variation.present = true;
         t.variation.seed = v.integer("seed", 1);
         t.variation.position = v.number("position", 0.5);
-        v.checkRange("position", t.variation.position, 0.0, 10.0);
+        checkIn(v, "position", t.variation.position, 0.0, 10.0, "a factor in [0, 10]");
         // A radius factor of 1 could shrink a radius to 0 (eq. 2.53): stay below.
         t.variation.radius = v.number("radius", 0.1);
-        v.checkRange("radius", t.variation.radius, 0.0, 0.9);
+        checkIn(v, "radius", t.variation.radius, 0.0, 0.9, "a factor in [0, 0.9]");
         v.finish();
     }
 

@@ -45,6 +45,8 @@ struct FieldEllipsoid {
 
     // P_i for a world position.
     Vec3 normalized(const Vec3& worldPos) const;
+    // eq. 2.48: t = t_B · ‖P_i‖^n, from r² = ‖P_i‖².
+    float thresholdAt(double r2) const;
     double minRadius() const;
 };
 

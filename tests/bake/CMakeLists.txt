@@ -1,0 +1,14 @@
+# Bake tests: GoogleTest properties of the library, and integration tests of the executable.
+add_executable(test_bake noise_test.cpp density_test.cpp variation_test.cpp template_test.cpp baker_test.cpp)
+target_link_libraries(test_bake PRIVATE cloudbake::bake OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
+gtest_discover_tests(test_bake DISCOVERY_TIMEOUT 60)
+
+# Integration: the real `cloudbake` on the examples, read back with pyopenvdb and vdb_print.
+foreach(case conventions determinism variations half nvdb errors limits outputs interrupt scene)
+  add_test(NAME bake_cli_${case}
+           COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.py
+                   $<TARGET_FILE:cloudbake> ${PROJECT_SOURCE_DIR}/examples ${case})
+endforeach()
+add_test(NAME bake_examples_match_schemas
+         COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/schema_test.py
+                 ${PROJECT_SOURCE_DIR}/schema ${PROJECT_SOURCE_DIR}/examples)
