@@ -18,6 +18,7 @@
 #include "cloudbake/system.h"
 
 #include <openvdb/io/File.h>
+#include <openvdb/io/Stream.h>
 #include <openvdb/io/Compression.h>
 #include <openvdb/tools/Morphology.h>
 
@@ -248,6 +249,7 @@ public:
     VdbWalker(const uint8_t* data, size_t size) : mData(data), mSize(size), mCur(data, size) {}
 
     uint32_t fileVersion = 0, libMajor = 0, libMinor = 0;
+    bool hasOffsets = true;
     std::vector<WalkedGrid> grids;
     // Filled by walkFloatTree():
     uint64_t upperNodes = 0, lowerNodes = 0, leafNodes = 0, rootTiles = 0;
@@ -266,8 +268,9 @@ public:
                    std::to_string(kMinFileVersion) + " to " + std::to_string(kMaxFileVersion) + ")");
         libMajor = c.read<uint32_t>("library major version");
         libMinor = c.read<uint32_t>("library minor version");
-        const bool hasOffsets = c.readBool("grid-offsets flag");
-        if (!hasOffsets) c.fail("the file was written as a stream without grid offsets, which is not supported");
+        // Without grid offsets (written to a stream) grids follow each other: each must be
+        // walked whole to find the next one.
+        hasOffsets = c.readBool("grid-offsets flag");
         c.need(36, "UUID");
         for (int i = 0; i < 36; ++i) {
             const char ch = char(c.here()[i]);
@@ -296,12 +299,29 @@ public:
             g.gridPos = c.read<int64_t>("grid position");
             g.blockPos = c.read<int64_t>("block position");
             g.endPos = c.read<int64_t>("end position");
-            if (g.gridPos != int64_t(c.pos()) || g.endPos < g.gridPos || g.endPos > int64_t(mSize) ||
-                (g.instanceParent.empty() && (g.blockPos < g.gridPos || g.blockPos > g.endPos)))
-                c.fail("grid '" + g.info.name + "' has inconsistent offsets (grid " + std::to_string(g.gridPos) + ", blocks " +
-                       std::to_string(g.blockPos) + ", end " + std::to_string(g.endPos) + ", file size " + std::to_string(mSize) + ")");
             ensureInitialized();
             if (!openvdb::GridBase::isRegistered(type)) c.fail("grid '" + g.info.name + "' has unknown type '" + type + "'");
+            if (hasOffsets) {
+                if (g.gridPos != int64_t(c.pos()) || g.endPos < g.gridPos || g.endPos > int64_t(mSize) ||
+                    (g.instanceParent.empty() && (g.blockPos < g.gridPos || g.blockPos > g.endPos)))
+                    c.fail("grid '" + g.info.name + "' has inconsistent offsets (grid " + std::to_string(g.gridPos) + ", blocks " +
+                           std::to_string(g.blockPos) + ", end " + std::to_string(g.endPos) + ", file size " + std::to_string(mSize) + ")");
+            } else {
+                g.gridPos = int64_t(c.pos());
+                g.endPos = int64_t(mSize);
+                if (!g.instanceParent.empty()) {
+                    Cursor ic(mData, mSize);
+                    ic.seek(c.pos(), "grid position");
+                    ic.read<uint32_t>("grid compression flags");
+                    walkMetaMap(ic, nullptr);
+                    walkTransform(ic);
+                    g.endPos = int64_t(ic.pos());
+                } else if (type != kFloatTreeType) {
+                    c.fail("grid '" + g.info.name + "' is a " + type + " grid in a file without grid offsets; only float grids can be read from such files");
+                } else {
+                    walkFloatTree(g, /*stream=*/true);
+                }
+            }
             // The grid's compression flags and metadata (for its class), bounded by its end.
             Cursor gc(mData, size_t(g.endPos));
             gc.seek(size_t(g.gridPos), "grid position");
@@ -388,34 +408,37 @@ public:
         }
     }
 
-    // Validate the chosen float grid's transform, topology and buffers. Returns the
-    // topology start so the caller can double-check.
-    void walkFloatTree(const WalkedGrid& g)
+    // Transform::read: a map type name, then the map's fixed-size fields. Once the name's
+    // length is known to fit, OpenVDB's own parser (no allocation) reads it in place.
+    void walkTransform(Cursor& c)
     {
-        Cursor c(mData, size_t(g.endPos));
+        const size_t start = c.pos();
+        Cursor probe = c;
+        const std::string mapType = probe.readString("transform type");
+        ensureInitialized();
+        if (!openvdb::math::MapRegistry::isRegistered(mapType)) c.fail("unknown transform type '" + mapType + "'");
+        MemoryBuf buf(reinterpret_cast<const char*>(mData) + start, c.end() - start);
+        std::istream is(&buf);
+        openvdb::io::setVersion(is, openvdb::VersionId(libMajor, libMinor), fileVersion);
+        openvdb::math::Transform xform;
+        try {
+            xform.read(is);
+        } catch (const std::exception& e) {
+            c.fail(std::string("unreadable transform: ") + e.what());
+        }
+        if (!is.good()) c.fail("truncated transform");
+        c.skip(uint64_t(is.tellg()), "transform");
+    }
+
+    // Validate a float grid's transform, topology and buffers. In a stream (no offsets) the
+    // walk also finds where the grid's buffers start and where it ends.
+    void walkFloatTree(WalkedGrid& g, bool stream)
+    {
+        Cursor c(mData, stream ? mSize : size_t(g.endPos));
         c.seek(size_t(g.gridPos), "grid position");
         mCompression = c.read<uint32_t>("grid compression flags");
         walkMetaMap(c, nullptr);
-        // Transform::read: a map type name, then the map's fixed-size fields. Once the name's
-        // length is known to fit, OpenVDB's own parser (no allocation) reads it in place.
-        {
-            const size_t start = c.pos();
-            Cursor probe = c;
-            const std::string mapType = probe.readString("transform type");
-            ensureInitialized();
-            if (!openvdb::math::MapRegistry::isRegistered(mapType)) c.fail("unknown transform type '" + mapType + "'");
-            MemoryBuf buf(reinterpret_cast<const char*>(mData) + start, c.end() - start);
-            std::istream is(&buf);
-            openvdb::io::setVersion(is, openvdb::VersionId(libMajor, libMinor), fileVersion);
-            openvdb::math::Transform xform;
-            try {
-                xform.read(is);
-            } catch (const std::exception& e) {
-                c.fail(std::string("unreadable transform: ") + e.what());
-            }
-            if (!is.good()) c.fail("truncated transform");
-            c.skip(uint64_t(is.tellg()), "transform");
-        }
+        walkTransform(c);
         // Tree::readTopology: buffer count, then RootNode::readTopology.
         c.read<int32_t>("tree buffer count");
         c.read<float>("background value");
@@ -472,6 +495,7 @@ public:
                 leavesPerLower[i].push_back(leaves);
             }
         }
+        if (stream) g.blockPos = int64_t(c.pos());
         if (int64_t(c.pos()) != g.blockPos)
             c.fail("topology of grid '" + g.info.name + "' ends at byte " + std::to_string(c.pos()) + ", but its buffers start at " +
                    std::to_string(g.blockPos));
@@ -489,6 +513,7 @@ public:
                 }
             }
         }
+        if (stream) g.endPos = int64_t(c.pos());
     }
 
     // Approximate bytes OpenVDB will allocate for the tree just walked.
@@ -637,8 +662,21 @@ FogGrid makeFogGrid(openvdb::FloatGrid::ConstPtr grid, const std::string& path, 
     for (int r = 0; r < 4; ++r)
         for (int col = 0; col < 4; ++col)
             if (!std::isfinite(m(r, col))) throwInput(path + ": grid '" + data->name + "' has a non-finite transform");
+    // Keep index <-> world well conditioned: voxel sizes in [1e-9, 1e9] world units, no
+    // near-degenerate shear, translation within 1e12 (beyond, double precision cannot place
+    // a voxel; real grids are nowhere near these bounds).
+    double axisProduct = 1.0;
+    for (int r = 0; r < 3; ++r) {
+        const double len = openvdb::Vec3d(m(r, 0), m(r, 1), m(r, 2)).length();
+        if (!(len >= 1e-9 && len <= 1e9))
+            throwInput(path + ": grid '" + data->name + "' has a voxel size of " + std::to_string(len) + " along index axis " +
+                       std::to_string(r) + ", expected 1e-9 to 1e9 world units");
+        axisProduct *= len;
+        if (!(std::abs(m(3, r)) <= 1e12)) throwInput(path + ": grid '" + data->name + "' has a translation beyond 1e12 world units");
+    }
     const double det = m.getMat3().det();
-    if (!(std::abs(det) > 1e-300)) throwInput(path + ": grid '" + data->name + "' has a singular transform (a zero voxel size)");
+    if (!(std::abs(det) > 1e-6 * axisProduct))
+        throwInput(path + ": grid '" + data->name + "' has a singular or nearly singular transform (index axes almost parallel)");
     data->indexToWorld = m;
     data->worldToIndex = m.inverse();
     data->activeVoxels = grid->activeVoxelCount();
@@ -720,7 +758,11 @@ FogGrid loadFogGrid(const std::string& path, const std::string& gridName)
         }
     }
     try {
-        walker.walkFloatTree(chosen);
+        // In a stream every grid was walked whole already.
+        if (walker.hasOffsets) {
+            WalkedGrid g = chosen;
+            walker.walkFloatTree(g, /*stream=*/false);
+        }
     } catch (const WalkError& e) {
         throwInput(path + ": grid '" + chosen.info.name + "' is corrupt: " + e.message + list);
     }
@@ -732,10 +774,21 @@ FogGrid loadFogGrid(const std::string& path, const std::string& gridName)
 
     openvdb::FloatGrid::Ptr grid;
     try {
-        openvdb::io::File file(path);
-        file.open(/*delayLoad=*/false);
-        openvdb::GridBase::Ptr base = file.readGrid(chosen.uniqueName);
-        file.close();
+        openvdb::GridBase::Ptr base;
+        if (walker.hasOffsets) {
+            openvdb::io::File file(path);
+            file.open(/*delayLoad=*/false);
+            base = file.readGrid(chosen.uniqueName);
+            file.close();
+        } else {
+            // Read the validated bytes in place: io::Stream reads every grid in order.
+            MemoryBuf buf(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+            std::istream is(&buf);
+            openvdb::io::Stream stream(is, /*delayLoad=*/false);
+            const openvdb::GridPtrVecPtr all = stream.getGrids();
+            const size_t index = size_t(&chosen - w.grids.data());
+            if (all && index < all->size()) base = (*all)[index];
+        }
         grid = openvdb::gridPtrCast<openvdb::FloatGrid>(base);
     } catch (const std::bad_alloc&) {
         throwLimit(path + ": out of memory while reading grid '" + chosen.info.name + "'");
