@@ -76,6 +76,9 @@ def run(cmd, timeout=60, limits=None, cwd=None, env=None, on_start=None):
     cmd = [str(c) for c in cmd]
 
     def preexec():
+        # As a user's shell would start it, even when CI runs us with SIGINT ignored.
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
         for res, val in (limits or {}).items():
             resource.setrlimit(res, (val, val))
     t0 = time.monotonic()
@@ -101,6 +104,14 @@ def run(cmd, timeout=60, limits=None, cwd=None, env=None, on_start=None):
         fe.seek(0)
         out, err = fo.read().decode("utf-8", "replace"), fe.read().decode("utf-8", "replace")
     return Result(cmd, cmd, p.returncode, out, err, time.monotonic() - t0, ru.ru_maxrss, timed_out)
+
+
+def alive(p):
+    """True while the child runs; unlike Popen.poll() it does not reap it (run() does)."""
+    try:
+        return os.waitid(os.P_PID, p.pid, os.WEXITED | os.WNOHANG | os.WNOWAIT) is None
+    except ChildProcessError:
+        return False
 
 
 def sha256(path):

@@ -198,7 +198,7 @@ def main():
             if f.tiny_tmpfs(free_bytes=40000):
                 before = f.hashes()
                 name = "cloudbake --variations 4 into a tmpfs that holds about one"
-                coarse = scratch.write("in/coarse.json", robust.small_template(voxel_size=40.0))
+                coarse = scratch.write("in/coarse.json", robust.small_template(voxel_size=70.0))
                 r = robust.run([args.cloudbake, coarse, "-o", os.path.join(f.path, "v.vdb"), "--variations", "4",
                                 "--quiet"], timeout=timeout)
                 problems = robust.check_error(r, (5,), "cloudbake")

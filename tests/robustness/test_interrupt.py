@@ -1,0 +1,178 @@
+#!/usr/bin/python3
+"""Issue 5 case 5: interruption leaves neither a partial output nor a temporary file.
+
+For a bake (a template at a small voxel size, a few seconds of work) and a render (a
+large --res), each with an existing previous output at the target:
+  - SIGINT and SIGTERM during the work (at 30 % of a measured uninterrupted run) and
+    during the write (as soon as a temporary file in the target's folder has bytes):
+    exit 130 / 143, the folder holds only the previous output, with its old bytes;
+  - SIGKILL during the write, at several delays after it starts: the target is either
+    the previous file (old hash) or the complete new one (the uninterrupted run's hash,
+    the output being deterministic), never anything else. A temporary file may remain
+    after SIGKILL (nothing can remove it); it is reported, and must not be the target.
+The work is scaled up until the uninterrupted run takes at least 1.5 s, so the signal
+always lands while the program runs; a run that finished before its signal fails.
+"""
+import os
+import shutil
+import signal
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import robust  # noqa: E402
+
+OLD = b"the previous complete output\n" * 100
+
+
+def temp_files(folder, target_name):
+    return [n for n in robust.listing(folder) if n != target_name]
+
+
+def main():
+    args = robust.parse_args()
+    table = robust.Table("interruption (issue 5 case 5)", args)
+    scratch = robust.Scratch(args, "robust-interrupt-")
+    try:
+        jobs = []
+        if args.cloudbake:
+            def bake_cmd(scale, target):
+                tpl = scratch.write("in/t_%g.json" % scale, robust.small_template(voxel_size=8.0 / scale))
+                return [args.cloudbake, tpl, "-o", target, "--quiet"]
+            jobs.append(("cloudbake", "cloud.vdb", bake_cmd))
+        if args.cloudrender:
+            grid = os.path.join(scratch.sub("in"), "grid.vdb")
+            if args.cloudbake:
+                r = robust.run([args.cloudbake, scratch.write("in/g.json", robust.small_template(voxel_size=10.0)),
+                                "-o", grid, "--quiet"], timeout=300)
+                if r.rc != 0:
+                    table.add("bake the render input", r, ["cloudbake failed"])
+            if not os.path.exists(grid):
+                robust.make_fog_vdb(grid, dim=64)
+
+            def render_cmd(scale, target):
+                w, h = int(1200 * scale), int(800 * scale)
+                return [args.cloudrender, grid, "-o", target, "--quiet", "--res", "%dx%d" % (w, h)]
+            jobs.append(("cloudrender", "image.png", render_cmd))
+
+        for program, target_name, make_cmd in jobs:
+            # Scale the work until an uninterrupted run takes >= 1.5 s.
+            scale, ref_hash, ref_seconds = 1.0, None, 0.0
+            ref_dir = scratch.sub("ref_" + program)
+            for _ in range(6):
+                target = os.path.join(ref_dir, target_name)
+                r = robust.run(make_cmd(scale, target), timeout=600)
+                if r.rc != 0:
+                    table.add("%s: uninterrupted reference run" % program, r, ["exit %s" % r.describe()])
+                    break
+                ref_seconds = r.seconds
+                if r.seconds >= 1.5:
+                    ref_hash = robust.sha256(target)
+                    break
+                scale *= 1.6 if r.seconds > 0.6 else 2.5
+            if ref_hash is None:
+                if ref_seconds:
+                    table.add("%s: reference run long enough" % program, None,
+                              ["could not make a run last 1.5 s (%.2f s)" % ref_seconds])
+                continue
+            print("%s: reference run %.2f s at scale %.2f" % (program, ref_seconds, scale), flush=True)
+
+            for sig, code in ((signal.SIGINT, 130), (signal.SIGTERM, 143)):
+                for moment in ("during the work", "during the write"):
+                    name = "%s: %s %s" % (program, sig.name, moment)
+                    if not table.wanted(name):
+                        continue
+                    folder = scratch.sub("f_%s_%s_%s" % (program, sig.name, moment.split()[-1]))
+                    target = os.path.join(folder, target_name)
+                    with open(target, "wb") as f:
+                        f.write(OLD)
+                    old = robust.sha256(target)
+                    state = {}
+
+                    def on_start(p, sig=sig, moment=moment, folder=folder):
+                        t0 = time.monotonic()
+                        deadline = t0 + 10 * ref_seconds + 30
+                        while robust.alive(p) and time.monotonic() < deadline:
+                            if moment == "during the work":
+                                if time.monotonic() - t0 >= 0.3 * ref_seconds:
+                                    break
+                            else:
+                                tmp = temp_files(folder, target_name)
+                                if tmp and any(os.path.exists(os.path.join(folder, n)) and
+                                               os.path.getsize(os.path.join(folder, n)) > 0 for n in tmp):
+                                    break
+                            time.sleep(0.0005)
+                        state["alive"] = robust.alive(p)
+                        state["at"] = time.monotonic() - t0
+                        if state["alive"]:
+                            p.send_signal(sig)
+                    r = robust.run(make_cmd(scale, target), timeout=10 * ref_seconds + 60, on_start=on_start)
+                    problems = []
+                    if not state.get("alive"):
+                        problems.append("the program had finished before the signal (exit %s)" % r.describe())
+                    elif r.rc != code:
+                        problems.append("exit %s, expected %d" % (r.describe(), code))
+                    if robust.sanitizer_report(r.err):
+                        problems.append("sanitizer report")
+                    left = temp_files(folder, target_name)
+                    if left:
+                        problems.append("left: %s" % left)
+                    if not os.path.exists(target):
+                        problems.append("the previous output was deleted")
+                    elif robust.sha256(target) != old:
+                        problems.append("the previous output was changed")
+                    table.add(name, r, problems, files_left=",".join(left) or "none",
+                              note="signal at %.3f s of %.2f s" % (state.get("at", 0), ref_seconds))
+
+            # SIGKILL during the write, at several delays after the first written byte.
+            for delay in (0.0, 0.002, 0.01, 0.05, 0.2):
+                name = "%s: SIGKILL %.3f s into the write" % (program, delay)
+                if not table.wanted(name):
+                    continue
+                folder = scratch.sub("kill_%s_%g" % (program, delay))
+                target = os.path.join(folder, target_name)
+                with open(target, "wb") as f:
+                    f.write(OLD)
+                old = robust.sha256(target)
+                state = {}
+
+                def on_start(p, delay=delay, folder=folder):
+                    deadline = time.monotonic() + 10 * ref_seconds + 30
+                    while robust.alive(p) and time.monotonic() < deadline:
+                        tmp = temp_files(folder, target_name)
+                        if any(os.path.exists(os.path.join(folder, n)) and os.path.getsize(os.path.join(folder, n)) > 0
+                               for n in tmp):
+                            break
+                        time.sleep(0.0005)
+                    time.sleep(delay)
+                    state["alive"] = robust.alive(p)
+                    if state["alive"]:
+                        p.send_signal(signal.SIGKILL)
+                r = robust.run(make_cmd(scale, target), timeout=10 * ref_seconds + 60, on_start=on_start)
+                problems = []
+                outcome = "absent"
+                if os.path.exists(target):
+                    h = robust.sha256(target)
+                    outcome = "previous file" if h == old else ("complete new file" if h == ref_hash else "OTHER")
+                if outcome == "OTHER":
+                    problems.append("the target is neither the previous nor the complete new file")
+                if outcome == "absent":
+                    problems.append("the previous output was deleted")
+                if state.get("alive") and r.rc != -signal.SIGKILL:
+                    problems.append("exit %s, expected SIGKILL" % r.describe())
+                left = temp_files(folder, target_name)
+                note = "target: %s; %s" % (outcome, ("stale temp file %s (expected after SIGKILL)" % left) if left
+                                           else "no temp file")
+                if not state.get("alive"):
+                    note += "; finished before the kill"
+                table.add(name, r, problems, files_left=",".join(left) or "none", note=note)
+                for n in left:
+                    os.unlink(os.path.join(folder, n))
+            shutil.rmtree(ref_dir, ignore_errors=True)
+    finally:
+        scratch.close()
+    table.finish()
+
+
+if __name__ == "__main__":
+    main()
