@@ -156,6 +156,11 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
 
     ob = bpy.data.objects.new(name, vol)
     context.collection.objects.link(ob)
+    if seq:
+        # Setting is_sequence unloaded the grids; one depsgraph update gives the
+        # data-block its current frame, and then the grid list loads again.
+        context.view_layer.update()
+        vol.grids.load()
     rotation = convert.YUP_TO_ZUP if is_cloudbake else Matrix.Identity(3)
     if is_cloudbake:
         ob.rotation_euler = convert.YUP_TO_ZUP_EULER

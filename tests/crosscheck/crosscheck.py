@@ -270,6 +270,7 @@ def main():
             if not args.no_pov:
                 pov = stem + ".pov"
                 times["pov-export"] += run([args.cloudrender, vdb_path, "--export-pov", pov,
+                                            "--transparent",
                                             "--quiet"] + common + flags,
                                            what="cloudrender --export-pov")[0]
                 out = stem + "_povray.png"

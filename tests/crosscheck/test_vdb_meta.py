@@ -8,6 +8,7 @@ common type; plus an optional baked file given on the command line.
 """
 import os
 import random
+import subprocess
 import sys
 import tempfile
 
@@ -71,7 +72,25 @@ def main():
         p = os.path.join(tmp, "sample_half.vdb" if half else "sample.vdb")
         write_sample(p, half)
         paths.append(p)
-    paths += sys.argv[1:]
+    # --cloudbake EXE TEMPLATE: also a freshly baked cloud (written through io::Stream,
+    # without grid offsets); --work DIR: where to bake it.
+    args = sys.argv[1:]
+    work = tmp
+    if "--work" in args:
+        i = args.index("--work")
+        work = args[i + 1]
+        del args[i:i + 2]
+        os.makedirs(work, exist_ok=True)
+    if "--cloudbake" in args:
+        i = args.index("--cloudbake")
+        exe, template = args[i + 1], args[i + 2]
+        del args[i:i + 3]
+        baked = os.path.join(work, "baked.vdb")
+        rc = subprocess.call([exe, template, "-o", baked, "--voxel-size", "40", "--quiet"])
+        check(rc == 0, "cloudbake %s exits 0 (got %d)" % (os.path.basename(template), rc))
+        if rc == 0:
+            paths.append(baked)
+    paths += args
     for p in paths:
         pure = vdb_meta.read_header_pure(p)
         ref = vdb_meta.read_header_pyopenvdb(p)

@@ -1,0 +1,45 @@
+# Cross-renderer checks (issue 4): cloudrender, Blender (Cycles) and POV-Ray must put the
+# same cloud on the same pixels; the Blender add-on imports it upright with the right box.
+# Blender and POV-Ray come from scripts/install-deps.sh; a missing one fails the tests
+# with a message saying so (they are part of the product's checks, not optional).
+find_program(CLOUDBAKE_BLENDER blender)
+find_program(CLOUDBAKE_POVRAY povray)
+if(NOT CLOUDBAKE_BLENDER)
+  set(CLOUDBAKE_BLENDER blender)
+  message(WARNING "blender not found: the crosscheck tests will fail (scripts/install-deps.sh)")
+endif()
+if(NOT CLOUDBAKE_POVRAY)
+  set(CLOUDBAKE_POVRAY povray)
+  message(WARNING "povray not found: crosscheck_renderers will fail (scripts/install-deps.sh)")
+endif()
+
+set(_cc ${CMAKE_CURRENT_SOURCE_DIR})
+set(_examples ${PROJECT_SOURCE_DIR}/examples)
+
+# The pure-Python VDB header reader against pyopenvdb (sample files and a baked cloud).
+add_test(NAME crosscheck_vdb_meta
+  COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_vdb_meta.py
+          --cloudbake $<TARGET_FILE:cloudbake> ${_examples}/cumulus_humilis.json
+          --work ${CMAKE_CURRENT_BINARY_DIR}/vdb_meta)
+
+# The add-on inside Blender: operators, sequences, foreign grids, the pure reader,
+# the scene operator, and blender_render.py's refusals.
+add_test(NAME crosscheck_blender_addon
+  COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_addon.py
+          --blender ${CLOUDBAKE_BLENDER} --cloudbake $<TARGET_FILE:cloudbake>
+          --template ${_examples}/cumulus_humilis.json
+          --work ${CMAKE_CURRENT_BINARY_DIR}/addon)
+
+# Two baked examples at coarse voxels (a few thousand active voxels each), three views,
+# three renderers, pairwise alpha-mask IoU and bounding boxes.
+add_test(NAME crosscheck_renderers
+  COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/crosscheck.py
+          --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender>
+          --blender ${CLOUDBAKE_BLENDER} --povray ${CLOUDBAKE_POVRAY}
+          --python-dir ${PROJECT_SOURCE_DIR}/python
+          --work ${CMAKE_CURRENT_BINARY_DIR}/renderers
+          --case humilis=${_examples}/cumulus_humilis.json@40
+          --case congestus=${_examples}/cumulus_congestus.json@50
+          --threads 2)
+set_tests_properties(crosscheck_renderers PROPERTIES TIMEOUT 300 PROCESSORS 2)
+set_tests_properties(crosscheck_vdb_meta crosscheck_blender_addon PROPERTIES TIMEOUT 180)
