@@ -1,11 +1,19 @@
 # cloudbake::render — the fog-volume renderer (ontogenetic shading, Taxén 1999 §3.2.2)
 # and the POV-Ray export; `cloudrender` is its command-line parser.
 # OpenVDB headers are confined to grid_io.cpp, marcher.cpp and pov_export.cpp (slow to compile).
+find_package(PNG REQUIRED)
 # Debian's OpenImageIO::OpenImageIO target lists /usr/include/opencv4 (absent unless
 # libopencv-dev is installed) in its include path, which CMake refuses; link the library
 # files directly instead.
 find_library(CLOUDBAKE_OIIO_LIBRARY NAMES OpenImageIO REQUIRED)
 find_library(CLOUDBAKE_OIIO_UTIL_LIBRARY NAMES OpenImageIO_Util REQUIRED)
+
+# The EXR writer (OpenImageIO) is a module loaded on demand: OIIO's dependency tree costs
+# more start-up time than a whole render (see src/exr_plugin.cpp).
+add_library(cloudbake_render_exr MODULE src/exr_plugin.cpp)
+set_target_properties(cloudbake_render_exr PROPERTIES PREFIX "lib" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+target_link_libraries(cloudbake_render_exr PRIVATE ${CLOUDBAKE_OIIO_LIBRARY} ${CLOUDBAKE_OIIO_UTIL_LIBRARY} cloudbake_warnings)
+install(TARGETS cloudbake_render_exr LIBRARY DESTINATION lib)
 
 add_library(cloudbake_render STATIC
   src/grid_io.cpp
@@ -17,10 +25,13 @@ add_library(cloudbake_render STATIC
   src/pov_export.cpp
 )
 add_library(cloudbake::render ALIAS cloudbake_render)
+add_dependencies(cloudbake_render cloudbake_render_exr)
+target_compile_definitions(cloudbake_render PRIVATE
+  CLOUDBAKE_RENDER_EXR_MODULE="$<TARGET_FILE:cloudbake_render_exr>")
 target_include_directories(cloudbake_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cloudbake_render
   PUBLIC cloudbake::common OpenVDB::openvdb TBB::tbb
-  PRIVATE ${CLOUDBAKE_OIIO_LIBRARY} ${CLOUDBAKE_OIIO_UTIL_LIBRARY} cloudbake_warnings)
+  PRIVATE PNG::PNG ${CMAKE_DL_LIBS} cloudbake_warnings)
 
 add_executable(cloudrender main.cpp)
 target_link_libraries(cloudrender PRIVATE cloudbake::render CLI11::CLI11 cloudbake_warnings)

@@ -20,7 +20,6 @@
 #include <openvdb/io/File.h>
 #include <openvdb/io/Stream.h>
 #include <openvdb/io/Compression.h>
-#include <openvdb/tools/Morphology.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -66,21 +65,7 @@ Vec3 FogGrid::worldToIndex(const Vec3& p) const
     return {i.x(), i.y(), i.z()};
 }
 
-// The world box of the active voxels' support: trilinear interpolation is non-zero up to
-// one voxel past the outermost active voxel centres, so the box spans index min-1 .. max+1
-// (transformed corner by corner, which covers rotated grids).
-BBox3 FogGrid::worldBBox() const
-{
-    BBox3 w;
-    if (empty()) return w;
-    const BBox3 ib = indexBBox();
-    for (int c = 0; c < 8; ++c) {
-        const Vec3 corner{(c & 1) ? ib.max.x + 1 : ib.min.x - 1, (c & 2) ? ib.max.y + 1 : ib.min.y - 1,
-                          (c & 4) ? ib.max.z + 1 : ib.min.z - 1};
-        w.expand(indexToWorld(corner));
-    }
-    return w;
-}
+BBox3 FogGrid::worldBBox() const { return mData->worldBBox; }
 
 Vec3 FogGrid::voxelSize() const
 {
@@ -696,11 +681,15 @@ FogGrid makeFogGrid(openvdb::FloatGrid::ConstPtr grid, const std::string& path, 
             if (std::isfinite(v) && v > maxV) maxV = v;
         }
         data->maxValue = maxV;
-        auto topo = openvdb::BoolTree::Ptr(new openvdb::BoolTree(grid->tree(), false, openvdb::TopologyCopy()));
-        openvdb::tools::dilateActiveValues(*topo, 1, openvdb::tools::NN_FACE, openvdb::tools::IGNORE_TILES);
-        data->dilatedTopology = topo;
-    } else {
-        data->dilatedTopology = openvdb::BoolTree::Ptr(new openvdb::BoolTree(false));
+        grid->tree().root().evalActiveBoundingBox(data->nodeBox, /*visitVoxels=*/false);
+        data->nodeBox.max().offset(1);
+        const openvdb::CoordBBox& ib = data->indexBBox;
+        for (int c = 0; c < 8; ++c) {
+            const openvdb::Vec3d corner((c & 1) ? ib.max().x() + 1.0 : ib.min().x() - 1.0, (c & 2) ? ib.max().y() + 1.0 : ib.min().y() - 1.0,
+                                        (c & 4) ? ib.max().z() + 1.0 : ib.min().z() - 1.0);
+            const openvdb::Vec3d w = m.transform(corner);
+            data->worldBBox.expand(Vec3{w.x(), w.y(), w.z()});
+        }
     }
     data->grid = grid;
     return FogGrid(std::move(data));

@@ -3,11 +3,15 @@
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
 
-#include <OpenImageIO/imageio.h>
+#include <png.h>
 
 #include <algorithm>
 #include <cctype>
+#include <climits>
 #include <cmath>
+#include <csetjmp>
+#include <dlfcn.h>
+#include <unistd.h>
 
 namespace cloudbake::render {
 
@@ -46,32 +50,97 @@ std::vector<unsigned char> toPng8(const Image& img, bool alpha)
     return out;
 }
 
+namespace {
+
+struct PngSink {
+    std::string bytes;
+    std::string error;
+};
+
+extern "C" void pngWrite(png_structp png, png_bytep data, png_size_t n)
+{
+    static_cast<PngSink*>(png_get_io_ptr(png))->bytes.append(reinterpret_cast<const char*>(data), n);
+}
+extern "C" void pngFlush(png_structp) {}
+extern "C" void pngError(png_structp png, png_const_charp msg)
+{
+    static_cast<PngSink*>(png_get_error_ptr(png))->error = msg;
+    png_longjmp(png, 1);
+}
+extern "C" void pngWarning(png_structp, png_const_charp) {}
+
+// Encode in memory (libpng reports errors by longjmp, which must not cross C++ frames that
+// own resources), then write the bytes through AtomicOutput.
+std::string encodePng(const std::vector<unsigned char>& pixels, int width, int height, bool alpha)
+{
+    PngSink sink;
+    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &sink, pngError, pngWarning);
+    if (!png) throwOutput("libpng: cannot create a writer");
+    png_infop info = png_create_info_struct(png);
+    std::vector<png_bytep> rows{size_t(height)};
+    const size_t stride = size_t(width) * (alpha ? 4 : 3);
+    for (int y = 0; y < height; ++y) rows[size_t(y)] = const_cast<png_bytep>(pixels.data() + size_t(y) * stride);
+    if (!info || setjmp(png_jmpbuf(png))) {
+        png_destroy_write_struct(&png, info ? &info : nullptr);
+        throwOutput("libpng: " + (sink.error.empty() ? std::string("cannot encode the image") : sink.error));
+    }
+    png_set_write_fn(png, &sink, pngWrite, pngFlush);
+    png_set_IHDR(png, info, png_uint_32(width), png_uint_32(height), 8, alpha ? PNG_COLOR_TYPE_RGBA : PNG_COLOR_TYPE_RGB,
+                 PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    png_set_sRGB_gAMA_and_cHRM(png, info, PNG_sRGB_INTENT_PERCEPTUAL);
+    png_set_rows(png, info, rows.data());
+    png_write_png(png, info, PNG_TRANSFORM_IDENTITY, nullptr);
+    png_destroy_write_struct(&png, &info);
+    return sink.bytes;
+}
+
+using WriteExrFn = int (*)(const char*, int, int, const float*, char*, size_t);
+
+// Find the OIIO EXR module next to the executable (build tree), in ../lib (install), or
+// on the loader's path.
+WriteExrFn loadExrWriter()
+{
+    static WriteExrFn fn = [] () -> WriteExrFn {
+        std::vector<std::string> candidates;
+        char exe[PATH_MAX];
+        const ssize_t n = ::readlink("/proc/self/exe", exe, sizeof exe - 1);
+        if (n > 0) {
+            exe[n] = '\0';
+            std::string dir(exe);
+            dir = dir.substr(0, dir.find_last_of('/'));
+            candidates.push_back(dir + "/libcloudbake_render_exr.so");
+            candidates.push_back(dir + "/../lib/libcloudbake_render_exr.so");
+            candidates.push_back(dir + "/../render/libcloudbake_render_exr.so");
+        }
+#ifdef CLOUDBAKE_RENDER_EXR_MODULE
+        candidates.push_back(CLOUDBAKE_RENDER_EXR_MODULE);
+#endif
+        candidates.push_back("libcloudbake_render_exr.so");
+        for (const auto& c : candidates) {
+            if (void* h = ::dlopen(c.c_str(), RTLD_NOW | RTLD_LOCAL))
+                if (void* sym = ::dlsym(h, "cloudbake_write_exr")) return reinterpret_cast<WriteExrFn>(sym);
+        }
+        return nullptr;
+    }();
+    return fn;
+}
+
+} // namespace
+
 void writeImage(const Image& img, const std::string& path, bool alpha, const std::vector<std::string>& inputs)
 {
     const ImageFormat format = imageFormatFor(path);
-    AtomicOutput out(path, inputs);
-    auto writer = OIIO::ImageOutput::create(out.tempPath());
-    if (!writer) throwOutput(path + ": OpenImageIO cannot write this format: " + OIIO::geterror());
-    bool ok = false;
     if (format == ImageFormat::Png) {
-        const int nc = alpha ? 4 : 3;
-        OIIO::ImageSpec spec(img.width, img.height, nc, OIIO::TypeDesc::UINT8);
-        spec.attribute("oiio:ColorSpace", "sRGB");
-        // The data is already straight alpha: OIIO must not un-premultiply it again.
-        spec.attribute("oiio:UnassociatedAlpha", 1);
-        const std::vector<unsigned char> data = toPng8(img, alpha);
-        ok = writer->open(out.tempPath(), spec) && writer->write_image(OIIO::TypeDesc::UINT8, data.data()) && writer->close();
-    } else {
-        OIIO::ImageSpec spec(img.width, img.height, 4, OIIO::TypeDesc::HALF);
-        spec.attribute("oiio:ColorSpace", "Linear");
-        spec.attribute("compression", "zip");
-        ok = writer->open(out.tempPath(), spec) && writer->write_image(OIIO::TypeDesc::FLOAT, img.rgba.data()) && writer->close();
+        const std::string bytes = encodePng(toPng8(img, alpha), img.width, img.height, alpha);
+        writeFileAtomic(path, bytes, inputs);
+        return;
     }
-    if (!ok) {
-        const std::string err = writer->geterror();
-        throwOutput(path + ": cannot write the image: " + (err.empty() ? std::string("unknown OpenImageIO error") : err));
-    }
-    writer.reset();
+    const WriteExrFn writeExr = loadExrWriter();
+    if (!writeExr) throwOutput(path + ": cannot load the EXR writer module libcloudbake_render_exr.so (OpenImageIO): " + ::dlerror());
+    AtomicOutput out(path, inputs);
+    char err[1024] = {0};
+    if (writeExr(out.tempPath().c_str(), img.width, img.height, img.rgba.data(), err, sizeof err) != 0)
+        throwOutput(path + ": cannot write the image: " + (err[0] ? err : "unknown OpenImageIO error"));
     out.commit(/*minSize=*/32);
 }
 

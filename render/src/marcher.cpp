@@ -16,27 +16,32 @@
 namespace cloudbake::render {
 
 using RayD = openvdb::math::Ray<double>;
-using TopoAccessor = openvdb::tree::ValueAccessor<const openvdb::BoolTree, /*IsSafe=*/false>;
 using DensityAccessor = openvdb::tree::ValueAccessor<const openvdb::FloatTree, /*IsSafe=*/false>;
-using Hdda = openvdb::math::VolumeHDDA<const openvdb::BoolTree, RayD, openvdb::BoolTree::RootNodeType::ChildNodeType::LEVEL>;
+using Hdda = openvdb::math::VolumeHDDA<openvdb::FloatTree, RayD, openvdb::FloatTree::RootNodeType::ChildNodeType::LEVEL>;
+
+// Trilinear interpolation reaches one voxel past the outermost active voxels, which may lie
+// in a leaf that does not exist; every span the DDA returns is widened by this much (index
+// units, > √3) so those ramps are sampled too. Samples stay on the fixed lattice and are
+// never taken twice where widened spans overlap.
+constexpr double kSpanPadding = 1.75;
 
 struct Marcher::Impl {
     const FogGridData& d;
     DensityAccessor density;
-    TopoAccessor topo;
+    DensityAccessor topo;  // a second accessor for the DDA, so sampling keeps its own cache
     Hdda hdda;
-    openvdb::CoordBBox nodeBox;  // dilated topology's node box, max + 1 (VolumeRayIntersector's convention)
+    openvdb::CoordBBox nodeBox;  // widened by kSpanPadding voxels
     double kappa, step;
     double yMin = 0, yInv = 0;
     bool empty;
 
     Impl(const FogGrid& g, double kappa_, double step_)
-        : d(g.data()), density(d.grid->tree()), topo(*d.dilatedTopology), kappa(kappa_), step(step_), empty(g.empty())
+        : d(g.data()), density(d.grid->tree()), topo(d.grid->tree()), kappa(kappa_), step(step_), empty(g.empty())
     {
         if (!empty) {
-            d.dilatedTopology->root().evalActiveBoundingBox(nodeBox, /*visitVoxels=*/false);
-            nodeBox.max().offset(1);
-            const BBox3 wb = g.worldBBox();
+            nodeBox = d.nodeBox;
+            nodeBox.expand(2);
+            const BBox3 wb = d.worldBBox;
             yMin = wb.min.y;
             yInv = wb.max.y > wb.min.y ? 1.0 / (wb.max.y - wb.min.y) : 0.0;
         }
@@ -88,12 +93,14 @@ struct Marcher::Impl {
         const double ds = step * worldPerIndex;  // world length per sample
         const double dyPerT = dW.y() * worldPerIndex;
         double T = 1.0, altSum = 0.0;
+        double kNext = -std::numeric_limits<double>::infinity();  // first lattice index not yet sampled
         while (true) {
             const RayD::TimeSpan span = hdda.march(ray, topo);
             if (!span.valid()) break;
-            // Samples t_k = (k + ½)·step inside [t0, t1).
-            double k = std::ceil(span.t0 / step - 0.5);
-            for (double t = (k + 0.5) * step; t < span.t1; k += 1.0, t = (k + 0.5) * step) {
+            // Samples t_k = (k + ½)·step inside the widened span [t0 − pad, t1 + pad).
+            const double t0 = std::max(0.0, span.t0 - kSpanPadding), t1 = span.t1 + kSpanPadding;
+            double k = std::max(kNext, std::ceil(t0 / step - 0.5));
+            for (double t = (k + 0.5) * step; t < t1; k += 1.0, t = (k + 0.5) * step) {
                 ++res.samples;
                 const float rho = sample(ray(t));
                 if (!(rho > 0.f)) continue;  // empty, negative or NaN
@@ -104,6 +111,7 @@ struct Marcher::Impl {
                 T = Tnext;
                 if (T < kMinTransmittance) goto done;  // the rest changes o by < T (marcher.h)
             }
+            kNext = k;
             if (span.t1 >= tMax) break;
             ray.setTimes(span.t1 + openvdb::math::Delta<double>::value(), tMax);
         }

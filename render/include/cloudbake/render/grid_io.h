@@ -45,7 +45,10 @@ public:
     const std::string& path() const;
     bool empty() const;                 // no active voxels: renders as background
     uint64_t activeVoxelCount() const;
-    BBox3 worldBBox() const;            // world-space box of the active voxels' corners (index bbox ± 0.5... see .cpp)
+    // World-space box of the density's support: trilinear interpolation is non-zero up to
+    // one voxel past the outermost active voxels, so index min−1 .. max+1, transformed
+    // corner by corner (covers rotated grids). Empty for an empty grid.
+    BBox3 worldBBox() const;
     BBox3 indexBBox() const;            // active voxels, inclusive, in index space
     Vec3 voxelSize() const;             // world length of one index step along each index axis
     float maxValue() const;             // largest finite active value (0 for an empty grid)

@@ -13,11 +13,11 @@ struct FogGridData {
     std::string name;
     std::vector<GridInfo> fileGrids;
     openvdb::FloatGrid::ConstPtr grid;
-    // Topology of the active voxels dilated by one voxel (face neighbours), so the
-    // hierarchical DDA also visits the half-voxel ramp that trilinear interpolation
-    // puts around every active voxel. Shared read-only by all render threads.
-    openvdb::BoolTree::ConstPtr dilatedTopology;
+    // Node-level box of the tree (leaf and tile boxes, max + 1), where rays are clipped
+    // before the hierarchical DDA.
+    openvdb::CoordBBox nodeBox;
     openvdb::CoordBBox indexBBox;  // active voxels, inclusive
+    BBox3 worldBBox;               // see FogGrid::worldBBox()
     uint64_t activeVoxels = 0;
     float maxValue = 0.f;
     openvdb::Mat4d indexToWorld;  // affine: world = index * M (OpenVDB row-vector convention)
