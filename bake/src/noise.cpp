@@ -9,16 +9,30 @@
 namespace cloudbake::bake {
 namespace {
 
+// floor() without a libm call (x86-64's baseline SSE2 has no rounding instruction).
+inline int fastFloor(float x)
+{
+    const int i = int(x);
+    return i - (x < float(i));
+}
+
 inline float fade(float t) { return t * t * t * (t * (t * 6.0f - 15.0f) + 10.0f); }
 inline float lerp(float t, float a, float b) { return a + t * (b - a); }
 
-// Perlin 2002: the 12 cube-edge gradients (4 repeated), selected by the low 4 bits.
+// Perlin 2002: the 12 cube-edge gradients (4 repeated), selected by the low 4 bits of the
+// hash. As a table, grad = g·(x, y, z) with components in {-1, 0, 1}: the products are exact,
+// so this equals the reference's branchy u ± v bit for bit, with fewer instructions.
+struct Gradient {
+    float x, y, z;
+};
+constexpr Gradient kGrad[16] = {{1, 1, 0},  {-1, 1, 0},  {1, -1, 0}, {-1, -1, 0}, {1, 0, 1},  {-1, 0, 1},
+                                {1, 0, -1}, {-1, 0, -1}, {0, 1, 1},  {0, -1, 1},  {0, 1, -1}, {0, -1, -1},
+                                {1, 1, 0},  {0, -1, 1},  {-1, 1, 0}, {0, -1, -1}};
+
 inline float grad(int hash, float x, float y, float z)
 {
-    const int h = hash & 15;
-    const float u = h < 8 ? x : y;
-    const float v = h < 4 ? y : (h == 12 || h == 14 ? x : z);
-    return ((h & 1) == 0 ? u : -u) + ((h & 2) == 0 ? v : -v);
+    const Gradient& g = kGrad[hash & 15];
+    return g.x * x + g.y * y + g.z * z;
 }
 
 // Reduce x modulo the noise period in double. Exact: x/256 and 256·floor(x/256) are exact
@@ -47,15 +61,17 @@ Noise::Noise(uint64_t seed) : mSeed(seed)
     for (int i = 0; i < 512; ++i) mPerm[size_t(i)] = p[size_t(i & 255)];
 }
 
-float Noise::operator()(float x, float y, float z) const
+namespace {
+// The noise itself, inlined into the Turbulence loops (a call per octave costs ~10%).
+__attribute__((always_inline)) inline float improvedNoise(const uint8_t* p, float x, float y, float z)
 {
-    const float fx = std::floor(x), fy = std::floor(y), fz = std::floor(z);
-    const int X = int(fx) & 255, Y = int(fy) & 255, Z = int(fz) & 255;
-    x -= fx;
-    y -= fy;
-    z -= fz;
+    // Callers pass coordinates reduced to [0, 256); far larger ones would overflow int.
+    const int ix = fastFloor(x), iy = fastFloor(y), iz = fastFloor(z);
+    const int X = ix & 255, Y = iy & 255, Z = iz & 255;
+    x -= float(ix);
+    y -= float(iy);
+    z -= float(iz);
     const float u = fade(x), v = fade(y), w = fade(z);
-    const uint8_t* p = mPerm.data();
     const int A = p[X] + Y, AA = p[A] + Z, AB = p[A + 1] + Z;
     const int B = p[X + 1] + Y, BA = p[B] + Z, BB = p[B + 1] + Z;
     const float n = lerp(w,
@@ -66,6 +82,10 @@ float Noise::operator()(float x, float y, float z) const
     // The raw function peaks slightly above 1 (≈1.04); clamp so |Noise| ≤ 1 holds exactly.
     return std::clamp(n, -1.0f, 1.0f);
 }
+
+} // namespace
+
+float Noise::operator()(float x, float y, float z) const { return improvedNoise(mPerm.data(), x, y, z); }
 
 int octavesForPixelSize(double pixelSize)
 {
@@ -82,9 +102,18 @@ int octavesForPixelSize(double pixelSize)
 
 double turbulenceBound(int octaves)
 {
-    double sum = 0.0, s = 1.0;
-    for (int k = 0; k < octaves; ++k, s *= 0.5) sum += s;
-    return sum;
+    // Σ_{k<K} 2^-k = 2 − 2^(1−K), from a table (no libm call in the inner loop).
+    static const auto table = [] {
+        std::array<double, kMaxOctaves + 1> t{};
+        double sum = 0.0, s = 1.0;
+        for (int k = 0; k <= kMaxOctaves; ++k) {
+            t[size_t(k)] = sum;
+            sum += s;
+            s *= 0.5;
+        }
+        return t;
+    }();
+    return table[size_t(std::clamp(octaves, 0, kMaxOctaves))];
 }
 
 namespace {
@@ -98,10 +127,10 @@ struct OctaveCoords {
     {
         for (double& c : r) {
             c *= 2.0;
-            if (c >= double(Noise::kPeriod)) c -= double(Noise::kPeriod);
+            c -= c >= double(Noise::kPeriod) ? double(Noise::kPeriod) : 0.0;
         }
     }
-    float noise(const Noise& n) const { return n(float(r[0]), float(r[1]), float(r[2])); }
+    float noise(const uint8_t* perm) const { return improvedNoise(perm, float(r[0]), float(r[1]), float(r[2])); }
 };
 
 } // namespace
@@ -113,7 +142,7 @@ float turbulence(const Noise& noise, const Vec3& q, int octaves)
     float t = 0.0f, s = 1.0f;
     for (int k = 0; k < octaves; ++k) {
         if (k > 0) c.next();
-        t += std::fabs(c.noise(noise)) * s;
+        t += std::fabs(c.noise(noise.perm())) * s;
         s *= 0.5f;
     }
     return t;
@@ -122,15 +151,16 @@ float turbulence(const Noise& noise, const Vec3& q, int octaves)
 float thresholdedTurbulence(const Noise& noise, const Vec3& q, int octaves, float t)
 {
     OctaveCoords c(q);
+    const uint8_t* perm = noise.perm();
     float sum = 0.0f, s = 1.0f;
-    // Remaining amplitude Σ_{j≥k} 2^-j = 2·s − 2^-(octaves-1) for the current s; kept
-    // conservative (slightly larger) so the early exit never drops a value above t.
-    const float last = std::ldexp(1.0f, -(octaves - 1));
+    // Amplitude still to come, this octave included: Σ_{j=k}^{K-1} 2^-j (exact for K ≤ 24,
+    // and enlarged by 1e-4 below so rounding never drops a value above t).
+    float remaining = float(turbulenceBound(octaves));
     for (int k = 0; k < octaves; ++k) {
         if (k > 0) c.next();
-        const float remaining = 2.0f * s - last;  // includes this octave
         if (sum + remaining * 1.0001f <= t) return 0.0f;  // cannot exceed t any more
-        sum += std::fabs(c.noise(noise)) * s;
+        sum += std::fabs(c.noise(perm)) * s;
+        remaining -= s;
         s *= 0.5f;
     }
     return sum > t ? sum : 0.0f;

@@ -12,3 +12,7 @@ endforeach()
 add_test(NAME bake_examples_match_schemas
          COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/schema_test.py
                  ${PROJECT_SOURCE_DIR}/schema ${PROJECT_SOURCE_DIR}/examples)
+
+# Benchmark peer for tests/bench/bake (built with the tests, not run by ctest).
+add_executable(bench_bake_dense ${PROJECT_SOURCE_DIR}/tests/bench/bake_dense.cpp)
+target_link_libraries(bench_bake_dense PRIVATE cloudbake::bake cloudbake_warnings)

@@ -33,6 +33,7 @@ public:
     float operator()(float x, float y, float z) const;
 
     uint64_t seed() const { return mSeed; }
+    const uint8_t* perm() const { return mPerm.data(); }
 
 private:
     uint64_t mSeed;
