@@ -54,9 +54,9 @@ def run(cmd, cwd=None, what=None):
                        universal_newlines=True)
     dt = time.time() - t0
     if p.returncode != 0:
-        sys.stdout.write(p.stdout[-4000:])
-        raise RuntimeError("%s failed (exit %d): %s" % (what or cmd[0], p.returncode,
-                                                         " ".join(cmd)))
+        tail = [line for line in p.stdout.splitlines() if not line.startswith("Fra:")][-12:]
+        raise RuntimeError("%s failed (exit %d): %s\n    %s" % (
+            what or cmd[0], p.returncode, " ".join(cmd), "\n    ".join(tail)))
     return dt, p.stdout
 
 
@@ -203,6 +203,68 @@ def fmtv(v):
     return "(%s)" % ", ".join("%.1f" % x for x in v)
 
 
+def run_case(args, case, rows, times):
+    """Bake (or take) one cloud, render every view three ways, compare; records failures."""
+    res = "%dx%d" % RES
+    python_dir = os.path.abspath(args.python_dir)
+    name, _, src = case.partition("=")
+    src, _, voxel = src.partition("@")
+    if src.endswith(".vdb"):
+        vdb_path = os.path.abspath(src)
+    else:
+        vdb_path = os.path.join(args.work, name + ".vdb")
+        cmd = [args.cloudbake, src, "-o", vdb_path, "--quiet"]
+        if voxel:
+            cmd += ["--voxel-size", voxel]
+        times["cloudbake"] += run(cmd, what="cloudbake")[0]
+    info = grid_info(vdb_path)
+    print("%s: %s, %d active voxels, voxel %g m, world box %s .. %s"
+          % (name, os.path.basename(vdb_path), info["active"], info["voxel"],
+             fmtv(info["world_min"]), fmtv(info["world_max"])), flush=True)
+    vs = views(info)
+    common = ["--res", res, "--kappa", "%g" % args.kappa]
+    images = {v: {} for v in vs}
+    jobs = []
+    for view, flags in vs.items():
+        stem = os.path.join(args.work, "%s_%s" % (name, view))
+        # cloudrender
+        out = stem + "_cloudrender.png"
+        times["cloudrender"] += run([args.cloudrender, vdb_path, "-o", out, "--transparent",
+                                     "--threads", str(args.threads), "--quiet"]
+                                    + common + flags, what="cloudrender")[0]
+        images[view]["cloudrender"] = out
+        # Blender: queued, one process per cloud below
+        out = stem + "_blender.png"
+        jobs.append([vdb_path, out, "--transparent", "--samples", str(args.samples),
+                     "--threads", str(args.threads), "--tile", "32"] + common + flags)
+        images[view]["blender"] = out
+        # POV-Ray through cloudrender's exporter
+        if not args.no_pov:
+            pov = stem + ".pov"
+            times["pov-export"] += run([args.cloudrender, vdb_path, "--export-pov", pov,
+                                        "--transparent",
+                                        "--quiet"] + common + flags,
+                                       what="cloudrender --export-pov")[0]
+            out = stem + "_povray.png"
+            times["povray"] += run([args.povray, "+I" + os.path.basename(pov),
+                                    "+O" + os.path.basename(out),
+                                    "+W%d" % RES[0], "+H%d" % RES[1], "+UA", "-D",
+                                    "+WT%d" % args.threads, "-V"],
+                                   cwd=args.work, what="povray")[0]
+            images[view]["povray"] = out
+    spec = {"python_dir": python_dir, "jobs": jobs, "import": vdb_path,
+            "report": os.path.join(args.work, name + "_blender.json")}
+    spec_path = os.path.join(args.work, name + "_jobs.json")
+    json.dump(spec, open(spec_path, "w"))
+    times["blender"] += run([args.blender, "-b", "--factory-startup", "--python-exit-code",
+                             "1", "-P", os.path.join(HERE, "blender_views.py"), "--",
+                             spec_path], what="blender")[0]
+    rep = json.load(open(spec["report"]))
+    check_import(name, info, rep, args.kappa)
+    for view in vs:
+        rows += compare(name, view, images[view])
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--cloudbake", required=True)
@@ -229,69 +291,14 @@ def main():
     if os.path.isdir(args.work):
         shutil.rmtree(args.work)
     os.makedirs(args.work)
-    res = "%dx%d" % RES
-    python_dir = os.path.abspath(args.python_dir)
     rows, times = [], {"cloudbake": 0.0, "cloudrender": 0.0, "blender": 0.0,
                        "pov-export": 0.0, "povray": 0.0}
     t_start = time.time()
     for case in args.case:
-        name, _, src = case.partition("=")
-        src, _, voxel = src.partition("@")
-        if src.endswith(".vdb"):
-            vdb_path = os.path.abspath(src)
-        else:
-            vdb_path = os.path.join(args.work, name + ".vdb")
-            cmd = [args.cloudbake, src, "-o", vdb_path, "--quiet"]
-            if voxel:
-                cmd += ["--voxel-size", voxel]
-            times["cloudbake"] += run(cmd, what="cloudbake")[0]
-        info = grid_info(vdb_path)
-        print("%s: %s, %d active voxels, voxel %g m, world box %s .. %s"
-              % (name, os.path.basename(vdb_path), info["active"], info["voxel"],
-                 fmtv(info["world_min"]), fmtv(info["world_max"])), flush=True)
-        vs = views(info)
-        common = ["--res", res, "--kappa", "%g" % args.kappa]
-        images = {v: {} for v in vs}
-        jobs = []
-        for view, flags in vs.items():
-            stem = os.path.join(args.work, "%s_%s" % (name, view))
-            # cloudrender
-            out = stem + "_cloudrender.png"
-            times["cloudrender"] += run([args.cloudrender, vdb_path, "-o", out, "--transparent",
-                                         "--threads", str(args.threads), "--quiet"]
-                                        + common + flags, what="cloudrender")[0]
-            images[view]["cloudrender"] = out
-            # Blender: queued, one process per cloud below
-            out = stem + "_blender.png"
-            jobs.append([vdb_path, out, "--transparent", "--samples", str(args.samples),
-                         "--threads", str(args.threads), "--tile", "32"] + common + flags)
-            images[view]["blender"] = out
-            # POV-Ray through cloudrender's exporter
-            if not args.no_pov:
-                pov = stem + ".pov"
-                times["pov-export"] += run([args.cloudrender, vdb_path, "--export-pov", pov,
-                                            "--transparent",
-                                            "--quiet"] + common + flags,
-                                           what="cloudrender --export-pov")[0]
-                out = stem + "_povray.png"
-                times["povray"] += run([args.povray, "+I" + os.path.basename(pov),
-                                        "+O" + os.path.basename(out),
-                                        "+W%d" % RES[0], "+H%d" % RES[1], "+UA", "-D",
-                                        "+WT%d" % args.threads, "-V"],
-                                       cwd=args.work, what="povray")[0]
-                images[view]["povray"] = out
-        spec = {"python_dir": python_dir, "jobs": jobs, "import": vdb_path,
-                "report": os.path.join(args.work, name + "_blender.json")}
-        spec_path = os.path.join(args.work, name + "_jobs.json")
-        json.dump(spec, open(spec_path, "w"))
-        times["blender"] += run([args.blender, "-b", "--factory-startup", "--python-exit-code",
-                                 "1", "-P", os.path.join(HERE, "blender_views.py"), "--",
-                                 spec_path], what="blender")[0]
-        rep = json.load(open(spec["report"]))
-        check_import(name, info, rep, args.kappa)
-        for view in vs:
-            rows += compare(name, view, images[view])
-
+        try:
+            run_case(args, case, rows, times)
+        except (RuntimeError, OSError, ValueError) as e:
+            fail("%s: %s" % (case.partition("=")[0], e))
     print("\n%-10s %-8s %-22s %7s %7s %6s %5s %s" % ("cloud", "view", "pair", "px a",
                                                       "px b", "IoU", "dbb", "ok"))
     for r in rows:
