@@ -5,7 +5,9 @@
 #include "cloudbake/error.h"
 #include "cloudbake/system.h"
 
+#include <climits>
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <sstream>
 
@@ -31,6 +33,12 @@ std::string vec(const Vec3& v)
 std::string rgb(const Vec3& v)
 {
     return "rgb " + vec(v);
+}
+
+std::string folderOf(const std::string& p)
+{
+    const auto s = p.find_last_of('/');
+    return s == std::string::npos ? "." : (s == 0 ? "/" : p.substr(0, s));
 }
 
 std::string baseOf(const std::string& p)
@@ -124,13 +132,19 @@ PovExportResult exportPov(const FogGrid& grid, const Camera& cam, const RenderSc
     pov << "light_source {\n  " << vec(grid.worldBBox().center() + sunDir * (10.0 * extent + 1.0)) << "\n  color "
         << rgb(sun.color) << "\n  parallel\n  point_at " << vec(grid.worldBBox().center())
         << "\n  media_interaction on\n  media_attenuation on\n}\n\n";
+    // POV-Ray resolves file names against its working directory only: use the name beside
+    // the .pov when povray runs there, else the absolute path of the export.
+    char absBuf[PATH_MAX];
+    const std::string df3Abs = ::realpath(folderOf(res.df3Path).c_str(), absBuf) ? std::string(absBuf) + "/" + baseOf(res.df3Path) : res.df3Path;
+    pov << "#if (file_exists(\"" << baseOf(res.df3Path) << "\"))\n  #declare CloudDf3 = \"" << baseOf(res.df3Path)
+        << "\";\n#else\n  #declare CloudDf3 = \"" << df3Abs << "\";\n#end\n";
     pov << "// κ = " << scene.shading.kappa << " per world unit per unit density, ρ_max = " << rhoMax << "\n"
         << "#declare CloudExtinction = " << sigma << ";\n\n"
         << "box {\n  <0, 0, 0>, <1, 1, 1>\n  hollow\n  pigment { rgbt 1 }\n  interior {\n    media {\n"
         << "      method 3\n      intervals 1\n      samples 40, 80\n"
         << "      scattering { 1, rgb CloudExtinction extinction 1 }\n"
         << "      emission " << rgb(ambient * (0.35 * sigma)) << "\n"
-        << "      density {\n        density_file df3 \"" << baseOf(res.df3Path) << "\" interpolate 1\n"
+        << "      density {\n        density_file df3 CloudDf3 interpolate 1\n"
         << "        color_map { [0 rgb 0] [1 rgb 1] }\n      }\n    }\n  }\n"
         << "  // df3 sample i of n sits at i/n: scale by n, move to the padded box's first voxel,\n"
         << "  // then the grid's index-to-world matrix.\n"
