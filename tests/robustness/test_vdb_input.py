@@ -36,6 +36,8 @@ def multi_grid_vdb(path):
     import pyopenvdb as vdb
     d = vdb.FloatGrid()
     d.fill((0, 0, 0), (11, 7, 9), 0.5, True)
+    # Assigning .metadata replaces all of it, the name included: set it first.
+    d.metadata = {"creator": "robustness test", "note": "x" * 64}
     d.name = "density"
     d.gridClass = vdb.GridClass.FOG_VOLUME
     d.transform = vdb.createLinearTransform(voxelSize=0.1)
@@ -45,7 +47,6 @@ def multi_grid_vdb(path):
     v = vdb.Vec3SGrid()
     v.fill((0, 0, 0), (3, 3, 3), (1.0, 0.0, 0.0), True)
     v.name = "velocity"
-    d.metadata = {"creator": "robustness test", "note": "x" * 64}
     vdb.write(path, grids=[d, t, v])
 
 
@@ -62,7 +63,10 @@ def patch_after(data, name, fmt, values, skip=0):
 
 
 def main():
-    args = robust.parse_args(lambda ap: ap.add_argument("--mutations", type=int, default=200))
+    args = robust.parse_args(lambda ap: ap.add_argument("--mutations", type=int, default=0,
+                                                        help="seeded mutations per real file (default 200, 60 sanitized)"))
+    if not args.mutations:
+        args.mutations = 60 if args.sanitized else 200
     robust.need(args, "cloudrender")
     table = robust.Table("VDB input to cloudrender (issue 5 case 3)", args)
     scratch = robust.Scratch(args, "robust-vdb-")
@@ -124,8 +128,10 @@ def main():
             else:
                 table.add("bake the real input", r, ["cloudbake failed: %s" % robust.excerpt(r.err)])
         for label, real in reals:
-            ok = case("%s, intact" % label, real, accept_render=True)
+            # The undamaged file must render: otherwise every damaged case below proves nothing.
+            ok = case("%s, intact" % label, real, codes=(0,), accept_render=True)
             if ok is not None and ok.rc != 0:
+                table.add("%s, damaged variants" % label, None, ["not run: the intact file does not render"])
                 continue
             data = open(real, "rb").read()
             size = len(data)
