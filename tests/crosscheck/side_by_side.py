@@ -5,6 +5,11 @@ cloudrender, Blender (Cycles) and POV-Ray, composited left to right with oiiotoo
     /usr/bin/python3 tests/crosscheck/side_by_side.py --cloudbake build/bake/cloudbake \\
         --cloudrender build/render/cloudrender [--out docs/images/crosscheck_side_by_side.png]
 
+With --masks-from DIR (the work folder of `crosscheck.py --keep`) it makes
+docs/images/crosscheck_masks.png instead: for every cloud and view, the three alpha
+channels as red (cloudrender), green (Blender) and blue (POV-Ray), so pixels covered by
+all three are white and any disagreement shows in colour.
+
 Not a test: it prints the commands it runs (docs/blender.md quotes them).
 """
 import argparse
@@ -24,6 +29,24 @@ def run(cmd, cwd=None):
     subprocess.run(cmd, cwd=cwd, check=True, stdout=subprocess.DEVNULL)
 
 
+def masks(work, out):
+    """Alpha channels of the three renderers as R, G, B; rows = clouds, columns = views."""
+    tiles = []
+    clouds = sorted({f.split("_")[0] for f in os.listdir(work) if f.endswith("_povray.png")})
+    for cloud in clouds:
+        for view in ("front", "oblique", "default"):
+            stem = os.path.join(work, "%s_%s_" % (cloud, view))
+            tile = stem + "masks.png"
+            run(["oiiotool", stem + "cloudrender.png", "--ch", "A", stem + "blender.png",
+                 "--ch", "A", "--chappend", stem + "povray.png", "--ch", "A", "--chappend",
+                 "--chnames", "R,G,B", "-o", tile])
+            tiles.append(tile)
+    run(["oiiotool"] + tiles + ["--mosaic:pad=2", "3x%d" % len(clouds), "-d", "uint8",
+                                "-o", out])
+    print("wrote " + out)
+    return 0
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--cloudbake", required=True)
@@ -37,7 +60,10 @@ def main():
     ap.add_argument("--volume-bounces", default="4")
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "images",
                                                   "crosscheck_side_by_side.png"))
+    ap.add_argument("--masks-from", help="crosscheck.py --keep work folder")
     a = ap.parse_args()
+    if a.masks_from:
+        return masks(a.masks_from, os.path.join(ROOT, "docs", "images", "crosscheck_masks.png"))
     w, h = a.res.split("x")
     tmp = tempfile.mkdtemp(prefix="side_by_side.")
     vdb = os.path.join(tmp, "cloud.vdb")
