@@ -11,7 +11,9 @@ each view (front, oblique, and cloudrender's default framing), render at 160x107
   * POV-Ray: cloudrender IN.vdb --export-pov v.pov [same flags]; povray +Iv.pov +UA -D
 
 and compare the alpha masks (alpha > 0.1) pairwise: intersection over union >= 0.9 and
-mask bounding boxes within 2 pixels on every side. It also checks that Blender sees a
+mask bounding boxes within 2 pixels on every side; the summed alpha of each image (the
+extinction, independent of the threshold) matches cloudrender's (OPACITY_TOL). It also
+checks that Blender sees a
 `density` grid and that the imported object's world bounding box is the baked grid's,
 converted to z-up (see check_import).
 
@@ -39,6 +41,10 @@ MIN_IOU = 0.9            # issue 4: intersection over union of every pair
 MAX_BBOX_DIFF = 2        # pixels, each side of the masks' bounding boxes
 BBOX_TOL_VOXELS = 1e-3   # Blender's bounding box vs the expected one, in voxels
 LEAF = 8                 # OpenVDB leaf size: Blender's bound_box is leaf-aligned
+# Summed alpha against cloudrender's, relative. Measured here: Blender 0.998-1.002
+# (16 samples); POV-Ray 1.020-1.041 (its adaptive media sampling, method 3 with 40-80
+# samples per interval, and the 16-bit df3 quantize the optical depth).
+OPACITY_TOL = {"blender": 0.02, "povray": 0.06}
 
 failures = []
 
@@ -101,21 +107,27 @@ def views(info):
 
 
 def mask_stats(path):
-    w, h, m = pngread.alpha_mask(path, ALPHA_THRESHOLD)
+    """(mask set, mask bbox or None, summed alpha) of an RGBA PNG."""
+    w, h, c, rows = pngread.read_png(path)
     if (w, h) != RES:
         raise RuntimeError("%s: %dx%d, expected %dx%d" % (path, w, h, RES[0], RES[1]))
+    if c not in (2, 4):
+        raise RuntimeError("%s: no alpha channel (%d channels)" % (path, c))
+    alpha = [[row[x * c + c - 1] for x in range(w)] for row in rows]
+    m = {(x, y) for y in range(h) for x in range(w) if alpha[y][x] > ALPHA_THRESHOLD}
+    total = sum(map(sum, alpha))
     if not m:
-        return m, None
+        return m, None, total
     xs = [p[0] for p in m]
     ys = [p[1] for p in m]
-    return m, (min(xs), min(ys), max(xs), max(ys))
+    return m, (min(xs), min(ys), max(xs), max(ys)), total
 
 
 def compare(case, view, images):
     """Pairwise IoU and bounding-box differences; records failures; returns rows."""
-    masks = {}
+    masks, totals = {}, {}
     for k, path in images.items():
-        m, bb = mask_stats(path)
+        m, bb, totals[k] = mask_stats(path)
         masks[k] = (m, bb)
         if not m:
             fail("%s/%s: %s mask is empty" % (case, view, k))
@@ -123,6 +135,15 @@ def compare(case, view, images):
             fail("%s/%s: %s mask covers only %d pixels" % (case, view, k, len(m)))
         elif bb[0] == 0 or bb[1] == 0 or bb[2] == RES[0] - 1 or bb[3] == RES[1] - 1:
             fail("%s/%s: %s mask touches the image border (bbox %s)" % (case, view, k, bb))
+    # Summed alpha = sum over pixels of 1 - exp(-tau): the same extinction kappa gives
+    # the same total, independent of where the mask threshold falls.
+    for k, tol in OPACITY_TOL.items():
+        if k in totals and totals["cloudrender"] > 0:
+            ratio = totals[k] / totals["cloudrender"]
+            print("%s/%s: summed alpha %s / cloudrender = %.3f" % (case, view, k, ratio))
+            if abs(ratio - 1.0) > tol:
+                fail("%s/%s: %s's summed alpha is %.3f x cloudrender's (tolerance %.2f): "
+                     "the extinction does not match kappa" % (case, view, k, ratio, tol))
     rows = []
     keys = list(images)
     for i in range(len(keys)):

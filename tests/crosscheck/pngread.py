@@ -83,13 +83,3 @@ def read_png(path):
         prev = line
     return width, height, channels, rows
 
-
-def alpha_mask(path, threshold=0.1):
-    """(width, height, set of (x, y) with alpha > threshold). Fails on images without alpha."""
-    width, height, channels, rows = read_png(path)
-    if channels not in (2, 4):
-        raise PNGError("%s: has no alpha channel (%d channels)" % (path, channels))
-    a = channels - 1
-    mask = {(x, y) for y, row in enumerate(rows) for x in range(width)
-            if row[x * channels + a] > threshold}
-    return width, height, mask
