@@ -1,11 +1,12 @@
 #!/bin/sh
-# Make dist/cloudbake_blender.zip: the Blender add-on, installable from
-# Edit > Preferences > Add-ons > Install... (the zip holds the folder cloudbake_blender/).
-# Uses Python's zipfile, so it needs no `zip` program. Idempotent.
+# Make dist/cloudbake_blender.zip (or the path given): the Blender add-on, installable
+# from Edit > Preferences > Add-ons > Install... (the zip holds the folder
+# cloudbake_blender/). Uses Python's zipfile, so it needs no `zip` program. Idempotent.
+#   scripts/build-addon.sh [OUT.zip]
 set -eu
 root=$(cd "$(dirname "$0")/.." && pwd)
-out="$root/dist/cloudbake_blender.zip"
-mkdir -p "$root/dist"
+out="${1:-$root/dist/cloudbake_blender.zip}"
+mkdir -p "$(dirname "$out")"
 python3 - "$root/python" "$out" <<'PY'
 import os, sys, zipfile
 src, out = sys.argv[1], sys.argv[2]

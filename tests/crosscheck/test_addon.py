@@ -9,6 +9,8 @@
   scene operator (camera converted to z-up looking at look_at with the vertical fov,
   sun direction, colour, strength, sky gradient; a scene without camera.position
   refused naming the field).
+* the zip from scripts/build-addon.sh installed through Preferences in a private user
+  folder, then used by a new Blender session with user preferences;
 * blender_render.py: a render with --scene (RGB PNG of the scene's resolution whose
   corner is sky), and refusals with their exit status and no file left behind:
   missing input (3), a text file as input (3), a malformed --res (2), a missing output
@@ -94,6 +96,40 @@ def main():
     else:
         for r in json.load(open(spec["results"])):
             check(r["name"], r["ok"], r["detail"])
+
+    # The zip a user installs: scripts/build-addon.sh, Preferences > Install, enable,
+    # save; then a new Blender session (user preferences, not factory settings) imports
+    # a baked cloud upright with its material. Blender's user folders point into the
+    # work folder, so the machine's own preferences are untouched.
+    zip_path = w("cloudbake_blender.zip")
+    subprocess.check_call([os.path.join(HERE, "..", "..", "scripts", "build-addon.sh"),
+                           zip_path], stdout=subprocess.DEVNULL)
+    env = dict(os.environ, BLENDER_USER_CONFIG=w("user", "config"),
+               BLENDER_USER_SCRIPTS=w("user", "scripts"))
+    p = subprocess.run([a.blender, "-b", "--factory-startup", "--python-exit-code", "1",
+                        "--python-expr",
+                        "import bpy; bpy.ops.preferences.addon_install(filepath=%r); "
+                        "bpy.ops.preferences.addon_enable(module='cloudbake_blender'); "
+                        "bpy.ops.wm.save_userpref()" % zip_path],
+                       env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                       universal_newlines=True)
+    check("add-on zip installs and enables from Preferences", p.returncode == 0
+          and os.path.isfile(w("user", "scripts", "addons", "cloudbake_blender", "__init__.py")),
+          p.stdout[-1500:])
+    probe = ("import bpy, json, math; "
+             "r = bpy.ops.import_scene.cloudbake_vdb(filepath=%r); o = bpy.context.active_object; "
+             "n = o.data.materials[0].node_tree.nodes['Principled Volume']; "
+             "print('PROBE' + json.dumps([sorted(r), list(o.rotation_euler), "
+             "n.inputs['Density'].default_value, [g.name for g in o.data.grids]]))"
+             % spec["sequence_first"])
+    p = subprocess.run([a.blender, "-b", "--python-exit-code", "1", "--python-expr", probe],
+                       env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                       universal_newlines=True)
+    line = [x for x in p.stdout.splitlines() if x.startswith("PROBE")]
+    got = json.loads(line[0][5:]) if line else None
+    check("installed add-on imports a baked cloud upright with its material",
+          got is not None and got[0] == ["FINISHED"] and abs(got[1][0] - 1.5707963) < 1e-5
+          and abs(got[2] - 0.01) < 1e-9 and "density" in got[3], got or p.stdout[-1500:])
 
     # blender_render.py with a scene file, opaque: RGB at the scene's resolution.
     render = os.path.join(python_dir, "blender_render.py")
