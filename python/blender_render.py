@@ -256,7 +256,7 @@ def render(opts):
 
     clear_scene()
     scene = bpy.context.scene
-    # Import through the operator, as a user would.
+    # The add-on's importer (the function behind bpy.ops.import_scene.cloudbake_vdb).
     if not os.path.isfile(opts["input"]):
         raise UserError(EXIT_INPUT, "%s: no such file" % opts["input"])
     try:
@@ -265,7 +265,7 @@ def render(opts):
                                  # Put every grid where OpenVDB (and cloudrender) say
                                  # its voxels are, not only cloudbake's.
                                  half_voxel="ON")
-    except importer.ImportError_ as e:
+    except importer.ImportFailed as e:
         raise UserError(EXIT_INPUT, str(e))
 
     # Camera: flags, else the scene file's, else cloudrender's default framing.
@@ -294,7 +294,8 @@ def render(opts):
     except scene_setup.SceneError as e:
         raise UserError(EXIT_USAGE, str(e))
 
-    # Cycles on the CPU, no denoiser (its output is not reproducible across machines).
+    # Cycles on the CPU, without denoiser: the raw estimate, the same on every machine
+    # whatever OIDN build it has. Fixed seed, no adaptive sampling.
     scene.render.engine = "CYCLES"
     scene.cycles.device = "CPU"
     scene.cycles.samples = opts["samples"]
@@ -338,7 +339,7 @@ def render(opts):
             os.unlink(tmp)
         raise UserError(EXIT_OUTPUT, "%s: cannot write: %s" % (opts["output"], e))
     return {"output": opts["output"], "seconds": elapsed, "object": ob.name,
-            "grids": [g.name for g in ob.data.grids]}
+            "width": res[0], "height": res[1], "grids": [g.name for g in ob.data.grids]}
 
 
 def main(argv):
@@ -351,9 +352,8 @@ def main(argv):
         # Blender ignores a -P script's failure unless --python-exit-code is given, so
         # leave with the status ourselves.
         os._exit(e.code)
-    print("%s: wrote %s (%dx%d) in %.2f s" % (PROG, info["output"],
-          *(__import__("bpy").context.scene.render.resolution_x,
-            __import__("bpy").context.scene.render.resolution_y), info["seconds"]))
+    print("%s: wrote %s (%dx%d) in %.2f s" % (PROG, info["output"], info["width"],
+                                                 info["height"], info["seconds"]))
     return info
 
 

@@ -70,7 +70,7 @@ class IMPORT_OT_cloudbake_vdb(bpy.types.Operator, ImportHelper):
             ob = importer.import_vdb(context, self.filepath, kappa=self.kappa,
                                      scale=self.scale, sequence=self.sequence,
                                      half_voxel=self.half_voxel, grid_name=self.grid)
-        except importer.ImportError_ as e:
+        except importer.ImportFailed as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
         for o in context.selected_objects:

@@ -34,7 +34,7 @@ DEFAULT_KAPPA = 0.01  # 1/m per unit density; cloudrender's default (docs/CONVEN
 _NUMBERED = re.compile(r"^(?P<stem>.*_)(?P<num>\d+)(?P<ext>\.vdb)$", re.IGNORECASE)
 
 
-class ImportError_(RuntimeError):
+class ImportFailed(RuntimeError):
     """A user error while importing (bad file, no float grid, ...)."""
 
 
@@ -71,10 +71,10 @@ def _pick_grid(grids, path, grid_name):
         for g in grids:
             if g["name"] == grid_name:
                 if not vdb_meta.is_float_grid(g):
-                    raise ImportError_("%s: grid '%s' is not a float grid; grids: %s"
+                    raise ImportFailed("%s: grid '%s' is not a float grid; grids: %s"
                                        % (path, grid_name, names))
                 return g
-        raise ImportError_("%s: no grid named '%s'; grids: %s" % (path, grid_name, names))
+        raise ImportFailed("%s: no grid named '%s'; grids: %s" % (path, grid_name, names))
     floats = [g for g in grids if vdb_meta.is_float_grid(g)]
     for g in floats:
         if g["name"] == "density":
@@ -82,7 +82,7 @@ def _pick_grid(grids, path, grid_name):
     fogs = [g for g in floats if g["metadata"].get("class") == "fog volume"]
     if fogs or floats:
         return (fogs or floats)[0]
-    raise ImportError_("%s: no float grid to render; grids: %s" % (path, names))
+    raise ImportFailed("%s: no float grid to render; grids: %s" % (path, names))
 
 
 def make_material(name, grid_name, density_multiplier):
@@ -105,17 +105,17 @@ def make_material(name, grid_name, density_multiplier):
 
 def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
                half_voxel="AUTO", grid_name=""):
-    """Import `filepath`; returns the new object. Raises ImportError_ on bad input."""
+    """Import `filepath`; returns the new object. Raises ImportFailed on bad input."""
     if not os.path.isfile(filepath):
-        raise ImportError_("%s: no such file" % filepath)
+        raise ImportFailed("%s: no such file" % filepath)
     if not (kappa > 0.0):
-        raise ImportError_("kappa must be > 0 (got %r)" % kappa)
+        raise ImportFailed("kappa must be > 0 (got %r)" % kappa)
     if not (scale > 0.0):
-        raise ImportError_("scale must be > 0 (got %r)" % scale)
+        raise ImportFailed("scale must be > 0 (got %r)" % scale)
     try:
         grids, reader = vdb_meta.read_header(filepath)
     except (OSError, vdb_meta.VDBFormatError) as e:
-        raise ImportError_("%s: cannot read VDB file: %s" % (filepath, e))
+        raise ImportFailed("%s: cannot read VDB file: %s" % (filepath, e))
     grid = _pick_grid(grids, filepath, grid_name)
     meta = {k: v for k, v in grid["metadata"].items() if k.startswith("cloudbake_")}
     is_cloudbake = "cloudbake_version" in meta
@@ -128,11 +128,11 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
     if not vol.grids.load() or len(vol.grids) == 0:
         msg = vol.grids.error_message or "Blender found no grids"
         bpy.data.volumes.remove(vol)
-        raise ImportError_("%s: Blender cannot load the file: %s" % (filepath, msg))
+        raise ImportFailed("%s: Blender cannot load the file: %s" % (filepath, msg))
     blender_grid = vol.grids.get(grid["name"])
     if blender_grid is None:
         bpy.data.volumes.remove(vol)
-        raise ImportError_("%s: Blender does not see grid '%s'" % (filepath, grid["name"]))
+        raise ImportFailed("%s: Blender does not see grid '%s'" % (filepath, grid["name"]))
     vol.grids.active_index = list(vol.grids).index(blender_grid)
     # Copy what we need now: changing is_sequence below frees the loaded grids, and
     # touching `blender_grid` afterwards would crash Blender 3.4.
@@ -176,5 +176,9 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
     for k in ("cloudbake_version", "cloudbake_name", "cloudbake_seed",
               "cloudbake_noise_seed", "cloudbake_voxel_size", "cloudbake_up_axis"):
         if k in meta:
-            ob[k] = meta[k]
+            v = meta[k]
+            # Blender's ID properties hold 32-bit ints; keep larger seeds as text.
+            if isinstance(v, int) and not -2**31 <= v < 2**31:
+                v = str(v)
+            ob[k] = v
     return ob
