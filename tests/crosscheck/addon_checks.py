@@ -177,4 +177,20 @@ except RuntimeError as e:
     check("scene without camera.position is refused, naming the field",
           "/camera/position" in str(e), e)
 
+# 7. Scale: the same render in kilometres (--scale 0.001) has the same opacity, because
+#    the multiplier is kappa / scale in WORLD render space (the camera scales too).
+import blender_render  # noqa: E402
+
+alpha_sums = []
+for scale in ("1", "0.001"):
+    out = os.path.join(os.path.dirname(spec["results"]), "scale_%s.png" % scale)
+    blender_render.main([spec["sequence_first"], out, "--res", "64x43", "--samples", "8",
+                         "--transparent", "--scale", scale, "--fov", "30"])
+    img = bpy.data.images.load(out)
+    px = img.pixels[:]
+    alpha_sums.append(sum(px[3::4]))
+    bpy.data.images.remove(img)
+check("opacity unchanged at scale 0.001 (kappa / scale)",
+      alpha_sums[0] > 10 and abs(alpha_sums[1] / alpha_sums[0] - 1) < 0.02, alpha_sums)
+
 json.dump(results, open(spec["results"], "w"), indent=1)

@@ -8,7 +8,7 @@
   bounding box through its own transform), on a text file named .vdb (refused); the
   scene operator (camera converted to z-up looking at look_at with the vertical fov,
   sun direction, colour, strength, sky gradient; a scene without camera.position
-  refused naming the field).
+  refused naming the field); the same render at --scale 0.001 keeps its opacity.
 * the zip from scripts/build-addon.sh installed through Preferences in a private user
   folder, then used by a new Blender session with user preferences;
 * blender_render.py: a render with --scene (RGB PNG of the scene's resolution whose
