@@ -34,6 +34,8 @@ double FieldEllipsoid::minRadius() const { return std::min({radii[0], radii[1], 
 DensityField::DensityField(std::vector<FieldEllipsoid> ellipsoids, std::vector<Noise> noises)
     : mEllipsoids(std::move(ellipsoids)), mNoises(std::move(noises))
 {
+    mAll.resize(mEllipsoids.size());
+    for (size_t i = 0; i < mAll.size(); ++i) mAll[i] = uint32_t(i);
     for (size_t i = 0; i < mEllipsoids.size(); ++i)
         for (int k = 0; k < 3; ++k) {
             mBoxMin[size_t(k)] = i == 0 ? mEllipsoids[i].boxMin[size_t(k)] : std::min(mBoxMin[size_t(k)], mEllipsoids[i].boxMin[size_t(k)]);
@@ -61,20 +63,66 @@ float DensityField::contribution(size_t i, const Vec3& p) const
     return thresholdedTurbulence(mNoises[e.noiseIndex], q, e.octaves, t) * e.densityScale;
 }
 
+namespace {
+
+// Ellipsoids that share one noise field: world space, same permutation, octaves and scale.
+bool sameWorldNoise(const FieldEllipsoid& a, const FieldEllipsoid& b)
+{
+    return a.space == NoiseSpace::World && b.space == NoiseSpace::World && a.noiseIndex == b.noiseIndex &&
+           a.octaves == b.octaves && a.invFeature == b.invFeature;
+}
+
+} // namespace
+
 float DensityField::densityOver(const uint32_t* indices, size_t count, const Vec3& p) const
 {
     // eq. 2.49: ρ(P) = Σ ρ_i over the ellipsoids containing P, in ascending index order.
     float rho = 0.0f;
-    for (size_t k = 0; k < count; ++k) rho += contribution(indices[k], p);
+    size_t k = 0;
+    while (k < count) {
+        const FieldEllipsoid& e = mEllipsoids[indices[k]];
+        if (e.space != NoiseSpace::World) {
+            rho += contribution(indices[k], p);
+            ++k;
+            continue;
+        }
+        // World space: one Turbulence serves every ellipsoid of the run (same q = p / feature_size).
+        // Evaluated once against the smallest threshold t_min, it yields exactly each ρ_i:
+        // T > t_i ⇒ T > t_min, so the early exit never drops a value any ellipsoid keeps.
+        constexpr size_t kRun = 32;
+        float t[kRun];
+        bool inside[kRun];
+        size_t n = 0;
+        float tMin = 0.0f;
+        bool any = false;
+        while (k + n < count && n < kRun && sameWorldNoise(e, mEllipsoids[indices[k + n]])) {
+            const FieldEllipsoid& ei = mEllipsoids[indices[k + n]];
+            const Vec3 P = ei.normalized(p);
+            const double r2 = P[0] * P[0] + P[1] * P[1] + P[2] * P[2];
+            inside[n] = r2 < 1.0;
+            t[n] = inside[n] ? ei.thresholdAt(r2) : 0.0f;
+            if (inside[n]) {
+                tMin = any ? std::min(tMin, t[n]) : t[n];
+                any = true;
+            }
+            ++n;
+        }
+        if (any) {
+            const Vec3 q = {p[0] * e.invFeature, p[1] * e.invFeature, p[2] * e.invFeature};
+            const float T = thresholdedTurbulence(mNoises[e.noiseIndex], q, e.octaves, tMin);
+            for (size_t j = 0; j < n; ++j)
+                if (inside[j]) rho += (T > t[j] ? T : 0.0f) * mEllipsoids[indices[k + j]].densityScale;
+        }
+        k += n;
+    }
     return rho;
 }
 
 float DensityField::density(const Vec3& p) const
 {
-    // Same order and arithmetic as densityOver(), so sparse and dense evaluations agree exactly.
-    float rho = 0.0f;
-    for (size_t i = 0; i < mEllipsoids.size(); ++i) rho += contribution(i, p);
-    return rho;
+    // Same order and arithmetic as the baker's densityOver(), so sparse and dense evaluations
+    // agree exactly.
+    return densityOver(mAll.data(), mAll.size(), p);
 }
 
 bool DensityField::mayTouchBall(size_t i, const Vec3& c, double radius) const

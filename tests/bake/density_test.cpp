@@ -108,7 +108,9 @@ TEST(Density, ThresholdEqualsTBOnTheBoundary)
 
 TEST(Density, SumsOverlappingEllipsoidsEq249)
 {
+  for (const NoiseSpace space : {NoiseSpace::Ellipsoid, NoiseSpace::World}) {
     Template t = makeTemplate(kTwo);
+    t.noise.space = space;  // world space shares one Turbulence per voxel: still exactly Σ ρ_i
     t.density_scale = 2.5;
     const DensityField f = makeField(t, 10.0);
     Rng rng(4);
@@ -120,6 +122,7 @@ TEST(Density, SumsOverlappingEllipsoidsEq249)
         both += c0 > 0 && c1 > 0;
     }
     EXPECT_GT(both, 100);
+  }
 }
 
 TEST(Density, OctavesComeFromVoxelSizeInNoiseDomain)

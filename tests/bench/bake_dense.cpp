@@ -1,9 +1,14 @@
-// bench_bake_dense — the dense peer of the sparse bake (tests/bench/bake).
+// bench_bake_dense — the dense peers of the sparse bake (tests/bench/bake).
 //
-// Evaluates the same density ρ(p) (eq. 2.47–2.49, the same DensityField the baker uses) at
-// every voxel of the field's index bounding box into a dense float array, in parallel with
-// TBB over z-slabs: what Blender's Volume Cube node or Ebert's method does. Also times the
-// sparse bake in-process (bakeGrid alone, no file), so the script can separate the process.
+// Both fill a dense float array over the field's whole index bounding box, in parallel with
+// TBB over z-slabs, with exactly the values the sparse bake stores:
+//  - "volume cube" (dense_s): what Blender's Volume Cube node or Ebert's method does — the noise
+//    field is evaluated at every voxel of the box (Turbulence with all its octaves, no early
+//    exit), then the ellipsoid masks and thresholds of eq. 2.47–2.49 are applied. Needs a
+//    world-space template (one noise field for the whole box, as a Volume Cube has).
+//  - "per-voxel cull" (cull_s): DensityField::density() at every voxel, i.e. the thesis's
+//    containment test and early-exit Turbulence per voxel, without the leaf structure.
+// Also times the sparse bake in-process (bakeGrid alone, no file).
 //
 // usage: bench_bake_dense IN.json [--voxel-size S] [--threads N] [--repeat R]
 // prints: key=value lines (bbox, voxels, dense_s, sparse_s: medians of R runs)
@@ -68,33 +73,75 @@ int main(int argc, char** argv)
                       nz = e.indexMax[2] - e.indexMin[2] + 1;
         std::vector<float> dense(size_t(nx * ny * nz));
 
-        std::vector<double> denseTimes, sparseTimes;
-        uint64_t positive = 0, active = 0;
-        for (int r = 0; r < repeat; ++r) {
-            // Dense: every voxel of the bounding box, x fastest.
-            auto t0 = std::chrono::steady_clock::now();
+        // The Volume Cube peer needs one noise field: world space, one permutation, one octave count.
+        const auto& es = field.ellipsoids();
+        bool oneField = true;
+        for (const auto& el : es)
+            oneField = oneField && el.space == NoiseSpace::World && el.noiseIndex == es[0].noiseIndex &&
+                       el.octaves == es[0].octaves && el.invFeature == es[0].invFeature;
+        auto volumeCube = [&](const Vec3& p) {
+            const FieldEllipsoid& e0 = es[0];
+            const Vec3 q = {p[0] * e0.invFeature, p[1] * e0.invFeature, p[2] * e0.invFeature};
+            const float T = turbulence(field.noises()[e0.noiseIndex], q, e0.octaves);  // every voxel
+            float rho = 0.0f;
+            for (const FieldEllipsoid& e : es) {  // eq. 2.47-2.49 masks, in ellipsoid order
+                const Vec3 P = e.normalized(p);
+                const double r2 = P[0] * P[0] + P[1] * P[1] + P[2] * P[2];
+                if (r2 < 1.0) rho += (T > e.thresholdAt(r2) ? T : 0.0f) * e.densityScale;
+            }
+            return rho;
+        };
+        auto fillDense = [&](auto&& eval) {
+            const auto t0 = std::chrono::steady_clock::now();
             tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz), [&](const tbb::blocked_range<int64_t>& zs) {
                 for (int64_t z = zs.begin(); z != zs.end(); ++z)
                     for (int64_t y = 0; y < ny; ++y)
                         for (int64_t x = 0; x < nx; ++x) {
                             const Vec3 p = {double(x + e.indexMin[0]) * vs, double(y + e.indexMin[1]) * vs,
                                             double(z + e.indexMin[2]) * vs};
-                            dense[size_t((z * ny + y) * nx + x)] = field.density(p);
+                            dense[size_t((z * ny + y) * nx + x)] = eval(p);
                         }
             });
-            denseTimes.push_back(seconds(t0));
+            return seconds(t0);
+        };
+        auto countPositive = [&] {
+            uint64_t n = 0;
+            for (float v : dense) n += v > 0.0f;
+            return n;
+        };
 
-            t0 = std::chrono::steady_clock::now();
+        std::vector<double> denseTimes, cullTimes, sparseTimes;
+        uint64_t positive = 0, cullPositive = 0, active = 0;
+        double checksum[2] = {0, 0};
+        for (int r = 0; r < repeat; ++r) {
+            if (oneField) {
+                denseTimes.push_back(fillDense(volumeCube));
+                positive = countPositive();
+                checksum[0] = 0;
+                for (float v : dense) checksum[0] += v;
+            }
+            cullTimes.push_back(fillDense([&](const Vec3& p) { return field.density(p); }));
+            cullPositive = countPositive();
+            checksum[1] = 0;
+            for (float v : dense) checksum[1] += v;
+
+            const auto t0 = std::chrono::steady_clock::now();
             const BakedGrid g = bakeGrid(field, vs, nullptr, ref);
             sparseTimes.push_back(seconds(t0));
             active = g.activeVoxels;
         }
-        for (float v : dense) positive += v > 0.0f;
-        // Same density, same voxels: the dense array's positive count is the grid's active count.
-        std::printf("bbox=%lldx%lldx%lld\nbbox_voxels=%lld\nactive_voxels=%llu\ndense_positive=%llu\n", (long long)nx,
+        // Same density, same voxels: each dense array's positive count is the grid's active count.
+        std::printf("bbox=%lldx%lldx%lld\nbbox_voxels=%lld\nactive_voxels=%llu\ncull_positive=%llu\n", (long long)nx,
                     (long long)ny, (long long)nz, (long long)(nx * ny * nz), (unsigned long long)active,
-                    (unsigned long long)positive);
-        std::printf("voxel_size=%g\ndense_s=%.4f\nsparse_s=%.4f\n", vs, median(denseTimes), median(sparseTimes));
-        return positive == active ? 0 : 1;
+                    (unsigned long long)cullPositive);
+        std::printf("voxel_size=%g\noctaves=%d\n", vs, es.empty() ? 0 : es[0].octaves);
+        if (oneField)
+            std::printf("dense_positive=%llu\ndense_s=%.4f\n", (unsigned long long)positive, median(denseTimes));
+        else
+            std::printf("dense_s=n/a (the Volume Cube peer needs a world-space template)\n");
+        std::printf("cull_s=%.4f\nsparse_s=%.4f\n", median(cullTimes), median(sparseTimes));
+        const bool same = cullPositive == active && (!oneField || (positive == active && checksum[0] == checksum[1]));
+        if (!same) std::fprintf(stderr, "bench_bake_dense: dense and sparse disagree\n");
+        return same ? 0 : 1;
     });
 }

@@ -9,7 +9,8 @@
 //   ρ(p) = Σ density_scale_i · ρ_i over the ellipsoids containing p (‖P_i‖ < 1)   eq. 2.49
 // All positions are world positions in double; ellipsoid contributions are summed in float
 // in ellipsoid order, the same order everywhere (so the sparse bake and a dense evaluation
-// give identical values).
+// give identical values). In world space the ellipsoids of one instance share q, so one
+// Turbulence evaluation serves all of them (exactly; see densityOver()).
 //
 // Octave count (SPEC §5, the thesis's `while (s > pixelsize)`): pixelsize is one voxel
 // measured in the noise domain. In ellipsoid space q changes by scale/radius per world
@@ -74,6 +75,7 @@ public:
 private:
     std::vector<FieldEllipsoid> mEllipsoids;
     std::vector<Noise> mNoises;
+    std::vector<uint32_t> mAll;  // 0 .. N-1
     Vec3 mBoxMin{}, mBoxMax{};
 };
 
