@@ -225,7 +225,8 @@ void checkBloscHeader(const Cursor& c, const uint8_t* chunk, uint64_t chunkBytes
     std::memcpy(&cbytes, chunk + 12, 4);
     if (cbytes > chunkBytes || cbytes < 16)
         c.fail(std::string(what) + ": blosc header claims " + std::to_string(cbytes) + " compressed bytes in a " + std::to_string(chunkBytes) + "-byte chunk");
-    if (nbytes != expectedBytes)
+    // OpenVDB's bloscCompress pads inputs shorter than 128 bytes (BLOSC_PAD_BYTES) to 128.
+    if (nbytes < expectedBytes || nbytes > std::max<uint64_t>(expectedBytes, 128))
         c.fail(std::string(what) + ": blosc header claims " + std::to_string(nbytes) + " bytes, expected " + std::to_string(expectedBytes));
 }
 

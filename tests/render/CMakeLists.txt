@@ -3,3 +3,15 @@
 add_executable(test_render render_test.cpp)
 target_link_libraries(test_render PRIVATE cloudbake::render GTest::gtest_main cloudbake_warnings)
 gtest_discover_tests(test_render DISCOVERY_TIMEOUT 60)
+
+set(render_cli ${CMAKE_CURRENT_SOURCE_DIR}/render_cli_test.py)
+set(render_cli_args --cloudrender $<TARGET_FILE:cloudrender> --examples ${CMAKE_SOURCE_DIR}/examples
+    --golden ${CMAKE_CURRENT_SOURCE_DIR}/golden)
+if(TARGET cloudbake)
+  list(APPEND render_cli_args --cloudbake $<TARGET_FILE:cloudbake>)
+endif()
+foreach(case odd_transforms vdb_tool_sphere smoke_cache golden threads exr errors examples pov)
+  add_test(NAME render_cli.${case} COMMAND ${CLOUDBAKE_PYTHON} ${render_cli} --case ${case} ${render_cli_args})
+  set_tests_properties(render_cli.${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS render)
+endforeach()
+# The golden case reads PNGs committed under golden/; cases that bake need cloudbake built.
