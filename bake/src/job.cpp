@@ -40,23 +40,22 @@ std::string voxelText(double v)
 
 int runBakeJob(const BakeJob& job)
 {
-    const auto start = std::chrono::steady_clock::now();
-
     // Threads: --threads N caps TBB's pool for the whole run (0 keeps TBB's default).
     std::unique_ptr<tbb::global_control> threads;
     if (job.threads > 0)
         threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(job.threads));
 
     const BakeInput input = loadInput(job.input);
-    const OutputFormat format = outputFormatFor(job.output);
 
-    // Output paths: check every one before the bake starts (missing folder, input = output).
+    // Output paths: check every one before the bake starts (missing folder, output = input:
+    // exit 5), then the format (exit 2).
     std::vector<std::string> outputs;
     if (job.variations > 0)
         for (int i = 1; i <= job.variations; ++i) outputs.push_back(variationPath(job.output, i));
     else
         outputs.push_back(job.output);
     for (const auto& o : outputs) checkOutputPath(o, input.files);
+    const OutputFormat format = outputFormatFor(job.output);
 
     SourceRef voxelRef;
     const double voxelSize = resolveVoxelSize(input, job.voxelSize, &voxelRef);
@@ -110,7 +109,6 @@ int runBakeJob(const BakeJob& job)
                     voxelText(voxelSize) + " m" + (format == OutputFormat::NanoVdb ? ", NanoVDB" : "") +
                     (job.half ? ", half" : "") + ")");
     }
-    (void)start;
     return 0;
 }
 

@@ -292,7 +292,7 @@ def case_outputs(tmp):
     shutil.copy(example("cumulus_humilis.json"), src)
     before = open(src).read()
     rc, _, se = run(src, "-o", src)
-    check(rc == 2 or rc == 5, f"output = input: exit {rc}: {se}")
+    check(rc == 5 and "is the input file" in se, f"output = input: exit {rc}: {se}")
     same = os.path.join(tmp, "same.vdb")
     os.link(src, same)  # another name of the input file
     rc, _, se = run(src, "-o", same)
