@@ -28,7 +28,7 @@ def main():
         problems = []
         for threads in THREADS:
             for rep in (1, 2):
-                target = os.path.join(scratch.sub("out"), "t%d_r%d%s" % (threads, rep, ext))
+                target = os.path.join(scratch.sub("out%d" % len(table.rows)), "t%d_r%d%s" % (threads, rep, ext))
                 r = robust.run(argv_for(target) + ["--threads", str(threads)], timeout=timeout)
                 last = r
                 if r.rc != 0 or not os.path.exists(target):

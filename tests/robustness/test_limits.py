@@ -27,6 +27,16 @@ def limits(args):
     return {} if args.sanitized else {resource.RLIMIT_AS: 2 * GIB}
 
 
+def environment(args):
+    """ASan reserves terabytes of address space, so RLIMIT_AS cannot be used under it:
+    its own hard RSS limit stands in (the process dies with an ASan report past 2 GiB)."""
+    if not args.sanitized:
+        return None
+    env = dict(os.environ)
+    env["ASAN_OPTIONS"] = (env.get("ASAN_OPTIONS", "") + ":hard_rss_limit_mb=2048").lstrip(":")
+    return env
+
+
 def huge_template(t):
     t["voxel_size"] = 1.0
     t["ellipsoids"] = [{"center": [0, 0, 0], "radii": [1e6, 1e5, 1e6]}]
@@ -52,7 +62,7 @@ def main():
         if not exe:
             table.skip(name, "%s not built" % program)
             return
-        r = robust.run([exe] + argv, timeout=timeout, limits=limits(args))
+        r = robust.run([exe] + argv, timeout=timeout, limits=limits(args), env=environment(args))
         if expect_ok:
             problems = [] if r.rc == 0 else ["exit %s, expected 0 (%s)" % (r.describe(), robust.excerpt(r.err))]
             if r.crashed():
@@ -83,6 +93,8 @@ def main():
         # --- baker ---------------------------------------------------------------------
         case("bake: 1e6 m cloud at 1 m voxels (default --max-voxels)", "cloudbake", [huge, "-o", vdb], (4,),
              ["max-voxels"], [ESTIMATE])
+        # Fails as of 2026-12-14 (bake): an explicit --max-voxels above what the machine can
+        # hold is trusted; the bake starts and dies "out of memory" after ~40 s under RLIMIT_AS.
         mem = scratch.write("in/memory.json", robust.small_template(extra=memory_template))
         case("bake: 2e12-voxel cloud with --max-voxels 2^50 (past the machine's memory)", "cloudbake",
              [mem, "-o", vdb, "--max-voxels", str(1 << 50)], (4,), ["memory"], [ESTIMATE])

@@ -208,6 +208,8 @@ def main():
         udata = open(uni, "rb").read()
         map_name = b"UniformScaleTranslateMap"
         # The map: name, then translation (3 doubles), scale (3 doubles), voxel size (3 doubles), ...
+        # Fails as of 2026-12-14 (render): makeFogGrid calls getAffineMap() before its finite and
+        # conditioning checks; OpenVDB throws ArithmeticError -> "internal error", exit 1.
         for label, vals in [("scale 0", (0.0, 0.0, 0.0)), ("scale NaN", (float("nan"),) * 3),
                             ("scale Inf", (float("inf"),) * 3), ("scale 1e-300", (1e-300,) * 3)]:
             pd = patch_after(udata, map_name, "<6d", (100.0, 0.0, 0.0) + vals)
