@@ -29,15 +29,6 @@ std::string num(double v)
     return buf;
 }
 
-SourceRef refOf(const json::ObjectReader& r, const std::string& key)
-{
-    SourceRef ref;
-    ref.file = r.file();
-    const json::Value* v = r.value().find(key);
-    ref.loc = v ? v->loc : r.value().loc;
-    ref.pointer = r.childPointer(key);
-    return ref;
-}
 
 void checkFiniteRange(const json::ObjectReader& r, const std::string& key, double v, double lo, double hi)
 {
@@ -64,7 +55,7 @@ public:
     size_t load(json::ObjectReader& r, const std::string& key)
     {
         const std::string rel = r.requireString(key);
-        const SourceRef at = refOf(r, key);
+        const SourceRef at = sourceRefOf(r, key);
         if (rel.empty()) at.fail("found an empty string, expected a template file path");
         const std::string path = (!rel.empty() && rel[0] == '/') ? rel : mFolder + rel;
         auto it = mIndex.find(path);
@@ -122,7 +113,7 @@ Scene parseScene(const json::Value& root, const std::string& file, std::vector<s
         const double vs = r.requireNumber("voxel_size");
         r.checkPositive("voxel_size", vs);
         s.voxel_size = vs;
-        s.voxelSizeRef = refOf(r, "voxel_size");
+        s.voxelSizeRef = sourceRefOf(r, "voxel_size");
     }
     TemplateLoader loader(file, s, files);
 
@@ -157,7 +148,7 @@ Scene parseScene(const json::Value& root, const std::string& file, std::vector<s
             if (fs.count < 1 || fs.count > kMaxFieldCount)
                 f.failAt("count", "found " + std::to_string(fs.count) + ", expected 1 to " + std::to_string(kMaxFieldCount) +
                                       " clouds per field");
-            fs.countRef = refOf(f, "count");
+            fs.countRef = sourceRefOf(f, "count");
             json::ObjectReader area = f.object("area");
             const auto mn = area.requireVec2("min");
             const auto mx = area.requireVec2("max");

@@ -14,6 +14,16 @@ void SourceRef::fail(const std::string& message) const
     json::fail(file, loc, pointer.empty() ? "/" : pointer, message);
 }
 
+SourceRef sourceRefOf(const json::ObjectReader& r, const std::string& key)
+{
+    SourceRef ref;
+    ref.file = r.file();
+    const json::Value* v = r.value().find(key);
+    ref.loc = v ? v->loc : r.value().loc;
+    ref.pointer = r.childPointer(key);
+    return ref;
+}
+
 std::string fileStem(const std::string& path)
 {
     const auto slash = path.find_last_of('/');
@@ -47,15 +57,6 @@ void checkIn(json::ObjectReader& r, const std::string& key, double v, double lo,
     r.failAt(key, "found " + (val ? found(*val) : std::string("?")) + ", expected " + expected);
 }
 
-SourceRef refOf(const json::ObjectReader& r, const std::string& key)
-{
-    SourceRef ref;
-    ref.file = r.file();
-    const json::Value* v = r.value().find(key);
-    ref.loc = v ? v->loc : r.value().loc;
-    ref.pointer = r.childPointer(key);
-    return ref;
-}
 
 // A located vec3 member whose items must each satisfy a predicate.
 Vec3 readVec3(json::ObjectReader& r, const std::string& key, bool positive)
@@ -93,7 +94,7 @@ Template parseTemplate(const json::Value& root, const std::string& file)
 
     t.voxel_size = r.requireNumber("voxel_size");
     r.checkPositive("voxel_size", t.voxel_size);
-    t.voxelSizeRef = refOf(r, "voxel_size");
+    t.voxelSizeRef = sourceRefOf(r, "voxel_size");
 
     t.density_scale = r.number("density_scale", 1.0);
     // ρ ≤ density_scale · 2 (the Turbulence bound); keep it comfortably inside float range.

@@ -40,6 +40,9 @@ struct SourceRef {
     [[noreturn]] void fail(const std::string& message) const;
 };
 
+// Where member `key` of `r` stands (the object itself when the key is absent).
+SourceRef sourceRefOf(const json::ObjectReader& r, const std::string& key);
+
 struct Ellipsoid {
     Vec3 center{};  // world units
     Vec3 radii{};   // world units, > 0
