@@ -158,7 +158,13 @@ def main():
                     problems.append("the target is neither the previous nor the complete new file")
                 if outcome == "absent":
                     problems.append("the previous output was deleted")
-                if state.get("alive") and r.rc != -signal.SIGKILL:
+                # rc 0: it finished between our check and the kill (a zombie ignores signals);
+                # then the target must be the complete new file.
+                if r.rc == 0:
+                    state["alive"] = False
+                    if outcome != "complete new file":
+                        problems.append("exit 0 but the target is not the complete new file")
+                elif r.rc != -signal.SIGKILL:
                     problems.append("exit %s, expected SIGKILL" % r.describe())
                 left = temp_files(folder, target_name)
                 note = "target: %s; %s" % (outcome, ("stale temp file %s (expected after SIGKILL)" % left) if left

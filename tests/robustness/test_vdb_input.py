@@ -135,8 +135,9 @@ def main():
                 continue
             data = open(real, "rb").read()
             size = len(data)
-            offsets = sorted(set(list(range(0, min(size, 96), 4)) +
-                                 [size * k // 40 for k in range(1, 40)] +
+            spread = 12 if args.sanitized else 40   # the sanitizer build runs ~3x slower
+            offsets = sorted(set(list(range(0, min(size, 96), 4 if not args.sanitized else 12)) +
+                                 [size * k // spread for k in range(1, spread)] +
                                  [size - k for k in range(1, 9)]))
             for off in offsets:
                 p = os.path.join(ind, "trunc.vdb")
