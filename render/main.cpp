@@ -139,7 +139,8 @@ int run(int argc, char** argv)
         writeImage(img, o.output, o.transparent, {o.input});
         const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         summary("cloudrender", o.quiet,
-                "wrote " + o.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what + " in " +
+                "wrote " + o.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what + ", " +
+                    formatCount(double(img.samples)) + " samples, in " +
                     formatSeconds(secs));
     }
     if (!o.exportPov.empty()) {

@@ -570,7 +570,15 @@ private:
     uint32_t mCompression = 0;
 };
 
-std::vector<uint8_t> readAllBytes(const std::string& path)
+// File bytes without zero-filling them first (the read overwrites every byte).
+struct Bytes {
+    std::unique_ptr<uint8_t[]> buf;
+    size_t n = 0;
+    const uint8_t* data() const { return buf.get(); }
+    size_t size() const { return n; }
+};
+
+Bytes readAllBytes(const std::string& path)
 {
     struct stat st;
     if (::stat(path.c_str(), &st) != 0) throwInput(path + ": cannot open: " + std::strerror(errno));
@@ -581,12 +589,14 @@ std::vector<uint8_t> readAllBytes(const std::string& path)
     if (mem && uint64_t(st.st_size) > mem / 2)
         throwLimit(path + ": the file has " + formatBytes(double(st.st_size)) + ", more than half of this machine's memory (" +
                    formatBytes(double(mem)) + ")");
-    std::vector<uint8_t> bytes(size_t(st.st_size));
+    Bytes bytes;
+    bytes.n = size_t(st.st_size);
+    bytes.buf.reset(new uint8_t[bytes.n]);
     const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
     if (fd < 0) throwInput(path + ": cannot open: " + std::strerror(errno));
     size_t got = 0;
     while (got < bytes.size()) {
-        const ssize_t n = ::read(fd, bytes.data() + got, bytes.size() - got);
+        const ssize_t n = ::read(fd, bytes.buf.get() + got, bytes.size() - got);
         if (n < 0 && errno == EINTR) continue;
         if (n <= 0) {
             const int err = errno;
@@ -703,7 +713,7 @@ struct Walked {
     std::vector<GridInfo> infos;
 };
 
-Walked walkFile(const std::string& path, const std::vector<uint8_t>& bytes, VdbWalker& walker)
+Walked walkFile(const std::string& path, const Bytes& bytes, VdbWalker& walker)
 {
     try {
         walker.walkFile();
@@ -721,7 +731,7 @@ Walked walkFile(const std::string& path, const std::vector<uint8_t>& bytes, VdbW
 
 std::vector<GridInfo> listGrids(const std::string& path)
 {
-    const std::vector<uint8_t> bytes = readAllBytes(path);
+    const Bytes bytes = readAllBytes(path);
     VdbWalker walker(bytes.data(), bytes.size());
     return walkFile(path, bytes, walker).infos;
 }
@@ -729,7 +739,7 @@ std::vector<GridInfo> listGrids(const std::string& path)
 FogGrid loadFogGrid(const std::string& path, const std::string& gridName)
 {
     ensureInitialized();
-    const std::vector<uint8_t> bytes = readAllBytes(path);
+    const Bytes bytes = readAllBytes(path);
     VdbWalker walker(bytes.data(), bytes.size());
     const Walked w = walkFile(path, bytes, walker);
     const std::string list = "; the file has " + describeGrids(w.infos);

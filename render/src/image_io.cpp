@@ -32,6 +32,22 @@ double linearToSrgb(double v)
     return v <= 0.0031308 ? 12.92 * v : 1.055 * std::pow(v, 1.0 / 2.4) - 0.055;
 }
 
+namespace {
+// 8-bit sRGB code of a linear value: a 4096-entry table over [0, 1] (the transfer curve's
+// steepest step, near 0, is 12.92/4096 ≈ 0.0032 < half an 8-bit step), exact at the ends.
+unsigned char srgb8(double v)
+{
+    static const std::vector<unsigned char> lut = [] {
+        std::vector<unsigned char> t(4097);
+        for (int i = 0; i <= 4096; ++i) t[size_t(i)] = (unsigned char)std::lround(linearToSrgb(i / 4096.0) * 255.0);
+        return t;
+    }();
+    if (!(v > 0)) return 0;
+    if (v >= 1) return 255;
+    return lut[size_t(std::lround(v * 4096.0))];
+}
+} // namespace
+
 std::vector<unsigned char> toPng8(const Image& img, bool alpha)
 {
     const int nc = alpha ? 4 : 3;
@@ -43,7 +59,7 @@ std::vector<unsigned char> toPng8(const Image& img, bool alpha)
             // PNG stores straight (unassociated) alpha: undo the premultiplication.
             double v = px[c];
             if (alpha) v = a > 0 ? v / a : 0.0;
-            out[p * nc + c] = (unsigned char)std::lround(linearToSrgb(v) * 255.0);
+            out[p * nc + c] = srgb8(v);
         }
         if (alpha) out[p * nc + 3] = (unsigned char)std::lround(a * 255.0);
     }

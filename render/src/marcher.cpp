@@ -11,6 +11,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <atomic>
 #include <cmath>
 
 namespace cloudbake::render {
@@ -156,7 +157,9 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     Progress progress("cloudrender", uint64_t(tiles), opt.quiet);
     const ShadingParams& sp = scene.shading;
 
+    std::atomic<uint64_t> samples{0};
     auto renderTile = [&](int tile) {
+        uint64_t tileSamples = 0;
         Marcher marcher(grid, sp.kappa, opt.stepVoxels);
         const int x0 = (tile % tilesX) * kTile, y0 = (tile / tilesX) * kTile;
         const int x1 = std::min(img.width, x0 + kTile), y1 = std::min(img.height, y0 + kTile);
@@ -164,6 +167,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
             for (int x = x0; x < x1; ++x) {
                 const Ray r = camera.ray(x + 0.5, y + 0.5);
                 const RayResult rr = marcher.march(r);
+                tileSamples += rr.samples;
                 const Vec3 bg = opt.transparent ? Vec3{0, 0, 0} : scene.background.radiance(r.dir);
                 const Vec3 c = shade(sp, rr.opacity, rr.altitude, bg);
                 float* px = &img.rgba[(size_t(y) * img.width + x) * 4];
@@ -172,6 +176,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                 for (int i = 0; i < 4; ++i) px[i] = std::isfinite(vals[i]) ? float(std::max(0.0, vals[i])) : 0.f;  // never NaN
             }
         }
+        samples += tileSamples;
         progress.advance();
     };
 
@@ -182,6 +187,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
         }, tbb::simple_partitioner());
     });
     progress.finish();
+    img.samples = samples.load();
     return img;
 }
 

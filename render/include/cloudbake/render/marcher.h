@@ -57,6 +57,7 @@ private:
 struct Image {
     int width = 0, height = 0;
     std::vector<float> rgba;
+    uint64_t samples = 0;  // density samples taken (work measure for summaries)
 };
 
 struct RenderOptions {
