@@ -8,6 +8,10 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include "cloudbake/system.h"
+
+#include <sys/resource.h>
+
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -21,6 +25,20 @@ constexpr int kLeafDim = int(LeafT::DIM);  // 8
 
 // OpenVDB indexes with int32; keep every index (plus a leaf of margin) well inside.
 constexpr double kMaxIndex = double(1 << 30);
+
+// OpenVDB's linear transform refuses scales whose cube is within ~1e-15 of zero
+// ("Non-zero scale values required" below 1e-5); stay a decade above.
+constexpr double kMinVoxelSize = 1e-4;
+
+// Memory the bake may plan for: physical memory, or the address-space limit when lower.
+double memoryBudgetBytes()
+{
+    double bytes = double(physicalMemoryBytes());
+    struct rlimit rl;
+    if (::getrlimit(RLIMIT_AS, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY)
+        bytes = bytes > 0 ? std::min(bytes, double(rl.rlim_cur)) : double(rl.rlim_cur);
+    return bytes > 0 ? bytes : 16e9;
+}
 
 std::string fmt(double v)
 {
@@ -128,6 +146,9 @@ void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels
     }
     if (!std::isfinite(e.activeVoxels) || !std::isfinite(e.bboxVoxels))
         voxelRef.fail("found voxel size " + fmt(voxelSize) + ", too small for the cloud (the voxel count overflows)");
+    if (voxelSize < kMinVoxelSize)
+        voxelRef.fail("found voxel size " + fmt(voxelSize) + ", expected at least 1e-4 world units (OpenVDB's "
+                      "linear transform needs a larger scale); scale the template up instead");
     const auto span = [&](int k) { return std::to_string(e.indexMax[size_t(k)] - e.indexMin[size_t(k)] + 1); };
     if (e.activeVoxels > double(maxVoxels)) {
         throwLimit("refusing to bake: an estimated " + fmt(e.activeVoxels) +
@@ -135,6 +156,15 @@ void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels
                    "x" + span(1) + "x" + span(2) + " = " + fmt(e.bboxVoxels) + " voxels) exceeds --max-voxels " +
                    std::to_string(maxVoxels) + "; use a larger --voxel-size or raise --max-voxels");
     }
+    // Memory: every candidate leaf may be allocated (2 KiB of values and masks) plus its task entry.
+    const double leafBytes = double(sizeof(LeafT)) + 48.0;
+    const double needBytes = e.candidateVoxels / double(LeafT::SIZE) * leafBytes;
+    const double budget = memoryBudgetBytes();
+    if (needBytes > 0.5 * budget)
+        throwLimit("refusing to bake: an estimated " + fmt(e.activeVoxels) + " active voxels in " +
+                   fmt(e.candidateVoxels / double(LeafT::SIZE)) + " candidate leaves need about " +
+                   formatBytes(needBytes) + ", more than half of the memory available (" + formatBytes(budget) +
+                   "); use a larger --voxel-size");
     // Thin ellipsoids have little volume but many leaves to visit: bound the work too.
     if (e.candidateVoxels > 8.0 * double(maxVoxels))
         throwLimit("refusing to bake: the ellipsoids' leaf boxes hold " + fmt(e.candidateVoxels) +
@@ -143,12 +173,26 @@ void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels
                    "; use a larger --voxel-size or raise --max-voxels");
 }
 
+static BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* progress,
+                              const SourceRef& densityRef);
+
 size_t countCandidateLeaves(const DensityField& field, double voxelSize)
 {
     return listLeaves(field, voxelSize).size();
 }
 
 BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef)
+{
+    try {
+        return bakeGridImpl(field, voxelSize, progress, densityRef);
+    } catch (const openvdb::Exception& e) {
+        // Third-party failures are re-reported at the boundary (exit 1: not a user error).
+        throw std::runtime_error(std::string("openvdb: ") + e.what());
+    }
+}
+
+static BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* progress,
+                              const SourceRef& densityRef)
 {
     openvdb::initialize();
     const std::vector<LeafTask> tasks = listLeaves(field, voxelSize);

@@ -277,10 +277,15 @@ def case_limits(tmp):
     check(rc == 4 and re.search(r"an estimated [0-9.e+]+ active voxels .* exceeds --max-voxels 1000", se), f"exit {rc}: {se}")
     rc, _, se = run(example("cumulus_humilis.json"), "-o", target, "--voxel-size", "0.001")
     check(rc == 4 and "estimated" in se, f"voxel 0.001 m: exit {rc}: {se}")
+    # --max-voxels raised past the machine: the memory estimate still refuses, before allocating.
+    rc, _, se = run(example("cumulus_humilis.json"), "-o", target, "--voxel-size", "0.05", "--max-voxels", 2 ** 50)
+    check(rc == 4 and re.search(r"need about [0-9.]+ [KMGTP]iB, more than half of the memory", se), f"memory: exit {rc}: {se}")
+    rc, _, se = run(example("cumulus_humilis.json"), "-o", target, "--voxel-size", "2e-5")
+    check(rc == 2 and "--voxel-size: found voxel size 2e-05, expected at least 1e-4" in se, f"voxel 2e-5: exit {rc}: {se}")
     rc, _, se = run(example("cumulus_humilis.json"), "-o", target, "--voxel-size", "1e-300")
     check(rc == 2 and "--voxel-size: found voxel size 1e-300, too small" in se, f"voxel 1e-300: exit {rc}: {se}")
     elapsed = time.monotonic() - t0
-    print(f"three refusals took {elapsed:.2f} s in all")
+    print(f"five refusals took {elapsed:.2f} s in all")
     check(listing(outdir) == [], f"files left behind: {listing(outdir)}")
 
 
