@@ -2,6 +2,9 @@
 # and the POV-Ray export; `cloudrender` is its command-line parser.
 # OpenVDB headers are confined to grid_io.cpp, marcher.cpp and pov_export.cpp (slow to compile).
 find_package(PNG REQUIRED)
+find_package(ZLIB REQUIRED)
+# blosc and zlib: grid_io.cpp test-decompresses internal-node chunks before OpenVDB reads them.
+find_library(CLOUDBAKE_BLOSC_LIBRARY NAMES blosc REQUIRED)
 # Debian's OpenImageIO::OpenImageIO target lists /usr/include/opencv4 (absent unless
 # libopencv-dev is installed) in its include path, which CMake refuses; link the library
 # files directly instead.
@@ -31,7 +34,7 @@ target_compile_definitions(cloudbake_render PRIVATE
 target_include_directories(cloudbake_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cloudbake_render
   PUBLIC cloudbake::common OpenVDB::openvdb TBB::tbb
-  PRIVATE PNG::PNG ${CMAKE_DL_LIBS} cloudbake_warnings)
+  PRIVATE PNG::PNG ZLIB::ZLIB ${CLOUDBAKE_BLOSC_LIBRARY} ${CMAKE_DL_LIBS} cloudbake_warnings)
 
 add_executable(cloudrender main.cpp)
 target_link_libraries(cloudrender PRIVATE cloudbake::render CLI11::CLI11 cloudbake_warnings)

@@ -124,8 +124,11 @@ int run(int argc, char** argv)
     if (o.fov) scene.camera.fovDeg = *o.fov;
     if (o.kappa) scene.shading.kappa = *o.kappa;
 
-    const auto t0 = std::chrono::steady_clock::now();
+    using Clock = std::chrono::steady_clock;
+    auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
+    const auto t0 = Clock::now();
     const FogGrid grid = loadFogGrid(o.input, o.gridName);
+    const auto tLoaded = Clock::now();
     const Camera camera = frameCamera(scene.camera, grid.worldBBox());
     const std::string what = "grid '" + grid.name() + "' (" + formatCount(double(grid.activeVoxelCount())) + " voxels)";
 
@@ -136,12 +139,14 @@ int run(int argc, char** argv)
         ro.transparent = o.transparent;
         ro.quiet = o.quiet;
         const Image img = renderImage(grid, camera, scene, ro);
+        const auto tRendered = Clock::now();
         writeImage(img, o.output, o.transparent, {o.input});
-        const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        const auto tWritten = Clock::now();
         summary("cloudrender", o.quiet,
                 "wrote " + o.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what + ", " +
-                    formatCount(double(img.samples)) + " samples, in " +
-                    formatSeconds(secs));
+                    formatCount(double(img.samples)) + " samples, in " + formatSeconds(seconds(t0, tWritten)) + " (read " +
+                    formatSeconds(seconds(t0, tLoaded)) + ", render " + formatSeconds(seconds(tLoaded, tRendered)) + ", write " +
+                    formatSeconds(seconds(tRendered, tWritten)) + ")");
     }
     if (!o.exportPov.empty()) {
         const PovExportResult r = exportPov(grid, camera, scene, o.transparent, o.exportPov, {o.input});

@@ -21,6 +21,9 @@
 #include <openvdb/io/Stream.h>
 #include <openvdb/io/Compression.h>
 
+#include <blosc.h>
+#include <zlib.h>
+
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
@@ -138,6 +141,10 @@ struct WalkedGrid {
     std::string uniqueName;
     std::string instanceParent;
     int64_t gridPos = 0, blockPos = 0, endPos = 0;
+    // What OpenVDB's tree reader uses: Archive::readGrid replaces the grid's metadata with
+    // the file's, and GridBase::saveFloatAsHalf() is the "is_saved_as_half_float" entry
+    // (false when absent), whatever the descriptor's "_HalfFloat" suffix says.
+    bool readAsHalf = false;
     bool hasClaimedBBox = false;
     openvdb::Vec3i claimedMin{0, 0, 0}, claimedMax{0, 0, 0};
 };
@@ -348,6 +355,10 @@ public:
             }
             if (grid) {
                 if (name == "class" && type == "string") grid->info.gridClass = std::string(reinterpret_cast<const char*>(value), size);
+                if (name == "is_saved_as_half_float") {
+                    if (type != "bool") c.fail("metadata 'is_saved_as_half_float' has type '" + type + "', expected bool");
+                    grid->readAsHalf = value[0] == 1;
+                }
                 if ((name == "file_bbox_min" || name == "file_bbox_max") && type == "vec3i") {
                     openvdb::Vec3i v;
                     std::memcpy(v.asPointer(), value, 12);
@@ -423,7 +434,8 @@ public:
         Cursor c(mData, stream ? mSize : size_t(g.endPos));
         c.seek(size_t(g.gridPos), "grid position");
         mCompression = c.read<uint32_t>("grid compression flags");
-        walkMetaMap(c, nullptr);
+        walkMetaMap(c, &g);
+        const bool half = g.readAsHalf;
         walkTransform(c);
         // Tree::readTopology: buffer count, then RootNode::readTopology.
         c.read<int32_t>("tree buffer count");
@@ -466,7 +478,7 @@ public:
             c.skip(4096, "upper node child mask");
             const uint8_t* valueMask = c.here();
             c.skip(4096, "upper node value mask");
-            walkCompressed(c, 1u << (3 * kLog2Upper), popcount(valueMask, 4096), 4096, g.info.half);
+            walkCompressed(c, 1u << (3 * kLog2Upper), popcount(valueMask, 4096), 4096, half, /*verify=*/true);
             for (uint32_t bit = 0; bit < (1u << (3 * kLog2Upper)); ++bit) {
                 if (!(childMask[bit >> 3] & (1u << (bit & 7)))) continue;
                 ++lowerNodes;
@@ -474,7 +486,7 @@ public:
                 c.skip(512, "lower node child mask");
                 const uint8_t* lValueMask = c.here();
                 c.skip(512, "lower node value mask");
-                walkCompressed(c, 1u << (3 * kLog2Lower), popcount(lValueMask, 512), 512, g.info.half);
+                walkCompressed(c, 1u << (3 * kLog2Lower), popcount(lValueMask, 512), 512, half, /*verify=*/true);
                 const uint32_t leaves = popcount(lChildMask, 512);
                 c.skip(uint64_t(leaves) * 64, "leaf value masks");
                 leafNodes += leaves;
@@ -495,7 +507,7 @@ public:
                     // LeafNode::readBuffers: value mask again, then the values.
                     const uint8_t* mask = c.here();
                     c.skip(64, "leaf value mask");
-                    walkCompressed(c, 1u << (3 * kLog2Leaf), popcount(mask, 64), 64, g.info.half);
+                    walkCompressed(c, 1u << (3 * kLog2Leaf), popcount(mask, 64), 64, half);
                 }
             }
         }
@@ -532,7 +544,11 @@ private:
     }
 
     // io::readCompressedValues for float values (4 bytes, or 2 when stored as half).
-    void walkCompressed(Cursor& c, uint32_t destCount, uint32_t activeCount, size_t maskBytes, bool half)
+    // `verify`: also decompress the chunk. Internal nodes are read during the topology pass,
+    // where OpenVDB leaks the node being read if decompression throws (RootNode and
+    // InternalNode::readTopology allocate the child before reading it), so their chunks are
+    // decompressed here first; leaf buffers are read into nodes the tree already owns.
+    void walkCompressed(Cursor& c, uint32_t destCount, uint32_t activeCount, size_t maskBytes, bool half, bool verify = false)
     {
         using namespace openvdb::io;
         const bool maskCompressed = mCompression & COMPRESS_ACTIVE_MASK;
@@ -557,6 +573,19 @@ private:
             } else {
                 c.need(uint64_t(n), "compressed chunk");
                 if (mCompression & COMPRESS_BLOSC) checkBloscHeader(c, c.here(), uint64_t(n), numBytes, "value chunk");
+                if (verify) {
+                    mScratch.resize(size_t(numBytes) + 1);
+                    if (mCompression & COMPRESS_BLOSC) {
+                        const int got = blosc_decompress_ctx(c.here(), mScratch.data(), size_t(numBytes), 1);
+                        if (got < 0 || uint64_t(got) != numBytes)
+                            c.fail("blosc chunk does not decompress to " + std::to_string(numBytes) + " bytes (" + std::to_string(got) + ")");
+                    } else {
+                        uLongf outLen = uLongf(numBytes);
+                        const int zr = ::uncompress(reinterpret_cast<Bytef*>(mScratch.data()), &outLen, c.here(), uLong(n));
+                        if (zr != Z_OK || uint64_t(outLen) != numBytes)
+                            c.fail("zip chunk does not decompress to " + std::to_string(numBytes) + " bytes");
+                    }
+                }
                 c.skip(uint64_t(n), "compressed chunk");
             }
         } else {
@@ -568,6 +597,7 @@ private:
     size_t mSize;
     Cursor mCur;
     uint32_t mCompression = 0;
+    std::vector<char> mScratch;
 };
 
 // File bytes without zero-filling them first (the read overwrites every byte).
@@ -654,7 +684,17 @@ FogGrid makeFogGrid(openvdb::FloatGrid::ConstPtr grid, const std::string& path, 
     const openvdb::math::Transform& xform = grid->constTransform();
     if (!xform.isLinear())
         throwInput(path + ": grid '" + data->name + "' has a non-linear (" + xform.mapType() + ") transform; only affine transforms are supported");
-    const openvdb::Mat4d m = xform.baseMap()->getAffineMap()->getMat4();
+    // The affine matrix from the map's action on the origin and the unit vectors (linear
+    // maps only): MapBase::getAffineMap() throws from a constructor for singular scales.
+    const openvdb::Vec3d o = xform.indexToWorld(openvdb::Vec3d(0, 0, 0));
+    openvdb::Mat4d m = openvdb::Mat4d::identity();
+    for (int r = 0; r < 3; ++r) {
+        openvdb::Vec3d e(0, 0, 0);
+        e[r] = 1.0;
+        const openvdb::Vec3d row = xform.indexToWorld(e) - o;
+        for (int col = 0; col < 3; ++col) m(r, col) = row[col];
+        m(3, r) = o[r];
+    }
     for (int r = 0; r < 4; ++r)
         for (int col = 0; col < 4; ++col)
             if (!std::isfinite(m(r, col))) throwInput(path + ": grid '" + data->name + "' has a non-finite transform");

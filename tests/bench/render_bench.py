@@ -2,6 +2,7 @@
 import argparse
 import math
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -18,8 +19,25 @@ SIGMAS = (0.32, 1.6)  # σ_t per voxel
 
 def timed(cmd):
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    p = subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return time.perf_counter() - t0, p.stdout + p.stderr
+
+
+def seconds(text):
+    """'253 ms' or '1.20 s' -> seconds."""
+    v, unit = text.split()
+    return float(v) / 1000 if unit == "ms" else float(v)
+
+
+def phase_ours(log):
+    """Render phase from cloudrender's summary: '... (read X, render Y, write Z)'."""
+    return seconds(re.search(r"render ([0-9.]+ m?s)", log).group(1))
+
+
+def phase_peer(log):
+    """Ray-tracing phase from vdb_render -v: 'ray-tracing ...' then '...completed in X sec'."""
+    m = re.search(r"ray-tracing[^\n]*\n[^\n]*completed in ([0-9.]+) sec", log)
+    return float(m.group(1))
 
 
 def main():
@@ -58,27 +76,34 @@ def main():
         kappa = sigma / voxel
         ours = [cloudrender, grid_path, "-o", os.path.join(tmp, "ours.png"), "--res", f"{RES[0]}x{RES[1]}",
                 "--camera", fmt(cam), "--look-at", fmt(center), "--fov", str(FOV_V), "--kappa", f"{kappa:.9g}",
-                "--step", "1", "--quiet"]
+                "--step", "1"]
         absorb, scatter = 0.2 * sigma, 0.8 * sigma
         peer = ["vdb_render", grid_path, os.path.join(tmp, "peer.png"), "-res", f"{RES[0]}x{RES[1]}",
                 "-translate", fmt(cam), "-lookat", fmt(center), "-up", "0,1,0", "-fov", f"{fov_h:.6g}",
                 "-step", "1", "-absorb", fmt([absorb] * 3), "-scatter", fmt([scatter] * 3),
-                "-light", "0.3,0.3,0,0.7,0.7,0.7", "-cpus", "0"]
+                "-light", "0.3,0.3,0,0.7,0.7,0.7", "-cpus", "0", "-v"]
         timed(ours), timed(peer)  # warm the page cache
-        t_ours, t_peer = [], []
+        t_ours, t_peer, r_ours, r_peer = [], [], [], []
         for _ in range(RUNS):
-            t_ours.append(timed(ours))
-            t_peer.append(timed(peer))
-        mo, mp = statistics.median(t_ours), statistics.median(t_peer)
-        rows.append((sigma, kappa, mp, mo, mp / mo))
+            t, log = timed(ours)
+            t_ours.append(t)
+            r_ours.append(phase_ours(log))
+            t, log = timed(peer)
+            t_peer.append(t)
+            r_peer.append(phase_peer(log))
+        med = statistics.median
+        rows.append((sigma, kappa, med(t_peer), med(t_ours), med(t_peer) / med(t_ours), med(r_peer), med(r_ours),
+                     med(r_peer) / med(r_ours)))
 
     print()
-    print("| σ_t per voxel | κ per m | vdb_render (s) | cloudrender (s) | speed-up |")
-    print("|---:|---:|---:|---:|---:|")
-    for sigma, kappa, mp, mo, r in rows:
-        print(f"| {sigma:g} | {kappa:.4g} | {mp:.3f} | {mo:.3f} | {r:.1f}x |")
+    print("| σ_t per voxel | κ per m | vdb_render (s) | cloudrender (s) | speed-up | vdb_render ray-tracing (s) | cloudrender render (s) | render speed-up |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for sigma, kappa, mp, mo, r, rp, ro, rr in rows:
+        print(f"| {sigma:g} | {kappa:.4g} | {mp:.3f} | {mo:.3f} | {r:.1f}x | {rp:.3f} | {ro:.3f} | {rr:.1f}x |")
     print()
-    print("target: speed-up >= 5x at both σ_t")
+    print("whole processes (start-up, read, render, write), medians; the last three columns are each")
+    print("tool's own timing of its render phase (vdb_render -v, cloudrender's summary line).")
+    print("target: whole-process speed-up >= 5x at both σ_t")
 
 
 if __name__ == "__main__":

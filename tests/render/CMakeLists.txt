@@ -10,7 +10,7 @@ set(render_cli_args --cloudrender $<TARGET_FILE:cloudrender> --examples ${CMAKE_
 if(TARGET cloudbake)
   list(APPEND render_cli_args --cloudbake $<TARGET_FILE:cloudbake>)
 endif()
-foreach(case odd_transforms vdb_tool_sphere smoke_cache golden threads exr errors examples pov)
+foreach(case odd_transforms vdb_tool_sphere smoke_cache golden threads exr errors regressions examples pov)
   add_test(NAME render_cli.${case} COMMAND ${CLOUDBAKE_PYTHON} ${render_cli} --case ${case} ${render_cli_args})
   set_tests_properties(render_cli.${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS render)
 endforeach()

@@ -313,6 +313,20 @@ def case_errors(c):
     check(not left, f"temporary files left: {left}")
 
 
+def case_regressions(c):
+    """Inputs that once crashed, leaked or aborted the reader under libFuzzer (kept in
+    vdb_regressions/): each is refused with exit 3 and the path, nothing is written."""
+    folder = os.path.join(HERE, "vdb_regressions")
+    names = sorted(os.listdir(folder))
+    check(names, "no regression inputs")
+    for name in names:
+        p = os.path.join(folder, name)
+        out = c.path(name + ".png")
+        r = run([c.exe, p, "-o", out], expect=3, timeout=60)
+        check(p in r.stderr, f"{name}: message lacks the path: {r.stderr}")
+        check(not os.path.exists(out), f"{name}: output written")
+
+
 def case_examples(c):
     """The three examples baked by the real cloudbake render as centred clouds."""
     if not c.a.cloudbake or not os.access(c.a.cloudbake, os.X_OK):
