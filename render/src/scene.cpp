@@ -39,6 +39,9 @@ RenderScene parseScene(const std::string& text, const std::string& filename)
 {
     const json::Value root = json::parse(text, filename);
     if (root.kind != json::Kind::Object) json::fail(filename, root.loc, "", "found " + root.describe() + ", expected a scene object");
+    if (root.find("ellipsoids"))
+        json::fail(filename, root.loc, "", "found a cloudbake template (it has \"ellipsoids\"), expected a scene file with camera, sun, "
+                                           "background or shading (see docs/CONVENTIONS.md)");
     json::ObjectReader r(filename, root, "");
     const int64_t version = r.requireInteger("cloudbake");
     if (version != 1) r.failAt("cloudbake", "found format version " + std::to_string(version) + ", expected 1");
