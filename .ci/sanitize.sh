@@ -29,14 +29,19 @@ export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0:strict_stri
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
 
 stamp() { date +%s; }
+# clang only: skip third-party header code that trips UBSan on purpose (see the file).
+ignorelist() {
+  case "$1" in
+    *clang*) echo "-fsanitize-ignorelist=$root/tests/fuzz/ubsan_ignorelist.txt" ;;
+    *) echo "" ;;
+  esac
+}
 t0=$(stamp)
 
 if [ "${SANITIZE_SKIP_SUITE:-0}" != 1 ]; then
   echo "== sanitize: configure + build build-asan ($cxx, ASan+UBSan)"
-  if [ ! -f build-asan/build.ninja ]; then
-    CC="$cc" CXX="$cxx" cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-      -DCLOUDBAKE_SANITIZE=ON >/dev/null
-  fi
+  CC="$cc" CXX="$cxx" cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCLOUDBAKE_SANITIZE=ON -DCMAKE_CXX_FLAGS="$(ignorelist "$cxx")" >/dev/null
   cmake --build build-asan -j "$jobs"
   t1=$(stamp)
   echo "== sanitize: build took $((t1 - t0)) s; running ctest (excluding: $exclude)"
@@ -49,10 +54,9 @@ fi
 if [ "${SANITIZE_SKIP_FUZZ:-0}" != 1 ]; then
   t3=$(stamp)
   echo "== fuzz: configure + build build-fuzz (clang, libFuzzer)"
-  if [ ! -f build-fuzz/build.ninja ]; then
-    CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-      -DCLOUDBAKE_FUZZ=ON -DCLOUDBAKE_SANITIZE=ON -DCLOUDBAKE_BUILD_TESTS=OFF >/dev/null
-  fi
+  CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCLOUDBAKE_FUZZ=ON -DCLOUDBAKE_SANITIZE=ON -DCLOUDBAKE_BUILD_TESTS=OFF \
+    -DCMAKE_CXX_FLAGS="$(ignorelist clang++)" >/dev/null
   targets=()
   for t in fuzz_json fuzz_input fuzz_vdb; do
     if ninja -C build-fuzz -t targets all 2>/dev/null | grep -q "^$t:"; then targets+=("$t"); fi

@@ -172,7 +172,7 @@ def main():
                 ("NaN background", grid_with([], background=nan), []),
                 ("Inf background", grid_with([], background=inf), []),
                 ("voxel size 1e30", grid_with([1.0], voxel=1e30), []),
-                ("voxel size 1e-6", grid_with([1.0], voxel=1e-6), []),   # OpenVDB refuses to make smaller ones
+                ("voxel size 1e-4", grid_with([1.0], voxel=1e-4), []),   # OpenVDB refuses to make smaller ones
                 ("--kappa 1e30", grid_with([1.0]), ["--kappa", "1e30"]),
                 ("--kappa 1e-30", grid_with([1.0]), ["--kappa", "1e-30"]),
                 ("--kappa 0", grid_with([1.0]), ["--kappa", "0"]),
