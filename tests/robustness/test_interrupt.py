@@ -5,7 +5,9 @@ For a bake (a template at a small voxel size, a few seconds of work) and a rende
 large --res), each with an existing previous output at the target:
   - SIGINT and SIGTERM during the work (at 30 % of a measured uninterrupted run) and
     during the write (as soon as a temporary file in the target's folder has bytes):
-    exit 130 / 143, the folder holds only the previous output, with its old bytes;
+    exit 130 / 143, no temporary file, and the target holds the previous output with its
+    old bytes (or, when the signal lands between the final rename and exit, the complete
+    new output: its hash equals the uninterrupted run's);
   - SIGKILL during the write, at several delays after it starts: the target is either
     the previous file (old hash) or the complete new one (the uninterrupted run's hash,
     the output being deterministic), never anything else. A temporary file may remain
@@ -117,12 +119,18 @@ def main():
                     left = temp_files(folder, target_name)
                     if left:
                         problems.append("left: %s" % left)
+                    # The target holds the previous file, or (a signal landing between the
+                    # rename and exit) the complete new one; never anything else.
+                    outcome = "previous file"
                     if not os.path.exists(target):
                         problems.append("the previous output was deleted")
                     elif robust.sha256(target) != old:
-                        problems.append("the previous output was changed")
+                        outcome = "complete new file"
+                        if robust.sha256(target) != ref_hash:
+                            problems.append("the previous output was changed into something incomplete")
                     table.add(name, r, problems, files_left=",".join(left) or "none",
-                              note="signal at %.3f s of %.2f s" % (state.get("at", 0), ref_seconds))
+                              note="signal at %.3f s of %.2f s; target: %s" % (state.get("at", 0), ref_seconds,
+                                                                              outcome))
 
             # SIGKILL during the write, at several delays after the first written byte.
             for delay in (0.0, 0.002, 0.01, 0.05, 0.2):
