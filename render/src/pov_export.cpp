@@ -122,7 +122,10 @@ PovExportResult exportPov(const FogGrid& grid, const Camera& cam, const RenderSc
         << "  // vertical fov " << cam.fovDeg() << "\n  look_at " << vec(cam.lookAt()) << "\n}\n\n";
     if (!transparent) {
         if (bg.gradient)
-            pov << "sky_sphere {\n  pigment {\n    gradient y\n    color_map { [0.0 " << rgb(bg.horizon) << "] [1.0 " << rgb(bg.zenith)
+            // cloudrender's sky (shading.cpp): horizon at and below the horizon, mixed
+            // towards the zenith by sqrt(sin(elevation)). `gradient y` would repeat below
+            // the horizon (it wraps modulo 1) and show zenith blue there.
+            pov << "sky_sphere {\n  pigment {\n    function { sqrt(max(0, min(1, y))) }\n    color_map { [0.0 " << rgb(bg.horizon) << "] [1.0 " << rgb(bg.zenith)
                 << "] }\n  }\n}\n\n";
         else
             pov << "background { " << rgb(bg.color) << " }\n\n";
