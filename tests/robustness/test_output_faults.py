@@ -197,7 +197,7 @@ def main():
             folders.append(f)
             if f.tiny_tmpfs(free_bytes=40000):
                 before = f.hashes()
-                name = "cloudbake --variations 4 into a tmpfs that holds about one"
+                name = "cloudbake --variations 4 into a nearly full tmpfs"
                 coarse = scratch.write("in/coarse.json", robust.small_template(voxel_size=70.0))
                 r = robust.run([args.cloudbake, coarse, "-o", os.path.join(f.path, "v.vdb"), "--variations", "4",
                                 "--quiet"], timeout=timeout)
