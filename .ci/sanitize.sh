@@ -58,8 +58,11 @@ if [ "${SANITIZE_SKIP_FUZZ:-0}" != 1 ]; then
     -DCLOUDBAKE_FUZZ=ON -DCLOUDBAKE_SANITIZE=ON -DCLOUDBAKE_BUILD_TESTS=OFF \
     -DCMAKE_CXX_FLAGS="$(ignorelist clang++)" >/dev/null
   targets=()
+  # List once into a variable: `ninja ... | grep -q` under pipefail fails when grep's early
+  # exit gives ninja a SIGPIPE, which silently dropped targets.
+  known=$(ninja -C build-fuzz -t targets all 2>/dev/null || true)
   for t in fuzz_json fuzz_input fuzz_vdb; do
-    if ninja -C build-fuzz -t targets all 2>/dev/null | grep -q "^$t:"; then targets+=("$t"); fi
+    if grep -q "^$t:" <<<"$known"; then targets+=("$t"); fi
   done
   if [ ${#targets[@]} -eq 0 ]; then
     echo "fuzz: no fuzz targets configured" >&2
