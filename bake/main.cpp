@@ -1,6 +1,7 @@
 // cloudbake — bake a cloud template or scene into a sparse OpenVDB density grid (SPEC §6).
 // Parses flags into a BakeJob, checks them, and runs it; everything else is the library.
 #include "cloudbake/bake/job.h"
+#include "cloudbake/cli.h"
 #include "cloudbake/error.h"
 #include "cloudbake/signals.h"
 #include "cloudbake/system.h"
@@ -37,15 +38,7 @@ int main(int argc, char** argv)
             ->check(CLI::Range(uint64_t(1), uint64_t(1) << 50));
         app.add_flag("-q,--quiet", job.quiet, "no progress bar and no summary line");
 
-        try {
-            app.parse(argc, argv);
-        } catch (const CLI::CallForHelp& e) {
-            return app.exit(e);
-        } catch (const CLI::CallForVersion& e) {
-            return app.exit(e);
-        } catch (const CLI::ParseError& e) {
-            throw cloudbake::Error(cloudbake::ExitCode::Usage, std::string(e.what()) + " (see cloudbake --help)");
-        }
+        if (const auto status = cloudbake::parseCommandLine(app, argc, argv, "cloudbake")) return *status;
 
         if (*seedOpt) job.seed = seed;
         if (*voxelOpt) {

@@ -9,6 +9,7 @@
 #include "cloudbake/render/scene.h"
 
 #include "cloudbake/atomic_output.h"
+#include "cloudbake/cli.h"
 #include "cloudbake/error.h"
 #include "cloudbake/progress.h"
 #include "cloudbake/signals.h"
@@ -89,15 +90,7 @@ int run(int argc, char** argv)
     app.add_option("--step", o.step, "ray-march step in voxels (default 1)");
     app.add_flag("--quiet", o.quiet, "no progress bar or summary line");
     app.set_version_flag("--version", std::string("cloudrender ") + CLOUDBAKE_VERSION);
-    try {
-        app.parse(argc, argv);
-    } catch (const CLI::CallForHelp& e) {
-        return app.exit(e);
-    } catch (const CLI::CallForVersion& e) {
-        return app.exit(e);
-    } catch (const CLI::ParseError& e) {
-        throwUsage(std::string(e.what()) + " (see --help)");
-    }
+    if (const auto status = parseCommandLine(app, argc, argv, "cloudrender")) return *status;
 
     // Check flags before reading anything.
     if (o.output.empty() && o.exportPov.empty()) throwUsage("nothing to do: give -o OUT.png|OUT.exr and/or --export-pov OUT.pov");
