@@ -70,6 +70,33 @@ def image_problems(path):
     return problems, "%dx%dx%d, max %.3g" % (spec.width, spec.height, spec.nchannels, float(finite.max()))
 
 
+def judge(r, target, out, check, refused_codes, program=None):
+    """Classify one run: a crash, a clean output (checked by `check`), a refusal with one of
+    `refused_codes`, or anything else; then remove what was left in `out`.
+    Returns (problems, note, left)."""
+    problems, note = [], ""
+    if r.crashed():
+        problems.append("crash/hang: %s" % r.describe())
+    elif r.rc == 0:
+        if not os.path.exists(target):
+            problems.append("exit 0 but no output")
+        else:
+            problems, note = check(target)
+            os.unlink(target)
+    elif r.rc in refused_codes:
+        note = "refused: " + robust.excerpt(r.err, 90)
+        if program and not r.err.startswith(program + ":"):
+            problems.append("message does not start with '%s:'" % program)
+    else:
+        problems.append("exit %s" % r.describe())
+    left = robust.listing(out)
+    if left:
+        problems.append("left: %s" % left)
+        for n in left:
+            os.unlink(os.path.join(out, n))
+    return problems, note, left
+
+
 def main():
     args = robust.parse_args()
     table = robust.Table("numbers: NaN/Inf never reach a grid or an image (issue 5 case 6)", args)
@@ -125,26 +152,7 @@ def main():
                 tpl = scratch.write("in/%d.json" % len(table.rows), robust.small_template(voxel_size=40.0, extra=edit))
                 target = os.path.join(out, "c.vdb")
                 r = robust.run([args.cloudbake, tpl, "-o", target, "--quiet"], timeout=timeout)
-                problems, note = [], ""
-                if r.crashed():
-                    problems.append("crash/hang: %s" % r.describe())
-                elif r.rc == 0:
-                    if not os.path.exists(target):
-                        problems.append("exit 0 but no output")
-                    else:
-                        problems, note = grid_problems(target)
-                        os.unlink(target)
-                elif r.rc in (2, 4):
-                    note = "refused: " + robust.excerpt(r.err, 90)
-                    if not r.err.startswith("cloudbake:"):
-                        problems.append("message does not start with 'cloudbake:'")
-                else:
-                    problems.append("exit %s" % r.describe())
-                left = robust.listing(out)
-                if left:
-                    problems.append("left: %s" % left)
-                    for n in left:
-                        os.unlink(os.path.join(out, n))
+                problems, note, left = judge(r, target, out, grid_problems, (2, 4), program="cloudbake")
                 table.add(name, r, problems, files_left=",".join(left) or "none", note=note)
 
         if args.cloudrender:
@@ -189,24 +197,7 @@ def main():
                     target = os.path.join(out, "img" + ext)
                     r = robust.run([args.cloudrender, p, "-o", target, "--quiet", "--res", "48x32"] + extra,
                                    timeout=timeout)
-                    problems, note = [], ""
-                    if r.crashed():
-                        problems.append("crash/hang: %s" % r.describe())
-                    elif r.rc == 0:
-                        if not os.path.exists(target):
-                            problems.append("exit 0 but no output")
-                        else:
-                            problems, note = image_problems(target)
-                            os.unlink(target)
-                    elif r.rc in (2, 3):
-                        note = "refused: " + robust.excerpt(r.err, 90)
-                    else:
-                        problems.append("exit %s" % r.describe())
-                    left = robust.listing(out)
-                    if left:
-                        problems.append("left: %s" % left)
-                        for n in left:
-                            os.unlink(os.path.join(out, n))
+                    problems, note, left = judge(r, target, out, image_problems, (2, 3))
                     table.add("%s -> %s" % (name, ext), r, problems, files_left=",".join(left) or "none", note=note)
         if not args.cloudbake and not args.cloudrender:
             print("skipped: neither executable is built")
