@@ -1,9 +1,10 @@
 # cloudbake::render — the fog-volume renderer (ontogenetic shading, Taxén 1999 §3.2.2)
 # and the POV-Ray export; `cloudrender` is its command-line parser.
-# OpenVDB headers are confined to grid_io.cpp, marcher.cpp and pov_export.cpp (slow to compile).
+# cloudbake::render does not use OpenVDB: it reads VDB files itself (src/grid_io.cpp), so
+# cloudrender does not pay libopenvdb's start-up (see render/include/cloudbake/render/fog_tree.h).
 find_package(PNG REQUIRED)
 find_package(ZLIB REQUIRED)
-# blosc and zlib: grid_io.cpp test-decompresses internal-node chunks before OpenVDB reads them.
+# blosc and zlib: the compressions of VDB files.
 find_library(CLOUDBAKE_BLOSC_LIBRARY NAMES blosc REQUIRED)
 # Debian's OpenImageIO::OpenImageIO target lists /usr/include/opencv4 (absent unless
 # libopencv-dev is installed) in its include path, which CMake refuses; link the library
@@ -33,7 +34,7 @@ target_compile_definitions(cloudbake_render PRIVATE
   CLOUDBAKE_RENDER_EXR_MODULE="$<TARGET_FILE:cloudbake_render_exr>")
 target_include_directories(cloudbake_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cloudbake_render
-  PUBLIC cloudbake::common OpenVDB::openvdb TBB::tbb
+  PUBLIC cloudbake::common TBB::tbb
   PRIVATE PNG::PNG ZLIB::ZLIB ${CLOUDBAKE_BLOSC_LIBRARY} ${CMAKE_DL_LIBS} cloudbake_warnings)
 
 add_executable(cloudrender main.cpp)

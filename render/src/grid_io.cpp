@@ -1,38 +1,38 @@
-// grid_io.cpp — open a VDB, choose the fog grid, validate (see grid_io.h).
+// grid_io.cpp — open a VDB, choose the fog grid, decode it into a FogTree (see grid_io.h).
 //
-// Two passes over the file's bytes:
-//  1. A bounded structural walk (VdbWalker) that mirrors what OpenVDB 10's reader does
-//     for file format versions 222–224: header, file metadata, every grid descriptor, every
-//     grid's metadata, and for the chosen float grid its transform, topology and all leaf
-//     buffers. Every length, count, offset and compressed-chunk header is checked against
-//     the bytes that are really there before OpenVDB would trust it. OpenVDB's reader
-//     allocates from lengths it reads (strings, metadata, blosc/zip chunk sizes, the
-//     delayed-load table, node counts) and copies "uncompressed" chunks of a length it
-//     reads into fixed buffers; each such field is checked here.
-//  2. OpenVDB's own reader (io::File, delayed loading off) on the same file, inside a
-//     catch-all that re-reports with the path and the file's grids.
+// cloudrender reads VDB files itself instead of linking libopenvdb: loading that library
+// costs ~60 ms of dynamic linking per process, as much as a whole 540×360 render. The
+// reader follows OpenVDB 10's io code (Archive, GridDescriptor, MetaMap, Transform/Maps,
+// RootNode/InternalNode/LeafNode read{Topology,Buffers}, io::readCompressedValues) for
+// file format versions 222–224 (OpenVDB 3 and later), and bounds every length, count and
+// offset by the bytes that are really in the file before it trusts it:
+//  1. walkFile(): header, file metadata, every grid descriptor and every grid's metadata
+//     (class, half-float flag, bounding-box claims);
+//  2. walkFloatTree(): for the chosen float grid, its transform, then its topology once to
+//     count nodes (the memory check comes before any allocation), then again to decode the
+//     internal nodes' tiles, then the leaf buffers: a sequential pass finds where each
+//     leaf's chunk lies, and the chunks are decompressed in parallel (TBB), each into its
+//     own leaf, so the result does not depend on the thread count.
 #include "cloudbake/render/grid_io.h"
-#include "cloudbake/render/vdb_grid.h"
+#include "cloudbake/render/fog_tree.h"
 
 #include "cloudbake/error.h"
 #include "cloudbake/system.h"
 
-#include <openvdb/io/File.h>
-#include <openvdb/io/Stream.h>
-#include <openvdb/io/Compression.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <blosc.h>
 #include <zlib.h>
 
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <fcntl.h>
 #include <map>
-#include <mutex>
-#include <set>
-#include <sstream>
-#include <streambuf>
+#include <memory>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -50,31 +50,19 @@ BBox3 FogGrid::indexBBox() const
 {
     BBox3 b;
     if (empty()) return b;
-    const auto& ib = mData->indexBBox;
-    b.min = {double(ib.min().x()), double(ib.min().y()), double(ib.min().z())};
-    b.max = {double(ib.max().x()), double(ib.max().y()), double(ib.max().z())};
+    b.min = {double(mData->indexMin[0]), double(mData->indexMin[1]), double(mData->indexMin[2])};
+    b.max = {double(mData->indexMax[0]), double(mData->indexMax[1]), double(mData->indexMax[2])};
     return b;
 }
 
-Vec3 FogGrid::indexToWorld(const Vec3& p) const
-{
-    const openvdb::Vec3d w = mData->indexToWorld.transform(openvdb::Vec3d(p.x, p.y, p.z));
-    return {w.x(), w.y(), w.z()};
-}
-
-Vec3 FogGrid::worldToIndex(const Vec3& p) const
-{
-    const openvdb::Vec3d i = mData->worldToIndex.transform(openvdb::Vec3d(p.x, p.y, p.z));
-    return {i.x(), i.y(), i.z()};
-}
-
+Vec3 FogGrid::indexToWorld(const Vec3& p) const { return mData->indexToWorld.apply(p); }
+Vec3 FogGrid::worldToIndex(const Vec3& p) const { return mData->worldToIndex.apply(p); }
 BBox3 FogGrid::worldBBox() const { return mData->worldBBox; }
 
 Vec3 FogGrid::voxelSize() const
 {
-    const auto& m = mData->indexToWorld;
-    auto axisLen = [&](int r) { return openvdb::Vec3d(m(r, 0), m(r, 1), m(r, 2)).length(); };
-    return {axisLen(0), axisLen(1), axisLen(2)};
+    const Affine& m = mData->indexToWorld;
+    return {length(m.row(0)), length(m.row(1)), length(m.row(2))};
 }
 
 std::string describeGrids(const std::vector<GridInfo>& grids)
@@ -88,18 +76,52 @@ std::string describeGrids(const std::vector<GridInfo>& grids)
     return s;
 }
 
+PageBuffer::PageBuffer(size_t bytes)
+{
+    if (bytes == 0) return;
+    constexpr size_t kHuge = size_t(2) << 20;
+    if (bytes < kHuge) {
+        void* p = ::mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+        if (p == MAP_FAILED) throw std::bad_alloc();
+        mData = p;
+        mSize = bytes;
+        return;
+    }
+    // Huge pages need 2 MiB alignment: map one more, keep the aligned part.
+    const size_t size = (bytes + kHuge - 1) / kHuge * kHuge;
+    void* p = ::mmap(nullptr, size + kHuge, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (p == MAP_FAILED) throw std::bad_alloc();
+    const uintptr_t start = reinterpret_cast<uintptr_t>(p), aligned = (start + kHuge - 1) / kHuge * kHuge;
+    if (aligned > start) ::munmap(p, aligned - start);
+    if (start + kHuge > aligned) ::munmap(reinterpret_cast<void*>(aligned + size), start + kHuge - aligned);
+    ::madvise(reinterpret_cast<void*>(aligned), size, MADV_HUGEPAGE);  // a hint; fine to be refused
+    mData = reinterpret_cast<void*>(aligned);
+    mSize = size;
+}
+
+PageBuffer::~PageBuffer()
+{
+    if (mData) ::munmap(mData, mSize);
+}
+
 namespace {
 
-constexpr uint32_t kMinFileVersion = openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION;  // 222
-constexpr uint32_t kMaxFileVersion = openvdb::OPENVDB_FILE_VERSION;                        // 224
+// OpenVDB 10's constants (openvdb/version.h, openvdb/io/Compression.h).
+constexpr int64_t kVdbMagic = 0x56444220;
+constexpr uint32_t kMinFileVersion = 222;  // OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION
+constexpr uint32_t kMaxFileVersion = 224;  // OPENVDB_FILE_VERSION_MULTIPASS_IO
+constexpr uint32_t kCompressZip = 0x1, kCompressActiveMask = 0x2, kCompressBlosc = 0x4;
+enum : int8_t {
+    NO_MASK_OR_INACTIVE_VALS = 0,
+    NO_MASK_AND_MINUS_BG = 1,
+    NO_MASK_AND_ONE_INACTIVE_VAL = 2,
+    MASK_AND_NO_INACTIVE_VALS = 3,
+    MASK_AND_ONE_INACTIVE_VAL = 4,
+    MASK_AND_TWO_INACTIVE_VALS = 5,
+    NO_MASK_AND_ALL_VALS = 6,
+};
 constexpr const char* kFloatTreeType = "Tree_float_5_4_3";
-constexpr uint32_t kLog2Root = 12, kLog2Upper = 5, kLog2Lower = 4, kLog2Leaf = 3;  // 5_4_3 tree
-
-void ensureInitialized()
-{
-    static std::once_flag once;
-    std::call_once(once, [] { openvdb::initialize(); });
-}
+constexpr size_t kBloscPadBytes = 128;  // OpenVDB pads blosc inputs shorter than this
 
 std::string baseName(const std::string& uniqueName)
 {
@@ -107,29 +129,6 @@ std::string baseName(const std::string& uniqueName)
     const auto sep = uniqueName.find('\x1e');
     return sep == std::string::npos ? uniqueName : uniqueName.substr(0, sep);
 }
-
-// A read-only streambuf over memory, so OpenVDB can parse a transform in place.
-class MemoryBuf : public std::streambuf {
-public:
-    MemoryBuf(const char* begin, size_t size)
-    {
-        char* b = const_cast<char*>(begin);
-        setg(b, b, b + size);
-    }
-
-protected:
-    pos_type seekoff(off_type off, std::ios_base::seekdir dir, std::ios_base::openmode) override
-    {
-        char* target = dir == std::ios_base::beg ? eback() + off : dir == std::ios_base::cur ? gptr() + off : egptr() + off;
-        if (target < eback() || target > egptr()) return pos_type(off_type(-1));
-        setg(eback(), target, egptr());
-        return pos_type(target - eback());
-    }
-    pos_type seekpos(pos_type pos, std::ios_base::openmode mode) override
-    {
-        return seekoff(off_type(pos), std::ios_base::beg, mode);
-    }
-};
 
 struct WalkError {
     std::string message;
@@ -146,7 +145,7 @@ struct WalkedGrid {
     // (false when absent), whatever the descriptor's "_HalfFloat" suffix says.
     bool readAsHalf = false;
     bool hasClaimedBBox = false;
-    openvdb::Vec3i claimedMin{0, 0, 0}, claimedMax{0, 0, 0};
+    int32_t claimedMin[3] = {0, 0, 0}, claimedMax[3] = {0, 0, 0};
 };
 
 // Bounded cursor over the file bytes. Every read checks the remaining length first.
@@ -161,7 +160,6 @@ public:
         if (p > mEnd) fail(std::string(what) + " points to byte " + std::to_string(p) + ", past the end (" + std::to_string(mEnd) + ")");
         mPos = p;
     }
-    void limit(size_t end) { mEnd = end; }
     [[noreturn]] void fail(const std::string& what) const
     {
         throw WalkError{what + " (at byte offset " + std::to_string(mPos) + ")"};
@@ -201,6 +199,13 @@ public:
         if (b > 1) fail(std::string(what) + " is " + std::to_string(b) + ", expected a bool (0 or 1)");
         return b == 1;
     }
+    // `words` 64-bit mask words (possibly unaligned in the file).
+    void readMask(uint64_t* dest, size_t words, const char* what)
+    {
+        need(words * 8, what);
+        std::memcpy(dest, mData + mPos, words * 8);
+        mPos += words * 8;
+    }
 
 private:
     const uint8_t* mData;
@@ -208,8 +213,8 @@ private:
     size_t mPos = 0;
 };
 
-// Byte sizes of OpenVDB's registered fixed-size metadata types: TypedMetadata<T>::readValue
-// reads sizeof(T) whatever the stored size says, so a mismatch would desynchronize it.
+// Byte sizes of OpenVDB's fixed-size metadata types: TypedMetadata<T>::readValue reads
+// sizeof(T) whatever the stored size says, so a mismatch marks a corrupt file.
 const std::map<std::string, uint32_t>& fixedMetadataSizes()
 {
     static const std::map<std::string, uint32_t> sizes = {
@@ -221,46 +226,191 @@ const std::map<std::string, uint32_t>& fixedMetadataSizes()
     return sizes;
 }
 
-// A blosc chunk header (c-blosc 1.x: version, versionlz, flags, typesize, nbytes,
-// blocksize, cbytes). blosc trusts cbytes as the source length, so it must lie inside
-// the bytes OpenVDB actually holds, and nbytes must be what the caller expects.
-void checkBloscHeader(const Cursor& c, const uint8_t* chunk, uint64_t chunkBytes, uint64_t expectedBytes, const char* what)
+uint32_t popcount64(uint64_t x)
 {
-    if (chunkBytes < 16) c.fail(std::string(what) + ": blosc chunk of " + std::to_string(chunkBytes) + " bytes is shorter than its 16-byte header");
-    uint32_t nbytes, cbytes;
-    std::memcpy(&nbytes, chunk + 4, 4);
-    std::memcpy(&cbytes, chunk + 12, 4);
-    if (cbytes > chunkBytes || cbytes < 16)
-        c.fail(std::string(what) + ": blosc header claims " + std::to_string(cbytes) + " compressed bytes in a " + std::to_string(chunkBytes) + "-byte chunk");
-    // OpenVDB's bloscCompress pads inputs shorter than 128 bytes (BLOSC_PAD_BYTES) to 128.
-    if (nbytes < expectedBytes || nbytes > std::max<uint64_t>(expectedBytes, 128))
-        c.fail(std::string(what) + ": blosc header claims " + std::to_string(nbytes) + " bytes, expected " + std::to_string(expectedBytes));
+    x = x - ((x >> 1) & 0x5555555555555555ull);
+    x = (x & 0x3333333333333333ull) + ((x >> 2) & 0x3333333333333333ull);
+    x = (x + (x >> 4)) & 0x0f0f0f0f0f0f0f0full;
+    return uint32_t((x * 0x0101010101010101ull) >> 56);
 }
+
+uint32_t popcount(const uint64_t* mask, size_t words)
+{
+    uint32_t n = 0;
+    for (size_t i = 0; i < words; ++i) n += popcount64(mask[i]);
+    return n;
+}
+
+// IEEE 754 binary16 → binary32 (Imath's half), denormals, infinities and NaN included.
+float halfToFloat(uint16_t h)
+{
+    const uint32_t sign = uint32_t(h & 0x8000u) << 16;
+    uint32_t exp = (h >> 10) & 0x1fu, mant = h & 0x3ffu, bits;
+    if (exp == 0) {
+        if (mant == 0) {
+            bits = sign;
+        } else {  // denormal: normalize
+            exp = 127 - 15 + 1;
+            while (!(mant & 0x400u)) {
+                mant <<= 1;
+                --exp;
+            }
+            bits = sign | (exp << 23) | ((mant & 0x3ffu) << 13);
+        }
+    } else if (exp == 31) {
+        bits = sign | 0x7f800000u | (mant << 13);
+    } else {
+        bits = sign | ((exp + 127 - 15) << 23) | (mant << 13);
+    }
+    float f;
+    std::memcpy(&f, &bits, 4);
+    return f;
+}
+
+// io::readCompressedValues for float values (4 bytes each, or 2 when stored as half), for
+// a node of `destCount` values whose value mask is `valueMask`. With `dest` null the
+// chunk is only checked and skipped (its compressed bytes are not touched).
+void readCompressedValues(Cursor& c, float* dest, uint32_t destCount, const uint64_t* valueMask, bool half, float background,
+                          uint32_t compression, std::vector<uint8_t>& scratch)
+{
+    const bool maskCompressed = compression & kCompressActiveMask;
+    const int8_t meta = c.read<int8_t>("value compression flag");
+    if (meta < NO_MASK_OR_INACTIVE_VALS || meta > NO_MASK_AND_ALL_VALS)
+        c.fail("unknown value compression flag " + std::to_string(int(meta)));
+    float inactive1 = background;
+    float inactive0 = meta == NO_MASK_OR_INACTIVE_VALS ? background : -background;
+    if (meta == NO_MASK_AND_ONE_INACTIVE_VAL || meta == MASK_AND_ONE_INACTIVE_VAL || meta == MASK_AND_TWO_INACTIVE_VALS)
+        inactive0 = c.read<float>("inactive value");
+    if (meta == MASK_AND_TWO_INACTIVE_VALS) inactive1 = c.read<float>("second inactive value");
+    uint64_t selection[512];
+    const size_t maskWords = destCount / 64;
+    const bool hasSelection = meta == MASK_AND_NO_INACTIVE_VALS || meta == MASK_AND_ONE_INACTIVE_VAL || meta == MASK_AND_TWO_INACTIVE_VALS;
+    if (hasSelection) {
+        if (dest) c.readMask(selection, maskWords, "selection mask");
+        else c.skip(maskWords * 8, "selection mask");
+    }
+    uint32_t count = destCount;
+    if (maskCompressed && meta != NO_MASK_AND_ALL_VALS) count = popcount(valueMask, maskWords);
+    // HalfReader reads nothing for an empty array (the inactive values are still restored).
+    const bool nothingStored = half && count < 1;
+    const size_t valueBytes = half ? 2 : 4;
+    const uint64_t numBytes = uint64_t(count) * valueBytes;
+
+    // Where the `count` stored values are: in the file, or decompressed into scratch.
+    const uint8_t* src = nullptr;
+    if (nothingStored) {
+        // no bytes
+    } else if (compression & (kCompressBlosc | kCompressZip)) {
+        // bloscFromStream / unzipFromStream: a signed 64-bit size; <= 0 means -size raw
+        // bytes, which must be exactly numBytes.
+        const int64_t n = c.read<int64_t>("compressed chunk size");
+        if (n <= 0) {
+            if (uint64_t(-(n + 1)) + 1 != numBytes && !(n == 0 && numBytes == 0))
+                c.fail("uncompressed chunk of " + std::to_string(uint64_t(-(n + 1)) + 1) + " bytes where " + std::to_string(numBytes) +
+                       " are expected");
+            src = c.here();
+            c.skip(numBytes, "uncompressed chunk");
+        } else {
+            c.need(uint64_t(n), "compressed chunk");
+            const uint8_t* chunk = c.here();
+            if (compression & kCompressBlosc) {
+                // c-blosc 1.x header: version, versionlz, flags, typesize, nbytes, blocksize,
+                // cbytes. blosc trusts cbytes as the source length.
+                if (n < 16) c.fail("blosc chunk of " + std::to_string(n) + " bytes is shorter than its 16-byte header");
+                uint32_t nbytes, cbytes;
+                std::memcpy(&nbytes, chunk + 4, 4);
+                std::memcpy(&cbytes, chunk + 12, 4);
+                if (cbytes > uint64_t(n) || cbytes < 16)
+                    c.fail("blosc header claims " + std::to_string(cbytes) + " compressed bytes in a " + std::to_string(n) + "-byte chunk");
+                if (nbytes < numBytes || nbytes > std::max<uint64_t>(numBytes, kBloscPadBytes))
+                    c.fail("blosc header claims " + std::to_string(nbytes) + " bytes, expected " + std::to_string(numBytes));
+                if (dest) {
+                    // Straight into dest when the chunk is the whole array of floats.
+                    const bool direct = !half && count == destCount && nbytes == numBytes;
+                    uint8_t* out = direct ? reinterpret_cast<uint8_t*>(dest) : nullptr;
+                    if (!direct) {
+                        scratch.resize(std::max<size_t>(nbytes, 1));
+                        out = scratch.data();
+                    }
+                    const int got = blosc_decompress_ctx(chunk, out, direct ? size_t(numBytes) : scratch.size(), 1);
+                    if (got < 0 || uint32_t(got) != nbytes)
+                        c.fail("blosc chunk does not decompress to " + std::to_string(nbytes) + " bytes (" + std::to_string(got) + ")");
+                    if (direct) {
+                        c.skip(uint64_t(n), "compressed chunk");
+                        return;
+                    }
+                }
+            } else if (dest) {
+                scratch.resize(std::max<size_t>(size_t(numBytes), 1));
+                uLongf outLen = uLongf(numBytes);
+                const int zr = ::uncompress(reinterpret_cast<Bytef*>(scratch.data()), &outLen, chunk, uLong(n));
+                if (zr != Z_OK || uint64_t(outLen) != numBytes)
+                    c.fail("zip chunk does not decompress to " + std::to_string(numBytes) + " bytes");
+            }
+            src = scratch.data();
+            c.skip(uint64_t(n), "compressed chunk");
+        }
+    } else {
+        src = c.here();
+        c.skip(numBytes, "values");
+    }
+    if (!dest) return;
+
+    // Stored values → dest; inactive ones restored as OpenVDB does (mask compression).
+    auto value = [&](uint32_t i) {
+        if (half) {
+            uint16_t h;
+            std::memcpy(&h, src + size_t(i) * 2, 2);
+            return halfToFloat(h);
+        }
+        float f;
+        std::memcpy(&f, src + size_t(i) * 4, 4);
+        return f;
+    };
+    if (maskCompressed && count != destCount) {
+        for (uint32_t i = 0, t = 0; i < destCount; ++i) {
+            if (FogTree::bit(valueMask, i)) dest[i] = value(t++);
+            else dest[i] = (hasSelection && FogTree::bit(selection, i)) ? inactive1 : inactive0;
+        }
+    } else if (!half) {
+        std::memcpy(dest, src, size_t(destCount) * 4);
+    } else {
+        for (uint32_t i = 0; i < destCount; ++i) dest[i] = value(i);
+    }
+}
+
+// Where one leaf's buffer lies in the file: its value mask, then its compressed values.
+struct LeafChunk {
+    size_t begin = 0, end = 0;
+    int32_t origin[3] = {0, 0, 0};
+};
 
 class VdbWalker {
 public:
-    VdbWalker(const uint8_t* data, size_t size) : mData(data), mSize(size), mCur(data, size) {}
+    VdbWalker(const uint8_t* data, size_t size) : mData(data), mSize(size) {}
 
-    uint32_t fileVersion = 0, libMajor = 0, libMinor = 0;
+    uint32_t fileVersion = 0;
     bool hasOffsets = true;
     std::vector<WalkedGrid> grids;
-    // Filled by walkFloatTree():
+    // Counted by walkFloatTree():
     uint64_t upperNodes = 0, lowerNodes = 0, leafNodes = 0, rootTiles = 0;
-    bool haveNodeBox = false;
-    openvdb::Coord nodeMin, nodeMax;  // union of all node/tile boxes (a superset of the active box)
 
     void walkFile()
     {
-        Cursor& c = mCur;
+        Cursor c(mData, mSize);
         // Archive::readHeader
         const int64_t magic = c.read<int64_t>("magic number");
-        if (magic != int64_t(openvdb::OPENVDB_MAGIC)) c.fail("not a VDB file (no OpenVDB magic number)");
+        if (magic != kVdbMagic) {
+            if (mSize >= 4 && std::memcmp(mData, "NanoVDB", std::min<size_t>(mSize, 7)) == 0)
+                c.fail("this is a NanoVDB file; cloudrender reads OpenVDB (.vdb) files (convert it with nanovdb_convert)");
+            c.fail("not a VDB file (no OpenVDB magic number)");
+        }
         fileVersion = c.read<uint32_t>("file version");
         if (fileVersion < kMinFileVersion || fileVersion > kMaxFileVersion)
             c.fail("VDB file format version " + std::to_string(fileVersion) + " is not supported (expected " +
                    std::to_string(kMinFileVersion) + " to " + std::to_string(kMaxFileVersion) + ")");
-        libMajor = c.read<uint32_t>("library major version");
-        libMinor = c.read<uint32_t>("library minor version");
+        c.read<uint32_t>("library major version");
+        c.read<uint32_t>("library minor version");
         // Without grid offsets (written to a stream) grids follow each other: each must be
         // walked whole to find the next one.
         hasOffsets = c.readBool("grid-offsets flag");
@@ -287,13 +437,12 @@ public:
                 g.info.half = true;
                 type.resize(type.size() - kHalf.size());
             }
+            if (type.empty()) c.fail("grid '" + g.info.name + "' has an empty type name");
             g.info.type = type;
             g.instanceParent = c.readString("instance parent name");
             g.gridPos = c.read<int64_t>("grid position");
             g.blockPos = c.read<int64_t>("block position");
             g.endPos = c.read<int64_t>("end position");
-            ensureInitialized();
-            if (!openvdb::GridBase::isRegistered(type)) c.fail("grid '" + g.info.name + "' has unknown type '" + type + "'");
             if (hasOffsets) {
                 if (g.gridPos != int64_t(c.pos()) || g.endPos < g.gridPos || g.endPos > int64_t(mSize) ||
                     (g.instanceParent.empty() && (g.blockPos < g.gridPos || g.blockPos > g.endPos)))
@@ -307,19 +456,19 @@ public:
                     ic.seek(c.pos(), "grid position");
                     ic.read<uint32_t>("grid compression flags");
                     walkMetaMap(ic, nullptr);
-                    walkTransform(ic);
+                    readTransform(ic);
                     g.endPos = int64_t(ic.pos());
                 } else if (type != kFloatTreeType) {
                     c.fail("grid '" + g.info.name + "' is a " + type + " grid in a file without grid offsets; only float grids can be read from such files");
                 } else {
-                    walkFloatTree(g, /*stream=*/true);
+                    walkFloatTree(g, /*stream=*/true, nullptr);
                 }
             }
             // The grid's compression flags and metadata (for its class), bounded by its end.
             Cursor gc(mData, size_t(g.endPos));
             gc.seek(size_t(g.gridPos), "grid position");
             const uint32_t compression = gc.read<uint32_t>("grid compression flags");
-            if (compression & ~uint32_t(openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK | openvdb::io::COMPRESS_BLOSC))
+            if (compression & ~(kCompressZip | kCompressActiveMask | kCompressBlosc))
                 gc.fail("grid '" + g.info.name + "' has unknown compression flags " + std::to_string(compression));
             walkMetaMap(gc, &g);
             if (g.info.gridClass.empty()) g.info.gridClass = "unknown";
@@ -328,7 +477,8 @@ public:
         }
     }
 
-    // MetaMap::readMeta: count, then (name, type, size, value) records.
+    // MetaMap::readMeta: count, then (name, type, size, value) records. Values are opaque
+    // bytes of the stored size except the few the renderer uses.
     void walkMetaMap(Cursor& c, WalkedGrid* grid)
     {
         const uint32_t count = c.read<uint32_t>("metadata count");
@@ -345,13 +495,6 @@ public:
                 if (size != it->second)
                     c.fail("metadata '" + name + "' of type " + type + " has " + std::to_string(size) + " bytes, expected " + std::to_string(it->second));
                 if (type == "bool" && value[0] > 1) c.fail("metadata '" + name + "' is not a valid bool");
-            } else if (type == "__delayedload") {
-                walkDelayedLoad(c, value, size);
-            } else if (type != "string") {
-                ensureInitialized();
-                if (openvdb::Metadata::isRegisteredType(type))
-                    c.fail("metadata '" + name + "' has type '" + type + "', which this reader cannot check");
-                // Unregistered types are read by OpenVDB as opaque bytes of the stored size.
             }
             if (grid) {
                 if (name == "class" && type == "string") grid->info.gridClass = std::string(reinterpret_cast<const char*>(value), size);
@@ -360,9 +503,7 @@ public:
                     grid->readAsHalf = value[0] == 1;
                 }
                 if ((name == "file_bbox_min" || name == "file_bbox_max") && type == "vec3i") {
-                    openvdb::Vec3i v;
-                    std::memcpy(v.asPointer(), value, 12);
-                    (name == "file_bbox_min" ? grid->claimedMin : grid->claimedMax) = v;
+                    std::memcpy(name == "file_bbox_min" ? grid->claimedMin : grid->claimedMax, value, 12);
                     grid->hasClaimedBBox = true;
                 }
             }
@@ -370,241 +511,352 @@ public:
         }
     }
 
-    // DelayedLoadMetadata::readValue: count, mask chunk, compressed-size chunk. OpenVDB sizes
-    // its vectors from `count` and from the blosc headers, so both are checked.
-    void walkDelayedLoad(const Cursor& outer, const uint8_t* value, uint32_t size)
+    // Transform::read (file version >= 219): a map type name, then the map's fields
+    // (openvdb/math/Maps.h read()). `linear` is false for a frustum map.
+    Affine readTransform(Cursor& c, bool* linear = nullptr)
     {
-        if (size == 0) return;
-        Cursor c(value, size);
-        try {
-            const uint32_t count = c.read<uint32_t>("delayed-load count");
-            // One mask byte and one 8-byte size per leaf; a file cannot hold more leaves than
-            // it has 64-byte leaf masks.
-            if (uint64_t(count) * 64 > mSize) c.fail("delayed-load table claims " + std::to_string(count) + " leaves");
-            uint32_t bytes = c.read<uint32_t>("delayed-load mask size");
-            if (bytes > 0) {
-                c.need(bytes, "delayed-load mask");
-                checkBloscHeader(c, c.here(), bytes, uint64_t(count) * 1, "delayed-load mask");
-                c.skip(bytes, "delayed-load mask");
-            } else {
-                c.skip(uint64_t(count), "delayed-load mask");
-            }
-            // OpenVDB always reads this third field (0xffffffff: no sizes stored).
-            bytes = c.read<uint32_t>("delayed-load sizes size");
-            if (bytes != 0xffffffffu) {
-                if (bytes > 0) {
-                    c.need(bytes, "delayed-load sizes");
-                    checkBloscHeader(c, c.here(), bytes, uint64_t(count) * 8, "delayed-load sizes");
-                    c.skip(bytes, "delayed-load sizes");
-                } else {
-                    c.skip(uint64_t(count) * 8, "delayed-load sizes");
-                }
-            }
-        } catch (const WalkError& e) {
-            outer.fail("metadata 'file_delayed_load': " + e.message);
+        const std::string type = c.readString("transform type");
+        auto vec3 = [&](const char* what) {
+            const double x = c.read<double>(what), y = c.read<double>(what), z = c.read<double>(what);
+            return Vec3{x, y, z};
+        };
+        Affine a;
+        if (linear) *linear = true;
+        if (type == "AffineMap" || type == "UnitaryMap") {
+            for (int r = 0; r < 4; ++r)
+                for (int col = 0; col < 4; ++col) a.m[r][col] = c.read<double>("transform matrix");
+        } else if (type == "ScaleMap" || type == "UniformScaleMap" || type == "ScaleTranslateMap" || type == "UniformScaleTranslateMap") {
+            const bool translate = type.find("Translate") != std::string::npos;
+            const Vec3 t = translate ? vec3("transform translation") : Vec3{0, 0, 0};
+            const Vec3 s = vec3("transform scale");
+            c.skip(4 * 24, "transform scale data");  // voxel size, inverse scale, 1/s², 1/(2s)
+            a.m[0][0] = s.x;
+            a.m[1][1] = s.y;
+            a.m[2][2] = s.z;
+            a.m[3][0] = t.x;
+            a.m[3][1] = t.y;
+            a.m[3][2] = t.z;
+        } else if (type == "TranslationMap") {
+            const Vec3 t = vec3("transform translation");
+            a.m[3][0] = t.x;
+            a.m[3][1] = t.y;
+            a.m[3][2] = t.z;
+        } else if (type == "NonlinearFrustumMap") {
+            c.skip(8 * 8, "frustum box, taper and depth");
+            readTransform(c);  // its second, linear map
+            if (linear) *linear = false;
+        } else {
+            c.fail("unknown transform type '" + type + "'");
         }
+        return a;
     }
 
-    // Transform::read: a map type name, then the map's fixed-size fields. Once the name's
-    // length is known to fit, OpenVDB's own parser (no allocation) reads it in place.
-    void walkTransform(Cursor& c)
-    {
-        const size_t start = c.pos();
-        Cursor probe = c;
-        const std::string mapType = probe.readString("transform type");
-        ensureInitialized();
-        if (!openvdb::math::MapRegistry::isRegistered(mapType)) c.fail("unknown transform type '" + mapType + "'");
-        MemoryBuf buf(reinterpret_cast<const char*>(mData) + start, c.end() - start);
-        std::istream is(&buf);
-        openvdb::io::setVersion(is, openvdb::VersionId(libMajor, libMinor), fileVersion);
-        openvdb::math::Transform xform;
-        try {
-            xform.read(is);
-        } catch (const std::exception& e) {
-            c.fail(std::string("unreadable transform: ") + e.what());
-        }
-        if (!is.good()) c.fail("truncated transform");
-        c.skip(uint64_t(is.tellg()), "transform");
-    }
-
-    // Validate a float grid's transform, topology and buffers. In a stream (no offsets) the
-    // walk also finds where the grid's buffers start and where it ends.
-    void walkFloatTree(WalkedGrid& g, bool stream)
+    // A float grid's transform, topology and buffers. Counts only (out null: nothing is
+    // allocated), or decodes into `out`. In a stream (no offsets) the walk also finds
+    // where the grid's buffers start and where it ends.
+    void walkFloatTree(WalkedGrid& g, bool stream, FogGridData* out)
     {
         Cursor c(mData, stream ? mSize : size_t(g.endPos));
         c.seek(size_t(g.gridPos), "grid position");
         mCompression = c.read<uint32_t>("grid compression flags");
         walkMetaMap(c, &g);
         const bool half = g.readAsHalf;
-        walkTransform(c);
+        bool linear = true;
+        const Affine xform = readTransform(c, &linear);
+        if (out) {
+            if (!linear) c.fail("the grid has a non-linear (frustum) transform; only affine transforms are supported");
+            out->indexToWorld = xform;
+        }
+        FogTree* tree = out ? &out->tree : nullptr;
+        if (tree) tree->lowers.reserve(size_t(lowerNodes));  // counted by the previous walk
+        upperNodes = lowerNodes = leafNodes = rootTiles = 0;
         // Tree::readTopology: buffer count, then RootNode::readTopology.
         c.read<int32_t>("tree buffer count");
-        c.read<float>("background value");
+        const float background = c.read<float>("background value");
         const uint32_t numTiles = c.read<uint32_t>("root tile count");
         const uint32_t numChildren = c.read<uint32_t>("root child count");
         if (uint64_t(numTiles) * 17 > c.remaining()) c.fail("root tile count " + std::to_string(numTiles) + " does not fit in the file");
         if (uint64_t(numChildren) * (12 + 8192) > c.remaining())
             c.fail("root child count " + std::to_string(numChildren) + " does not fit in the file");
         rootTiles = numTiles;
-        std::set<openvdb::Coord> keys;
+        std::vector<FogTree::RootEntry> root;
+        root.reserve(size_t(numTiles) + numChildren);
         auto rootKey = [&](const char* what) {
+            FogTree::RootEntry e;
             int32_t v[3];
             for (int i = 0; i < 3; ++i) v[i] = c.read<int32_t>(what);
-            const openvdb::Coord key(v[0], v[1], v[2]);
             for (int i = 0; i < 3; ++i) {
-                if ((v[i] & ((1 << kLog2Root) - 1)) != 0) c.fail(std::string(what) + " is not aligned to a root tile");
+                if ((v[i] & 4095) != 0) c.fail(std::string(what) + " is not aligned to a root tile");
                 if (std::abs(int64_t(v[i])) > kMaxIndexCoord)
                     c.fail(std::string(what) + " lies at index " + std::to_string(v[i]) + ", beyond ±" + std::to_string(kMaxIndexCoord));
             }
-            // RootNode keeps one entry per key; a duplicate would leak the first child.
-            if (!keys.insert(key).second) c.fail(std::string("duplicate ") + what);
-            growNodeBox(key, (1 << kLog2Root) - 1);
-            return key;
+            e.x = v[0];
+            e.y = v[1];
+            e.z = v[2];
+            return e;
         };
         for (uint32_t i = 0; i < numTiles; ++i) {
-            rootKey("root tile origin");
-            c.read<float>("root tile value");
-            c.readBool("root tile active flag");
+            FogTree::RootEntry e = rootKey("root tile origin");
+            e.value = c.read<float>("root tile value");
+            e.active = c.readBool("root tile active flag");
+            root.push_back(e);
         }
-        std::vector<openvdb::Coord> children;
-        children.reserve(numChildren);
-        // Per upper node, the number of leaves of each lower child, in mask order.
-        std::vector<std::vector<uint32_t>> leavesPerLower(numChildren);
+        if (tree) {
+            tree->background = background;
+            tree->uppers.resize(numChildren);
+        }
+        // Per upper node (file order): its lower nodes' leaf slots, in mask order.
+        struct LowerRec {
+            int32_t lower;      // index into tree->lowers (decoding only)
+            int32_t origin[3];
+            uint64_t childMask[64];
+        };
+        std::vector<std::vector<LowerRec>> lowersOf(numChildren);
+        std::vector<uint64_t> childMask(512), valueMask(512);
         for (uint32_t i = 0; i < numChildren; ++i) {
-            children.push_back(rootKey("root child origin"));
+            FogTree::RootEntry e = rootKey("root child origin");
+            e.upper = int32_t(i);
+            root.push_back(e);
             ++upperNodes;
-            // InternalNode<…,5>::readTopology
-            const uint8_t* childMask = c.here();
-            c.skip(4096, "upper node child mask");
-            const uint8_t* valueMask = c.here();
-            c.skip(4096, "upper node value mask");
-            walkCompressed(c, 1u << (3 * kLog2Upper), popcount(valueMask, 4096), 4096, half, /*verify=*/true);
-            for (uint32_t bit = 0; bit < (1u << (3 * kLog2Upper)); ++bit) {
-                if (!(childMask[bit >> 3] & (1u << (bit & 7)))) continue;
+            // InternalNode<…,5>::readTopology: child mask, value mask, all 32768 values.
+            c.readMask(childMask.data(), 512, "upper node child mask");
+            c.readMask(valueMask.data(), 512, "upper node value mask");
+            FogTree::Upper* up = tree ? &tree->uppers[i] : nullptr;
+            // Internal-node chunks are always decompressed: a corrupt one must fail here.
+            readCompressedValues(c, up ? up->tile : mTileScratch(32768), 32768, valueMask.data(), half, background, mCompression, mScratch);
+            if (up) {
+                for (uint32_t w = 0; w < 512; ++w) up->tileActive[w] = valueMask[w] & ~childMask[w];
+                std::fill(std::begin(up->child), std::end(up->child), -1);
+            }
+            for (uint32_t bit = 0; bit < 32768; ++bit) {
+                if (!FogTree::bit(childMask.data(), bit)) continue;
                 ++lowerNodes;
-                const uint8_t* lChildMask = c.here();
-                c.skip(512, "lower node child mask");
-                const uint8_t* lValueMask = c.here();
-                c.skip(512, "lower node value mask");
-                walkCompressed(c, 1u << (3 * kLog2Lower), popcount(lValueMask, 512), 512, half, /*verify=*/true);
-                const uint32_t leaves = popcount(lChildMask, 512);
-                c.skip(uint64_t(leaves) * 64, "leaf value masks");
+                LowerRec rec;
+                rec.lower = -1;
+                rec.origin[0] = e.x + int32_t((bit >> 10) << 7);
+                rec.origin[1] = e.y + int32_t(((bit >> 5) & 31) << 7);
+                rec.origin[2] = e.z + int32_t((bit & 31) << 7);
+                uint64_t lValueMask[64];
+                c.readMask(rec.childMask, 64, "lower node child mask");
+                c.readMask(lValueMask, 64, "lower node value mask");
+                FogTree::Lower* low = nullptr;
+                if (tree) {
+                    rec.lower = int32_t(tree->lowers.size());
+                    up->child[bit] = rec.lower;
+                    tree->lowers.emplace_back();
+                    low = &tree->lowers.back();
+                }
+                readCompressedValues(c, low ? low->tile : mTileScratch(4096), 4096, lValueMask, half, background, mCompression, mScratch);
+                if (low) {
+                    for (uint32_t w = 0; w < 64; ++w) low->tileActive[w] = lValueMask[w] & ~rec.childMask[w];
+                    std::fill(std::begin(low->child), std::end(low->child), -1);
+                }
+                const uint32_t leaves = popcount(rec.childMask, 64);
+                c.skip(uint64_t(leaves) * 64, "leaf value masks");  // LeafNode::readTopology (read again with the buffers)
                 leafNodes += leaves;
-                leavesPerLower[i].push_back(leaves);
+                lowersOf[i].push_back(rec);
             }
         }
+        // Unique root keys: RootNode keeps one entry per key (a duplicate would leak a child).
+        std::vector<size_t> order(root.size());
+        for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+        auto keyLess = [&](size_t a, size_t b) {
+            const auto &p = root[a], &q = root[b];
+            return p.x != q.x ? p.x < q.x : p.y != q.y ? p.y < q.y : p.z < q.z;
+        };
+        std::sort(order.begin(), order.end(), keyLess);
+        for (size_t i = 1; i < order.size(); ++i)
+            if (!keyLess(order[i - 1], order[i])) c.fail("duplicate root node origin");
+
         if (stream) g.blockPos = int64_t(c.pos());
         if (int64_t(c.pos()) != g.blockPos)
             c.fail("topology of grid '" + g.info.name + "' ends at byte " + std::to_string(c.pos()) + ", but its buffers start at " +
                    std::to_string(g.blockPos));
-        // RootNode::readBuffers visits children in std::map<Coord> order.
-        std::vector<size_t> order(children.size());
-        for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-        std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return children[a] < children[b]; });
+        // RootNode::readBuffers visits children in std::map<Coord> (x, y, z) order; each
+        // internal node visits its children in mask order.
+        std::vector<LeafChunk> chunks;
+        if (tree) chunks.reserve(size_t(leafNodes));
+        uint64_t leafMask[8];
         for (size_t idx : order) {
-            for (uint32_t leaves : leavesPerLower[idx]) {
-                for (uint32_t l = 0; l < leaves; ++l) {
+            if (root[idx].upper < 0) continue;
+            for (const LowerRec& rec : lowersOf[size_t(root[idx].upper)]) {
+                for (uint32_t bit = 0; bit < 4096; ++bit) {
+                    if (!FogTree::bit(rec.childMask, bit)) continue;
                     // LeafNode::readBuffers: value mask again, then the values.
-                    const uint8_t* mask = c.here();
-                    c.skip(64, "leaf value mask");
-                    walkCompressed(c, 1u << (3 * kLog2Leaf), popcount(mask, 64), 64, half);
+                    LeafChunk chunk;
+                    chunk.begin = c.pos();
+                    c.readMask(leafMask, 8, "leaf value mask");
+                    readCompressedValues(c, nullptr, 512, leafMask, half, background, mCompression, mScratch);
+                    chunk.end = c.pos();
+                    if (tree) {
+                        chunk.origin[0] = rec.origin[0] + int32_t((bit >> 8) << 3);
+                        chunk.origin[1] = rec.origin[1] + int32_t(((bit >> 4) & 15) << 3);
+                        chunk.origin[2] = rec.origin[2] + int32_t((bit & 15) << 3);
+                        tree->lowers[size_t(rec.lower)].child[bit] = int32_t(chunks.size());
+                        chunks.push_back(chunk);
+                    }
                 }
             }
         }
         if (stream) g.endPos = int64_t(c.pos());
+        if (!tree) return;
+
+        tree->root.reserve(root.size());
+        for (size_t idx : order) tree->root.push_back(root[idx]);
+        decodeLeaves(chunks, half, background, *out);
     }
 
-    // Approximate bytes OpenVDB will allocate for the tree just walked.
+    // Approximate bytes the decoded tree takes (counts from the last walkFloatTree()).
     double treeBytes() const
     {
-        const double upper = (1u << 15) * 8.0 + 2 * 4096.0 + 64, lower = (1u << 12) * 8.0 + 2 * 512.0 + 64,
-                     leaf = 512 * 4.0 + 64 + 48;
-        return upperNodes * upper + lowerNodes * lower + leafNodes * leaf + rootTiles * 64.0;
+        return double(upperNodes) * sizeof(FogTree::Upper) + double(lowerNodes) * sizeof(FogTree::Lower) +
+               double(leafNodes) * (sizeof(FogTree::Leaf) + sizeof(LeafChunk)) + double(rootTiles + upperNodes) * sizeof(FogTree::RootEntry);
     }
 
 private:
-    static uint32_t popcount(const uint8_t* mask, size_t bytes)
+    // Decompress every leaf chunk in parallel into its own leaf, then reduce the active
+    // voxel count, boxes and maximum in leaf order (the same result for any thread count).
+    void decodeLeaves(const std::vector<LeafChunk>& chunks, bool half, float background, FogGridData& out)
     {
-        uint32_t n = 0;
-        for (size_t i = 0; i < bytes; ++i) n += uint32_t(__builtin_popcount(mask[i]));
-        return n;
-    }
-
-    void growNodeBox(const openvdb::Coord& origin, int span)
-    {
-        const openvdb::Coord hi = origin.offsetBy(span);
-        if (!haveNodeBox) {
-            nodeMin = origin;
-            nodeMax = hi;
-            haveNodeBox = true;
-        } else {
-            nodeMin.minComponent(origin);
-            nodeMax.maxComponent(hi);
-        }
-    }
-
-    // io::readCompressedValues for float values (4 bytes, or 2 when stored as half).
-    // `verify`: also decompress the chunk. Internal nodes are read during the topology pass,
-    // where OpenVDB leaks the node being read if decompression throws (RootNode and
-    // InternalNode::readTopology allocate the child before reading it), so their chunks are
-    // decompressed here first; leaf buffers are read into nodes the tree already owns.
-    void walkCompressed(Cursor& c, uint32_t destCount, uint32_t activeCount, size_t maskBytes, bool half, bool verify = false)
-    {
-        using namespace openvdb::io;
-        const bool maskCompressed = mCompression & COMPRESS_ACTIVE_MASK;
-        const int8_t meta = c.read<int8_t>("value compression flag");
-        if (meta == NO_MASK_AND_ONE_INACTIVE_VAL || meta == MASK_AND_ONE_INACTIVE_VAL || meta == MASK_AND_TWO_INACTIVE_VALS)
-            c.skip(4, "inactive value");
-        if (meta == MASK_AND_TWO_INACTIVE_VALS) c.skip(4, "second inactive value");
-        if (meta == MASK_AND_NO_INACTIVE_VALS || meta == MASK_AND_ONE_INACTIVE_VAL || meta == MASK_AND_TWO_INACTIVE_VALS)
-            c.skip(maskBytes, "selection mask");
-        uint32_t count = destCount;
-        if (maskCompressed && meta != NO_MASK_AND_ALL_VALS) count = activeCount;
-        if (half && count < 1) return;  // HalfReader reads nothing for an empty array
-        const uint64_t numBytes = uint64_t(count) * (half ? 2 : 4);
-        if (mCompression & (COMPRESS_BLOSC | COMPRESS_ZIP)) {
-            // bloscFromStream / unzipFromStream: a signed 64-bit size; <= 0 means -size raw
-            // bytes copied straight into a numBytes buffer, so it must be exactly numBytes.
-            const int64_t n = c.read<int64_t>("compressed chunk size");
-            if (n <= 0) {
-                if (uint64_t(-(n + 1)) + 1 != numBytes && !(n == 0 && numBytes == 0))
-                    c.fail("uncompressed chunk of " + std::to_string(uint64_t(-(n + 1)) + 1) + " bytes where " + std::to_string(numBytes) + " are expected");
-                c.skip(numBytes, "uncompressed chunk");
-            } else {
-                c.need(uint64_t(n), "compressed chunk");
-                if (mCompression & COMPRESS_BLOSC) checkBloscHeader(c, c.here(), uint64_t(n), numBytes, "value chunk");
-                if (verify) {
-                    mScratch.resize(size_t(numBytes) + 1);
-                    if (mCompression & COMPRESS_BLOSC) {
-                        const int got = blosc_decompress_ctx(c.here(), mScratch.data(), size_t(numBytes), 1);
-                        if (got < 0 || uint64_t(got) != numBytes)
-                            c.fail("blosc chunk does not decompress to " + std::to_string(numBytes) + " bytes (" + std::to_string(got) + ")");
-                    } else {
-                        uLongf outLen = uLongf(numBytes);
-                        const int zr = ::uncompress(reinterpret_cast<Bytef*>(mScratch.data()), &outLen, c.here(), uLong(n));
-                        if (zr != Z_OK || uint64_t(outLen) != numBytes)
-                            c.fail("zip chunk does not decompress to " + std::to_string(numBytes) + " bytes");
+        FogTree& tree = out.tree;
+        const size_t n = chunks.size();
+        tree.leafStorage = PageBuffer(std::max<size_t>(n, 1) * sizeof(FogTree::Leaf));
+        tree.leaves = static_cast<FogTree::Leaf*>(tree.leafStorage.data());
+        tree.leafCount = n;
+        struct LeafStats {
+            uint32_t active = 0;
+            int32_t lo[3], hi[3];
+            float maxValue = 0.f;
+            bool failed = false;
+            std::string error;
+        };
+        std::vector<LeafStats> stats(n);
+        const uint32_t compression = mCompression;
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
+            std::vector<uint8_t> scratch;
+            scratch.reserve(2048 + kBloscPadBytes);
+            for (size_t i = r.begin(); i < r.end(); ++i) {
+                FogTree::Leaf& leaf = tree.leaves[i];
+                LeafStats& s = stats[i];
+                try {
+                    Cursor c(mData, chunks[i].end);
+                    c.seek(chunks[i].begin, "leaf buffer");
+                    c.readMask(leaf.valueMask, 8, "leaf value mask");
+                    readCompressedValues(c, leaf.values, 512, leaf.valueMask, half, background, compression, scratch);
+                } catch (const WalkError& e) {
+                    s.failed = true;
+                    s.error = e.message;
+                    continue;
+                }
+                s.active = popcount(leaf.valueMask, 8);
+                if (!s.active) continue;
+                // Word x holds the y·8+z bits of slice x.
+                uint64_t any = 0;
+                int xlo = 8, xhi = -1;
+                float maxV = 0.f;
+                for (int x = 0; x < 8; ++x) {
+                    const uint64_t w = leaf.valueMask[x];
+                    if (!w) continue;
+                    any |= w;
+                    xlo = std::min(xlo, x);
+                    xhi = x;
+                    for (uint64_t bits = w; bits; bits &= bits - 1) {
+                        const float v = leaf.values[x * 64 + __builtin_ctzll(bits)];
+                        if (std::isfinite(v) && v > maxV) maxV = v;
                     }
                 }
-                c.skip(uint64_t(n), "compressed chunk");
+                uint8_t ys = 0, zs = 0;
+                for (int y = 0; y < 8; ++y) {
+                    const uint8_t row = uint8_t(any >> (8 * y));
+                    if (row) ys |= uint8_t(1u << y);
+                    zs |= row;
+                }
+                const int32_t* o = chunks[i].origin;
+                s.lo[0] = o[0] + xlo;
+                s.hi[0] = o[0] + xhi;
+                s.lo[1] = o[1] + __builtin_ctz(ys);
+                s.hi[1] = o[1] + 31 - __builtin_clz(uint32_t(ys));
+                s.lo[2] = o[2] + __builtin_ctz(zs);
+                s.hi[2] = o[2] + 31 - __builtin_clz(uint32_t(zs));
+                s.maxValue = maxV;
             }
-        } else {
-            c.skip(numBytes, "values");
+        });
+        bool haveIndex = false, haveNode = false;
+        auto growIndex = [&](const int32_t lo[3], const int32_t hi[3]) {
+            for (int a = 0; a < 3; ++a) {
+                out.indexMin[a] = haveIndex ? std::min(out.indexMin[a], lo[a]) : lo[a];
+                out.indexMax[a] = haveIndex ? std::max(out.indexMax[a], hi[a]) : hi[a];
+            }
+            haveIndex = true;
+        };
+        auto growNode = [&](const int32_t lo[3], int32_t size) {
+            for (int a = 0; a < 3; ++a) {
+                out.nodeMin[a] = haveNode ? std::min(out.nodeMin[a], lo[a]) : lo[a];
+                out.nodeMax[a] = haveNode ? std::max(out.nodeMax[a], lo[a] + size) : lo[a] + size;
+            }
+            haveNode = true;
+        };
+        for (size_t i = 0; i < n; ++i) {
+            const LeafStats& s = stats[i];
+            if (s.failed) throw WalkError{"leaf at [" + std::to_string(chunks[i].origin[0]) + ", " + std::to_string(chunks[i].origin[1]) +
+                                          ", " + std::to_string(chunks[i].origin[2]) + "]: " + s.error};
+            if (!s.active) continue;
+            out.activeVoxels += s.active;
+            out.maxValue = std::max(out.maxValue, s.maxValue);
+            growIndex(s.lo, s.hi);
+            growNode(chunks[i].origin, 8);
         }
+        // Active tiles at every level count as their whole extent.
+        auto tile = [&](const int32_t o[3], int log2, float v) {
+            const int32_t size = int32_t(1) << log2;
+            const int32_t hi[3] = {o[0] + size - 1, o[1] + size - 1, o[2] + size - 1};
+            out.activeVoxels += uint64_t(1) << (3 * log2);
+            if (std::isfinite(v) && v > out.maxValue) out.maxValue = v;
+            growIndex(o, hi);
+            growNode(o, size);
+        };
+        for (const FogTree::RootEntry& e : tree.root) {
+            const int32_t o[3] = {e.x, e.y, e.z};
+            if (e.upper < 0) {
+                if (e.active) tile(o, FogTree::kUpperLog2, e.value);
+                continue;
+            }
+            const FogTree::Upper& up = tree.uppers[size_t(e.upper)];
+            for (uint32_t bit = 0; bit < 32768; ++bit) {
+                const int32_t lo[3] = {e.x + int32_t((bit >> 10) << 7), e.y + int32_t(((bit >> 5) & 31) << 7), e.z + int32_t((bit & 31) << 7)};
+                if (up.child[bit] < 0) {
+                    if (FogTree::bit(up.tileActive, bit)) tile(lo, FogTree::kLowerLog2, up.tile[bit]);
+                    continue;
+                }
+                const FogTree::Lower& low = tree.lowers[size_t(up.child[bit])];
+                for (uint32_t w = 0; w < 64; ++w) {
+                    for (uint64_t bits = low.tileActive[w]; bits; bits &= bits - 1) {
+                        const uint32_t lb = w * 64 + uint32_t(__builtin_ctzll(bits));
+                        const int32_t l[3] = {lo[0] + int32_t((lb >> 8) << 3), lo[1] + int32_t(((lb >> 4) & 15) << 3), lo[2] + int32_t((lb & 15) << 3)};
+                        tile(l, FogTree::kLeafLog2, low.tile[lb]);
+                    }
+                }
+            }
+        }
+    }
+
+    float* mTileScratch(size_t n)
+    {
+        mTiles.resize(n);
+        return mTiles.data();
     }
 
     const uint8_t* mData;
     size_t mSize;
-    Cursor mCur;
     uint32_t mCompression = 0;
-    std::vector<char> mScratch;
+    std::vector<uint8_t> mScratch;
+    std::vector<float> mTiles;
 };
 
-// File bytes without zero-filling them first (the read overwrites every byte).
 struct Bytes {
-    std::unique_ptr<uint8_t[]> buf;
+    PageBuffer buf;
     size_t n = 0;
-    const uint8_t* data() const { return buf.get(); }
+    const uint8_t* data() const { return static_cast<const uint8_t*>(buf.data()); }
     size_t size() const { return n; }
 };
 
@@ -621,12 +873,16 @@ Bytes readAllBytes(const std::string& path)
                    formatBytes(double(mem)) + ")");
     Bytes bytes;
     bytes.n = size_t(st.st_size);
-    bytes.buf.reset(new uint8_t[bytes.n]);
+    try {
+        bytes.buf = PageBuffer(bytes.n);
+    } catch (const std::bad_alloc&) {
+        throwLimit(path + ": out of memory reading " + formatBytes(double(st.st_size)));
+    }
     const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
     if (fd < 0) throwInput(path + ": cannot open: " + std::strerror(errno));
     size_t got = 0;
     while (got < bytes.size()) {
-        const ssize_t n = ::read(fd, bytes.buf.get() + got, bytes.size() - got);
+        const ssize_t n = ::read(fd, static_cast<uint8_t*>(bytes.buf.data()) + got, bytes.size() - got);
         if (n < 0 && errno == EINTR) continue;
         if (n <= 0) {
             const int err = errno;
@@ -662,98 +918,63 @@ const WalkedGrid& chooseGrid(const std::string& path, const std::vector<WalkedGr
     for (const auto& g : grids)
         if (g.info.name == "density" && usable(g)) return g;
     for (const auto& g : grids)
-        if (usable(g) && g.info.gridClass != "level set") return g;
+        if (usable(g)) return g;
     if (grids.size() == 1) refuseKind(grids[0]);
     throwInput(path + ": no float fog-volume grid to render" + list);
 }
 
-std::string coordText(const openvdb::Coord& c)
+std::string coordText(const int32_t c[3])
 {
-    return "[" + std::to_string(c.x()) + ", " + std::to_string(c.y()) + ", " + std::to_string(c.z()) + "]";
+    return "[" + std::to_string(c[0]) + ", " + std::to_string(c[1]) + ", " + std::to_string(c[2]) + "]";
 }
 
-} // namespace
-
-FogGrid makeFogGrid(openvdb::FloatGrid::ConstPtr grid, const std::string& path, std::vector<GridInfo> fileGrids)
+// The transform and box checks of a decoded grid, and its world box.
+void finishGrid(FogGridData& d)
 {
-    ensureInitialized();
-    auto data = std::make_shared<FogGridData>();
-    data->path = path;
-    data->name = grid->getName();
-    data->fileGrids = std::move(fileGrids);
-    const openvdb::math::Transform& xform = grid->constTransform();
-    if (!xform.isLinear())
-        throwInput(path + ": grid '" + data->name + "' has a non-linear (" + xform.mapType() + ") transform; only affine transforms are supported");
-    // The affine matrix from the map's action on the origin and the unit vectors (linear
-    // maps only): MapBase::getAffineMap() throws from a constructor for singular scales.
-    const openvdb::Vec3d o = xform.indexToWorld(openvdb::Vec3d(0, 0, 0));
-    openvdb::Mat4d m = openvdb::Mat4d::identity();
-    for (int r = 0; r < 3; ++r) {
-        openvdb::Vec3d e(0, 0, 0);
-        e[r] = 1.0;
-        const openvdb::Vec3d row = xform.indexToWorld(e) - o;
-        for (int col = 0; col < 3; ++col) m(r, col) = row[col];
-        m(3, r) = o[r];
-    }
+    const std::string& path = d.path;
+    const Affine& m = d.indexToWorld;
     for (int r = 0; r < 4; ++r)
-        for (int col = 0; col < 4; ++col)
-            if (!std::isfinite(m(r, col))) throwInput(path + ": grid '" + data->name + "' has a non-finite transform");
+        for (int col = 0; col < 3; ++col)
+            if (!std::isfinite(m.m[r][col])) throwInput(path + ": grid '" + d.name + "' has a non-finite transform");
+    if (m.m[0][3] != 0 || m.m[1][3] != 0 || m.m[2][3] != 0 || m.m[3][3] != 1)
+        throwInput(path + ": grid '" + d.name + "' has a projective transform; only affine transforms are supported");
     // Keep index <-> world well conditioned: voxel sizes in [1e-9, 1e9] world units, no
     // near-degenerate shear, translation within 1e12 (beyond, double precision cannot place
     // a voxel; real grids are nowhere near these bounds).
     double axisProduct = 1.0;
     for (int r = 0; r < 3; ++r) {
-        const double len = openvdb::Vec3d(m(r, 0), m(r, 1), m(r, 2)).length();
+        const double len = length(m.row(r));
         if (!(len >= 1e-9 && len <= 1e9))
-            throwInput(path + ": grid '" + data->name + "' has a voxel size of " + std::to_string(len) + " along index axis " +
+            throwInput(path + ": grid '" + d.name + "' has a voxel size of " + std::to_string(len) + " along index axis " +
                        std::to_string(r) + ", expected 1e-9 to 1e9 world units");
         axisProduct *= len;
-        if (!(std::abs(m(3, r)) <= 1e12)) throwInput(path + ": grid '" + data->name + "' has a translation beyond 1e12 world units");
+        if (!(std::abs(m.m[3][r]) <= 1e12)) throwInput(path + ": grid '" + d.name + "' has a translation beyond 1e12 world units");
     }
-    const double det = m.getMat3().det();
-    if (!(std::abs(det) > 1e-6 * axisProduct))
-        throwInput(path + ": grid '" + data->name + "' has a singular or nearly singular transform (index axes almost parallel)");
-    data->indexToWorld = m;
-    data->worldToIndex = m.inverse();
-    data->activeVoxels = grid->activeVoxelCount();
-    if (data->activeVoxels > 0) {
-        data->indexBBox = grid->evalActiveVoxelBoundingBox();
-        const openvdb::Coord dim = data->indexBBox.dim();
-        for (int i = 0; i < 3; ++i) {
-            const auto lo = int64_t(data->indexBBox.min()[i]), hi = int64_t(data->indexBBox.max()[i]);
-            if (hi - lo + 1 > kMaxIndexExtent || std::abs(lo) > kMaxIndexCoord || std::abs(hi) > kMaxIndexCoord)
-                throwInput(path + ": grid '" + data->name + "' has an active bounding box of " + std::to_string(dim.x()) + "x" +
-                           std::to_string(dim.y()) + "x" + std::to_string(dim.z()) + " voxels from " + coordText(data->indexBBox.min()) +
-                           " to " + coordText(data->indexBBox.max()) + ", more than " + std::to_string(kMaxIndexExtent) + " voxels per side");
-        }
-        float maxV = 0.f;
-        for (auto it = grid->cbeginValueOn(); it; ++it) {
-            const float v = *it;
-            if (std::isfinite(v) && v > maxV) maxV = v;
-        }
-        data->maxValue = maxV;
-        grid->tree().root().evalActiveBoundingBox(data->nodeBox, /*visitVoxels=*/false);
-        data->nodeBox.max().offset(1);
-        const openvdb::CoordBBox& ib = data->indexBBox;
-        for (int c = 0; c < 8; ++c) {
-            const openvdb::Vec3d corner((c & 1) ? ib.max().x() + 1.0 : ib.min().x() - 1.0, (c & 2) ? ib.max().y() + 1.0 : ib.min().y() - 1.0,
-                                        (c & 4) ? ib.max().z() + 1.0 : ib.min().z() - 1.0);
-            const openvdb::Vec3d w = m.transform(corner);
-            data->worldBBox.expand(Vec3{w.x(), w.y(), w.z()});
-        }
+    if (!(std::abs(m.det3()) > 1e-6 * axisProduct))
+        throwInput(path + ": grid '" + d.name + "' has a singular or nearly singular transform (index axes almost parallel)");
+    d.worldToIndex = m.inverse();
+    if (d.activeVoxels == 0) return;
+    for (int i = 0; i < 3; ++i) {
+        const int64_t lo = d.indexMin[i], hi = d.indexMax[i];
+        if (hi - lo + 1 > kMaxIndexExtent || std::abs(lo) > kMaxIndexCoord || std::abs(hi) > kMaxIndexCoord)
+            throwInput(path + ": grid '" + d.name + "' has an active bounding box of " + std::to_string(int64_t(d.indexMax[0]) - d.indexMin[0] + 1) +
+                       "x" + std::to_string(int64_t(d.indexMax[1]) - d.indexMin[1] + 1) + "x" +
+                       std::to_string(int64_t(d.indexMax[2]) - d.indexMin[2] + 1) + " voxels from " + coordText(d.indexMin) + " to " +
+                       coordText(d.indexMax) + ", more than " + std::to_string(kMaxIndexExtent) + " voxels per side");
     }
-    data->grid = grid;
-    return FogGrid(std::move(data));
+    for (int c = 0; c < 8; ++c) {
+        const Vec3 corner((c & 1) ? d.indexMax[0] + 1.0 : d.indexMin[0] - 1.0, (c & 2) ? d.indexMax[1] + 1.0 : d.indexMin[1] - 1.0,
+                          (c & 4) ? d.indexMax[2] + 1.0 : d.indexMin[2] - 1.0);
+        d.worldBBox.expand(m.apply(corner));
+    }
 }
-
-namespace {
 
 struct Walked {
     std::vector<WalkedGrid> grids;
     std::vector<GridInfo> infos;
 };
 
-Walked walkFile(const std::string& path, const Bytes& bytes, VdbWalker& walker)
+Walked walkFile(const std::string& path, VdbWalker& walker)
 {
     try {
         walker.walkFile();
@@ -763,7 +984,6 @@ Walked walkFile(const std::string& path, const Bytes& bytes, VdbWalker& walker)
     Walked w;
     w.grids = walker.grids;
     for (const auto& g : w.grids) w.infos.push_back(g.info);
-    (void)bytes;
     return w;
 }
 
@@ -773,70 +993,51 @@ std::vector<GridInfo> listGrids(const std::string& path)
 {
     const Bytes bytes = readAllBytes(path);
     VdbWalker walker(bytes.data(), bytes.size());
-    return walkFile(path, bytes, walker).infos;
+    return walkFile(path, walker).infos;
 }
 
 FogGrid loadFogGrid(const std::string& path, const std::string& gridName)
 {
-    ensureInitialized();
     const Bytes bytes = readAllBytes(path);
     VdbWalker walker(bytes.data(), bytes.size());
-    const Walked w = walkFile(path, bytes, walker);
+    const Walked w = walkFile(path, walker);
     const std::string list = "; the file has " + describeGrids(w.infos);
     const WalkedGrid& chosen = chooseGrid(path, w.grids, w.infos, gridName);
     if (!chosen.instanceParent.empty())
         throwInput(path + ": grid '" + chosen.info.name + "' is an instance of '" + baseName(chosen.instanceParent) +
                    "'; instanced grids are not supported" + list);
-    if (chosen.hasClaimedBBox) {
+    // OpenVDB writes an empty grid's box as [INT_MAX…] to [INT_MIN…]: nothing claimed.
+    const bool claimsBox = chosen.hasClaimedBBox && chosen.claimedMin[0] <= chosen.claimedMax[0] &&
+                           chosen.claimedMin[1] <= chosen.claimedMax[1] && chosen.claimedMin[2] <= chosen.claimedMax[2];
+    if (claimsBox) {
         for (int i = 0; i < 3; ++i) {
             const int64_t lo = chosen.claimedMin[i], hi = chosen.claimedMax[i];
             if (std::abs(lo) > kMaxIndexCoord || std::abs(hi) > kMaxIndexCoord || hi - lo + 1 > kMaxIndexExtent)
-                throwInput(path + ": grid '" + chosen.info.name + "' claims a bounding box from [" + std::to_string(chosen.claimedMin[0]) + ", " +
-                           std::to_string(chosen.claimedMin[1]) + ", " + std::to_string(chosen.claimedMin[2]) + "] to [" +
-                           std::to_string(chosen.claimedMax[0]) + ", " + std::to_string(chosen.claimedMax[1]) + ", " +
-                           std::to_string(chosen.claimedMax[2]) + "], more than " + std::to_string(kMaxIndexExtent) + " voxels per side");
+                throwInput(path + ": grid '" + chosen.info.name + "' claims a bounding box from " + coordText(chosen.claimedMin) + " to " +
+                           coordText(chosen.claimedMax) + ", more than " + std::to_string(kMaxIndexExtent) + " voxels per side");
         }
     }
+    auto data = std::make_shared<FogGridData>();
+    data->path = path;
+    data->name = chosen.info.name;
+    data->fileGrids = w.infos;
     try {
-        // In a stream every grid was walked whole already.
-        if (walker.hasOffsets) {
-            WalkedGrid g = chosen;
-            walker.walkFloatTree(g, /*stream=*/false);
-        }
+        WalkedGrid g = chosen;
+        walker.walkFloatTree(g, /*stream=*/false, nullptr);  // count nodes, check every chunk
+        const uint64_t mem = physicalMemoryBytes();
+        const double need = walker.treeBytes();
+        if (mem && need > double(mem) / 2)
+            throwLimit(path + ": grid '" + chosen.info.name + "' needs about " + formatBytes(need) + " in memory (" +
+                       formatCount(double(walker.leafNodes)) + " leaves), more than half of this machine's " + formatBytes(double(mem)));
+        g = chosen;
+        walker.walkFloatTree(g, /*stream=*/false, data.get());
     } catch (const WalkError& e) {
         throwInput(path + ": grid '" + chosen.info.name + "' is corrupt: " + e.message + list);
-    }
-    const uint64_t mem = physicalMemoryBytes();
-    const double need = walker.treeBytes();
-    if (mem && need > double(mem) / 2)
-        throwLimit(path + ": grid '" + chosen.info.name + "' needs about " + formatBytes(need) + " in memory (" +
-                   formatCount(double(walker.leafNodes)) + " leaves), more than half of this machine's " + formatBytes(double(mem)));
-
-    openvdb::FloatGrid::Ptr grid;
-    try {
-        openvdb::GridBase::Ptr base;
-        if (walker.hasOffsets) {
-            openvdb::io::File file(path);
-            file.open(/*delayLoad=*/false);
-            base = file.readGrid(chosen.uniqueName);
-            file.close();
-        } else {
-            // Read the validated bytes in place: io::Stream reads every grid in order.
-            MemoryBuf buf(reinterpret_cast<const char*>(bytes.data()), bytes.size());
-            std::istream is(&buf);
-            openvdb::io::Stream stream(is, /*delayLoad=*/false);
-            const openvdb::GridPtrVecPtr all = stream.getGrids();
-            const size_t index = size_t(&chosen - w.grids.data());
-            if (all && index < all->size()) base = (*all)[index];
-        }
-        grid = openvdb::gridPtrCast<openvdb::FloatGrid>(base);
     } catch (const std::bad_alloc&) {
         throwLimit(path + ": out of memory while reading grid '" + chosen.info.name + "'");
-    } catch (const std::exception& e) {
-        throwInput(path + ": cannot read grid '" + chosen.info.name + "': " + e.what() + list);
     }
-    if (!grid) throwInput(path + ": grid '" + chosen.info.name + "' is not a float grid" + list);
-    return makeFogGrid(grid, path, w.infos);
+    finishGrid(*data);
+    return FogGrid(std::move(data));
 }
 
 } // namespace cloudbake::render

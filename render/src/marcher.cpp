@@ -1,11 +1,8 @@
 #include "cloudbake/render/marcher.h"
-#include "cloudbake/render/vdb_grid.h"
+#include "cloudbake/render/fog_tree.h"
 
 #include "cloudbake/error.h"
 #include "cloudbake/progress.h"
-
-#include <openvdb/math/DDA.h>
-#include <openvdb/math/Ray.h>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -13,12 +10,9 @@
 
 #include <atomic>
 #include <cmath>
+#include <limits>
 
 namespace cloudbake::render {
-
-using RayD = openvdb::math::Ray<double>;
-using DensityAccessor = openvdb::tree::ValueAccessor<const openvdb::FloatTree, /*IsSafe=*/false>;
-using Hdda = openvdb::math::VolumeHDDA<openvdb::FloatTree, RayD, openvdb::FloatTree::RootNodeType::ChildNodeType::LEVEL>;
 
 // Trilinear interpolation reaches one voxel past the outermost active voxels, which may lie
 // in a leaf that does not exist; every span the DDA returns is widened by this much (index
@@ -26,22 +20,65 @@ using Hdda = openvdb::math::VolumeHDDA<openvdb::FloatTree, RayD, openvdb::FloatT
 // never taken twice where widened spans overlap.
 constexpr double kSpanPadding = 1.75;
 
+// A 3D DDA (Amanatides & Woo) over the cells of side `size` of a node whose first cell
+// starts at `base` (dim cells per axis; 0: unbounded, the root level), between ray
+// parameters t0 and t1. Calls cell(c, ta, tb) for each cell the ray crosses, in order,
+// until it returns false (then returns false).
+template <typename F>
+bool ddaCells(const double o[3], const double d[3], const double inv[3], const int64_t base[3], double size, int dim, double t0,
+              double t1, F&& cell)
+{
+    int64_t c[3];
+    double tNext[3], tDelta[3];
+    int step[3];
+    for (int a = 0; a < 3; ++a) {
+        int64_t ci = int64_t(std::floor((o[a] + d[a] * t0 - double(base[a])) / size));
+        if (dim) ci = std::min<int64_t>(std::max<int64_t>(ci, 0), dim - 1);
+        c[a] = ci;
+        if (d[a] > 0) {
+            step[a] = 1;
+            tNext[a] = (double(base[a]) + double(ci + 1) * size - o[a]) * inv[a];
+            tDelta[a] = size * inv[a];
+        } else if (d[a] < 0) {
+            step[a] = -1;
+            tNext[a] = (double(base[a]) + double(ci) * size - o[a]) * inv[a];
+            tDelta[a] = -size * inv[a];
+        } else {
+            step[a] = 0;
+            tNext[a] = tDelta[a] = std::numeric_limits<double>::infinity();
+        }
+    }
+    double t = t0;
+    while (t < t1) {
+        const int a = tNext[0] < tNext[1] ? (tNext[0] < tNext[2] ? 0 : 2) : (tNext[1] < tNext[2] ? 1 : 2);
+        const double te = std::min(tNext[a], t1);
+        if (te > t && !cell(c, t, te)) return false;
+        if (!(tNext[a] < t1)) break;
+        t = std::max(t, tNext[a]);
+        c[a] += step[a];
+        tNext[a] += tDelta[a];
+        if (dim && (c[a] < 0 || c[a] >= dim)) break;
+    }
+    return true;
+}
+
 struct Marcher::Impl {
     const FogGridData& d;
-    DensityAccessor density;
-    DensityAccessor topo;  // a second accessor for the DDA, so sampling keeps its own cache
-    Hdda hdda;
-    openvdb::CoordBBox nodeBox;  // widened by kSpanPadding voxels
+    const FogTree& tree;
+    FogAccessor acc;
+    double boxMin[3] = {0, 0, 0}, boxMax[3] = {0, 0, 0};  // node box, widened by 2 voxels
     double kappa, step;
     double yMin = 0, yInv = 0;
     bool empty;
 
     Impl(const FogGrid& g, double kappa_, double step_)
-        : d(g.data()), density(d.grid->tree()), topo(d.grid->tree()), kappa(kappa_), step(step_), empty(g.empty())
+        : d(g.data()), tree(d.tree), acc(d.tree), kappa(kappa_), step(step_), empty(g.empty())
     {
         if (!empty) {
-            nodeBox = d.nodeBox;
-            nodeBox.expand(2);
+            for (int a = 0; a < 3; ++a) {
+                boxMin[a] = double(d.nodeMin[a]) - 2.0;
+                boxMax[a] = double(d.nodeMax[a]) + 2.0;
+            }
             const BBox3 wb = d.worldBBox;
             yMin = wb.min.y;
             yInv = wb.max.y > wb.min.y ? 1.0 / (wb.max.y - wb.min.y) : 0.0;
@@ -50,23 +87,23 @@ struct Marcher::Impl {
 
     // Trilinear density at an index position (vertex-centred). Reads the 2×2×2 stencil
     // straight from the leaf when it lies inside one (7/8 of the time per axis).
-    float sample(const openvdb::Vec3d& p)
+    float sample(const double p[3])
     {
-        const double fx = std::floor(p.x()), fy = std::floor(p.y()), fz = std::floor(p.z());
-        const openvdb::Coord ijk{int(fx), int(fy), int(fz)};
-        const float wx = float(p.x() - fx), wy = float(p.y() - fy), wz = float(p.z() - fz);
+        const double fx = std::floor(p[0]), fy = std::floor(p[1]), fz = std::floor(p[2]);
+        const int32_t ix = int32_t(fx), iy = int32_t(fy), iz = int32_t(fz);
+        const float wx = float(p[0] - fx), wy = float(p[1] - fy), wz = float(p[2] - fz);
         float v[8];
-        const auto* leaf = density.probeConstLeaf(ijk);
-        if (leaf && (ijk.x() & 7) != 7 && (ijk.y() & 7) != 7 && (ijk.z() & 7) != 7) {
-            const float* b = leaf->buffer().data();
-            const openvdb::Index o = openvdb::FloatTree::LeafNodeType::coordToOffset(ijk);
-            v[0] = b[o];      v[1] = b[o + 1];
-            v[2] = b[o + 8];  v[3] = b[o + 9];
-            v[4] = b[o + 64]; v[5] = b[o + 65];
-            v[6] = b[o + 72]; v[7] = b[o + 73];
+        const FogTree::Leaf* leaf = acc.probeLeaf(ix, iy, iz);
+        if (leaf && (ix & 7) != 7 && (iy & 7) != 7 && (iz & 7) != 7) {
+            const float* b = leaf->values;
+            const uint32_t off = FogTree::leafOffset(ix, iy, iz);
+            v[0] = b[off];      v[1] = b[off + 1];
+            v[2] = b[off + 8];  v[3] = b[off + 9];
+            v[4] = b[off + 64]; v[5] = b[off + 65];
+            v[6] = b[off + 72]; v[7] = b[off + 73];
         } else {
-            for (int c = 0; c < 8; ++c)
-                v[c] = density.getValue(ijk.offsetBy((c >> 2) & 1, (c >> 1) & 1, c & 1));
+            // The stencil crosses leaf borders: look each block up once (usually two).
+            for (int c = 0; c < 8; ++c) v[c] = acc.getValue(ix + ((c >> 2) & 1), iy + ((c >> 1) & 1), iz + (c & 1));
         }
         // v[(x<<2)|(y<<1)|z]
         const float c00 = v[0] + (v[1] - v[0]) * wz, c01 = v[2] + (v[3] - v[2]) * wz;
@@ -75,48 +112,85 @@ struct Marcher::Impl {
         return c0 + (c1 - c0) * wx;
     }
 
+    // The hierarchical DDA: visit(ta, tb) for every leaf and every active tile the ray
+    // crosses between t0 and t1, in ray order, until visit returns false. Empty space
+    // costs one DDA step per empty node at the coarsest level that is empty.
+    template <typename F>
+    void traverse(const double o[3], const double dir[3], double t0, double t1, F&& visit)
+    {
+        double inv[3];
+        for (int a = 0; a < 3; ++a) inv[a] = dir[a] != 0 ? 1.0 / dir[a] : std::numeric_limits<double>::infinity();
+        const int64_t zero[3] = {0, 0, 0};
+        ddaCells(o, dir, inv, zero, 4096.0, 0, t0, t1, [&](const int64_t rc[3], double ra, double rb) {
+            const FogTree::RootEntry* e = tree.findRoot(int32_t(rc[0] * 4096), int32_t(rc[1] * 4096), int32_t(rc[2] * 4096));
+            if (!e) return true;
+            if (e->upper < 0) return e->active ? visit(ra, rb) : true;
+            const FogTree::Upper& up = tree.uppers[size_t(e->upper)];
+            const int64_t ub[3] = {e->x, e->y, e->z};
+            return ddaCells(o, dir, inv, ub, 128.0, 32, ra, rb, [&](const int64_t uc[3], double ua, double ubt) {
+                const uint32_t uo = uint32_t((uc[0] << 10) | (uc[1] << 5) | uc[2]);
+                const int32_t li = up.child[uo];
+                if (li < 0) return FogTree::bit(up.tileActive, uo) ? visit(ua, ubt) : true;
+                const FogTree::Lower& low = tree.lowers[size_t(li)];
+                const int64_t lb[3] = {ub[0] + uc[0] * 128, ub[1] + uc[1] * 128, ub[2] + uc[2] * 128};
+                return ddaCells(o, dir, inv, lb, 8.0, 16, ua, ubt, [&](const int64_t lc[3], double la, double lbt) {
+                    const uint32_t lo = uint32_t((lc[0] << 8) | (lc[1] << 4) | lc[2]);
+                    if (low.child[lo] >= 0 || FogTree::bit(low.tileActive, lo)) return visit(la, lbt);
+                    return true;
+                });
+            });
+        });
+    }
+
     RayResult march(const Ray& wr)
     {
         RayResult res;
         if (empty) return res;
-        // Transform the world ray into index space (OpenVDB's row-vector convention).
-        const openvdb::Vec3d oW(wr.origin.x, wr.origin.y, wr.origin.z), dW(wr.dir.x, wr.dir.y, wr.dir.z);
-        const openvdb::Vec3d oI = d.worldToIndex.transform(oW);
-        openvdb::Vec3d dI = d.worldToIndex.transform3x3(dW);
-        const double len = dI.length();
+        // The world ray in index space (full affine transform).
+        const Vec3 oI = d.worldToIndex.apply(wr.origin);
+        Vec3 dI = d.worldToIndex.applyLinear(wr.dir);
+        const double len = length(dI);
         if (!(len > 0) || !std::isfinite(len)) return res;
-        dI /= len;
+        dI = dI * (1.0 / len);
         const double worldPerIndex = 1.0 / len;
-        RayD ray(oI, dI, 0.0, std::numeric_limits<double>::max());
-        if (!ray.clip(nodeBox)) return res;
-        const double tMax = ray.t1();
+        const double o[3] = {oI.x, oI.y, oI.z}, dir[3] = {dI.x, dI.y, dI.z};
+        // Clip to the widened node box (slabs).
+        double t0 = 0.0, t1 = std::numeric_limits<double>::infinity();
+        for (int a = 0; a < 3; ++a) {
+            if (dir[a] == 0.0) {
+                if (o[a] < boxMin[a] || o[a] > boxMax[a]) return res;
+                continue;
+            }
+            double ta = (boxMin[a] - o[a]) / dir[a], tb = (boxMax[a] - o[a]) / dir[a];
+            if (ta > tb) std::swap(ta, tb);
+            t0 = std::max(t0, ta);
+            t1 = std::min(t1, tb);
+        }
+        if (!(t0 < t1)) return res;
 
         const double ds = step * worldPerIndex;  // world length per sample
-        const double dyPerT = dW.y() * worldPerIndex;
+        const double dyPerT = wr.dir.y * worldPerIndex;
         double T = 1.0, altSum = 0.0;
         double kNext = -std::numeric_limits<double>::infinity();  // first lattice index not yet sampled
-        while (true) {
-            const RayD::TimeSpan span = hdda.march(ray, topo);
-            if (!span.valid()) break;
-            // Samples t_k = (k + ½)·step inside the widened span [t0 − pad, t1 + pad).
-            const double t0 = std::max(0.0, span.t0 - kSpanPadding), t1 = span.t1 + kSpanPadding;
-            double k = std::max(kNext, std::ceil(t0 / step - 0.5));
-            for (double t = (k + 0.5) * step; t < t1; k += 1.0, t = (k + 0.5) * step) {
+        traverse(o, dir, t0, t1, [&](double ta, double tb) {
+            // Samples t_k = (k + ½)·step inside the widened span [ta − pad, tb + pad).
+            const double s0 = std::max(0.0, ta - kSpanPadding), s1 = tb + kSpanPadding;
+            double k = std::max(kNext, std::ceil(s0 / step - 0.5));
+            for (double t = (k + 0.5) * step; t < s1; k += 1.0, t = (k + 0.5) * step) {
                 ++res.samples;
-                const float rho = sample(ray(t));
+                const double p[3] = {o[0] + t * dir[0], o[1] + t * dir[1], o[2] + t * dir[2]};
+                const float rho = sample(p);
                 if (!(rho > 0.f)) continue;  // empty, negative or NaN
                 const double dTau = kappa * double(rho) * ds;
                 const double Tnext = T * std::exp(-dTau);
-                const double alt = std::min(1.0, std::max(0.0, (oW.y() + t * dyPerT - yMin) * yInv));
+                const double alt = std::min(1.0, std::max(0.0, (wr.origin.y + t * dyPerT - yMin) * yInv));
                 altSum += (T - Tnext) * alt;
                 T = Tnext;
-                if (T < kMinTransmittance) goto done;  // the rest changes o by < T (marcher.h)
+                if (T < kMinTransmittance) return false;  // the rest changes o by < T (marcher.h)
             }
             kNext = k;
-            if (span.t1 >= tMax) break;
-            ray.setTimes(span.t1 + openvdb::math::Delta<double>::value(), tMax);
-        }
-    done:
+            return true;
+        });
         res.opacity = 1.0 - T;
         res.altitude = res.opacity > 0 ? std::min(1.0, std::max(0.0, altSum / res.opacity)) : 0.0;
         return res;

@@ -1,5 +1,5 @@
 #include "cloudbake/render/pov_export.h"
-#include "cloudbake/render/vdb_grid.h"
+#include "cloudbake/render/fog_tree.h"
 
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
@@ -66,12 +66,14 @@ PovExportResult exportPov(const FogGrid& grid, const Camera& cam, const RenderSc
     const FogGridData& d = grid.data();
 
     // The padded index box: active voxels plus one empty voxel on every side.
-    openvdb::Coord lo(0, 0, 0), hi(0, 0, 0);
+    int64_t lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
     if (!grid.empty()) {
-        lo = d.indexBBox.min().offsetBy(-1);
-        hi = d.indexBBox.max().offsetBy(1);
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = int64_t(d.indexMin[a]) - 1;
+            hi[a] = int64_t(d.indexMax[a]) + 1;
+        }
     }
-    const int64_t nx = int64_t(hi.x()) - lo.x() + 1, ny = int64_t(hi.y()) - lo.y() + 1, nz = int64_t(hi.z()) - lo.z() + 1;
+    const int64_t nx = hi[0] - lo[0] + 1, ny = hi[1] - lo[1] + 1, nz = hi[2] - lo[2] + 1;
     const double voxels = double(nx) * double(ny) * double(nz);
     if (nx > 65535 || ny > 65535 || nz > 65535 || voxels > kMaxDf3Voxels)
         throwLimit(res.df3Path + ": a dense df3 of " + std::to_string(nx) + "x" + std::to_string(ny) + "x" + std::to_string(nz) +
@@ -91,11 +93,11 @@ PovExportResult exportPov(const FogGrid& grid, const Camera& cam, const RenderSc
     putU16(df3, unsigned(ny));
     putU16(df3, unsigned(nz));
     const double rhoMax = grid.maxValue() > 0 ? double(grid.maxValue()) : 1.0;
-    openvdb::FloatGrid::ConstAccessor acc = d.grid->getConstAccessor();
+    FogAccessor acc(d.tree);
     for (int64_t k = 0; k < nz; ++k)
         for (int64_t j = 0; j < ny; ++j)
             for (int64_t i = 0; i < nx; ++i) {
-                const float v = grid.empty() ? 0.f : acc.getValue(openvdb::Coord(int(lo.x() + i), int(lo.y() + j), int(lo.z() + k)));
+                const float v = grid.empty() ? 0.f : acc.getValue(int32_t(lo[0] + i), int32_t(lo[1] + j), int32_t(lo[2] + k));
                 double q = (v > 0 && std::isfinite(v)) ? std::round(65535.0 * std::min(1.0, double(v) / rhoMax)) : 0.0;
                 putU16(df3, unsigned(q));
             }
@@ -105,7 +107,7 @@ PovExportResult exportPov(const FogGrid& grid, const Camera& cam, const RenderSc
     const Sun& sun = scene.sun;
     const Background& bg = scene.background;
     const Vec3 ambient = bg.gradient ? (bg.zenith + bg.horizon) * 0.5 : bg.color;
-    const openvdb::Mat4d& m = d.indexToWorld;
+    const auto& m = d.indexToWorld.m;
     const double aspect = double(cam.width()) / double(cam.height());
 
     std::ostringstream pov;
@@ -152,10 +154,10 @@ PovExportResult exportPov(const FogGrid& grid, const Camera& cam, const RenderSc
         << "  // df3 sample i of n sits at i/n: scale by n, move to the padded box's first voxel,\n"
         << "  // then the grid's index-to-world matrix.\n"
         << "  scale <" << nx << ", " << ny << ", " << nz << ">\n"
-        << "  translate <" << lo.x() << ", " << lo.y() << ", " << lo.z() << ">\n"
-        << "  matrix <" << m(0, 0) << ", " << m(0, 1) << ", " << m(0, 2) << ",\n          " << m(1, 0) << ", " << m(1, 1) << ", "
-        << m(1, 2) << ",\n          " << m(2, 0) << ", " << m(2, 1) << ", " << m(2, 2) << ",\n          " << m(3, 0) << ", "
-        << m(3, 1) << ", " << m(3, 2) << ">\n}\n";
+        << "  translate <" << lo[0] << ", " << lo[1] << ", " << lo[2] << ">\n"
+        << "  matrix <" << m[0][0] << ", " << m[0][1] << ", " << m[0][2] << ",\n          " << m[1][0] << ", " << m[1][1] << ", "
+        << m[1][2] << ",\n          " << m[2][0] << ", " << m[2][1] << ", " << m[2][2] << ",\n          " << m[3][0] << ", "
+        << m[3][1] << ", " << m[3][2] << ">\n}\n";
 
     // Both files appear whole or not at all; the df3 first so the .pov never names a missing file.
     writeFileAtomic(res.df3Path, df3, inputs);

@@ -1,7 +1,8 @@
 # Renderer tests (issue 3 item 7): analytic unit tests, and integration tests that run the
 # real cloudrender (and cloudbake, vdb_tool, Blender, POV-Ray) on real files.
 add_executable(test_render render_test.cpp)
-target_link_libraries(test_render PRIVATE cloudbake::render GTest::gtest_main cloudbake_warnings)
+# The tests build grids with OpenVDB and write them to files for the renderer's own reader.
+target_link_libraries(test_render PRIVATE cloudbake::render OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
 gtest_discover_tests(test_render DISCOVERY_TIMEOUT 60)
 
 set(render_cli ${CMAKE_CURRENT_SOURCE_DIR}/render_cli_test.py)

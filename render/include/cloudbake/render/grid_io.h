@@ -1,13 +1,17 @@
-// cloudbake/render/grid_io.h — open a VDB file, choose the fog-volume grid, validate it.
+// cloudbake/render/grid_io.h — open a VDB file, choose the fog-volume grid, decode it.
 //
-// This is the only place that catches OpenVDB exceptions: every failure is re-reported
-// as Error(ExitCode::Input) (exit 3) naming the path and, where the file could be read
-// that far, its grids and their types. Before OpenVDB reads a byte, the file's structure
-// (header, metadata, grid descriptors, and the chosen grid's topology and compressed
-// buffers) is walked by a bounded parser that checks every length and offset against
-// the file size, so no bytes make OpenVDB's reader allocate unboundedly, overrun a
-// buffer or loop (OpenVDB trusts the lengths it reads). The file is then read with
-// delayed loading off.
+// cloudrender reads VDB files with its own reader (grid_io.cpp) into a FogTree
+// (fog_tree.h), without libopenvdb. Every failure is reported as Error(ExitCode::Input)
+// (exit 3) naming the path and, where the file could be read that far, its grids and
+// their types. Every length, count and offset the file holds is checked against the
+// bytes that are really there before it is used, so no input makes the reader allocate
+// without bound, overrun a buffer or loop.
+//
+// Supported: OpenVDB file format versions 222–224 (OpenVDB 3.0 and later; what Blender,
+// Houdini, vdb_tool, pyopenvdb and cloudbake write), with or without grid offsets
+// (files and streams), uncompressed, zip or blosc, with or without active-mask
+// compression, float or half-float storage, and linear transforms (scale, translation,
+// affine, unitary). Frustum transforms and instanced grids are refused.
 //
 // Grid choice (SPEC §7): `gridName` if given, else `density`, else the first float grid
 // of class fog volume (or of unknown class: many tools leave the class unset), never a
@@ -30,7 +34,7 @@ struct GridInfo {
     bool half = false;      // stored as half floats
 };
 
-struct FogGridData;  // the OpenVDB grid and its derived acceleration data (vdb_grid.h)
+struct FogGridData;  // the decoded tree, transform and derived data (fog_tree.h)
 
 // A validated float fog volume, ready to render. Cheap to copy (shared, immutable).
 class FogGrid {

@@ -1,5 +1,5 @@
 // cloudbake/render/vec3.h — the small vector and box types the renderer's public API uses,
-// so that headers other than vdb_grid.h never include OpenVDB.
+// so that no render header needs OpenVDB (cloudrender does not link it; see fog_tree.h).
 //
 // Conventions (shared by every render header): world is y-up, lengths in world units
 // (metres for cloudbake's grids); "index" space is the grid's voxel lattice, where voxel
