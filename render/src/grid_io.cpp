@@ -76,33 +76,37 @@ std::string describeGrids(const std::vector<GridInfo>& grids)
     return s;
 }
 
-PageBuffer::PageBuffer(size_t bytes)
+namespace {
+constexpr size_t kHugePage = size_t(2) << 20;
+size_t mappedSize(size_t bytes) { return bytes >= kHugePage ? (bytes + kHugePage - 1) / kHugePage * kHugePage : bytes; }
+} // namespace
+
+void* PageBuffer::map(size_t bytes)
 {
-    if (bytes == 0) return;
-    constexpr size_t kHuge = size_t(2) << 20;
-    if (bytes < kHuge) {
-        void* p = ::mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (bytes == 0) return nullptr;
+    const size_t size = mappedSize(bytes);
+    if (size < kHugePage) {
+        void* p = ::mmap(nullptr, size, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
         if (p == MAP_FAILED) throw std::bad_alloc();
-        mData = p;
-        mSize = bytes;
-        return;
+        return p;
     }
     // Huge pages need 2 MiB alignment: map one more, keep the aligned part.
-    const size_t size = (bytes + kHuge - 1) / kHuge * kHuge;
-    void* p = ::mmap(nullptr, size + kHuge, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    void* p = ::mmap(nullptr, size + kHugePage, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
     if (p == MAP_FAILED) throw std::bad_alloc();
-    const uintptr_t start = reinterpret_cast<uintptr_t>(p), aligned = (start + kHuge - 1) / kHuge * kHuge;
+    const uintptr_t start = reinterpret_cast<uintptr_t>(p), aligned = (start + kHugePage - 1) / kHugePage * kHugePage;
     if (aligned > start) ::munmap(p, aligned - start);
-    if (start + kHuge > aligned) ::munmap(reinterpret_cast<void*>(aligned + size), start + kHuge - aligned);
+    ::munmap(reinterpret_cast<void*>(aligned + size), start + kHugePage - aligned);
     ::madvise(reinterpret_cast<void*>(aligned), size, MADV_HUGEPAGE);  // a hint; fine to be refused
-    mData = reinterpret_cast<void*>(aligned);
-    mSize = size;
+    return reinterpret_cast<void*>(aligned);
 }
 
-PageBuffer::~PageBuffer()
+void PageBuffer::unmap(void* p, size_t bytes) noexcept
 {
-    if (mData) ::munmap(mData, mSize);
+    if (p) ::munmap(p, mappedSize(bytes));
 }
+
+PageBuffer::PageBuffer(size_t bytes) : mData(map(bytes)), mSize(bytes) {}
+PageBuffer::~PageBuffer() { unmap(mData, mSize); }
 
 namespace {
 
@@ -568,7 +572,9 @@ public:
             out->indexToWorld = xform;
         }
         FogTree* tree = out ? &out->tree : nullptr;
-        if (tree) tree->lowers.reserve(size_t(lowerNodes));  // counted by the previous walk
+        // Decoding follows a counting walk over the same bytes: its counts size the arena.
+        const uint64_t maxUpper = upperNodes, maxLower = lowerNodes, maxLeaf = leafNodes;
+        if (tree) tree->allocate(size_t(maxUpper), size_t(maxLower), size_t(maxLeaf));
         upperNodes = lowerNodes = leafNodes = rootTiles = 0;
         // Tree::readTopology: buffer count, then RootNode::readTopology.
         c.read<int32_t>("tree buffer count");
@@ -603,7 +609,8 @@ public:
         }
         if (tree) {
             tree->background = background;
-            tree->uppers.resize(numChildren);
+            if (numChildren != maxUpper) c.fail("the tree changed between two reads");
+            tree->upperCount = numChildren;
         }
         // Per upper node (file order): its lower nodes' leaf slots, in mask order.
         struct LowerRec {
@@ -641,10 +648,10 @@ public:
                 c.readMask(lValueMask, 64, "lower node value mask");
                 FogTree::Lower* low = nullptr;
                 if (tree) {
-                    rec.lower = int32_t(tree->lowers.size());
+                    if (tree->lowerCount >= maxLower) c.fail("the tree changed between two reads");
+                    rec.lower = int32_t(tree->lowerCount++);
                     up->child[bit] = rec.lower;
-                    tree->lowers.emplace_back();
-                    low = &tree->lowers.back();
+                    low = &tree->lowers[size_t(rec.lower)];
                 }
                 readCompressedValues(c, low ? low->tile : mTileScratch(4096), 4096, lValueMask, half, background, mCompression, mScratch);
                 if (low) {
@@ -692,6 +699,7 @@ public:
                         chunk.origin[0] = rec.origin[0] + int32_t((bit >> 8) << 3);
                         chunk.origin[1] = rec.origin[1] + int32_t(((bit >> 4) & 15) << 3);
                         chunk.origin[2] = rec.origin[2] + int32_t((bit & 15) << 3);
+                        if (chunks.size() >= maxLeaf) c.fail("the tree changed between two reads");
                         tree->lowers[size_t(rec.lower)].child[bit] = int32_t(chunks.size());
                         chunks.push_back(chunk);
                     }
@@ -703,6 +711,7 @@ public:
 
         tree->root.reserve(root.size());
         for (size_t idx : order) tree->root.push_back(root[idx]);
+        tree->leafCount = chunks.size();
         decodeLeaves(chunks, half, background, *out);
     }
 
@@ -720,9 +729,7 @@ private:
     {
         FogTree& tree = out.tree;
         const size_t n = chunks.size();
-        tree.leafStorage = PageBuffer(std::max<size_t>(n, 1) * sizeof(FogTree::Leaf));
-        tree.leaves = static_cast<FogTree::Leaf*>(tree.leafStorage.data());
-        tree.leafCount = n;
+        if (n != tree.leafCount) throw WalkError{"the tree changed between two reads"};
         struct LeafStats {
             uint32_t active = 0;
             int32_t lo[3], hi[3];

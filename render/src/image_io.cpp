@@ -4,6 +4,8 @@
 #include "cloudbake/error.h"
 
 #include <png.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cctype>
@@ -44,7 +46,7 @@ unsigned char srgb8(double v)
     }();
     if (!(v > 0)) return 0;
     if (v >= 1) return 255;
-    return lut[size_t(std::lround(v * 4096.0))];
+    return lut[size_t(v * 4096.0 + 0.5)];  // v in (0, 1): the same as lround
 }
 } // namespace
 
@@ -52,17 +54,21 @@ std::vector<unsigned char> toPng8(const Image& img, bool alpha)
 {
     const int nc = alpha ? 4 : 3;
     std::vector<unsigned char> out(size_t(img.width) * img.height * nc);
-    for (size_t p = 0, n = size_t(img.width) * img.height; p < n; ++p) {
-        const float* px = &img.rgba[p * 4];
-        const double a = std::min(1.0, std::max(0.0, double(px[3])));
-        for (int c = 0; c < 3; ++c) {
-            // PNG stores straight (unassociated) alpha: undo the premultiplication.
-            double v = px[c];
-            if (alpha) v = a > 0 ? v / a : 0.0;
-            out[p * nc + c] = srgb8(v);
+    srgb8(0.5);  // build the table before the threads share it
+    // Rows in parallel: each pixel's bytes depend on that pixel only.
+    tbb::parallel_for(tbb::blocked_range<int>(0, img.height, 16), [&](const tbb::blocked_range<int>& rows) {
+        for (size_t p = size_t(rows.begin()) * img.width, n = size_t(rows.end()) * img.width; p < n; ++p) {
+            const float* px = &img.rgba[p * 4];
+            const double a = std::min(1.0, std::max(0.0, double(px[3])));
+            for (int c = 0; c < 3; ++c) {
+                // PNG stores straight (unassociated) alpha: undo the premultiplication.
+                double v = px[c];
+                if (alpha) v = a > 0 ? v / a : 0.0;
+                out[p * nc + c] = srgb8(v);
+            }
+            if (alpha) out[p * nc + 3] = (unsigned char)std::lround(a * 255.0);
         }
-        if (alpha) out[p * nc + 3] = (unsigned char)std::lround(a * 255.0);
-    }
+    });
     return out;
 }
 

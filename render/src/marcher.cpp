@@ -102,8 +102,24 @@ struct Marcher::Impl {
             v[4] = b[off + 64]; v[5] = b[off + 65];
             v[6] = b[off + 72]; v[7] = b[off + 73];
         } else {
-            // The stencil crosses leaf borders: look each block up once (usually two).
-            for (int c = 0; c < 8; ++c) v[c] = acc.getValue(ix + ((c >> 2) & 1), iy + ((c >> 1) & 1), iz + (c & 1));
+            // The stencil crosses leaf borders (or lies outside leaves): look each 8³ block
+            // it touches up once, 1 to 8 of them.
+            const int cx = (ix & 7) == 7, cy = (iy & 7) == 7, cz = (iz & 7) == 7;
+            const FogTree::Leaf* blockLeaf[8];
+            float blockTile[8];
+            for (int b = 0; b < 8; ++b) {
+                const int bx = (b >> 2) & 1, by = (b >> 1) & 1, bz = b & 1;
+                if ((bx && !cx) || (by && !cy) || (bz && !cz)) continue;
+                const int32_t x = ix + bx, y = iy + by, z = iz + bz;
+                blockLeaf[b] = acc.probeLeaf(x, y, z);
+                blockTile[b] = blockLeaf[b] ? 0.f : acc.getValue(x, y, z);
+            }
+            for (int c = 0; c < 8; ++c) {
+                const int dx = (c >> 2) & 1, dy = (c >> 1) & 1, dz = c & 1;
+                const int b = ((dx & cx) << 2) | ((dy & cy) << 1) | (dz & cz);
+                const FogTree::Leaf* l = blockLeaf[b];
+                v[c] = l ? l->values[FogTree::leafOffset(ix + dx, iy + dy, iz + dz)] : blockTile[b];
+            }
         }
         // v[(x<<2)|(y<<1)|z]
         const float c00 = v[0] + (v[1] - v[0]) * wz, c01 = v[2] + (v[3] - v[2]) * wz;

@@ -15,6 +15,7 @@
 #pragma once
 
 #include "cloudbake/render/grid_io.h"
+#include "cloudbake/render/page_buffer.h"
 
 #include <algorithm>
 #include <climits>
@@ -25,30 +26,6 @@
 #include <vector>
 
 namespace cloudbake::render {
-
-// Zero-filled memory straight from the kernel, with transparent huge pages asked for: a
-// fresh 8 MB array otherwise costs 2048 page faults, milliseconds on a virtual machine.
-class PageBuffer {
-public:
-    PageBuffer() = default;
-    explicit PageBuffer(size_t bytes);  // throws std::bad_alloc
-    ~PageBuffer();
-    PageBuffer(PageBuffer&& o) noexcept : mData(o.mData), mSize(o.mSize) { o.mData = nullptr, o.mSize = 0; }
-    PageBuffer& operator=(PageBuffer&& o) noexcept
-    {
-        std::swap(mData, o.mData);
-        std::swap(mSize, o.mSize);
-        return *this;
-    }
-    PageBuffer(const PageBuffer&) = delete;
-    PageBuffer& operator=(const PageBuffer&) = delete;
-    void* data() const { return mData; }
-    size_t size() const { return mSize; }
-
-private:
-    void* mData = nullptr;
-    size_t mSize = 0;
-};
 
 struct FogTree {
     static constexpr int kLeafLog2 = 3;    // leaf: 8³ voxels
@@ -78,11 +55,23 @@ struct FogTree {
 
     float background = 0.f;
     std::vector<RootEntry> root;  // sorted by (x, y, z), unique
-    std::vector<Upper> uppers;
-    std::vector<Lower> lowers;
-    PageBuffer leafStorage;
-    Leaf* leaves = nullptr;  // leafCount leaves in leafStorage
-    size_t leafCount = 0;
+    // All nodes in one kernel-zeroed arena (page_buffer.h), sized by the reader's count pass.
+    PageBuffer storage;
+    Upper* uppers = nullptr;
+    Lower* lowers = nullptr;
+    Leaf* leaves = nullptr;
+    size_t upperCount = 0, lowerCount = 0, leafCount = 0;
+
+    // Lay out room for the given node counts in `storage` (counts stay 0 until filled).
+    void allocate(size_t nUpper, size_t nLower, size_t nLeaf)
+    {
+        const size_t bytes = nUpper * sizeof(Upper) + nLower * sizeof(Lower) + nLeaf * sizeof(Leaf);
+        storage = PageBuffer(std::max<size_t>(bytes, 64));
+        char* p = static_cast<char*>(storage.data());
+        uppers = reinterpret_cast<Upper*>(p);
+        lowers = reinterpret_cast<Lower*>(p + nUpper * sizeof(Upper));
+        leaves = reinterpret_cast<Leaf*>(p + nUpper * sizeof(Upper) + nLower * sizeof(Lower));
+    }
 
     static bool bit(const uint64_t* mask, uint32_t n) { return (mask[n >> 6] >> (n & 63)) & 1u; }
     static uint32_t leafOffset(int32_t x, int32_t y, int32_t z) { return uint32_t(((x & 7) << 6) | ((y & 7) << 3) | (z & 7)); }

@@ -24,6 +24,7 @@
 
 #include "cloudbake/render/camera.h"
 #include "cloudbake/render/grid_io.h"
+#include "cloudbake/render/page_buffer.h"
 #include "cloudbake/render/scene.h"
 
 #include <memory>
@@ -56,7 +57,7 @@ private:
 // Linear RGBA, alpha-premultiplied, rows from the top.
 struct Image {
     int width = 0, height = 0;
-    std::vector<float> rgba;
+    std::vector<float, PageAllocator<float>> rgba;  // big: in huge pages (page_buffer.h)
     uint64_t samples = 0;  // density samples taken (work measure for summaries)
 };
 
