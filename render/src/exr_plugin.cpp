@@ -17,6 +17,11 @@ extern "C" __attribute__((visibility("default"))) int cloudbake_write_exr(const 
         return 1;
     };
     try {
+        // No worker threads in OIIO or OpenEXR: an image this size does not need them, and
+        // threads still winding down at exit after a failed write made LeakSanitizer's
+        // tracer crash (the sanitizer suite's full-disk EXR cases).
+        OIIO::attribute("threads", 1);
+        OIIO::attribute("exr_threads", 0);
         auto out = OIIO::ImageOutput::create(path);
         if (!out) return fail("OpenImageIO cannot write EXR: " + OIIO::geterror());
         // Linear half-float RGBA, alpha-premultiplied (OpenEXR's convention).

@@ -372,9 +372,21 @@ void readCompressedValues(Cursor& c, float* dest, uint32_t destCount, const uint
         return f;
     };
     if (maskCompressed && count != destCount) {
-        for (uint32_t i = 0, t = 0; i < destCount; ++i) {
-            if (FogTree::bit(valueMask, i)) dest[i] = value(t++);
-            else dest[i] = (hasSelection && FogTree::bit(selection, i)) ? inactive1 : inactive0;
+        // 64 values per mask word: whole active words are copied, the rest bit by bit.
+        uint32_t t = 0;
+        for (uint32_t w = 0; w < destCount / 64; ++w) {
+            const uint64_t bits = valueMask[w];
+            float* d = dest + size_t(w) * 64;
+            if (bits == ~uint64_t(0) && !half) {
+                std::memcpy(d, src + size_t(t) * 4, 64 * 4);
+                t += 64;
+                continue;
+            }
+            const uint64_t sel = hasSelection ? selection[w] : 0;
+            for (uint32_t b = 0; b < 64; ++b) {
+                if ((bits >> b) & 1u) d[b] = value(t++);
+                else d[b] = ((sel >> b) & 1u) ? inactive1 : inactive0;
+            }
         }
     } else if (!half) {
         std::memcpy(dest, src, size_t(destCount) * 4);
@@ -657,6 +669,10 @@ public:
                 if (low) {
                     for (uint32_t w = 0; w < 64; ++w) low->tileActive[w] = lValueMask[w] & ~rec.childMask[w];
                     std::fill(std::begin(low->child), std::end(low->child), -1);
+                    low->occupied32 = 0;
+                    for (uint32_t lb = 0; lb < 4096; ++lb)
+                        if (FogTree::bit(rec.childMask, lb) || FogTree::bit(low->tileActive, lb))
+                            low->occupied32 |= uint64_t(1) << ((((lb >> 10) & 3) << 4) | (((lb >> 6) & 3) << 2) | ((lb >> 2) & 3));
                 }
                 const uint32_t leaves = popcount(rec.childMask, 64);
                 c.skip(uint64_t(leaves) * 64, "leaf value masks");  // LeafNode::readTopology (read again with the buffers)

@@ -149,10 +149,15 @@ struct Marcher::Impl {
                 if (li < 0) return FogTree::bit(up.tileActive, uo) ? visit(ua, ubt) : true;
                 const FogTree::Lower& low = tree.lowers[size_t(li)];
                 const int64_t lb[3] = {ub[0] + uc[0] * 128, ub[1] + uc[1] * 128, ub[2] + uc[2] * 128};
-                return ddaCells(o, dir, inv, lb, 8.0, 16, ua, ubt, [&](const int64_t lc[3], double la, double lbt) {
-                    const uint32_t lo = uint32_t((lc[0] << 8) | (lc[1] << 4) | lc[2]);
-                    if (low.child[lo] >= 0 || FogTree::bit(low.tileActive, lo)) return visit(la, lbt);
-                    return true;
+                // Blocks of 32³ first (occupied32), then the 8³ cells of occupied ones.
+                return ddaCells(o, dir, inv, lb, 32.0, 4, ua, ubt, [&](const int64_t bc[3], double ba, double bb) {
+                    if (!((low.occupied32 >> ((bc[0] << 4) | (bc[1] << 2) | bc[2])) & 1u)) return true;
+                    const int64_t bbase[3] = {lb[0] + bc[0] * 32, lb[1] + bc[1] * 32, lb[2] + bc[2] * 32};
+                    return ddaCells(o, dir, inv, bbase, 8.0, 4, ba, bb, [&](const int64_t lc[3], double la, double lbt) {
+                        const uint32_t lo = uint32_t(((bc[0] * 4 + lc[0]) << 8) | ((bc[1] * 4 + lc[1]) << 4) | (bc[2] * 4 + lc[2]));
+                        if (low.child[lo] >= 0 || FogTree::bit(low.tileActive, lo)) return visit(la, lbt);
+                        return true;
+                    });
                 });
             });
         });

@@ -40,6 +40,9 @@ struct FogTree {
         int32_t child[4096];  // index into leaves, or -1 for a tile
         float tile[4096];
         uint64_t tileActive[64];
+        // Bit ((x·4 + y)·4 + z) of the 4³ blocks of 32³ voxels: set when the block holds a
+        // leaf or an active tile (the DDA crosses empty blocks in one step).
+        uint64_t occupied32;
     };
     struct Upper {
         int32_t child[32768];  // index into lowers, or -1 for a tile

@@ -4,9 +4,10 @@
 //  - The world ray is transformed into index space with the grid's full affine transform
 //    (rotation, non-uniform scale, translation); the index direction is normalized and
 //    `worldPerIndex` = 1/|M⁻¹·d| converts index lengths back to world lengths along it.
-//  - A hierarchical DDA (OpenVDB's math::VolumeHDDA over the active topology dilated by
-//    one voxel) yields the spans that touch active leaves or tiles; empty space costs
-//    one DDA step per empty node.
+//  - A hierarchical DDA over the tree (marcher.cpp: 3D DDAs over the root's 4096³ cells,
+//    an upper node's 128³ cells and a lower node's 8³ cells, as OpenVDB's VolumeHDDA)
+//    yields the spans through leaves and active tiles, each widened by 1.75 voxels for
+//    the trilinear ramps; empty space costs one DDA step per empty node.
 //  - Samples sit at fixed positions t_k = (k + ½)·step along the index ray (step in voxels,
 //    --step, default 1), whatever the spans, so the work per pixel does not depend on the
 //    thread count or tile order: output is identical for any --threads.
@@ -40,7 +41,7 @@ struct RayResult {
     uint64_t samples = 0;
 };
 
-// One per thread: holds OpenVDB accessors (not thread-safe). The FogGrid must outlive it.
+// One per thread: holds a cached tree accessor (not thread-safe). The FogGrid must outlive it.
 class Marcher {
 public:
     Marcher(const FogGrid& grid, double kappa, double stepVoxels);
