@@ -25,6 +25,11 @@ double baseShadowWeight(const ShadingParams& p, double alt)
 Vec3 shade(const ShadingParams& p, double o, double alt, const Vec3& I_bg)
 {
     o = clamp01(o);
+    // A ray that met no cloud: alt is 0, so a = 1 and the cloud terms below vanish exactly.
+    if (o == 0.0 && alt == 0.0 && isFinite(p.I_c * p.k_c(0.0) + p.I_s * p.k_s(0.0)) && isFinite(p.I_l * p.a_k)) {
+        const Vec3 I = I_bg * p.k_bg(0.0);
+        return isFinite(I) ? I : Vec3{0, 0, 0};
+    }
     // Eq. 3.16: weights of background, sunlit and shadowed colour by opacity (eq. 3.18 splines).
     const Vec3 cloud = p.I_c * p.k_c(o) + p.I_s * p.k_s(o);
     const double a = baseShadowWeight(p, alt);
