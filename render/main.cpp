@@ -71,27 +71,6 @@ void parseRes(const std::string& text, int& w, int& h)
     checkImageSize(w, h);
 }
 
-#if defined(__SANITIZE_ADDRESS__)
-#define CLOUDRENDER_SANITIZED 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer) || __has_feature(undefined_behavior_sanitizer)
-#define CLOUDRENDER_SANITIZED 1
-#endif
-#endif
-
-// Every output is written and committed: leave without unmapping the tree and the image
-// piece by piece (milliseconds of TLB shootdowns while TBB's threads still run); the
-// kernel frees the whole address space at once. Sanitized builds return normally, so
-// LeakSanitizer still checks every run.
-void quickExit()
-{
-#ifndef CLOUDRENDER_SANITIZED
-    std::fflush(stdout);
-    std::fflush(stderr);
-    std::_Exit(0);
-#endif
-}
-
 int run(int argc, char** argv)
 {
     Options o;
@@ -170,7 +149,6 @@ int run(int argc, char** argv)
                     std::to_string(r.nz) + " voxels); render with: povray +I" + r.povPath + " +W" + std::to_string(camera.width()) +
                     " +H" + std::to_string(camera.height()) + (o.transparent ? " +UA" : ""));
     }
-    quickExit();
     return 0;
 }
 

@@ -107,8 +107,21 @@ def main():
                         state["alive"] = robust.alive(p)
                         state["at"] = time.monotonic() - t0
                         if state["alive"]:
-                            p.send_signal(sig)
-                    r = robust.run(make_cmd(scale, target), timeout=10 * ref_seconds + 60, on_start=on_start)
+                            # os.kill, not Popen.send_signal: that polls first and may reap the
+                            # child, which robust.run() then cannot wait for.
+                            os.kill(p.pid, sig)
+                    # The write lasts milliseconds: a signal sent as the temporary file shows up
+                    # can land after the program finished (exit 0, the complete new file). That
+                    # misses the moment rather than showing a bug, so try again a few times.
+                    for attempt in range(5):
+                        with open(target, "wb") as f:
+                            f.write(OLD)
+                        state.clear()
+                        r = robust.run(make_cmd(scale, target), timeout=10 * ref_seconds + 60, on_start=on_start)
+                        missed = r.rc == 0 and os.path.exists(target) and robust.sha256(target) == ref_hash
+                        if not missed:
+                            break
+                        state["alive"] = False
                     problems = []
                     if not state.get("alive"):
                         problems.append("the program had finished before the signal (exit %s)" % r.describe())
@@ -155,7 +168,7 @@ def main():
                     time.sleep(delay)
                     state["alive"] = robust.alive(p)
                     if state["alive"]:
-                        p.send_signal(signal.SIGKILL)
+                        os.kill(p.pid, signal.SIGKILL)  # not send_signal: it may reap the child
                 r = robust.run(make_cmd(scale, target), timeout=10 * ref_seconds + 60, on_start=on_start)
                 problems = []
                 outcome = "absent"
