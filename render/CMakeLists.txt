@@ -2,7 +2,6 @@
 # and the POV-Ray export; `cloudrender` is its command-line parser.
 # cloudbake::render does not use OpenVDB: it reads VDB files itself (src/grid_io.cpp), so
 # cloudrender does not pay libopenvdb's start-up (see render/include/cloudbake/render/fog_tree.h).
-find_package(PNG REQUIRED)
 find_package(ZLIB REQUIRED)
 # blosc and zlib: the compressions of VDB files.
 find_library(CLOUDBAKE_BLOSC_LIBRARY NAMES blosc REQUIRED)
@@ -21,6 +20,7 @@ install(TARGETS cloudbake_render_exr LIBRARY DESTINATION lib)
 
 add_library(cloudbake_render STATIC
   src/grid_io.cpp
+  src/page_buffer.cpp
   src/camera.cpp
   src/marcher.cpp
   src/shading.cpp
@@ -35,7 +35,7 @@ target_compile_definitions(cloudbake_render PRIVATE
 target_include_directories(cloudbake_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cloudbake_render
   PUBLIC cloudbake::common TBB::tbb
-  PRIVATE PNG::PNG ZLIB::ZLIB ${CLOUDBAKE_BLOSC_LIBRARY} ${CMAKE_DL_LIBS} cloudbake_warnings)
+  PRIVATE ZLIB::ZLIB ${CLOUDBAKE_BLOSC_LIBRARY} ${CMAKE_DL_LIBS} cloudbake_warnings)
 
 add_executable(cloudrender main.cpp)
 target_link_libraries(cloudrender PRIVATE cloudbake::render CLI11::CLI11 cloudbake_warnings)

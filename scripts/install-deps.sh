@@ -7,7 +7,7 @@ PKGS=(
   build-essential cmake ninja-build pkg-config git
   libopenvdb-dev libboost-dev libboost-iostreams-dev libblosc-dev
   libnanovdb-dev libtbb-dev
-  libopenimageio-dev openimageio-tools libpng-dev
+  libopenimageio-dev openimageio-tools
   libcli11-dev nlohmann-json3-dev
   libgtest-dev googletest
   libopenvdb-tools python3-openvdb python3-numpy python3-jsonschema python3-pil python3-openimageio

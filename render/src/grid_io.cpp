@@ -32,7 +32,6 @@
 #include <fcntl.h>
 #include <map>
 #include <memory>
-#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -75,38 +74,6 @@ std::string describeGrids(const std::vector<GridInfo>& grids)
     }
     return s;
 }
-
-namespace {
-constexpr size_t kHugePage = size_t(2) << 20;
-size_t mappedSize(size_t bytes) { return bytes >= kHugePage ? (bytes + kHugePage - 1) / kHugePage * kHugePage : bytes; }
-} // namespace
-
-void* PageBuffer::map(size_t bytes)
-{
-    if (bytes == 0) return nullptr;
-    const size_t size = mappedSize(bytes);
-    if (size < kHugePage) {
-        void* p = ::mmap(nullptr, size, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-        if (p == MAP_FAILED) throw std::bad_alloc();
-        return p;
-    }
-    // Huge pages need 2 MiB alignment: map one more, keep the aligned part.
-    void* p = ::mmap(nullptr, size + kHugePage, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-    if (p == MAP_FAILED) throw std::bad_alloc();
-    const uintptr_t start = reinterpret_cast<uintptr_t>(p), aligned = (start + kHugePage - 1) / kHugePage * kHugePage;
-    if (aligned > start) ::munmap(p, aligned - start);
-    ::munmap(reinterpret_cast<void*>(aligned + size), start + kHugePage - aligned);
-    ::madvise(reinterpret_cast<void*>(aligned), size, MADV_HUGEPAGE);  // a hint; fine to be refused
-    return reinterpret_cast<void*>(aligned);
-}
-
-void PageBuffer::unmap(void* p, size_t bytes) noexcept
-{
-    if (p) ::munmap(p, mappedSize(bytes));
-}
-
-PageBuffer::PageBuffer(size_t bytes) : mData(map(bytes)), mSize(bytes) {}
-PageBuffer::~PageBuffer() { unmap(mData, mSize); }
 
 namespace {
 

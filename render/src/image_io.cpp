@@ -3,15 +3,17 @@
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
 
-#include <png.h>
+#include <zlib.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
+#include <cstdint>
+#include <cstdlib>
 #include <cctype>
 #include <climits>
 #include <cmath>
-#include <csetjmp>
 #include <dlfcn.h>
 #include <unistd.h>
 
@@ -50,10 +52,10 @@ unsigned char srgb8(double v)
 }
 } // namespace
 
-std::vector<unsigned char> toPng8(const Image& img, bool alpha)
+Png8Pixels toPng8(const Image& img, bool alpha)
 {
     const int nc = alpha ? 4 : 3;
-    std::vector<unsigned char> out(size_t(img.width) * img.height * nc);
+    Png8Pixels out(size_t(img.width) * img.height * nc);
     srgb8(0.5);  // build the table before the threads share it
     // Rows in parallel: each pixel's bytes depend on that pixel only.
     tbb::parallel_for(tbb::blocked_range<int>(0, img.height, 16), [&](const tbb::blocked_range<int>& rows) {
@@ -74,50 +76,137 @@ std::vector<unsigned char> toPng8(const Image& img, bool alpha)
 
 namespace {
 
-struct PngSink {
-    std::string bytes;
-    std::string error;
-};
-
-extern "C" void pngWrite(png_structp png, png_bytep data, png_size_t n)
+void putU32(std::string& out, uint32_t v)
 {
-    static_cast<PngSink*>(png_get_io_ptr(png))->bytes.append(reinterpret_cast<const char*>(data), n);
+    const char b[4] = {char(v >> 24), char(v >> 16), char(v >> 8), char(v)};
+    out.append(b, 4);
 }
-extern "C" void pngFlush(png_structp) {}
-extern "C" void pngError(png_structp png, png_const_charp msg)
-{
-    static_cast<PngSink*>(png_get_error_ptr(png))->error = msg;
-    png_longjmp(png, 1);
-}
-extern "C" void pngWarning(png_structp, png_const_charp) {}
 
-// Encode in memory (libpng reports errors by longjmp, which must not cross C++ frames that
-// own resources), then write the bytes through AtomicOutput.
-std::string encodePng(const std::vector<unsigned char>& pixels, int width, int height, bool alpha)
+void putChunk(std::string& out, const char type[4], const std::string& data)
 {
-    PngSink sink;
-    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, &sink, pngError, pngWarning);
-    if (!png) throwOutput("libpng: cannot create a writer");
-    png_infop info = png_create_info_struct(png);
-    std::vector<png_bytep> rows{size_t(height)};
-    const size_t stride = size_t(width) * (alpha ? 4 : 3);
-    for (int y = 0; y < height; ++y) rows[size_t(y)] = const_cast<png_bytep>(pixels.data() + size_t(y) * stride);
-    if (!info || setjmp(png_jmpbuf(png))) {
-        png_destroy_write_struct(&png, info ? &info : nullptr);
-        throwOutput("libpng: " + (sink.error.empty() ? std::string("cannot encode the image") : sink.error));
+    putU32(out, uint32_t(data.size()));
+    const size_t start = out.size();
+    out.append(type, 4);
+    out += data;
+    const uLong crc = ::crc32(0L, reinterpret_cast<const Bytef*>(out.data() + start), uInt(out.size() - start));
+    putU32(out, uint32_t(crc));
+}
+
+// One PNG scanline with the Paeth filter (filter type 4), `bpp` bytes per pixel.
+void paethRow(const unsigned char* row, const unsigned char* prev, size_t n, int bpp, unsigned char* out)
+{
+    out[0] = 4;
+    for (size_t i = 0; i < n; ++i) {
+        const int a = i >= size_t(bpp) ? row[i - bpp] : 0, b = prev ? prev[i] : 0, c = (prev && i >= size_t(bpp)) ? prev[i - bpp] : 0;
+        const int p = a + b - c, pa = std::abs(p - a), pb = std::abs(p - b), pc = std::abs(p - c);
+        const int pred = (pa <= pb && pa <= pc) ? a : (pb <= pc ? b : c);
+        out[i + 1] = (unsigned char)(row[i] - pred);
     }
-    png_set_write_fn(png, &sink, pngWrite, pngFlush);
-    png_set_IHDR(png, info, png_uint_32(width), png_uint_32(height), 8, alpha ? PNG_COLOR_TYPE_RGBA : PNG_COLOR_TYPE_RGB,
-                 PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
-    png_set_sRGB_gAMA_and_cHRM(png, info, PNG_sRGB_INTENT_PERCEPTUAL);
-    // Fast settings: libpng's default adaptive filtering and zlib level 6 cost more than the
-    // render itself for smooth sky images; one filter and level 3 lose a few percent of size.
-    png_set_filter(png, PNG_FILTER_TYPE_BASE, PNG_FILTER_PAETH);
-    png_set_compression_level(png, 3);
-    png_set_rows(png, info, rows.data());
-    png_write_png(png, info, PNG_TRANSFORM_IDENTITY, nullptr);
-    png_destroy_write_struct(&png, &info);
-    return sink.bytes;
+}
+
+// An 8-bit RGB(A) PNG with the sRGB chunk (and gAMA/cHRM for readers without sRGB). The
+// filtered scanlines are deflated in a fixed number of row bands in parallel, each band a
+// raw deflate stream ending on a byte boundary (Z_SYNC_FLUSH), the last finished: their
+// concatenation is one valid zlib stream, and the bytes do not depend on the thread count.
+std::string encodePng(const Png8Pixels& pixels, int width, int height, bool alpha)
+{
+    const int bpp = alpha ? 4 : 3;
+    const size_t stride = size_t(width) * bpp, line = stride + 1;
+    Png8Pixels filtered(line * size_t(height));
+    tbb::parallel_for(tbb::blocked_range<int>(0, height, 16), [&](const tbb::blocked_range<int>& rows) {
+        for (int y = rows.begin(); y < rows.end(); ++y)
+            paethRow(pixels.data() + size_t(y) * stride, y > 0 ? pixels.data() + size_t(y - 1) * stride : nullptr, stride, bpp,
+                     filtered.data() + size_t(y) * line);
+    });
+    constexpr int kBands = 8;
+    const int bands = std::min(kBands, height), rowsPerBand = (height + bands - 1) / bands;
+    // zlib's state (about 260 KiB per stream) and each band's output come from one arena
+    // in huge pages: fresh malloc'd memory cost more page faults than the compression.
+    struct Band {
+        const Bytef* in = nullptr;
+        size_t n = 0;
+        uLong adler = 1L;
+        char* out = nullptr;
+        size_t outCapacity = 0, outSize = 0;
+        char* heap = nullptr;  // bump allocator for zalloc
+        size_t heapUsed = 0;
+    };
+    constexpr size_t kStateBytes = 320u << 10;
+    std::vector<Band> band(static_cast<size_t>(bands));
+    size_t arenaBytes = 0;
+    for (int i = 0; i < bands; ++i) {
+        Band& b = band[size_t(i)];
+        const int y0 = i * rowsPerBand, y1 = std::min(height, y0 + rowsPerBand);
+        b.in = filtered.data() + size_t(y0) * line;
+        b.n = y1 > y0 ? size_t(y1 - y0) * line : 0;
+        b.outCapacity = size_t(compressBound(uLong(b.n))) + 64;
+        arenaBytes += kStateBytes + (b.outCapacity + 63) / 64 * 64;
+    }
+    PageBuffer arena(arenaBytes);
+    char* cursor = static_cast<char*>(arena.data());
+    for (Band& b : band) {
+        b.heap = cursor;
+        b.out = cursor + kStateBytes;
+        cursor += kStateBytes + (b.outCapacity + 63) / 64 * 64;
+    }
+    std::atomic<bool> failed{false};
+    tbb::parallel_for(0, bands, [&](int i) {
+        Band& b = band[size_t(i)];
+        b.adler = ::adler32(1L, b.in, uInt(b.n));
+        z_stream z{};
+        z.opaque = &b;
+        z.zalloc = [](voidpf opaque, uInt items, uInt size) -> voidpf {
+            Band& self = *static_cast<Band*>(opaque);
+            const size_t bytes = (size_t(items) * size + 15) / 16 * 16;
+            if (self.heapUsed + bytes > kStateBytes) return std::calloc(items, size);  // not expected
+            void* p = self.heap + self.heapUsed;
+            self.heapUsed += bytes;
+            return p;
+        };
+        z.zfree = [](voidpf opaque, voidpf p) {
+            Band& self = *static_cast<Band*>(opaque);
+            if (p < static_cast<void*>(self.heap) || p >= static_cast<void*>(self.heap + kStateBytes)) std::free(p);
+        };
+        // Level 3 and one filter: zlib's default level 6 costs more than the render for sky images.
+        if (deflateInit2(&z, 3, Z_DEFLATED, -15, 8, Z_DEFAULT_STRATEGY) != Z_OK) {
+            failed = true;
+            return;
+        }
+        z.next_in = const_cast<Bytef*>(b.in);
+        z.avail_in = uInt(b.n);
+        z.next_out = reinterpret_cast<Bytef*>(b.out);
+        z.avail_out = uInt(b.outCapacity);
+        const bool last = i == bands - 1;
+        const int rc = ::deflate(&z, last ? Z_FINISH : Z_SYNC_FLUSH);
+        if ((last ? rc != Z_STREAM_END : rc != Z_OK) || z.avail_in != 0) failed = true;
+        b.outSize = b.outCapacity - z.avail_out;
+        deflateEnd(&z);
+    });
+    if (failed) throwOutput("zlib: cannot compress the image");
+    std::string zlib = {char(0x78), char(0x5e)};  // deflate, 32 KiB window, level 2-5
+    uLong checksum = 1L;
+    for (const Band& b : band) {
+        zlib.append(b.out, b.outSize);
+        checksum = ::adler32_combine(checksum, b.adler, z_off_t(b.n));
+    }
+    putU32(zlib, uint32_t(checksum));
+
+    std::string png("\x89PNG\r\n\x1a\n", 8);
+    std::string ihdr;
+    putU32(ihdr, uint32_t(width));
+    putU32(ihdr, uint32_t(height));
+    ihdr += {char(8), char(alpha ? 6 : 2), char(0), char(0), char(0)};  // 8 bits, RGBA/RGB, deflate, filters, no interlace
+    putChunk(png, "IHDR", ihdr);
+    putChunk(png, "sRGB", std::string(1, char(0)));  // perceptual intent
+    std::string gama;
+    putU32(gama, 45455);
+    putChunk(png, "gAMA", gama);
+    std::string chrm;
+    for (uint32_t v : {31270u, 32900u, 64000u, 33000u, 30000u, 60000u, 15000u, 6000u}) putU32(chrm, v);
+    putChunk(png, "cHRM", chrm);
+    putChunk(png, "IDAT", zlib);
+    putChunk(png, "IEND", std::string());
+    return png;
 }
 
 using WriteExrFn = int (*)(const char*, int, int, const float*, char*, size_t);

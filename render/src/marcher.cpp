@@ -20,6 +20,14 @@ namespace cloudbake::render {
 // never taken twice where widened spans overlap.
 constexpr double kSpanPadding = 1.75;
 
+// floor() for |x| < 2^62 without a libm call (the x86-64 baseline has no roundsd); the
+// result equals std::floor's exactly.
+inline int64_t floorToInt(double x)
+{
+    const int64_t i = int64_t(x);
+    return i - int64_t(double(i) > x);
+}
+
 // A 3D DDA (Amanatides & Woo) over the cells of side `size` of a node whose first cell
 // starts at `base` (dim cells per axis; 0: unbounded, the root level), between ray
 // parameters t0 and t1. Calls cell(c, ta, tb) for each cell the ray crosses, in order,
@@ -32,7 +40,7 @@ bool ddaCells(const double o[3], const double d[3], const double inv[3], const i
     double tNext[3], tDelta[3];
     int step[3];
     for (int a = 0; a < 3; ++a) {
-        int64_t ci = int64_t(std::floor((o[a] + d[a] * t0 - double(base[a])) / size));
+        int64_t ci = floorToInt((o[a] + d[a] * t0 - double(base[a])) / size);
         if (dim) ci = std::min<int64_t>(std::max<int64_t>(ci, 0), dim - 1);
         c[a] = ci;
         if (d[a] > 0) {
@@ -89,8 +97,8 @@ struct Marcher::Impl {
     // straight from the leaf when it lies inside one (7/8 of the time per axis).
     float sample(const double p[3])
     {
-        const double fx = std::floor(p[0]), fy = std::floor(p[1]), fz = std::floor(p[2]);
-        const int32_t ix = int32_t(fx), iy = int32_t(fy), iz = int32_t(fz);
+        const int32_t ix = int32_t(floorToInt(p[0])), iy = int32_t(floorToInt(p[1])), iz = int32_t(floorToInt(p[2]));
+        const double fx = double(ix), fy = double(iy), fz = double(iz);
         const float wx = float(p[0] - fx), wy = float(p[1] - fy), wz = float(p[2] - fz);
         float v[8];
         const FogTree::Leaf* leaf = acc.probeLeaf(ix, iy, iz);

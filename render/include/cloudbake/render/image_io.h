@@ -21,8 +21,11 @@ ImageFormat imageFormatFor(const std::string& path);
 // sRGB transfer function (IEC 61966-2-1) of a linear value in [0, 1].
 double linearToSrgb(double v);
 
+// 8-bit rows for the PNG writer (big: in huge pages, page_buffer.h).
+using Png8Pixels = std::vector<unsigned char, PageAllocator<unsigned char>>;
+
 // 8-bit values of the PNG written for `img` (channels: 4 with alpha, else 3).
-std::vector<unsigned char> toPng8(const Image& img, bool alpha);
+Png8Pixels toPng8(const Image& img, bool alpha);
 
 void writeImage(const Image& img, const std::string& path, bool alpha, const std::vector<std::string>& inputs);
 

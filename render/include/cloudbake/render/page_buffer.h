@@ -39,11 +39,11 @@ private:
     size_t mSize = 0;
 };
 
-// std::allocator for big arrays (>= 1 MiB) through PageBuffer's mapping; small ones use new.
+// std::allocator for big arrays (>= 512 KiB) through PageBuffer's mapping; small ones use new.
 template <typename T>
 struct PageAllocator {
     using value_type = T;
-    static constexpr size_t kMinMappedBytes = size_t(1) << 20;
+    static constexpr size_t kMinMappedBytes = size_t(512) << 10;
     PageAllocator() = default;
     template <typename U>
     PageAllocator(const PageAllocator<U>&) noexcept {}
