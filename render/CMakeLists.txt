@@ -3,7 +3,7 @@
 # cloudbake::render does not use OpenVDB: it reads VDB files itself (src/grid_io.cpp), so
 # cloudrender does not pay libopenvdb's start-up (see render/include/cloudbake/render/fog_tree.h).
 find_package(ZLIB REQUIRED)
-# blosc and zlib: the compressions of VDB files.
+# blosc and zlib: the compressions of VDB files; zlib also deflates the PNGs.
 find_library(CLOUDBAKE_BLOSC_LIBRARY NAMES blosc REQUIRED)
 # Debian's OpenImageIO::OpenImageIO target lists /usr/include/opencv4 (absent unless
 # libopencv-dev is installed) in its include path, which CMake refuses; link the library

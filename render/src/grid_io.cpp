@@ -712,7 +712,6 @@ private:
     {
         FogTree& tree = out.tree;
         const size_t n = chunks.size();
-        if (n != tree.leafCount) throw WalkError{"the tree changed between two reads"};
         struct LeafStats {
             uint32_t active = 0;
             int32_t lo[3], hi[3];

@@ -7,9 +7,8 @@
 namespace cloudbake::render {
 
 namespace {
-constexpr size_t kHugePage = size_t(2) << 20;
+constexpr size_t kHugePage = PageBuffer::kHugePage, kMinHugeRequest = PageBuffer::kMinHugeRequest;
 // From a quarter of a huge page up, one zeroed 2 MiB page beats 128+ separate faults.
-constexpr size_t kMinHugeRequest = kHugePage / 4;
 size_t mappedSize(size_t bytes) { return bytes >= kMinHugeRequest ? (bytes + kHugePage - 1) / kHugePage * kHugePage : bytes; }
 } // namespace
 

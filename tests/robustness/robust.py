@@ -69,6 +69,11 @@ def sanitizer_report(err):
     return bool(re.search(r"ERROR: (AddressSanitizer|LeakSanitizer|UndefinedBehaviorSanitizer)|runtime error:", err))
 
 
+def program_path(args, program):
+    """--cloudbake or --cloudrender, by program name (None when that one is not built)."""
+    return args.cloudbake if program == "cloudbake" else args.cloudrender
+
+
 def run(cmd, timeout=60, limits=None, cwd=None, env=None, on_start=None):
     """Run a command with optional rlimits {RLIMIT_*: value}; returns a Result with this
     child's own peak RSS (os.wait4). `on_start(popen)` runs while the child runs (it may
@@ -162,6 +167,16 @@ class Table:
             print("    command: %s" % " ".join(map(str, result.cmd)), flush=True)
             print("    stderr: %s" % result.err.strip()[-2000:], flush=True)
         return not problems
+
+    def executable(self, name, program):
+        """The executable case `name` runs, or None when --only filters the case out or the
+        program is not built (then the case is listed as skipped)."""
+        if not self.wanted(name):
+            return None
+        exe = program_path(self.args, program)
+        if not exe:
+            self.skip(name, "%s not built" % program)
+        return exe
 
     def skip(self, name, reason):
         row = (name, "-", "-", reason, "skipped")

@@ -56,11 +56,8 @@ def main():
     timeout = 120 if args.sanitized else 60
 
     def case(name, program, argv, codes, words=(), regex=(), expect_ok=False):
-        if not table.wanted(name):
-            return
-        exe = args.cloudbake if program == "cloudbake" else args.cloudrender
+        exe = table.executable(name, program)
         if not exe:
-            table.skip(name, "%s not built" % program)
             return
         r = robust.run([exe] + argv, timeout=timeout, limits=limits(args), env=environment(args))
         if expect_ok:

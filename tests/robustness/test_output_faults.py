@@ -100,11 +100,8 @@ def main():
 
     def run_fault(name, program, argv_for, folder, target, limits=None, codes=(5,), words=()):
         """argv_for(target) -> argv; checks exit, folder contents and the old target's bytes."""
-        if not table.wanted(name):
-            return
-        exe = args.cloudbake if program == "cloudbake" else args.cloudrender
+        exe = table.executable(name, program)
         if not exe:
-            table.skip(name, "%s not built" % program)
             return
         before = folder.hashes() if folder else {}
         r = robust.run((folder.wrap if folder else []) + [exe] + argv_for(target), timeout=timeout, limits=limits)
@@ -145,7 +142,7 @@ def main():
         for program, argv, ext in programs:
             tag = "%s %s" % (program, ext)
             # The premise of the full-disk cases: how big is this output when all goes well?
-            exe = args.cloudbake if program == "cloudbake" else args.cloudrender
+            exe = robust.program_path(args, program)
             if not exe:
                 table.skip("%s: all faults" % tag, "%s not built" % program)
                 continue

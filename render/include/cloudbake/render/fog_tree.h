@@ -173,15 +173,6 @@ public:
         return mTileValue;  // set by resolve() for the cached leaf-sized block
     }
 
-    // log2 of the side of the largest empty block (no child node, inactive tile) containing
-    // voxel (x, y, z), aligned to that side: 3, 7 or 12; 0 when the voxel lies in a leaf or
-    // an active tile.
-    int emptyLog2(int32_t x, int32_t y, int32_t z)
-    {
-        probeLeaf(x, y, z);
-        return mEmptyLog2;
-    }
-
 private:
     void resolve(int32_t x, int32_t y, int32_t z)
     {
@@ -205,14 +196,12 @@ private:
         }
         if (!mUpper) {
             mTileValue = mRoot ? mRoot->value : mTree.background;
-            mEmptyLog2 = (mRoot && mRoot->active) ? 0 : FogTree::kUpperLog2;
             return;
         }
         const uint32_t uo = FogTree::upperOffset(x, y, z);
         const int32_t lowerIndex = mUpper->child[uo];
         if (lowerIndex < 0) {
             mTileValue = mUpper->tile[uo];
-            mEmptyLog2 = FogTree::bit(mUpper->tileActive, uo) ? 0 : FogTree::kLowerLog2;
             return;
         }
         mLower = &mTree.lowers[size_t(lowerIndex)];
@@ -228,11 +217,9 @@ private:
         const int32_t leafIndex = mLower->child[lo];
         if (leafIndex < 0) {
             mTileValue = mLower->tile[lo];
-            mEmptyLog2 = FogTree::bit(mLower->tileActive, lo) ? 0 : FogTree::kLeafLog2;
             return;
         }
         mLeaf = &mTree.leaves[size_t(leafIndex)];
-        mEmptyLog2 = 0;
     }
 
     const FogTree& mTree;
@@ -244,7 +231,6 @@ private:
     const FogTree::RootEntry* mRoot = nullptr;
     const FogTree::Upper* mUpper = nullptr;
     float mTileValue = 0.f;
-    int mEmptyLog2 = 0;
 };
 
 } // namespace cloudbake::render

@@ -30,6 +30,10 @@ public:
     void* data() const { return mData; }
     size_t size() const { return mSize; }
 
+    // Requests from this size up are mapped in whole 2 MiB huge pages.
+    static constexpr size_t kHugePage = size_t(2) << 20;
+    static constexpr size_t kMinHugeRequest = kHugePage / 4;
+
     // The mapping itself (also PageAllocator's): unmap takes the size map was given.
     static void* map(size_t bytes);  // throws std::bad_alloc
     static void unmap(void* p, size_t bytes) noexcept;
@@ -39,24 +43,23 @@ private:
     size_t mSize = 0;
 };
 
-// std::allocator for big arrays (>= 512 KiB) through PageBuffer's mapping; small ones use new.
+// std::allocator for arrays big enough for huge pages through PageBuffer's mapping; small ones use new.
 template <typename T>
 struct PageAllocator {
     using value_type = T;
-    static constexpr size_t kMinMappedBytes = size_t(512) << 10;
     PageAllocator() = default;
     template <typename U>
     PageAllocator(const PageAllocator<U>&) noexcept {}
     T* allocate(size_t n)
     {
         const size_t bytes = n * sizeof(T);
-        if (bytes < kMinMappedBytes) return static_cast<T*>(::operator new(bytes));
+        if (bytes < PageBuffer::kMinHugeRequest) return static_cast<T*>(::operator new(bytes));
         return static_cast<T*>(PageBuffer::map(bytes));
     }
     void deallocate(T* p, size_t n) noexcept
     {
         const size_t bytes = n * sizeof(T);
-        if (bytes < kMinMappedBytes) {
+        if (bytes < PageBuffer::kMinHugeRequest) {
             ::operator delete(p);
             return;
         }
