@@ -31,6 +31,19 @@ def temp_files(folder, target_name):
     return [n for n in robust.listing(folder) if n != target_name]
 
 
+def nonempty_temp_file(folder, target_name):
+    """True once a temporary file with at least one byte exists. The program renames or
+    removes it at any moment, so a file listed a moment ago may be gone: that is not an
+    error here, just not (or no longer) the moment being waited for."""
+    for n in temp_files(folder, target_name):
+        try:
+            if os.path.getsize(os.path.join(folder, n)) > 0:
+                return True
+        except FileNotFoundError:
+            pass
+    return False
+
+
 def main():
     args = robust.parse_args()
     table = robust.Table("interruption (issue 5 case 5)", args)
@@ -99,9 +112,7 @@ def main():
                                 if time.monotonic() - t0 >= 0.3 * ref_seconds:
                                     break
                             else:
-                                tmp = temp_files(folder, target_name)
-                                if tmp and any(os.path.exists(os.path.join(folder, n)) and
-                                               os.path.getsize(os.path.join(folder, n)) > 0 for n in tmp):
+                                if nonempty_temp_file(folder, target_name):
                                     break
                             time.sleep(0.0005)
                         state["alive"] = robust.alive(p)
@@ -160,9 +171,7 @@ def main():
                 def on_start(p, delay=delay, folder=folder):
                     deadline = time.monotonic() + 10 * ref_seconds + 30
                     while robust.alive(p) and time.monotonic() < deadline:
-                        tmp = temp_files(folder, target_name)
-                        if any(os.path.exists(os.path.join(folder, n)) and os.path.getsize(os.path.join(folder, n)) > 0
-                               for n in tmp):
+                        if nonempty_temp_file(folder, target_name):
                             break
                         time.sleep(0.0005)
                     time.sleep(delay)
