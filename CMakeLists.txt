@@ -35,6 +35,7 @@ endif()
 set(CLOUDBAKE_VERSION_STRING "${PROJECT_VERSION}")
 
 add_subdirectory(common)
+add_subdirectory(format)
 add_subdirectory(bake)
 add_subdirectory(render)
 

@@ -1,11 +1,12 @@
-# cloudbake::bake — templates, scenes, noise, density, baking and VDB output; and the
+# cloudbake::bake — instances and fields, noise, density, baking and VDB output (the files
+# are read by cloudbake::format); and the
 # `cloudbake` executable (a flag parser over the library).
 # OpenVDB's headers are compiled only in baker.cpp and vdb_io.cpp.
 add_library(cloudbake_bake STATIC
   src/noise.cpp
   src/variation.cpp
-  src/template.cpp
-  src/scene.cpp
+  src/instance.cpp
+  src/field.cpp
   src/density.cpp
   src/baker.cpp
   src/vdb_io.cpp
@@ -14,7 +15,7 @@ add_library(cloudbake_bake STATIC
 add_library(cloudbake::bake ALIAS cloudbake_bake)
 target_include_directories(cloudbake_bake PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cloudbake_bake
-  PUBLIC cloudbake::common TBB::tbb
+  PUBLIC cloudbake::format cloudbake::common TBB::tbb
   PRIVATE OpenVDB::openvdb cloudbake_warnings)
 
 add_executable(cloudbake main.cpp)

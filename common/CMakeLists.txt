@@ -2,6 +2,7 @@
 # error kinds and exit codes, atomic output, signal handling, progress, JSON with locations.
 add_library(cloudbake_common STATIC
   src/error.cpp
+  src/strings.cpp
   src/atomic_output.cpp
   src/signals.cpp
   src/progress.cpp

@@ -34,7 +34,7 @@ target_compile_definitions(cloudbake_render PRIVATE
   CLOUDBAKE_RENDER_EXR_MODULE="$<TARGET_FILE:cloudbake_render_exr>")
 target_include_directories(cloudbake_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cloudbake_render
-  PUBLIC cloudbake::common TBB::tbb
+  PUBLIC cloudbake::format cloudbake::common TBB::tbb
   PRIVATE ZLIB::ZLIB ${CLOUDBAKE_BLOSC_LIBRARY} ${CMAKE_DL_LIBS} cloudbake_warnings)
 
 add_executable(cloudrender main.cpp)

@@ -2,6 +2,7 @@
 #include "cloudbake/bake/baker.h"
 
 #include "cloudbake/error.h"
+#include "cloudbake/strings.h"
 #include "cloudbake/progress.h"
 
 #include <openvdb/openvdb.h>

@@ -3,9 +3,10 @@
 
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/bake/baker.h"
-#include "cloudbake/bake/scene.h"
+#include "cloudbake/bake/instance.h"
 #include "cloudbake/bake/vdb_io.h"
 #include "cloudbake/error.h"
+#include "cloudbake/strings.h"
 #include "cloudbake/progress.h"
 #include "cloudbake/system.h"
 

@@ -1,7 +1,7 @@
 // Improved Perlin noise (Perlin 2002) with a seeded permutation, and Turbulence (Taxén 1999 §2.2.3).
 #include "cloudbake/bake/noise.h"
 
-#include "cloudbake/bake/variation.h"
+#include "cloudbake/rng.h"
 
 #include <algorithm>
 #include <cmath>

@@ -606,6 +606,22 @@ const std::vector<Value>& ObjectReader::requireArray(const std::string& key)
     return v.items;
 }
 
+void SourceRef::fail(const std::string& message) const
+{
+    if (!flag.empty()) throw Error(ExitCode::Usage, flag + ": " + message);
+    json::fail(file, loc, pointer.empty() ? "/" : pointer, message);
+}
+
+SourceRef ObjectReader::ref(const std::string& key) const
+{
+    SourceRef r;
+    r.file = mFile;
+    const Value* v = mValue->find(key);
+    r.loc = v ? v->loc : mValue->loc;
+    r.pointer = childPointer(key);
+    return r;
+}
+
 void ObjectReader::allow(std::initializer_list<const char*> keys)
 {
     for (const char* k : keys) mKnown.insert(k);

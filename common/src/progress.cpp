@@ -1,6 +1,7 @@
 #include "cloudbake/progress.h"
 
 #include "cloudbake/error.h"
+#include "cloudbake/strings.h"
 
 #include <cstdio>
 #include <unistd.h>

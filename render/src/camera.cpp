@@ -1,6 +1,7 @@
 #include "cloudbake/render/camera.h"
 
 #include "cloudbake/error.h"
+#include "cloudbake/strings.h"
 #include "cloudbake/system.h"
 
 #include <cmath>

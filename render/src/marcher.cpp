@@ -271,7 +271,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                 const Ray r = camera.ray(x + 0.5, y + 0.5);
                 const RayResult rr = marcher.march(r);
                 tileSamples += rr.samples;
-                const Vec3 bg = opt.transparent ? Vec3{0, 0, 0} : scene.background.radiance(r.dir);
+                const Vec3 bg = opt.transparent ? Vec3{0, 0, 0} : skyRadiance(scene.background, r.dir);
                 const Vec3 c = shade(sp, rr.opacity, rr.altitude, bg);
                 float* px = &img.rgba[(size_t(y) * img.width + x) * 4];
                 const double alpha = opt.transparent ? rr.opacity : 1.0;

@@ -3,6 +3,7 @@
 
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
+#include "cloudbake/strings.h"
 #include "cloudbake/system.h"
 
 #include <climits>

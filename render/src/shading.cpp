@@ -9,11 +9,13 @@ namespace {
 double clamp01(double v) { return std::isfinite(v) ? std::min(1.0, std::max(0.0, v)) : 0.0; }
 } // namespace
 
-Vec3 Background::radiance(const Vec3& d) const
+ShadingParams defaultShading() { return format::defaultScene().shading; }
+
+Vec3 skyRadiance(const Background& bg, const Vec3& d)
 {
-    if (!gradient) return color;
+    if (!bg.gradient) return bg.color;
     const double up = std::max(0.0, d.y);  // sin(elevation) of a unit direction
-    return lerp(horizon, zenith, std::sqrt(up));
+    return lerp(bg.horizon, bg.zenith, std::sqrt(up));
 }
 
 double baseShadowWeight(const ShadingParams& p, double alt)

@@ -11,6 +11,7 @@
 
 #include <sstream>
 
+using namespace cloudbake;
 using namespace cloudbake::bake;
 using cloudbake::bake::testing::makeField;
 using cloudbake::bake::testing::makeTemplate;

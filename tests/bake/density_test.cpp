@@ -7,6 +7,7 @@
 
 #include <cmath>
 
+using namespace cloudbake;
 using namespace cloudbake::bake;
 using cloudbake::bake::testing::makeField;
 using cloudbake::bake::testing::makeTemplate;

@@ -1,6 +1,6 @@
 // Template and scene parsing (SPEC §4, docs/CONVENTIONS.md): typed values and located errors.
 #include "cloudbake/bake/baker.h"
-#include "cloudbake/bake/scene.h"
+#include "cloudbake/bake/instance.h"
 #include "cloudbake/error.h"
 
 #include <gtest/gtest.h>
@@ -11,6 +11,7 @@
 #include <stdlib.h>
 #include <unistd.h>
 
+using namespace cloudbake;
 using namespace cloudbake::bake;
 using cloudbake::Error;
 using cloudbake::ExitCode;
@@ -172,7 +173,7 @@ TEST(Scene, PlacesCloudsAndFieldsRelativeToTheSceneFile)
 })");
     const BakeInput in = loadInput(scenePath);
     ASSERT_EQ(in.kind, InputKind::Scene);
-    EXPECT_EQ(in.scene.templates.size(), 1u);  // loaded once
+    EXPECT_EQ(in.templates.size(), 1u);  // loaded once
     EXPECT_EQ(in.files.size(), 2u);
     const auto inst = instantiate(in, {});
     ASSERT_EQ(inst.size(), 8u);

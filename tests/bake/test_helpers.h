@@ -2,7 +2,7 @@
 #pragma once
 
 #include "cloudbake/bake/density.h"
-#include "cloudbake/bake/scene.h"
+#include "cloudbake/bake/instance.h"
 
 #include <memory>
 

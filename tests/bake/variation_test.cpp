@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+using namespace cloudbake;
 using namespace cloudbake::bake;
 
 namespace {

@@ -13,7 +13,7 @@
 // usage: bench_bake_dense IN.json [--voxel-size S] [--threads N] [--repeat R]
 // prints: key=value lines (bbox, voxels, dense_s, sparse_s: medians of R runs)
 #include "cloudbake/bake/baker.h"
-#include "cloudbake/bake/scene.h"
+#include "cloudbake/bake/instance.h"
 #include "cloudbake/error.h"
 
 #include <tbb/blocked_range.h>
@@ -28,6 +28,7 @@
 #include <memory>
 #include <vector>
 
+using namespace cloudbake;
 using namespace cloudbake::bake;
 
 namespace {

@@ -9,7 +9,7 @@
 //    centres and translations for every placed instance (NaN/Inf never leave the parser).
 // Scenes may name "t.json": LLVMFuzzerInitialize writes a valid template there, next to
 // the fuzzed file, so scene inputs reach the template loader and field generation.
-#include "cloudbake/bake/scene.h"
+#include "cloudbake/bake/instance.h"
 #include "cloudbake/error.h"
 
 #include <cmath>

@@ -148,7 +148,7 @@ TEST(Opacity, MissAndEmptyGridAreTransparent)
 // Eq. 3.18: the spline's ends are p0 and p1, its end slopes r0 and r1.
 TEST(Hermite, HitsEndValuesAndSlopes)
 {
-    for (const Hermite h : {Hermite{0.2, 0.9, -1.5, 3.0}, Hermite{1, 0, -1, -1}, ShadingParams{}.k_c, ShadingParams{}.k_s}) {
+    for (const Hermite h : {Hermite{0.2, 0.9, -1.5, 3.0}, Hermite{1, 0, -1, -1}, defaultShading().k_c, defaultShading().k_s}) {
         EXPECT_NEAR(h(0.0), h.p0, 1e-12);
         EXPECT_NEAR(h(1.0), h.p1, 1e-12);
         EXPECT_NEAR(h.derivative(0.0), h.r0, 1e-12);
@@ -164,7 +164,7 @@ double luminance(const Vec3& c) { return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * 
 // Eq. 3.19–3.20 as intended: the base (alt = 0) darkens, the top (alt = 1) is untouched.
 TEST(BaseShadow, DarkensBasesNotTops)
 {
-    const ShadingParams p;
+    const ShadingParams p = defaultShading();
     ShadingParams off = p;
     off.a_k = 0.0;
     const Vec3 sky{0.3, 0.5, 0.8};
@@ -184,7 +184,7 @@ TEST(BaseShadow, DarkensBasesNotTops)
 
 TEST(Shading, NeverNaN)
 {
-    const ShadingParams p;
+    const ShadingParams p = defaultShading();
     const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
     for (double o : {nan, inf, -inf, -1.0, 2.0})
         for (double alt : {nan, inf, -inf, 0.5}) EXPECT_TRUE(isFinite(shade(p, o, alt, {0.2, 0.3, 0.4})));
@@ -210,7 +210,7 @@ openvdb::FloatGrid::Ptr makeBlobs()
 
 Image renderBlobs(const FogGrid& g, int threads, bool transparent)
 {
-    CameraSpec spec;
+    CameraSpec spec = RenderScene().camera;
     spec.width = 64;
     spec.height = 48;
     const Camera cam = frameCamera(spec, g.worldBBox());
@@ -274,7 +274,7 @@ TEST(Render, NaNInfAndNegativeDensitiesNeverReachThePixels)
 TEST(Render, EmptyGridRendersBackground)
 {
     const FogGrid g = makeFogGrid(openvdb::FloatGrid::create(0.f));
-    CameraSpec spec;
+    CameraSpec spec = RenderScene().camera;
     spec.width = 8;
     spec.height = 6;
     const Camera cam = frameCamera(spec, g.worldBBox());
@@ -282,7 +282,7 @@ TEST(Render, EmptyGridRendersBackground)
     RenderOptions o;
     o.quiet = true;
     const Image img = renderImage(g, cam, scene, o);
-    const Vec3 bg = scene.background.radiance(cam.ray(0.5, 0.5).dir);
+    const Vec3 bg = skyRadiance(scene.background, cam.ray(0.5, 0.5).dir);
     EXPECT_NEAR(img.rgba[0], bg.x, 1e-6);
     EXPECT_NEAR(img.rgba[3], 1.0, 0.0);
 }
@@ -328,7 +328,7 @@ TEST(Scene, ReadsRenderKeysAndIgnoresTheBakers)
     EXPECT_FALSE(s.background.gradient);
     EXPECT_NEAR(s.shading.kappa, 0.02, 0);
     EXPECT_NEAR(s.shading.k_c.p1, 0.7, 0);
-    EXPECT_NEAR(s.shading.k_c.r0, ShadingParams{}.k_c.r0, 0);  // unset fields keep defaults
+    EXPECT_NEAR(s.shading.k_c.r0, defaultShading().k_c.r0, 0);  // unset fields keep defaults
     EXPECT_NEAR(s.shading.a_e, 2, 0);
 }
 

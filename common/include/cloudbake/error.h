@@ -1,12 +1,14 @@
 // cloudbake/error.h — the user-error channel shared by both executables.
 //
-// Exit codes (SPEC §9): usage and template errors 2, unreadable or invalid input
+// Exit codes (docs/FORMATS.md, "Exit codes"): usage and template errors 2, unreadable or invalid input
 // files 3, a refused resource limit 4, output failures 5, interruption 130 (SIGINT)
 // or 143 (SIGTERM). Programmer errors are assertions, not Errors.
 #pragma once
 
 #include <stdexcept>
 #include <string>
+
+#include "cloudbake/strings.h"  // TODO(merge of the reader split): drop; callers include it
 
 namespace cloudbake {
 
@@ -43,11 +45,6 @@ int reportError(const char* program, const Error& e);
 // to messages and exit codes. Every main() is `return cloudbake::runMain("x", [&]{...});`.
 template <typename F>
 int runMain(const char* program, F&& body);
-
-// Human-readable byte and count formatting for messages and summaries.
-std::string formatBytes(double bytes);
-std::string formatCount(double count);
-std::string formatSeconds(double seconds);
 
 } // namespace cloudbake
 

@@ -23,6 +23,18 @@ struct Location {
     int column = 0;
 };
 
+// Where a value came from, for errors raised after parsing (a voxel size too small for the
+// cloud, a field that cannot be placed, ...): a file position and JSON pointer, or a flag.
+struct SourceRef {
+    std::string file;
+    Location loc;
+    std::string pointer;  // JSON pointer; empty when the value came from a flag
+    std::string flag;     // e.g. "--voxel-size" when it came from the command line
+
+    // "file:line:col: /pointer: message" or "--flag: message"; thrown as Error(Usage).
+    [[noreturn]] void fail(const std::string& message) const;
+};
+
 enum class Kind { Null, Bool, Number, String, Array, Object };
 
 const char* kindName(Kind k);
@@ -88,6 +100,9 @@ public:
     std::array<double, 2> requireVec2(const std::string& key);
     ObjectReader object(const std::string& key);  // requires an object
     const std::vector<Value>& requireArray(const std::string& key);
+
+    // Where member `key` stands (the object itself when the key is absent).
+    SourceRef ref(const std::string& key) const;
 
     // Mark keys as known without reading them (sections another program reads).
     void allow(std::initializer_list<const char*> keys);

@@ -12,7 +12,7 @@ uint64_t physicalMemoryBytes();
 // leaf overhead, value and mask, plus the write buffer) fits in half of physical memory.
 uint64_t defaultMaxVoxels();
 
-// Hard limit on an image side (SPEC §9).
+// Hard limit on an image side, pixels (the scene format's camera.resolution and --res).
 constexpr int kMaxImageSide = 65536;
 
 } // namespace cloudbake

@@ -22,7 +22,7 @@
 #pragma once
 
 #include "cloudbake/bake/noise.h"
-#include "cloudbake/bake/scene.h"
+#include "cloudbake/bake/instance.h"
 
 #include <cstdint>
 #include <memory>

@@ -6,7 +6,7 @@
 // entries). Values are clamped to [-1, 1] (the raw function peaks slightly above 1),
 // which makes Turbulence provably bounded by the sum of its amplitudes.
 //
-// Precision far from the origin (SPEC §5): turbulence() takes its point in double and
+// Precision far from the origin (a cloud 100 km away bakes as well as one at the origin): turbulence() takes its point in double and
 // reduces every octave's coordinate q·2^k modulo 256 in double before the float
 // evaluation. The reduction is exact (a multiplication by a power of two and fmod are
 // exact in binary floating point), so a cloud 100 km from the origin sees the same noise
@@ -15,12 +15,15 @@
 // Thread-safety: a Noise is immutable after construction; share it freely.
 #pragma once
 
+#include "cloudbake/format/keys.h"
+#include "cloudbake/vecmath.h"
+
 #include <array>
 #include <cstdint>
 
 namespace cloudbake::bake {
 
-using Vec3 = std::array<double, 3>;
+using cloudbake::Vec3;
 
 class Noise {
 public:
@@ -41,7 +44,7 @@ private:
 };
 
 // The largest octave count accepted from templates and derived from voxel sizes.
-constexpr int kMaxOctaves = 30;
+using format::kMaxOctaves;
 
 // Taxén (1999) §2.2.3, the Turbulence loop:
 //   s = 1; while (s > pixelsize) { t += |Noise(q / s)| · s; s /= 2; }

@@ -1,10 +1,11 @@
 // cloudbake/render/camera.h — a pinhole camera in the VDB's y-up world coordinates.
 //
-// SPEC §7 (fixed flags): --res WxH, --camera X,Y,Z, --look-at X,Y,Z, --up X,Y,Z
+// The camera flags (docs/FORMATS.md): --res WxH, --camera X,Y,Z, --look-at X,Y,Z, --up X,Y,Z
 // (default 0,1,0), --fov DEG = the vertical field of view. Right-handed: the image's
 // x axis is forward × up. Rays go through pixel centres; pixel (0,0) is the top left.
 #pragma once
 
+#include "cloudbake/format/scene.h"
 #include "cloudbake/render/vec3.h"
 
 #include <optional>
@@ -12,15 +13,8 @@
 
 namespace cloudbake::render {
 
-// What the user asked for; anything unset is filled by frameCamera().
-struct CameraSpec {
-    std::optional<Vec3> position;
-    std::optional<Vec3> lookAt;
-    Vec3 up{0, 1, 0};
-    double fovDeg = 30.0;  // vertical, degrees
-    int width = 540;
-    int height = 360;
-};
+// What the user asked for (scene file `camera`, flags); anything unset is filled by frameCamera().
+using CameraSpec = format::CameraSettings;
 
 struct Ray {
     Vec3 origin;

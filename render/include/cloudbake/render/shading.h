@@ -1,6 +1,7 @@
 // cloudbake/render/shading.h — Taxén (1999) §3.2.2, the ontogenetic shading model.
 //
-// Parameters (scene file `shading` object; CLI --kappa overrides kappa):
+// Parameters (scene file `shading` object, read by cloudbake::format with the defaults of its
+// key table, format/keys.h; CLI --kappa overrides kappa):
 //   kappa   κ of eq. 3.17, extinction per world unit of length per unit of density
 //           [1/m for metre grids]. Default 0.01: our baked clouds have densities of about
 //           0.5–1.5 inside and are hundreds of metres deep, so the optical depth through
@@ -27,48 +28,23 @@
 // premultiplied by the opacity (what --transparent writes).
 #pragma once
 
+#include "cloudbake/format/scene.h"
 #include "cloudbake/render/vec3.h"
 
 namespace cloudbake::render {
 
-// Eq. 3.18: k(t) = (2t³ − 3t² + 1)p0 + (−2t³ + 3t²)p1 + (t³ − 2t² + t)r0 + (t³ − t²)r1
-struct Hermite {
-    double p0 = 0, p1 = 0, r0 = 0, r1 = 0;
-    double operator()(double t) const
-    {
-        const double t2 = t * t, t3 = t2 * t;
-        return (2 * t3 - 3 * t2 + 1) * p0 + (-2 * t3 + 3 * t2) * p1 + (t3 - 2 * t2 + t) * r0 + (t3 - t2) * r1;
-    }
-    double derivative(double t) const
-    {
-        const double t2 = t * t;
-        return (6 * t2 - 6 * t) * p0 + (-6 * t2 + 6 * t) * p1 + (3 * t2 - 4 * t + 1) * r0 + (3 * t2 - 2 * t) * r1;
-    }
-};
+// Eq. 3.18, the weighting splines (format/scene.h holds the evaluation with the numbers).
+using format::Hermite;
+using ShadingParams = format::Shading;
+using format::Background;
 
-constexpr double kDefaultKappa = 0.01;  // 1/m per unit density (CONVENTIONS.md)
+// The shading parameters with every default of the format (the scene file's "shading": {}).
+ShadingParams defaultShading();
 
-struct ShadingParams {
-    double kappa = kDefaultKappa;
-    Hermite k_bg{1.0, 0.0, -1.0, -1.0};
-    Hermite k_c{0.0, 0.8, 2.0, 0.0};
-    Hermite k_s{0.0, 0.2, 0.0, 0.6};
-    Vec3 I_c{1.0, 1.0, 1.0};
-    Vec3 I_s{0.55, 0.60, 0.70};
-    Vec3 I_l{0.42, 0.45, 0.52};
-    double a_k = 0.8;
-    double a_e = 3.0;
-};
-
-// The background: a sky gradient by the ray's elevation (horizon colour at and below the
-// horizon, zenith colour straight up, blended by sqrt(sin elevation)) or a constant colour.
-struct Background {
-    bool gradient = true;
-    Vec3 zenith{0.16, 0.34, 0.72};
-    Vec3 horizon{0.58, 0.70, 0.88};
-    Vec3 color{0.4, 0.55, 0.8};  // when !gradient
-    Vec3 radiance(const Vec3& rayDir) const;
-};
+// The background's radiance along a ray: the sky gradient by the ray's elevation (horizon
+// colour at and below the horizon, zenith colour straight up, blended by sqrt(sin elevation))
+// or the constant colour.
+Vec3 skyRadiance(const Background& bg, const Vec3& rayDir);
 
 // The colour of one eye ray (eq. 3.16, 3.19, 3.20) from its opacity o ∈ [0, 1] and its
 // normalized mean altitude alt ∈ [0, 1]. Clamps its inputs; never returns NaN.

@@ -1,0 +1,110 @@
+// cloudbake/format/scene.h — the scene file, format version 1 (docs/FORMATS.md): placed
+// templates and fields of clouds for the baker; camera, sun, background and shading for the
+// renderer. One parser, with the keys, ranges and defaults of format/keys.h, for both.
+//
+// parseScene() reads the scene file itself and no other file: the templates it names are
+// read by loadInput() (format/input.h), which the baker uses; the renderer does not need them.
+#pragma once
+
+#include "cloudbake/json.h"
+#include "cloudbake/vecmath.h"
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace cloudbake::format {
+
+// world = translate + R_y(rotate_y) · (scale · local), varied first by `seed` (eq. 2.50–2.55).
+struct CloudPlacement {
+    std::string templatePath;  // as written, relative to the scene file
+    json::SourceRef templateRef;
+    size_t templateIndex = 0;  // into Input::templates, set by loadInput()
+    Vec3 translate;
+    double scale = 1.0;
+    double rotate_y = 0.0;  // degrees, right-handed about +y
+    std::optional<int64_t> seed;
+};
+
+struct FieldSpec {
+    std::string templatePath;
+    json::SourceRef templateRef;
+    size_t templateIndex = 0;
+    int64_t count = 1;
+    double areaMin[2] = {0, 0};  // x, z
+    double areaMax[2] = {0, 0};
+    double altitude = 0.0;
+    double min_spacing = 0.0;
+    double scaleLo = 1.0, scaleHi = 1.0;
+    int64_t seed = 0;
+    json::SourceRef countRef;  // for "could not place" errors
+};
+
+// Eq. 3.18: k(t) = (2t³ − 3t² + 1)p0 + (−2t³ + 3t²)p1 + (t³ − 2t² + t)r0 + (t³ − t²)r1
+struct Hermite {
+    double p0 = 0, p1 = 0, r0 = 0, r1 = 0;
+    double operator()(double t) const
+    {
+        const double t2 = t * t, t3 = t2 * t;
+        return (2 * t3 - 3 * t2 + 1) * p0 + (-2 * t3 + 3 * t2) * p1 + (t3 - 2 * t2 + t) * r0 + (t3 - t2) * r1;
+    }
+    double derivative(double t) const
+    {
+        const double t2 = t * t;
+        return (6 * t2 - 6 * t) * p0 + (-6 * t2 + 6 * t) * p1 + (3 * t2 - 4 * t + 1) * r0 + (3 * t2 - 2 * t) * r1;
+    }
+};
+
+// What the user asked of the camera; what is unset is framed from the grid by the renderer.
+struct CameraSettings {
+    std::optional<Vec3> position;
+    std::optional<Vec3> lookAt;
+    Vec3 up;
+    double fovDeg = 0;  // vertical, degrees
+    int width = 0, height = 0;
+};
+
+struct Sun {
+    Vec3 direction;  // towards the sun, y-up world, not zero
+    Vec3 color;      // linear RGB
+    double strength = 0;  // irradiance (Blender's Sun strength)
+};
+
+// A sky gradient by the ray's elevation, or a constant colour.
+struct Background {
+    bool gradient = true;
+    Vec3 zenith, horizon;
+    Vec3 color;  // when !gradient
+};
+
+// The ontogenetic model's parameters (Taxén 1999 §3.2.2; render/shading.h says how they are used).
+struct Shading {
+    double kappa = 0;  // κ of eq. 3.17, per world unit per unit density
+    Hermite k_bg, k_c, k_s;
+    Vec3 I_c, I_s, I_l;
+    double a_k = 0, a_e = 0;
+};
+
+struct Scene {
+    std::string name;
+    std::optional<double> voxel_size;
+    json::SourceRef voxelSizeRef;
+    std::vector<CloudPlacement> clouds;
+    std::vector<FieldSpec> fields;
+    CameraSettings camera;
+    Sun sun;
+    Background background;
+    Shading shading;
+};
+
+// Parse a scene document. Errors: Error(Usage) with file:line:column, the JSON pointer,
+// found and expected. A template (a document with "ellipsoids") is refused with that said.
+Scene parseScene(const json::Value& root, const std::string& file);
+Scene parseScene(const std::string& text, const std::string& file);
+Scene readScene(const std::string& path);
+
+// Every default of the table: what a render without a scene file uses.
+Scene defaultScene();
+
+} // namespace cloudbake::format

@@ -1,0 +1,72 @@
+// cloudbake/format/template.h — the cloud template, format version 1 (docs/FORMATS.md).
+//
+// A template is a union of ellipsoids (the cloud's macrostructure, Taxén 1999 §2.2.3) plus
+// the parameters of the density model. parseTemplate() turns a located JSON document into
+// this plain struct once, with the keys, ranges and defaults of format/keys.h; the density
+// code never sees JSON.
+#pragma once
+
+#include "cloudbake/json.h"
+#include "cloudbake/vecmath.h"
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace cloudbake::format {
+
+struct Ellipsoid {
+    Vec3 center;  // world units
+    Vec3 radii;   // world units, > 0
+};
+
+enum class NoiseSpace { Ellipsoid, World };
+
+struct NoiseParams {
+    int64_t seed = 0;
+    NoiseSpace space = NoiseSpace::Ellipsoid;
+    double scale = 1.0;           // ellipsoid space: q = scale·P_i + c_i
+    double feature_size = 200.0;  // world space: q = p / feature_size, world units
+    int octaves = 0;              // 0: derived from the voxel size
+};
+
+struct ThresholdParams {
+    double boundary = 0.6;  // t_B of eq. 2.48
+    double falloff = 2.0;   // n of eq. 2.48
+};
+
+struct VariationParams {
+    bool present = false;   // the template has a "variation" section
+    int64_t seed = 1;
+    double position = 0.5;  // eq. 2.50–2.52 factor
+    double radius = 0.1;    // eq. 2.53–2.55 factor
+};
+
+// The member defaults above are the table's (format/keys.h); parseTemplate() fills every
+// member from the table, so they only matter for templates built in code (tests).
+struct Template {
+    std::string name;
+    std::string path;  // the file it came from (messages only)
+    double voxel_size = 0.0;
+    json::SourceRef voxelSizeRef;
+    double density_scale = 1.0;
+    NoiseParams noise;
+    ThresholdParams threshold;
+    std::vector<Ellipsoid> ellipsoids;
+    VariationParams variation;
+};
+
+// Parse a template document (already parsed JSON). Errors: Error(Usage) with location.
+Template parseTemplate(const json::Value& root, const std::string& file);
+
+// True when the document looks like a template (has "ellipsoids").
+bool isTemplateDocument(const json::Value& root);
+
+// The file name without folder and extension ("examples/a.json" → "a").
+std::string fileStem(const std::string& path);
+
+// The format version a document declares, checked first, so a newer file says so before
+// anything else fails. `what` is "template" or "scene" for the message.
+void checkVersion(const json::Value& root, const std::string& file);
+
+} // namespace cloudbake::format
