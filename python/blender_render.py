@@ -2,15 +2,16 @@
 
     blender -b --factory-startup -P python/blender_render.py -- IN.vdb OUT.png [flags]
 
-Flags (the camera flags are cloudrender's, in the VDB's y-up world coordinates, metres):
-  --res WxH            image size (default 540x360, or the scene file's camera.resolution)
-  --camera X,Y,Z       camera position; without it the camera frames the grid's active
-                       bounding box from +z exactly as cloudrender does
+Flags (the camera flags are cloudrender's, in the VDB's y-up world coordinates, metres;
+flags win over the scene file, as in cloudrender):
+  --res WxH            image size
+  --camera X,Y,Z       camera position; without it (and without the scene file's
+                       camera.position) the camera frames the grid's active bounding
+                       box from +z exactly as cloudrender does
   --look-at X,Y,Z      point looked at (default: the active bounding box's centre)
-  --up X,Y,Z           up vector (default 0,1,0)
-  --fov DEG            vertical field of view (default 30)
-  --kappa K            extinction per metre per unit density (default 0.01, or the scene
-                       file's shading.kappa)
+  --up X,Y,Z           up vector
+  --fov DEG            vertical field of view
+  --kappa K            extinction per metre per unit density
   --scene FILE         cloudbake scene file: camera, sun, background, shading.kappa
   --samples N          Cycles samples per pixel (default 64)
   --transparent        transparent film: RGBA PNG, alpha = the cloud's opacity
@@ -20,10 +21,15 @@ Flags (the camera flags are cloudrender's, in the VDB's y-up world coordinates, 
   --scale S            scene units per metre for the import (default 1)
   --grid NAME          grid to render (default density, else the first float grid)
 
+Resolution, up, fov, kappa, sun and sky not given by a flag or the scene file take the
+defaults of schema/scene.schema.json (read through cloudbake_blender.scene_format),
+which are cloudrender's: 540x360, up 0,1,0, fov 30, kappa 0.01, ...
+
 It puts python/ on sys.path and registers the add-on itself, so it works with
 --factory-startup on a fresh machine. Errors exit 2 (usage), 3 (bad input file),
 5 (output), with a message that starts with "blender_render:".
 """
+import argparse
 import math
 import os
 import sys
@@ -37,19 +43,10 @@ if HERE not in sys.path:
 PROG = "blender_render"
 EXIT_USAGE, EXIT_INPUT, EXIT_OUTPUT = 2, 3, 5
 
-USAGE = ("usage: blender -b --factory-startup -P python/blender_render.py -- IN.vdb OUT.png "
-         "[--res WxH] [--camera X,Y,Z] [--look-at X,Y,Z] [--up X,Y,Z] [--fov DEG] "
-         "[--kappa K] [--scene FILE] [--samples N] [--transparent] [--threads N] "
-         "[--tile N] [--volume-bounces N] [--scale S] [--grid NAME]")
-
-# Defaults shared with cloudrender (render/): fov, resolution, up vector.
-DEFAULT_FOV = 30.0
-DEFAULT_RES = (540, 360)
-# Sun and sky when no scene file gives them: cloudrender's defaults (render/include/
-# cloudbake/render/scene.h Sun, shading.h Background), linear RGB.
-DEFAULT_SUN = {"direction": (0.3, 1.0, 0.4), "color": (1.0, 0.97, 0.9), "strength": 4.0}
-DEFAULT_SKY = {"zenith": (0.16, 0.34, 0.72), "horizon": (0.58, 0.70, 0.88)}
-
+# Flags that take a value. Their values are joined to them ("--camera=-60,1250,0")
+# before argparse sees them, so coordinates that start with '-' are not taken for flags.
+VALUE_FLAGS = ("--res", "--camera", "--look-at", "--up", "--fov", "--kappa", "--scene",
+               "--samples", "--threads", "--tile", "--volume-bounces", "--scale", "--grid")
 
 _registered = False
 
@@ -60,97 +57,117 @@ class UserError(Exception):
         self.code = code
 
 
-def _vec3(flag, text):
+def _vec3(text):
     parts = text.split(",")
     try:
         v = tuple(float(p) for p in parts)
     except ValueError:
         v = ()
     if len(v) != 3 or not all(math.isfinite(x) for x in v):
-        raise UserError(EXIT_USAGE, "%s: found '%s', expected X,Y,Z (three finite numbers)"
-                        % (flag, text))
+        raise argparse.ArgumentTypeError("found '%s', expected X,Y,Z (three finite numbers)"
+                                         % text)
     return v
 
 
-def _int(flag, text, lo, hi):
-    try:
-        v = int(text)
-    except ValueError:
-        raise UserError(EXIT_USAGE, "%s: found '%s', expected an integer" % (flag, text))
-    if not lo <= v <= hi:
-        raise UserError(EXIT_USAGE, "%s: found %d, expected %d..%d" % (flag, v, lo, hi))
-    return v
+def _int_in(lo, hi):
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError("found '%s', expected an integer" % text)
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError("found %d, expected %d..%d" % (v, lo, hi))
+        return v
+    return parse
 
 
-def _float(flag, text, positive=True):
+def _positive(text):
     try:
         v = float(text)
     except ValueError:
         v = float("nan")
-    if not math.isfinite(v) or (positive and v <= 0.0):
-        raise UserError(EXIT_USAGE, "%s: found '%s', expected a %snumber"
-                        % (flag, text, "positive " if positive else ""))
+    if not (math.isfinite(v) and v > 0.0):
+        raise argparse.ArgumentTypeError("found '%s', expected a positive number" % text)
     return v
 
 
+def _fov(text):
+    v = _positive(text)
+    if v >= 180.0:
+        raise argparse.ArgumentTypeError("found %g, expected (0, 180)" % v)
+    return v
+
+
+def _res(text):
+    w, x, h = text.lower().partition("x")
+    if not x:
+        raise argparse.ArgumentTypeError("found '%s', expected WxH" % text)
+    side = _int_in(1, 65536)
+    return side(w), side(h)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises UserError(EXIT_USAGE) instead of exiting."""
+
+    def error(self, message):
+        if message.startswith("argument "):
+            message = message[len("argument "):]
+        raise UserError(EXIT_USAGE, "%s\n%s" % (message, self.format_usage().rstrip()))
+
+
+def make_parser():
+    ap = _Parser(prog="blender -b --factory-startup -P python/blender_render.py --",
+                 description="Render a VDB with Blender's Cycles, with cloudrender's "
+                             "camera flags (y-up world, metres).",
+                 epilog="Unset camera, sun, sky and kappa come from --scene, else from "
+                        "schema/scene.schema.json (cloudrender's defaults). Exit status: "
+                        "2 usage, 3 bad input, 5 output.")
+    ap.add_argument("input", metavar="IN.vdb")
+    ap.add_argument("output", metavar="OUT.png", help="a .png or .exr file")
+    ap.add_argument("--res", type=_res, metavar="WxH", help="image size")
+    ap.add_argument("--camera", type=_vec3, metavar="X,Y,Z",
+                    help="camera position (default: frame the active box from +z)")
+    ap.add_argument("--look-at", type=_vec3, metavar="X,Y,Z",
+                    help="point looked at (default: the active box's centre)")
+    ap.add_argument("--up", type=_vec3, metavar="X,Y,Z", help="camera up vector")
+    ap.add_argument("--fov", type=_fov, metavar="DEG", help="vertical field of view")
+    ap.add_argument("--kappa", type=_positive, metavar="K",
+                    help="extinction per metre per unit density")
+    ap.add_argument("--scene", metavar="FILE",
+                    help="cloudbake scene file: camera, sun, background, shading.kappa")
+    ap.add_argument("--samples", type=_int_in(1, 1 << 20), default=64, metavar="N",
+                    help="Cycles samples per pixel (default 64)")
+    ap.add_argument("--transparent", action="store_true",
+                    help="transparent film: RGBA PNG, alpha = the cloud's opacity")
+    ap.add_argument("--threads", type=_int_in(0, 1024), default=0, metavar="N",
+                    help="render threads (default 0 = all cores)")
+    ap.add_argument("--tile", type=_int_in(8, 8192), default=64, metavar="N",
+                    help="Cycles tile size (default 64)")
+    ap.add_argument("--volume-bounces", type=_int_in(0, 1024), default=1, metavar="N",
+                    help="Cycles volume bounces (default 1)")
+    ap.add_argument("--scale", type=_positive, default=1.0, metavar="S",
+                    help="scene units per metre for the import (default 1)")
+    ap.add_argument("--grid", default="", metavar="NAME",
+                    help="grid to render (default density, else the first float grid)")
+    return ap
+
+
+def _join_values(argv):
+    out, i = [], 0
+    while i < len(argv):
+        a = argv[i]
+        if a in VALUE_FLAGS and i + 1 < len(argv):
+            out.append("%s=%s" % (a, argv[i + 1]))
+            i += 2
+        else:
+            out.append(a)
+            i += 1
+    return out
+
+
 def parse_args(argv):
-    """argv after '--' -> options dict. Raises UserError."""
-    opts = {"res": None, "camera": None, "look_at": None, "up": None, "fov": None,
-            "kappa": None, "scene": None, "samples": 64, "transparent": False,
-            "threads": 0, "tile": 64, "volume_bounces": 1, "scale": 1.0, "grid": ""}
-    positional = []
-    it = iter(argv)
-    takes = {"--res", "--camera", "--look-at", "--up", "--fov", "--kappa", "--scene",
-             "--samples", "--threads", "--tile", "--volume-bounces", "--scale", "--grid"}
-    for a in it:
-        if a in ("-h", "--help"):
-            print(USAGE)
-            print(__doc__)
-            raise SystemExit(0)
-        if a == "--transparent":
-            opts["transparent"] = True
-            continue
-        key, eq, val = a.partition("=")
-        if key in takes:
-            if not eq:
-                val = next(it, None)
-                if val is None:
-                    raise UserError(EXIT_USAGE, "%s needs a value" % key)
-            if key == "--res":
-                w, x, h = val.lower().partition("x")
-                opts["res"] = (_int("--res", w, 1, 65536), _int("--res", h, 1, 65536)) \
-                    if x else None
-                if opts["res"] is None:
-                    raise UserError(EXIT_USAGE, "--res: found '%s', expected WxH" % val)
-            elif key in ("--camera", "--look-at", "--up"):
-                opts[key[2:].replace("-", "_")] = _vec3(key, val)
-            elif key == "--fov":
-                opts["fov"] = _float(key, val)
-                if opts["fov"] >= 180.0:
-                    raise UserError(EXIT_USAGE, "--fov: found %g, expected (0, 180)" % opts["fov"])
-            elif key in ("--kappa", "--scale"):
-                opts[key[2:]] = _float(key, val)
-            elif key == "--scene":
-                opts["scene"] = val
-            elif key == "--samples":
-                opts["samples"] = _int(key, val, 1, 1 << 20)
-            elif key == "--threads":
-                opts["threads"] = _int(key, val, 0, 1024)
-            elif key == "--tile":
-                opts["tile"] = _int(key, val, 8, 8192)
-            elif key == "--volume-bounces":
-                opts["volume_bounces"] = _int(key, val, 0, 1024)
-            elif key == "--grid":
-                opts["grid"] = val
-            continue
-        if a.startswith("-") and a != "-":
-            raise UserError(EXIT_USAGE, "unknown option '%s'\n%s" % (a, USAGE))
-        positional.append(a)
-    if len(positional) != 2:
-        raise UserError(EXIT_USAGE, "expected IN.vdb OUT.png, found %d positional "
-                        "argument(s)\n%s" % (len(positional), USAGE))
-    opts["input"], opts["output"] = positional
-    return opts
+    """argv after '--' -> options dict. Raises UserError; --help prints and exits 0."""
+    return vars(make_parser().parse_args(_join_values(list(argv))))
 
 
 def check_output(path):
@@ -166,56 +183,6 @@ def check_output(path):
         raise UserError(EXIT_OUTPUT, "%s: is a folder" % path)
 
 
-def active_world_bbox(ob):
-    """cloudrender's FogGrid::worldBBox() for the imported grid, in the VDB's world.
-
-    The support of the trilinear density: index box of the active voxels (OpenVDB
-    stores it in the grid metadata, file_bbox_min/max) grown by one voxel on every side,
-    its 8 corners mapped by the grid's index-to-world transform (VolumeGrid.matrix_object
-    in Blender). None for an empty grid.
-    """
-    from cloudbake_blender import vdb_meta
-    from mathutils import Vector
-    vol = ob.data
-    grid = vol.grids[vol.grids.active_index]
-    grids, _ = vdb_meta.read_header(vol.filepath)
-    md = next((g["metadata"] for g in grids if g["name"] == grid.name), {})
-    if "file_bbox_min" not in md:
-        raise UserError(EXIT_INPUT, "%s: grid '%s' has no active-box metadata "
-                        "(file_bbox_min/max); give --camera" % (vol.filepath, grid.name))
-    lo, hi = md["file_bbox_min"], md["file_bbox_max"]
-    if any(h < l for l, h in zip(lo, hi)):
-        return None  # empty grid
-    m = grid.matrix_object
-    corners = [m @ Vector((x, y, z)) for x in (lo[0] - 1, hi[0] + 1)
-               for y in (lo[1] - 1, hi[1] + 1) for z in (lo[2] - 1, hi[2] + 1)]
-    return (tuple(min(c[i] for c in corners) for i in range(3)),
-            tuple(max(c[i] for c in corners) for i in range(3)))
-
-
-def default_camera(bbox, fov_deg, aspect, look_at=None):
-    """cloudrender's frameCamera() (render/src/camera.cpp) without --camera.
-
-    Look at the box centre (or --look-at) from +z; the box's x/y extent with a 10%
-    margin (0.55 = 1.1 / 2) must fit the vertical and the horizontal field of view; the
-    distance is measured from the box's +z face. An empty grid frames a unit box.
-    """
-    if bbox is None:
-        centre, ext, front_z = (0.0, 0.0, 0.0), (1.0, 1.0, 1.0), None
-    else:
-        lo, hi = bbox
-        centre = tuple(0.5 * (a + b) for a, b in zip(lo, hi))
-        ext = tuple(b - a for a, b in zip(lo, hi))
-        front_z = hi[2]
-    target = tuple(look_at) if look_at is not None else centre
-    tan_half = math.tan(math.radians(fov_deg) / 2.0)
-    dist = max(0.55 * ext[1] / tan_half, 0.55 * ext[0] / (tan_half * aspect))
-    if not dist > 0.0:
-        dist = 1.0
-    z = (centre[2] if front_z is None else front_z) + dist
-    return (target[0], target[1], z), target
-
-
 def clear_scene():
     """Empty the factory scene (cube, camera, lamp) and everything a previous job made."""
     import bpy
@@ -225,6 +192,18 @@ def clear_scene():
                  bpy.data.meshes):
         for block in list(coll):
             coll.remove(block)
+
+
+def load_scene(path):
+    """The resolved scene document: the file's (validated) or, without a file, the
+    schema's defaults alone."""
+    from cloudbake_blender import scene_format
+    if not path:
+        return scene_format.defaults("scene")
+    try:
+        return scene_format.load(path, "scene")
+    except scene_format.FormatError as e:
+        raise UserError(EXIT_USAGE, str(e))
 
 
 def render(opts):
@@ -242,16 +221,8 @@ def render(opts):
             pass
         _registered = True
     check_output(opts["output"])
-    scene_file = {}
-    if opts["scene"]:
-        try:
-            scene_file = scene_setup.load_scene_file(opts["scene"])
-        except scene_setup.SceneError as e:
-            raise UserError(EXIT_USAGE, str(e))
-    kappa = opts["kappa"] or scene_file.get("kappa") or importer.DEFAULT_KAPPA
-    file_cam = scene_file.get("camera", {})
-    res = opts["res"] or file_cam.get("resolution") or DEFAULT_RES
-    fov = opts["fov"] or file_cam.get("fov") or DEFAULT_FOV
+    doc = load_scene(opts["scene"])
+    kappa = opts["kappa"] or doc["shading"]["kappa"]
     scale = opts["scale"]
 
     clear_scene()
@@ -268,31 +239,19 @@ def render(opts):
     except importer.ImportFailed as e:
         raise UserError(EXIT_INPUT, str(e))
 
-    # Camera: flags, else the scene file's, else cloudrender's default framing.
-    if opts["camera"] is not None:
-        position = opts["camera"]
-        # cloudrender: --camera without --look-at looks at the active box's centre.
-        look_at = opts["look_at"]
-        if look_at is None:
-            bbox = active_world_bbox(ob)
-            look_at = (tuple(0.5 * (a + b) for a, b in zip(*bbox)) if bbox else
-                       tuple(p - d for p, d in zip(position, (0.0, 0.0, 1.0))))
-    elif file_cam:
-        position, look_at = file_cam["position"], opts["look_at"] or file_cam["look_at"]
-    else:
-        position, look_at = default_camera(active_world_bbox(ob), fov, res[0] / res[1],
-                                           opts["look_at"])
-    up = opts["up"] or file_cam.get("up") or (0.0, 1.0, 0.0)
+    # Camera: flags over the scene file over the schema's defaults; an unset position
+    # or look-at is framed from the grid's active box as cloudrender's frameCamera().
     # The flags are in the VDB's world, which reaches Blender through the object's own
     # rotation: y-up -> z-up for cloudbake grids, none for grids imported as they are.
-    yup = "cloudbake_version" in ob
+    overrides = {"position": opts["camera"], "look_at": opts["look_at"], "up": opts["up"],
+                 "fov": opts["fov"], "resolution": opts["res"]}
     try:
-        scene_setup.setup_camera(scene, position, look_at, up, fov, res, scale, yup=yup)
-        sun = scene_file.get("sun", DEFAULT_SUN)
-        scene_setup.setup_sun(scene, yup=yup, **sun)
-        scene_setup.setup_world(scene, **scene_file.get("background", DEFAULT_SKY))
+        scene_setup.apply_scene(scene, doc, scale, ob, overrides)
+    except scene_setup.VolumeError as e:
+        raise UserError(EXIT_INPUT, str(e))
     except scene_setup.SceneError as e:
         raise UserError(EXIT_USAGE, str(e))
+    res = (scene.render.resolution_x, scene.render.resolution_y)
 
     # Cycles on the CPU, without denoiser: the raw estimate, the same on every machine
     # whatever OIDN build it has. Fixed seed, no adaptive sampling.

@@ -5,6 +5,10 @@ File > Import > cloudbake scene (.json)  -> bpy.ops.import_scene.cloudbake_scene
 
 Both operators work from the interface and headless (`blender -b`). Conventions
 (y-up metres, kappa, half-voxel shift) are documented in importer.py and docs/blender.md.
+Scene files are read through scene_format.py by schema/scene.schema.json (defaults
+included). An imported cloud has live settings, ob.cloudbake.kappa and
+.density_scale (properties.py), shown in the Volume data tab; changing them rewrites
+the material.
 """
 
 bl_info = {
@@ -20,19 +24,21 @@ bl_info = {
 
 if "bpy" in locals():  # support F3 > Reload Scripts
     import importlib
+    importlib.reload(scene_format)  # noqa: F821
     importlib.reload(vdb_meta)  # noqa: F821
     importlib.reload(convert)  # noqa: F821
     importlib.reload(importer)  # noqa: F821
     importlib.reload(scene_setup)  # noqa: F821
+    importlib.reload(properties)  # noqa: F821
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
-from . import convert, importer, scene_setup, vdb_meta  # noqa: F401
+from . import convert, importer, properties, scene_format, scene_setup, vdb_meta  # noqa: F401
 
 
-class IMPORT_OT_cloudbake_vdb(bpy.types.Operator, ImportHelper):
+class IMPORT_SCENE_OT_cloudbake_vdb(bpy.types.Operator, ImportHelper):
     """Import a cloudbake VDB (or any fog-volume VDB) with a Cycles volume material"""
     bl_idname = "import_scene.cloudbake_vdb"
     bl_label = "Import cloudbake VDB"
@@ -82,8 +88,9 @@ class IMPORT_OT_cloudbake_vdb(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
-class IMPORT_OT_cloudbake_scene(bpy.types.Operator, ImportHelper):
-    """Set up camera, sun and sky from a cloudbake scene file"""
+class IMPORT_SCENE_OT_cloudbake_scene(bpy.types.Operator, ImportHelper):
+    """Set up camera, sun and sky from a cloudbake scene file (a camera without a
+    position frames the active volume, else the scene's cloudbake volume)"""
     bl_idname = "import_scene.cloudbake_scene"
     bl_label = "Set up cloudbake scene"
     bl_options = {"REGISTER", "UNDO"}
@@ -99,21 +106,21 @@ class IMPORT_OT_cloudbake_scene(bpy.types.Operator, ImportHelper):
         except scene_setup.SceneError as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
-        self.report({"INFO"}, "Set up %s" % (", ".join(made) or "nothing (no camera, "
-                                              "sun or background in the file)"))
+        self.report({"INFO"}, "Set up %s" % ", ".join(made))
         return {"FINISHED"}
 
 
 def _menu_import(self, context):
-    self.layout.operator(IMPORT_OT_cloudbake_vdb.bl_idname, text="cloudbake VDB (.vdb)")
-    self.layout.operator(IMPORT_OT_cloudbake_scene.bl_idname,
+    self.layout.operator(IMPORT_SCENE_OT_cloudbake_vdb.bl_idname, text="cloudbake VDB (.vdb)")
+    self.layout.operator(IMPORT_SCENE_OT_cloudbake_scene.bl_idname,
                          text="cloudbake scene (.json)")
 
 
-_classes = (IMPORT_OT_cloudbake_vdb, IMPORT_OT_cloudbake_scene)
+_classes = (IMPORT_SCENE_OT_cloudbake_vdb, IMPORT_SCENE_OT_cloudbake_scene)
 
 
 def register():
+    properties.register()
     for c in _classes:
         bpy.utils.register_class(c)
     bpy.types.TOPBAR_MT_file_import.append(_menu_import)
@@ -123,3 +130,4 @@ def unregister():
     bpy.types.TOPBAR_MT_file_import.remove(_menu_import)
     for c in reversed(_classes):
         bpy.utils.unregister_class(c)
+    properties.unregister()

@@ -27,9 +27,10 @@ import re
 import bpy
 from mathutils import Matrix, Vector
 
-from . import convert, vdb_meta
+from . import convert, scene_format, vdb_meta
 
-DEFAULT_KAPPA = 0.01  # 1/m per unit density; cloudrender's default (docs/CONVENTIONS.md)
+# 1/m per unit density: the scene schema's shading.kappa default, as cloudrender's.
+DEFAULT_KAPPA = scene_format.defaults("scene", "shading")["kappa"]
 
 _NUMBERED = re.compile(r"^(?P<stem>.*_)(?P<num>\d+)(?P<ext>\.vdb)$", re.IGNORECASE)
 
@@ -103,6 +104,43 @@ def make_material(name, grid_name, density_multiplier):
     return mat
 
 
+def density_multiplier(kappa, density_scale=1.0, scale=1.0):
+    """Principled Volume `Density` in WORLD render space: kappa * density_scale / scale
+    (extinction per scene unit per unit of the grid's density; see the docstring)."""
+    return kappa * density_scale / scale
+
+
+def volume_material_node(ob):
+    """The Principled Volume of a volume object's first material, or None."""
+    vol = ob.data
+    mat = vol.materials[0] if len(vol.materials) else None
+    if mat is None or not mat.use_nodes or mat.node_tree is None:
+        return None
+    return next((n for n in mat.node_tree.nodes if n.type == "PRINCIPLED_VOLUME"), None)
+
+
+def update_material(ob):
+    """Rewrite the volume material's density from the object's live settings
+    (ob.cloudbake.kappa, .density_scale) and its import scale; rebuild the material
+    when it is gone or has no Principled Volume. Returns the multiplier set."""
+    settings = ob.cloudbake
+    scale = float(ob.get("cloudbake_scale", 1.0))
+    value = density_multiplier(settings.kappa, settings.density_scale, scale)
+    ob["cloudbake_kappa"] = settings.kappa
+    pv = volume_material_node(ob)
+    if pv is None:
+        vol = ob.data
+        grid = vol.grids[vol.grids.active_index].name if len(vol.grids) else "density"
+        mat = make_material(ob.name + " volume", grid, value)
+        if len(vol.materials):
+            vol.materials[0] = mat
+        else:
+            vol.materials.append(mat)
+    else:
+        pv.inputs["Density"].default_value = value
+    return value
+
+
 def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
                half_voxel="AUTO", grid_name=""):
     """Import `filepath`; returns the new object. Raises ImportFailed on bad input."""
@@ -152,7 +190,8 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
     # Blender renders at half precision unless told otherwise.
     vol.render.precision = "FULL"
     vol.render.space = "WORLD"
-    vol.materials.append(make_material(name + " volume", grid["name"], kappa / scale))
+    vol.materials.append(make_material(name + " volume", grid["name"],
+                                       density_multiplier(kappa, 1.0, scale)))
 
     ob = bpy.data.objects.new(name, vol)
     context.collection.objects.link(ob)
@@ -172,6 +211,9 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
         ob["cloudbake_half_voxel_shift"] = True
     ob["cloudbake_kappa"] = kappa
     ob["cloudbake_scale"] = scale
+    if hasattr(ob, "cloudbake"):  # the add-on's live settings (registered)
+        ob.cloudbake.density_scale = 1.0
+        ob.cloudbake.kappa = kappa  # its update writes the same multiplier
     ob["cloudbake_metadata_reader"] = reader
     for k in ("cloudbake_version", "cloudbake_name", "cloudbake_seed",
               "cloudbake_noise_seed", "cloudbake_voxel_size", "cloudbake_up_axis"):

@@ -1,110 +1,134 @@
 """Camera, sun and world from a cloudbake scene file (docs/CONVENTIONS.md, scene format v1).
 
+The file is read by scene_format (schema/scene.schema.json): it is validated against the
+schema and every default comes from there, so an absent `camera`, `sun` or `background`
+gets the same values as in cloudrender. Nothing here has its own table of defaults.
+
 All positions and directions in the file are in cloudbake's y-up world, metres; they
 are converted to Blender's z-up world and multiplied by `scale` (scene units per metre).
 
-* camera: `position`, `look_at`, `up` (default 0,1,0), `fov` = vertical field of view in
-  degrees (the camera gets sensor_fit VERTICAL so the angle is the vertical one, as in
-  cloudrender), `resolution` [w, h].
+* camera: `position`, `look_at`, `up`, `fov` = vertical field of view in degrees (the
+  camera gets sensor_fit VERTICAL so the angle is the vertical one, as in cloudrender),
+  `resolution` [w, h]. Without `position` the camera frames the imported volume's
+  active bounding box from the +z side of the y-up world as cloudrender's frameCamera()
+  (render/src/camera.cpp) does; without `look_at` it looks at that box's centre.
 * sun: `direction` points from the scene towards the sun; a Blender sun shines along its
   local -Z, so its +Z is aimed along the converted direction. `color`, `strength`.
 * background: `zenith` and `horizon` colours give cloudrender's sky gradient
   (mixed by the square root of the view direction's up component); `color` gives a
-  constant world. Colours are linear RGB, as in cloudrender.
+  constant world (and wins over the gradient's defaults). Colours are linear RGB.
 """
-import json
 import math
 
 import bpy
 
-from . import convert
+from . import convert, scene_format, vdb_meta
 
 
 class SceneError(ValueError):
     """A user error in a scene file or a camera flag."""
 
 
-def _vec(obj, key, where, n=3, default=None):
-    if key not in obj:
-        if default is None:
-            raise SceneError("%s/%s: missing (expected %d numbers)" % (where, key, n))
-        return tuple(default)
-    v = obj[key]
-    if (not isinstance(v, list) or len(v) != n
-            or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                       and math.isfinite(x) for x in v)):
-        raise SceneError("%s/%s: found %s, expected %d finite numbers"
-                         % (where, key, json.dumps(v), n))
-    return tuple(float(x) for x in v)
-
-
-def _num(obj, key, where, default, lo=None, hi=None):
-    if key not in obj:
-        return default
-    v = obj[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-            or (lo is not None and v <= lo) or (hi is not None and v >= hi):
-        raise SceneError("%s/%s: found %s, expected a number%s" % (
-            where, key, json.dumps(v),
-            "" if lo is None else " in (%g, %g)" % (lo, hi if hi is not None else math.inf)))
-    return float(v)
+class VolumeError(SceneError):
+    """The volume to frame cannot be read (a bad input file rather than a bad scene)."""
 
 
 def load_scene_file(path):
-    """Parse and check the parts of a scene file that Blender uses. Returns a dict."""
+    """The scene file at `path`, validated and resolved (every schema default filled)."""
     try:
-        with open(path, "r", encoding="utf-8") as f:
-            text = f.read()
-    except OSError as e:
-        raise SceneError("%s: cannot read: %s" % (path, e.strerror))
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise SceneError("%s:%d:%d: %s" % (path, e.lineno, e.colno, e.msg))
-    if not isinstance(data, dict):
-        raise SceneError("%s: expected a JSON object at the top level" % path)
-    if data.get("cloudbake") != 1:
-        raise SceneError("%s: /cloudbake: found %s, expected 1 (format version)"
-                         % (path, json.dumps(data.get("cloudbake"))))
-    scene = {}
-    if "camera" in data:
-        c = data["camera"]
-        w = path + ": /camera"
-        scene["camera"] = {
-            "position": _vec(c, "position", w),
-            "look_at": _vec(c, "look_at", w),
-            "up": _vec(c, "up", w, default=(0.0, 1.0, 0.0)),
-            "fov": _num(c, "fov", w, 30.0, lo=0.0, hi=180.0),
-        }
-        if "resolution" in c:
-            r = _vec(c, "resolution", w, n=2)
-            if not all(x >= 1 and x == int(x) for x in r):
-                raise SceneError("%s/resolution: found %s, expected two positive integers"
-                                 % (w, list(r)))
-            scene["camera"]["resolution"] = (int(r[0]), int(r[1]))
-    if "sun" in data:
-        s, w = data["sun"], path + ": /sun"
-        scene["sun"] = {
-            "direction": _vec(s, "direction", w),
-            "color": _vec(s, "color", w, default=(1.0, 1.0, 1.0)),
-            "strength": _num(s, "strength", w, 4.0, lo=-1e-300),
-        }
-    if "background" in data:
-        b, w = data["background"], path + ": /background"
-        if "color" in b:
-            scene["background"] = {"color": _vec(b, "color", w)}
-        else:
-            scene["background"] = {"zenith": _vec(b, "zenith", w),
-                                   "horizon": _vec(b, "horizon", w)}
-    if "shading" in data and isinstance(data["shading"], dict) and "kappa" in data["shading"]:
-        scene["kappa"] = _num(data["shading"], "kappa", path + ": /shading", 0.01, lo=0.0)
-    return scene
+        return scene_format.load(path, "scene")
+    except scene_format.FormatError as e:
+        raise SceneError(str(e))
 
 
-def setup_camera(scene, position, look_at, up=(0.0, 1.0, 0.0), fov=30.0,
-                 resolution=None, scale=1.0, clip_end=None, yup=True):
+def _defaults(section):
+    return scene_format.defaults("scene", section)
+
+
+# ---- framing (cloudrender's frameCamera) --------------------------------------------
+
+def volume_world_bbox(ob):
+    """cloudrender's FogGrid::worldBBox() for a volume object's active grid, in the VDB's
+    own world (y-up metres for cloudbake grids), not Blender's.
+
+    The support of the trilinear density: index box of the active voxels (OpenVDB
+    stores it in the grid metadata, file_bbox_min/max) grown by one voxel on every side,
+    its 8 corners mapped by the grid's index-to-world transform (VolumeGrid.matrix_object
+    in Blender). None for an empty grid.
+    """
+    from mathutils import Vector
+    vol = ob.data
+    if not vol.grids.is_loaded:
+        vol.grids.load()
+    if len(vol.grids) == 0:
+        raise VolumeError("%s: Blender sees no grids in %s" % (ob.name, vol.filepath))
+    grid = vol.grids[vol.grids.active_index]
+    path = bpy.path.abspath(vol.filepath)
+    try:
+        grids, _ = vdb_meta.read_header(path)
+    except (OSError, vdb_meta.VDBFormatError) as e:
+        raise VolumeError("%s: cannot read VDB file: %s" % (path, e))
+    md = next((g["metadata"] for g in grids if g["name"] == grid.name), {})
+    if "file_bbox_min" not in md:
+        raise VolumeError("%s: grid '%s' has no active-box metadata (file_bbox_min/max) "
+                         "to frame; give the camera a position" % (path, grid.name))
+    lo, hi = md["file_bbox_min"], md["file_bbox_max"]
+    if any(h < l for l, h in zip(lo, hi)):
+        return None  # empty grid
+    m = grid.matrix_object
+    corners = [m @ Vector((x, y, z)) for x in (lo[0] - 1, hi[0] + 1)
+               for y in (lo[1] - 1, hi[1] + 1) for z in (lo[2] - 1, hi[2] + 1)]
+    return (tuple(min(c[i] for c in corners) for i in range(3)),
+            tuple(max(c[i] for c in corners) for i in range(3)))
+
+
+def frame_camera(position, look_at, fov, width, height, bbox):
+    """cloudrender's frameCamera() (render/src/camera.cpp): -> (position, look_at).
+
+    look_at defaults to the box centre (the origin for an empty grid). Without a
+    position the camera looks from +z: the box's x/y extent with a 10% margin
+    (0.55 = 1.1 / 2) must fit the vertical and the horizontal field of view, the
+    distance measured from the box's +z face; an empty grid frames a unit box at its
+    centre. A position without look_at and an empty grid looks down -z.
+    """
+    centre = (0.0, 0.0, 0.0) if bbox is None else \
+        tuple(0.5 * (a + b) for a, b in zip(*bbox))
+    target = tuple(look_at) if look_at is not None else centre
+    if position is not None:
+        if look_at is None and bbox is None:
+            target = (position[0], position[1], position[2] - 1.0)
+        return tuple(position), target
+    tan_half = math.tan(math.radians(fov) / 2.0)
+    aspect = float(width) / float(height)
+    ext = (1.0, 1.0, 1.0) if bbox is None else tuple(b - a for a, b in zip(*bbox))
+    dist = max(0.55 * ext[1] / tan_half, 0.55 * ext[0] / (tan_half * aspect))
+    if not dist > 0.0:
+        dist = 1.0
+    z = (centre[2] if bbox is None else bbox[1][2]) + dist
+    return (target[0], target[1], z), target
+
+
+def scene_volume(context):
+    """The volume the scene operator frames: the active object if it is a volume, else
+    the first cloudbake volume of the scene, else the first volume; None if none."""
+    ob = context.view_layer.objects.active
+    if ob is not None and ob.type == "VOLUME":
+        return ob
+    vols = [o for o in context.scene.objects if o.type == "VOLUME"]
+    return next((o for o in vols if "cloudbake_version" in o), vols[0] if vols else None)
+
+
+# ---- Blender objects ----------------------------------------------------------------
+
+def setup_camera(scene, position, look_at, up=None, fov=None, resolution=None, scale=1.0,
+                 clip_end=None, yup=True):
     """Make (or reuse) the scene camera; all arguments in cloudbake's y-up metres
-    (or, with yup=False, already in Blender's world, for grids imported as they are)."""
+    (or, with yup=False, already in Blender's world, for grids imported as they are).
+    `up`, `fov` and `resolution` default to the scene schema's camera defaults."""
+    d = _defaults("camera")
+    up = d["up"] if up is None else up
+    fov = d["fov"] if fov is None else fov
+    resolution = d["resolution"] if resolution is None else resolution
     to_blender = convert.yup_to_zup if yup else convert.as_is
     cam = scene.camera
     if cam is None or cam.type != "CAMERA":
@@ -124,15 +148,19 @@ def setup_camera(scene, position, look_at, up=(0.0, 1.0, 0.0), fov=30.0,
     distance = (to_blender(position, scale) - to_blender(look_at, scale)).length
     cam.data.clip_start = max(1e-3, 1e-4 * distance)
     cam.data.clip_end = clip_end if clip_end else max(1000.0, 100.0 * distance)
-    if resolution:
-        scene.render.resolution_x, scene.render.resolution_y = resolution
-        scene.render.resolution_percentage = 100
-        scene.render.pixel_aspect_x = scene.render.pixel_aspect_y = 1.0
+    scene.render.resolution_x, scene.render.resolution_y = (int(r) for r in resolution)
+    scene.render.resolution_percentage = 100
+    scene.render.pixel_aspect_x = scene.render.pixel_aspect_y = 1.0
     return cam
 
 
-def setup_sun(scene, direction, color=(1.0, 1.0, 1.0), strength=4.0, yup=True):
-    """A sun lamp with light coming from `direction` (towards the sun, y-up)."""
+def setup_sun(scene, direction=None, color=None, strength=None, yup=True):
+    """A sun lamp with light coming from `direction` (towards the sun, y-up); unset
+    arguments take the scene schema's sun defaults."""
+    d = _defaults("sun")
+    direction = d["direction"] if direction is None else direction
+    color = d["color"] if color is None else color
+    strength = d["strength"] if strength is None else strength
     to_blender = convert.yup_to_zup if yup else convert.as_is
     sun = next((o for o in scene.objects if o.type == "LIGHT" and o.data.type == "SUN"
                 and o.get("cloudbake_sun")), None)
@@ -146,13 +174,19 @@ def setup_sun(scene, direction, color=(1.0, 1.0, 1.0), strength=4.0, yup=True):
         sun.rotation_quaternion = convert.sun_rotation(to_blender(direction))
     except ValueError as e:
         raise SceneError("sun: %s" % e)
-    sun.data.color = color
+    sun.data.color = tuple(color)
     sun.data.energy = strength
     return sun
 
 
+def _mix_socket(sockets, name, kind="RGBA"):
+    """ShaderNodeMix has one socket per data type under each name; the RGBA one."""
+    return next(s for s in sockets if s.name == name and s.type == kind)
+
+
 def setup_world(scene, zenith=None, horizon=None, color=None):
-    """World shader: constant `color`, or a horizon-to-zenith gradient over view z."""
+    """World shader: constant `color`, or a horizon-to-zenith gradient over view z.
+    `color` wins over the gradient; unset gradient colours take the schema's."""
     world = scene.world or bpy.data.worlds.new("cloudbake sky")
     scene.world = world
     world.use_nodes = True
@@ -167,40 +201,70 @@ def setup_world(scene, zenith=None, horizon=None, color=None):
     if color is not None:
         bg.inputs["Color"].default_value = tuple(color) + (1.0,)
         return world
-    # cloudrender's sky (render/src/shading.cpp): t = sqrt(clamp(view direction's up
-    # component, 0, 1)), colour = mix(horizon, zenith, t). The world's Generated
-    # coordinate is the view direction; Blender's up is z.
+    d = _defaults("background")
+    zenith = d["zenith"] if zenith is None else zenith
+    horizon = d["horizon"] if horizon is None else horizon
+    # cloudrender's sky (render/src/shading.cpp): t = sqrt(max(view direction's up
+    # component, 0)), colour = mix(horizon, zenith, t), not clamped. The world's
+    # Generated coordinate is the view direction; Blender's up is z.
     coord = nodes.new("ShaderNodeTexCoord")
     sep = nodes.new("ShaderNodeSeparateXYZ")
-    mix = nodes.new("ShaderNodeMixRGB")
-    mix.use_clamp = True
-    mix.inputs["Color1"].default_value = tuple(horizon) + (1.0,)
-    mix.inputs["Color2"].default_value = tuple(zenith) + (1.0,)
+    mix = nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    mix.blend_type = "MIX"
+    mix.clamp_factor = True
+    mix.clamp_result = False
+    _mix_socket(mix.inputs, "A").default_value = tuple(horizon) + (1.0,)
+    _mix_socket(mix.inputs, "B").default_value = tuple(zenith) + (1.0,)
     links.new(coord.outputs["Generated"], sep.inputs["Vector"])
     clamp = nodes.new("ShaderNodeClamp")
     links.new(sep.outputs["Z"], clamp.inputs["Value"])
     root = nodes.new("ShaderNodeMath")
     root.operation = "SQRT"
     links.new(clamp.outputs["Result"], root.inputs[0])
-    links.new(root.outputs["Value"], mix.inputs["Fac"])
-    links.new(mix.outputs["Color"], bg.inputs["Color"])
+    links.new(root.outputs["Value"], _mix_socket(mix.inputs, "Factor", "VALUE"))
+    links.new(_mix_socket(mix.outputs, "Result"), bg.inputs["Color"])
     return world
 
 
-def setup_from_scene(context, path, scale=1.0):
-    """Apply a scene file's camera, sun and background to context.scene."""
+def apply_scene(scene, s, scale=1.0, volume=None, overrides=None):
+    """Set up camera, sun and world from a resolved scene document `s`.
+
+    `volume`: the volume object whose grid an unset camera position or look_at frames
+    (its grid's own world decides y-up or as-is conversion). `overrides`: camera keys
+    (position, look_at, up, fov, resolution) that win over the file, as cloudrender's
+    flags do. Returns the (position, look_at) used, in the grid's world.
+    """
+    cam = dict(s["camera"])
+    cam.update({k: v for k, v in (overrides or {}).items() if v is not None})
+    yup = volume is None or "cloudbake_version" in volume
+    position, look_at = cam.get("position"), cam.get("look_at")
+    if position is None or look_at is None:
+        if volume is None:
+            raise SceneError("/camera/position: not given and no volume to frame: import "
+                             "the cloud first (the camera frames it as cloudrender does)"
+                             if position is None else
+                             "/camera/look_at: not given and no volume whose centre to "
+                             "look at: import the cloud first")
+        position, look_at = frame_camera(position, look_at, cam["fov"],
+                                         cam["resolution"][0], cam["resolution"][1],
+                                         volume_world_bbox(volume))
+    setup_camera(scene, position, look_at, cam["up"], cam["fov"], cam["resolution"],
+                 scale, yup=yup)
+    setup_sun(scene, yup=yup, **s["sun"])
+    bg = s["background"]
+    if "color" in bg:
+        setup_world(scene, color=bg["color"])
+    else:
+        setup_world(scene, zenith=bg["zenith"], horizon=bg["horizon"])
+    return position, look_at
+
+
+def setup_from_scene(context, path, scale=1.0, volume=None):
+    """Apply a scene file's camera, sun and background to context.scene (every section
+    is set up: absent ones take the schema's defaults, as in cloudrender)."""
     s = load_scene_file(path)
-    scene = context.scene
-    made = []
-    if "camera" in s:
-        c = s["camera"]
-        setup_camera(scene, c["position"], c["look_at"], c["up"], c["fov"],
-                     c.get("resolution"), scale)
-        made.append("camera")
-    if "sun" in s:
-        setup_sun(scene, **s["sun"])
-        made.append("sun")
-    if "background" in s:
-        setup_world(scene, **s["background"])
-        made.append("world")
-    return s, made
+    if volume is None:
+        volume = scene_volume(context)
+    apply_scene(context.scene, s, scale, volume)
+    return s, ["camera", "sun", "world"]
