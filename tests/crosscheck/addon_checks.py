@@ -1,33 +1,32 @@
-"""Inside Blender: checks of the cloudbake add-on, written as a JSON list of results.
+"""Inside Blender: unittest TestCases of the cloudbake add-on; the outcome of every test
+and subtest is written as a JSON list for test_addon.py, which reports each one.
 
     blender -b --factory-startup --python-exit-code 1 -P addon_checks.py -- SPEC.json
 
-SPEC.json: {"python_dir", "sequence_first" (cloud_0001.vdb of a 3-file --variations
-bake), "foreign" (a pyopenvdb grid without cloudbake metadata), "foreign_translation",
-"foreign_voxel", "foreign_index_min", "foreign_index_max", "not_vdb", "scene",
-"bad_scene", "results"}. test_addon.py states what each check means.
+SPEC.json (written by test_addon.py): {"python_dir", "sequence_first" (cloud_0001.vdb of
+a 3-file --variations bake), "foreign" (a pyopenvdb grid without cloudbake metadata),
+"foreign_translation", "foreign_voxel", "foreign_index_min", "foreign_index_max",
+"not_vdb", "scene", "scene_camera", "scene_sun", "scene_background", "bad_scene"
+(camera without position), "bad_fov_scene", "framed_scene" (a camera with only a fov),
+"framed_expected" ({position, look_at} by cloudrender's frameCamera rule, y-up),
+"results"}.
 """
 import json
 import math
 import os
 import sys
+import types
+import unittest
 
 import bpy
 from mathutils import Vector
 
-spec = json.load(open(sys.argv[sys.argv.index("--") + 1]))
+with open(sys.argv[sys.argv.index("--") + 1]) as _f:
+    spec = json.load(_f)
 sys.path.insert(0, spec["python_dir"])
 import cloudbake_blender  # noqa: E402
 
-results = []
-
-
-def check(name, ok, detail=""):
-    results.append({"name": name, "ok": bool(ok), "detail": str(detail)})
-
-
-def close(a, b, tol):
-    return all(abs(x - y) <= tol for x, y in zip(a, b))
+cloudbake_blender.register()
 
 
 def active():
@@ -37,160 +36,356 @@ def active():
 def clear():
     for ob in list(bpy.data.objects):
         bpy.data.objects.remove(ob, do_unlink=True)
+    for mat in list(bpy.data.materials):
+        bpy.data.materials.remove(mat)
 
 
-cloudbake_blender.register()
-draw_funcs = [f.__name__ for f in bpy.types.TOPBAR_MT_file_import._dyn_ui_initialize()]
-check("File > Import menu has the cloudbake entries", "_menu_import" in draw_funcs, draw_funcs)
+def principled(ob):
+    return next((n for n in ob.data.materials[0].node_tree.nodes
+                 if n.type == "PRINCIPLED_VOLUME"), None)
 
-# 1. A baked --variations sequence, imported with kappa 0.02 /m and scale 0.001 (km).
-clear()
-seq_dir = os.path.dirname(spec["sequence_first"])
-r = bpy.ops.import_scene.cloudbake_vdb(filepath=spec["sequence_first"], kappa=0.02,
-                                       scale=0.001)
-ob = active()
-vol = ob.data
-check("import operator finishes", r == {"FINISHED"}, r)
-grids_after_import = [g.name for g in vol.grids]  # what the grid list panel shows
-check("sequence: is_sequence with 3 frames", vol.is_sequence and vol.frame_duration == 3,
-      (vol.is_sequence, vol.frame_duration))
-frames = []
-for f in (1, 2, 3):
-    bpy.context.scene.frame_set(f)
-    ev = ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
-    frames.append(os.path.basename(ev.data.grids.frame_filepath))
-check("sequence: frame f reads cloud_000f.vdb",
-      frames == ["cloud_0001.vdb", "cloud_0002.vdb", "cloud_0003.vdb"], frames)
-bpy.context.scene.frame_set(1)
-check("cloudbake grid rotated +90 deg about X", close(ob.rotation_euler, (math.pi / 2, 0, 0),
-                                                    1e-6), tuple(ob.rotation_euler))
-check("object scale is the metres-to-units scale", close(ob.scale, (0.001,) * 3, 1e-9),
-      tuple(ob.scale))
-mat = vol.materials[0]
-pv = next((n for n in mat.node_tree.nodes if n.type == "PRINCIPLED_VOLUME"), None)
-check("material is a Principled Volume", pv is not None)
-check("density multiplier = kappa / scale = 20 per scene unit",
-      abs(pv.inputs["Density"].default_value - 20.0) < 1e-4, pv.inputs["Density"].default_value)
-check("material reads the density grid", pv.inputs["Density Attribute"].default_value
-      == "density")
-check("white scattering colour", close(pv.inputs["Color"].default_value, (1, 1, 1, 1), 1e-6))
-check("render precision FULL, space WORLD",
-      (vol.render.precision, vol.render.space) == ("FULL", "WORLD"),
-      (vol.render.precision, vol.render.space))
-ev = ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
-check("Blender sees a density grid (original after import, evaluated volume)",
-      "density" in grids_after_import and "density" in [g.name for g in ev.data.grids],
-      (grids_after_import, [g.name for g in ev.data.grids]))
-vs = ob["cloudbake_voxel_size"]
-# -1/2 voxel on each index axis, rotated to z-up, scaled: (-v/2, +v/2, -v/2) * scale.
-check("half-voxel shift: location = scale * R_x(90) (-v/2, -v/2, -v/2)",
-      close(ob.location, (-0.5 * vs * 0.001, 0.5 * vs * 0.001, -0.5 * vs * 0.001), 1e-6 * vs * 0.001),
-      tuple(ob.location))
-check("metadata read with pyopenvdb inside Blender",
-      ob.get("cloudbake_metadata_reader") == "pyopenvdb", ob.get("cloudbake_metadata_reader"))
 
-# 2. The same file without sequence detection.
-clear()
-bpy.ops.import_scene.cloudbake_vdb(filepath=spec["sequence_first"], sequence=False)
-check("sequence=False imports one file", not active().data.is_sequence)
+class Case(unittest.TestCase):
+    def assertClose(self, a, b, tol, msg=None):
+        a, b = list(a), list(b)
+        self.assertEqual(len(a), len(b), msg)
+        self.assertTrue(all(abs(x - y) <= tol for x, y in zip(a, b)),
+                        msg or "%s != %s (tolerance %g)" % (a, b, tol))
 
-# 3. The pure-Python metadata reader gives the same import.
-clear()
-os.environ["CLOUDBAKE_PURE_VDB_READER"] = "1"
-bpy.ops.import_scene.cloudbake_vdb(filepath=spec["sequence_first"], sequence=False)
-del os.environ["CLOUDBAKE_PURE_VDB_READER"]
-ob = active()
-check("pure-Python reader used when asked", ob.get("cloudbake_metadata_reader") == "pure-python",
-      ob.get("cloudbake_metadata_reader"))
-check("pure-Python reader finds the cloudbake metadata (upright import)",
-      ob.get("cloudbake_version") and close(ob.rotation_euler, (math.pi / 2, 0, 0), 1e-6),
-      (ob.get("cloudbake_version"), tuple(ob.rotation_euler)))
 
-# 4. A foreign grid (no cloudbake metadata) imports as it is.
-clear()
-bpy.ops.import_scene.cloudbake_vdb(filepath=spec["foreign"])
-ob = active()
-bpy.context.view_layer.update()
-check("foreign grid: no rotation, no shift", close(ob.rotation_euler, (0, 0, 0), 1e-9)
-      and close(ob.location, (0, 0, 0), 1e-9), (tuple(ob.rotation_euler), tuple(ob.location)))
-corners = [ob.matrix_world @ Vector(c) for c in ob.bound_box]
-t, v = spec["foreign_translation"], spec["foreign_voxel"]
-lo = [t[i] + v * (math.floor(spec["foreign_index_min"][i] / 8) * 8) for i in range(3)]
-hi = [t[i] + v * (math.floor(spec["foreign_index_max"][i] / 8) * 8 + 7) for i in range(3)]
-got_lo = [min(c[i] for c in corners) for i in range(3)]
-got_hi = [max(c[i] for c in corners) for i in range(3)]
-check("foreign grid: world box is the grid's leaf box through its own transform",
-      close(got_lo, lo, 1e-4 * v) and close(got_hi, hi, 1e-4 * v), (got_lo, got_hi, lo, hi))
+class Registration(Case):
+    def test_menu(self):
+        """File > Import has the cloudbake entries."""
+        funcs = [f.__name__ for f in bpy.types.TOPBAR_MT_file_import._dyn_ui_initialize()]
+        self.assertIn("_menu_import", funcs)
 
-# 5. A file that is not a VDB is refused with its name in the message.
-clear()
-try:
-    bpy.ops.import_scene.cloudbake_vdb(filepath=spec["not_vdb"])
-    check("a text file named .vdb is refused", False, "operator finished")
-except RuntimeError as e:
-    check("a text file named .vdb is refused", spec["not_vdb"] in str(e), e)
-check("nothing imported from the refused file", len(bpy.data.objects) == 0,
-      [o.name for o in bpy.data.objects])
+    def test_operator_class_names(self):
+        """Operator classes are named after their bl_idname (import_scene.x ->
+        IMPORT_SCENE_OT_x), with the bl_idnames scripts use."""
+        idnames = sorted(c.bl_idname for c in cloudbake_blender._classes)
+        self.assertEqual(idnames, ["import_scene.cloudbake_scene",
+                                   "import_scene.cloudbake_vdb"])
+        for c in cloudbake_blender._classes:
+            with self.subTest(c.bl_idname):
+                area, _, name = c.bl_idname.partition(".")
+                self.assertEqual(c.__name__, "%s_OT_%s" % (area.upper(), name))
+                self.assertTrue(hasattr(getattr(bpy.ops, area), name))
 
-# 6. Scene operator: camera, sun, world (values in test_addon.py's scene file).
-clear()
-r = bpy.ops.import_scene.cloudbake_scene(filepath=spec["scene"])
-bpy.context.view_layer.update()
-scene = bpy.context.scene
-cam = scene.camera
-check("scene operator finishes with a camera", r == {"FINISHED"} and cam is not None, r)
-pos = spec["scene_camera"]["position"]
-look = spec["scene_camera"]["look_at"]
-check("camera position converted y-up -> z-up (x, -z, y)",
-      close(cam.matrix_world.translation, (pos[0], -pos[2], pos[1]), 1e-3),
-      tuple(cam.matrix_world.translation))
-view = -(cam.matrix_world.to_3x3() @ Vector((0, 0, 1)))
-want = (Vector((look[0], -look[2], look[1])) - Vector((pos[0], -pos[2], pos[1]))).normalized()
-check("camera looks at look_at", close(view, want, 1e-6), (tuple(view), tuple(want)))
-cam_up = cam.matrix_world.to_3x3() @ Vector((0, 1, 0))
-check("camera up is Blender's +z side", cam_up.z > 0.9, tuple(cam_up))
-check("vertical fov with sensor fit VERTICAL",
-      cam.data.sensor_fit == "VERTICAL"
-      and abs(math.degrees(cam.data.angle_y) - spec["scene_camera"]["fov"]) < 1e-4,
-      (cam.data.sensor_fit, math.degrees(cam.data.angle_y)))
-check("resolution from the scene file",
-      (scene.render.resolution_x, scene.render.resolution_y)
-      == tuple(spec["scene_camera"]["resolution"]),
-      (scene.render.resolution_x, scene.render.resolution_y))
-sun = next((o for o in scene.objects if o.type == "LIGHT" and o.data.type == "SUN"), None)
-d = spec["scene_sun"]["direction"]
-towards = Vector((d[0], -d[2], d[1])).normalized()
-shine = (sun.matrix_world.to_3x3() @ Vector((0, 0, -1))).normalized() if sun else None
-check("sun shines from sun.direction (converted to z-up)",
-      sun is not None and close(shine, -towards, 1e-6), (shine, tuple(towards)))
-check("sun colour and strength", sun is not None
-      and close(sun.data.color, spec["scene_sun"]["color"], 1e-6)
-      and abs(sun.data.energy - spec["scene_sun"]["strength"]) < 1e-6)
-mix = next((n for n in scene.world.node_tree.nodes if n.type == "MIX_RGB"), None)
-check("world gradient from horizon to zenith", mix is not None
-      and close(mix.inputs["Color1"].default_value[:3], spec["scene_background"]["horizon"], 1e-6)
-      and close(mix.inputs["Color2"].default_value[:3], spec["scene_background"]["zenith"], 1e-6))
-try:
-    bpy.ops.import_scene.cloudbake_scene(filepath=spec["bad_scene"])
-    check("scene without camera.position is refused", False, "operator finished")
-except RuntimeError as e:
-    check("scene without camera.position is refused, naming the field",
-          "/camera/position" in str(e), e)
+    def test_live_settings_registered(self):
+        """Object.cloudbake is a PropertyGroup with kappa and density_scale."""
+        ob = bpy.data.objects.new("probe", None)
+        try:
+            self.assertIsInstance(ob.cloudbake, bpy.types.PropertyGroup)
+            self.assertTrue(hasattr(ob.cloudbake, "kappa"))
+            self.assertTrue(hasattr(ob.cloudbake, "density_scale"))
+        finally:
+            bpy.data.objects.remove(ob)
 
-# 7. Scale: the same render in kilometres (--scale 0.001) has the same opacity, because
-#    the multiplier is kappa / scale in WORLD render space (the camera scales too).
-import blender_render  # noqa: E402
+    def test_panel(self):
+        """A panel in the volume's Properties (data tab), shown for volumes only."""
+        panel = getattr(bpy.types, "DATA_PT_cloudbake", None)
+        self.assertIsNotNone(panel)
+        self.assertEqual((panel.bl_space_type, panel.bl_context), ("PROPERTIES", "data"))
+        clear()
+        bpy.ops.import_scene.cloudbake_vdb(filepath=spec["sequence_first"], sequence=False)
+        mesh = bpy.data.objects.new("mesh probe", bpy.data.meshes.new("mesh probe"))
+        try:
+            self.assertTrue(panel.poll(types.SimpleNamespace(object=active())))
+            self.assertFalse(panel.poll(types.SimpleNamespace(object=mesh)))
+        finally:
+            bpy.data.objects.remove(mesh)
 
-alpha_sums = []
-for scale in ("1", "0.001"):
-    out = os.path.join(os.path.dirname(spec["results"]), "scale_%s.png" % scale)
-    blender_render.main([spec["sequence_first"], out, "--res", "64x43", "--samples", "8",
-                         "--transparent", "--scale", scale, "--fov", "30"])
-    img = bpy.data.images.load(out)
-    px = img.pixels[:]
-    alpha_sums.append(sum(px[3::4]))
-    bpy.data.images.remove(img)
-check("opacity unchanged at scale 0.001 (kappa / scale)",
-      alpha_sums[0] > 10 and abs(alpha_sums[1] / alpha_sums[0] - 1) < 0.02, alpha_sums)
 
-json.dump(results, open(spec["results"], "w"), indent=1)
+class SequenceImport(Case):
+    """A baked --variations sequence, imported with kappa 0.02 /m and scale 0.001 (km)."""
+
+    @classmethod
+    def setUpClass(cls):
+        clear()
+        cls.result = bpy.ops.import_scene.cloudbake_vdb(
+            filepath=spec["sequence_first"], kappa=0.02, scale=0.001)
+        cls.ob = active()
+        cls.grids_after_import = [g.name for g in cls.ob.data.grids]
+
+    def test_finished(self):
+        self.assertEqual(self.result, {"FINISHED"})
+
+    def test_sequence(self):
+        """is_sequence with 3 frames; frame f reads cloud_000f.vdb."""
+        vol = self.ob.data
+        self.assertTrue(vol.is_sequence)
+        self.assertEqual(vol.frame_duration, 3)
+        frames = []
+        for f in (1, 2, 3):
+            bpy.context.scene.frame_set(f)
+            ev = self.ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
+            frames.append(os.path.basename(ev.data.grids.frame_filepath))
+        bpy.context.scene.frame_set(1)
+        self.assertEqual(frames, ["cloud_0001.vdb", "cloud_0002.vdb", "cloud_0003.vdb"])
+
+    def test_upright(self):
+        """A cloudbake grid is rotated +90 deg about X."""
+        self.assertClose(self.ob.rotation_euler, (math.pi / 2, 0, 0), 1e-6)
+
+    def test_scale(self):
+        self.assertClose(self.ob.scale, (0.001,) * 3, 1e-9)
+
+    def test_material(self):
+        """Principled Volume reading density, white, multiplier kappa / scale = 20."""
+        pv = principled(self.ob)
+        self.assertIsNotNone(pv)
+        self.assertAlmostEqual(pv.inputs["Density"].default_value, 20.0, delta=1e-4)
+        self.assertEqual(pv.inputs["Density Attribute"].default_value, "density")
+        self.assertClose(pv.inputs["Color"].default_value, (1, 1, 1, 1), 1e-6)
+
+    def test_live_settings_from_import(self):
+        self.assertAlmostEqual(self.ob.cloudbake.kappa, 0.02, delta=1e-9)
+        self.assertEqual(self.ob.cloudbake.density_scale, 1.0)
+
+    def test_render_settings(self):
+        vol = self.ob.data
+        self.assertEqual((vol.render.precision, vol.render.space), ("FULL", "WORLD"))
+
+    def test_density_grid(self):
+        """Blender sees a density grid (original after import, evaluated volume)."""
+        ev = self.ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        self.assertIn("density", self.grids_after_import)
+        self.assertIn("density", [g.name for g in ev.data.grids])
+
+    def test_half_voxel_shift(self):
+        """location = scale * R_x(90) (-v/2, -v/2, -v/2) = (-v/2, +v/2, -v/2) * scale."""
+        v = self.ob["cloudbake_voxel_size"] * 0.001
+        self.assertClose(self.ob.location, (-0.5 * v, 0.5 * v, -0.5 * v), 1e-6 * v)
+
+    def test_metadata_reader(self):
+        self.assertEqual(self.ob.get("cloudbake_metadata_reader"), "pyopenvdb")
+
+
+class OtherImports(Case):
+    def test_no_sequence(self):
+        clear()
+        bpy.ops.import_scene.cloudbake_vdb(filepath=spec["sequence_first"], sequence=False)
+        self.assertFalse(active().data.is_sequence)
+
+    def test_pure_reader(self):
+        """The pure-Python metadata reader gives the same (upright) import."""
+        clear()
+        os.environ["CLOUDBAKE_PURE_VDB_READER"] = "1"
+        try:
+            bpy.ops.import_scene.cloudbake_vdb(filepath=spec["sequence_first"],
+                                               sequence=False)
+        finally:
+            del os.environ["CLOUDBAKE_PURE_VDB_READER"]
+        ob = active()
+        self.assertEqual(ob.get("cloudbake_metadata_reader"), "pure-python")
+        self.assertTrue(ob.get("cloudbake_version"))
+        self.assertClose(ob.rotation_euler, (math.pi / 2, 0, 0), 1e-6)
+
+    def test_foreign_grid(self):
+        """No cloudbake metadata: no rotation, no shift; the world box is the grid's leaf
+        box through its own transform."""
+        clear()
+        bpy.ops.import_scene.cloudbake_vdb(filepath=spec["foreign"])
+        ob = active()
+        bpy.context.view_layer.update()
+        self.assertClose(ob.rotation_euler, (0, 0, 0), 1e-9)
+        self.assertClose(ob.location, (0, 0, 0), 1e-9)
+        corners = [ob.matrix_world @ Vector(c) for c in ob.bound_box]
+        t, v = spec["foreign_translation"], spec["foreign_voxel"]
+        lo = [t[i] + v * (math.floor(spec["foreign_index_min"][i] / 8) * 8) for i in range(3)]
+        hi = [t[i] + v * (math.floor(spec["foreign_index_max"][i] / 8) * 8 + 7)
+              for i in range(3)]
+        self.assertClose([min(c[i] for c in corners) for i in range(3)], lo, 1e-4 * v)
+        self.assertClose([max(c[i] for c in corners) for i in range(3)], hi, 1e-4 * v)
+
+    def test_text_file_refused(self):
+        """A text file named .vdb is refused with its name; nothing is imported."""
+        clear()
+        with self.assertRaises(RuntimeError) as cm:
+            bpy.ops.import_scene.cloudbake_vdb(filepath=spec["not_vdb"])
+        self.assertIn(spec["not_vdb"], str(cm.exception))
+        self.assertEqual([o.name for o in bpy.data.objects], [])
+
+
+class LiveProperties(Case):
+    """ob.cloudbake.kappa / .density_scale rewrite the material's Density."""
+
+    def imported(self, scale):
+        clear()
+        bpy.ops.import_scene.cloudbake_vdb(filepath=spec["sequence_first"], sequence=False,
+                                           kappa=0.01, scale=scale)
+        return active()
+
+    def test_kappa(self):
+        ob = self.imported(1.0)
+        self.assertAlmostEqual(principled(ob).inputs["Density"].default_value, 0.01,
+                               delta=1e-9)
+        for kappa in (0.05, 0.002, 1.5):
+            with self.subTest(kappa=kappa):
+                ob.cloudbake.kappa = kappa
+                self.assertAlmostEqual(principled(ob).inputs["Density"].default_value,
+                                       kappa, delta=1e-6 * kappa)
+                self.assertAlmostEqual(ob["cloudbake_kappa"], kappa, delta=1e-9)
+
+    def test_density_scale_and_unit_scale(self):
+        """Density = kappa * density_scale / scale (scene units per metre)."""
+        ob = self.imported(0.001)
+        ob.cloudbake.kappa = 0.03
+        self.assertAlmostEqual(principled(ob).inputs["Density"].default_value, 30.0,
+                               delta=1e-4)
+        ob.cloudbake.density_scale = 2.5
+        self.assertAlmostEqual(principled(ob).inputs["Density"].default_value, 75.0,
+                               delta=1e-4)
+
+    def test_material_rebuilt(self):
+        """A volume whose material was removed gets a new one on the next change."""
+        ob = self.imported(1.0)
+        ob.data.materials.clear()
+        ob.cloudbake.kappa = 0.04
+        self.assertAlmostEqual(principled(ob).inputs["Density"].default_value, 0.04,
+                               delta=1e-8)
+        self.assertEqual(principled(ob).inputs["Density Attribute"].default_value,
+                         "density")
+
+
+class SceneOperator(Case):
+    """Camera, sun and world from test_addon.py's scene file."""
+
+    @classmethod
+    def setUpClass(cls):
+        clear()
+        cls.result = bpy.ops.import_scene.cloudbake_scene(filepath=spec["scene"])
+        bpy.context.view_layer.update()
+        cls.scene = bpy.context.scene
+
+    def test_finished(self):
+        self.assertEqual(self.result, {"FINISHED"})
+        self.assertIsNotNone(self.scene.camera)
+
+    def test_camera(self):
+        """Position converted y-up -> z-up (x, -z, y), looking at look_at, up on +z,
+        vertical fov with sensor fit VERTICAL, the file's resolution."""
+        cam, c = self.scene.camera, spec["scene_camera"]
+        pos, look = c["position"], c["look_at"]
+        self.assertClose(cam.matrix_world.translation, (pos[0], -pos[2], pos[1]), 1e-3)
+        view = -(cam.matrix_world.to_3x3() @ Vector((0, 0, 1)))
+        want = (Vector((look[0], -look[2], look[1])) - Vector((pos[0], -pos[2], pos[1])))
+        self.assertClose(view, want.normalized(), 1e-6)
+        self.assertGreater((cam.matrix_world.to_3x3() @ Vector((0, 1, 0))).z, 0.9)
+        self.assertEqual(cam.data.sensor_fit, "VERTICAL")
+        self.assertAlmostEqual(math.degrees(cam.data.angle_y), c["fov"], delta=1e-4)
+        self.assertEqual((self.scene.render.resolution_x, self.scene.render.resolution_y),
+                         tuple(c["resolution"]))
+
+    def test_sun(self):
+        """The sun shines from sun.direction (converted to z-up), colour, strength."""
+        sun = next((o for o in self.scene.objects if o.type == "LIGHT"
+                    and o.data.type == "SUN"), None)
+        self.assertIsNotNone(sun)
+        d, s = spec["scene_sun"]["direction"], spec["scene_sun"]
+        towards = Vector((d[0], -d[2], d[1])).normalized()
+        shine = (sun.matrix_world.to_3x3() @ Vector((0, 0, -1))).normalized()
+        self.assertClose(shine, -towards, 1e-6)
+        self.assertClose(sun.data.color, s["color"], 1e-6)
+        self.assertAlmostEqual(sun.data.energy, s["strength"], delta=1e-6)
+
+    def test_world_gradient(self):
+        """ShaderNodeMix (RGBA) from horizon (A) to zenith (B); no legacy MixRGB."""
+        nodes = self.scene.world.node_tree.nodes
+        self.assertEqual([n for n in nodes if n.bl_idname == "ShaderNodeMixRGB"], [])
+        mix = next((n for n in nodes if n.bl_idname == "ShaderNodeMix"), None)
+        self.assertIsNotNone(mix)
+        self.assertEqual(mix.data_type, "RGBA")
+        a = next(s for s in mix.inputs if s.name == "A" and s.type == "RGBA")
+        b = next(s for s in mix.inputs if s.name == "B" and s.type == "RGBA")
+        self.assertClose(a.default_value[:3], spec["scene_background"]["horizon"], 1e-6)
+        self.assertClose(b.default_value[:3], spec["scene_background"]["zenith"], 1e-6)
+        self.assertTrue(any(s.is_linked for s in mix.inputs if s.name == "Factor"))
+
+
+class SceneFiles(Case):
+    """Scene files that are refused, or whose camera frames the imported cloud."""
+
+    def test_refusals(self):
+        """Bad scene files are refused naming the field (operator -> RuntimeError)."""
+        for key, needle in (("bad_scene", "/camera/position"),
+                            ("bad_fov_scene", "/camera/fov")):
+            with self.subTest(key):
+                clear()
+                with self.assertRaises(RuntimeError) as cm:
+                    bpy.ops.import_scene.cloudbake_scene(filepath=spec[key])
+                self.assertIn(needle, str(cm.exception))
+
+    def test_frames_volume_without_position(self):
+        """No camera.position: the camera frames the imported cloud from +z of the y-up
+        world as cloudrender's frameCamera() does."""
+        clear()
+        bpy.ops.import_scene.cloudbake_vdb(filepath=spec["sequence_first"], sequence=False)
+        r = bpy.ops.import_scene.cloudbake_scene(filepath=spec["framed_scene"])
+        self.assertEqual(r, {"FINISHED"})
+        bpy.context.view_layer.update()
+        cam = bpy.context.scene.camera
+        e = spec["framed_expected"]
+        p, t = e["position"], e["look_at"]
+        self.assertClose(cam.matrix_world.translation, (p[0], -p[2], p[1]), 1e-3 * e["scale"])
+        view = -(cam.matrix_world.to_3x3() @ Vector((0, 0, 1)))
+        want = Vector((t[0] - p[0], -(t[2] - p[2]), t[1] - p[1])).normalized()
+        self.assertClose(view, want, 1e-6)
+
+
+class ScaleOpacity(Case):
+    def test_scale_keeps_opacity(self):
+        """The same render in kilometres (--scale 0.001) has the same opacity: the
+        multiplier is kappa / scale in WORLD render space (the camera scales too)."""
+        import blender_render
+        sums = []
+        for scale in ("1", "0.001"):
+            out = os.path.join(os.path.dirname(spec["results"]), "scale_%s.png" % scale)
+            blender_render.main([spec["sequence_first"], out, "--res", "64x43", "--samples",
+                                 "8", "--transparent", "--scale", scale, "--fov", "30"])
+            img = bpy.data.images.load(out)
+            sums.append(sum(img.pixels[:][3::4]))
+            bpy.data.images.remove(img)
+        self.assertGreater(sums[0], 10)
+        self.assertLess(abs(sums[1] / sums[0] - 1), 0.02, sums)
+
+
+class Collect(unittest.TextTestResult):
+    """Every test's and subtest's outcome, for test_addon.py."""
+
+    def __init__(self, *a, **k):
+        super().__init__(*a, **k)
+        self.outcomes = []
+
+    def _add(self, test, outcome, detail=""):
+        self.outcomes.append({"id": test.id().replace("__main__.", ""), "outcome": outcome,
+                              "detail": detail})
+
+    def addSuccess(self, test):
+        super().addSuccess(test)
+        self._add(test, "ok")
+
+    def addFailure(self, test, err):
+        super().addFailure(test, err)
+        self._add(test, "fail", self._exc_info_to_string(err, test))
+
+    def addError(self, test, err):
+        super().addError(test, err)
+        self._add(test, "error", self._exc_info_to_string(err, test))
+
+    def addSkip(self, test, reason):
+        super().addSkip(test, reason)
+        self._add(test, "skip", reason)
+
+    def addSubTest(self, test, subtest, err):
+        super().addSubTest(test, subtest, err)
+        if err is not None:
+            failed = issubclass(err[0], test.failureException)
+            self._add(subtest, "fail" if failed else "error",
+                      self._exc_info_to_string(err, test))
+
+
+suite = unittest.defaultTestLoader.loadTestsFromModule(sys.modules[__name__])
+result = unittest.TextTestRunner(resultclass=Collect, verbosity=2, stream=sys.stdout).run(suite)
+with open(spec["results"], "w") as f:
+    json.dump(result.outcomes, f, indent=1)

@@ -17,9 +17,10 @@ checks that Blender sees a
 `density` grid and that the imported object's world bounding box is the baked grid's,
 converted to z-up (see check_import).
 
-Exit 0 when every check holds, 1 otherwise; the table of numbers is printed either way.
+A unittest suite (one subTest per case, view, renderer or pair): exit 0 when every
+check holds, 1 otherwise, 77 (CTest: skipped) when Blender or POV-Ray is missing; the
+table of numbers is printed either way.
 """
-import argparse
 import json
 import math
 import os
@@ -27,11 +28,13 @@ import shutil
 import subprocess
 import sys
 import time
+import unittest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-import pngread  # noqa: E402
+import harness  # noqa: E402
 
+import numpy as np  # noqa: E402
 import pyopenvdb as vdb  # noqa: E402  (Debian's python3-openvdb)
 
 RES = (160, 107)
@@ -45,14 +48,6 @@ LEAF = 8                 # OpenVDB leaf size: Blender's bound_box is leaf-aligne
 # (16 samples); POV-Ray 1.020-1.041 (its adaptive media sampling, method 3 with 40-80
 # samples per interval, and the 16-bit df3 quantize the optical depth).
 OPACITY_TOL = {"blender": 0.02, "povray": 0.06}
-
-failures = []
-
-
-def fail(msg):
-    failures.append(msg)
-    print("FAIL: " + msg, flush=True)
-
 
 def run(cmd, cwd=None, what=None):
     t0 = time.time()
@@ -107,60 +102,47 @@ def views(info):
 
 
 def mask_stats(path):
-    """(mask set, mask bbox or None, summed alpha) of an RGBA PNG."""
-    w, h, c, rows = pngread.read_png(path)
+    """(alpha mask, mask bbox (x0, y0, x1, y1) or None, summed alpha) of an RGBA PNG."""
+    px = harness.read_image(path)
+    h, w, c = px.shape
     if (w, h) != RES:
         raise RuntimeError("%s: %dx%d, expected %dx%d" % (path, w, h, RES[0], RES[1]))
     if c not in (2, 4):
         raise RuntimeError("%s: no alpha channel (%d channels)" % (path, c))
-    alpha = [[row[x * c + c - 1] for x in range(w)] for row in rows]
-    m = {(x, y) for y in range(h) for x in range(w) if alpha[y][x] > ALPHA_THRESHOLD}
-    total = sum(map(sum, alpha))
-    if not m:
+    alpha = px[:, :, c - 1].astype(np.float64)
+    m = alpha > ALPHA_THRESHOLD
+    total = float(alpha.sum())
+    if not m.any():
         return m, None, total
-    xs = [p[0] for p in m]
-    ys = [p[1] for p in m]
-    return m, (min(xs), min(ys), max(xs), max(ys)), total
+    ys, xs = np.nonzero(m)
+    return m, (int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max())), total
 
 
-def compare(case, view, images):
-    """Pairwise IoU and bounding-box differences; records failures; returns rows."""
-    masks, totals = {}, {}
-    for k, path in images.items():
-        m, bb, totals[k] = mask_stats(path)
-        masks[k] = (m, bb)
-        if not m:
-            fail("%s/%s: %s mask is empty" % (case, view, k))
-        elif len(m) < 0.01 * RES[0] * RES[1]:
-            fail("%s/%s: %s mask covers only %d pixels" % (case, view, k, len(m)))
-        elif bb[0] == 0 or bb[1] == 0 or bb[2] == RES[0] - 1 or bb[3] == RES[1] - 1:
-            fail("%s/%s: %s mask touches the image border (bbox %s)" % (case, view, k, bb))
-    # Summed alpha = sum over pixels of 1 - exp(-tau): the same extinction kappa gives
-    # the same total, independent of where the mask threshold falls.
-    for k, tol in OPACITY_TOL.items():
-        if k in totals and totals["cloudrender"] > 0:
-            ratio = totals[k] / totals["cloudrender"]
-            print("%s/%s: summed alpha %s / cloudrender = %.3f" % (case, view, k, ratio))
-            if abs(ratio - 1.0) > tol:
-                fail("%s/%s: %s's summed alpha is %.3f x cloudrender's (tolerance %.2f): "
-                     "the extinction does not match kappa" % (case, view, k, ratio, tol))
-    rows = []
-    keys = list(images)
+def mask_problem(k, m, bb):
+    """Why a renderer's mask is unusable, or None."""
+    if bb is None:
+        return "%s mask is empty" % k
+    if m.sum() < 0.01 * RES[0] * RES[1]:
+        return "%s mask covers only %d pixels" % (k, m.sum())
+    if bb[0] == 0 or bb[1] == 0 or bb[2] == RES[0] - 1 or bb[3] == RES[1] - 1:
+        return "%s mask touches the image border (bbox %s)" % (k, bb)
+    return None
+
+
+def pairs(stats):
+    """Pairwise (a, b, px a, px b, IoU, bbox difference) of non-empty masks."""
+    keys = list(stats)
+    out = []
     for i in range(len(keys)):
         for j in range(i + 1, len(keys)):
             a, b = keys[i], keys[j]
-            (ma, ba), (mb, bb_) = masks[a], masks[b]
-            if not ma or not mb:
+            (ma, ba, _), (mb, bb_, _) = stats[a], stats[b]
+            if ba is None or bb_ is None:
                 continue
-            iou = len(ma & mb) / len(ma | mb)
+            iou = float((ma & mb).sum()) / float((ma | mb).sum())
             dbb = max(abs(p - q) for p, q in zip(ba, bb_))
-            ok = iou >= MIN_IOU and dbb <= MAX_BBOX_DIFF
-            rows.append((case, view, "%s-%s" % (a, b), len(ma), len(mb), iou, dbb, ok))
-            if not ok:
-                fail("%s/%s %s vs %s: IoU %.3f (>= %.2f), bbox diff %d px (<= %d); "
-                     "bboxes %s %s" % (case, view, a, b, iou, MIN_IOU, dbb, MAX_BBOX_DIFF,
-                                       ba, bb_))
-    return rows
+            out.append((a, b, int(ma.sum()), int(mb.sum()), iou, dbb, ba, bb_))
+    return out
 
 
 def expected_blender_bbox(info):
@@ -186,6 +168,9 @@ def expected_blender_bbox(info):
 
 
 def check_import(case, info, rep, kappa):
+    """The problems of Blender's import of one case (a list of messages)."""
+    problems = []
+    fail = problems.append
     imp = rep["import"]
     if "density" not in imp["grids"]:
         fail("%s: Blender sees grids %s, no density" % (case, imp["grids"]))
@@ -218,14 +203,16 @@ def check_import(case, info, rep, kappa):
         fail("%s: material reads %r, expected 'density'" % (case, imp["density_attribute"]))
     if info["cloudbake"] and abs(imp["rotation_euler"][0] - math.pi / 2) > 1e-6:
         fail("%s: cloudbake grid not rotated upright: %s" % (case, imp["rotation_euler"]))
+    return problems
 
 
 def fmtv(v):
     return "(%s)" % ", ".join("%.1f" % x for x in v)
 
 
-def run_case(args, case, rows, times):
-    """Bake (or take) one cloud, render every view three ways, compare; records failures."""
+def run_case(args, case, times):
+    """Bake (or take) one cloud, render every view three ways.
+    -> (name, grid info, Blender's report, {view: {renderer: png}})."""
     res = "%dx%d" % RES
     python_dir = os.path.abspath(args.python_dir)
     name, _, src = case.partition("=")
@@ -276,22 +263,21 @@ def run_case(args, case, rows, times):
     spec = {"python_dir": python_dir, "jobs": jobs, "import": vdb_path,
             "report": os.path.join(args.work, name + "_blender.json")}
     spec_path = os.path.join(args.work, name + "_jobs.json")
-    json.dump(spec, open(spec_path, "w"))
+    with open(spec_path, "w") as f:
+        json.dump(spec, f)
     times["blender"] += run([args.blender, "-b", "--factory-startup", "--python-exit-code",
                              "1", "-P", os.path.join(HERE, "blender_views.py"), "--",
                              spec_path], what="blender")[0]
-    rep = json.load(open(spec["report"]))
-    check_import(name, info, rep, args.kappa)
-    for view in vs:
-        rows += compare(name, view, images[view])
+    with open(spec["report"]) as f:
+        rep = json.load(f)
+    return name, info, rep, images
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def options(ap):
     ap.add_argument("--cloudbake", required=True)
     ap.add_argument("--cloudrender", required=True)
-    ap.add_argument("--blender", default=shutil.which("blender") or "blender")
-    ap.add_argument("--povray", default=shutil.which("povray") or "povray")
+    ap.add_argument("--blender", default="blender")
+    ap.add_argument("--povray", default="povray")
     ap.add_argument("--python-dir", default=os.path.join(HERE, "..", "..", "python"))
     ap.add_argument("--work", required=True, help="scratch folder (emptied first)")
     ap.add_argument("--case", action="append", required=True,
@@ -301,42 +287,104 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--no-pov", action="store_true", help="skip the POV-Ray leg")
     ap.add_argument("--keep", action="store_true", help="keep the work folder")
-    args = ap.parse_args()
 
-    for tool, path in (("blender", args.blender), ("povray", args.povray)):
-        if tool == "povray" and args.no_pov:
-            continue
-        if not (os.path.isfile(path) and os.access(path, os.X_OK)) and not shutil.which(path):
-            print("FAIL: %s not found (%s); scripts/install-deps.sh installs it" % (tool, path))
-            return 1
-    if os.path.isdir(args.work):
-        shutil.rmtree(args.work)
-    os.makedirs(args.work)
-    rows, times = [], {"cloudbake": 0.0, "cloudrender": 0.0, "blender": 0.0,
-                       "pov-export": 0.0, "povray": 0.0}
-    t_start = time.time()
-    for case in args.case:
-        try:
-            run_case(args, case, rows, times)
-        except (RuntimeError, OSError, ValueError) as e:
-            fail("%s: %s" % (case.partition("=")[0], e))
-    print("\n%-10s %-8s %-22s %7s %7s %6s %5s %s" % ("cloud", "view", "pair", "px a",
-                                                      "px b", "IoU", "dbb", "ok"))
-    for r in rows:
-        print("%-10s %-8s %-22s %7d %7d %6.3f %5d %s" % (r[0], r[1], r[2], r[3], r[4], r[5],
-                                                        r[6], "yes" if r[7] else "NO"))
-    print("\ntimes (s): " + ", ".join("%s %.1f" % kv for kv in times.items())
-          + ", total %.1f" % (time.time() - t_start))
-    if args.no_pov:
-        print("note: POV-Ray leg skipped (--no-pov)")
-    if not args.keep and not failures:
-        shutil.rmtree(args.work)
-    if failures:
-        print("\n%d failure(s)" % len(failures))
-        return 1
-    print("\nall cross-renderer checks passed")
-    return 0
+
+class CrossRenderers(unittest.TestCase):
+    """Every case rendered once (setUpClass), then checked by the tests below."""
+
+    @classmethod
+    def setUpClass(cls):
+        args = cls.args = harness.args
+        args.blender = harness.need_program(args.blender, "blender")
+        if not args.no_pov:
+            args.povray = harness.need_program(args.povray, "povray")
+        if os.path.isdir(args.work):
+            shutil.rmtree(args.work)
+        os.makedirs(args.work)
+        cls.times = {"cloudbake": 0.0, "cloudrender": 0.0, "blender": 0.0,
+                     "pov-export": 0.0, "povray": 0.0}
+        cls.cases, cls.errors, cls.rows = [], {}, []
+        t_start = time.time()
+        for case in args.case:
+            try:
+                cls.cases.append(run_case(args, case, cls.times))
+            except (RuntimeError, OSError, ValueError) as e:
+                cls.errors[case.partition("=")[0]] = str(e)
+        cls.stats = {}
+        for name, _, _, images in cls.cases:
+            for view, renders in images.items():
+                for k, path in renders.items():
+                    try:
+                        cls.stats[name, view, k] = mask_stats(path)
+                    except (RuntimeError, OSError) as e:
+                        cls.errors["%s/%s/%s" % (name, view, k)] = str(e)
+        cls.elapsed = time.time() - t_start
+        harness.on_success(lambda: None if args.keep else shutil.rmtree(args.work, True))
+
+    @classmethod
+    def tearDownClass(cls):
+        print("\n%-10s %-8s %-22s %7s %7s %6s %5s %s" % ("cloud", "view", "pair", "px a",
+                                                         "px b", "IoU", "dbb", "ok"))
+        for r in cls.rows:
+            print("%-10s %-8s %-22s %7d %7d %6.3f %5d %s" % r)
+        print("\ntimes (s): " + ", ".join("%s %.1f" % kv for kv in cls.times.items())
+              + ", total %.1f" % cls.elapsed)
+        if cls.args.no_pov:
+            print("note: POV-Ray leg skipped (--no-pov)")
+
+    def views(self):
+        for name, _, _, images in self.cases:
+            for view, renders in images.items():
+                yield name, view, {k: self.stats[name, view, k] for k in renders
+                                   if (name, view, k) in self.stats}
+
+    def test_renders(self):
+        """Every bake and render ran and wrote a readable RGBA image of the right size."""
+        for where in [c.partition("=")[0] for c in self.args.case] + sorted(self.errors):
+            with self.subTest(where):
+                self.assertNotIn(where, self.errors, self.errors.get(where))
+
+    def test_import(self):
+        """Blender's import: density grid, bounding box, precision, kappa, rotation."""
+        for name, info, rep, _ in self.cases:
+            with self.subTest(case=name):
+                self.assertEqual(check_import(name, info, rep, self.args.kappa), [])
+
+    def test_masks(self):
+        """Each mask covers at least 1% of the image and stays off its border."""
+        for name, view, stats in self.views():
+            for k, (m, bb, _) in stats.items():
+                with self.subTest(case=name, view=view, renderer=k):
+                    self.assertIsNone(mask_problem(k, m, bb))
+
+    def test_opacity(self):
+        """Summed alpha = sum over pixels of 1 - exp(-tau): the same extinction kappa
+        gives the same total, independent of where the mask threshold falls."""
+        for name, view, stats in self.views():
+            ref = stats.get("cloudrender", (None, None, 0.0))[2]
+            for k, tol in OPACITY_TOL.items():
+                if k not in stats or not ref > 0:
+                    continue
+                ratio = stats[k][2] / ref
+                print("%s/%s: summed alpha %s / cloudrender = %.3f" % (name, view, k, ratio))
+                with self.subTest(case=name, view=view, renderer=k):
+                    self.assertLessEqual(
+                        abs(ratio - 1.0), tol, "%s's summed alpha is %.3f x cloudrender's "
+                        "(tolerance %.2f): the extinction does not match kappa"
+                        % (k, ratio, tol))
+
+    def test_pairs(self):
+        """Pairwise IoU >= MIN_IOU and mask bounding boxes within MAX_BBOX_DIFF px."""
+        for name, view, stats in self.views():
+            for a, b, na, nb, iou, dbb, ba, bb_ in pairs(stats):
+                ok = iou >= MIN_IOU and dbb <= MAX_BBOX_DIFF
+                self.rows.append((name, view, "%s-%s" % (a, b), na, nb, iou, dbb,
+                                  "yes" if ok else "NO"))
+                with self.subTest(case=name, view=view, pair="%s-%s" % (a, b)):
+                    self.assertTrue(ok, "IoU %.3f (>= %.2f), bbox diff %d px (<= %d); "
+                                    "bboxes %s %s" % (iou, MIN_IOU, dbb, MAX_BBOX_DIFF,
+                                                      ba, bb_))
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    harness.main(options)
