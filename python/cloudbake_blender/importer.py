@@ -13,7 +13,9 @@ Units and conventions
   L metres is scale * L scene units long, so the multiplier that keeps tau is
       density_multiplier = kappa / scale          [per scene unit per unit density]
   (with render space OBJECT Cycles would undo the object scale itself; we use WORLD so
-  that the number in the material is the physical one.)
+  that the number in the material is the physical one.) The object's live settings
+  (properties.py: ob.cloudbake.kappa, .density_scale) keep it at
+  kappa * density_scale / scale whenever either changes (update_material).
 * Cycles 3.4 treats voxel (i, j, k) as the cell [i, i+1]^3 in index space, OpenVDB (and
   cloudrender, POV-Ray through our export) as the vertex i, i.e. the cell
   [i - 1/2, i + 1/2]. Measured here with a 10^3 unit box: the Blender picture sits
