@@ -27,6 +27,7 @@ add_library(cloudbake_render STATIC
   src/scene.cpp
   src/image_io.cpp
   src/pov_export.cpp
+  src/job.cpp
 )
 add_library(cloudbake::render ALIAS cloudbake_render)
 add_dependencies(cloudbake_render cloudbake_render_exr)

@@ -6,6 +6,7 @@
 #include "cloudbake/bake/instance.h"
 #include "cloudbake/bake/vdb_io.h"
 #include "cloudbake/error.h"
+#include "cloudbake/format/dump.h"
 #include "cloudbake/strings.h"
 #include "cloudbake/progress.h"
 #include "cloudbake/system.h"
@@ -47,6 +48,10 @@ int runBakeJob(const BakeJob& job)
         threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(job.threads));
 
     const BakeInput input = loadInput(job.input);
+    if (job.printInput) {
+        std::fputs((input.kind == InputKind::Template ? format::toJson(input.tmpl) : format::toJson(input.scene)).c_str(), stdout);
+        if (job.output.empty()) return 0;
+    }
 
     // Output paths: check every one before the bake starts (missing folder, output = input:
     // exit 5), then the format (exit 2).

@@ -74,12 +74,14 @@ Camera frameCamera(const CameraSpec& spec, const BBox3& box)
     return Camera(position, lookAt, spec.up, spec.fovDeg, spec.width, spec.height);
 }
 
-void checkImageSize(int width, int height)
+ImageSize checkImageSize(double w, double h)
 {
-    const std::string size = std::to_string(width) + "x" + std::to_string(height);
-    if (width < 1 || height < 1) throwUsage("--res " + size + ": expected a size of at least 1x1");
-    if (width > kMaxImageSide || height > kMaxImageSide)
+    const std::string size = formatNumber(w) + "x" + formatNumber(h);
+    if (!(w == std::floor(w) && h == std::floor(h))) throwUsage("--res " + size + ": expected whole pixel counts");
+    if (!(w >= 1 && h >= 1)) throwUsage("--res " + size + ": expected a size of at least 1x1");
+    if (w > kMaxImageSide || h > kMaxImageSide)
         throwLimit("--res " + size + ": an image side may be at most " + std::to_string(kMaxImageSide) + " pixels");
+    const int width = int(w), height = int(h);
     if (uint64_t(width) * uint64_t(height) >= (uint64_t(1) << 32))
         throwLimit("--res " + size + ": " + std::to_string(uint64_t(width) * uint64_t(height)) + " pixels overflow 32 bits");
     // The float RGBA image plus the 8-bit or half copy written out.
@@ -87,6 +89,7 @@ void checkImageSize(int width, int height)
     const uint64_t mem = physicalMemoryBytes();
     if (mem && bytes > double(mem) / 2)
         throwLimit("--res " + size + ": the image needs " + formatBytes(bytes) + ", more than half of this machine's " + formatBytes(double(mem)));
+    return {width, height};
 }
 
 } // namespace cloudbake::render

@@ -20,13 +20,15 @@ struct BakeJob {
     int variations = 0;                // --variations K (0: one file, no numbering)
     bool half = false;                 // --half
     bool quiet = false;                // --quiet
+    bool printInput = false;           // --print-input: the input as read, as JSON
     uint64_t maxVoxels = 0;            // --max-voxels (0: cloudbake::defaultMaxVoxels())
 };
 
 // OUT.vdb → OUT_0001.vdb for variation i (1-based): Blender's sequence naming.
 std::string variationPath(const std::string& output, int i);
 
-// Run the job; throws cloudbake::Error with the right exit code. Returns 0.
+// Run the job (its checks included: a voxel size must be finite and > 0, an output is
+// needed unless the input is only printed); throws cloudbake::Error with the right exit code. Returns 0.
 int runBakeJob(const BakeJob& job);
 
 } // namespace cloudbake::bake

@@ -53,8 +53,13 @@ private:
 // look at the box's centre (or along -z when the box is empty).
 Camera frameCamera(const CameraSpec& spec, const BBox3& worldBox);
 
-// Check image size before anything is allocated: sides in 1..65536 and w·h < 2^32.
-// Throws Error(Limit) with the size in the message.
-void checkImageSize(int width, int height);
+struct ImageSize {
+    int width = 0, height = 0;
+};
+
+// The one check of an image size, before anything is allocated: whole numbers (else
+// Error(Usage)), sides in 1..kMaxImageSide, w·h < 2^32 and the image within half the
+// machine's memory (else Error(Limit), with the size in the message).
+ImageSize checkImageSize(double width, double height);
 
 } // namespace cloudbake::render

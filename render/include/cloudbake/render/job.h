@@ -1,0 +1,35 @@
+// cloudbake/render/job.h — one `cloudrender` run: grid (+ scene) → image and/or POV-Ray export.
+//
+// The CLI fills RenderJob from flags and calls runRenderJob(); every check and every step is
+// here (mirroring cloudbake's BakeJob), so tests, benchmarks and other programs run the same
+// path. Flags override the scene file, which overrides the format's defaults.
+#pragma once
+
+#include "cloudbake/vecmath.h"
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace cloudbake::render {
+
+struct RenderJob {
+    std::string input;       // the VDB file
+    std::string output;      // .png or .exr (empty: no image)
+    std::string exportPov;   // OUT.pov (+ OUT.df3) (empty: no export)
+    std::string scenePath;   // --scene
+    std::string gridName;    // --grid (empty: density, else the first float fog volume)
+    std::vector<double> resolution;  // --res W,H (empty: the scene's)
+    std::optional<Vec3> camera, lookAt, up;
+    std::optional<double> fov, kappa;
+    double step = 1.0;        // --step, voxels
+    int threads = 0;          // 0: all cores
+    bool transparent = false;
+    bool quiet = false;
+    bool printScene = false;  // print the resolved camera, sun, background and shading; render nothing
+};
+
+// Run the job; throws cloudbake::Error with the right exit code. Returns 0.
+int runRenderJob(const RenderJob& job);
+
+} // namespace cloudbake::render

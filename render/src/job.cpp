@@ -1,0 +1,111 @@
+// One `cloudrender` run (see job.h): check → scene → read → frame → render/export → write.
+#include "cloudbake/render/job.h"
+
+#include "cloudbake/atomic_output.h"
+#include "cloudbake/error.h"
+#include "cloudbake/format/dump.h"
+#include "cloudbake/progress.h"
+#include "cloudbake/render/camera.h"
+#include "cloudbake/render/grid_io.h"
+#include "cloudbake/render/image_io.h"
+#include "cloudbake/render/marcher.h"
+#include "cloudbake/render/pov_export.h"
+#include "cloudbake/render/scene.h"
+#include "cloudbake/strings.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+namespace cloudbake::render {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+
+// Everything about the flags that can be checked before a file is read.
+void checkJob(const RenderJob& job)
+{
+    if (job.output.empty() && job.exportPov.empty() && !job.printScene)
+        throwUsage("nothing to do: give -o OUT.png|OUT.exr and/or --export-pov OUT.pov");
+    if (!job.output.empty()) {
+        imageFormatFor(job.output);
+        checkOutputPath(job.output, {job.input});
+    }
+    if (!job.exportPov.empty()) {
+        checkOutputPath(job.exportPov, {job.input});
+        checkOutputPath(df3PathFor(job.exportPov), {job.input});
+    }
+    if (job.threads < 0) throwUsage("--threads " + std::to_string(job.threads) + ": expected 0 (all cores) or more");
+    if (!(job.step > 0) || !std::isfinite(job.step) || job.step > 1e6)
+        throwUsage("--step " + formatNumber(job.step) + ": expected a positive number of voxels");
+    if (job.kappa && !(*job.kappa >= 0 && std::isfinite(*job.kappa))) throwUsage("--kappa: expected a finite number >= 0");
+    if (job.fov && !(*job.fov > 0 && *job.fov < 180))
+        throwUsage("--fov " + formatNumber(*job.fov) + ": expected degrees in (0, 180)");
+    for (const auto& [flag, v] : {std::pair{"--camera", job.camera}, {"--look-at", job.lookAt}, {"--up", job.up}})
+        if (v && !isFinite(*v)) throwUsage(std::string(flag) + ": expected three finite numbers X,Y,Z");
+}
+
+// The scene the job renders: the format's defaults, the scene file, then the flags.
+format::Scene sceneOf(const RenderJob& job)
+{
+    format::Scene s = job.scenePath.empty() ? format::defaultScene() : format::readScene(job.scenePath);
+    if (!job.resolution.empty()) {
+        const ImageSize size = checkImageSize(job.resolution.at(0), job.resolution.at(1));
+        s.camera.width = size.width;
+        s.camera.height = size.height;
+    }
+    if (job.camera) s.camera.position = job.camera;
+    if (job.lookAt) s.camera.lookAt = job.lookAt;
+    if (job.up) s.camera.up = *job.up;
+    if (job.fov) s.camera.fovDeg = *job.fov;
+    if (job.kappa) s.shading.kappa = *job.kappa;
+    return s;
+}
+
+} // namespace
+
+int runRenderJob(const RenderJob& job)
+{
+    checkJob(job);
+    const format::Scene resolved = sceneOf(job);
+    if (job.printScene) {
+        std::fputs(format::toJson(resolved, format::SceneParts::Render).c_str(), stdout);
+        if (job.output.empty() && job.exportPov.empty()) return 0;
+    }
+    const RenderScene scene(resolved);
+    checkImageSize(scene.camera.width, scene.camera.height);
+
+    const auto t0 = Clock::now();
+    const FogGrid grid = loadFogGrid(job.input, job.gridName);
+    const auto tLoaded = Clock::now();
+    const Camera camera = frameCamera(scene.camera, grid.worldBBox());
+    const std::string what = "grid '" + grid.name() + "' (" + formatCount(double(grid.activeVoxelCount())) + " voxels)";
+
+    if (!job.output.empty()) {
+        RenderOptions ro;
+        ro.stepVoxels = job.step;
+        ro.threads = job.threads;
+        ro.transparent = job.transparent;
+        ro.quiet = job.quiet;
+        const Image img = renderImage(grid, camera, scene, ro);
+        const auto tRendered = Clock::now();
+        writeImage(img, job.output, job.transparent, {job.input});
+        const auto tWritten = Clock::now();
+        summary("cloudrender", job.quiet,
+                "wrote " + job.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what +
+                    ", " + formatCount(double(img.samples)) + " samples, in " + formatSeconds(seconds(t0, tWritten)) +
+                    " (read " + formatSeconds(seconds(t0, tLoaded)) + ", render " + formatSeconds(seconds(tLoaded, tRendered)) +
+                    ", write " + formatSeconds(seconds(tRendered, tWritten)) + ")");
+    }
+    if (!job.exportPov.empty()) {
+        const PovExportResult r = exportPov(grid, camera, scene, job.transparent, job.exportPov, {job.input});
+        summary("cloudrender", job.quiet,
+                "wrote " + r.povPath + " and " + r.df3Path + " (" + std::to_string(r.nx) + "x" + std::to_string(r.ny) + "x" +
+                    std::to_string(r.nz) + " voxels); render with: povray +I" + r.povPath + " +W" +
+                    std::to_string(camera.width()) + " +H" + std::to_string(camera.height()) + (job.transparent ? " +UA" : ""));
+    }
+    return 0;
+}
+
+} // namespace cloudbake::render
