@@ -1,6 +1,14 @@
 # Renderer tests (issue 3 item 7): analytic unit tests, and integration tests that run the
 # real cloudrender (and cloudbake, vdb_tool, Blender, POV-Ray) on real files.
-add_executable(test_render render_test.cpp)
+# One source file per renderer concept (as pbrt-v4 keeps film_test.cpp beside film.cpp),
+# one executable; render_test_util.h holds the grid builders they share.
+add_executable(test_render
+  marcher_test.cpp    # Opacity, Render: render/src/marcher.cpp
+  shading_test.cpp    # Hermite, BaseShadow, Shading: render/src/shading.cpp
+  camera_test.cpp     # Camera: render/src/camera.cpp
+  scene_test.cpp      # Scene: render/src/scene.cpp
+  image_io_test.cpp   # ImageIo: render/src/image_io.cpp
+  reader_test.cpp)    # Reader: render/src/grid_io.cpp
 # The tests build grids with OpenVDB and write them to files for the renderer's own reader.
 target_link_libraries(test_render PRIVATE cloudbake::render OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
 gtest_discover_tests(test_render DISCOVERY_TIMEOUT 60)
