@@ -257,6 +257,7 @@ TEST(Template, NeverCrashesOnMutatedInput)
     // A cheap in-process fuzz: byte mutations of a valid template either parse or throw Error.
     std::string s = kSpecExample;
     uint64_t state = 12345;
+    int parsed = 0, refused = 0;
     for (int i = 0; i < 3000; ++i) {
         std::string m = s;
         for (int k = 0; k < 3; ++k) {
@@ -266,8 +267,17 @@ TEST(Template, NeverCrashesOnMutatedInput)
         }
         try {
             parseInput(m, "m.json");
+            ++parsed;
         } catch (const Error& e) {
             EXPECT_EQ(e.code(), ExitCode::Usage);
+            // A refusal says where: the file name and a line:column.
+            EXPECT_EQ(std::string(e.what()).rfind("m.json:", 0), 0u) << e.what();
+            ++refused;
         }
     }
+    // Three random bytes almost always break the syntax, a key or a value: most mutations
+    // are refused (a parser that accepted everything would pass the loop above), while
+    // the unmutated text parses (so the refusals are the mutations' doing).
+    EXPECT_GT(refused, 1500) << parsed << " mutations parsed";
+    EXPECT_NO_THROW(parseInput(s, "m.json"));
 }

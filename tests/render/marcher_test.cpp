@@ -86,12 +86,17 @@ TEST(Opacity, EarlyTerminationWithinBound)
 {
     const int n = 64;
     const FogGrid g = makeFogGrid(makeBox(n, 1.0f, openvdb::math::Transform::createLinearTransform(1.0)));
-    Marcher m(g, 1.0, 1.0);  // τ = 64: opaque after a few voxels
+    const double kappa = 1.0;
+    Marcher m(g, kappa, 1.0);  // τ = 64: opaque after a few voxels
     const double c = 31.5;
     const RayResult r = m.march(Ray{{-20.0, c, c}, {1, 0, 0}});
-    EXPECT_GE(r.opacity, 1.0 - kMinTransmittance);
-    EXPECT_LE(r.opacity, 1.0);
+    // The analytic opacity 1 − exp(−κρd) (eq. 3.17), missed by less than the stated bound:
+    // the march stops once T < kMinTransmittance, and what lies behind changes o by < T.
+    const double expected = 1.0 - std::exp(-kappa * 1.0 * n);
+    EXPECT_NEAR(r.opacity, expected, kMinTransmittance);
     EXPECT_LT(r.samples, 40u) << "the march should stop soon after entering";
+    // Without termination the ray would sample the whole 64-voxel depth.
+    EXPECT_GT(r.samples, 0u);
 }
 
 TEST(Opacity, MissAndEmptyGridAreTransparent)
@@ -167,8 +172,71 @@ TEST(Render, FramingCentresTheCloudAndTransparentAlphaIsOpacity)
     EXPECT_NEAR(sx / sw, img.width / 2.0, 1.0);
     EXPECT_NEAR(sy / sw, img.height / 2.0, 1.0);
     EXPECT_GT(maxA, 0.9);
-    // Corners see no cloud: alpha 0, colour 0 (premultiplied).
-    for (int i = 0; i < 4; ++i) EXPECT_EQ(img.rgba[i], 0.f);
+    // That the pixels around the cloud see nothing: PixelsOutsideTheProjectedBoxAreExactlyTheBackground.
+}
+
+// Every pixel whose ray cannot reach the density sees exactly the background: RGBA 0 with
+// --transparent (premultiplied), else the sky's radiance for that pixel's ray and alpha 1.
+// "Cannot reach": the pixel centre lies outside the projection of the active index box
+// grown by one voxel (trilinear density is 0 beyond that), a rectangle that contains the
+// projection of the box, itself convex.
+TEST(Render, PixelsOutsideTheProjectedBoxAreExactlyTheBackground)
+{
+    const FogGrid g = makeFogGrid(makeBlobs());
+    const BBox3 ib = g.indexBBox();
+    CameraSpec spec;
+    spec.width = 64;
+    spec.height = 48;
+    const Camera cam = frameCamera(spec, g.worldBBox());
+    const double tanHalf = std::tan(cam.fovDeg() * M_PI / 360.0), aspect = double(cam.width()) / cam.height();
+    double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+    for (int corner = 0; corner < 8; ++corner) {
+        const Vec3 idx{corner & 1 ? ib.max.x + 1 : ib.min.x - 1, corner & 2 ? ib.max.y + 1 : ib.min.y - 1,
+                       corner & 4 ? ib.max.z + 1 : ib.min.z - 1};
+        const Vec3 d = g.indexToWorld(idx) - cam.position();
+        const double z = dot(d, cam.forward());
+        ASSERT_GT(z, 0.0) << "the grid's box reaches behind the camera";
+        // Inverse of Camera::ray: pixel coordinates of the point's direction.
+        const double px = (dot(d, cam.right()) / (z * tanHalf * aspect) + 1.0) * cam.width() / 2.0;
+        const double py = (1.0 - dot(d, cam.up()) / (z * tanHalf)) * cam.height() / 2.0;
+        x0 = std::min(x0, px), x1 = std::max(x1, px), y0 = std::min(y0, py), y1 = std::max(y1, py);
+    }
+    const RenderScene scene = [] {
+        RenderScene s;
+        s.shading.kappa = 0.1;
+        return s;
+    }();
+    for (bool transparent : {false, true}) {
+        const Image img = renderBlobs(g, 2, transparent);
+        ASSERT_EQ(img.width, cam.width());
+        ASSERT_EQ(img.height, cam.height());
+        int outside = 0, wrong = 0;
+        bool borderOutside[4] = {true, true, true, true};  // top row, bottom row, left column, right column
+        for (int y = 0; y < img.height; ++y)
+            for (int x = 0; x < img.width; ++x) {
+                const double cx = x + 0.5, cy = y + 0.5;
+                const bool out = cx < x0 || cx > x1 || cy < y0 || cy > y1;
+                if (y == 0) borderOutside[0] &= out;
+                if (y == img.height - 1) borderOutside[1] &= out;
+                if (x == 0) borderOutside[2] &= out;
+                if (x == img.width - 1) borderOutside[3] &= out;
+                if (!out) continue;
+                ++outside;
+                const Vec3 bg = transparent ? Vec3{0, 0, 0} : scene.background.radiance(cam.ray(cx, cy).dir);
+                const float want[4] = {float(bg.x), float(bg.y), float(bg.z), transparent ? 0.f : 1.f};
+                const float* px = &img.rgba[(size_t(y) * img.width + x) * 4];
+                for (int i = 0; i < 4; ++i)
+                    if (px[i] != want[i] && ++wrong <= 5)
+                        ADD_FAILURE() << (transparent ? "transparent" : "sky") << ": pixel (" << x << ", " << y << ") channel " << i
+                                      << " is " << px[i] << ", background " << want[i];
+            }
+        EXPECT_EQ(wrong, 0) << outside << " pixels outside the box's projection [" << x0 << ", " << x1 << "] x [" << y0 << ", "
+                            << y1 << "]";
+        // The framing's 10% margin leaves at least two opposite borders clear of the box.
+        EXPECT_TRUE((borderOutside[0] && borderOutside[1]) || (borderOutside[2] && borderOutside[3]))
+            << "box projection [" << x0 << ", " << x1 << "] x [" << y0 << ", " << y1 << "]";
+        EXPECT_GT(outside, img.width * 2) << "too few pixels outside the box to prove anything";
+    }
 }
 
 TEST(Render, NaNInfAndNegativeDensitiesNeverReachThePixels)
@@ -198,7 +266,19 @@ TEST(Render, EmptyGridRendersBackground)
     RenderOptions o;
     o.quiet = true;
     const Image img = renderImage(g, cam, scene, o);
-    const Vec3 bg = scene.background.radiance(cam.ray(0.5, 0.5).dir);
-    EXPECT_NEAR(img.rgba[0], bg.x, 1e-6);
-    EXPECT_NEAR(img.rgba[3], 1.0, 0.0);
+    ASSERT_EQ(img.rgba.size(), size_t(8 * 6 * 4));
+    // Every pixel is exactly the sky's radiance along its own ray (a gradient by elevation),
+    // alpha 1, and no density was sampled.
+    for (int y = 0; y < img.height; ++y)
+        for (int x = 0; x < img.width; ++x) {
+            const Vec3 bg = scene.background.radiance(cam.ray(x + 0.5, y + 0.5).dir);
+            const float* px = &img.rgba[(size_t(y) * img.width + x) * 4];
+            EXPECT_EQ(px[0], float(bg.x)) << x << "," << y;
+            EXPECT_EQ(px[1], float(bg.y)) << x << "," << y;
+            EXPECT_EQ(px[2], float(bg.z)) << x << "," << y;
+            EXPECT_EQ(px[3], 1.f) << x << "," << y;
+        }
+    EXPECT_EQ(img.samples, 0u);
+    // The sky is a gradient: the top row is nearer the zenith colour than the bottom row.
+    EXPECT_NE(img.rgba[2], img.rgba[(size_t(img.height - 1) * img.width) * 4 + 2]);
 }
