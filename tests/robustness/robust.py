@@ -2,15 +2,18 @@
 
 Every script runs the real executables with bad input or under a fault, checks the exit
 status (SPEC §9: 2 usage/template, 3 input file, 4 limit, 5 output, 130/143 interrupted),
-the message and the files left behind, and prints one table row per case:
+the message and the files left behind. Each script is a unittest TestCase (a
+RobustCase); each case is a subTest of it, which prints one table row:
 
     case | exit | files left | message excerpt | verdict
 
 A case FAILS when any of its checks does not hold; a crash (a signal other than the one
 the test sent, or a sanitizer report) or a hang (the per-case timeout) always fails.
-The script exits 1 when a case failed, 77 when it could not run at all (CTest: skipped).
+robust.main() exits 1 when a case failed, 77 when nothing could run (every test or
+every case skipped, e.g. the executable is not built; CTest: skipped), else 0.
 """
 import argparse
+import contextlib
 import hashlib
 import os
 import re
@@ -21,9 +24,12 @@ import subprocess
 import sys
 import tempfile
 import time
+import unittest
 
 SKIP = 77
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "common"))
+import ctest_unittest  # noqa: E402
 INPUTS = os.path.join(HERE, "inputs")
 
 EXIT_USAGE, EXIT_INPUT, EXIT_LIMIT, EXIT_OUTPUT = 2, 3, 4, 5
@@ -37,9 +43,20 @@ def parse_args(extra=None):
                     help="1 in the ASan build: no `ulimit -v` (ASan reserves terabytes of shadow), longer timeouts")
     ap.add_argument("--keep", action="store_true", help="keep the scratch folder")
     ap.add_argument("--only", help="regex: run only the cases whose name matches")
+    ap.add_argument("tests", nargs="*", help="TestCase or TestCase.test_name of the script (default: all)")
     if extra:
         extra(ap)
     return ap.parse_args()
+
+
+ARGS = None  # the parsed command line, set by main()
+
+
+def main(extra=None):
+    """Parse the command line (parse_args) and run the calling script's TestCases."""
+    global ARGS
+    ARGS = parse_args(extra)
+    sys.exit(ctest_unittest.main(ARGS.tests))
 
 
 class Result:
@@ -140,58 +157,82 @@ def excerpt(text, n=110):
     return t if len(t) <= n else t[: n - 3] + "..."
 
 
-class Table:
-    """Collects cases, prints a table, exits with the right status."""
+class RobustCase(unittest.TestCase):
+    """A robustness script's TestCase. self.args is the command line, self.scratch a
+    scratch folder (removed afterwards unless --keep). Each case runs inside
+    `with self.case(name):` -- a subTest -- and ends with self.add(...), which prints the
+    table row and fails the subTest with the case's problems, or self.skip(...)."""
 
-    def __init__(self, title, args):
-        self.title = title
-        self.args = args
+    title = "robustness"
+    scratch_prefix = "robust-"
+
+    @classmethod
+    def setUpClass(cls):
+        print("== %s" % cls.title, flush=True)
+
+    def setUp(self):
+        print(flush=True)  # end the runner's "test_name ... " line: one table row a line
+        self.args = ARGS
+        self.only = re.compile(self.args.only) if getattr(self.args, "only", None) else None
         self.rows = []
-        self.failed = 0
-        self.only = re.compile(args.only) if getattr(args, "only", None) else None
-        print("== %s" % title, flush=True)
+        self._in_case = False
+        self.scratch = Scratch(self.args, self.scratch_prefix)
+        self.addCleanup(self.scratch.close)
 
     def wanted(self, name):
+        """False when --only filters the case out."""
         return self.only is None or bool(self.only.search(name))
 
+    def need(self, *programs):
+        """Skip the whole test unless the programs are built."""
+        missing = [p for p in programs if not program_path(self.args, p)]
+        if missing:
+            self.skipTest("the %s target is not built" % ", ".join(missing))
+
+    @contextlib.contextmanager
+    def case(self, name):
+        outer = self._in_case
+        self._in_case = True
+        try:
+            with self.subTest(case=name):
+                yield
+        finally:
+            self._in_case = outer
+
     def add(self, name, result, problems, files_left="-", note=None):
+        """Print the case's row; the case (its subTest) fails when there are problems."""
+        if not self._in_case:
+            with self.case(name):
+                return self.add(name, result, problems, files_left, note)
         verdict = "ok" if not problems else "FAIL: " + "; ".join(problems)
-        if problems:
-            self.failed += 1
         msg = note if note is not None else (excerpt(result.err) if result is not None else "")
         rc = result.describe() if result is not None else "-"
         row = (name, rc, files_left, msg, verdict)
         self.rows.append(row)
         print("| %s | %s | %s | %s | %s |" % row, flush=True)
-        if problems and result is not None:
-            print("    command: %s" % " ".join(map(str, result.cmd)), flush=True)
-            print("    stderr: %s" % result.err.strip()[-2000:], flush=True)
-        return not problems
+        if problems:
+            detail = ""
+            if result is not None:
+                detail = "\n    command: %s\n    stderr: %s" % (" ".join(map(str, result.cmd)), result.err.strip()[-2000:])
+            self.fail("%s: %s%s" % (name, "; ".join(problems), detail))
+        return True
+
+    def skip(self, name, reason):
+        """The case is skipped (its subTest), saying why."""
+        if not self._in_case:
+            with self.case(name):
+                return self.skip(name, reason)
+        row = (name, "-", "-", reason, "skipped")
+        self.rows.append(row)
+        print("| %s | - | - | %s | skipped |" % (name, reason), flush=True)
+        self.skipTest(reason)
 
     def executable(self, name, program):
-        """The executable case `name` runs, or None when --only filters the case out or the
-        program is not built (then the case is listed as skipped)."""
-        if not self.wanted(name):
-            return None
+        """The executable case `name` runs; the case is skipped when it is not built."""
         exe = program_path(self.args, program)
         if not exe:
             self.skip(name, "%s not built" % program)
         return exe
-
-    def skip(self, name, reason):
-        row = (name, "-", "-", reason, "skipped")
-        self.rows.append(row)
-        print("| %s | - | - | %s | skipped |" % (name, reason), flush=True)
-
-    def finish(self):
-        n = len(self.rows)
-        skipped = sum(1 for r in self.rows if r[4] == "skipped")
-        print("== %s: %d cases, %d failed, %d skipped" % (self.title, n, self.failed, skipped), flush=True)
-        if self.failed:
-            sys.exit(1)
-        if n and skipped == n:
-            sys.exit(SKIP)
-        sys.exit(0)
 
 
 def check_error(result, codes, program, must_contain=(), must_match=(), sent=None):
@@ -222,6 +263,7 @@ class Scratch:
         self.path = tempfile.mkdtemp(prefix=prefix)
         os.chmod(self.path, 0o755)
         self.keep = args.keep
+        self.closed = False
 
     def sub(self, name):
         p = os.path.join(self.path, name)
@@ -236,17 +278,13 @@ class Scratch:
         return p
 
     def close(self):
+        if self.closed:
+            return
+        self.closed = True
         if self.keep:
             print("scratch kept: %s" % self.path)
         else:
             shutil.rmtree(self.path, ignore_errors=True)
-
-
-def need(args, *tools):
-    missing = [t for t in tools if not getattr(args, t)]
-    if missing:
-        print("skipped: the %s target is not built yet" % ", ".join(missing))
-        sys.exit(SKIP)
 
 
 def small_template(voxel_size=20.0, name="robust small", seed=3, extra=None):

@@ -48,41 +48,51 @@ def memory_template(t):
     t["ellipsoids"] = [{"center": [0, 0, 0], "radii": [1e4, 5e3, 1e4]}]
 
 
-def main():
-    args = robust.parse_args()
-    table = robust.Table("limits before allocation (issue 5 case 2)", args)
-    scratch = robust.Scratch(args, "robust-limits-")
-    out = scratch.sub("out")
-    timeout = 120 if args.sanitized else 60
+class Limits(robust.RobustCase):
+    title = "limits before allocation (issue 5 case 2)"
+    scratch_prefix = "robust-limits-"
 
-    def case(name, program, argv, codes, words=(), regex=(), expect_ok=False):
-        exe = table.executable(name, program)
-        if not exe:
-            return
-        r = robust.run([exe] + argv, timeout=timeout, limits=limits(args), env=environment(args))
-        if expect_ok:
-            problems = [] if r.rc == 0 else ["exit %s, expected 0 (%s)" % (r.describe(), robust.excerpt(r.err))]
-            if r.crashed():
-                problems = ["crash/hang: %s" % r.describe()]
-        else:
-            problems = robust.check_error(r, codes, program, words, regex)
-            if "out of memory" in r.err.lower():
-                problems.append("an allocation was attempted (out of memory under RLIMIT_AS) instead of an estimate")
-        if r.maxrss_kib > RSS_LIMIT_KIB:
-            problems.append("peak RSS %d MiB > 512 MiB" % (r.maxrss_kib // 1024))
-        left = robust.listing(out)
-        if expect_ok:
-            for n in left:
-                os.unlink(os.path.join(out, n))
-            left = []
-        elif left:
-            problems.append("left in output folder: %s" % left)
-            for n in left:
-                os.unlink(os.path.join(out, n))
-        note = "%.2f s, %d MiB peak; %s" % (r.seconds, r.maxrss_kib // 1024, robust.excerpt(r.err, 90))
-        table.add(name, r, problems, files_left=",".join(left) or "none", note=note)
+    def test_refused_before_allocation(self):
+        args, scratch = self.args, self.scratch
+        if not args.cloudbake and not args.cloudrender:
+            self.skipTest("neither executable is built")
+        out = scratch.sub("out")
+        timeout = 120 if args.sanitized else 60
+        self.cases(args, scratch, out, timeout)
 
-    try:
+    def cases(self, args, scratch, out, timeout):
+        """Every case: refused (or accepted) as documented, under RLIMIT_AS and 512 MiB peak RSS."""
+        def case(name, program, argv, codes, words=(), regex=(), expect_ok=False):
+            if not self.wanted(name):
+                return
+            with self.case(name):
+                one(name, program, argv, codes, words, regex, expect_ok)
+
+        def one(name, program, argv, codes, words, regex, expect_ok):
+            exe = self.executable(name, program)
+            r = robust.run([exe] + argv, timeout=timeout, limits=limits(args), env=environment(args))
+            if expect_ok:
+                problems = [] if r.rc == 0 else ["exit %s, expected 0 (%s)" % (r.describe(), robust.excerpt(r.err))]
+                if r.crashed():
+                    problems = ["crash/hang: %s" % r.describe()]
+            else:
+                problems = robust.check_error(r, codes, program, words, regex)
+                if "out of memory" in r.err.lower():
+                    problems.append("an allocation was attempted (out of memory under RLIMIT_AS) instead of an estimate")
+            if r.maxrss_kib > RSS_LIMIT_KIB:
+                problems.append("peak RSS %d MiB > 512 MiB" % (r.maxrss_kib // 1024))
+            left = robust.listing(out)
+            if expect_ok:
+                for n in left:
+                    os.unlink(os.path.join(out, n))
+                left = []
+            elif left:
+                problems.append("left in output folder: %s" % left)
+                for n in left:
+                    os.unlink(os.path.join(out, n))
+            note = "%.2f s, %d MiB peak; %s" % (r.seconds, r.maxrss_kib // 1024, robust.excerpt(r.err, 90))
+            self.add(name, r, problems, files_left=",".join(left) or "none", note=note)
+
         small = scratch.write("in/small.json", robust.small_template())
         huge = scratch.write("in/huge.json", robust.small_template(extra=huge_template))
         vdb = os.path.join(out, "x.vdb")
@@ -181,10 +191,7 @@ def main():
         case("render: up parallel to the view", "cloudrender",
              [fog, "-o", png, "--res", "64x48", "--camera", "0,100,0", "--look-at", "0,0,0", "--up", "0,1,0"], (2,),
              ["up"])
-    finally:
-        scratch.close()
-    table.finish()
 
 
 if __name__ == "__main__":
-    main()
+    robust.main()

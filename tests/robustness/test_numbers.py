@@ -97,12 +97,15 @@ def judge(r, target, out, check, refused_codes, program=None):
     return problems, note, left
 
 
-def main():
-    args = robust.parse_args()
-    table = robust.Table("numbers: NaN/Inf never reach a grid or an image (issue 5 case 6)", args)
-    scratch = robust.Scratch(args, "robust-numbers-")
-    timeout = 300 if args.sanitized else 120
-    try:
+class Numbers(robust.RobustCase):
+    title = "numbers: NaN/Inf never reach a grid or an image (issue 5 case 6)"
+    scratch_prefix = "robust-numbers-"
+
+    def test_no_nan_or_inf_in_grids_and_images(self):
+        args, scratch = self.args, self.scratch
+        timeout = 300 if args.sanitized else 120
+        if not args.cloudbake and not args.cloudrender:
+            self.skipTest("neither executable is built")
         if args.cloudbake:
             def t_set(path, value):
                 def f(t):
@@ -147,13 +150,14 @@ def main():
             out = scratch.sub("bake")
             for name, edit in cases:
                 name = "bake: " + name
-                if not table.wanted(name):
+                if not self.wanted(name):
                     continue
-                tpl = scratch.write("in/%d.json" % len(table.rows), robust.small_template(voxel_size=40.0, extra=edit))
-                target = os.path.join(out, "c.vdb")
-                r = robust.run([args.cloudbake, tpl, "-o", target, "--quiet"], timeout=timeout)
-                problems, note, left = judge(r, target, out, grid_problems, (2, 4), program="cloudbake")
-                table.add(name, r, problems, files_left=",".join(left) or "none", note=note)
+                with self.case(name):
+                    tpl = scratch.write("in/%d.json" % len(self.rows), robust.small_template(voxel_size=40.0, extra=edit))
+                    target = os.path.join(out, "c.vdb")
+                    r = robust.run([args.cloudbake, tpl, "-o", target, "--quiet"], timeout=timeout)
+                    problems, note, left = judge(r, target, out, grid_problems, (2, 4), program="cloudbake")
+                    self.add(name, r, problems, files_left=",".join(left) or "none", note=note)
 
         if args.cloudrender:
             import pyopenvdb as vdb
@@ -189,23 +193,18 @@ def main():
             ]
             for name, g, extra in grids:
                 name = "render: " + name
-                if not table.wanted(name):
+                if not self.wanted(name):
                     continue
-                p = os.path.join(scratch.sub("vdb"), "%d.vdb" % len(table.rows))
+                p = os.path.join(scratch.sub("vdb"), "%d.vdb" % len(self.rows))
                 vdb.write(p, grids=[g])
                 for ext in (".exr", ".png"):
-                    target = os.path.join(out, "img" + ext)
-                    r = robust.run([args.cloudrender, p, "-o", target, "--quiet", "--res", "48x32"] + extra,
-                                   timeout=timeout)
-                    problems, note, left = judge(r, target, out, image_problems, (2, 3))
-                    table.add("%s -> %s" % (name, ext), r, problems, files_left=",".join(left) or "none", note=note)
-        if not args.cloudbake and not args.cloudrender:
-            print("skipped: neither executable is built")
-            sys.exit(robust.SKIP)
-    finally:
-        scratch.close()
-    table.finish()
+                    with self.case("%s -> %s" % (name, ext)):
+                        target = os.path.join(out, "img" + ext)
+                        r = robust.run([args.cloudrender, p, "-o", target, "--quiet", "--res", "48x32"] + extra,
+                                       timeout=timeout)
+                        problems, note, left = judge(r, target, out, image_problems, (2, 3))
+                        self.add("%s -> %s" % (name, ext), r, problems, files_left=",".join(left) or "none", note=note)
 
 
 if __name__ == "__main__":
-    main()
+    robust.main()

@@ -278,70 +278,70 @@ def usage_cases(tpl):
     ]
 
 
-def main():
-    args = robust.parse_args()
-    robust.need(args, "cloudbake")
-    table = robust.Table("templates, scenes and flags (issue 5 case 1)", args)
-    scratch = robust.Scratch(args, "robust-templates-")
-    try:
+class Templates(robust.RobustCase):
+    title = "templates, scenes and flags (issue 5 case 1)"
+    scratch_prefix = "robust-templates-"
+
+    def test_refused_with_a_located_message(self):
+        args, scratch = self.args, self.scratch
+        self.need("cloudbake")
         out = scratch.sub("out")
         for i, case in enumerate(template_cases() + scene_cases()):
-            if not table.wanted(case.name):
+            if not self.wanted(case.name):
                 continue
-            folder = scratch.sub("in%03d" % i)
-            fname = getattr(case, "self_name", "%s.json" % re.sub(r"[^a-z0-9]+", "_", case.name.lower()).strip("_"))
-            path = os.path.join(folder, fname)
-            with open(path, "wb") as f:
-                f.write(case.raw)
-            for n, data in case.files.items():
-                with open(os.path.join(folder, n), "wb" if isinstance(data, bytes) else "w") as f:
-                    f.write(data)
-            r = robust.run([args.cloudbake, path, "-o", os.path.join(out, "cloud.vdb")] + list(case.extra_args),
-                           timeout=120 if args.sanitized else 60)
-            problems = robust.check_error(r, case.codes, "cloudbake", case.words, case.regex)
-            named = inner = None
-            if getattr(case, "inner", None):
-                named, locs = case.inner
-            else:
-                named, locs = fname, case.locs
-            found = re.findall(r"(\S*%s):(\d+):(\d+):" % re.escape(named), r.err)
-            if case.located is not False:
-                if not found and case.located is not None:
-                    problems.append("no %s:LINE:COLUMN in the message" % named)
-                elif locs and found:
-                    got = {(int(a), int(b)) for _, a, b in found}
-                    if not got & set(locs):
-                        problems.append("position %s, expected %s" % (
-                            ",".join("%d:%d" % g for g in sorted(got)), " or ".join("%d:%d" % l for l in locs)))
-            # The pointer of the field, or of a value inside it ("/fields/0/area/max").
-            if case.pointer and not re.search(r"(^|[\s'\"])%s(/\S*)?[:'\"]" % re.escape(case.pointer), r.err):
-                problems.append("no JSON pointer %s" % case.pointer)
-            left = robust.listing(out)
-            if left:
-                problems.append("left in output folder: %s" % left)
-                for n in left:
-                    os.unlink(os.path.join(out, n))
-            table.add(case.name, r, problems, files_left=",".join(left) or "none")
+            with self.case(case.name):
+                folder = scratch.sub("in%03d" % i)
+                fname = getattr(case, "self_name", "%s.json" % re.sub(r"[^a-z0-9]+", "_", case.name.lower()).strip("_"))
+                path = os.path.join(folder, fname)
+                with open(path, "wb") as f:
+                    f.write(case.raw)
+                for n, data in case.files.items():
+                    with open(os.path.join(folder, n), "wb" if isinstance(data, bytes) else "w") as f:
+                        f.write(data)
+                r = robust.run([args.cloudbake, path, "-o", os.path.join(out, "cloud.vdb")] + list(case.extra_args),
+                               timeout=120 if args.sanitized else 60)
+                problems = robust.check_error(r, case.codes, "cloudbake", case.words, case.regex)
+                named = inner = None
+                if getattr(case, "inner", None):
+                    named, locs = case.inner
+                else:
+                    named, locs = fname, case.locs
+                found = re.findall(r"(\S*%s):(\d+):(\d+):" % re.escape(named), r.err)
+                if case.located is not False:
+                    if not found and case.located is not None:
+                        problems.append("no %s:LINE:COLUMN in the message" % named)
+                    elif locs and found:
+                        got = {(int(a), int(b)) for _, a, b in found}
+                        if not got & set(locs):
+                            problems.append("position %s, expected %s" % (
+                                ",".join("%d:%d" % g for g in sorted(got)), " or ".join("%d:%d" % l for l in locs)))
+                # The pointer of the field, or of a value inside it ("/fields/0/area/max").
+                if case.pointer and not re.search(r"(^|[\s'\"])%s(/\S*)?[:'\"]" % re.escape(case.pointer), r.err):
+                    problems.append("no JSON pointer %s" % case.pointer)
+                left = robust.listing(out)
+                if left:
+                    problems.append("left in output folder: %s" % left)
+                    for n in left:
+                        os.unlink(os.path.join(out, n))
+                self.add(case.name, r, problems, files_left=",".join(left) or "none")
 
         # Flags: usage errors before any work.
         tpl = scratch.write("IN/t.json", BASE)
         for name, argv, codes, words in usage_cases(tpl):
-            if not table.wanted(name):
+            if not self.wanted(name):
                 continue
-            argv = [a.replace("OUT/", out + "/") if isinstance(a, str) else a for a in argv]
-            argv = [os.path.join(scratch.path, a) if a.startswith("IN") else a for a in argv]
-            r = robust.run([args.cloudbake] + argv, timeout=60)
-            problems = robust.check_error(r, codes, "cloudbake", words)
-            left = robust.listing(out)
-            if left:
-                problems.append("left in output folder: %s" % left)
-                for n in left:
-                    os.unlink(os.path.join(out, n))
-            table.add("flags: " + name, r, problems, files_left=",".join(left) or "none")
-    finally:
-        scratch.close()
-    table.finish()
+            with self.case("flags: " + name):
+                argv = [a.replace("OUT/", out + "/") if isinstance(a, str) else a for a in argv]
+                argv = [os.path.join(scratch.path, a) if a.startswith("IN") else a for a in argv]
+                r = robust.run([args.cloudbake] + argv, timeout=60)
+                problems = robust.check_error(r, codes, "cloudbake", words)
+                left = robust.listing(out)
+                if left:
+                    problems.append("left in output folder: %s" % left)
+                    for n in left:
+                        os.unlink(os.path.join(out, n))
+                self.add("flags: " + name, r, problems, files_left=",".join(left) or "none")
 
 
 if __name__ == "__main__":
-    main()
+    robust.main()

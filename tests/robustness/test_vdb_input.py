@@ -62,39 +62,48 @@ def patch_after(data, name, fmt, values, skip=0):
     return bytes(out)
 
 
-def main():
-    args = robust.parse_args(lambda ap: ap.add_argument("--mutations", type=int, default=0,
-                                                        help="seeded mutations per real file (default 200, 60 sanitized)"))
-    if not args.mutations:
-        args.mutations = 60 if args.sanitized else 200
-    robust.need(args, "cloudrender")
-    table = robust.Table("VDB input to cloudrender (issue 5 case 3)", args)
-    scratch = robust.Scratch(args, "robust-vdb-")
-    out = scratch.sub("out")
-    png = os.path.join(out, "img.png")
-    timeout = 120 if args.sanitized else 30
-    render = [args.cloudrender]
+def mutations_flag(ap):
+    ap.add_argument("--mutations", type=int, default=0, help="seeded mutations per real file (default 200, 60 sanitized)")
 
-    def case(name, path, codes=(3,), words=(), extra=(), accept_render=False, path_word=True):
-        if not table.wanted(name):
-            return None
-        r = robust.run(render + [path, "-o", png, "--res", "32x24", "--quiet"] + list(extra), timeout=timeout)
-        if accept_render and r.rc == 0 and not r.crashed():
-            problems = []
-            if not os.path.exists(png) or open(png, "rb").read(8) != b"\x89PNG\r\n\x1a\n":
-                problems.append("exit 0 but no PNG")
-        else:
-            must = list(words) + ([path] if path_word else [])
-            problems = robust.check_error(r, codes, "cloudrender", must)
-        left = [n for n in robust.listing(out) if not (r.rc == 0 and n == "img.png")]
-        if left:
-            problems.append("left in output folder: %s" % left)
-        for n in robust.listing(out):
-            os.unlink(os.path.join(out, n))
-        table.add(name, r, problems, files_left=",".join(left) or "none")
-        return r
 
-    try:
+class VdbInput(robust.RobustCase):
+    title = "VDB input to cloudrender (issue 5 case 3)"
+    scratch_prefix = "robust-vdb-"
+
+    def test_bad_input_is_refused(self):
+        args, scratch = self.args, self.scratch
+        if not args.mutations:
+            args.mutations = 60 if args.sanitized else 200
+        self.need("cloudrender")
+        out = scratch.sub("out")
+        png = os.path.join(out, "img.png")
+        timeout = 120 if args.sanitized else 30
+        render = [args.cloudrender]
+
+        def case(name, path, codes=(3,), words=(), extra=(), accept_render=False, path_word=True):
+            """One input: refused with `codes` and the path in the message (or, with
+            accept_render, rendered to a PNG); nothing else left. Returns the run's Result."""
+            if not self.wanted(name):
+                return None
+            ran = []
+            with self.case(name):
+                r = robust.run(render + [path, "-o", png, "--res", "32x24", "--quiet"] + list(extra), timeout=timeout)
+                ran.append(r)
+                if accept_render and r.rc == 0 and not r.crashed():
+                    problems = []
+                    if not os.path.exists(png) or open(png, "rb").read(8) != b"\x89PNG\r\n\x1a\n":
+                        problems.append("exit 0 but no PNG")
+                else:
+                    must = list(words) + ([path] if path_word else [])
+                    problems = robust.check_error(r, codes, "cloudrender", must)
+                left = [n for n in robust.listing(out) if not (r.rc == 0 and n == "img.png")]
+                if left:
+                    problems.append("left in output folder: %s" % left)
+                for n in robust.listing(out):
+                    os.unlink(os.path.join(out, n))
+                self.add(name, r, problems, files_left=",".join(left) or "none")
+            return ran[0] if ran else None
+
         ind = scratch.sub("in")
         # --- not VDB files at all ----------------------------------------------------------
         case("missing file", os.path.join(ind, "nope.vdb"))
@@ -126,12 +135,12 @@ def main():
             if r.rc == 0:
                 reals.append(("cloudbake file", baked))
             else:
-                table.add("bake the real input", r, ["cloudbake failed: %s" % robust.excerpt(r.err)])
+                self.add("bake the real input", r, ["cloudbake failed: %s" % robust.excerpt(r.err)])
         for label, real in reals:
             # The undamaged file must render: otherwise every damaged case below proves nothing.
             ok = case("%s, intact" % label, real, codes=(0,), accept_render=True)
             if ok is not None and ok.rc != 0:
-                table.add("%s, damaged variants" % label, None, ["not run: the intact file does not render"])
+                self.add("%s, damaged variants" % label, None, ["not run: the intact file does not render"])
                 continue
             data = open(real, "rb").read()
             size = len(data)
@@ -215,7 +224,7 @@ def main():
                             ("scale Inf", (float("inf"),) * 3), ("scale 1e-300", (1e-300,) * 3)]:
             pd = patch_after(udata, map_name, "<6d", (100.0, 0.0, 0.0) + vals)
             if pd is None:
-                table.skip("transform " + label, "map name not found in the file")
+                self.skip("transform " + label, "map name not found in the file")
                 continue
             pd = patch_after(pd, map_name, "<3d", vals, skip=48)
             # A zero, NaN or infinite scale is no transform at all: refused. 1e-300 is merely odd.
@@ -255,10 +264,7 @@ def main():
             r = robust.run([args.cloudbake, os.path.join(ind, "t.json"), "-o", nv, "--quiet"], timeout=120)
             if r.rc == 0:
                 case("a NanoVDB file (.nvdb)", nv, accept_render=True)
-    finally:
-        scratch.close()
-    table.finish()
 
 
 if __name__ == "__main__":
-    main()
+    robust.main(mutations_flag)
