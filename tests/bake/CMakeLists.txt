@@ -3,11 +3,15 @@ add_executable(test_bake noise_test.cpp density_test.cpp variation_test.cpp temp
 target_link_libraries(test_bake PRIVATE cloudbake::bake OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
 gtest_discover_tests(test_bake DISCOVERY_TIMEOUT 60)
 
-# Integration: the real `cloudbake` on the examples, read back with pyopenvdb and vdb_print.
-foreach(case conventions determinism variations half nvdb errors limits outputs interrupt scene)
+# Integration: the real `cloudbake` on the examples, read back with pyopenvdb and vdb_print;
+# one unittest method of cli_test.py per test. Determinism across --threads and interruption
+# are robustness.determinism and robustness.interrupt (tests/robustness/).
+foreach(case conventions variations half nvdb errors limits outputs scene)
   add_test(NAME bake_cli_${case}
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.py
-                   $<TARGET_FILE:cloudbake> ${PROJECT_SOURCE_DIR}/examples ${case})
+                   --cloudbake $<TARGET_FILE:cloudbake> --examples ${PROJECT_SOURCE_DIR}/examples
+                   --version ${PROJECT_VERSION} BakeCli.test_${case})
+  set_tests_properties(bake_cli_${case} PROPERTIES SKIP_RETURN_CODE 77)
 endforeach()
 add_test(NAME bake_examples_match_schemas
          COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/schema_test.py
