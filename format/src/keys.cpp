@@ -24,6 +24,8 @@ Key says(Key k, std::string expected)
     return k;
 }
 const Range kColour = closed(0, kMaxCoord);
+// Seeds: integers a double holds exactly (JSON numbers are doubles).
+const Range kSeed = closed(-9e15, 9e15);
 
 Key required(std::string p, ValueType t, std::string doc)
 {
@@ -117,7 +119,7 @@ Table makeTemplateTable()
     t.push_back(says(with(vs, Presence::Required), "a finite number > 0"));
     t.push_back(number("/density_scale", 1, closed(1e-30, 1e30), "multiplies the density (eq. 2.49)"));
     t.push_back(object("/noise", "the microstructure (eq. 2.47)"));
-    t.push_back(integer("/noise/seed", 0, Range{}, "selects the noise permutation"));
+    t.push_back(integer("/noise/seed", 0, kSeed, "selects the noise permutation"));
     Key space = required("/noise/space", ValueType::Enum, "ellipsoid: q = scale·P_i + c_i (the thesis); world: q = p / feature_size");
     space.presence = Presence::Defaulted;
     space.text = "ellipsoid";
@@ -136,7 +138,7 @@ Table makeTemplateTable()
     t.push_back(says(vec("/ellipsoids/*/radii", 3, above(0, kMaxCoord), Presence::Required, "world units, > 0"),
                      "a radius > 0 and at most 1e12 world units"));
     t.push_back(object("/variation", "randomize by eq. 2.50-2.55; --seed overrides seed"));
-    t.push_back(integer("/variation/seed", 1, Range{}, "variation seed"));
+    t.push_back(integer("/variation/seed", 1, kSeed, "variation seed"));
     t.push_back(number("/variation/position", 0.5, closed(0, 10), "centre factor of eq. 2.50-2.52"));
     t.push_back(number("/variation/radius", 0.1, closed(0, 0.9), "radius factor of eq. 2.53-2.55 (below 1: no radius reaches 0)"));
     return t;
@@ -157,7 +159,7 @@ Table makeSceneTable()
     t.push_back(says(vector("/clouds/*/translate", {0, 0, 0}, kCoordinate, "world units"), kLengthWords));
     t.push_back(number("/clouds/*/scale", 1, closed(1e-6, 1e6), "uniform, about the template's origin"));
     t.push_back(number("/clouds/*/rotate_y", 0, closed(-1e6, 1e6), "degrees about +y, right-handed"));
-    t.push_back(with(integer("/clouds/*/seed", 0, Range{}, "variation seed of this instance (eq. 2.50-2.55)"),
+    t.push_back(with(integer("/clouds/*/seed", 0, kSeed, "variation seed of this instance (eq. 2.50-2.55)"),
                      Presence::Optional));
     t.push_back(array("/fields", Presence::Optional, 0, kMaxFields, "fields of clouds"));
     t.push_back(object("/fields/*", "clouds placed by seeded dart throwing"));
@@ -171,7 +173,7 @@ Table makeSceneTable()
     t.push_back(number("/fields/*/altitude", 0, kCoordinate, "y offset of every cloud"));
     t.push_back(number("/fields/*/min_spacing", 0, closed(0, kMaxCoord), "centre to centre in x/z"));
     t.push_back(vector("/fields/*/scale", {1, 1}, closed(1e-6, 1e6), "[lo, hi] of the uniform scale"));
-    t.push_back(integer("/fields/*/seed", 0, Range{}, "placement seed"));
+    t.push_back(integer("/fields/*/seed", 0, kSeed, "placement seed"));
     // The renderer's sections.
     t.push_back(object("/camera", "a pinhole camera; without position it frames the grid from the +z side"));
     t.push_back(vec("/camera/position", 3, kCoordinate, Presence::Optional, "default: framed from the +z side"));

@@ -1,0 +1,255 @@
+"""Property test: random schema-valid templates and scenes are accepted by every reader, and
+every reader resolves them to the same values.
+
+For each generated file:
+  - the JSON Schema (schema/*.schema.json) accepts it (the generator's own check);
+  - `cloudbake FILE --print-input` accepts it and prints what it read;
+  - for scenes, `cloudrender --scene FILE --print-scene` accepts it and prints the camera, sun,
+    background and shading it would use;
+  - the Blender add-on's reader (python/cloudbake_blender/scene_format.py, pure Python, the
+    module the add-on and blender_render.py read files with) accepts it and resolves it;
+and all of them agree on every value (numbers exactly: each side prints the shortest text
+that reads back as the same double).
+
+    test_property.py --cloudbake B --cloudrender R --schema-dir schema --python-dir python [--cases N] [--seed S]
+"""
+import argparse
+import copy
+import json
+import math
+import os
+import random
+import subprocess
+import sys
+import tempfile
+import unittest
+
+ARGS = None
+
+
+def resolve_ref(root, node):
+    while "$ref" in node:
+        target = root["$defs"][node["$ref"][len("#/$defs/"):]]
+        merged = dict(target)
+        merged.update({k: v for k, v in node.items() if k != "$ref"})
+        node = merged
+    return node
+
+
+class Generator:
+    """Draws random documents that a JSON Schema accepts, from the schema itself."""
+
+    def __init__(self, root, rng, templates=()):
+        self.root = root
+        self.rng = rng
+        self.templates = list(templates)  # file names a scene may point at
+
+    def number(self, s, integral):
+        lo = s.get("minimum", s.get("exclusiveMinimum", -1e6))
+        hi = s.get("maximum", s.get("exclusiveMaximum", 1e6))
+        lo_open, hi_open = "exclusiveMinimum" in s, "exclusiveMaximum" in s
+        r = self.rng.random()
+        if integral:
+            lo_i, hi_i = math.ceil(lo + (1 if lo_open and lo == math.floor(lo) else 0)), math.floor(hi - (1 if hi_open and hi == math.floor(hi) else 0))
+            lo_i, hi_i = max(lo_i, -10**15), min(hi_i, 10**15)
+            if r < 0.15:
+                return lo_i
+            if r < 0.3:
+                return hi_i
+            small = self.rng.randint(max(lo_i, -50), min(hi_i, 50)) if max(lo_i, -50) <= min(hi_i, 50) else lo_i
+            return small if r < 0.8 else self.rng.randint(lo_i, hi_i)
+        while True:
+            if r < 0.1 and not lo_open:
+                v = float(lo)
+            elif r < 0.2 and not hi_open:
+                v = float(hi)
+            elif r < 0.6:
+                # log-uniform magnitudes inside the range, both signs where allowed
+                mag = 10 ** self.rng.uniform(-6, math.log10(max(abs(lo), abs(hi), 1e-6)))
+                v = mag if lo <= 0 <= hi and self.rng.random() < 0.5 or lo >= 0 else -mag
+                v = min(max(v, lo), hi)
+            else:
+                span_lo, span_hi = max(lo, -1e4), min(hi, 1e4)
+                if span_lo > span_hi:
+                    span_lo, span_hi = lo, hi
+                v = self.rng.uniform(span_lo, span_hi)
+            if self.rng.random() < 0.3:
+                v = float("%.3g" % v)  # the short numbers people write
+            if (v > lo or (v == lo and not lo_open)) and (v < hi or (v == hi and not hi_open)):
+                return int(v) if v == int(v) and self.rng.random() < 0.3 else v
+            r = self.rng.random()
+
+    def value(self, s, pointer):
+        s = resolve_ref(self.root, s)
+        if "const" in s:
+            return s["const"]
+        if "enum" in s:
+            return self.rng.choice(s["enum"])
+        t = s.get("type")
+        if t in ("number", "integer"):
+            return self.number(s, t == "integer")
+        if t == "string":
+            if pointer.endswith("/template"):
+                return self.rng.choice(self.templates)
+            if pointer == "/$schema":
+                return "../schema/x.schema.json"
+            return self.rng.choice(["cloud", "a cumulus", "ünïcode ☁", "x" * 40])
+        if t == "array":
+            lo = s.get("minItems", 0)
+            hi = min(s.get("maxItems", 4), 4)
+            n = lo if lo == hi else self.rng.randint(lo, max(lo, hi))
+            return [self.value(s["items"], pointer + "/*") for _ in range(n)]
+        if t == "object":
+            out = {}
+            required = set(s.get("required", []))
+            for name, prop in s.get("properties", {}).items():
+                if name in required or self.rng.random() < 0.5:
+                    out[name] = self.value(prop, pointer + "/" + name)
+            return out
+        raise AssertionError("%s: cannot generate %s" % (pointer, s))
+
+
+def fix_scene(doc, rng):
+    """The few rules a scene has beyond its schema's types and ranges, made to hold."""
+    if not doc.get("clouds") and not doc.get("fields"):
+        doc["clouds"] = [{"template": "t0.json"}]
+    for f in doc.get("fields", []):
+        a = f["area"]
+        a["max"] = [max(x, y) for x, y in zip(a["min"], a["max"])]  # max >= min
+        if "scale" in f:
+            f["scale"] = sorted(f["scale"])
+    sun = doc.get("sun", {})
+    if "direction" in sun and not any(sun["direction"]):
+        sun["direction"][1] = 1.0
+    bg = doc.get("background", {})
+    if "color" in bg:
+        bg.pop("zenith", None)
+        bg.pop("horizon", None)
+    return doc
+
+
+def leaves(value, pointer=""):
+    """{pointer: scalar} of a JSON value; numeric arrays count as one leaf."""
+    if isinstance(value, dict):
+        out = {}
+        for k, v in value.items():
+            out.update(leaves(v, pointer + "/" + k))
+        return out
+    if isinstance(value, list) and value and all(isinstance(x, dict) for x in value):
+        out = {}
+        for i, v in enumerate(value):
+            out.update(leaves(v, "%s/%d" % (pointer, i)))
+        return out
+    return {pointer: value}
+
+
+def same(a, b):
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b))
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+        return float(a) == float(b)
+    return a == b
+
+
+def run_json(cmd):
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise AssertionError("%s refused it (exit %d): %s" % (os.path.basename(cmd[0]), r.returncode, r.stderr.strip()))
+    return json.loads(r.stdout)
+
+
+class ReadersAgree(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        import importlib.util
+        import jsonschema
+        # The add-on's reader, loaded as a plain module (the package's __init__ needs Blender's bpy).
+        spec = importlib.util.spec_from_file_location(
+            "scene_format", os.path.join(ARGS.python_dir, "cloudbake_blender", "scene_format.py"))
+        scene_format = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(scene_format)
+        cls.jsonschema = jsonschema
+        cls.scene_format = scene_format
+        cls.schemas = {}
+        for kind in ("template", "scene"):
+            with open(os.path.join(ARGS.schema_dir, kind + ".schema.json"), encoding="utf-8") as f:
+                cls.schemas[kind] = json.load(f)
+        cls.tmp = tempfile.TemporaryDirectory(prefix="cloudbake-property-")
+        cls.dir = cls.tmp.name
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def compare(self, what, python, cpp, ignore_missing=()):
+        p, c = leaves(python), leaves(cpp)
+        p.pop("/$schema", None)  # for editors; no reader takes a value from it
+        for key, value in p.items():
+            self.assertIn(key, c, "%s: %s resolved by the add-on, not printed by the C++ reader" % (what, key))
+            self.assertTrue(same(value, c[key]), "%s: %s is %r for the add-on, %r for the C++ reader" % (what, key, value, c[key]))
+        for key, value in c.items():
+            if key in p or key in ignore_missing or value == []:
+                continue
+            self.fail("%s: %s = %r read by the C++ reader, unknown to the add-on's reader" % (what, key, value))
+
+    def write(self, name, doc):
+        path = os.path.join(self.dir, name)
+        with open(path, "w", encoding="utf-8") as f:
+            json.dump(doc, f, ensure_ascii=False, indent=1)
+        return path
+
+    def template(self, rng, i):
+        doc = Generator(self.schemas["template"], rng).value(self.schemas["template"], "")
+        self.jsonschema.validate(doc, self.schemas["template"])
+        return doc
+
+    def test_templates(self):
+        rng = random.Random(ARGS.seed)
+        for i in range(ARGS.cases):
+            doc = self.template(rng, i)
+            path = self.write("t%d.json" % i, doc)
+            with self.subTest(case=i, file=json.dumps(doc)[:2000]):
+                cpp = run_json([ARGS.cloudbake, path, "--print-input"])
+                python = self.scene_format.load(path, "template")
+                self.compare("template %d" % i, python, cpp, ignore_missing={"/name"})
+
+    def test_scenes(self):
+        rng = random.Random(ARGS.seed + 1)
+        templates = []
+        for i in range(3):
+            self.write("t%d.json" % i, self.template(rng, i))
+            templates.append("t%d.json" % i)
+        gen = Generator(self.schemas["scene"], rng, templates)
+        for i in range(ARGS.cases):
+            doc = fix_scene(gen.value(self.schemas["scene"], ""), rng)
+            self.jsonschema.validate(doc, self.schemas["scene"])
+            path = self.write("s%d.json" % i, doc)
+            with self.subTest(case=i, file=json.dumps(doc)[:2000]):
+                baked = run_json([ARGS.cloudbake, path, "--print-input"])
+                rendered = run_json([ARGS.cloudrender, "unused.vdb", "--scene", path, "--print-scene"])
+                python = self.scene_format.load(path, "scene")
+                self.compare("scene %d (cloudbake)" % i, python, baked, ignore_missing={"/name"})
+                render_part = {k: python[k] for k in ("camera", "sun", "background", "shading")}
+                if "color" in render_part["background"]:
+                    # The resolved document carries the gradient's defaults beside a constant colour;
+                    # both readers keep them (unused), as the add-on does.
+                    pass
+                self.compare("scene %d (cloudrender)" % i, render_part, rendered)
+
+    def test_defaults(self):
+        """With no scene file, cloudrender uses exactly the schema's defaults, as the add-on does."""
+        rendered = run_json([ARGS.cloudrender, "unused.vdb", "--print-scene"])
+        python = self.scene_format.resolve({"cloudbake": 1}, "scene")
+        self.compare("defaults", {k: python[k] for k in ("camera", "sun", "background", "shading")}, rendered)
+
+
+if __name__ == "__main__":
+    p = argparse.ArgumentParser()
+    p.add_argument("--cloudbake", required=True)
+    p.add_argument("--cloudrender", required=True)
+    p.add_argument("--schema-dir", required=True)
+    p.add_argument("--python-dir", required=True)
+    p.add_argument("--cases", type=int, default=300)
+    p.add_argument("--seed", type=int, default=2026)
+    ARGS, rest = p.parse_known_args()
+    unittest.main(argv=[sys.argv[0]] + rest, verbosity=2)
