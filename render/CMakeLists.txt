@@ -1,7 +1,8 @@
 # cloudbake::render — the fog-volume renderer (ontogenetic shading, Taxén 1999 §3.2.2)
 # and the POV-Ray export; `cloudrender` is its command-line parser.
-# cloudbake::render does not use OpenVDB: it reads VDB files itself (src/grid_io.cpp), so
-# cloudrender does not pay libopenvdb's start-up (see render/include/cloudbake/render/fog_tree.h).
+# cloudbake::render does not use OpenVDB: it reads VDB files itself (src/grid_io.cpp and the
+# layers under src/vdb/, whose headers are private), so cloudrender does not pay libopenvdb's
+# start-up (see render/include/cloudbake/render/fog_tree.h).
 find_package(ZLIB REQUIRED)
 # blosc and zlib: the compressions of VDB files; zlib also deflates the PNGs.
 find_library(CLOUDBAKE_BLOSC_LIBRARY NAMES blosc REQUIRED)
@@ -20,6 +21,11 @@ install(TARGETS cloudbake_render_exr LIBRARY DESTINATION lib)
 
 add_library(cloudbake_render STATIC
   src/grid_io.cpp
+  src/vdb/archive.cpp
+  src/vdb/byte_cursor.cpp
+  src/vdb/topology.cpp
+  src/vdb/transform.cpp
+  src/vdb/values.cpp
   src/page_buffer.cpp
   src/camera.cpp
   src/marcher.cpp

@@ -104,7 +104,7 @@ struct Marcher::Impl {
         const FogTree::Leaf* leaf = acc.probeLeaf(ix, iy, iz);
         if (leaf && (ix & 7) != 7 && (iy & 7) != 7 && (iz & 7) != 7) {
             const float* b = leaf->values;
-            const uint32_t off = FogTree::leafOffset(ix, iy, iz);
+            const uint32_t off = LeafLevel::offsetOf(ix, iy, iz);
             v[0] = b[off];      v[1] = b[off + 1];
             v[2] = b[off + 8];  v[3] = b[off + 9];
             v[4] = b[off + 64]; v[5] = b[off + 65];
@@ -126,7 +126,7 @@ struct Marcher::Impl {
                 const int dx = (c >> 2) & 1, dy = (c >> 1) & 1, dz = c & 1;
                 const int b = ((dx & cx) << 2) | ((dy & cy) << 1) | (dz & cz);
                 const FogTree::Leaf* l = blockLeaf[b];
-                v[c] = l ? l->values[FogTree::leafOffset(ix + dx, iy + dy, iz + dz)] : blockTile[b];
+                v[c] = l ? l->values[LeafLevel::offsetOf(ix + dx, iy + dy, iz + dz)] : blockTile[b];
             }
         }
         // v[(x<<2)|(y<<1)|z]

@@ -27,30 +27,77 @@
 
 namespace cloudbake::render {
 
-struct FogTree {
-    static constexpr int kLeafLog2 = 3;    // leaf: 8³ voxels
-    static constexpr int kLowerLog2 = 7;   // lower internal node: 16³ leaves = 128³ voxels
-    static constexpr int kUpperLog2 = 12;  // upper internal node: 32³ lower nodes = 4096³ voxels
+// One level of the 5-4-3 tree: a node of 2^kLog2Dim children per axis, each child
+// 2^kChildLog2 voxels wide. Paired functions convert between an index coordinate and the
+// child/value offset (x·D + y)·D + z within the node holding it, and back.
+template <int Log2Dim, int ChildLog2>
+struct NodeLevel {
+    static constexpr int kLog2Dim = Log2Dim;               // children per axis, log2
+    static constexpr int kChildLog2 = ChildLog2;           // a child's width in voxels, log2
+    static constexpr int kLog2 = Log2Dim + ChildLog2;      // the node's width in voxels, log2
+    static constexpr int32_t kDim = int32_t(1) << Log2Dim;  // children per axis
+    static constexpr int32_t kWidth = int32_t(1) << kLog2;  // voxels per axis
+    static constexpr uint32_t kCount = 1u << (3 * Log2Dim); // children (values) per node
+    static constexpr uint32_t kMaskWords = kCount / 64;     // 64-bit words of a mask over them
+    // Offset steps of one child along z, y and x.
+    static constexpr uint32_t kStrideZ = 1, kStrideY = uint32_t(kDim), kStrideX = uint32_t(kDim) * uint32_t(kDim);
 
+    // The origin of the node holding index coordinate v (one axis).
+    static constexpr int32_t originOf(int32_t v) { return v & ~(kWidth - 1); }
+    // Local child coordinates (0 .. kDim−1 each) ↔ offset.
+    static constexpr uint32_t offsetOfLocal(uint32_t lx, uint32_t ly, uint32_t lz)
+    {
+        return (lx << (2 * Log2Dim)) | (ly << Log2Dim) | lz;
+    }
+    static constexpr uint32_t localX(uint32_t offset) { return offset >> (2 * Log2Dim); }
+    static constexpr uint32_t localY(uint32_t offset) { return (offset >> Log2Dim) & uint32_t(kDim - 1); }
+    static constexpr uint32_t localZ(uint32_t offset) { return offset & uint32_t(kDim - 1); }
+    // Index coordinate (x, y, z) → offset of the child (value) that holds it.
+    static constexpr uint32_t offsetOf(int32_t x, int32_t y, int32_t z)
+    {
+        return offsetOfLocal(uint32_t(x & (kWidth - 1)) >> ChildLog2, uint32_t(y & (kWidth - 1)) >> ChildLog2,
+                             uint32_t(z & (kWidth - 1)) >> ChildLog2);
+    }
+    // Offset → the index coordinate of that child's origin, in the node at `origin`.
+    static void coordOf(const int32_t origin[3], uint32_t offset, int32_t out[3])
+    {
+        out[0] = origin[0] + int32_t(localX(offset) << ChildLog2);
+        out[1] = origin[1] + int32_t(localY(offset) << ChildLog2);
+        out[2] = origin[2] + int32_t(localZ(offset) << ChildLog2);
+    }
+};
+
+using LeafLevel = NodeLevel<3, 0>;                                   // leaf: 8³ voxels
+using LowerLevel = NodeLevel<4, LeafLevel::kLog2>;                   // lower node: 16³ leaves = 128³ voxels
+using UpperLevel = NodeLevel<5, LowerLevel::kLog2>;                  // upper node: 32³ lower nodes = 4096³ voxels
+// The DDA's step between a lower node and its leaves: a lower node seen as 4³ blocks of
+// 4³ leaves (32³ voxels each), so that empty blocks are crossed in one step.
+constexpr int kLeavesPerBlockLog2 = 2;
+using LeafInBlockLevel = NodeLevel<kLeavesPerBlockLog2, LeafLevel::kLog2>;                 // a block: 4³ leaves
+using BlockLevel = NodeLevel<LowerLevel::kLog2Dim - kLeavesPerBlockLog2, LeafInBlockLevel::kLog2>;  // a lower node: 4³ blocks
+static_assert(BlockLevel::kLog2 == LowerLevel::kLog2, "blocks tile a lower node");
+static_assert(BlockLevel::kCount == 64, "occupied32 is one 64-bit word");
+
+struct FogTree {
     struct Leaf {
-        float values[512];
-        uint64_t valueMask[8];
+        float values[LeafLevel::kCount];
+        uint64_t valueMask[LeafLevel::kMaskWords];
     };
     struct Lower {
-        int32_t child[4096];  // index into leaves, or -1 for a tile
-        float tile[4096];
-        uint64_t tileActive[64];
-        // Bit ((x·4 + y)·4 + z) of the 4³ blocks of 32³ voxels: set when the block holds a
-        // leaf or an active tile (the DDA crosses empty blocks in one step).
+        int32_t child[LowerLevel::kCount];  // index into leaves, or -1 for a tile
+        float tile[LowerLevel::kCount];
+        uint64_t tileActive[LowerLevel::kMaskWords];
+        // Bit BlockLevel::offsetOfLocal(x, y, z) of the 4³ blocks of 32³ voxels: set when the
+        // block holds a leaf or an active tile (the DDA crosses empty blocks in one step).
         uint64_t occupied32;
     };
     struct Upper {
-        int32_t child[32768];  // index into lowers, or -1 for a tile
-        float tile[32768];
-        uint64_t tileActive[512];
+        int32_t child[UpperLevel::kCount];  // index into lowers, or -1 for a tile
+        float tile[UpperLevel::kCount];
+        uint64_t tileActive[UpperLevel::kMaskWords];
     };
     struct RootEntry {
-        int32_t x, y, z;     // origin, a multiple of 4096
+        int32_t x, y, z;     // origin, a multiple of UpperLevel::kWidth
         int32_t upper = -1;  // index into uppers, or -1 for a tile
         float value = 0.f;   // tile value
         bool active = false; // tile activity
@@ -77,18 +124,9 @@ struct FogTree {
     }
 
     static bool bit(const uint64_t* mask, uint32_t n) { return (mask[n >> 6] >> (n & 63)) & 1u; }
-    static uint32_t leafOffset(int32_t x, int32_t y, int32_t z) { return uint32_t(((x & 7) << 6) | ((y & 7) << 3) | (z & 7)); }
-    static uint32_t lowerOffset(int32_t x, int32_t y, int32_t z)
-    {
-        return uint32_t((((x & 127) >> 3) << 8) | (((y & 127) >> 3) << 4) | ((z & 127) >> 3));
-    }
-    static uint32_t upperOffset(int32_t x, int32_t y, int32_t z)
-    {
-        return uint32_t((((x & 4095) >> 7) << 10) | (((y & 4095) >> 7) << 5) | ((z & 4095) >> 7));
-    }
     const RootEntry* findRoot(int32_t x, int32_t y, int32_t z) const
     {
-        const int32_t kx = x & ~4095, ky = y & ~4095, kz = z & ~4095;
+        const int32_t kx = UpperLevel::originOf(x), ky = UpperLevel::originOf(y), kz = UpperLevel::originOf(z);
         auto it = std::lower_bound(root.begin(), root.end(), 0, [&](const RootEntry& e, int) {
             return e.x != kx ? e.x < kx : e.y != ky ? e.y < ky : e.z < kz;
         });
@@ -152,7 +190,8 @@ struct FogGridData {
     float maxValue = 0.f;
 };
 
-// Cached lookups into one FogTree (one per thread; the tree must outlive it).
+// Cached lookups into one FogTree (not thread-safe: one per thread or per task; the tree
+// must outlive it).
 class FogAccessor {
 public:
     explicit FogAccessor(const FogTree& t) : mTree(t) {}
@@ -160,7 +199,7 @@ public:
     // The leaf holding voxel (x, y, z), or null.
     const FogTree::Leaf* probeLeaf(int32_t x, int32_t y, int32_t z)
     {
-        const int32_t kx = x & ~7, ky = y & ~7, kz = z & ~7;
+        const int32_t kx = LeafLevel::originOf(x), ky = LeafLevel::originOf(y), kz = LeafLevel::originOf(z);
         if (kx == mLeafKey[0] && ky == mLeafKey[1] && kz == mLeafKey[2]) return mLeaf;
         resolve(x, y, z);
         return mLeaf;
@@ -169,24 +208,24 @@ public:
     // The stored value at voxel (x, y, z), as OpenVDB's getValue() returns it.
     float getValue(int32_t x, int32_t y, int32_t z)
     {
-        if (const FogTree::Leaf* leaf = probeLeaf(x, y, z)) return leaf->values[FogTree::leafOffset(x, y, z)];
+        if (const FogTree::Leaf* leaf = probeLeaf(x, y, z)) return leaf->values[LeafLevel::offsetOf(x, y, z)];
         return mTileValue;  // set by resolve() for the cached leaf-sized block
     }
 
 private:
     void resolve(int32_t x, int32_t y, int32_t z)
     {
-        mLeafKey[0] = x & ~7;
-        mLeafKey[1] = y & ~7;
-        mLeafKey[2] = z & ~7;
+        mLeafKey[0] = LeafLevel::originOf(x);
+        mLeafKey[1] = LeafLevel::originOf(y);
+        mLeafKey[2] = LeafLevel::originOf(z);
         mLeaf = nullptr;
-        if ((x & ~127) == mLowerKey[0] && (y & ~127) == mLowerKey[1] && (z & ~127) == mLowerKey[2]) {
+        if (LowerLevel::originOf(x) == mLowerKey[0] && LowerLevel::originOf(y) == mLowerKey[1] && LowerLevel::originOf(z) == mLowerKey[2]) {
             resolveInLower(x, y, z);
             return;
         }
         mLower = nullptr;
         mLowerKey[0] = mLowerKey[1] = mLowerKey[2] = INT32_MAX;
-        const int32_t ux = x & ~4095, uy = y & ~4095, uz = z & ~4095;
+        const int32_t ux = UpperLevel::originOf(x), uy = UpperLevel::originOf(y), uz = UpperLevel::originOf(z);
         if (ux != mUpperKey[0] || uy != mUpperKey[1] || uz != mUpperKey[2]) {
             mUpperKey[0] = ux;
             mUpperKey[1] = uy;
@@ -198,22 +237,22 @@ private:
             mTileValue = mRoot ? mRoot->value : mTree.background;
             return;
         }
-        const uint32_t uo = FogTree::upperOffset(x, y, z);
+        const uint32_t uo = UpperLevel::offsetOf(x, y, z);
         const int32_t lowerIndex = mUpper->child[uo];
         if (lowerIndex < 0) {
             mTileValue = mUpper->tile[uo];
             return;
         }
         mLower = &mTree.lowers[size_t(lowerIndex)];
-        mLowerKey[0] = x & ~127;
-        mLowerKey[1] = y & ~127;
-        mLowerKey[2] = z & ~127;
+        mLowerKey[0] = LowerLevel::originOf(x);
+        mLowerKey[1] = LowerLevel::originOf(y);
+        mLowerKey[2] = LowerLevel::originOf(z);
         resolveInLower(x, y, z);
     }
 
     void resolveInLower(int32_t x, int32_t y, int32_t z)
     {
-        const uint32_t lo = FogTree::lowerOffset(x, y, z);
+        const uint32_t lo = LowerLevel::offsetOf(x, y, z);
         const int32_t leafIndex = mLower->child[lo];
         if (leafIndex < 0) {
             mTileValue = mLower->tile[lo];
@@ -223,7 +262,7 @@ private:
     }
 
     const FogTree& mTree;
-    int32_t mLeafKey[3] = {INT32_MAX, INT32_MAX, INT32_MAX};  // never a multiple of 8
+    int32_t mLeafKey[3] = {INT32_MAX, INT32_MAX, INT32_MAX};  // never a leaf origin
     int32_t mUpperKey[3] = {INT32_MAX, INT32_MAX, INT32_MAX};
     int32_t mLowerKey[3] = {INT32_MAX, INT32_MAX, INT32_MAX};  // mLower's origin, when set
     const FogTree::Leaf* mLeaf = nullptr;

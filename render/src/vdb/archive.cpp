@@ -1,0 +1,161 @@
+// vdb/archive.cpp — archive header, grid descriptors, metadata (see archive.h).
+#include "archive.h"
+
+#include "topology.h"
+#include "transform.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cstring>
+#include <map>
+
+namespace cloudbake::render::vdb {
+
+namespace {
+
+// Byte sizes of OpenVDB's fixed-size metadata types: TypedMetadata<T>::readValue reads
+// sizeof(T) whatever the stored size says, so a mismatch marks a corrupt file.
+const std::map<std::string, uint32_t>& fixedMetadataSizes()
+{
+    static const std::map<std::string, uint32_t> sizes = {
+        {"bool", 1},   {"float", 4},  {"double", 8}, {"int32", 4},  {"int64", 8},
+        {"vec2i", 8},  {"vec2s", 8},  {"vec2d", 16}, {"vec3i", 12}, {"vec3s", 12},
+        {"vec3d", 24}, {"vec4i", 16}, {"vec4s", 16}, {"vec4d", 32}, {"mat4s", 64},
+        {"mat4d", 128},
+    };
+    return sizes;
+}
+
+void readUuid(ByteCursor& c)
+{
+    c.need(kUuidBytes, "UUID");
+    for (size_t i = 0; i < kUuidBytes; ++i) {
+        const char ch = char(c.here()[i]);
+        const bool dash = std::find(std::begin(kUuidDashes), std::end(kUuidDashes), i) != std::end(kUuidDashes);
+        if (dash ? ch != '-' : !std::isxdigit(static_cast<unsigned char>(ch))) c.fail("malformed file UUID");
+    }
+    c.skip(kUuidBytes, "UUID");
+}
+
+} // namespace
+
+std::string baseName(const std::string& uniqueName)
+{
+    const auto sep = uniqueName.find(kUniqueNameSeparator);
+    return sep == std::string::npos ? uniqueName : uniqueName.substr(0, sep);
+}
+
+void readMetadata(ByteCursor& c, GridRecord* grid)
+{
+    const uint32_t count = c.read<uint32_t>("metadata count");
+    if (uint64_t(count) * kMinMetadataRecordBytes > c.remaining())
+        c.fail("metadata count " + std::to_string(count) + " does not fit in the file");
+    for (uint32_t i = 0; i < count; ++i) {
+        const std::string name = c.readString("metadata name");
+        const std::string type = c.readString("metadata type");
+        const uint32_t size = c.read<uint32_t>("metadata size");
+        c.need(size, "metadata value");
+        const uint8_t* value = c.here();
+        const auto& fixed = fixedMetadataSizes();
+        const auto it = fixed.find(type);
+        if (it != fixed.end()) {
+            if (size != it->second)
+                c.fail("metadata '" + name + "' of type " + type + " has " + std::to_string(size) + " bytes, expected " +
+                       std::to_string(it->second));
+            if (type == "bool" && value[0] > 1) c.fail("metadata '" + name + "' is not a valid bool");
+        }
+        if (grid) {
+            if (name == "class" && type == "string") grid->info.gridClass = std::string(reinterpret_cast<const char*>(value), size);
+            if (name == "is_saved_as_half_float") {
+                if (type != "bool") c.fail("metadata 'is_saved_as_half_float' has type '" + type + "', expected bool");
+                grid->readAsHalf = value[0] == 1;
+            }
+            if ((name == "file_bbox_min" || name == "file_bbox_max") && type == "vec3i") {
+                std::memcpy(name == "file_bbox_min" ? grid->claimedMin : grid->claimedMax, value, kBboxMetadataBytes);
+                grid->hasClaimedBBox = true;
+            }
+        }
+        c.skip(size, "metadata value");
+    }
+}
+
+Archive readArchive(const uint8_t* data, size_t size)
+{
+    Archive archive;
+    ByteCursor c(data, size);
+    // Archive::readHeader
+    const int64_t magic = c.read<int64_t>("magic number");
+    if (magic != kMagic) {
+        if (size >= kNanoVdbMinBytes && std::memcmp(data, kNanoVdbMagic, std::min(size, kNanoVdbMagicBytes)) == 0)
+            c.fail("this is a NanoVDB file; cloudrender reads OpenVDB (.vdb) files (convert it with nanovdb_convert)");
+        c.fail("not a VDB file (no OpenVDB magic number)");
+    }
+    archive.fileVersion = c.read<uint32_t>("file version");
+    if (archive.fileVersion < kMinFileVersion || archive.fileVersion > kMaxFileVersion)
+        c.fail("VDB file format version " + std::to_string(archive.fileVersion) + " is not supported (expected " +
+               std::to_string(kMinFileVersion) + " to " + std::to_string(kMaxFileVersion) + ")");
+    c.read<uint32_t>("library major version");
+    c.read<uint32_t>("library minor version");
+    // Without grid offsets (written to a stream) grids follow each other: each must be
+    // walked whole to find the next one.
+    archive.hasOffsets = c.readBool("grid-offsets flag");
+    readUuid(c);
+    readMetadata(c, nullptr);
+    // Archive: grid count, then descriptors, each followed by its grid's data.
+    const int32_t count = c.read<int32_t>("grid count");
+    if (count < 0) c.fail("negative grid count " + std::to_string(count));
+    if (uint64_t(count) * kMinDescriptorBytes > c.remaining()) c.fail("grid count " + std::to_string(count) + " does not fit in the file");
+    const std::string halfSuffix = kHalfFloatTypeSuffix;
+    for (int32_t i = 0; i < count; ++i) {
+        GridRecord g;
+        g.uniqueName = c.readString("grid name");
+        g.info.name = baseName(g.uniqueName);
+        std::string type = c.readString("grid type");
+        if (type.size() > halfSuffix.size() && type.compare(type.size() - halfSuffix.size(), halfSuffix.size(), halfSuffix) == 0) {
+            g.info.half = true;
+            type.resize(type.size() - halfSuffix.size());
+        }
+        if (type.empty()) c.fail("grid '" + g.info.name + "' has an empty type name");
+        g.info.type = type;
+        g.instanceParent = c.readString("instance parent name");
+        g.gridPos = c.read<int64_t>("grid position");
+        g.blockPos = c.read<int64_t>("block position");
+        g.endPos = c.read<int64_t>("end position");
+        if (archive.hasOffsets) {
+            if (g.gridPos != int64_t(c.pos()) || g.endPos < g.gridPos || g.endPos > int64_t(size) ||
+                (g.instanceParent.empty() && (g.blockPos < g.gridPos || g.blockPos > g.endPos)))
+                c.fail("grid '" + g.info.name + "' has inconsistent offsets (grid " + std::to_string(g.gridPos) + ", blocks " +
+                       std::to_string(g.blockPos) + ", end " + std::to_string(g.endPos) + ", file size " + std::to_string(size) + ")");
+        } else {
+            g.gridPos = int64_t(c.pos());
+            g.endPos = int64_t(size);
+            if (!g.instanceParent.empty()) {
+                // An instance has no tree: its compression flags, metadata and transform.
+                ByteCursor ic(data, size);
+                ic.seek(c.pos(), "grid position");
+                ic.read<uint32_t>("grid compression flags");
+                readMetadata(ic, nullptr);
+                readTransform(ic);
+                g.endPos = int64_t(ic.pos());
+            } else if (type != kFloatTreeType) {
+                c.fail("grid '" + g.info.name + "' is a " + type +
+                       " grid in a file without grid offsets; only float grids can be read from such files");
+            } else {
+                countTree(data, size, g, /*stream=*/true);  // sets g.blockPos and g.endPos
+            }
+        }
+        // The grid's compression flags and metadata (for its class), bounded by its end.
+        ByteCursor gc(data, size_t(g.endPos));
+        gc.seek(size_t(g.gridPos), "grid position");
+        const uint32_t compression = gc.read<uint32_t>("grid compression flags");
+        if (compression & ~kKnownCompressionFlags)
+            gc.fail("grid '" + g.info.name + "' has unknown compression flags " + std::to_string(compression));
+        readMetadata(gc, &g);
+        if (g.info.gridClass.empty()) g.info.gridClass = "unknown";
+        archive.grids.push_back(g);
+        c.seek(size_t(g.endPos), "next grid descriptor");
+    }
+    return archive;
+}
+
+} // namespace cloudbake::render::vdb

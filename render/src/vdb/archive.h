@@ -1,0 +1,48 @@
+// vdb/archive.h — the archive level of a VDB file (Archive::readHeader, the grid
+// descriptors, MetaMap::readMeta): which grids a file holds, where each lies, and the
+// metadata the renderer uses (class, half-float flag, bounding-box claims).
+#pragma once
+
+#include "byte_cursor.h"
+
+#include "cloudbake/render/grid_io.h"
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace cloudbake::render::vdb {
+
+// One grid as its descriptor and its metadata describe it.
+struct GridRecord {
+    GridInfo info;
+    std::string uniqueName;
+    std::string instanceParent;
+    int64_t gridPos = 0, blockPos = 0, endPos = 0;
+    // What OpenVDB's tree reader uses: Archive::readGrid replaces the grid's metadata with
+    // the file's, and GridBase::saveFloatAsHalf() is the "is_saved_as_half_float" entry
+    // (false when absent), whatever the descriptor's "_HalfFloat" suffix says.
+    bool readAsHalf = false;
+    bool hasClaimedBBox = false;
+    int32_t claimedMin[3] = {0, 0, 0}, claimedMax[3] = {0, 0, 0};
+};
+
+struct Archive {
+    uint32_t fileVersion = 0;
+    bool hasOffsets = true;  // false: written to a stream, grids follow each other
+    std::vector<GridRecord> grids;
+};
+
+// The header, the file metadata, every grid descriptor and every grid's metadata of the
+// file bytes [0, size). In a file without grid offsets each grid is walked whole
+// (topology.h) to find where the next one starts. Throws FormatError.
+Archive readArchive(const uint8_t* data, size_t size);
+
+// MetaMap::readMeta: a count, then (name, type, size, value) records. With `grid` set,
+// the entries the renderer uses are stored in it.
+void readMetadata(ByteCursor& c, GridRecord* grid);
+
+// A grid's unique name without the suffix GridDescriptor::addSuffix adds.
+std::string baseName(const std::string& uniqueName);
+
+} // namespace cloudbake::render::vdb

@@ -1,0 +1,55 @@
+// vdb/topology.h — a float grid's tree (Tree::readTopology, RootNode / InternalNode /
+// LeafNode read{Topology,Buffers}) in three steps, each a plain function:
+//  1. countTree(): walk the grid's transform, topology and leaf buffers once, checking
+//     every chunk (internal-node chunks are decompressed, leaf chunks only checked), and
+//     count the nodes: the memory check comes before any allocation;
+//  2. planTree(): walk them again with the counts, allocating the tree, decoding the
+//     internal nodes' tiles and recording where each leaf's chunk lies;
+//  3. decodeLeaves(): decompress the leaf chunks in parallel (TBB), each into its own
+//     leaf, and reduce the active count, boxes and maximum in leaf order, so the result
+//     does not depend on the thread count.
+// Both walks share one walker (topology.cpp) so that they accept exactly the same bytes.
+#pragma once
+
+#include "archive.h"
+#include "values.h"
+
+#include "cloudbake/render/fog_tree.h"
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace cloudbake::render::vdb {
+
+struct TreeCounts {
+    uint64_t upperNodes = 0, lowerNodes = 0, leafNodes = 0, rootTiles = 0;
+};
+
+// Where one leaf's buffer lies in the file: its value mask, then its compressed values.
+struct LeafChunk {
+    size_t begin = 0, end = 0;
+    int32_t origin[3] = {0, 0, 0};
+};
+
+// What decodeLeaves needs from planTree: the leaf chunks in tree order and their codec.
+struct TreePlan {
+    std::vector<LeafChunk> chunks;
+    ValueCodec codec;
+};
+
+// Step 1, for grid `g` of the file bytes [0, size). Bounded by g.endPos, or by the file
+// in a stream (`stream`: no grid offsets), where it also sets g.blockPos and g.endPos.
+TreeCounts countTree(const uint8_t* data, size_t size, GridRecord& g, bool stream);
+
+// Approximate bytes the decoded tree takes for these counts.
+double treeBytes(const TreeCounts& counts);
+
+// Step 2: the transform into out.indexToWorld (a frustum is refused), the nodes into
+// out.tree, sized by `counts` (a tree that differs from them fails).
+TreePlan planTree(const uint8_t* data, GridRecord& g, const TreeCounts& counts, FogGridData& out);
+
+// Step 3: every leaf, and out's active count, index and node boxes and maximum value.
+void decodeLeaves(const uint8_t* data, const TreePlan& plan, FogGridData& out);
+
+} // namespace cloudbake::render::vdb
