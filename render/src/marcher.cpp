@@ -28,29 +28,36 @@ inline int64_t floorToInt(double x)
     return i - int64_t(double(i) > x);
 }
 
-// A 3D DDA (Amanatides & Woo) over the cells of side `size` of a node whose first cell
-// starts at `base` (dim cells per axis; 0: unbounded, the root level), between ray
-// parameters t0 and t1. Calls cell(c, ta, tb) for each cell the ray crosses, in order,
-// until it returns false (then returns false).
-template <typename F>
-bool ddaCells(const double o[3], const double d[3], const double inv[3], const int64_t base[3], double size, int dim, double t0,
-              double t1, F&& cell)
+// The index-space ray the DDAs step along: origin, unit direction, 1/direction (±inf on
+// an axis the ray does not move along).
+struct IndexRay {
+    double o[3], d[3], inv[3];
+};
+
+// A 3D DDA (Amanatides & Woo) over the cells of side 2^CellLog2 of a node whose first
+// cell starts at `base`, 2^DimLog2 cells per axis (DimLog2 < 0: unbounded, the root
+// level), between ray parameters t0 and t1. Calls cell(c, ta, tb) for each cell the ray
+// crosses, in order, until it returns false (then returns false).
+template <int CellLog2, int DimLog2, typename F>
+bool ddaCells(const IndexRay& r, const int64_t base[3], double t0, double t1, F&& cell)
 {
+    constexpr double size = double(int64_t(1) << CellLog2);
+    constexpr int64_t dim = DimLog2 < 0 ? 0 : int64_t(1) << DimLog2;
     int64_t c[3];
     double tNext[3], tDelta[3];
     int step[3];
     for (int a = 0; a < 3; ++a) {
-        int64_t ci = floorToInt((o[a] + d[a] * t0 - double(base[a])) / size);
-        if (dim) ci = std::min<int64_t>(std::max<int64_t>(ci, 0), dim - 1);
+        int64_t ci = floorToInt((r.o[a] + r.d[a] * t0 - double(base[a])) / size);
+        if constexpr (dim != 0) ci = std::min<int64_t>(std::max<int64_t>(ci, 0), dim - 1);
         c[a] = ci;
-        if (d[a] > 0) {
+        if (r.d[a] > 0) {
             step[a] = 1;
-            tNext[a] = (double(base[a]) + double(ci + 1) * size - o[a]) * inv[a];
-            tDelta[a] = size * inv[a];
-        } else if (d[a] < 0) {
+            tNext[a] = (double(base[a]) + double(ci + 1) * size - r.o[a]) * r.inv[a];
+            tDelta[a] = size * r.inv[a];
+        } else if (r.d[a] < 0) {
             step[a] = -1;
-            tNext[a] = (double(base[a]) + double(ci) * size - o[a]) * inv[a];
-            tDelta[a] = -size * inv[a];
+            tNext[a] = (double(base[a]) + double(ci) * size - r.o[a]) * r.inv[a];
+            tDelta[a] = -size * r.inv[a];
         } else {
             step[a] = 0;
             tNext[a] = tDelta[a] = std::numeric_limits<double>::infinity();
@@ -65,9 +72,124 @@ bool ddaCells(const double o[3], const double d[3], const double inv[3], const i
         t = std::max(t, tNext[a]);
         c[a] += step[a];
         tNext[a] += tDelta[a];
-        if (dim && (c[a] < 0 || c[a] >= dim)) break;
+        if constexpr (dim != 0) {
+            if (c[a] < 0 || c[a] >= dim) break;
+        }
     }
     return true;
+}
+
+// The hierarchical DDA's levels, coarsest first (OpenVDB's VolumeHDDA has one DDA per
+// tree level; here a lower node is crossed in two steps, its 32³ blocks then their
+// leaves, so that empty blocks cost one step). Each level names the cells its DDA steps
+// through (2^kCellLog2 voxels wide, 2^kDimLog2 per axis of its node) and says what a
+// cell holds: nothing, a span to sample (a leaf or an active tile), or a node to descend
+// into (the next level's Node, whose first cell starts at childBase).
+enum class Cell { Empty, Span, Descend };
+
+template <int Level>
+struct HddaLevel;
+
+// The root: cells are upper nodes or root tiles, unbounded.
+template <>
+struct HddaLevel<0> {
+    static constexpr int kCellLog2 = UpperLevel::kLog2, kDimLog2 = -1;
+    struct Node {};
+    using Child = const FogTree::Upper*;
+    static Cell cell(const FogTree& tree, Node, const int64_t[3], const int64_t c[3], Child& child, int64_t childBase[3])
+    {
+        const FogTree::RootEntry* e = tree.findRoot(int32_t(c[0] * UpperLevel::kWidth), int32_t(c[1] * UpperLevel::kWidth),
+                                                    int32_t(c[2] * UpperLevel::kWidth));
+        if (!e) return Cell::Empty;
+        if (e->upper < 0) return e->active ? Cell::Span : Cell::Empty;
+        child = &tree.uppers[size_t(e->upper)];
+        childBase[0] = e->x;
+        childBase[1] = e->y;
+        childBase[2] = e->z;
+        return Cell::Descend;
+    }
+};
+
+// An upper node: cells are lower nodes or tiles, 32 per axis.
+template <>
+struct HddaLevel<1> {
+    static constexpr int kCellLog2 = UpperLevel::kChildLog2, kDimLog2 = UpperLevel::kLog2Dim;
+    using Node = const FogTree::Upper*;
+    using Child = const FogTree::Lower*;
+    static Cell cell(const FogTree& tree, Node up, const int64_t base[3], const int64_t c[3], Child& child, int64_t childBase[3])
+    {
+        const uint32_t offset = UpperLevel::offsetOfLocal(uint32_t(c[0]), uint32_t(c[1]), uint32_t(c[2]));
+        const int32_t lowerIndex = up->child[offset];
+        if (lowerIndex < 0) return FogTree::bit(up->tileActive, offset) ? Cell::Span : Cell::Empty;
+        child = &tree.lowers[size_t(lowerIndex)];
+        for (int a = 0; a < 3; ++a) childBase[a] = base[a] + c[a] * UpperLevel::kChildWidth;
+        return Cell::Descend;
+    }
+};
+
+// A lower node: cells are its 4³ blocks of 4³ leaves; an empty block (occupied32) is skipped.
+template <>
+struct HddaLevel<2> {
+    static constexpr int kCellLog2 = BlockLevel::kChildLog2, kDimLog2 = BlockLevel::kLog2Dim;
+    using Node = const FogTree::Lower*;
+    struct Child {
+        const FogTree::Lower* low;
+        int64_t block[3];  // the block's local coordinates in `low`
+    };
+    static Cell cell(const FogTree&, Node low, const int64_t base[3], const int64_t c[3], Child& child, int64_t childBase[3])
+    {
+        if (!((low->occupied32 >> BlockLevel::offsetOfLocal(uint32_t(c[0]), uint32_t(c[1]), uint32_t(c[2]))) & 1u)) return Cell::Empty;
+        child.low = low;
+        for (int a = 0; a < 3; ++a) {
+            child.block[a] = c[a];
+            childBase[a] = base[a] + c[a] * BlockLevel::kChildWidth;
+        }
+        return Cell::Descend;
+    }
+};
+
+// A block: cells are leaves or tiles of the lower node, 4 per axis.
+template <>
+struct HddaLevel<3> {
+    static constexpr int kCellLog2 = LeafInBlockLevel::kChildLog2, kDimLog2 = LeafInBlockLevel::kLog2Dim;
+    using Node = HddaLevel<2>::Child;
+    struct Child {};
+    static Cell cell(const FogTree&, const Node& n, const int64_t[3], const int64_t c[3], Child&, int64_t[3])
+    {
+        auto local = [&](int a) { return uint32_t((n.block[a] << kLeavesPerBlockLog2) + c[a]); };
+        const uint32_t offset = LowerLevel::offsetOfLocal(local(0), local(1), local(2));
+        return (n.low->child[offset] >= 0 || FogTree::bit(n.low->tileActive, offset)) ? Cell::Span : Cell::Empty;
+    }
+};
+
+constexpr int kHddaLevels = 4;
+static_assert(HddaLevel<kHddaLevels - 1>::kCellLog2 == LeafLevel::kLog2, "the finest level's cells are leaves");
+static_assert(HddaLevel<1>::kCellLog2 + HddaLevel<1>::kDimLog2 == HddaLevel<0>::kCellLog2 &&
+                  HddaLevel<2>::kCellLog2 + HddaLevel<2>::kDimLog2 == HddaLevel<1>::kCellLog2 &&
+                  HddaLevel<3>::kCellLog2 + HddaLevel<3>::kDimLog2 == HddaLevel<2>::kCellLog2,
+              "each level's node is one cell of the level above");
+
+// One level of the traversal: its DDA over `node` between t0 and t1, descending into the
+// next level for every cell that holds a node, visit(ta, tb) for every span.
+template <int Level, typename F>
+bool marchLevel(const FogTree& tree, const IndexRay& r, const typename HddaLevel<Level>::Node& node, const int64_t base[3],
+                double t0, double t1, F& visit)
+{
+    using L = HddaLevel<Level>;
+    return ddaCells<L::kCellLog2, L::kDimLog2>(r, base, t0, t1, [&](const int64_t c[3], double ta, double tb) {
+        typename L::Child child{};
+        int64_t childBase[3];
+        switch (L::cell(tree, node, base, c, child, childBase)) {
+        case Cell::Empty:
+            return true;
+        case Cell::Span:
+            return bool(visit(ta, tb));
+        case Cell::Descend:
+            if constexpr (Level + 1 < kHddaLevels) return marchLevel<Level + 1>(tree, r, child, childBase, ta, tb, visit);
+            break;
+        }
+        return true;
+    });
 }
 
 struct Marcher::Impl {
@@ -102,17 +224,19 @@ struct Marcher::Impl {
         const float wx = float(p[0] - fx), wy = float(p[1] - fy), wz = float(p[2] - fz);
         float v[8];
         const FogTree::Leaf* leaf = acc.probeLeaf(ix, iy, iz);
-        if (leaf && (ix & 7) != 7 && (iy & 7) != 7 && (iz & 7) != 7) {
+        constexpr int32_t kLast = LeafLevel::kDim - 1;  // local coordinate of a leaf's last voxel
+        if (leaf && (ix & kLast) != kLast && (iy & kLast) != kLast && (iz & kLast) != kLast) {
+            constexpr uint32_t sx = LeafLevel::kStrideX, sy = LeafLevel::kStrideY, sz = LeafLevel::kStrideZ;
             const float* b = leaf->values;
             const uint32_t off = LeafLevel::offsetOf(ix, iy, iz);
-            v[0] = b[off];      v[1] = b[off + 1];
-            v[2] = b[off + 8];  v[3] = b[off + 9];
-            v[4] = b[off + 64]; v[5] = b[off + 65];
-            v[6] = b[off + 72]; v[7] = b[off + 73];
+            v[0] = b[off];           v[1] = b[off + sz];
+            v[2] = b[off + sy];      v[3] = b[off + sy + sz];
+            v[4] = b[off + sx];      v[5] = b[off + sx + sz];
+            v[6] = b[off + sx + sy]; v[7] = b[off + sx + sy + sz];
         } else {
-            // The stencil crosses leaf borders (or lies outside leaves): look each 8³ block
-            // it touches up once, 1 to 8 of them.
-            const int cx = (ix & 7) == 7, cy = (iy & 7) == 7, cz = (iz & 7) == 7;
+            // The stencil crosses leaf borders (or lies outside leaves): look each leaf-sized
+            // block it touches up once, 1 to 8 of them.
+            const int cx = (ix & kLast) == kLast, cy = (iy & kLast) == kLast, cz = (iz & kLast) == kLast;
             const FogTree::Leaf* blockLeaf[8];
             float blockTile[8];
             for (int b = 0; b < 8; ++b) {
@@ -142,33 +266,14 @@ struct Marcher::Impl {
     template <typename F>
     void traverse(const double o[3], const double dir[3], double t0, double t1, F&& visit)
     {
-        double inv[3];
-        for (int a = 0; a < 3; ++a) inv[a] = dir[a] != 0 ? 1.0 / dir[a] : std::numeric_limits<double>::infinity();
-        const int64_t zero[3] = {0, 0, 0};
-        ddaCells(o, dir, inv, zero, 4096.0, 0, t0, t1, [&](const int64_t rc[3], double ra, double rb) {
-            const FogTree::RootEntry* e = tree.findRoot(int32_t(rc[0] * 4096), int32_t(rc[1] * 4096), int32_t(rc[2] * 4096));
-            if (!e) return true;
-            if (e->upper < 0) return e->active ? visit(ra, rb) : true;
-            const FogTree::Upper& up = tree.uppers[size_t(e->upper)];
-            const int64_t ub[3] = {e->x, e->y, e->z};
-            return ddaCells(o, dir, inv, ub, 128.0, 32, ra, rb, [&](const int64_t uc[3], double ua, double ubt) {
-                const uint32_t uo = uint32_t((uc[0] << 10) | (uc[1] << 5) | uc[2]);
-                const int32_t li = up.child[uo];
-                if (li < 0) return FogTree::bit(up.tileActive, uo) ? visit(ua, ubt) : true;
-                const FogTree::Lower& low = tree.lowers[size_t(li)];
-                const int64_t lb[3] = {ub[0] + uc[0] * 128, ub[1] + uc[1] * 128, ub[2] + uc[2] * 128};
-                // Blocks of 32³ first (occupied32), then the 8³ cells of occupied ones.
-                return ddaCells(o, dir, inv, lb, 32.0, 4, ua, ubt, [&](const int64_t bc[3], double ba, double bb) {
-                    if (!((low.occupied32 >> ((bc[0] << 4) | (bc[1] << 2) | bc[2])) & 1u)) return true;
-                    const int64_t bbase[3] = {lb[0] + bc[0] * 32, lb[1] + bc[1] * 32, lb[2] + bc[2] * 32};
-                    return ddaCells(o, dir, inv, bbase, 8.0, 4, ba, bb, [&](const int64_t lc[3], double la, double lbt) {
-                        const uint32_t lo = uint32_t(((bc[0] * 4 + lc[0]) << 8) | ((bc[1] * 4 + lc[1]) << 4) | (bc[2] * 4 + lc[2]));
-                        if (low.child[lo] >= 0 || FogTree::bit(low.tileActive, lo)) return visit(la, lbt);
-                        return true;
-                    });
-                });
-            });
-        });
+        IndexRay r;
+        for (int a = 0; a < 3; ++a) {
+            r.o[a] = o[a];
+            r.d[a] = dir[a];
+            r.inv[a] = dir[a] != 0 ? 1.0 / dir[a] : std::numeric_limits<double>::infinity();
+        }
+        const int64_t origin[3] = {0, 0, 0};
+        marchLevel<0>(tree, r, HddaLevel<0>::Node{}, origin, t0, t1, visit);
     }
 
     RayResult march(const Ray& wr)

@@ -37,6 +37,7 @@ struct NodeLevel {
     static constexpr int kLog2 = Log2Dim + ChildLog2;      // the node's width in voxels, log2
     static constexpr int32_t kDim = int32_t(1) << Log2Dim;  // children per axis
     static constexpr int32_t kWidth = int32_t(1) << kLog2;  // voxels per axis
+    static constexpr int32_t kChildWidth = int32_t(1) << ChildLog2;  // voxels per axis of a child
     static constexpr uint32_t kCount = 1u << (3 * Log2Dim); // children (values) per node
     static constexpr uint32_t kMaskWords = kCount / 64;     // 64-bit words of a mask over them
     // Offset steps of one child along z, y and x.
