@@ -1,17 +1,18 @@
 // cloudbake/render/fog_tree.h — the renderer's in-memory form of a float grid: OpenVDB's
 // 5-4-3 tree layout (root → 4096³ upper nodes → 128³ lower nodes → 8³ leaves), decoded
-// from the file by grid_io.cpp's own reader, without linking libopenvdb.
+// from the file by cloudrender's own reader (grid_io.cpp, render/src/vdb/), without
+// linking libopenvdb.
 //
 // Why not OpenVDB's tree: loading libopenvdb.so alone (61k symbol relocations) takes about
 // as long as a whole 540×360 render, and its reader copies every leaf through iostreams.
 // This layout keeps exactly what the renderer needs: every stored value (active or not,
 // as OpenVDB's getValue() returns them), tile values and tile activity at each level, and
-// leaf value masks (for the active count and bounding box). Lookups are cached per thread
-// (FogAccessor) like OpenVDB's ValueAccessor.
+// leaf value masks (for the active count and bounding box). Lookups are cached
+// (FogAccessor, one per task or thread) like OpenVDB's ValueAccessor.
 //
 // Index conventions are OpenVDB's: voxel (i,j,k) sits at index position (i,j,k); within a
-// node, the child/value offset is (x·D + y)·D + z of the local coordinates (x slowest),
-// and a mask bit n sits in 64-bit word n>>6 at bit n&63.
+// node, the child/value offset is (x·D + y)·D + z of the local coordinates (x slowest;
+// NodeLevel below converts both ways), and a mask bit n sits in 64-bit word n>>6 at bit n&63.
 #pragma once
 
 #include "cloudbake/render/grid_io.h"

@@ -1,6 +1,7 @@
 // cloudbake/render/grid_io.h — open a VDB file, choose the fog-volume grid, decode it.
 //
-// cloudrender reads VDB files with its own reader (grid_io.cpp) into a FogTree
+// cloudrender reads VDB files with its own reader (grid_io.cpp and its layers under
+// render/src/vdb/) into a FogTree
 // (fog_tree.h), without libopenvdb. Every failure is reported as Error(ExitCode::Input)
 // (exit 3) naming the path and, where the file could be read that far, its grids and
 // their types. Every length, count and offset the file holds is checked against the
@@ -13,7 +14,7 @@
 // compression, float or half-float storage, and linear transforms (scale, translation,
 // affine, unitary). Frustum transforms and instanced grids are refused.
 //
-// Grid choice (SPEC §7): `gridName` if given, else `density`, else the first float grid
+// Grid choice (cloudrender --grid): `gridName` if given, else `density`, else the first float grid
 // of class fog volume (or of unknown class: many tools leave the class unset), never a
 // level set or a non-float grid.
 #pragma once

@@ -4,8 +4,9 @@
 //  - The world ray is transformed into index space with the grid's full affine transform
 //    (rotation, non-uniform scale, translation); the index direction is normalized and
 //    `worldPerIndex` = 1/|M⁻¹·d| converts index lengths back to world lengths along it.
-//  - A hierarchical DDA over the tree (marcher.cpp: 3D DDAs over the root's 4096³ cells,
-//    an upper node's 128³ cells and a lower node's 8³ cells, as OpenVDB's VolumeHDDA)
+//  - A hierarchical DDA over the tree (marcher.cpp: one 3D DDA per level, as OpenVDB's
+//    VolumeHDDA, over the root's 4096³ cells, an upper node's 128³ cells, a lower node's
+//    32³ blocks and an occupied block's 8³ leaves)
 //    yields the spans through leaves and active tiles, each widened by 1.75 voxels for
 //    the trilinear ramps; empty space costs one DDA step per empty node.
 //  - Samples sit at fixed positions t_k = (k + ½)·step along the index ray (step in voxels,
@@ -41,7 +42,8 @@ struct RayResult {
     uint64_t samples = 0;
 };
 
-// One per thread: holds a cached tree accessor (not thread-safe). The FogGrid must outlive it.
+// Cheap to make: renderImage makes one per image tile. It holds a cached tree accessor, so it
+// is not thread-safe (one thread at a time). The FogGrid must outlive it.
 class Marcher {
 public:
     Marcher(const FogGrid& grid, double kappa, double stepVoxels);
