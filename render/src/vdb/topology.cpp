@@ -18,6 +18,7 @@ namespace {
 // Bytes a root child takes at least: its origin, then the upper node's child and value masks.
 constexpr size_t kMinRootChildBytes = kCoordBytes + 2 * UpperLevel::kMaskWords * kMaskWordBytes;
 constexpr size_t kLeafMaskBytes = LeafLevel::kMaskWords * kMaskWordBytes;
+constexpr size_t kLeavesPerTask = 64;  // grain of the parallel leaf decoding
 
 // What precedes a grid's tree: compression flags, metadata (again, for the half-float
 // flag) and transform.
@@ -288,7 +289,7 @@ void decodeLeaves(const uint8_t* data, const TreePlan& plan, FogGridData& out)
     };
     std::vector<LeafStats> stats(n);
     const ValueCodec codec = plan.codec;
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kLeavesPerTask), [&](const tbb::blocked_range<size_t>& r) {
         std::vector<uint8_t> scratch;
         scratch.reserve(LeafLevel::kCount * kFloatBytes + kBloscPadBytes);
         for (size_t i = r.begin(); i < r.end(); ++i) {
