@@ -56,7 +56,8 @@ struct LowerRecord {
 //   lowerRead(lower, childMask, valueMask)
 //   leafChunk(c, record, bit, chunk)   leaf `bit` of a lower node, in buffer order
 //   finish(root, order)                root entries, and their (x, y, z) order
-// Returns the nodes it met. In a stream the walk also finds g.blockPos and g.endPos.
+// Returns the nodes it met; reads the tree's background into codec.background. In a
+// stream the walk also finds g.blockPos and g.endPos.
 template <class Visitor>
 TreeCounts walkTree(ByteCursor& c, GridRecord& g, bool stream, ValueCodec& codec, Visitor& v)
 {
