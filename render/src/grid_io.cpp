@@ -23,6 +23,7 @@
 #include "vdb/topology.h"
 
 #include "cloudbake/error.h"
+#include "cloudbake/strings.h"
 #include "cloudbake/system.h"
 
 #include <cerrno>

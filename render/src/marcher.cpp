@@ -2,6 +2,7 @@
 #include "cloudbake/render/fog_tree.h"
 
 #include "cloudbake/error.h"
+#include "cloudbake/strings.h"
 #include "cloudbake/progress.h"
 
 #include <tbb/blocked_range.h>

@@ -58,7 +58,7 @@ bool located(const std::string& m)
     return false;
 }
 
-void finiteVec(const cloudbake::bake::Vec3& v, const char* what)
+void finiteVec(const cloudbake::Vec3& v, const char* what)
 {
     for (int i = 0; i < 3; ++i)
         if (!std::isfinite(v[i])) violated(what, "non-finite component");

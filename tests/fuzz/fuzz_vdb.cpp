@@ -36,7 +36,7 @@ void checkError(const cloudbake::Error& e, const char* where)
     if (m.find(gPath) == std::string::npos) violated("the message names the path", m);
 }
 
-bool finite(const cloudbake::render::Vec3& v)
+bool finite(const cloudbake::Vec3& v)
 {
     return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]);
 }
@@ -59,6 +59,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size)
     if (size && std::fwrite(data, 1, size, f) != size) std::abort();
     std::fclose(f);
 
+    using namespace cloudbake;
     using namespace cloudbake::render;
     bool listed = false;
     try {

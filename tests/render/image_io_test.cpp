@@ -6,6 +6,7 @@
 
 #include <cmath>
 
+using namespace cloudbake;
 using namespace cloudbake::render;
 
 TEST(ImageIo, SrgbAndStraightAlpha)

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 
+using namespace cloudbake;
 using namespace cloudbake::render;
 
 namespace {

@@ -14,6 +14,7 @@
 #include <random>
 #include <vector>
 
+using namespace cloudbake;
 using namespace cloudbake::render;
 
 namespace {

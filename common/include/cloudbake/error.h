@@ -8,8 +8,6 @@
 #include <stdexcept>
 #include <string>
 
-#include "cloudbake/strings.h"  // TODO(merge of the reader split): drop; callers include it
-
 namespace cloudbake {
 
 enum class ExitCode : int {

@@ -1,6 +1,6 @@
-// cloudbake/vecmath.h — the one vector and box vocabulary of the project (after pbrt-v4's
-// util/vecmath.h): Vec3 (double x, y, z) and BBox3, used by the formats, the baker and the
-// renderer alike. No OpenVDB here: the renderer does not link it.
+// cloudbake/vecmath.h — the one vector, box and transform vocabulary of the project (after
+// pbrt-v4's util/vecmath.h): Vec3 (double x, y, z), BBox3 and Affine, used by the formats,
+// the baker and the renderer alike. No OpenVDB here: the renderer does not link it.
 //
 // Conventions: the world is y-up, lengths in world units (metres for cloudbake's grids);
 // "index" space is a grid's voxel lattice, where voxel (i,j,k) sits at index position
@@ -56,6 +56,47 @@ struct BBox3 {
         }
         min = componentMin(min, p);
         max = componentMax(max, p);
+    }
+};
+
+// A row-vector affine map (OpenVDB's convention): world = [i j k 1] · M.
+struct Affine {
+    double m[4][4] = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 1}};
+    Vec3 apply(const Vec3& p) const
+    {
+        return {p.x * m[0][0] + p.y * m[1][0] + p.z * m[2][0] + m[3][0], p.x * m[0][1] + p.y * m[1][1] + p.z * m[2][1] + m[3][1],
+                p.x * m[0][2] + p.y * m[1][2] + p.z * m[2][2] + m[3][2]};
+    }
+    Vec3 applyLinear(const Vec3& d) const
+    {
+        return {d.x * m[0][0] + d.y * m[1][0] + d.z * m[2][0], d.x * m[0][1] + d.y * m[1][1] + d.z * m[2][1],
+                d.x * m[0][2] + d.y * m[1][2] + d.z * m[2][2]};
+    }
+    Vec3 row(int r) const { return {m[r][0], m[r][1], m[r][2]}; }
+    double det3() const
+    {
+        return m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+               m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+    }
+    // Inverse of an invertible affine map (the caller checks det3()).
+    Affine inverse() const
+    {
+        Affine r;
+        const double id = 1.0 / det3();
+        r.m[0][0] = (m[1][1] * m[2][2] - m[1][2] * m[2][1]) * id;
+        r.m[0][1] = (m[0][2] * m[2][1] - m[0][1] * m[2][2]) * id;
+        r.m[0][2] = (m[0][1] * m[1][2] - m[0][2] * m[1][1]) * id;
+        r.m[1][0] = (m[1][2] * m[2][0] - m[1][0] * m[2][2]) * id;
+        r.m[1][1] = (m[0][0] * m[2][2] - m[0][2] * m[2][0]) * id;
+        r.m[1][2] = (m[0][2] * m[1][0] - m[0][0] * m[1][2]) * id;
+        r.m[2][0] = (m[1][0] * m[2][1] - m[1][1] * m[2][0]) * id;
+        r.m[2][1] = (m[0][1] * m[2][0] - m[0][0] * m[2][1]) * id;
+        r.m[2][2] = (m[0][0] * m[1][1] - m[0][1] * m[1][0]) * id;
+        const Vec3 t = r.applyLinear(Vec3{m[3][0], m[3][1], m[3][2]});
+        r.m[3][0] = -t.x;
+        r.m[3][1] = -t.y;
+        r.m[3][2] = -t.z;
+        return r;
     }
 };
 

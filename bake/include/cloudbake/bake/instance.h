@@ -25,7 +25,6 @@ using format::NoiseSpace;
 using format::parseInput;
 using format::Template;
 using json::SourceRef;
-using cloudbake::Vec3;
 
 // One placed, varied cloud, ready for the density field.
 struct Instance {

@@ -23,7 +23,6 @@
 
 namespace cloudbake::bake {
 
-using cloudbake::Vec3;
 
 class Noise {
 public:

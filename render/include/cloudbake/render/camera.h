@@ -6,7 +6,7 @@
 #pragma once
 
 #include "cloudbake/format/scene.h"
-#include "cloudbake/render/vec3.h"
+#include "cloudbake/vecmath.h"
 
 #include <optional>
 #include <string>

@@ -19,7 +19,7 @@
 // level set or a non-float grid.
 #pragma once
 
-#include "cloudbake/render/vec3.h"
+#include "cloudbake/vecmath.h"
 
 #include <cstdint>
 #include <memory>

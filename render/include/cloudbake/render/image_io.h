@@ -6,7 +6,7 @@
 // checked, then renamed into place: the target appears whole or not at all.
 #pragma once
 
-#include "cloudbake/render/marcher.h"
+#include "cloudbake/render/image.h"
 
 #include <string>
 #include <vector>

@@ -26,6 +26,7 @@
 
 #include "cloudbake/render/camera.h"
 #include "cloudbake/render/grid_io.h"
+#include "cloudbake/render/image.h"
 #include "cloudbake/render/page_buffer.h"
 #include "cloudbake/render/scene.h"
 
@@ -55,13 +56,6 @@ public:
 private:
     struct Impl;
     std::unique_ptr<Impl> mImpl;
-};
-
-// Linear RGBA, alpha-premultiplied, rows from the top.
-struct Image {
-    int width = 0, height = 0;
-    std::vector<float, PageAllocator<float>> rgba;  // big: in huge pages (page_buffer.h)
-    uint64_t samples = 0;  // density samples taken (work measure for summaries)
 };
 
 struct RenderOptions {

@@ -29,7 +29,7 @@
 #pragma once
 
 #include "cloudbake/format/scene.h"
-#include "cloudbake/render/vec3.h"
+#include "cloudbake/vecmath.h"
 
 namespace cloudbake::render {
 

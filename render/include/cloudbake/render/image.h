@@ -1,0 +1,18 @@
+// cloudbake/render/image.h — a rendered image: linear RGBA, alpha-premultiplied, rows from
+// the top, in huge pages (page_buffer.h). renderImage() makes one; image_io.h writes it.
+#pragma once
+
+#include "cloudbake/render/page_buffer.h"
+
+#include <cstdint>
+#include <vector>
+
+namespace cloudbake::render {
+
+struct Image {
+    int width = 0, height = 0;
+    std::vector<float, PageAllocator<float>> rgba;  // width·height·4 floats
+    uint64_t samples = 0;  // density samples taken (work measure for summaries)
+};
+
+} // namespace cloudbake::render

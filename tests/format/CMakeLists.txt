@@ -1,0 +1,10 @@
+# Format tests: the schemas agree with the parser's key table; random schema-valid files are
+# read alike by cloudbake, cloudrender and the Blender add-on's reader.
+add_test(NAME format.schema_table
+  COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_schema_table.py
+          --table-tool $<TARGET_FILE:cloudbake_format_table> --schema-dir ${CMAKE_SOURCE_DIR}/schema)
+add_test(NAME format.property
+  COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_property.py
+          --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender>
+          --schema-dir ${CMAKE_SOURCE_DIR}/schema --python-dir ${CMAKE_SOURCE_DIR}/python --cases 300)
+set_tests_properties(format.schema_table format.property PROPERTIES LABELS format TIMEOUT 600)
