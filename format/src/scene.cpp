@@ -19,13 +19,19 @@ Hermite hermite(Section& parent, const char* key)
     return h;
 }
 
+// The template an entry names, with where it stands (for "cannot read template" later).
+void readTemplate(Section& entry, std::string& path, json::SourceRef& ref)
+{
+    path = entry.string("template");
+    ref = entry.ref("template");
+    if (path.empty()) ref.fail("found an empty string, expected a template file path");
+}
+
 void readClouds(Section& r, Scene& s)
 {
     for (Section& c : r.items("clouds")) {
         CloudPlacement p;
-        p.templatePath = c.string("template");
-        p.templateRef = c.ref("template");
-        if (p.templatePath.empty()) p.templateRef.fail("found an empty string, expected a template file path");
+        readTemplate(c, p.templatePath, p.templateRef);
         p.translate = c.vec3("translate");
         p.scale = c.number("scale");
         p.rotate_y = c.number("rotate_y");
@@ -39,9 +45,7 @@ void readFields(Section& r, Scene& s)
 {
     for (Section& f : r.items("fields")) {
         FieldSpec fs;
-        fs.templatePath = f.string("template");
-        fs.templateRef = f.ref("template");
-        if (fs.templatePath.empty()) fs.templateRef.fail("found an empty string, expected a template file path");
+        readTemplate(f, fs.templatePath, fs.templateRef);
         fs.count = f.integer("count");
         fs.countRef = f.ref("count");
         Section area = f.object("area");
