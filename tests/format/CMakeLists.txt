@@ -8,3 +8,13 @@ add_test(NAME format.property
           --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender>
           --schema-dir ${CMAKE_SOURCE_DIR}/schema --python-dir ${CMAKE_SOURCE_DIR}/python --cases 300)
 set_tests_properties(format.schema_table format.property PROPERTIES LABELS format TIMEOUT 600)
+
+# docs/FORMATS.md documents every key of the key table with the table's type, range and
+# default; one unittest method per test.
+foreach(case template scene each_key_once)
+  add_test(NAME format.doc_${case}
+           COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_formats_doc.py
+                   --table $<TARGET_FILE:cloudbake_format_table> --doc ${PROJECT_SOURCE_DIR}/docs/FORMATS.md
+                   FormatsDoc.test_${case})
+  set_tests_properties(format.doc_${case} PROPERTIES LABELS format)
+endforeach()
