@@ -1,4 +1,4 @@
-"""Camera, sun and world from a cloudbake scene file (docs/CONVENTIONS.md, scene format v1).
+"""Camera, sun and world from a cloudbake scene file (docs/FORMATS.md, scene format v1).
 
 The file is read by scene_format (schema/scene.schema.json): it is validated against the
 schema and every default comes from there, so an absent `camera`, `sun` or `background`
