@@ -214,7 +214,7 @@ static BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progr
                     nonFinite = true;
                     continue;
                 }
-                if (rho > 0.0f) {  // only voxels with density > 0 are active (SPEC §6)
+                if (rho > 0.0f) {  // only voxels with density > 0 are active (docs/FORMATS.md, "The baked grid")
                     it.setValue(rho);
                     it.setValueOn(true);
                     any = true;

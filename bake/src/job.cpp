@@ -84,7 +84,7 @@ int runBakeJob(const BakeJob& job)
         const std::vector<Instance> instances = instantiate(input, opt);
         const DensityField field = buildDensityField(instances, voxelSize);
 
-        // Refuse before allocating anything grid-sized (SPEC §9).
+        // Refuse before allocating anything grid-sized (--max-voxels; docs/FORMATS.md, "Command-line conventions").
         const BakeEstimate est = estimateBake(field, voxelSize);
         checkBakeLimits(est, voxelSize, maxVoxels, voxelRef);
 

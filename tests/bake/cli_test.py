@@ -4,8 +4,8 @@
 usage: cli_test.py --cloudbake EXE --examples DIR --version X.Y.Z [BakeCli.test_NAME ...]
 
 Each test runs the executable, reads the output back with pyopenvdb (and vdb_print), and
-checks one group of SPEC §6/§9 behaviours; loops over examples, bad templates and flags
-are subtests. --version is the project's version (CMake passes PROJECT_VERSION).
+checks one group of the behaviours docs/FORMATS.md describes (the baked grid, errors, exit
+codes); loops over examples, bad templates and flags are subtests. --version is the project's version (CMake passes PROJECT_VERSION).
 Determinism across --threads and interruption are tests/robustness/ (test_determinism.py,
 test_interrupt.py).
 """

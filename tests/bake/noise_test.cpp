@@ -1,4 +1,4 @@
-// Properties of Noise() and Turbulence (SPEC §5, Taxén 1999 §2.2.3).
+// Properties of Noise() and Turbulence (Taxén 1999 §2.2.3; bake/noise.h).
 #include "cloudbake/bake/noise.h"
 #include "cloudbake/bake/variation.h"
 

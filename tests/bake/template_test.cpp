@@ -1,4 +1,4 @@
-// Template and scene parsing (SPEC §4, docs/CONVENTIONS.md): typed values and located errors.
+// Template and scene parsing (docs/FORMATS.md): typed values and located errors.
 #include "cloudbake/bake/baker.h"
 #include "cloudbake/bake/instance.h"
 #include "cloudbake/error.h"

@@ -1,9 +1,9 @@
 """Inside Blender: unittest TestCases of the cloudbake add-on; the outcome of every test
 and subtest is written as a JSON list for test_addon.py, which reports each one.
 
-    blender -b --factory-startup --python-exit-code 1 -P addon_checks.py -- SPEC.json
+    blender -b --factory-startup --python-exit-code 1 -P addon_checks.py -- JOB.json
 
-SPEC.json (written by test_addon.py): {"python_dir", "sequence_first" (cloud_0001.vdb of
+JOB.json (written by test_addon.py): {"python_dir", "sequence_first" (cloud_0001.vdb of
 a 3-file --variations bake), "foreign" (a pyopenvdb grid without cloudbake metadata),
 "foreign_translation", "foreign_voxel", "foreign_index_min", "foreign_index_max",
 "not_vdb", "scene", "scene_camera", "scene_sun", "scene_background", "bad_scene"

@@ -2,9 +2,9 @@
 written as JSON for test_scene_format.py (all vectors converted back to cloudbake's
 y-up world).
 
-    blender -b --factory-startup --python-exit-code 1 -P scene_defaults_probe.py -- SPEC.json
+    blender -b --factory-startup --python-exit-code 1 -P scene_defaults_probe.py -- JOB.json
 
-SPEC.json: {"python_dir", "vdb" (a baked cloud, imported first so a camera without a
+JOB.json: {"python_dir", "vdb" (a baked cloud, imported first so a camera without a
 position has something to frame), "scenes": {name: scene file}, "render_out" (a PNG
 path for blender_render.py without a scene file), "results"}.
 """

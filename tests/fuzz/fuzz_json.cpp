@@ -2,7 +2,7 @@
 //
 // Properties checked on every input, beyond "does not crash":
 //  - the only exception is cloudbake::Error with ExitCode::Usage, and its message starts
-//    with "fuzz.json:LINE:COLUMN: " (line, column >= 1), as SPEC §9 asks of JSON errors;
+//    with "fuzz.json:LINE:COLUMN: " (line, column >= 1), as docs/FORMATS.md says of JSON errors;
 //  - a document that parses is re-serialized and parsed again to the same tree
 //    (kinds, numbers, strings, key order): the parser neither invents nor loses data;
 //  - every number it accepts is finite (NaN/Inf never leave the parser);

@@ -1,7 +1,7 @@
 """Shared helpers for the robustness tests (issue 5).
 
 Every script runs the real executables with bad input or under a fault, checks the exit
-status (SPEC §9: 2 usage/template, 3 input file, 4 limit, 5 output, 130/143 interrupted),
+status (docs/FORMATS.md: 2 usage/template, 3 input file, 4 limit, 5 output, 130/143 interrupted),
 the message and the files left behind. Each script is a unittest TestCase (a
 RobustCase); each case is a subTest of it, which prints one table row:
 

@@ -2,7 +2,7 @@
 """Issue 5 case 1: bad templates, scenes and flags are refused with exit 2 and a located message.
 
 Each case writes one file, runs `cloudbake FILE -o OUT/cloud.vdb` and checks:
-  - exit status (2, or the listed alternatives where SPEC allows another kind),
+  - exit status (2, or the listed alternatives where another kind is also right: docs/FORMATS.md, "Exit codes"),
   - stderr starts with "cloudbake:", names FILE:LINE:COLUMN at the expected position
     (a '§' marker in the case's text; several markers = any of them),
   - the JSON pointer of the field, and "found"/"expected" for wrong values,

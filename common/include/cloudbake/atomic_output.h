@@ -1,4 +1,4 @@
-// cloudbake/atomic_output.h — output that appears whole or not at all (SPEC §6).
+// cloudbake/atomic_output.h — output that appears whole or not at all.
 //
 // A temporary file is created in the target's folder (same filesystem, so the final
 // rename is atomic), registered with the signal handler, and renamed over the target

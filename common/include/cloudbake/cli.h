@@ -1,4 +1,4 @@
-// cloudbake/cli.h — CLI11 parsing with cloudbake's error conventions (SPEC §9), shared by
+// cloudbake/cli.h — CLI11 parsing with cloudbake's error conventions (docs/FORMATS.md), shared by
 // both executables: --help and --version print and exit 0; any parse error becomes
 // Error(ExitCode::Usage) "message (see PROGRAM --help)". Header-only: only the
 // executables include CLI11.

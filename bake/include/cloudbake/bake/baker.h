@@ -1,4 +1,4 @@
-// cloudbake/bake/baker.h — sample a DensityField into a sparse OpenVDB FloatGrid (SPEC §6).
+// cloudbake/bake/baker.h — sample a DensityField into a sparse OpenVDB FloatGrid.
 //
 // The bake never evaluates noise outside the ellipsoids' bounds (the thesis's point against
 // Ebert's method): it lists the 8³ leaves whose voxels may lie inside some ellipsoid

@@ -12,7 +12,7 @@
 // give identical values). In world space the ellipsoids of one instance share q, so one
 // Turbulence evaluation serves all of them (exactly; see densityOver()).
 //
-// Octave count (SPEC §5, the thesis's `while (s > pixelsize)`): pixelsize is one voxel
+// Octave count (`noise.octaves` = 0; the thesis's `while (s > pixelsize)`): pixelsize is one voxel
 // measured in the noise domain. In ellipsoid space q changes by scale/radius per world
 // unit along an axis, so a voxel spans voxel_size·scale/r; we use the smallest radius r of
 // that ellipsoid (the axis where the noise is most compressed, so no axis is under-resolved).

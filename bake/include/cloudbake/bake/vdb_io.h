@@ -1,9 +1,10 @@
 // cloudbake/bake/vdb_io.h — write a baked grid as .vdb (OpenVDB) or .nvdb (NanoVDB).
 //
 // .vdb: Blosc compression with the active mask (io::COMPRESS_BLOSC | COMPRESS_ACTIVE_MASK),
-// grid metadata of docs/CONVENTIONS.md, optional half-float storage. OpenVDB writes a random
-// UUID into every file header; we serialize into memory and replace those 36 characters by a
-// UUID hashed from the file's bytes, so the same grid gives the same file (SPEC §6).
+// the grid metadata of docs/FORMATS.md ("The baked grid"), optional half-float storage.
+// OpenVDB writes a random UUID into every file header; we serialize into memory and replace
+// those 36 characters by a UUID hashed from the file's bytes, so the same grid gives the same
+// file, for any thread count.
 // .nvdb: NanoVDB float grid (Fp16 with half), uncompressed; NanoVDB has no string metadata,
 // so only the grid name "density" and class fog volume survive.
 // Every write goes through AtomicOutput: a temporary file in the target's folder, renamed

@@ -1,5 +1,6 @@
 // cloudbake/render/pov_export.h — hand the same grid, camera, sun, background and κ to
-// POV-Ray (SPEC §8): OUT.pov plus OUT.df3.
+// POV-Ray: `cloudrender IN.vdb --export-pov OUT.pov` writes OUT.pov plus OUT.df3, and
+// `povray +IOUT.pov` renders it (docs/blender.md, "Exporting to POV-Ray").
 //
 // OUT.df3: POV-Ray's density file — three big-endian uint16 sizes, then big-endian uint16
 // voxels with x fastest — holding the grid's active index box padded by one empty voxel
