@@ -1,8 +1,9 @@
 """cloudbake scene and template files, read by their JSON Schemas (schema/*.schema.json).
 
 Pure Python, no bpy: the add-on, python/blender_render.py and the tests outside Blender
-(/usr/bin/python3) all read files through this module, so the schema is the one place
-where the format and its defaults are written down.
+(/usr/bin/python3) all read files through this module, so on the Python side the schema
+is the one place the format and its defaults are read from. It describes the same keys
+and defaults as the programs' key table (format/src/keys.cpp, docs/FORMATS.md).
 
     load_schema(kind)           kind "scene" or "template" -> the schema (a dict)
     validate(doc, kind, path)   raises FormatError "{path}: {json pointer}: {message}"

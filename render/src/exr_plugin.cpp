@@ -1,8 +1,8 @@
 // exr_plugin.cpp — the OpenImageIO EXR writer, built as a module that image_io.cpp loads
 // with dlopen() only when an .exr is written. Debian's OpenImageIO pulls in ~260 shared
 // libraries (OpenCV, FFmpeg, GStreamer, DCMTK, ...): linked into cloudrender they cost
-// over a second of process start-up here, more than a whole 540x360 render, so PNG goes
-// through libpng in-process and only EXR pays for OIIO.
+// over a second of process start-up here, more than a whole 540x360 render, so PNG is
+// written by image_io.cpp itself with zlib and only EXR pays for OIIO.
 #include <OpenImageIO/imageio.h>
 
 #include <cstdio>

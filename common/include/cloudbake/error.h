@@ -1,8 +1,8 @@
 // cloudbake/error.h — the user-error channel shared by both executables.
 //
-// Exit codes (docs/FORMATS.md, "Exit codes"): usage and template errors 2, unreadable or invalid input
-// files 3, a refused resource limit 4, output failures 5, interruption 130 (SIGINT)
-// or 143 (SIGTERM). Programmer errors are assertions, not Errors.
+// Exit codes (docs/FORMATS.md, "Exit codes"): usage and template errors 2, unreadable or
+// invalid input files 3, a refused resource limit 4, output failures 5, interruption 130
+// (SIGINT) or 143 (SIGTERM). Programmer errors are assertions, not Errors.
 #pragma once
 
 #include <stdexcept>
@@ -14,7 +14,7 @@ enum class ExitCode : int {
     Ok = 0,
     Failure = 1,      // unexpected internal failure
     Usage = 2,        // bad flags, bad template or scene
-    Input = 3,        // unreadable or invalid input file (VDB)
+    Input = 3,        // unreadable input file (template, scene, a scene's template), invalid VDB
     Limit = 4,        // refused resource limit
     Output = 5,       // could not write the output
     Interrupted = 130 // SIGINT (SIGTERM gives 143)

@@ -1,10 +1,12 @@
 // cloudbake/format/keys.h — the single table of keys, types, ranges and defaults of the two
 // file formats (templates and scenes, format version 1; docs/FORMATS.md).
 //
-// Every reader of a template or scene goes through this table (format/reader.h): a key's
-// default, its range and whether it is required are written here once. The JSON Schemas in
-// schema/ describe the same keys for editors and for the Blender add-on; a test checks that
-// both say the same (tests/format/test_schema_table.py, from `cloudbake_format_table`).
+// Every C++ reader of a template or scene goes through this table (format/reader.h): a key's
+// default, its range and whether it is required are written here once. docs/FORMATS.md
+// documents every key of it, and tests/format/test_formats_doc.py checks that page against
+// the table (printed by `cloudbake_format_table`). The JSON Schemas in schema/ describe the
+// same keys for editors and for the Blender add-on; no test compares them with this table
+// yet (tests/bake/schema_test.py checks the examples and some refusals against them).
 //
 // Pointers are JSON-pointer patterns: "/shading/kappa", with "*" for any array index
 // ("/clouds/*/scale").

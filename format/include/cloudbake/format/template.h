@@ -66,7 +66,7 @@ bool isTemplateDocument(const json::Value& root);
 std::string fileStem(const std::string& path);
 
 // The format version a document declares, checked first, so a newer file says so before
-// anything else fails. `what` is "template" or "scene" for the message.
+// anything else fails: Error(Usage) "/cloudbake: found format version N, expected 1".
 void checkVersion(const json::Value& root, const std::string& file);
 
 } // namespace cloudbake::format

@@ -1,9 +1,15 @@
-// cloudbake/render/image_io.h — write rendered images through OpenImageIO, atomically.
+// cloudbake/render/image_io.h — write rendered images, atomically.
 //
-//   .png  8-bit sRGB (straight alpha as PNG requires; RGB only when the image is opaque)
-//   .exr  linear half-float RGBA, alpha-premultiplied (OpenEXR's convention)
-// The file is written to AtomicOutput's temporary path by OIIO, every OIIO error is
-// checked, then renamed into place: the target appears whole or not at all.
+//   .png  written here with zlib: 8-bit sRGB with the sRGB chunk (and gAMA/cHRM), RGBA with
+//         straight alpha as PNG requires when `alpha` (--transparent), else RGB; rows
+//         Paeth-filtered and deflated in a fixed number of bands in parallel, so the bytes
+//         do not depend on the thread count.
+//   .exr  linear half-float RGBA, alpha-premultiplied (OpenEXR's convention), by OpenImageIO
+//         in a module (libcloudbake_render_exr.so, exr_plugin.cpp) loaded with dlopen() only
+//         when an .exr is written: linked in, OIIO's ~260 libraries cost more start-up than a
+//         whole render. A missing module is Error(Output).
+// Both go to AtomicOutput's temporary path and are renamed into place when complete: the
+// target appears whole or not at all; every failure is Error(Output).
 #pragma once
 
 #include "cloudbake/render/image.h"
