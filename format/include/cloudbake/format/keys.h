@@ -5,8 +5,8 @@
 // default, its range and whether it is required are written here once. docs/FORMATS.md
 // documents every key of it, and tests/format/test_formats_doc.py checks that page against
 // the table (printed by `cloudbake_format_table`). The JSON Schemas in schema/ describe the
-// same keys for editors and for the Blender add-on; no test compares them with this table
-// yet (tests/bake/schema_test.py checks the examples and some refusals against them).
+// same keys for editors and for the Blender add-on; tests/format/test_schema_table.py checks
+// that they agree with the table.
 //
 // Pointers are JSON-pointer patterns: "/shading/kappa", with "*" for any array index
 // ("/clouds/*/scale").
