@@ -109,15 +109,11 @@ std::string toJson(const Template& t)
         w.close();
     }
     w.closeArray();
-    // Only when the file has one: an absent section means no variation, and the printed
-    // template must bake the same cloud as the file.
-    if (t.variation.present) {
-        w.open("variation");
-        w.integer("seed", t.variation.seed);
-        w.number("position", t.variation.position);
-        w.number("radius", t.variation.radius);
-        w.close();
-    }
+    w.open("variation");
+    w.integer("seed", t.variation.seed);
+    w.number("position", t.variation.position);
+    w.number("radius", t.variation.radius);
+    w.close();
     w.close();
     return w.finish();
 }
@@ -171,13 +167,9 @@ std::string toJson(const Scene& s, SceneParts parts)
     w.number("strength", s.sun.strength);
     w.close();
     w.open("background");
-    // A gradient or a constant colour, never both (the reader refuses both).
-    if (s.background.gradient) {
-        w.vec("zenith", s.background.zenith);
-        w.vec("horizon", s.background.horizon);
-    } else {
-        w.vec("color", s.background.color);
-    }
+    w.vec("zenith", s.background.zenith);
+    w.vec("horizon", s.background.horizon);
+    if (!s.background.gradient) w.vec("color", s.background.color);
     w.close();
     w.open("shading");
     w.number("kappa", s.shading.kappa);
