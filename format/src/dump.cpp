@@ -109,11 +109,13 @@ std::string toJson(const Template& t)
         w.close();
     }
     w.closeArray();
-    w.open("variation");
-    w.integer("seed", t.variation.seed);
-    w.number("position", t.variation.position);
-    w.number("radius", t.variation.radius);
-    w.close();
+    if (t.variation.present) {  // absent means "not varied": printing the defaults would vary it
+        w.open("variation");
+        w.integer("seed", t.variation.seed);
+        w.number("position", t.variation.position);
+        w.number("radius", t.variation.radius);
+        w.close();
+    }
     w.close();
     return w.finish();
 }
@@ -167,9 +169,12 @@ std::string toJson(const Scene& s, SceneParts parts)
     w.number("strength", s.sun.strength);
     w.close();
     w.open("background");
-    w.vec("zenith", s.background.zenith);
-    w.vec("horizon", s.background.horizon);
-    if (!s.background.gradient) w.vec("color", s.background.color);
+    if (s.background.gradient) {
+        w.vec("zenith", s.background.zenith);
+        w.vec("horizon", s.background.horizon);
+    } else {
+        w.vec("color", s.background.color);  // a constant colour excludes the gradient
+    }
     w.close();
     w.open("shading");
     w.number("kappa", s.shading.kappa);

@@ -184,6 +184,14 @@ class ReadersAgree(unittest.TestCase):
     def compare(self, what, python, cpp, ignore_missing=()):
         p, c = leaves(python), leaves(cpp)
         p.pop("/$schema", None)  # for editors; no reader takes a value from it
+        # The schema's defaults of sections that mean something by being absent or excluded:
+        # a template without "variation" is not varied, a constant background has no gradient.
+        # The C++ printout leaves those out so that it reads back as the same input.
+        for key in list(p):
+            if key.startswith("/variation/") and "/variation/seed" not in c:
+                del p[key]
+            if key in ("/background/zenith", "/background/horizon") and "/background/color" in p:
+                del p[key]
         for key, value in p.items():
             self.assertIn(key, c, "%s: %s resolved by the add-on, not printed by the C++ reader" % (what, key))
             self.assertTrue(same(value, c[key]), "%s: %s is %r for the add-on, %r for the C++ reader" % (what, key, value, c[key]))
@@ -212,6 +220,8 @@ class ReadersAgree(unittest.TestCase):
                 cpp = run_json([ARGS.cloudbake, path, "--print-input"])
                 python = self.scene_format.load(path, "template")
                 self.compare("template %d" % i, python, cpp, ignore_missing={"/name"})
+                again = run_json([ARGS.cloudbake, self.write("again.json", cpp), "--print-input"])
+                self.assertEqual(again, cpp, "template %d: the printout does not read back as the same input" % i)
 
     def test_scenes(self):
         rng = random.Random(ARGS.seed + 1)
@@ -226,6 +236,8 @@ class ReadersAgree(unittest.TestCase):
             path = self.write("s%d.json" % i, doc)
             with self.subTest(case=i, file=json.dumps(doc)[:2000]):
                 baked = run_json([ARGS.cloudbake, path, "--print-input"])
+                again = run_json([ARGS.cloudbake, self.write("again.json", baked), "--print-input"])
+                self.assertEqual(again, baked, "scene %d: the printout does not read back as the same input" % i)
                 rendered = run_json([ARGS.cloudrender, "unused.vdb", "--scene", path, "--print-scene"])
                 python = self.scene_format.load(path, "scene")
                 self.compare("scene %d (cloudbake)" % i, python, baked, ignore_missing={"/name"})
