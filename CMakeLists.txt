@@ -15,7 +15,15 @@ option(CLOUDBAKE_BUILD_TESTS "Build the unit and integration tests" ON)
 option(CLOUDBAKE_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(CLOUDBAKE_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 
-list(APPEND CMAKE_MODULE_PATH "/usr/lib/x86_64-linux-gnu/cmake/OpenVDB" "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+  list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+endif()
+# OpenVDB ships Find modules only (Debian: /usr/lib/<multiarch>/cmake/OpenVDB).
+include(cloudbakeOpenVDBModulePath)
+if(NOT CLOUDBAKE_OPENVDB_MODULE_DIR)
+  message(FATAL_ERROR "FindOpenVDB.cmake not found (Debian: libopenvdb-dev); "
+    "set CLOUDBAKE_OPENVDB_MODULE_DIR to the folder that holds it")
+endif()
 
 find_package(OpenVDB REQUIRED)
 find_package(TBB REQUIRED)
