@@ -15,6 +15,7 @@ option(CLOUDBAKE_BUILD_TESTS "Build the unit and integration tests" ON)
 option(CLOUDBAKE_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(CLOUDBAKE_FUZZ "Build the libFuzzer targets (needs clang)" OFF)
 
+include(GNUInstallDirs)
 if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
   list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 endif()
@@ -41,6 +42,8 @@ if(CLOUDBAKE_SANITIZE)
 endif()
 
 set(CLOUDBAKE_VERSION_STRING "${PROJECT_VERSION}")
+# The EXR writer module's install folder (cloudrender finds it relative to its own binary).
+set(CLOUDBAKE_INSTALL_MODULEDIR "${CMAKE_INSTALL_LIBDIR}/cloudbake")
 
 add_subdirectory(common)
 add_subdirectory(format)
@@ -56,4 +59,4 @@ if(CLOUDBAKE_FUZZ)
   add_subdirectory(tests/fuzz)
 endif()
 
-install(TARGETS cloudbake cloudrender RUNTIME DESTINATION bin)
+include(cloudbakeInstall)

@@ -13,10 +13,12 @@ add_library(cloudbake_bake STATIC
   src/job.cpp
 )
 add_library(cloudbake::bake ALIAS cloudbake_bake)
-target_include_directories(cloudbake_bake PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+set_target_properties(cloudbake_bake PROPERTIES EXPORT_NAME bake)
+target_include_directories(cloudbake_bake PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(cloudbake_bake
   PUBLIC cloudbake::format cloudbake::common TBB::tbb
-  PRIVATE OpenVDB::openvdb cloudbake_warnings)
+  PRIVATE OpenVDB::openvdb $<BUILD_INTERFACE:cloudbake_warnings>)
 
 add_executable(cloudbake main.cpp)
 target_link_libraries(cloudbake PRIVATE cloudbake::bake CLI11::CLI11 cloudbake_warnings)

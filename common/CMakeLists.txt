@@ -10,6 +10,8 @@ add_library(cloudbake_common STATIC
   src/system.cpp
 )
 add_library(cloudbake::common ALIAS cloudbake_common)
-target_include_directories(cloudbake_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+set_target_properties(cloudbake_common PROPERTIES EXPORT_NAME common)
+target_include_directories(cloudbake_common PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_definitions(cloudbake_common PUBLIC CLOUDBAKE_VERSION="${CLOUDBAKE_VERSION_STRING}")
-target_link_libraries(cloudbake_common PUBLIC Threads::Threads PRIVATE cloudbake_warnings)
+target_link_libraries(cloudbake_common PUBLIC Threads::Threads PRIVATE $<BUILD_INTERFACE:cloudbake_warnings>)

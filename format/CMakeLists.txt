@@ -14,7 +14,7 @@ add_library(cloudbake::format ALIAS cloudbake_format)
 set_target_properties(cloudbake_format PROPERTIES EXPORT_NAME format)
 target_include_directories(cloudbake_format PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(cloudbake_format PUBLIC cloudbake::common PRIVATE cloudbake_warnings)
+target_link_libraries(cloudbake_format PUBLIC cloudbake::common PRIVATE $<BUILD_INTERFACE:cloudbake_warnings>)
 
 # Prints the key table as JSON: the schema test compares it with schema/*.schema.json.
 add_executable(cloudbake_format_table tools/format_table.cpp)

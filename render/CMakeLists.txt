@@ -17,7 +17,6 @@ find_library(CLOUDBAKE_OIIO_UTIL_LIBRARY NAMES OpenImageIO_Util REQUIRED)
 add_library(cloudbake_render_exr MODULE src/exr_plugin.cpp)
 set_target_properties(cloudbake_render_exr PROPERTIES PREFIX "lib" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(cloudbake_render_exr PRIVATE ${CLOUDBAKE_OIIO_LIBRARY} ${CLOUDBAKE_OIIO_UTIL_LIBRARY} cloudbake_warnings)
-install(TARGETS cloudbake_render_exr LIBRARY DESTINATION lib)
 
 add_library(cloudbake_render STATIC
   src/grid_io.cpp
@@ -39,10 +38,24 @@ add_library(cloudbake::render ALIAS cloudbake_render)
 add_dependencies(cloudbake_render cloudbake_render_exr)
 target_compile_definitions(cloudbake_render PRIVATE
   CLOUDBAKE_RENDER_EXR_MODULE="$<TARGET_FILE:cloudbake_render_exr>")
-target_include_directories(cloudbake_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(cloudbake_render PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(cloudbake_render
   PUBLIC cloudbake::format cloudbake::common TBB::tbb
-  PRIVATE ZLIB::ZLIB ${CLOUDBAKE_BLOSC_LIBRARY} ${CMAKE_DL_LIBS} cloudbake_warnings)
+  PRIVATE ZLIB::ZLIB ${CLOUDBAKE_BLOSC_LIBRARY} ${CMAKE_DL_LIBS} $<BUILD_INTERFACE:cloudbake_warnings>)
 
 add_executable(cloudrender main.cpp)
 target_link_libraries(cloudrender PRIVATE cloudbake::render CLI11::CLI11 cloudbake_warnings)
+
+# Install and export (cmake/cloudbakeInstall.cmake). The EXR module is looked up relative
+# to the running executable first (bin/ → lib/cloudbake/ when installed), then in the build
+# tree (CLOUDBAKE_RENDER_EXR_MODULE above), then at its install path (programs that link
+# the installed cloudbake::render).
+set_target_properties(cloudbake_render PROPERTIES EXPORT_NAME render)
+set_target_properties(cloudbake_render_exr PROPERTIES EXPORT_NAME render_exr)
+cmake_path(ABSOLUTE_PATH CLOUDBAKE_INSTALL_MODULEDIR BASE_DIRECTORY "${CMAKE_INSTALL_PREFIX}"
+  OUTPUT_VARIABLE _cloudbake_module_dir)
+file(RELATIVE_PATH _cloudbake_bin_to_module "${CMAKE_INSTALL_FULL_BINDIR}" "${_cloudbake_module_dir}")
+target_compile_definitions(cloudbake_render PRIVATE
+  CLOUDBAKE_RENDER_EXR_MODULE_FROM_BIN="${_cloudbake_bin_to_module}/$<TARGET_FILE_NAME:cloudbake_render_exr>"
+  CLOUDBAKE_RENDER_EXR_MODULE_INSTALLED="${_cloudbake_module_dir}/$<TARGET_FILE_NAME:cloudbake_render_exr>")
