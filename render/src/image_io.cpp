@@ -211,8 +211,10 @@ std::string encodePng(const Png8Pixels& pixels, int width, int height, bool alph
 
 using WriteExrFn = int (*)(const char*, int, int, const float*, char*, size_t);
 
-// Find the OIIO EXR module next to the executable (build tree), in ../lib (install), or
-// on the loader's path.
+// Find the OIIO EXR module: next to the executable (build tree: render/cloudrender beside
+// render/libcloudbake_render_exr.so), at its install folder relative to the executable
+// (bin/ → lib/cloudbake/), in the build tree, at its install path (programs linking the
+// installed library), then on the loader's path.
 WriteExrFn loadExrWriter()
 {
     static WriteExrFn fn = [] () -> WriteExrFn {
@@ -224,11 +226,16 @@ WriteExrFn loadExrWriter()
             std::string dir(exe);
             dir = dir.substr(0, dir.find_last_of('/'));
             candidates.push_back(dir + "/libcloudbake_render_exr.so");
-            candidates.push_back(dir + "/../lib/libcloudbake_render_exr.so");
+#ifdef CLOUDBAKE_RENDER_EXR_MODULE_FROM_BIN
+            candidates.push_back(dir + "/" CLOUDBAKE_RENDER_EXR_MODULE_FROM_BIN);
+#endif
             candidates.push_back(dir + "/../render/libcloudbake_render_exr.so");
         }
 #ifdef CLOUDBAKE_RENDER_EXR_MODULE
         candidates.push_back(CLOUDBAKE_RENDER_EXR_MODULE);
+#endif
+#ifdef CLOUDBAKE_RENDER_EXR_MODULE_INSTALLED
+        candidates.push_back(CLOUDBAKE_RENDER_EXR_MODULE_INSTALLED);
 #endif
         candidates.push_back("libcloudbake_render_exr.so");
         for (const auto& c : candidates) {
