@@ -3,17 +3,20 @@
 # Idempotent: does nothing when everything is already installed.
 set -euo pipefail
 
+# Each is used by something: the build (OpenVDB's headers need Boost; its FindOpenVDB
+# needs boost_iostreams, blosc and zlib, also on a minbase system), the tests (vdb_print and
+# vdb_tool, oiiotool, the Python modules), the sanitizer and fuzz builds (clang), the
+# cross-checks (blender, povray).
 PKGS=(
-  build-essential cmake ninja-build pkg-config git
+  build-essential cmake ninja-build
   libopenvdb-dev libboost-dev libboost-iostreams-dev libblosc-dev zlib1g-dev
   libnanovdb-dev libtbb-dev
   libopenimageio-dev openimageio-tools
-  libcli11-dev nlohmann-json3-dev
-  libgtest-dev googletest
-  libopenvdb-tools python3-openvdb python3-numpy python3-jsonschema python3-pil python3-openimageio
+  libcli11-dev
+  libgtest-dev
+  libopenvdb-tools python3-openvdb python3-numpy python3-jsonschema python3-openimageio
   clang libclang-rt-14-dev
   blender povray
-  zip
 )
 
 missing=()
