@@ -7,10 +7,12 @@
 #include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
 
+#include <nanovdb/util/GridChecksum.h>
 #include <nanovdb/util/IO.h>
 #include <nanovdb/util/OpenToNanoVDB.h>
 
 #include <cstdio>
+#include <cstring>
 #include <sstream>
 
 namespace cloudbake::bake {
@@ -108,11 +110,46 @@ std::string nanoBytes(const HandleT& handle)
     return os.str();
 }
 
+// NanoVDB grids have no string metadata: cloudbake marks its own with one blind-data
+// entry named "cloudbake_version" holding the version (a NUL-terminated string), appended
+// after the grid's nodes, as NanoVDB's builders place blind data. cloudrender reads it to
+// keep the physical κ for cloudbake's grids (render/src/vdb/nanovdb.cpp), as it reads the
+// .vdb's cloudbake_version metadata.
+template <typename BuildT>
+nanovdb::GridHandle<nanovdb::HostBuffer> withCloudbakeMarker(const nanovdb::GridHandle<nanovdb::HostBuffer>& handle)
+{
+    const std::string version = CLOUDBAKE_VERSION;
+    const uint64_t oldSize = handle.size();
+    const uint64_t dataBytes = (version.size() + 1 + NANOVDB_DATA_ALIGNMENT - 1) / NANOVDB_DATA_ALIGNMENT * NANOVDB_DATA_ALIGNMENT;
+    const uint64_t newSize = oldSize + sizeof(nanovdb::GridBlindMetaData) + dataBytes;
+    nanovdb::HostBuffer buffer = nanovdb::HostBuffer::create(newSize);
+    std::memset(buffer.data(), 0, newSize);
+    std::memcpy(buffer.data(), handle.data(), oldSize);
+    auto* data = reinterpret_cast<nanovdb::GridData*>(buffer.data());
+    if (data->mBlindMetadataCount != 0) throw std::runtime_error("nanovdb: the converted grid already has blind data");
+    data->mBlindMetadataOffset = int64_t(oldSize);
+    data->mBlindMetadataCount = 1;
+    data->mGridSize = newSize;
+    auto* meta = reinterpret_cast<nanovdb::GridBlindMetaData*>(buffer.data() + oldSize);
+    meta->mByteOffset = int64_t(sizeof(nanovdb::GridBlindMetaData));  // relative to the entry
+    meta->mElementCount = version.size() + 1;
+    meta->mFlags = 0;
+    meta->mSemantic = nanovdb::GridBlindDataSemantic::Unknown;
+    meta->mDataClass = nanovdb::GridBlindDataClass::Unknown;
+    meta->mDataType = nanovdb::GridType::Unknown;
+    std::strncpy(meta->mName, "cloudbake_version", sizeof meta->mName - 1);
+    std::memcpy(buffer.data() + oldSize + sizeof(nanovdb::GridBlindMetaData), version.c_str(), version.size() + 1);
+    nanovdb::GridHandle<nanovdb::HostBuffer> out(std::move(buffer));
+    nanovdb::updateChecksum(*out.template grid<BuildT>(), nanovdb::ChecksumMode::Default);
+    return out;
+}
+
 std::string serializeNanoVdb(const BakedGrid& g, bool half)
 {
     const openvdb::FloatGrid& grid = *gridOf(g);
-    if (half) return nanoBytes(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::FloatTree, nanovdb::Fp16>(grid));
-    return nanoBytes(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::FloatTree, float>(grid));
+    if (half)
+        return nanoBytes(withCloudbakeMarker<nanovdb::Fp16>(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::FloatTree, nanovdb::Fp16>(grid)));
+    return nanoBytes(withCloudbakeMarker<float>(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::FloatTree, float>(grid)));
 }
 
 } // namespace
