@@ -23,6 +23,7 @@ add_library(cloudbake_render STATIC
   src/grid_io.cpp
   src/vdb/archive.cpp
   src/vdb/byte_cursor.cpp
+  src/vdb/nanovdb.cpp
   src/vdb/topology.cpp
   src/vdb/transform.cpp
   src/vdb/values.cpp
@@ -31,6 +32,7 @@ add_library(cloudbake_render STATIC
   src/marcher.cpp
   src/shading.cpp
   src/scene.cpp
+  src/exposure.cpp
   src/image_io.cpp
   src/pov_export.cpp
   src/job.cpp

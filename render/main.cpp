@@ -33,7 +33,7 @@ int run(int argc, char** argv)
     render::RenderJob job;
     std::vector<double> camera, lookAt, up;
     CLI::App app{"cloudrender: ray-march a fog-volume VDB with Taxén's ontogenetic shading, or export it to POV-Ray"};
-    app.add_option("input", job.input, "input VDB file")->required();
+    app.add_option("input", job.input, "input VDB (.vdb) or NanoVDB (.nvdb) file")->required();
     app.add_option("-o,--output", job.output, "output image: .png (8-bit sRGB) or .exr (linear half RGBA)");
     app.add_option("--export-pov", job.exportPov, "write OUT.pov and OUT.df3 for POV-Ray (same camera, sun, background, kappa)");
     app.add_option("--res", job.resolution, "image size WxH (default 540x360, or the scene's camera resolution)")
@@ -45,13 +45,16 @@ int run(int argc, char** argv)
     addVec3(app, "--up", up, "camera up vector (default 0,1,0)");
     app.add_option("--fov", job.fov, "vertical field of view in degrees (default 30)");
     app.add_flag("--transparent", job.transparent, "no background: alpha is the cloud's opacity");
-    app.add_option("--kappa", job.kappa, "extinction per world unit per unit density, eq. 3.17 (default 0.01)");
+    app.add_option("--kappa", job.kappa,
+                   "extinction per world unit per unit density, eq. 3.17 (default: 0.01 for cloudbake's grids, else chosen "
+                   "from the grid so its densest line of sight reaches optical depth 4)");
     app.add_option("--threads", job.threads, "worker threads (default: all cores)");
     app.add_option("--scene", job.scenePath, "scene file with camera, sun, background and shading");
     app.add_option("--grid", job.gridName, "grid to render (default: density, else the first float fog volume)");
     app.add_option("--step", job.step, "ray-march step in voxels (default 1)");
     app.add_flag("--print-scene", job.printScene,
                  "print the camera, sun, background and shading the render would use (scene file and flags resolved) as JSON");
+    app.add_flag("--list,--info", job.list, "print the file's grids: type, class, voxel size, active box, voxel count");
     app.add_flag("--quiet", job.quiet, "no progress bar or summary line");
     app.set_version_flag("--version", std::string("cloudrender ") + CLOUDBAKE_VERSION);
     if (const auto status = parseCommandLine(app, argc, argv, "cloudrender")) return *status;

@@ -116,6 +116,7 @@ void readShading(Section& r, Scene& s)
 {
     Section c = r.object("shading");
     Shading& p = s.shading;
+    p.kappaGiven = c.has("kappa");
     p.kappa = c.number("kappa");
     p.k_bg = hermite(c, "k_bg");
     p.k_c = hermite(c, "k_c");

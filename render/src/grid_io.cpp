@@ -20,6 +20,7 @@
 #include "cloudbake/render/fog_tree.h"
 
 #include "vdb/archive.h"
+#include "vdb/nanovdb.h"
 #include "vdb/topology.h"
 
 #include "cloudbake/error.h"
@@ -40,6 +41,8 @@ namespace cloudbake::render {
 
 const std::string& FogGrid::name() const { return mData->name; }
 const std::string& FogGrid::path() const { return mData->path; }
+const GridInfo& FogGrid::info() const { return mData->info; }
+const std::vector<GridInfo>& FogGrid::fileGrids() const { return mData->fileGrids; }
 bool FogGrid::empty() const { return mData->activeVoxels == 0; }
 uint64_t FogGrid::activeVoxelCount() const { return mData->activeVoxels; }
 float FogGrid::maxValue() const { return mData->maxValue; }
@@ -89,9 +92,9 @@ Bytes readAllBytes(const std::string& path)
 {
     struct stat st;
     if (::stat(path.c_str(), &st) != 0) throwInput(path + ": cannot open: " + std::strerror(errno));
-    if (S_ISDIR(st.st_mode)) throwInput(path + ": is a folder, expected a VDB file");
-    if (!S_ISREG(st.st_mode)) throwInput(path + ": is not a regular file, expected a VDB file");
-    if (st.st_size == 0) throwInput(path + ": is empty (0 bytes), expected a VDB file");
+    if (S_ISDIR(st.st_mode)) throwInput(path + ": is a folder, expected a VDB or NanoVDB file");
+    if (!S_ISREG(st.st_mode)) throwInput(path + ": is not a regular file, expected a VDB or NanoVDB file");
+    if (st.st_size == 0) throwInput(path + ": is empty (0 bytes), expected a VDB or NanoVDB file");
     const uint64_t mem = physicalMemoryBytes();
     if (mem && uint64_t(st.st_size) > mem / 2)
         throwLimit(path + ": the file has " + formatBytes(double(st.st_size)) + ", more than half of this machine's memory (" +
@@ -120,31 +123,32 @@ Bytes readAllBytes(const std::string& path)
     return bytes;
 }
 
-bool isFloatGrid(const GridInfo& g) { return g.type == vdb::kFloatTreeType; }
+bool isFloatGrid(const GridInfo& g) { return g.floatValues; }
 bool isLevelSet(const GridInfo& g) { return g.gridClass == "level set"; }
 
-const GridRecord& chooseGrid(const std::string& path, const std::vector<GridRecord>& grids, const std::vector<GridInfo>& infos,
-                             const std::string& gridName)
+// The index of the grid to render among `infos` (uniqueNames: the VDB descriptors' unique
+// names, which --grid also matches; empty for NanoVDB).
+size_t chooseGrid(const std::string& path, const std::vector<GridInfo>& infos, const std::vector<std::string>& uniqueNames,
+                  const std::string& gridName)
 {
     const std::string list = "; the file has " + describeGrids(infos);
-    auto usable = [](const GridRecord& g) { return isFloatGrid(g.info) && !isLevelSet(g.info); };
-    auto refuseKind = [&](const GridRecord& g) {
-        if (!isFloatGrid(g.info))
-            throwInput(path + ": grid '" + g.info.name + "' is a " + g.info.type + " grid, not a float fog volume" + list);
-        throwInput(path + ": grid '" + g.info.name + "' is a level set, not a fog volume (convert it with vdb_tool -ls2fog)" + list);
+    auto usable = [](const GridInfo& g) { return isFloatGrid(g) && !isLevelSet(g); };
+    auto refuseKind = [&](const GridInfo& g) {
+        if (!isFloatGrid(g)) throwInput(path + ": grid '" + g.name + "' is a " + g.type + " grid, not a float fog volume" + list);
+        throwInput(path + ": grid '" + g.name + "' is a level set, not a fog volume (convert it with vdb_tool -ls2fog)" + list);
     };
     if (!gridName.empty()) {
-        for (const auto& g : grids)
-            if (g.uniqueName == gridName) return usable(g) ? g : (refuseKind(g), g);
-        for (const auto& g : grids)
-            if (g.info.name == gridName) return usable(g) ? g : (refuseKind(g), g);
+        for (size_t i = 0; i < uniqueNames.size(); ++i)
+            if (uniqueNames[i] == gridName) return usable(infos[i]) ? i : (refuseKind(infos[i]), i);
+        for (size_t i = 0; i < infos.size(); ++i)
+            if (infos[i].name == gridName) return usable(infos[i]) ? i : (refuseKind(infos[i]), i);
         throwInput(path + ": no grid named '" + gridName + "' (--grid)" + list);
     }
-    for (const auto& g : grids)
-        if (g.info.name == "density" && usable(g)) return g;
-    for (const auto& g : grids)
-        if (usable(g)) return g;
-    if (grids.size() == 1) refuseKind(grids[0]);
+    for (size_t i = 0; i < infos.size(); ++i)
+        if (infos[i].name == "density" && usable(infos[i])) return i;
+    for (size_t i = 0; i < infos.size(); ++i)
+        if (usable(infos[i])) return i;
+    if (infos.size() == 1) refuseKind(infos[0]);
     throwInput(path + ": no float fog-volume grid to render" + list);
 }
 
@@ -203,28 +207,109 @@ vdb::Archive readArchive(const std::string& path, const uint8_t* data, size_t si
     }
 }
 
-std::vector<GridInfo> infosOf(const vdb::Archive& archive)
+vdb::NanoArchive readNanoArchive(const std::string& path, const uint8_t* data, size_t size)
+{
+    try {
+        return vdb::readNanoArchive(data, size);
+    } catch (const vdb::FormatError& e) {
+        throwInput(path + ": not a valid NanoVDB file: " + e.message);
+    }
+}
+
+template <class ArchiveT>
+std::vector<GridInfo> infosOf(const ArchiveT& archive)
 {
     std::vector<GridInfo> infos;
     for (const auto& g : archive.grids) infos.push_back(g.info);
     return infos;
 }
 
+FogGrid loadNanoGrid(const std::string& path, const Bytes& bytes, const std::string& gridName)
+{
+    const vdb::NanoArchive archive = readNanoArchive(path, bytes.data(), bytes.size());
+    const std::vector<GridInfo> infos = infosOf(archive);
+    const std::string list = "; the file has " + describeGrids(infos);
+    const vdb::NanoGridRecord& chosen = archive.grids[chooseGrid(path, infos, {}, gridName)];
+    const uint64_t mem = physicalMemoryBytes();
+    const double need = vdb::nanoGridBytes(chosen);
+    if (mem && need > double(mem) / 2)
+        throwLimit(path + ": grid '" + chosen.info.name + "' needs about " + formatBytes(need) + " in memory, more than half of this machine's " +
+                   formatBytes(double(mem)));
+    auto data = std::make_shared<FogGridData>();
+    data->path = path;
+    data->name = chosen.info.name;
+    data->info = chosen.info;
+    data->fileGrids = infos;
+    try {
+        vdb::decodeNanoGrid(bytes.data(), chosen, *data);
+    } catch (const vdb::FormatError& e) {
+        throwInput(path + ": grid '" + chosen.info.name + "' is corrupt: " + e.message + list);
+    } catch (const std::bad_alloc&) {
+        throwLimit(path + ": out of memory while reading grid '" + chosen.info.name + "'");
+    }
+    finishGrid(*data);
+    return FogGrid(std::move(data));
+}
+
+std::string coordTriple(const int32_t c[3])
+{
+    return "(" + std::to_string(c[0]) + "," + std::to_string(c[1]) + "," + std::to_string(c[2]) + ")";
+}
+
 } // namespace
 
-std::vector<GridInfo> listGrids(const std::string& path)
+FileInfo fileInfo(const std::string& path)
 {
     const Bytes bytes = readAllBytes(path);
-    return infosOf(readArchive(path, bytes.data(), bytes.size()));
+    FileInfo fi;
+    fi.path = path;
+    if (vdb::isNanoVdb(bytes.data(), bytes.size())) {
+        const vdb::NanoArchive a = readNanoArchive(path, bytes.data(), bytes.size());
+        fi.format = "NanoVDB " + a.version;
+        fi.grids = infosOf(a);
+    } else {
+        const vdb::Archive a = readArchive(path, bytes.data(), bytes.size());
+        fi.format = "OpenVDB file format " + std::to_string(a.fileVersion) + ", written by OpenVDB " + std::to_string(a.libraryMajor) +
+                    "." + std::to_string(a.libraryMinor);
+        fi.grids = infosOf(a);
+    }
+    return fi;
+}
+
+std::vector<GridInfo> listGrids(const std::string& path) { return fileInfo(path).grids; }
+
+std::string formatFileInfo(const FileInfo& fi)
+{
+    std::string out = fi.path + ": " + fi.format + ", " + std::to_string(fi.grids.size()) + (fi.grids.size() == 1 ? " grid" : " grids") + "\n";
+    for (const GridInfo& g : fi.grids) {
+        std::string line = "  " + g.name + "  " + g.type + (g.half ? (g.nanovdb ? "" : " (stored as half)") : "") + "  " + g.gridClass;
+        if (g.hasVoxelSize) {
+            const Vec3& v = g.voxelSize;
+            line += (v.x == v.y && v.y == v.z) ? "  voxel " + formatNumber(v.x) : "  voxel " + formatNumber(v.x) + "x" + formatNumber(v.y) + "x" + formatNumber(v.z);
+        }
+        if (g.hasBox) {
+            line += "  " + coordTriple(g.boxMin) + "->" + coordTriple(g.boxMax) + "  " + std::to_string(int64_t(g.boxMax[0]) - g.boxMin[0] + 1) + "x" +
+                    std::to_string(int64_t(g.boxMax[1]) - g.boxMin[1] + 1) + "x" + std::to_string(int64_t(g.boxMax[2]) - g.boxMin[2] + 1);
+        } else {
+            line += "  <empty or no box>";
+        }
+        if (g.hasVoxelCount) line += "  " + formatCount(double(g.voxelCount)) + " active voxels";
+        if (!g.cloudbakeVersion.empty()) line += "  (cloudbake " + g.cloudbakeVersion + ")";
+        out += line + "\n";
+    }
+    return out;
 }
 
 FogGrid loadFogGrid(const std::string& path, const std::string& gridName)
 {
     const Bytes bytes = readAllBytes(path);
+    if (vdb::isNanoVdb(bytes.data(), bytes.size())) return loadNanoGrid(path, bytes, gridName);
     const vdb::Archive archive = readArchive(path, bytes.data(), bytes.size());
     const std::vector<GridInfo> infos = infosOf(archive);
     const std::string list = "; the file has " + describeGrids(infos);
-    const GridRecord& chosen = chooseGrid(path, archive.grids, infos, gridName);
+    std::vector<std::string> uniqueNames;
+    for (const auto& g : archive.grids) uniqueNames.push_back(g.uniqueName);
+    const GridRecord& chosen = archive.grids[chooseGrid(path, infos, uniqueNames, gridName)];
     if (!chosen.instanceParent.empty())
         throwInput(path + ": grid '" + chosen.info.name + "' is an instance of '" + vdb::baseName(chosen.instanceParent) +
                    "'; instanced grids are not supported" + list);
@@ -242,6 +327,7 @@ FogGrid loadFogGrid(const std::string& path, const std::string& gridName)
     auto data = std::make_shared<FogGridData>();
     data->path = path;
     data->name = chosen.info.name;
+    data->info = chosen.info;
     data->fileGrids = infos;
     try {
         GridRecord g = chosen;

@@ -6,6 +6,7 @@
 #include "cloudbake/format/dump.h"
 #include "cloudbake/progress.h"
 #include "cloudbake/render/camera.h"
+#include "cloudbake/render/exposure.h"
 #include "cloudbake/render/grid_io.h"
 #include "cloudbake/render/image_io.h"
 #include "cloudbake/render/marcher.h"
@@ -26,8 +27,8 @@ double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::d
 // Everything about the flags that can be checked before a file is read.
 void checkJob(const RenderJob& job)
 {
-    if (job.output.empty() && job.exportPov.empty() && !job.printScene)
-        throwUsage("nothing to do: give -o OUT.png|OUT.exr and/or --export-pov OUT.pov");
+    if (job.output.empty() && job.exportPov.empty() && !job.printScene && !job.list)
+        throwUsage("nothing to do: give -o OUT.png|OUT.exr and/or --export-pov OUT.pov (or --list)");
     if (!job.output.empty()) {
         imageFormatFor(job.output);
         checkOutputPath(job.output, {job.input});
@@ -63,24 +64,63 @@ format::Scene sceneOf(const RenderJob& job)
     return s;
 }
 
+// The other grids of the file, for the summary: "; the file also holds 'flame' (float),
+// 'velocity' (vec3s, not renderable): pick one with --grid".
+std::string otherGrids(const FogGrid& grid)
+{
+    std::string s;
+    bool renderable = false;
+    for (const GridInfo& g : grid.fileGrids()) {
+        if (g.name == grid.name() && g.type == grid.info().type) continue;
+        const bool usable = g.floatValues && g.gridClass != "level set";
+        renderable = renderable || usable;
+        s += std::string(s.empty() ? "" : ", ") + "'" + g.name + "' (" + g.type + (usable ? "" : ", not renderable") + ")";
+    }
+    if (s.empty()) return "";
+    return "; the file also holds " + s + (renderable ? " (pick one with --grid; --list shows them all)" : "");
+}
+
 } // namespace
 
 int runRenderJob(const RenderJob& job)
 {
     checkJob(job);
+    if (job.list) {
+        std::fputs(formatFileInfo(fileInfo(job.input)).c_str(), stdout);
+        if (job.output.empty() && job.exportPov.empty() && !job.printScene) return 0;
+    }
     const format::Scene resolved = sceneOf(job);
     if (job.printScene) {
         std::fputs(format::toJson(resolved, format::SceneParts::Render).c_str(), stdout);
         if (job.output.empty() && job.exportPov.empty()) return 0;
     }
-    const RenderScene scene(resolved);
-    checkImageSize(scene.camera.width, scene.camera.height);
+    checkImageSize(resolved.camera.width, resolved.camera.height);
 
     const auto t0 = Clock::now();
     const FogGrid grid = loadFogGrid(job.input, job.gridName);
     const auto tLoaded = Clock::now();
-    const Camera camera = frameCamera(scene.camera, grid.worldBBox());
-    const std::string what = "grid '" + grid.name() + "' (" + formatCount(double(grid.activeVoxelCount())) + " voxels)";
+    const Camera camera = frameCamera(resolved.camera, grid.worldBBox());
+    // κ (exposure.h): --kappa, else the scene file's, else cloudbake's physical default for
+    // its own grids, else the grid's own.
+    format::Scene shaded = resolved;
+    const double column = densestColumn(grid, camera.forward());
+    std::string kappaFrom;
+    if (job.kappa) {
+        kappaFrom = "--kappa";
+    } else if (resolved.shading.kappaGiven) {
+        kappaFrom = "the scene's shading.kappa";
+    } else if (!grid.info().cloudbakeVersion.empty()) {
+        kappaFrom = "cloudbake's physical default";
+    } else if (column > 0) {
+        shaded.shading.kappa = kGridOpticalDepth / column;
+        kappaFrom = "from the grid: optical depth " + formatNumber(kGridOpticalDepth) + " through its densest line of sight";
+    } else {
+        kappaFrom = "the default; the grid has no positive density";
+    }
+    const RenderScene scene(shaded);
+    const std::string kappaText = "kappa " + formatNumber(scene.shading.kappa) + " (" + kappaFrom + ")";
+    const std::string what = "grid '" + grid.name() + "' (" + formatCount(double(grid.activeVoxelCount())) + " voxels" +
+                             (grid.info().nanovdb ? ", NanoVDB " + grid.info().type : "") + ")";
 
     if (!job.output.empty()) {
         RenderOptions ro;
@@ -96,7 +136,9 @@ int runRenderJob(const RenderJob& job)
                 "wrote " + job.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what +
                     ", " + formatCount(double(img.samples)) + " samples, in " + formatSeconds(seconds(t0, tWritten)) +
                     " (read " + formatSeconds(seconds(t0, tLoaded)) + ", render " + formatSeconds(seconds(tLoaded, tRendered)) +
-                    ", write " + formatSeconds(seconds(tRendered, tWritten)) + ")");
+                    ", write " + formatSeconds(seconds(tRendered, tWritten)) + "), " + kappaText + otherGrids(grid));
+        const std::string advice = kappaAdvice(img, scene.shading.kappa, column);
+        if (!advice.empty()) summary("cloudrender", job.quiet, "note: " + advice);
     }
     if (!job.exportPov.empty()) {
         const PovExportResult r = exportPov(grid, camera, scene, job.transparent, job.exportPov, {job.input});

@@ -11,6 +11,7 @@
 
 #include <atomic>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 namespace cloudbake::render {
@@ -366,9 +367,11 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     Progress progress("cloudrender", uint64_t(tiles), opt.quiet);
     const ShadingParams& sp = scene.shading;
 
-    std::atomic<uint64_t> samples{0};
+    std::atomic<uint64_t> samples{0}, visible{0}, opaque{0};
+    std::atomic<uint64_t> maxOpacityBits{0};  // a non-negative double's bits order like the double
     auto renderTile = [&](int tile) {
-        uint64_t tileSamples = 0;
+        uint64_t tileSamples = 0, tileVisible = 0, tileOpaque = 0;
+        double tileMax = 0.0;
         Marcher marcher(grid, sp.kappa, opt.stepVoxels);
         const int x0 = (tile % tilesX) * kTile, y0 = (tile / tilesX) * kTile;
         const int x1 = std::min(img.width, x0 + kTile), y1 = std::min(img.height, y0 + kTile);
@@ -377,6 +380,9 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                 const Ray r = camera.ray(x + 0.5, y + 0.5);
                 const RayResult rr = marcher.march(r);
                 tileSamples += rr.samples;
+                if (rr.opacity >= 1.0 / 255.0) ++tileVisible;
+                if (rr.opacity >= 0.99) ++tileOpaque;
+                if (rr.opacity > tileMax) tileMax = rr.opacity;
                 const Vec3 bg = opt.transparent ? Vec3{0, 0, 0} : skyRadiance(scene.background, r.dir);
                 const Vec3 c = shade(sp, rr.opacity, rr.altitude, bg);
                 float* px = &img.rgba[(size_t(y) * img.width + x) * 4];
@@ -386,6 +392,12 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
             }
         }
         samples += tileSamples;
+        visible += tileVisible;
+        opaque += tileOpaque;
+        uint64_t bits;
+        std::memcpy(&bits, &tileMax, sizeof bits);
+        for (uint64_t cur = maxOpacityBits.load(); bits > cur && !maxOpacityBits.compare_exchange_weak(cur, bits);) {
+        }
         progress.advance();
     };
 
@@ -397,6 +409,10 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     });
     progress.finish();
     img.samples = samples.load();
+    img.visiblePixels = visible.load();
+    img.opaquePixels = opaque.load();
+    const uint64_t maxBits = maxOpacityBits.load();
+    std::memcpy(&img.maxOpacity, &maxBits, sizeof maxBits);
     return img;
 }
 

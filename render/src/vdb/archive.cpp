@@ -66,6 +66,14 @@ void readMetadata(ByteCursor& c, GridRecord* grid)
         }
         if (grid) {
             if (name == "class" && type == "string") grid->info.gridClass = std::string(reinterpret_cast<const char*>(value), size);
+            if (name == "cloudbake_version" && type == "string")
+                grid->info.cloudbakeVersion = std::string(reinterpret_cast<const char*>(value), size);
+            if (name == "file_voxel_count" && type == "int64") {
+                int64_t n;
+                std::memcpy(&n, value, sizeof n);
+                grid->info.hasVoxelCount = n >= 0;
+                grid->info.voxelCount = uint64_t(std::max<int64_t>(n, 0));
+            }
             if (name == "is_saved_as_half_float") {
                 if (type != "bool") c.fail("metadata 'is_saved_as_half_float' has type '" + type + "', expected bool");
                 grid->readAsHalf = value[0] == 1;
@@ -87,15 +95,26 @@ Archive readArchive(const uint8_t* data, size_t size)
     const int64_t magic = c.read<int64_t>("magic number");
     if (magic != kMagic) {
         if (size >= kNanoVdbMinBytes && std::memcmp(data, kNanoVdbMagic, std::min(size, kNanoVdbMagicBytes)) == 0)
-            c.fail("this is a NanoVDB file; cloudrender reads OpenVDB (.vdb) files (convert it with nanovdb_convert)");
+            c.fail("starts like a NanoVDB file but has no complete NanoVDB magic number (truncated, or a NanoVDB format this reader does not know)");
         c.fail("not a VDB file (no OpenVDB magic number)");
     }
     archive.fileVersion = c.read<uint32_t>("file version");
-    if (archive.fileVersion < kMinFileVersion || archive.fileVersion > kMaxFileVersion)
-        c.fail("VDB file format version " + std::to_string(archive.fileVersion) + " is not supported (expected " +
-               std::to_string(kMinFileVersion) + " to " + std::to_string(kMaxFileVersion) + ")");
-    c.read<uint32_t>("library major version");
-    c.read<uint32_t>("library minor version");
+    // The library version that follows says which OpenVDB wrote the file; the format
+    // version alone says how to read it (OpenVDB 11 and 12, Blender 4's, still write 224).
+    std::string writer;
+    if (c.remaining() >= 8) {
+        archive.libraryMajor = c.read<uint32_t>("library major version");
+        archive.libraryMinor = c.read<uint32_t>("library minor version");
+        writer = " (written by OpenVDB " + std::to_string(archive.libraryMajor) + "." + std::to_string(archive.libraryMinor) + ")";
+    }
+    const std::string range = std::to_string(kMinFileVersion) + " to " + std::to_string(kMaxFileVersion);
+    if (archive.fileVersion < kMinFileVersion)
+        c.fail("VDB file format version " + std::to_string(archive.fileVersion) + writer + " is older than this reader decodes (" +
+               range + ", OpenVDB 3.0 and later); re-save it with a current OpenVDB, e.g. vdb_tool -read IN -write OUT");
+    if (archive.fileVersion > kMaxFileVersion)
+        c.fail("VDB file format version " + std::to_string(archive.fileVersion) + writer + " is newer than this reader decodes (" +
+               range + "); re-save it as version 224 (OpenVDB 3 to 12 write it)");
+    if (writer.empty()) c.read<uint64_t>("library version");  // too short for it: fails
     // Without grid offsets (written to a stream) grids follow each other: each must be
     // walked whole to find the next one.
     archive.hasOffsets = c.readBool("grid-offsets flag");
@@ -152,6 +171,25 @@ Archive readArchive(const uint8_t* data, size_t size)
             gc.fail("grid '" + g.info.name + "' has unknown compression flags " + std::to_string(compression));
         readMetadata(gc, &g);
         if (g.info.gridClass.empty()) g.info.gridClass = "unknown";
+        g.info.floatValues = type == kFloatTreeType;
+        // The transform follows: its voxel size is for --list only, so a transform this
+        // reader cannot use is not an error here (loading that grid refuses it).
+        try {
+            bool linear = true;
+            const Affine m = readTransform(gc, &linear);
+            if (linear) {
+                g.info.voxelSize = {length(m.row(0)), length(m.row(1)), length(m.row(2))};
+                g.info.hasVoxelSize = isFinite(g.info.voxelSize);
+            }
+        } catch (const FormatError&) {
+        }
+        g.info.hasBox = g.hasClaimedBBox && g.claimedMin[0] <= g.claimedMax[0] && g.claimedMin[1] <= g.claimedMax[1] &&
+                        g.claimedMin[2] <= g.claimedMax[2];
+        if (g.info.hasBox)
+            for (int a = 0; a < 3; ++a) {
+                g.info.boxMin[a] = g.claimedMin[a];
+                g.info.boxMax[a] = g.claimedMax[a];
+            }
         archive.grids.push_back(g);
         c.seek(size_t(g.endPos), "next grid descriptor");
     }

@@ -29,6 +29,7 @@ struct GridRecord {
 
 struct Archive {
     uint32_t fileVersion = 0;
+    uint32_t libraryMajor = 0, libraryMinor = 0;  // the OpenVDB that wrote the file
     bool hasOffsets = true;  // false: written to a stream, grids follow each other
     std::vector<GridRecord> grids;
 };

@@ -216,14 +216,8 @@ struct Planner {
     void lowerRead(int32_t lower, const uint64_t* childMask, const uint64_t* valueMask)
     {
         FogTree::Lower& low = tree.lowers[size_t(lower)];
-        for (uint32_t w = 0; w < LowerLevel::kMaskWords; ++w) low.tileActive[w] = valueMask[w] & ~childMask[w];
         std::fill(std::begin(low.child), std::end(low.child), -1);
-        low.occupied32 = 0;
-        for (uint32_t lb = 0; lb < LowerLevel::kCount; ++lb)
-            if (FogTree::bit(childMask, lb) || FogTree::bit(low.tileActive, lb))
-                low.occupied32 |= uint64_t(1) << BlockLevel::offsetOfLocal(LowerLevel::localX(lb) >> kLeavesPerBlockLog2,
-                                                                           LowerLevel::localY(lb) >> kLeavesPerBlockLog2,
-                                                                           LowerLevel::localZ(lb) >> kLeavesPerBlockLog2);
+        setLowerMasks(low, childMask, valueMask);
     }
     void leafChunk(ByteCursor& c, const LowerRecord& rec, uint32_t bit, LeafChunk chunk)
     {
@@ -241,6 +235,17 @@ struct Planner {
 };
 
 } // namespace
+
+void setLowerMasks(FogTree::Lower& low, const uint64_t* childMask, const uint64_t* valueMask)
+{
+    for (uint32_t w = 0; w < LowerLevel::kMaskWords; ++w) low.tileActive[w] = valueMask[w] & ~childMask[w];
+    low.occupied32 = 0;
+    for (uint32_t lb = 0; lb < LowerLevel::kCount; ++lb)
+        if (FogTree::bit(childMask, lb) || FogTree::bit(low.tileActive, lb))
+            low.occupied32 |= uint64_t(1) << BlockLevel::offsetOfLocal(LowerLevel::localX(lb) >> kLeavesPerBlockLog2,
+                                                                       LowerLevel::localY(lb) >> kLeavesPerBlockLog2,
+                                                                       LowerLevel::localZ(lb) >> kLeavesPerBlockLog2);
+}
 
 TreeCounts countTree(const uint8_t* data, size_t size, GridRecord& g, bool stream)
 {
@@ -281,31 +286,44 @@ void decodeLeaves(const uint8_t* data, const TreePlan& plan, FogGridData& out)
     FogTree& tree = out.tree;
     const std::vector<LeafChunk>& chunks = plan.chunks;
     const size_t n = chunks.size();
-    struct LeafStats {
-        uint32_t active = 0;
-        int32_t lo[3], hi[3];
-        float maxValue = 0.f;
-        bool failed = false;
-        std::string error;
-    };
-    std::vector<LeafStats> stats(n);
+    std::vector<std::string> errors(n);
     const ValueCodec codec = plan.codec;
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kLeavesPerTask), [&](const tbb::blocked_range<size_t>& r) {
         std::vector<uint8_t> scratch;
         scratch.reserve(LeafLevel::kCount * kFloatBytes + kBloscPadBytes);
         for (size_t i = r.begin(); i < r.end(); ++i) {
             FogTree::Leaf& leaf = tree.leaves[i];
-            LeafStats& s = stats[i];
             try {
                 ByteCursor c(data, chunks[i].end);
                 c.seek(chunks[i].begin, "leaf buffer");
                 c.readMask(leaf.valueMask, LeafLevel::kMaskWords, "leaf value mask");
                 readCompressedValues(c, leaf.values, LeafLevel::kCount, leaf.valueMask, codec, scratch);
             } catch (const FormatError& e) {
-                s.failed = true;
-                s.error = e.message;
-                continue;
+                errors[i] = e.message.empty() ? "corrupt" : e.message;
             }
+        }
+    });
+    for (size_t i = 0; i < n; ++i)
+        if (!errors[i].empty())
+            throw FormatError{"leaf at [" + std::to_string(chunks[i].origin[0]) + ", " + std::to_string(chunks[i].origin[1]) + ", " +
+                              std::to_string(chunks[i].origin[2]) + "]: " + errors[i]};
+    summarizeTree(chunks, out);
+}
+
+void summarizeTree(const std::vector<LeafChunk>& chunks, FogGridData& out)
+{
+    FogTree& tree = out.tree;
+    const size_t n = chunks.size();
+    struct LeafStats {
+        uint32_t active = 0;
+        int32_t lo[3], hi[3];
+        float maxValue = 0.f;
+    };
+    std::vector<LeafStats> stats(n);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kLeavesPerTask), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i < r.end(); ++i) {
+            const FogTree::Leaf& leaf = tree.leaves[i];
+            LeafStats& s = stats[i];
             s.active = popcount(leaf.valueMask, LeafLevel::kMaskWords);
             if (!s.active) continue;
             // Mask word x holds the bits y·8 + z of slice x.
@@ -357,9 +375,6 @@ void decodeLeaves(const uint8_t* data, const TreePlan& plan, FogGridData& out)
     };
     for (size_t i = 0; i < n; ++i) {
         const LeafStats& s = stats[i];
-        if (s.failed)
-            throw FormatError{"leaf at [" + std::to_string(chunks[i].origin[0]) + ", " + std::to_string(chunks[i].origin[1]) + ", " +
-                              std::to_string(chunks[i].origin[2]) + "]: " + s.error};
         if (!s.active) continue;
         out.activeVoxels += s.active;
         out.maxValue = std::max(out.maxValue, s.maxValue);

@@ -52,4 +52,11 @@ TreePlan planTree(const uint8_t* data, GridRecord& g, const TreeCounts& counts, 
 // Step 3: every leaf, and out's active count, index and node boxes and maximum value.
 void decodeLeaves(const uint8_t* data, const TreePlan& plan, FogGridData& out);
 
+// The active count, index and node boxes and maximum value of a built tree whose leaf i
+// lies at chunks[i].origin (decodeLeaves' last step; the NanoVDB reader's too).
+void summarizeTree(const std::vector<LeafChunk>& chunks, FogGridData& out);
+
+// A lower node's tile activity (value mask without the children) and its occupied32 bits.
+void setLowerMasks(FogTree::Lower& low, const uint64_t* childMask, const uint64_t* valueMask);
+
 } // namespace cloudbake::render::vdb

@@ -81,6 +81,7 @@ struct Background {
 // The ontogenetic model's parameters (Taxén 1999 §3.2.2; render/shading.h says how they are used).
 struct Shading {
     double kappa = 0;  // κ of eq. 3.17, per world unit per unit density
+    bool kappaGiven = false;  // the scene file sets kappa (else the renderer may choose one per grid)
     Hermite k_bg, k_c, k_s;
     Vec3 I_c, I_s, I_l;
     double a_k = 0, a_e = 0;

@@ -139,6 +139,7 @@ struct FogTree {
 struct FogGridData {
     std::string path;
     std::string name;
+    GridInfo info;                    // the chosen grid as the file describes it
     std::vector<GridInfo> fileGrids;
     FogTree tree;
     Affine indexToWorld, worldToIndex;

@@ -13,6 +13,10 @@ struct Image {
     int width = 0, height = 0;
     std::vector<float, PageAllocator<float>> rgba;  // width·height·4 floats
     uint64_t samples = 0;  // density samples taken (work measure for summaries)
+    // Opacity of the pixels' rays (exposure.h's κ diagnosis): how many reach 1/255 (show
+    // the grid) and 0.99 (opaque), and the largest.
+    uint64_t visiblePixels = 0, opaquePixels = 0;
+    double maxOpacity = 0.0;
 };
 
 } // namespace cloudbake::render

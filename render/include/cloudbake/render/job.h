@@ -27,6 +27,7 @@ struct RenderJob {
     bool transparent = false;
     bool quiet = false;
     bool printScene = false;  // print the resolved camera, sun, background and shading; render nothing
+    bool list = false;        // --list: print the file's grids (vdb_print -l style); render only with -o
 };
 
 // Run the job; throws cloudbake::Error with the right exit code. Returns 0.
