@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <vector>
 
 namespace cloudbake::render {
@@ -82,6 +83,13 @@ double densestColumn(const FogGrid& grid, const Vec3& viewDir)
     return best / double(s * s) * worldPerVoxel;
 }
 
+std::string formatKappa(double kappa)
+{
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.3g", kappa);
+    return buf;
+}
+
 double gridKappa(const FogGrid& grid, const Vec3& viewDir)
 {
     const double c = densestColumn(grid, viewDir);
@@ -92,14 +100,14 @@ std::string kappaAdvice(const Image& img, double kappa, double column)
 {
     if (!(column > 0)) return "";
     const double tau = kappa * column;
-    const std::string suggest = "; try --kappa " + formatNumber(kGridOpticalDepth / column) + " (optical depth " +
+    const std::string suggest = "; try --kappa " + formatKappa(kGridOpticalDepth / column) + " (optical depth " +
                                 formatNumber(kGridOpticalDepth) + " through the densest line of sight)";
     if (img.maxOpacity < 0.05 && tau < 0.1)
-        return "the image is nearly empty: kappa " + formatNumber(kappa) + " gives the densest line of sight through the grid an optical depth of only " +
-               formatNumber(tau) + suggest;
+        return "the image is nearly empty: kappa " + formatKappa(kappa) + " gives the densest line of sight through the grid an optical depth of only " +
+               formatKappa(tau) + suggest;
     if (img.visiblePixels > 0 && double(img.opaquePixels) >= 0.9 * double(img.visiblePixels) && tau > 20)
-        return "the grid renders fully opaque: kappa " + formatNumber(kappa) + " gives its densest line of sight an optical depth of " +
-               formatNumber(tau) + suggest;
+        return "the grid renders fully opaque: kappa " + formatKappa(kappa) + " gives its densest line of sight an optical depth of " +
+               formatKappa(tau) + suggest;
     return "";
 }
 

@@ -118,7 +118,7 @@ int runRenderJob(const RenderJob& job)
         kappaFrom = "the default; the grid has no positive density";
     }
     const RenderScene scene(shaded);
-    const std::string kappaText = "kappa " + formatNumber(scene.shading.kappa) + " (" + kappaFrom + ")";
+    const std::string kappaText = "kappa " + formatKappa(scene.shading.kappa) + " (" + kappaFrom + ")";
     const std::string what = "grid '" + grid.name() + "' (" + formatCount(double(grid.activeVoxelCount())) + " voxels" +
                              (grid.info().nanovdb ? ", NanoVDB " + grid.info().type : "") + ")";
 

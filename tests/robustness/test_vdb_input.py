@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """Issue 5 case 3: bad VDB input to cloudrender is refused with exit 3, never a crash or a hang.
 
-Inputs: a missing path, a folder, a FIFO, /dev/null, a 0-byte file, a text file and a PNG
+Inputs (OpenVDB and, since issue 16, NanoVDB: cloudbake's float and Fp16 .nvdb and
+nanovdb_convert's zip and blosc files are damaged like the .vdb files): a missing path, a folder, a FIFO, /dev/null, a 0-byte file, a text file and a PNG
 named .vdb, seeded random bytes, a real file (baked by cloudbake, and a multi-grid file
 made with pyopenvdb) truncated at many offsets and with seeded byte mutations, a file whose
 metadata claims a huge bounding box, grids whose voxels sit 2^29 apart or past 2^31,
@@ -15,6 +16,7 @@ PNG must exist. Any signal, sanitizer report or timeout fails.
 import os
 import random
 import re
+import shutil
 import struct
 import sys
 import zlib
@@ -130,12 +132,30 @@ class VdbInput(robust.RobustCase):
         reals.append(("pyopenvdb 3-grid file", multi))
         if args.cloudbake:
             baked = os.path.join(ind, "baked.vdb")
-            r = robust.run([args.cloudbake, scratch.write("in/t.json", robust.small_template(voxel_size=60.0)),
-                            "-o", baked, "--quiet"], timeout=120)
+            tpl = scratch.write("in/t.json", robust.small_template(voxel_size=60.0))
+            r = robust.run([args.cloudbake, tpl, "-o", baked, "--quiet"], timeout=120)
             if r.rc == 0:
                 reals.append(("cloudbake file", baked))
             else:
                 self.add("bake the real input", r, ["cloudbake failed: %s" % robust.excerpt(r.err)])
+            # NanoVDB input (issue 16): cloudbake's float and Fp16 .nvdb.
+            for half in (False, True):
+                nv = os.path.join(ind, "baked_half.nvdb" if half else "baked.nvdb")
+                r = robust.run([args.cloudbake, tpl, "-o", nv, "--quiet"] +
+                               (["--half"] if half else []), timeout=120)
+                if r.rc == 0:
+                    reals.append(("cloudbake %s.nvdb" % ("Fp16 " if half else "float "), nv))
+                else:
+                    self.add("bake the real .nvdb input", r, ["cloudbake failed: %s" % robust.excerpt(r.err)])
+        if shutil.which("nanovdb_convert"):
+            # nanovdb_convert's zip and blosc codecs, on the 3-grid file (float, float, Vec3f).
+            for flag, codec in (("-z", "zip"), ("-b", "blosc")):
+                nv = os.path.join(ind, "multi_%s.nvdb" % codec)
+                r = robust.run(["nanovdb_convert", "-f", flag, multi, nv], timeout=120)
+                if r.rc == 0:
+                    reals.append(("nanovdb_convert %s file" % codec, nv))
+                else:
+                    self.add("nanovdb_convert %s" % codec, r, ["nanovdb_convert failed: %s" % robust.excerpt(r.err)])
         for label, real in reals:
             # The undamaged file must render: otherwise every damaged case below proves nothing.
             ok = case("%s, intact" % label, real, codes=(0,), accept_render=True)
@@ -149,12 +169,12 @@ class VdbInput(robust.RobustCase):
                                  [size * k // spread for k in range(1, spread)] +
                                  [size - k for k in range(1, 9)]))
             for off in offsets:
-                p = os.path.join(ind, "trunc.vdb")
+                p = os.path.join(ind, "trunc" + os.path.splitext(real)[1])
                 with open(p, "wb") as f:
                     f.write(data[:off])
                 case("%s truncated at %d/%d" % (label, off, size), p)
             mut_rng = random.Random(20261214)
-            n_mut = args.mutations if label == "cloudbake file" or len(reals) == 1 else args.mutations // 2
+            n_mut = args.mutations if label == "cloudbake file" or len(reals) == 1 else args.mutations // 3
             for k in range(n_mut):
                 b = bytearray(data)
                 kind = mut_rng.choice(["bytes", "bytes", "int32", "chunk"])
@@ -167,7 +187,7 @@ class VdbInput(robust.RobustCase):
                 else:
                     at = mut_rng.randrange(size)
                     del b[at:at + mut_rng.randrange(1, 64)]
-                p = os.path.join(ind, "mut.vdb")
+                p = os.path.join(ind, "mut" + os.path.splitext(real)[1])
                 with open(p, "wb") as f:
                     f.write(b)
                 case("%s mutation %d (%s)" % (label, k, kind), p, accept_render=True)

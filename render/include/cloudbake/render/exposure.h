@@ -35,6 +35,9 @@ double densestColumn(const FogGrid& grid, const Vec3& viewDir);
 // kGridOpticalDepth / densestColumn(), or 0 when the column is 0.
 double gridKappa(const FogGrid& grid, const Vec3& viewDir);
 
+// κ as the summary prints it: three significant digits ("0.0527", "2.5e+03").
+std::string formatKappa(double kappa);
+
 // "" or the sentence the summary adds about an image made with `kappa`: nearly empty or
 // fully opaque because of κ, with a suggested --kappa.
 std::string kappaAdvice(const Image& img, double kappa, double column);
