@@ -29,6 +29,7 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fcntl.h>
 #include <memory>
@@ -285,7 +286,12 @@ std::string formatFileInfo(const FileInfo& fi)
         std::string line = "  " + g.name + "  " + g.type + (g.half ? (g.nanovdb ? "" : " (stored as half)") : "") + "  " + g.gridClass;
         if (g.hasVoxelSize) {
             const Vec3& v = g.voxelSize;
-            line += (v.x == v.y && v.y == v.z) ? "  voxel " + formatNumber(v.x) : "  voxel " + formatNumber(v.x) + "x" + formatNumber(v.y) + "x" + formatNumber(v.z);
+            auto num = [](double x) {
+                char buf[32];
+                std::snprintf(buf, sizeof buf, "%.6g", x);
+                return std::string(buf);
+            };
+            line += (v.x == v.y && v.y == v.z) ? "  voxel " + num(v.x) : "  voxel " + num(v.x) + "x" + num(v.y) + "x" + num(v.z);
         }
         if (g.hasBox) {
             line += "  " + coordTriple(g.boxMin) + "->" + coordTriple(g.boxMax) + "  " + std::to_string(int64_t(g.boxMax[0]) - g.boxMin[0] + 1) + "x" +

@@ -1,5 +1,8 @@
-// libFuzzer target: the renderer's VDB reader, cloudbake::render::loadFogGrid, on
-// arbitrary bytes written to a file (it takes a path, like cloudrender does).
+// libFuzzer target: the renderer's VDB and NanoVDB readers, cloudbake::render::loadFogGrid,
+// on arbitrary bytes written to a file (it takes a path, like cloudrender does; the format
+// is told by the magic number). The corpus holds .nvdb seeds (zip, blosc, Fp16+zip from
+// nanovdb_convert): an uncompressed NanoVDB grid has a 270 kB upper node, past -max_len, so
+// the grid-buffer walk is mutated through real files by tests/robustness/test_vdb_input.py.
 //
 // Properties, beyond "does not crash, hang, leak or allocate without bound" (the run's
 // -rss_limit_mb / -malloc_limit_mb / -timeout catch the last three):
