@@ -10,7 +10,7 @@ set -euo pipefail
 PKGS=(
   build-essential cmake ninja-build
   libopenvdb-dev libboost-dev libboost-iostreams-dev libblosc-dev zlib1g-dev
-  libnanovdb-dev libtbb-dev
+  libnanovdb-dev libnanovdb-tools libtbb-dev
   libopenimageio-dev openimageio-tools
   libcli11-dev
   libgtest-dev
