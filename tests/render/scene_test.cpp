@@ -41,3 +41,26 @@ TEST(Scene, UnknownKeysAndBadValuesAreUsageErrors)
     EXPECT_NE(message(R"({"cloudbake": 2})").find("version"), std::string::npos);
     EXPECT_NE(message(R"({"cloudbake": 1, "camera": {"resolution": [0, 10]}})").find("/camera/resolution"), std::string::npos);
 }
+
+TEST(Scene, AcceptsTheSchemaKeyEditorsAdd)
+{
+    // "$schema" points editors at schema/scene.schema.json; every reader accepts and ignores it.
+    const RenderScene s = parseScene(R"({"$schema": "../schema/scene.schema.json", "cloudbake": 1,
+        "camera": {"fov": 20}})", "s.json");
+    EXPECT_NEAR(s.camera.fovDeg, 20, 0);
+}
+
+TEST(Scene, DefaultsAreTheFormatTablesWithOrWithoutAFile)
+{
+    // No scene file and an empty one resolve to the same values: the key table's defaults.
+    const RenderScene none;
+    const RenderScene empty = parseScene(R"({"cloudbake": 1})", "s.json");
+    EXPECT_EQ(none.camera.width, 540);
+    EXPECT_EQ(none.camera.height, 360);
+    EXPECT_NEAR(none.camera.fovDeg, 30, 0);
+    EXPECT_NEAR(none.shading.kappa, 0.01, 0);
+    EXPECT_EQ(none.sun.color, (Vec3{1.0, 0.97, 0.9}));
+    EXPECT_EQ(empty.sun.color, none.sun.color);
+    EXPECT_EQ(empty.background.zenith, none.background.zenith);
+    EXPECT_NEAR(empty.shading.k_s.r1, none.shading.k_s.r1, 0);
+}
