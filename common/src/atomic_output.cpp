@@ -38,7 +38,7 @@ void checkOutputPath(const std::string& target, const std::vector<std::string>& 
     const std::string folder = folderOf(target);
     struct stat st;
     if (::stat(folder.c_str(), &st) != 0)
-        throwOutput(target + ": cannot write: folder '" + folder + "' " + osError(errno));
+        throwOutput(target + ": cannot write: folder '" + folder + "': " + osError(errno));
     if (!S_ISDIR(st.st_mode)) throwOutput(target + ": cannot write: '" + folder + "' is not a folder");
     if (::access(folder.c_str(), W_OK) != 0)
         throwOutput(target + ": cannot write: folder '" + folder + "' is not writable (" + osError(errno) + ")");

@@ -450,6 +450,14 @@ class RenderCli(unittest.TestCase):
                 self.assertIn(p, r.stderr, "message does not name the path")
                 self.assertFalse(os.path.exists(out), "output left behind")
                 self.assertLess(dt, 10, "seconds to refuse")
+        # A template or scene given where a grid belongs: said in words, not a byte offset.
+        scene = os.path.join(ARGS.examples, "field_humilis.json")
+        err = self.tool([ARGS.cloudrender, scene, "-o", self.path("json.png")], expect=3).stderr
+        self.assertIn("it is JSON, not a grid", err)
+        self.assertNotIn("byte offset", err)
+        # --help names the program, not the path it was started by.
+        out = self.tool([ARGS.cloudrender, "--help"], expect=0).stdout
+        self.assertIn("Usage: cloudrender ", out)
         # A missing --grid lists the file's grids.
         err = self.tool([ARGS.cloudrender, good, "-o", self.path("x.png"), "--grid", "nope"], expect=3).stderr
         self.assertTrue("'density'" in err and "Tree_float_5_4_3" in err, f"missing --grid message: {err}")

@@ -17,6 +17,8 @@ namespace cloudbake {
 // (help or version printed), nothing when it should go on.
 inline std::optional<int> parseCommandLine(CLI::App& app, int argc, char** argv, const std::string& program)
 {
+    // "Usage: cloudbake [OPTIONS] …", not the path the program was started by.
+    app.name(program);
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {

@@ -96,7 +96,10 @@ Archive readArchive(const uint8_t* data, size_t size)
     if (magic != kMagic) {
         if (size >= kNanoVdbMinBytes && std::memcmp(data, kNanoVdbMagic, std::min(size, kNanoVdbMagicBytes)) == 0)
             c.fail("starts like a NanoVDB file but has no complete NanoVDB magic number (truncated, or a NanoVDB format this reader does not know)");
-        c.fail("not a VDB file (no OpenVDB magic number)");
+        // Say what the file looks like instead: a byte offset means nothing here.
+        const bool json = size > 0 && (data[0] == '{' || data[0] == '[');
+        throw FormatError{json ? "it is JSON, not a grid (a template or scene? bake it with cloudbake first)"
+                               : "it has no OpenVDB or NanoVDB magic number"};
     }
     archive.fileVersion = c.read<uint32_t>("file version");
     // The library version that follows says which OpenVDB wrote the file; the format
