@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <iostream>
 #include <sstream>
 
 namespace cloudbake::json {
@@ -58,6 +59,12 @@ void fail(const std::string& file, const Location& loc, const std::string& point
 
 std::string readFile(const std::string& path)
 {
+    if (path == kStdinPath) {
+        std::ostringstream ss;
+        ss << std::cin.rdbuf();
+        if (std::cin.bad()) throw Error(ExitCode::Input, "standard input: cannot read");
+        return ss.str();
+    }
     std::ifstream in(path, std::ios::binary);
     if (!in) throw Error(ExitCode::Input, path + ": cannot open: " + std::strerror(errno));
     std::ostringstream ss;

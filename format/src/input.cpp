@@ -92,6 +92,11 @@ Input parseInput(const std::string& text, const std::string& filename)
 
 Input loadInput(const std::string& path)
 {
+    if (path == json::kStdinPath) {
+        Input in = parseInput(json::readFile(path), json::kStdinName);
+        in.files.erase(in.files.begin());  // standard input is no file an output could overwrite
+        return in;
+    }
     struct stat st;
     if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode))
         throw Error(ExitCode::Input, path + ": is a folder, expected a template or scene file");

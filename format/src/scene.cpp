@@ -162,7 +162,10 @@ Scene parseScene(const json::Value& root, const std::string& file)
 
 Scene parseScene(const std::string& text, const std::string& file) { return parseScene(json::parse(text, file), file); }
 
-Scene readScene(const std::string& path) { return parseScene(json::readFile(path), path); }
+Scene readScene(const std::string& path)
+{
+    return parseScene(json::readFile(path), path == json::kStdinPath ? json::kStdinName : path);
+}
 
 Scene defaultScene() { return parseScene(std::string("{\"cloudbake\": 1}"), "(defaults)"); }
 

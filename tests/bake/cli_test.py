@@ -377,6 +377,32 @@ class BakeCli(unittest.TestCase):
             self.assertTrue(bmax[0] * 25 > 3000 and bmin[0] * 25 < 0, f"box {bmin}..{bmax} does not hold both clouds")
 
 
+    def test_stdin(self):
+        """`-` reads the template or scene from standard input; a scene's templates resolve
+        against the working directory; the grid equals the one baked from the file."""
+        with self.subTest(input="template"):
+            out_file, out_stdin = self.path("file.vdb"), self.path("stdin.vdb")
+            self.assertBaked(*run(example("cumulus_humilis.json"), "-o", out_file, "--voxel-size", 40)[::2], "file")
+            with open(example("cumulus_humilis.json"), "rb") as f:
+                p = subprocess.run([ARGS.cloudbake, "-", "-o", out_stdin, "--voxel-size", "40"], stdin=f,
+                                   capture_output=True, text=True, timeout=120)
+            self.assertBaked(p.returncode, p.stderr, "stdin")
+            a, b = self.read_grid(out_file), self.read_grid(out_stdin)
+            self.assertEqual(a.activeVoxelCount(), b.activeVoxelCount())
+            self.assertEqual(a.metadata["cloudbake_source"], b.metadata["cloudbake_source"])
+        with self.subTest(input="scene, templates from the working directory"):
+            with open(example("field_humilis.json"), "rb") as f:
+                p = subprocess.run([ARGS.cloudbake, "-", "-o", self.path("field.vdb"), "--voxel-size", "80"], stdin=f,
+                                   cwd=ARGS.examples, capture_output=True, text=True, timeout=120)
+            self.assertBaked(p.returncode, p.stderr, "stdin scene")
+        with self.subTest(input="a bad template names <stdin>"):
+            p = subprocess.run([ARGS.cloudbake, "-", "-o", self.path("bad.vdb")], input='{"cloudbake": 1, "voxel_size": 0}',
+                               capture_output=True, text=True, timeout=120)
+            self.assertEqual(p.returncode, 2)
+            self.assertRegex(p.stderr, r"^cloudbake: <stdin>:1:\d+: /voxel_size: found 0")
+            self.assertFalse(os.path.exists(self.path("bad.vdb")))
+
+
 def main():
     global ARGS
     ap = argparse.ArgumentParser()

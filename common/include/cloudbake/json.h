@@ -58,7 +58,14 @@ struct Value {
 // Parse a whole document. `filename` is used in messages only.
 Value parse(const std::string& text, const std::string& filename);
 
-// Read a file into memory; a missing or unreadable file is Error(ExitCode::Input).
+// "-": standard input, as a file name (`cloudbake - -o x.vdb`, `cloudrender x.vdb --scene -`).
+inline constexpr const char* kStdinPath = "-";
+// How messages name standard input; a scene read from it finds its templates relative to
+// the working directory.
+inline constexpr const char* kStdinName = "<stdin>";
+
+// Read a file (or standard input, for kStdinPath) into memory; a missing or unreadable file
+// is Error(ExitCode::Input).
 std::string readFile(const std::string& path);
 
 // Escape a key for a JSON pointer (RFC 6901: ~ → ~0, / → ~1).
