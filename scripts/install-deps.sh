@@ -6,7 +6,7 @@ set -euo pipefail
 PKGS=(
   build-essential cmake ninja-build pkg-config git
   libopenvdb-dev libboost-dev libboost-iostreams-dev libblosc-dev zlib1g-dev
-  libnanovdb-dev libtbb-dev
+  libnanovdb-dev libtbb-dev libhwy-dev libbenchmark-dev
   libopenimageio-dev openimageio-tools
   libcli11-dev nlohmann-json3-dev
   libgtest-dev googletest

@@ -201,28 +201,30 @@ static BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progr
     // Fill every candidate leaf in parallel; each task owns its leaf (no shared accessor).
     std::vector<std::unique_ptr<LeafT>> leaves(tasks.size());
     std::atomic<bool> nonFinite{false};
+    std::atomic<uint64_t> noisePoints{0};
     tbb::parallel_for(tbb::blocked_range<size_t>(0, tasks.size(), 1), [&](const tbb::blocked_range<size_t>& range) {
+        uint64_t evaluated = 0;
         for (size_t t = range.begin(); t != range.end(); ++t) {
             const LeafTask& task = tasks[t];
             auto leaf = std::make_unique<LeafT>(task.origin, 0.0f, false);
+            const int32_t origin[3] = {task.origin.x(), task.origin.y(), task.origin.z()};
+            float rho[LeafT::SIZE];
+            evaluated += field.densityLeaf(task.ellipsoids.data(), task.ellipsoids.size(), origin, voxelSize, rho);
             bool any = false;
-            for (auto it = leaf->beginValueAll(); it; ++it) {
-                const openvdb::Coord ijk = it.getCoord();
-                const Vec3 worldPos = {ijk.x() * voxelSize, ijk.y() * voxelSize, ijk.z() * voxelSize};
-                const float rho = field.densityOver(task.ellipsoids.data(), task.ellipsoids.size(), worldPos);
-                if (!std::isfinite(rho)) {
+            for (openvdb::Index i = 0; i < LeafT::SIZE; ++i) {
+                if (!std::isfinite(rho[i])) {
                     nonFinite = true;
                     continue;
                 }
-                if (rho > 0.0f) {  // only voxels with density > 0 are active (SPEC §6)
-                    it.setValue(rho);
-                    it.setValueOn(true);
+                if (rho[i] > 0.0f) {  // only voxels with density > 0 are active (SPEC §6)
+                    leaf->setValueOn(i, rho[i]);
                     any = true;
                 }
             }
             if (any) leaves[t] = std::move(leaf);
             if (progress) progress->advance();
         }
+        noisePoints += evaluated;
     });
     if (nonFinite)
         densityRef.fail("the density is not finite somewhere in the cloud (NaN or Inf); expected a smaller density_scale");
@@ -247,6 +249,8 @@ static BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progr
             out.activeMax[size_t(k)] = box.max()[k];
         }
     out.voxelSize = voxelSize;
+    out.noisePoints = noisePoints;
+    out.candidateLeaves = tasks.size();
     out.grid = grid;
     return out;
 }

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace cloudbake::bake {
 namespace {
@@ -116,6 +117,102 @@ float DensityField::densityOver(const uint32_t* indices, size_t count, const Vec
         k += n;
     }
     return rho;
+}
+
+namespace {
+
+constexpr size_t kLeafVoxels = 512;
+constexpr size_t kMaxRun = 32;  // densityOver()'s kRun
+
+// Per-thread buffers of densityLeaf() (about 100 KiB, reused for every leaf).
+struct LeafScratch {
+    double px[kLeafVoxels], py[kLeafVoxels], pz[kLeafVoxels];  // world positions
+    double qx[kLeafVoxels], qy[kLeafVoxels], qz[kLeafVoxels];  // noise coordinates of the listed voxels
+    float t[kLeafVoxels], T[kLeafVoxels];                       // their thresholds and Turbulence
+    uint16_t voxel[kLeafVoxels];                                // the listed voxels
+    float tj[kMaxRun][kLeafVoxels];                             // a world run's thresholds (+inf outside)
+};
+
+LeafScratch& leafScratch()
+{
+    thread_local std::unique_ptr<LeafScratch> s = std::make_unique<LeafScratch>();
+    return *s;
+}
+
+} // namespace
+
+size_t DensityField::densityLeaf(const uint32_t* indices, size_t count, const int32_t origin[3], double voxelSize,
+                                 float* out) const
+{
+    LeafScratch& S = leafScratch();
+    for (size_t v = 0; v < kLeafVoxels; ++v) {
+        // The baker's world position: index (int) times the voxel size, in double.
+        S.px[v] = double(origin[0] + int32_t(v >> 6)) * voxelSize;
+        S.py[v] = double(origin[1] + int32_t((v >> 3) & 7)) * voxelSize;
+        S.pz[v] = double(origin[2] + int32_t(v & 7)) * voxelSize;
+        out[v] = 0.0f;
+    }
+    size_t evaluated = 0;
+    size_t k = 0;
+    while (k < count) {
+        const FieldEllipsoid& e = mEllipsoids[indices[k]];
+        size_t listed = 0;
+        if (e.space != NoiseSpace::World) {
+            // contribution(): inside voxels only, q_i = scale·P_i + c_i, threshold of eq. 2.48.
+            for (size_t v = 0; v < kLeafVoxels; ++v) {
+                const Vec3 P = e.normalized({S.px[v], S.py[v], S.pz[v]});
+                const double r2 = P[0] * P[0] + P[1] * P[1] + P[2] * P[2];
+                if (!(r2 < 1.0)) continue;
+                S.t[listed] = e.thresholdAt(r2);
+                S.qx[listed] = e.scale * P[0] + e.center[0];
+                S.qy[listed] = e.scale * P[1] + e.center[1];
+                S.qz[listed] = e.scale * P[2] + e.center[2];
+                S.voxel[listed++] = uint16_t(v);
+            }
+            thresholdedTurbulenceBatch(mNoises[e.noiseIndex], S.qx, S.qy, S.qz, S.t, e.octaves, listed, S.T);
+            for (size_t m = 0; m < listed; ++m) out[S.voxel[m]] += S.T[m] * e.densityScale;
+            evaluated += listed;
+            ++k;
+            continue;
+        }
+        // A world-space run, as densityOver(): one Turbulence per voxel against the smallest
+        // threshold of the run's ellipsoids containing it.
+        size_t n = 0;
+        while (k + n < count && n < kMaxRun && sameWorldNoise(e, mEllipsoids[indices[k + n]])) ++n;
+        for (size_t v = 0; v < kLeafVoxels; ++v) {
+            bool any = false;
+            float tMin = 0.0f;
+            for (size_t j = 0; j < n; ++j) {
+                const FieldEllipsoid& ei = mEllipsoids[indices[k + j]];
+                const Vec3 P = ei.normalized({S.px[v], S.py[v], S.pz[v]});
+                const double r2 = P[0] * P[0] + P[1] * P[1] + P[2] * P[2];
+                float tv = std::numeric_limits<float>::infinity();  // outside: no T exceeds it
+                if (r2 < 1.0) {
+                    tv = ei.thresholdAt(r2);
+                    tMin = any ? std::min(tMin, tv) : tv;
+                    any = true;
+                }
+                S.tj[j][v] = tv;
+            }
+            if (!any) continue;
+            S.t[listed] = tMin;
+            S.qx[listed] = S.px[v] * e.invFeature;
+            S.qy[listed] = S.py[v] * e.invFeature;
+            S.qz[listed] = S.pz[v] * e.invFeature;
+            S.voxel[listed++] = uint16_t(v);
+        }
+        thresholdedTurbulenceBatch(mNoises[e.noiseIndex], S.qx, S.qy, S.qz, S.t, e.octaves, listed, S.T);
+        for (size_t m = 0; m < listed; ++m) {
+            const float T = S.T[m];
+            if (!(T > 0.0f)) continue;  // T = 0 would add only zeros: rho + (±0) = rho (rho is never −0)
+            const size_t v = S.voxel[m];
+            for (size_t j = 0; j < n; ++j)
+                if (T > S.tj[j][v]) out[v] += T * mEllipsoids[indices[k + j]].densityScale;
+        }
+        evaluated += listed;
+        k += n;
+    }
+    return evaluated;
 }
 
 float DensityField::density(const Vec3& p) const

@@ -59,6 +59,7 @@ Noise::Noise(uint64_t seed) : mSeed(seed)
         std::swap(p[size_t(i)], p[size_t(j)]);
     }
     for (int i = 0; i < 512; ++i) mPerm[size_t(i)] = p[size_t(i & 255)];
+    for (int i = 0; i < 512; ++i) mPairs[size_t(i)] = int32_t(p[size_t(i & 255)]) | int32_t(p[size_t((i + 1) & 255)]) << 16;
 }
 
 namespace {

@@ -1,5 +1,5 @@
 # Bake tests: GoogleTest properties of the library, and integration tests of the executable.
-add_executable(test_bake noise_test.cpp density_test.cpp variation_test.cpp template_test.cpp baker_test.cpp)
+add_executable(test_bake noise_test.cpp simd_test.cpp density_test.cpp variation_test.cpp template_test.cpp baker_test.cpp)
 target_link_libraries(test_bake PRIVATE cloudbake::bake OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
 gtest_discover_tests(test_bake DISCOVERY_TIMEOUT 60)
 
@@ -20,3 +20,11 @@ add_test(NAME bake_examples_match_schemas
 # Benchmark peer for tests/bench/bake (built with the tests, not run by ctest).
 add_executable(bench_bake_dense ${PROJECT_SOURCE_DIR}/tests/bench/bake_dense.cpp)
 target_link_libraries(bench_bake_dense PRIVATE cloudbake::bake cloudbake_warnings)
+
+# Micro-benchmark of Turbulence per sample, scalar and each SIMD target (the floor that
+# tests/bench/bake compares the bake against); Google Benchmark, not run by ctest.
+find_package(benchmark QUIET)
+if(benchmark_FOUND)
+  add_executable(bench_noise ${PROJECT_SOURCE_DIR}/tests/bench/noise_bench.cpp)
+  target_link_libraries(bench_noise PRIVATE cloudbake::bake benchmark::benchmark cloudbake_warnings)
+endif()

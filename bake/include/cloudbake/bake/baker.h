@@ -46,6 +46,8 @@ struct BakedGrid {
     std::array<int64_t, 3> activeMin{}, activeMax{};  // active index bbox (inclusive), 0 when empty
     double voxelSize = 0;
     size_t leafCount = 0;
+    uint64_t noisePoints = 0;      // Turbulence evaluations (voxels inside an ellipsoid or world run)
+    size_t candidateLeaves = 0;    // leaves visited
 };
 
 // Bake the field at `voxelSize`. `progress` (optional) advances once per candidate leaf.

@@ -65,6 +65,14 @@ public:
     // ρ(p) over a subset (ascending indices), as the baker evaluates one leaf.
     float densityOver(const uint32_t* indices, size_t count, const Vec3& worldPos) const;
 
+    // densityOver() at the 512 voxels of the 8³ leaf whose first voxel has index `origin`
+    // (voxel index·voxelSize in world), into out[] in OpenVDB's leaf order (x·64 + y·8 + z).
+    // Bit for bit the same values: the same arithmetic per voxel and ellipsoid, in the same
+    // order, with the Turbulence of the voxels inside each ellipsoid (or world-space run)
+    // evaluated together by thresholdedTurbulenceBatch. Returns the noise points evaluated.
+    size_t densityLeaf(const uint32_t* indices, size_t count, const int32_t origin[3], double voxelSize,
+                       float* out) const;
+
     // Conservative: false only when ellipsoid i is zero on the whole world-space ball.
     bool mayTouchBall(size_t i, const Vec3& centre, double radius) const;
 

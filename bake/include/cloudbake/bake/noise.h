@@ -20,6 +20,8 @@
 
 #include <array>
 #include <cstdint>
+#include <string>
+#include <vector>
 
 namespace cloudbake::bake {
 
@@ -36,10 +38,13 @@ public:
 
     uint64_t seed() const { return mSeed; }
     const uint8_t* perm() const { return mPerm.data(); }
+    // pairs()[i] = p[i] | p[i + 1] << 16: one 32-bit gather fetches both (the SIMD path).
+    const int32_t* pairs() const { return mPairs.data(); }
 
 private:
     uint64_t mSeed;
     std::array<uint8_t, 512> mPerm;  // the permutation twice, so p[X + 1] never wraps
+    std::array<int32_t, 512> mPairs;
 };
 
 // The largest octave count accepted from templates and derived from voxel sizes.
@@ -61,5 +66,23 @@ float turbulence(const Noise& noise, const Vec3& q, int octaves);
 // Stops early once the octaves still to come cannot lift the sum above t, so cells far
 // under the threshold cost one or two octaves. Returns exactly turbulence() when > t.
 float thresholdedTurbulence(const Noise& noise, const Vec3& q, int octaves, float t);
+
+// SIMD (noise_simd.cpp, Google Highway): out[i] = thresholdedTurbulence(noise, q_i, octaves, t[i])
+// for i < count, bit for bit, several points per instruction (one point per float lane) on
+// the best target the CPU supports. Every target, and the scalar path, gives the same bits.
+void thresholdedTurbulenceBatch(const Noise& noise, const double* qx, const double* qy, const double* qz, const float* t,
+                                int octaves, size_t count, float* out);
+
+// Which code the batch uses: for tests (each target forced in turn), benchmarks and the
+// CLOUDBAKE_SIMD environment variable of `cloudbake` (a target name or "scalar").
+struct SimdTarget {
+    int64_t bits;      // Highway's HWY_* bit
+    std::string name;  // "AVX2", "AVX3", ... (Highway's names)
+};
+constexpr int64_t kScalarPath = -1;
+std::vector<SimdTarget> availableSimdTargets();  // compiled in and supported by this CPU, best first
+void setSimdTarget(int64_t bits);                // a target's bits, kScalarPath, or 0 (the best; default)
+bool setSimdTargetByName(const std::string& name);  // "scalar", "best"/"" or a target's name; false if unknown
+std::string activeSimdTarget();                  // e.g. "AVX3 x16" (name and float lanes) or "scalar"
 
 } // namespace cloudbake::bake
