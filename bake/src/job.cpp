@@ -15,6 +15,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <memory>
 
 namespace cloudbake::bake {
@@ -46,6 +47,16 @@ int runBakeJob(const BakeJob& job)
     std::unique_ptr<tbb::global_control> threads;
     if (job.threads > 0)
         threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(job.threads));
+
+    // CLOUDBAKE_SIMD=scalar|best|<Highway target name> picks the noise code (the bytes are the
+    // same for every choice; for benchmarks and bisecting).
+    if (const char* simd = std::getenv("CLOUDBAKE_SIMD")) {
+        if (!setSimdTargetByName(simd)) {
+            std::string names = "scalar, best";
+            for (const SimdTarget& t : availableSimdTargets()) names += ", " + t.name;
+            throwUsage(std::string("CLOUDBAKE_SIMD=") + simd + ": unknown noise target, expected one of " + names);
+        }
+    }
 
     const BakeInput input = loadInput(job.input);
     if (job.printInput) {

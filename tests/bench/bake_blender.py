@@ -1,11 +1,13 @@
 """Blender peer of tests/bench/bake: geometry nodes Volume Cube with an 8-octave Noise Texture.
 
-usage: blender -b --factory-startup -t THREADS -P bake_blender.py -- NX NY NZ SIZEX SIZEY SIZEZ REPEAT
+usage: blender -b --factory-startup -t THREADS -P bake_blender.py -- NX NY NZ MINX MINY MINZ MAXX MAXY MAXZ SCALE OCTAVES REPEAT
 
 Builds a volume object whose geometry-nodes modifier is Volume Cube (resolution NX x NY x NZ over
-a box of the given size) with Density = Noise Texture (detail 8), and times the depsgraph
-evaluation of that object REPEAT times (each run changes the noise scale slightly, so Blender
-re-evaluates). Prints `blender_s=<median>` and the individual times.
+the world box MIN..MAX, the box cloudbake bakes) with Density = Noise Texture at Scale SCALE
+(cycles per world unit: 1 / the template's feature_size, the same noise frequency cloudbake
+evaluates) and OCTAVES octaves (Blender's Detail d sums d + 1 octaves, so Detail = OCTAVES - 1),
+and times the depsgraph evaluation of that object REPEAT times (each run changes the noise scale
+by one part in 10^5, so Blender re-evaluates). Prints `blender_s=<median>` and the times.
 """
 import statistics
 import sys
@@ -15,8 +17,11 @@ import bpy
 
 argv = sys.argv[sys.argv.index("--") + 1:]
 nx, ny, nz = (int(v) for v in argv[0:3])
-sx, sy, sz = (float(v) for v in argv[3:6])
-repeat = int(argv[6])
+lo = tuple(float(v) for v in argv[3:6])
+hi = tuple(float(v) for v in argv[6:9])
+scale = float(argv[9])
+octaves = int(argv[10])
+repeat = int(argv[11])
 
 for obj in list(bpy.data.objects):
     bpy.data.objects.remove(obj)
@@ -30,13 +35,13 @@ out = tree.nodes.new("NodeGroupOutput")
 tree.outputs.new("NodeSocketGeometry", "Geometry")
 cube = tree.nodes.new("GeometryNodeVolumeCube")
 noise = tree.nodes.new("ShaderNodeTexNoise")
-noise.inputs["Detail"].default_value = 8.0  # 8 octaves
-noise.inputs["Scale"].default_value = 5.0
+noise.inputs["Detail"].default_value = float(octaves - 1)  # Detail d: d + 1 octaves
+noise.inputs["Scale"].default_value = scale
 cube.inputs["Resolution X"].default_value = nx
 cube.inputs["Resolution Y"].default_value = ny
 cube.inputs["Resolution Z"].default_value = nz
-cube.inputs["Min"].default_value = (-sx / 2, -sy / 2, -sz / 2)
-cube.inputs["Max"].default_value = (sx / 2, sy / 2, sz / 2)
+cube.inputs["Min"].default_value = lo
+cube.inputs["Max"].default_value = hi
 tree.links.new(noise.outputs["Fac"], cube.inputs["Density"])
 tree.links.new(cube.outputs["Volume"], out.inputs["Geometry"])
 mod = obj.modifiers.new("bench", "NODES")
@@ -44,7 +49,7 @@ mod.node_group = tree
 
 times = []
 for r in range(repeat):
-    noise.inputs["Scale"].default_value = 5.0 + 0.001 * r  # force a re-evaluation
+    noise.inputs["Scale"].default_value = scale * (1.0 + 1e-5 * (r + 1))  # force a re-evaluation
     t0 = time.perf_counter()
     depsgraph = bpy.context.evaluated_depsgraph_get()
     depsgraph.update()

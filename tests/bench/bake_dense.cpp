@@ -4,11 +4,14 @@
 // TBB over z-slabs, with exactly the values the sparse bake stores:
 //  - "volume cube" (dense_s): what Blender's Volume Cube node or Ebert's method does — the noise
 //    field is evaluated at every voxel of the box (Turbulence with all its octaves, no early
-//    exit), then the ellipsoid masks and thresholds of eq. 2.47–2.49 are applied. Needs a
-//    world-space template (one noise field for the whole box, as a Volume Cube has).
+//    exit; the same SIMD batch as the bake, one x row per call), then the ellipsoid masks and
+//    thresholds of eq. 2.47–2.49 are applied. Needs a world-space template (one noise field
+//    for the whole box, as a Volume Cube has).
 //  - "per-voxel cull" (cull_s): DensityField::density() at every voxel, i.e. the thesis's
 //    containment test and early-exit Turbulence per voxel, without the leaf structure.
-// Also times the sparse bake in-process (bakeGrid alone, no file).
+// Also times the sparse bake in-process (bakeGrid alone, no file), with the best SIMD target
+// (sparse_s) and with the scalar path (sparse_scalar_s), and counts its Turbulence evaluations
+// (noise_points) for the cost per evaluated voxel.
 //
 // usage: bench_bake_dense IN.json [--voxel-size S] [--threads N] [--repeat R]
 // prints: key=value lines (bbox, voxels, dense_s, sparse_s: medians of R runs)
@@ -80,10 +83,21 @@ int main(int argc, char** argv)
         for (const auto& el : es)
             oneField = oneField && el.space == NoiseSpace::World && el.noiseIndex == es[0].noiseIndex &&
                        el.octaves == es[0].octaves && el.invFeature == es[0].invFeature;
-        auto volumeCube = [&](const Vec3& p) {
+        // Turbulence of one x row at every voxel (t = -1: no early exit), SIMD as in the bake.
+        auto volumeCubeRow = [&](int64_t y, int64_t z, float* T) {
             const FieldEllipsoid& e0 = es[0];
-            const Vec3 q = {p[0] * e0.invFeature, p[1] * e0.invFeature, p[2] * e0.invFeature};
-            const float T = turbulence(field.noises()[e0.noiseIndex], q, e0.octaves);  // every voxel
+            const size_t row = size_t(nx);
+            std::vector<double> qx(row), qy(row), qz(row);
+            std::vector<float> t(row, -1.0f);
+            for (int64_t x = 0; x < nx; ++x) {
+                qx[size_t(x)] = double(x + e.indexMin[0]) * vs * e0.invFeature;
+                qy[size_t(x)] = double(y + e.indexMin[1]) * vs * e0.invFeature;
+                qz[size_t(x)] = double(z + e.indexMin[2]) * vs * e0.invFeature;
+            }
+            thresholdedTurbulenceBatch(field.noises()[e0.noiseIndex], qx.data(), qy.data(), qz.data(), t.data(),
+                                       e0.octaves, size_t(nx), T);
+        };
+        auto volumeCube = [&](const Vec3& p, float T) {
             float rho = 0.0f;
             for (const FieldEllipsoid& e : es) {  // eq. 2.47-2.49 masks, in ellipsoid order
                 const Vec3 P = e.normalized(p);
@@ -91,6 +105,22 @@ int main(int argc, char** argv)
                 if (r2 < 1.0) rho += (T > e.thresholdAt(r2) ? T : 0.0f) * e.densityScale;
             }
             return rho;
+        };
+        auto fillCube = [&] {
+            const auto t0 = std::chrono::steady_clock::now();
+            tbb::parallel_for(tbb::blocked_range<int64_t>(0, nz), [&](const tbb::blocked_range<int64_t>& zs) {
+                std::vector<float> T{std::vector<float>(size_t(nx))};
+                for (int64_t z = zs.begin(); z != zs.end(); ++z)
+                    for (int64_t y = 0; y < ny; ++y) {
+                        volumeCubeRow(y, z, T.data());
+                        for (int64_t x = 0; x < nx; ++x) {
+                            const Vec3 p = {double(x + e.indexMin[0]) * vs, double(y + e.indexMin[1]) * vs,
+                                            double(z + e.indexMin[2]) * vs};
+                            dense[size_t((z * ny + y) * nx + x)] = volumeCube(p, T[size_t(x)]);
+                        }
+                    }
+            });
+            return seconds(t0);
         };
         auto fillDense = [&](auto&& eval) {
             const auto t0 = std::chrono::steady_clock::now();
@@ -111,12 +141,14 @@ int main(int argc, char** argv)
             return n;
         };
 
-        std::vector<double> denseTimes, cullTimes, sparseTimes;
+        std::vector<double> denseTimes, cullTimes, sparseTimes, scalarTimes;
+        uint64_t noisePoints = 0;
+        size_t candidateLeaves = 0;
         uint64_t positive = 0, cullPositive = 0, active = 0;
         double checksum[2] = {0, 0};
         for (int r = 0; r < repeat; ++r) {
             if (oneField) {
-                denseTimes.push_back(fillDense(volumeCube));
+                denseTimes.push_back(fillCube());
                 positive = countPositive();
                 checksum[0] = 0;
                 for (float v : dense) checksum[0] += v;
@@ -126,10 +158,21 @@ int main(int argc, char** argv)
             checksum[1] = 0;
             for (float v : dense) checksum[1] += v;
 
-            const auto t0 = std::chrono::steady_clock::now();
-            const BakedGrid g = bakeGrid(field, vs, nullptr, ref);
-            sparseTimes.push_back(seconds(t0));
-            active = g.activeVoxels;
+            // Sparse, best target and scalar path alternately (same load for both).
+            for (int scalar = 0; scalar < 2; ++scalar) {
+                setSimdTarget(scalar ? kScalarPath : 0);
+                const auto t0 = std::chrono::steady_clock::now();
+                const BakedGrid g = bakeGrid(field, vs, nullptr, ref);
+                (scalar ? scalarTimes : sparseTimes).push_back(seconds(t0));
+                if (scalar && g.activeVoxels != active) {
+                    std::fprintf(stderr, "bench_bake_dense: scalar and SIMD bakes disagree\n");
+                    return 1;
+                }
+                active = g.activeVoxels;
+                noisePoints = g.noisePoints;
+                candidateLeaves = g.candidateLeaves;
+            }
+            setSimdTarget(0);
         }
         // Same density, same voxels: each dense array's positive count is the grid's active count.
         std::printf("bbox=%lldx%lldx%lld\nbbox_voxels=%lld\nactive_voxels=%llu\ncull_positive=%llu\n", (long long)nx,
@@ -140,7 +183,14 @@ int main(int argc, char** argv)
             std::printf("dense_positive=%llu\ndense_s=%.4f\n", (unsigned long long)positive, median(denseTimes));
         else
             std::printf("dense_s=n/a (the Volume Cube peer needs a world-space template)\n");
-        std::printf("cull_s=%.4f\nsparse_s=%.4f\n", median(cullTimes), median(sparseTimes));
+        std::printf("cull_s=%.4f\nsparse_s=%.4f\nsparse_scalar_s=%.4f\n", median(cullTimes), median(sparseTimes),
+                    median(scalarTimes));
+        std::printf("noise_points=%llu\ncandidate_leaves=%zu\nsimd=%s\n", (unsigned long long)noisePoints,
+                    candidateLeaves, activeSimdTarget().c_str());
+        std::printf("world_min=%g,%g,%g\nworld_max=%g,%g,%g\n", double(e.indexMin[0]) * vs, double(e.indexMin[1]) * vs,
+                    double(e.indexMin[2]) * vs, double(e.indexMax[0]) * vs, double(e.indexMax[1]) * vs,
+                    double(e.indexMax[2]) * vs);
+        if (!es.empty()) std::printf("feature_size=%.17g\n", 1.0 / es[0].invFeature);
         const bool same = cullPositive == active && (!oneField || (positive == active && checksum[0] == checksum[1]));
         if (!same) std::fprintf(stderr, "bench_bake_dense: dense and sparse disagree\n");
         return same ? 0 : 1;
