@@ -9,6 +9,8 @@
 #include <openvdb/openvdb.h>
 #include <tbb/global_control.h>
 
+#include <cstdio>
+#include <fstream>
 #include <sstream>
 
 using namespace cloudbake;
@@ -170,4 +172,22 @@ TEST(Baker, FarFromOriginGridEqualsOriginGrid)
         maxDiff = std::max(maxDiff, double(std::fabs(acc.getValue(c) - *it)));
     }
     EXPECT_LE(maxDiff, 1e-5);
+}
+
+TEST(Baker, StreamedFileEqualsSerializedBytes)
+{
+    // writeGrid streams a .vdb through a 1 MiB buffer, hashing as it goes, and writes the UUID
+    // in place at the end: the file must be serializeGrid's bytes exactly (several buffers here).
+    const Template t = makeTemplate(kCloud);
+    const double vs = 2.0;
+    const BakedGrid g = bakeGrid(makeField(t, vs), vs, nullptr, SourceRef{});
+    const std::string want = serializeGrid(g, metaFor(vs), OutputFormat::Vdb, false);
+    ASSERT_GT(want.size(), size_t(3) << 20);
+    const std::string path = ::testing::TempDir() + "streamed.vdb";
+    EXPECT_EQ(writeGrid(g, metaFor(vs), path, false, {}), want.size());
+    std::ifstream in(path, std::ios::binary);
+    const std::string got((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    EXPECT_EQ(got.size(), want.size());
+    EXPECT_TRUE(got == want);
+    std::remove(path.c_str());
 }
