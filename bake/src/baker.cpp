@@ -250,6 +250,7 @@ static BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progr
         }
     out.voxelSize = voxelSize;
     out.noisePoints = noisePoints;
+    out.inCoreBytes = uint64_t(tree.memUsage());
     out.candidateLeaves = tasks.size();
     out.grid = grid;
     return out;

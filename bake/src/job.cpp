@@ -16,6 +16,10 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
+#include <ctime>
+
+#include <unistd.h>
 #include <memory>
 
 namespace cloudbake::bake {
@@ -32,6 +36,60 @@ std::string variationPath(const std::string& output, int i)
 
 namespace {
 
+// CLOUDBAKE_PROFILE=1: one stderr line per phase of the run, with wall and process-CPU seconds
+// since the previous mark (the first mark measures from process start: dynamic linking, static
+// initialisers). For the profile of issue 14; not part of the CLI's contract.
+class PhaseClock {
+public:
+    PhaseClock() : mOn(std::getenv("CLOUDBAKE_PROFILE") != nullptr) { mLastCpu = 0; mLast = processStart(); }
+    void mark(const char* phase)
+    {
+        if (!mOn) return;
+        const double now = wall(), cpu = cpuNow();
+        std::fprintf(stderr, "profile: %-22s %8.1f ms wall %8.1f ms cpu\n", phase, 1e3 * (now - mLast), 1e3 * (cpu - mLastCpu));
+        mLast = now, mLastCpu = cpu;
+    }
+
+private:
+    static double wall()
+    {
+        timespec ts;
+        clock_gettime(CLOCK_REALTIME, &ts);
+        return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+    }
+    static double cpuNow()
+    {
+        timespec ts;
+        clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+        return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+    }
+    // Process start from /proc/self/stat (field 22, clock ticks since boot) and the boot time.
+    static double processStart()
+    {
+        double start = wall();
+        if (FILE* f = std::fopen("/proc/self/stat", "r")) {
+            char buf[1024];
+            const size_t n = std::fread(buf, 1, sizeof buf - 1, f);
+            std::fclose(f);
+            buf[n] = 0;
+            const char* p = std::strrchr(buf, ')');
+            unsigned long long ticks = 0;
+            for (int field = 2; p && *p && field < 22; ++p)
+                if (*p == ' ') ++field;
+            if (p && std::sscanf(p, "%llu", &ticks) == 1) {
+                timespec up, rt;
+                clock_gettime(CLOCK_BOOTTIME, &up);
+                clock_gettime(CLOCK_REALTIME, &rt);
+                const double boot = double(rt.tv_sec) + 1e-9 * double(rt.tv_nsec) - (double(up.tv_sec) + 1e-9 * double(up.tv_nsec));
+                start = boot + double(ticks) / double(sysconf(_SC_CLK_TCK));
+            }
+        }
+        return start;
+    }
+    bool mOn;
+    double mLast, mLastCpu;
+};
+
 std::string voxelText(double v)
 {
     char buf[32];
@@ -43,6 +101,8 @@ std::string voxelText(double v)
 
 int runBakeJob(const BakeJob& job)
 {
+    PhaseClock clock;
+    clock.mark("start-up (to main)");
     // Threads: --threads N caps TBB's pool for the whole run (0 keeps TBB's default).
     std::unique_ptr<tbb::global_control> threads;
     if (job.threads > 0)
@@ -59,6 +119,7 @@ int runBakeJob(const BakeJob& job)
     }
 
     const BakeInput input = loadInput(job.input);
+    clock.mark("parse");
     if (job.printInput) {
         std::fputs((input.kind == InputKind::Template ? format::toJson(input.tmpl) : format::toJson(input.scene)).c_str(), stdout);
         if (job.output.empty()) return 0;
@@ -94,16 +155,23 @@ int runBakeJob(const BakeJob& job)
         if (base >= 0) opt.seed = base + int64_t(v);
         const std::vector<Instance> instances = instantiate(input, opt);
         const DensityField field = buildDensityField(instances, voxelSize);
+        clock.mark("instances, field");
 
         // Refuse before allocating anything grid-sized (SPEC §9).
         const BakeEstimate est = estimateBake(field, voxelSize);
         checkBakeLimits(est, voxelSize, maxVoxels, voxelRef);
+        clock.mark("estimate, limits");
 
         std::unique_ptr<Progress> progress;
         if (!job.quiet && stderrIsTerminal())
             progress = std::make_unique<Progress>("baking " + outputs[v], countCandidateLeaves(field, voxelSize), job.quiet);
         const BakedGrid grid = bakeGrid(field, voxelSize, progress.get(), densityRef);
         if (progress) progress->finish();
+        clock.mark("bake");
+        if (std::getenv("CLOUDBAKE_PROFILE"))
+            std::fprintf(stderr, "profile: grid in core %.1f MiB, %zu leaves, %.2f M Turbulence evaluations (%s)\n",
+                         double(grid.inCoreBytes) / 1048576.0, grid.leafCount, double(grid.noisePoints) / 1e6,
+                         activeSimdTarget().c_str());
 
         GridMetadata meta;
         meta.name = input.name();
@@ -113,6 +181,7 @@ int runBakeJob(const BakeJob& job)
         meta.noiseSeed = input.kind == InputKind::Template ? input.tmpl.noise.seed : -1;
         meta.voxelSize = voxelSize;
         const size_t bytes = writeGrid(grid, meta, outputs[v], job.half, input.files);
+        clock.mark("Blosc .vdb write, rename");
 
         const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         std::string bbox = "empty";
@@ -126,6 +195,7 @@ int runBakeJob(const BakeJob& job)
                     voxelText(voxelSize) + " m" + (format == OutputFormat::NanoVdb ? ", NanoVDB" : "") +
                     (job.half ? ", half" : "") + ")");
     }
+    clock.mark("free grid, summary");
     return 0;
 }
 

@@ -28,6 +28,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <memory>
 #include <vector>
 
@@ -39,6 +40,15 @@ namespace {
 double seconds(std::chrono::steady_clock::time_point t0)
 {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// CPU seconds of the whole process (all threads): on a shared machine the cost per voxel is
+// CPU time, as Google Benchmark reports it, not wall time times threads.
+double cpuSeconds()
+{
+    timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
 }
 
 double median(std::vector<double> v)
@@ -141,7 +151,7 @@ int main(int argc, char** argv)
             return n;
         };
 
-        std::vector<double> denseTimes, cullTimes, sparseTimes, scalarTimes;
+        std::vector<double> denseTimes, cullTimes, sparseTimes, scalarTimes, sparseCpu, scalarCpu;
         uint64_t noisePoints = 0;
         size_t candidateLeaves = 0;
         uint64_t positive = 0, cullPositive = 0, active = 0;
@@ -162,8 +172,10 @@ int main(int argc, char** argv)
             for (int scalar = 0; scalar < 2; ++scalar) {
                 setSimdTarget(scalar ? kScalarPath : 0);
                 const auto t0 = std::chrono::steady_clock::now();
+                const double c0 = cpuSeconds();
                 const BakedGrid g = bakeGrid(field, vs, nullptr, ref);
                 (scalar ? scalarTimes : sparseTimes).push_back(seconds(t0));
+                (scalar ? scalarCpu : sparseCpu).push_back(cpuSeconds() - c0);
                 if (scalar && g.activeVoxels != active) {
                     std::fprintf(stderr, "bench_bake_dense: scalar and SIMD bakes disagree\n");
                     return 1;
@@ -185,6 +197,7 @@ int main(int argc, char** argv)
             std::printf("dense_s=n/a (the Volume Cube peer needs a world-space template)\n");
         std::printf("cull_s=%.4f\nsparse_s=%.4f\nsparse_scalar_s=%.4f\n", median(cullTimes), median(sparseTimes),
                     median(scalarTimes));
+        std::printf("sparse_cpu_s=%.4f\nsparse_scalar_cpu_s=%.4f\n", median(sparseCpu), median(scalarCpu));
         std::printf("noise_points=%llu\ncandidate_leaves=%zu\nsimd=%s\n", (unsigned long long)noisePoints,
                     candidateLeaves, activeSimdTarget().c_str());
         std::printf("world_min=%g,%g,%g\nworld_max=%g,%g,%g\n", double(e.indexMin[0]) * vs, double(e.indexMin[1]) * vs,

@@ -48,6 +48,7 @@ struct BakedGrid {
     size_t leafCount = 0;
     uint64_t noisePoints = 0;      // Turbulence evaluations (voxels inside an ellipsoid or world run)
     size_t candidateLeaves = 0;    // leaves visited
+    uint64_t inCoreBytes = 0;      // the tree's memUsage() (leaves, nodes, masks)
 };
 
 // Bake the field at `voxelSize`. `progress` (optional) advances once per candidate leaf.
