@@ -130,13 +130,47 @@ struct LeafScratch {
     double qx[kLeafVoxels], qy[kLeafVoxels], qz[kLeafVoxels];  // noise coordinates of the listed voxels
     float t[kLeafVoxels], T[kLeafVoxels];                       // their thresholds and Turbulence
     uint16_t voxel[kLeafVoxels];                                // the listed voxels
-    float tj[kMaxRun][kLeafVoxels];                             // a world run's thresholds (+inf outside)
+    double P0[kLeafVoxels], P1[kLeafVoxels], P2[kLeafVoxels], r2[kLeafVoxels];  // one ellipsoid's P and ‖P‖²
+    float tj[kMaxRun][kLeafVoxels];                             // thresholds per ellipsoid (+inf outside)
 };
 
 LeafScratch& leafScratch()
 {
     thread_local std::unique_ptr<LeafScratch> s = std::make_unique<LeafScratch>();
     return *s;
+}
+
+} // namespace
+
+namespace {
+
+// FieldEllipsoid::normalized() and r² = ‖P‖² for the 512 voxels at once, the same double
+// operations in the same order per voxel (simple loops the compiler vectorises; no FMA in this
+// file), so each value equals the per-voxel call bit for bit.
+void normalizeLeaf(const FieldEllipsoid& e, const LeafScratch& S, double* P0, double* P1, double* P2, double* r2)
+{
+    const double cx = e.center[0], cy = e.center[1], cz = e.center[2], c = e.cosY, s = e.sinY;
+    const double ax = e.radii[0], ay = e.radii[1], az = e.radii[2];
+    for (size_t v = 0; v < kLeafVoxels; ++v) {
+        const double dx = S.px[v] - cx, dy = S.py[v] - cy, dz = S.pz[v] - cz;
+        const double lx = c * dx - s * dz;
+        const double lz = s * dx + c * dz;
+        const double x = lx / ax, y = dy / ay, z = lz / az;
+        P0[v] = x, P1[v] = y, P2[v] = z;
+        r2[v] = x * x + y * y + z * z;
+    }
+}
+
+// FieldEllipsoid::thresholdAt() where r² < 1, +inf elsewhere (no Turbulence exceeds it).
+void thresholdsLeaf(const FieldEllipsoid& e, const double* r2, float* t)
+{
+    constexpr float kInf = std::numeric_limits<float>::infinity();
+    if (e.n == 2.0) {
+        const double tB = double(e.t_B);
+        for (size_t v = 0; v < kLeafVoxels; ++v) t[v] = r2[v] < 1.0 ? float(tB * r2[v]) : kInf;  // thresholdAt's n = 2 case
+    } else {
+        for (size_t v = 0; v < kLeafVoxels; ++v) t[v] = r2[v] < 1.0 ? e.thresholdAt(r2[v]) : kInf;
+    }
 }
 
 } // namespace
@@ -159,14 +193,14 @@ size_t DensityField::densityLeaf(const uint32_t* indices, size_t count, const in
         size_t listed = 0;
         if (e.space != NoiseSpace::World) {
             // contribution(): inside voxels only, q_i = scale·P_i + c_i, threshold of eq. 2.48.
+            normalizeLeaf(e, S, S.P0, S.P1, S.P2, S.r2);
+            thresholdsLeaf(e, S.r2, S.tj[0]);
             for (size_t v = 0; v < kLeafVoxels; ++v) {
-                const Vec3 P = e.normalized({S.px[v], S.py[v], S.pz[v]});
-                const double r2 = P[0] * P[0] + P[1] * P[1] + P[2] * P[2];
-                if (!(r2 < 1.0)) continue;
-                S.t[listed] = e.thresholdAt(r2);
-                S.qx[listed] = e.scale * P[0] + e.center[0];
-                S.qy[listed] = e.scale * P[1] + e.center[1];
-                S.qz[listed] = e.scale * P[2] + e.center[2];
+                if (!(S.r2[v] < 1.0)) continue;
+                S.t[listed] = S.tj[0][v];
+                S.qx[listed] = e.scale * S.P0[v] + e.center[0];
+                S.qy[listed] = e.scale * S.P1[v] + e.center[1];
+                S.qz[listed] = e.scale * S.P2[v] + e.center[2];
                 S.voxel[listed++] = uint16_t(v);
             }
             thresholdedTurbulenceBatch(mNoises[e.noiseIndex], S.qx, S.qy, S.qz, S.t, e.octaves, listed, S.T);
@@ -179,22 +213,16 @@ size_t DensityField::densityLeaf(const uint32_t* indices, size_t count, const in
         // threshold of the run's ellipsoids containing it.
         size_t n = 0;
         while (k + n < count && n < kMaxRun && sameWorldNoise(e, mEllipsoids[indices[k + n]])) ++n;
+        for (size_t j = 0; j < n; ++j) {
+            const FieldEllipsoid& ei = mEllipsoids[indices[k + j]];
+            normalizeLeaf(ei, S, S.P0, S.P1, S.P2, S.r2);
+            thresholdsLeaf(ei, S.r2, S.tj[j]);
+        }
         for (size_t v = 0; v < kLeafVoxels; ++v) {
-            bool any = false;
-            float tMin = 0.0f;
-            for (size_t j = 0; j < n; ++j) {
-                const FieldEllipsoid& ei = mEllipsoids[indices[k + j]];
-                const Vec3 P = ei.normalized({S.px[v], S.py[v], S.pz[v]});
-                const double r2 = P[0] * P[0] + P[1] * P[1] + P[2] * P[2];
-                float tv = std::numeric_limits<float>::infinity();  // outside: no T exceeds it
-                if (r2 < 1.0) {
-                    tv = ei.thresholdAt(r2);
-                    tMin = any ? std::min(tMin, tv) : tv;
-                    any = true;
-                }
-                S.tj[j][v] = tv;
-            }
-            if (!any) continue;
+            // The smallest threshold of the ellipsoids containing v (+inf: none does).
+            float tMin = S.tj[0][v];
+            for (size_t j = 1; j < n; ++j) tMin = std::min(tMin, S.tj[j][v]);
+            if (!(tMin < std::numeric_limits<float>::infinity())) continue;
             S.t[listed] = tMin;
             S.qx[listed] = S.px[v] * e.invFeature;
             S.qy[listed] = S.py[v] * e.invFeature;

@@ -64,6 +64,24 @@ HWY_INLINE VF Lerp(VF t, VF a, VF b) { return hn::Add(a, hn::Mul(t, hn::Sub(b, a
 // commutative, so the two differ at most in the sign of a zero result. Signs of zero stay
 // signs of zero through Sub, Mul and Add (a nonzero result never depends on them), so the
 // noise differs at most by −0 versus +0, and |Noise| is the same +0.
+#if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
+// 16 float lanes: noise.cpp's gradient table fits one vector per component, so the gradient
+// is the scalar's own expression (g.x·x + g.y·y) + g.z·z with g from three lane permutes
+// (fewer instructions than the selects below).
+alignas(64) constexpr float kGX[16] = {1, -1, 1, -1, 1, -1, 1, -1, 0, 0, 0, 0, 1, 0, -1, 0};
+alignas(64) constexpr float kGY[16] = {1, 1, -1, -1, 0, 0, 0, 0, 1, -1, 1, -1, 1, -1, 1, -1};
+alignas(64) constexpr float kGZ[16] = {0, 0, 0, 0, 1, 1, -1, -1, 1, 1, -1, -1, 0, 1, 0, -1};
+
+HWY_INLINE VF Grad(VI h, VF x, VF y, VF z)
+{
+    const DF df;
+    const auto idx = hn::IndicesFromVec(df, h);
+    const VF gx = hn::TableLookupLanes(hn::Load(df, kGX), idx);
+    const VF gy = hn::TableLookupLanes(hn::Load(df, kGY), idx);
+    const VF gz = hn::TableLookupLanes(hn::Load(df, kGZ), idx);
+    return hn::Add(hn::Add(hn::Mul(gx, x), hn::Mul(gy, y)), hn::Mul(gz, z));
+}
+#else
 HWY_INLINE VF Grad(VI h, VF x, VF y, VF z)
 {
     const DF df;
@@ -77,6 +95,7 @@ HWY_INLINE VF Grad(VI h, VF x, VF y, VF z)
     v = hn::Xor(v, hn::BitCast(df, hn::ShiftLeft<30>(hn::And(h, hn::Set(di, 2)))));  // −v when bit 1
     return hn::Add(u, v);
 }
+#endif
 
 // Improved noise at lanes (x, y, z) in [0, 256]; `pairs[i]` = p[i] | p[i + 1] << 16.
 HWY_INLINE VF Noise3(const int32_t* HWY_RESTRICT pairs, VF x, VF y, VF z)
