@@ -376,6 +376,27 @@ class BakeCli(unittest.TestCase):
             bmin, bmax = self.read_grid(out).evalActiveVoxelBoundingBox()
             self.assertTrue(bmax[0] * 25 > 3000 and bmin[0] * 25 < 0, f"box {bmin}..{bmax} does not hold both clouds")
 
+    def test_simd(self):
+        """CLOUDBAKE_SIMD: every noise target (and the scalar path) writes the same bytes."""
+        names = ["scalar", "best", "SCALAR", "SSSE3", "SSE4", "AVX2", "AVX3", "AVX3_DL"]
+        for name in ["cumulus_mediocris.json", "field_humilis.json"]:
+            want, tried = None, []
+            for simd in names:
+                out = self.path(f"simd_{simd}_{name}.vdb")
+                rc, _, se = run(example(name), "-o", out, "--voxel-size", "30", env={**os.environ, "CLOUDBAKE_SIMD": simd})
+                if rc == 2 and "unknown noise target" in se and simd not in ("scalar", "best"):
+                    continue  # not compiled in or not on this CPU
+                with self.subTest(input=name, simd=simd):
+                    self.assertBaked(rc, se, f"{name} CLOUDBAKE_SIMD={simd}")
+                    tried.append(simd)
+                    want = want or sha(out)
+                    self.assertEqual(sha(out), want, f"{name}: CLOUDBAKE_SIMD={simd} wrote other bytes than {tried[0]}")
+            self.assertGreaterEqual(len(tried), 3, f"{name}: too few targets ran: {tried}")
+        rc, _, se = run(example("cumulus_humilis.json"), "-o", self.path("x.vdb"),
+                        env={**os.environ, "CLOUDBAKE_SIMD": "no-such-target"})
+        self.assertEqual(rc, 2, se)
+        self.assertIn("expected one of scalar, best", se)
+
 
 def main():
     global ARGS
