@@ -2,8 +2,14 @@
 # are read by cloudbake::format); and the
 # `cloudbake` executable (a flag parser over the library).
 # OpenVDB's headers are compiled only in baker.cpp and vdb_io.cpp.
+# Google Highway (libhwy-dev): SIMD noise with the target chosen at run time. Found as a plain
+# library (no pkg-config), so the exported package needs nothing more than its file.
+find_path(CLOUDBAKE_HWY_INCLUDE_DIR hwy/highway.h REQUIRED)
+find_library(CLOUDBAKE_HWY_LIBRARY NAMES hwy REQUIRED)
+
 add_library(cloudbake_bake STATIC
   src/noise.cpp
+  src/noise_simd.cpp
   src/variation.cpp
   src/instance.cpp
   src/field.cpp
@@ -14,11 +20,15 @@ add_library(cloudbake_bake STATIC
 )
 add_library(cloudbake::bake ALIAS cloudbake_bake)
 set_target_properties(cloudbake_bake PROPERTIES EXPORT_NAME bake)
+# Bit-identical noise on every SIMD target and the scalar path: no fused multiply-adds anywhere
+# in the noise (noise_simd.cpp is compiled once per target, several of which have FMA).
+set_source_files_properties(src/noise.cpp src/noise_simd.cpp src/density.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
 target_include_directories(cloudbake_bake PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CLOUDBAKE_HWY_INCLUDE_DIR})
 target_link_libraries(cloudbake_bake
   PUBLIC cloudbake::format cloudbake::common TBB::tbb
-  PRIVATE OpenVDB::openvdb $<BUILD_INTERFACE:cloudbake_warnings>)
+  PRIVATE OpenVDB::openvdb ${CLOUDBAKE_HWY_LIBRARY} $<BUILD_INTERFACE:cloudbake_warnings>)
 
 add_executable(cloudbake main.cpp)
 target_link_libraries(cloudbake PRIVATE cloudbake::bake CLI11::CLI11 cloudbake_warnings)

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace cloudbake::bake {
 namespace {
@@ -116,6 +117,130 @@ float DensityField::densityOver(const uint32_t* indices, size_t count, const Vec
         k += n;
     }
     return rho;
+}
+
+namespace {
+
+constexpr size_t kLeafVoxels = 512;
+constexpr size_t kMaxRun = 32;  // densityOver()'s kRun
+
+// Per-thread buffers of densityLeaf() (about 100 KiB, reused for every leaf).
+struct LeafScratch {
+    double px[kLeafVoxels], py[kLeafVoxels], pz[kLeafVoxels];  // world positions
+    double qx[kLeafVoxels], qy[kLeafVoxels], qz[kLeafVoxels];  // noise coordinates of the listed voxels
+    float t[kLeafVoxels], T[kLeafVoxels];                       // their thresholds and Turbulence
+    uint16_t voxel[kLeafVoxels];                                // the listed voxels
+    double P0[kLeafVoxels], P1[kLeafVoxels], P2[kLeafVoxels], r2[kLeafVoxels];  // one ellipsoid's P and ‖P‖²
+    float tj[kMaxRun][kLeafVoxels];                             // thresholds per ellipsoid (+inf outside)
+};
+
+LeafScratch& leafScratch()
+{
+    thread_local std::unique_ptr<LeafScratch> s = std::make_unique<LeafScratch>();
+    return *s;
+}
+
+} // namespace
+
+namespace {
+
+// FieldEllipsoid::normalized() and r² = ‖P‖² for the 512 voxels at once, the same double
+// operations in the same order per voxel (simple loops the compiler vectorises; no FMA in this
+// file), so each value equals the per-voxel call bit for bit.
+void normalizeLeaf(const FieldEllipsoid& e, const LeafScratch& S, double* P0, double* P1, double* P2, double* r2)
+{
+    const double cx = e.center[0], cy = e.center[1], cz = e.center[2], c = e.cosY, s = e.sinY;
+    const double ax = e.radii[0], ay = e.radii[1], az = e.radii[2];
+    for (size_t v = 0; v < kLeafVoxels; ++v) {
+        const double dx = S.px[v] - cx, dy = S.py[v] - cy, dz = S.pz[v] - cz;
+        const double lx = c * dx - s * dz;
+        const double lz = s * dx + c * dz;
+        const double x = lx / ax, y = dy / ay, z = lz / az;
+        P0[v] = x, P1[v] = y, P2[v] = z;
+        r2[v] = x * x + y * y + z * z;
+    }
+}
+
+// FieldEllipsoid::thresholdAt() where r² < 1, +inf elsewhere (no Turbulence exceeds it).
+void thresholdsLeaf(const FieldEllipsoid& e, const double* r2, float* t)
+{
+    constexpr float kInf = std::numeric_limits<float>::infinity();
+    if (e.n == 2.0) {
+        const double tB = double(e.t_B);
+        for (size_t v = 0; v < kLeafVoxels; ++v) t[v] = r2[v] < 1.0 ? float(tB * r2[v]) : kInf;  // thresholdAt's n = 2 case
+    } else {
+        for (size_t v = 0; v < kLeafVoxels; ++v) t[v] = r2[v] < 1.0 ? e.thresholdAt(r2[v]) : kInf;
+    }
+}
+
+} // namespace
+
+size_t DensityField::densityLeaf(const uint32_t* indices, size_t count, const int32_t origin[3], double voxelSize,
+                                 float* out) const
+{
+    LeafScratch& S = leafScratch();
+    for (size_t v = 0; v < kLeafVoxels; ++v) {
+        // The baker's world position: index (int) times the voxel size, in double.
+        S.px[v] = double(origin[0] + int32_t(v >> 6)) * voxelSize;
+        S.py[v] = double(origin[1] + int32_t((v >> 3) & 7)) * voxelSize;
+        S.pz[v] = double(origin[2] + int32_t(v & 7)) * voxelSize;
+        out[v] = 0.0f;
+    }
+    size_t evaluated = 0;
+    size_t k = 0;
+    while (k < count) {
+        const FieldEllipsoid& e = mEllipsoids[indices[k]];
+        size_t listed = 0;
+        if (e.space != NoiseSpace::World) {
+            // contribution(): inside voxels only, q_i = scale·P_i + c_i, threshold of eq. 2.48.
+            normalizeLeaf(e, S, S.P0, S.P1, S.P2, S.r2);
+            thresholdsLeaf(e, S.r2, S.tj[0]);
+            for (size_t v = 0; v < kLeafVoxels; ++v) {
+                if (!(S.r2[v] < 1.0)) continue;
+                S.t[listed] = S.tj[0][v];
+                S.qx[listed] = e.scale * S.P0[v] + e.center[0];
+                S.qy[listed] = e.scale * S.P1[v] + e.center[1];
+                S.qz[listed] = e.scale * S.P2[v] + e.center[2];
+                S.voxel[listed++] = uint16_t(v);
+            }
+            thresholdedTurbulenceBatch(mNoises[e.noiseIndex], S.qx, S.qy, S.qz, S.t, e.octaves, listed, S.T);
+            for (size_t m = 0; m < listed; ++m) out[S.voxel[m]] += S.T[m] * e.densityScale;
+            evaluated += listed;
+            ++k;
+            continue;
+        }
+        // A world-space run, as densityOver(): one Turbulence per voxel against the smallest
+        // threshold of the run's ellipsoids containing it.
+        size_t n = 0;
+        while (k + n < count && n < kMaxRun && sameWorldNoise(e, mEllipsoids[indices[k + n]])) ++n;
+        for (size_t j = 0; j < n; ++j) {
+            const FieldEllipsoid& ei = mEllipsoids[indices[k + j]];
+            normalizeLeaf(ei, S, S.P0, S.P1, S.P2, S.r2);
+            thresholdsLeaf(ei, S.r2, S.tj[j]);
+        }
+        for (size_t v = 0; v < kLeafVoxels; ++v) {
+            // The smallest threshold of the ellipsoids containing v (+inf: none does).
+            float tMin = S.tj[0][v];
+            for (size_t j = 1; j < n; ++j) tMin = std::min(tMin, S.tj[j][v]);
+            if (!(tMin < std::numeric_limits<float>::infinity())) continue;
+            S.t[listed] = tMin;
+            S.qx[listed] = S.px[v] * e.invFeature;
+            S.qy[listed] = S.py[v] * e.invFeature;
+            S.qz[listed] = S.pz[v] * e.invFeature;
+            S.voxel[listed++] = uint16_t(v);
+        }
+        thresholdedTurbulenceBatch(mNoises[e.noiseIndex], S.qx, S.qy, S.qz, S.t, e.octaves, listed, S.T);
+        for (size_t m = 0; m < listed; ++m) {
+            const float T = S.T[m];
+            if (!(T > 0.0f)) continue;  // T = 0 would add only zeros: rho + (±0) = rho (rho is never −0)
+            const size_t v = S.voxel[m];
+            for (size_t j = 0; j < n; ++j)
+                if (T > S.tj[j][v]) out[v] += T * mEllipsoids[indices[k + j]].densityScale;
+        }
+        evaluated += listed;
+        k += n;
+    }
+    return evaluated;
 }
 
 float DensityField::density(const Vec3& p) const
