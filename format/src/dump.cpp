@@ -18,6 +18,7 @@ public:
     void openItem() { member(nullptr); mOut += "{"; mFirst.push_back(true); }
     void number(const char* key, double v) { member(key); mOut += std::isfinite(v) ? formatNumber(v) : "null"; }
     void integer(const char* key, int64_t v) { member(key); mOut += std::to_string(v); }
+    void boolean(const char* key, bool v) { member(key); mOut += v ? "true" : "false"; }
     void text(const char* key, const std::string& s)
     {
         member(key);
@@ -181,6 +182,18 @@ std::string toJson(const Scene& s, SceneParts parts)
     w.vec("I_l", s.shading.I_l);
     w.number("a_k", s.shading.a_k);
     w.number("a_e", s.shading.a_e);
+    w.text("model", s.shading.model == ShadingModel::Physical ? "physical" : "ontogenetic");
+    w.boolean("cast_shadows", s.shading.cast_shadows);
+    w.vec("cast_shadow_color", s.shading.cast_shadow_color);
+    w.number("cast_shadow_strength", s.shading.cast_shadow_strength);
+    w.number("albedo", s.shading.albedo);
+    w.number("anisotropy_u", s.shading.anisotropy_u);
+    w.text("phase", s.shading.phase == PhaseFunction::CornetteShanks ? "cornette_shanks" : "henyey_greenstein");
+    w.integer("octaves", s.shading.octaves);
+    w.number("octave_a", s.shading.octave_a);
+    w.number("octave_b", s.shading.octave_b);
+    w.number("octave_c", s.shading.octave_c);
+    w.number("exposure", s.shading.exposure);
     w.close();
     w.close();
     return w.finish();

@@ -91,6 +91,22 @@ Key text(std::string p, Presence pr, std::string doc)
     k.presence = pr;
     return k;
 }
+Key boolean(std::string p, bool def, std::string doc)
+{
+    Key k = required(std::move(p), ValueType::Boolean, std::move(doc));
+    k.presence = Presence::Defaulted;
+    k.number = {def ? 1.0 : 0.0};
+    k.range = closed(0, 1);
+    return k;
+}
+Key choice(std::string p, std::string def, std::vector<std::string> choices, std::string doc)
+{
+    Key k = required(std::move(p), ValueType::Enum, std::move(doc));
+    k.presence = Presence::Defaulted;
+    k.text = std::move(def);
+    k.choices = std::move(choices);
+    return k;
+}
 Key version()
 {
     Key k = required("/cloudbake", ValueType::Integer, "format version: 1");
@@ -201,6 +217,21 @@ Table makeSceneTable()
     t.push_back(vector("/shading/I_l", {0.42, 0.45, 0.52}, kColour, "base-shadow colour (eq. 3.19)"));
     t.push_back(number("/shading/a_k", 0.8, closed(0, 1e6), "base-shadow strength (eq. 3.19)"));
     t.push_back(number("/shading/a_e", 3.0, closed(0, 1e6), "base-shadow exponent (eq. 3.20)"));
+    // Light (issue 10): the light pass, cast shadows, the physical model.
+    t.push_back(choice("/shading/model", "ontogenetic", {"ontogenetic", "physical"},
+                       "ontogenetic: Taxén's eq. 3.16-3.20; physical: single scattering + octaves (section 3.1.1)"));
+    t.push_back(boolean("/shading/cast_shadows", true, "ontogenetic: darken by the sun transmittance of the light pass"));
+    t.push_back(vector("/shading/cast_shadow_color", {0.36, 0.40, 0.50}, kColour, "colour a fully shadowed cloud takes"));
+    t.push_back(number("/shading/cast_shadow_strength", 0.75, closed(0, 1), "0: no cast shadow, 1: full"));
+    t.push_back(number("/shading/albedo", 0.99, closed(0, 1), "physical: single-scattering albedo"));
+    t.push_back(number("/shading/anisotropy_u", 0.75, closed(0, 0.99), "physical: u of eq. 3.14-3.15 (g = 0.69 at 0.75)"));
+    t.push_back(choice("/shading/phase", "henyey_greenstein", {"henyey_greenstein", "cornette_shanks"},
+                       "physical: phase function with g from eq. 3.14-3.15 (Cornette-Shanks is eq. 3.13)"));
+    t.push_back(integer("/shading/octaves", 3, closed(1, 16), "physical: multiple-scattering octaves (Wrenninge 2013)"));
+    t.push_back(number("/shading/octave_a", 0.5, closed(0, 1), "physical: extinction scale per octave"));
+    t.push_back(number("/shading/octave_b", 0.5, closed(0, 1), "physical: phase eccentricity scale per octave"));
+    t.push_back(number("/shading/octave_c", 0.5, closed(0, 1), "physical: contribution scale per octave"));
+    t.push_back(number("/shading/exposure", 0, closed(-20, 20), "physical: PNG exposure in stops before the tone curve"));
     return t;
 }
 
@@ -302,7 +333,8 @@ std::string tableJson(const Table& table)
                "\"";
         if (k.type == ValueType::Vector) out += ", \"components\": " + std::to_string(k.components);
         out += std::string(", \"integral\": ") + (k.integral ? "true" : "false");
-        if (k.type != ValueType::Object && k.type != ValueType::String && k.type != ValueType::Enum) {
+        if (k.type != ValueType::Object && k.type != ValueType::String && k.type != ValueType::Enum &&
+            k.type != ValueType::Boolean) {
             out += ", \"min\": " + jsonNumber(k.range.lo) + ", \"max\": " + jsonNumber(k.range.hi);
             out += std::string(", \"min_open\": ") + (k.range.loOpen ? "true" : "false") +
                    ", \"max_open\": " + (k.range.hiOpen ? "true" : "false");
@@ -314,6 +346,7 @@ std::string tableJson(const Table& table)
         }
         if (k.hasDefault()) {
             if (!k.text.empty()) out += ", \"default\": " + jsonString(k.text);
+            else if (k.type == ValueType::Boolean) out += std::string(", \"default\": ") + (k.number[0] != 0 ? "true" : "false");
             else if (k.type == ValueType::Vector) {
                 out += ", \"default\": [";
                 for (size_t c = 0; c < k.number.size(); ++c) out += (c ? ", " : "") + jsonNumber(k.number[c]);

@@ -53,6 +53,7 @@ const json::Value* Section::member(const Key& k, const std::string& name)
                                : k.type == ValueType::String ? "a string"
                                : k.type == ValueType::Array  ? "an array"
                                : k.type == ValueType::Object ? "an object"
+                               : k.type == ValueType::Boolean ? "true or false"
                                                              : "a number";
         return &mReader.require(name, expected);
     }
@@ -113,6 +114,16 @@ std::string Section::string(const std::string& name)
     const json::Value* v = member(k, name);
     if (!v) return k.text;
     return mReader.string(name, "");
+}
+
+bool Section::boolean(const std::string& name)
+{
+    const Key& k = key(name, ValueType::Boolean);
+    const json::Value* v = member(k, name);
+    if (!v) return k.number.at(0) != 0;
+    if (v->kind != json::Kind::Bool)
+        json::fail(file(), v->loc, mReader.childPointer(name), "found " + v->describe() + ", expected true or false");
+    return v->boolean;
 }
 
 std::string Section::choice(const std::string& name)

@@ -125,6 +125,18 @@ void readShading(Section& r, Scene& s)
     p.I_l = colour(c, "I_l");
     p.a_k = c.number("a_k");
     p.a_e = c.number("a_e");
+    p.model = c.choice("model") == "physical" ? ShadingModel::Physical : ShadingModel::Ontogenetic;
+    p.cast_shadows = c.boolean("cast_shadows");
+    p.cast_shadow_color = colour(c, "cast_shadow_color");
+    p.cast_shadow_strength = c.number("cast_shadow_strength");
+    p.albedo = c.number("albedo");
+    p.anisotropy_u = c.number("anisotropy_u");
+    p.phase = c.choice("phase") == "cornette_shanks" ? PhaseFunction::CornetteShanks : PhaseFunction::HenyeyGreenstein;
+    p.octaves = int(c.integer("octaves"));
+    p.octave_a = c.number("octave_a");
+    p.octave_b = c.number("octave_b");
+    p.octave_c = c.number("octave_c");
+    p.exposure = c.number("exposure");
     c.finish();
 }
 

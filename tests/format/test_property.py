@@ -86,6 +86,8 @@ class Generator:
         if "enum" in s:
             return self.rng.choice(s["enum"])
         t = s.get("type")
+        if t == "boolean":
+            return self.rng.random() < 0.5
         if t in ("number", "integer"):
             return self.number(s, t == "integer")
         if t == "string":

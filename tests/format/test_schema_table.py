@@ -66,6 +66,8 @@ def schema_keys(root):
                 e.update(type=s["type"], integral=s["type"] == "integer", min=lo, max=hi, min_open=lo_open, max_open=hi_open)
             elif s.get("type") == "string":
                 e.update(type="string")
+            elif s.get("type") == "boolean":
+                e.update(type="boolean")
             elif s.get("type") == "object":
                 e.update(type="object")
                 out.append(e)
@@ -128,6 +130,8 @@ class SchemaAgreesWithTable(unittest.TestCase):
                         self.assertEqual(len(sd), len(td), "default")
                         for a, b in zip(sd, td):
                             self.assertTrue(same_number(a, b), "default: schema %s, table %s" % (sd, td))
+                    elif isinstance(td, bool) or isinstance(sd, bool):
+                        self.assertIs(sd, td, "default: schema %s, table %s" % (sd, td))
                     elif isinstance(td, str):
                         self.assertEqual(sd, td, "default")
                     else:

@@ -40,6 +40,7 @@ public:
     int64_t integer(const std::string& key);
     std::string string(const std::string& key);  // Optional and absent: ""
     std::string choice(const std::string& key);  // an Enum key
+    bool boolean(const std::string& key);        // a Boolean key: true or false
     Vec3 vec3(const std::string& key);
     std::array<double, 2> vec2(const std::string& key);
     std::optional<double> optionalNumber(const std::string& key);

@@ -78,12 +78,26 @@ struct Background {
     Vec3 color;  // when !gradient
 };
 
-// The ontogenetic model's parameters (Taxén 1999 §3.2.2; render/shading.h says how they are used).
+enum class ShadingModel { Ontogenetic, Physical };
+enum class PhaseFunction { HenyeyGreenstein, CornetteShanks };
+
+// The shading parameters: the ontogenetic model's (Taxén 1999 §3.2.2), its cast shadows and
+// the physical model's (§3.1.1); render/shading.h says how they are used.
 struct Shading {
     double kappa = 0;  // κ of eq. 3.17, per world unit per unit density
     Hermite k_bg, k_c, k_s;
     Vec3 I_c, I_s, I_l;
     double a_k = 0, a_e = 0;
+    ShadingModel model = ShadingModel::Ontogenetic;
+    bool cast_shadows = true;
+    Vec3 cast_shadow_color;
+    double cast_shadow_strength = 0;
+    double albedo = 1;
+    double anisotropy_u = 0;
+    PhaseFunction phase = PhaseFunction::HenyeyGreenstein;
+    int octaves = 1;
+    double octave_a = 0, octave_b = 0, octave_c = 0;
+    double exposure = 0;  // stops
 };
 
 struct Scene {
