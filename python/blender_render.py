@@ -20,6 +20,9 @@ flags win over the scene file, as in cloudrender):
   --volume-bounces N   Cycles volume bounces (default 1)
   --scale S            scene units per metre for the import (default 1)
   --grid NAME          grid to render (default density, else the first float grid)
+  --anisotropy G       Principled Volume anisotropy (default 0; cloudrender --lighting
+                       physical uses g(shading.anisotropy_u), eq. 3.14-3.15: 0.69 at 0.75)
+  --albedo A           Principled Volume scattering colour A,A,A (default 1)
 
 Resolution, up, fov, kappa, sun and sky not given by a flag or the scene file take the
 defaults of schema/scene.schema.json (read through cloudbake_blender.scene_format),
@@ -46,7 +49,8 @@ EXIT_USAGE, EXIT_INPUT, EXIT_OUTPUT = 2, 3, 5
 # Flags that take a value. Their values are joined to them ("--camera=-60,1250,0")
 # before argparse sees them, so coordinates that start with '-' are not taken for flags.
 VALUE_FLAGS = ("--res", "--camera", "--look-at", "--up", "--fov", "--kappa", "--scene",
-               "--samples", "--threads", "--tile", "--volume-bounces", "--scale", "--grid")
+               "--samples", "--threads", "--tile", "--volume-bounces", "--scale", "--grid",
+               "--anisotropy", "--albedo")
 
 _registered = False
 
@@ -147,6 +151,10 @@ def make_parser():
                     help="Cycles volume bounces (default 1)")
     ap.add_argument("--scale", type=_positive, default=1.0, metavar="S",
                     help="scene units per metre for the import (default 1)")
+    ap.add_argument("--anisotropy", type=float, default=0.0, metavar="G",
+                    help="Principled Volume anisotropy in (-1, 1) (default 0)")
+    ap.add_argument("--albedo", type=float, default=1.0, metavar="A",
+                    help="Principled Volume colour A,A,A: the scattering albedo (default 1)")
     ap.add_argument("--grid", default="", metavar="NAME",
                     help="grid to render (default density, else the first float grid)")
     return ap
@@ -252,6 +260,13 @@ def render(opts):
     except scene_setup.SceneError as e:
         raise UserError(EXIT_USAGE, str(e))
     res = (scene.render.resolution_x, scene.render.resolution_y)
+    if not (-1.0 < opts["anisotropy"] < 1.0) or not (0.0 <= opts["albedo"] <= 1.0):
+        raise UserError(EXIT_USAGE, "--anisotropy: expected (-1, 1); --albedo: expected [0, 1]")
+    pv = importer.volume_material_node(ob)
+    if pv is not None:
+        pv.inputs["Anisotropy"].default_value = opts["anisotropy"]
+        a = opts["albedo"]
+        pv.inputs["Color"].default_value = (a, a, a, 1.0)
 
     # Cycles on the CPU, without denoiser: the raw estimate, the same on every machine
     # whatever OIDN build it has. Fixed seed, no adaptive sampling.

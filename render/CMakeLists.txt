@@ -29,6 +29,7 @@ add_library(cloudbake_render STATIC
   src/page_buffer.cpp
   src/camera.cpp
   src/marcher.cpp
+  src/light.cpp
   src/shading.cpp
   src/scene.cpp
   src/image_io.cpp

@@ -31,7 +31,7 @@ std::optional<Vec3> vec3Of(const std::vector<double>& v)
 int run(int argc, char** argv)
 {
     render::RenderJob job;
-    std::vector<double> camera, lookAt, up;
+    std::vector<double> camera, lookAt, up, sun;
     CLI::App app{"cloudrender: ray-march a fog-volume VDB with Taxén's ontogenetic shading, or export it to POV-Ray"};
     app.add_option("input", job.input, "input VDB file")->required();
     app.add_option("-o,--output", job.output, "output image: .png (8-bit sRGB) or .exr (linear half RGBA)");
@@ -50,6 +50,12 @@ int run(int argc, char** argv)
     app.add_option("--scene", job.scenePath, "scene file with camera, sun, background and shading");
     app.add_option("--grid", job.gridName, "grid to render (default: density, else the first float fog volume)");
     app.add_option("--step", job.step, "ray-march step in voxels (default 1)");
+    addVec3(app, "--sun", sun, "direction towards the sun, y-up world (default: the scene's sun.direction)");
+    app.add_option("--shadows", job.shadows, "ontogenetic cast shadows: on or off (default: the scene's shading.cast_shadows, on)")
+        ->type_name("on|off");
+    app.add_option("--lighting", job.lighting, "ontogenetic (Taxén eq. 3.16-3.20, default) or physical (single scattering + octaves)")
+        ->type_name("ontogenetic|physical");
+    app.add_option("--shadow-step", job.shadowStep, "light pass texel side and step along the sun, in voxels (default 2)");
     app.add_flag("--print-scene", job.printScene,
                  "print the camera, sun, background and shading the render would use (scene file and flags resolved) as JSON");
     app.add_flag("--quiet", job.quiet, "no progress bar or summary line");
@@ -58,6 +64,7 @@ int run(int argc, char** argv)
     job.camera = vec3Of(camera);
     job.lookAt = vec3Of(lookAt);
     job.up = vec3Of(up);
+    job.sun = vec3Of(sun);
     return render::runRenderJob(job);
 }
 

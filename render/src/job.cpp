@@ -8,6 +8,7 @@
 #include "cloudbake/render/camera.h"
 #include "cloudbake/render/grid_io.h"
 #include "cloudbake/render/image_io.h"
+#include "cloudbake/render/light.h"
 #include "cloudbake/render/marcher.h"
 #include "cloudbake/render/pov_export.h"
 #include "cloudbake/render/scene.h"
@@ -16,6 +17,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <memory>
 
 namespace cloudbake::render {
 namespace {
@@ -44,6 +46,14 @@ void checkJob(const RenderJob& job)
         throwUsage("--fov " + formatNumber(*job.fov) + ": expected degrees in (0, 180)");
     for (const auto& [flag, v] : {std::pair{"--camera", job.camera}, {"--look-at", job.lookAt}, {"--up", job.up}})
         if (v && !isFinite(*v)) throwUsage(std::string(flag) + ": expected three finite numbers X,Y,Z");
+    if (job.sun && (!isFinite(*job.sun) || !(length(*job.sun) > 0)))
+        throwUsage("--sun: expected a direction towards the sun, three finite numbers X,Y,Z not all zero");
+    if (!job.shadows.empty() && job.shadows != "on" && job.shadows != "off")
+        throwUsage("--shadows " + job.shadows + ": expected on or off");
+    if (!job.lighting.empty() && job.lighting != "ontogenetic" && job.lighting != "physical")
+        throwUsage("--lighting " + job.lighting + ": expected ontogenetic or physical");
+    if (!(job.shadowStep > 0) || !std::isfinite(job.shadowStep) || job.shadowStep > 1e6)
+        throwUsage("--shadow-step " + formatNumber(job.shadowStep) + ": expected a positive number of voxels");
 }
 
 // The scene the job renders: the format's defaults, the scene file, then the flags.
@@ -60,6 +70,10 @@ format::Scene sceneOf(const RenderJob& job)
     if (job.up) s.camera.up = *job.up;
     if (job.fov) s.camera.fovDeg = *job.fov;
     if (job.kappa) s.shading.kappa = *job.kappa;
+    if (job.sun) s.sun.direction = *job.sun;
+    if (!job.shadows.empty()) s.shading.cast_shadows = job.shadows == "on";
+    if (!job.lighting.empty())
+        s.shading.model = job.lighting == "physical" ? format::ShadingModel::Physical : format::ShadingModel::Ontogenetic;
     return s;
 }
 
@@ -83,19 +97,59 @@ int runRenderJob(const RenderJob& job)
     const std::string what = "grid '" + grid.name() + "' (" + formatCount(double(grid.activeVoxelCount())) + " voxels)";
 
     if (!job.output.empty()) {
+        // The light: clouds for eq. 3.20's alt, the light passes the model needs (light.h).
+        const ShadingParams& sp = scene.shading;
+        const bool physical = sp.model == format::ShadingModel::Physical;
+        const auto tLight0 = Clock::now();
+        const CloudBoxes clouds = findClouds(grid);
+        std::unique_ptr<LightPass> sunPass, upPass, downPass;
+        if (physical || sp.cast_shadows) sunPass = std::make_unique<LightPass>(grid, scene.sun.direction, sp.kappa, job.shadowStep, job.threads);
+        if (physical) {
+            upPass = std::make_unique<LightPass>(grid, Vec3{0, 1, 0}, sp.kappa, job.shadowStep, job.threads);
+            downPass = std::make_unique<LightPass>(grid, Vec3{0, -1, 0}, sp.kappa, job.shadowStep, job.threads);
+        }
+        const auto tLight1 = Clock::now();
+        uint64_t lightBytes = clouds.leafCloud.capacity() * sizeof(int32_t);
+        for (const auto* lp : {sunPass.get(), upPass.get(), downPass.get()})
+            if (lp) lightBytes += lp->stats().bytes;
+        Lighting light;
+        light.clouds = &clouds;
+        light.sun = sunPass.get();
+        if (physical) {
+            light.physical = true;
+            light.skyUp = upPass.get();
+            light.skyDown = downPass.get();
+            light.sunDir = scene.sun.direction * (1.0 / length(scene.sun.direction));
+            light.sunIrradiance = scene.sun.color * scene.sun.strength;
+            const SkyMeans sky = skyMeans(scene.background);
+            light.skyUpper = sky.upper * 0.5;
+            light.skyLower = sky.lower * 0.5;
+            light.albedo = sp.albedo;
+            light.g = anisotropyFromU(sp.anisotropy_u);
+            light.a = sp.octave_a;
+            light.b = sp.octave_b;
+            light.c = sp.octave_c;
+            light.octaves = sp.octaves;
+            light.phase = sp.phase;
+        }
         RenderOptions ro;
+        ro.light = light;
         ro.stepVoxels = job.step;
         ro.threads = job.threads;
         ro.transparent = job.transparent;
         ro.quiet = job.quiet;
-        const Image img = renderImage(grid, camera, scene, ro);
+        Image img = renderImage(grid, camera, scene, ro);
         const auto tRendered = Clock::now();
+        if (physical && imageFormatFor(job.output) == ImageFormat::Png) toneMap(img, sp.exposure);
         writeImage(img, job.output, job.transparent, {job.input});
         const auto tWritten = Clock::now();
         summary("cloudrender", job.quiet,
                 "wrote " + job.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what +
                     ", " + formatCount(double(img.samples)) + " samples, in " + formatSeconds(seconds(t0, tWritten)) +
-                    " (read " + formatSeconds(seconds(t0, tLoaded)) + ", render " + formatSeconds(seconds(tLoaded, tRendered)) +
+                    " (read " + formatSeconds(seconds(t0, tLoaded)) + ", light " + formatSeconds(seconds(tLight0, tLight1)) + " and " +
+                    formatBytes(double(lightBytes)) + " for " + std::to_string(clouds.count()) + " cloud" +
+                    (clouds.count() == 1 ? "" : "s") + (sunPass ? " and " + std::to_string(1 + 2 * physical) + " light pass" + (physical ? "es" : "") : "") +
+                    ", render " + formatSeconds(seconds(tLight1, tRendered)) +
                     ", write " + formatSeconds(seconds(tRendered, tWritten)) + ")");
     }
     if (!job.exportPov.empty()) {

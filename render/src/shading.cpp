@@ -41,4 +41,34 @@ Vec3 shade(const ShadingParams& p, double o, double alt, const Vec3& I_bg)
     return I;
 }
 
+SkyMeans skyMeans(const Background& bg)
+{
+    if (!bg.gradient) return {bg.color, bg.color};
+    return {bg.horizon + (bg.zenith - bg.horizon) * (2.0 / 3.0), bg.horizon};
+}
+
+void toneMap(Image& img, double exposureStops)
+{
+    const double scale = std::exp2(exposureStops);
+    for (size_t i = 0; i < img.rgba.size(); i += 4)
+        for (size_t c = 0; c < 3; ++c) {
+            const double x = double(img.rgba[i + c]);
+            const double v = std::isfinite(x) && x > 0 ? scale * x : 0.0;
+            // Linear up to the knee, then a soft shoulder to 1 (C¹ at the knee).
+            constexpr double kKnee = 0.8, kRoom = 1.0 - kKnee;
+            img.rgba[i + c] = float(v <= kKnee ? v : kKnee + kRoom * (1.0 - std::exp(-(v - kKnee) / kRoom)));
+        }
+}
+
+Vec3 shadeShadowed(const ShadingParams& p, double o, double alt, double sunT, const Vec3& I_bg)
+{
+    o = clamp01(o);
+    const Vec3 bgPart = I_bg * p.k_bg(o);
+    const Vec3 cloudPart = shade(p, o, alt, Vec3{0, 0, 0});
+    const double s = clamp01(p.cast_shadow_strength) * (1.0 - clamp01(sunT));
+    Vec3 I = bgPart + cloudPart * (1.0 - s) + p.cast_shadow_color * (s * o);
+    if (!isFinite(I)) I = Vec3{0, 0, 0};
+    return I;
+}
+
 } // namespace cloudbake::render

@@ -4,6 +4,7 @@
 # one executable; render_test_util.h holds the grid builders they share.
 add_executable(test_render
   marcher_test.cpp    # Opacity, Render: render/src/marcher.cpp
+  light_test.cpp      # LightPass, CastShadows, Clouds: render/src/light.cpp and the light in marcher.cpp
   shading_test.cpp    # Hermite, BaseShadow, Shading: render/src/shading.cpp
   camera_test.cpp     # Camera: render/src/camera.cpp
   scene_test.cpp      # Scene: render/src/scene.cpp

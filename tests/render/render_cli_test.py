@@ -206,17 +206,32 @@ class RenderCli(unittest.TestCase):
         self.assertFalse(os.path.exists(self.path("vel.png")), "an output was left after a refusal")
 
     def test_golden(self):
-        """64x48 renders of a deterministic pyopenvdb cloud against committed golden PNGs."""
+        """64x48 renders of a deterministic pyopenvdb cloud against committed golden PNGs.
+
+        blobs_sky/blobs_transparent are the images from before the light (issue 10): with
+        --shadows off the ontogenetic model must still give them byte for byte. The *_shadows
+        and *_physical goldens pin the default (cast shadows) and --lighting physical."""
         g = blob_cloud()
         vdb.write(self.path("blobs.vdb"), grids=[g])
         worst = []
-        for name, flags in (("blobs_sky", []), ("blobs_transparent", ["--transparent"])):
+        cases = (("blobs_sky", ["--shadows", "off"], True), ("blobs_transparent", ["--shadows", "off", "--transparent"], True),
+                 ("blobs_sky_shadows", [], False), ("blobs_transparent_shadows", ["--transparent"], False),
+                 ("blobs_sky_physical", ["--lighting", "physical"], False),
+                 ("blobs_transparent_physical", ["--lighting", "physical", "--transparent"], False))
+        for name, flags, exact in cases:
             with self.subTest(image=name):
                 out = self.path(name + ".png")
                 self.render(self.path("blobs.vdb"), out, "--res", "64x48", "--kappa", "0.15", *flags)
                 golden = os.path.join(ARGS.golden, name + ".png")
-                if ARGS.update_golden:
+                if ARGS.update_golden and not exact:
                     shutil.copy(out, golden)
+                    continue
+                if exact:
+                    # Today's image, byte for byte in its pixels (issue 10 item 5).
+                    a, _ = read_image(out)
+                    b, _ = read_image(golden)
+                    self.assertTrue(np.array_equal(a, b), "--shadows off differs from the image before the light: max %g/255"
+                                    % (np.abs(a - b).max() * 255))
                     continue
                 a, sa = read_image(out)
                 b, sb = read_image(golden)

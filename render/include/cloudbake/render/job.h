@@ -23,6 +23,10 @@ struct RenderJob {
     std::optional<Vec3> camera, lookAt, up;
     std::optional<double> fov, kappa;
     double step = 1.0;        // --step, voxels
+    std::optional<Vec3> sun;  // --sun X,Y,Z: towards the sun (overrides sun.direction)
+    std::string shadows;      // --shadows on|off (empty: the scene's shading.cast_shadows)
+    std::string lighting;     // --lighting ontogenetic|physical (empty: the scene's shading.model)
+    double shadowStep = 2.0;  // --shadow-step, voxels: the light pass's texel side and step
     int threads = 0;          // 0: all cores
     bool transparent = false;
     bool quiet = false;

@@ -41,13 +41,51 @@ struct RayResult {
     double opacity = 0.0;   // eq. 3.17
     double altitude = 0.0;  // normalized mean altitude in [0, 1] (meaningful when opacity > 0)
     uint64_t samples = 0;
+    double transmittance = 1.0;     // 1 − opacity, as marched (before the subtraction)
+    double sunTransmittance = 1.0;  // ontogenetic with a sun pass: T̄_sun (shading.h); else 1
+    Vec3 radiance;                  // physical: the cloud's in-scattered radiance (without the background)
 };
+
+class LightPass;
+struct CloudBoxes;
+
+constexpr int kMaxLightOctaves = 16;
+
+// What the eye rays use of the light (all optional; the default is today's ontogenetic march).
+//  - clouds: eq. 3.20's alt over each cloud's box (light.h) instead of the grid's.
+//  - sun: ontogenetic: T̄_sun, the opacity-weighted mean of the sun transmittance along the
+//    ray, for the cast shadows of shading.h. Physical: the sun's optical depth per sample.
+//  - physical (shading.h "The physical model"): per sample, with τ_sun, τ_up, τ_down from the
+//    light passes (sun, straight up, straight down) and μ = cos θ = dot(ray, sunDir):
+//        L_in = E_sun Σ_i c^i p(μ; g b^i) e^{−a^i τ_sun} + L_up Σ_i c^i e^{−a^i τ_up} + L_down Σ_i c^i e^{−a^i τ_down}
+//        L += T·albedo·(1 − e^{−Δτ})·L_in,   T *= e^{−Δτ}     (Hillaire 2015)
+//    and the pixel is L + T·L_bg.
+struct Lighting {
+    const CloudBoxes* clouds = nullptr;
+    const LightPass* sun = nullptr;
+    bool physical = false;
+    const LightPass* skyUp = nullptr;
+    const LightPass* skyDown = nullptr;
+    Vec3 sunDir;         // unit, towards the sun (world)
+    Vec3 sunIrradiance;  // sun.color × sun.strength
+    Vec3 skyUpper, skyLower;  // mean sky radiance over the upper and the lower hemisphere, halved (each covers 2π of 4π)
+    double albedo = 1.0, g = 0.0, a = 0.5, b = 0.5, c = 0.5;
+    int octaves = 1;
+    format::PhaseFunction phase = format::PhaseFunction::HenyeyGreenstein;
+};
+
+// g from the thesis's u (eq. 3.14-3.15): anisotropyFromU(0.75) ≈ 0.69.
+double anisotropyFromU(double u);
+// The phase function (normalized over the sphere, 1/sr) at μ = cos θ: Henyey-Greenstein,
+// or Cornette-Shanks (Taxén eq. 3.13 with its constant made a normalization).
+double phase(format::PhaseFunction f, double g, double mu);
 
 // Cheap to make: renderImage makes one per image tile. It holds a cached tree accessor, so it
 // is not thread-safe (one thread at a time). The FogGrid must outlive it.
 class Marcher {
 public:
     Marcher(const FogGrid& grid, double kappa, double stepVoxels);
+    Marcher(const FogGrid& grid, double kappa, double stepVoxels, const Lighting& light);
     ~Marcher();
     Marcher(const Marcher&) = delete;
     Marcher& operator=(const Marcher&) = delete;
@@ -63,6 +101,7 @@ struct RenderOptions {
     int threads = 0;          // 0 = all cores
     bool transparent = false; // --transparent: no background, alpha = opacity
     bool quiet = false;
+    Lighting light;           // the light passes and the model (default: ontogenetic, no shadows)
 };
 
 // Work estimate (samples) for the budget check: pixels × the longest possible ray.

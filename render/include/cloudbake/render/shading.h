@@ -29,6 +29,7 @@
 #pragma once
 
 #include "cloudbake/format/scene.h"
+#include "cloudbake/render/image.h"
 #include "cloudbake/vecmath.h"
 
 namespace cloudbake::render {
@@ -49,6 +50,26 @@ Vec3 skyRadiance(const Background& bg, const Vec3& rayDir);
 // The colour of one eye ray (eq. 3.16, 3.19, 3.20) from its opacity o ∈ [0, 1] and its
 // normalized mean altitude alt ∈ [0, 1]. Clamps its inputs; never returns NaN.
 Vec3 shade(const ShadingParams& p, double o, double alt, const Vec3& I_bg);
+
+// The same with cast shadows (chapter 5's extension, made per ray): T̄ ∈ [0, 1] is the
+// opacity-weighted mean sun transmittance along the eye ray (marcher.h), s = strength·(1 − T̄),
+//     I = k_bg(o)·I_bg + (1 − s)·[(1 − a)·(k_c(o)·I_c + k_s(o)·I_s) + a_k·a·o·I_l] + s·o·I_shadow
+// (I_shadow = cast_shadow_color). T̄ = 1 gives shade() exactly.
+Vec3 shadeShadowed(const ShadingParams& p, double o, double alt, double sunT, const Vec3& I_bg);
+
+// The physical model's sky: the mean background radiance over the upper and the lower
+// hemisphere (uniform in solid angle: for the gradient, sqrt(sin e) averages to 2/3 above
+// the horizon; below it is the horizon colour).
+struct SkyMeans {
+    Vec3 upper, lower;
+};
+SkyMeans skyMeans(const Background& bg);
+
+// The physical model's PNG tone curve on linear radiance x (colour channels; alpha kept):
+// v = 2^exposure · x; v' = v up to the knee 0.8, above it 0.8 + 0.2·(1 − exp(−(v − 0.8)/0.2))
+// (a soft shoulder, C¹ at the knee, never reaching 1), then the PNG writer's sRGB encoding.
+// The sky keeps its colours; only highlights (silver linings) are compressed. EXR stays linear.
+void toneMap(Image& img, double exposureStops);
 
 // a of eq. 3.20 as implemented (intent: darker bases): (1 − alt)^a_e.
 double baseShadowWeight(const ShadingParams& p, double alt);

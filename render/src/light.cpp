@@ -1,0 +1,326 @@
+// The light pass (a deep shadow map along the sun) and the clouds of a grid: light.h.
+#include "cloudbake/render/light.h"
+
+#include "cloudbake/error.h"
+#include "cloudbake/render/fog_tree.h"
+#include "traversal.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+#include <unordered_map>
+
+namespace cloudbake::render {
+
+namespace {
+
+// A run of consecutive lattice samples k0 .. k0+n−1 of one texel's ray: tau[off + j] is the
+// optical depth at the boundary (k0 + j + 1)·h, `before` the one at k0·h.
+struct Segment {
+    int32_t k0;
+    uint32_t n;
+    uint32_t off;
+    float before;
+};
+
+struct Row {
+    std::vector<uint32_t> first;  // per texel of the row: its segments are [first[i], first[i+1])
+    std::vector<Segment> segs;
+    std::vector<float> tau;
+    uint64_t samples = 0;
+};
+
+double dot3(const Vec3& a, const Vec3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+
+} // namespace
+
+struct LightPass::Impl {
+    bool empty = true;
+    Vec3 s, u, v;        // index-space frame, s towards the light (unit)
+    double h = 1;        // texel side and lattice step, index units
+    double u0 = 0, v0 = 0, sFar = 0;
+    int nu = 0, nv = 0;
+    std::vector<Row> rows;
+
+    double texelTau(int i, int j, double t) const
+    {
+        if (i < 0 || j < 0 || i >= nu || j >= nv || !(t > 0)) return 0.0;
+        const Row& r = rows[size_t(j)];
+        const Segment* b = r.segs.data() + r.first[size_t(i)];
+        const Segment* e = r.segs.data() + r.first[size_t(i) + 1];
+        if (b == e) return 0.0;
+        const double m = t / h;
+        const double kf = std::floor(m);
+        const Segment* it = std::upper_bound(b, e, kf, [](double k, const Segment& sg) { return k < double(sg.k0); });
+        if (it == b) return 0.0;
+        --it;
+        const double rel = kf - double(it->k0);
+        if (rel >= double(it->n)) return double(r.tau[it->off + it->n - 1]);
+        const size_t ri = size_t(rel);
+        const double c0 = ri == 0 ? double(it->before) : double(r.tau[it->off + ri - 1]);
+        const double c1 = double(r.tau[it->off + ri]);
+        return c0 + (m - kf) * (c1 - c0);
+    }
+
+    double tauAt(const Vec3& p) const
+    {
+        if (empty) return 0.0;
+        const double fu = (dot3(p, u) - u0) / h - 0.5, fv = (dot3(p, v) - v0) / h - 0.5;
+        const double t = sFar - dot3(p, s);
+        if (!std::isfinite(fu) || !std::isfinite(fv) || !std::isfinite(t)) return 0.0;
+        if (fu < -1 || fv < -1 || fu > nu || fv > nv) return 0.0;
+        const double iu = std::floor(fu), iv = std::floor(fv);
+        const double wu = fu - iu, wv = fv - iv;
+        const int i = int(iu), j = int(iv);
+        const double t00 = texelTau(i, j, t), t10 = texelTau(i + 1, j, t);
+        const double t01 = texelTau(i, j + 1, t), t11 = texelTau(i + 1, j + 1, t);
+        const double tau = (1 - wv) * ((1 - wu) * t00 + wu * t10) + wv * ((1 - wu) * t01 + wu * t11);
+        return tau > 0 ? tau : 0.0;
+    }
+};
+
+LightPass::LightPass(const FogGrid& grid, const Vec3& towardsLight, double kappa, double stepVoxels, int threads)
+    : mImpl(new Impl)
+{
+    const auto t0 = std::chrono::steady_clock::now();
+    if (!isFinite(towardsLight) || !(length(towardsLight) > 0))
+        throwUsage("light direction: expected three finite numbers, not all zero");
+    if (!(stepVoxels > 0) || !std::isfinite(stepVoxels)) throwUsage("--shadow-step: expected a positive number of voxels");
+    Impl& m = *mImpl;
+    if (grid.empty()) return;
+    const FogGridData& d = grid.data();
+    Vec3 sI = d.worldToIndex.applyLinear(towardsLight * (1.0 / length(towardsLight)));
+    const double len = length(sI);
+    if (!(len > 0) || !std::isfinite(len)) return;
+    m.s = sI * (1.0 / len);
+    const double worldPerIndex = 1.0 / len;
+    // A frame around s: u from the index axis least aligned with s.
+    const double ax = std::abs(m.s.x), ay = std::abs(m.s.y), az = std::abs(m.s.z);
+    const Vec3 a = ax <= ay && ax <= az ? Vec3{1, 0, 0} : ay <= az ? Vec3{0, 1, 0} : Vec3{0, 0, 1};
+    m.u = cross(m.s, a);
+    m.u = m.u * (1.0 / length(m.u));
+    m.v = cross(m.s, m.u);
+    GridSampler probe(grid);
+    double uMin = 1e300, uMax = -1e300, vMin = 1e300, vMax = -1e300, sMax = -1e300;
+    for (int c = 0; c < 8; ++c) {
+        const Vec3 p((c & 1) ? probe.boxMax[0] : probe.boxMin[0], (c & 2) ? probe.boxMax[1] : probe.boxMin[1],
+                     (c & 4) ? probe.boxMax[2] : probe.boxMin[2]);
+        uMin = std::min(uMin, dot3(p, m.u));
+        uMax = std::max(uMax, dot3(p, m.u));
+        vMin = std::min(vMin, dot3(p, m.v));
+        vMax = std::max(vMax, dot3(p, m.v));
+        sMax = std::max(sMax, dot3(p, m.s));
+    }
+    double h = stepVoxels;
+    const double area = (uMax - uMin + 2 * h) * (vMax - vMin + 2 * h);
+    if (area / (h * h) > kMaxLightTexels) h = std::sqrt(area / kMaxLightTexels);
+    // The work and memory: about one sample per h³ of the occupied leaves and active tiles
+    // (×1.5 for the trilinear padding of each span); coarser when that exceeds the budget.
+    const double occupied = 1.5 * std::max(double(d.activeVoxels), double(d.tree.leafCount) * LeafLevel::kCount);
+    if (occupied / (h * h * h) > kMaxLightSamples) h = std::cbrt(occupied / kMaxLightSamples);
+    m.h = h;
+    m.u0 = uMin - h;
+    m.v0 = vMin - h;
+    m.sFar = sMax + 1.0;
+    m.nu = int(std::ceil((uMax + h - m.u0) / h)) + 1;
+    m.nv = int(std::ceil((vMax + h - m.v0) / h)) + 1;
+    m.rows.resize(size_t(m.nv));
+    m.empty = false;
+    const double dsWorld = h * worldPerIndex;
+
+    auto buildRow = [&](int j) {
+        GridSampler g(grid);
+        Row& row = m.rows[size_t(j)];
+        row.first.resize(size_t(m.nu) + 1);
+        const Vec3 mS = m.s * -1.0;
+        const double dir[3] = {mS.x, mS.y, mS.z};
+        for (int i = 0; i < m.nu; ++i) {
+            row.first[size_t(i)] = uint32_t(row.segs.size());
+            const Vec3 O = m.u * (m.u0 + (i + 0.5) * h) + m.v * (m.v0 + (j + 0.5) * h) + m.s * m.sFar;
+            const double o[3] = {O.x, O.y, O.z};
+            double ta, tb;
+            if (!g.clip(o, dir, ta, tb)) continue;
+            double C = 0.0;
+            double kNext = -std::numeric_limits<double>::infinity();
+            double kLast = -2;  // the last stored sample's k
+            g.traverse(o, dir, ta, tb, [&](double sa, double sb, int32_t) {
+                const double s0 = std::max(0.0, sa - kSpanPadding), s1 = sb + kSpanPadding;
+                double k = std::max(kNext, std::ceil(s0 / h - 0.5));
+                for (double t = (k + 0.5) * h; t < s1; k += 1.0, t = (k + 0.5) * h) {
+                    const double p[3] = {o[0] + t * dir[0], o[1] + t * dir[1], o[2] + t * dir[2]};
+                    const float rho = g.sample(p);
+                    const double dTau = rho > 0.f ? kappa * double(rho) * dsWorld : 0.0;
+                    if (C == 0.0 && dTau == 0.0) continue;  // nothing yet: τ stays 0
+                    ++row.samples;
+                    if (k != kLast + 1) row.segs.push_back(Segment{int32_t(k), 0, uint32_t(row.tau.size()), float(C)});
+                    C += dTau;
+                    row.tau.push_back(float(C));
+                    ++row.segs.back().n;
+                    kLast = k;
+                }
+                kNext = k;
+                return true;
+            });
+        }
+        row.first[size_t(m.nu)] = uint32_t(row.segs.size());
+        row.segs.shrink_to_fit();
+        row.tau.shrink_to_fit();
+    };
+    tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
+    arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<int>(0, m.nv, 1), [&](const tbb::blocked_range<int>& r) {
+            for (int j = r.begin(); j < r.end(); ++j) buildRow(j);
+        }, tbb::simple_partitioner());
+    });
+    mStats.width = m.nu;
+    mStats.height = m.nv;
+    mStats.texel = h;
+    for (const Row& r : m.rows) {
+        mStats.bytes += r.first.capacity() * sizeof(uint32_t) + r.segs.capacity() * sizeof(Segment) + r.tau.capacity() * sizeof(float);
+        mStats.samples += r.samples;
+    }
+    mStats.bytes += m.rows.capacity() * sizeof(Row);
+    mStats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+LightPass::~LightPass() = default;
+
+double LightPass::opticalDepth(const Vec3& p) const { return mImpl->tauAt(p); }
+double LightPass::transmittance(const Vec3& p) const { return std::exp(-mImpl->tauAt(p)); }
+
+CloudBoxes findClouds(const FogGrid& grid)
+{
+    CloudBoxes out;
+    const FogGridData& d = grid.data();
+    const FogTree& tree = d.tree;
+    const BBox3 wb = d.worldBBox;
+    out.gridYMin = wb.min.y;
+    out.gridYInv = wb.max.y > wb.min.y ? 1.0 / (wb.max.y - wb.min.y) : 0.0;
+    out.leafCloud.assign(tree.leafCount, -1);
+    if (grid.empty()) return out;
+    // Leaf origins and active boxes, by a walk over the tree.
+    struct LeafInfo {
+        int32_t o[3];
+        int32_t lo[3], hi[3];
+    };
+    std::vector<LeafInfo> info(tree.leafCount);
+    std::vector<char> active(tree.leafCount, 0);
+    bool tiles = false;
+    for (const FogTree::RootEntry& e : tree.root) {
+        if (e.upper < 0) {
+            tiles = tiles || e.active;
+            continue;
+        }
+        const FogTree::Upper& up = tree.uppers[size_t(e.upper)];
+        const int32_t uo[3] = {e.x, e.y, e.z};
+        for (uint32_t a = 0; a < UpperLevel::kCount; ++a) {
+            if (up.child[a] < 0) {
+                tiles = tiles || FogTree::bit(up.tileActive, a);
+                continue;
+            }
+            const FogTree::Lower& low = tree.lowers[size_t(up.child[a])];
+            int32_t lo3[3];
+            UpperLevel::coordOf(uo, a, lo3);
+            for (uint32_t b = 0; b < LowerLevel::kCount; ++b) {
+                const int32_t li = low.child[b];
+                if (li < 0) {
+                    tiles = tiles || FogTree::bit(low.tileActive, b);
+                    continue;
+                }
+                LeafInfo& L = info[size_t(li)];
+                LowerLevel::coordOf(lo3, b, L.o);
+                const FogTree::Leaf& leaf = tree.leaves[size_t(li)];
+                for (int k = 0; k < 3; ++k) {
+                    L.lo[k] = INT32_MAX;
+                    L.hi[k] = INT32_MIN;
+                }
+                for (uint32_t w = 0; w < LeafLevel::kMaskWords; ++w) {
+                    uint64_t bits = leaf.valueMask[w];
+                    while (bits) {
+                        const uint32_t n = w * 64 + uint32_t(__builtin_ctzll(bits));
+                        bits &= bits - 1;
+                        const int32_t c[3] = {L.o[0] + int32_t(LeafLevel::localX(n)), L.o[1] + int32_t(LeafLevel::localY(n)),
+                                              L.o[2] + int32_t(LeafLevel::localZ(n))};
+                        for (int k = 0; k < 3; ++k) {
+                            L.lo[k] = std::min(L.lo[k], c[k]);
+                            L.hi[k] = std::max(L.hi[k], c[k]);
+                        }
+                    }
+                }
+                active[size_t(li)] = L.lo[0] <= L.hi[0];
+            }
+        }
+    }
+    // Union-find over 26-connected active leaves.
+    std::vector<int32_t> parent(tree.leafCount);
+    std::iota(parent.begin(), parent.end(), 0);
+    auto find = [&](int32_t x) {
+        while (parent[size_t(x)] != x) {
+            parent[size_t(x)] = parent[size_t(parent[size_t(x)])];
+            x = parent[size_t(x)];
+        }
+        return x;
+    };
+    auto key = [](int32_t x, int32_t y, int32_t z) {
+        return (uint64_t(uint32_t(x >> 3) & 0x1FFFFF) << 42) | (uint64_t(uint32_t(y >> 3) & 0x1FFFFF) << 21) |
+               uint64_t(uint32_t(z >> 3) & 0x1FFFFF);
+    };
+    std::unordered_map<uint64_t, int32_t> byOrigin;
+    byOrigin.reserve(tree.leafCount * 2);
+    for (size_t i = 0; i < tree.leafCount; ++i)
+        if (active[i]) byOrigin.emplace(key(info[i].o[0], info[i].o[1], info[i].o[2]), int32_t(i));
+    for (size_t i = 0; i < tree.leafCount; ++i) {
+        if (!active[i]) continue;
+        for (int dx = -1; dx <= 1; ++dx)
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dz = -1; dz <= 1; ++dz) {
+                    if (!dx && !dy && !dz) continue;
+                    const auto it = byOrigin.find(key(info[i].o[0] + 8 * dx, info[i].o[1] + 8 * dy, info[i].o[2] + 8 * dz));
+                    if (it == byOrigin.end()) continue;
+                    const int32_t ra = find(int32_t(i)), rb = find(it->second);
+                    if (ra != rb) parent[size_t(std::max(ra, rb))] = std::min(ra, rb);
+                }
+    }
+    // Clouds numbered by their smallest leaf index (deterministic); boxes of active voxels.
+    std::vector<int32_t> cloudOfRoot(tree.leafCount, -1);
+    std::vector<std::array<int32_t, 6>> boxes;
+    for (size_t i = 0; i < tree.leafCount; ++i) {
+        if (!active[i]) continue;
+        const int32_t r = find(int32_t(i));
+        if (cloudOfRoot[size_t(r)] < 0) {
+            cloudOfRoot[size_t(r)] = int32_t(boxes.size());
+            boxes.push_back({INT32_MAX, INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN, INT32_MIN});
+        }
+        const int32_t c = cloudOfRoot[size_t(r)];
+        out.leafCloud[i] = c;
+        auto& b = boxes[size_t(c)];
+        for (int k = 0; k < 3; ++k) {
+            b[size_t(k)] = std::min(b[size_t(k)], info[i].lo[k]);
+            b[size_t(k) + 3] = std::max(b[size_t(k) + 3], info[i].hi[k]);
+        }
+    }
+    if (boxes.size() <= 1 && !tiles) {
+        // One cloud: the grid's own box, exactly (as before per-cloud alt existed).
+        out.yMin.assign(boxes.size(), out.gridYMin);
+        out.yInv.assign(boxes.size(), out.gridYInv);
+        return out;
+    }
+    for (const auto& b : boxes) {
+        BBox3 w;
+        for (int c = 0; c < 8; ++c) {
+            const Vec3 corner((c & 1) ? b[3] + 1.0 : b[0] - 1.0, (c & 2) ? b[4] + 1.0 : b[1] - 1.0, (c & 4) ? b[5] + 1.0 : b[2] - 1.0);
+            w.expand(d.indexToWorld.apply(corner));
+        }
+        out.yMin.push_back(w.min.y);
+        out.yInv.push_back(w.max.y > w.min.y ? 1.0 / (w.max.y - w.min.y) : 0.0);
+    }
+    return out;
+}
+
+} // namespace cloudbake::render
