@@ -227,10 +227,10 @@ Table makeSceneTable()
     t.push_back(number("/shading/anisotropy_u", 0.75, closed(0, 0.99), "physical: u of eq. 3.14-3.15 (g = 0.69 at 0.75)"));
     t.push_back(choice("/shading/phase", "henyey_greenstein", {"henyey_greenstein", "cornette_shanks"},
                        "physical: phase function with g from eq. 3.14-3.15 (Cornette-Shanks is eq. 3.13)"));
-    t.push_back(integer("/shading/octaves", 3, closed(1, 16), "physical: multiple-scattering octaves (Wrenninge 2013)"));
-    t.push_back(number("/shading/octave_a", 0.5, closed(0, 1), "physical: extinction scale per octave"));
+    t.push_back(integer("/shading/octaves", 5, closed(1, 16), "physical: multiple-scattering octaves (Wrenninge 2013)"));
+    t.push_back(number("/shading/octave_a", 0.2, closed(0, 1), "physical: extinction scale per octave"));
     t.push_back(number("/shading/octave_b", 0.5, closed(0, 1), "physical: phase eccentricity scale per octave"));
-    t.push_back(number("/shading/octave_c", 0.5, closed(0, 1), "physical: contribution scale per octave"));
+    t.push_back(number("/shading/octave_c", 0.65, closed(0, 1), "physical: contribution scale per octave"));
     t.push_back(number("/shading/exposure", 0, closed(-20, 20), "physical: PNG exposure in stops before the tone curve"));
     return t;
 }

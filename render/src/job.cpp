@@ -102,28 +102,32 @@ int runRenderJob(const RenderJob& job)
         const bool physical = sp.model == format::ShadingModel::Physical;
         const auto tLight0 = Clock::now();
         const CloudBoxes clouds = findClouds(grid);
-        std::unique_ptr<LightPass> sunPass, upPass, downPass;
+        std::unique_ptr<LightPass> sunPass, skyPass[kSkyDirections];
         if (physical || sp.cast_shadows) sunPass = std::make_unique<LightPass>(grid, scene.sun.direction, sp.kappa, job.shadowStep, job.threads);
-        if (physical) {
-            upPass = std::make_unique<LightPass>(grid, Vec3{0, 1, 0}, sp.kappa, job.shadowStep, job.threads);
-            downPass = std::make_unique<LightPass>(grid, Vec3{0, -1, 0}, sp.kappa, job.shadowStep, job.threads);
-        }
+        if (physical)
+            for (int d = 0; d < kSkyDirections; ++d)
+                skyPass[d] = std::make_unique<LightPass>(grid, skyDirection(d), sp.kappa, job.shadowStep, job.threads);
         const auto tLight1 = Clock::now();
         uint64_t lightBytes = clouds.leafCloud.capacity() * sizeof(int32_t);
-        for (const auto* lp : {sunPass.get(), upPass.get(), downPass.get()})
-            if (lp) lightBytes += lp->stats().bytes;
+        int passes = 0;
+        if (sunPass) lightBytes += sunPass->stats().bytes, ++passes;
+        for (const auto& lp : skyPass)
+            if (lp) lightBytes += lp->stats().bytes, ++passes;
         Lighting light;
         light.clouds = &clouds;
         light.sun = sunPass.get();
         if (physical) {
             light.physical = true;
-            light.skyUp = upPass.get();
-            light.skyDown = downPass.get();
+            const SkyMeans sky = skyMeans(scene.background);
+            for (int d = 0; d < kSkyDirections; ++d) {
+                light.sky[d] = skyPass[d].get();
+                // The sixth of the sphere around ±y sees the upper or lower mean; around a
+                // horizontal axis, half of each.
+                const Vec3 L = d == 2 ? sky.upper : d == 3 ? sky.lower : (sky.upper + sky.lower) * 0.5;
+                light.skyRadiance[d] = L * (1.0 / kSkyDirections);
+            }
             light.sunDir = scene.sun.direction * (1.0 / length(scene.sun.direction));
             light.sunIrradiance = scene.sun.color * scene.sun.strength;
-            const SkyMeans sky = skyMeans(scene.background);
-            light.skyUpper = sky.upper * 0.5;
-            light.skyLower = sky.lower * 0.5;
             light.albedo = sp.albedo;
             light.g = anisotropyFromU(sp.anisotropy_u);
             light.a = sp.octave_a;
@@ -148,7 +152,7 @@ int runRenderJob(const RenderJob& job)
                     ", " + formatCount(double(img.samples)) + " samples, in " + formatSeconds(seconds(t0, tWritten)) +
                     " (read " + formatSeconds(seconds(t0, tLoaded)) + ", light " + formatSeconds(seconds(tLight0, tLight1)) + " and " +
                     formatBytes(double(lightBytes)) + " for " + std::to_string(clouds.count()) + " cloud" +
-                    (clouds.count() == 1 ? "" : "s") + (sunPass ? " and " + std::to_string(1 + 2 * physical) + " light pass" + (physical ? "es" : "") : "") +
+                    (clouds.count() == 1 ? "" : "s") + (passes ? " and " + std::to_string(passes) + " light pass" + (passes == 1 ? "" : "es") : "") +
                     ", render " + formatSeconds(seconds(tLight1, tRendered)) +
                     ", write " + formatSeconds(seconds(tRendered, tWritten)) + ")");
     }

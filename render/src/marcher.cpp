@@ -101,11 +101,15 @@ struct Marcher::Impl {
         // Per octave i: extinction scale a^i, the sun's phase weight c^i·p(cos θ; g·b^i), the sky's c^i.
         double ext[kMaxLightOctaves], sunW[kMaxLightOctaves], skyW[kMaxLightOctaves];
         const double mu = dot(wr.dir, light.sunDir);  // cos θ between the light's travel and the eye's view
+        double cSum = 0.0;
         for (int i = 0; i < n; ++i) {
             ext[i] = std::pow(light.a, i);
-            skyW[i] = std::pow(light.c, i);
-            sunW[i] = skyW[i] * phase(light.phase, light.g * std::pow(light.b, i), mu);
+            sunW[i] = std::pow(light.c, i) * phase(light.phase, light.g * std::pow(light.b, i), mu);
+            cSum += std::pow(light.c, i);
         }
+        // Sky light is diffuse already: its octaves only spread it deeper (weights c^i/Σc^j),
+        // so thin cloud in-scatters exactly the sky's mean radiance, not Σc^i times it.
+        for (int i = 0; i < n; ++i) skyW[i] = std::pow(light.c, i) / cSum;
         double T = 1.0;
         Vec3 L{0, 0, 0};
         double kNext = -std::numeric_limits<double>::infinity();
@@ -121,17 +125,18 @@ struct Marcher::Impl {
                 const double e = std::exp(-dTau);
                 const Vec3 ip{p[0], p[1], p[2]};
                 const double tauSun = light.sun ? light.sun->opticalDepth(ip) : 0.0;
-                const double tauUp = light.skyUp ? light.skyUp->opticalDepth(ip) : 0.0;
-                const double tauDown = light.skyDown ? light.skyDown->opticalDepth(ip) : 0.0;
-                double sunIn = 0.0, upIn = 0.0, downIn = 0.0;
-                for (int i = 0; i < n; ++i) {
-                    sunIn += sunW[i] * std::exp(-ext[i] * tauSun);
-                    upIn += skyW[i] * std::exp(-ext[i] * tauUp);
-                    downIn += skyW[i] * std::exp(-ext[i] * tauDown);
+                double sunIn = 0.0;
+                for (int i = 0; i < n; ++i) sunIn += sunW[i] * std::exp(-ext[i] * tauSun);
+                Vec3 Lin = light.sunIrradiance * sunIn;
+                for (int dd = 0; dd < kSkyDirections; ++dd) {
+                    if (!light.sky[dd]) continue;
+                    const double tau = light.sky[dd]->opticalDepth(ip);
+                    double in = 0.0;
+                    for (int i = 0; i < n; ++i) in += skyW[i] * std::exp(-ext[i] * tau);
+                    Lin = Lin + light.skyRadiance[dd] * in;
                 }
                 // In-scattered radiance; its integral over the step with σ_s/σ_t = albedo is
-                // S·albedo·(1 − e^{−Δτ}) (Hillaire 2015), exact for constant σ_t and S.
-                const Vec3 Lin = light.sunIrradiance * sunIn + light.skyUpper * upIn + light.skyLower * downIn;
+                // L_in·albedo·(1 − e^{−Δτ}) (Hillaire 2015), exact for constant σ_t and L_in.
                 L = L + Lin * (T * light.albedo * (1.0 - e));
                 T *= e;
                 if (T < kMinTransmittance) return false;
@@ -146,6 +151,12 @@ struct Marcher::Impl {
         return res;
     }
 };
+
+Vec3 skyDirection(int d)
+{
+    static const Vec3 dirs[kSkyDirections] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+    return dirs[d];
+}
 
 double anisotropyFromU(double u)
 {

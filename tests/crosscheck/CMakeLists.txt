@@ -54,3 +54,14 @@ set_tests_properties(crosscheck_vdb_meta crosscheck_blender_addon crosscheck_sce
   PROPERTIES TIMEOUT 180)
 set_tests_properties(crosscheck_vdb_meta crosscheck_blender_addon crosscheck_scene_format
   crosscheck_renderers PROPERTIES LABELS crosscheck SKIP_RETURN_CODE 77)
+
+# --lighting physical against Cycles (issue 10 item 4): a cloud from two sides and a field,
+# 160x107, Cycles 256 samples and 32 volume bounces; mean luminance in the cloud within
+# +-15 % and per-pixel correlation >= 0.85. About a minute on two cores.
+add_test(NAME crosscheck_light_physical
+  COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_light_physical.py
+          --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender>
+          --blender ${CLOUDBAKE_BLENDER} --python-dir ${PROJECT_SOURCE_DIR}/python
+          --examples ${_examples} --work ${CMAKE_CURRENT_BINARY_DIR}/light_physical
+          --samples 256 --volume-bounces 32 --threads 2)
+set_tests_properties(crosscheck_light_physical PROPERTIES TIMEOUT 400 PROCESSORS 2 LABELS crosscheck SKIP_RETURN_CODE 77)

@@ -193,10 +193,10 @@ bool sameBytes(const Image& a, const Image& b)
 Lighting physicalLighting(const LightPass& sun, const LightPass& up, const LightPass& down, const Vec3& sunDir)
 {
     Lighting l = sunOnly(sun, sunDir);
-    l.skyUp = &up;
-    l.skyDown = &down;
-    l.skyUpper = Vec3{0.2, 0.3, 0.5};
-    l.skyLower = Vec3{0.3, 0.35, 0.45};
+    l.sky[2] = &up;
+    l.sky[3] = &down;
+    l.skyRadiance[2] = Vec3{0.2, 0.3, 0.5};
+    l.skyRadiance[3] = Vec3{0.3, 0.35, 0.45};
     l.octaves = 3;
     return l;
 }

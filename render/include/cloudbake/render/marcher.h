@@ -55,24 +55,28 @@ constexpr int kMaxLightOctaves = 16;
 //  - clouds: eq. 3.20's alt over each cloud's box (light.h) instead of the grid's.
 //  - sun: ontogenetic: T̄_sun, the opacity-weighted mean of the sun transmittance along the
 //    ray, for the cast shadows of shading.h. Physical: the sun's optical depth per sample.
-//  - physical (shading.h "The physical model"): per sample, with τ_sun, τ_up, τ_down from the
-//    light passes (sun, straight up, straight down) and μ = cos θ = dot(ray, sunDir):
-//        L_in = E_sun Σ_i c^i p(μ; g b^i) e^{−a^i τ_sun} + L_up Σ_i c^i e^{−a^i τ_up} + L_down Σ_i c^i e^{−a^i τ_down}
+//  - physical (shading.h "The physical model"): per sample, with τ_sun from the sun's light
+//    pass and τ_d from six sky passes along ±x, ±y, ±z (d = 1..6), μ = cos θ = dot(ray, sunDir):
+//        L_in = E_sun Σ_i c^i p(μ; g b^i) e^{−a^i τ_sun} + Σ_d L_d Σ_i c^i e^{−a^i τ_d}
 //        L += T·albedo·(1 − e^{−Δτ})·L_in,   T *= e^{−Δτ}     (Hillaire 2015)
-//    and the pixel is L + T·L_bg.
+//    and the pixel is L + T·L_bg. L_d is the sky radiance of the sixth of the sphere around
+//    d, weighted 1/6 (isotropic phase for sky light): a six-direction quadrature of the sky
+//    light a point receives, each direction attenuated by the optical depth along it.
+constexpr int kSkyDirections = 6;
 struct Lighting {
     const CloudBoxes* clouds = nullptr;
     const LightPass* sun = nullptr;
     bool physical = false;
-    const LightPass* skyUp = nullptr;
-    const LightPass* skyDown = nullptr;
+    const LightPass* sky[kSkyDirections] = {};
+    Vec3 skyRadiance[kSkyDirections];  // L_d, already weighted 1/6
     Vec3 sunDir;         // unit, towards the sun (world)
     Vec3 sunIrradiance;  // sun.color × sun.strength
-    Vec3 skyUpper, skyLower;  // mean sky radiance over the upper and the lower hemisphere, halved (each covers 2π of 4π)
     double albedo = 1.0, g = 0.0, a = 0.5, b = 0.5, c = 0.5;
     int octaves = 1;
     format::PhaseFunction phase = format::PhaseFunction::HenyeyGreenstein;
 };
+// The six sky directions (world): +x, −x, +y, −y, +z, −z.
+Vec3 skyDirection(int d);
 
 // g from the thesis's u (eq. 3.14-3.15): anisotropyFromU(0.75) ≈ 0.69.
 double anisotropyFromU(double u);
