@@ -101,6 +101,18 @@ int runBakeJob(const BakeJob& job)
         meta.seed = variationSeedOf(input, opt);
         meta.noiseSeed = input.kind == InputKind::Template ? input.tmpl.noise.seed : -1;
         meta.voxelSize = voxelSize;
+        for (size_t i = 0, e = 0; i < instances.size(); ++i) {
+            std::array<double, 6> b{1e300, 1e300, 1e300, -1e300, -1e300, -1e300};
+            for (size_t k = 0; k < instances[i].ellipsoids.size() && e < field.ellipsoids().size(); ++k, ++e) {
+                const auto& fe = field.ellipsoids()[e];
+                const double lo[3] = {fe.boxMin.x, fe.boxMin.y, fe.boxMin.z}, hi[3] = {fe.boxMax.x, fe.boxMax.y, fe.boxMax.z};
+                for (int a = 0; a < 3; ++a) {
+                    b[size_t(a)] = std::min(b[size_t(a)], lo[a]);
+                    b[size_t(a) + 3] = std::max(b[size_t(a) + 3], hi[a]);
+                }
+            }
+            if (b[0] <= b[3]) meta.instanceBoxes.push_back(b);
+        }
         const size_t bytes = writeGrid(grid, meta, outputs[v], job.half, input.files);
 
         const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

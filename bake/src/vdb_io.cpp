@@ -78,6 +78,17 @@ std::string serializeVdb(const BakedGrid& g, const GridMetadata& meta, bool half
     grid->insertMeta("cloudbake_noise_seed", openvdb::Int64Metadata(meta.noiseSeed));
     grid->insertMeta("cloudbake_voxel_size", openvdb::DoubleMetadata(meta.voxelSize));
     grid->insertMeta("cloudbake_up_axis", openvdb::StringMetadata("y"));
+    if (!meta.instanceBoxes.empty()) {
+        std::string boxes;
+        char buf[64];
+        for (const auto& b : meta.instanceBoxes) {
+            for (size_t k = 0; k < 6; ++k) {
+                std::snprintf(buf, sizeof buf, "%.17g", b[k]);
+                boxes += (k ? " " : boxes.empty() ? "" : ";") + std::string(buf);
+            }
+        }
+        grid->insertMeta("cloudbake_instance_boxes", openvdb::StringMetadata(boxes));
+    }
     grid->setSaveFloatAsHalf(half);
 
     std::ostringstream os(std::ios_base::binary);

@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <array>
 #include <chrono>
+#include <cstdlib>
 #include <cmath>
 #include <numeric>
 #include <unordered_map>
@@ -194,6 +195,39 @@ LightPass::~LightPass() = default;
 double LightPass::opticalDepth(const Vec3& p) const { return mImpl->tauAt(p); }
 double LightPass::transmittance(const Vec3& p) const { return std::exp(-mImpl->tauAt(p)); }
 
+namespace {
+
+// cloudbake_instance_boxes of the grid: "xmin ymin zmin xmax ymax zmax;..." (world).
+// Anything malformed: no boxes (the connected blobs then make the clouds).
+std::vector<std::array<double, 6>> parseInstanceBoxes(const FogGrid& grid)
+{
+    std::vector<std::array<double, 6>> out;
+    const FogGridData& d = grid.data();
+    for (const GridInfo& g : d.fileGrids) {
+        if (g.name != d.name || g.instanceBoxes.empty()) continue;
+        const char* p = g.instanceBoxes.c_str();
+        while (*p) {
+            std::array<double, 6> b{};
+            for (size_t k = 0; k < 6; ++k) {
+                char* end = nullptr;
+                b[k] = std::strtod(p, &end);
+                if (end == p || !std::isfinite(b[k])) return {};
+                p = end;
+            }
+            if (!(b[0] <= b[3] && b[1] <= b[4] && b[2] <= b[5])) return {};
+            out.push_back(b);
+            while (*p == ' ') ++p;
+            if (*p == ';') ++p;
+            else if (*p) return {};
+            if (out.size() > 100000) return {};
+        }
+        break;
+    }
+    return out;
+}
+
+} // namespace
+
 CloudBoxes findClouds(const FogGrid& grid)
 {
     CloudBoxes out;
@@ -287,12 +321,36 @@ CloudBoxes findClouds(const FogGrid& grid)
                     if (ra != rb) parent[size_t(std::max(ra, rb))] = std::min(ra, rb);
                 }
     }
+    // A grid baked by cloudbake knows its instances' world boxes: a leaf belongs to the
+    // instance whose box holds the centre of its active voxels (the nearest box centre
+    // when several do); a leaf in none keeps its connected blob.
+    const std::vector<std::array<double, 6>> instances = parseInstanceBoxes(grid);
+    std::vector<int32_t> group(tree.leafCount, -1);
+    const int32_t blobBase = int32_t(instances.size());
+    for (size_t i = 0; i < tree.leafCount; ++i) {
+        if (!active[i]) continue;
+        group[i] = blobBase + find(int32_t(i));
+        if (instances.empty()) continue;
+        const Vec3 c = d.indexToWorld.apply(Vec3{0.5 * (info[i].lo[0] + info[i].hi[0]), 0.5 * (info[i].lo[1] + info[i].hi[1]),
+                                                 0.5 * (info[i].lo[2] + info[i].hi[2])});
+        double best = 1e300;
+        for (size_t k = 0; k < instances.size(); ++k) {
+            const auto& b = instances[k];
+            if (!(c.x >= b[0] && c.y >= b[1] && c.z >= b[2] && c.x <= b[3] && c.y <= b[4] && c.z <= b[5])) continue;
+            const Vec3 m{0.5 * (b[0] + b[3]), 0.5 * (b[1] + b[4]), 0.5 * (b[2] + b[5])};
+            const double dist = length(c - m);
+            if (dist < best) {
+                best = dist;
+                group[i] = int32_t(k);
+            }
+        }
+    }
     // Clouds numbered by their smallest leaf index (deterministic); boxes of active voxels.
-    std::vector<int32_t> cloudOfRoot(tree.leafCount, -1);
+    std::vector<int32_t> cloudOfRoot(size_t(blobBase) + tree.leafCount, -1);
     std::vector<std::array<int32_t, 6>> boxes;
     for (size_t i = 0; i < tree.leafCount; ++i) {
         if (!active[i]) continue;
-        const int32_t r = find(int32_t(i));
+        const int32_t r = group[i];
         if (cloudOfRoot[size_t(r)] < 0) {
             cloudOfRoot[size_t(r)] = int32_t(boxes.size());
             boxes.push_back({INT32_MAX, INT32_MAX, INT32_MAX, INT32_MIN, INT32_MIN, INT32_MIN});

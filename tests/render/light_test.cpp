@@ -25,7 +25,7 @@ struct BoxSpec {
     openvdb::Coord lo, hi;
     float rho;
 };
-FogGrid makeBoxes(const std::vector<BoxSpec>& boxes)
+FogGrid makeBoxes(const std::vector<BoxSpec>& boxes, const std::string& instanceBoxes = "")
 {
     openvdb::initialize();
     auto grid = openvdb::FloatGrid::create(0.f);
@@ -33,6 +33,7 @@ FogGrid makeBoxes(const std::vector<BoxSpec>& boxes)
     grid->setGridClass(openvdb::GRID_FOG_VOLUME);
     grid->setTransform(openvdb::math::Transform::createLinearTransform(1.0));
     for (const BoxSpec& b : boxes) grid->denseFill(openvdb::CoordBBox(b.lo, b.hi), b.rho, true);
+    if (!instanceBoxes.empty()) grid->insertMeta("cloudbake_instance_boxes", openvdb::StringMetadata(instanceBoxes));
     return makeFogGrid(grid);
 }
 
@@ -275,4 +276,19 @@ TEST(Clouds, SeparateBlobsAreSeparateClouds)
     for (size_t i = 0; i < c.count(); ++i)
         if (std::abs(c.yMin[i] + 1.0) < 1e-9 && std::abs(1.0 / c.yInv[i] - 32.0) < 1e-9) found = true;
     EXPECT_TRUE(found);
+}
+
+// Per baked instance: two touching boxes are one blob, but cloudbake's instance boxes make
+// them two clouds, each with its own altitude range; malformed metadata falls back to blobs.
+TEST(Clouds, InstanceBoxesSplitTouchingClouds)
+{
+    const std::vector<BoxSpec> two{{{0, 0, 0}, {15, 15, 15}, 1.0f}, {{16, 8, 0}, {31, 39, 15}, 1.0f}};
+    EXPECT_EQ(findClouds(makeBoxes(two)).count(), 1u);
+    const CloudBoxes c = findClouds(makeBoxes(two, "-0.5 -0.5 -0.5 15.5 15.5 15.5;15.5 7.5 -0.5 31.5 39.5 15.5"));
+    ASSERT_EQ(c.count(), 2u);
+    EXPECT_NEAR(c.yMin[0], -1.0, 1e-9);
+    EXPECT_NEAR(1.0 / c.yInv[0], 17.0, 1e-9);
+    EXPECT_NEAR(c.yMin[1], 7.0, 1e-9);
+    EXPECT_NEAR(1.0 / c.yInv[1], 33.0, 1e-9);
+    EXPECT_EQ(findClouds(makeBoxes(two, "1 2 3;nonsense")).count(), 1u);
 }

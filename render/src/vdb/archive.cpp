@@ -66,6 +66,8 @@ void readMetadata(ByteCursor& c, GridRecord* grid)
         }
         if (grid) {
             if (name == "class" && type == "string") grid->info.gridClass = std::string(reinterpret_cast<const char*>(value), size);
+            if (name == "cloudbake_instance_boxes" && type == "string")
+                grid->info.instanceBoxes = std::string(reinterpret_cast<const char*>(value), size);
             if (name == "is_saved_as_half_float") {
                 if (type != "bool") c.fail("metadata 'is_saved_as_half_float' has type '" + type + "', expected bool");
                 grid->readAsHalf = value[0] == 1;

@@ -13,6 +13,7 @@
 #include "cloudbake/bake/baker.h"
 
 #include <cstdint>
+#include <array>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,10 @@ struct GridMetadata {
     int64_t seed = -1;       // variation seed, -1 when none
     int64_t noiseSeed = 0;
     double voxelSize = 0;
+    // World boxes of the baked instances (union of each instance's ellipsoid boxes), in
+    // instance order: cloudrender's per-cloud alt (eq. 3.20). Written as
+    // cloudbake_instance_boxes "xmin ymin zmin xmax ymax zmax;..." (empty: not written).
+    std::vector<std::array<double, 6>> instanceBoxes;
 };
 
 enum class OutputFormat { Vdb, NanoVdb };

@@ -33,6 +33,7 @@ struct GridInfo {
     std::string type;       // OpenVDB type name, e.g. "Tree_float_5_4_3", "Tree_vec3s_5_4_3"
     std::string gridClass;  // "fog volume", "level set", "unknown", ...
     bool half = false;      // stored as half floats
+    std::string instanceBoxes;  // cloudbake_instance_boxes metadata ("" when absent): light.h
 };
 
 struct FogGridData;  // the decoded tree, transform and derived data (fog_tree.h)

@@ -23,9 +23,12 @@
 // i.e. light reaching p, not light leaving it) — a slab of depth L above p gives exactly
 // κρL once the probe lies below the slab and its trilinear ramp.
 //
-// Clouds (for eq. 3.20's alt, 0 at the bottom of each cloud and 1 at its top): the leaves
-// holding active voxels, grouped by 26-connectivity of leaves (two leaves that touch, even
-// at a corner, are one cloud); each cloud's box is the box of its active voxels, widened
+// Clouds (for eq. 3.20's alt, 0 at the bottom of each cloud and 1 at its top): per baked
+// instance when the grid has cloudbake's `cloudbake_instance_boxes` metadata (a leaf goes
+// to the instance whose world box holds the centre of its active voxels, the nearest box
+// centre when several do); otherwise, and for leaves in no box, the leaves holding active
+// voxels grouped by 26-connectivity of leaves (two leaves that touch, even at a corner, are
+// one cloud). Each cloud's box is the box of its active voxels, widened
 // by one voxel and transformed corner by corner as FogGrid::worldBBox. A grid with one
 // cloud (and no active tiles) gets exactly the grid's box, so it renders as before.
 #pragma once
