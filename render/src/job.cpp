@@ -14,6 +14,7 @@
 #include "cloudbake/render/scene.h"
 #include "cloudbake/strings.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -135,6 +136,7 @@ int runRenderJob(const RenderJob& job)
             light.c = sp.octave_c;
             light.octaves = sp.octaves;
             light.phase = sp.phase;
+            light.skyEvery = int(std::max(1.0, std::min(64.0, std::floor(2.0 * job.shadowStep / job.step))));
         }
         RenderOptions ro;
         ro.light = light;

@@ -111,7 +111,8 @@ struct Marcher::Impl {
         // so thin cloud in-scatters exactly the sky's mean radiance, not Σc^i times it.
         for (int i = 0; i < n; ++i) skyW[i] = std::pow(light.c, i) / cSum;
         double T = 1.0;
-        Vec3 L{0, 0, 0};
+        Vec3 L{0, 0, 0}, skyIn{0, 0, 0};
+        double kSky = -std::numeric_limits<double>::infinity();
         double kNext = -std::numeric_limits<double>::infinity();
         g.traverse(o, dir, t0, t1, [&](double ta, double tb, int32_t) {
             const double s0 = std::max(0.0, ta - kSpanPadding), s1 = tb + kSpanPadding;
@@ -126,15 +127,21 @@ struct Marcher::Impl {
                 const Vec3 ip{p[0], p[1], p[2]};
                 const double tauSun = light.sun ? light.sun->opticalDepth(ip) : 0.0;
                 double sunIn = 0.0;
-                for (int i = 0; i < n; ++i) sunIn += sunW[i] * std::exp(-ext[i] * tauSun);
-                Vec3 Lin = light.sunIrradiance * sunIn;
-                for (int dd = 0; dd < kSkyDirections; ++dd) {
-                    if (!light.sky[dd]) continue;
-                    const double tau = light.sky[dd]->opticalDepth(ip);
-                    double in = 0.0;
-                    for (int i = 0; i < n; ++i) in += skyW[i] * std::exp(-ext[i] * tau);
-                    Lin = Lin + light.skyRadiance[dd] * in;
+                for (int i = 0; i < n; ++i) sunIn += sunW[i] * double(std::exp(float(-ext[i] * tauSun)));
+                // The sky term varies over the sky passes' texels, not per sample: evaluated at
+                // a lattice sample, then kept for the next skyEvery − 1 lattice steps.
+                if (k >= kSky + double(light.skyEvery)) {
+                    kSky = k;
+                    skyIn = Vec3{0, 0, 0};
+                    for (int dd = 0; dd < kSkyDirections; ++dd) {
+                        if (!light.sky[dd]) continue;
+                        const double tau = light.sky[dd]->opticalDepth(ip);
+                        double in = 0.0;
+                        for (int i = 0; i < n; ++i) in += skyW[i] * double(std::exp(float(-ext[i] * tau)));
+                        skyIn = skyIn + light.skyRadiance[dd] * in;
+                    }
                 }
+                const Vec3 Lin = light.sunIrradiance * sunIn + skyIn;
                 // In-scattered radiance; its integral over the step with σ_s/σ_t = albedo is
                 // L_in·albedo·(1 − e^{−Δτ}) (Hillaire 2015), exact for constant σ_t and L_in.
                 L = L + Lin * (T * light.albedo * (1.0 - e));

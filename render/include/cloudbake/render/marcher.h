@@ -74,6 +74,9 @@ struct Lighting {
     double albedo = 1.0, g = 0.0, a = 0.5, b = 0.5, c = 0.5;
     int octaves = 1;
     format::PhaseFunction phase = format::PhaseFunction::HenyeyGreenstein;
+    // The sky term is evaluated at a sample and kept for the next skyEvery − 1 lattice steps
+    // (cloudrender: 2·--shadow-step / --step, at least 1: two of the sky passes' texels).
+    int skyEvery = 1;
 };
 // The six sky directions (world): +x, −x, +y, −y, +z, −z.
 Vec3 skyDirection(int d);

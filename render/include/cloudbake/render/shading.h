@@ -20,12 +20,22 @@
 // Base shadow (eq. 3.19–3.20). As printed, a = alt^a_e with alt = 0 at the bottom would
 // darken the top; the text says the lower parts are in shadow, so this implements the
 // intent: a = (1 − alt)^a_e, where alt ∈ [0, 1] is the ray's mean altitude (see marcher.h)
-// normalized over the grid's world-space active box in y. Eq. 3.19 is applied to the
+// normalized over the world box in y of each sample's cloud (light.h: 26-connected active
+// leaves; a grid of one cloud uses the grid's active box, as before the light). Eq. 3.19 is applied to the
 // cloud's own light, with I_l weighted by the opacity o:
 //     I = k_bg(o)·I_bg + (1 − a)·(k_c(o)·I_c + k_s(o)·I_s) + a_k·a·o·I_l
 // so the background seen through thin cloud is not darkened, the result at o = 1 is
 // exactly eq. 3.19 applied to eq. 3.16 (k_bg(1) = 0), and with I_bg = 0 the colour is
 // premultiplied by the opacity (what --transparent writes).
+//
+// Cast shadows (shading keys cast_shadows, cast_shadow_color, cast_shadow_strength; flag
+// --shadows on|off): shadeShadowed() below, with T̄ from the light pass (light.h, marcher.h).
+//
+// The physical model (shading.model "physical", --lighting physical; keys albedo,
+// anisotropy_u, phase, octaves, octave_a/b/c, exposure): single scattering of the sun and
+// the sky with the light passes' transmittance, g from eq. 3.14-3.15, octaves (Wrenninge
+// 2013) and Hillaire's (2015) energy-conserving step; the equations are at Lighting in
+// marcher.h. PNG output goes through toneMap() below; EXR stays linear radiance.
 #pragma once
 
 #include "cloudbake/format/scene.h"
