@@ -107,13 +107,7 @@ int runRenderJob(const RenderJob& job)
         if (physical || sp.cast_shadows) sunPass = std::make_unique<LightPass>(grid, scene.sun.direction, sp.kappa, job.shadowStep, job.threads);
         if (physical)
             for (int d = 0; d < kSkyDirections; ++d)
-                skyPass[d] = std::make_unique<LightPass>(grid, skyDirection(d), sp.kappa, job.shadowStep, job.threads);
-        const auto tLight1 = Clock::now();
-        uint64_t lightBytes = clouds.leafCloud.capacity() * sizeof(int32_t);
-        int passes = 0;
-        if (sunPass) lightBytes += sunPass->stats().bytes, ++passes;
-        for (const auto& lp : skyPass)
-            if (lp) lightBytes += lp->stats().bytes, ++passes;
+                skyPass[d] = std::make_unique<LightPass>(grid, skyDirection(d), sp.kappa, 2.0 * job.shadowStep, job.threads);
         Lighting light;
         light.clouds = &clouds;
         light.sun = sunPass.get();
@@ -138,6 +132,12 @@ int runRenderJob(const RenderJob& job)
             light.phase = sp.phase;
             light.skyEvery = int(std::max(1.0, std::min(64.0, std::floor(2.0 * job.shadowStep / job.step))));
         }
+        const auto tLight1 = Clock::now();
+        uint64_t lightBytes = clouds.leafCloud.capacity() * sizeof(int32_t);
+        int passes = 0;
+        if (sunPass) lightBytes += sunPass->stats().bytes, ++passes;
+        for (const auto& lp : skyPass)
+            if (lp) lightBytes += lp->stats().bytes, ++passes;
         RenderOptions ro;
         ro.light = light;
         ro.stepVoxels = job.step;

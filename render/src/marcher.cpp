@@ -25,9 +25,24 @@ struct Marcher::Impl {
     bool empty;
     Lighting light;
 
+    // The physical model's octaves (marcher.h): a^i, c^i/Σc^j, c^i, g·b^i.
+    int nOct = 1;
+    double octExt[kMaxLightOctaves], octSky[kMaxLightOctaves], octC[kMaxLightOctaves], octG[kMaxLightOctaves];
+
     Impl(const FogGrid& grid, double kappa_, double step_, const Lighting& light_)
         : g(grid), d(grid.data()), kappa(kappa_), step(step_), empty(grid.empty()), light(light_)
     {
+        nOct = std::max(1, std::min(light.octaves, kMaxLightOctaves));
+        double cSum = 0.0;
+        for (int i = 0; i < nOct; ++i) {
+            octExt[i] = std::pow(light.a, i);
+            octC[i] = std::pow(light.c, i);
+            octG[i] = light.g * std::pow(light.b, i);
+            cSum += octC[i];
+        }
+        // Sky light is diffuse already: its octaves only spread it deeper (weights c^i/Σc^j),
+        // so thin cloud in-scatters exactly the sky's mean radiance, not Σc^i times it.
+        for (int i = 0; i < nOct; ++i) octSky[i] = octC[i] / cSum;
         if (!empty) {
             const BBox3 wb = d.worldBBox;
             yMin = wb.min.y;
@@ -97,19 +112,14 @@ struct Marcher::Impl {
     {
         RayResult res;
         const double ds = step * worldPerIndex;
-        const int n = std::max(1, std::min(light.octaves, kMaxLightOctaves));
-        // Per octave i: extinction scale a^i, the sun's phase weight c^i·p(cos θ; g·b^i), the sky's c^i.
-        double ext[kMaxLightOctaves], sunW[kMaxLightOctaves], skyW[kMaxLightOctaves];
+        const int n = nOct;
+        // Per octave i: extinction scale a^i (ext), the sky's weight c^i/Σc^j (skyW), both
+        // fixed per image; the sun's phase weight c^i·p(cos θ; g·b^i) depends on the ray.
+        const double* ext = octExt;
+        const double* skyW = octSky;
+        double sunW[kMaxLightOctaves];
         const double mu = dot(wr.dir, light.sunDir);  // cos θ between the light's travel and the eye's view
-        double cSum = 0.0;
-        for (int i = 0; i < n; ++i) {
-            ext[i] = std::pow(light.a, i);
-            sunW[i] = std::pow(light.c, i) * phase(light.phase, light.g * std::pow(light.b, i), mu);
-            cSum += std::pow(light.c, i);
-        }
-        // Sky light is diffuse already: its octaves only spread it deeper (weights c^i/Σc^j),
-        // so thin cloud in-scatters exactly the sky's mean radiance, not Σc^i times it.
-        for (int i = 0; i < n; ++i) skyW[i] = std::pow(light.c, i) / cSum;
+        for (int i = 0; i < n; ++i) sunW[i] = octC[i] * phase(light.phase, octG[i], mu);
         double T = 1.0;
         Vec3 L{0, 0, 0}, skyIn{0, 0, 0};
         double kSky = -std::numeric_limits<double>::infinity();
@@ -134,7 +144,8 @@ struct Marcher::Impl {
                     kSky = k;
                     skyIn = Vec3{0, 0, 0};
                     for (int dd = 0; dd < kSkyDirections; ++dd) {
-                        if (!light.sky[dd]) continue;
+                        if (!light.sky[dd] || (light.skyRadiance[dd].x == 0 && light.skyRadiance[dd].y == 0 && light.skyRadiance[dd].z == 0))
+                            continue;
                         const double tau = light.sky[dd]->opticalDepth(ip);
                         double in = 0.0;
                         for (int i = 0; i < n; ++i) in += skyW[i] * double(std::exp(float(-ext[i] * tau)));
@@ -177,7 +188,8 @@ double phase(format::PhaseFunction f, double g, double mu)
 {
     constexpr double kPi = 3.14159265358979323846;
     mu = std::min(1.0, std::max(-1.0, mu));
-    const double denom = std::pow(std::max(1e-12, 1.0 + g * g - 2.0 * g * mu), 1.5);
+    const double x = std::max(1e-12, 1.0 + g * g - 2.0 * g * mu);
+    const double denom = x * std::sqrt(x);
     if (f == format::PhaseFunction::CornetteShanks)
         return 3.0 * (1.0 - g * g) / (8.0 * kPi * (2.0 + g * g)) * (1.0 + mu * mu) / denom;
     return (1.0 - g * g) / (4.0 * kPi * denom);

@@ -11,6 +11,7 @@ POV-Ray, a built cloudbake) is missing raises unittest.SkipTest; exit 77 = skipp
 """
 import argparse
 import math
+import json
 import os
 import shutil
 import subprocess
@@ -335,6 +336,30 @@ class RenderCli(unittest.TestCase):
         self.tool([ARGS.cloudrender, good, "-o", self.path("x.png"), "--fov", "200"], expect=2)
         self.tool([ARGS.cloudrender, good], expect=2)
         self.tool([ARGS.cloudrender, self.path("does-not-exist.vdb"), "-o", self.path("x.png")], expect=3)
+        # The light (issue 10): a zero or non-finite sun, bad modes, bad physical parameters
+        # are usage errors naming the flag or the scene field; nothing is written.
+        light_flags = ((["--sun", "0,0,0"], "--sun"), (["--sun", "nan,1,0"], "--sun"), (["--sun", "inf,1,0"], "--sun"),
+                       (["--shadows", "maybe"], "--shadows"), (["--lighting", "pbr"], "--lighting"),
+                       (["--shadow-step", "0"], "--shadow-step"))
+        for flags, named in light_flags:
+            with self.subTest(flags=flags):
+                err = self.tool([ARGS.cloudrender, good, "-o", self.path("l.png")] + flags, expect=2).stderr
+                self.assertIn(named, err)
+                self.assertFalse(os.path.exists(self.path("l.png")), "output written")
+        for field, value, pointer in (("sun", {"direction": [0, 0, 0]}, "/sun/direction"),
+                                      ("shading", {"albedo": -0.1}, "/shading/albedo"),
+                                      ("shading", {"octave_a": 1.5}, "/shading/octave_a"),
+                                      ("shading", {"octave_c": -1}, "/shading/octave_c"),
+                                      ("shading", {"cast_shadows": 1}, "/shading/cast_shadows"),
+                                      ("shading", {"model": "pbr"}, "/shading/model")):
+            with self.subTest(field=pointer):
+                scene = self.path("bad_scene.json")
+                with open(scene, "w") as f:
+                    json.dump({"cloudbake": 1, field: value}, f)
+                err = self.tool([ARGS.cloudrender, good, "--scene", scene, "-o", self.path("l.png"),
+                                 "--lighting", "physical"], expect=2).stderr
+                self.assertIn(pointer, err)
+                self.assertFalse(os.path.exists(self.path("l.png")), "output written")
         left = [f for f in os.listdir(self.tmp) if ".tmp-" in f]
         self.assertEqual(left, [], "temporary files left")
 

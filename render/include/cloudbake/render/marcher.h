@@ -75,7 +75,8 @@ struct Lighting {
     int octaves = 1;
     format::PhaseFunction phase = format::PhaseFunction::HenyeyGreenstein;
     // The sky term is evaluated at a sample and kept for the next skyEvery − 1 lattice steps
-    // (cloudrender: 2·--shadow-step / --step, at least 1: two of the sky passes' texels).
+    // (cloudrender: 2·--shadow-step / --step, at least 1: one texel of its sky passes, which
+    // are built at twice the sun pass's texel side: sky light is smooth).
     int skyEvery = 1;
 };
 // The six sky directions (world): +x, −x, +y, −y, +z, −z.
