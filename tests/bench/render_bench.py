@@ -13,7 +13,9 @@ import pyopenvdb as vdb
 
 RES = (540, 360)
 FOV_V = 30.0  # vertical, degrees
-RUNS = 5
+RUNS = 3
+SHADOW_STEP = 3  # voxels: vdb_render's default -shadowstep, given to both
+LIGHT = (0.3, 0.3, 0.0)  # vdb_render's default light direction, cloudrender --sun
 SIGMAS = (0.32, 1.6)  # σ_t per voxel
 
 
@@ -30,8 +32,9 @@ def seconds(text):
 
 
 def phase_ours(log):
-    """Render phase from cloudrender's summary: '... (read X, render Y, write Z)'."""
-    return seconds(re.search(r"render ([0-9.]+ m?s)", log).group(1))
+    """Light + render phases from cloudrender's summary: '... (read X, light L and M for ..., render Y, write Z)'."""
+    light = re.search(r"light ([0-9.]+ m?s)", log)
+    return seconds(re.search(r"render ([0-9.]+ m?s)", log).group(1)) + (seconds(light.group(1)) if light else 0.0)
 
 
 def phase_peer(log):
@@ -72,38 +75,76 @@ def main():
           f"voxel {voxel:g} m; {RES[0]}x{RES[1]}, primary step 1 voxel, {RUNS} alternating runs each, "
           f"{os.cpu_count()} cores")
     rows = []
+    modes = (("ontogenetic, no shadows", ["--shadows", "off"]),
+             ("ontogenetic + cast shadows", ["--shadows", "on", "--sun", fmt(LIGHT), "--shadow-step", str(SHADOW_STEP)]),
+             ("physical", ["--lighting", "physical", "--sun", fmt(LIGHT), "--shadow-step", str(SHADOW_STEP)]))
     for sigma in SIGMAS:
         kappa = sigma / voxel
-        ours = [cloudrender, grid_path, "-o", os.path.join(tmp, "ours.png"), "--res", f"{RES[0]}x{RES[1]}",
-                "--camera", fmt(cam), "--look-at", fmt(center), "--fov", str(FOV_V), "--kappa", f"{kappa:.9g}",
-                "--step", "1"]
         absorb, scatter = 0.2 * sigma, 0.8 * sigma
         peer = ["vdb_render", grid_path, os.path.join(tmp, "peer.png"), "-res", f"{RES[0]}x{RES[1]}",
                 "-translate", fmt(cam), "-lookat", fmt(center), "-up", "0,1,0", "-fov", f"{fov_h:.6g}",
-                "-step", "1", "-absorb", fmt([absorb] * 3), "-scatter", fmt([scatter] * 3),
-                "-light", "0.3,0.3,0,0.7,0.7,0.7", "-cpus", "0", "-v"]
-        timed(ours), timed(peer)  # warm the page cache
-        t_ours, t_peer, r_ours, r_peer = [], [], [], []
-        for _ in range(RUNS):
-            t, log = timed(ours)
-            t_ours.append(t)
-            r_ours.append(phase_ours(log))
-            t, log = timed(peer)
-            t_peer.append(t)
-            r_peer.append(phase_peer(log))
-        med = statistics.median
-        rows.append((sigma, kappa, med(t_peer), med(t_ours), med(t_peer) / med(t_ours), med(r_peer), med(r_ours),
-                     med(r_peer) / med(r_ours)))
+                "-step", "1", "-shadowstep", str(SHADOW_STEP), "-absorb", fmt([absorb] * 3), "-scatter", fmt([scatter] * 3),
+                "-light", fmt(LIGHT) + ",0.7,0.7,0.7", "-cpus", "0", "-v"]
+        for mode, flags in modes:
+            ours = [cloudrender, grid_path, "-o", os.path.join(tmp, "ours.png"), "--res", f"{RES[0]}x{RES[1]}",
+                    "--camera", fmt(cam), "--look-at", fmt(center), "--fov", str(FOV_V), "--kappa", f"{kappa:.9g}",
+                    "--step", "1"] + flags
+            timed(ours), timed(peer)  # warm the page cache
+            t_ours, t_peer, r_ours, r_peer = [], [], [], []
+            for _ in range(RUNS):
+                t, log = timed(ours)
+                t_ours.append(t)
+                r_ours.append(phase_ours(log))
+                t, log = timed(peer)
+                t_peer.append(t)
+                r_peer.append(phase_peer(log))
+            med = statistics.median
+            rows.append((mode, sigma, kappa, med(t_peer), med(t_ours), med(t_peer) / med(t_ours), med(r_peer), med(r_ours),
+                         med(r_peer) / med(r_ours)))
+            print("  %s at σ_t %g: vdb_render %.3f s, cloudrender %.3f s" % (mode, sigma, med(t_peer), med(t_ours)), flush=True)
 
     print()
-    print("| σ_t per voxel | κ per m | vdb_render (s) | cloudrender (s) | speed-up | vdb_render ray-tracing (s) | cloudrender render (s) | render speed-up |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for sigma, kappa, mp, mo, r, rp, ro, rr in rows:
-        print(f"| {sigma:g} | {kappa:.4g} | {mp:.3f} | {mo:.3f} | {r:.1f}x | {rp:.3f} | {ro:.3f} | {rr:.1f}x |")
+    print("| cloudrender mode | σ_t per voxel | κ per m | vdb_render (s) | cloudrender (s) | speed-up | vdb_render ray-tracing (s) | cloudrender light + render (s) | render speed-up |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for mode, sigma, kappa, mp, mo, r, rp, ro, rr in rows:
+        print(f"| {mode} | {sigma:g} | {kappa:.4g} | {mp:.3f} | {mo:.3f} | {r:.1f}x | {rp:.3f} | {ro:.3f} | {rr:.1f}x |")
     print()
-    print("whole processes (start-up, read, render, write), medians; the last three columns are each")
-    print("tool's own timing of its render phase (vdb_render -v, cloudrender's summary line).")
-    print("target: whole-process speed-up >= 5x at both σ_t")
+    print("whole processes (start-up, read, light, render, write), medians; the last three columns are each")
+    print("tool's own timing of its render phase (vdb_render -v; cloudrender's light + render from its summary).")
+    print(f"vdb_render always traces shadow rays to its light (step {SHADOW_STEP} voxels); cloudrender's light pass")
+    print(f"uses the same direction and --shadow-step {SHADOW_STEP}.")
+    print("targets (issue 10): physical >= 2x at both σ_t; ontogenetic with cast shadows >= 3x")
+    cycles_ratio(a, cloudbake, cloudrender, tmp)
+
+
+def cycles_ratio(a, cloudbake, cloudrender, tmp):
+    """Physical mode against Cycles at the settings of the crosscheck (issue 10 item 4)."""
+    import shutil
+    blender = shutil.which("blender")
+    if not blender:
+        print("\n(no blender: physical vs Cycles not measured)")
+        return
+    scene = os.path.join(tmp, "scene.json")
+    import json
+    with open(scene, "w") as f:
+        json.dump({"cloudbake": 1, "clouds": [{"template": os.path.join(a.root, "examples", "cumulus_congestus.json")}],
+                   "camera": {"position": [0, 1400, 9000], "look_at": [0, 1400, 0], "fov": 30,
+                                              "resolution": [160, 107]},
+                   "sun": {"direction": [0.5, 0.8, 0.6], "strength": 4.0}, "background": {"color": [0.45, 0.58, 0.85]},
+                   "shading": {"model": "physical"}}, f)
+    grid = os.path.join(tmp, "congestus.vdb")
+    ours = [cloudrender, grid, "--scene", scene, "-o", os.path.join(tmp, "p.exr"), "--transparent"]
+    g = "0.691786"  # g(0.75), eq. 3.14-3.15
+    cyc = [blender, "-b", "--factory-startup", "-P", os.path.join(a.root, "python", "blender_render.py"), "--", grid,
+           os.path.join(tmp, "c.exr"), "--scene", scene, "--samples", "256", "--volume-bounces", "32",
+           "--anisotropy", g, "--albedo", "0.99", "--transparent"]
+    timed(ours)
+    t_ours = statistics.median([timed(ours)[0] for _ in range(RUNS)])
+    t_cyc = timed(cyc)[0]
+    print()
+    print("| physical vs Cycles (160x107, 256 samples, 32 volume bounces, one Cycles run) | cloudrender (s) | Cycles (s) | ratio |")
+    print("|---|---:|---:|---:|")
+    print(f"| cumulus_congestus (voxel 12 m), whole processes | {t_ours:.3f} | {t_cyc:.2f} | {t_cyc / t_ours:.0f}x |")
 
 
 if __name__ == "__main__":
