@@ -11,6 +11,7 @@ POV-Ray, a built cloudbake) is missing raises unittest.SkipTest; exit 77 = skipp
 """
 import argparse
 import math
+import json
 import os
 import re
 import shutil
@@ -361,17 +362,32 @@ class RenderCli(unittest.TestCase):
                 self.assertIn("222 to 224", err)
 
     def test_golden(self):
-        """64x48 renders of a deterministic pyopenvdb cloud against committed golden PNGs."""
+        """64x48 renders of a deterministic pyopenvdb cloud against committed golden PNGs.
+
+        blobs_sky/blobs_transparent are the images from before the light (issue 10): with
+        --shadows off the ontogenetic model must still give them byte for byte. The *_shadows
+        and *_physical goldens pin the default (cast shadows) and --lighting physical."""
         g = blob_cloud()
         vdb.write(self.path("blobs.vdb"), grids=[g])
         worst = []
-        for name, flags in (("blobs_sky", []), ("blobs_transparent", ["--transparent"])):
+        cases = (("blobs_sky", ["--shadows", "off"], True), ("blobs_transparent", ["--shadows", "off", "--transparent"], True),
+                 ("blobs_sky_shadows", [], False), ("blobs_transparent_shadows", ["--transparent"], False),
+                 ("blobs_sky_physical", ["--lighting", "physical"], False),
+                 ("blobs_transparent_physical", ["--lighting", "physical", "--transparent"], False))
+        for name, flags, exact in cases:
             with self.subTest(image=name):
                 out = self.path(name + ".png")
                 self.render(self.path("blobs.vdb"), out, "--res", "64x48", "--kappa", "0.15", *flags)
                 golden = os.path.join(ARGS.golden, name + ".png")
-                if ARGS.update_golden:
+                if ARGS.update_golden and not exact:
                     shutil.copy(out, golden)
+                    continue
+                if exact:
+                    # Today's image, byte for byte in its pixels (issue 10 item 5).
+                    a, _ = read_image(out)
+                    b, _ = read_image(golden)
+                    self.assertTrue(np.array_equal(a, b), "--shadows off differs from the image before the light: max %g/255"
+                                    % (np.abs(a - b).max() * 255))
                     continue
                 a, sa = read_image(out)
                 b, sb = read_image(golden)
@@ -483,6 +499,30 @@ class RenderCli(unittest.TestCase):
         self.tool([ARGS.cloudrender, good, "-o", self.path("x.png"), "--fov", "200"], expect=2)
         self.tool([ARGS.cloudrender, good], expect=2)
         self.tool([ARGS.cloudrender, self.path("does-not-exist.vdb"), "-o", self.path("x.png")], expect=3)
+        # The light (issue 10): a zero or non-finite sun, bad modes, bad physical parameters
+        # are usage errors naming the flag or the scene field; nothing is written.
+        light_flags = ((["--sun", "0,0,0"], "--sun"), (["--sun", "nan,1,0"], "--sun"), (["--sun", "inf,1,0"], "--sun"),
+                       (["--shadows", "maybe"], "--shadows"), (["--lighting", "pbr"], "--lighting"),
+                       (["--shadow-step", "0"], "--shadow-step"))
+        for flags, named in light_flags:
+            with self.subTest(flags=flags):
+                err = self.tool([ARGS.cloudrender, good, "-o", self.path("l.png")] + flags, expect=2).stderr
+                self.assertIn(named, err)
+                self.assertFalse(os.path.exists(self.path("l.png")), "output written")
+        for field, value, pointer in (("sun", {"direction": [0, 0, 0]}, "/sun/direction"),
+                                      ("shading", {"albedo": -0.1}, "/shading/albedo"),
+                                      ("shading", {"octave_a": 1.5}, "/shading/octave_a"),
+                                      ("shading", {"octave_c": -1}, "/shading/octave_c"),
+                                      ("shading", {"cast_shadows": 1}, "/shading/cast_shadows"),
+                                      ("shading", {"model": "pbr"}, "/shading/model")):
+            with self.subTest(field=pointer):
+                scene = self.path("bad_scene.json")
+                with open(scene, "w") as f:
+                    json.dump({"cloudbake": 1, field: value}, f)
+                err = self.tool([ARGS.cloudrender, good, "--scene", scene, "-o", self.path("l.png"),
+                                 "--lighting", "physical"], expect=2).stderr
+                self.assertIn(pointer, err)
+                self.assertFalse(os.path.exists(self.path("l.png")), "output written")
         left = [f for f in os.listdir(self.tmp) if ".tmp-" in f]
         self.assertEqual(left, [], "temporary files left")
 

@@ -74,6 +74,8 @@ void readMetadata(ByteCursor& c, GridRecord* grid)
                 grid->info.hasVoxelCount = n >= 0;
                 grid->info.voxelCount = uint64_t(std::max<int64_t>(n, 0));
             }
+            if (name == "cloudbake_instance_boxes" && type == "string")
+                grid->info.instanceBoxes = std::string(reinterpret_cast<const char*>(value), size);
             if (name == "is_saved_as_half_float") {
                 if (type != "bool") c.fail("metadata 'is_saved_as_half_float' has type '" + type + "', expected bool");
                 grid->readAsHalf = value[0] == 1;

@@ -40,6 +40,7 @@ struct GridInfo {
     bool half = false;      // stored as half floats (OpenVDB) or 16-bit quantized (NanoVDB Fp16)
     bool floatValues = false;  // a scalar float grid (float, half or Fp16 storage): one cloudrender can render
     bool nanovdb = false;   // from a NanoVDB (.nvdb) file
+    std::string instanceBoxes;  // cloudbake_instance_boxes metadata ("" when absent): light.h
     // Written by cloudbake: its `cloudbake_version` metadata (VDB) or blind data (NanoVDB),
     // empty for other writers. Such grids keep the physical κ of the scene format.
     std::string cloudbakeVersion;

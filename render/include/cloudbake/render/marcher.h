@@ -41,13 +41,59 @@ struct RayResult {
     double opacity = 0.0;   // eq. 3.17
     double altitude = 0.0;  // normalized mean altitude in [0, 1] (meaningful when opacity > 0)
     uint64_t samples = 0;
+    double transmittance = 1.0;     // 1 − opacity, as marched (before the subtraction)
+    double sunTransmittance = 1.0;  // ontogenetic with a sun pass: T̄_sun (shading.h); else 1
+    Vec3 radiance;                  // physical: the cloud's in-scattered radiance (without the background)
 };
+
+class LightPass;
+struct CloudBoxes;
+
+constexpr int kMaxLightOctaves = 16;
+
+// What the eye rays use of the light (all optional; the default is today's ontogenetic march).
+//  - clouds: eq. 3.20's alt over each cloud's box (light.h) instead of the grid's.
+//  - sun: ontogenetic: T̄_sun, the opacity-weighted mean of the sun transmittance along the
+//    ray, for the cast shadows of shading.h. Physical: the sun's optical depth per sample.
+//  - physical (shading.h "The physical model"): per sample, with τ_sun from the sun's light
+//    pass and τ_d from six sky passes along ±x, ±y, ±z (d = 1..6), μ = cos θ = dot(ray, sunDir):
+//        L_in = E_sun Σ_i c^i p(μ; g b^i) e^{−a^i τ_sun} + Σ_d L_d Σ_i c^i e^{−a^i τ_d}
+//        L += T·albedo·(1 − e^{−Δτ})·L_in,   T *= e^{−Δτ}     (Hillaire 2015)
+//    and the pixel is L + T·L_bg. L_d is the sky radiance of the sixth of the sphere around
+//    d, weighted 1/6 (isotropic phase for sky light): a six-direction quadrature of the sky
+//    light a point receives, each direction attenuated by the optical depth along it.
+constexpr int kSkyDirections = 6;
+struct Lighting {
+    const CloudBoxes* clouds = nullptr;
+    const LightPass* sun = nullptr;
+    bool physical = false;
+    const LightPass* sky[kSkyDirections] = {};
+    Vec3 skyRadiance[kSkyDirections];  // L_d, already weighted 1/6
+    Vec3 sunDir;         // unit, towards the sun (world)
+    Vec3 sunIrradiance;  // sun.color × sun.strength
+    double albedo = 1.0, g = 0.0, a = 0.5, b = 0.5, c = 0.5;
+    int octaves = 1;
+    format::PhaseFunction phase = format::PhaseFunction::HenyeyGreenstein;
+    // The sky term is evaluated at a sample and kept for the next skyEvery − 1 lattice steps
+    // (cloudrender: 2·--shadow-step / --step, at least 1: one texel of its sky passes, which
+    // are built at twice the sun pass's texel side: sky light is smooth).
+    int skyEvery = 1;
+};
+// The six sky directions (world): +x, −x, +y, −y, +z, −z.
+Vec3 skyDirection(int d);
+
+// g from the thesis's u (eq. 3.14-3.15): anisotropyFromU(0.75) ≈ 0.69.
+double anisotropyFromU(double u);
+// The phase function (normalized over the sphere, 1/sr) at μ = cos θ: Henyey-Greenstein,
+// or Cornette-Shanks (Taxén eq. 3.13 with its constant made a normalization).
+double phase(format::PhaseFunction f, double g, double mu);
 
 // Cheap to make: renderImage makes one per image tile. It holds a cached tree accessor, so it
 // is not thread-safe (one thread at a time). The FogGrid must outlive it.
 class Marcher {
 public:
     Marcher(const FogGrid& grid, double kappa, double stepVoxels);
+    Marcher(const FogGrid& grid, double kappa, double stepVoxels, const Lighting& light);
     ~Marcher();
     Marcher(const Marcher&) = delete;
     Marcher& operator=(const Marcher&) = delete;
@@ -63,6 +109,7 @@ struct RenderOptions {
     int threads = 0;          // 0 = all cores
     bool transparent = false; // --transparent: no background, alpha = opacity
     bool quiet = false;
+    Lighting light;           // the light passes and the model (default: ontogenetic, no shadows)
 };
 
 // Work estimate (samples) for the budget check: pixels × the longest possible ray.

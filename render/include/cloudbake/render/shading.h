@@ -20,15 +20,26 @@
 // Base shadow (eq. 3.19–3.20). As printed, a = alt^a_e with alt = 0 at the bottom would
 // darken the top; the text says the lower parts are in shadow, so this implements the
 // intent: a = (1 − alt)^a_e, where alt ∈ [0, 1] is the ray's mean altitude (see marcher.h)
-// normalized over the grid's world-space active box in y. Eq. 3.19 is applied to the
+// normalized over the world box in y of each sample's cloud (light.h: 26-connected active
+// leaves; a grid of one cloud uses the grid's active box, as before the light). Eq. 3.19 is applied to the
 // cloud's own light, with I_l weighted by the opacity o:
 //     I = k_bg(o)·I_bg + (1 − a)·(k_c(o)·I_c + k_s(o)·I_s) + a_k·a·o·I_l
 // so the background seen through thin cloud is not darkened, the result at o = 1 is
 // exactly eq. 3.19 applied to eq. 3.16 (k_bg(1) = 0), and with I_bg = 0 the colour is
 // premultiplied by the opacity (what --transparent writes).
+//
+// Cast shadows (shading keys cast_shadows, cast_shadow_color, cast_shadow_strength; flag
+// --shadows on|off): shadeShadowed() below, with T̄ from the light pass (light.h, marcher.h).
+//
+// The physical model (shading.model "physical", --lighting physical; keys albedo,
+// anisotropy_u, phase, octaves, octave_a/b/c, exposure): single scattering of the sun and
+// the sky with the light passes' transmittance, g from eq. 3.14-3.15, octaves (Wrenninge
+// 2013) and Hillaire's (2015) energy-conserving step; the equations are at Lighting in
+// marcher.h. PNG output goes through toneMap() below; EXR stays linear radiance.
 #pragma once
 
 #include "cloudbake/format/scene.h"
+#include "cloudbake/render/image.h"
 #include "cloudbake/vecmath.h"
 
 namespace cloudbake::render {
@@ -49,6 +60,26 @@ Vec3 skyRadiance(const Background& bg, const Vec3& rayDir);
 // The colour of one eye ray (eq. 3.16, 3.19, 3.20) from its opacity o ∈ [0, 1] and its
 // normalized mean altitude alt ∈ [0, 1]. Clamps its inputs; never returns NaN.
 Vec3 shade(const ShadingParams& p, double o, double alt, const Vec3& I_bg);
+
+// The same with cast shadows (chapter 5's extension, made per ray): T̄ ∈ [0, 1] is the
+// opacity-weighted mean sun transmittance along the eye ray (marcher.h), s = strength·(1 − T̄),
+//     I = k_bg(o)·I_bg + (1 − s)·[(1 − a)·(k_c(o)·I_c + k_s(o)·I_s) + a_k·a·o·I_l] + s·o·I_shadow
+// (I_shadow = cast_shadow_color). T̄ = 1 gives shade() exactly.
+Vec3 shadeShadowed(const ShadingParams& p, double o, double alt, double sunT, const Vec3& I_bg);
+
+// The physical model's sky: the mean background radiance over the upper and the lower
+// hemisphere (uniform in solid angle: for the gradient, sqrt(sin e) averages to 2/3 above
+// the horizon; below it is the horizon colour).
+struct SkyMeans {
+    Vec3 upper, lower;
+};
+SkyMeans skyMeans(const Background& bg);
+
+// The physical model's PNG tone curve on linear radiance x (colour channels; alpha kept):
+// v = 2^exposure · x; v' = v up to the knee 0.8, above it 0.8 + 0.2·(1 − exp(−(v − 0.8)/0.2))
+// (a soft shoulder, C¹ at the knee, never reaching 1), then the PNG writer's sRGB encoding.
+// The sky keeps its colours; only highlights (silver linings) are compressed. EXR stays linear.
+void toneMap(Image& img, double exposureStops);
 
 // a of eq. 3.20 as implemented (intent: darker bases): (1 − alt)^a_e.
 double baseShadowWeight(const ShadingParams& p, double alt);
