@@ -61,7 +61,7 @@ int run(int argc, char** argv)
     app.add_flag("--print-scene", job.printScene,
                  "print the camera, sun, background and shading the render would use (scene file and flags resolved) as JSON");
     app.add_flag("--list,--info", job.list, "print the file's grids: type, class, voxel size, active box, voxel count");
-    app.add_flag("--quiet", job.quiet, "no progress bar or summary line");
+    app.add_flag("-q,--quiet", job.quiet, "no progress bar or summary line");
     app.set_version_flag("--version", std::string("cloudrender ") + CLOUDBAKE_VERSION);
     if (const auto status = parseCommandLine(app, argc, argv, "cloudrender")) return *status;
     job.camera = vec3Of(camera);

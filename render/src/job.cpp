@@ -204,7 +204,7 @@ int runRenderJob(const RenderJob& job)
         const PovExportResult r = exportPov(grid, camera, scene, job.transparent, job.exportPov, {job.input});
         summary("cloudrender", job.quiet,
                 "wrote " + r.povPath + " and " + r.df3Path + " (" + std::to_string(r.nx) + "x" + std::to_string(r.ny) + "x" +
-                    std::to_string(r.nz) + " voxels); render with: povray +I" + r.povPath + " +W" +
+                    std::to_string(r.nz) + " voxels); render with: povray -D +I" + r.povPath + " +W" +
                     std::to_string(camera.width()) + " +H" + std::to_string(camera.height()) + (job.transparent ? " +UA" : ""));
     }
     return 0;

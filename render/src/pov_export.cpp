@@ -114,7 +114,7 @@ PovExportResult exportPov(const FogGrid& grid, const Camera& cam, const RenderSc
     std::ostringstream pov;
     pov.precision(9);
     pov << "// Written by cloudrender " << CLOUDBAKE_VERSION << " from " << grid.path() << " (grid '" << grid.name() << "').\n"
-        << "// Render: povray +I" << baseOf(povPath) << " +W" << cam.width() << " +H" << cam.height()
+        << "// Render: povray -D +I" << baseOf(povPath) << " +W" << cam.width() << " +H" << cam.height()
         << (transparent ? " +UA" : "") << "\n"
         << "// Coordinates are the VDB's y-up right-handed world; the negative `right` vector below\n"
         << "// mirrors POV-Ray's left-handed view back. `angle` is the horizontal field of view.\n"

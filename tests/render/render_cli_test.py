@@ -474,6 +474,12 @@ class RenderCli(unittest.TestCase):
         # --help names the program, not the path it was started by.
         out = self.tool([ARGS.cloudrender, "--help"], expect=0).stdout
         self.assertIn("Usage: cloudrender ", out)
+        # -q is --quiet, as in cloudbake: nothing on stderr.
+        r = self.tool([ARGS.cloudrender, good, "-q", "-o", self.path("quiet.png"), "--res", "32x24"], expect=0)
+        self.assertEqual(r.stderr, "")
+        # The POV-Ray hint renders without the interactive preview (-D).
+        r = self.tool([ARGS.cloudrender, good, "--export-pov", self.path("hint.pov"), "--res", "32x24"], expect=0)
+        self.assertIn("render with: povray -D +I", r.stderr)
         # A missing --grid lists the file's grids.
         err = self.tool([ARGS.cloudrender, good, "-o", self.path("x.png"), "--grid", "nope"], expect=3).stderr
         self.assertTrue("'density'" in err and "Tree_float_5_4_3" in err, f"missing --grid message: {err}")
