@@ -225,6 +225,23 @@ std::vector<GridInfo> infosOf(const ArchiveT& archive)
     return infos;
 }
 
+// Decode the chosen grid into `data` with `decode`, then check it: corrupt bytes are
+// Error(Input) naming the grid (and listing the file's grids), memory Error(Limit).
+template <typename Decode>
+FogGrid decodeChosen(const std::string& path, const std::string& gridName, const std::string& list,
+                     std::shared_ptr<FogGridData> data, Decode&& decode)
+{
+    try {
+        decode(*data);
+    } catch (const vdb::FormatError& e) {
+        throwInput(path + ": grid '" + gridName + "' is corrupt: " + e.message + list);
+    } catch (const std::bad_alloc&) {
+        throwLimit(path + ": out of memory while reading grid '" + gridName + "'");
+    }
+    finishGrid(*data);
+    return FogGrid(std::move(data));
+}
+
 FogGrid loadNanoGrid(const std::string& path, const Bytes& bytes, const std::string& gridName)
 {
     const vdb::NanoArchive archive = readNanoArchive(path, bytes.data(), bytes.size());
@@ -241,15 +258,8 @@ FogGrid loadNanoGrid(const std::string& path, const Bytes& bytes, const std::str
     data->name = chosen.info.name;
     data->info = chosen.info;
     data->fileGrids = infos;
-    try {
-        vdb::decodeNanoGrid(bytes.data(), chosen, *data);
-    } catch (const vdb::FormatError& e) {
-        throwInput(path + ": grid '" + chosen.info.name + "' is corrupt: " + e.message + list);
-    } catch (const std::bad_alloc&) {
-        throwLimit(path + ": out of memory while reading grid '" + chosen.info.name + "'");
-    }
-    finishGrid(*data);
-    return FogGrid(std::move(data));
+    return decodeChosen(path, chosen.info.name, list, std::move(data),
+                        [&](FogGridData& d) { vdb::decodeNanoGrid(bytes.data(), chosen, d); });
 }
 
 std::string coordTriple(const int32_t c[3])
@@ -335,7 +345,7 @@ FogGrid loadFogGrid(const std::string& path, const std::string& gridName)
     data->name = chosen.info.name;
     data->info = chosen.info;
     data->fileGrids = infos;
-    try {
+    return decodeChosen(path, chosen.info.name, list, std::move(data), [&](FogGridData& d) {
         GridRecord g = chosen;
         const vdb::TreeCounts counts = vdb::countTree(bytes.data(), bytes.size(), g, /*stream=*/false);  // checks every chunk
         const uint64_t mem = physicalMemoryBytes();
@@ -344,15 +354,9 @@ FogGrid loadFogGrid(const std::string& path, const std::string& gridName)
             throwLimit(path + ": grid '" + chosen.info.name + "' needs about " + formatBytes(need) + " in memory (" +
                        formatCount(double(counts.leafNodes)) + " leaves), more than half of this machine's " + formatBytes(double(mem)));
         g = chosen;
-        const vdb::TreePlan plan = vdb::planTree(bytes.data(), g, counts, *data);
-        vdb::decodeLeaves(bytes.data(), plan, *data);
-    } catch (const vdb::FormatError& e) {
-        throwInput(path + ": grid '" + chosen.info.name + "' is corrupt: " + e.message + list);
-    } catch (const std::bad_alloc&) {
-        throwLimit(path + ": out of memory while reading grid '" + chosen.info.name + "'");
-    }
-    finishGrid(*data);
-    return FogGrid(std::move(data));
+        const vdb::TreePlan plan = vdb::planTree(bytes.data(), g, counts, d);
+        vdb::decodeLeaves(bytes.data(), plan, d);
+    });
 }
 
 } // namespace cloudbake::render
