@@ -14,7 +14,7 @@ PKGS=(
   libopenimageio-dev openimageio-tools
   libcli11-dev
   libgtest-dev
-  libopenvdb-tools python3-openvdb python3-numpy python3-jsonschema python3-openimageio
+  libopenvdb-tools python3-openvdb python3-numpy python3-jsonschema python3-openimageio python3-pil
   clang libclang-rt-14-dev
   blender povray
 )
