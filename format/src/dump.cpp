@@ -191,6 +191,7 @@ std::string toJson(const Scene& s, SceneParts parts)
     w.boolean("cast_shadows", s.shading.cast_shadows);
     w.vec("cast_shadow_color", s.shading.cast_shadow_color);
     w.number("cast_shadow_strength", s.shading.cast_shadow_strength);
+    w.text("cast_shadow_mode", s.shading.cast_shadow_at_boundary ? "boundary" : "mean");
     w.number("albedo", s.shading.albedo);
     w.number("anisotropy_u", s.shading.anisotropy_u);
     w.text("phase", s.shading.phase == PhaseFunction::CornetteShanks ? "cornette_shanks" : "henyey_greenstein");

@@ -223,6 +223,8 @@ Table makeSceneTable()
     t.push_back(boolean("/shading/cast_shadows", true, "ontogenetic: darken by the sun transmittance of the light pass"));
     t.push_back(vector("/shading/cast_shadow_color", {0.36, 0.40, 0.50}, kColour, "colour a fully shadowed cloud takes"));
     t.push_back(number("/shading/cast_shadow_strength", 0.75, closed(0, 1), "0: no cast shadow, 1: full"));
+    t.push_back(choice("/shading/cast_shadow_mode", "mean", {"mean", "boundary"},
+                       "ontogenetic: a ray's sun transmittance, the opacity-weighted mean along it or at the cloud boundary where it enters (chapter 5)"));
     t.push_back(number("/shading/albedo", 0.99, closed(0, 1), "physical: single-scattering albedo"));
     t.push_back(number("/shading/anisotropy_u", 0.75, closed(0, 0.99), "physical: u of eq. 3.14-3.15 (g = 0.69 at 0.75)"));
     t.push_back(choice("/shading/phase", "henyey_greenstein", {"henyey_greenstein", "cornette_shanks"},

@@ -134,6 +134,7 @@ void readShading(Section& r, Scene& s)
     p.cast_shadows = c.boolean("cast_shadows");
     p.cast_shadow_color = colour(c, "cast_shadow_color");
     p.cast_shadow_strength = c.number("cast_shadow_strength");
+    p.cast_shadow_at_boundary = c.choice("cast_shadow_mode") == "boundary";
     p.albedo = c.number("albedo");
     p.anisotropy_u = c.number("anisotropy_u");
     p.phase = c.choice("phase") == "cornette_shanks" ? PhaseFunction::CornetteShanks : PhaseFunction::HenyeyGreenstein;

@@ -151,6 +151,7 @@ int runRenderJob(const RenderJob& job)
         Lighting light;
         light.clouds = &clouds;
         light.sun = sunPass.get();
+        light.sunAtBoundary = sp.cast_shadow_at_boundary;
         if (physical) {
             light.physical = true;
             const SkyMeans sky = skyMeans(scene.background);

@@ -71,7 +71,7 @@ struct Marcher::Impl {
         const double dyPerT = wr.dir.y * worldPerIndex;
         const CloudBoxes* clouds = light.clouds;
         const LightPass* sun = light.sun;
-        double T = 1.0, altSum = 0.0, sunSum = 0.0;
+        double T = 1.0, altSum = 0.0, sunSum = 0.0, sunEntry = -1.0;
         double kNext = -std::numeric_limits<double>::infinity();  // first lattice index not yet sampled
         g.traverse(o, dir, t0, t1, [&](double ta, double tb, int32_t leaf) {
             // The span's cloud: alt of eq. 3.20 runs over its box (light.h).
@@ -93,7 +93,10 @@ struct Marcher::Impl {
                 const double Tnext = T * std::exp(-dTau);
                 const double alt = std::min(1.0, std::max(0.0, (wr.origin.y + t * dyPerT - y0) * yI));
                 altSum += (T - Tnext) * alt;
-                if (sun) sunSum += (T - Tnext) * sun->transmittance(Vec3{p[0], p[1], p[2]});
+                if (sun) {
+                    if (!light.sunAtBoundary) sunSum += (T - Tnext) * sun->transmittance(Vec3{p[0], p[1], p[2]});
+                    else if (sunEntry < 0) sunEntry = sun->transmittance(Vec3{p[0], p[1], p[2]});
+                }
                 T = Tnext;
                 if (T < kMinTransmittance) return false;  // the rest changes o by < T (marcher.h)
             }
@@ -102,7 +105,9 @@ struct Marcher::Impl {
         });
         res.opacity = 1.0 - T;
         res.altitude = res.opacity > 0 ? std::min(1.0, std::max(0.0, altSum / res.opacity)) : 0.0;
-        res.sunTransmittance = res.opacity > 0 ? std::min(1.0, std::max(0.0, sunSum / res.opacity)) : 1.0;
+        res.sunTransmittance = !(res.opacity > 0)      ? 1.0
+                               : light.sunAtBoundary ? std::min(1.0, std::max(0.0, sunEntry))
+                                                     : std::min(1.0, std::max(0.0, sunSum / res.opacity));
         res.transmittance = T;
         return res;
     }

@@ -166,6 +166,37 @@ TEST(CastShadows, ShadowedCloudDarkerByTheTransmittance)
     EXPECT_EQ(a.z, b.z);
 }
 
+// The thesis's chapter-5 variant (cast_shadow_mode "boundary"): the sun transmittance where
+// the ray enters the cloud. A slab above the probe dims every point of the probe alike, so
+// the boundary value drops by the slab's transmittance too. The entry point sits in the
+// probe's trilinear edge ramp, where the sun crosses less of the probe than further in, so
+// it sees more sun than the opacity-weighted mean.
+TEST(CastShadows, BoundaryModeTakesTheEntryPointsTransmittance)
+{
+    const double kappa = 0.1;
+    const Vec3 sun{0, 1, 0};
+    const FogGrid probe = makeBoxes({kProbe});
+    const FogGrid both = makeBoxes({kProbe, kSlab});
+    const CloudBoxes c0 = findClouds(probe), c1 = findClouds(both);
+    const LightPass lp0(probe, sun, kappa, 1.0, 1), lp1(both, sun, kappa, 1.0, 1);
+    Lighting mean0, mean1;
+    mean0.clouds = &c0;
+    mean0.sun = &lp0;
+    mean1.clouds = &c1;
+    mean1.sun = &lp1;
+    Lighting edge0 = mean0, edge1 = mean1;
+    edge0.sunAtBoundary = edge1.sunAtBoundary = true;
+    const RayResult m0 = Marcher(probe, kappa, 1.0, mean0).march(probeRay());
+    const RayResult b0 = Marcher(probe, kappa, 1.0, edge0).march(probeRay());
+    const RayResult b1 = Marcher(both, kappa, 1.0, edge1).march(probeRay());
+    const double slabT = std::exp(-kappa * kSlab.rho * 10.0);
+    ASSERT_GT(b0.opacity, 0.2);
+    EXPECT_NEAR(b1.sunTransmittance / b0.sunTransmittance, slabT, 1e-3 * slabT);
+    EXPECT_GT(b0.sunTransmittance, m0.sunTransmittance + 0.01);
+    EXPECT_EQ(b0.opacity, m0.opacity);  // only the shading input changes
+    EXPECT_LT(b0.sunTransmittance, 1.0);  // the probe's own upper part shadows its sides
+}
+
 namespace {
 
 Image renderWith(const FogGrid& g, int threads, const Lighting& light, bool transparent = false)

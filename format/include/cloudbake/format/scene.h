@@ -93,6 +93,7 @@ struct Shading {
     bool cast_shadows = true;
     Vec3 cast_shadow_color;
     double cast_shadow_strength = 0;
+    bool cast_shadow_at_boundary = false;  // cast_shadow_mode "boundary": the sun transmittance where the ray enters the cloud
     double albedo = 1;
     double anisotropy_u = 0;
     PhaseFunction phase = PhaseFunction::HenyeyGreenstein;

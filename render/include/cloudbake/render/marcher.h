@@ -66,6 +66,10 @@ constexpr int kSkyDirections = 6;
 struct Lighting {
     const CloudBoxes* clouds = nullptr;
     const LightPass* sun = nullptr;
+    // Ontogenetic: the ray's sun transmittance where it enters the cloud (its first sample
+    // with density; the thesis's chapter-5 shadow ray from the macrostructure boundary)
+    // instead of the opacity-weighted mean along it.
+    bool sunAtBoundary = false;
     bool physical = false;
     const LightPass* sky[kSkyDirections] = {};
     Vec3 skyRadiance[kSkyDirections];  // L_d, already weighted 1/6

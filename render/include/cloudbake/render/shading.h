@@ -28,7 +28,8 @@
 // exactly eq. 3.19 applied to eq. 3.16 (k_bg(1) = 0), and with I_bg = 0 the colour is
 // premultiplied by the opacity (what --transparent writes).
 //
-// Cast shadows (shading keys cast_shadows, cast_shadow_color, cast_shadow_strength; flag
+// Cast shadows (shading keys cast_shadows, cast_shadow_color, cast_shadow_strength,
+// cast_shadow_mode — the mean along the ray, or the thesis's boundary point; flag
 // --shadows on|off): shadeShadowed() below, with T̄ from the light pass (light.h, marcher.h).
 //
 // The physical model (shading.model "physical", --lighting physical; keys albedo,
