@@ -126,25 +126,43 @@ TEST(LightPass, StepIntegrationConservesEnergy)
     }
 }
 
-// Item 5: the cloud in the sun's shadow is darker by what the transmittance predicts.
-TEST(CastShadows, ShadowedCloudDarkerByTheTransmittance)
-{
-    const double kappa = 0.1;
+namespace {
+
+// The probe alone and the probe under the slab, lit from straight above, with their light
+// passes and cloud boxes: the set-up of the cast-shadow tests.
+struct ProbeUnderSlab {
+    static constexpr double kappa = 0.1;
     const Vec3 sun{0, 1, 0};
     const FogGrid probe = makeBoxes({kProbe});
     const FogGrid both = makeBoxes({kProbe, kSlab});
     const CloudBoxes c0 = findClouds(probe), c1 = findClouds(both);
-    ASSERT_EQ(c0.count(), 1u);
-    ASSERT_EQ(c1.count(), 2u);
-    const LightPass lp0(probe, sun, kappa, 1.0, 1), lp1(both, sun, kappa, 1.0, 1);
-    Lighting l0, l1;
-    l0.clouds = &c0;
-    l0.sun = &lp0;
-    l1.clouds = &c1;
-    l1.sun = &lp1;
-    Marcher m0(probe, kappa, 1.0, l0), m1(both, kappa, 1.0, l1);
-    const RayResult r0 = m0.march(probeRay()), r1 = m1.march(probeRay());
+    const LightPass lp0{probe, sun, kappa, 1.0, 1}, lp1{both, sun, kappa, 1.0, 1};
     const double slabT = std::exp(-kappa * kSlab.rho * 10.0);
+
+    Lighting lighting(bool withSlab, bool atBoundary = false) const
+    {
+        Lighting l;
+        l.clouds = withSlab ? &c1 : &c0;
+        l.sun = withSlab ? &lp1 : &lp0;
+        l.sunAtBoundary = atBoundary;
+        return l;
+    }
+    RayResult march(bool withSlab, bool atBoundary = false) const
+    {
+        return Marcher(withSlab ? both : probe, kappa, 1.0, lighting(withSlab, atBoundary)).march(probeRay());
+    }
+};
+
+} // namespace
+
+// Item 5: the cloud in the sun's shadow is darker by what the transmittance predicts.
+TEST(CastShadows, ShadowedCloudDarkerByTheTransmittance)
+{
+    const ProbeUnderSlab s;
+    ASSERT_EQ(s.c0.count(), 1u);
+    ASSERT_EQ(s.c1.count(), 2u);
+    const RayResult r0 = s.march(false), r1 = s.march(true);
+    const double slabT = s.slabT;
     EXPECT_NEAR(r1.sunTransmittance / r0.sunTransmittance, slabT, 1e-3 * slabT);
     // Per-cloud alt: the slab 60 m above does not change the probe's altitude (it did when
     // alt was normalized over the grid's box).
@@ -173,23 +191,9 @@ TEST(CastShadows, ShadowedCloudDarkerByTheTransmittance)
 // it sees more sun than the opacity-weighted mean.
 TEST(CastShadows, BoundaryModeTakesTheEntryPointsTransmittance)
 {
-    const double kappa = 0.1;
-    const Vec3 sun{0, 1, 0};
-    const FogGrid probe = makeBoxes({kProbe});
-    const FogGrid both = makeBoxes({kProbe, kSlab});
-    const CloudBoxes c0 = findClouds(probe), c1 = findClouds(both);
-    const LightPass lp0(probe, sun, kappa, 1.0, 1), lp1(both, sun, kappa, 1.0, 1);
-    Lighting mean0, mean1;
-    mean0.clouds = &c0;
-    mean0.sun = &lp0;
-    mean1.clouds = &c1;
-    mean1.sun = &lp1;
-    Lighting edge0 = mean0, edge1 = mean1;
-    edge0.sunAtBoundary = edge1.sunAtBoundary = true;
-    const RayResult m0 = Marcher(probe, kappa, 1.0, mean0).march(probeRay());
-    const RayResult b0 = Marcher(probe, kappa, 1.0, edge0).march(probeRay());
-    const RayResult b1 = Marcher(both, kappa, 1.0, edge1).march(probeRay());
-    const double slabT = std::exp(-kappa * kSlab.rho * 10.0);
+    const ProbeUnderSlab s;
+    const RayResult m0 = s.march(false), b0 = s.march(false, true), b1 = s.march(true, true);
+    const double slabT = s.slabT;
     ASSERT_GT(b0.opacity, 0.2);
     EXPECT_NEAR(b1.sunTransmittance / b0.sunTransmittance, slabT, 1e-3 * slabT);
     EXPECT_GT(b0.sunTransmittance, m0.sunTransmittance + 0.01);
