@@ -17,6 +17,7 @@ VariationFactors factorsOf(const Template& t)
     if (t.variation.present) {
         f.position = t.variation.position;
         f.radius = t.variation.radius;
+        f.connected = t.variation.connected;
     }
     return f;
 }

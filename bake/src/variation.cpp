@@ -1,19 +1,100 @@
-// Random template variations, Taxén (1999) eq. 2.50–2.55.
+// Random template variations, Taxén (1999) eq. 2.50–2.55, kept in one piece (variation.h).
 #include "cloudbake/bake/variation.h"
 
-namespace cloudbake::bake {
+#include <cmath>
+#include <numeric>
 
-std::vector<Ellipsoid> varyEllipsoids(const std::vector<Ellipsoid>& in, const VariationFactors& f, uint64_t seed)
+namespace cloudbake::bake {
+namespace {
+
+constexpr uint64_t kVarySalt = 0x76617279ULL;  // "vary"
+
+// Union-find over ellipsoid indices, with path halving.
+size_t root(std::vector<size_t>& parent, size_t i)
 {
-    Rng rng(mixSeeds(seed, 0x76617279ULL /* "vary" */));
+    while (parent[i] != i) i = parent[i] = parent[parent[i]];
+    return i;
+}
+
+std::vector<size_t> overlapRoots(const std::vector<Ellipsoid>& e)
+{
+    std::vector<size_t> parent(e.size());
+    std::iota(parent.begin(), parent.end(), size_t(0));
+    for (size_t i = 0; i < e.size(); ++i)
+        for (size_t j = i + 1; j < e.size(); ++j)
+            if (root(parent, i) != root(parent, j) && ellipsoidsOverlap(e[i], e[j])) parent[root(parent, j)] = root(parent, i);
+    for (size_t i = 0; i < e.size(); ++i) parent[i] = root(parent, i);
+    return parent;
+}
+
+} // namespace
+
+double overlapRadius(const Ellipsoid& a, const Ellipsoid& b)
+{
+    double na2 = 0, nb2 = 0;
+    for (size_t k = 0; k < 3; ++k) {
+        const double d = b.center[k] - a.center[k];
+        na2 += (d / a.radii[k]) * (d / a.radii[k]);
+        nb2 += (d / b.radii[k]) * (d / b.radii[k]);
+    }
+    const double na = std::sqrt(na2), nb = std::sqrt(nb2);
+    // On the centre line p(t) = c_A + t·d, ‖P_A‖ = t·n_A and ‖P_B‖ = (1 − t)·n_B: equal at
+    // t = n_B / (n_A + n_B), where both are n_A·n_B / (n_A + n_B).
+    return na + nb > 0 ? na * nb / (na + nb) : 0.0;
+}
+
+std::vector<size_t> overlapGroups(const std::vector<Ellipsoid>& ellipsoids)
+{
+    const std::vector<size_t> roots = overlapRoots(ellipsoids);
+    std::vector<size_t> group(ellipsoids.size()), number(ellipsoids.size(), SIZE_MAX);
+    size_t next = 0;
+    for (size_t i = 0; i < ellipsoids.size(); ++i) {
+        if (number[roots[i]] == SIZE_MAX) number[roots[i]] = next++;
+        group[i] = number[roots[i]];
+    }
+    return group;
+}
+
+bool keepsGroupsTogether(const std::vector<Ellipsoid>& reference, const std::vector<Ellipsoid>& varied)
+{
+    const std::vector<size_t> want = overlapGroups(reference), got = overlapRoots(varied);
+    std::vector<size_t> first(reference.size(), SIZE_MAX);  // per reference group: a varied root
+    for (size_t i = 0; i < reference.size(); ++i) {
+        size_t& r = first[want[i]];
+        if (r == SIZE_MAX) r = got[i];
+        else if (r != got[i]) return false;
+    }
+    return true;
+}
+
+std::vector<Ellipsoid> drawVariation(const std::vector<Ellipsoid>& in, const VariationFactors& f, uint64_t seed,
+                                     int attempt, double factorScale)
+{
+    // Attempt 0 is the thesis's variation of the seed, as cloudbake has always drawn it.
+    const uint64_t base = mixSeeds(seed, kVarySalt);
+    Rng rng(attempt == 0 ? base : mixSeeds(base, uint64_t(attempt)));
+    const double position = f.position * factorScale, radius = f.radius * factorScale;
     std::vector<Ellipsoid> out = in;
     for (Ellipsoid& e : out) {
         // eq. 2.50–2.52: x' = x + a·0.5·random(-1, 1), likewise y with b and z with c.
-        for (int k = 0; k < 3; ++k) e.center[size_t(k)] += e.radii[size_t(k)] * f.position * rng.uniform(-1.0, 1.0);
+        for (size_t k = 0; k < 3; ++k) e.center[k] += e.radii[k] * position * rng.uniform(-1.0, 1.0);
         // eq. 2.53–2.55: a' = a + a·0.1·random(-1, 1).
-        for (int k = 0; k < 3; ++k) e.radii[size_t(k)] += e.radii[size_t(k)] * f.radius * rng.uniform(-1.0, 1.0);
+        for (size_t k = 0; k < 3; ++k) e.radii[k] += e.radii[k] * radius * rng.uniform(-1.0, 1.0);
     }
     return out;
+}
+
+Variation vary(const std::vector<Ellipsoid>& in, const VariationFactors& f, uint64_t seed)
+{
+    if (!f.connected) return {drawVariation(in, f, seed, 0), 0};
+    constexpr int kFull = kMaxVariationAttempts / 2;
+    for (int k = 0; k < kMaxVariationAttempts; ++k) {
+        // Past the first half, smaller and smaller moves: the search always ends near the template.
+        const double scale = k < kFull ? 1.0 : double(kMaxVariationAttempts - k) / double(kFull);
+        std::vector<Ellipsoid> v = drawVariation(in, f, seed, k, scale);
+        if (keepsGroupsTogether(in, v)) return {std::move(v), k};
+    }
+    return {in, kMaxVariationAttempts};
 }
 
 } // namespace cloudbake::bake

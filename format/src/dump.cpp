@@ -115,6 +115,7 @@ std::string toJson(const Template& t)
         w.integer("seed", t.variation.seed);
         w.number("position", t.variation.position);
         w.number("radius", t.variation.radius);
+        w.boolean("connected", t.variation.connected);
         w.close();
     }
     w.close();

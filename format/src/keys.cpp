@@ -157,6 +157,8 @@ Table makeTemplateTable()
     t.push_back(integer("/variation/seed", 1, kSeed, "variation seed"));
     t.push_back(number("/variation/position", 0.5, closed(0, 10), "centre factor of eq. 2.50-2.52"));
     t.push_back(number("/variation/radius", 0.1, closed(0, 0.9), "radius factor of eq. 2.53-2.55 (below 1: no radius reaches 0)"));
+    t.push_back(boolean("/variation/connected", true,
+                        "redraw a variation whose ellipsoids no longer overlap as the template's do; false: the plain eq. 2.50-2.55"));
     return t;
 }
 

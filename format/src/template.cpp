@@ -67,6 +67,7 @@ Template parseTemplate(const json::Value& root, const std::string& file)
     t.variation.seed = v.integer("seed");
     t.variation.position = v.number("position");
     t.variation.radius = v.number("radius");
+    t.variation.connected = v.boolean("connected");
     v.finish();
 
     r.finish();

@@ -40,6 +40,7 @@ struct VariationParams {
     int64_t seed = 1;
     double position = 0.5;  // eq. 2.50–2.52 factor
     double radius = 0.1;    // eq. 2.53–2.55 factor
+    bool connected = true;  // redraw variations that tear the cloud apart (bake/variation.h)
 };
 
 // The member defaults above are the table's (format/keys.h); parseTemplate() fills every
