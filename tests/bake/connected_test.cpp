@@ -35,7 +35,8 @@ size_t groupCount(const std::vector<Ellipsoid>& e)
     return g.empty() ? 0 : *std::max_element(g.begin(), g.end()) + 1;
 }
 
-// The active voxels of the largest 26-connected... body of a baked grid, as a fraction of all.
+// The bodies of a baked grid (segmentActiveVoxels: its connected groups of active voxels)
+// and the share of the active voxels in the largest.
 struct Topology {
     size_t segments = 0;
     double largestFraction = 0;
@@ -201,7 +202,7 @@ TEST_F(ConnectedVariation, PlainVariationsCanTearTheBakedCloud)
     Template plain = in.tmpl;
     plain.variation.connected = false;
     int tornGraphs = 0, tornBakes = 0;
-    for (uint64_t seed = 0; seed < 400 && tornGraphs < 12; ++seed) {
+    for (uint64_t seed = 0; seed < 1000 && tornGraphs < 40; ++seed) {
         Instance inst;
         inst.tmpl = &plain;
         inst.ellipsoids = vary(plain.ellipsoids, VariationFactors{0.5, 0.1, false}, seed).ellipsoids;
