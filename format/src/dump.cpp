@@ -94,8 +94,9 @@ std::string toJson(const Template& t)
     w.open("noise");
     w.integer("seed", t.noise.seed);
     w.text("space", t.noise.space == NoiseSpace::World ? "world" : "ellipsoid");
-    w.number("scale", t.noise.scale);
-    w.number("feature_size", t.noise.feature_size);
+    // Each space has its own frequency key; the other one is refused there, so not printed.
+    if (t.noise.space == NoiseSpace::Ellipsoid) w.number("scale", t.noise.scale);
+    else w.number("feature_size", t.noise.feature_size);
     w.integer("octaves", t.noise.octaves);
     w.close();
     w.open("threshold");

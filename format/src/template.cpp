@@ -44,6 +44,15 @@ Template parseTemplate(const json::Value& root, const std::string& file)
     Section n = r.object("noise");
     t.noise.seed = n.integer("seed");
     t.noise.space = n.choice("space") == "world" ? NoiseSpace::World : NoiseSpace::Ellipsoid;
+    // Each space has one frequency key: the other one would change nothing, so it is refused.
+    if (t.noise.space == NoiseSpace::World && n.has("scale"))
+        n.failAt("scale", "found \"scale\" in world space, where it means nothing (world-space noise is "
+                          "q = p / feature_size); did you mean \"feature_size\"? (or \"space\": \"ellipsoid\", "
+                          "where q = scale·P_i + c_i)");
+    if (t.noise.space == NoiseSpace::Ellipsoid && n.has("feature_size"))
+        n.failAt("feature_size", "found \"feature_size\" in ellipsoid space, where it means nothing (eq. 2.47's "
+                                 "q = scale·P_i + c_i); did you mean \"scale\"? (or \"space\": \"world\", "
+                                 "where q = p / feature_size)");
     t.noise.scale = n.number("scale");
     t.noise.feature_size = n.number("feature_size");
     t.noise.octaves = int(n.integer("octaves"));

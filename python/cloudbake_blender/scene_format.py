@@ -110,14 +110,46 @@ def _deref(schema, root):
     return schema
 
 
+def _matches(value, cond):
+    """Whether the object `value` satisfies an `if` of the kind the schemas use: `required`
+    names, and `properties` with `const` or `enum`."""
+    if not all(k in value for k in cond.get("required", [])):
+        return False
+    for k, sub in cond.get("properties", {}).items():
+        if k in value and isinstance(sub, dict):
+            if "const" in sub and value[k] != sub["const"]:
+                return False
+            if "enum" in sub and value[k] not in sub["enum"]:
+                return False
+    return True
+
+
+def _forbidden(value, schema):
+    """Properties an object schema's if/then/else refuses for `value` (a branch
+    {"not": {"required": [name]}}): their defaults are not filled in, as cloudbake's
+    printout leaves them out (noise.scale in world space, feature_size in ellipsoid space)."""
+    out = set()
+    for s in [schema] + [a for a in schema.get("allOf", []) if isinstance(a, dict)]:
+        if not isinstance(s.get("if"), dict):
+            continue
+        branch = s.get("then") if _matches(value, s["if"]) else s.get("else")
+        names = (branch or {}).get("not", {}).get("required", []) if isinstance(branch, dict) else []
+        if len(names) == 1:
+            out.add(names[0])
+    return out
+
+
 def _fill(value, schema, root):
     """Fill defaults into `value` (already a copy) in place; returns it."""
     schema = _deref(schema, root)
     if not isinstance(schema, dict):
         return value
     if isinstance(value, dict) and isinstance(schema.get("properties"), dict):
+        forbidden = _forbidden(value, schema)
         for key, sub in schema["properties"].items():
             target = _deref(sub, root)
+            if key in forbidden:
+                continue
             if key in value:
                 _fill(value[key], target, root)
             elif isinstance(target, dict) and "default" in target:

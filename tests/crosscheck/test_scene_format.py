@@ -72,6 +72,13 @@ def schema_defaults(schema, root, doc, pointer=""):
                     t = t[part]
                 s = dict(t, **{k: v for k, v in s.items() if k != "$ref"})
             if "default" in s:
+                if "if" in schema:
+                    # A default the object's if/then/else would refuse (noise.scale in world
+                    # space) is not filled: checked here with jsonschema itself.
+                    import jsonschema
+                    rule = {k: schema[k] for k in ("if", "then", "else") if k in schema}
+                    if not jsonschema.Draft202012Validator(rule).is_valid(dict(doc, **{key: s["default"]})):
+                        continue
                 out.append((p, s["default"]))
             elif "properties" in s:
                 out += schema_defaults(s, root, {}, p)

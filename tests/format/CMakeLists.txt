@@ -18,3 +18,12 @@ foreach(case template scene each_key_once)
                    FormatsDoc.test_${case})
   set_tests_properties(format.doc_${case} PROPERTIES LABELS format)
 endforeach()
+
+# Nothing silently ignored: schema-invalid variants of every example (a misspelt key in every
+# object, wrong types, out-of-range values, required keys removed, noise keys of the other
+# space) are refused by the schema, by cloudbake and by cloudrender, exit 2 and the key named.
+add_test(NAME format.invalid_variants
+  COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_invalid_variants.py
+          --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender>
+          --schema-dir ${CMAKE_SOURCE_DIR}/schema --examples ${PROJECT_SOURCE_DIR}/examples)
+set_tests_properties(format.invalid_variants PROPERTIES LABELS format TIMEOUT 300 PROCESSORS 2)

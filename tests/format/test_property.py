@@ -130,6 +130,15 @@ def fix_scene(doc, rng):
     return doc
 
 
+def fix_template(doc):
+    """The rule a template has beyond types and ranges, which the generator ignores: each
+    noise space has its own frequency key (scale: ellipsoid, feature_size: world)."""
+    noise = doc.get("noise")
+    if isinstance(noise, dict):
+        noise.pop("scale" if noise.get("space") == "world" else "feature_size", None)
+    return doc
+
+
 def leaves(value, pointer=""):
     """{pointer: scalar} of a JSON value; numeric arrays count as one leaf."""
     if isinstance(value, dict):
@@ -209,7 +218,7 @@ class ReadersAgree(unittest.TestCase):
         return path
 
     def template(self, rng, i):
-        doc = Generator(self.schemas["template"], rng).value(self.schemas["template"], "")
+        doc = fix_template(Generator(self.schemas["template"], rng).value(self.schemas["template"], ""))
         self.jsonschema.validate(doc, self.schemas["template"])
         return doc
 
