@@ -13,16 +13,17 @@ flags win over the scene file, as in cloudrender):
   --fov DEG            vertical field of view
   --kappa K            extinction per metre per unit density
   --scene FILE         cloudbake scene file: camera, sun, background, shading.kappa
-  --samples N          Cycles samples per pixel (default 64)
+  --samples N          Cycles samples per pixel (default 128)
   --transparent        transparent film: RGBA PNG, alpha = the cloud's opacity
   --threads N          render threads (default 0 = all cores)
   --tile N             Cycles tile size in pixels (default 64)
-  --volume-bounces N   Cycles volume bounces (default 1)
+  --volume-bounces N   Cycles volume bounces (default 32: enough for a white cloud)
   --scale S            scene units per metre for the import (default 1)
   --grid NAME          grid to render (default density, else the first float grid)
-  --anisotropy G       Principled Volume anisotropy (default 0; cloudrender --lighting
-                       physical uses g(shading.anisotropy_u), eq. 3.14-3.15: 0.69 at 0.75)
-  --albedo A           Principled Volume scattering colour A,A,A (default 1)
+  --anisotropy G       Principled Volume anisotropy (default: g(shading.anisotropy_u) of
+                       the scene, eq. 3.14-3.15, as cloudrender: 0.692 at the default 0.75)
+  --albedo A           Principled Volume scattering colour A,A,A (default: the scene's
+                       shading.albedo, 0.99)
 
 Resolution, up, fov, kappa, sun and sky not given by a flag or the scene file take the
 defaults of schema/scene.schema.json (read through cloudbake_blender.scene_format),
@@ -44,6 +45,8 @@ if HERE not in sys.path:
     sys.path.insert(0, HERE)
 
 PROG = "blender_render"
+# The add-on's defaults (cloudbake_blender/scene_setup.py), read without importing bpy.
+RENDER_SAMPLES, VOLUME_BOUNCES = 128, 32
 EXIT_USAGE, EXIT_INPUT, EXIT_OUTPUT = 2, 3, 5
 
 # Flags that take a value. Their values are joined to them ("--camera=-60,1250,0")
@@ -139,22 +142,24 @@ def make_parser():
                     help="extinction per metre per unit density")
     ap.add_argument("--scene", metavar="FILE",
                     help="cloudbake scene file: camera, sun, background, shading.kappa")
-    ap.add_argument("--samples", type=_int_in(1, 1 << 20), default=64, metavar="N",
-                    help="Cycles samples per pixel (default 64)")
+    ap.add_argument("--samples", type=_int_in(1, 1 << 20), default=RENDER_SAMPLES, metavar="N",
+                    help="Cycles samples per pixel (default %d)" % RENDER_SAMPLES)
     ap.add_argument("--transparent", action="store_true",
                     help="transparent film: RGBA PNG, alpha = the cloud's opacity")
     ap.add_argument("--threads", type=_int_in(0, 1024), default=0, metavar="N",
                     help="render threads (default 0 = all cores)")
     ap.add_argument("--tile", type=_int_in(8, 8192), default=64, metavar="N",
                     help="Cycles tile size (default 64)")
-    ap.add_argument("--volume-bounces", type=_int_in(0, 1024), default=1, metavar="N",
-                    help="Cycles volume bounces (default 1)")
+    ap.add_argument("--volume-bounces", type=_int_in(0, 1024), default=VOLUME_BOUNCES, metavar="N",
+                    help="Cycles volume bounces (default %d: a white cloud)" % VOLUME_BOUNCES)
     ap.add_argument("--scale", type=_positive, default=1.0, metavar="S",
                     help="scene units per metre for the import (default 1)")
-    ap.add_argument("--anisotropy", type=float, default=0.0, metavar="G",
-                    help="Principled Volume anisotropy in (-1, 1) (default 0)")
-    ap.add_argument("--albedo", type=float, default=1.0, metavar="A",
-                    help="Principled Volume colour A,A,A: the scattering albedo (default 1)")
+    ap.add_argument("--anisotropy", type=float, default=None, metavar="G",
+                    help="Principled Volume anisotropy in (-1, 1) (default: g of the scene's "
+                         "shading.anisotropy_u, eq. 3.14-3.15: 0.692 at the default 0.75)")
+    ap.add_argument("--albedo", type=float, default=None, metavar="A",
+                    help="Principled Volume colour A,A,A: the scattering albedo (default: the "
+                         "scene's shading.albedo, 0.99)")
     ap.add_argument("--grid", default="", metavar="NAME",
                     help="grid to render (default density, else the first float grid)")
     return ap
@@ -260,31 +265,32 @@ def render(opts):
     except scene_setup.SceneError as e:
         raise UserError(EXIT_USAGE, str(e))
     res = (scene.render.resolution_x, scene.render.resolution_y)
-    if not (-1.0 < opts["anisotropy"] < 1.0) or not (0.0 <= opts["albedo"] <= 1.0):
-        raise UserError(EXIT_USAGE, "--anisotropy: expected (-1, 1); --albedo: expected [0, 1]")
+    if opts["anisotropy"] is not None and not -1.0 < opts["anisotropy"] < 1.0:
+        raise UserError(EXIT_USAGE, "--anisotropy: found %g, expected (-1, 1)" % opts["anisotropy"])
+    if opts["albedo"] is not None and not 0.0 <= opts["albedo"] <= 1.0:
+        raise UserError(EXIT_USAGE, "--albedo: found %g, expected [0, 1]" % opts["albedo"])
+    # The scene's physical shading (albedo, g from anisotropy_u), as the scene operator sets
+    # it; --anisotropy and --albedo win.
+    scene_setup.apply_shading(ob, doc["shading"])
     pv = importer.volume_material_node(ob)
     if pv is not None:
-        pv.inputs["Anisotropy"].default_value = opts["anisotropy"]
-        a = opts["albedo"]
-        pv.inputs["Color"].default_value = (a, a, a, 1.0)
+        if opts["anisotropy"] is not None:
+            pv.inputs["Anisotropy"].default_value = opts["anisotropy"]
+        if opts["albedo"] is not None:
+            a = opts["albedo"]
+            pv.inputs["Color"].default_value = (a, a, a, 1.0)
 
-    # Cycles on the CPU, without denoiser: the raw estimate, the same on every machine
-    # whatever OIDN build it has. Fixed seed, no adaptive sampling.
-    scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = opts["samples"]
+    # The add-on's render settings (Cycles, volume bounces, Standard view transform), then
+    # what a reproducible headless render needs: no denoiser (the raw estimate, the same on
+    # every machine whatever OIDN build it has), a fixed seed.
+    scene_setup.setup_render(scene, samples=opts["samples"], volume_bounces=opts["volume_bounces"])
     scene.cycles.use_denoising = False
-    scene.cycles.use_adaptive_sampling = False
-    scene.cycles.volume_bounces = opts["volume_bounces"]
     scene.cycles.tile_size = opts["tile"]
     scene.cycles.seed = 0
     if opts["threads"]:
         scene.render.threads_mode = "FIXED"
         scene.render.threads = opts["threads"]
     scene.render.film_transparent = opts["transparent"]
-    # sRGB output without Filmic's tone curve, like cloudrender's PNGs.
-    scene.view_settings.view_transform = "Standard"
-    scene.view_settings.look = "None"
     ext = os.path.splitext(opts["output"])[1].lower()
     settings = scene.render.image_settings
     if ext == ".exr":

@@ -227,6 +227,136 @@ def setup_world(scene, zenith=None, horizon=None, color=None):
     return world
 
 
+# ---- render settings ----------------------------------------------------------------
+
+# Cycles volume bounces for a white cloud: light scatters many times inside a cumulus, and a
+# path cut short paints it grey. Measured on the three example templates (docs/blender.md):
+# the mean luminance inside the cloud reaches 0.97-0.99 of its converged value at 32
+# bounces (0.50-0.61 at 1 bounce, Blender's default is 0).
+VOLUME_BOUNCES = 32
+# Cycles samples of a final render: enough for a clean cloud without a denoiser (Debian's
+# Blender has none); the viewport previews with fewer.
+RENDER_SAMPLES = 128
+PREVIEW_SAMPLES = 32
+
+
+def has_denoiser():
+    """Whether this Blender's Cycles was built with OpenImageDenoise (Debian's 3.4 is not:
+    rendering with denoising on then fails with "Build without OpenImageDenoiser")."""
+    try:
+        import _cycles
+    except ImportError:
+        return False
+    return bool(getattr(_cycles, "with_openimagedenoise", False))
+
+
+def is_factory_scene(scene):
+    """True when `scene` holds Blender's start-up objects (the cube, the point light and the
+    camera, untouched) and otherwise only volumes: the start-up file, perhaps with clouds
+    imported. Anything else is the user's scene and is left alone."""
+    factory = {"Cube": "MESH", "Light": "LIGHT", "Camera": "CAMERA"}
+    seen = set()
+    for ob in scene.objects:
+        if ob.type == "VOLUME":
+            continue
+        if factory.get(ob.name) != ob.type:
+            return False
+        seen.add(ob.name)
+    if seen != set(factory):
+        return False
+    cube, light = scene.objects["Cube"], scene.objects["Light"]
+    return (len(cube.data.vertices) == 8 and tuple(cube.location) == (0.0, 0.0, 0.0)
+            and tuple(cube.scale) == (1.0, 1.0, 1.0) and len(cube.modifiers) == 0
+            and light.data.type == "POINT")
+
+
+def remove_factory_objects(scene):
+    """Remove the start-up cube and point light; call it only for a scene is_factory_scene()
+    called untouched (the camera is kept and reused). Returns the names removed."""
+    removed = []
+    for name in ("Cube", "Light"):
+        ob = scene.objects[name]
+        data = ob.data
+        bpy.data.objects.remove(ob, do_unlink=True)
+        if data is not None and data.users == 0:
+            (bpy.data.meshes if name == "Cube" else bpy.data.lights).remove(data)
+        removed.append(name)
+    return removed
+
+
+def setup_render(scene, samples=None, volume_bounces=None, distance=None):
+    """Render settings under which a cloud looks as the docs show it (docs/blender.md):
+
+    * Cycles on the CPU with `volume_bounces` (default VOLUME_BOUNCES) volume bounces, the
+      total bounce limit raised to match (it caps the volume bounces), `samples` (default
+      RENDER_SAMPLES) without adaptive sampling;
+    * the denoiser on only where the build has one (has_denoiser());
+    * view transform Standard, look None, exposure 0, gamma 1: the scene's colours are
+      linear RGB and reach the image as sRGB, as in cloudrender's PNGs (Filmic washes the
+      sky's blue out to grey and darkens the sunlit cloud; measured in docs/blender.md);
+    * EEVEE, should the user switch to it: volumetrics over `distance` (the camera's
+      distance to the cloud, doubled), with volumetric shadows. EEVEE scatters light once,
+      so its clouds stay darker than Cycles'.
+    """
+    cycles = scene.cycles
+    scene.render.engine = "CYCLES"
+    cycles.device = "CPU"
+    cycles.samples = RENDER_SAMPLES if samples is None else samples
+    cycles.preview_samples = min(PREVIEW_SAMPLES, cycles.samples)
+    cycles.use_adaptive_sampling = False
+    bounces = VOLUME_BOUNCES if volume_bounces is None else volume_bounces
+    cycles.volume_bounces = bounces
+    cycles.max_bounces = max(cycles.max_bounces, bounces)
+    denoise = has_denoiser()
+    cycles.use_denoising = denoise
+    cycles.use_preview_denoising = denoise
+    view = scene.view_settings
+    view.view_transform = "Standard"
+    view.look = "None"
+    view.exposure = 0.0
+    view.gamma = 1.0
+    eevee = scene.eevee
+    eevee.use_volumetric_shadows = True
+    eevee.volumetric_tile_size = "4"
+    eevee.volumetric_samples = 64
+    if distance:
+        eevee.volumetric_start = max(0.1, 0.01 * distance)
+        eevee.volumetric_end = 2.0 * distance
+    return {"engine": scene.render.engine, "samples": cycles.samples, "volume_bounces": bounces,
+            "denoising": denoise, "view_transform": view.view_transform}
+
+
+# ---- the volume's physical shading --------------------------------------------------
+
+def anisotropy_from_u(u):
+    """g of the phase function from the thesis's u (Taxén 1999 eq. 3.14-3.15), as
+    cloudrender's anisotropyFromU() (render/src/marcher.cpp): 0.692 at u = 0.75."""
+    x = 5.0 / 9.0 * u + 125.0 / 729.0 * u ** 3 + math.sqrt(
+        64.0 / 27.0 - 325.0 / 243.0 * u * u + 1250.0 / 2187.0 * u ** 4)
+    return 5.0 / 9.0 * u - (4.0 / 3.0 - 25.0 / 81.0 * u * u) * (1.0 / x) ** (1.0 / 3.0) + x ** (1.0 / 3.0)
+
+
+def apply_shading(volume, shading, kappa_given=False):
+    """The scene's physical shading keys on an imported volume's Principled Volume:
+    `albedo` as its colour (the single-scattering albedo, white scattering), `anisotropy_u`
+    as Anisotropy g (eq. 3.14-3.15), and `kappa` as the cloud's extinction when the file
+    gives it (ob.cloudbake.kappa, which rewrites the density multiplier). Returns what was
+    set, or None without a Principled Volume."""
+    from . import importer
+    pv = importer.volume_material_node(volume)
+    if pv is None:
+        return None
+    a = float(shading["albedo"])
+    g = anisotropy_from_u(float(shading["anisotropy_u"]))
+    pv.inputs["Color"].default_value = (a, a, a, 1.0)
+    pv.inputs["Anisotropy"].default_value = g
+    done = {"albedo": a, "anisotropy": g}
+    if kappa_given and hasattr(volume, "cloudbake") and shading["kappa"] > 0.0:
+        volume.cloudbake.kappa = shading["kappa"]
+        done["kappa"] = shading["kappa"]
+    return done
+
+
 def apply_scene(scene, s, scale=1.0, volume=None, overrides=None):
     """Set up camera, sun and world from a resolved scene document `s`.
 
@@ -260,11 +390,29 @@ def apply_scene(scene, s, scale=1.0, volume=None, overrides=None):
     return position, look_at
 
 
-def setup_from_scene(context, path, scale=1.0, volume=None):
-    """Apply a scene file's camera, sun and background to context.scene (every section
-    is set up: absent ones take the schema's defaults, as in cloudrender)."""
+def setup_from_scene(context, path, scale=1.0, volume=None, render=True):
+    """Apply a scene file to context.scene: camera, sun and background (every section is
+    set up: absent ones take the schema's defaults, as in cloudrender); the physical
+    shading keys on the cloud's material; with `render`, the render settings of
+    setup_render(), and the start-up cube and light removed from an untouched start-up
+    scene. Returns (the resolved scene, the list of what was set up)."""
     s = load_scene_file(path)
     if volume is None:
         volume = scene_volume(context)
-    apply_scene(context.scene, s, scale, volume)
-    return s, ["camera", "sun", "world"]
+    scene = context.scene
+    factory = is_factory_scene(scene)  # before the camera and sun are added
+    position, look_at = apply_scene(scene, s, scale, volume)
+    made = ["camera", "sun", "world"]
+    if volume is not None:
+        raw = scene_format.parse(open(path, "rb").read().decode("utf-8"), path)
+        if apply_shading(volume, s["shading"], "kappa" in raw.get("shading", {})):
+            made.append("volume shading")
+    if render:
+        distance = math.dist(position, look_at) * scale
+        setup_render(scene, distance=distance)
+        made.append("Cycles (%d volume bounces, %s)" % (
+            scene.cycles.volume_bounces, "denoised" if scene.cycles.use_denoising else "no denoiser"))
+        removed = remove_factory_objects(scene) if factory else []
+        if removed:
+            made.append("start-up %s removed" % " and ".join(n.lower() for n in removed))
+    return s, made
