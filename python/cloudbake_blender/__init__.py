@@ -2,6 +2,10 @@
 
 File > Import > cloudbake VDB (.vdb)     -> bpy.ops.import_scene.cloudbake_vdb(filepath=...)
 File > Import > cloudbake scene (.json)  -> bpy.ops.import_scene.cloudbake_scene(filepath=...)
+    camera, sun and sky; the cloud's albedo and phase anisotropy; a render that looks like
+    the docs' pictures (scene_setup.setup_render: Cycles, 32 volume bounces, Standard view
+    transform, the denoiser only where Blender has one); the start-up cube and light
+    removed from an otherwise untouched start-up scene.
 
 Both operators work from the interface and headless (`blender -b`). Conventions
 (y-up metres, kappa, half-voxel shift) are documented in importer.py and docs/blender.md.
@@ -89,8 +93,9 @@ class IMPORT_SCENE_OT_cloudbake_vdb(bpy.types.Operator, ImportHelper):
 
 
 class IMPORT_SCENE_OT_cloudbake_scene(bpy.types.Operator, ImportHelper):
-    """Set up camera, sun and sky from a cloudbake scene file (a camera without a
-    position frames the active volume, else the scene's cloudbake volume)"""
+    """Set up camera, sun, sky, the cloud's shading and a Cycles render from a cloudbake
+    scene file (a camera without a position frames the active volume, else the scene's
+    cloudbake volume; the start-up cube and light go from an untouched start-up scene)"""
     bl_idname = "import_scene.cloudbake_scene"
     bl_label = "Set up cloudbake scene"
     bl_options = {"REGISTER", "UNDO"}

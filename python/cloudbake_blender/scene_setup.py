@@ -231,8 +231,8 @@ def setup_world(scene, zenith=None, horizon=None, color=None):
 
 # Cycles volume bounces for a white cloud: light scatters many times inside a cumulus, and a
 # path cut short paints it grey. Measured on the three example templates (docs/blender.md):
-# the mean luminance inside the cloud reaches 0.97-0.99 of its converged value at 32
-# bounces (0.50-0.61 at 1 bounce, Blender's default is 0).
+# the mean luminance inside the cloud is within 0.2 % of its 128-bounce value at 32
+# bounces, 0.97-1.00 at 16, 0.32-0.47 at 1 and 0.17-0.26 at Blender's default of 0.
 VOLUME_BOUNCES = 32
 # Cycles samples of a final render: enough for a clean cloud without a denoiser (Debian's
 # Blender has none); the viewport previews with fewer.
@@ -248,6 +248,15 @@ def has_denoiser():
     except ImportError:
         return False
     return bool(getattr(_cycles, "with_openimagedenoise", False))
+
+
+def has_path_guiding():
+    """Whether this Blender's Cycles was built with Open PGL path guiding (CPU only)."""
+    try:
+        import _cycles
+    except ImportError:
+        return False
+    return bool(getattr(_cycles, "with_path_guiding", False))
 
 
 def is_factory_scene(scene):
@@ -290,7 +299,7 @@ def setup_render(scene, samples=None, volume_bounces=None, distance=None):
     * Cycles on the CPU with `volume_bounces` (default VOLUME_BOUNCES) volume bounces, the
       total bounce limit raised to match (it caps the volume bounces), `samples` (default
       RENDER_SAMPLES) without adaptive sampling;
-    * the denoiser on only where the build has one (has_denoiser());
+    * the denoiser on only where the build has one (has_denoiser()), path guiding likewise;
     * view transform Standard, look None, exposure 0, gamma 1: the scene's colours are
       linear RGB and reach the image as sRGB, as in cloudrender's PNGs (Filmic washes the
       sky's blue out to grey and darkens the sunlit cloud; measured in docs/blender.md);
@@ -310,6 +319,11 @@ def setup_render(scene, samples=None, volume_bounces=None, distance=None):
     denoise = has_denoiser()
     cycles.use_denoising = denoise
     cycles.use_preview_denoising = denoise
+    # Path guiding (Open PGL) lowers the noise of forward-scattering volumes, where built
+    # (not in Debian's 3.4).
+    guiding = has_path_guiding()
+    cycles.use_guiding = guiding
+    cycles.use_volume_guiding = guiding
     view = scene.view_settings
     view.view_transform = "Standard"
     view.look = "None"

@@ -38,6 +38,16 @@ add_test(NAME crosscheck_blender_addon
           --template ${_examples}/cumulus_humilis.json
           --work ${CMAKE_CURRENT_BINARY_DIR}/addon)
 
+# A new user's route (issue 17): the factory start-up scene, the VDB and scene operators, a
+# render with the operator's set-up: Cycles, 32 volume bounces, Standard, no denoiser where
+# there is none, cube and light removed; the sunlit cloud not darker than the sky.
+add_test(NAME crosscheck_scene_render
+  COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_scene_render.py
+          --blender ${CLOUDBAKE_BLENDER} --cloudbake $<TARGET_FILE:cloudbake>
+          --cloudrender $<TARGET_FILE:cloudrender> --work ${CMAKE_CURRENT_BINARY_DIR}/scene_render)
+set_tests_properties(crosscheck_scene_render PROPERTIES TIMEOUT 300 PROCESSORS 2 LABELS crosscheck
+  SKIP_RETURN_CODE 77)
+
 # Two baked examples at coarse voxels (a few thousand active voxels each), three views,
 # three renderers, pairwise alpha-mask IoU and bounding boxes.
 add_test(NAME crosscheck_renderers

@@ -243,7 +243,8 @@ def run_case(args, case, times):
         images[view]["cloudrender"] = out
         # Blender: queued, one process per cloud below
         out = stem + "_blender.png"
-        jobs.append([vdb_path, out, "--transparent", "--samples", str(args.samples),
+        # Alpha masks only: one volume bounce (scattering does not change alpha) keeps it quick.
+        jobs.append([vdb_path, out, "--transparent", "--samples", str(args.samples), "--volume-bounces", "1",
                      "--threads", str(args.threads), "--tile", "32"] + common + flags)
         images[view]["blender"] = out
         # POV-Ray through cloudrender's exporter

@@ -56,8 +56,8 @@ def main():
     ap.add_argument("--template", default=os.path.join(ROOT, "examples", "cumulus_humilis.json"))
     ap.add_argument("--voxel-size", default="16")
     ap.add_argument("--res", default="360x240")
-    ap.add_argument("--samples", default="128")
-    ap.add_argument("--volume-bounces", default="4")
+    ap.add_argument("--blender-flags", default="", help="extra blender_render.py flags "
+                    "(default none: its defaults are the docs' picture)")
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "images",
                                                   "crosscheck_side_by_side.png"))
     ap.add_argument("--masks-from", help="crosscheck.py --keep work folder")
@@ -72,8 +72,8 @@ def main():
               "--fov", "25"]
     run([a.cloudrender, vdb, "-o", os.path.join(tmp, "cloudrender.png"), "--quiet"] + camera)
     run([a.blender, "-b", "--factory-startup", "-P", os.path.join(ROOT, "python",
-         "blender_render.py"), "--", vdb, os.path.join(tmp, "blender.png"), "--samples",
-         a.samples, "--volume-bounces", a.volume_bounces] + camera)
+         "blender_render.py"), "--", vdb, os.path.join(tmp, "blender.png")] + a.blender_flags.split()
+        + camera)
     run([a.cloudrender, vdb, "--export-pov", os.path.join(tmp, "cloud.pov"), "--quiet"] + camera)
     run([a.povray, "+Icloud.pov", "+Opovray.png", "+W" + w, "+H" + h, "-D", "-V"], cwd=tmp)
     tiles = []
