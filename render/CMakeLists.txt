@@ -31,6 +31,7 @@ add_library(cloudbake_render STATIC
   src/marcher.cpp
   src/light.cpp
   src/shading.cpp
+  src/dither.cpp
   src/scene.cpp
   src/exposure.cpp
   src/image_io.cpp

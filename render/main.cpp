@@ -52,6 +52,9 @@ int run(int argc, char** argv)
     app.add_option("--scene", job.scenePath, "scene file with camera, sun, background and shading");
     app.add_option("--grid", job.gridName, "grid to render (default: density, else the first float fog volume)");
     app.add_option("--step", job.step, "ray-march step in voxels (default 1)");
+    app.add_option("--samples", job.samples,
+                   "anti-aliasing: the most rays a pixel gets where neighbouring pixels differ, at edges (default 4; 1 = one "
+                   "ray through each pixel's centre)");
     addVec3(app, "--sun", sun, "direction towards the sun, y-up world (default: the scene's sun.direction)");
     app.add_option("--shadows", job.shadows, "ontogenetic cast shadows: on or off (default: the scene's shading.cast_shadows, on)")
         ->type_name("on|off");

@@ -184,6 +184,14 @@ def _mix_socket(sockets, name, kind="RGBA"):
     return next(s for s in sockets if s.name == name and s.type == kind)
 
 
+# The sky gradient's horizon softness, in sin(elevation) (cloudrender's kSkyHorizonWidth).
+SKY_HORIZON_WIDTH = 0.03
+
+
+def _sky_root(x):
+    return math.sqrt(0.5 * (x + math.sqrt(x * x + SKY_HORIZON_WIDTH * SKY_HORIZON_WIDTH)))
+
+
 def setup_world(scene, zenith=None, horizon=None, color=None):
     """World shader: constant `color`, or a horizon-to-zenith gradient over view z.
     `color` wins over the gradient; unset gradient colours take the schema's."""
@@ -204,9 +212,14 @@ def setup_world(scene, zenith=None, horizon=None, color=None):
     d = _defaults("background")
     zenith = d["zenith"] if zenith is None else zenith
     horizon = d["horizon"] if horizon is None else horizon
-    # cloudrender's sky (render/src/shading.cpp): t = sqrt(max(view direction's up
-    # component, 0)), colour = mix(horizon, zenith, t), not clamped. The world's
-    # Generated coordinate is the view direction; Blender's up is z.
+    # cloudrender's sky (render/include/cloudbake/render/shading.h, skyRadiance):
+    # colour = mix(horizon, zenith, t(s)) with s the view direction's up component and
+    #   t(s) = (sqrt(m(s)) - sqrt(m(-1))) / (sqrt(m(1)) - sqrt(m(-1))),
+    #   m(s) = (s + sqrt(s^2 + w^2)) / 2,  w = SKY_HORIZON_WIDTH,
+    # a smooth horizon. The world's Generated coordinate is the view direction; Blender's
+    # up is z.
+    w2 = SKY_HORIZON_WIDTH * SKY_HORIZON_WIDTH
+    lo, hi = _sky_root(-1.0), _sky_root(1.0)
     coord = nodes.new("ShaderNodeTexCoord")
     sep = nodes.new("ShaderNodeSeparateXYZ")
     mix = nodes.new("ShaderNodeMix")
@@ -217,12 +230,24 @@ def setup_world(scene, zenith=None, horizon=None, color=None):
     _mix_socket(mix.inputs, "A").default_value = tuple(horizon) + (1.0,)
     _mix_socket(mix.inputs, "B").default_value = tuple(zenith) + (1.0,)
     links.new(coord.outputs["Generated"], sep.inputs["Vector"])
-    clamp = nodes.new("ShaderNodeClamp")
-    links.new(sep.outputs["Z"], clamp.inputs["Value"])
-    root = nodes.new("ShaderNodeMath")
-    root.operation = "SQRT"
-    links.new(clamp.outputs["Result"], root.inputs[0])
-    links.new(root.outputs["Value"], _mix_socket(mix.inputs, "Factor", "VALUE"))
+    z = sep.outputs["Z"]
+
+    def math_node(op, a, b=None, c=None):
+        node = nodes.new("ShaderNodeMath")
+        node.operation = op
+        for i, v in enumerate((a, b, c)):
+            if v is None:
+                continue
+            if isinstance(v, (int, float)):
+                node.inputs[i].default_value = float(v)
+            else:
+                links.new(v, node.inputs[i])
+        return node.outputs["Value"]
+
+    inner = math_node("SQRT", math_node("MULTIPLY_ADD", z, z, w2))  # sqrt(s^2 + w^2)
+    m = math_node("MULTIPLY", math_node("ADD", z, inner), 0.5)
+    t = math_node("DIVIDE", math_node("SUBTRACT", math_node("SQRT", m), lo), hi - lo)
+    links.new(t, _mix_socket(mix.inputs, "Factor", "VALUE"))
     links.new(_mix_socket(mix.outputs, "Result"), bg.inputs["Color"])
     return world
 

@@ -2,6 +2,7 @@
 
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
+#include "dither.h"
 
 #include <zlib.h>
 #include <tbb/blocked_range.h>
@@ -37,18 +38,31 @@ double linearToSrgb(double v)
 }
 
 namespace {
-// 8-bit sRGB code of a linear value: a 4096-entry table over [0, 1] (the transfer curve's
-// steepest step, near 0, is 12.92/4096 ≈ 0.0032 < half an 8-bit step), exact at the ends.
-unsigned char srgb8(double v)
+// The sRGB code of a linear value as a real number in [0, 255]: a 65536-step table over
+// [0, 1] with linear interpolation (its error is under 1e-4 of a code), exact at the ends.
+float srgbCode(double v)
 {
-    static const std::vector<unsigned char> lut = [] {
-        std::vector<unsigned char> t(4097);
-        for (int i = 0; i <= 4096; ++i) t[size_t(i)] = (unsigned char)std::lround(linearToSrgb(i / 4096.0) * 255.0);
+    constexpr int kSteps = 65536;
+    static const std::vector<float> lut = [] {
+        std::vector<float> t(kSteps + 2);
+        for (int i = 0; i <= kSteps; ++i) t[size_t(i)] = float(linearToSrgb(double(i) / kSteps) * 255.0);
+        t[kSteps + 1] = 255.f;
         return t;
     }();
-    if (!(v > 0)) return 0;
-    if (v >= 1) return 255;
-    return lut[size_t(v * 4096.0 + 0.5)];  // v in (0, 1): the same as lround
+    if (!(v > 0)) return 0.f;
+    if (v >= 1) return 255.f;
+    const double x = v * kSteps;
+    const size_t i = size_t(x);
+    const float f = float(x - double(i));
+    return lut[i] + f * (lut[i + 1] - lut[i]);
+}
+
+// floor(code + d) with the dither threshold d in (0, 1) (dither.h): the mean over the tile
+// is the code itself, integer codes stay as they are.
+unsigned char dithered(float code, float d)
+{
+    const float q = std::floor(code + d);
+    return (unsigned char)std::min(255.f, std::max(0.f, q));
 }
 } // namespace
 
@@ -56,19 +70,25 @@ Png8Pixels toPng8(const Image& img, bool alpha)
 {
     const int nc = alpha ? 4 : 3;
     Png8Pixels out(size_t(img.width) * img.height * nc);
-    srgb8(0.5);  // build the table before the threads share it
-    // Rows in parallel: each pixel's bytes depend on that pixel only.
+    srgbCode(0.5);  // build the tables before the threads share them
+    const float* dither = blueNoiseThresholds();
+    // Rows in parallel: each pixel's bytes depend on that pixel and its place only.
     tbb::parallel_for(tbb::blocked_range<int>(0, img.height, 16), [&](const tbb::blocked_range<int>& rows) {
-        for (size_t p = size_t(rows.begin()) * img.width, n = size_t(rows.end()) * img.width; p < n; ++p) {
-            const float* px = &img.rgba[p * 4];
-            const double a = std::min(1.0, std::max(0.0, double(px[3])));
-            for (int c = 0; c < 3; ++c) {
-                // PNG stores straight (unassociated) alpha: undo the premultiplication.
-                double v = px[c];
-                if (alpha) v = a > 0 ? v / a : 0.0;
-                out[p * nc + c] = srgb8(v);
+        for (int y = rows.begin(); y < rows.end(); ++y) {
+            const float* drow = dither + (y % kDitherSide) * kDitherSide;
+            for (int x = 0; x < img.width; ++x) {
+                const size_t p = size_t(y) * img.width + x;
+                const float* px = &img.rgba[p * 4];
+                const float d = drow[x % kDitherSide];
+                const double a = std::min(1.0, std::max(0.0, double(px[3])));
+                for (int c = 0; c < 3; ++c) {
+                    // PNG stores straight (unassociated) alpha: undo the premultiplication.
+                    double v = px[c];
+                    if (alpha) v = a > 0 ? v / a : 0.0;
+                    out[p * nc + c] = dithered(srgbCode(v), d);
+                }
+                if (alpha) out[p * nc + 3] = dithered(float(a * 255.0), d);
             }
-            if (alpha) out[p * nc + 3] = (unsigned char)std::lround(a * 255.0);
         }
     });
     return out;

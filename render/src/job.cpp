@@ -43,6 +43,8 @@ void checkJob(const RenderJob& job)
     if (job.threads < 0) throwUsage("--threads " + std::to_string(job.threads) + ": expected 0 (all cores) or more");
     if (!(job.step > 0) || !std::isfinite(job.step) || job.step > 1e6)
         throwUsage("--step " + formatNumber(job.step) + ": expected a positive number of voxels");
+    if (job.samples < 1 || job.samples > kMaxPixelSamples)
+        throwUsage("--samples " + std::to_string(job.samples) + ": expected rays per pixel from 1 to " + std::to_string(kMaxPixelSamples));
     if (job.kappa && !(*job.kappa >= 0 && std::isfinite(*job.kappa))) throwUsage("--kappa: expected a finite number >= 0");
     if (job.fov && !(*job.fov > 0 && *job.fov < 180))
         throwUsage("--fov " + formatNumber(*job.fov) + ": expected degrees in (0, 180)");
@@ -93,6 +95,15 @@ std::string otherGrids(const FogGrid& grid)
     }
     if (s.empty()) return "";
     return "; the file also holds " + s + (renderable ? " (pick one with --grid; --list shows them all)" : "");
+}
+
+// " (+12.3 k anti-aliasing rays at 3.8% of the pixels)" (marcher.h), or nothing with --samples 1.
+std::string antialiasing(const Image& img)
+{
+    if (img.pixelSamples <= 1) return "";
+    const double share = double(img.refinedPixels) / std::max(1.0, double(img.width) * img.height);
+    return " (+" + formatCount(double(img.refinedRays - img.refinedPixels)) + " anti-aliasing rays at " +
+           formatNumber(std::round(share * 1000.0) / 10.0) + "% of the pixels)";
 }
 
 } // namespace
@@ -182,6 +193,7 @@ int runRenderJob(const RenderJob& job)
         RenderOptions ro;
         ro.light = light;
         ro.stepVoxels = job.step;
+        ro.samples = job.samples;
         ro.threads = job.threads;
         ro.transparent = job.transparent;
         ro.quiet = job.quiet;
@@ -192,7 +204,7 @@ int runRenderJob(const RenderJob& job)
         const auto tWritten = Clock::now();
         summary("cloudrender", job.quiet,
                 "wrote " + job.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what +
-                    ", " + formatCount(double(img.samples)) + " samples, in " + formatSeconds(seconds(t0, tWritten)) +
+                    ", " + formatCount(double(img.samples)) + " samples" + antialiasing(img) + ", in " + formatSeconds(seconds(t0, tWritten)) +
                     " (read " + formatSeconds(seconds(t0, tLoaded)) + ", light " + formatSeconds(seconds(tLight0, tLight1)) + " and " +
                     formatBytes(double(lightBytes)) + " for " + std::to_string(clouds.count()) + " cloud" +
                     (clouds.count() == 1 ? "" : "s") + (passes ? " and " + std::to_string(passes) + " light pass" + (passes == 1 ? "" : "es") : "") +

@@ -218,6 +218,54 @@ double estimateSamples(const FogGrid& grid, const Camera& camera, double stepVox
     return double(camera.width()) * double(camera.height()) * (diag / stepVoxels + 2.0);
 }
 
+namespace {
+
+// A pixel needs more rays when its centre value differs from a neighbour's (8-connected) by
+// more than kPixelContrast in a colour channel (clamped to [0, 1]: the displayed range) or
+// in opacity; after its first kFirstPixelSamples rays, it gets the rest only if those
+// still differ by as much (marcher.h).
+constexpr double kPixelContrast = 0.1;
+constexpr int kFirstPixelSamples = 4;
+
+bool needsSamples(const Image& img, const float* opacity, int x, int y)
+{
+    const size_t p = size_t(y) * img.width + x;
+    const float* c = &img.rgba[p * 4];
+    for (int dy = -1; dy <= 1; ++dy) {
+        const int ny = y + dy;
+        if (ny < 0 || ny >= img.height) continue;
+        for (int dx = -1; dx <= 1; ++dx) {
+            const int nx = x + dx;
+            if ((dx == 0 && dy == 0) || nx < 0 || nx >= img.width) continue;
+            const size_t q = size_t(ny) * img.width + nx;
+            if (std::fabs(double(opacity[q]) - double(opacity[p])) > kPixelContrast) return true;
+            const float* n = &img.rgba[q * 4];
+            for (int i = 0; i < 4; ++i)
+                if (std::fabs(std::min(1.0, double(n[i])) - std::min(1.0, double(c[i]))) > kPixelContrast) return true;
+        }
+    }
+    return false;
+}
+
+} // namespace
+
+void pixelSampleOffset(int x, int y, int k, double& ox, double& oy)
+{
+    // The R2 sequence (Roberts 2018: additive recurrence on the plastic number) from the
+    // centre, k·(α₁, α₂) mod 1, shifted per pixel by a hash of (x, y) (Cranley-Patterson
+    // rotation) so that neighbouring pixels do not share one pattern.
+    constexpr double a1 = 0.7548776662466927, a2 = 0.5698402909980532;
+    uint64_t h = uint64_t(uint32_t(x)) * 0x9e3779b97f4a7c15ULL ^ (uint64_t(uint32_t(y)) + 0x632be59bd9b4e019ULL) * 0xbf58476d1ce4e5b9ULL;
+    h ^= h >> 31;
+    h *= 0x94d049bb133111ebULL;
+    h ^= h >> 29;
+    const double r1 = double(h >> 40) * (1.0 / 16777216.0), r2 = double((h >> 16) & 0xffffff) * (1.0 / 16777216.0);
+    ox = 0.5 + k * a1 + r1;
+    oy = 0.5 + k * a2 + r2;
+    ox -= std::floor(ox);
+    oy -= std::floor(oy);
+}
+
 Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& scene, const RenderOptions& opt)
 {
     checkImageSize(camera.width(), camera.height());
@@ -231,62 +279,141 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     Image img;
     img.width = camera.width();
     img.height = camera.height();
-    img.rgba.assign(size_t(img.width) * size_t(img.height) * 4, 0.f);
+    const size_t nPixels = size_t(img.width) * size_t(img.height);
+    img.rgba.assign(nPixels * 4, 0.f);
+    std::vector<float, PageAllocator<float>> opacity(nPixels, 0.f);
 
     constexpr int kTile = 16;
     const int tilesX = (img.width + kTile - 1) / kTile, tilesY = (img.height + kTile - 1) / kTile;
     const int tiles = tilesX * tilesY;
-    Progress progress("cloudrender", uint64_t(tiles), opt.quiet);
+    const int spp = std::max(1, std::min(opt.samples, kMaxPixelSamples));
+    Progress progress("cloudrender", uint64_t(spp > 1 ? 2 * tiles : tiles), opt.quiet);
     const ShadingParams& sp = scene.shading;
 
-    std::atomic<uint64_t> samples{0}, visible{0}, opaque{0};
-    std::atomic<uint64_t> maxOpacityBits{0};  // a non-negative double's bits order like the double
-    auto renderTile = [&](int tile) {
-        uint64_t tileSamples = 0, tileVisible = 0, tileOpaque = 0;
-        double tileMax = 0.0;
+    // One ray through image point (px, py): its colour (alpha-premultiplied when
+    // transparent), its opacity and its samples.
+    struct Shot {
+        double c[4];
+        double opacity;
+        uint64_t samples;
+    };
+    auto shoot = [&](Marcher& marcher, double px, double py) {
+        const Ray r = camera.ray(px, py);
+        const RayResult rr = marcher.march(r);
+        const Vec3 bg = opt.transparent ? Vec3{0, 0, 0} : skyRadiance(scene.background, r.dir);
+        const Vec3 c = opt.light.physical ? rr.radiance + bg * rr.transmittance
+                       : opt.light.sun ? shadeShadowed(sp, rr.opacity, rr.altitude, rr.sunTransmittance, bg)
+                                       : shade(sp, rr.opacity, rr.altitude, bg);
+        Shot s{{c.x, c.y, c.z, opt.transparent ? rr.opacity : 1.0}, rr.opacity, rr.samples};
+        for (double& v : s.c) v = std::isfinite(v) ? std::max(0.0, v) : 0.0;  // never NaN
+        if (!std::isfinite(s.opacity)) s.opacity = 0.0;
+        return s;
+    };
+
+    std::atomic<uint64_t> samples{0};
+    auto tileBounds = [&](int tile, int& x0, int& y0, int& x1, int& y1) {
+        x0 = (tile % tilesX) * kTile, y0 = (tile / tilesX) * kTile;
+        x1 = std::min(img.width, x0 + kTile), y1 = std::min(img.height, y0 + kTile);
+    };
+    // Pass 1: one ray through each pixel's centre.
+    auto centreTile = [&](int tile) {
+        uint64_t tileSamples = 0;
         Marcher marcher(grid, sp.kappa, opt.stepVoxels, opt.light);
-        const int x0 = (tile % tilesX) * kTile, y0 = (tile / tilesX) * kTile;
-        const int x1 = std::min(img.width, x0 + kTile), y1 = std::min(img.height, y0 + kTile);
-        for (int y = y0; y < y1; ++y) {
+        int x0, y0, x1, y1;
+        tileBounds(tile, x0, y0, x1, y1);
+        for (int y = y0; y < y1; ++y)
             for (int x = x0; x < x1; ++x) {
-                const Ray r = camera.ray(x + 0.5, y + 0.5);
-                const RayResult rr = marcher.march(r);
-                tileSamples += rr.samples;
-                if (rr.opacity >= 1.0 / 255.0) ++tileVisible;
-                if (rr.opacity >= 0.99) ++tileOpaque;
-                if (rr.opacity > tileMax) tileMax = rr.opacity;
-                const Vec3 bg = opt.transparent ? Vec3{0, 0, 0} : skyRadiance(scene.background, r.dir);
-                const Vec3 c = opt.light.physical ? rr.radiance + bg * rr.transmittance
-                               : opt.light.sun ? shadeShadowed(sp, rr.opacity, rr.altitude, rr.sunTransmittance, bg)
-                                               : shade(sp, rr.opacity, rr.altitude, bg);
-                float* px = &img.rgba[(size_t(y) * img.width + x) * 4];
-                const double alpha = opt.transparent ? rr.opacity : 1.0;
-                const double vals[4] = {c.x, c.y, c.z, alpha};
-                for (int i = 0; i < 4; ++i) px[i] = std::isfinite(vals[i]) ? float(std::max(0.0, vals[i])) : 0.f;  // never NaN
+                const Shot s = shoot(marcher, x + 0.5, y + 0.5);
+                tileSamples += s.samples;
+                const size_t p = size_t(y) * img.width + x;
+                for (int i = 0; i < 4; ++i) img.rgba[p * 4 + i] = float(s.c[i]);
+                opacity[p] = float(s.opacity);
             }
-        }
         samples += tileSamples;
-        visible += tileVisible;
-        opaque += tileOpaque;
-        uint64_t bits;
-        std::memcpy(&bits, &tileMax, sizeof bits);
-        for (uint64_t cur = maxOpacityBits.load(); bits > cur && !maxOpacityBits.compare_exchange_weak(cur, bits);) {
-        }
+        progress.advance();
+    };
+    // Pass 2 (anti-aliasing, marcher.h): a pixel whose centre value differs from one of its
+    // eight neighbours' by more than kPixelContrast gets more rays at its own rotation of
+    // the fixed low-discrepancy pattern, and the mean of all it got. It reads pass 1 only
+    // and writes its own buffer: no pixel depends on the order of the tiles.
+    std::vector<float, PageAllocator<float>> refined;
+    std::vector<float, PageAllocator<float>> refinedOpacity;
+    std::atomic<uint64_t> refinedPixels{0}, refinedRays{0};
+    auto edgeTile = [&](int tile) {
+        uint64_t tileSamples = 0, tileRefined = 0, tileRays = 0;
+        Marcher marcher(grid, sp.kappa, opt.stepVoxels, opt.light);
+        int x0, y0, x1, y1;
+        tileBounds(tile, x0, y0, x1, y1);
+        for (int y = y0; y < y1; ++y)
+            for (int x = x0; x < x1; ++x) {
+                const size_t p = size_t(y) * img.width + x;
+                if (!needsSamples(img, opacity.data(), x, y)) continue;
+                ++tileRefined;
+                double sum[4] = {img.rgba[p * 4], img.rgba[p * 4 + 1], img.rgba[p * 4 + 2], img.rgba[p * 4 + 3]};
+                double sumO = opacity[p];
+                // Spread of the rays so far (opacity and displayed colour): the first
+                // kFirstPixelSamples rays decide whether the pixel needs the rest.
+                double lo[5], hi[5];
+                for (int i = 0; i < 4; ++i) lo[i] = hi[i] = std::min(1.0, sum[i]);
+                lo[4] = hi[4] = sumO;
+                int n = 1;
+                for (int k = 1; k < spp; ++k) {
+                    if (k == kFirstPixelSamples) {
+                        double spread = 0.0;
+                        for (int i = 0; i < 5; ++i) spread = std::max(spread, hi[i] - lo[i]);
+                        if (spread <= kPixelContrast) break;
+                    }
+                    double ox, oy;
+                    pixelSampleOffset(x, y, k, ox, oy);
+                    const Shot s = shoot(marcher, x + ox, y + oy);
+                    tileSamples += s.samples;
+                    for (int i = 0; i < 4; ++i) {
+                        sum[i] += s.c[i];
+                        lo[i] = std::min(lo[i], std::min(1.0, s.c[i]));
+                        hi[i] = std::max(hi[i], std::min(1.0, s.c[i]));
+                    }
+                    sumO += s.opacity;
+                    lo[4] = std::min(lo[4], s.opacity);
+                    hi[4] = std::max(hi[4], s.opacity);
+                    ++n;
+                }
+                tileRays += uint64_t(n);
+                for (int i = 0; i < 4; ++i) refined[p * 4 + i] = float(sum[i] / n);
+                refinedOpacity[p] = float(sumO / n);
+            }
+        samples += tileSamples;
+        refinedPixels += tileRefined;
+        refinedRays += tileRays;
         progress.advance();
     };
 
     tbb::task_arena arena(opt.threads > 0 ? opt.threads : tbb::task_arena::automatic);
-    arena.execute([&] {
-        tbb::parallel_for(tbb::blocked_range<int>(0, tiles, 1), [&](const tbb::blocked_range<int>& r) {
-            for (int t = r.begin(); t < r.end(); ++t) renderTile(t);
-        }, tbb::simple_partitioner());
-    });
+    auto runTiles = [&](const auto& body) {
+        arena.execute([&] {
+            tbb::parallel_for(tbb::blocked_range<int>(0, tiles, 1), [&](const tbb::blocked_range<int>& r) {
+                for (int t = r.begin(); t < r.end(); ++t) body(t);
+            }, tbb::simple_partitioner());
+        });
+    };
+    runTiles(centreTile);
+    if (spp > 1) {
+        refined.assign(img.rgba.begin(), img.rgba.end());
+        refinedOpacity.assign(opacity.begin(), opacity.end());
+        runTiles(edgeTile);
+        img.rgba.swap(refined);
+        opacity.swap(refinedOpacity);
+    }
     progress.finish();
     img.samples = samples.load();
-    img.visiblePixels = visible.load();
-    img.opaquePixels = opaque.load();
-    const uint64_t maxBits = maxOpacityBits.load();
-    std::memcpy(&img.maxOpacity, &maxBits, sizeof maxBits);
+    img.pixelSamples = spp;
+    img.refinedPixels = refinedPixels.load();
+    img.refinedRays = refinedRays.load();
+    for (size_t p = 0; p < nPixels; ++p) {
+        const double o = opacity[p];
+        if (o >= 1.0 / 255.0) ++img.visiblePixels;
+        if (o >= 0.99) ++img.opaquePixels;
+        img.maxOpacity = std::max(img.maxOpacity, o);
+    }
     return img;
 }
 

@@ -124,14 +124,18 @@ PovExportResult exportPov(const FogGrid& grid, const Camera& cam, const RenderSc
         << "\n  up <0, 1, 0>\n  right <" << -aspect << ", 0, 0>\n  angle " << cam.horizontalFovDeg()
         << "  // vertical fov " << cam.fovDeg() << "\n  look_at " << vec(cam.lookAt()) << "\n}\n\n";
     if (!transparent) {
-        if (bg.gradient)
-            // cloudrender's sky (shading.cpp): horizon at and below the horizon, mixed
-            // towards the zenith by sqrt(sin(elevation)). `gradient y` would repeat below
-            // the horizon (it wraps modulo 1) and show zenith blue there.
-            pov << "sky_sphere {\n  pigment {\n    function { sqrt(max(0, min(1, y))) }\n    color_map { [0.0 " << rgb(bg.horizon) << "] [1.0 " << rgb(bg.zenith)
+        if (bg.gradient) {
+            // cloudrender's sky (shading.h, skyRadiance): mix(horizon, zenith, t(y)), the
+            // smooth horizon blend. `gradient y` would repeat below the horizon (it wraps
+            // modulo 1) and show zenith blue there.
+            const auto root = [](double x) { return std::sqrt(0.5 * (x + std::sqrt(x * x + kSkyHorizonWidth * kSkyHorizonWidth))); };
+            const double lo = root(-1.0), span = root(1.0) - lo;
+            pov << "sky_sphere {\n  pigment {\n    function { (sqrt(0.5 * (y + sqrt(y * y + " << kSkyHorizonWidth * kSkyHorizonWidth
+                << "))) - " << lo << ") / " << span << " }\n    color_map { [0.0 " << rgb(bg.horizon) << "] [1.0 " << rgb(bg.zenith)
                 << "] }\n  }\n}\n\n";
-        else
+        } else {
             pov << "background { " << rgb(bg.color) << " }\n\n";
+        }
     }
     const Vec3 sunDir = normalize(sun.direction);
     const double extent = length(grid.worldBBox().extent()) + length(cam.position() - grid.worldBBox().center());

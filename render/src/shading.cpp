@@ -11,11 +11,20 @@ double clamp01(double v) { return std::isfinite(v) ? std::min(1.0, std::max(0.0,
 
 ShadingParams defaultShading() { return format::defaultScene().shading; }
 
+double skyBlend(double s)
+{
+    // t(s) = (√m(s) − √m(−1)) / (√m(1) − √m(−1)), m(s) = (s + √(s² + w²)) / 2 (shading.h).
+    const auto root = [](double x) { return std::sqrt(0.5 * (x + std::sqrt(x * x + kSkyHorizonWidth * kSkyHorizonWidth))); };
+    static const double lo = root(-1.0), hi = root(1.0);
+    if (!std::isfinite(s)) return 0.0;
+    s = std::min(1.0, std::max(-1.0, s));
+    return (root(s) - lo) / (hi - lo);
+}
+
 Vec3 skyRadiance(const Background& bg, const Vec3& d)
 {
     if (!bg.gradient) return bg.color;
-    const double up = std::max(0.0, d.y);  // sin(elevation) of a unit direction
-    return lerp(bg.horizon, bg.zenith, std::sqrt(up));
+    return lerp(bg.horizon, bg.zenith, skyBlend(d.y));  // d.y: sin(elevation) of a unit direction
 }
 
 double baseShadowWeight(const ShadingParams& p, double alt)
@@ -44,7 +53,17 @@ Vec3 shade(const ShadingParams& p, double o, double alt, const Vec3& I_bg)
 SkyMeans skyMeans(const Background& bg)
 {
     if (!bg.gradient) return {bg.color, bg.color};
-    return {bg.horizon + (bg.zenith - bg.horizon) * (2.0 / 3.0), bg.horizon};
+    // Uniform in solid angle, sin(elevation) is uniform in [0, 1] over the upper hemisphere
+    // and in [−1, 0] over the lower: the mean blend is the mean of t over each half
+    // (midpoint rule, 4096 steps: smooth integrand, error far below 1e-6).
+    constexpr int kSteps = 4096;
+    double up = 0.0, down = 0.0;
+    for (int i = 0; i < kSteps; ++i) {
+        const double s = (i + 0.5) / kSteps;
+        up += skyBlend(s);
+        down += skyBlend(-s);
+    }
+    return {lerp(bg.horizon, bg.zenith, up / kSteps), lerp(bg.horizon, bg.zenith, down / kSteps)};
 }
 
 void toneMap(Image& img, double exposureStops)

@@ -362,32 +362,23 @@ class RenderCli(unittest.TestCase):
                 self.assertIn("222 to 224", err)
 
     def test_golden(self):
-        """64x48 renders of a deterministic pyopenvdb cloud against committed golden PNGs.
-
-        blobs_sky/blobs_transparent are the images from before the light (issue 10): with
-        --shadows off the ontogenetic model must still give them byte for byte. The *_shadows
-        and *_physical goldens pin the default (cast shadows) and --lighting physical."""
+        """64x48 renders of a deterministic pyopenvdb cloud against committed golden PNGs: the
+        ontogenetic model without and with cast shadows, and --lighting physical, each over
+        the sky and --transparent (anti-aliased and dithered as by default)."""
         g = blob_cloud()
         vdb.write(self.path("blobs.vdb"), grids=[g])
         worst = []
-        cases = (("blobs_sky", ["--shadows", "off"], True), ("blobs_transparent", ["--shadows", "off", "--transparent"], True),
-                 ("blobs_sky_shadows", [], False), ("blobs_transparent_shadows", ["--transparent"], False),
-                 ("blobs_sky_physical", ["--lighting", "physical"], False),
-                 ("blobs_transparent_physical", ["--lighting", "physical", "--transparent"], False))
-        for name, flags, exact in cases:
+        cases = (("blobs_sky", ["--shadows", "off"]), ("blobs_transparent", ["--shadows", "off", "--transparent"]),
+                 ("blobs_sky_shadows", []), ("blobs_transparent_shadows", ["--transparent"]),
+                 ("blobs_sky_physical", ["--lighting", "physical"]),
+                 ("blobs_transparent_physical", ["--lighting", "physical", "--transparent"]))
+        for name, flags in cases:
             with self.subTest(image=name):
                 out = self.path(name + ".png")
                 self.render(self.path("blobs.vdb"), out, "--res", "64x48", "--kappa", "0.15", *flags)
                 golden = os.path.join(ARGS.golden, name + ".png")
-                if ARGS.update_golden and not exact:
+                if ARGS.update_golden:
                     shutil.copy(out, golden)
-                    continue
-                if exact:
-                    # Today's image, byte for byte in its pixels (issue 10 item 5).
-                    a, _ = read_image(out)
-                    b, _ = read_image(golden)
-                    self.assertTrue(np.array_equal(a, b), "--shadows off differs from the image before the light: max %g/255"
-                                    % (np.abs(a - b).max() * 255))
                     continue
                 a, sa = read_image(out)
                 b, sb = read_image(golden)
@@ -398,6 +389,88 @@ class RenderCli(unittest.TestCase):
                 self.assertLessEqual(d.max(), 3 / 255 + 1e-6, f"max diff {d.max()*255:.2f}/255")
                 self.assertLessEqual(d.mean(), 0.3 / 255, f"mean diff {d.mean()*255:.3f}/255")
         print("golden:", worst)
+
+    def test_antialiasing(self):
+        """A hard-edged opaque cube seen at an angle. Its true pixel coverage is taken from a
+        --samples 256 render. With one ray per pixel the silhouette is a staircase of 0 and 1
+        alpha; with the default --samples, every row and column where the true coverage is
+        intermediate (a pixel in [0.25, 0.75]) shows intermediate alpha, and the alpha follows
+        the coverage closely (pixels whose true coverage is near 0 or 1 may round to it). The
+        images are the same for any --threads."""
+        g = fog_grid()
+        g.fill((0, 0, 0), (63, 63, 63), 1.0, True)
+        vdb.write(self.path("cube.vdb"), grids=[g])
+        view = ["--res", "96x96", "--transparent", "--kappa", "20", "--camera", "150,120,200", "--look-at", "32,32,32",
+                "--fov", "40", "--shadows", "off"]
+        alpha = {}
+        for spp in ("1", "4", "256"):
+            out = self.path(f"cube{spp}.png")
+            self.render(self.path("cube.vdb"), out, *view, "--samples", spp)
+            alpha[spp] = read_image(out)[0][..., 3]
+        truth = alpha["256"]
+
+        def coverage_shown(a):
+            """(lines whose true coverage is intermediate somewhere, those that show it)"""
+            lines = shown = 0
+            for got, ref in ((a, truth), (a.T, truth.T)):
+                for line, ref_line in zip(got, ref):
+                    if not ((ref_line >= 0.25) & (ref_line <= 0.75)).any():
+                        continue
+                    lines += 1
+                    shown += bool(((line > 0.01) & (line < 0.99)).any())
+            return lines, shown
+
+        n, shown1 = coverage_shown(alpha["1"])
+        n4, shown4 = coverage_shown(alpha["4"])
+        self.assertGreater(n, 60, "the cube's silhouette should cross many rows and columns")
+        self.assertLess(shown1, 0.5 * n, f"one ray per pixel: {shown1} of {n} lines already show partial alpha")
+        self.assertEqual(shown4, n4, f"--samples 4: only {shown4} of {n4} lines with partial coverage show it")
+        edge = (truth > 0.01) & (truth < 0.99)
+        err1, err4 = (np.abs(alpha[s][edge] - truth[edge]) for s in ("1", "4"))
+        self.assertLess(err4.mean(), 0.5 * err1.mean(), f"mean edge error {err4.mean():.3f} (one ray: {err1.mean():.3f})")
+        self.assertLess(err4.max(), 0.4, f"largest edge error {err4.max():.3f}")
+        # Deterministic across thread counts.
+        outs = []
+        for t in ("1", "2"):
+            self.render(self.path("cube.vdb"), self.path(f"cube_t{t}.png"), *view, "--threads", t)
+            outs.append(open(self.path(f"cube_t{t}.png"), "rb").read())
+        self.assertEqual(outs[0], outs[1], "--threads 1 and 2 differ with anti-aliasing")
+        err = self.tool([ARGS.cloudrender, self.path("cube.vdb"), "-o", self.path("x.png"), "--samples", "0"], expect=2).stderr
+        self.assertIn("--samples 0: expected rays per pixel from 1 to 256", err)
+        self.assertFalse(os.path.exists(self.path("x.png")))
+
+    def test_sky_banding(self):
+        """A sky-only 1920x1080 render (the camera looks up, away from the grid): the 8-bit PNG is
+        dithered, so its 8x8-block means follow the linear render's sRGB codes to a fraction of a
+        code, where plain rounding leaves bands (errors near half a code); and the gradient has
+        no kink at the horizon (its slope across the horizon row changes smoothly)."""
+        vdb.write(self.path("blobs.vdb"), grids=[blob_cloud()])
+        view = ["--res", "1920x1080", "--camera", "0,0,0", "--look-at", "0,0.25,-1", "--fov", "60", "--shadows", "off",
+                "--samples", "1"]
+        self.render(self.path("blobs.vdb"), self.path("sky.png"), *view)
+        self.render(self.path("blobs.vdb"), self.path("sky.exr"), *view)
+        png, _ = read_image(self.path("sky.png"))
+        lin, _ = read_image(self.path("sky.exr"))
+        lin = np.clip(lin[..., :3], 0, 1)
+        code = np.where(lin <= 0.0031308, 12.92 * lin, 1.055 * np.power(lin, 1 / 2.4) - 0.055) * 255
+        got = png[..., :3] * 255
+
+        def blocks(a):
+            h, w = a.shape[0] // 8 * 8, a.shape[1] // 8 * 8
+            return a[:h, :w].reshape(h // 8, 8, w // 8, 8, -1).mean(axis=(1, 3))
+
+        # The EXR is half-float: its codes are exact to about 0.1 of a code.
+        err = np.abs(blocks(got) - blocks(code)).max()
+        rounded = np.abs(blocks(np.round(code)) - blocks(code)).max()
+        self.assertGreater(rounded, 0.3, "the test sky should band when rounded (a gradient of many pixels per code)")
+        self.assertLess(err, 0.25, f"dithered blocks are off by up to {err:.3f} codes (rounding: {rounded:.3f})")
+        # The horizon: rows of the linear image, slope by row; no jump at the horizon row.
+        green = lin[..., 1].mean(axis=1)
+        slope = np.diff(green)
+        horizon = int(np.argmax(np.abs(np.diff(slope))))  # where the slope changes most
+        jump = np.abs(np.diff(slope)).max()
+        self.assertLess(jump, 4 * np.median(np.abs(np.diff(slope))) + 2e-4,
+                        f"the sky's slope jumps by {jump:.2e} at row {horizon}: a line at the horizon")
 
     def test_threads(self):
         """Byte-identical PNG and EXR for --threads 1 and 2 (and 8)."""

@@ -17,6 +17,9 @@ struct Image {
     // the grid) and 0.99 (opaque), and the largest.
     uint64_t visiblePixels = 0, opaquePixels = 0;
     double maxOpacity = 0.0;
+    int pixelSamples = 1;        // rays per refined pixel (marcher.h, anti-aliasing)
+    uint64_t refinedPixels = 0;  // pixels that got more than one ray
+    uint64_t refinedRays = 0;    // the rays they got
 };
 
 } // namespace cloudbake::render

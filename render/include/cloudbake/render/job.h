@@ -23,6 +23,7 @@ struct RenderJob {
     std::optional<Vec3> camera, lookAt, up;
     std::optional<double> fov, kappa;
     double step = 1.0;        // --step, voxels
+    int samples = 4;          // --samples: rays per pixel where the image needs them (marcher.h)
     std::optional<Vec3> sun;  // --sun X,Y,Z: towards the sun (overrides sun.direction)
     std::string shadows;      // --shadows on|off (empty: the scene's shading.cast_shadows)
     std::string lighting;     // --lighting ontogenetic|physical (empty: the scene's shading.model)

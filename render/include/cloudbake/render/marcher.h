@@ -108,7 +108,24 @@ private:
     std::unique_ptr<Impl> mImpl;
 };
 
+// Anti-aliasing (--samples N, the most rays a pixel gets): a first pass traces one ray
+// through each pixel's centre; a pixel whose value differs from one of its eight
+// neighbours' by more than 0.1 (a colour channel in the displayed range [0, 1], or the
+// opacity) then gets up to 3 more rays at fixed low-discrepancy offsets (the R2 sequence,
+// rotated per pixel by a hash of its position), and if those 4 still differ by more than
+// 0.1, the rest up to N; its value is the box-filtered mean of its rays. Silhouettes and
+// the sun's rim get them, smooth sky and cloud interiors keep one ray. Which pixels are
+// refined depends on the pixel's own rays and the first pass only, every offset on the
+// pixel only, so the image is the same for any --threads. N = 1 is one ray per pixel.
+// The default, 4, costs about 1.5 times the samples of one ray per pixel on the examples
+// (the silhouette pixels are cloud pixels, the expensive ones) and 1.1-1.3 times the time.
+constexpr int kMaxPixelSamples = 256;
+constexpr int kDefaultPixelSamples = 4;
+// Offset (in [0, 1)²) of a pixel's k-th ray (k ≥ 1; ray 0 is the centre).
+void pixelSampleOffset(int x, int y, int k, double& ox, double& oy);
+
 struct RenderOptions {
+    int samples = kDefaultPixelSamples;  // --samples: rays per pixel where the image needs them
     double stepVoxels = 1.0;  // --step
     int threads = 0;          // 0 = all cores
     bool transparent = false; // --transparent: no background, alpha = opacity

@@ -53,9 +53,17 @@ using format::Background;
 // The shading parameters with every default of the format (the scene file's "shading": {}).
 ShadingParams defaultShading();
 
-// The background's radiance along a ray: the sky gradient by the ray's elevation (horizon
-// colour at and below the horizon, zenith colour straight up, blended by sqrt(sin elevation))
-// or the constant colour.
+// The background's radiance along a ray: the constant colour, or the sky gradient
+// mix(horizon, zenith, t(s)) by s = sin(elevation) of the ray, with
+//     t(s) = (√m(s) − √m(−1)) / (√m(1) − √m(−1)),   m(s) = (s + √(s² + w²)) / 2,
+// w = kSkyHorizonWidth. m is a smooth max(s, 0), so t follows √(sin elevation) above the
+// horizon (the sky whitens towards it) and fades to the horizon colour within a few
+// degrees below it, with no kink at the horizon (√ alone has an infinite slope there,
+// which drew a line behind every cloud). t(−1) = 0, t(1) = 1; t(0) ≈ 0.11.
+// The add-on's world (python/cloudbake_blender/scene_setup.py) and the POV-Ray export's
+// sky_sphere evaluate the same t.
+constexpr double kSkyHorizonWidth = 0.03;  // in sin(elevation): about 1.7 degrees
+double skyBlend(double sinElevation);
 Vec3 skyRadiance(const Background& bg, const Vec3& rayDir);
 
 // The colour of one eye ray (eq. 3.16, 3.19, 3.20) from its opacity o ∈ [0, 1] and its
@@ -69,8 +77,7 @@ Vec3 shade(const ShadingParams& p, double o, double alt, const Vec3& I_bg);
 Vec3 shadeShadowed(const ShadingParams& p, double o, double alt, double sunT, const Vec3& I_bg);
 
 // The physical model's sky: the mean background radiance over the upper and the lower
-// hemisphere (uniform in solid angle: for the gradient, sqrt(sin e) averages to 2/3 above
-// the horizon; below it is the horizon colour).
+// hemisphere (uniform in solid angle; for the gradient, the mean of t above and below).
 struct SkyMeans {
     Vec3 upper, lower;
 };
