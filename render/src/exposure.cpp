@@ -96,16 +96,20 @@ double gridKappa(const FogGrid& grid, const Vec3& viewDir)
     return c > 0 && std::isfinite(c) ? kGridOpticalDepth / c : 0.0;
 }
 
-std::string kappaAdvice(const Image& img, double kappa, double column)
+std::string kappaAdvice(const Image& img, double kappa, const std::function<double()>& densest)
 {
+    const bool empty = img.maxOpacity < 0.05;
+    const bool opaque = img.visiblePixels > 0 && double(img.opaquePixels) >= 0.9 * double(img.visiblePixels);
+    if (!empty && !opaque) return "";
+    const double column = densest();
     if (!(column > 0)) return "";
     const double tau = kappa * column;
     const std::string suggest = "; try --kappa " + formatKappa(kGridOpticalDepth / column) + " (optical depth " +
                                 formatNumber(kGridOpticalDepth) + " through the densest line of sight)";
-    if (img.maxOpacity < 0.05 && tau < 0.1)
+    if (empty && tau < 0.1)
         return "the image is nearly empty: kappa " + formatKappa(kappa) + " gives the densest line of sight through the grid an optical depth of only " +
                formatKappa(tau) + suggest;
-    if (img.visiblePixels > 0 && double(img.opaquePixels) >= 0.9 * double(img.visiblePixels) && tau > 20)
+    if (opaque && tau > 20)
         return "the grid renders fully opaque: kappa " + formatKappa(kappa) + " gives its densest line of sight an optical depth of " +
                formatKappa(tau) + suggest;
     return "";

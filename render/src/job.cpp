@@ -129,7 +129,13 @@ int runRenderJob(const RenderJob& job)
     // κ (exposure.h): --kappa, else the scene file's, else cloudbake's physical default for
     // its own grids, else the grid's own.
     format::Scene shaded = resolved;
-    const double column = densestColumn(grid, camera.forward());
+    // The densest line of sight (exposure.h) walks the grid: only when κ comes from it, or
+    // for the note after an empty or opaque image.
+    std::optional<double> columnCache;
+    auto column = [&] {
+        if (!columnCache) columnCache = densestColumn(grid, camera.forward());
+        return *columnCache;
+    };
     std::string kappaFrom;
     if (job.kappa) {
         kappaFrom = "--kappa";
@@ -137,8 +143,8 @@ int runRenderJob(const RenderJob& job)
         kappaFrom = "the scene's shading.kappa";
     } else if (!grid.info().cloudbakeVersion.empty()) {
         kappaFrom = "cloudbake's physical default";
-    } else if (column > 0) {
-        shaded.shading.kappa = kGridOpticalDepth / column;
+    } else if (column() > 0) {
+        shaded.shading.kappa = kGridOpticalDepth / column();
         kappaFrom = "from the grid: optical depth " + formatNumber(kGridOpticalDepth) + " through its densest line of sight";
     } else {
         kappaFrom = "the default; the grid has no positive density";
@@ -163,6 +169,7 @@ int runRenderJob(const RenderJob& job)
         light.clouds = &clouds;
         light.sun = sunPass.get();
         light.sunAtBoundary = sp.cast_shadow_at_boundary;
+        light.sunEvery = int(std::max(1.0, std::min(64.0, std::floor(job.shadowStep / job.step))));
         if (physical) {
             light.physical = true;
             const SkyMeans sky = skyMeans(scene.background);

@@ -71,7 +71,8 @@ struct Marcher::Impl {
         const double dyPerT = wr.dir.y * worldPerIndex;
         const CloudBoxes* clouds = light.clouds;
         const LightPass* sun = light.sun;
-        double T = 1.0, altSum = 0.0, sunSum = 0.0, sunEntry = -1.0;
+        double T = 1.0, altSum = 0.0, sunSum = 0.0, sunEntry = -1.0, sunT = 1.0;
+        double kSun = -std::numeric_limits<double>::infinity();   // lattice index of the last sun lookup
         double kNext = -std::numeric_limits<double>::infinity();  // first lattice index not yet sampled
         g.traverse(o, dir, t0, t1, [&](double ta, double tb, int32_t leaf) {
             // The span's cloud: alt of eq. 3.20 runs over its box (light.h).
@@ -94,8 +95,16 @@ struct Marcher::Impl {
                 const double alt = std::min(1.0, std::max(0.0, (wr.origin.y + t * dyPerT - y0) * yI));
                 altSum += (T - Tnext) * alt;
                 if (sun) {
-                    if (!light.sunAtBoundary) sunSum += (T - Tnext) * sun->transmittance(Vec3{p[0], p[1], p[2]});
-                    else if (sunEntry < 0) sunEntry = sun->transmittance(Vec3{p[0], p[1], p[2]});
+                    if (!light.sunAtBoundary) {
+                        // Looked up at a lattice sample, kept for the next sunEvery − 1 (marcher.h).
+                        if (k >= kSun + double(light.sunEvery)) {
+                            kSun = k;
+                            sunT = sun->transmittance(Vec3{p[0], p[1], p[2]});
+                        }
+                        sunSum += (T - Tnext) * sunT;
+                    } else if (sunEntry < 0) {
+                        sunEntry = sun->transmittance(Vec3{p[0], p[1], p[2]});
+                    }
                 }
                 T = Tnext;
                 if (T < kMinTransmittance) return false;  // the rest changes o by < T (marcher.h)

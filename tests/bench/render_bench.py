@@ -88,7 +88,7 @@ def main():
         for mode, flags in modes:
             ours = [cloudrender, grid_path, "-o", os.path.join(tmp, "ours.png"), "--res", f"{RES[0]}x{RES[1]}",
                     "--camera", fmt(cam), "--look-at", fmt(center), "--fov", str(FOV_V), "--kappa", f"{kappa:.9g}",
-                    "--step", "1"] + flags
+                    "--step", "1", "--samples", "1"] + flags
             timed(ours), timed(peer)  # warm the page cache
             t_ours, t_peer, r_ours, r_peer = [], [], [], []
             for _ in range(RUNS):
@@ -112,7 +112,8 @@ def main():
     print("whole processes (start-up, read, light, render, write), medians; the last three columns are each")
     print("tool's own timing of its render phase (vdb_render -v; cloudrender's light + render from its summary).")
     print(f"vdb_render always traces shadow rays to its light (step {SHADOW_STEP} voxels); cloudrender's light pass")
-    print(f"uses the same direction and --shadow-step {SHADOW_STEP}.")
+    print(f"uses the same direction and --shadow-step {SHADOW_STEP}. Both trace one ray per pixel (cloudrender")
+    print("--samples 1; its default anti-aliasing adds rays at edges, which vdb_render does not have).")
     print("targets (issue 10): physical >= 2x at both σ_t; ontogenetic with cast shadows >= 3x")
     cycles_ratio(a, cloudbake, cloudrender, tmp)
 

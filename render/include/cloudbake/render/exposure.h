@@ -22,6 +22,7 @@
 #include "cloudbake/render/grid_io.h"
 #include "cloudbake/render/image.h"
 
+#include <functional>
 #include <string>
 
 namespace cloudbake::render {
@@ -40,6 +41,7 @@ std::string formatKappa(double kappa);
 
 // "" or the sentence the summary adds about an image made with `kappa`: nearly empty or
 // fully opaque because of κ, with a suggested --kappa.
-std::string kappaAdvice(const Image& img, double kappa, double column);
+// `column` is called only when the image looks empty or fully opaque (it walks the grid).
+std::string kappaAdvice(const Image& img, double kappa, const std::function<double()>& column);
 
 } // namespace cloudbake::render
