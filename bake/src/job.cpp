@@ -163,7 +163,7 @@ int runBakeJob(const BakeJob& job)
         clock.mark("estimate, limits");
 
         std::unique_ptr<Progress> progress;
-        if (!job.quiet && stderrIsTerminal())
+        if (!job.quiet && progressShown())
             progress = std::make_unique<Progress>("baking " + outputs[v], countCandidateLeaves(field, voxelSize), job.quiet);
         const BakedGrid grid = bakeGrid(field, voxelSize, progress.get(), densityRef);
         if (progress) progress->finish();

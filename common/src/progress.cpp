@@ -4,15 +4,30 @@
 #include "cloudbake/strings.h"
 
 #include <cstdio>
+#include <cstdlib>
+#include <string>
 #include <unistd.h>
 
 namespace cloudbake {
 
 bool stderrIsTerminal() { return ::isatty(STDERR_FILENO) == 1; }
 
+namespace {
+// CLOUDBAKE_PROGRESS=lines: progress for another program reading stderr through a pipe
+// (the Blender add-on), one "LABEL: progress N%" line each time N changes, at most ~10 a
+// second, instead of the terminal's bar.
+bool progressLines()
+{
+    const char* v = std::getenv("CLOUDBAKE_PROGRESS");
+    return v && std::string(v) == "lines";
+}
+} // namespace
+
+bool progressShown() { return stderrIsTerminal() || progressLines(); }
+
 Progress::Progress(std::string label, uint64_t total, bool quiet)
-    : mLabel(std::move(label)), mTotal(total ? total : 1), mDraw(!quiet && stderrIsTerminal()),
-      mStart(std::chrono::steady_clock::now())
+    : mLabel(std::move(label)), mTotal(total ? total : 1), mLines(!quiet && progressLines()),
+      mDraw(!quiet && (mLines || stderrIsTerminal())), mStart(std::chrono::steady_clock::now())
 {
 }
 
@@ -40,7 +55,7 @@ void Progress::finish()
     mFinished = true;
     if (mDraw) {
         draw(mTotal, true);
-        std::fputc('\n', stderr);
+        if (!mLines) std::fputc('\n', stderr);
     }
 }
 
@@ -49,6 +64,14 @@ void Progress::draw(uint64_t done, bool final)
     std::lock_guard<std::mutex> lock(mMutex);
     if (done > mTotal) done = mTotal;
     const double frac = double(done) / double(mTotal);
+    if (mLines) {
+        const int percent = int(frac * 100.0);
+        if (percent == mLastPercent) return;
+        mLastPercent = percent;
+        std::fprintf(stderr, "%s: progress %d%%\n", mLabel.c_str(), percent);
+        std::fflush(stderr);
+        return;
+    }
     const double t = elapsedSeconds();
     constexpr int width = 30;
     const int fill = int(frac * width + 0.5);

@@ -1,6 +1,8 @@
 // cloudbake/progress.h — a progress bar with ETA on a terminal, silence otherwise.
 //
-// The bar is drawn on stderr only when stderr is a TTY and not quiet. advance() is
+// The bar is drawn on stderr only when stderr is a TTY and not quiet; with the environment
+// variable CLOUDBAKE_PROGRESS=lines, "LABEL: progress N%" lines instead, for programs that
+// read stderr through a pipe (the Blender add-on's bake). advance() is
 // thread-safe (an atomic counter) and redraws at most ~10 times a second. The caller
 // prints its own one-line summary when done (summary() helps: only when not quiet).
 #pragma once
@@ -26,7 +28,9 @@ private:
     void draw(uint64_t done, bool final);
     std::string mLabel;
     uint64_t mTotal;
+    bool mLines;  // CLOUDBAKE_PROGRESS=lines (progress.cpp)
     bool mDraw;
+    int mLastPercent = -1;
     bool mFinished = false;
     std::atomic<uint64_t> mDone{0};
     std::atomic<int64_t> mLastDrawMs{-1000};
@@ -36,6 +40,10 @@ private:
 
 // Print one summary line to stderr unless quiet ("cloudbake: wrote x.vdb: ...").
 void summary(const char* program, bool quiet, const std::string& line);
+
+// True when a Progress that is not quiet shows anything (a terminal, or CLOUDBAKE_PROGRESS=lines):
+// callers skip the work of counting its total otherwise.
+bool progressShown();
 
 // True when stderr is a terminal.
 bool stderrIsTerminal();
