@@ -3,7 +3,9 @@
 File > Import > cloudbake VDB (.vdb)     -> bpy.ops.import_scene.cloudbake_vdb(filepath=...)
 File > Import > cloudbake scene (.json)  -> bpy.ops.import_scene.cloudbake_scene(filepath=...)
 
-Both operators work from the interface and headless (`blender -b`). Conventions
+Both operators work from the interface and headless (`blender -b`). The cloud editor
+(editor.py: templates as collections of ellipsoid empties, bpy.ops.cloudbake.*) is in
+the 3D view's sidebar, tab cloudbake. Conventions
 (y-up metres, kappa, half-voxel shift) are documented in importer.py and docs/blender.md.
 Scene files are read through scene_format.py by schema/scene.schema.json (defaults
 included). An imported cloud has live settings, ob.cloudbake.kappa and
@@ -30,12 +32,15 @@ if "bpy" in locals():  # support F3 > Reload Scripts
     importlib.reload(importer)  # noqa: F821
     importlib.reload(scene_setup)  # noqa: F821
     importlib.reload(properties)  # noqa: F821
+    importlib.reload(template_io)  # noqa: F821
+    importlib.reload(editor)  # noqa: F821
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
 from . import convert, importer, properties, scene_format, scene_setup, vdb_meta  # noqa: F401
+from . import editor, template_io  # noqa: F401
 
 
 class IMPORT_SCENE_OT_cloudbake_vdb(bpy.types.Operator, ImportHelper):
@@ -121,6 +126,7 @@ _classes = (IMPORT_SCENE_OT_cloudbake_vdb, IMPORT_SCENE_OT_cloudbake_scene)
 
 def register():
     properties.register()
+    editor.register()
     for c in _classes:
         bpy.utils.register_class(c)
     bpy.types.TOPBAR_MT_file_import.append(_menu_import)
@@ -130,4 +136,5 @@ def unregister():
     bpy.types.TOPBAR_MT_file_import.remove(_menu_import)
     for c in reversed(_classes):
         bpy.utils.unregister_class(c)
+    editor.unregister()
     properties.unregister()

@@ -62,3 +62,22 @@ def sun_rotation(direction_zup):
     if d.length < 1e-12:
         raise ValueError("sun direction is the zero vector")
     return d.normalized().to_track_quat("Z", "Y")
+
+
+def zup_to_yup(v, scale=1.0):
+    """A Blender z-up point in scene units -> cloudbake's y-up metres (yup_to_zup's inverse)."""
+    x, y, z = v
+    return (x / scale, z / scale, -y / scale)
+
+
+def radii_yup_to_zup(r, scale=1.0):
+    """An axis-aligned ellipsoid's radii along y-up x, y, z -> Blender scale along x, y, z
+    (Blender's y is the file's -z, Blender's z the file's y)."""
+    a, b, c = r
+    return (a * scale, c * scale, b * scale)
+
+
+def radii_zup_to_yup(s, scale=1.0):
+    """Blender scale along x, y, z -> radii along the file's x, y, z (radii_yup_to_zup's inverse)."""
+    sx, sy, sz = s
+    return (sx / scale, sz / scale, sy / scale)

@@ -65,3 +65,11 @@ add_test(NAME crosscheck_light_physical
           --examples ${_examples} --work ${CMAKE_CURRENT_BINARY_DIR}/light_physical
           --samples 256 --volume-bounces 32 --threads 2)
 set_tests_properties(crosscheck_light_physical PROPERTIES TIMEOUT 400 PROCESSORS 2 LABELS crosscheck SKIP_RETURN_CODE 77)
+
+# The cloud editor (the add-on's templates as Blender objects): operators headless, the
+# import/export round trip of every example, a bake through the operator, a cancel.
+add_test(NAME crosscheck_editor
+  COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_editor.py
+          --blender ${CLOUDBAKE_BLENDER} --cloudbake $<TARGET_FILE:cloudbake>
+          --examples ${_examples} --work ${CMAKE_CURRENT_BINARY_DIR}/editor)
+set_tests_properties(crosscheck_editor PROPERTIES TIMEOUT 300 LABELS crosscheck SKIP_RETURN_CODE 77)

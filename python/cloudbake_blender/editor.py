@@ -1,0 +1,586 @@
+"""The cloud editor: templates as Blender objects (the thesis's figure 2.9 editor).
+
+A template is a collection whose `cloudbake_template` settings (voxel size, density
+scale, noise, threshold, variation) are shown in the 3D view's sidebar (N > cloudbake),
+and whose ellipsoids are empties displayed as spheres of radius 1, moved and scaled with
+Blender's own tools (the scale is the radii). Blender's quad view (Ctrl+Alt+Q) gives the
+side, front and top views and the shaded perspective of the thesis's editor.
+
+Operators (all usable headless from scripts):
+    bpy.ops.cloudbake.template_new(name="cloud")
+    bpy.ops.cloudbake.ellipsoid_add(center=(x, y, z), radii=(a, b, c))   y-up metres
+    bpy.ops.cloudbake.template_import(filepath=...)
+    bpy.ops.cloudbake.template_export(filepath=...)
+    bpy.ops.cloudbake.bake(filepath=..., voxel_size=0)   0: the template's own
+From the interface, bake runs cloudbake in the background (progress in the status bar,
+Esc cancels: the process is stopped and leaves no file); from a script it runs to
+completion. The baked grid replaces the template's previous one as a volume object
+with the add-on's material.
+
+Ellipsoids in the file are axis-aligned: a rotated ellipsoid empty is refused on
+export with its name (clear the rotation with Alt+R). Numbers survive an import and
+export exactly (template_io.py).
+"""
+import json
+import os
+import queue
+import re
+import shutil
+import subprocess
+import tempfile
+import threading
+
+import bpy
+from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty,
+                       IntProperty, PointerProperty, StringProperty)
+
+from . import convert, importer, scene_format, template_io
+
+ADDON = __package__
+
+
+class TemplateError(ValueError):
+    """A template the editor cannot export or bake; the message names the object."""
+
+    def __init__(self, message, objects=()):
+        super().__init__(message)
+        self.objects = list(objects)
+
+
+# ----------------------------------------------------------------------------- settings
+
+class CloudbakeTemplateSettings(bpy.types.PropertyGroup):
+    is_template: BoolProperty(default=False, options={"HIDDEN"})
+    template_name: StringProperty(name="Name", default="cloud")
+    voxel_size: FloatProperty(name="Voxel size (m)", default=8.0, min=1e-4, precision=3,
+                              description="The template's voxel size in metres")
+    preview_voxel_size: FloatProperty(
+        name="Preview voxel size (m)", default=24.0, min=1e-4, precision=3,
+        description="A coarse voxel size for a bake in seconds")
+    density_scale: FloatProperty(name="Density scale", default=1.0, min=0.0, precision=4)
+    noise_seed: IntProperty(name="Noise seed", default=0)
+    noise_space: EnumProperty(name="Noise space", default="ellipsoid",
+                              items=[("ellipsoid", "Ellipsoid", "Noise in each ellipsoid's own space"),
+                                     ("world", "World", "Noise in world space")])
+    noise_scale: FloatProperty(name="Noise scale", default=1.0, min=0.0, precision=4)
+    noise_feature_size: FloatProperty(name="Feature size (m)", default=200.0, min=0.0, precision=3)
+    noise_octaves: IntProperty(name="Octaves", default=0, min=0, max=32,
+                               description="0: as many as the voxel size resolves")
+    threshold_boundary: FloatProperty(name="Boundary", default=0.6, precision=4)
+    threshold_falloff: FloatProperty(name="Falloff", default=2.0, precision=4)
+    variation_seed: IntProperty(name="Variation seed", default=0)
+    variation_position: FloatProperty(name="Position", default=0.0, min=0.0, precision=4)
+    variation_radius: FloatProperty(name="Radius", default=0.0, min=0.0, precision=4)
+
+
+class CloudbakePreferences(bpy.types.AddonPreferences):
+    bl_idname = ADDON
+    cloudbake_path: StringProperty(
+        name="cloudbake", subtype="FILE_PATH", default="",
+        description="The cloudbake program (empty: found on PATH, else in the build folder)")
+
+    def draw(self, context):
+        self.layout.prop(self, "cloudbake_path")
+        self.layout.label(text="Using: %s" % (find_cloudbake() or "not found"))
+
+
+def find_cloudbake():
+    """The add-on preference, else `cloudbake` on PATH, else the repository's build/."""
+    prefs = bpy.context.preferences.addons.get(ADDON)
+    if prefs and prefs.preferences.cloudbake_path:
+        p = bpy.path.abspath(prefs.preferences.cloudbake_path)
+        return p if os.path.isfile(p) else None
+    found = shutil.which("cloudbake")
+    if found:
+        return found
+    here = os.path.dirname(os.path.abspath(__file__))
+    for p in (os.path.join(here, "..", "..", "build", "bake", "cloudbake"),):
+        p = os.path.normpath(p)
+        if os.path.isfile(p) and os.access(p, os.X_OK):
+            return p
+    return None
+
+
+# ----------------------------------------------------------------------------- templates
+
+def active_template(context):
+    coll = context.scene.cloudbake_active_template
+    if coll is not None and coll.cloudbake_template.is_template:
+        return coll
+    return None
+
+
+def _link_collection(context, coll):
+    context.scene.collection.children.link(coll)
+
+
+def new_template(context, name="cloud", doc=None):
+    """A template collection (settings from `doc`, resolved, or the schema's defaults),
+    made the active template."""
+    coll = bpy.data.collections.new(name)
+    _link_collection(context, coll)
+    t = coll.cloudbake_template
+    t.is_template = True
+    resolved = scene_format.resolve(doc or {"cloudbake": 1, "name": name, "ellipsoids": []}, "template")
+    unheld = []
+    for prop, path, kind in template_io.PARAMETERS:
+        v = template_io.get_path(resolved, path)
+        if v is None:
+            continue
+        try:
+            setattr(t, prop, v)
+        except (TypeError, ValueError, OverflowError):
+            unheld.append(prop)  # e.g. a seed past 32 bits: the file's value is kept as it is
+    coll["cloudbake_unheld"] = unheld
+    if doc is None:
+        t.template_name = name
+    coll["cloudbake_document"] = json.dumps(doc or {})
+    context.scene.cloudbake_active_template = coll
+    return coll
+
+
+def _ellipsoids(coll):
+    obs = [ob for ob in coll.objects if ob.type == "EMPTY" and ob.get("cloudbake_ellipsoid")]
+    return sorted(obs, key=lambda ob: (ob.get("cloudbake_index", 1 << 30), ob.name))
+
+
+def add_ellipsoid(coll, center, radii, index=None, exact=True):
+    """An ellipsoid empty in the template: centre and radii in y-up metres."""
+    ob = bpy.data.objects.new("ellipsoid", None)
+    ob.empty_display_type = "SPHERE"
+    ob.empty_display_size = 1.0
+    ob.location = convert.yup_to_zup(center)
+    ob.scale = convert.radii_yup_to_zup(radii)
+    ob["cloudbake_ellipsoid"] = True
+    existing = [o.get("cloudbake_index", -1) for o in _ellipsoids(coll)]
+    ob["cloudbake_index"] = index if index is not None else (max(existing) + 1 if existing else 0)
+    if exact:
+        ob["cloudbake_center"] = [float(c) for c in center]
+        ob["cloudbake_radii"] = [float(r) for r in radii]
+    coll.objects.link(ob)
+    return ob
+
+
+def import_template(context, path):
+    try:
+        with open(path, "rb") as f:
+            doc = scene_format.parse(f.read().decode("utf-8"), path)
+        scene_format.validate(doc, "template", path)
+    except (OSError, UnicodeDecodeError) as e:
+        raise TemplateError("%s: cannot read: %s" % (path, e))
+    except scene_format.FormatError as e:
+        raise TemplateError(str(e))
+    coll = new_template(context, doc.get("name") or os.path.splitext(os.path.basename(path))[0], doc)
+    for i, e in enumerate(doc.get("ellipsoids", [])):
+        ob = add_ellipsoid(coll, e["center"], e["radii"], index=i)
+        ob.name = "%s.%d" % (coll.name, i)
+    coll["cloudbake_source"] = os.path.abspath(path)
+    return coll
+
+
+def _rotation_free(ob):
+    loc, rot, scale = ob.matrix_world.decompose()
+    return rot.angle < 1e-6 if hasattr(rot, "angle") else True
+
+
+def template_document(coll):
+    """The template file's document for `coll` (template_io's exactness rules)."""
+    bpy.context.view_layer.update()  # matrix_world of objects just moved by a script
+    t = coll.cloudbake_template
+    original = json.loads(coll.get("cloudbake_document", "{}") or "{}")
+    resolved = scene_format.resolve(original or {"cloudbake": 1, "ellipsoids": []}, "template")
+    unheld = set(coll.get("cloudbake_unheld", []))
+    values = {prop: getattr(t, prop) for prop, _, _ in template_io.PARAMETERS if prop not in unheld}
+    doc = template_io.merge_parameters(original, resolved, values)
+    obs = _ellipsoids(coll)
+    if not obs:
+        raise TemplateError("template '%s' has no ellipsoids: add one with cloudbake.ellipsoid_add" % coll.name)
+    rotated = [ob for ob in obs if not _rotation_free(ob)]
+    if rotated:
+        raise TemplateError(
+            "ellipsoid '%s' is rotated: the template format's ellipsoids are axis-aligned; "
+            "clear its rotation (Alt+R) or scale it along the axes instead" % rotated[0].name, rotated)
+    ellipsoids = []
+    for ob in obs:
+        if ob.parent is None:
+            loc, scale = tuple(ob.location), tuple(ob.scale)
+        else:
+            m_loc, _, m_scale = ob.matrix_world.decompose()
+            loc, scale = tuple(m_loc), tuple(m_scale)
+        if any(s <= 0 for s in scale):
+            raise TemplateError("ellipsoid '%s' has a scale of %s: radii must be positive" % (
+                ob.name, ", ".join("%g" % s for s in scale)), [ob])
+        # The file's numbers where the object was not moved or scaled (compared in Blender's z-up floats).
+        file_center, file_radii = ob.get("cloudbake_center"), ob.get("cloudbake_radii")
+        zc = convert.yup_to_zup(file_center) if file_center is not None else None
+        zr = convert.radii_yup_to_zup(file_radii) if file_radii is not None else None
+        if zc is not None and all(template_io.same32(a, b) for a, b in zip(zc, loc)):
+            center = template_io.export_vector(list(file_center), list(file_center))
+        else:
+            center = [template_io.shortest(v) for v in convert.zup_to_yup(loc)]
+        if zr is not None and all(template_io.same32(a, b) for a, b in zip(zr, scale)):
+            radii = template_io.export_vector(list(file_radii), list(file_radii))
+        else:
+            radii = [template_io.shortest(v) for v in convert.radii_zup_to_yup(scale)]
+        ellipsoids.append({"center": center, "radii": radii})
+    doc["ellipsoids"] = ellipsoids
+    return doc
+
+
+def write_json_atomic(path, doc):
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".cloudbake-", suffix=".json", dir=folder)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            json.dump(doc, f, indent=2)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def export_template(coll, path):
+    doc = template_document(coll)
+    try:
+        scene_format.validate(doc, "template", path)
+    except scene_format.FormatError as e:
+        raise TemplateError("the exported template would not be valid: %s" % e)
+    write_json_atomic(path, doc)
+    return doc
+
+
+# ----------------------------------------------------------------------------- baking
+
+_POINTER = re.compile(r"/ellipsoids/(\d+)")
+_PROGRESS = re.compile(r"progress (\d+)%")
+
+
+def bake_command(coll, template_path, output, voxel_size):
+    exe = find_cloudbake()
+    if not exe:
+        raise TemplateError("cloudbake not found: set its path in the add-on's preferences "
+                            "(Edit > Preferences > Add-ons > cloudbake) or put it on PATH")
+    cmd = [exe, template_path, "-o", output]
+    if voxel_size > 0:
+        cmd += ["--voxel-size", repr(float(voxel_size))]
+    return cmd
+
+
+def objects_named_by_error(coll, message):
+    """The ellipsoid objects a cloudbake error's JSON pointers name (/ellipsoids/N)."""
+    obs = _ellipsoids(coll)
+    out = []
+    for m in _POINTER.finditer(message):
+        i = int(m.group(1))
+        if i < len(obs) and obs[i] not in out:
+            out.append(obs[i])
+    return out
+
+
+def select_only(context, obs):
+    for o in context.view_layer.objects:
+        o.select_set(False)
+    for o in obs:
+        if o.name in context.view_layer.objects:
+            o.select_set(True)
+            context.view_layer.objects.active = o
+
+
+def show_baked(context, coll, output):
+    """Import the baked grid as a volume object, replacing the template's previous one."""
+    old = coll.get("cloudbake_baked_object")
+    if old and old in bpy.data.objects:
+        ob_old = bpy.data.objects[old]
+        data = ob_old.data
+        bpy.data.objects.remove(ob_old, do_unlink=True)
+        if data is not None and data.users == 0:
+            bpy.data.volumes.remove(data)
+    ob = importer.import_vdb(context, output, sequence=False)
+    ob.name = "%s (baked)" % coll.name
+    coll["cloudbake_baked_object"] = ob.name
+    return ob
+
+
+class _Bake:
+    """One cloudbake run on a template written to a temporary file."""
+
+    def __init__(self, coll, output, voxel_size):
+        self.folder = tempfile.mkdtemp(prefix="cloudbake-editor-")
+        self.template = os.path.join(self.folder, "%s.json" % bpy.path.clean_name(coll.name))
+        export_template(coll, self.template)
+        self.cmd = bake_command(coll, self.template, output, voxel_size)
+        self.output = output
+
+    def env(self):
+        env = dict(os.environ)
+        env["CLOUDBAKE_PROGRESS"] = "lines"
+        return env
+
+    def cleanup(self):
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def _error_text(stderr):
+    lines = [ln for ln in stderr.splitlines() if ln.strip() and not _PROGRESS.search(ln)]
+    return "\n".join(lines[-4:]) or "cloudbake failed"
+
+
+class CLOUDBAKE_OT_template_new(bpy.types.Operator):
+    """Make a new cloud template (a collection of ellipsoids with its settings)"""
+    bl_idname = "cloudbake.template_new"
+    bl_label = "New cloud template"
+    bl_options = {"REGISTER", "UNDO"}
+    name: StringProperty(name="Name", default="cloud")
+
+    def execute(self, context):
+        coll = new_template(context, self.name)
+        self.report({"INFO"}, "New template %s" % coll.name)
+        return {"FINISHED"}
+
+
+class CLOUDBAKE_OT_ellipsoid_add(bpy.types.Operator):
+    """Add an ellipsoid to the active cloud template (at the 3D cursor from the interface)"""
+    bl_idname = "cloudbake.ellipsoid_add"
+    bl_label = "Add ellipsoid"
+    bl_options = {"REGISTER", "UNDO"}
+    center: FloatVectorProperty(name="Centre (m, y-up)", size=3, default=(0.0, 1000.0, 0.0))
+    radii: FloatVectorProperty(name="Radii (m)", size=3, default=(300.0, 200.0, 300.0), min=1e-3)
+
+    def invoke(self, context, event):
+        self.center = convert.zup_to_yup(tuple(context.scene.cursor.location))
+        return self.execute(context)
+
+    def execute(self, context):
+        coll = active_template(context)
+        if coll is None:
+            coll = new_template(context, "cloud")
+        ob = add_ellipsoid(coll, tuple(self.center), tuple(self.radii), exact=False)
+        select_only(context, [ob])
+        return {"FINISHED"}
+
+
+class CLOUDBAKE_OT_template_import(bpy.types.Operator):
+    """Read a cloudbake template file as a template collection of ellipsoids"""
+    bl_idname = "cloudbake.template_import"
+    bl_label = "Import cloud template"
+    bl_options = {"REGISTER", "UNDO"}
+    filepath: StringProperty(subtype="FILE_PATH")
+    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        try:
+            coll = import_template(context, bpy.path.abspath(self.filepath))
+        except TemplateError as e:
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        self.report({"INFO"}, "Imported template %s (%d ellipsoids)" % (coll.name, len(_ellipsoids(coll))))
+        return {"FINISHED"}
+
+
+class CLOUDBAKE_OT_template_export(bpy.types.Operator):
+    """Write the active cloud template as a cloudbake template file"""
+    bl_idname = "cloudbake.template_export"
+    bl_label = "Export cloud template"
+    filepath: StringProperty(subtype="FILE_PATH")
+    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
+
+    def invoke(self, context, event):
+        if not self.filepath:
+            coll = active_template(context)
+            self.filepath = bpy.path.clean_name(coll.name if coll else "cloud") + ".json"
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        coll = active_template(context)
+        if coll is None:
+            self.report({"ERROR"}, "no active cloud template: make one with cloudbake.template_new")
+            return {"CANCELLED"}
+        try:
+            export_template(coll, bpy.path.abspath(self.filepath))
+        except TemplateError as e:
+            select_only(context, e.objects)
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        except OSError as e:
+            self.report({"ERROR"}, "%s: cannot write: %s" % (self.filepath, e.strerror or e))
+            return {"CANCELLED"}
+        self.report({"INFO"}, "Wrote %s" % self.filepath)
+        return {"FINISHED"}
+
+
+class CLOUDBAKE_OT_bake(bpy.types.Operator):
+    """Bake the active cloud template with cloudbake and show the result as a volume"""
+    bl_idname = "cloudbake.bake"
+    bl_label = "Bake cloud"
+    filepath: StringProperty(subtype="FILE_PATH", description="The .vdb to write")
+    voxel_size: FloatProperty(name="Voxel size (m)", default=0.0, min=0.0,
+                              description="0: the template's own voxel size")
+    preview: BoolProperty(name="Preview", default=False,
+                          description="Bake at the template's preview voxel size")
+
+    _timer = None
+    _proc = None
+    _bake = None
+    _lines = None
+
+    def _setup(self, context):
+        coll = active_template(context)
+        if coll is None:
+            raise TemplateError("no active cloud template: make one with cloudbake.template_new")
+        out = bpy.path.abspath(self.filepath) if self.filepath else os.path.join(
+            bpy.app.tempdir or tempfile.gettempdir(), bpy.path.clean_name(coll.name) + ".vdb")
+        voxel = self.voxel_size if self.voxel_size > 0 else (
+            coll.cloudbake_template.preview_voxel_size if self.preview else 0.0)
+        return coll, _Bake(coll, out, voxel)
+
+    def _finish(self, context, coll, bake, returncode, stderr):
+        bake.cleanup()
+        if returncode != 0:
+            msg = _error_text(stderr)
+            obs = objects_named_by_error(coll, msg)
+            if obs:
+                select_only(context, obs)
+                msg += " (selected: %s)" % ", ".join(o.name for o in obs)
+            self.report({"ERROR"}, msg)
+            return {"CANCELLED"}
+        show_baked(context, coll, bake.output)
+        self.report({"INFO"}, "Baked %s" % bake.output)
+        return {"FINISHED"}
+
+    def execute(self, context):
+        try:
+            coll, bake = self._setup(context)
+        except TemplateError as e:
+            select_only(context, e.objects)
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        p = subprocess.run(bake.cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           universal_newlines=True, env=bake.env())
+        return self._finish(context, coll, bake, p.returncode, p.stderr)
+
+    def invoke(self, context, event):
+        try:
+            self._coll, self._bake = self._setup(context)
+        except TemplateError as e:
+            select_only(context, e.objects)
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        self._proc = subprocess.Popen(self._bake.cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                      universal_newlines=True, env=self._bake.env())
+        self._lines = queue.Queue()
+        self._stderr = []
+
+        def pump(stream, q):
+            for line in stream:
+                q.put(line)
+            stream.close()
+
+        threading.Thread(target=pump, args=(self._proc.stderr, self._lines), daemon=True).start()
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.modal_handler_add(self)
+        wm.progress_begin(0, 100)
+        context.workspace.status_text_set("cloudbake: baking %s (Esc cancels)" % self._coll.name)
+        return {"RUNNING_MODAL"}
+
+    def _end(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        context.workspace.status_text_set(None)
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._proc.terminate()  # cloudbake removes its temporary output on SIGTERM
+            self._proc.wait()
+            self._end(context)
+            self._bake.cleanup()
+            self.report({"WARNING"}, "Bake cancelled: nothing written")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        while not self._lines.empty():
+            line = self._lines.get()
+            self._stderr.append(line)
+            m = _PROGRESS.search(line)
+            if m:
+                percent = int(m.group(1))
+                context.window_manager.progress_update(percent)
+                context.workspace.status_text_set("cloudbake: baking %s %d%% (Esc cancels)" % (self._coll.name, percent))
+        if self._proc.poll() is None:
+            return {"RUNNING_MODAL"}
+        self._proc.wait()
+        while not self._lines.empty():
+            self._stderr.append(self._lines.get())
+        self._end(context)
+        return self._finish(context, self._coll, self._bake, self._proc.returncode, "".join(self._stderr))
+
+
+class VIEW3D_PT_cloudbake_template(bpy.types.Panel):
+    bl_label = "Cloud template"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "cloudbake"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.prop(context.scene, "cloudbake_active_template", text="Template")
+        row = layout.row(align=True)
+        row.operator(CLOUDBAKE_OT_template_new.bl_idname, text="New", icon="ADD")
+        row.operator(CLOUDBAKE_OT_template_import.bl_idname, text="Import", icon="IMPORT")
+        row.operator(CLOUDBAKE_OT_template_export.bl_idname, text="Export", icon="EXPORT")
+        coll = active_template(context)
+        if coll is None:
+            return
+        t = coll.cloudbake_template
+        layout.operator(CLOUDBAKE_OT_ellipsoid_add.bl_idname, icon="MESH_UVSPHERE")
+        col = layout.column()
+        for prop in ("template_name", "voxel_size", "preview_voxel_size", "density_scale"):
+            col.prop(t, prop)
+        box = layout.box()
+        box.label(text="Noise")
+        for prop in ("noise_seed", "noise_space", "noise_scale", "noise_feature_size", "noise_octaves"):
+            box.prop(t, prop)
+        box = layout.box()
+        box.label(text="Threshold")
+        box.prop(t, "threshold_boundary")
+        box.prop(t, "threshold_falloff")
+        box = layout.box()
+        box.label(text="Variation (eq. 2.50-2.55)")
+        for prop in ("variation_seed", "variation_position", "variation_radius"):
+            box.prop(t, prop)
+        row = layout.row(align=True)
+        op = row.operator(CLOUDBAKE_OT_bake.bl_idname, text="Preview", icon="PLAY")
+        op.preview = True
+        row.operator(CLOUDBAKE_OT_bake.bl_idname, text="Bake", icon="RENDER_STILL")
+
+
+_classes = (CloudbakeTemplateSettings, CloudbakePreferences, CLOUDBAKE_OT_template_new,
+            CLOUDBAKE_OT_ellipsoid_add, CLOUDBAKE_OT_template_import, CLOUDBAKE_OT_template_export,
+            CLOUDBAKE_OT_bake, VIEW3D_PT_cloudbake_template)
+
+
+def _is_template(self, coll):
+    return coll.cloudbake_template.is_template
+
+
+def register():
+    for c in _classes:
+        bpy.utils.register_class(c)
+    bpy.types.Collection.cloudbake_template = PointerProperty(type=CloudbakeTemplateSettings)
+    bpy.types.Scene.cloudbake_active_template = PointerProperty(
+        type=bpy.types.Collection, name="Active cloud template", poll=_is_template)
+
+
+def unregister():
+    del bpy.types.Scene.cloudbake_active_template
+    del bpy.types.Collection.cloudbake_template
+    for c in reversed(_classes):
+        bpy.utils.unregister_class(c)

@@ -1,0 +1,108 @@
+"""Templates as Blender data: the numbers of a template file <-> editor values, no bpy.
+
+The editor (editor.py) keeps a template as a collection of ellipsoid empties plus a
+property group of its parameters. Blender stores those as 32-bit floats, a template file
+holds 64-bit numbers (1250.3 or 0.6 are not floats), so an imported template also keeps
+its file's numbers (the document, and each ellipsoid's centre and radii) as ID
+properties, which are doubles. Exporting takes the file's number wherever the editor's
+value is still that number rounded to 32 bits (nothing was changed there), and the
+editor's value otherwise, written as the shortest decimal that reads back as the same
+32-bit float (a radius typed as 0.7 is exported as 0.7, not 0.699999988). So an import
+followed by an export reproduces the file's numbers exactly, and every edit shows.
+
+Coordinates: an ellipsoid's centre and radii are y-up metres in the file and z-up scene
+units in Blender; convert.py's yup_to_zup / zup_to_yup and radii_yup_to_zup /
+radii_zup_to_yup are the only conversions.
+"""
+import copy
+import struct
+
+# Template parameters the editor exposes: (property name, JSON path, kind).
+PARAMETERS = (
+    ("template_name", ("name",), "string"),
+    ("voxel_size", ("voxel_size",), "float"),
+    ("density_scale", ("density_scale",), "float"),
+    ("noise_seed", ("noise", "seed"), "int"),
+    ("noise_space", ("noise", "space"), "enum"),
+    ("noise_scale", ("noise", "scale"), "float"),
+    ("noise_feature_size", ("noise", "feature_size"), "float"),
+    ("noise_octaves", ("noise", "octaves"), "int"),
+    ("threshold_boundary", ("threshold", "boundary"), "float"),
+    ("threshold_falloff", ("threshold", "falloff"), "float"),
+    ("variation_seed", ("variation", "seed"), "int"),
+    ("variation_position", ("variation", "position"), "float"),
+    ("variation_radius", ("variation", "radius"), "float"),
+)
+
+
+def f32(v):
+    """v rounded to a 32-bit float (what a Blender float property holds)."""
+    return struct.unpack("<f", struct.pack("<f", float(v)))[0]
+
+
+def shortest(v):
+    """The shortest decimal that reads back as the 32-bit float v (as a Python float)."""
+    v = f32(v)
+    for digits in range(1, 18):
+        s = "%.*g" % (digits, v)
+        if f32(float(s)) == v:
+            out = float(s)
+            return int(out) if out.is_integer() and abs(out) < 2 ** 53 else out
+    return v
+
+
+def same32(file_value, editor_value):
+    """True when the editor's 32-bit value is the file's number rounded to 32 bits."""
+    return f32(file_value) == f32(editor_value)
+
+
+def get_path(doc, path, default=None):
+    for key in path:
+        if not isinstance(doc, dict) or key not in doc:
+            return default
+        doc = doc[key]
+    return doc
+
+
+def set_path(doc, path, value):
+    for key in path[:-1]:
+        doc = doc.setdefault(key, {})
+    doc[path[-1]] = value
+
+
+def merge_parameters(original, resolved, values):
+    """The template document to export, without its ellipsoids.
+
+    original: the file's document as written (or {} for a new template), resolved: the
+    same with the schema's defaults, values: {property name: editor value}. A value the
+    editor did not change keeps the file's spelling (or its absence: a default stays
+    implicit)."""
+    out = copy.deepcopy(original) if original else {}
+    out["cloudbake"] = 1
+    out.pop("ellipsoids", None)
+    for name, path, kind in PARAMETERS:
+        if name not in values:
+            continue
+        value = values[name]
+        before = get_path(resolved, path)
+        if kind == "float":
+            if before is not None and same32(before, value):
+                continue
+            set_path(out, path, shortest(value))
+        elif before != value:
+            set_path(out, path, value)
+    return out
+
+
+def export_number(file_value, editor_value):
+    """One coordinate: the file's number if unchanged (to 32 bits), else the editor's."""
+    if file_value is not None and same32(file_value, editor_value):
+        return file_value
+    return shortest(editor_value)
+
+
+def export_vector(file_vector, editor_vector):
+    if file_vector is not None and len(file_vector) == len(editor_vector) and all(
+            same32(a, b) for a, b in zip(file_vector, editor_vector)):
+        return [float(a) if not float(a).is_integer() else int(a) for a in file_vector]
+    return [shortest(b) for b in editor_vector]

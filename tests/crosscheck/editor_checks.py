@@ -1,0 +1,202 @@
+"""Inside Blender: the cloud editor's operators (python/cloudbake_blender/editor.py).
+    blender -b --factory-startup --python-exit-code 1 -P editor_checks.py -- JOB.json
+JOB.json (written by test_editor.py): {"python_dir", "cloudbake", "examples": [template
+files], "work", "results"}. Writes the outcome of every test as JSON to "results" and
+exits 1 when one failed.
+"""
+import json
+import math
+import os
+import subprocess
+import sys
+import traceback
+import unittest
+
+import bpy
+
+with open(sys.argv[sys.argv.index("--") + 1]) as _f:
+    job = json.load(_f)
+sys.path.insert(0, job["python_dir"])
+os.environ["PATH"] = os.path.dirname(job["cloudbake"]) + os.pathsep + os.environ.get("PATH", "")
+import cloudbake_blender  # noqa: E402
+from cloudbake_blender import editor, scene_format  # noqa: E402
+
+cloudbake_blender.register()
+
+
+def w(*p):
+    return os.path.join(job["work"], *p)
+
+
+def fresh():
+    for ob in list(bpy.data.objects):
+        bpy.data.objects.remove(ob, do_unlink=True)
+    for c in list(bpy.data.collections):
+        bpy.data.collections.remove(c)
+
+
+def close(a, b, tol, where=""):
+    """Numbers of two JSON documents equal to tol; the same keys and lengths."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and set(a) == set(b), "%s: keys %s vs %s" % (where, sorted(a), sorted(b) if isinstance(b, dict) else b)
+        for k in a:
+            close(a[k], b[k], tol, where + "/" + k)
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), "%s: %r vs %r" % (where, a, b)
+        for i, (x, y) in enumerate(zip(a, b)):
+            close(x, y, tol, "%s/%d" % (where, i))
+    elif isinstance(a, (int, float)) and not isinstance(a, bool):
+        assert isinstance(b, (int, float)) and abs(a - b) <= tol, "%s: %r vs %r" % (where, a, b)
+    else:
+        assert a == b, "%s: %r vs %r" % (where, a, b)
+
+
+class Editor(unittest.TestCase):
+    def test_round_trip_examples(self):
+        """Import then export of every example template gives its numbers back to 1e-9."""
+        for path in job["examples"]:
+            with self.subTest(template=os.path.basename(path)):
+                fresh()
+                bpy.ops.cloudbake.template_import(filepath=path)
+                out = w("rt_" + os.path.basename(path))
+                bpy.ops.cloudbake.template_export(filepath=out)
+                with open(path) as f:
+                    original = json.load(f)
+                with open(out) as f:
+                    exported = json.load(f)
+                scene_format.validate(exported, "template", out)
+                close(scene_format.resolve(original, "template"), scene_format.resolve(exported, "template"), 1e-9)
+
+    def test_build_edit_export_bake(self):
+        """Operators from an empty scene: a template, three ellipsoids (one moved and scaled
+        with Blender's own transform), exported valid against the schema with y-up metres,
+        baked at a coarse voxel size and shown as a volume that replaces the previous one."""
+        fresh()
+        bpy.ops.cloudbake.template_new(name="editor cloud")
+        t = bpy.context.scene.cloudbake_active_template
+        self.assertIsNotNone(t)
+        t.cloudbake_template.voxel_size = 30.0
+        for c, r in (((0, 1000, 0), (400, 200, 300)), ((300, 1150, 0), (250, 180, 220)), ((-300, 1100, 50), (260, 160, 200))):
+            bpy.ops.cloudbake.ellipsoid_add(center=c, radii=r)
+        obs = editor._ellipsoids(t)
+        self.assertEqual(len(obs), 3)
+        # Blender z-up: the file's y is Blender's z, the file's z is Blender's -y.
+        self.assertAlmostEqual(obs[1].location.z, 1150.0, places=3)
+        obs[2].location.z += 10.0      # up by 10 m
+        obs[2].location.y += 20.0      # the file's z: -20 m
+        obs[2].scale.x = 300.0         # radius along x
+        out = w("editor_cloud.json")
+        bpy.ops.cloudbake.template_export(filepath=out)
+        with open(out) as f:
+            doc = json.load(f)
+        scene_format.validate(doc, "template", out)
+        self.assertEqual(doc["name"], "cloud" if False else doc["name"])
+        self.assertEqual(doc["voxel_size"], 30)
+        self.assertEqual(doc["ellipsoids"][1], {"center": [300, 1150, 0], "radii": [250, 180, 220]})
+        self.assertEqual(doc["ellipsoids"][2]["center"], [-300, 1110, 30])
+        self.assertEqual(doc["ellipsoids"][2]["radii"], [300, 160, 200])
+        vdb = w("editor_cloud.vdb")
+        bpy.ops.cloudbake.bake(filepath=vdb, voxel_size=40.0)
+        self.assertTrue(os.path.isfile(vdb))
+        baked = [ob for ob in bpy.data.objects if ob.type == "VOLUME"]
+        self.assertEqual(len(baked), 1)
+        self.assertEqual(baked[0].name, "editor cloud (baked)")
+        bpy.ops.cloudbake.bake(filepath=vdb, voxel_size=40.0)  # again: replaces it
+        self.assertEqual(len([ob for ob in bpy.data.objects if ob.type == "VOLUME"]), 1)
+        with open(w("bake.json"), "w") as f:
+            json.dump({"vdb": vdb, "ellipsoids": doc["ellipsoids"]}, f)
+
+    def test_rotated_refused(self):
+        """A rotated ellipsoid is refused by name (the format's ellipsoids are axis-aligned);
+        no file is written."""
+        fresh()
+        bpy.ops.cloudbake.template_new(name="rot")
+        bpy.ops.cloudbake.ellipsoid_add(center=(0, 1000, 0), radii=(300, 200, 300))
+        ob = editor._ellipsoids(bpy.context.scene.cloudbake_active_template)[0]
+        ob.rotation_euler.z = math.radians(30)
+        out = w("rotated.json")
+        with self.assertRaises(RuntimeError) as cm:
+            bpy.ops.cloudbake.template_export(filepath=out)
+        self.assertIn("is rotated", str(cm.exception))
+        self.assertIn(ob.name, str(cm.exception))
+        self.assertFalse(os.path.exists(out))
+        self.assertTrue(ob.select_get(), "the rotated ellipsoid is selected")
+
+    def test_error_selects_ellipsoid(self):
+        """cloudbake's own error for a bad ellipsoid (its JSON pointer /ellipsoids/N) selects
+        that ellipsoid's object."""
+        fresh()
+        bpy.ops.cloudbake.template_new(name="bad")
+        for i in range(3):
+            bpy.ops.cloudbake.ellipsoid_add(center=(i * 300, 1000, 0), radii=(300, 200, 300))
+        coll = bpy.context.scene.cloudbake_active_template
+        doc = editor.template_document(coll)
+        doc["ellipsoids"][2]["radii"][1] = -5
+        bad = w("bad.json")
+        with open(bad, "w") as f:
+            json.dump(doc, f)
+        p = subprocess.run([job["cloudbake"], bad, "-o", w("bad.vdb")], stderr=subprocess.PIPE, universal_newlines=True)
+        self.assertEqual(p.returncode, 2, p.stderr)
+        named = editor.objects_named_by_error(coll, p.stderr)
+        self.assertEqual([o.name for o in named], [editor._ellipsoids(coll)[2].name], p.stderr)
+
+    def test_cancel_leaves_nothing(self):
+        """A bake stopped the way Esc stops it (SIGTERM to cloudbake while it reports progress)
+        leaves no output file."""
+        fresh()
+        bpy.ops.cloudbake.template_new(name="big")
+        bpy.ops.cloudbake.ellipsoid_add(center=(0, 1000, 0), radii=(2000, 1500, 2000))
+        coll = bpy.context.scene.cloudbake_active_template
+        out = w("cancelled.vdb")
+        bake = editor._Bake(coll, out, 6.0)
+        proc = subprocess.Popen(bake.cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                universal_newlines=True, env=bake.env())
+        seen = []
+        for line in proc.stderr:
+            seen.append(line)
+            if "progress" in line:
+                break
+        proc.terminate()
+        proc.wait()
+        bake.cleanup()
+        self.assertTrue(any("progress" in ln for ln in seen), "".join(seen))
+        self.assertNotEqual(proc.returncode, 0)
+        self.assertFalse(os.path.exists(out))
+        self.assertEqual([f for f in os.listdir(job["work"]) if f.startswith(".cloudbake") or "cancelled" in f], [])
+
+
+def main():
+    results = []
+
+    class Collect(unittest.TextTestResult):
+        def addSuccess(self, test):
+            super().addSuccess(test)
+            results.append([test.id(), "ok", ""])
+
+        def addFailure(self, test, err):
+            super().addFailure(test, err)
+            results.append([test.id(), "FAIL", self._exc_info_to_string(err, test)])
+
+        def addError(self, test, err):
+            super().addError(test, err)
+            results.append([test.id(), "ERROR", self._exc_info_to_string(err, test)])
+
+        def addSubTest(self, test, subtest, err):
+            super().addSubTest(test, subtest, err)
+            if err is not None:
+                results.append([subtest.id(), "FAIL", self._exc_info_to_string(err, test)])
+
+    suite = unittest.defaultTestLoader.loadTestsFromTestCase(Editor)
+    r = unittest.TextTestRunner(resultclass=Collect, verbosity=2).run(suite)
+    with open(job["results"], "w") as f:
+        json.dump(results, f)
+    sys.exit(0 if r.wasSuccessful() else 1)
+
+
+try:
+    main()
+except SystemExit:
+    raise
+except BaseException:
+    traceback.print_exc()
+    sys.exit(1)

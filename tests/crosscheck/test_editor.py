@@ -1,0 +1,80 @@
+#!/usr/bin/python3
+"""The cloud editor in a real Blender (editor_checks.py inside it), then the grid it baked
+checked here with pyopenvdb: its active voxels lie inside the exported ellipsoids' boxes
+(y-up metres, one voxel of slack) and fill most of the box of their union.
+    test_editor.py --blender BLENDER --cloudbake CLOUDBAKE --examples DIR --work DIR
+Exit 0 / 1, or 77 (CTest: skipped) without Blender.
+"""
+import argparse
+import glob
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import pyopenvdb as vdb
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--blender", default="blender")
+    ap.add_argument("--cloudbake", required=True)
+    ap.add_argument("--examples", required=True)
+    ap.add_argument("--work", required=True)
+    a = ap.parse_args()
+    if not shutil.which(a.blender):
+        print("no blender: skipped")
+        return 77
+    shutil.rmtree(a.work, ignore_errors=True)
+    os.makedirs(a.work)
+    examples = sorted(p for p in glob.glob(os.path.join(a.examples, "*.json"))
+                      if json.load(open(p)).get("ellipsoids") is not None)
+    job = {"python_dir": os.path.normpath(os.path.join(HERE, "..", "..", "python")),
+           "cloudbake": os.path.abspath(a.cloudbake), "examples": examples, "work": a.work,
+           "results": os.path.join(a.work, "results.json")}
+    with open(os.path.join(a.work, "job.json"), "w") as f:
+        json.dump(job, f)
+    p = subprocess.run([a.blender, "-b", "--factory-startup", "--python-exit-code", "1", "-P",
+                        os.path.join(HERE, "editor_checks.py"), "--", os.path.join(a.work, "job.json")],
+                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, universal_newlines=True, timeout=600)
+    print(p.stdout[-6000:])
+    failed = p.returncode != 0
+    if os.path.exists(job["results"]):
+        for name, outcome, detail in json.load(open(job["results"])):
+            print("%-70s %s" % (name, outcome))
+            if outcome != "ok":
+                print(detail)
+    else:
+        failed = True
+        print("editor_checks.py wrote no results")
+    baked = os.path.join(a.work, "bake.json")
+    if os.path.exists(baked):
+        info = json.load(open(baked))
+        grid = vdb.read(info["vdb"], "density")
+        voxel = grid.transform.voxelSize()[0]
+        lo_i, hi_i = grid.evalActiveVoxelBoundingBox()
+        lo = grid.transform.indexToWorld(lo_i)
+        hi = grid.transform.indexToWorld(hi_i)
+        boxes = [[(c - r) for c, r in zip(e["center"], e["radii"])] + [(c + r) for c, r in zip(e["center"], e["radii"])]
+                 for e in info["ellipsoids"]]
+        ulo = [min(b[k] for b in boxes) for k in range(3)]
+        uhi = [max(b[k + 3] for b in boxes) for k in range(3)]
+        print("baked active box %s .. %s; ellipsoids' box %s .. %s (voxel %g)" % (lo, hi, ulo, uhi, voxel))
+        for k in range(3):
+            if lo[k] < ulo[k] - voxel or hi[k] > uhi[k] + voxel:
+                failed = True
+                print("FAIL: axis %d: active voxels outside the ellipsoids' box" % k)
+            if (hi[k] - lo[k]) < 0.5 * (uhi[k] - ulo[k]):
+                failed = True
+                print("FAIL: axis %d: the active box covers under half of the ellipsoids' box" % k)
+    else:
+        failed = True
+        print("no bake.json: the bake test did not run")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
