@@ -33,6 +33,9 @@ int main(int argc, char** argv)
             ->check(CLI::Range(uint64_t(1), uint64_t(1) << 50));
         app.add_flag("--print-input", job.printInput,
                      "print the template or scene as read, every default filled in, as JSON (bakes nothing without -o)");
+        app.add_flag("--print-instances", job.printInstances,
+                     "print the clouds the bake places (fields expanded, variations applied: each one's ellipsoids, "
+                     "translate, scale, rotation and seeds) as JSON; bakes nothing without -o");
         app.add_flag("-q,--quiet", job.quiet, "no progress bar and no summary line");
 
         if (const auto status = cloudbake::parseCommandLine(app, argc, argv, "cloudbake")) return *status;

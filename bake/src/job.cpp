@@ -99,6 +99,54 @@ std::string voxelText(double v)
 
 } // namespace
 
+namespace {
+
+std::string number(double v)
+{
+    char buf[40];
+    std::snprintf(buf, sizeof buf, "%.17g", v);
+    return buf;
+}
+
+std::string vec(const Vec3& v) { return "[" + number(v.x) + ", " + number(v.y) + ", " + number(v.z) + "]"; }
+
+std::string quoted(const std::string& s)
+{
+    std::string out = "\"";
+    for (const char c : s) {
+        if (c == '"' || c == '\\') out += '\\', out += c;
+        else if (static_cast<unsigned char>(c) < 0x20) {
+            char buf[8];
+            std::snprintf(buf, sizeof buf, "\\u%04x", c);
+            out += buf;
+        } else out += c;
+    }
+    return out + "\"";
+}
+
+// --print-instances: the placed, varied clouds (instance.h) for the Blender editor's variation
+// previews and fields; numbers with 17 significant digits (they read back exactly).
+std::string instancesJson(const BakeInput& input, const std::vector<Instance>& instances, int64_t templateSeed)
+{
+    std::string out = "{\n  \"instances\": [";
+    for (size_t i = 0; i < instances.size(); ++i) {
+        const Instance& in = instances[i];
+        out += i ? ",\n" : "\n";
+        out += "    {\"template\": " + quoted(in.tmpl->path) + ", \"name\": " + quoted(in.tmpl->name) +
+               ", \"translate\": " + vec(in.translate) + ", \"scale\": " + number(in.scale) + ", \"rotate_y\": " +
+               number(in.rotate_y) + ", \"noise_seed\": " + std::to_string(in.noiseSeed) + ",\n     \"ellipsoids\": [";
+        for (size_t e = 0; e < in.ellipsoids.size(); ++e)
+            out += std::string(e ? ", " : "") + "{\"center\": " + vec(in.ellipsoids[e].center) + ", \"radii\": " +
+                   vec(in.ellipsoids[e].radii) + "}";
+        out += "]}";
+    }
+    out += "\n  ]";
+    if (input.kind == InputKind::Template) out += ",\n  \"variation_seed\": " + std::to_string(templateSeed);
+    return out + "\n}\n";
+}
+
+} // namespace
+
 int runBakeJob(const BakeJob& job)
 {
     PhaseClock clock;
@@ -122,6 +170,12 @@ int runBakeJob(const BakeJob& job)
     clock.mark("parse");
     if (job.printInput) {
         std::fputs((input.kind == InputKind::Template ? format::toJson(input.tmpl) : format::toJson(input.scene)).c_str(), stdout);
+        if (job.output.empty() && !job.printInstances) return 0;
+    }
+    if (job.printInstances) {
+        InstanceOptions io;
+        io.seed = job.seed;
+        std::fputs(instancesJson(input, instantiate(input, io), variationSeedOf(input, io)).c_str(), stdout);
         if (job.output.empty()) return 0;
     }
 

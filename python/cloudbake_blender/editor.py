@@ -12,6 +12,7 @@ Operators (all usable headless from scripts):
     bpy.ops.cloudbake.template_import(filepath=...)
     bpy.ops.cloudbake.template_export(filepath=...)
     bpy.ops.cloudbake.bake(filepath=..., voxel_size=0)   0: the template's own
+    bpy.ops.cloudbake.variation_next(step=1)   outlines of the next variation
 From the interface, bake runs cloudbake in the background (progress in the status bar,
 Esc cancels: the process is stopped and leaves no file); from a script it runs to
 completion. The baked grid replaces the template's previous one as a volume object
@@ -523,6 +524,81 @@ class CLOUDBAKE_OT_bake(bpy.types.Operator):
         return self._finish(context, self._coll, self._bake, self._proc.returncode, "".join(self._stderr))
 
 
+def run_cloudbake(args, cwd=None):
+    exe = find_cloudbake()
+    if not exe:
+        raise TemplateError("cloudbake not found: set its path in the add-on's preferences or put it on PATH")
+    p = subprocess.run([exe] + args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                       universal_newlines=True, cwd=cwd)
+    if p.returncode != 0:
+        raise TemplateError(_error_text(p.stderr))
+    return p.stdout
+
+
+def variation_ellipsoids(coll):
+    """The template's ellipsoids varied by its variation seed (eq. 2.50-2.55), as cloudbake
+    varies them (`cloudbake --print-instances`): [(center, radii)] in y-up metres."""
+    folder = tempfile.mkdtemp(prefix="cloudbake-editor-")
+    try:
+        path = os.path.join(folder, "template.json")
+        export_template(coll, path)
+        out = json.loads(run_cloudbake([path, "--print-instances"]))
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    inst = out["instances"][0]
+    return [(e["center"], e["radii"]) for e in inst["ellipsoids"]]
+
+
+def show_variation(context, coll):
+    """Outlines of the varied ellipsoids in the template's child collection "… variation"
+    (wire spheres, not part of the template), replacing the previous preview."""
+    name = "%s variation" % coll.name
+    prev = coll.children.get(name)
+    if prev is None:
+        prev = bpy.data.collections.new(name)
+        coll.children.link(prev)
+    for ob in list(prev.objects):
+        bpy.data.objects.remove(ob, do_unlink=True)
+    for i, (c, r) in enumerate(variation_ellipsoids(coll)):
+        ob = bpy.data.objects.new("%s.%d" % (name, i), None)
+        ob.empty_display_type = "SPHERE"
+        ob.empty_display_size = 1.0
+        ob.location = convert.yup_to_zup(c)
+        ob.scale = convert.radii_yup_to_zup(r)
+        ob.hide_select = True
+        ob.hide_render = True
+        prev.objects.link(ob)
+    return prev
+
+
+class CLOUDBAKE_OT_variation_next(bpy.types.Operator):
+    """Next variation: increase the template's variation seed and outline the varied
+    ellipsoids (eq. 2.50-2.55) before any bake"""
+    bl_idname = "cloudbake.variation_next"
+    bl_label = "Next variation"
+    bl_options = {"REGISTER", "UNDO"}
+    step: IntProperty(name="Step", default=1, description="How much to add to the seed (-1: previous)")
+
+    def execute(self, context):
+        coll = active_template(context)
+        if coll is None:
+            self.report({"ERROR"}, "no active cloud template: make one with cloudbake.template_new")
+            return {"CANCELLED"}
+        t = coll.cloudbake_template
+        t.variation_seed = max(0, t.variation_seed + self.step)
+        if t.variation_position == 0 and t.variation_radius == 0:
+            # The thesis's factors (eq. 2.50-2.55) when the template has none.
+            t.variation_position, t.variation_radius = 0.5, 0.1
+        try:
+            show_variation(context, coll)
+        except TemplateError as e:
+            select_only(context, e.objects)
+            self.report({"ERROR"}, str(e))
+            return {"CANCELLED"}
+        self.report({"INFO"}, "Variation seed %d" % t.variation_seed)
+        return {"FINISHED"}
+
+
 class VIEW3D_PT_cloudbake_template(bpy.types.Panel):
     bl_label = "Cloud template"
     bl_space_type = "VIEW_3D"
@@ -556,6 +632,9 @@ class VIEW3D_PT_cloudbake_template(bpy.types.Panel):
         box.label(text="Variation (eq. 2.50-2.55)")
         for prop in ("variation_seed", "variation_position", "variation_radius"):
             box.prop(t, prop)
+        row = box.row(align=True)
+        row.operator(CLOUDBAKE_OT_variation_next.bl_idname, text="Previous", icon="TRIA_LEFT").step = -1
+        row.operator(CLOUDBAKE_OT_variation_next.bl_idname, text="Next variation", icon="TRIA_RIGHT").step = 1
         row = layout.row(align=True)
         op = row.operator(CLOUDBAKE_OT_bake.bl_idname, text="Preview", icon="PLAY")
         op.preview = True
@@ -564,7 +643,7 @@ class VIEW3D_PT_cloudbake_template(bpy.types.Panel):
 
 _classes = (CloudbakeTemplateSettings, CloudbakePreferences, CLOUDBAKE_OT_template_new,
             CLOUDBAKE_OT_ellipsoid_add, CLOUDBAKE_OT_template_import, CLOUDBAKE_OT_template_export,
-            CLOUDBAKE_OT_bake, VIEW3D_PT_cloudbake_template)
+            CLOUDBAKE_OT_bake, CLOUDBAKE_OT_variation_next, VIEW3D_PT_cloudbake_template)
 
 
 def _is_template(self, coll):

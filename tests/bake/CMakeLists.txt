@@ -6,7 +6,7 @@ gtest_discover_tests(test_bake DISCOVERY_TIMEOUT 60)
 # Integration: the real `cloudbake` on the examples, read back with pyopenvdb and vdb_print;
 # one unittest method of cli_test.py per test. Determinism across --threads and interruption
 # are robustness.determinism and robustness.interrupt (tests/robustness/).
-foreach(case conventions variations half nvdb errors limits outputs scene stdin simd)
+foreach(case conventions variations half nvdb errors limits outputs scene stdin simd print_instances)
   add_test(NAME bake_cli_${case}
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.py
                    --cloudbake $<TARGET_FILE:cloudbake> --examples ${PROJECT_SOURCE_DIR}/examples

@@ -376,6 +376,43 @@ class BakeCli(unittest.TestCase):
             bmin, bmax = self.read_grid(out).evalActiveVoxelBoundingBox()
             self.assertTrue(bmax[0] * 25 > 3000 and bmin[0] * 25 < 0, f"box {bmin}..{bmax} does not hold both clouds")
 
+    def test_print_instances(self):
+        """--print-instances: the clouds a bake places, as JSON. A varied template's ellipsoids
+        stay within eq. 2.50-2.55's reach of the file's, and the grid baked with the same seed
+        lies inside their boxes; a field lists its count of instances inside its area; the
+        output is the same every time and bakes nothing."""
+        tmpl = json.load(open(example("cumulus_humilis.json")))
+        rc, out, se = run(example("cumulus_humilis.json"), "--print-instances", "--seed", "3")
+        self.assertEqual(rc, 0, se)
+        doc = json.loads(out)
+        self.assertEqual(doc["variation_seed"], 3)
+        (inst,) = doc["instances"]
+        self.assertEqual(len(inst["ellipsoids"]), len(tmpl["ellipsoids"]))
+        pos = tmpl["variation"]["position"]
+        for e, f in zip(inst["ellipsoids"], tmpl["ellipsoids"]):
+            for k in range(3):
+                self.assertLessEqual(abs(e["center"][k] - f["center"][k]), pos * max(f["radii"]) * 1.0001 + 1e-9)
+        self.assertNotEqual(inst["ellipsoids"], tmpl["ellipsoids"], "seed 3 varies the template")
+        vdb_path = self.path("seed3.vdb")
+        rc, _, se = run(example("cumulus_humilis.json"), "-o", vdb_path, "--seed", "3", "--voxel-size", "20")
+        self.assertBaked(rc, se, "seed 3")
+        lo, hi = union_box(inst["ellipsoids"])
+        g = self.read_grid(vdb_path)
+        self.assertInside(g, [v - 20 for v in lo], [v + 20 for v in hi], "seed 3 inside its printed ellipsoids")
+        # A field: its instances, inside its area.
+        scene = json.load(open(example("field_humilis.json")))
+        rc, out, se = run(example("field_humilis.json"), "--print-instances")
+        self.assertEqual(rc, 0, se)
+        rc2, out2, _ = run(example("field_humilis.json"), "--print-instances")
+        self.assertEqual(out, out2, "deterministic")
+        f = scene["fields"][0]
+        insts = json.loads(out)["instances"]
+        self.assertEqual(len(insts), f["count"])
+        for i in insts:
+            self.assertTrue(f["area"]["min"][0] <= i["translate"][0] <= f["area"]["max"][0])
+            self.assertTrue(f["area"]["min"][1] <= i["translate"][2] <= f["area"]["max"][1])
+            self.assertTrue(f["scale"][0] <= i["scale"] <= f["scale"][1])
+
     def test_simd(self):
         """CLOUDBAKE_SIMD: every noise target (and the scalar path) writes the same bytes."""
         names = ["scalar", "best", "SCALAR", "SSSE3", "SSE4", "AVX2", "AVX3", "AVX3_DL"]

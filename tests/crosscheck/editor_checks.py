@@ -106,6 +106,34 @@ class Editor(unittest.TestCase):
         with open(w("bake.json"), "w") as f:
             json.dump({"vdb": vdb, "ellipsoids": doc["ellipsoids"]}, f)
 
+    def test_variation_preview(self):
+        """Next variation: the seed goes up and the template gets outlines of its varied
+        ellipsoids (as cloudbake varies them, within eq. 2.50-2.55's reach of the originals),
+        which are not part of the template; the next seed gives other outlines."""
+        fresh()
+        path = [p for p in job["examples"] if "humilis" in p][0]
+        bpy.ops.cloudbake.template_import(filepath=path)
+        coll = bpy.context.scene.cloudbake_active_template
+        seed0 = coll.cloudbake_template.variation_seed
+        originals = [(tuple(o.location), tuple(o.scale)) for o in editor._ellipsoids(coll)]
+        bpy.ops.cloudbake.variation_next()
+        self.assertEqual(coll.cloudbake_template.variation_seed, seed0 + 1)
+        prev = coll.children["%s variation" % coll.name]
+        first = [(tuple(o.location), tuple(o.scale)) for o in sorted(prev.objects, key=lambda o: o.name)]
+        self.assertEqual(len(first), len(originals))
+        pos = coll.cloudbake_template.variation_position
+        for (loc, scale), (oloc, oscale) in zip(first, originals):
+            reach = pos * max(oscale) + 1e-3
+            self.assertTrue(all(abs(a - b) <= reach for a, b in zip(loc, oloc)), (loc, oloc, reach))
+        self.assertNotEqual(first, originals)
+        bpy.ops.cloudbake.variation_next()
+        second = [(tuple(o.location), tuple(o.scale)) for o in sorted(prev.objects, key=lambda o: o.name)]
+        self.assertEqual(len(second), len(first), "the preview is replaced, not added to")
+        self.assertNotEqual(first, second)
+        doc = editor.template_document(coll)
+        self.assertEqual(len(doc["ellipsoids"]), len(originals), "outlines are not exported")
+        self.assertEqual(doc["variation"]["seed"], seed0 + 2)
+
     def test_rotated_refused(self):
         """A rotated ellipsoid is refused by name (the format's ellipsoids are axis-aligned);
         no file is written."""

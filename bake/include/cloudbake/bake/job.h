@@ -21,6 +21,7 @@ struct BakeJob {
     bool half = false;                 // --half
     bool quiet = false;                // --quiet
     bool printInput = false;           // --print-input: the input as read, as JSON
+    bool printInstances = false;       // --print-instances: the placed, varied clouds, as JSON
     uint64_t maxVoxels = 0;            // --max-voxels (0: cloudbake::defaultMaxVoxels())
 };
 
