@@ -43,6 +43,8 @@ void checkJob(const RenderJob& job)
     if (job.threads < 0) throwUsage("--threads " + std::to_string(job.threads) + ": expected 0 (all cores) or more");
     if (!(job.step > 0) || !std::isfinite(job.step) || job.step > 1e6)
         throwUsage("--step " + formatNumber(job.step) + ": expected a positive number of voxels");
+    if (job.samples < 1 || job.samples > kMaxPixelSamples)
+        throwUsage("--samples " + std::to_string(job.samples) + ": expected rays per pixel from 1 to " + std::to_string(kMaxPixelSamples));
     if (job.kappa && !(*job.kappa >= 0 && std::isfinite(*job.kappa))) throwUsage("--kappa: expected a finite number >= 0");
     if (job.fov && !(*job.fov > 0 && *job.fov < 180))
         throwUsage("--fov " + formatNumber(*job.fov) + ": expected degrees in (0, 180)");
@@ -95,6 +97,15 @@ std::string otherGrids(const FogGrid& grid)
     return "; the file also holds " + s + (renderable ? " (pick one with --grid; --list shows them all)" : "");
 }
 
+// " (+12.3 k anti-aliasing rays at 3.8% of the pixels)" (marcher.h), or nothing with --samples 1.
+std::string antialiasing(const Image& img)
+{
+    if (img.pixelSamples <= 1) return "";
+    const double share = double(img.refinedPixels) / std::max(1.0, double(img.width) * img.height);
+    return " (+" + formatCount(double(img.refinedRays - img.refinedPixels)) + " anti-aliasing rays at " +
+           formatNumber(std::round(share * 1000.0) / 10.0) + "% of the pixels)";
+}
+
 } // namespace
 
 int runRenderJob(const RenderJob& job)
@@ -118,7 +129,13 @@ int runRenderJob(const RenderJob& job)
     // κ (exposure.h): --kappa, else the scene file's, else cloudbake's physical default for
     // its own grids, else the grid's own.
     format::Scene shaded = resolved;
-    const double column = densestColumn(grid, camera.forward());
+    // The densest line of sight (exposure.h) walks the grid: only when κ comes from it, or
+    // for the note after an empty or opaque image.
+    std::optional<double> columnCache;
+    auto column = [&] {
+        if (!columnCache) columnCache = densestColumn(grid, camera.forward());
+        return *columnCache;
+    };
     std::string kappaFrom;
     if (job.kappa) {
         kappaFrom = "--kappa";
@@ -126,8 +143,8 @@ int runRenderJob(const RenderJob& job)
         kappaFrom = "the scene's shading.kappa";
     } else if (!grid.info().cloudbakeVersion.empty()) {
         kappaFrom = "cloudbake's physical default";
-    } else if (column > 0) {
-        shaded.shading.kappa = kGridOpticalDepth / column;
+    } else if (column() > 0) {
+        shaded.shading.kappa = kGridOpticalDepth / column();
         kappaFrom = "from the grid: optical depth " + formatNumber(kGridOpticalDepth) + " through its densest line of sight";
     } else {
         kappaFrom = "the default; the grid has no positive density";
@@ -152,6 +169,7 @@ int runRenderJob(const RenderJob& job)
         light.clouds = &clouds;
         light.sun = sunPass.get();
         light.sunAtBoundary = sp.cast_shadow_at_boundary;
+        light.sunEvery = int(std::max(1.0, std::min(64.0, std::floor(job.shadowStep / job.step))));
         if (physical) {
             light.physical = true;
             const SkyMeans sky = skyMeans(scene.background);
@@ -182,6 +200,7 @@ int runRenderJob(const RenderJob& job)
         RenderOptions ro;
         ro.light = light;
         ro.stepVoxels = job.step;
+        ro.samples = job.samples;
         ro.threads = job.threads;
         ro.transparent = job.transparent;
         ro.quiet = job.quiet;
@@ -192,7 +211,7 @@ int runRenderJob(const RenderJob& job)
         const auto tWritten = Clock::now();
         summary("cloudrender", job.quiet,
                 "wrote " + job.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what +
-                    ", " + formatCount(double(img.samples)) + " samples, in " + formatSeconds(seconds(t0, tWritten)) +
+                    ", " + formatCount(double(img.samples)) + " samples" + antialiasing(img) + ", in " + formatSeconds(seconds(t0, tWritten)) +
                     " (read " + formatSeconds(seconds(t0, tLoaded)) + ", light " + formatSeconds(seconds(tLight0, tLight1)) + " and " +
                     formatBytes(double(lightBytes)) + " for " + std::to_string(clouds.count()) + " cloud" +
                     (clouds.count() == 1 ? "" : "s") + (passes ? " and " + std::to_string(passes) + " light pass" + (passes == 1 ? "" : "es") : "") +
