@@ -91,6 +91,11 @@ def merge_parameters(original, resolved, values):
             set_path(out, path, shortest(value))
         elif before != value:
             set_path(out, path, value)
+    noise = out.get("noise")
+    if isinstance(noise, dict):
+        # Each noise space has its own frequency key and cloudbake refuses the other one
+        # (docs/FORMATS.md): scale belongs to ellipsoid space, feature_size to world space.
+        noise.pop("scale" if noise.get("space") == "world" else "feature_size", None)
     return out
 
 
