@@ -265,23 +265,24 @@ RENDER_SAMPLES = 128
 PREVIEW_SAMPLES = 32
 
 
-def has_denoiser():
-    """Whether this Blender's Cycles was built with OpenImageDenoise (Debian's 3.4 is not:
-    rendering with denoising on then fails with "Build without OpenImageDenoiser")."""
+def _cycles_built_with(feature):
+    """Cycles' own build flag `with_<feature>` (bpy.app.build_options does not list them)."""
     try:
         import _cycles
     except ImportError:
         return False
-    return bool(getattr(_cycles, "with_openimagedenoise", False))
+    return bool(getattr(_cycles, "with_" + feature, False))
+
+
+def has_denoiser():
+    """Whether this Blender's Cycles was built with OpenImageDenoise (Debian's 3.4 is not:
+    rendering with denoising on then fails with "Build without OpenImageDenoiser")."""
+    return _cycles_built_with("openimagedenoise")
 
 
 def has_path_guiding():
     """Whether this Blender's Cycles was built with Open PGL path guiding (CPU only)."""
-    try:
-        import _cycles
-    except ImportError:
-        return False
-    return bool(getattr(_cycles, "with_path_guiding", False))
+    return _cycles_built_with("path_guiding")
 
 
 def is_factory_scene(scene):
