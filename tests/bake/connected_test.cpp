@@ -181,6 +181,21 @@ TEST_F(ConnectedVariation, BakedVariationsAreOneBody)
     }
 }
 
+TEST_F(ConnectedVariation, TheReadmeStripsAreOneBodyAtFullResolution)
+{
+    // The six variations of each example in the README (--variations 6: seeds 1-6), baked at
+    // the template's own voxel size, as the strips show them.
+    for (const char* name : kTemplates) {
+        const BakeInput in = loadInput(example(name));
+        for (int64_t seed = 1; seed <= 6; ++seed) {
+            InstanceOptions opt;
+            opt.seed = seed;
+            const Topology t = bakedTopology(instantiate(in, opt), in.tmpl.voxel_size);
+            EXPECT_GE(t.largestFraction, 0.99) << name << " seed " << seed << ": " << t.segments << " bodies";
+        }
+    }
+}
+
 TEST_F(ConnectedVariation, BakedFieldCloudsAreOneBody)
 {
     // Every cloud of the field scenes, baked on its own (fields vary their clouds by seed too).
