@@ -218,6 +218,11 @@ def variants(name, doc, kind, root, full):
                 # Named at the object that lacks it ("/" for the document).
                 out.append(Variant(name, kind, "required key removed", d, concrete[:concrete.rfind("/")] or "/",
                                    ('missing required field "%s"' % last,)))
+    if kind == "scene":
+        # The issue's own example: a misspelt kappa in the shading of a scene cloudbake bakes.
+        d = copy.deepcopy(doc)
+        d.setdefault("shading", {})["kapa"] = 0.02
+        out.append(Variant(name, kind, "shading.kapa", d, "/shading/kapa", ("did you mean", '"kappa"')))
     if kind == "template":
         # The frequency key of the other noise space means nothing: refused.
         d = copy.deepcopy(doc)
