@@ -72,6 +72,10 @@ class CloudbakeTemplateSettings(bpy.types.PropertyGroup):
     variation_seed: IntProperty(name="Variation seed", default=0)
     variation_position: FloatProperty(name="Position", default=0.0, min=0.0, precision=4)
     variation_radius: FloatProperty(name="Radius", default=0.0, min=0.0, precision=4)
+    variation_connected: BoolProperty(
+        name="Connected", default=True,
+        description="Redraw a variation whose ellipsoids no longer overlap as the template's do "
+                    "(off: the thesis's plain eq. 2.50-2.55, which may tear the cloud apart)")
 
 
 class CloudbakePreferences(bpy.types.AddonPreferences):
@@ -630,7 +634,7 @@ class VIEW3D_PT_cloudbake_template(bpy.types.Panel):
         box.prop(t, "threshold_falloff")
         box = layout.box()
         box.label(text="Variation (eq. 2.50-2.55)")
-        for prop in ("variation_seed", "variation_position", "variation_radius"):
+        for prop in ("variation_seed", "variation_position", "variation_radius", "variation_connected"):
             box.prop(t, prop)
         row = box.row(align=True)
         row.operator(CLOUDBAKE_OT_variation_next.bl_idname, text="Previous", icon="TRIA_LEFT").step = -1

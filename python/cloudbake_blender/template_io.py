@@ -32,6 +32,7 @@ PARAMETERS = (
     ("variation_seed", ("variation", "seed"), "int"),
     ("variation_position", ("variation", "position"), "float"),
     ("variation_radius", ("variation", "radius"), "float"),
+    ("variation_connected", ("variation", "connected"), "bool"),
 )
 
 

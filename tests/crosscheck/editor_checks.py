@@ -134,6 +134,29 @@ class Editor(unittest.TestCase):
         self.assertEqual(len(doc["ellipsoids"]), len(originals), "outlines are not exported")
         self.assertEqual(doc["variation"]["seed"], seed0 + 2)
 
+    def test_connected_and_noise_space_export(self):
+        """variation.connected is an editor setting that reaches the file; switching the
+        noise space exports only that space's frequency key (cloudbake refuses the other)."""
+        fresh()
+        path = [p for p in job["examples"] if "humilis" in p][0]
+        bpy.ops.cloudbake.template_import(filepath=path)
+        coll = bpy.context.scene.cloudbake_active_template
+        t = coll.cloudbake_template
+        self.assertTrue(t.variation_connected)
+        self.assertNotIn("connected", editor.template_document(coll)["variation"], "a default stays implicit")
+        t.variation_connected = False
+        t.noise_space = "world"
+        doc = editor.template_document(coll)
+        self.assertIs(doc["variation"]["connected"], False)
+        self.assertEqual(doc["noise"]["space"], "world")
+        self.assertNotIn("scale", doc["noise"])
+        out = w("connected_world.json")
+        bpy.ops.cloudbake.template_export(filepath=out)
+        printed = json.loads(subprocess.run([job["cloudbake"], out, "--print-input"], check=True,
+                                            stdout=subprocess.PIPE, universal_newlines=True).stdout)
+        self.assertIs(printed["variation"]["connected"], False)
+        self.assertNotIn("scale", printed["noise"])
+
     def test_rotated_refused(self):
         """A rotated ellipsoid is refused by name (the format's ellipsoids are axis-aligned);
         no file is written."""
