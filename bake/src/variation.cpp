@@ -1,7 +1,9 @@
 // Random template variations, Taxén (1999) eq. 2.50–2.55, kept in one piece (variation.h).
 #include "cloudbake/bake/variation.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <numeric>
 
 namespace cloudbake::bake {
@@ -16,15 +18,49 @@ size_t root(std::vector<size_t>& parent, size_t i)
     return i;
 }
 
+bool boxesMeet(const Ellipsoid& a, const Ellipsoid& b)
+{
+    for (size_t k = 0; k < 3; ++k)
+        if (std::fabs(a.center[k] - b.center[k]) > a.radii[k] + b.radii[k]) return false;
+    return true;
+}
+
+// The root of each ellipsoid's group in the overlap graph. Overlapping ellipsoids share a
+// point, so their boxes meet: a sweep along x over the boxes finds the candidate pairs
+// (templates may hold 100000 ellipsoids; all pairs would be 5·10⁹ tests).
 std::vector<size_t> overlapRoots(const std::vector<Ellipsoid>& e)
 {
-    std::vector<size_t> parent(e.size());
+    std::vector<size_t> parent(e.size()), order(e.size());
     std::iota(parent.begin(), parent.end(), size_t(0));
-    for (size_t i = 0; i < e.size(); ++i)
-        for (size_t j = i + 1; j < e.size(); ++j)
-            if (root(parent, i) != root(parent, j) && ellipsoidsOverlap(e[i], e[j])) parent[root(parent, j)] = root(parent, i);
+    std::iota(order.begin(), order.end(), size_t(0));
+    auto lo = [&](size_t i) { return e[i].center[0] - e[i].radii[0]; };
+    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return lo(a) < lo(b) || (lo(a) == lo(b) && a < b); });
+    std::vector<size_t> active;  // boxes whose x-interval may still meet the next one's
+    for (size_t i : order) {
+        const double x = lo(i);
+        active.erase(std::remove_if(active.begin(), active.end(),
+                                    [&](size_t j) { return e[j].center[0] + e[j].radii[0] < x; }),
+                     active.end());
+        for (size_t j : active)
+            if (root(parent, i) != root(parent, j) && boxesMeet(e[i], e[j]) && ellipsoidsOverlap(e[i], e[j]))
+                parent[root(parent, i)] = root(parent, j);
+        active.push_back(i);
+    }
     for (size_t i = 0; i < e.size(); ++i) parent[i] = root(parent, i);
     return parent;
+}
+
+// Every group of `want` (overlapGroups of the template) within one group of `varied`.
+bool keepsGroups(const std::vector<size_t>& want, const std::vector<Ellipsoid>& varied)
+{
+    const std::vector<size_t> got = overlapRoots(varied);
+    std::vector<size_t> first(want.size(), SIZE_MAX);  // per template group: a varied root
+    for (size_t i = 0; i < want.size(); ++i) {
+        size_t& r = first[want[i]];
+        if (r == SIZE_MAX) r = got[i];
+        else if (r != got[i]) return false;
+    }
+    return true;
 }
 
 } // namespace
@@ -57,14 +93,7 @@ std::vector<size_t> overlapGroups(const std::vector<Ellipsoid>& ellipsoids)
 
 bool keepsGroupsTogether(const std::vector<Ellipsoid>& reference, const std::vector<Ellipsoid>& varied)
 {
-    const std::vector<size_t> want = overlapGroups(reference), got = overlapRoots(varied);
-    std::vector<size_t> first(reference.size(), SIZE_MAX);  // per reference group: a varied root
-    for (size_t i = 0; i < reference.size(); ++i) {
-        size_t& r = first[want[i]];
-        if (r == SIZE_MAX) r = got[i];
-        else if (r != got[i]) return false;
-    }
-    return true;
+    return keepsGroups(overlapGroups(reference), varied);
 }
 
 std::vector<Ellipsoid> drawVariation(const std::vector<Ellipsoid>& in, const VariationFactors& f, uint64_t seed,
@@ -87,12 +116,13 @@ std::vector<Ellipsoid> drawVariation(const std::vector<Ellipsoid>& in, const Var
 Variation vary(const std::vector<Ellipsoid>& in, const VariationFactors& f, uint64_t seed)
 {
     if (!f.connected) return {drawVariation(in, f, seed, 0), 0};
+    const std::vector<size_t> want = overlapGroups(in);
     constexpr int kFull = kMaxVariationAttempts / 2;
     for (int k = 0; k < kMaxVariationAttempts; ++k) {
         // Past the first half, smaller and smaller moves: the search always ends near the template.
         const double scale = k < kFull ? 1.0 : double(kMaxVariationAttempts - k) / double(kFull);
         std::vector<Ellipsoid> v = drawVariation(in, f, seed, k, scale);
-        if (keepsGroupsTogether(in, v)) return {std::move(v), k};
+        if (keepsGroups(want, v)) return {std::move(v), k};
     }
     return {in, kMaxVariationAttempts};
 }

@@ -100,6 +100,41 @@ TEST_F(ConnectedVariation, OverlapIsConservativeForEllipsoids)
     EXPECT_GT(overlapping, 1000);  // the property was exercised
 }
 
+TEST_F(ConnectedVariation, GroupsAreThoseOfAllPairs)
+{
+    // The sweep over boxes finds exactly the groups that testing every pair finds.
+    Rng rng(5);
+    for (int trial = 0; trial < 200; ++trial) {
+        std::vector<Ellipsoid> e(size_t(2 + trial % 40));
+        for (Ellipsoid& el : e)
+            for (size_t k = 0; k < 3; ++k) {
+                el.center[k] = rng.uniform(-3000, 3000);
+                el.radii[k] = rng.uniform(50, 900);
+            }
+        std::vector<size_t> brute(e.size());
+        for (size_t i = 0; i < e.size(); ++i) brute[i] = i;
+        for (bool changed = true; changed;) {  // label propagation to the smallest index
+            changed = false;
+            for (size_t i = 0; i < e.size(); ++i)
+                for (size_t j = 0; j < e.size(); ++j)
+                    if (ellipsoidsOverlap(e[i], e[j]) && brute[j] < brute[i]) brute[i] = brute[j], changed = true;
+        }
+        const std::vector<size_t> g = overlapGroups(e);
+        for (size_t i = 0; i < e.size(); ++i)
+            for (size_t j = 0; j < e.size(); ++j) ASSERT_EQ(g[i] == g[j], brute[i] == brute[j]) << trial;
+    }
+}
+
+TEST_F(ConnectedVariation, LargeTemplatesAreGrouped)
+{
+    // A chain of 50000 spheres, each overlapping the next, and the same chain broken once.
+    std::vector<Ellipsoid> chain;
+    for (int i = 0; i < 50000; ++i) chain.push_back({{i * 100.0, 0, 0}, {100, 100, 100}});
+    EXPECT_EQ(groupCount(chain), 1u);
+    for (size_t i = 25000; i < chain.size(); ++i) chain[i].center[0] += 1000;
+    EXPECT_EQ(groupCount(chain), 2u);
+}
+
 TEST_F(ConnectedVariation, ExampleTemplatesAreOneBody)
 {
     for (const char* name : kTemplates) {
