@@ -67,9 +67,11 @@ add_test(NAME crosscheck_light_physical
 set_tests_properties(crosscheck_light_physical PROPERTIES TIMEOUT 400 PROCESSORS 2 LABELS crosscheck SKIP_RETURN_CODE 77)
 
 # The cloud editor (the add-on's templates as Blender objects): operators headless, the
-# import/export round trip of every example, a bake through the operator, a cancel.
+# import/export round trip of every example, a bake through the operator, a cancel,
+# variation outlines, a field and a scene export framed as the Blender camera frames it.
 add_test(NAME crosscheck_editor
   COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_editor.py
           --blender ${CLOUDBAKE_BLENDER} --cloudbake $<TARGET_FILE:cloudbake>
+          --cloudrender $<TARGET_FILE:cloudrender>
           --examples ${_examples} --work ${CMAKE_CURRENT_BINARY_DIR}/editor)
 set_tests_properties(crosscheck_editor PROPERTIES TIMEOUT 300 LABELS crosscheck SKIP_RETURN_CODE 77)

@@ -1,6 +1,6 @@
 """Inside Blender: the cloud editor's operators (python/cloudbake_blender/editor.py).
     blender -b --factory-startup --python-exit-code 1 -P editor_checks.py -- JOB.json
-JOB.json (written by test_editor.py): {"python_dir", "cloudbake", "examples": [template
+JOB.json (written by test_editor.py): {"python_dir", "cloudbake", "cloudrender", "examples": [template
 files], "work", "results"}. Writes the outcome of every test as JSON to "results" and
 exits 1 when one failed.
 """
@@ -133,6 +133,71 @@ class Editor(unittest.TestCase):
         doc = editor.template_document(coll)
         self.assertEqual(len(doc["ellipsoids"]), len(originals), "outlines are not exported")
         self.assertEqual(doc["variation"]["seed"], seed0 + 2)
+
+    def test_field_and_scene_export(self):
+        """Make field places linked duplicates of the template where cloudbake's field rules
+        put them; the scene export writes them with the camera, sun and sky in y-up metres;
+        cloudrender --scene of that file frames the clouds as the Blender camera does (alpha
+        masks of cloudrender and of Cycles rendering the baked scene agree, IoU >= 0.9)."""
+        from cloudbake_blender import importer, scene_setup
+        fresh()
+        path = [p for p in job["examples"] if "humilis" in p][0]
+        bpy.ops.cloudbake.template_import(filepath=path)
+        bpy.ops.cloudbake.make_field(count=3, area_min=(-3000, -3000), area_max=(3000, 3000), min_spacing=2500,
+                                     altitude=0, scale_range=(0.8, 1.2), seed=2)
+        field = [o for o in bpy.data.objects if o.instance_type == "COLLECTION"]
+        self.assertEqual(len(field), 3)
+        scene = bpy.context.scene
+        scene_setup.setup_camera(scene, (2000, 900, 14000), (0, 1200, 0), fov=32, resolution=(160, 107))
+        scene_setup.setup_sun(scene)
+        scene_setup.setup_world(scene)
+        field[0].location.x += 500.0  # a duplicate moved by hand
+        out = w("field_scene.json")
+        bpy.ops.cloudbake.scene_export(filepath=out)
+        with open(out) as f:
+            doc = json.load(f)
+        scene_format.validate(doc, "scene", out)
+        self.assertEqual(len(doc["clouds"]), 3)
+        self.assertTrue(all("seed" in c for c in doc["clouds"]))
+        cam = doc["camera"]
+        for a, b in zip(cam["position"], (2000, 900, 14000)):
+            self.assertAlmostEqual(a, b, delta=1e-2)
+        self.assertAlmostEqual(cam["fov"], 32, delta=1e-4)
+        self.assertEqual(cam["resolution"], [160, 107])
+        d = [l - p for l, p in zip(cam["look_at"], cam["position"])]
+        e = [0 - 2000, 1200 - 900, 0 - 14000]
+        cosang = sum(x * y for x, y in zip(d, e)) / math.sqrt(sum(x * x for x in d) * sum(x * x for x in e))
+        self.assertGreater(cosang, 1 - 1e-9)
+        self.assertEqual(doc["sun"]["strength"], scene_format.defaults("scene", "sun")["strength"])
+        moved = [c for c in doc["clouds"] if abs(c["translate"][0] - (field[0].location.x)) < 1e-3]
+        self.assertEqual(len(moved), 1, "the moved duplicate is exported where it is now")
+        # cloudbake bakes the file; cloudrender renders it; Cycles renders the same grid
+        # through the Blender camera.
+        vdb_path = w("field_scene.vdb")
+        subprocess.run([job["cloudbake"], out, "-o", vdb_path, "--voxel-size", "40", "-q"], check=True)
+        png = w("field_cloudrender.png")
+        subprocess.run([job["cloudrender"], vdb_path, "--scene", out,
+                        "-o", png, "--transparent", "-q"], check=True)
+        ob = importer.import_vdb(bpy.context, vdb_path, sequence=False)
+        scene.render.engine = "CYCLES"
+        scene.cycles.samples = 32
+        scene.cycles.use_denoising = False
+        scene.render.film_transparent = True
+        scene.render.image_settings.color_mode = "RGBA"
+        scene.render.filepath = w("field_cycles.png")
+        bpy.ops.render.render(write_still=True)
+        a = bpy.data.images.load(png)
+        b = bpy.data.images.load(w("field_cycles.png"))
+        self.assertEqual(tuple(a.size), tuple(b.size))
+        pa, pb = list(a.pixels)[3::4], list(b.pixels)[3::4]
+        ma = [v > 0.2 for v in pa]
+        mb = [v > 0.2 for v in pb]
+        inter = sum(1 for x, y in zip(ma, mb) if x and y)
+        union = sum(1 for x, y in zip(ma, mb) if x or y)
+        self.assertGreater(union, 200, "the clouds should cover part of the image")
+        iou = inter / union
+        print("scene export: cloudrender vs Cycles alpha-mask IoU %.3f" % iou)
+        self.assertGreaterEqual(iou, 0.9)
 
     def test_rotated_refused(self):
         """A rotated ellipsoid is refused by name (the format's ellipsoids are axis-aligned);

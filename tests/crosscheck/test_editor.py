@@ -2,7 +2,7 @@
 """The cloud editor in a real Blender (editor_checks.py inside it), then the grid it baked
 checked here with pyopenvdb: its active voxels lie inside the exported ellipsoids' boxes
 (y-up metres, one voxel of slack) and fill most of the box of their union.
-    test_editor.py --blender BLENDER --cloudbake CLOUDBAKE --examples DIR --work DIR
+    test_editor.py --blender BLENDER --cloudbake CLOUDBAKE --cloudrender CLOUDRENDER --examples DIR --work DIR
 Exit 0 / 1, or 77 (CTest: skipped) without Blender.
 """
 import argparse
@@ -22,6 +22,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--blender", default="blender")
     ap.add_argument("--cloudbake", required=True)
+    ap.add_argument("--cloudrender", required=True)
     ap.add_argument("--examples", required=True)
     ap.add_argument("--work", required=True)
     a = ap.parse_args()
@@ -33,7 +34,7 @@ def main():
     examples = sorted(p for p in glob.glob(os.path.join(a.examples, "*.json"))
                       if json.load(open(p)).get("ellipsoids") is not None)
     job = {"python_dir": os.path.normpath(os.path.join(HERE, "..", "..", "python")),
-           "cloudbake": os.path.abspath(a.cloudbake), "examples": examples, "work": a.work,
+           "cloudbake": os.path.abspath(a.cloudbake), "cloudrender": os.path.abspath(a.cloudrender), "examples": examples, "work": a.work,
            "results": os.path.join(a.work, "results.json")}
     with open(os.path.join(a.work, "job.json"), "w") as f:
         json.dump(job, f)
