@@ -365,17 +365,34 @@ class CLOUDBAKE_OT_ellipsoid_add(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class CLOUDBAKE_OT_template_import(bpy.types.Operator):
+def _require_template(op, context):
+    """The active template, or None after reporting that there is none."""
+    coll = active_template(context)
+    if coll is None:
+        op.report({"ERROR"}, "no active cloud template: make one with cloudbake.template_new")
+    return coll
+
+
+class _JsonFile:
+    """A .json file chosen in the file browser from the interface, or given by a script."""
+    filepath: StringProperty(subtype="FILE_PATH")
+    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
+
+    def default_name(self, context):
+        return ""
+
+    def invoke(self, context, event):
+        if not self.filepath:
+            self.filepath = self.default_name(context)
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+
+class CLOUDBAKE_OT_template_import(_JsonFile, bpy.types.Operator):
     """Read a cloudbake template file as a template collection of ellipsoids"""
     bl_idname = "cloudbake.template_import"
     bl_label = "Import cloud template"
     bl_options = {"REGISTER", "UNDO"}
-    filepath: StringProperty(subtype="FILE_PATH")
-    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
-
-    def invoke(self, context, event):
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
 
     def execute(self, context):
         try:
@@ -387,24 +404,18 @@ class CLOUDBAKE_OT_template_import(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class CLOUDBAKE_OT_template_export(bpy.types.Operator):
+class CLOUDBAKE_OT_template_export(_JsonFile, bpy.types.Operator):
     """Write the active cloud template as a cloudbake template file"""
     bl_idname = "cloudbake.template_export"
     bl_label = "Export cloud template"
-    filepath: StringProperty(subtype="FILE_PATH")
-    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
 
-    def invoke(self, context, event):
-        if not self.filepath:
-            coll = active_template(context)
-            self.filepath = bpy.path.clean_name(coll.name if coll else "cloud") + ".json"
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
+    def default_name(self, context):
+        coll = active_template(context)
+        return bpy.path.clean_name(coll.name if coll else "cloud") + ".json"
 
     def execute(self, context):
-        coll = active_template(context)
+        coll = _require_template(self, context)
         if coll is None:
-            self.report({"ERROR"}, "no active cloud template: make one with cloudbake.template_new")
             return {"CANCELLED"}
         try:
             export_template(coll, bpy.path.abspath(self.filepath))
@@ -583,9 +594,8 @@ class CLOUDBAKE_OT_variation_next(bpy.types.Operator):
     step: IntProperty(name="Step", default=1, description="How much to add to the seed (-1: previous)")
 
     def execute(self, context):
-        coll = active_template(context)
+        coll = _require_template(self, context)
         if coll is None:
-            self.report({"ERROR"}, "no active cloud template: make one with cloudbake.template_new")
             return {"CANCELLED"}
         t = coll.cloudbake_template
         t.variation_seed = max(0, t.variation_seed + self.step)
@@ -750,9 +760,8 @@ class CLOUDBAKE_OT_make_field(bpy.types.Operator):
     seed: IntProperty(name="Seed", default=1, min=0)
 
     def execute(self, context):
-        coll = active_template(context)
+        coll = _require_template(self, context)
         if coll is None:
-            self.report({"ERROR"}, "no active cloud template: make one with cloudbake.template_new")
             return {"CANCELLED"}
         try:
             field, made = make_field(context, coll, self.count, self.area_min, self.area_max, self.min_spacing,
@@ -765,19 +774,14 @@ class CLOUDBAKE_OT_make_field(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class CLOUDBAKE_OT_scene_export(bpy.types.Operator):
+class CLOUDBAKE_OT_scene_export(_JsonFile, bpy.types.Operator):
     """Write a cloudbake scene file: the template instances as clouds (their templates beside
     it), and the camera, sun and sky converted to the VDB's y-up metres"""
     bl_idname = "cloudbake.scene_export"
     bl_label = "Export cloudbake scene"
-    filepath: StringProperty(subtype="FILE_PATH")
-    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
 
-    def invoke(self, context, event):
-        if not self.filepath:
-            self.filepath = "scene.json"
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
+    def default_name(self, context):
+        return "scene.json"
 
     def execute(self, context):
         path = bpy.path.abspath(self.filepath)
