@@ -138,6 +138,7 @@ struct Marcher::Impl {
         double T = 1.0;
         Vec3 L{0, 0, 0}, skyIn{0, 0, 0};
         double kSky = -std::numeric_limits<double>::infinity();
+        double kSun = -std::numeric_limits<double>::infinity(), sunIn = 0.0;
         double kNext = -std::numeric_limits<double>::infinity();
         g.traverse(o, dir, t0, t1, [&](double ta, double tb, int32_t) {
             const double s0 = std::max(0.0, ta - kSpanPadding), s1 = tb + kSpanPadding;
@@ -150,9 +151,14 @@ struct Marcher::Impl {
                 const double dTau = kappa * double(rho) * ds;
                 const double e = std::exp(-dTau);
                 const Vec3 ip{p[0], p[1], p[2]};
-                const double tauSun = light.sun ? light.sun->opticalDepth(ip) : 0.0;
-                double sunIn = 0.0;
-                for (int i = 0; i < n; ++i) sunIn += sunW[i] * double(std::exp(float(-ext[i] * tauSun)));
+                // The sun's optical depth (and its octave sum) at a lattice sample, kept for
+                // the next sunEvery − 1 lattice steps, as the sky term below (marcher.h).
+                if (k >= kSun + double(light.sunEvery)) {
+                    kSun = k;
+                    const double tauSun = light.sun ? light.sun->opticalDepth(ip) : 0.0;
+                    sunIn = 0.0;
+                    for (int i = 0; i < n; ++i) sunIn += sunW[i] * double(std::exp(float(-ext[i] * tauSun)));
+                }
                 // The sky term varies over the sky passes' texels, not per sample: evaluated at
                 // a lattice sample, then kept for the next skyEvery − 1 lattice steps.
                 if (k >= kSky + double(light.skyEvery)) {

@@ -82,9 +82,10 @@ struct Lighting {
     // (cloudrender: 2·--shadow-step / --step, at least 1: one texel of its sky passes, which
     // are built at twice the sun pass's texel side: sky light is smooth).
     int skyEvery = 1;
-    // Ontogenetic cast shadows: T_sun is looked up at a lattice sample with density and kept
-    // for the next sunEvery − 1 lattice steps (cloudrender: --shadow-step / --step, at least
-    // 1: about one lookup per texel of the sun pass, whose values are bilinear in between).
+    // The sun pass is looked up at a lattice sample with density and kept for the next
+    // sunEvery − 1 lattice steps (cloudrender: --shadow-step / --step, at least 1: about one
+    // lookup per texel of the sun pass, whose values are bilinear in between): T_sun of the
+    // ontogenetic cast shadows, τ_sun and its octave sum in the physical model.
     int sunEvery = 1;
 };
 // The six sky directions (world): +x, −x, +y, −y, +z, −z.
