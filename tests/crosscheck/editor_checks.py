@@ -156,6 +156,7 @@ class Editor(unittest.TestCase):
                                             stdout=subprocess.PIPE, universal_newlines=True).stdout)
         self.assertIs(printed["variation"]["connected"], False)
         self.assertNotIn("scale", printed["noise"])
+
     def test_field_and_scene_export(self):
         """Make field places linked duplicates of the template where cloudbake's field rules
         put them; the scene export writes them with the camera, sun and sky in y-up metres;
