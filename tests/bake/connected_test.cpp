@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <string>
 
 using namespace cloudbake;
@@ -18,9 +19,18 @@ using namespace cloudbake::bake;
 
 namespace {
 
-const char* const kTemplates[] = {"cumulus_humilis.json", "cumulus_mediocris.json", "cumulus_congestus.json"};
-
 std::string example(const std::string& name) { return std::string(CLOUDBAKE_EXAMPLES_DIR) + "/" + name; }
+
+// Every example file of one kind (templates or scenes), by name: a new example is covered too.
+std::vector<std::string> examples(InputKind kind)
+{
+    std::vector<std::string> out;
+    for (const auto& entry : std::filesystem::directory_iterator(CLOUDBAKE_EXAMPLES_DIR))
+        if (entry.path().extension() == ".json" && loadInput(entry.path().string()).kind == kind)
+            out.push_back(entry.path().filename().string());
+    std::sort(out.begin(), out.end());
+    return out;
+}
 
 double normRadius(const Ellipsoid& e, const Vec3& p)
 {
@@ -137,7 +147,9 @@ TEST_F(ConnectedVariation, LargeTemplatesAreGrouped)
 
 TEST_F(ConnectedVariation, ExampleTemplatesAreOneBody)
 {
-    for (const char* name : kTemplates) {
+    const std::vector<std::string> templates = examples(InputKind::Template);
+    ASSERT_GE(templates.size(), 3u);
+    for (const std::string& name : templates) {
         const BakeInput in = loadInput(example(name));
         EXPECT_EQ(groupCount(in.tmpl.ellipsoids), 1u) << name << ": the template itself falls apart";
     }
@@ -145,9 +157,10 @@ TEST_F(ConnectedVariation, ExampleTemplatesAreOneBody)
 
 TEST_F(ConnectedVariation, EveryExampleStaysOneBodyOverManySeeds)
 {
+    const std::vector<std::string> templates = examples(InputKind::Template);
     // 2000 seeds of each example: with connected (the default) one group every time; plain
     // eq. 2.50–2.55 (connected: false) tears some, so the property is not trivially true.
-    for (const char* name : kTemplates) {
+    for (const std::string& name : templates) {
         const BakeInput in = loadInput(example(name));
         const auto& e = in.tmpl.ellipsoids;
         VariationFactors f{in.tmpl.variation.position, in.tmpl.variation.radius, true};
@@ -168,7 +181,7 @@ TEST_F(ConnectedVariation, EveryExampleStaysOneBodyOverManySeeds)
             }
         }
         EXPECT_EQ(torn, redrawn) << name;
-        std::printf("%s: plain eq. 2.50-2.55 tears %d of 2000 seeds; connected redraws them (worst: draw %d)\n", name,
+        std::printf("%s: plain eq. 2.50-2.55 tears %d of 2000 seeds; connected redraws them (worst: draw %d)\n", name.c_str(),
                     torn, worstAttempt);
     }
 }
@@ -199,9 +212,10 @@ TEST_F(ConnectedVariation, TemplateOfTwoBodiesMayStayTwo)
 
 TEST_F(ConnectedVariation, BakedVariationsAreOneBody)
 {
+    const std::vector<std::string> templates = examples(InputKind::Template);
     // The baked grid of each variation: one body holds at least 99 % of the active voxels
     // (thresholded noise leaves a few specks at the edges). Coarse voxels keep it quick.
-    for (const char* name : kTemplates) {
+    for (const std::string& name : templates) {
         const BakeInput in = loadInput(example(name));
         const double vs = 2.0 * in.tmpl.voxel_size;
         double worst = 1.0;
@@ -212,15 +226,16 @@ TEST_F(ConnectedVariation, BakedVariationsAreOneBody)
             EXPECT_GE(t.largestFraction, 0.99) << name << " seed " << seed << ": " << t.segments << " bodies";
             worst = std::min(worst, t.largestFraction);
         }
-        std::printf("%s at %g m, seeds 1-24: the largest body holds >= %.4f of the active voxels\n", name, vs, worst);
+        std::printf("%s at %g m, seeds 1-24: the largest body holds >= %.4f of the active voxels\n", name.c_str(), vs, worst);
     }
 }
 
 TEST_F(ConnectedVariation, TheReadmeStripsAreOneBodyAtFullResolution)
 {
+    const std::vector<std::string> templates = examples(InputKind::Template);
     // The six variations of each example in the README (--variations 6: seeds 1-6), baked at
     // the template's own voxel size, as the strips show them.
-    for (const char* name : kTemplates) {
+    for (const std::string& name : templates) {
         const BakeInput in = loadInput(example(name));
         for (int64_t seed = 1; seed <= 6; ++seed) {
             InstanceOptions opt;
@@ -231,10 +246,12 @@ TEST_F(ConnectedVariation, TheReadmeStripsAreOneBodyAtFullResolution)
     }
 }
 
-TEST_F(ConnectedVariation, BakedFieldCloudsAreOneBody)
+TEST_F(ConnectedVariation, BakedSceneCloudsAreOneBody)
 {
-    // Every cloud of the field scenes, baked on its own (fields vary their clouds by seed too).
-    for (const char* name : {"field_humilis.json", "field_mediocris.json", "field_congestus.json"}) {
+    // Every cloud of every example scene, baked on its own (fields vary their clouds by seed too).
+    const std::vector<std::string> scenes = examples(InputKind::Scene);
+    ASSERT_GE(scenes.size(), 3u);
+    for (const std::string& name : scenes) {
         const BakeInput in = loadInput(example(name));
         const std::vector<Instance> all = instantiate(in, InstanceOptions{});
         for (size_t i = 0; i < all.size(); ++i) {
