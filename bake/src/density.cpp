@@ -32,8 +32,8 @@ float FieldEllipsoid::thresholdAt(double r2) const
 
 double FieldEllipsoid::minRadius() const { return std::min({radii[0], radii[1], radii[2]}); }
 
-DensityField::DensityField(std::vector<FieldEllipsoid> ellipsoids, std::vector<Noise> noises)
-    : mEllipsoids(std::move(ellipsoids)), mNoises(std::move(noises))
+DensityField::DensityField(std::vector<FieldEllipsoid> ellipsoids, std::vector<Noise> noises, FlowAngles flow)
+    : mEllipsoids(std::move(ellipsoids)), mNoises(std::move(noises)), mFlow(flow)
 {
     mAll.resize(mEllipsoids.size());
     for (size_t i = 0; i < mAll.size(); ++i) mAll[i] = uint32_t(i);
@@ -56,12 +56,13 @@ float DensityField::contribution(size_t i, const Vec3& p) const
     // Noise coordinates: the thesis's q_i = scale·P_i + c_i, or world space p / feature_size.
     Vec3 q;
     if (e.space == NoiseSpace::Ellipsoid)
-        q = {e.scale * P[0] + e.center[0], e.scale * P[1] + e.center[1], e.scale * P[2] + e.center[2]};
+        q = {e.scale * P[0] + e.noiseOrigin[0], e.scale * P[1] + e.noiseOrigin[1], e.scale * P[2] + e.noiseOrigin[2]};
     else
-        q = {p[0] * e.invFeature, p[1] * e.invFeature, p[2] * e.invFeature};
+        q = {(p[0] - e.noiseShift[0]) * e.invFeature, (p[1] - e.noiseShift[1]) * e.invFeature,
+             (p[2] - e.noiseShift[2]) * e.invFeature};
 
     // eq. 2.47: ρ_i = Turbulence(q_i) where it exceeds t, else 0.
-    return thresholdedTurbulence(mNoises[e.noiseIndex], q, e.octaves, t) * e.densityScale;
+    return thresholdedTurbulence(mNoises[e.noiseIndex], q, e.octaves, t, mFlow.data()) * e.densityScale;
 }
 
 namespace {
@@ -70,7 +71,8 @@ namespace {
 bool sameWorldNoise(const FieldEllipsoid& a, const FieldEllipsoid& b)
 {
     return a.space == NoiseSpace::World && b.space == NoiseSpace::World && a.noiseIndex == b.noiseIndex &&
-           a.octaves == b.octaves && a.invFeature == b.invFeature;
+           a.octaves == b.octaves && a.invFeature == b.invFeature && a.noiseShift[0] == b.noiseShift[0] &&
+           a.noiseShift[1] == b.noiseShift[1] && a.noiseShift[2] == b.noiseShift[2];
 }
 
 } // namespace
@@ -109,8 +111,9 @@ float DensityField::densityOver(const uint32_t* indices, size_t count, const Vec
             ++n;
         }
         if (any) {
-            const Vec3 q = {p[0] * e.invFeature, p[1] * e.invFeature, p[2] * e.invFeature};
-            const float T = thresholdedTurbulence(mNoises[e.noiseIndex], q, e.octaves, tMin);
+            const Vec3 q = {(p[0] - e.noiseShift[0]) * e.invFeature, (p[1] - e.noiseShift[1]) * e.invFeature,
+                            (p[2] - e.noiseShift[2]) * e.invFeature};
+            const float T = thresholdedTurbulence(mNoises[e.noiseIndex], q, e.octaves, tMin, mFlow.data());
             for (size_t j = 0; j < n; ++j)
                 if (inside[j]) rho += (T > t[j] ? T : 0.0f) * mEllipsoids[indices[k + j]].densityScale;
         }
@@ -198,12 +201,12 @@ size_t DensityField::densityLeaf(const uint32_t* indices, size_t count, const in
             for (size_t v = 0; v < kLeafVoxels; ++v) {
                 if (!(S.r2[v] < 1.0)) continue;
                 S.t[listed] = S.tj[0][v];
-                S.qx[listed] = e.scale * S.P0[v] + e.center[0];
-                S.qy[listed] = e.scale * S.P1[v] + e.center[1];
-                S.qz[listed] = e.scale * S.P2[v] + e.center[2];
+                S.qx[listed] = e.scale * S.P0[v] + e.noiseOrigin[0];
+                S.qy[listed] = e.scale * S.P1[v] + e.noiseOrigin[1];
+                S.qz[listed] = e.scale * S.P2[v] + e.noiseOrigin[2];
                 S.voxel[listed++] = uint16_t(v);
             }
-            thresholdedTurbulenceBatch(mNoises[e.noiseIndex], S.qx, S.qy, S.qz, S.t, e.octaves, listed, S.T);
+            thresholdedTurbulenceBatch(mNoises[e.noiseIndex], S.qx, S.qy, S.qz, S.t, e.octaves, listed, S.T, mFlow.data());
             for (size_t m = 0; m < listed; ++m) out[S.voxel[m]] += S.T[m] * e.densityScale;
             evaluated += listed;
             ++k;
@@ -224,12 +227,13 @@ size_t DensityField::densityLeaf(const uint32_t* indices, size_t count, const in
             for (size_t j = 1; j < n; ++j) tMin = std::min(tMin, S.tj[j][v]);
             if (!(tMin < std::numeric_limits<float>::infinity())) continue;
             S.t[listed] = tMin;
-            S.qx[listed] = S.px[v] * e.invFeature;
-            S.qy[listed] = S.py[v] * e.invFeature;
-            S.qz[listed] = S.pz[v] * e.invFeature;
+            // p − 0 = p exactly: a still cloud's q is p / feature_size as before.
+            S.qx[listed] = (S.px[v] - e.noiseShift[0]) * e.invFeature;
+            S.qy[listed] = (S.py[v] - e.noiseShift[1]) * e.invFeature;
+            S.qz[listed] = (S.pz[v] - e.noiseShift[2]) * e.invFeature;
             S.voxel[listed++] = uint16_t(v);
         }
-        thresholdedTurbulenceBatch(mNoises[e.noiseIndex], S.qx, S.qy, S.qz, S.t, e.octaves, listed, S.T);
+        thresholdedTurbulenceBatch(mNoises[e.noiseIndex], S.qx, S.qy, S.qz, S.t, e.octaves, listed, S.T, mFlow.data());
         for (size_t m = 0; m < listed; ++m) {
             const float T = S.T[m];
             if (!(T > 0.0f)) continue;  // T = 0 would add only zeros: rho + (±0) = rho (rho is never −0)
@@ -260,37 +264,59 @@ bool DensityField::mayTouchBall(size_t i, const Vec3& c, double radius) const
     return P[0] * P[0] + P[1] * P[1] + P[2] * P[2] < reach * reach;
 }
 
-DensityField buildDensityField(const std::vector<Instance>& instances, double voxelSize)
+DensityField buildDensityField(const std::vector<Instance>& instances, double voxelSize, const FrameTime& time)
 {
     std::vector<FieldEllipsoid> out;
     std::vector<Noise> noises;
     noises.reserve(instances.size());
-    for (const Instance& inst : instances) {
+    const bool moving = time.t != 0.0;  // t = 0 skips the motion arithmetic: the still bake's bytes
+    for (size_t ii = 0; ii < instances.size(); ++ii) {
+        const Instance& inst = instances[ii];
         const Template& t = *inst.tmpl;
         const uint32_t noiseIndex = uint32_t(noises.size());
         noises.emplace_back(inst.noiseSeed);
         const double theta = inst.rotate_y * kDegToRad;
         const double c = std::cos(theta), s = std::sin(theta);
+        // world = translate + R_y(θ)·(scale·local); R_y maps (x, z) to (x c + z s, −x s + z c).
+        auto toWorld = [&](const Vec3& translate, const Vec3& local) {
+            const Vec3 l = {local[0] * inst.scale, local[1] * inst.scale, local[2] * inst.scale};
+            return Vec3{translate[0] + c * l[0] + s * l[2], translate[1] + l[1], translate[2] - s * l[0] + c * l[2]};
+        };
+        Vec3 translateNow = inst.translate;
+        if (moving)
+            for (int k = 0; k < 3; ++k) translateNow[k] = inst.translate[k] + (inst.velocity[k] + time.wind[k]) * time.t;
         for (const Ellipsoid& el : inst.ellipsoids) {
             FieldEllipsoid e;
-            // world = translate + R_y(θ)·(scale·local); R_y maps (x, z) to (x c + z s, −x s + z c).
-            const Vec3 l = {el.center[0] * inst.scale, el.center[1] * inst.scale, el.center[2] * inst.scale};
-            e.center = {inst.translate[0] + c * l[0] + s * l[2], inst.translate[1] + l[1],
-                        inst.translate[2] - s * l[0] + c * l[2]};
-            e.radii = {el.radii[0] * inst.scale, el.radii[1] * inst.scale, el.radii[2] * inst.scale};
+            // The ellipsoid at t (template space): centre + velocity·t, radii + growth·t.
+            Vec3 centerNow = el.center, radiiNow = el.radii;
+            if (moving) {
+                for (int k = 0; k < 3; ++k) {
+                    centerNow[k] = el.center[k] + el.velocity[k] * time.t;
+                    radiiNow[k] = el.radii[k] + el.growth[k] * time.t;
+                }
+                if (!(radiiNow[0] > 0.0 && radiiNow[1] > 0.0 && radiiNow[2] > 0.0)) continue;  // shrunk away
+            }
+            e.center = toWorld(translateNow, centerNow);
+            e.noiseOrigin = moving ? toWorld(inst.translate, el.center) : e.center;  // the centre at t = 0
+            if (moving && t.noise.space == NoiseSpace::World)
+                e.noiseShift = {time.wind[0] * time.t, time.wind[1] * time.t, time.wind[2] * time.t};
+            e.radii = {radiiNow[0] * inst.scale, radiiNow[1] * inst.scale, radiiNow[2] * inst.scale};
             e.cosY = c;
             e.sinY = s;
             e.space = t.noise.space;
             e.scale = t.noise.scale;
             e.invFeature = 1.0 / t.noise.feature_size;
-            // Octaves: the thesis's loop with pixelsize = one voxel in the noise domain (density.h).
-            const double pixelSize = t.noise.space == NoiseSpace::Ellipsoid ? voxelSize * t.noise.scale / e.minRadius()
+            // Octaves: the thesis's loop with pixelsize = one voxel in the noise domain (density.h),
+            // from the radii at t = 0 so that the count stays the same over a sequence.
+            const double restMinRadius = std::min({el.radii[0], el.radii[1], el.radii[2]}) * inst.scale;
+            const double pixelSize = t.noise.space == NoiseSpace::Ellipsoid ? voxelSize * t.noise.scale / restMinRadius
                                                                             : voxelSize * e.invFeature;
             e.octaves = t.noise.octaves > 0 ? t.noise.octaves : octavesForPixelSize(pixelSize);
             e.t_B = float(t.threshold.boundary);
             e.n = t.threshold.falloff;
             e.densityScale = float(t.density_scale);
             e.noiseIndex = noiseIndex;
+            e.instanceIndex = uint32_t(ii);
             // World box of the rotated ellipsoid: half extents of R·diag(a,b,c) along x, y, z.
             const double hx = std::hypot(c * e.radii[0], s * e.radii[2]);
             const double hz = std::hypot(s * e.radii[0], c * e.radii[2]);
@@ -302,7 +328,7 @@ DensityField buildDensityField(const std::vector<Instance>& instances, double vo
             out.push_back(e);
         }
     }
-    return DensityField(std::move(out), std::move(noises));
+    return DensityField(std::move(out), std::move(noises), FlowAngles(time.evolution, time.t));
 }
 
 } // namespace cloudbake::bake

@@ -99,6 +99,7 @@ std::vector<Instance> instantiate(const BakeInput& in, const InstanceOptions& op
         else if (opt.seed) seed = mixSeeds(offset, i);
         Instance inst = placed(in.templates[c.templateIndex], c.translate, c.scale, c.rotate_y, seed);
         if (!seed) inst.noiseSeed = mixSeeds(inst.noiseSeed, 0x1000 + i);  // distinct per instance
+        inst.velocity = c.velocity;
         out.push_back(std::move(inst));
     }
 

@@ -35,6 +35,24 @@ inline float grad(int hash, float x, float y, float z)
     return g.x * x + g.y * y + g.z * z;
 }
 
+// Flow noise (Perlin & Neyret 2001, rotating gradients): each corner's gradient g turns in
+// the plane of g and its partner g⊥, the cube edge of the same plane perpendicular to it
+// (Perlin's select form g·d = s_u·u + s_v·v gives g⊥·d = s_u·u − s_v·v), by an angle θ
+// common to the octave: g(θ) = cos θ·g + sin θ·σ·g⊥, with the sense σ = ±1 from bit 4 of
+// the hash. |g(θ)| = |g| = √2 for every θ, so the noise keeps its statistics while it
+// changes; θ = 0 is exactly the improved noise above.
+constexpr Gradient kGradPerp[16] = {{1, -1, 0}, {-1, -1, 0}, {1, 1, 0},  {-1, 1, 0},  {1, 0, -1}, {-1, 0, -1},
+                                    {1, 0, 1},  {-1, 0, 1},  {0, 1, -1}, {0, -1, -1}, {0, 1, 1},  {0, -1, 1},
+                                    {-1, 1, 0}, {0, -1, -1}, {1, 1, 0},  {0, -1, 1}};
+
+inline float flowGrad(int hash, float x, float y, float z, float c, float s)
+{
+    const Gradient& g = kGradPerp[hash & 15];
+    float perp = g.x * x + g.y * y + g.z * z;
+    if (hash & 16) perp = -perp;
+    return c * grad(hash, x, y, z) + s * perp;
+}
+
 // Reduce x modulo the noise period in double. Exact: x/256 and 256·floor(x/256) are exact
 // (powers of two), and the difference is a multiple of ulp(x) smaller than 256.
 inline double reducePeriod(double x)
@@ -84,9 +102,43 @@ __attribute__((always_inline)) inline float improvedNoise(const uint8_t* p, floa
     return std::clamp(n, -1.0f, 1.0f);
 }
 
+// improvedNoise() with flowGrad(): the gradients turned by θ (c = cos θ, s = sin θ).
+__attribute__((always_inline)) inline float flowNoise(const uint8_t* p, float x, float y, float z, float c, float s)
+{
+    const int ix = fastFloor(x), iy = fastFloor(y), iz = fastFloor(z);
+    const int X = ix & 255, Y = iy & 255, Z = iz & 255;
+    x -= float(ix);
+    y -= float(iy);
+    z -= float(iz);
+    const float u = fade(x), v = fade(y), w = fade(z);
+    const int A = p[X] + Y, AA = p[A] + Z, AB = p[A + 1] + Z;
+    const int B = p[X + 1] + Y, BA = p[B] + Z, BB = p[B + 1] + Z;
+    const float n =
+        lerp(w,
+             lerp(v, lerp(u, flowGrad(p[AA], x, y, z, c, s), flowGrad(p[BA], x - 1, y, z, c, s)),
+                  lerp(u, flowGrad(p[AB], x, y - 1, z, c, s), flowGrad(p[BB], x - 1, y - 1, z, c, s))),
+             lerp(v, lerp(u, flowGrad(p[AA + 1], x, y, z - 1, c, s), flowGrad(p[BA + 1], x - 1, y, z - 1, c, s)),
+                  lerp(u, flowGrad(p[AB + 1], x, y - 1, z - 1, c, s), flowGrad(p[BB + 1], x - 1, y - 1, z - 1, c, s))));
+    return std::clamp(n, -1.0f, 1.0f);
+}
+
 } // namespace
 
 float Noise::operator()(float x, float y, float z) const { return improvedNoise(mPerm.data(), x, y, z); }
+
+float Noise::flow(float x, float y, float z, float c, float s) const { return flowNoise(mPerm.data(), x, y, z, c, s); }
+
+FlowAngles::FlowAngles(double evolution, double t)
+{
+    // Octave k turns 2^(2k/3) times as fast as octave 0: Kolmogorov's eddies of size ℓ turn
+    // over in a time ∝ ℓ^(2/3), so fine detail boils faster than the big lumps.
+    active = evolution > 0.0 && t != 0.0;
+    for (int k = 0; k < kMaxOctaves; ++k) {
+        const double theta = active ? evolution * t * std::exp2(2.0 * k / 3.0) : 0.0;
+        cs[size_t(2 * k)] = float(std::cos(theta));
+        cs[size_t(2 * k + 1)] = float(std::sin(theta));
+    }
+}
 
 int octavesForPixelSize(double pixelSize)
 {
@@ -132,24 +184,30 @@ struct OctaveCoords {
         }
     }
     float noise(const uint8_t* perm) const { return improvedNoise(perm, float(r[0]), float(r[1]), float(r[2])); }
+    // Octave k of an evolving field: flow noise with octave k's angle (flow = FlowAngles::cs).
+    float noise(const uint8_t* perm, const float* flow, int k) const
+    {
+        if (!flow) return noise(perm);
+        return flowNoise(perm, float(r[0]), float(r[1]), float(r[2]), flow[2 * k], flow[2 * k + 1]);
+    }
 };
 
 } // namespace
 
-float turbulence(const Noise& noise, const Vec3& q, int octaves)
+float turbulence(const Noise& noise, const Vec3& q, int octaves, const float* flow)
 {
     // t += |Noise(q / s)| · s with s = 2^-k: q / s = q · 2^k.
     OctaveCoords c(q);
     float t = 0.0f, s = 1.0f;
     for (int k = 0; k < octaves; ++k) {
         if (k > 0) c.next();
-        t += std::fabs(c.noise(noise.perm())) * s;
+        t += std::fabs(c.noise(noise.perm(), flow, k)) * s;
         s *= 0.5f;
     }
     return t;
 }
 
-float thresholdedTurbulence(const Noise& noise, const Vec3& q, int octaves, float t)
+float thresholdedTurbulence(const Noise& noise, const Vec3& q, int octaves, float t, const float* flow)
 {
     OctaveCoords c(q);
     const uint8_t* perm = noise.perm();
@@ -160,7 +218,7 @@ float thresholdedTurbulence(const Noise& noise, const Vec3& q, int octaves, floa
     for (int k = 0; k < octaves; ++k) {
         if (k > 0) c.next();
         if (sum + remaining * 1.0001f <= t) return 0.0f;  // cannot exceed t any more
-        sum += std::fabs(c.noise(perm)) * s;
+        sum += std::fabs(c.noise(perm, flow, k)) * s;
         remaining -= s;
         s *= 0.5f;
     }

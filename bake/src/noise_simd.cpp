@@ -32,9 +32,9 @@ namespace hn = hwy::HWY_NAMESPACE;
 // double halves: it runs the scalar code of noise.cpp, one point at a time.
 void TurbulenceBatch(const int32_t*, const Noise* noise, const double* HWY_RESTRICT qx, const double* HWY_RESTRICT qy,
                      const double* HWY_RESTRICT qz, const float* HWY_RESTRICT t, int octaves, float, size_t count,
-                     float* HWY_RESTRICT out)
+                     float* HWY_RESTRICT out, const float* flow)
 {
-    for (size_t i = 0; i < count; ++i) out[i] = thresholdedTurbulence(*noise, {qx[i], qy[i], qz[i]}, octaves, t[i]);
+    for (size_t i = 0; i < count; ++i) out[i] = thresholdedTurbulence(*noise, {qx[i], qy[i], qz[i]}, octaves, t[i], flow);
 }
 #else
 
@@ -81,6 +81,25 @@ HWY_INLINE VF Grad(VI h, VF x, VF y, VF z)
     const VF gz = hn::TableLookupLanes(hn::Load(df, kGZ), idx);
     return hn::Add(hn::Add(hn::Mul(gx, x), hn::Mul(gy, y)), hn::Mul(gz, z));
 }
+
+// noise.cpp's flowGrad() for h in [0, 32): c·(g·d) + s·σ·(g⊥·d), g⊥ from its kGradPerp table.
+alignas(64) constexpr float kPX[16] = {1, -1, 1, -1, 1, -1, 1, -1, 0, 0, 0, 0, -1, 0, 1, 0};
+alignas(64) constexpr float kPY[16] = {-1, -1, 1, 1, 0, 0, 0, 0, 1, -1, 1, -1, 1, -1, 1, -1};
+alignas(64) constexpr float kPZ[16] = {0, 0, 0, 0, -1, -1, 1, 1, -1, -1, 1, 1, 0, -1, 0, 1};
+
+HWY_INLINE VF GradFlow(VI h, VF x, VF y, VF z, VF c, VF s)
+{
+    const DF df;
+    const DI di;
+    const auto idx = hn::IndicesFromVec(df, hn::And(h, hn::Set(di, 15)));
+    const VF a = Grad(hn::And(h, hn::Set(di, 15)), x, y, z);
+    const VF px = hn::TableLookupLanes(hn::Load(df, kPX), idx);
+    const VF py = hn::TableLookupLanes(hn::Load(df, kPY), idx);
+    const VF pz = hn::TableLookupLanes(hn::Load(df, kPZ), idx);
+    VF b = hn::Add(hn::Add(hn::Mul(px, x), hn::Mul(py, y)), hn::Mul(pz, z));
+    b = hn::Xor(b, hn::BitCast(df, hn::ShiftLeft<27>(hn::And(h, hn::Set(di, 16)))));  // −b when bit 4
+    return hn::Add(hn::Mul(c, a), hn::Mul(s, b));
+}
 #else
 HWY_INLINE VF Grad(VI h, VF x, VF y, VF z)
 {
@@ -95,10 +114,33 @@ HWY_INLINE VF Grad(VI h, VF x, VF y, VF z)
     v = hn::Xor(v, hn::BitCast(df, hn::ShiftLeft<30>(hn::And(h, hn::Set(di, 2)))));  // −v when bit 1
     return hn::Add(u, v);
 }
+
+// noise.cpp's flowGrad() for h in [0, 32): with U = s_u·u and V = s_v·v as above, g·d = U + V
+// and g⊥·d = U − V (equal to the table products up to the sign of zero, as for Grad), turned:
+// c·(U + V) + s·σ·(U − V), σ = −1 when bit 4 is set.
+HWY_INLINE VF GradFlow(VI h16, VF x, VF y, VF z, VF c, VF s)
+{
+    const DF df;
+    const DI di;
+    const VI h = hn::And(h16, hn::Set(di, 15));
+    const auto hLt8 = hn::RebindMask(df, hn::Lt(h, hn::Set(di, 8)));
+    const auto hLt4 = hn::RebindMask(df, hn::Lt(h, hn::Set(di, 4)));
+    const auto h12or14 = hn::RebindMask(df, hn::Eq(hn::And(h, hn::Set(di, 13)), hn::Set(di, 12)));
+    VF u = hn::IfThenElse(hLt8, x, y);
+    VF v = hn::IfThenElse(hLt4, y, hn::IfThenElse(h12or14, x, z));
+    u = hn::Xor(u, hn::BitCast(df, hn::ShiftLeft<31>(hn::And(h, hn::Set(di, 1)))));
+    v = hn::Xor(v, hn::BitCast(df, hn::ShiftLeft<30>(hn::And(h, hn::Set(di, 2)))));
+    const VF a = hn::Add(u, v);
+    VF b = hn::Sub(u, v);
+    b = hn::Xor(b, hn::BitCast(df, hn::ShiftLeft<27>(hn::And(h16, hn::Set(di, 16)))));  // −b when bit 4
+    return hn::Add(hn::Mul(c, a), hn::Mul(s, b));
+}
 #endif
 
 // Improved noise at lanes (x, y, z) in [0, 256]; `pairs[i]` = p[i] | p[i + 1] << 16.
-HWY_INLINE VF Noise3(const int32_t* HWY_RESTRICT pairs, VF x, VF y, VF z)
+// kFlow: flow noise, every gradient turned by the angle with cosine c and sine s.
+template <bool kFlow>
+HWY_INLINE VF Noise3(const int32_t* HWY_RESTRICT pairs, VF x, VF y, VF z, VF c, VF s)
 {
     const DF df;
     const DI di;
@@ -122,15 +164,21 @@ HWY_INLINE VF Noise3(const int32_t* HWY_RESTRICT pairs, VF x, VF y, VF z)
     const VI BA = hn::Add(hn::And(pB, low16), Z), BB = hn::Add(hn::ShiftRight<16>(pB), Z);
     const VI hAA = hn::GatherIndex(di, pairs, AA), hAB = hn::GatherIndex(di, pairs, AB);
     const VI hBA = hn::GatherIndex(di, pairs, BA), hBB = hn::GatherIndex(di, pairs, BB);
-    auto lo = [&](VI h) { return hn::And(h, mask4); };                       // p[i] & 15
-    auto hi = [&](VI h) { return hn::And(hn::ShiftRight<16>(h), mask4); };   // p[i + 1] & 15
+    // p[i] & 15 and p[i + 1] & 15 (flow noise: & 31, bit 4 is the gradient's sense of turning)
+    const VI mask = kFlow ? hn::Set(di, 31) : mask4;
+    auto lo = [&](VI h) { return hn::And(h, mask); };
+    auto hi = [&](VI h) { return hn::And(hn::ShiftRight<16>(h), mask); };
+    auto gradAt = [&](VI h, VF gx, VF gy, VF gz) {
+        if constexpr (kFlow) return GradFlow(h, gx, gy, gz, c, s);
+        else return Grad(h, gx, gy, gz);
+    };
 
     const VF x1 = hn::Sub(x, hn::Set(df, 1.0f)), y1 = hn::Sub(y, hn::Set(df, 1.0f)), z1 = hn::Sub(z, hn::Set(df, 1.0f));
     const VF n = Lerp(w,
-                      Lerp(v, Lerp(u, Grad(lo(hAA), x, y, z), Grad(lo(hBA), x1, y, z)),
-                           Lerp(u, Grad(lo(hAB), x, y1, z), Grad(lo(hBB), x1, y1, z))),
-                      Lerp(v, Lerp(u, Grad(hi(hAA), x, y, z1), Grad(hi(hBA), x1, y, z1)),
-                           Lerp(u, Grad(hi(hAB), x, y1, z1), Grad(hi(hBB), x1, y1, z1))));
+                      Lerp(v, Lerp(u, gradAt(lo(hAA), x, y, z), gradAt(lo(hBA), x1, y, z)),
+                           Lerp(u, gradAt(lo(hAB), x, y1, z), gradAt(lo(hBB), x1, y1, z))),
+                      Lerp(v, Lerp(u, gradAt(hi(hAA), x, y, z1), gradAt(hi(hBA), x1, y, z1)),
+                           Lerp(u, gradAt(hi(hAB), x, y1, z1), gradAt(hi(hBB), x1, y1, z1))));
     return hn::Min(hn::Max(n, hn::Set(df, -1.0f)), hn::Set(df, 1.0f));  // std::clamp (no NaN here)
 }
 
@@ -163,7 +211,7 @@ HWY_INLINE VF ToFloat(VD lo, VD hi)
 // One full vector of points at q + i.
 HWY_INLINE void Batch(const int32_t* HWY_RESTRICT pairs, const double* HWY_RESTRICT qx, const double* HWY_RESTRICT qy,
                       const double* HWY_RESTRICT qz, const float* HWY_RESTRICT t, int octaves, float bound,
-                      float* HWY_RESTRICT out)
+                      float* HWY_RESTRICT out, const float* flow)
 {
     const DF df;
     const DD dd;
@@ -186,7 +234,9 @@ HWY_INLINE void Batch(const int32_t* HWY_RESTRICT pairs, const double* HWY_RESTR
             hn::StoreU(hn::Zero(df), df, out);
             return;
         }
-        const VF n = Noise3(pairs, ToFloat(rx0, rx1), ToFloat(ry0, ry1), ToFloat(rz0, rz1));
+        const VF n = flow ? Noise3<true>(pairs, ToFloat(rx0, rx1), ToFloat(ry0, ry1), ToFloat(rz0, rz1),
+                                         hn::Set(df, flow[2 * k]), hn::Set(df, flow[2 * k + 1]))
+                          : Noise3<false>(pairs, ToFloat(rx0, rx1), ToFloat(ry0, ry1), ToFloat(rz0, rz1), sum, sum);
         sum = hn::Add(sum, hn::Mul(hn::Abs(n), hn::Set(df, s)));
         remaining -= s;
         s *= 0.5f;
@@ -197,12 +247,12 @@ HWY_INLINE void Batch(const int32_t* HWY_RESTRICT pairs, const double* HWY_RESTR
 
 void TurbulenceBatch(const int32_t* HWY_RESTRICT pairs, const Noise*, const double* HWY_RESTRICT qx,
                      const double* HWY_RESTRICT qy, const double* HWY_RESTRICT qz, const float* HWY_RESTRICT t, int octaves,
-                     float bound, size_t count, float* HWY_RESTRICT out)
+                     float bound, size_t count, float* HWY_RESTRICT out, const float* flow)
 {
     const DF df;
     const size_t N = hn::Lanes(df);
     size_t i = 0;
-    for (; i + N <= count; i += N) Batch(pairs, qx + i, qy + i, qz + i, t + i, octaves, bound, out + i);
+    for (; i + N <= count; i += N) Batch(pairs, qx + i, qy + i, qz + i, t + i, octaves, bound, out + i, flow);
     if (i == count) return;
     // Tail: pad with copies of the last point (its lanes are computed and dropped).
     constexpr size_t kMax = 64;
@@ -212,7 +262,7 @@ void TurbulenceBatch(const int32_t* HWY_RESTRICT pairs, const Noise*, const doub
         const size_t src = std::min(i + j, count - 1);
         px[j] = qx[src], py[j] = qy[src], pz[j] = qz[src], pt[j] = t[src];
     }
-    Batch(pairs, px, py, pz, pt, octaves, bound, po);
+    Batch(pairs, px, py, pz, pt, octaves, bound, po, flow);
     std::memcpy(out + i, po, (count - i) * sizeof(float));
 }
 
@@ -247,16 +297,16 @@ const std::vector<SimdTarget> gTargets = listTargets();
 } // namespace
 
 void thresholdedTurbulenceBatch(const Noise& noise, const double* qx, const double* qy, const double* qz, const float* t,
-                                int octaves, size_t count, float* out)
+                                int octaves, size_t count, float* out, const float* flow)
 {
     if (count == 0) return;
     if (gScalarPath.load(std::memory_order_relaxed)) {
-        for (size_t i = 0; i < count; ++i) out[i] = thresholdedTurbulence(noise, {qx[i], qy[i], qz[i]}, octaves, t[i]);
+        for (size_t i = 0; i < count; ++i) out[i] = thresholdedTurbulence(noise, {qx[i], qy[i], qz[i]}, octaves, t[i], flow);
         return;
     }
     // The scalar computes remaining = float(turbulenceBound(octaves)) the same way.
     HWY_DYNAMIC_DISPATCH(TurbulenceBatch)(noise.pairs(), &noise, qx, qy, qz, t, octaves, float(turbulenceBound(octaves)), count,
-                                          out);
+                                          out, flow);
 }
 
 std::vector<SimdTarget> availableSimdTargets() { return gTargets; }

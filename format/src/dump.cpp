@@ -81,6 +81,19 @@ void hermite(Writer& w, const char* key, const Hermite& h)
     w.close();
 }
 
+// Printed only when the file has one: absent means a still grid, and printing the defaults
+// would animate it.
+void animation(Writer& w, const Animation& a)
+{
+    if (!a.present) return;
+    w.open("animation");
+    w.numbers("frames", {double(a.first), double(a.last)});
+    w.number("fps", a.fps);
+    w.vec("wind", a.wind);
+    w.number("evolution", a.evolution);
+    w.close();
+}
+
 } // namespace
 
 std::string toJson(const Template& t)
@@ -107,6 +120,8 @@ std::string toJson(const Template& t)
         w.openItem();
         w.vec("center", e.center);
         w.vec("radii", e.radii);
+        w.vec("velocity", e.velocity);
+        w.vec("growth", e.growth);
         w.close();
     }
     w.closeArray();
@@ -117,6 +132,7 @@ std::string toJson(const Template& t)
         w.number("radius", t.variation.radius);
         w.close();
     }
+    animation(w, t.animation);
     w.close();
     return w.finish();
 }
@@ -137,6 +153,7 @@ std::string toJson(const Scene& s, SceneParts parts)
             w.number("scale", c.scale);
             w.number("rotate_y", c.rotate_y);
             if (c.seed) w.integer("seed", *c.seed);
+            w.vec("velocity", c.velocity);
             w.close();
         }
         w.closeArray();
@@ -156,6 +173,7 @@ std::string toJson(const Scene& s, SceneParts parts)
             w.close();
         }
         w.closeArray();
+        animation(w, s.animation);
     }
     w.open("camera");
     if (s.camera.position) w.vec("position", *s.camera.position);

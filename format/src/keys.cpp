@@ -125,6 +125,23 @@ void hermite(Table& t, const std::string& p, double p0, double p1, double r0, do
     t.push_back(number(p + "/r1", r1, coeff, "slope at opacity 1"));
 }
 
+// Animation (issue 13): the same section in templates and scenes. Frame numbers are what
+// Blender numbers frames with (≥ 0); a sequence of more than kMaxFrames is a refused limit
+// when baked, not a format error.
+const Range kSpeed = closed(-1e6, 1e6);  // m/s
+
+void animation(Table& t)
+{
+    t.push_back(object("/animation", "a sequence of frames; absent: one still grid"));
+    Key frames = vector("/animation/frames", {1, 48}, closed(0, kMaxFrameNumber), "[first, last] frame numbers, first <= last");
+    frames.integral = true;
+    t.push_back(frames);
+    t.push_back(number("/animation/fps", 24, above(0, 1000), "frames per second: frame f is at t = (f - first) / fps"));
+    t.push_back(vector("/animation/wind", {0, 0, 0}, kSpeed, "m/s: the whole cloud and its noise domain drift with it"));
+    t.push_back(number("/animation/evolution", 0, closed(0, 1e3),
+                       "rad/s: how fast the coarsest noise octave's gradients turn (flow noise); 0: frozen noise"));
+}
+
 Table makeTemplateTable()
 {
     Table t;
@@ -153,10 +170,13 @@ Table makeTemplateTable()
     t.push_back(says(vec("/ellipsoids/*/center", 3, kCoordinate, Presence::Required, "world units"), kLengthWords));
     t.push_back(says(vec("/ellipsoids/*/radii", 3, above(0, kMaxCoord), Presence::Required, "world units, > 0"),
                      "a radius > 0 and at most 1e12 world units"));
+    t.push_back(vector("/ellipsoids/*/velocity", {0, 0, 0}, kSpeed, "m/s: the centre moves by velocity·t"));
+    t.push_back(vector("/ellipsoids/*/growth", {0, 0, 0}, kSpeed, "m/s: the radii change by growth·t"));
     t.push_back(object("/variation", "randomize by eq. 2.50-2.55; --seed overrides seed"));
     t.push_back(integer("/variation/seed", 1, kSeed, "variation seed"));
     t.push_back(number("/variation/position", 0.5, closed(0, 10), "centre factor of eq. 2.50-2.52"));
     t.push_back(number("/variation/radius", 0.1, closed(0, 0.9), "radius factor of eq. 2.53-2.55 (below 1: no radius reaches 0)"));
+    animation(t);
     return t;
 }
 
@@ -177,6 +197,7 @@ Table makeSceneTable()
     t.push_back(number("/clouds/*/rotate_y", 0, closed(-1e6, 1e6), "degrees about +y, right-handed"));
     t.push_back(with(integer("/clouds/*/seed", 0, kSeed, "variation seed of this instance (eq. 2.50-2.55)"),
                      Presence::Optional));
+    t.push_back(vector("/clouds/*/velocity", {0, 0, 0}, kSpeed, "m/s, world: the instance moves by velocity·t"));
     t.push_back(array("/fields", Presence::Optional, 0, kMaxFields, "fields of clouds"));
     t.push_back(object("/fields/*", "clouds placed by seeded dart throwing"));
     t.push_back(text("/fields/*/template", Presence::Required, "template file, relative to the scene file"));
@@ -190,6 +211,7 @@ Table makeSceneTable()
     t.push_back(number("/fields/*/min_spacing", 0, closed(0, kMaxCoord), "centre to centre in x/z"));
     t.push_back(vector("/fields/*/scale", {1, 1}, closed(1e-6, 1e6), "[lo, hi] of the uniform scale"));
     t.push_back(integer("/fields/*/seed", 0, kSeed, "placement seed"));
+    animation(t);
     // The renderer's sections.
     t.push_back(object("/camera", "a pinhole camera; without position it frames the grid from the +z side"));
     t.push_back(vec("/camera/position", 3, kCoordinate, Presence::Optional, "default: framed from the +z side"));

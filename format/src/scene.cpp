@@ -36,6 +36,7 @@ void readClouds(Section& r, Scene& s)
         p.scale = c.number("scale");
         p.rotate_y = c.number("rotate_y");
         p.seed = c.optionalInteger("seed");
+        p.velocity = c.vec3("velocity");
         c.finish();
         s.clouds.push_back(p);
     }
@@ -165,6 +166,7 @@ Scene parseScene(const json::Value& root, const std::string& file)
     if (s.voxel_size) s.voxelSizeRef = r.ref("voxel_size");
     readClouds(r, s);
     readFields(r, s);
+    s.animation = readAnimation(r);
     readCamera(r, s);
     readSun(r, s);
     readBackground(r, s);

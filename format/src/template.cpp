@@ -28,6 +28,25 @@ void checkVersion(const json::Value& root, const std::string& file)
                                   ", expected 1 (the only version this cloudbake reads)");
 }
 
+Animation readAnimation(Section& parent)
+{
+    Animation a;
+    a.present = parent.has("animation");
+    Section s = parent.object("animation");
+    const auto frames = s.vec2("frames");
+    a.first = int64_t(frames[0]);
+    a.last = int64_t(frames[1]);
+    a.framesRef = s.ref("frames");
+    if (a.first > a.last)
+        s.failAt("frames", "found [" + std::to_string(a.first) + ", " + std::to_string(a.last) +
+                               "], expected [first, last] with first <= last");
+    a.fps = s.number("fps");
+    a.wind = s.vec3("wind");
+    a.evolution = s.number("evolution");
+    s.finish();
+    return a;
+}
+
 Template parseTemplate(const json::Value& root, const std::string& file)
 {
     Section r(templateTable(), file, root, "", "");
@@ -58,6 +77,8 @@ Template parseTemplate(const json::Value& root, const std::string& file)
         Ellipsoid el;
         el.center = e.vec3("center");
         el.radii = e.vec3("radii");
+        el.velocity = e.vec3("velocity");
+        el.growth = e.vec3("growth");
         e.finish();
         t.ellipsoids.push_back(el);
     }
@@ -69,6 +90,7 @@ Template parseTemplate(const json::Value& root, const std::string& file)
     t.variation.radius = v.number("radius");
     v.finish();
 
+    t.animation = readAnimation(r);
     r.finish();
     return t;
 }

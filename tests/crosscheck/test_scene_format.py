@@ -172,7 +172,7 @@ class Resolve(unittest.TestCase):
         self.assertEqual(got["shading"]["kappa"], 0.01)
         self.assertEqual(got["shading"]["k_c"], {"p0": 0.0, "p1": 0.8, "r0": 2.0, "r1": 0.0})
         self.assertEqual(got["clouds"], [{"template": "t.json", "translate": [0, 0, 0],
-                                          "scale": 1, "rotate_y": 0}])
+                                          "scale": 1, "rotate_y": 0, "velocity": [0, 0, 0]}])
         for absent in ("voxel_size", "name", "fields"):
             self.assertNotIn(absent, got)
 

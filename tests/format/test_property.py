@@ -111,8 +111,17 @@ class Generator:
         raise AssertionError("%s: cannot generate %s" % (pointer, s))
 
 
+def fix_animation(doc):
+    """animation.frames is [first, last] with first <= last."""
+    anim = doc.get("animation", {})
+    if "frames" in anim:
+        anim["frames"] = sorted(anim["frames"])
+    return doc
+
+
 def fix_scene(doc, rng):
     """The few rules a scene has beyond its schema's types and ranges, made to hold."""
+    fix_animation(doc)
     if not doc.get("clouds") and not doc.get("fields"):
         doc["clouds"] = [{"template": "t0.json"}]
     for f in doc.get("fields", []):
@@ -187,10 +196,13 @@ class ReadersAgree(unittest.TestCase):
         p, c = leaves(python), leaves(cpp)
         p.pop("/$schema", None)  # for editors; no reader takes a value from it
         # The schema's defaults of sections that mean something by being absent or excluded:
-        # a template without "variation" is not varied, a constant background has no gradient.
+        # a template without "variation" is not varied, one without "animation" is one still
+        # grid, a constant background has no gradient.
         # The C++ printout leaves those out so that it reads back as the same input.
         for key in list(p):
             if key.startswith("/variation/") and "/variation/seed" not in c:
+                del p[key]
+            if key.startswith("/animation/") and "/animation/frames" not in c:  # absent: a still grid
                 del p[key]
             if key in ("/background/zenith", "/background/horizon") and "/background/color" in p:
                 del p[key]
@@ -209,7 +221,7 @@ class ReadersAgree(unittest.TestCase):
         return path
 
     def template(self, rng, i):
-        doc = Generator(self.schemas["template"], rng).value(self.schemas["template"], "")
+        doc = fix_animation(Generator(self.schemas["template"], rng).value(self.schemas["template"], ""))
         self.jsonschema.validate(doc, self.schemas["template"])
         return doc
 

@@ -42,7 +42,13 @@ struct FieldEllipsoid {
     double n = 2.0;
     float densityScale = 1.0f;
     uint32_t noiseIndex = 0;     // into DensityField::noises()
+    uint32_t instanceIndex = 0;  // the instance it belongs to
     Vec3 boxMin{}, boxMax{};     // world-space bounding box
+    // Animation: the noise domain. Ellipsoid space: q = scale·P_i + noiseOrigin, the centre at
+    // t = 0 (the noise moves and stretches with the ellipsoid). World space:
+    // q = (p − noiseShift) / feature_size with noiseShift = wind·t (the air carries it).
+    Vec3 noiseOrigin{};
+    Vec3 noiseShift{};
 
     // P_i for a world position.
     Vec3 normalized(const Vec3& worldPos) const;
@@ -53,7 +59,10 @@ struct FieldEllipsoid {
 
 class DensityField {
 public:
-    DensityField(std::vector<FieldEllipsoid> ellipsoids, std::vector<Noise> noises);
+    DensityField(std::vector<FieldEllipsoid> ellipsoids, std::vector<Noise> noises, FlowAngles flow = {});
+
+    // The evolution's per-octave angles (inactive for a still cloud).
+    const FlowAngles& flow() const { return mFlow; }
 
     const std::vector<FieldEllipsoid>& ellipsoids() const { return mEllipsoids; }
     const std::vector<Noise>& noises() const { return mNoises; }
@@ -83,11 +92,23 @@ public:
 private:
     std::vector<FieldEllipsoid> mEllipsoids;
     std::vector<Noise> mNoises;
+    FlowAngles mFlow;
     std::vector<uint32_t> mAll;  // 0 .. N-1
     Vec3 mBoxMin{}, mBoxMax{};
 };
 
-// Build the field for placed instances at a voxel size (which sets the octave counts).
-DensityField buildDensityField(const std::vector<Instance>& instances, double voxelSize);
+// Time in an animation (issue 13): t seconds after the file's first frame.
+struct FrameTime {
+    double t = 0.0;          // seconds
+    Vec3 wind;               // m/s, world
+    double evolution = 0.0;  // rad/s (noise.h, FlowAngles)
+};
+
+// Build the field for placed instances at a voxel size (which sets the octave counts), at
+// time `time`: each instance moves by (velocity + wind)·t, each ellipsoid by its own
+// velocity·t (in template space, so scaled and turned with its instance) and its radii
+// change by growth·t; an ellipsoid with a radius ≤ 0 at t is left out. The octave counts
+// are those of t = 0, so they never change over a sequence. t = 0 is the still bake exactly.
+DensityField buildDensityField(const std::vector<Instance>& instances, double voxelSize, const FrameTime& time = {});
 
 } // namespace cloudbake::bake

@@ -34,6 +34,7 @@ struct Instance {
     double scale = 1.0;
     double rotate_y = 0.0;  // degrees
     uint64_t noiseSeed = 0;
+    Vec3 velocity;          // m/s, world (a scene's /clouds/*/velocity; animation)
 };
 
 struct InstanceOptions {

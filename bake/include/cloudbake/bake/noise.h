@@ -35,6 +35,9 @@ public:
     // Gradient noise in [-1, 1]; coordinates should be in [0, 256) for best precision
     // (any float works, the function is periodic).
     float operator()(float x, float y, float z) const;
+    // Flow noise: the same lattice with every gradient turned by θ in its own plane
+    // (Perlin & Neyret 2001), c = cos θ, s = sin θ; flow(x, y, z, 1, 0) equals operator().
+    float flow(float x, float y, float z, float c, float s) const;
 
     uint64_t seed() const { return mSeed; }
     const uint8_t* perm() const { return mPerm.data(); }
@@ -50,6 +53,19 @@ private:
 // The largest octave count accepted from templates and derived from voxel sizes.
 using format::kMaxOctaves;
 
+// Evolution (animation): the angle every octave's gradients are turned by at time t, for
+// `evolution` in rad/s — octave k by θ_k = evolution·t·2^(2k/3). cs = {cos θ_0, sin θ_0,
+// cos θ_1, …} in float, computed once per frame, so every voxel and every SIMD target uses
+// the same numbers. `active` is false when nothing turns (evolution 0 or t = 0): then the
+// noise is exactly the still improved noise, and callers pass no angles (nullptr).
+struct FlowAngles {
+    FlowAngles() = default;
+    FlowAngles(double evolution, double t);
+    bool active = false;
+    std::array<float, 2 * kMaxOctaves> cs{};
+    const float* data() const { return active ? cs.data() : nullptr; }
+};
+
 // Taxén (1999) §2.2.3, the Turbulence loop:
 //   s = 1; while (s > pixelsize) { t += |Noise(q / s)| · s; s /= 2; }
 // Returns the number of iterations for a pixel size measured in the noise domain
@@ -60,18 +76,19 @@ int octavesForPixelSize(double pixelSize);
 double turbulenceBound(int octaves);
 
 // Turbulence(q) = Σ_{k<octaves} |Noise(q · 2^k)| · 2^-k, q in double (see the header note).
-float turbulence(const Noise& noise, const Vec3& q, int octaves);
+// `flow` (FlowAngles::data(), may be nullptr): octave k is flow noise turned by θ_k.
+float turbulence(const Noise& noise, const Vec3& q, int octaves, const float* flow = nullptr);
 
 // Taxén (1999) eq. 2.47 for one ellipsoid: Turbulence(q) when it exceeds t, else 0.
 // Stops early once the octaves still to come cannot lift the sum above t, so cells far
 // under the threshold cost one or two octaves. Returns exactly turbulence() when > t.
-float thresholdedTurbulence(const Noise& noise, const Vec3& q, int octaves, float t);
+float thresholdedTurbulence(const Noise& noise, const Vec3& q, int octaves, float t, const float* flow = nullptr);
 
 // SIMD (noise_simd.cpp, Google Highway): out[i] = thresholdedTurbulence(noise, q_i, octaves, t[i])
 // for i < count, bit for bit, several points per instruction (one point per float lane) on
 // the best target the CPU supports. Every target, and the scalar path, gives the same bits.
 void thresholdedTurbulenceBatch(const Noise& noise, const double* qx, const double* qy, const double* qz, const float* t,
-                                int octaves, size_t count, float* out);
+                                int octaves, size_t count, float* out, const float* flow = nullptr);
 
 // Which code the batch uses: for tests (each target forced in turn), benchmarks and the
 // CLOUDBAKE_SIMD environment variable of `cloudbake` (a target name or "scalar").

@@ -6,6 +6,7 @@
 // read by loadInput() (format/input.h), which the baker uses; the renderer does not need them.
 #pragma once
 
+#include "cloudbake/format/template.h"
 #include "cloudbake/json.h"
 #include "cloudbake/vecmath.h"
 
@@ -25,6 +26,7 @@ struct CloudPlacement {
     double scale = 1.0;
     double rotate_y = 0.0;  // degrees, right-handed about +y
     std::optional<int64_t> seed;
+    Vec3 velocity;  // m/s, world: the instance moves by velocity·t (animation)
 };
 
 struct FieldSpec {
@@ -112,6 +114,7 @@ struct Scene {
     Sun sun;
     Background background;
     Shading shading;
+    Animation animation;
 };
 
 // Parse a scene document. Errors: Error(Usage) with file:line:column, the JSON pointer,

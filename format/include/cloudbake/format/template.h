@@ -16,8 +16,23 @@
 namespace cloudbake::format {
 
 struct Ellipsoid {
+    Ellipsoid() = default;
+    Ellipsoid(const Vec3& c, const Vec3& r, const Vec3& v = {}, const Vec3& g = {}) : center(c), radii(r), velocity(v), growth(g) {}
     Vec3 center;  // world units
     Vec3 radii;   // world units, > 0
+    Vec3 velocity;  // m/s: the centre at time t is center + velocity·t (animation)
+    Vec3 growth;    // m/s: the radii at time t are radii + growth·t (animation)
+};
+
+// The `animation` section of a template or scene: frame f shows the cloud at time
+// t = (f − first)/fps seconds; the file describes it at t = 0.
+struct Animation {
+    bool present = false;  // the file has an "animation" section (else: one still grid)
+    int64_t first = 1, last = 48;  // frames [first, last]
+    double fps = 24.0;
+    Vec3 wind;                     // m/s: the whole cloud and its noise domain drift with it
+    double evolution = 0.0;        // rad/s: how fast the coarsest octave's gradients turn (0: frozen)
+    json::SourceRef framesRef;     // for errors about the frame range
 };
 
 enum class NoiseSpace { Ellipsoid, World };
@@ -54,10 +69,15 @@ struct Template {
     ThresholdParams threshold;
     std::vector<Ellipsoid> ellipsoids;
     VariationParams variation;
+    Animation animation;
 };
 
 // Parse a template document (already parsed JSON). Errors: Error(Usage) with location.
 Template parseTemplate(const json::Value& root, const std::string& file);
+
+class Section;
+// The `animation` section of a template or scene (absent: present = false, the defaults).
+Animation readAnimation(Section& parent);
 
 // True when the document looks like a template (has "ellipsoids").
 bool isTemplateDocument(const json::Value& root);
