@@ -16,6 +16,7 @@ add_library(cloudbake_bake STATIC
   src/density.cpp
   src/baker.cpp
   src/vdb_io.cpp
+  src/animation.cpp
   src/job.cpp
 )
 add_library(cloudbake::bake ALIAS cloudbake_bake)

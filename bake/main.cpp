@@ -27,6 +27,8 @@ int main(int argc, char** argv)
         app.add_option("--variations", job.variations,
                        "write K variations OUT_0001.vdb ... OUT_000K.vdb (variation i uses seed base+i-1)")
             ->check(CLI::Range(1, 9999));
+        app.add_option("--frames", job.frames,
+                       "bake frames A-B (or A) of the animation as OUT_0001.vdb ... named by frame number (overrides animation.frames)");
         app.add_flag("--half", job.half, "store values as 16-bit half floats");
         app.add_option("--max-voxels", job.maxVoxels, "refuse bakes estimated past this many active voxels (default: from memory)")
             ->default_val(cloudbake::defaultMaxVoxels())

@@ -2,6 +2,7 @@
 #include "cloudbake/bake/job.h"
 
 #include "cloudbake/atomic_output.h"
+#include "cloudbake/bake/animation.h"
 #include "cloudbake/bake/baker.h"
 #include "cloudbake/bake/instance.h"
 #include "cloudbake/bake/vdb_io.h"
@@ -12,7 +13,11 @@
 #include "cloudbake/system.h"
 
 #include <tbb/global_control.h>
+#include <tbb/parallel_pipeline.h>
+#include <tbb/task_arena.h>
 
+#include <algorithm>
+#include <array>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -99,6 +104,153 @@ std::string voxelText(double v)
 
 } // namespace
 
+namespace {
+
+// What every grid of a run shares (the input, the voxel size, the options).
+struct RunContext {
+    const BakeJob& job;
+    const BakeInput& input;
+    PhaseClock& clock;
+    double voxelSize;
+    SourceRef voxelRef, densityRef;
+    uint64_t maxVoxels;
+    OutputFormat format;
+};
+
+// The metadata's instance boxes: the union of each instance's ellipsoid boxes, in instance
+// order (an instance whose ellipsoids have all shrunk away at this frame has none).
+std::vector<std::array<double, 6>> instanceBoxes(const DensityField& field, size_t instances)
+{
+    std::vector<std::array<double, 6>> boxes(instances, {1e300, 1e300, 1e300, -1e300, -1e300, -1e300});
+    for (const FieldEllipsoid& fe : field.ellipsoids()) {
+        auto& b = boxes[fe.instanceIndex];
+        const double lo[3] = {fe.boxMin.x, fe.boxMin.y, fe.boxMin.z}, hi[3] = {fe.boxMax.x, fe.boxMax.y, fe.boxMax.z};
+        for (int a = 0; a < 3; ++a) {
+            b[size_t(a)] = std::min(b[size_t(a)], lo[a]);
+            b[size_t(a) + 3] = std::max(b[size_t(a) + 3], hi[a]);
+        }
+    }
+    std::vector<std::array<double, 6>> out;
+    for (const auto& b : boxes)
+        if (b[0] <= b[3]) out.push_back(b);
+    return out;
+}
+
+// One grid: field → limits → bake → write. Returns the summary line. `frame` < 0: a still grid.
+std::string bakeAndWrite(const RunContext& rc, const std::vector<Instance>& instances, const InstanceOptions& opt,
+                         const FrameTime& time, int64_t frame, double fps, const std::string& output, bool drawProgress)
+{
+    const auto t0 = std::chrono::steady_clock::now();
+    const DensityField field = buildDensityField(instances, rc.voxelSize, time);
+    rc.clock.mark("instances, field");
+
+    // Refuse before allocating anything grid-sized (--max-voxels; docs/FORMATS.md, "Command-line conventions").
+    const BakeEstimate est = estimateBake(field, rc.voxelSize);
+    checkBakeLimits(est, rc.voxelSize, rc.maxVoxels, rc.voxelRef);
+    rc.clock.mark("estimate, limits");
+
+    std::unique_ptr<Progress> progress;
+    if (drawProgress && !rc.job.quiet && stderrIsTerminal())
+        progress = std::make_unique<Progress>("baking " + output, countCandidateLeaves(field, rc.voxelSize), rc.job.quiet);
+    const BakedGrid grid = bakeGrid(field, rc.voxelSize, progress.get(), rc.densityRef);
+    if (progress) progress->finish();
+    rc.clock.mark("bake");
+    if (std::getenv("CLOUDBAKE_PROFILE"))
+        std::fprintf(stderr, "profile: grid in core %.1f MiB, %zu leaves, %.2f M Turbulence evaluations (%s)\n",
+                     double(grid.inCoreBytes) / 1048576.0, grid.leafCount, double(grid.noisePoints) / 1e6,
+                     activeSimdTarget().c_str());
+
+    const BakeInput& input = rc.input;
+    GridMetadata meta;
+    meta.name = input.name();
+    meta.source = input.text;
+    meta.sourceKind = input.kindName();
+    meta.seed = variationSeedOf(input, opt);
+    meta.noiseSeed = input.kind == InputKind::Template ? input.tmpl.noise.seed : -1;
+    meta.voxelSize = rc.voxelSize;
+    meta.instanceBoxes = instanceBoxes(field, instances.size());
+    meta.frame = frame;
+    meta.time = time.t;
+    meta.fps = fps;
+    const size_t bytes = writeGrid(grid, meta, output, rc.job.half, input.files);
+    rc.clock.mark("Blosc .vdb write, rename");
+
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::string bbox = "empty";
+    if (grid.activeVoxels > 0)
+        bbox = std::to_string(grid.activeMax[0] - grid.activeMin[0] + 1) + "x" +
+               std::to_string(grid.activeMax[1] - grid.activeMin[1] + 1) + "x" +
+               std::to_string(grid.activeMax[2] - grid.activeMin[2] + 1);
+    return "wrote " + output + ": " + formatCount(double(grid.activeVoxels)) + " active voxels, " +
+           formatBytes(double(bytes)) + ", " + formatSeconds(seconds) + " (index bbox " + bbox + ", voxel " +
+           voxelText(rc.voxelSize) + " m" + (rc.format == OutputFormat::NanoVdb ? ", NanoVDB" : "") +
+           (rc.job.half ? ", half" : "") + (frame >= 0 ? ", t " + voxelText(time.t) + " s" : "") + ")";
+}
+
+// A sequence: every frame's limits first (nothing is written when one is refused), then the
+// frames baked a few at a time (each bake is itself parallel) and written as each finishes,
+// summaries in frame order. Memory: the frames in flight, not the sequence.
+void bakeSequence(const RunContext& rc, const FrameRange& range)
+{
+    const format::Animation& anim = animationOf(rc.input);
+    const InstanceOptions opt = [&] {
+        InstanceOptions o;
+        if (rc.job.seed) o.seed = *rc.job.seed;
+        return o;
+    }();
+    const std::vector<Instance> instances = instantiate(rc.input, opt);
+    for (int64_t f = range.first; f <= range.last; ++f) {
+        const DensityField field = buildDensityField(instances, rc.voxelSize, frameTime(anim, f));
+        checkBakeLimits(estimateBake(field, rc.voxelSize), rc.voxelSize, rc.maxVoxels, rc.voxelRef);
+    }
+
+    FrameLedger ledger(range);
+    std::unique_ptr<Progress> progress;
+    if (!rc.job.quiet && stderrIsTerminal())
+        progress = std::make_unique<Progress>("baking frames " + std::to_string(range.first) + "-" + std::to_string(range.last),
+                                              uint64_t(range.count()), rc.job.quiet);
+    const auto t0 = std::chrono::steady_clock::now();
+    // Frames in flight: enough to keep every core busy between one frame's parallel bake and
+    // its serial write, few enough that memory stays a few grids.
+    const size_t inFlight = size_t(std::clamp(tbb::this_task_arena::max_concurrency(), 2, 4));
+    int64_t next = range.first;
+    try {
+        tbb::parallel_pipeline(
+            inFlight,
+            tbb::make_filter<void, int64_t>(tbb::filter_mode::serial_in_order,
+                                            [&](tbb::flow_control& fc) -> int64_t {
+                                                if (next > range.last) {
+                                                    fc.stop();
+                                                    return 0;
+                                                }
+                                                return next++;
+                                            }) &
+                tbb::make_filter<int64_t, std::pair<int64_t, std::string>>(
+                    tbb::filter_mode::parallel,
+                    [&](int64_t f) {
+                        return std::make_pair(f, bakeAndWrite(rc, instances, opt, frameTime(anim, f), f, anim.fps,
+                                                              variationPath(rc.job.output, int(f)), false));
+                    }) &
+                tbb::make_filter<std::pair<int64_t, std::string>, void>(
+                    tbb::filter_mode::serial_in_order, [&](const std::pair<int64_t, std::string>& done) {
+                        ledger.markWritten(done.first);
+                        if (progress) progress->advance();
+                        else summary("cloudbake", rc.job.quiet, done.second);
+                    }));
+    } catch (const Error& e) {
+        throw Error(e.code(), std::string(e.what()) + " (" + ledger.status() + ")");
+    }
+    if (progress) progress->finish();
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (progress)
+        summary("cloudbake", rc.job.quiet,
+                "wrote frames " + std::to_string(range.first) + "-" + std::to_string(range.last) + " (" +
+                    variationPath(rc.job.output, int(range.first)) + " ...): " + std::to_string(range.count()) +
+                    " frames, " + formatSeconds(seconds));
+}
+
+} // namespace
+
 int runBakeJob(const BakeJob& job)
 {
     PhaseClock clock;
@@ -117,6 +269,13 @@ int runBakeJob(const BakeJob& job)
             throwUsage(std::string("CLOUDBAKE_SIMD=") + simd + ": unknown noise target, expected one of " + names);
         }
     }
+    // The flag's own form first (exit 2), before the input is read.
+    if (!job.frames.empty()) {
+        parseFrameRange(job.frames);
+        if (job.variations > 0)
+            throwUsage("--frames with --variations: both number the output files (OUT_0001.vdb ...); bake the frames of "
+                       "each variation in its own run with --seed N --frames A-B and its own -o");
+    }
 
     const BakeInput input = loadInput(job.input);
     clock.mark("parse");
@@ -124,20 +283,35 @@ int runBakeJob(const BakeJob& job)
         std::fputs((input.kind == InputKind::Template ? format::toJson(input.tmpl) : format::toJson(input.scene)).c_str(), stdout);
         if (job.output.empty()) return 0;
     }
+    const std::optional<FrameRange> frames = framesToBake(input, job.frames);
+    if (frames && job.variations > 0)
+        throwUsage("--variations with an animated " + std::string(input.kindName()) +
+                   ": both number the output files (OUT_0001.vdb ...); bake each variation's frames in its own run "
+                   "with --seed N and its own -o");
 
     // Output paths: check every one before the bake starts (missing folder, output = input:
     // exit 5), then the format (exit 2).
     std::vector<std::string> outputs;
-    if (job.variations > 0)
+    if (frames) {
+        for (int64_t f = frames->first; f <= frames->last; ++f) checkOutputPath(variationPath(job.output, int(f)), input.files);
+    } else if (job.variations > 0)
         for (int i = 1; i <= job.variations; ++i) outputs.push_back(variationPath(job.output, i));
     else
         outputs.push_back(job.output);
     for (const auto& o : outputs) checkOutputPath(o, input.files);
     const OutputFormat format = outputFormatFor(job.output);
 
-    SourceRef voxelRef;
-    const double voxelSize = resolveVoxelSize(input, job.voxelSize, &voxelRef);
-    const uint64_t maxVoxels = job.maxVoxels ? job.maxVoxels : defaultMaxVoxels();
+    RunContext rc{job, input, clock, 0.0, {}, {}, 0, format};
+    rc.voxelSize = resolveVoxelSize(input, job.voxelSize, &rc.voxelRef);
+    rc.maxVoxels = job.maxVoxels ? job.maxVoxels : defaultMaxVoxels();
+    if (input.kind == InputKind::Template) rc.densityRef = input.tmpl.voxelSizeRef, rc.densityRef.pointer = "/density_scale";
+    else rc.densityRef.file = input.path, rc.densityRef.pointer = "/clouds";
+
+    if (frames) {
+        bakeSequence(rc, *frames);
+        clock.mark("free grid, summary");
+        return 0;
+    }
 
     // A template's variation i uses seed base + i − 1 (base: --seed, variation.seed, else 1).
     int64_t base = -1;
@@ -145,67 +319,11 @@ int runBakeJob(const BakeJob& job)
     else if (input.kind == InputKind::Template && input.tmpl.variation.present) base = input.tmpl.variation.seed;
     else if (job.variations > 0) base = input.kind == InputKind::Template ? 1 : 0;
 
-    SourceRef densityRef;
-    if (input.kind == InputKind::Template) densityRef = input.tmpl.voxelSizeRef, densityRef.pointer = "/density_scale";
-    else densityRef.file = input.path, densityRef.pointer = "/clouds";
-
     for (size_t v = 0; v < outputs.size(); ++v) {
-        const auto t0 = std::chrono::steady_clock::now();
         InstanceOptions opt;
         if (base >= 0) opt.seed = base + int64_t(v);
         const std::vector<Instance> instances = instantiate(input, opt);
-        const DensityField field = buildDensityField(instances, voxelSize);
-        clock.mark("instances, field");
-
-        // Refuse before allocating anything grid-sized (--max-voxels; docs/FORMATS.md, "Command-line conventions").
-        const BakeEstimate est = estimateBake(field, voxelSize);
-        checkBakeLimits(est, voxelSize, maxVoxels, voxelRef);
-        clock.mark("estimate, limits");
-
-        std::unique_ptr<Progress> progress;
-        if (!job.quiet && stderrIsTerminal())
-            progress = std::make_unique<Progress>("baking " + outputs[v], countCandidateLeaves(field, voxelSize), job.quiet);
-        const BakedGrid grid = bakeGrid(field, voxelSize, progress.get(), densityRef);
-        if (progress) progress->finish();
-        clock.mark("bake");
-        if (std::getenv("CLOUDBAKE_PROFILE"))
-            std::fprintf(stderr, "profile: grid in core %.1f MiB, %zu leaves, %.2f M Turbulence evaluations (%s)\n",
-                         double(grid.inCoreBytes) / 1048576.0, grid.leafCount, double(grid.noisePoints) / 1e6,
-                         activeSimdTarget().c_str());
-
-        GridMetadata meta;
-        meta.name = input.name();
-        meta.source = input.text;
-        meta.sourceKind = input.kindName();
-        meta.seed = variationSeedOf(input, opt);
-        meta.noiseSeed = input.kind == InputKind::Template ? input.tmpl.noise.seed : -1;
-        meta.voxelSize = voxelSize;
-        for (size_t i = 0, e = 0; i < instances.size(); ++i) {
-            std::array<double, 6> b{1e300, 1e300, 1e300, -1e300, -1e300, -1e300};
-            for (size_t k = 0; k < instances[i].ellipsoids.size() && e < field.ellipsoids().size(); ++k, ++e) {
-                const auto& fe = field.ellipsoids()[e];
-                const double lo[3] = {fe.boxMin.x, fe.boxMin.y, fe.boxMin.z}, hi[3] = {fe.boxMax.x, fe.boxMax.y, fe.boxMax.z};
-                for (int a = 0; a < 3; ++a) {
-                    b[size_t(a)] = std::min(b[size_t(a)], lo[a]);
-                    b[size_t(a) + 3] = std::max(b[size_t(a) + 3], hi[a]);
-                }
-            }
-            if (b[0] <= b[3]) meta.instanceBoxes.push_back(b);
-        }
-        const size_t bytes = writeGrid(grid, meta, outputs[v], job.half, input.files);
-        clock.mark("Blosc .vdb write, rename");
-
-        const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        std::string bbox = "empty";
-        if (grid.activeVoxels > 0)
-            bbox = std::to_string(grid.activeMax[0] - grid.activeMin[0] + 1) + "x" +
-                   std::to_string(grid.activeMax[1] - grid.activeMin[1] + 1) + "x" +
-                   std::to_string(grid.activeMax[2] - grid.activeMin[2] + 1);
-        summary("cloudbake", job.quiet,
-                "wrote " + outputs[v] + ": " + formatCount(double(grid.activeVoxels)) + " active voxels, " +
-                    formatBytes(double(bytes)) + ", " + formatSeconds(seconds) + " (index bbox " + bbox + ", voxel " +
-                    voxelText(voxelSize) + " m" + (format == OutputFormat::NanoVdb ? ", NanoVDB" : "") +
-                    (job.half ? ", half" : "") + ")");
+        summary("cloudbake", job.quiet, bakeAndWrite(rc, instances, opt, FrameTime{}, -1, 0.0, outputs[v], true));
     }
     clock.mark("free grid, summary");
     return 0;

@@ -175,6 +175,11 @@ void writeVdbStream(const BakedGrid& g, const GridMetadata& meta, bool half, std
     grid->insertMeta("cloudbake_noise_seed", openvdb::Int64Metadata(meta.noiseSeed));
     grid->insertMeta("cloudbake_voxel_size", openvdb::DoubleMetadata(meta.voxelSize));
     grid->insertMeta("cloudbake_up_axis", openvdb::StringMetadata("y"));
+    if (meta.frame >= 0) {
+        grid->insertMeta("cloudbake_frame", openvdb::Int64Metadata(meta.frame));
+        grid->insertMeta("cloudbake_time", openvdb::DoubleMetadata(meta.time));
+        grid->insertMeta("cloudbake_fps", openvdb::DoubleMetadata(meta.fps));
+    }
     if (!meta.instanceBoxes.empty()) {
         std::string boxes;
         char buf[64];

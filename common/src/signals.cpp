@@ -12,6 +12,7 @@ constexpr int kSlots = 16;
 constexpr int kMaxPath = 4096;
 char gPaths[kSlots][kMaxPath];
 std::atomic<bool> gUsed[kSlots];
+std::atomic<InterruptReport> gReport{nullptr};
 
 extern "C" void onSignal(int sig)
 {
@@ -19,6 +20,7 @@ extern "C" void onSignal(int sig)
     for (int i = 0; i < kSlots; ++i) {
         if (gUsed[i].load(std::memory_order_acquire)) ::unlink(gPaths[i]);
     }
+    if (InterruptReport report = gReport.load(std::memory_order_acquire)) report(2);
     _exit(128 + sig);
 }
 
@@ -52,6 +54,8 @@ int registerTempPath(const char* path)
     }
     return -1;
 }
+
+void setInterruptReport(InterruptReport report) { gReport.store(report, std::memory_order_release); }
 
 void unregisterTempPath(int slot)
 {

@@ -15,4 +15,10 @@ void installSignalHandlers();
 int registerTempPath(const char* path);
 void unregisterTempPath(int slot);
 
+// A function the handler calls, after unlinking and before exiting, to say on `fd` what the
+// interruption left undone (a sequence's missing frames). It must be async-signal-safe
+// (write(2) and plain memory reads only). nullptr: none.
+using InterruptReport = void (*)(int fd);
+void setInterruptReport(InterruptReport report);
+
 } // namespace cloudbake

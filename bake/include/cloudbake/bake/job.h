@@ -18,6 +18,7 @@ struct BakeJob {
     std::optional<int64_t> seed;       // --seed
     std::optional<double> voxelSize;   // --voxel-size
     int variations = 0;                // --variations K (0: one file, no numbering)
+    std::string frames;                // --frames A-B ("": animation.frames, or one still grid)
     bool half = false;                 // --half
     bool quiet = false;                // --quiet
     bool printInput = false;           // --print-input: the input as read, as JSON

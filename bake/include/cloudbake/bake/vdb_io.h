@@ -31,6 +31,11 @@ struct GridMetadata {
     // instance order: cloudrender's per-cloud alt (eq. 3.20). Written as
     // cloudbake_instance_boxes "xmin ymin zmin xmax ymax zmax;..." (empty: not written).
     std::vector<std::array<double, 6>> instanceBoxes;
+    // Animation: the frame this grid is (cloudbake_frame, cloudbake_time in seconds after the
+    // first frame, cloudbake_fps); not written for a still grid (frame < 0).
+    int64_t frame = -1;
+    double time = 0.0;
+    double fps = 0.0;
 };
 
 enum class OutputFormat { Vdb, NanoVdb };
