@@ -210,3 +210,86 @@ TEST_F(SimdTest, VdbBytesAreTheSameOnEveryTarget)
         }
     }
 }
+
+// Animation (evolution): flow noise, every octave's gradients turned by its own angle, on
+// every target against the scalar path — for random points, whole leaves of a moving,
+// growing, evolving cloud, and whole .vdb files.
+TEST_F(SimdTest, FlowNoiseBatchEqualsScalarBitForBitOnEveryTarget)
+{
+    const Noise noise(99);
+    const size_t n = 9973;
+    const Points p = randomPoints(n, 5);
+    for (double t : {0.37, 11.0, 1234.5}) {
+        const FlowAngles flow(0.8, t);
+        ASSERT_TRUE(flow.active);
+        for (int octaves : {1, 4, 9, kMaxOctaves}) {
+            std::vector<float> want(n);
+            for (size_t i = 0; i < n; ++i)
+                want[i] = thresholdedTurbulence(noise, {p.x[i], p.y[i], p.z[i]}, octaves, p.t[i], flow.data());
+            size_t nonzero = 0, changed = 0;
+            for (size_t i = 0; i < n; ++i) {
+                nonzero += want[i] > 0.0f;
+                changed += want[i] != thresholdedTurbulence(noise, {p.x[i], p.y[i], p.z[i]}, octaves, p.t[i]);
+            }
+            EXPECT_GT(nonzero, n / 5);
+            EXPECT_GT(changed, n / 5) << "the turned gradients must change the noise";
+            for (const SimdTarget& target : allPaths()) {
+                setSimdTarget(target.bits);
+                std::vector<float> got(n, -7.0f);
+                thresholdedTurbulenceBatch(noise, p.x.data(), p.y.data(), p.z.data(), p.t.data(), octaves, n, got.data(),
+                                           flow.data());
+                size_t bad = 0;
+                for (size_t i = 0; i < n; ++i)
+                    if (bitsOf(got[i]) != bitsOf(want[i]) && bad++ < 3)
+                        ADD_FAILURE() << target.name << " t " << t << " octaves " << octaves << " point " << i << ": "
+                                      << got[i] << " != " << want[i];
+                EXPECT_EQ(bad, 0u) << target.name << " t " << t << " octaves " << octaves;
+            }
+        }
+    }
+}
+
+TEST_F(SimdTest, AnimatedLeavesAndVdbBytesAreTheSameOnEveryTarget)
+{
+    GridMetadata m;
+    m.name = "simd";
+    m.source = "{}";
+    m.sourceKind = "template";
+    for (Template t : {ellipsoidCloud(), worldCloud()}) {
+        t.ellipsoids[0].velocity = {3, 8, -2};
+        t.ellipsoids[0].growth = {5, 9, 4};
+        Instance inst;
+        inst.tmpl = &t;
+        inst.ellipsoids = t.ellipsoids;
+        inst.noiseSeed = uint64_t(t.noise.seed);
+        FrameTime time;
+        time.t = 2.5;
+        time.wind = {12, 0, -7};
+        time.evolution = 0.4;
+        const double vs = 5.0;
+        m.voxelSize = vs;
+        const DensityField f = buildDensityField({inst}, vs, time);
+        ASSERT_TRUE(f.flow().active);
+        std::vector<uint32_t> all(f.ellipsoids().size());
+        for (size_t i = 0; i < all.size(); ++i) all[i] = uint32_t(i);
+        setSimdTarget(kScalarPath);
+        const BakedGrid g0 = bakeGrid(f, vs, nullptr, SourceRef{});
+        const std::string want = serializeGrid(g0, m, OutputFormat::Vdb, false);
+        EXPECT_GT(g0.activeVoxels, 100000u);
+        for (const SimdTarget& target : availableSimdTargets()) {
+            setSimdTarget(target.bits);
+            // A leaf through the middle of the cloud against the per-voxel evaluation.
+            const int32_t o[3] = {int32_t(std::floor(f.ellipsoids()[0].center[0] / vs)) & ~7,
+                                  int32_t(std::floor(f.ellipsoids()[0].center[1] / vs)) & ~7,
+                                  int32_t(std::floor(f.ellipsoids()[0].center[2] / vs)) & ~7};
+            float rho[512];
+            f.densityLeaf(all.data(), all.size(), o, vs, rho);
+            for (int v = 0; v < 512; ++v) {
+                const Vec3 p = {double(o[0] + (v >> 6)) * vs, double(o[1] + ((v >> 3) & 7)) * vs, double(o[2] + (v & 7)) * vs};
+                ASSERT_EQ(bitsOf(rho[v]), bitsOf(f.densityOver(all.data(), all.size(), p))) << target.name << " voxel " << v;
+            }
+            const BakedGrid g = bakeGrid(f, vs, nullptr, SourceRef{});
+            EXPECT_TRUE(serializeGrid(g, m, OutputFormat::Vdb, false) == want) << target.name << ": other bytes";
+        }
+    }
+}
