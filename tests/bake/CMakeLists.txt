@@ -29,3 +29,12 @@ if(benchmark_FOUND)
   add_executable(bench_noise ${PROJECT_SOURCE_DIR}/tests/bench/noise_bench.cpp)
   target_link_libraries(bench_noise PRIVATE cloudbake::bake benchmark::benchmark cloudbake_warnings)
 endif()
+
+# Animation (issue 13): sequences of the real `cloudbake` read back with pyopenvdb — drift,
+# coherence, growth, determinism, file names, errors, interruption.
+foreach(case drift coherence growth determinism files errors interrupt)
+  add_test(NAME bake_animation_${case}
+           COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/animation_cli_test.py
+                   --cloudbake $<TARGET_FILE:cloudbake> Animation.test_${case})
+  set_tests_properties(bake_animation_${case} PROPERTIES LABELS animation)
+endforeach()

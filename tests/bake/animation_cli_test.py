@@ -1,0 +1,309 @@
+#!/usr/bin/python3
+"""Animation (issue 13): the real `cloudbake` baking sequences, read back with pyopenvdb.
+
+usage: animation_cli_test.py --cloudbake EXE [Animation.test_NAME ...]
+
+  drift        only wind: the density's centroid moves by wind·Δt per frame (within a voxel),
+               for ellipsoid-space and world-space noise
+  coherence    only evolution: mean |Δρ| between consecutive frames is small against the mean
+               density, and between 0.35 and 0.65 of it when the frame rate doubles
+  growth       a growing ellipsoid's active extent grows by growth·Δt per frame (within a voxel)
+  determinism  frame k has the same bytes alone, inside any range, for any --threads and SIMD target
+  files        OUT_0009.vdb ... named by frame number, frame metadata, --frames on a still template
+  errors       bad animation keys and flags: exit 2 with the field named, ten million frames exit 4,
+               nothing written
+  interrupt    SIGINT in the middle of a sequence: exit 130, only complete frames, the missing ones named
+"""
+import argparse
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import unittest
+
+import numpy as np
+import pyopenvdb as vdb
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "common"))
+import ctest_unittest  # noqa: E402
+
+ARGS = None
+VOXEL = 10.0
+
+
+def cloud(animation=None, space="ellipsoid", **extra):
+    t = {
+        "cloudbake": 1, "name": "anim", "voxel_size": VOXEL,
+        "noise": {"seed": 3, "space": space, "feature_size": 150, "octaves": 5},
+        "ellipsoids": [{"center": [0, 1000, 0], "radii": [300, 160, 220]},
+                       {"center": [180, 1080, 40], "radii": [160, 120, 150]}],
+    }
+    if animation is not None:
+        t["animation"] = animation
+    t.update(extra)
+    return t
+
+
+def density(path):
+    """(values, index origin) of the grid's active box, as a float array."""
+    grids, _ = vdb.readAll(path)
+    g = grids[0]
+    lo, hi = g.evalActiveVoxelBoundingBox()
+    a = np.zeros(tuple(h - l + 1 for l, h in zip(lo, hi)), dtype=np.float32)
+    g.copyToArray(a, ijk=lo)
+    return a, np.array(lo), g
+
+
+def centroid(path):
+    a, lo, g = density(path)
+    idx = np.indices(a.shape).reshape(3, -1).T + lo
+    w = a.reshape(-1).astype(np.float64)
+    return (idx * w[:, None]).sum(0) / w.sum() * g.transform.voxelSize()[0]
+
+
+class Animation(unittest.TestCase):
+    def setUp(self):
+        self.tmp = tempfile.mkdtemp(prefix="cloudbake-anim-%s-" % self._testMethodName)
+        self.addCleanup(shutil.rmtree, self.tmp, True)
+
+    def path(self, *parts):
+        return os.path.join(self.tmp, *parts)
+
+    def write(self, name, doc):
+        with open(self.path(name), "w") as f:
+            f.write(doc if isinstance(doc, str) else json.dumps(doc))
+        return self.path(name)
+
+    def bake(self, src, out, *flags, expect=0, env=None):
+        p = subprocess.run([ARGS.cloudbake, src, "-o", out, "--quiet", *map(str, flags)], capture_output=True, text=True,
+                           timeout=600, env=env)
+        self.assertEqual(p.returncode, expect, "%s %s: %s" % (src, flags, p.stderr))
+        return p
+
+    def frame(self, out, f):
+        base, ext = os.path.splitext(out)
+        return "%s_%04d%s" % (base, f, ext)
+
+    def test_drift(self):
+        wind = [14.0, 3.0, -9.0]
+        fps = 2.0  # Δt = 0.5 s: the cloud moves 7, 1.5, −4.5 m per frame (fractions of a 10 m voxel)
+        for space in ("ellipsoid", "world"):
+            with self.subTest(space=space):
+                src = self.write("drift_%s.json" % space, cloud({"frames": [1, 5], "fps": fps, "wind": wind}, space))
+                out = self.path("drift_%s.vdb" % space)
+                self.bake(src, out)
+                c = [centroid(self.frame(out, f)) for f in range(1, 6)]
+                for f in range(1, 5):
+                    step = c[f] - c[f - 1]
+                    want = np.array(wind) / fps
+                    self.assertLess(np.abs(step - want).max(), VOXEL,
+                                    "frame %d→%d: centroid moved %s, expected wind·Δt = %s" % (f, f + 1, step, want))
+                total = c[4] - c[0]
+                self.assertLess(np.abs(total - np.array(wind) * 4 / fps).max(), VOXEL, "4 frames: %s" % total)
+
+    def test_coherence(self):
+        def mean_change(fps):
+            src = self.write("evo_%g.json" % fps, cloud({"frames": [1, 4], "fps": fps, "evolution": 0.5}))
+            out = self.path("evo_%g.vdb" % fps)
+            self.bake(src, out)
+            frames = [density(self.frame(out, f)) for f in range(1, 5)]
+            # One common box: the union of the frames' active boxes.
+            lo = np.min([lo for _, lo, _ in frames], axis=0)
+            hi = np.max([lo + np.array(a.shape) for a, lo, _ in frames], axis=0)
+            full = []
+            for a, l, _ in frames:
+                b = np.zeros(tuple(hi - lo), np.float32)
+                o = l - lo
+                b[o[0]:o[0] + a.shape[0], o[1]:o[1] + a.shape[1], o[2]:o[2] + a.shape[2]] = a
+                full.append(b)
+            inside = np.logical_or.reduce([b > 0 for b in full])
+            rho = np.mean([b[inside].mean() for b in full])
+            delta = np.mean([np.abs(full[i + 1] - full[i])[inside].mean() for i in range(3)])
+            return delta, rho
+
+        d24, rho = mean_change(24.0)
+        d48, _ = mean_change(48.0)
+        print("mean rho %.4g; mean |drho| per frame at 24 fps %.4g (%.2f %% of rho), at 48 fps %.4g: ratio %.3f"
+              % (rho, d24, 100 * d24 / rho, d48, d48 / d24))
+        self.assertGreater(d24, 0.0, "evolution changed nothing")
+        self.assertLess(d24 / rho, 0.1, "frames pop: mean |Δρ| %.4g against mean ρ %.4g" % (d24, rho))
+        self.assertTrue(0.35 <= d48 / d24 <= 0.65, "doubling fps: mean |Δρ| %.4g → %.4g (ratio %.3f)" % (d24, d48, d48 / d24))
+
+    def test_growth(self):
+        growth = [30.0, 12.0, -8.0]
+        fps = 1.0
+        t = cloud({"frames": [1, 5], "fps": fps}, threshold={"boundary": 0.0, "falloff": 2.0})
+        t["ellipsoids"] = [{"center": [0, 1000, 0], "radii": [300, 160, 220], "growth": growth}]
+        src = self.write("grow.json", t)
+        out = self.path("grow.vdb")
+        self.bake(src, out)
+        half = []
+        for f in range(1, 6):
+            _, lo, g = density(self.frame(out, f))
+            lo, hi = g.evalActiveVoxelBoundingBox()
+            half.append((np.array(hi) - np.array(lo)) * VOXEL / 2.0)
+        for f in range(4):
+            grew = half[f + 1] - half[f]
+            self.assertLess(np.abs(grew - np.array(growth) / fps).max(), VOXEL,
+                            "frame %d→%d: half extent grew by %s, expected growth·Δt = %s" % (f + 1, f + 2, grew, growth))
+
+    def test_determinism(self):
+        anim = {"frames": [1, 6], "fps": 12, "wind": [20, 0, 5], "evolution": 0.7}
+        t = cloud(anim, "world")
+        t["ellipsoids"][0]["velocity"] = [0, 25, 0]
+        t["ellipsoids"][1]["growth"] = [6, 9, 6]
+        src = self.write("det.json", t)
+        runs = {}
+        for name, flags, env in [("range t2", ["--threads", "2"], None), ("range t1", ["--threads", "1"], None),
+                                 ("sub 3-5", ["--frames", "3-5", "--threads", "2"], None),
+                                 ("alone", ["--frames", "4", "--threads", "3"], None),
+                                 ("scalar", ["--frames", "4"], dict(os.environ, CLOUDBAKE_SIMD="scalar"))]:
+            out = self.path(name.replace(" ", "_") + ".vdb")
+            self.bake(src, out, *flags, env=env)
+            with open(self.frame(out, 4), "rb") as f:
+                runs[name] = f.read()
+        ref = runs["range t2"]
+        for name, data in runs.items():
+            self.assertTrue(data == ref, "frame 4 of '%s' differs from frame 4 of the whole range" % name)
+        # And the frames differ from each other (time really moves).
+        with open(self.frame(self.path("range_t2.vdb"), 3), "rb") as f:
+            self.assertNotEqual(f.read(), ref)
+
+    def test_files(self):
+        src = self.write("f.json", cloud({"frames": [1, 48], "fps": 30, "wind": [10, 0, 0]}))
+        out = self.path("seq.vdb")
+        p = subprocess.run([ARGS.cloudbake, src, "-o", out, "--frames", "9-11"], capture_output=True, text=True, timeout=300)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        self.assertEqual(sorted(os.listdir(self.tmp)), ["f.json", "seq_0009.vdb", "seq_0010.vdb", "seq_0011.vdb"])
+        self.assertEqual(len(re.findall(r"^cloudbake: wrote .*seq_00(09|10|11)\.vdb: .*, t [0-9.]+ s\)$", p.stderr, re.M)), 3,
+                         p.stderr)
+        for f in (9, 10, 11):
+            g = vdb.readAll(self.frame(out, f))[0][0]
+            self.assertEqual(g["cloudbake_frame"], f)
+            self.assertAlmostEqual(g["cloudbake_time"], (f - 1) / 30.0, places=12)
+            self.assertEqual(g["cloudbake_fps"], 30.0)
+        # A still template with --frames: only the ellipsoids' velocity and growth move it.
+        still = cloud()
+        still["ellipsoids"][0]["velocity"] = [40, 0, 0]
+        src = self.write("still.json", still)
+        self.bake(src, self.path("still.vdb"), "--frames", "1-2")
+        c1, c2 = centroid(self.path("still_0001.vdb")), centroid(self.path("still_0002.vdb"))
+        self.assertGreater(c2[0] - c1[0], 0.3 * 40 / 24.0, "the default fps is 24: %s → %s" % (c1, c2))
+        # Without any motion a still template's frames are the same cloud.
+        src = self.write("frozen.json", cloud())
+        self.bake(src, self.path("frozen.vdb"), "--frames", "1-2")
+        a1, _, _ = density(self.path("frozen_0001.vdb"))
+        a2, _, _ = density(self.path("frozen_0002.vdb"))
+        self.assertTrue(np.array_equal(a1, a2))
+
+    def test_errors(self):
+        cases = [
+            ("negative fps", cloud({"fps": -24}), r"bad\.json:1:\d+: /animation/fps: found -24, expected a number in \(0, 1000\]", 2),
+            ("zero fps", cloud({"fps": 0}), r"/animation/fps: found 0", 2),
+            ("first > last", cloud({"frames": [10, 3]}), r"/animation/frames: found \[10, 3\], expected \[first, last\] with first <= last", 2),
+            ("fractional frame", cloud({"frames": [1.5, 3]}), r"/animation/frames/0: found 1.5, expected an integer", 2),
+            ("negative frame", cloud({"frames": [-1, 3]}), r"/animation/frames/0: found -1", 2),
+            ("non-finite wind", json.dumps(cloud({"wind": [0, 0, 0]})).replace("[0, 0, 0]", "[1e400, 0, 0]"),
+             r"bad\.json:1:\d+: .*1e400", 2),
+            ("wind too fast", cloud({"wind": [0, 2e6, 0]}), r"/animation/wind/1: found 2000000(\.0)?, expected a number in \[-1e0?6, 1e0?6\]", 2),
+            ("negative evolution", cloud({"evolution": -1}), r"/animation/evolution: found -1", 2),
+            ("unknown key", cloud({"fpss": 24}), r"/animation/fpss: unknown field \"fpss\"; did you mean \"fps\"\?", 2),
+            ("bad velocity", cloud(None, ellipsoids=[{"center": [0, 0, 0], "radii": [1, 1, 1], "velocity": [1, 2]}]),
+             r"/ellipsoids/0/velocity: found .*expected an array of 3 numbers", 2),
+            ("bad growth", cloud(None, ellipsoids=[{"center": [0, 0, 0], "radii": [1, 1, 1], "growth": [0, "x", 0]}]),
+             r"/ellipsoids/0/growth/1: found", 2),
+            ("ten million frames", cloud({"frames": [1, 10000000]}),
+             r"bad\.json:1:\d+: /animation/frames: 10000000 frames, refused: at most 100000 frames per run", 4),
+        ]
+        for what, doc, pattern, code in cases:
+            with self.subTest(what):
+                folder = self.path(what.replace(" ", "_"))
+                os.mkdir(folder)
+                src = os.path.join(folder, "bad.json")
+                with open(src, "w") as f:
+                    f.write(doc if isinstance(doc, str) else json.dumps(doc))
+                p = subprocess.run([ARGS.cloudbake, src, "-o", os.path.join(folder, "out.vdb")], capture_output=True,
+                                   text=True, timeout=120)
+                self.assertEqual(p.returncode, code, p.stderr)
+                self.assertRegex(p.stderr, "^cloudbake: .*" + pattern)
+                self.assertEqual(os.listdir(folder), ["bad.json"], "%s: something was written" % what)
+        # A scene: its animation section and a placed cloud's velocity are read the same way.
+        self.write("t.json", cloud())
+        scene = {"cloudbake": 1, "clouds": [{"template": "t.json", "velocity": [1, 2, 3, 4]}], "animation": {}}
+        p = subprocess.run([ARGS.cloudbake, self.write("s.json", scene), "-o", self.path("s.vdb")], capture_output=True, text=True)
+        self.assertEqual(p.returncode, 2, p.stderr)
+        self.assertRegex(p.stderr, r"s\.json:1:\d+: /clouds/0/velocity: found .*expected an array of 3 numbers")
+        src = self.write("ok.json", cloud())
+        for flags, pattern, code in [
+            (["--frames", "5-2"], r"--frames 5-2: the first frame is after the last", 2),
+            (["--frames", "x"], r"--frames x: \"x\" is not a frame number", 2),
+            (["--frames", "1-10000000"], r"--frames 1-10000000: 10000000 frames, refused", 4),
+            (["--frames", "1-3", "--variations", "2"], r"--frames with --variations", 2),
+        ]:
+            with self.subTest(flags=flags):
+                before = sorted(os.listdir(self.tmp))
+                p = subprocess.run([ARGS.cloudbake, src, "-o", self.path("o.vdb"), *flags], capture_output=True, text=True)
+                self.assertEqual(p.returncode, code, p.stderr)
+                self.assertRegex(p.stderr, "^cloudbake: " + pattern)
+                self.assertEqual(sorted(os.listdir(self.tmp)), before)
+        # An animated template with --variations is refused too.
+        src = self.write("anim.json", cloud({"frames": [1, 2]}))
+        p = subprocess.run([ARGS.cloudbake, src, "-o", self.path("o.vdb"), "--variations", "2"], capture_output=True, text=True)
+        self.assertEqual(p.returncode, 2, p.stderr)
+        self.assertIn("--variations with an animated template", p.stderr)
+
+    def test_interrupt(self):
+        # Enough frames of a small-voxel cloud that SIGINT lands in the middle of the sequence.
+        src = self.write("long.json", cloud({"frames": [1, 400], "fps": 24, "wind": [5, 0, 0], "evolution": 0.2},
+                                            voxel_size=6.0))
+        folder = self.path("out")
+        os.mkdir(folder)
+        out = os.path.join(folder, "c.vdb")
+        p = subprocess.Popen([ARGS.cloudbake, src, "-o", out, "--quiet", "--threads", "2"], stderr=subprocess.PIPE, text=True)
+        deadline = time.time() + 300
+        while time.time() < deadline and p.poll() is None:
+            if len([n for n in os.listdir(folder) if n.endswith(".vdb") and n.startswith("c_")]) >= 3:
+                break
+            time.sleep(0.02)
+        self.assertIsNone(p.poll(), "the sequence ended before it could be interrupted")
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=60)
+        self.assertEqual(p.returncode, 130, err)
+        names = sorted(os.listdir(folder))
+        self.assertTrue(all(re.fullmatch(r"c_\d{4}\.vdb", n) for n in names), "leftovers: %s" % names)
+        written = [int(n[2:6]) for n in names]
+        self.assertGreaterEqual(len(written), 3)
+        for n in names:  # every file left is a complete grid
+            g = vdb.readAll(os.path.join(folder, n))[0][0]
+            self.assertEqual(g["cloudbake_frame"], int(n[2:6]))
+            self.assertGreater(g.activeVoxelCount(), 1000)
+        m = re.search(r"^cloudbake: interrupted: frames written: (.*); missing: (.*)$", err, re.M)
+        self.assertIsNotNone(m, err)
+
+        def expand(text):
+            out = set()
+            for part in text.split(", "):
+                a, _, b = part.partition("-")
+                out.update(range(int(a), int(b or a) + 1))
+            return out
+
+        self.assertEqual(expand(m.group(1)), set(written), err)
+        self.assertEqual(expand(m.group(2)), set(range(1, 401)) - set(written), err)
+
+
+def main():
+    global ARGS
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--cloudbake", required=True)
+    ap.add_argument("tests", nargs="*")
+    ARGS = ap.parse_args()
+    return ctest_unittest.main(ARGS.tests)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
