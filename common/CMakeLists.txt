@@ -8,6 +8,7 @@ add_library(cloudbake_common STATIC
   src/progress.cpp
   src/json.cpp
   src/system.cpp
+  src/frames.cpp
 )
 add_library(cloudbake::common ALIAS cloudbake_common)
 set_target_properties(cloudbake_common PROPERTIES EXPORT_NAME common)

@@ -33,8 +33,11 @@ int run(int argc, char** argv)
     render::RenderJob job;
     std::vector<double> camera, lookAt, up, sun;
     CLI::App app{"cloudrender: ray-march a fog-volume VDB with Taxén's ontogenetic shading, or export it to POV-Ray"};
-    app.add_option("input", job.input, "input VDB (.vdb) or NanoVDB (.nvdb) file")->required();
-    app.add_option("-o,--output", job.output, "output image: .png (8-bit sRGB) or .exr (linear half RGBA)");
+    app.add_option("input", job.input, "input VDB (.vdb) or NanoVDB (.nvdb) file, or a sequence: cloud_####.vdb (# the frame number)")
+        ->required();
+    app.add_option("-o,--output", job.output,
+                   "output image: .png (8-bit sRGB) or .exr (linear half RGBA); for a sequence a pattern, frame_####.png");
+    app.add_option("--frames", job.frames, "the frames A-B of a sequence input (default: every frame whose file exists)");
     app.add_option("--export-pov", job.exportPov, "write OUT.pov and OUT.df3 for POV-Ray (same camera, sun, background, kappa)");
     app.add_option("--res", job.resolution, "image size WxH (default 540x360, or the scene's camera resolution)")
         ->delimiter('x')

@@ -13,26 +13,6 @@
 
 namespace cloudbake::bake {
 
-FrameRange parseFrameRange(const std::string& text)
-{
-    auto bad = [&](const std::string& why) -> FrameRange {
-        throwUsage("--frames " + text + ": " + why + ", expected A-B or A with 0 <= A <= B <= 10000000 (frame numbers)");
-    };
-    auto number = [&](const std::string& s) -> int64_t {
-        if (s.empty() || s.size() > 9 || s.find_first_not_of("0123456789") != std::string::npos)
-            bad("\"" + s + "\" is not a frame number");
-        const int64_t v = std::strtoll(s.c_str(), nullptr, 10);
-        if (double(v) > format::kMaxFrameNumber) bad("frame " + s + " is past the last frame number");
-        return v;
-    };
-    const auto dash = text.find('-');
-    FrameRange r;
-    r.first = number(text.substr(0, dash));
-    r.last = dash == std::string::npos ? r.first : number(text.substr(dash + 1));
-    if (r.first > r.last) bad("the first frame is after the last");
-    return r;
-}
-
 const format::Animation& animationOf(const format::Input& in)
 {
     return in.kind == format::InputKind::Template ? in.tmpl.animation : in.scene.animation;

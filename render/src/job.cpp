@@ -4,6 +4,7 @@
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
 #include "cloudbake/format/dump.h"
+#include "cloudbake/frames.h"
 #include "cloudbake/progress.h"
 #include "cloudbake/render/camera.h"
 #include "cloudbake/render/exposure.h"
@@ -95,10 +96,72 @@ std::string otherGrids(const FogGrid& grid)
     return "; the file also holds " + s + (renderable ? " (pick one with --grid; --list shows them all)" : "");
 }
 
+// A sequence (the input a pattern with ####): every frame with one camera and one κ, so the
+// frames do not jump or flicker. Unset camera position or look-at: framed on the union of the
+// frames' active boxes. κ chosen from a grid (one cloudbake did not write, without --kappa or
+// the scene's): the first frame's. Then each frame is an ordinary run with those fixed.
+int runSequence(const RenderJob& job)
+{
+    if (job.output.empty() || !isFramePattern(job.output))
+        throwUsage("-o " + (job.output.empty() ? std::string("(none)") : job.output) + ": the input " + job.input +
+                   " is a sequence, expected an output pattern with # for the frame number too (e.g. -o frame_####.png)");
+    if (!job.exportPov.empty()) throwUsage("--export-pov with a sequence input: export one frame (name its file)");
+    if (job.list) throwUsage("--list with a sequence input: list one frame (name its file)");
+    std::vector<int64_t> frames;
+    if (!job.frames.empty()) {
+        const FrameRange r = parseFrameRange(job.frames);
+        for (int64_t f = r.first; f <= r.last; ++f) frames.push_back(f);
+    } else {
+        frames = findFrames(job.input);
+        if (frames.empty()) throwInput(job.input + ": no file matches this sequence pattern (# stands for a frame number's digits)");
+    }
+    for (int64_t f : frames) checkOutputPath(framePath(job.output, f), {framePath(job.input, f)});
+    const format::Scene resolved = sceneOf(job);
+    if (job.printScene) std::fputs(format::toJson(resolved, format::SceneParts::Render).c_str(), stdout);
+
+    RenderJob frameJob = job;
+    frameJob.printScene = false;
+    frameJob.frames.clear();
+    if (!resolved.camera.position || !resolved.camera.lookAt || (!job.kappa && !resolved.shading.kappaGiven)) {
+        // Pass 1: the union of the frames' world boxes (one grid in memory at a time).
+        BBox3 all;
+        bool foreignFirst = false;
+        double firstColumn = 0;
+        std::unique_ptr<FogGrid> first;
+        for (size_t i = 0; i < frames.size(); ++i) {
+            FogGrid g = loadFogGrid(framePath(job.input, frames[i]), job.gridName);
+            const BBox3 b = g.worldBBox();
+            if (!b.empty()) all.expand(b.min), all.expand(b.max);
+            if (i == 0) first = std::make_unique<FogGrid>(std::move(g));
+        }
+        const Camera camera = frameCamera(resolved.camera, all);
+        frameJob.camera = camera.position();
+        frameJob.lookAt = camera.lookAt();
+        foreignFirst = first->info().cloudbakeVersion.empty();
+        if (!job.kappa && !resolved.shading.kappaGiven && foreignFirst) {
+            firstColumn = densestColumn(*first, camera.forward());
+            if (firstColumn > 0) frameJob.kappa = kGridOpticalDepth / firstColumn;
+        }
+    }
+    const auto t0 = Clock::now();
+    for (int64_t f : frames) {
+        frameJob.input = framePath(job.input, f);
+        frameJob.output = framePath(job.output, f);
+        runRenderJob(frameJob);
+    }
+    summary("cloudrender", job.quiet,
+            "rendered " + std::to_string(frames.size()) + " frames " + framePath(job.output, frames.front()) + " ... " +
+                framePath(job.output, frames.back()) + " in " + formatSeconds(seconds(t0, Clock::now())) +
+                " (one camera" + (frameJob.kappa && !job.kappa ? ", kappa " + formatKappa(*frameJob.kappa) + " from the first frame" : "") + ")");
+    return 0;
+}
+
 } // namespace
 
 int runRenderJob(const RenderJob& job)
 {
+    if (isFramePattern(job.input)) return runSequence(job);
+    if (!job.frames.empty()) throwUsage("--frames " + job.frames + ": the input " + job.input + " is one file, expected a sequence pattern with # (e.g. cloud_####.vdb)");
     checkJob(job);
     if (job.list) {
         std::fputs(formatFileInfo(fileInfo(job.input)).c_str(), stdout);

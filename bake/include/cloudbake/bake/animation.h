@@ -12,6 +12,7 @@
 
 #include "cloudbake/bake/density.h"
 #include "cloudbake/format/template.h"
+#include "cloudbake/frames.h"
 
 #include <atomic>
 #include <cstdint>
@@ -22,13 +23,9 @@
 
 namespace cloudbake::bake {
 
-struct FrameRange {
-    int64_t first = 1, last = 1;
-    int64_t count() const { return last - first + 1; }
-};
-
-// `--frames A-B` or `--frames A` (0 ≤ A ≤ B ≤ 1e7); anything else is Error(Usage) naming the flag.
-FrameRange parseFrameRange(const std::string& text);
+// `--frames A-B` or `--frames A` (cloudbake/frames.h).
+using cloudbake::FrameRange;
+using cloudbake::parseFrameRange;
 
 // The animation section that governs the input: a template's own, or a scene's (a scene's
 // templates' sections are ignored).

@@ -14,7 +14,8 @@
 namespace cloudbake::render {
 
 struct RenderJob {
-    std::string input;       // the VDB file
+    std::string input;       // the VDB file, or a sequence pattern (cloud_####.vdb: # the frame number)
+    std::string frames;      // --frames A-B of a sequence (empty: every frame whose file exists)
     std::string output;      // .png or .exr (empty: no image)
     std::string exportPov;   // OUT.pov (+ OUT.df3) (empty: no export)
     std::string scenePath;   // --scene
