@@ -68,6 +68,16 @@ def find_sequence(filepath):
     return (first, count) if count > 1 else None
 
 
+def set_scene_rate(scene, fps, first, last):
+    """The scene plays frames first..last at `fps` frames per second: Blender's rate is the
+    integer render.fps divided by render.fps_base, so 12.5 fps is 13 / 1.04."""
+    whole = max(1, int(round(fps)))
+    scene.render.fps = whole
+    scene.render.fps_base = whole / fps
+    scene.frame_start = first
+    scene.frame_end = last
+
+
 def _pick_grid(grids, path, grid_name):
     names = ", ".join("%s (%s)" % (g["name"], g["type"]) for g in grids) or "none"
     if grid_name:
@@ -181,14 +191,20 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
     # Make it a sequence only after the grids are loaded from the file itself: the
     # original data-block has no frame yet and would look for frame 0's file.
     seq = find_sequence(filepath) if sequence else None
+    # An animation (cloudbake --frames, or a template's animation section): the files are
+    # numbered by frame, and scene frame f shows frame f at the sequence's own rate.
+    animation = seq is not None and "cloudbake_frame" in meta and "cloudbake_fps" in meta
     if seq:
         first, count = seq
         vol.is_sequence = True
         vol.frame_duration = count
-        vol.frame_start = 1
+        # Variations start at scene frame 1; an animation's frame f plays at scene frame f.
+        vol.frame_start = first if animation else 1
         # Blender 3.4 reads file number f - frame_start + 1 + frame_offset at scene frame f.
-        vol.frame_offset = first - 1
+        vol.frame_offset = first - 1 if not animation else vol.frame_start - 1
         vol.sequence_mode = "EXTEND"
+        if animation:
+            set_scene_rate(context.scene, float(meta["cloudbake_fps"]), first, first + count - 1)
     # Blender renders at half precision unless told otherwise.
     vol.render.precision = "FULL"
     vol.render.space = "WORLD"
@@ -218,7 +234,8 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
         ob.cloudbake.kappa = kappa  # its update writes the same multiplier
     ob["cloudbake_metadata_reader"] = reader
     for k in ("cloudbake_version", "cloudbake_name", "cloudbake_seed",
-              "cloudbake_noise_seed", "cloudbake_voxel_size", "cloudbake_up_axis"):
+              "cloudbake_noise_seed", "cloudbake_voxel_size", "cloudbake_up_axis",
+              "cloudbake_fps"):
         if k in meta:
             v = meta[k]
             # Blender's ID properties hold 32-bit ints; keep larger seeds as text.

@@ -161,6 +161,38 @@ class SequenceImport(Case):
         self.assertEqual(self.ob.get("cloudbake_metadata_reader"), "pyopenvdb")
 
 
+class AnimationImport(Case):
+    """Frames 5-8 of an animation baked with --frames 5-8 at 12.5 fps: an animated volume
+    whose scene frame f reads cloud_000f.vdb, played at the sequence's rate."""
+
+    @classmethod
+    def setUpClass(cls):
+        clear()
+        cls.result = bpy.ops.import_scene.cloudbake_vdb(filepath=spec["animation_first"])
+        cls.ob = active()
+
+    def test_finished(self):
+        self.assertEqual(self.result, {"FINISHED"})
+
+    def test_frames(self):
+        vol = self.ob.data
+        self.assertTrue(vol.is_sequence)
+        self.assertEqual((vol.frame_start, vol.frame_duration), (5, 4))
+        scene = bpy.context.scene
+        self.assertEqual((scene.frame_start, scene.frame_end), (5, 8))
+        frames = []
+        for f in (5, 6, 7, 8):
+            scene.frame_set(f)
+            ev = self.ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
+            frames.append(os.path.basename(ev.data.grids.frame_filepath))
+        self.assertEqual(frames, ["cloud_0005.vdb", "cloud_0006.vdb", "cloud_0007.vdb", "cloud_0008.vdb"])
+
+    def test_rate(self):
+        r = bpy.context.scene.render
+        self.assertAlmostEqual(r.fps / r.fps_base, 12.5, places=5)
+        self.assertAlmostEqual(self.ob["cloudbake_fps"], 12.5)
+
+
 class OtherImports(Case):
     def test_no_sequence(self):
         clear()

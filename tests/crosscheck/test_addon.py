@@ -78,6 +78,15 @@ def setUpModule():
     subprocess.check_call([harness.args.cloudbake, harness.args.template, "-o",
                            w("seq", "cloud.vdb"), "--variations", "3", "--voxel-size", "40",
                            "--quiet"])
+    # An animation (issue 13): frames 5-8 of a drifting template at 12.5 fps.
+    os.makedirs(w("anim"))
+    with open(harness.args.template) as f:
+        animated = json.load(f)
+    animated["animation"] = {"frames": [1, 48], "fps": 12.5, "wind": [40, 0, 0], "evolution": 0.2}
+    dump(animated, w("anim", "animated.json"))
+    subprocess.check_call([harness.args.cloudbake, w("anim", "animated.json"), "-o", w("anim", "cloud.vdb"),
+                           "--frames", "5-8", "--voxel-size", "40", "--quiet"])
+    spec["animation_first"] = w("anim", "cloud_0005.vdb")
     # A foreign grid: pyopenvdb, no cloudbake metadata, voxel 2, translated.
     g = vdb.FloatGrid(0.0)
     g.copyFromArray(np.full((10, 12, 9), 0.5, np.float32), ijk=(3, -20, 5))
