@@ -31,10 +31,10 @@ if(benchmark_FOUND)
 endif()
 
 # Animation (issue 13): sequences of the real `cloudbake` read back with pyopenvdb — drift,
-# coherence, growth, determinism, file names, errors, interruption.
-foreach(case drift coherence growth determinism files errors interrupt)
+# coherence, growth, determinism, file names, errors, interruption; cloudrender on a sequence.
+foreach(case drift coherence growth determinism files errors interrupt render)
   add_test(NAME bake_animation_${case}
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/animation_cli_test.py
-                   --cloudbake $<TARGET_FILE:cloudbake> Animation.test_${case})
+                   --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender> Animation.test_${case})
   set_tests_properties(bake_animation_${case} PROPERTIES LABELS animation)
 endforeach()

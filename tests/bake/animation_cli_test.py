@@ -13,6 +13,8 @@ usage: animation_cli_test.py --cloudbake EXE [Animation.test_NAME ...]
   errors       bad animation keys and flags: exit 2 with the field named, ten million frames exit 4,
                nothing written
   interrupt    SIGINT in the middle of a sequence: exit 130, only complete frames, the missing ones named
+  render       cloudrender IN_####.vdb -o OUT_####.png: one image per frame, one camera for all
+               (the drifting cloud moves across a fixed view), bad patterns refused
 """
 import argparse
 import json
@@ -296,10 +298,48 @@ class Animation(unittest.TestCase):
         self.assertEqual(expand(m.group(2)), set(range(1, 401)) - set(written), err)
 
 
+    def test_render(self):
+        if not ARGS.cloudrender:
+            self.skipTest("no cloudrender given")
+        from OpenImageIO import ImageInput
+        src = self.write("r.json", cloud({"frames": [1, 3], "fps": 0.1, "wind": [20, 0, 0]}))
+        self.bake(src, self.path("r.vdb"))
+        p = subprocess.run([ARGS.cloudrender, self.path("r_####.vdb"), "-o", self.path("img_####.png"), "--res", "96x64",
+                            "--shadows", "off", "--transparent"], capture_output=True, text=True, timeout=300)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        self.assertRegex(p.stderr, r"rendered 3 frames .*img_0001\.png \.\.\. .*img_0003\.png")
+        cols = []
+        for f in (1, 2, 3):
+            inp = ImageInput.open(self.path("img_%04d.png" % f))
+            px = inp.read_image("float")
+            inp.close()
+            cloud_mask = px[:, :, 3] > 0.05
+            self.assertGreater(cloud_mask.sum(), 50, "frame %d shows no cloud" % f)
+            cols.append(np.nonzero(cloud_mask.any(axis=0))[0].mean())
+        # One camera: the cloud, drifting +x by 200 m a frame, moves right across the image.
+        self.assertLess(cols[0] + 2, cols[1])
+        self.assertLess(cols[1] + 2, cols[2])
+        # --frames picks frames; a missing frame, a single-file output and --export-pov are refused.
+        p = subprocess.run([ARGS.cloudrender, self.path("r_####.vdb"), "-o", self.path("sub_####.png"), "--frames", "2-3",
+                            "--quiet"], capture_output=True, text=True)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        self.assertTrue(os.path.exists(self.path("sub_0002.png")) and not os.path.exists(self.path("sub_0001.png")))
+        for flags, code, pattern in [(["-o", self.path("one.png")], 2, r"expected an output pattern with #"),
+                                     (["-o", self.path("m_####.png"), "--frames", "3-4"], 3, r"r_0004\.vdb"),
+                                     (["--export-pov", self.path("x.pov"), "-o", self.path("x_##.png")], 2, r"--export-pov"),
+                                     ]:
+            with self.subTest(flags=flags):
+                p = subprocess.run([ARGS.cloudrender, self.path("r_####.vdb"), *flags], capture_output=True, text=True)
+                self.assertEqual(p.returncode, code, p.stderr)
+                self.assertRegex(p.stderr, pattern)
+        self.assertFalse(any(n.startswith(("one", "x_", "x.")) for n in os.listdir(self.tmp)))
+
+
 def main():
     global ARGS
     ap = argparse.ArgumentParser()
     ap.add_argument("--cloudbake", required=True)
+    ap.add_argument("--cloudrender")
     ap.add_argument("tests", nargs="*")
     ARGS = ap.parse_args()
     return ctest_unittest.main(ARGS.tests)
