@@ -9,6 +9,7 @@ usage: animation_cli_test.py --cloudbake EXE [Animation.test_NAME ...]
                density, and between 0.35 and 0.65 of it when the frame rate doubles
   growth       a growing ellipsoid's active extent grows by growth·Δt per frame (within a voxel)
   determinism  frame k has the same bytes alone, inside any range, for any --threads and SIMD target
+  scene        a scene's wind and a placed cloud's velocity move its instances
   files        OUT_0009.vdb ... named by frame number, frame metadata, --frames on a still template
   errors       bad animation keys and flags: exit 2 with the field named, ten million frames exit 4,
                nothing written
@@ -202,6 +203,26 @@ class Animation(unittest.TestCase):
         a1, _, _ = density(self.path("frozen_0001.vdb"))
         a2, _, _ = density(self.path("frozen_0002.vdb"))
         self.assertTrue(np.array_equal(a1, a2))
+
+    def test_scene(self):
+        """A scene's animation section moves every cloud with the wind, a placed cloud's
+        `velocity` on top; the instance boxes in the metadata follow."""
+        self.write("t.json", cloud())
+        scene = {"cloudbake": 1, "voxel_size": 20,
+                 "clouds": [{"template": "t.json", "translate": [-3000, 0, 0]},
+                            {"template": "t.json", "translate": [3000, 0, 0], "velocity": [0, 0, 30]}],
+                 "animation": {"frames": [1, 3], "fps": 0.5, "wind": [10, 0, 0]}}
+        self.bake(self.write("s.json", scene), self.path("s.vdb"))
+
+        def boxes(f):
+            g = vdb.readAll(self.frame(self.path("s.vdb"), f))[0][0]
+            return [list(map(float, b.split())) for b in g["cloudbake_instance_boxes"].split(";") if b]
+
+        b1, b3 = boxes(1), boxes(3)
+        dt = 4.0  # frames 1 → 3 at 0.5 fps
+        for k, want in [(0, [10 * dt, 0, 0]), (1, [10 * dt, 0, 30 * dt])]:
+            moved = [b3[k][i] - b1[k][i] for i in range(3)]
+            self.assertTrue(all(abs(m - w) < 1e-6 for m, w in zip(moved, want)), "cloud %d moved %s, expected %s" % (k, moved, want))
 
     def test_errors(self):
         cases = [
