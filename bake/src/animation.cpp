@@ -1,12 +1,15 @@
 // Frames of an animated bake (see animation.h).
 #include "cloudbake/bake/animation.h"
 
+#include "cloudbake/bake/job.h"
+
 #include "cloudbake/error.h"
 #include "cloudbake/format/input.h"
 #include "cloudbake/format/keys.h"
 #include "cloudbake/signals.h"
 
 #include <cerrno>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <unistd.h>
@@ -51,48 +54,62 @@ FrameTime frameTime(const format::Animation& a, int64_t frame)
 
 namespace {
 
-// What the signal handler reads: the one ledger of the process.
+// What the signal handler reads: the one ledger of the process, and its file names split
+// around the frame number ("out/c_" + 0042 + ".vdb"; variationPath()'s form).
 std::atomic<const FrameRange*> gRange{nullptr};
-std::atomic<std::atomic<uint8_t>*> gDone{nullptr};
+std::atomic<std::atomic<uint8_t>*> gState{nullptr};
+char gPrefix[4096], gSuffix[256];
 
 // Async-signal-safe text building (no allocation, no stdio).
 struct SignalText {
-    char buf[1024];
+    char buf[4096];
     size_t n = 0;
     void put(const char* s)
     {
         while (*s && n + 1 < sizeof buf) buf[n++] = *s++;
     }
-    void put(int64_t v)
+    void put(int64_t v, int width = 0)
     {
         char d[24];
         int k = 0;
-        if (v == 0) d[k++] = '0';
-        while (v > 0 && k < 24) d[k++] = char('0' + v % 10), v /= 10;
+        while ((v > 0 || k == 0) && k < 24) d[k++] = char('0' + v % 10), v /= 10;
+        while (k < width && k < 24) d[k++] = '0';
         while (k > 0 && n + 1 < sizeof buf) buf[n++] = d[--k];
     }
 };
 
-// Append the ranges of frames whose done flag equals `want` ("1-3, 7"); returns how many.
-template <typename Text>
-int64_t ranges(Text& out, const FrameRange& r, const std::atomic<uint8_t>* done, bool want)
+// A frame counts as written when it was marked so, or was in flight and its file exists
+// (access(2) is async-signal-safe).
+bool written(const std::atomic<uint8_t>* state, const FrameRange& r, int64_t f)
 {
-    int64_t count = 0, runs = 0;
+    const uint8_t s = state[f - r.first].load(std::memory_order_acquire);
+    if (s != 1) return s == 2;
+    SignalText path;
+    path.put(gPrefix);
+    path.put(f, 4);
+    path.put(gSuffix);
+    path.buf[path.n] = 0;
+    return ::access(path.buf, F_OK) == 0;
+}
+
+// Append the ranges of frames that are (want) or are not written ("1-3, 7"), or "none".
+template <typename Text>
+void ranges(Text& out, const FrameRange& r, const std::atomic<uint8_t>* state, bool want)
+{
+    int64_t runs = 0;
     for (int64_t f = r.first; f <= r.last;) {
-        if ((done[f - r.first].load(std::memory_order_relaxed) != 0) != want) {
+        if (written(state, r, f) != want) {
             ++f;
             continue;
         }
         int64_t g = f;
-        while (g + 1 <= r.last && (done[g + 1 - r.first].load(std::memory_order_relaxed) != 0) == want) ++g;
+        while (g + 1 <= r.last && written(state, r, g + 1) == want) ++g;
         if (runs++ > 0) out.put(", ");
         out.put(f);
         if (g > f) out.put("-"), out.put(g);
-        count += g - f + 1;
         f = g + 1;
     }
     if (runs == 0) out.put("none");
-    return count;
 }
 
 struct StringText {
@@ -104,13 +121,13 @@ struct StringText {
 extern "C" void reportMissingFrames(int fd)
 {
     const FrameRange* r = gRange.load(std::memory_order_acquire);
-    const std::atomic<uint8_t>* done = gDone.load(std::memory_order_acquire);
-    if (!r || !done) return;
+    const std::atomic<uint8_t>* state = gState.load(std::memory_order_acquire);
+    if (!r || !state) return;
     SignalText t;
     t.put("cloudbake: interrupted: frames written: ");
-    ranges(t, *r, done, true);
+    ranges(t, *r, state, true);
     t.put("; missing: ");
-    ranges(t, *r, done, false);
+    ranges(t, *r, state, false);
     t.put("\n");
     ssize_t ignored = ::write(fd, t.buf, t.n);
     (void)ignored;
@@ -118,10 +135,16 @@ extern "C" void reportMissingFrames(int fd)
 
 } // namespace
 
-FrameLedger::FrameLedger(FrameRange range) : mRange(range), mDone(new std::atomic<uint8_t>[size_t(range.count())])
+FrameLedger::FrameLedger(FrameRange range, const std::string& output)
+    : mRange(range), mState(new std::atomic<uint8_t>[size_t(range.count())])
 {
-    for (int64_t i = 0; i < range.count(); ++i) mDone[size_t(i)].store(0, std::memory_order_relaxed);
-    gDone.store(mDone.get(), std::memory_order_release);
+    for (int64_t i = 0; i < range.count(); ++i) mState[size_t(i)].store(0, std::memory_order_relaxed);
+    // variationPath(output, 0) = prefix + "_0000" + suffix: split around the number.
+    const std::string zero = variationPath(output, 0);
+    const size_t at = zero.rfind("0000");
+    std::snprintf(gPrefix, sizeof gPrefix, "%s", zero.substr(0, at).c_str());
+    std::snprintf(gSuffix, sizeof gSuffix, "%s", zero.substr(at + 4).c_str());
+    gState.store(mState.get(), std::memory_order_release);
     gRange.store(&mRange, std::memory_order_release);
     setInterruptReport(reportMissingFrames);
 }
@@ -130,18 +153,19 @@ FrameLedger::~FrameLedger()
 {
     setInterruptReport(nullptr);
     gRange.store(nullptr, std::memory_order_release);
-    gDone.store(nullptr, std::memory_order_release);
+    gState.store(nullptr, std::memory_order_release);
 }
 
-void FrameLedger::markWritten(int64_t frame) { mDone[size_t(frame - mRange.first)].store(1, std::memory_order_release); }
+void FrameLedger::markStarted(int64_t frame) { mState[size_t(frame - mRange.first)].store(1, std::memory_order_release); }
+void FrameLedger::markWritten(int64_t frame) { mState[size_t(frame - mRange.first)].store(2, std::memory_order_release); }
 
 std::string FrameLedger::status() const
 {
     StringText t;
     t.put("frames written: ");
-    ranges(t, mRange, mDone.get(), true);
+    ranges(t, mRange, mState.get(), true);
     t.put("; missing: ");
-    ranges(t, mRange, mDone.get(), false);
+    ranges(t, mRange, mState.get(), false);
     return t.s;
 }
 

@@ -248,7 +248,7 @@ void bakeSequence(const RunContext& rc, const FrameRange& range)
         checkBakeLimits(estimateBake(field, rc.voxelSize), rc.voxelSize, rc.maxVoxels, rc.voxelRef);
     }
 
-    FrameLedger ledger(range);
+    FrameLedger ledger(range, rc.job.output);
     std::unique_ptr<Progress> progress;
     if (!rc.job.quiet && progressShown())
         progress = std::make_unique<Progress>("baking frames " + std::to_string(range.first) + "-" + std::to_string(range.last),
@@ -272,12 +272,14 @@ void bakeSequence(const RunContext& rc, const FrameRange& range)
                 tbb::make_filter<int64_t, std::pair<int64_t, std::string>>(
                     tbb::filter_mode::parallel,
                     [&](int64_t f) {
-                        return std::make_pair(f, bakeAndWrite(rc, instances, opt, frameTime(anim, f), f, anim.fps,
-                                                              variationPath(rc.job.output, int(f)), false));
+                        ledger.markStarted(f);
+                        std::string line = bakeAndWrite(rc, instances, opt, frameTime(anim, f), f, anim.fps,
+                                                        variationPath(rc.job.output, int(f)), false);
+                        ledger.markWritten(f);
+                        return std::make_pair(f, std::move(line));
                     }) &
                 tbb::make_filter<std::pair<int64_t, std::string>, void>(
                     tbb::filter_mode::serial_in_order, [&](const std::pair<int64_t, std::string>& done) {
-                        ledger.markWritten(done.first);
                         if (progress) progress->advance();
                         else summary("cloudbake", rc.job.quiet, done.second);
                     }));

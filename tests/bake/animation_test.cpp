@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 using namespace cloudbake;
 using namespace cloudbake::bake;
@@ -153,7 +154,15 @@ TEST(Frames, TimeCountsFromTheFilesFirstFrame)
 
 TEST(Frames, LedgerSaysWhichAreMissing)
 {
-    FrameLedger l({1, 10});
+    // A frame in flight counts as written when its file exists (here: frame 9's).
+    const std::string folder = ::testing::TempDir();
+    const std::string out = folder + "/ledger.vdb";
+    std::remove((folder + "/ledger_0008.vdb").c_str());
+    std::fclose(std::fopen((folder + "/ledger_0009.vdb").c_str(), "w"));
+    FrameLedger l({1, 10}, out);
     for (int64_t f : {1, 2, 3, 7}) l.markWritten(f);
-    EXPECT_EQ(l.status(), "frames written: 1-3, 7; missing: 4-6, 8-10");
+    l.markStarted(8);
+    l.markStarted(9);
+    EXPECT_EQ(l.status(), "frames written: 1-3, 7, 9; missing: 4-6, 8, 10");
+    std::remove((folder + "/ledger_0009.vdb").c_str());
 }

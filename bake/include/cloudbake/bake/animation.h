@@ -39,22 +39,25 @@ std::optional<FrameRange> framesToBake(const format::Input& in, const std::strin
 FrameTime frameTime(const format::Animation& a, int64_t frame);
 
 // Which frames of a range are written; reports what is missing when a run stops early
-// (interruption through the signal handler, cloudbake/signals.h, or an error). One at a
-// time per process (it is what the signal handler reads).
+// (interruption through the signal handler, cloudbake/signals.h, or an error). A frame is
+// missing, in flight (being baked or written: then its file decides, as the handler has
+// removed the temporary ones) or written. One at a time per process (the signal handler
+// reads it). `output` is the -o path; frame f's file is variationPath(output, f).
 class FrameLedger {
 public:
-    explicit FrameLedger(FrameRange range);
+    FrameLedger(FrameRange range, const std::string& output);
     ~FrameLedger();
     FrameLedger(const FrameLedger&) = delete;
     FrameLedger& operator=(const FrameLedger&) = delete;
 
+    void markStarted(int64_t frame);
     void markWritten(int64_t frame);
-    // "frames 1-3, 7 written; 4-6, 8-48 missing" (ranges compressed).
+    // "frames written: 1-3, 7; missing: 4-6, 8-48" (ranges compressed).
     std::string status() const;
 
 private:
     FrameRange mRange;
-    std::unique_ptr<std::atomic<uint8_t>[]> mDone;
+    std::unique_ptr<std::atomic<uint8_t>[]> mState;  // 0 missing, 1 in flight, 2 written
 };
 
 } // namespace cloudbake::bake
