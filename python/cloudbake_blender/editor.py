@@ -36,7 +36,7 @@ import threading
 
 import bpy
 from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty,
-                       IntProperty, PointerProperty, StringProperty)
+                       IntProperty, IntVectorProperty, PointerProperty, StringProperty)
 
 from . import convert, importer, scene_format, template_io
 
@@ -75,6 +75,14 @@ class CloudbakeTemplateSettings(bpy.types.PropertyGroup):
     variation_seed: IntProperty(name="Variation seed", default=0)
     variation_position: FloatProperty(name="Position", default=0.0, min=0.0, precision=4)
     variation_radius: FloatProperty(name="Radius", default=0.0, min=0.0, precision=4)
+    animation_frames: IntVectorProperty(name="Frames", size=2, default=(1, 48), min=0,
+                                        description="First and last frame of the sequence")
+    animation_fps: FloatProperty(name="fps", default=24.0, min=1e-3, max=1000.0, precision=3,
+                                 description="Frames per second: frame f is at t = (f - first) / fps")
+    animation_wind: FloatVectorProperty(name="Wind (m/s, y-up)", size=3, default=(0.0, 0.0, 0.0), precision=3,
+                                        description="The cloud and its noise drift with it (the file's y-up axes)")
+    animation_evolution: FloatProperty(name="Evolution (rad/s)", default=0.0, min=0.0, precision=4,
+                                       description="How fast the noise's gradients turn (flow noise); 0: frozen")
 
 
 class CloudbakePreferences(bpy.types.AddonPreferences):
@@ -178,6 +186,9 @@ def import_template(context, path):
     for i, e in enumerate(doc.get("ellipsoids", [])):
         ob = add_ellipsoid(coll, e["center"], e["radii"], index=i)
         ob.name = "%s.%d" % (coll.name, i)
+        for key in template_io.ELLIPSOID_MOTION:
+            if key in e:
+                ob["cloudbake_" + key] = [float(v) for v in e[key]]
     coll["cloudbake_source"] = os.path.abspath(path)
     return coll
 
@@ -194,7 +205,8 @@ def template_document(coll):
     original = json.loads(coll.get("cloudbake_document", "{}") or "{}")
     resolved = scene_format.resolve(original or {"cloudbake": 1, "ellipsoids": []}, "template")
     unheld = set(coll.get("cloudbake_unheld", []))
-    values = {prop: getattr(t, prop) for prop, _, _ in template_io.PARAMETERS if prop not in unheld}
+    values = {prop: (list(getattr(t, prop)) if kind in ("ints", "floats") else getattr(t, prop))
+              for prop, _, kind in template_io.PARAMETERS if prop not in unheld}
     doc = template_io.merge_parameters(original, resolved, values)
     obs = _ellipsoids(coll)
     if not obs:
@@ -226,8 +238,16 @@ def template_document(coll):
             radii = template_io.export_vector(list(file_radii), list(file_radii))
         else:
             radii = [template_io.shortest(v) for v in convert.radii_zup_to_yup(scale)]
-        ellipsoids.append({"center": center, "radii": radii})
+        e = {"center": center, "radii": radii}
+        for key in template_io.ELLIPSOID_MOTION:  # as the file had them (Custom Properties edit them)
+            if ob.get("cloudbake_" + key) is not None:
+                e[key] = template_io.export_vector(list(ob["cloudbake_" + key]), list(ob["cloudbake_" + key]))
+        ellipsoids.append(e)
     doc["ellipsoids"] = ellipsoids
+    anim = doc.get("animation")
+    if anim and "frames" in anim and anim["frames"][0] > anim["frames"][1]:
+        raise TemplateError("template '%s': animation frames %d-%d: the first frame is after the last"
+                            % (coll.name, anim["frames"][0], anim["frames"][1]))
     return doc
 
 
@@ -316,6 +336,14 @@ class _Bake:
         export_template(coll, self.template)
         self.cmd = bake_command(coll, self.template, output, voxel_size)
         self.output = output
+        with open(self.template) as f:
+            animated = "animation" in json.load(f)
+        if animated:
+            # An animated template: the bake previews the scene's current frame, OUT_000F.vdb.
+            frame = max(0, bpy.context.scene.frame_current)
+            self.cmd += ["--frames", str(frame)]
+            base, ext = os.path.splitext(output)
+            self.output = "%s_%04d%s" % (base, frame, ext)
 
     def env(self):
         env = dict(os.environ)
@@ -839,6 +867,10 @@ class VIEW3D_PT_cloudbake_template(bpy.types.Panel):
         row = box.row(align=True)
         row.operator(CLOUDBAKE_OT_variation_next.bl_idname, text="Previous", icon="TRIA_LEFT").step = -1
         row.operator(CLOUDBAKE_OT_variation_next.bl_idname, text="Next variation", icon="TRIA_RIGHT").step = 1
+        box = layout.box()
+        box.label(text="Animation (bakes the current frame)")
+        for prop in ("animation_frames", "animation_fps", "animation_wind", "animation_evolution"):
+            box.prop(t, prop)
         row = layout.row(align=True)
         row.operator(CLOUDBAKE_OT_make_field.bl_idname, icon="OUTLINER_OB_GROUP_INSTANCE")
         row.operator(CLOUDBAKE_OT_scene_export.bl_idname, text="Export scene", icon="EXPORT")

@@ -32,7 +32,17 @@ PARAMETERS = (
     ("variation_seed", ("variation", "seed"), "int"),
     ("variation_position", ("variation", "position"), "float"),
     ("variation_radius", ("variation", "radius"), "float"),
+    # Animation: a template without the section is one still grid; the section appears in
+    # the export once one of these differs from its default.
+    ("animation_frames", ("animation", "frames"), "ints"),
+    ("animation_fps", ("animation", "fps"), "float"),
+    ("animation_wind", ("animation", "wind"), "floats"),
+    ("animation_evolution", ("animation", "evolution"), "float"),
 )
+
+# Per-ellipsoid keys the editor keeps as they are in the file (ID properties
+# cloudbake_velocity, cloudbake_growth of the ellipsoid's empty; y-up m/s).
+ELLIPSOID_MOTION = ("velocity", "growth")
 
 
 def f32(v):
@@ -89,6 +99,16 @@ def merge_parameters(original, resolved, values):
             if before is not None and same32(before, value):
                 continue
             set_path(out, path, shortest(value))
+        elif kind == "floats":
+            value = list(value)
+            if before is not None and len(before) == len(value) and all(same32(a, b) for a, b in zip(before, value)):
+                continue
+            set_path(out, path, [shortest(v) for v in value])
+        elif kind == "ints":
+            value = [int(v) for v in value]
+            if before is not None and list(before) == value:
+                continue
+            set_path(out, path, value)
         elif before != value:
             set_path(out, path, value)
     return out

@@ -106,6 +106,52 @@ class Editor(unittest.TestCase):
         with open(w("bake.json"), "w") as f:
             json.dump({"vdb": vdb, "ellipsoids": doc["ellipsoids"]}, f)
 
+    def test_animation(self):
+        """The animation keys in the editor: an imported animated template keeps its section and
+        every ellipsoid's velocity and growth; setting a wind on a still template animates it;
+        a bake of an animated template previews the scene's current frame (OUT_000F.vdb)."""
+        fresh()
+        src = w("animated_in.json")
+        with open(src, "w") as f:
+            json.dump({"cloudbake": 1, "voxel_size": 30,
+                       "ellipsoids": [{"center": [0, 1000, 0], "radii": [300, 150, 250], "velocity": [1.5, 4, 0],
+                                       "growth": [2, 3.25, 2]},
+                                      {"center": [200, 1100, 0], "radii": [200, 120, 150]}],
+                       "animation": {"frames": [3, 9], "fps": 12.5, "wind": [7, 0, -2], "evolution": 0.1}}, f)
+        bpy.ops.cloudbake.template_import(filepath=src)
+        t = bpy.context.scene.cloudbake_active_template
+        s = t.cloudbake_template
+        self.assertEqual(tuple(s.animation_frames), (3, 9))
+        self.assertAlmostEqual(s.animation_fps, 12.5)
+        out = w("animated_out.json")
+        bpy.ops.cloudbake.template_export(filepath=out)
+        with open(out) as f:
+            doc = json.load(f)
+        self.assertEqual(doc["animation"], {"frames": [3, 9], "fps": 12.5, "wind": [7, 0, -2], "evolution": 0.1})
+        self.assertEqual(doc["ellipsoids"][0]["velocity"], [1.5, 4, 0])
+        self.assertEqual(doc["ellipsoids"][0]["growth"], [2, 3.25, 2])
+        self.assertNotIn("velocity", doc["ellipsoids"][1])
+        bpy.context.scene.frame_set(5)
+        vdb = w("animated.vdb")
+        bpy.ops.cloudbake.bake(filepath=vdb, voxel_size=60.0)
+        self.assertTrue(os.path.isfile(w("animated_0005.vdb")))
+        self.assertFalse(os.path.exists(vdb))
+        bpy.context.scene.frame_set(1)
+        # A still template gains the section when a key is set.
+        fresh()
+        bpy.ops.cloudbake.template_new(name="still")
+        t = bpy.context.scene.cloudbake_active_template
+        bpy.ops.cloudbake.ellipsoid_add(center=(0, 1000, 0), radii=(300, 150, 250))
+        bpy.ops.cloudbake.template_export(filepath=w("still.json"))
+        with open(w("still.json")) as f:
+            self.assertNotIn("animation", json.load(f))
+        t.cloudbake_template.animation_wind = (10.0, 0.0, 0.0)
+        bpy.ops.cloudbake.template_export(filepath=w("windy.json"))
+        with open(w("windy.json")) as f:
+            windy = json.load(f)
+        scene_format.validate(windy, "template", w("windy.json"))
+        self.assertEqual(windy["animation"], {"wind": [10, 0, 0]})
+
     def test_variation_preview(self):
         """Next variation: the seed goes up and the template gets outlines of its varied
         ellipsoids (as cloudbake varies them, within eq. 2.50-2.55's reach of the originals),
