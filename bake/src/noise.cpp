@@ -81,8 +81,10 @@ Noise::Noise(uint64_t seed) : mSeed(seed)
 }
 
 namespace {
-// The noise itself, inlined into the Turbulence loops (a call per octave costs ~10%).
-__attribute__((always_inline)) inline float improvedNoise(const uint8_t* p, float x, float y, float z)
+// The noise itself, inlined into the Turbulence loops (a call per octave costs ~10%): the
+// lattice and its interpolation, with the corner gradients from `gradient(hash, x, y, z)`.
+template <typename Gradient>
+__attribute__((always_inline)) inline float latticeNoise(const uint8_t* p, float x, float y, float z, Gradient gradient)
 {
     // Callers pass coordinates reduced to [0, 256); far larger ones would overflow int.
     const int ix = fastFloor(x), iy = fastFloor(y), iz = fastFloor(z);
@@ -94,32 +96,23 @@ __attribute__((always_inline)) inline float improvedNoise(const uint8_t* p, floa
     const int A = p[X] + Y, AA = p[A] + Z, AB = p[A + 1] + Z;
     const int B = p[X + 1] + Y, BA = p[B] + Z, BB = p[B + 1] + Z;
     const float n = lerp(w,
-                         lerp(v, lerp(u, grad(p[AA], x, y, z), grad(p[BA], x - 1, y, z)),
-                              lerp(u, grad(p[AB], x, y - 1, z), grad(p[BB], x - 1, y - 1, z))),
-                         lerp(v, lerp(u, grad(p[AA + 1], x, y, z - 1), grad(p[BA + 1], x - 1, y, z - 1)),
-                              lerp(u, grad(p[AB + 1], x, y - 1, z - 1), grad(p[BB + 1], x - 1, y - 1, z - 1))));
+                         lerp(v, lerp(u, gradient(p[AA], x, y, z), gradient(p[BA], x - 1, y, z)),
+                              lerp(u, gradient(p[AB], x, y - 1, z), gradient(p[BB], x - 1, y - 1, z))),
+                         lerp(v, lerp(u, gradient(p[AA + 1], x, y, z - 1), gradient(p[BA + 1], x - 1, y, z - 1)),
+                              lerp(u, gradient(p[AB + 1], x, y - 1, z - 1), gradient(p[BB + 1], x - 1, y - 1, z - 1))));
     // The raw function peaks slightly above 1 (≈1.04); clamp so |Noise| ≤ 1 holds exactly.
     return std::clamp(n, -1.0f, 1.0f);
+}
+
+__attribute__((always_inline)) inline float improvedNoise(const uint8_t* p, float x, float y, float z)
+{
+    return latticeNoise(p, x, y, z, [](int h, float gx, float gy, float gz) { return grad(h, gx, gy, gz); });
 }
 
 // improvedNoise() with flowGrad(): the gradients turned by θ (c = cos θ, s = sin θ).
 __attribute__((always_inline)) inline float flowNoise(const uint8_t* p, float x, float y, float z, float c, float s)
 {
-    const int ix = fastFloor(x), iy = fastFloor(y), iz = fastFloor(z);
-    const int X = ix & 255, Y = iy & 255, Z = iz & 255;
-    x -= float(ix);
-    y -= float(iy);
-    z -= float(iz);
-    const float u = fade(x), v = fade(y), w = fade(z);
-    const int A = p[X] + Y, AA = p[A] + Z, AB = p[A + 1] + Z;
-    const int B = p[X + 1] + Y, BA = p[B] + Z, BB = p[B + 1] + Z;
-    const float n =
-        lerp(w,
-             lerp(v, lerp(u, flowGrad(p[AA], x, y, z, c, s), flowGrad(p[BA], x - 1, y, z, c, s)),
-                  lerp(u, flowGrad(p[AB], x, y - 1, z, c, s), flowGrad(p[BB], x - 1, y - 1, z, c, s))),
-             lerp(v, lerp(u, flowGrad(p[AA + 1], x, y, z - 1, c, s), flowGrad(p[BA + 1], x - 1, y, z - 1, c, s)),
-                  lerp(u, flowGrad(p[AB + 1], x, y - 1, z - 1, c, s), flowGrad(p[BB + 1], x - 1, y - 1, z - 1, c, s))));
-    return std::clamp(n, -1.0f, 1.0f);
+    return latticeNoise(p, x, y, z, [c, s](int h, float gx, float gy, float gz) { return flowGrad(h, gx, gy, gz, c, s); });
 }
 
 } // namespace
