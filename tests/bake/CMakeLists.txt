@@ -32,7 +32,7 @@ endif()
 
 # Animation (issue 13): sequences of the real `cloudbake` read back with pyopenvdb — drift,
 # coherence, growth, determinism, file names, errors, interruption; cloudrender on a sequence.
-foreach(case drift coherence growth determinism files scene errors interrupt render)
+foreach(case drift coherence growth determinism files scene errors output_fault interrupt render)
   add_test(NAME bake_animation_${case}
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/animation_cli_test.py
                    --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender> Animation.test_${case})

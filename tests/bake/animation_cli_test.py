@@ -13,6 +13,7 @@ usage: animation_cli_test.py --cloudbake EXE [Animation.test_NAME ...]
   files        OUT_0009.vdb ... named by frame number, frame metadata, --frames on a still template
   errors       bad animation keys and flags: exit 2 with the field named, ten million frames exit 4,
                nothing written
+  output_fault frames that cannot be written: exit 5, nothing left, the missing frames named
   interrupt    SIGINT in the middle of a sequence: exit 130, only complete frames, the missing ones named
   render       cloudrender IN_####.vdb -o OUT_####.png: one image per frame, one camera for all
                (the drifting cloud moves across a fixed view), bad patterns refused
@@ -279,6 +280,25 @@ class Animation(unittest.TestCase):
         p = subprocess.run([ARGS.cloudbake, src, "-o", self.path("o.vdb"), "--variations", "2"], capture_output=True, text=True)
         self.assertEqual(p.returncode, 2, p.stderr)
         self.assertIn("--variations with an animated template", p.stderr)
+
+    def test_output_fault(self):
+        """A sequence whose frames cannot be written (a file-size limit below one frame): exit 5,
+        no file at all (no partial frame, no temporary file), and the message lists the frames
+        missing."""
+        import resource
+
+        def small_fsize():
+            resource.setrlimit(resource.RLIMIT_FSIZE, (50_000, 50_000))
+            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+
+        src = self.write("full.json", cloud({"frames": [1, 6], "wind": [5, 0, 0]}))
+        folder = self.path("full")
+        os.mkdir(folder)
+        p = subprocess.run([ARGS.cloudbake, src, "-o", os.path.join(folder, "c.vdb")], capture_output=True, text=True,
+                           timeout=300, preexec_fn=small_fsize)
+        self.assertEqual(p.returncode, 5, p.stderr)
+        self.assertRegex(p.stderr, r"write failed.*\(frames written: none; missing: 1-6\)")
+        self.assertEqual(os.listdir(folder), [])
 
     def test_interrupt(self):
         # Enough frames of a small-voxel cloud that SIGINT lands in the middle of the sequence.
