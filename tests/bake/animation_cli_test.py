@@ -171,6 +171,17 @@ class Animation(unittest.TestCase):
             self.bake(src, out, *flags, env=env)
             with open(self.frame(out, 4), "rb") as f:
                 runs[name] = f.read()
+        # Every noise target the machine has (as bake_cli_simd forces them) writes frame 4 alike.
+        for simd in ["SSSE3", "SSE4", "AVX2", "AVX3", "AVX3_DL"]:
+            out = self.path("simd_%s.vdb" % simd)
+            p = subprocess.run([ARGS.cloudbake, src, "-o", out, "--quiet", "--frames", "4"], capture_output=True, text=True,
+                               env=dict(os.environ, CLOUDBAKE_SIMD=simd))
+            if p.returncode == 2 and "unknown noise target" in p.stderr:
+                continue  # not compiled in or not on this CPU
+            self.assertEqual(p.returncode, 0, p.stderr)
+            with open(self.frame(out, 4), "rb") as f:
+                runs[simd] = f.read()
+        self.assertGreaterEqual(len(runs), 7, "too few SIMD targets ran: %s" % sorted(runs))
         ref = runs["range t2"]
         for name, data in runs.items():
             self.assertTrue(data == ref, "frame 4 of '%s' differs from frame 4 of the whole range" % name)
