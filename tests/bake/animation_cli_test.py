@@ -43,7 +43,8 @@ VOXEL = 10.0
 def cloud(animation=None, space="ellipsoid", **extra):
     t = {
         "cloudbake": 1, "name": "anim", "voxel_size": VOXEL,
-        "noise": {"seed": 3, "space": space, "feature_size": 150, "octaves": 5},
+        # feature_size belongs to world space (cloudbake refuses it in ellipsoid space).
+        "noise": dict({"seed": 3, "space": space, "octaves": 5}, **({"feature_size": 150} if space == "world" else {})),
         "ellipsoids": [{"center": [0, 1000, 0], "radii": [300, 160, 220]},
                        {"center": [180, 1080, 40], "radii": [160, 120, 150]}],
     }
