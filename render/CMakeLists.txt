@@ -6,6 +6,10 @@
 find_package(ZLIB REQUIRED)
 # blosc and zlib: the compressions of VDB files; zlib also deflates the PNGs.
 find_library(CLOUDBAKE_BLOSC_LIBRARY NAMES blosc REQUIRED)
+# KissFFT (libkissfft-dev, BSD-3-Clause; float build): the ocean's spectral synthesis
+# (src/ocean.cpp). Found as a plain header and library, as Highway is in bake/.
+find_path(CLOUDBAKE_KISSFFT_INCLUDE_DIR kiss_fftnd.h PATH_SUFFIXES kissfft REQUIRED)
+find_library(CLOUDBAKE_KISSFFT_LIBRARY NAMES kissfft-float REQUIRED)
 # Debian's OpenImageIO::OpenImageIO target lists /usr/include/opencv4 (absent unless
 # libopencv-dev is installed) in its include path, which CMake refuses; link the library
 # files directly instead.
@@ -30,6 +34,7 @@ add_library(cloudbake_render STATIC
   src/camera.cpp
   src/marcher.cpp
   src/light.cpp
+  src/ocean.cpp
   src/shading.cpp
   src/scene.cpp
   src/exposure.cpp
@@ -45,7 +50,10 @@ target_include_directories(cloudbake_render PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(cloudbake_render
   PUBLIC cloudbake::format cloudbake::common TBB::tbb
-  PRIVATE ZLIB::ZLIB ${CLOUDBAKE_BLOSC_LIBRARY} ${CMAKE_DL_LIBS} $<BUILD_INTERFACE:cloudbake_warnings>)
+  PRIVATE ZLIB::ZLIB ${CLOUDBAKE_BLOSC_LIBRARY} ${CLOUDBAKE_KISSFFT_LIBRARY} ${CMAKE_DL_LIBS} $<BUILD_INTERFACE:cloudbake_warnings>)
+# kiss_fft.h picks its scalar type from this macro; Debian's library is the float build.
+target_compile_definitions(cloudbake_render PRIVATE kiss_fft_scalar=float)
+target_include_directories(cloudbake_render PRIVATE ${CLOUDBAKE_KISSFFT_INCLUDE_DIR})
 
 add_executable(cloudrender main.cpp)
 target_link_libraries(cloudrender PRIVATE cloudbake::render CLI11::CLI11 cloudbake_warnings)

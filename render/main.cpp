@@ -57,6 +57,8 @@ int run(int argc, char** argv)
         ->type_name("on|off");
     app.add_option("--lighting", job.lighting, "ontogenetic (Taxén eq. 3.16-3.20, default) or physical (single scattering + octaves)")
         ->type_name("ontogenetic|physical");
+    app.add_flag("--ocean", job.ocean,
+                 "a spectral-synthesis sea under the clouds (altitude 0, wind 7 m/s) when the scene has no `ocean` section");
     app.add_option("--shadow-step", job.shadowStep, "light pass texel side and step along the sun, in voxels (default 2)");
     app.add_flag("--print-scene", job.printScene,
                  "print the camera, sun, background and shading the render would use (scene file and flags resolved) as JSON");

@@ -12,7 +12,7 @@ PKGS=(
   libopenvdb-dev libboost-dev libboost-iostreams-dev libblosc-dev zlib1g-dev
   libnanovdb-dev libnanovdb-tools libtbb-dev libhwy-dev libbenchmark-dev
   libopenimageio-dev openimageio-tools
-  libcli11-dev
+  libcli11-dev libkissfft-dev
   libgtest-dev
   libopenvdb-tools python3-openvdb python3-numpy python3-jsonschema python3-openimageio python3-pil
   clang libclang-rt-14-dev

@@ -201,6 +201,19 @@ std::string toJson(const Scene& s, SceneParts parts)
     w.number("octave_c", s.shading.octave_c);
     w.number("exposure", s.shading.exposure);
     w.close();
+    if (s.ocean) {  // absent means no sea: printing the defaults would add one
+        const Ocean& o = *s.ocean;
+        w.open("ocean");
+        w.number("altitude", o.altitude);
+        w.number("wind_speed", o.wind_speed);
+        w.numbers("wind_direction", {o.windX, o.windZ});
+        w.integer("seed", o.seed);
+        w.number("patch_size", o.patch_size);
+        w.integer("resolution", o.resolution);
+        w.vec("color", o.color);
+        w.number("visibility", o.visibility);
+        w.close();
+    }
     w.close();
     return w.finish();
 }

@@ -234,6 +234,16 @@ Table makeSceneTable()
     t.push_back(number("/shading/octave_b", 0.5, closed(0, 1), "physical: phase eccentricity scale per octave"));
     t.push_back(number("/shading/octave_c", 0.65, closed(0, 1), "physical: contribution scale per octave"));
     t.push_back(number("/shading/exposure", 0, closed(-20, 20), "physical: PNG exposure in stops before the tone curve"));
+    // The sea (Mastin et al. 1987: Pierson-Moskowitz spectrum, FFT synthesis; render/ocean.h).
+    t.push_back(object("/ocean", "a spectral-synthesis sea; absent: none (--ocean adds one with every default)"));
+    t.push_back(says(number("/ocean/altitude", 0, kCoordinate, "height of the mean sea surface, metres (y)"), kLengthWords));
+    t.push_back(number("/ocean/wind_speed", 7, closed(0, 60), "U of the Pierson-Moskowitz spectrum, m/s; 0: a mirror-flat sea"));
+    t.push_back(vector("/ocean/wind_direction", {1, 0}, kCoordinate, "[x, z] the wind blows towards; not zero"));
+    t.push_back(integer("/ocean/seed", 0, kSeed, "the white noise of the synthesis"));
+    t.push_back(number("/ocean/patch_size", 0, closed(0, 1e6), "side of the periodic height-field tile, metres; 0: 30 U^2/g"));
+    t.push_back(integer("/ocean/resolution", 512, closed(2, 1048576), "samples per side of the tile, a power of two"));
+    t.push_back(vector("/ocean/color", {0.004, 0.018, 0.030}, kColour, "deep-water colour, linear RGB"));
+    t.push_back(number("/ocean/visibility", 120000, closed(0, 1e12), "aerial perspective: distance at which contrast falls to 2 %, metres; 0: no haze"));
     return t;
 }
 

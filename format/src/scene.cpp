@@ -6,6 +6,8 @@
 #include "cloudbake/format/template.h"
 #include "cloudbake/strings.h"
 
+#include <cmath>
+
 namespace cloudbake::format {
 namespace {
 
@@ -146,6 +148,35 @@ void readShading(Section& r, Scene& s)
     c.finish();
 }
 
+Ocean readOcean(Section& c)
+{
+    Ocean o;
+    o.altitude = c.number("altitude");
+    o.wind_speed = c.number("wind_speed");
+    const auto w = c.vec2("wind_direction");
+    if (!(std::hypot(w[0], w[1]) > 0)) c.failAt("wind_direction", "found [0, 0], expected a direction [x, z] the wind blows towards, not zero");
+    o.windX = w[0];
+    o.windZ = w[1];
+    o.seed = c.integer("seed");
+    o.patch_size = c.number("patch_size");
+    const int64_t n = c.integer("resolution");
+    if (n & (n - 1))
+        c.failAt("resolution", "found " + std::to_string(n) + ", expected a power of two (2, 4, ..., 512, 1024, ...)");
+    o.resolution = int(n);
+    o.resolutionRef = c.ref("resolution");
+    o.color = colour(c, "color");
+    o.visibility = c.number("visibility");
+    c.finish();
+    return o;
+}
+
+void readOcean(Section& r, Scene& s)
+{
+    if (!r.has("ocean")) return;
+    Section c = r.object("ocean");
+    s.ocean = readOcean(c);
+}
+
 } // namespace
 
 Scene parseScene(const json::Value& root, const std::string& file)
@@ -169,6 +200,7 @@ Scene parseScene(const json::Value& root, const std::string& file)
     readSun(r, s);
     readBackground(r, s);
     readShading(r, s);
+    readOcean(r, s);
     r.finish();
     return s;
 }
@@ -181,5 +213,7 @@ Scene readScene(const std::string& path)
 }
 
 Scene defaultScene() { return parseScene(std::string("{\"cloudbake\": 1}"), "(defaults)"); }
+
+Ocean defaultOcean() { return *parseScene(std::string("{\"cloudbake\": 1, \"ocean\": {}}"), "(defaults)").ocean; }
 
 } // namespace cloudbake::format

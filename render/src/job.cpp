@@ -11,6 +11,7 @@
 #include "cloudbake/render/image_io.h"
 #include "cloudbake/render/light.h"
 #include "cloudbake/render/marcher.h"
+#include "cloudbake/render/ocean.h"
 #include "cloudbake/render/pov_export.h"
 #include "cloudbake/render/scene.h"
 #include "cloudbake/strings.h"
@@ -74,6 +75,7 @@ format::Scene sceneOf(const RenderJob& job)
     if (job.kappa) s.shading.kappa = *job.kappa;
     if (job.sun) s.sun.direction = *job.sun;
     if (!job.shadows.empty()) s.shading.cast_shadows = job.shadows == "on";
+    if (job.ocean && !s.ocean) s.ocean = format::defaultOcean();
     if (!job.lighting.empty())
         s.shading.model = job.lighting == "physical" ? format::ShadingModel::Physical : format::ShadingModel::Ontogenetic;
     return s;
@@ -110,6 +112,7 @@ int runRenderJob(const RenderJob& job)
         if (job.output.empty() && job.exportPov.empty()) return 0;
     }
     checkImageSize(resolved.camera.width, resolved.camera.height);
+    if (resolved.ocean && !job.output.empty()) checkOceanMemory(*resolved.ocean);  // before anything is allocated
 
     const auto t0 = Clock::now();
     const FogGrid grid = loadFogGrid(job.input, job.gridName);
@@ -173,6 +176,13 @@ int runRenderJob(const RenderJob& job)
             light.phase = sp.phase;
             light.skyEvery = int(std::max(1.0, std::min(64.0, std::floor(2.0 * job.shadowStep / job.step))));
         }
+        // The sea (ocean.h): the tile is synthesized once per image.
+        std::unique_ptr<OceanSurface> surface;
+        OceanView oceanView;
+        if (resolved.ocean) {
+            if (resolved.ocean->wind_speed > 0) surface = std::make_unique<OceanSurface>(*resolved.ocean);
+            oceanView = makeOceanView(*resolved.ocean, surface.get(), camera, scene.background);
+        }
         const auto tLight1 = Clock::now();
         uint64_t lightBytes = clouds.leafCloud.capacity() * sizeof(int32_t);
         int passes = 0;
@@ -185,6 +195,7 @@ int runRenderJob(const RenderJob& job)
         ro.threads = job.threads;
         ro.transparent = job.transparent;
         ro.quiet = job.quiet;
+        if (resolved.ocean) ro.ocean = &oceanView;
         Image img = renderImage(grid, camera, scene, ro);
         const auto tRendered = Clock::now();
         if (physical && imageFormatFor(job.output) == ImageFormat::Png) toneMap(img, sp.exposure);
@@ -196,8 +207,16 @@ int runRenderJob(const RenderJob& job)
                     " (read " + formatSeconds(seconds(t0, tLoaded)) + ", light " + formatSeconds(seconds(tLight0, tLight1)) + " and " +
                     formatBytes(double(lightBytes)) + " for " + std::to_string(clouds.count()) + " cloud" +
                     (clouds.count() == 1 ? "" : "s") + (passes ? " and " + std::to_string(passes) + " light pass" + (passes == 1 ? "" : "es") : "") +
+                    (surface ? " and the ocean's " + std::to_string(surface->resolution()) + "² tile of " + formatNumber(std::round(surface->patchSize() * 10) / 10) + " m (" +
+                                   formatBytes(double(surface->bytes())) + ")"
+                             : resolved.ocean ? " and a mirror-flat sea" : "") +
                     ", render " + formatSeconds(seconds(tLight1, tRendered)) +
                     ", write " + formatSeconds(seconds(tRendered, tWritten)) + "), " + kappaText + otherGrids(grid));
+        if (resolved.ocean && oceanView.cameraUnderwater)
+            summary("cloudrender", job.quiet,
+                    "note: the camera (y " + formatNumber(camera.position().y) + ") is not above the ocean's surface (altitude " +
+                        formatNumber(resolved.ocean->altitude) +
+                        "): every ray is under water and the picture is the water's colour; raise the camera or lower ocean.altitude");
         const std::string advice = kappaAdvice(img, scene.shading.kappa, column);
         if (!advice.empty()) summary("cloudrender", job.quiet, "note: " + advice);
     }

@@ -1,6 +1,7 @@
 #include "cloudbake/render/marcher.h"
 #include "cloudbake/render/fog_tree.h"
 #include "cloudbake/render/light.h"
+#include "cloudbake/render/ocean.h"
 #include "traversal.h"
 
 #include "cloudbake/error.h"
@@ -51,7 +52,7 @@ struct Marcher::Impl {
         }
     }
 
-    RayResult march(const Ray& wr)
+    RayResult march(const Ray& wr, double tMaxWorld)
     {
         RayResult res;
         if (empty) return res;
@@ -65,13 +66,15 @@ struct Marcher::Impl {
         const double o[3] = {oI.x, oI.y, oI.z}, dir[3] = {dI.x, dI.y, dI.z};
         double t0, t1;
         if (!g.clip(o, dir, t0, t1)) return res;
+        t1 = std::min(t1, tMaxWorld * len);  // index length = world length · |M⁻¹d|
+        if (!(t0 < t1)) return res;
         if (light.physical) return marchPhysical(wr, o, dir, t0, t1, worldPerIndex);
 
         const double ds = step * worldPerIndex;  // world length per sample
         const double dyPerT = wr.dir.y * worldPerIndex;
         const CloudBoxes* clouds = light.clouds;
         const LightPass* sun = light.sun;
-        double T = 1.0, altSum = 0.0, sunSum = 0.0, sunEntry = -1.0;
+        double T = 1.0, altSum = 0.0, sunSum = 0.0, sunEntry = -1.0, depthSum = 0.0;
         double kNext = -std::numeric_limits<double>::infinity();  // first lattice index not yet sampled
         g.traverse(o, dir, t0, t1, [&](double ta, double tb, int32_t leaf) {
             // The span's cloud: alt of eq. 3.20 runs over its box (light.h).
@@ -93,6 +96,7 @@ struct Marcher::Impl {
                 const double Tnext = T * std::exp(-dTau);
                 const double alt = std::min(1.0, std::max(0.0, (wr.origin.y + t * dyPerT - y0) * yI));
                 altSum += (T - Tnext) * alt;
+                depthSum += (T - Tnext) * t * worldPerIndex;
                 if (sun) {
                     if (!light.sunAtBoundary) sunSum += (T - Tnext) * sun->transmittance(Vec3{p[0], p[1], p[2]});
                     else if (sunEntry < 0) sunEntry = sun->transmittance(Vec3{p[0], p[1], p[2]});
@@ -105,6 +109,7 @@ struct Marcher::Impl {
         });
         res.opacity = 1.0 - T;
         res.altitude = res.opacity > 0 ? std::min(1.0, std::max(0.0, altSum / res.opacity)) : 0.0;
+        res.depth = res.opacity > 0 ? depthSum / res.opacity : 0.0;
         res.sunTransmittance = !(res.opacity > 0)      ? 1.0
                                : light.sunAtBoundary ? std::min(1.0, std::max(0.0, sunEntry))
                                                      : std::min(1.0, std::max(0.0, sunSum / res.opacity));
@@ -126,7 +131,7 @@ struct Marcher::Impl {
         double sunW[kMaxLightOctaves];
         const double mu = dot(wr.dir, light.sunDir);  // cos θ between the light's travel and the eye's view
         for (int i = 0; i < n; ++i) sunW[i] = octC[i] * phase(light.phase, octG[i], mu);
-        double T = 1.0;
+        double T = 1.0, depthSum = 0.0;
         Vec3 L{0, 0, 0}, skyIn{0, 0, 0};
         double kSky = -std::numeric_limits<double>::infinity();
         double kNext = -std::numeric_limits<double>::infinity();
@@ -162,6 +167,7 @@ struct Marcher::Impl {
                 // In-scattered radiance; its integral over the step with σ_s/σ_t = albedo is
                 // L_in·albedo·(1 − e^{−Δτ}) (Hillaire 2015), exact for constant σ_t and L_in.
                 L = L + Lin * (T * light.albedo * (1.0 - e));
+                depthSum += T * (1.0 - e) * t * worldPerIndex;
                 T *= e;
                 if (T < kMinTransmittance) return false;
             }
@@ -172,6 +178,7 @@ struct Marcher::Impl {
         res.transmittance = T;
         res.radiance = L;
         res.sunTransmittance = 1.0;
+        res.depth = res.opacity > 0 ? depthSum / res.opacity : 0.0;
         return res;
     }
 };
@@ -207,7 +214,7 @@ Marcher::Marcher(const FogGrid& grid, double kappa, double stepVoxels, const Lig
 {
 }
 Marcher::~Marcher() = default;
-RayResult Marcher::march(const Ray& r) { return mImpl->march(r); }
+RayResult Marcher::march(const Ray& r, double tMax) { return mImpl->march(r, tMax); }
 
 double estimateSamples(const FogGrid& grid, const Camera& camera, double stepVoxels)
 {
@@ -239,6 +246,33 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     Progress progress("cloudrender", uint64_t(tiles), opt.quiet);
     const ShadingParams& sp = scene.shading;
 
+    // One ray's colour over its background bg (eq. 3.16–3.20, cast shadows, or the physical
+    // model), with the clouds' own light blended into the haze by their mean distance (ocean.h).
+    const OceanView* ocean = opt.ocean;
+    auto shadeRay = [&](const RayResult& rr, const Vec3& bg) {
+        const Vec3 c = opt.light.physical ? rr.radiance + bg * rr.transmittance
+                       : opt.light.sun ? shadeShadowed(sp, rr.opacity, rr.altitude, rr.sunTransmittance, bg)
+                                       : shade(sp, rr.opacity, rr.altitude, bg);
+        if (!ocean || !(ocean->sigma > 0) || !(rr.opacity > 0)) return c;
+        // The background's share of the pixel stays; the cloud's share goes into the haze.
+        const double bgWeight = opt.light.physical ? rr.transmittance : sp.k_bg(std::min(1.0, std::max(0.0, rr.opacity)));
+        const Vec3 bgPart = bg * bgWeight;
+        const double f = hazeTransmittance(*ocean, rr.depth);
+        return bgPart + (c - bgPart) * f + ocean->hazeColor * ((1.0 - bgWeight) * (1.0 - f));
+    };
+    // The sea where an eye ray reaches it: the reflected ray marches the clouds like an eye ray.
+    const FogGridData* gridData = grid.empty() ? nullptr : &grid.data();
+    auto seaColour = [&](Marcher& marcher, const SeaHit& hit, uint64_t& tileSamples) {
+        const Ray refl{hit.point, hit.reflected};
+        const RayResult rf = marcher.march(refl);
+        tileSamples += rf.samples;
+        const Vec3 reflected = shadeRay(rf, skyRadiance(scene.background, hit.reflected));
+        const double sunT = opt.light.sun && gridData ? opt.light.sun->transmittance(gridData->worldToIndex.apply(hit.point)) : 1.0;
+        const Vec3 L = seaRadiance(*ocean, hit, reflected, sunT, sp.cast_shadow_strength);
+        const double f = hazeTransmittance(*ocean, hit.distance);
+        return L * f + ocean->hazeColor * (1.0 - f);
+    };
+
     std::atomic<uint64_t> samples{0}, visible{0}, opaque{0};
     std::atomic<uint64_t> maxOpacityBits{0};  // a non-negative double's bits order like the double
     auto renderTile = [&](int tile) {
@@ -250,17 +284,30 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
         for (int y = y0; y < y1; ++y) {
             for (int x = x0; x < x1; ++x) {
                 const Ray r = camera.ray(x + 0.5, y + 0.5);
-                const RayResult rr = marcher.march(r);
+                Vec3 c;
+                RayResult rr;
+                double alpha = 1.0;
+                if (opt.ocean && opt.ocean->cameraUnderwater) {
+                    // Under the surface the water is all a ray sees (ocean.h; job.cpp says so).
+                    c = opt.ocean->params.color;
+                } else {
+                    SeaHit hit;
+                    const bool sea = opt.ocean && hitSea(*opt.ocean, r, hit);
+                    rr = marcher.march(r, sea ? hit.distance : std::numeric_limits<double>::infinity());
+                    Vec3 bg;
+                    if (sea) {
+                        bg = seaColour(marcher, hit, tileSamples);
+                    } else {
+                        bg = opt.transparent ? Vec3{0, 0, 0} : skyRadiance(scene.background, r.dir);
+                    }
+                    c = shadeRay(rr, bg);
+                    alpha = opt.transparent && !sea ? rr.opacity : 1.0;
+                }
                 tileSamples += rr.samples;
                 if (rr.opacity >= 1.0 / 255.0) ++tileVisible;
                 if (rr.opacity >= 0.99) ++tileOpaque;
                 if (rr.opacity > tileMax) tileMax = rr.opacity;
-                const Vec3 bg = opt.transparent ? Vec3{0, 0, 0} : skyRadiance(scene.background, r.dir);
-                const Vec3 c = opt.light.physical ? rr.radiance + bg * rr.transmittance
-                               : opt.light.sun ? shadeShadowed(sp, rr.opacity, rr.altitude, rr.sunTransmittance, bg)
-                                               : shade(sp, rr.opacity, rr.altitude, bg);
                 float* px = &img.rgba[(size_t(y) * img.width + x) * 4];
-                const double alpha = opt.transparent ? rr.opacity : 1.0;
                 const double vals[4] = {c.x, c.y, c.z, alpha};
                 for (int i = 0; i < 4; ++i) px[i] = std::isfinite(vals[i]) ? float(std::max(0.0, vals[i])) : 0.f;  // never NaN
             }

@@ -102,6 +102,20 @@ struct Shading {
     double exposure = 0;  // stops
 };
 
+// The sea (render/ocean.h): a periodic height field synthesized from the Pierson–Moskowitz
+// spectrum (Mastin, Watterberg & Mareda 1987), tiling the plane y = altitude.
+struct Ocean {
+    double altitude = 0;      // metres
+    double wind_speed = 0;    // U, m/s; 0: mirror-flat
+    double windX = 1, windZ = 0;  // towards which the wind blows (not normalized)
+    int64_t seed = 0;
+    double patch_size = 0;    // metres; 0: derived from the wind (30 U²/g)
+    int resolution = 0;       // samples per side, a power of two
+    json::SourceRef resolutionRef;  // for the memory refusal
+    Vec3 color;               // deep-water colour, linear RGB
+    double visibility = 0;    // metres; 0: no haze
+};
+
 struct Scene {
     std::string name;
     std::optional<double> voxel_size;
@@ -112,6 +126,7 @@ struct Scene {
     Sun sun;
     Background background;
     Shading shading;
+    std::optional<Ocean> ocean;  // absent: no sea
 };
 
 // Parse a scene document. Errors: Error(Usage) with file:line:column, the JSON pointer,
@@ -122,5 +137,7 @@ Scene readScene(const std::string& path);
 
 // Every default of the table: what a render without a scene file uses.
 Scene defaultScene();
+// The ocean with every default of the table (`cloudrender --ocean`).
+Ocean defaultOcean();
 
 } // namespace cloudbake::format

@@ -26,6 +26,7 @@ struct RenderJob {
     std::optional<Vec3> sun;  // --sun X,Y,Z: towards the sun (overrides sun.direction)
     std::string shadows;      // --shadows on|off (empty: the scene's shading.cast_shadows)
     std::string lighting;     // --lighting ontogenetic|physical (empty: the scene's shading.model)
+    bool ocean = false;       // --ocean: a sea with every default when the scene has none
     double shadowStep = 2.0;  // --shadow-step, voxels: the light pass's texel side and step
     int threads = 0;          // 0: all cores
     bool transparent = false;

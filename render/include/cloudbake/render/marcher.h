@@ -30,6 +30,7 @@
 #include "cloudbake/render/page_buffer.h"
 #include "cloudbake/render/scene.h"
 
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -44,9 +45,11 @@ struct RayResult {
     double transmittance = 1.0;     // 1 − opacity, as marched (before the subtraction)
     double sunTransmittance = 1.0;  // ontogenetic with a sun pass: T̄_sun (shading.h); else 1
     Vec3 radiance;                  // physical: the cloud's in-scattered radiance (without the background)
+    double depth = 0.0;             // opacity-weighted mean world distance from the ray's origin (aerial perspective)
 };
 
 class LightPass;
+struct OceanView;
 struct CloudBoxes;
 
 constexpr int kMaxLightOctaves = 16;
@@ -101,7 +104,8 @@ public:
     ~Marcher();
     Marcher(const Marcher&) = delete;
     Marcher& operator=(const Marcher&) = delete;
-    RayResult march(const Ray& worldRay);
+    // Only the part of the ray nearer than tMax (world distance; the sea plane) is marched.
+    RayResult march(const Ray& worldRay, double tMax = std::numeric_limits<double>::infinity());
 
 private:
     struct Impl;
@@ -114,6 +118,7 @@ struct RenderOptions {
     bool transparent = false; // --transparent: no background, alpha = opacity
     bool quiet = false;
     Lighting light;           // the light passes and the model (default: ontogenetic, no shadows)
+    const OceanView* ocean = nullptr;  // the sea under the clouds (ocean.h), or none
 };
 
 // Work estimate (samples) for the budget check: pixels × the longest possible ray.
