@@ -241,7 +241,7 @@ Table makeSceneTable()
     t.push_back(vector("/ocean/wind_direction", {1, 0}, kCoordinate, "[x, z] the wind blows towards; not zero"));
     t.push_back(integer("/ocean/seed", 0, kSeed, "the white noise of the synthesis"));
     t.push_back(number("/ocean/patch_size", 0, closed(0, 1e6), "side of the periodic height-field tile, metres; 0: 30 U^2/g"));
-    t.push_back(integer("/ocean/resolution", 512, closed(2, 1048576), "samples per side of the tile, a power of two"));
+    t.push_back(integer("/ocean/resolution", 512, closed(2, 65536), "samples per side of the tile, a power of two"));
     t.push_back(vector("/ocean/color", {0.004, 0.018, 0.030}, kColour, "deep-water colour, linear RGB"));
     t.push_back(number("/ocean/visibility", 120000, closed(0, 1e12), "aerial perspective: distance at which contrast falls to 2 %, metres; 0: no haze"));
     return t;

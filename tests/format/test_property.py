@@ -123,6 +123,11 @@ def fix_scene(doc, rng):
     sun = doc.get("sun", {})
     if "direction" in sun and not any(sun["direction"]):
         sun["direction"][1] = 1.0
+    ocean = doc.get("ocean", {})
+    if "wind_direction" in ocean and not any(ocean["wind_direction"]):
+        ocean["wind_direction"][0] = 1.0
+    if "resolution" in ocean:  # a power of two (beyond the schema's range)
+        ocean["resolution"] = 1 << max(1, min(16, int(ocean["resolution"]).bit_length() - 1))
     bg = doc.get("background", {})
     if "color" in bg:
         bg.pop("zenith", None)
@@ -187,10 +192,13 @@ class ReadersAgree(unittest.TestCase):
         p, c = leaves(python), leaves(cpp)
         p.pop("/$schema", None)  # for editors; no reader takes a value from it
         # The schema's defaults of sections that mean something by being absent or excluded:
-        # a template without "variation" is not varied, a constant background has no gradient.
+        # a template without "variation" is not varied, a scene without "ocean" has no sea, a
+        # constant background has no gradient.
         # The C++ printout leaves those out so that it reads back as the same input.
         for key in list(p):
             if key.startswith("/variation/") and "/variation/seed" not in c:
+                del p[key]
+            if key.startswith("/ocean/") and "/ocean/altitude" not in c:  # absent: no sea
                 del p[key]
             if key in ("/background/zenith", "/background/horizon") and "/background/color" in p:
                 del p[key]
@@ -244,6 +252,8 @@ class ReadersAgree(unittest.TestCase):
                 python = self.scene_format.load(path, "scene")
                 self.compare("scene %d (cloudbake)" % i, python, baked, ignore_missing={"/name"})
                 render_part = {k: python[k] for k in ("camera", "sun", "background", "shading")}
+                if "ocean" in doc:
+                    render_part["ocean"] = python["ocean"]
                 if "color" in render_part["background"]:
                     # The resolved document carries the gradient's defaults beside a constant colour;
                     # both readers keep them (unused), as the add-on does.
