@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# The thesis's pictures (Taxén 1999, figures 4.1–4.3): fields of cumulus humilis, mediocris and
+# congestus over a spectral-synthesis sea. Bakes examples/thesis/figure_4_{1,2,3}.json, renders
+# each at the thesis's 540x360 and at 1920x1080, and prints the times beside the thesis's
+# (rendered in 400, 2260 and 1432 s on a Pentium 90).
+#   scripts/thesis-figures.sh [OUT_DIR]     (default out/thesis; THREADS=N to choose the threads)
+# Writes OUT_DIR/figure_4_N.vdb, figure_4_N.png (540x360) and figure_4_N_1080p.png.
+# Times are whole processes (start-up, reading, light pass, ocean synthesis, render, PNG).
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+if [ ! -x build/bake/cloudbake ] || [ ! -x build/render/cloudrender ]; then
+  scripts/install-deps.sh
+  scripts/build.sh >/dev/null
+fi
+out="${1:-out/thesis}"
+threads="${THREADS:-0}"
+mkdir -p "$out"
+
+now() { date +%s.%N; }
+elapsed() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.2f", b - a }'; }
+
+declare -A thesis=([1]=400 [2]=2260 [3]=1432)
+declare -A species=([1]="cumulus humilis" [2]="cumulus mediocris" [3]="cumulus congestus")
+rows=()
+for n in 1 2 3; do
+  scene="examples/thesis/figure_4_$n.json"
+  vdb="$out/figure_4_$n.vdb"
+  t0=$(now)
+  build/bake/cloudbake "$scene" -o "$vdb" --threads "$threads" --quiet
+  t1=$(now)
+  build/render/cloudrender "$vdb" --scene "$scene" -o "$out/figure_4_$n.png" --threads "$threads" --quiet
+  t2=$(now)
+  build/render/cloudrender "$vdb" --scene "$scene" -o "$out/figure_4_${n}_1080p.png" --res 1920x1080 --threads "$threads" --quiet
+  t3=$(now)
+  bake=$(elapsed "$t0" "$t1"); small=$(elapsed "$t1" "$t2"); big=$(elapsed "$t2" "$t3")
+  ratio=$(awk -v a="${thesis[$n]}" -v b="$small" 'BEGIN { printf "%.0f", a / (b > 0 ? b : 0.001) }')
+  rows+=("$(printf '| %s | %s | %s | %s | %s | %s× | %s |' "4.$n" "${species[$n]}" "$bake" "$small" "${thesis[$n]}" "$ratio" "$big")")
+  echo "thesis-figures: wrote $out/figure_4_$n.png and $out/figure_4_${n}_1080p.png" >&2
+done
+
+echo "| figure | clouds | bake (s) | render 540x360 (s) | thesis, Pentium 90 (s) | faster | render 1920x1080 (s) |"
+echo "|---|---|---:|---:|---:|---:|---:|"
+printf '%s\n' "${rows[@]}"
+echo "(cloudbake and cloudrender whole processes, --threads ${threads} (0: all $(nproc) cores), $(date -u +%Y-%m-%d))"
