@@ -9,9 +9,14 @@ add_executable(test_render
   camera_test.cpp     # Camera: render/src/camera.cpp
   scene_test.cpp      # Scene: render/src/scene.cpp
   image_io_test.cpp   # ImageIo: render/src/image_io.cpp
+  ocean_test.cpp      # OceanSpectrum, OceanSurface, OceanShading: render/src/ocean.cpp
   reader_test.cpp)    # Reader: render/src/grid_io.cpp
 # The tests build grids with OpenVDB and write them to files for the renderer's own reader.
-target_link_libraries(test_render PRIVATE cloudbake::render OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
+target_link_libraries(test_render PRIVATE cloudbake::render OpenVDB::openvdb GTest::gtest_main cloudbake_warnings
+  ${CLOUDBAKE_KISSFFT_LIBRARY})
+# ocean_test.cpp takes the heights' periodogram with KissFFT (float), as the synthesis does.
+target_include_directories(test_render PRIVATE ${CLOUDBAKE_KISSFFT_INCLUDE_DIR})
+target_compile_definitions(test_render PRIVATE kiss_fft_scalar=float)
 gtest_discover_tests(test_render DISCOVERY_TIMEOUT 60)
 
 set(render_cli ${CMAKE_CURRENT_SOURCE_DIR}/render_cli_test.py)
