@@ -37,3 +37,11 @@ add_executable(test_vdb_layers vdb_layers_test.cpp)
 target_include_directories(test_vdb_layers PRIVATE ${PROJECT_SOURCE_DIR}/render/src)
 target_link_libraries(test_vdb_layers PRIVATE cloudbake::render GTest::gtest_main cloudbake_warnings)
 gtest_discover_tests(test_vdb_layers DISCOVERY_TIMEOUT 60)
+
+# The sea (issue 11): the real cloudrender on pyopenvdb clouds over the ocean.
+foreach(case mirror grazing threads shadow underwater ocean_flag bad_keys memory_limit)
+  add_test(NAME ocean_cli.${case}
+           COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/ocean_cli_test.py --cloudrender $<TARGET_FILE:cloudrender>
+                   OceanCli.test_${case})
+  set_tests_properties(ocean_cli.${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS render)
+endforeach()
