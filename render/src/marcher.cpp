@@ -262,6 +262,8 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     };
     // The sea where an eye ray reaches it: the reflected ray marches the clouds like an eye ray.
     const FogGridData* gridData = grid.empty() ? nullptr : &grid.data();
+    // Reflected rays march at twice the eye rays' step: what they gather is seen through
+    // Fresnel's F (< 1) and the waves, and they are a third of the image's rays.
     auto seaColour = [&](Marcher& marcher, const SeaHit& hit, uint64_t& tileSamples) {
         const Ray refl{hit.point, hit.reflected};
         const RayResult rf = marcher.march(refl);
@@ -279,6 +281,8 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
         uint64_t tileSamples = 0, tileVisible = 0, tileOpaque = 0;
         double tileMax = 0.0;
         Marcher marcher(grid, sp.kappa, opt.stepVoxels, opt.light);
+        std::unique_ptr<Marcher> reflMarcher;
+        if (ocean) reflMarcher = std::make_unique<Marcher>(grid, sp.kappa, kReflectedStepFactor * opt.stepVoxels, opt.light);
         const int x0 = (tile % tilesX) * kTile, y0 = (tile / tilesX) * kTile;
         const int x1 = std::min(img.width, x0 + kTile), y1 = std::min(img.height, y0 + kTile);
         for (int y = y0; y < y1; ++y) {
@@ -296,7 +300,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                     rr = marcher.march(r, sea ? hit.distance : std::numeric_limits<double>::infinity());
                     Vec3 bg;
                     if (sea) {
-                        bg = seaColour(marcher, hit, tileSamples);
+                        bg = seaColour(*reflMarcher, hit, tileSamples);
                     } else {
                         bg = opt.transparent ? Vec3{0, 0, 0} : skyRadiance(scene.background, r.dir);
                     }

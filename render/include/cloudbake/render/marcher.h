@@ -37,6 +37,8 @@
 namespace cloudbake::render {
 
 constexpr double kMinTransmittance = 1.0 / 2048.0;
+// Rays reflected by the sea (ocean.h) march at this many times the eye rays' --step.
+constexpr double kReflectedStepFactor = 2.0;
 
 struct RayResult {
     double opacity = 0.0;   // eq. 3.17

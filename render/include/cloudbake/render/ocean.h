@@ -37,7 +37,9 @@
 //    than a pixel average out instead of aliasing into moiré at the horizon.
 //  - n = normalize(−∂h/∂x, 1, −∂h/∂z); the reflected ray r = dir − 2(dir·n)n marches the cloud
 //    grid from the sea point like an eye ray, with the same shading model, over the sky in
-//    direction r (a reflected ray that a steep facet sends below the horizon is mirrored up).
+//    direction r (a reflected ray that a steep facet sends below the horizon is mirrored up),
+//    at kReflectedStepFactor (2) times the eye rays' step: what it gathers is seen through
+//    F < 1 and the waves, and the reflected rays are a third of a sea picture's rays.
 //  - Fresnel after Schlick, F = F₀ + (1 − F₀)(1 − cos θ)⁵, cos θ = −dir·n, F₀ = 0.02 (water):
 //        L_sea = F·L_reflected + (1 − F)·color·(1 − s·(1 − T_sun))
 //    where T_sun is the light pass's sun transmittance at the sea point (the clouds' shadows
