@@ -145,16 +145,17 @@ OceanSurface::OceanSurface(const format::Ocean& o, bool withHeights)
     D.clear();
     D.shrink_to_fit();
 
-    // The mip pyramid of the slopes: 2×2 box means, periodic (ocean.h).
+    // The mip pyramid of the slopes and of their squared length: 2×2 box means, periodic (ocean.h).
     size_t total = 0;
     for (int n = N; n >= 1; n /= 2) {
         mLevelOffset.push_back(total);
-        total += size_t(n) * size_t(n) * 2;
+        total += size_t(n) * size_t(n) * kChannels;
     }
     mSlopes.resize(total);
     for (size_t n = 0; n < NN; ++n) {
-        mSlopes[2 * n] = out[n].r;
-        mSlopes[2 * n + 1] = out[n].i;
+        mSlopes[kChannels * n] = out[n].r;
+        mSlopes[kChannels * n + 1] = out[n].i;
+        mSlopes[kChannels * n + 2] = out[n].r * out[n].r + out[n].i * out[n].i;
     }
     for (size_t l = 1; l < mLevelOffset.size(); ++l) {
         const int n = N >> l, m = n * 2;
@@ -162,17 +163,18 @@ OceanSurface::OceanSurface(const format::Ocean& o, bool withHeights)
         float* dst = &mSlopes[mLevelOffset[l]];
         for (int j = 0; j < n; ++j)
             for (int i = 0; i < n; ++i)
-                for (int c = 0; c < 2; ++c) {
-                    const float s = src[(size_t(2 * j) * m + 2 * i) * 2 + c] + src[(size_t(2 * j) * m + 2 * i + 1) * 2 + c] +
-                                    src[(size_t(2 * j + 1) * m + 2 * i) * 2 + c] + src[(size_t(2 * j + 1) * m + 2 * i + 1) * 2 + c];
-                    dst[(size_t(j) * n + i) * 2 + c] = 0.25f * s;
+                for (int c = 0; c < kChannels; ++c) {
+                    const float s = src[(size_t(2 * j) * m + 2 * i) * kChannels + c] + src[(size_t(2 * j) * m + 2 * i + 1) * kChannels + c] +
+                                    src[(size_t(2 * j + 1) * m + 2 * i) * kChannels + c] +
+                                    src[(size_t(2 * j + 1) * m + 2 * i + 1) * kChannels + c];
+                    dst[(size_t(j) * n + i) * kChannels + c] = 0.25f * s;
                 }
     }
 }
 
 uint64_t OceanSurface::bytes() const { return uint64_t(mSlopes.capacity() + mHeights.capacity()) * sizeof(float); }
 
-void OceanSurface::slopesAtLevel(int level, double x, double z, double& sx, double& sz) const
+void OceanSurface::sampleLevel(int level, double x, double z, double out[kChannels]) const
 {
     level = std::max(0, std::min(level, levels() - 1));
     const int n = mN >> level;
@@ -185,34 +187,45 @@ void OceanSurface::slopesAtLevel(int level, double x, double z, double& sx, doub
     const int i1 = (i0 + 1) % n, j1 = (j0 + 1) % n;
     const double wu = fu - i0, wv = fv - j0;
     const float* b = &mSlopes[mLevelOffset[size_t(level)]];
-    double r[2];
-    for (int c = 0; c < 2; ++c) {
-        const double v00 = b[(size_t(j0) * n + i0) * 2 + c], v10 = b[(size_t(j0) * n + i1) * 2 + c];
-        const double v01 = b[(size_t(j1) * n + i0) * 2 + c], v11 = b[(size_t(j1) * n + i1) * 2 + c];
-        r[c] = (1 - wv) * ((1 - wu) * v00 + wu * v10) + wv * ((1 - wu) * v01 + wu * v11);
+    for (int c = 0; c < kChannels; ++c) {
+        const double v00 = b[(size_t(j0) * n + i0) * kChannels + c], v10 = b[(size_t(j0) * n + i1) * kChannels + c];
+        const double v01 = b[(size_t(j1) * n + i0) * kChannels + c], v11 = b[(size_t(j1) * n + i1) * kChannels + c];
+        out[c] = (1 - wv) * ((1 - wu) * v00 + wu * v10) + wv * ((1 - wu) * v01 + wu * v11);
     }
-    sx = r[0];
-    sz = r[1];
 }
 
-void OceanSurface::slopes(double x, double z, double footprint, double& sx, double& sz) const
+void OceanSurface::slopesAtLevel(int level, double x, double z, double& sx, double& sz) const
+{
+    double v[kChannels];
+    sampleLevel(level, x, z, v);
+    sx = v[0];
+    sz = v[1];
+}
+
+FilteredSlope OceanSurface::slopes(double x, double z, double footprint) const
 {
     const double cell0 = mL / mN;
     const double lambda = footprint > cell0 ? std::log2(footprint / cell0) : 0.0;
     const double top = double(levels() - 1);
-    if (!(lambda < top)) {  // coarser than the tile: the mean slope, 0
-        slopesAtLevel(levels() - 1, x, z, sx, sz);
-        return;
+    double v[kChannels];
+    if (!(lambda < top)) {  // coarser than the tile: its mean slope (0) and all of its variance
+        sampleLevel(levels() - 1, x, z, v);
+    } else {
+        const int l0 = int(lambda);
+        const double w = lambda - l0;
+        sampleLevel(l0, x, z, v);
+        if (w > 0) {
+            double a[kChannels];
+            sampleLevel(l0 + 1, x, z, a);
+            for (int c = 0; c < kChannels; ++c) v[c] += w * (a[c] - v[c]);
+        }
     }
-    const int l0 = int(lambda);
-    const double w = lambda - l0;
-    slopesAtLevel(l0, x, z, sx, sz);
-    if (w > 0) {
-        double ax, az;
-        slopesAtLevel(l0 + 1, x, z, ax, az);
-        sx += w * (ax - sx);
-        sz += w * (az - sz);
-    }
+    FilteredSlope f;
+    f.sx = v[0];
+    f.sz = v[1];
+    // What the filter averaged away: E|s|² − |E s|² ≥ 0 (LEAN mapping's second moment).
+    f.lostVariance = std::max(0.0, v[2] - v[0] * v[0] - v[1] * v[1]);
+    return f;
 }
 
 OceanView makeOceanView(const format::Ocean& o, const OceanSurface* surface, const Camera& camera, const format::Background& bg)
@@ -239,9 +252,12 @@ bool hitSea(const OceanView& v, const Ray& eye, SeaHit& hit)
     if (v.surface) {
         // The footprint: d·δ across the view, d·δ/|dir.y| along it; at most 4:1 (ocean.h).
         const double across = t * v.pixelAngle, along = across / std::max(1e-9, -eye.dir.y);
-        double sx, sz;
-        v.surface->slopes(hit.point.x, hit.point.z, std::max(across, 0.25 * along), sx, sz);
-        n = Vec3{-sx, 1.0, -sz};
+        const FilteredSlope f = v.surface->slopes(hit.point.x, hit.point.z, std::max(across, 0.25 * along));
+        // The facets a grazing view sees most face the viewer: the roughness the filter took
+        // away tilts the normal towards the camera by its RMS along the view (ocean.h).
+        const double hx = -eye.dir.x, hz = -eye.dir.z, hl = std::hypot(hx, hz);
+        const double tilt = hl > 0 ? std::sqrt(0.5 * f.lostVariance) / hl : 0.0;
+        n = Vec3{-f.sx + tilt * hx, 1.0, -f.sz + tilt * hz};
         n = n * (1.0 / length(n));
     }
     const double dn = dot(eye.dir, n);

@@ -10,7 +10,7 @@
 //   patch_size      L, the side of the periodic tile, metres (default 0: 30·U²/g, which holds
 //                   the spectrum's energy from 0.4× to well past 8× its peak wavenumber)
 //   resolution      N samples per side, a power of two (default 512); the tile's memory is
-//                   checked before anything is allocated (about 40 bytes per sample)
+//                   checked before anything is allocated (about 48 bytes per sample)
 //   color           the deep-water colour, linear RGB (default 0.004, 0.018, 0.030)
 //   visibility      aerial perspective (below), metres (default 120000; 0: no haze)
 //
@@ -30,11 +30,17 @@
 //  - The tile repeats over the whole plane.
 //
 // Shading an eye ray that reaches the plane at distance d (world):
-//  - Normal-map filtering by distance: the slopes are stored as a mip pyramid (2×2 box means,
-//    periodic). The pixel's footprint on the plane is d·δ across the view and d·δ/|dir.y|
-//    along it (δ the pixel's angle); the level is log2 of max(across, along/4) over the
-//    sample spacing, blended between the two nearest levels (trilinear), so ripples smaller
-//    than a pixel average out instead of aliasing into moiré at the horizon.
+//  - Normal-map filtering by distance: the slopes and their squared length are stored as a
+//    mip pyramid (2×2 box means, periodic). The pixel's footprint on the plane is d·δ across
+//    the view and d·δ/|dir.y| along it (δ the pixel's angle); the level is log2 of
+//    max(across, along/4) over the sample spacing, blended between the two nearest levels
+//    (trilinear), so ripples smaller than a pixel average out instead of aliasing into moiré
+//    at the horizon. What the filter averages away is not flat water: its slope variance
+//    σ² = E|s|² − |E s|² (the second moment of LEAN mapping, Olano & Baker 2010) tilts the
+//    normal towards the camera by σ/√2, the RMS slope along the view — at grazing angles the
+//    facets one sees most are those facing one, which reflect higher, bluer sky at a lower
+//    Fresnel factor; so the far sea stays darker than the horizon instead of turning into a
+//    mirror of it.
 //  - n = normalize(−∂h/∂x, 1, −∂h/∂z); the reflected ray r = dir − 2(dir·n)n marches the cloud
 //    grid from the sea point like an eye ray, with the same shading model, over the sky in
 //    direction r (a reflected ray that a steep facet sends below the horizon is mirrored up),
@@ -70,7 +76,7 @@ constexpr double kGravity = 9.80665;       // m/s²
 constexpr double kPiersonAlpha = 8.1e-3;   // Pierson & Moskowitz (1964), dimensionless
 constexpr double kPiersonBeta = 0.74;
 constexpr double kWaterF0 = 0.02;          // Schlick's F₀ for water (n ≈ 1.33)
-constexpr double kOceanBytesPerSample = 40.0;  // spectrum, FFT work and tmp buffers, slope mips
+constexpr double kOceanBytesPerSample = 48.0;  // spectrum, FFT work and tmp buffers, slope mips (3 floats × 4/3)
 
 // S(ω) of the Pierson–Moskowitz spectrum, m²·s (0 for ω ≤ 0 or U ≤ 0).
 double piersonMoskowitz(double omega, double windSpeed);
@@ -80,6 +86,12 @@ double oceanPatchSize(const format::Ocean& o);            // patch_size, or 30·
 double oceanBytes(int resolution);                        // the estimate checked before allocating
 // Error(Limit), naming /ocean/resolution, when the tile would not fit in half the memory.
 void checkOceanMemory(const format::Ocean& o);
+
+// Slopes filtered over a footprint, and the variance of the slopes the filter averaged away.
+struct FilteredSlope {
+    double sx = 0, sz = 0;
+    double lostVariance = 0;
+};
 
 // The synthesized tile (absent for wind_speed 0: the plane is flat).
 class OceanSurface {
@@ -92,16 +104,18 @@ public:
     int levels() const { return int(mLevelOffset.size()); }
     const std::vector<float>& heights() const { return mHeights; }  // h[j·N + i] at (x, z) = (i, j)·L/N, metres
     // The slopes (∂h/∂x, ∂h/∂z) at world (x, z) filtered over a footprint of `footprint` metres.
-    void slopes(double x, double z, double footprint, double& sx, double& sz) const;
+    FilteredSlope slopes(double x, double z, double footprint) const;
     // Slopes at one level, bilinear (tests).
     void slopesAtLevel(int level, double x, double z, double& sx, double& sz) const;
     uint64_t bytes() const;
 
 private:
+    static constexpr int kChannels = 3;  // ∂h/∂x, ∂h/∂z, (∂h/∂x)² + (∂h/∂z)²
+    void sampleLevel(int level, double x, double z, double out[kChannels]) const;
     int mN = 0;
     double mL = 0;
     std::vector<float> mHeights;
-    std::vector<float> mSlopes;  // interleaved sx, sz, all levels
+    std::vector<float> mSlopes;  // interleaved sx, sz, |s|², all levels
     std::vector<size_t> mLevelOffset;
 };
 
