@@ -36,6 +36,7 @@ add_library(cloudbake_render STATIC
   src/light.cpp
   src/ocean.cpp
   src/shading.cpp
+  src/dither.cpp
   src/scene.cpp
   src/exposure.cpp
   src/image_io.cpp
