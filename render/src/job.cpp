@@ -245,6 +245,9 @@ int runRenderJob(const RenderJob& job)
                 "wrote " + r.povPath + " and " + r.df3Path + " (" + std::to_string(r.nx) + "x" + std::to_string(r.ny) + "x" +
                     std::to_string(r.nz) + " voxels); render with: povray -D +I" + r.povPath + " +W" +
                     std::to_string(camera.width()) + " +H" + std::to_string(camera.height()) + (job.transparent ? " +UA" : ""));
+        if (resolved.ocean)
+            summary("cloudrender", job.quiet,
+                    "note: the POV-Ray export has the clouds, camera, sun and sky but not the scene's ocean (cloudrender renders the sea itself)");
     }
     return 0;
 }
