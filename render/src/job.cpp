@@ -245,9 +245,7 @@ int runRenderJob(const RenderJob& job)
                 "wrote " + r.povPath + " and " + r.df3Path + " (" + std::to_string(r.nx) + "x" + std::to_string(r.ny) + "x" +
                     std::to_string(r.nz) + " voxels); render with: povray -D +I" + r.povPath + " +W" +
                     std::to_string(camera.width()) + " +H" + std::to_string(camera.height()) + (job.transparent ? " +UA" : ""));
-        if (resolved.ocean)
-            summary("cloudrender", job.quiet,
-                    "note: the POV-Ray export has the clouds, camera, sun and sky but not the scene's ocean (cloudrender renders the sea itself)");
+        if (!r.oceanPath.empty()) summary("cloudrender", job.quiet, "wrote " + r.oceanPath + " (the sea's heights, for the POV-Ray normal)");
     }
     return 0;
 }

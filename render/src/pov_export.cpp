@@ -1,11 +1,13 @@
 #include "cloudbake/render/pov_export.h"
 #include "cloudbake/render/fog_tree.h"
+#include "cloudbake/render/ocean.h"
 
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
 #include "cloudbake/strings.h"
 #include "cloudbake/system.h"
 
+#include <algorithm>
 #include <climits>
 #include <cmath>
 #include <cstdlib>
@@ -20,6 +22,12 @@ std::string df3PathFor(const std::string& povPath)
     if (povPath.size() > ext.size() && povPath.compare(povPath.size() - ext.size(), ext.size(), ext) == 0)
         return povPath.substr(0, povPath.size() - ext.size()) + ".df3";
     return povPath + ".df3";
+}
+
+std::string oceanPathFor(const std::string& povPath)
+{
+    const std::string df3 = df3PathFor(povPath);
+    return df3.substr(0, df3.size() - 4) + "_ocean.pgm";
 }
 
 namespace {
@@ -64,6 +72,12 @@ PovExportResult exportPov(const FogGrid& grid, const Camera& cam, const RenderSc
     res.df3Path = df3PathFor(povPath);
     checkOutputPath(res.povPath, inputs);
     checkOutputPath(res.df3Path, inputs);
+    const bool roughSea = scene.ocean && scene.ocean->wind_speed > 0;
+    if (roughSea) {
+        res.oceanPath = oceanPathFor(povPath);
+        checkOutputPath(res.oceanPath, inputs);
+        checkOceanMemory(*scene.ocean);
+    }
     const FogGridData& d = grid.data();
 
     // The padded index box: active voxels plus one empty voxel on every side.
@@ -164,7 +178,51 @@ PovExportResult exportPov(const FogGrid& grid, const Camera& cam, const RenderSc
         << m[1][2] << ",\n          " << m[2][0] << ", " << m[2][1] << ", " << m[2][2] << ",\n          " << m[3][0] << ", "
         << m[3][1] << ", " << m[3][2] << ">\n}\n";
 
-    // Both files appear whole or not at all; the df3 first so the .pov never names a missing file.
+    // The sea (ocean.h): the plane with the same height tile as a normal perturbation, Fresnel
+    // reflection for water (ior 1.33: F₀ = 0.02) and the deep-water colour as its own light.
+    std::string pgm;
+    if (scene.ocean) {
+        const format::Ocean& o = *scene.ocean;
+        pov << "// The sea: plane y = " << o.altitude << ", wind " << o.wind_speed << " m/s (cloudrender's ocean).\n";
+        if (roughSea) {
+            const OceanSurface surface(o, true);
+            const std::vector<float>& h = surface.heights();
+            const int N = surface.resolution();
+            float hMin = h[0], hMax = h[0];
+            for (float v : h) hMin = std::min(hMin, v), hMax = std::max(hMax, v);
+            const double range = std::max(1e-9, double(hMax) - double(hMin));
+            // 16-bit binary PGM, first row the tile's last z row (POV-Ray maps the image's
+            // bottom row to v = 0), heights from hMin (0) to hMax (65535).
+            pgm = "P5\n" + std::to_string(N) + " " + std::to_string(N) + "\n65535\n";
+            pgm.reserve(pgm.size() + size_t(N) * N * 2);
+            for (int j = N - 1; j >= 0; --j)
+                for (int i = 0; i < N; ++i) {
+                    const unsigned q = unsigned(std::lround(65534.0 * (double(h[size_t(j) * N + i]) - hMin) / range));
+                    pgm += char(q >> 8);
+                    pgm += char(q & 0xff);
+                }
+            const std::string base = baseOf(res.oceanPath);
+            const std::string abs = ::realpath(folderOf(res.oceanPath).c_str(), absBuf) ? std::string(absBuf) + "/" + base : res.oceanPath;
+            // A pattern perturbs the normal by −(2/15)·bump_size·∇value (POV-Ray 3.7's
+            // Perturb_Normal: four samples on a tetrahedron, 5× and 0.02/delta factors), and
+            // value = (h − h_min)/range, so bump_size = 7.5·range gives n ∝ (−∂h/∂x, 1, −∂h/∂z).
+            pov << "#if (file_exists(\"" << base << "\"))\n  #declare OceanPgm = \"" << base << "\";\n#else\n  #declare OceanPgm = \"" << abs
+                << "\";\n#end\n"
+                << "#declare OceanHeight = function { pigment { image_map { pgm OceanPgm interpolate 2 } rotate x*90 scale <"
+                << surface.patchSize() << ", 1, " << surface.patchSize() << "> } }\n";
+            pov << "plane {\n  y, " << o.altitude << "\n  texture {\n    pigment { " << rgb(o.color) << " }\n"
+                << "    normal { function { min(0.9999, OceanHeight(x, y, z).gray) } bump_size " << 7.5 * range << " }\n"
+                << "    finish { ambient 0 diffuse 0 emission 1 reflection { 0, 1 fresnel on } conserve_energy }\n  }\n"
+                << "  interior { ior 1.33 }\n  no_shadow\n}\n";
+        } else {
+            pov << "plane {\n  y, " << o.altitude << "\n  texture {\n    pigment { " << rgb(o.color) << " }\n"
+                << "    finish { ambient 0 diffuse 0 emission 1 reflection { 0, 1 fresnel on } conserve_energy }\n  }\n"
+                << "  interior { ior 1.33 }\n  no_shadow\n}\n";
+        }
+    }
+
+    // The files appear whole or not at all; the data first so the .pov never names a missing file.
+    if (!pgm.empty()) writeFileAtomic(res.oceanPath, pgm, inputs);
     writeFileAtomic(res.df3Path, df3, inputs);
     writeFileAtomic(res.povPath, pov.str(), inputs);
     return res;

@@ -4,7 +4,7 @@ namespace cloudbake::render {
 
 RenderScene::RenderScene() : RenderScene(format::defaultScene()) {}
 
-RenderScene::RenderScene(const format::Scene& s) : camera(s.camera), sun(s.sun), background(s.background), shading(s.shading)
+RenderScene::RenderScene(const format::Scene& s) : camera(s.camera), sun(s.sun), background(s.background), shading(s.shading), ocean(s.ocean)
 {
 }
 

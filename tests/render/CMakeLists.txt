@@ -39,7 +39,7 @@ target_link_libraries(test_vdb_layers PRIVATE cloudbake::render GTest::gtest_mai
 gtest_discover_tests(test_vdb_layers DISCOVERY_TIMEOUT 60)
 
 # The sea (issue 11): the real cloudrender on pyopenvdb clouds over the ocean.
-foreach(case mirror grazing threads shadow underwater ocean_flag bad_keys memory_limit)
+foreach(case mirror grazing threads shadow underwater ocean_flag pov bad_keys memory_limit)
   add_test(NAME ocean_cli.${case}
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/ocean_cli_test.py --cloudrender $<TARGET_FILE:cloudrender>
                    OceanCli.test_${case})

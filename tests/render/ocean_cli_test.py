@@ -12,6 +12,7 @@ import json
 import math
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -171,6 +172,37 @@ class OceanCli(unittest.TestCase):
         r = subprocess.run([ARGS.cloudrender, self.vdb, "--ocean", "-o", out, "--res", "96x64"], capture_output=True, text=True)
         self.assertEqual(r.returncode, 0, r.stderr)
         self.assertIn("the ocean's 512² tile", r.stderr)
+
+    def test_pov(self):
+        """--export-pov writes the sea: a plane with the tile's heights as a 16-bit PGM for the
+        normal, Fresnel reflection; POV-Ray renders it (ripples below the horizon, the sky above)."""
+        cam = {"position": [0, 20, 0], "look_at": [0, 100, -3000], "fov": 40, "resolution": [160, 100]}
+        s = self.scene("pov.json", {"wind_speed": 6, "seed": 1, "resolution": 128}, cam)
+        pov = self.path("sea.pov")
+        r = subprocess.run([ARGS.cloudrender, self.vdb, "--scene", s, "--export-pov", pov], capture_output=True, text=True)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(self.path("sea_ocean.pgm"), "rb") as f:
+            data = f.read()
+        header = b"P5\n128 128\n65535\n"
+        self.assertTrue(data.startswith(header))
+        self.assertEqual(len(data), len(header) + 128 * 128 * 2)
+        heights = np.frombuffer(data[len(header):], dtype=">u2")
+        self.assertGreater(heights.std(), 1000, "a flat height map")
+        with open(pov, encoding="utf-8") as f:
+            text = f.read()
+        self.assertIn("plane {", text)
+        self.assertIn("fresnel on", text)
+        self.assertIn("ior 1.33", text)
+        if not shutil.which("povray"):
+            raise unittest.SkipTest("povray is not installed")
+        out = self.path("sea.png")
+        r = subprocess.run(["povray", "-D", "+I" + pov, "+O" + out, "+W160", "+H100", "-GA"], capture_output=True, text=True,
+                           cwd=self.dir)
+        self.assertEqual(r.returncode, 0, r.stderr[-2000:])
+        px = read_image(out)[..., :3].mean(axis=2)
+        below, above = px[80:], px[:20]
+        self.assertGreater(below.std(), 3 * above.std(), "no ripples on POV-Ray's sea")
+        self.assertLess(below.mean(), above.mean(), "POV-Ray's sea is brighter than its sky")
 
     def test_bad_keys(self):
         """Bad ocean keys: exit 2, file:line:column and the field named, nothing written."""

@@ -32,11 +32,15 @@ namespace cloudbake::render {
 
 struct PovExportResult {
     std::string povPath, df3Path;
+    std::string oceanPath;  // the sea's height tile (a 16-bit PGM), when the scene has a rough sea
     int nx = 0, ny = 0, nz = 0;
 };
 
 // OUT.df3 next to OUT.pov (the extension replaced, or appended when it is not .pov).
 std::string df3PathFor(const std::string& povPath);
+
+// OUT_ocean.pgm next to OUT.pov: the sea's heights for POV-Ray's normal.
+std::string oceanPathFor(const std::string& povPath);
 
 constexpr double kMaxDf3Voxels = 1024.0 * 1024.0 * 1024.0;  // 2 GiB of uint16
 

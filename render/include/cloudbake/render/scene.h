@@ -10,6 +10,7 @@
 #include "cloudbake/render/camera.h"
 #include "cloudbake/render/shading.h"
 
+#include <optional>
 #include <string>
 
 namespace cloudbake::render {
@@ -21,6 +22,7 @@ struct RenderScene {
     Sun sun;
     Background background;
     ShadingParams shading;
+    std::optional<format::Ocean> ocean;  // the sea (ocean.h), or none
 
     RenderScene();  // every default of the format: a render without --scene
     explicit RenderScene(const format::Scene& s);
