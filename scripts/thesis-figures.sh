@@ -10,7 +10,10 @@
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
-if [ ! -x build/bake/cloudbake ] || [ ! -x build/render/cloudrender ]; then
+# CLOUDBAKE / CLOUDRENDER name other executables (the tests pass theirs).
+bake_exe="${CLOUDBAKE:-build/bake/cloudbake}"
+render_exe="${CLOUDRENDER:-build/render/cloudrender}"
+if [ ! -x "$bake_exe" ] || [ ! -x "$render_exe" ]; then
   scripts/install-deps.sh
   scripts/build.sh >/dev/null
 fi
@@ -32,11 +35,11 @@ rows=()
 for n in 1 2 3; do
   scene="examples/thesis/figure_4_$n.json"
   vdb="$out/figure_4_$n.vdb"
-  run build/bake/cloudbake "$scene" -o "$vdb" --threads "$threads" --quiet
+  run "$bake_exe" "$scene" -o "$vdb" --threads "$threads" --quiet
   bake="$WALL ($CPU)"
-  run build/render/cloudrender "$vdb" --scene "$scene" -o "$out/figure_4_$n.png" --threads "$threads" --quiet
+  run "$render_exe" "$vdb" --scene "$scene" -o "$out/figure_4_$n.png" --threads "$threads" --quiet
   small="$WALL ($CPU)"; ratio=$(awk -v a="${thesis[$n]}" -v b="$WALL" 'BEGIN { printf "%.0f", a / (b > 0 ? b : 0.001) }')
-  run build/render/cloudrender "$vdb" --scene "$scene" -o "$out/figure_4_${n}_1080p.png" --res 1920x1080 --threads "$threads" --quiet
+  run "$render_exe" "$vdb" --scene "$scene" -o "$out/figure_4_${n}_1080p.png" --res 1920x1080 --threads "$threads" --quiet
   big="$WALL ($CPU)"
   rows+=("$(printf '| %s | %s | %s | %s | %s | %s× | %s |' "4.$n" "${species[$n]}" "$bake" "$small" "${thesis[$n]}" "$ratio" "$big")")
   echo "thesis-figures: wrote $out/figure_4_$n.png and $out/figure_4_${n}_1080p.png" >&2

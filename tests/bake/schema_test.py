@@ -29,7 +29,8 @@ def errors(doc):
 
 failures = []
 seen = {"template": 0, "scene": 0}
-for name in sorted(os.listdir(examples)):
+names = sorted(os.listdir(examples)) + sorted("thesis/" + n for n in os.listdir(os.path.join(examples, "thesis")))
+for name in names:
     if not name.endswith(".json"):
         continue
     doc = json.load(open(os.path.join(examples, name)))

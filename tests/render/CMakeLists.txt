@@ -39,9 +39,12 @@ target_link_libraries(test_vdb_layers PRIVATE cloudbake::render GTest::gtest_mai
 gtest_discover_tests(test_vdb_layers DISCOVERY_TIMEOUT 60)
 
 # The sea (issue 11): the real cloudrender on pyopenvdb clouds over the ocean.
-foreach(case mirror grazing threads shadow underwater ocean_flag pov bad_keys memory_limit)
+set(ocean_cli_args --cloudrender $<TARGET_FILE:cloudrender>)
+if(TARGET cloudbake)
+  list(APPEND ocean_cli_args --cloudbake $<TARGET_FILE:cloudbake>)
+endif()
+foreach(case mirror grazing threads shadow underwater ocean_flag pov thesis_figures bad_keys memory_limit)
   add_test(NAME ocean_cli.${case}
-           COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/ocean_cli_test.py --cloudrender $<TARGET_FILE:cloudrender>
-                   OceanCli.test_${case})
+           COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/ocean_cli_test.py ${ocean_cli_args} OceanCli.test_${case})
   set_tests_properties(ocean_cli.${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS render)
 endforeach()

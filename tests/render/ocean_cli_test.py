@@ -204,6 +204,32 @@ class OceanCli(unittest.TestCase):
         self.assertGreater(below.std(), 3 * above.std(), "no ripples on POV-Ray's sea")
         self.assertLess(below.mean(), above.mean(), "POV-Ray's sea is brighter than its sky")
 
+    def test_thesis_figures(self):
+        """scripts/thesis-figures.sh bakes and renders the three figures (540x360 and 1920x1080)
+        and prints the table beside the thesis's times; each picture has sky above the horizon
+        and a darker, rippled sea below it."""
+        if not ARGS.cloudbake:
+            raise unittest.SkipTest("cloudbake is not built")
+        out = self.path("thesis")
+        env = dict(os.environ, THREADS="2", CLOUDBAKE=ARGS.cloudbake, CLOUDRENDER=ARGS.cloudrender)
+        r = subprocess.run([os.path.join(HERE, "..", "..", "scripts", "thesis-figures.sh"), out], capture_output=True, text=True, env=env)
+        self.assertEqual(r.returncode, 0, r.stderr[-3000:])
+        rows = [l for l in r.stdout.splitlines() if l.startswith("| 4.")]
+        self.assertEqual(len(rows), 3, r.stdout)
+        for n, thesis in ((1, 400), (2, 2260), (3, 1432)):
+            with self.subTest(figure=n):
+                self.assertIn("| %d |" % thesis, rows[n - 1])
+                for name, (w, h) in (("figure_4_%d.png" % n, (540, 360)), ("figure_4_%d_1080p.png" % n, (1920, 1080))):
+                    px = read_image(os.path.join(out, name))[..., :3]
+                    self.assertEqual(px.shape[:2], (h, w))
+                    sky, sea = px[: h // 10].mean(axis=2), px[-h // 10:].mean(axis=2)
+                    self.assertLess(sea.mean(), sky.mean(), "%s: the bottom is not darker than the sky" % name)
+                    # Ripples are fine detail: neighbouring pixels differ far more than in the sky
+                    # (whose clouds are smooth at this scale).
+                    detail = lambda a: float(np.abs(np.diff(a, axis=1)).mean())
+                    self.assertGreater(detail(sea), 2 * detail(sky), "%s: no ripples at the bottom" % name)
+                    self.assertGreater(px[..., 0].min() + px[..., 1].min() + px[..., 2].min(), 0.0, "%s: a black pixel" % name)
+
     def test_bad_keys(self):
         """Bad ocean keys: exit 2, file:line:column and the field named, nothing written."""
         cases = [
@@ -242,6 +268,7 @@ def main():
     global ARGS
     ap = argparse.ArgumentParser()
     ap.add_argument("--cloudrender", required=True)
+    ap.add_argument("--cloudbake", default="")
     ap.add_argument("tests", nargs="*", help="OceanCli or OceanCli.test_NAME (default: all)")
     ARGS = ap.parse_args()
     return ctest_unittest.main(ARGS.tests)
