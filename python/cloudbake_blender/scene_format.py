@@ -146,12 +146,17 @@ def resolve(doc, kind):
     (camera.position, background.color, clouds[].seed, ...). Meant for valid documents:
     validate first.
 
+    A scene's `ocean` stays absent when the document has none: absence means no sea.
+
     Note that background's gradient colours have defaults, so a resolved background
     with a constant `color` also holds `zenith` and `horizon`; `color` wins (as in
     cloudrender).
     """
     root = load_schema(kind)
-    return _fill(copy.deepcopy(doc), root, root)
+    out = _fill(copy.deepcopy(doc), root, root)
+    if kind == "scene" and "ocean" not in doc:
+        out.pop("ocean", None)  # absent means no sea, as in cloudrender
+    return out
 
 
 class _Duplicate(Exception):

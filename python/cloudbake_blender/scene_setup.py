@@ -252,6 +252,77 @@ def setup_world(scene, zenith=None, horizon=None, color=None):
     return world
 
 
+# The sea: Blender's Ocean modifier generates a periodic tile of `spatial_size` repeated
+# repeat_x × repeat_y times (at most 16 × 16, about this many metres around the camera; an
+# ocean to the horizon would be billions of faces); a flat plane of the same water continues
+# it to the horizon.
+OCEAN_EXTENT = 4000.0
+OCEAN_HORIZON = 200000.0
+
+
+def setup_ocean(scene, ocean, camera_position, scale=1.0, yup=True):
+    """The scene's `ocean` (docs/FORMATS.md, "The ocean") with Blender's Ocean modifier:
+    the Pierson-Moskowitz spectrum at `wind_speed`, towards `wind_direction`, seed `seed`,
+    a tile of `patch_size` (0: 30·U²/g, as cloudrender) at `altitude`, no choppiness (a
+    height field, like cloudrender's); water: a Principled BSDF with the deep-water
+    `color`, no roughness and specular 0.25 (Fresnel F₀ = 0.08 · 0.25 = 0.02, water's).
+    Beyond the generated tiles a flat plane of the same water reaches the horizon. Returns
+    the objects (ocean, horizon plane). Cloud shadows and aerial perspective come from
+    Cycles itself, not from cloudrender's model."""
+    to_blender = convert.yup_to_zup if yup else convert.as_is
+    u = float(ocean["wind_speed"])
+    centre = to_blender((camera_position[0], ocean["altitude"], camera_position[2]), scale)
+    mat = bpy.data.materials.get("cloudbake water") or bpy.data.materials.new("cloudbake water")
+    mat.use_nodes = True
+    bsdf = mat.node_tree.nodes.get("Principled BSDF")
+    bsdf.inputs["Base Color"].default_value = tuple(ocean["color"]) + (1.0,)
+    bsdf.inputs["Roughness"].default_value = 0.0
+    bsdf.inputs["Specular"].default_value = 0.25
+    bsdf.inputs["Metallic"].default_value = 0.0
+
+    def plane(name, half):
+        me = bpy.data.meshes.get(name) or bpy.data.meshes.new(name)
+        me.clear_geometry()
+        me.from_pydata([(-half, -half, 0), (half, -half, 0), (half, half, 0), (-half, half, 0)], [], [(0, 1, 2, 3)])
+        ob = bpy.data.objects.get(name) or bpy.data.objects.new(name, me)
+        if ob.name not in scene.collection.objects:
+            scene.collection.objects.link(ob)
+        ob.data.materials.clear()
+        ob.data.materials.append(mat)
+        ob.location = centre
+        # A grid imported as it is keeps its own y-up world: the sea's normal is +y there.
+        ob.rotation_euler = (0.0, 0.0, 0.0) if yup else (-0.5 * math.pi, 0.0, 0.0)
+        return ob
+
+    horizon = plane("cloudbake sea horizon", OCEAN_HORIZON * scale)
+    if not u > 0:
+        return None, horizon
+    patch = float(ocean["patch_size"]) or max(1.0, 30.0 * u * u / 9.80665)
+    ob = plane("cloudbake ocean", 1.0)
+
+    mod = ob.modifiers.get("cloudbake ocean") or ob.modifiers.new("cloudbake ocean", "OCEAN")
+    mod.geometry_mode = "GENERATE"
+    mod.spectrum = "PIERSON_MOSKOWITZ"
+    mod.wind_velocity = u
+    mod.spatial_size = max(1, int(round(patch * scale)))
+    # Resolution r gives about 12·r faces per side of a tile: 4 (48²) for cloudrender's 512.
+    mod.repeat_x = mod.repeat_y = max(1, min(16, int(math.ceil(2.0 * OCEAN_EXTENT / patch))))
+    mod.resolution = max(1, min(8, int(ocean["resolution"]) // 128))
+    mod.choppiness = 0.0
+    mod.random_seed = int(ocean["seed"]) % (2 ** 31)
+    # The object's local x is world x and its local y is world −z (y-up) in both placements.
+    wx, wz = ocean["wind_direction"]
+    mod.wave_direction = math.atan2(-wz, wx)
+    mod.use_normals = True
+    # Tiles start at the object's origin: centre them on the camera, a millimetre above the
+    # horizon plane, which they hide.
+    half = 0.5 * mod.repeat_x * mod.spatial_size
+    lift = 0.001 * scale
+    ob.location = ((centre[0] - half, centre[1] - half, centre[2] + lift) if yup else
+                   (centre[0] - half, centre[1] + lift, centre[2] + half))
+    return ob, horizon
+
+
 def apply_scene(scene, s, scale=1.0, volume=None, overrides=None):
     """Set up camera, sun and world from a resolved scene document `s`.
 
@@ -277,6 +348,8 @@ def apply_scene(scene, s, scale=1.0, volume=None, overrides=None):
     setup_camera(scene, position, look_at, cam["up"], cam["fov"], cam["resolution"],
                  scale, yup=yup)
     setup_sun(scene, yup=yup, **s["sun"])
+    if s.get("ocean") is not None:
+        setup_ocean(scene, s["ocean"], position, scale, yup=yup)
     bg = s["background"]
     if "color" in bg:
         setup_world(scene, color=bg["color"])

@@ -43,7 +43,7 @@ set(ocean_cli_args --cloudrender $<TARGET_FILE:cloudrender>)
 if(TARGET cloudbake)
   list(APPEND ocean_cli_args --cloudbake $<TARGET_FILE:cloudbake>)
 endif()
-foreach(case mirror grazing threads shadow underwater ocean_flag pov thesis_figures bad_keys memory_limit)
+foreach(case mirror grazing threads shadow underwater ocean_flag pov blender thesis_figures bad_keys memory_limit)
   add_test(NAME ocean_cli.${case}
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/ocean_cli_test.py ${ocean_cli_args} OceanCli.test_${case})
   set_tests_properties(ocean_cli.${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS render)

@@ -230,6 +230,52 @@ class OceanCli(unittest.TestCase):
                     self.assertGreater(detail(sea), 2 * detail(sky), "%s: no ripples at the bottom" % name)
                     self.assertGreater(px[..., 0].min() + px[..., 1].min() + px[..., 2].min(), 0.0, "%s: a black pixel" % name)
 
+    def test_blender(self):
+        """The add-on's scene set-up adds the sea: Blender's Ocean modifier with the
+        Pierson-Moskowitz spectrum at the scene's wind, seed and tile size, at its altitude,
+        water with F₀ = 0.02, a horizon plane; a scene without `ocean` gets none."""
+        blender = shutil.which("blender")
+        if not blender:
+            raise unittest.SkipTest("blender is not installed")
+        probe = self.path("probe.py")
+        with open(probe, "w", encoding="utf-8") as f:
+            f.write("""
+import json, sys, bpy
+sys.path.insert(0, %r)
+from cloudbake_blender import scene_format, scene_setup
+out = {}
+for name in ("sea.json", "nosea.json"):
+    s = scene_format.load(sys.argv[-1] + "/" + name, "scene")
+    for o in list(bpy.data.objects):
+        bpy.data.objects.remove(o)
+    scene_setup.apply_scene(bpy.context.scene, s)
+    r = {}
+    for o in bpy.context.scene.objects:
+        m = o.modifiers.get("cloudbake ocean")
+        r[o.name] = {"z": o.location[2], "spectrum": m.spectrum if m else None, "wind": m.wind_velocity if m else None,
+                     "seed": m.random_seed if m else None, "size": m.spatial_size if m else None,
+                     "material": o.active_material.name if o.type == "MESH" and o.active_material else None}
+    out[name] = r
+print("RESULT " + json.dumps(out))
+""" % os.path.join(HERE, "..", "..", "python"))
+        cam = {"position": [0, 30, 0], "look_at": [0, 100, -3000], "resolution": [64, 48]}
+        self.scene("sea.json", {"altitude": -4, "wind_speed": 9, "seed": 5, "patch_size": 150}, cam)
+        self.scene("nosea.json", None, cam)
+        r = subprocess.run([blender, "-b", "--factory-startup", "-P", probe, "--", self.dir], capture_output=True, text=True, timeout=300)
+        line = [l for l in r.stdout.splitlines() if l.startswith("RESULT ")]
+        self.assertTrue(line, r.stdout[-2000:] + r.stderr[-2000:])
+        res = json.loads(line[0][len("RESULT "):])
+        sea = res["sea.json"]["cloudbake ocean"]
+        self.assertEqual(sea["spectrum"], "PIERSON_MOSKOWITZ")
+        self.assertAlmostEqual(sea["wind"], 9.0, places=5)
+        self.assertEqual(sea["seed"], 5)
+        self.assertEqual(sea["size"], 150)
+        self.assertAlmostEqual(sea["z"], -4.0, places=2)
+        self.assertEqual(sea["material"], "cloudbake water")
+        self.assertAlmostEqual(res["sea.json"]["cloudbake sea horizon"]["z"], -4.0, places=5)
+        self.assertNotIn("cloudbake ocean", res["nosea.json"])
+        self.assertNotIn("cloudbake sea horizon", res["nosea.json"])
+
     def test_bad_keys(self):
         """Bad ocean keys: exit 2, file:line:column and the field named, nothing written."""
         cases = [
