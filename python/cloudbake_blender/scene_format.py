@@ -213,6 +213,8 @@ def defaults(kind, *pointer):
     """The resolved defaults of the section at `pointer` of an empty document, e.g.
     defaults("scene", "sun") -> {"direction": [...], "color": [...], "strength": 4.0}."""
     d = _fill({}, load_schema(kind), load_schema(kind))
+    if kind == "scene" and pointer[:1] != ("ocean",):
+        d.pop("ocean", None)  # an empty scene has no sea (its defaults: defaults("scene", "ocean"))
     for part in pointer:
         d = d[part]
     return d
