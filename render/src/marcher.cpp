@@ -249,6 +249,17 @@ namespace {
 constexpr double kPixelContrast = 0.1;
 constexpr int kFirstPixelSamples = 4;
 
+// The pixel and its eight neighbours all saw a rippled sea and nothing else (renderImage).
+bool allRippledSea(const std::vector<uint8_t>& sea, int w, int h, int x, int y)
+{
+    for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+            const int nx = std::min(w - 1, std::max(0, x + dx)), ny = std::min(h - 1, std::max(0, y + dy));
+            if (!sea[size_t(ny) * w + nx]) return false;
+        }
+    return true;
+}
+
 bool needsSamples(const Image& img, const float* opacity, int x, int y)
 {
     const size_t p = size_t(y) * img.width + x;
@@ -304,6 +315,10 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     const size_t nPixels = size_t(img.width) * size_t(img.height);
     img.rgba.assign(nPixels * 4, 0.f);
     std::vector<float, PageAllocator<float>> opacity(nPixels, 0.f);
+    // Pixels whose ray reached a rippled sea with no cloud before it: the ocean filters its
+    // ripples by the pixel's footprint already (ocean.h), so among such pixels anti-aliasing
+    // adds no rays (the horizon, cloud edges and a mirror-flat sea still get them).
+    std::vector<uint8_t> rippledSea(nPixels, 0);
 
     constexpr int kTile = 16;
     const int tilesX = (img.width + kTile - 1) / kTile, tilesY = (img.height + kTile - 1) / kTile;
@@ -352,6 +367,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
         double c[4];
         double opacity;
         uint64_t samples;
+        bool rippledSea = false;  // the ray reached a rippled sea with no cloud before it
     };
     // refl: the marcher of the rays the sea reflects (with an ocean; else unused).
     auto shoot = [&](Marcher& marcher, Marcher* refl, double px, double py) {
@@ -360,6 +376,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
         RayResult rr;
         double alpha = 1.0;
         uint64_t reflSamples = 0;
+        bool rippled = false;
         if (ocean && ocean->cameraUnderwater) {
             // Under the surface the water is all a ray sees (ocean.h; job.cpp says so).
             c = ocean->params.color;
@@ -371,8 +388,9 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                                 : opt.transparent ? Vec3{0, 0, 0} : skyRadiance(scene.background, r.dir);
             c = shadeRay(rr, bg);
             alpha = opt.transparent && !sea ? rr.opacity : 1.0;
+            rippled = sea && ocean->surface != nullptr && !(rr.opacity > 0);
         }
-        Shot s{{c.x, c.y, c.z, alpha}, rr.opacity, rr.samples + reflSamples};
+        Shot s{{c.x, c.y, c.z, alpha}, rr.opacity, rr.samples + reflSamples, rippled};
         for (double& v : s.c) v = std::isfinite(v) ? std::max(0.0, v) : 0.0;  // never NaN
         if (!std::isfinite(s.opacity)) s.opacity = 0.0;
         return s;
@@ -397,6 +415,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                 const size_t p = size_t(y) * img.width + x;
                 for (int i = 0; i < 4; ++i) img.rgba[p * 4 + i] = float(s.c[i]);
                 opacity[p] = float(s.opacity);
+                rippledSea[p] = s.rippledSea;
             }
         samples += tileSamples;
         progress.advance();
@@ -417,7 +436,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
         for (int y = y0; y < y1; ++y)
             for (int x = x0; x < x1; ++x) {
                 const size_t p = size_t(y) * img.width + x;
-                if (!needsSamples(img, opacity.data(), x, y)) continue;
+                if (allRippledSea(rippledSea, img.width, img.height, x, y) || !needsSamples(img, opacity.data(), x, y)) continue;
                 ++tileRefined;
                 double sum[4] = {img.rgba[p * 4], img.rgba[p * 4 + 1], img.rgba[p * 4 + 2], img.rgba[p * 4 + 3]};
                 double sumO = opacity[p];

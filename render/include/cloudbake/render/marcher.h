@@ -128,6 +128,8 @@ private:
 // the sun's rim get them, smooth sky and cloud interiors keep one ray. Which pixels are
 // refined depends on the pixel's own rays and the first pass only, every offset on the
 // pixel only, so the image is the same for any --threads. N = 1 is one ray per pixel.
+// Over a rippled sea (ocean.h), whose ripples are filtered by the pixel's footprint
+// already, pixels that see only the sea get no more rays.
 // The default, 4, costs about 1.5 times the samples of one ray per pixel on the examples
 // (the silhouette pixels are cloud pixels, the expensive ones) and 1.1-1.3 times the time.
 constexpr int kMaxPixelSamples = 256;
