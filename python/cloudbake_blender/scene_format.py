@@ -178,12 +178,17 @@ def resolve(doc, kind):
     (camera.position, background.color, clouds[].seed, ...). Meant for valid documents:
     validate first.
 
+    A scene's `ocean` stays absent when the document has none: absence means no sea.
+
     Note that background's gradient colours have defaults, so a resolved background
     with a constant `color` also holds `zenith` and `horizon`; `color` wins (as in
     cloudrender).
     """
     root = load_schema(kind)
-    return _fill(copy.deepcopy(doc), root, root)
+    out = _fill(copy.deepcopy(doc), root, root)
+    if kind == "scene" and "ocean" not in doc:
+        out.pop("ocean", None)  # absent means no sea, as in cloudrender
+    return out
 
 
 class _Duplicate(Exception):
@@ -240,6 +245,8 @@ def defaults(kind, *pointer):
     """The resolved defaults of the section at `pointer` of an empty document, e.g.
     defaults("scene", "sun") -> {"direction": [...], "color": [...], "strength": 4.0}."""
     d = _fill({}, load_schema(kind), load_schema(kind))
+    if kind == "scene" and pointer[:1] != ("ocean",):
+        d.pop("ocean", None)  # an empty scene has no sea (its defaults: defaults("scene", "ocean"))
     for part in pointer:
         d = d[part]
     return d

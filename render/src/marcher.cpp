@@ -1,6 +1,7 @@
 #include "cloudbake/render/marcher.h"
 #include "cloudbake/render/fog_tree.h"
 #include "cloudbake/render/light.h"
+#include "cloudbake/render/ocean.h"
 #include "traversal.h"
 
 #include "cloudbake/error.h"
@@ -51,7 +52,7 @@ struct Marcher::Impl {
         }
     }
 
-    RayResult march(const Ray& wr)
+    RayResult march(const Ray& wr, double tMaxWorld)
     {
         RayResult res;
         if (empty) return res;
@@ -65,13 +66,15 @@ struct Marcher::Impl {
         const double o[3] = {oI.x, oI.y, oI.z}, dir[3] = {dI.x, dI.y, dI.z};
         double t0, t1;
         if (!g.clip(o, dir, t0, t1)) return res;
+        t1 = std::min(t1, tMaxWorld * len);  // index length = world length · |M⁻¹d|
+        if (!(t0 < t1)) return res;
         if (light.physical) return marchPhysical(wr, o, dir, t0, t1, worldPerIndex);
 
         const double ds = step * worldPerIndex;  // world length per sample
         const double dyPerT = wr.dir.y * worldPerIndex;
         const CloudBoxes* clouds = light.clouds;
         const LightPass* sun = light.sun;
-        double T = 1.0, altSum = 0.0, sunSum = 0.0, sunEntry = -1.0, sunT = 1.0;
+        double T = 1.0, altSum = 0.0, sunSum = 0.0, sunEntry = -1.0, sunT = 1.0, depthSum = 0.0;
         double kSun = -std::numeric_limits<double>::infinity();   // lattice index of the last sun lookup
         double kNext = -std::numeric_limits<double>::infinity();  // first lattice index not yet sampled
         g.traverse(o, dir, t0, t1, [&](double ta, double tb, int32_t leaf) {
@@ -94,6 +97,7 @@ struct Marcher::Impl {
                 const double Tnext = T * std::exp(-dTau);
                 const double alt = std::min(1.0, std::max(0.0, (wr.origin.y + t * dyPerT - y0) * yI));
                 altSum += (T - Tnext) * alt;
+                depthSum += (T - Tnext) * t * worldPerIndex;
                 if (sun) {
                     if (!light.sunAtBoundary) {
                         // Looked up at a lattice sample, kept for the next sunEvery − 1 (marcher.h).
@@ -114,6 +118,7 @@ struct Marcher::Impl {
         });
         res.opacity = 1.0 - T;
         res.altitude = res.opacity > 0 ? std::min(1.0, std::max(0.0, altSum / res.opacity)) : 0.0;
+        res.depth = res.opacity > 0 ? depthSum / res.opacity : 0.0;
         res.sunTransmittance = !(res.opacity > 0)      ? 1.0
                                : light.sunAtBoundary ? std::min(1.0, std::max(0.0, sunEntry))
                                                      : std::min(1.0, std::max(0.0, sunSum / res.opacity));
@@ -135,7 +140,7 @@ struct Marcher::Impl {
         double sunW[kMaxLightOctaves];
         const double mu = dot(wr.dir, light.sunDir);  // cos θ between the light's travel and the eye's view
         for (int i = 0; i < n; ++i) sunW[i] = octC[i] * phase(light.phase, octG[i], mu);
-        double T = 1.0;
+        double T = 1.0, depthSum = 0.0;
         Vec3 L{0, 0, 0}, skyIn{0, 0, 0};
         double kSky = -std::numeric_limits<double>::infinity();
         double kSun = -std::numeric_limits<double>::infinity(), sunIn = 0.0;
@@ -177,6 +182,7 @@ struct Marcher::Impl {
                 // In-scattered radiance; its integral over the step with σ_s/σ_t = albedo is
                 // L_in·albedo·(1 − e^{−Δτ}) (Hillaire 2015), exact for constant σ_t and L_in.
                 L = L + Lin * (T * light.albedo * (1.0 - e));
+                depthSum += T * (1.0 - e) * t * worldPerIndex;
                 T *= e;
                 if (T < kMinTransmittance) return false;
             }
@@ -187,6 +193,7 @@ struct Marcher::Impl {
         res.transmittance = T;
         res.radiance = L;
         res.sunTransmittance = 1.0;
+        res.depth = res.opacity > 0 ? depthSum / res.opacity : 0.0;
         return res;
     }
 };
@@ -222,7 +229,7 @@ Marcher::Marcher(const FogGrid& grid, double kappa, double stepVoxels, const Lig
 {
 }
 Marcher::~Marcher() = default;
-RayResult Marcher::march(const Ray& r) { return mImpl->march(r); }
+RayResult Marcher::march(const Ray& r, double tMax) { return mImpl->march(r, tMax); }
 
 double estimateSamples(const FogGrid& grid, const Camera& camera, double stepVoxels)
 {
@@ -241,6 +248,17 @@ namespace {
 // still differ by as much (marcher.h).
 constexpr double kPixelContrast = 0.1;
 constexpr int kFirstPixelSamples = 4;
+
+// The pixel and its eight neighbours all saw a rippled sea and nothing else (renderImage).
+bool allRippledSea(const std::vector<uint8_t>& sea, int w, int h, int x, int y)
+{
+    for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+            const int nx = std::min(w - 1, std::max(0, x + dx)), ny = std::min(h - 1, std::max(0, y + dy));
+            if (!sea[size_t(ny) * w + nx]) return false;
+        }
+    return true;
+}
 
 bool needsSamples(const Image& img, const float* opacity, int x, int y)
 {
@@ -297,6 +315,10 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     const size_t nPixels = size_t(img.width) * size_t(img.height);
     img.rgba.assign(nPixels * 4, 0.f);
     std::vector<float, PageAllocator<float>> opacity(nPixels, 0.f);
+    // Pixels whose ray reached a rippled sea with no cloud before it: the ocean filters its
+    // ripples by the pixel's footprint already (ocean.h), so among such pixels anti-aliasing
+    // adds no rays (the horizon, cloud edges and a mirror-flat sea still get them).
+    std::vector<uint8_t> rippledSea(nPixels, 0);
 
     constexpr int kTile = 16;
     const int tilesX = (img.width + kTile - 1) / kTile, tilesY = (img.height + kTile - 1) / kTile;
@@ -305,21 +327,70 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     Progress progress("cloudrender", uint64_t(spp > 1 ? 2 * tiles : tiles), opt.quiet);
     const ShadingParams& sp = scene.shading;
 
+    // One ray's colour over its background bg (eq. 3.16–3.20, cast shadows, or the physical
+    // model), with the clouds' own light blended into the haze by their mean distance (ocean.h).
+    const OceanView* ocean = opt.ocean;
+    auto shadeRay = [&](const RayResult& rr, const Vec3& bg) {
+        const Vec3 c = opt.light.physical ? rr.radiance + bg * rr.transmittance
+                       : opt.light.sun ? shadeShadowed(sp, rr.opacity, rr.altitude, rr.sunTransmittance, bg)
+                                       : shade(sp, rr.opacity, rr.altitude, bg);
+        if (!ocean || !(ocean->sigma > 0) || !(rr.opacity > 0)) return c;
+        // The background's share of the pixel stays; the cloud's share goes into the haze.
+        const double bgWeight = opt.light.physical ? rr.transmittance : sp.k_bg(std::min(1.0, std::max(0.0, rr.opacity)));
+        const Vec3 bgPart = bg * bgWeight;
+        const double f = hazeTransmittance(*ocean, rr.depth);
+        return bgPart + (c - bgPart) * f + ocean->hazeColor * ((1.0 - bgWeight) * (1.0 - f));
+    };
+    // The sea where an eye ray reaches it: the reflected ray marches the clouds like an eye ray.
+    const FogGridData* gridData = grid.empty() ? nullptr : &grid.data();
+    // Reflected rays march at twice the eye rays' step: what they gather is seen through
+    // Fresnel's F (< 1) and the waves, and they are a third of the image's rays.
+    auto seaColour = [&](Marcher& marcher, const SeaHit& hit, uint64_t& tileSamples) {
+        const Ray refl{hit.point, hit.reflected};
+        const RayResult rf = marcher.march(refl);
+        tileSamples += rf.samples;
+        const Vec3 reflected = shadeRay(rf, skyRadiance(scene.background, hit.reflected));
+        const double sunT = opt.light.sun && gridData ? opt.light.sun->transmittance(gridData->worldToIndex.apply(hit.point)) : 1.0;
+        const Vec3 L = seaRadiance(*ocean, hit, reflected, sunT, sp.cast_shadow_strength);
+        const double f = hazeTransmittance(*ocean, hit.distance);
+        return L * f + ocean->hazeColor * (1.0 - f);
+    };
+
+    auto reflectedMarcher = [&] {
+        return ocean ? std::make_unique<Marcher>(grid, sp.kappa, kReflectedStepFactor * opt.stepVoxels, opt.light)
+                     : std::unique_ptr<Marcher>();
+    };
+
     // One ray through image point (px, py): its colour (alpha-premultiplied when
     // transparent), its opacity and its samples.
     struct Shot {
         double c[4];
         double opacity;
         uint64_t samples;
+        bool rippledSea = false;  // the ray reached a rippled sea with no cloud before it
     };
-    auto shoot = [&](Marcher& marcher, double px, double py) {
+    // refl: the marcher of the rays the sea reflects (with an ocean; else unused).
+    auto shoot = [&](Marcher& marcher, Marcher* refl, double px, double py) {
         const Ray r = camera.ray(px, py);
-        const RayResult rr = marcher.march(r);
-        const Vec3 bg = opt.transparent ? Vec3{0, 0, 0} : skyRadiance(scene.background, r.dir);
-        const Vec3 c = opt.light.physical ? rr.radiance + bg * rr.transmittance
-                       : opt.light.sun ? shadeShadowed(sp, rr.opacity, rr.altitude, rr.sunTransmittance, bg)
-                                       : shade(sp, rr.opacity, rr.altitude, bg);
-        Shot s{{c.x, c.y, c.z, opt.transparent ? rr.opacity : 1.0}, rr.opacity, rr.samples};
+        Vec3 c;
+        RayResult rr;
+        double alpha = 1.0;
+        uint64_t reflSamples = 0;
+        bool rippled = false;
+        if (ocean && ocean->cameraUnderwater) {
+            // Under the surface the water is all a ray sees (ocean.h; job.cpp says so).
+            c = ocean->params.color;
+        } else {
+            SeaHit hit;
+            const bool sea = ocean && hitSea(*ocean, r, hit);
+            rr = marcher.march(r, sea ? hit.distance : std::numeric_limits<double>::infinity());
+            const Vec3 bg = sea ? seaColour(*refl, hit, reflSamples)
+                                : opt.transparent ? Vec3{0, 0, 0} : skyRadiance(scene.background, r.dir);
+            c = shadeRay(rr, bg);
+            alpha = opt.transparent && !sea ? rr.opacity : 1.0;
+            rippled = sea && ocean->surface != nullptr && !(rr.opacity > 0);
+        }
+        Shot s{{c.x, c.y, c.z, alpha}, rr.opacity, rr.samples + reflSamples, rippled};
         for (double& v : s.c) v = std::isfinite(v) ? std::max(0.0, v) : 0.0;  // never NaN
         if (!std::isfinite(s.opacity)) s.opacity = 0.0;
         return s;
@@ -334,15 +405,17 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     auto centreTile = [&](int tile) {
         uint64_t tileSamples = 0;
         Marcher marcher(grid, sp.kappa, opt.stepVoxels, opt.light);
+        const std::unique_ptr<Marcher> refl = reflectedMarcher();
         int x0, y0, x1, y1;
         tileBounds(tile, x0, y0, x1, y1);
         for (int y = y0; y < y1; ++y)
             for (int x = x0; x < x1; ++x) {
-                const Shot s = shoot(marcher, x + 0.5, y + 0.5);
+                const Shot s = shoot(marcher, refl.get(), x + 0.5, y + 0.5);
                 tileSamples += s.samples;
                 const size_t p = size_t(y) * img.width + x;
                 for (int i = 0; i < 4; ++i) img.rgba[p * 4 + i] = float(s.c[i]);
                 opacity[p] = float(s.opacity);
+                rippledSea[p] = s.rippledSea;
             }
         samples += tileSamples;
         progress.advance();
@@ -357,12 +430,13 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     auto edgeTile = [&](int tile) {
         uint64_t tileSamples = 0, tileRefined = 0, tileRays = 0;
         Marcher marcher(grid, sp.kappa, opt.stepVoxels, opt.light);
+        const std::unique_ptr<Marcher> refl = reflectedMarcher();
         int x0, y0, x1, y1;
         tileBounds(tile, x0, y0, x1, y1);
         for (int y = y0; y < y1; ++y)
             for (int x = x0; x < x1; ++x) {
                 const size_t p = size_t(y) * img.width + x;
-                if (!needsSamples(img, opacity.data(), x, y)) continue;
+                if (allRippledSea(rippledSea, img.width, img.height, x, y) || !needsSamples(img, opacity.data(), x, y)) continue;
                 ++tileRefined;
                 double sum[4] = {img.rgba[p * 4], img.rgba[p * 4 + 1], img.rgba[p * 4 + 2], img.rgba[p * 4 + 3]};
                 double sumO = opacity[p];
@@ -380,7 +454,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                     }
                     double ox, oy;
                     pixelSampleOffset(x, y, k, ox, oy);
-                    const Shot s = shoot(marcher, x + ox, y + oy);
+                    const Shot s = shoot(marcher, refl.get(), x + ox, y + oy);
                     tileSamples += s.samples;
                     for (int i = 0; i < 4; ++i) {
                         sum[i] += s.c[i];

@@ -30,12 +30,15 @@
 #include "cloudbake/render/page_buffer.h"
 #include "cloudbake/render/scene.h"
 
+#include <limits>
 #include <memory>
 #include <vector>
 
 namespace cloudbake::render {
 
 constexpr double kMinTransmittance = 1.0 / 2048.0;
+// Rays reflected by the sea (ocean.h) march at this many times the eye rays' --step.
+constexpr double kReflectedStepFactor = 2.0;
 
 struct RayResult {
     double opacity = 0.0;   // eq. 3.17
@@ -44,9 +47,11 @@ struct RayResult {
     double transmittance = 1.0;     // 1 − opacity, as marched (before the subtraction)
     double sunTransmittance = 1.0;  // ontogenetic with a sun pass: T̄_sun (shading.h); else 1
     Vec3 radiance;                  // physical: the cloud's in-scattered radiance (without the background)
+    double depth = 0.0;             // opacity-weighted mean world distance from the ray's origin (aerial perspective)
 };
 
 class LightPass;
+struct OceanView;
 struct CloudBoxes;
 
 constexpr int kMaxLightOctaves = 16;
@@ -106,7 +111,8 @@ public:
     ~Marcher();
     Marcher(const Marcher&) = delete;
     Marcher& operator=(const Marcher&) = delete;
-    RayResult march(const Ray& worldRay);
+    // Only the part of the ray nearer than tMax (world distance; the sea plane) is marched.
+    RayResult march(const Ray& worldRay, double tMax = std::numeric_limits<double>::infinity());
 
 private:
     struct Impl;
@@ -122,6 +128,8 @@ private:
 // the sun's rim get them, smooth sky and cloud interiors keep one ray. Which pixels are
 // refined depends on the pixel's own rays and the first pass only, every offset on the
 // pixel only, so the image is the same for any --threads. N = 1 is one ray per pixel.
+// Over a rippled sea (ocean.h), whose ripples are filtered by the pixel's footprint
+// already, pixels that see only the sea get no more rays.
 // The default, 4, costs about 1.5 times the samples of one ray per pixel on the examples
 // (the silhouette pixels are cloud pixels, the expensive ones) and 1.1-1.3 times the time.
 constexpr int kMaxPixelSamples = 256;
@@ -136,6 +144,7 @@ struct RenderOptions {
     bool transparent = false; // --transparent: no background, alpha = opacity
     bool quiet = false;
     Lighting light;           // the light passes and the model (default: ontogenetic, no shadows)
+    const OceanView* ocean = nullptr;  // the sea under the clouds (ocean.h), or none
 };
 
 // Work estimate (samples) for the budget check: pixels × the longest possible ray.
