@@ -8,10 +8,80 @@
 
 #include <CLI/CLI.hpp>
 
+#include <cmath>
+#include <cstdlib>
+#include <string>
+
+
+namespace {
+
+// A size with an optional binary suffix: 512M, 64G, 1.5T (bytes without one).
+double parseSize(const std::string& text, const std::string& flag)
+{
+    char* end = nullptr;
+    double v = std::strtod(text.c_str(), &end);
+    const std::string unit = end ? std::string(end) : "";
+    if (end == text.c_str() || !(v > 0) || !std::isfinite(v)) cloudbake::throwUsage(flag + " " + text + ": expected a size such as 64G or 512M");
+    if (unit == "K" || unit == "KiB") v *= 1024.0;
+    else if (unit == "M" || unit == "MiB") v *= 1048576.0;
+    else if (unit == "G" || unit == "GiB") v *= 1073741824.0;
+    else if (unit == "T" || unit == "TiB") v *= 1099511627776.0;
+    else if (!unit.empty()) cloudbake::throwUsage(flag + " " + text + ": unknown unit \"" + unit + "\", expected K, M, G or T");
+    return v;
+}
+
+// cloudbake plan SCENE --tiles N [--sbatch FILE ...]
+int plan(int argc, char** argv)
+{
+    cloudbake::bake::PlanJob job;
+    int64_t seed = -1;
+    std::string nodeMemory;
+    CLI::App app{"cloudbake plan: cut a bake into N tiles and print each tile's estimated active voxels, memory and time "
+                 "(and the whole bake's); optionally write a Slurm array script that bakes them"};
+    app.add_option("input", job.input, "template or scene file (.json)")->required();
+    app.add_option("--tiles", job.tiles, "number of tiles N (each baked by cloudbake INPUT --tile I/N)")->required();
+    app.add_option("-o,--output", job.output, "the merged grid OUT.vdb; tile I is OUT_tile_000I.vdb (needed with --sbatch)");
+    app.add_option("--sbatch", job.sbatch, "write a Slurm array job script: one task per tile, memory and time from the estimates");
+    app.add_option("--throttle", job.throttle, "at most K tasks of the array at once (sbatch --array=...%K)")->check(CLI::Range(1, 1000000));
+    app.add_option("--cpus-per-task", job.cpusPerTask, "threads of each tile task (default 2)");
+    app.add_flag("--missing", job.missing, "the script's array holds only the tiles whose file does not exist yet");
+    app.add_option("--node-cpus", job.nodeCpus, "cores of a cluster node, for tasks per node (default: this machine's)")
+        ->check(CLI::Range(1, 1000000));
+    app.add_option("--node-memory", nodeMemory, "memory of a cluster node, e.g. 256G (default: this machine's)");
+    auto* seedOpt = app.add_option("--seed", seed, "as for the bake")->check(CLI::Range(int64_t(0), int64_t(1) << 53));
+    app.add_option("--voxel-size", job.voxelSize, "as for the bake");
+    app.add_flag("--half", job.half, "as for the bake");
+    app.add_option("--cloudbake", job.cloudbakePath, "the cloudbake the script runs (default: this one)");
+    if (const auto status = cloudbake::parseCommandLine(app, argc, argv, "cloudbake plan")) return *status;
+    if (*seedOpt) job.seed = seed;
+    if (!nodeMemory.empty()) job.nodeMemory = parseSize(nodeMemory, "--node-memory");
+    return cloudbake::bake::runPlanJob(job);
+}
+
+// cloudbake merge TILE... -o OUT.vdb
+int merge(int argc, char** argv)
+{
+    cloudbake::bake::MergeJob job;
+    CLI::App app{"cloudbake merge: merge the tiles of one bake (cloudbake INPUT --tile I/N) into one grid, byte for byte "
+                 "the grid the whole bake writes"};
+    app.add_option("tiles", job.tiles, "every tile file of the bake (e.g. out/sky_tile_*.vdb)")->required();
+    app.add_option("-o,--output", job.output, "the merged grid (.vdb)")->required();
+    app.add_flag("-q,--quiet", job.quiet, "no summary line");
+    if (const auto status = cloudbake::parseCommandLine(app, argc, argv, "cloudbake merge")) return *status;
+    return cloudbake::bake::runMergeJob(job);
+}
+
+} // namespace
 
 int main(int argc, char** argv)
 {
     cloudbake::installSignalHandlers();
+    // Two other forms: `cloudbake plan ...` and `cloudbake merge ...` (a file named plan or
+    // merge is ./plan).
+    if (argc > 1 && std::string(argv[1]) == "plan")
+        return cloudbake::runMain("cloudbake", [&] { return plan(argc - 1, argv + 1); });
+    if (argc > 1 && std::string(argv[1]) == "merge")
+        return cloudbake::runMain("cloudbake", [&] { return merge(argc - 1, argv + 1); });
     return cloudbake::runMain("cloudbake", [&]() -> int {
         cloudbake::bake::BakeJob job;
         int64_t seed = -1;
@@ -34,6 +104,10 @@ int main(int argc, char** argv)
         app.add_flag("--print-input", job.printInput,
                      "print the template or scene as read, every default filled in, as JSON (bakes nothing without -o)");
         app.add_flag("-q,--quiet", job.quiet, "no progress bar and no summary line");
+        app.add_option("--tile", job.tile, "bake only tile I of N (into its own file; cloudbake merge joins them; see cloudbake plan --help)")
+            ->type_name("I/N");
+        app.footer("Other forms:\n  cloudbake plan INPUT --tiles N [-o OUT.vdb --sbatch FILE]   cut a bake into tiles, print their costs, write a Slurm script\n"
+                   "  cloudbake merge TILE... -o OUT.vdb                           merge one bake's tiles into the grid the whole bake writes");
 
         if (const auto status = cloudbake::parseCommandLine(app, argc, argv, "cloudbake")) return *status;
 

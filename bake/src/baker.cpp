@@ -71,7 +71,23 @@ struct LeafTask {
 };
 
 // Candidate leaves with the ellipsoids that may touch them, sorted by origin (fixed order).
-std::vector<LeafTask> listLeaves(const DensityField& field, double voxelSize)
+// The leaf indices (origin / 8) of a tile box's side, inclusive; open sides reach far past
+// any index OpenVDB can hold.
+int64_t firstLeafIn(int64_t lo) { return lo == -kUnbounded ? INT64_MIN / 16 : floorDiv(lo + kLeafDim - 1, kLeafDim); }
+int64_t lastLeafIn(int64_t hi) { return hi == kUnbounded ? INT64_MAX / 16 : floorDiv(hi, kLeafDim) - 1; }
+
+// Clip the leaf ranges lo/hi (x, y, z; inclusive) to a tile box (x, z).
+void clipLeafRange(int64_t lo[3], int64_t hi[3], const TileBox* tile)
+{
+    if (!tile) return;
+    for (int a = 0; a < 2; ++a) {
+        const int k = a == 0 ? 0 : 2;
+        lo[k] = std::max(lo[k], firstLeafIn(tile->lo[a]));
+        hi[k] = std::min(hi[k], lastLeafIn(tile->hi[a]));
+    }
+}
+
+std::vector<LeafTask> listLeaves(const DensityField& field, double voxelSize, const TileBox* tile)
 {
     std::vector<std::pair<openvdb::Coord, uint32_t>> pairs;
     // A leaf's voxel positions lie within 3.5·√3 voxels of its centre.
@@ -84,6 +100,7 @@ std::vector<LeafTask> listLeaves(const DensityField& field, double voxelSize)
             lo[k] = floorDiv(b.lo[k], kLeafDim);
             hi[k] = floorDiv(b.hi[k], kLeafDim);
         }
+        clipLeafRange(lo, hi, tile);
         for (int64_t x = lo[0]; x <= hi[0]; ++x)
             for (int64_t y = lo[1]; y <= hi[1]; ++y)
                 for (int64_t z = lo[2]; z <= hi[2]; ++z) {
@@ -107,34 +124,95 @@ std::vector<LeafTask> listLeaves(const DensityField& field, double voxelSize)
 
 } // namespace
 
-BakeEstimate estimateBake(const DensityField& field, double voxelSize)
+std::vector<std::array<double, 3>> footprintSamples(const FieldEllipsoid& e, double voxelSize)
+{
+    constexpr int K = kFootprintSamples;
+    std::vector<std::array<double, 3>> out;
+    out.reserve(size_t(K) * K);
+    const double x0 = e.boxMin[0], x1 = e.boxMax[0], z0 = e.boxMin[2], z1 = e.boxMax[2];
+    double sum = 0;
+    for (int i = 0; i < K; ++i)
+        for (int j = 0; j < K; ++j) {
+            const double x = x0 + (i + 0.5) / K * (x1 - x0), z = z0 + (j + 0.5) / K * (z1 - z0);
+            // The local x/z of the point (R_yᵀ, as FieldEllipsoid::normalized), then the chord's
+            // half length over b: sqrt(1 − (lx/a)² − (lz/c)²).
+            const double dx = x - e.center[0], dz = z - e.center[2];
+            const double lx = (e.cosY * dx - e.sinY * dz) / e.radii[0], lz = (e.sinY * dx + e.cosY * dz) / e.radii[2];
+            const double u = lx * lx + lz * lz;
+            if (!(u < 1.0)) continue;
+            const double w = std::sqrt(1.0 - u);
+            out.push_back({x, z, w});
+            sum += w;
+        }
+    const double volume = 4.18879020478639098 * (e.radii[0] / voxelSize) * (e.radii[1] / voxelSize) * (e.radii[2] / voxelSize);
+    for (auto& s : out) s[2] *= volume / sum;
+    return out;
+}
+
+BakeEstimate estimateBake(const DensityField& field, double voxelSize, const TileBox* clip)
 {
     BakeEstimate e;
     const auto& es = field.ellipsoids();
     const double leaf = double(kLeafDim) * voxelSize;
     for (const FieldEllipsoid& el : es) {
-        // Volume of the ellipsoid in voxels: (4/3)π·a·b·c / voxel³ (divided first: no overflow).
-        e.activeVoxels += 4.18879020478639098 * (el.radii[0] / voxelSize) * (el.radii[1] / voxelSize) *
-                          (el.radii[2] / voxelSize);
+        // The leaf box around the ellipsoid (clipped to the tile): the work bound.
+        int64_t lo[3], hi[3];
+        for (int k = 0; k < 3; ++k) {
+            lo[k] = int64_t(std::clamp(std::floor(el.boxMin[size_t(k)] / leaf), -4e18, 4e18));
+            hi[k] = int64_t(std::clamp(std::floor(el.boxMax[size_t(k)] / leaf), -4e18, 4e18));
+        }
+        clipLeafRange(lo, hi, clip);
+        if (lo[0] > hi[0] || lo[2] > hi[2]) continue;
         double leaves = 1.0;
-        for (int k = 0; k < 3; ++k)
-            leaves *= std::floor(el.boxMax[size_t(k)] / leaf) - std::floor(el.boxMin[size_t(k)] / leaf) + 1.0;
+        for (int k = 0; k < 3; ++k) leaves *= double(hi[k] - lo[k]) + 1.0;
         e.candidateVoxels += leaves * double(kLeafDim * kLeafDim * kLeafDim);
+        // Volume of the ellipsoid in voxels: (4/3)π·a·b·c / voxel³ (divided first: no overflow);
+        // in a tile, the share of its footprint's chords that falls inside.
+        const double volume = 4.18879020478639098 * (el.radii[0] / voxelSize) * (el.radii[1] / voxelSize) *
+                              (el.radii[2] / voxelSize);
+        bool inside = !clip;
+        if (clip) {
+            inside = true;
+            for (int a = 0; a < 2; ++a) {
+                const int k = a == 0 ? 0 : 2;
+                const double vlo = std::floor(el.boxMin[size_t(k)] / voxelSize), vhi = std::ceil(el.boxMax[size_t(k)] / voxelSize);
+                inside = inside && double(clip->lo[a]) <= vlo && vhi < double(clip->hi[a]);
+            }
+        }
+        if (inside || !std::isfinite(volume)) {
+            e.activeVoxels += volume;
+        } else {
+            for (const auto& s : footprintSamples(el, voxelSize))
+                if (clip->holds(0, int64_t(std::llround(s[0] / voxelSize))) && clip->holds(1, int64_t(std::llround(s[1] / voxelSize))))
+                    e.activeVoxels += s[2];
+        }
     }
     if (es.empty()) return e;
     double bbox = 1.0;
     for (int k = 0; k < 3; ++k) {
-        const double lo = std::floor(field.boxMin()[size_t(k)] / voxelSize);
-        const double hi = std::ceil(field.boxMax()[size_t(k)] / voxelSize);
+        double lo = std::floor(field.boxMin()[size_t(k)] / voxelSize);
+        double hi = std::ceil(field.boxMax()[size_t(k)] / voxelSize);
+        if (clip && k != 1) {
+            const int a = k == 0 ? 0 : 1;
+            if (clip->lo[a] != -kUnbounded) lo = std::max(lo, double(clip->lo[a]));
+            if (clip->hi[a] != kUnbounded) hi = std::min(hi, double(clip->hi[a]) - 1.0);
+        }
         e.indexMin[size_t(k)] = int64_t(std::clamp(lo, -4e18, 4e18));
         e.indexMax[size_t(k)] = int64_t(std::clamp(hi, -4e18, 4e18));
-        bbox *= (hi - lo + 1.0);
+        bbox *= std::max(0.0, hi - lo + 1.0);
     }
     e.bboxVoxels = bbox;
     return e;
 }
 
-void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels, const SourceRef& voxelRef)
+double bakeMemoryBytes(const BakeEstimate& e)
+{
+    // Every candidate leaf may be allocated (2 KiB of values and masks) plus its task entry.
+    const double leafBytes = double(sizeof(LeafT)) + 48.0;
+    return e.candidateVoxels / double(LeafT::SIZE) * leafBytes;
+}
+
+void checkBakeIndexRange(const BakeEstimate& e, double voxelSize, const SourceRef& voxelRef)
 {
     // Index range first: a voxel size tiny relative to the cloud is a template error, not a limit.
     for (int k = 0; k < 3; ++k) {
@@ -150,6 +228,11 @@ void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels
     if (voxelSize < kMinVoxelSize)
         voxelRef.fail("found voxel size " + fmt(voxelSize) + ", expected at least 1e-4 world units (OpenVDB's "
                       "linear transform needs a larger scale); scale the template up instead");
+}
+
+void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels, const SourceRef& voxelRef)
+{
+    checkBakeIndexRange(e, voxelSize, voxelRef);
     const auto span = [&](int k) { return std::to_string(e.indexMax[size_t(k)] - e.indexMin[size_t(k)] + 1); };
     if (e.activeVoxels > double(maxVoxels)) {
         throwLimit("refusing to bake: an estimated " + fmt(e.activeVoxels) +
@@ -157,9 +240,8 @@ void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels
                    "x" + span(1) + "x" + span(2) + " = " + fmt(e.bboxVoxels) + " voxels) exceeds --max-voxels " +
                    std::to_string(maxVoxels) + "; use a larger --voxel-size or raise --max-voxels");
     }
-    // Memory: every candidate leaf may be allocated (2 KiB of values and masks) plus its task entry.
-    const double leafBytes = double(sizeof(LeafT)) + 48.0;
-    const double needBytes = e.candidateVoxels / double(LeafT::SIZE) * leafBytes;
+    // Memory: every candidate leaf may be allocated.
+    const double needBytes = bakeMemoryBytes(e);
     const double budget = memoryBudgetBytes();
     if (needBytes > 0.5 * budget)
         throwLimit("refusing to bake: an estimated " + fmt(e.activeVoxels) + " active voxels in " +
@@ -175,17 +257,18 @@ void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels
 }
 
 static BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* progress,
-                              const SourceRef& densityRef);
+                              const SourceRef& densityRef, const TileBox* tile);
 
-size_t countCandidateLeaves(const DensityField& field, double voxelSize)
+size_t countCandidateLeaves(const DensityField& field, double voxelSize, const TileBox* tile)
 {
-    return listLeaves(field, voxelSize).size();
+    return listLeaves(field, voxelSize, tile).size();
 }
 
-BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef)
+BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
+                   const TileBox* tile)
 {
     try {
-        return bakeGridImpl(field, voxelSize, progress, densityRef);
+        return bakeGridImpl(field, voxelSize, progress, densityRef, tile);
     } catch (const openvdb::Exception& e) {
         // Third-party failures are re-reported at the boundary (exit 1: not a user error).
         throw std::runtime_error(std::string("openvdb: ") + e.what());
@@ -193,10 +276,10 @@ BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progre
 }
 
 static BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* progress,
-                              const SourceRef& densityRef)
+                              const SourceRef& densityRef, const TileBox* tile)
 {
     openvdb::initialize();
-    const std::vector<LeafTask> tasks = listLeaves(field, voxelSize);
+    const std::vector<LeafTask> tasks = listLeaves(field, voxelSize, tile);
 
     // Fill every candidate leaf in parallel; each task owns its leaf (no shared accessor).
     std::vector<std::unique_ptr<LeafT>> leaves(tasks.size());

@@ -4,6 +4,7 @@
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/bake/baker.h"
 #include "cloudbake/bake/instance.h"
+#include "cloudbake/bake/tiles.h"
 #include "cloudbake/bake/vdb_io.h"
 #include "cloudbake/error.h"
 #include "cloudbake/format/dump.h"
@@ -99,6 +100,24 @@ std::string voxelText(double v)
 
 } // namespace
 
+static std::vector<std::array<double, 6>> instanceBoxesOf(const std::vector<Instance>& instances, const DensityField& field)
+{
+    std::vector<std::array<double, 6>> boxes;
+    for (size_t i = 0, e = 0; i < instances.size(); ++i) {
+        std::array<double, 6> b{1e300, 1e300, 1e300, -1e300, -1e300, -1e300};
+        for (size_t k = 0; k < instances[i].ellipsoids.size() && e < field.ellipsoids().size(); ++k, ++e) {
+            const auto& fe = field.ellipsoids()[e];
+            const double lo[3] = {fe.boxMin.x, fe.boxMin.y, fe.boxMin.z}, hi[3] = {fe.boxMax.x, fe.boxMax.y, fe.boxMax.z};
+            for (int a = 0; a < 3; ++a) {
+                b[size_t(a)] = std::min(b[size_t(a)], lo[a]);
+                b[size_t(a) + 3] = std::max(b[size_t(a) + 3], hi[a]);
+            }
+        }
+        if (b[0] <= b[3]) boxes.push_back(b);
+    }
+    return boxes;
+}
+
 int runBakeJob(const BakeJob& job)
 {
     PhaseClock clock;
@@ -116,6 +135,16 @@ int runBakeJob(const BakeJob& job)
             for (const SimdTarget& t : availableSimdTargets()) names += ", " + t.name;
             throwUsage(std::string("CLOUDBAKE_SIMD=") + simd + ": unknown noise target, expected one of " + names);
         }
+    }
+
+    // --tile I/N: checked before anything is read (exit 2).
+    std::optional<TileSpec> tile;
+    if (!job.tile.empty()) {
+        tile = parseTileSpec(job.tile);
+        if (job.variations > 0)
+            throwUsage("--tile " + job.tile + " with --variations: a tile is one part of one bake; bake the tiles of each seed separately (--seed N)");
+        if (!job.output.empty() && outputFormatFor(job.output) != OutputFormat::Vdb)
+            throwUsage("--tile " + job.tile + " -o " + job.output + ": tiles are written as .vdb (cloudbake merge reads them)");
     }
 
     const BakeInput input = loadInput(job.input);
@@ -157,15 +186,25 @@ int runBakeJob(const BakeJob& job)
         const DensityField field = buildDensityField(instances, voxelSize);
         clock.mark("instances, field");
 
-        // Refuse before allocating anything grid-sized (--max-voxels; docs/FORMATS.md, "Command-line conventions").
-        const BakeEstimate est = estimateBake(field, voxelSize);
+        // A tile: its box in the layout every tile of the bake computes alike (tiles.h).
+        TileLayout layout;
+        TileBox box;
+        if (tile) {
+            layout = layoutTiles(field, voxelSize, tile->count);
+            box = layout.box(tile->index);
+        }
+        const TileBox* clip = tile ? &box : nullptr;
+
+        // Refuse before allocating anything grid-sized (--max-voxels; docs/FORMATS.md, "Command-line conventions");
+        // a tile is checked on its own share.
+        const BakeEstimate est = estimateBake(field, voxelSize, clip);
         checkBakeLimits(est, voxelSize, maxVoxels, voxelRef);
         clock.mark("estimate, limits");
 
         std::unique_ptr<Progress> progress;
         if (!job.quiet && stderrIsTerminal())
-            progress = std::make_unique<Progress>("baking " + outputs[v], countCandidateLeaves(field, voxelSize), job.quiet);
-        const BakedGrid grid = bakeGrid(field, voxelSize, progress.get(), densityRef);
+            progress = std::make_unique<Progress>("baking " + outputs[v], countCandidateLeaves(field, voxelSize, clip), job.quiet);
+        const BakedGrid grid = bakeGrid(field, voxelSize, progress.get(), densityRef, clip);
         if (progress) progress->finish();
         clock.mark("bake");
         if (std::getenv("CLOUDBAKE_PROFILE"))
@@ -180,17 +219,14 @@ int runBakeJob(const BakeJob& job)
         meta.seed = variationSeedOf(input, opt);
         meta.noiseSeed = input.kind == InputKind::Template ? input.tmpl.noise.seed : -1;
         meta.voxelSize = voxelSize;
-        for (size_t i = 0, e = 0; i < instances.size(); ++i) {
-            std::array<double, 6> b{1e300, 1e300, 1e300, -1e300, -1e300, -1e300};
-            for (size_t k = 0; k < instances[i].ellipsoids.size() && e < field.ellipsoids().size(); ++k, ++e) {
-                const auto& fe = field.ellipsoids()[e];
-                const double lo[3] = {fe.boxMin.x, fe.boxMin.y, fe.boxMin.z}, hi[3] = {fe.boxMax.x, fe.boxMax.y, fe.boxMax.z};
-                for (int a = 0; a < 3; ++a) {
-                    b[size_t(a)] = std::min(b[size_t(a)], lo[a]);
-                    b[size_t(a) + 3] = std::max(b[size_t(a) + 3], hi[a]);
-                }
-            }
-            if (b[0] <= b[3]) meta.instanceBoxes.push_back(b);
+        meta.instanceBoxes = instanceBoxesOf(instances, field);
+        if (tile) {
+            meta.tileIndex = tile->index;
+            meta.tileCount = tile->count;
+            meta.sceneHash = bakeIdentity(input, job.seed, voxelSize, job.half);
+            meta.tileLayout = layout.text();
+            const auto side = [](int64_t v) { return v == -kUnbounded ? std::string("-inf") : v == kUnbounded ? std::string("+inf") : std::to_string(v); };
+            meta.tileBox = side(box.lo[0]) + " " + side(box.hi[0]) + " " + side(box.lo[1]) + " " + side(box.hi[1]);
         }
         const size_t bytes = writeGrid(grid, meta, outputs[v], job.half, input.files);
         clock.mark("Blosc .vdb write, rename");
@@ -202,7 +238,7 @@ int runBakeJob(const BakeJob& job)
                    std::to_string(grid.activeMax[1] - grid.activeMin[1] + 1) + "x" +
                    std::to_string(grid.activeMax[2] - grid.activeMin[2] + 1);
         summary("cloudbake", job.quiet,
-                "wrote " + outputs[v] + ": " + formatCount(double(grid.activeVoxels)) + " active voxels, " +
+                "wrote " + outputs[v] + (tile ? " (tile " + job.tile + ", " + layout.describe(tile->index, voxelSize) + " m)" : "") + ": " + formatCount(double(grid.activeVoxels)) + " active voxels, " +
                     formatBytes(double(bytes)) + ", " + formatSeconds(seconds) + " (index bbox " + bbox + ", voxel " +
                     voxelText(voxelSize) + " m" + (format == OutputFormat::NanoVdb ? ", NanoVDB" : "") +
                     (job.half ? ", half" : "") + ")");

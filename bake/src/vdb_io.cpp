@@ -175,16 +175,14 @@ void writeVdbStream(const BakedGrid& g, const GridMetadata& meta, bool half, std
     grid->insertMeta("cloudbake_noise_seed", openvdb::Int64Metadata(meta.noiseSeed));
     grid->insertMeta("cloudbake_voxel_size", openvdb::DoubleMetadata(meta.voxelSize));
     grid->insertMeta("cloudbake_up_axis", openvdb::StringMetadata("y"));
-    if (!meta.instanceBoxes.empty()) {
-        std::string boxes;
-        char buf[64];
-        for (const auto& b : meta.instanceBoxes) {
-            for (size_t k = 0; k < 6; ++k) {
-                std::snprintf(buf, sizeof buf, "%.17g", b[k]);
-                boxes += (k ? " " : boxes.empty() ? "" : ";") + std::string(buf);
-            }
-        }
-        grid->insertMeta("cloudbake_instance_boxes", openvdb::StringMetadata(boxes));
+    if (!meta.instanceBoxes.empty())
+        grid->insertMeta("cloudbake_instance_boxes", openvdb::StringMetadata(instanceBoxesText(meta.instanceBoxes)));
+    if (meta.tileIndex > 0) {
+        grid->insertMeta("cloudbake_tile_index", openvdb::Int64Metadata(meta.tileIndex));
+        grid->insertMeta("cloudbake_tile_count", openvdb::Int64Metadata(meta.tileCount));
+        grid->insertMeta("cloudbake_scene_hash", openvdb::StringMetadata(meta.sceneHash));
+        grid->insertMeta("cloudbake_tile_layout", openvdb::StringMetadata(meta.tileLayout));
+        grid->insertMeta("cloudbake_tile_box", openvdb::StringMetadata(meta.tileBox));
     }
     grid->setSaveFloatAsHalf(half);
 
@@ -266,6 +264,19 @@ std::string serializeNanoVdb(const BakedGrid& g, bool half)
 }
 
 } // namespace
+
+std::string instanceBoxesText(const std::vector<std::array<double, 6>>& boxes)
+{
+    std::string text;
+    char buf[64];
+    for (const auto& b : boxes) {
+        for (size_t k = 0; k < 6; ++k) {
+            std::snprintf(buf, sizeof buf, "%.17g", b[k]);
+            text += (k ? " " : text.empty() ? "" : ";") + std::string(buf);
+        }
+    }
+    return text;
+}
 
 OutputFormat outputFormatFor(const std::string& path)
 {

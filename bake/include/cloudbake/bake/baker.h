@@ -20,10 +20,20 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <vector>
 
 namespace cloudbake { class Progress; }
 
 namespace cloudbake::bake {
+
+// An x/z box of voxel indices, [lo, hi) along x (0) and z (1), every y: the part of the
+// grid one tile bakes (tiles.h). A side at ±kUnbounded is open.
+constexpr int64_t kUnbounded = INT64_MAX;
+struct TileBox {
+    int64_t lo[2] = {-kUnbounded, -kUnbounded}, hi[2] = {kUnbounded, kUnbounded};
+    // Whether a voxel index along axis a (0: x, 1: z) lies inside.
+    bool holds(int a, int64_t v) const { return v >= lo[a] && v < hi[a]; }
+};
 
 // What a bake will cost, computed from the ellipsoids alone, before anything is allocated.
 struct BakeEstimate {
@@ -33,12 +43,29 @@ struct BakeEstimate {
     std::array<int64_t, 3> indexMin{}, indexMax{};  // index bounding box (inclusive; clamped to ±2^62)
 };
 
-BakeEstimate estimateBake(const DensityField& field, double voxelSize);
+// With `clip`, only the part in that box: each ellipsoid's volume is cut by integrating its
+// chord along y over a grid of points of its x/z footprint, and the leaf boxes are clipped.
+BakeEstimate estimateBake(const DensityField& field, double voxelSize, const TileBox* clip = nullptr);
+
+// Ellipsoid e's footprint seen from above: kFootprintSamples² points (world x, world z, w) on a
+// grid over its x/z box, each weighted by its chord along y, the weights scaled to sum to its
+// volume in voxels, (4/3)π·a·b·c / voxel³. The estimates of a tile and the tile layout
+// integrate it.
+constexpr int kFootprintSamples = 32;
+std::vector<std::array<double, 3>> footprintSamples(const FieldEllipsoid& e, double voxelSize);
+
+// The memory a bake of that estimate may allocate (every candidate leaf and its task entry):
+// what the limit check refuses past half of the machine's memory.
+double bakeMemoryBytes(const BakeEstimate& e);
 
 // Refuse a bake before allocation: coordinates beyond OpenVDB's 32-bit index space
 // (Error(Usage) via `voxelRef`: the voxel size is tiny relative to the cloud), or an estimate
 // past `maxVoxels` (Error(Limit), the estimate in the message).
 void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels, const SourceRef& voxelRef);
+
+// Only the first part of checkBakeLimits: indices within OpenVDB's range, a usable voxel size
+// (Error(Usage) via `voxelRef`). For a plan, which bakes nothing.
+void checkBakeIndexRange(const BakeEstimate& e, double voxelSize, const SourceRef& voxelRef);
 
 struct BakedGrid {
     std::shared_ptr<void> grid;  // openvdb::FloatGrid (opaque here)
@@ -52,10 +79,13 @@ struct BakedGrid {
 };
 
 // Bake the field at `voxelSize`. `progress` (optional) advances once per candidate leaf.
-// Throws Error(Usage) when a density is not finite (names `densityRef`).
-BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef);
+// Throws Error(Usage) when a density is not finite (names `densityRef`). With `tile`, only
+// the leaves whose origin lies in that box (a tile's boundaries are multiples of 8, so a
+// leaf is wholly in one tile): the same leaves, with the same values, as the whole bake has there.
+BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
+                   const TileBox* tile = nullptr);
 
 // Candidate leaves the bake will visit (for the progress bar's total).
-size_t countCandidateLeaves(const DensityField& field, double voxelSize);
+size_t countCandidateLeaves(const DensityField& field, double voxelSize, const TileBox* tile = nullptr);
 
 } // namespace cloudbake::bake

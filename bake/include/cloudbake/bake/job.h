@@ -22,7 +22,37 @@ struct BakeJob {
     bool quiet = false;                // --quiet
     bool printInput = false;           // --print-input: the input as read, as JSON
     uint64_t maxVoxels = 0;            // --max-voxels (0: cloudbake::defaultMaxVoxels())
+    std::string tile;                  // --tile I/N (empty: the whole bake); tiles.h
 };
+
+// `cloudbake plan SCENE --tiles N`: the layout and each tile's estimated cost, printed before
+// anything is baked; with --sbatch, a Slurm array script that bakes the tiles.
+struct PlanJob {
+    std::string input;
+    int tiles = 1;                     // --tiles N
+    std::optional<int64_t> seed;       // --seed, --voxel-size, --half: as the bake will get them
+    std::optional<double> voxelSize;
+    bool half = false;
+    std::string output;                // -o OUT.vdb: the merged grid; tile I is OUT_tile_000I.vdb
+    std::string sbatch;                // --sbatch FILE: write the array job script
+    int throttle = 0;                  // --throttle K: at most K tasks at once (%K; 0: no limit)
+    int cpusPerTask = 2;               // --cpus-per-task C: threads per tile task
+    bool missing = false;              // --missing: the script's array holds only tiles whose file is absent
+    int nodeCpus = 0;                  // --node-cpus: a node's cores, for tasks per node (0: this machine's)
+    double nodeMemory = 0;             // --node-memory: a node's memory in bytes (0: this machine's)
+    std::string cloudbakePath;         // the executable the script runs (default: this one)
+};
+
+// `cloudbake merge TILE... -o OUT.vdb`: one complete set of tiles → the single bake's bytes.
+struct MergeJob {
+    std::vector<std::string> tiles;
+    std::string output;
+    bool quiet = false;
+};
+
+// The file of tile I of N for the merged output `output`: OUT.vdb → OUT_tile_000I.vdb (at
+// least 4 digits, more when N needs them).
+std::string tilePath(const std::string& output, int index, int count);
 
 // OUT.vdb → OUT_0001.vdb for variation i (1-based): Blender's sequence naming.
 std::string variationPath(const std::string& output, int i);
@@ -30,5 +60,7 @@ std::string variationPath(const std::string& output, int i);
 // Run the job (its checks included: a voxel size must be finite and > 0, an output is
 // needed unless the input is only printed); throws cloudbake::Error with the right exit code. Returns 0.
 int runBakeJob(const BakeJob& job);
+int runPlanJob(const PlanJob& job);
+int runMergeJob(const MergeJob& job);
 
 } // namespace cloudbake::bake

@@ -31,7 +31,16 @@ struct GridMetadata {
     // instance order: cloudrender's per-cloud alt (eq. 3.20). Written as
     // cloudbake_instance_boxes "xmin ymin zmin xmax ymax zmax;..." (empty: not written).
     std::vector<std::array<double, 6>> instanceBoxes;
+    // A tile of a bake cut into tiles (tiles.h; index 0: the whole bake, no tile metadata):
+    // cloudbake_tile_index, cloudbake_tile_count (int64), cloudbake_scene_hash (the bake's
+    // identity, bakeIdentity()), cloudbake_tile_layout (TileLayout::text()) and
+    // cloudbake_tile_box ("xlo xhi zlo zhi", voxel indices, "-inf"/"+inf" at open sides).
+    int tileIndex = 0, tileCount = 0;
+    std::string sceneHash, tileLayout, tileBox;
 };
+
+// The metadata text of instance boxes, and back (%.17g: the doubles round-trip exactly).
+std::string instanceBoxesText(const std::vector<std::array<double, 6>>& boxes);
 
 enum class OutputFormat { Vdb, NanoVdb };
 
