@@ -6,7 +6,7 @@ set -euo pipefail
 # Each is used by something: the build (OpenVDB's headers need Boost; its FindOpenVDB
 # needs boost_iostreams, blosc and zlib, also on a minbase system), the tests (vdb_print and
 # vdb_tool, oiiotool, the Python modules), the sanitizer and fuzz builds (clang), the
-# cross-checks (blender, povray).
+# cross-checks (blender, povray), the tiled bake on a local Slurm cluster (slurm-wlm, munge).
 PKGS=(
   build-essential cmake ninja-build
   libopenvdb-dev libboost-dev libboost-iostreams-dev libblosc-dev zlib1g-dev
@@ -17,6 +17,7 @@ PKGS=(
   libopenvdb-tools python3-openvdb python3-numpy python3-jsonschema python3-openimageio python3-pil
   clang libclang-rt-14-dev
   blender povray
+  slurm-wlm munge
 )
 
 missing=()
