@@ -104,7 +104,8 @@ int main(int argc, char** argv)
         app.add_flag("--print-input", job.printInput,
                      "print the template or scene as read, every default filled in, as JSON (bakes nothing without -o)");
         app.add_flag("-q,--quiet", job.quiet, "no progress bar and no summary line");
-        app.add_option("--tile", job.tile, "bake only tile I of N (into its own file; cloudbake merge joins them; see cloudbake plan --help)")
+        std::string tile;
+        auto* tileOpt = app.add_option("--tile", tile, "bake only tile I of N (into its own file; cloudbake merge joins them; see cloudbake plan --help)")
             ->type_name("I/N");
         app.footer("Other forms:\n  cloudbake plan INPUT --tiles N [-o OUT.vdb --sbatch FILE]   cut a bake into tiles, print their costs, write a Slurm script\n"
                    "  cloudbake merge TILE... -o OUT.vdb                           merge one bake's tiles into the grid the whole bake writes");
@@ -112,6 +113,7 @@ int main(int argc, char** argv)
         if (const auto status = cloudbake::parseCommandLine(app, argc, argv, "cloudbake")) return *status;
 
         if (*seedOpt) job.seed = seed;
+        if (*tileOpt) job.tile = tile;
         return cloudbake::bake::runBakeJob(job);
     });
 }

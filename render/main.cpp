@@ -33,7 +33,10 @@ int run(int argc, char** argv)
     render::RenderJob job;
     std::vector<double> camera, lookAt, up, sun;
     CLI::App app{"cloudrender: ray-march a fog-volume VDB with Taxén's ontogenetic shading, or export it to POV-Ray"};
-    app.add_option("input", job.input, "input VDB (.vdb) or NanoVDB (.nvdb) file")->required();
+    app.add_option("input", job.inputs,
+                   "input VDB (.vdb) or NanoVDB (.nvdb) file; several files (the tiles of one bake, cloudbake --tile) are "
+                   "rendered as one grid")
+        ->required();
     app.add_option("-o,--output", job.output, "output image: .png (8-bit sRGB) or .exr (linear half RGBA)");
     app.add_option("--export-pov", job.exportPov, "write OUT.pov and OUT.df3 for POV-Ray (same camera, sun, background, kappa)");
     app.add_option("--res", job.resolution, "image size WxH (default 540x360, or the scene's camera resolution)")
@@ -64,6 +67,7 @@ int run(int argc, char** argv)
     app.add_flag("-q,--quiet", job.quiet, "no progress bar or summary line");
     app.set_version_flag("--version", std::string("cloudrender ") + CLOUDBAKE_VERSION);
     if (const auto status = parseCommandLine(app, argc, argv, "cloudrender")) return *status;
+    job.input = job.inputs.front();
     job.camera = vec3Of(camera);
     job.lookAt = vec3Of(lookAt);
     job.up = vec3Of(up);

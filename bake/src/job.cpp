@@ -139,12 +139,12 @@ int runBakeJob(const BakeJob& job)
 
     // --tile I/N: checked before anything is read (exit 2).
     std::optional<TileSpec> tile;
-    if (!job.tile.empty()) {
-        tile = parseTileSpec(job.tile);
+    if (job.tile) {
+        tile = parseTileSpec(*job.tile);
         if (job.variations > 0)
-            throwUsage("--tile " + job.tile + " with --variations: a tile is one part of one bake; bake the tiles of each seed separately (--seed N)");
+            throwUsage("--tile " + *job.tile + " with --variations: a tile is one part of one bake; bake the tiles of each seed separately (--seed N)");
         if (!job.output.empty() && outputFormatFor(job.output) != OutputFormat::Vdb)
-            throwUsage("--tile " + job.tile + " -o " + job.output + ": tiles are written as .vdb (cloudbake merge reads them)");
+            throwUsage("--tile " + *job.tile + " -o " + job.output + ": tiles are written as .vdb (cloudbake merge reads them)");
     }
 
     const BakeInput input = loadInput(job.input);
@@ -238,7 +238,7 @@ int runBakeJob(const BakeJob& job)
                    std::to_string(grid.activeMax[1] - grid.activeMin[1] + 1) + "x" +
                    std::to_string(grid.activeMax[2] - grid.activeMin[2] + 1);
         summary("cloudbake", job.quiet,
-                "wrote " + outputs[v] + (tile ? " (tile " + job.tile + ", " + layout.describe(tile->index, voxelSize) + " m)" : "") + ": " + formatCount(double(grid.activeVoxels)) + " active voxels, " +
+                "wrote " + outputs[v] + (tile ? " (tile " + *job.tile + ", " + layout.describe(tile->index, voxelSize) + " m)" : "") + ": " + formatCount(double(grid.activeVoxels)) + " active voxels, " +
                     formatBytes(double(bytes)) + ", " + formatSeconds(seconds) + " (index bbox " + bbox + ", voxel " +
                     voxelText(voxelSize) + " m" + (format == OutputFormat::NanoVdb ? ", NanoVDB" : "") +
                     (job.half ? ", half" : "") + ")");

@@ -111,7 +111,7 @@ std::string differenceOf(const TileFile& a, const TileFile& b)
     if (a.meta.source != b.meta.source) return "another scene (the scene text differs)";
     if (a.meta.seed != b.meta.seed) return "another seed (" + std::to_string(b.meta.seed) + ", not " + std::to_string(a.meta.seed) + ")";
     if (a.meta.voxelSize != b.meta.voxelSize) return "another voxel size";
-    return "another bake of the same scene (its templates, or --half, differ)";
+    return "the same scene with other templates, or --half";
 }
 
 // Check the set: one bake, one count, each index once, none missing.
@@ -123,8 +123,8 @@ void checkSet(const std::vector<TileFile>& tiles)
             throwUsage(t.path + ": a tile baked by cloudbake " + t.version + "; this is cloudbake " + CLOUDBAKE_VERSION +
                        ", whose merge would not give the bytes that version bakes; merge with the cloudbake that baked the tiles");
         if (t.hash != first.hash)
-            throwUsage("refusing to merge tiles of different bakes: " + tileName(t) + " is from " + differenceOf(first, t) +
-                       " than " + tileName(first) + " (cloudbake_scene_hash " + t.hash + " vs " + first.hash + ")");
+            throwUsage("refusing to merge tiles of different bakes: " + tileName(t) + " is not of the bake of " + tileName(first) +
+                       ": " + differenceOf(first, t) + " (cloudbake_scene_hash " + t.hash + ", not " + first.hash + ")");
         if (t.count != first.count || t.layout != first.layout)
             throwUsage("refusing to merge tiles of different layouts: " + tileName(t) + " and " + tileName(first));
     }

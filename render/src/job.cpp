@@ -27,6 +27,9 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
 
+// The files the job reads: `inputs`, or the one `input`.
+std::vector<std::string> inputsOf(const RenderJob& job) { return job.inputs.empty() ? std::vector<std::string>{job.input} : job.inputs; }
+
 // Everything about the flags that can be checked before a file is read.
 void checkJob(const RenderJob& job)
 {
@@ -34,11 +37,11 @@ void checkJob(const RenderJob& job)
         throwUsage("nothing to do: give -o OUT.png|OUT.exr and/or --export-pov OUT.pov (or --list)");
     if (!job.output.empty()) {
         imageFormatFor(job.output);
-        checkOutputPath(job.output, {job.input});
+        checkOutputPath(job.output, inputsOf(job));
     }
     if (!job.exportPov.empty()) {
-        checkOutputPath(job.exportPov, {job.input});
-        checkOutputPath(df3PathFor(job.exportPov), {job.input});
+        checkOutputPath(job.exportPov, inputsOf(job));
+        checkOutputPath(df3PathFor(job.exportPov), inputsOf(job));
     }
     if (job.threads < 0) throwUsage("--threads " + std::to_string(job.threads) + ": expected 0 (all cores) or more");
     if (!(job.step > 0) || !std::isfinite(job.step) || job.step > 1e6)
@@ -101,7 +104,7 @@ int runRenderJob(const RenderJob& job)
 {
     checkJob(job);
     if (job.list) {
-        std::fputs(formatFileInfo(fileInfo(job.input)).c_str(), stdout);
+        for (const std::string& in : inputsOf(job)) std::fputs(formatFileInfo(fileInfo(in)).c_str(), stdout);
         if (job.output.empty() && job.exportPov.empty() && !job.printScene) return 0;
     }
     const format::Scene resolved = sceneOf(job);
@@ -112,7 +115,7 @@ int runRenderJob(const RenderJob& job)
     checkImageSize(resolved.camera.width, resolved.camera.height);
 
     const auto t0 = Clock::now();
-    const FogGrid grid = loadFogGrid(job.input, job.gridName);
+    const FogGrid grid = loadFogGrids(inputsOf(job), job.gridName);
     const auto tLoaded = Clock::now();
     const Camera camera = frameCamera(resolved.camera, grid.worldBBox());
     // κ (exposure.h): --kappa, else the scene file's, else cloudbake's physical default for
@@ -134,7 +137,7 @@ int runRenderJob(const RenderJob& job)
     }
     const RenderScene scene(shaded);
     const std::string kappaText = "kappa " + formatKappa(scene.shading.kappa) + " (" + kappaFrom + ")";
-    const std::string what = "grid '" + grid.name() + "' (" + formatCount(double(grid.activeVoxelCount())) + " voxels" +
+    const std::string what = (inputsOf(job).size() > 1 ? std::to_string(inputsOf(job).size()) + " files' " : std::string()) + "grid '" + grid.name() + "' (" + formatCount(double(grid.activeVoxelCount())) + " voxels" +
                              (grid.info().nanovdb ? ", NanoVDB " + grid.info().type : "") + ")";
 
     if (!job.output.empty()) {
@@ -188,7 +191,7 @@ int runRenderJob(const RenderJob& job)
         Image img = renderImage(grid, camera, scene, ro);
         const auto tRendered = Clock::now();
         if (physical && imageFormatFor(job.output) == ImageFormat::Png) toneMap(img, sp.exposure);
-        writeImage(img, job.output, job.transparent, {job.input});
+        writeImage(img, job.output, job.transparent, inputsOf(job));
         const auto tWritten = Clock::now();
         summary("cloudrender", job.quiet,
                 "wrote " + job.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what +
@@ -202,7 +205,7 @@ int runRenderJob(const RenderJob& job)
         if (!advice.empty()) summary("cloudrender", job.quiet, "note: " + advice);
     }
     if (!job.exportPov.empty()) {
-        const PovExportResult r = exportPov(grid, camera, scene, job.transparent, job.exportPov, {job.input});
+        const PovExportResult r = exportPov(grid, camera, scene, job.transparent, job.exportPov, inputsOf(job));
         summary("cloudrender", job.quiet,
                 "wrote " + r.povPath + " and " + r.df3Path + " (" + std::to_string(r.nx) + "x" + std::to_string(r.ny) + "x" +
                     std::to_string(r.nz) + " voxels); render with: povray -D +I" + r.povPath + " +W" +

@@ -22,7 +22,7 @@ struct BakeJob {
     bool quiet = false;                // --quiet
     bool printInput = false;           // --print-input: the input as read, as JSON
     uint64_t maxVoxels = 0;            // --max-voxels (0: cloudbake::defaultMaxVoxels())
-    std::string tile;                  // --tile I/N (empty: the whole bake); tiles.h
+    std::optional<std::string> tile;   // --tile I/N (absent: the whole bake); tiles.h
 };
 
 // `cloudbake plan SCENE --tiles N`: the layout and each tile's estimated cost, printed before

@@ -97,6 +97,14 @@ private:
 // unsupported or unrenderable input; Error(Limit) when the grid would not fit in memory.
 FogGrid loadFogGrid(const std::string& path, const std::string& gridName /* "" = default choice */);
 
+// Several files as one grid: the tiles of one bake (cloudbake --tile I/N), rendered without
+// merging them into one file first. Each file's grid is chosen and decoded as loadFogGrid()
+// does, then the trees are joined into one: the same tree, node for node and in the same
+// order, as reading the merged file gives, so the image is the same. They must share one
+// transform and background, and hold disjoint leaves (Error(Input) naming the two files
+// otherwise). One path is loadFogGrid().
+FogGrid loadFogGrids(const std::vector<std::string>& paths, const std::string& gridName);
+
 // The grids a file holds (also validated structurally); throws Error(Input).
 std::vector<GridInfo> listGrids(const std::string& path);
 FileInfo fileInfo(const std::string& path);

@@ -14,7 +14,8 @@
 namespace cloudbake::render {
 
 struct RenderJob {
-    std::string input;       // the VDB file
+    std::string input;       // the VDB file (the first of `inputs`)
+    std::vector<std::string> inputs;  // every file given: several are rendered as one grid (the tiles of one bake)
     std::string output;      // .png or .exr (empty: no image)
     std::string exportPov;   // OUT.pov (+ OUT.df3) (empty: no export)
     std::string scenePath;   // --scene
