@@ -14,15 +14,17 @@ namespace {
 
 int64_t floorDiv(int64_t a, int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 
-// What a task costs beyond its grid, and per estimated active voxel. Measured with
-// `cloudbake plan` beside real bakes of examples/field_humilis.json and cumulus_congestus.json
-// at 5–20 m (docs/SCALING.md): the estimate (the ellipsoids' volume) is an upper bound of the
-// active voxels, so these are per *estimated* voxel.
-constexpr double kProcessBytes = 64.0 * 1048576.0;  // resident size of cloudbake before the grid (33 MiB), doubled
+// What a task costs beyond its grid, and per estimated active voxel (the estimate, the
+// ellipsoids' volume, is an upper bound of the active voxels: 1.8x them on the congestus).
+// Measured here with /usr/bin/time -v beside `cloudbake plan` on examples/field_congestus.json
+// at 6 m (72.2 M estimated, 39.1 M active: 3.25 s CPU, 285 MB peak, 134.8 MiB file) and
+// cumulus_congestus.json at 3 m (124 M, 67.3 M: 5.5 s, 402 MB, 224 MiB), --threads 1.
+constexpr double kProcessBytes = 48.0 * 1048576.0;  // resident size before the grid (33 MiB measured), with room
+constexpr double kBytesPerVoxel = 3.6;              // peak resident bytes per estimated active voxel (leaves, tasks, write buffer)
 constexpr double kCpuSecondsPerVoxel = 45e-9;       // bake + Blosc write, per estimated active voxel
 constexpr double kCpuSecondsPerCandidate = 2e-9;    // leaf setup and ellipsoid tests, per candidate voxel
-constexpr double kFileBytesPerVoxel = 2.6;          // Blosc'd floats and masks, per estimated active voxel
-constexpr double kFileBytesPerVoxelHalf = 1.5;
+constexpr double kFileBytesPerVoxel = 2.0;          // Blosc'd floats and masks, per estimated active voxel
+constexpr double kFileBytesPerVoxelHalf = 1.2;
 
 std::string worldText(int64_t v, bool lo, double voxelSize)
 {
@@ -184,7 +186,7 @@ TileCost estimateTileCost(const DensityField& field, double voxelSize, const Til
 {
     TileCost c;
     c.estimate = estimateBake(field, voxelSize, box);
-    c.memoryBytes = kProcessBytes + bakeMemoryBytes(c.estimate);
+    c.memoryBytes = kProcessBytes + std::max(bakeMemoryBytes(c.estimate), c.estimate.activeVoxels * kBytesPerVoxel);
     c.cpuSeconds = c.estimate.activeVoxels * kCpuSecondsPerVoxel + c.estimate.candidateVoxels * kCpuSecondsPerCandidate;
     c.fileBytes = 4096.0 + c.estimate.activeVoxels * (half ? kFileBytesPerVoxelHalf : kFileBytesPerVoxel);
     return c;

@@ -86,7 +86,7 @@ class SlurmTiles(unittest.TestCase):
         return out
 
     def tiles(self):
-        return sorted(glob.glob(self.path("sky_tile_*.vdb")))
+        return sorted(f for f in glob.glob(self.path("sky_tile_*.vdb")) if os.path.isfile(f))
 
     def single(self, src, *flags):
         rc, _, err = cloudbake(src, "-o", self.path("whole.vdb"), "-q", *flags)

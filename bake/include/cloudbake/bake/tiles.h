@@ -61,7 +61,7 @@ TileLayout layoutTiles(const DensityField& field, double voxelSize, int count, c
 // to the box, and the memory, CPU time and file size they imply.
 struct TileCost {
     BakeEstimate estimate;
-    double memoryBytes = 0;   // peak resident memory of the task (bakeMemoryBytes + the process)
+    double memoryBytes = 0;   // peak resident memory of the task (the process, the leaves)
     double cpuSeconds = 0;    // CPU time of the bake and the write
     double fileBytes = 0;     // the .vdb
 };
