@@ -238,7 +238,11 @@ int runBakeJob(const BakeJob& job)
                    std::to_string(grid.activeMax[1] - grid.activeMin[1] + 1) + "x" +
                    std::to_string(grid.activeMax[2] - grid.activeMin[2] + 1);
         summary("cloudbake", job.quiet,
-                "wrote " + outputs[v] + (tile ? " (tile " + *job.tile + ", " + layout.describe(tile->index, voxelSize) + " m)" : "") + ": " + formatCount(double(grid.activeVoxels)) + " active voxels, " +
+                "wrote " + outputs[v] +
+                    (tile ? " (tile " + std::to_string(tile->index) + "/" + std::to_string(tile->count) + ", " +
+                                layout.describe(tile->index, voxelSize) + " m)"
+                          : "") +
+                    ": " + formatCount(double(grid.activeVoxels)) + " active voxels, " +
                     formatBytes(double(bytes)) + ", " + formatSeconds(seconds) + " (index bbox " + bbox + ", voxel " +
                     voxelText(voxelSize) + " m" + (format == OutputFormat::NanoVdb ? ", NanoVDB" : "") +
                     (job.half ? ", half" : "") + ")");

@@ -178,7 +178,7 @@ int runPlanJob(const PlanJob& job)
     const int byCpu = std::max(1, nodeCpus / C);
     const int byMem = int(std::max(0.0, std::floor(nodeMem / std::max(maxMem, 1.0))));
     const int perNode = std::max(0, std::min(byCpu, byMem));
-    out += "per task: at most " + formatBytes(maxMem) + " and " + formatSeconds(maxWall) + " on " + std::to_string(C) + " cores\n";
+    out += "per task: at most " + formatBytes(maxMem) + " and " + formatSeconds(maxWall) + " on " + std::to_string(C) + (C == 1 ? " core\n" : " cores\n");
     out += "node (" + std::to_string(nodeCpus) + " cores, " + formatBytes(nodeMem) + "): " +
            (perNode ? std::to_string(perNode) + " tasks at once (" + (byCpu <= byMem ? "by cores" : "by memory") + ")"
                     : std::string("NO task fits (the largest tile needs more memory than a node has: use more tiles)")) + "\n";
@@ -223,8 +223,9 @@ int runPlanJob(const PlanJob& job)
         s += "# Memory and time: the largest tile's estimate (" + formatBytes(maxMem) + ", " + formatSeconds(maxWall) +
              ") with margins (x1.25; x3 + 5 min).\n";
         s += "# Submit: sbatch --wait " + job.sbatch + "\n";
-        s += "# Then:   cloudbake merge " + tilePath(job.output, 0, job.tiles).replace(tilePath(job.output, 0, job.tiles).rfind("_tile_") + 6, size_t(digits), "*") +
-             " -o " + job.output + "\n";
+        std::string tileGlob = tilePath(job.output, 0, job.tiles);
+        tileGlob.replace(tileGlob.rfind("_tile_") + 6, size_t(digits), "*");
+        s += "# Then:   cloudbake merge " + tileGlob + " -o " + job.output + "\n";
         s += "# A failed or cancelled task leaves no tile file; rerun only those: sbatch --array=I,J,... " + job.sbatch +
              " (cloudbake merge names them), or cloudbake plan ... --missing.\n";
         s += "#SBATCH --job-name=cloudbake-" + stem + "\n";

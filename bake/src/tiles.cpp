@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 
 namespace cloudbake::bake {
@@ -126,12 +127,20 @@ TileLayout layoutTiles(const DensityField& field, double voxelSize, int count, c
         return L;
     }
     const BakeEstimate whole = estimateBake(field, voxelSize);
-    // The largest block (power of two, 128 down to 8 voxels) for which some nx × nz = count
-    // fits the scene's blocks, and of those pairs the one with the squarest tiles.
-    for (int64_t block = kTileBlockMax; block >= kTileBlockMin; block /= 2) {
+    // One block size: the pair nx × nz = count that fits the scene's blocks with the squarest
+    // tiles, its balanced cuts, and the imbalance (the largest tile's estimate over the mean).
+    struct Attempt {
+        TileLayout layout;
+        double imbalance = 0;
+        bool fits = false;
+        int64_t nbx = 0, nbz = 0;
+    };
+    auto attempt = [&](int64_t block) {
+        Attempt A;
         const int64_t bx0 = floorDiv(whole.indexMin[0], block), bx1 = floorDiv(whole.indexMax[0], block);
         const int64_t bz0 = floorDiv(whole.indexMin[2], block), bz1 = floorDiv(whole.indexMax[2], block);
         const int64_t nbx = bx1 - bx0 + 1, nbz = bz1 - bz0 + 1;
+        A.nbx = nbx, A.nbz = nbz;
         int bestX = 0;
         double bestRatio = 0;
         for (int nx = 1; nx <= count; ++nx) {
@@ -141,45 +150,65 @@ TileLayout layoutTiles(const DensityField& field, double voxelSize, int count, c
             const double ratio = std::fabs(std::log((double(nbx) / nx) / (double(nbz) / nz)));
             if (!bestX || ratio < bestRatio) bestX = nx, bestRatio = ratio;
         }
-        if (!bestX) {
-            if (block == kTileBlockMin) {
-                // How many tiles would fit: the largest count with a factor pair inside the leaf columns.
-                throwUsage(flag + ": the scene is " + std::to_string(nbx) + " x " + std::to_string(nbz) +
-                           " leaves (8 voxels) across in x and z, too small for " + std::to_string(count) +
-                           " tiles (nx x nz = " + std::to_string(count) + " with nx <= " + std::to_string(nbx) +
-                           " and nz <= " + std::to_string(nbz) + "); use fewer tiles or a smaller --voxel-size");
-            }
-            continue;
-        }
+        if (!bestX) return A;
+        A.fits = true;
+        TileLayout& L = A.layout;
+        L.count = count;
         L.block = block;
         L.nx = bestX;
         L.nz = count / bestX;
         // The estimated active voxels of each block column (x, z), from each ellipsoid's footprint.
         std::vector<double> columns(size_t(nbx * nbz), 0.0);
+        double total = 0;
         for (const FieldEllipsoid& e : field.ellipsoids())
-            for (const auto& s : footprintSamples(e, voxelSize)) {
-                const int64_t cx = std::clamp(floorDiv(std::llround(s[0] / voxelSize), block) - bx0, int64_t(0), nbx - 1);
-                const int64_t cz = std::clamp(floorDiv(std::llround(s[1] / voxelSize), block) - bz0, int64_t(0), nbz - 1);
-                columns[size_t(cx * nbz + cz)] += s[2];
+            for (const auto& smp : footprintSamples(e, voxelSize)) {
+                const int64_t cx = std::clamp(floorDiv(std::llround(smp[0] / voxelSize), block) - bx0, int64_t(0), nbx - 1);
+                const int64_t cz = std::clamp(floorDiv(std::llround(smp[1] / voxelSize), block) - bz0, int64_t(0), nbz - 1);
+                columns[size_t(cx * nbz + cz)] += smp[2];
+                total += smp[2];
             }
         // x into nx slabs, then each slab along z into nz tiles, each balanced by those weights.
         std::vector<double> xs(size_t(nbx), 0.0);
         for (int64_t x = 0; x < nbx; ++x)
             for (int64_t z = 0; z < nbz; ++z) xs[size_t(x)] += columns[size_t(x * nbz + z)];
         const std::vector<int64_t> xc = balancedCuts(xs, L.nx);
-        L.xCuts.clear();
         for (int64_t c : xc) L.xCuts.push_back((bx0 + c) * block);
         L.zCuts.assign(size_t(L.nx), {});
+        double largest = 0;
         for (int ix = 0; ix < L.nx; ++ix) {
             const int64_t from = ix == 0 ? 0 : xc[size_t(ix - 1)], to = ix == L.nx - 1 ? nbx : xc[size_t(ix)];
             std::vector<double> zs(size_t(nbz), 0.0);
             for (int64_t x = from; x < to; ++x)
                 for (int64_t z = 0; z < nbz; ++z) zs[size_t(z)] += columns[size_t(x * nbz + z)];
-            for (int64_t c : balancedCuts(zs, L.nz)) L.zCuts[size_t(ix)].push_back((bz0 + c) * block);
+            const std::vector<int64_t> zc = balancedCuts(zs, L.nz);
+            for (int64_t c : zc) L.zCuts[size_t(ix)].push_back((bz0 + c) * block);
+            for (int iz = 0; iz < L.nz; ++iz) {
+                const int64_t zf = iz == 0 ? 0 : zc[size_t(iz - 1)], zt = iz == L.nz - 1 ? nbz : zc[size_t(iz)];
+                double w = 0;
+                for (int64_t z = zf; z < zt; ++z) w += zs[size_t(z)];
+                largest = std::max(largest, w);
+            }
         }
-        return L;
+        A.imbalance = total > 0 ? largest / (total / count) : 1.0;
+        return A;
+    };
+    // The largest block (128 voxels, halved down to one leaf) whose tiles are within 25 % of
+    // an even share; when none is, the most even one (coarse blocks on a small scene can leave
+    // one tile twice the others').
+    constexpr double kEvenEnough = 1.25;
+    Attempt best, smallest;
+    for (int64_t block = kTileBlockMax; block >= kTileBlockMin; block /= 2) {
+        Attempt A = attempt(block);
+        smallest = A;
+        if (!A.fits) continue;
+        if (A.imbalance <= kEvenEnough) return A.layout;
+        if (!best.fits || A.imbalance < best.imbalance) best = std::move(A);
     }
-    return L;  // not reached: the smallest block either fits or throws
+    if (best.fits) return best.layout;
+    throwUsage(flag + ": the scene is " + std::to_string(smallest.nbx) + " x " + std::to_string(smallest.nbz) +
+               " leaves (8 voxels) across in x and z, too small for " + std::to_string(count) + " tiles (nx x nz = " +
+               std::to_string(count) + " with nx <= " + std::to_string(smallest.nbx) + " and nz <= " +
+               std::to_string(smallest.nbz) + "); use fewer tiles or a smaller --voxel-size");
 }
 
 TileCost estimateTileCost(const DensityField& field, double voxelSize, const TileBox* box, bool half)

@@ -1,5 +1,5 @@
 # Bake tests: GoogleTest properties of the library, and integration tests of the executable.
-add_executable(test_bake noise_test.cpp simd_test.cpp density_test.cpp variation_test.cpp template_test.cpp baker_test.cpp)
+add_executable(test_bake noise_test.cpp simd_test.cpp density_test.cpp variation_test.cpp template_test.cpp baker_test.cpp tiles_unit_test.cpp)
 target_link_libraries(test_bake PRIVATE cloudbake::bake OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
 gtest_discover_tests(test_bake DISCOVERY_TIMEOUT 60)
 

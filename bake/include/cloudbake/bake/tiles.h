@@ -5,7 +5,8 @@
 // into nx × nz tiles (nx·nz = N, the pair that makes the tiles closest to square) along
 // block boundaries: blocks of 128³ voxels, the span of OpenVDB's lower internal node, so
 // that no internal node below the root's children is split between two tiles (a smaller
-// power of two, down to the 8³ leaf, when the scene is too narrow for N tiles of 128).
+// power of two, down to the 8³ leaf, when the scene is too narrow for N tiles of 128, or
+// when 128-voxel cuts leave a tile more than 25 % above an even share).
 // The cuts balance the estimated active voxels: x first into nx slabs, then each slab along
 // z. The outer tiles reach to infinity, so every voxel lies in exactly one tile. The layout
 // is a pure function of the field, the voxel size and N: every task of an array job
