@@ -238,7 +238,8 @@ void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels
         throwLimit("refusing to bake: an estimated " + fmt(e.activeVoxels) +
                    " active voxels (the ellipsoids' volume at voxel size " + fmt(voxelSize) + "; index bbox " + span(0) +
                    "x" + span(1) + "x" + span(2) + " = " + fmt(e.bboxVoxels) + " voxels) exceeds --max-voxels " +
-                   std::to_string(maxVoxels) + "; use a larger --voxel-size or raise --max-voxels");
+                   std::to_string(maxVoxels) + "; use a larger --voxel-size or raise --max-voxels, or bake it in tiles "
+                   "(cloudbake plan INPUT --tiles N)");
     }
     // Memory: every candidate leaf may be allocated.
     const double needBytes = bakeMemoryBytes(e);
@@ -247,7 +248,7 @@ void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels
         throwLimit("refusing to bake: an estimated " + fmt(e.activeVoxels) + " active voxels in " +
                    fmt(e.candidateVoxels / double(LeafT::SIZE)) + " candidate leaves need about " +
                    formatBytes(needBytes) + ", more than half of the memory available (" + formatBytes(budget) +
-                   "); use a larger --voxel-size");
+                   "); use a larger --voxel-size, or bake it in tiles (cloudbake plan INPUT --tiles N)");
     // Thin ellipsoids have little volume but many leaves to visit: bound the work too.
     if (e.candidateVoxels > 8.0 * double(maxVoxels))
         throwLimit("refusing to bake: the ellipsoids' leaf boxes hold " + fmt(e.candidateVoxels) +
