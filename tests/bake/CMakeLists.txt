@@ -15,10 +15,11 @@ foreach(case conventions variations half nvdb errors limits outputs scene stdin 
 endforeach()
 # Tiled bakes: --tile I/N, plan, merge (byte-equal to the single bake; refusals; faults), and
 # the same through a real single-host Slurm cluster that the test starts and stops itself.
-foreach(case merge_equals_single_bake threads_and_order refused_sets bad_tile_values plan interrupted_tile_leaves_no_file)
+foreach(case merge_equals_single_bake threads_and_order refused_sets bad_tile_values plan render_tiles_unmerged
+             interrupted_tile_leaves_no_file)
   add_test(NAME bake_tiles_${case}
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/tiles_test.py
-                   --cloudbake $<TARGET_FILE:cloudbake> --examples ${PROJECT_SOURCE_DIR}/examples Tiles.test_${case})
+                   --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender> --examples ${PROJECT_SOURCE_DIR}/examples Tiles.test_${case})
   set_tests_properties(bake_tiles_${case} PROPERTIES SKIP_RETURN_CODE 77)
 endforeach()
 add_test(NAME bake_tiles_slurm

@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Tiled bakes with the real `cloudbake`: --tile I/N, plan, merge (docs/SCALING.md).
 
-usage: tiles_test.py --cloudbake EXE --examples DIR [Tiles.test_NAME ...]
+usage: tiles_test.py --cloudbake EXE --cloudrender EXE --examples DIR [Tiles.test_NAME ...]
 
 The merged tiles must be the single bake's bytes for several N, with tiles that cut
 through clouds; a set that is incomplete, mixes bakes, or holds a file that is not a
@@ -217,6 +217,32 @@ class Tiles(unittest.TestCase):
                 self.assertEqual(rc, 2, err)
                 self.assertRegex(err, pattern)
 
+    def test_render_tiles_unmerged(self):
+        """cloudrender TILE...: the merged grid's image, byte for byte (ontogenetic and physical);
+        overlapping files and different voxel sizes refused (exit 3) naming both files."""
+        src = example("field_humilis.json")
+        tiles = self.bake_tiles(src, 5)
+        merged = self.path("merged.vdb")
+        rc, _, err = run("merge", *tiles, "-o", merged, "-q")
+        self.assertEqual(rc, 0, err)
+        for flags in ((), ("--lighting", "physical"), ("--camera", "0,26000,0", "--look-at", "0,0,0", "--up", "0,0,-1")):
+            with self.subTest(flags=flags):
+                images = []
+                for inputs, name in ((tiles, "tiles.png"), ([merged], "merged.png")):
+                    p = subprocess.run([ARGS.cloudrender, *inputs, "--scene", src, "--res", "180x120", "-o", self.path(name), "-q", *flags],
+                                       capture_output=True, text=True, timeout=300)
+                    self.assertEqual(p.returncode, 0, p.stderr)
+                    images.append(self.path(name))
+                self.assertTrue(filecmp.cmp(*images, shallow=False))
+        coarse = self.bake(src, self.path("coarse.vdb"), "--tile", "2/5", "--voxel-size", "25")
+        for inputs, pattern in (([tiles[0], tiles[1], tiles[0]], r"t_1\.vdb and \S*t_1\.vdb overlap at index \[-?\d+, -?\d+, -?\d+\] \(two leaves\)"),
+                                ([tiles[0], coarse], r"coarse\.vdb: its grid's transform differs from .*t_1\.vdb")):
+            with self.subTest(inputs=[os.path.basename(i) for i in inputs]):
+                p = subprocess.run([ARGS.cloudrender, *inputs, "-o", self.path("bad.png")], capture_output=True, text=True, timeout=300)
+                self.assertEqual(p.returncode, 3, p.stderr)
+                self.assertRegex(p.stderr, r"^cloudrender: \S*" + pattern)
+                self.assertFalse(os.path.exists(self.path("bad.png")))
+
     def test_interrupted_tile_leaves_no_file(self):
         """SIGTERM during a tile's bake: exit 143, no tile file, no temporary file; baking it again completes the set."""
         src = example("cumulus_congestus.json")
@@ -245,6 +271,7 @@ def main():
     global ARGS
     ap = argparse.ArgumentParser()
     ap.add_argument("--cloudbake", required=True)
+    ap.add_argument("--cloudrender", required=True)
     ap.add_argument("--examples", required=True)
     ap.add_argument("tests", nargs="*")
     ARGS = ap.parse_args()
