@@ -36,10 +36,12 @@ int plan(int argc, char** argv)
     cloudbake::bake::PlanJob job;
     int64_t seed = -1;
     std::string nodeMemory;
-    CLI::App app{"cloudbake plan: cut a bake into N tiles and print each tile's estimated active voxels, memory and time "
+    CLI::App app{"cloudbake plan: cut a bake into N tiles (--tiles N, or --tile-size METRES) and print each tile's estimated active voxels, memory and time "
                  "(and the whole bake's); optionally write a Slurm array script that bakes them"};
     app.add_option("input", job.input, "template or scene file (.json)")->required();
-    app.add_option("--tiles", job.tiles, "number of tiles N (each baked by cloudbake INPUT --tile I/N)")->required();
+    int tiles = 0;
+    auto* tilesOpt = app.add_option("--tiles", tiles, "number of tiles N (each baked by cloudbake INPUT --tile I/N)");
+    app.add_option("--tile-size", job.tileSize, "instead of --tiles: as many tiles as make them about this many metres across");
     app.add_option("-o,--output", job.output, "the merged grid OUT.vdb; tile I is OUT_tile_000I.vdb (needed with --sbatch)");
     app.add_option("--sbatch", job.sbatch, "write a Slurm array job script: one task per tile, memory and time from the estimates");
     app.add_option("--throttle", job.throttle, "at most K tasks of the array at once (sbatch --array=...%K)")->check(CLI::Range(1, 1000000));
@@ -54,6 +56,7 @@ int plan(int argc, char** argv)
     app.add_option("--cloudbake", job.cloudbakePath, "the cloudbake the script runs (default: this one)");
     if (const auto status = cloudbake::parseCommandLine(app, argc, argv, "cloudbake plan")) return *status;
     if (*seedOpt) job.seed = seed;
+    if (*tilesOpt) job.tiles = tiles;
     if (!nodeMemory.empty()) job.nodeMemory = parseSize(nodeMemory, "--node-memory");
     return cloudbake::bake::runPlanJob(job);
 }

@@ -2,6 +2,8 @@
 #include "cloudbake/bake/merge.h"
 
 #include "cloudbake/error.h"
+#include "cloudbake/strings.h"
+#include "cloudbake/system.h"
 
 #include <openvdb/openvdb.h>
 #include <openvdb/io/File.h>
@@ -27,6 +29,7 @@ struct TileFile {
     GridMetadata meta;
     dev_t dev = 0;
     ino_t ino = 0;
+    double memBytes = 0;  // the tree in memory, as the writer recorded it (file_mem_bytes)
 };
 
 template <typename MetaT, typename T>
@@ -97,6 +100,8 @@ TileFile readTileMetadata(const std::string& path)
     need(getMeta<openvdb::DoubleMetadata>(*g, "cloudbake_voxel_size", m.voxelSize), "cloudbake_voxel_size");
     std::string boxes;
     if (getMeta<openvdb::StringMetadata>(*g, "cloudbake_instance_boxes", boxes)) m.instanceBoxes = parseBoxes(boxes);
+    int64_t mem = 0;
+    if (getMeta<openvdb::Int64Metadata>(*g, "file_mem_bytes", mem)) t.memBytes = double(mem);
     if (t.count < 1 || t.index < 1 || t.index > t.count)
         throwInput(path + ": claims to be tile " + std::to_string(t.index) + " of " + std::to_string(t.count) +
                    ", expected 1 <= index <= count");
@@ -165,6 +170,14 @@ MergedTiles mergeTiles(const std::vector<std::string>& paths)
     std::vector<TileFile> tiles;
     for (const std::string& p : paths) tiles.push_back(readTileMetadata(p));
     checkSet(tiles);
+    // The merged tree is the tiles' trees together: refuse before reading one that cannot fit.
+    double memBytes = 0;
+    for (const TileFile& t : tiles) memBytes += t.memBytes;
+    const double budget = double(physicalMemoryBytes());
+    if (budget > 0 && memBytes > 0.5 * budget)
+        throwLimit("refusing to merge: the " + std::to_string(tiles.size()) + " tiles hold " + formatBytes(memBytes) +
+                   " in memory, more than half of this machine's " + formatBytes(budget) +
+                   "; merge on a larger machine, or render the tiles without merging them (cloudrender TILE... -o OUT.png)");
     std::sort(tiles.begin(), tiles.end(), [](const TileFile& a, const TileFile& b) { return a.index < b.index; });
 
     MergedTiles out;

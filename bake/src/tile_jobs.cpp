@@ -108,8 +108,13 @@ std::string tilePath(const std::string& output, int index, int count)
 
 int runPlanJob(const PlanJob& job)
 {
-    if (job.tiles < 1 || job.tiles > kMaxTiles)
-        throwUsage("--tiles " + std::to_string(job.tiles) + ": expected 1 to " + std::to_string(kMaxTiles) + " tiles");
+    if (job.tileSize < 0 || !std::isfinite(job.tileSize))
+        throwUsage("--tile-size " + formatNumber(job.tileSize) + ": expected a tile width in metres > 0");
+    if (job.tileSize > 0 && job.tiles) throwUsage("--tiles and --tile-size: give one of them");
+    if (!(job.tileSize > 0) && !job.tiles) throwUsage("plan: give --tiles N or --tile-size METRES");
+    int count = job.tiles.value_or(1);  // with --tile-size: set once the scene is read
+    if (count < 1 || count > kMaxTiles)
+        throwUsage("--tiles " + std::to_string(count) + ": expected 1 to " + std::to_string(kMaxTiles) + " tiles");
     if (job.throttle < 0) throwUsage("--throttle " + std::to_string(job.throttle) + ": expected at least 1 task at once");
     if (job.cpusPerTask < 1 || job.cpusPerTask > 1024)
         throwUsage("--cpus-per-task " + std::to_string(job.cpusPerTask) + ": expected 1 to 1024");
@@ -120,7 +125,7 @@ int runPlanJob(const PlanJob& job)
         throwUsage("-o " + job.output + ": tiles and the merged grid are .vdb files");
 
     const BakeInput input = loadInput(job.input);
-    if (!job.output.empty()) checkOutputPath(tilePath(job.output, 1, job.tiles), input.files);
+    if (!job.output.empty()) checkOutputPath(tilePath(job.output, 1, count), input.files);
     if (!job.sbatch.empty()) checkOutputPath(job.sbatch, input.files);
     SourceRef voxelRef;
     const double voxelSize = resolveVoxelSize(input, job.voxelSize, &voxelRef);
@@ -131,13 +136,27 @@ int runPlanJob(const PlanJob& job)
     const DensityField field = buildDensityField(instances, voxelSize);
     const TileCost whole = estimateTileCost(field, voxelSize, nullptr, job.half);
     checkBakeIndexRange(whole.estimate, voxelSize, voxelRef);
-    const TileLayout layout = layoutTiles(field, voxelSize, job.tiles, "--tiles");
+    // --tile-size: as many tiles as make them about that wide in x and z (the layout then
+    // balances them, so the tiles' own widths vary about it).
+    std::string sizeNote;
+    if (job.tileSize > 0) {
+        const double spanX = double(whole.estimate.indexMax[0] - whole.estimate.indexMin[0] + 1) * voxelSize;
+        const double spanZ = double(whole.estimate.indexMax[2] - whole.estimate.indexMin[2] + 1) * voxelSize;
+        const double nx = std::max(1.0, std::ceil(spanX / job.tileSize)), nz = std::max(1.0, std::ceil(spanZ / job.tileSize));
+        if (nx * nz > kMaxTiles)
+            throwUsage("--tile-size " + formatNumber(job.tileSize) + ": the scene is " + formatNumber(spanX) + " x " + formatNumber(spanZ) +
+                       " m across, which makes " + formatNumber(nx * nz) + " tiles, more than " + std::to_string(kMaxTiles));
+        count = int(nx * nz);
+        sizeNote = "--tile-size " + formatNumber(job.tileSize) + " m over " + formatNumber(spanX) + " x " + formatNumber(spanZ) +
+                   " m: " + std::to_string(count) + " tiles (bake them with --tile I/" + std::to_string(count) + ")\n";
+    }
+    const TileLayout layout = layoutTiles(field, voxelSize, count, "--tiles");
 
     // The table: one row per tile, then the totals and the single bake.
     const int C = job.cpusPerTask;
     std::vector<TileCost> costs;
     double sumVoxels = 0, sumCpu = 0, sumWall = 0, sumFile = 0, maxMem = 0, maxWall = 0;
-    for (int i = 1; i <= job.tiles; ++i) {
+    for (int i = 1; i <= count; ++i) {
         const TileBox box = layout.box(i);
         costs.push_back(estimateTileCost(field, voxelSize, &box, job.half));
         const TileCost& c = costs.back();
@@ -151,13 +170,14 @@ int runPlanJob(const PlanJob& job)
            std::to_string(instances.size()) + " cloud" + (instances.size() == 1 ? "" : "s") + ", " +
            std::to_string(field.ellipsoids().size()) + " ellipsoids, voxel " + formatNumber(voxelSize) + " m" +
            (job.half ? ", half" : "") + "\n";
-    out += std::to_string(job.tiles) + " tile" + (job.tiles == 1 ? "" : "s") + ": " + std::to_string(layout.nx) + " x " +
+    out += sizeNote;
+    out += std::to_string(count) + " tile" + (count == 1 ? "" : "s") + ": " + std::to_string(layout.nx) + " x " +
            std::to_string(layout.nz) + " in x and z, cut at blocks of " + std::to_string(layout.block) + " voxels (" +
            formatNumber(blockMetres) + " m), every y; times at --cpus-per-task " + std::to_string(C) + "\n\n";
     const size_t W = 36;
     out += pad("tile", 6) + "  " + pad("x/z range (m)", W, false) + pad("est. voxels", 12) + pad("leaves", 10) +
            pad("memory", 11) + pad("CPU", 10) + pad("wall", 10) + pad("file", 11) + "\n";
-    for (int i = 1; i <= job.tiles; ++i) {
+    for (int i = 1; i <= count; ++i) {
         const TileCost& c = costs[size_t(i - 1)];
         out += pad(std::to_string(i), 6) + "  " + pad(layout.describe(i, voxelSize), W, false) +
                pad(formatCount(c.estimate.activeVoxels), 12) + pad(formatCount(c.estimate.candidateVoxels / 512.0), 10) +
@@ -193,12 +213,12 @@ int runPlanJob(const PlanJob& job)
     // The Slurm array script.
     if (!job.sbatch.empty()) {
         std::vector<int> ids;
-        for (int i = 1; i <= job.tiles; ++i)
-            if (!job.missing || !fileExists(tilePath(job.output, i, job.tiles))) ids.push_back(i);
+        for (int i = 1; i <= count; ++i)
+            if (!job.missing || !fileExists(tilePath(job.output, i, count))) ids.push_back(i);
         const std::string exe = job.cloudbakePath.empty() ? selfExecutable() : job.cloudbakePath;
         const std::string outAbs = absolutePath(job.output);
-        const std::string pattern = tilePath(outAbs, 0, job.tiles);  // the index's digits are replaced below
-        const int digits = std::max(4, int(std::to_string(job.tiles).size()));
+        const std::string pattern = tilePath(outAbs, 0, count);  // the index's digits are replaced below
+        const int digits = std::max(4, int(std::to_string(count).size()));
         const auto at = pattern.rfind("_tile_") + 6;
         std::string printfPattern;  // for printf: % doubled, then the index
         for (char c : pattern.substr(0, at)) printfPattern += c == '%' ? std::string("%%") : std::string(1, c);
@@ -216,14 +236,14 @@ int runPlanJob(const PlanJob& job)
         const double timeRequest = maxWall * 3.0 + 300.0;
         std::string s;
         s += "#!/bin/bash\n";
-        s += "# The " + std::to_string(job.tiles) + " tiles of " + input.kindName() + " '" + input.name() + "' (" + job.input +
+        s += "# The " + std::to_string(count) + " tiles of " + input.kindName() + " '" + input.name() + "' (" + job.input +
              ") as a Slurm array job, one task per tile.\n";
-        s += "# Written by: cloudbake plan " + job.input + " --tiles " + std::to_string(job.tiles) + " -o " + job.output +
+        s += "# Written by: cloudbake plan " + job.input + " --tiles " + std::to_string(count) + " -o " + job.output +
              " --sbatch " + job.sbatch + flags + (job.missing ? " --missing" : "") + "\n";
         s += "# Memory and time: the largest tile's estimate (" + formatBytes(maxMem) + ", " + formatSeconds(maxWall) +
              ") with margins (x1.25; x3 + 5 min).\n";
         s += "# Submit: sbatch --wait " + job.sbatch + "\n";
-        std::string tileGlob = tilePath(job.output, 0, job.tiles);
+        std::string tileGlob = tilePath(job.output, 0, count);
         tileGlob.replace(tileGlob.rfind("_tile_") + 6, size_t(digits), "*");
         s += "# Then:   cloudbake merge " + tileGlob + " -o " + job.output + "\n";
         s += "# A failed or cancelled task leaves no tile file; rerun only those: sbatch --array=I,J,... " + job.sbatch +
@@ -237,7 +257,7 @@ int runPlanJob(const PlanJob& job)
         s += "#SBATCH --output=" + logPattern + "\n";
         s += "set -euo pipefail\n";
         s += "i=${SLURM_ARRAY_TASK_ID:?run this script with sbatch: it is an array job}\n";
-        s += "exec " + shellQuote(exe) + " " + shellQuote(absolutePath(job.input)) + " --tile \"$i/" + std::to_string(job.tiles) +
+        s += "exec " + shellQuote(exe) + " " + shellQuote(absolutePath(job.input)) + " --tile \"$i/" + std::to_string(count) +
              "\" -o \"$(printf " + shellQuote(printfPattern) + " \"$i\")\" --threads \"${SLURM_CPUS_PER_TASK:-" +
              std::to_string(C) + "}\"" + flags + "\n";
         if (ids.empty()) out += "every tile file exists: nothing for the script to bake (it was not written)\n";

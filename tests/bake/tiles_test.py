@@ -210,7 +210,15 @@ class Tiles(unittest.TestCase):
         rc, _, err = run("merge", *sorted(glob.glob(self.path("sky_tile_*.vdb"))), "-o", self.path("sky.vdb"), "-q")
         self.assertEqual(rc, 0, err)
         self.assertTrue(filecmp.cmp(self.bake(src, self.path("whole.vdb")), self.path("sky.vdb"), shallow=False))
+        # --tile-size: as many tiles as make them about that wide (12 km x 12 km at 3 km: 4 x 5 or so).
+        rc, out, err = run("plan", src, "--tile-size", "3000", "-o", self.path("sky.vdb"), "--sbatch", self.path("size.sbatch"))
+        self.assertEqual(rc, 0, err)
+        n = int(re.search(r"--tile-size 3000 m over [0-9.]+ x [0-9.]+ m: (\d+) tiles \(bake them with --tile I/(\d+)\)", out).group(1))
+        self.assertTrue(16 <= n <= 25, out)
+        with open(self.path("size.sbatch")) as f:
+            self.assertIn(f"#SBATCH --array=1-{n}\n", f.read())
         for flags, pattern in [(("--tiles", "0"), r"--tiles 0: expected 1 to"), (("--tiles", "2", "--sbatch", "x.sh"), r"give -o"),
+                               ((), r"give --tiles N or --tile-size"), (("--tiles", "2", "--tile-size", "100"), r"give one of them"),
                                (("--tiles", "2", "--missing"), r"--missing: only with --sbatch")]:
             with self.subTest(flags=flags):
                 rc, _, err = run("plan", src, *flags)

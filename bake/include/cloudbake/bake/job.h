@@ -30,7 +30,8 @@ struct BakeJob {
 // anything is baked; with --sbatch, a Slurm array script that bakes the tiles.
 struct PlanJob {
     std::string input;
-    int tiles = 1;                     // --tiles N
+    std::optional<int> tiles;          // --tiles N (absent: from --tile-size)
+    double tileSize = 0;               // --tile-size METRES: N such that tiles are about that wide
     std::optional<int64_t> seed;       // --seed, --voxel-size, --half: as the bake will get them
     std::optional<double> voxelSize;
     bool half = false;
