@@ -18,6 +18,7 @@ add_library(cloudbake_bake STATIC
   src/vdb_io.cpp
   src/tiles.cpp
   src/merge.cpp
+  src/animation.cpp
   src/job.cpp
   src/tile_jobs.cpp
 )

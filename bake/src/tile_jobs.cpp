@@ -2,6 +2,7 @@
 #include "cloudbake/bake/job.h"
 
 #include "cloudbake/atomic_output.h"
+#include "cloudbake/bake/animation.h"
 #include "cloudbake/bake/instance.h"
 #include "cloudbake/bake/merge.h"
 #include "cloudbake/bake/tiles.h"
@@ -125,6 +126,8 @@ int runPlanJob(const PlanJob& job)
         throwUsage("-o " + job.output + ": tiles and the merged grid are .vdb files");
 
     const BakeInput input = loadInput(job.input);
+    if (framesToBake(input, ""))
+        throwUsage("plan: " + input.path + " is animated (animation.frames); tiles are parts of one still grid");
     if (!job.output.empty()) checkOutputPath(tilePath(job.output, 1, count), input.files);
     if (!job.sbatch.empty()) checkOutputPath(job.sbatch, input.files);
     SourceRef voxelRef;

@@ -1,5 +1,6 @@
 # Bake tests: GoogleTest properties of the library, and integration tests of the executable.
-add_executable(test_bake noise_test.cpp simd_test.cpp density_test.cpp variation_test.cpp template_test.cpp baker_test.cpp tiles_unit_test.cpp)
+add_executable(test_bake noise_test.cpp simd_test.cpp density_test.cpp variation_test.cpp template_test.cpp baker_test.cpp
+                         animation_test.cpp tiles_unit_test.cpp)
 target_link_libraries(test_bake PRIVATE cloudbake::bake OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
 gtest_discover_tests(test_bake DISCOVERY_TIMEOUT 60)
 
@@ -44,3 +45,12 @@ if(benchmark_FOUND)
   add_executable(bench_noise ${PROJECT_SOURCE_DIR}/tests/bench/noise_bench.cpp)
   target_link_libraries(bench_noise PRIVATE cloudbake::bake benchmark::benchmark cloudbake_warnings)
 endif()
+
+# Animation (issue 13): sequences of the real `cloudbake` read back with pyopenvdb — drift,
+# coherence, growth, determinism, file names, errors, interruption; cloudrender on a sequence.
+foreach(case drift coherence growth determinism files scene errors output_fault interrupt render)
+  add_test(NAME bake_animation_${case}
+           COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/animation_cli_test.py
+                   --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender> Animation.test_${case})
+  set_tests_properties(bake_animation_${case} PROPERTIES LABELS animation)
+endforeach()

@@ -14,8 +14,9 @@
 namespace cloudbake::render {
 
 struct RenderJob {
-    std::string input;       // the VDB file (the first of `inputs`)
+    std::string input;       // the VDB file, or a sequence pattern (cloud_####.vdb: # the frame number); the first of `inputs`
     std::vector<std::string> inputs;  // every file given: several are rendered as one grid (the tiles of one bake)
+    std::string frames;      // --frames A-B of a sequence (empty: every frame whose file exists)
     std::string output;      // .png or .exr (empty: no image)
     std::string exportPov;   // OUT.pov (+ OUT.df3) (empty: no export)
     std::string scenePath;   // --scene
