@@ -40,7 +40,7 @@ node_line() {
   line=$(slurmd -C 2>/dev/null | grep '^NodeName=' | head -1) || true
   [ -n "$line" ] || line="NodeName=$HOST CPUs=$(nproc)"
   # Slurm's own name for the node must be this host's short name.
-  echo "$line" | sed -e "s/^NodeName=[^ ]*/NodeName=$HOST/" -e 's/ UpTime=.*//'
+  echo "$line" | sed -e "s/^NodeName=[^ ]*/NodeName=$HOST NodeAddr=127.0.0.1 NodeHostname=$HOST/" -e 's/ UpTime=.*//'
 }
 
 write_conf() {
@@ -49,7 +49,8 @@ write_conf() {
   cat > "$CONF" <<EOF
 # Written by scripts/slurm-local.sh: a one-node cluster on $HOST.
 ClusterName=cloudbake
-SlurmctldHost=$HOST
+# Addresses given, so that nothing depends on the host name resolving (fresh containers).
+SlurmctldHost=$HOST(127.0.0.1)
 SlurmUser=root
 SlurmdUser=root
 SlurmctldPort=$PORT
