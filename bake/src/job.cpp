@@ -5,6 +5,7 @@
 #include "cloudbake/bake/animation.h"
 #include "cloudbake/bake/baker.h"
 #include "cloudbake/bake/instance.h"
+#include "cloudbake/bake/tiles.h"
 #include "cloudbake/bake/vdb_io.h"
 #include "cloudbake/error.h"
 #include "cloudbake/format/dump.h"
@@ -159,6 +160,7 @@ struct RunContext {
     SourceRef voxelRef, densityRef;
     uint64_t maxVoxels;
     OutputFormat format;
+    std::optional<TileSpec> tile = std::nullopt;  // --tile I/N: bake only that tile (tiles.h)
 };
 
 // The metadata's instance boxes: the union of each instance's ellipsoid boxes, in instance
@@ -188,15 +190,25 @@ std::string bakeAndWrite(const RunContext& rc, const std::vector<Instance>& inst
     const DensityField field = buildDensityField(instances, rc.voxelSize, time);
     rc.clock.mark("instances, field");
 
-    // Refuse before allocating anything grid-sized (--max-voxels; docs/FORMATS.md, "Command-line conventions").
-    const BakeEstimate est = estimateBake(field, rc.voxelSize);
+    // A tile: its box in the layout every tile of the bake computes alike (tiles.h).
+    TileLayout layout;
+    TileBox box;
+    if (rc.tile) {
+        layout = layoutTiles(field, rc.voxelSize, rc.tile->count);
+        box = layout.box(rc.tile->index);
+    }
+    const TileBox* clip = rc.tile ? &box : nullptr;
+
+    // Refuse before allocating anything grid-sized (--max-voxels; docs/FORMATS.md, "Command-line conventions");
+    // a tile is checked on its own share.
+    const BakeEstimate est = estimateBake(field, rc.voxelSize, clip);
     checkBakeLimits(est, rc.voxelSize, rc.maxVoxels, rc.voxelRef);
     rc.clock.mark("estimate, limits");
 
     std::unique_ptr<Progress> progress;
     if (drawProgress && !rc.job.quiet && progressShown())
-        progress = std::make_unique<Progress>("baking " + output, countCandidateLeaves(field, rc.voxelSize), rc.job.quiet);
-    const BakedGrid grid = bakeGrid(field, rc.voxelSize, progress.get(), rc.densityRef);
+        progress = std::make_unique<Progress>("baking " + output, countCandidateLeaves(field, rc.voxelSize, clip), rc.job.quiet);
+    const BakedGrid grid = bakeGrid(field, rc.voxelSize, progress.get(), rc.densityRef, clip);
     if (progress) progress->finish();
     rc.clock.mark("bake");
     if (std::getenv("CLOUDBAKE_PROFILE"))
@@ -216,6 +228,14 @@ std::string bakeAndWrite(const RunContext& rc, const std::vector<Instance>& inst
     meta.frame = frame;
     meta.time = time.t;
     meta.fps = fps;
+    if (rc.tile) {
+        meta.tileIndex = rc.tile->index;
+        meta.tileCount = rc.tile->count;
+        meta.sceneHash = bakeIdentity(input, rc.job.seed, rc.voxelSize, rc.job.half);
+        meta.tileLayout = layout.text();
+        const auto side = [](int64_t v) { return v == -kUnbounded ? std::string("-inf") : v == kUnbounded ? std::string("+inf") : std::to_string(v); };
+        meta.tileBox = side(box.lo[0]) + " " + side(box.hi[0]) + " " + side(box.lo[1]) + " " + side(box.hi[1]);
+    }
     const size_t bytes = writeGrid(grid, meta, output, rc.job.half, input.files);
     rc.clock.mark("Blosc .vdb write, rename");
 
@@ -225,7 +245,10 @@ std::string bakeAndWrite(const RunContext& rc, const std::vector<Instance>& inst
         bbox = std::to_string(grid.activeMax[0] - grid.activeMin[0] + 1) + "x" +
                std::to_string(grid.activeMax[1] - grid.activeMin[1] + 1) + "x" +
                std::to_string(grid.activeMax[2] - grid.activeMin[2] + 1);
-    return "wrote " + output + ": " + formatCount(double(grid.activeVoxels)) + " active voxels, " +
+    const std::string tileText = rc.tile ? " (tile " + std::to_string(rc.tile->index) + "/" + std::to_string(rc.tile->count) +
+                                               ", " + layout.describe(rc.tile->index, rc.voxelSize) + " m)"
+                                         : "";
+    return "wrote " + output + tileText + ": " + formatCount(double(grid.activeVoxels)) + " active voxels, " +
            formatBytes(double(bytes)) + ", " + formatSeconds(seconds) + " (index bbox " + bbox + ", voxel " +
            voxelText(rc.voxelSize) + " m" + (rc.format == OutputFormat::NanoVdb ? ", NanoVDB" : "") +
            (rc.job.half ? ", half" : "") + (frame >= 0 ? ", t " + voxelText(time.t) + " s" : "") + ")";
@@ -323,6 +346,18 @@ int runBakeJob(const BakeJob& job)
                        "each variation in its own run with --seed N --frames A-B and its own -o");
     }
 
+    // --tile I/N: checked before anything is read (exit 2).
+    std::optional<TileSpec> tile;
+    if (job.tile) {
+        tile = parseTileSpec(*job.tile);
+        if (job.variations > 0)
+            throwUsage("--tile " + *job.tile + " with --variations: a tile is one part of one bake; bake the tiles of each seed separately (--seed N)");
+        if (!job.frames.empty())
+            throwUsage("--tile " + *job.tile + " with --frames: tiles are parts of one still grid; a sequence's frames are already baked one by one");
+        if (!job.output.empty() && outputFormatFor(job.output) != OutputFormat::Vdb)
+            throwUsage("--tile " + *job.tile + " -o " + job.output + ": tiles are written as .vdb (cloudbake merge reads them)");
+    }
+
     const BakeInput input = loadInput(job.input);
     clock.mark("parse");
     if (job.printInput) {
@@ -336,6 +371,8 @@ int runBakeJob(const BakeJob& job)
         if (job.output.empty()) return 0;
     }
     const std::optional<FrameRange> frames = framesToBake(input, job.frames);
+    if (frames && tile)
+        throwUsage("--tile " + *job.tile + ": " + input.path + " is animated (animation.frames); tiles are parts of one still grid");
     if (frames && job.variations > 0)
         throwUsage("--variations with an animated " + std::string(input.kindName()) +
                    ": both number the output files (OUT_0001.vdb ...); bake each variation's frames in its own run "
@@ -354,6 +391,7 @@ int runBakeJob(const BakeJob& job)
     const OutputFormat format = outputFormatFor(job.output);
 
     RunContext rc{job, input, clock, 0.0, {}, {}, 0, format};
+    rc.tile = tile;
     rc.voxelSize = resolveVoxelSize(input, job.voxelSize, &rc.voxelRef);
     rc.maxVoxels = job.maxVoxels ? job.maxVoxels : defaultMaxVoxels();
     if (input.kind == InputKind::Template) rc.densityRef = input.tmpl.voxelSizeRef, rc.densityRef.pointer = "/density_scale";

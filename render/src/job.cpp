@@ -29,6 +29,9 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
 
+// The files the job reads: `inputs`, or the one `input`.
+std::vector<std::string> inputsOf(const RenderJob& job) { return job.inputs.empty() ? std::vector<std::string>{job.input} : job.inputs; }
+
 // Everything about the flags that can be checked before a file is read.
 void checkJob(const RenderJob& job)
 {
@@ -36,11 +39,11 @@ void checkJob(const RenderJob& job)
         throwUsage("nothing to do: give -o OUT.png|OUT.exr and/or --export-pov OUT.pov (or --list)");
     if (!job.output.empty()) {
         imageFormatFor(job.output);
-        checkOutputPath(job.output, {job.input});
+        checkOutputPath(job.output, inputsOf(job));
     }
     if (!job.exportPov.empty()) {
-        checkOutputPath(job.exportPov, {job.input});
-        checkOutputPath(df3PathFor(job.exportPov), {job.input});
+        checkOutputPath(job.exportPov, inputsOf(job));
+        checkOutputPath(df3PathFor(job.exportPov), inputsOf(job));
     }
     if (job.threads < 0) throwUsage("--threads " + std::to_string(job.threads) + ": expected 0 (all cores) or more");
     if (!(job.step > 0) || !std::isfinite(job.step) || job.step > 1e6)
@@ -133,6 +136,7 @@ int runSequence(const RenderJob& job)
     if (job.printScene) std::fputs(format::toJson(resolved, format::SceneParts::Render).c_str(), stdout);
 
     RenderJob frameJob = job;
+    frameJob.inputs.clear();  // each frame's one file is frameJob.input
     frameJob.printScene = false;
     frameJob.frames.clear();
     if (!resolved.camera.position || !resolved.camera.lookAt || (!job.kappa && !resolved.shading.kappaGiven)) {
@@ -173,11 +177,15 @@ int runSequence(const RenderJob& job)
 
 int runRenderJob(const RenderJob& job)
 {
+    if (job.inputs.size() > 1)
+        for (const std::string& in : job.inputs)
+            if (isFramePattern(in))
+                throwUsage(in + ": a sequence pattern (#) among several inputs; render a sequence alone, or several files (the tiles of one bake) without #");
     if (isFramePattern(job.input)) return runSequence(job);
     if (!job.frames.empty()) throwUsage("--frames " + job.frames + ": the input " + job.input + " is one file, expected a sequence pattern with # (e.g. cloud_####.vdb)");
     checkJob(job);
     if (job.list) {
-        std::fputs(formatFileInfo(fileInfo(job.input)).c_str(), stdout);
+        for (const std::string& in : inputsOf(job)) std::fputs(formatFileInfo(fileInfo(in)).c_str(), stdout);
         if (job.output.empty() && job.exportPov.empty() && !job.printScene) return 0;
     }
     const format::Scene resolved = sceneOf(job);
@@ -189,7 +197,7 @@ int runRenderJob(const RenderJob& job)
     if (resolved.ocean && !job.output.empty()) checkOceanMemory(*resolved.ocean);  // before anything is allocated
 
     const auto t0 = Clock::now();
-    const FogGrid grid = loadFogGrid(job.input, job.gridName);
+    const FogGrid grid = loadFogGrids(inputsOf(job), job.gridName);
     const auto tLoaded = Clock::now();
     const Camera camera = frameCamera(resolved.camera, grid.worldBBox());
     // κ (exposure.h): --kappa, else the scene file's, else cloudbake's physical default for
@@ -217,7 +225,7 @@ int runRenderJob(const RenderJob& job)
     }
     const RenderScene scene(shaded);
     const std::string kappaText = "kappa " + formatKappa(scene.shading.kappa) + " (" + kappaFrom + ")";
-    const std::string what = "grid '" + grid.name() + "' (" + formatCount(double(grid.activeVoxelCount())) + " voxels" +
+    const std::string what = (inputsOf(job).size() > 1 ? std::to_string(inputsOf(job).size()) + " files' " : std::string()) + "grid '" + grid.name() + "' (" + formatCount(double(grid.activeVoxelCount())) + " voxels" +
                              (grid.info().nanovdb ? ", NanoVDB " + grid.info().type : "") + ")";
 
     if (!job.output.empty()) {
@@ -281,7 +289,7 @@ int runRenderJob(const RenderJob& job)
         Image img = renderImage(grid, camera, scene, ro);
         const auto tRendered = Clock::now();
         if (physical && imageFormatFor(job.output) == ImageFormat::Png) toneMap(img, sp.exposure);
-        writeImage(img, job.output, job.transparent, {job.input});
+        writeImage(img, job.output, job.transparent, inputsOf(job));
         const auto tWritten = Clock::now();
         summary("cloudrender", job.quiet,
                 "wrote " + job.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what +
@@ -303,7 +311,7 @@ int runRenderJob(const RenderJob& job)
         if (!advice.empty()) summary("cloudrender", job.quiet, "note: " + advice);
     }
     if (!job.exportPov.empty()) {
-        const PovExportResult r = exportPov(grid, camera, scene, job.transparent, job.exportPov, {job.input});
+        const PovExportResult r = exportPov(grid, camera, scene, job.transparent, job.exportPov, inputsOf(job));
         summary("cloudrender", job.quiet,
                 "wrote " + r.povPath + " and " + r.df3Path + " (" + std::to_string(r.nx) + "x" + std::to_string(r.ny) + "x" +
                     std::to_string(r.nz) + " voxels); render with: povray -D +I" + r.povPath + " +W" +
