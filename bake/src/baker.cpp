@@ -207,8 +207,9 @@ BakeEstimate estimateBake(const DensityField& field, double voxelSize, const Til
 
 double bakeMemoryBytes(const BakeEstimate& e)
 {
-    // Every candidate leaf may be allocated (2 KiB of values and masks) plus its task entry.
-    const double leafBytes = double(sizeof(LeafT)) + 48.0;
+    // Every candidate leaf may be allocated: the node (masks, origin, buffer header), its
+    // 2 KiB of values on the heap (sizeof does not count them), and its task entry.
+    const double leafBytes = double(sizeof(LeafT)) + double(LeafT::SIZE) * sizeof(LeafT::ValueType) + 48.0;
     return e.candidateVoxels / double(LeafT::SIZE) * leafBytes;
 }
 
