@@ -7,7 +7,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <mutex>
+#include <utility>
 #include <vector>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 namespace cloudbake::render {
 
@@ -44,6 +49,18 @@ double densestColumn(const FogGrid& grid, const Vec3& viewDir)
             }
     };
     const FogTree& t = d.tree;
+    struct LowerRef {
+        int32_t index;
+        int32_t origin[3];
+    };
+    struct LowerTile {
+        size_t lower;
+        int32_t origin[3];
+        float value;
+    };
+    std::vector<LowerRef> lowers;
+    std::vector<LowerTile> lowerTiles;
+    std::mutex tileMutex;
     for (const FogTree::RootEntry& r : t.root) {
         const int32_t ro[3] = {r.x, r.y, r.z};
         if (r.upper < 0) {
@@ -58,27 +75,54 @@ double densestColumn(const FogGrid& grid, const Vec3& viewDir)
                 if (FogTree::bit(up.tileActive, ub)) tile(lo, LowerLevel::kWidth, up.tile[ub]);
                 continue;
             }
-            const FogTree::Lower& low = t.lowers[size_t(up.child[ub])];
+            lowers.push_back({up.child[ub], {lo[0], lo[1], lo[2]}});
+        }
+    }
+    // The lower nodes' leaves in parallel: each lower node's column sums (its leaves' 8×8
+    // columns along axis a, in walk order) as (bin, value) pairs, added below in the walk's
+    // order, so the sums do not depend on the threads.
+    std::vector<std::vector<std::pair<uint32_t, double>>> parts(lowers.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, lowers.size(), 1), [&](const tbb::blocked_range<size_t>& range) {
+        for (size_t li = range.begin(); li < range.end(); ++li) {
+            const FogTree::Lower& low = t.lowers[size_t(lowers[li].index)];
+            std::vector<std::pair<uint32_t, double>>& out = parts[li];
             for (uint32_t lb = 0; lb < LowerLevel::kCount; ++lb) {
                 int32_t lf[3];
-                LowerLevel::coordOf(lo, lb, lf);
+                LowerLevel::coordOf(lowers[li].origin, lb, lf);
                 if (low.child[lb] < 0) {
-                    if (FogTree::bit(low.tileActive, lb)) tile(lf, LeafLevel::kWidth, low.tile[lb]);
+                    if (FogTree::bit(low.tileActive, lb)) {
+                        std::lock_guard<std::mutex> lock(tileMutex);
+                        lowerTiles.push_back({li, {lf[0], lf[1], lf[2]}, low.tile[lb]});
+                    }
                     continue;
                 }
                 const FogTree::Leaf& leaf = t.leaves[size_t(low.child[lb])];
+                double col[LeafLevel::kDim][LeafLevel::kDim] = {};
+                bool any = false;
                 for (uint32_t w = 0; w < LeafLevel::kMaskWords; ++w)
                     for (uint64_t bits = leaf.valueMask[w]; bits; bits &= bits - 1) {
                         const uint32_t n = w * 64 + uint32_t(__builtin_ctzll(bits));
                         const float v = leaf.values[n];
                         if (!good(v)) continue;
-                        const int64_t p[3] = {lf[0] + int64_t(LeafLevel::localX(n)), lf[1] + int64_t(LeafLevel::localY(n)),
-                                              lf[2] + int64_t(LeafLevel::localZ(n))};
-                        sum[size_t(((p[b] - loB) / s) * nc + (p[c] - loC) / s)] += double(v);
+                        const uint32_t l[3] = {LeafLevel::localX(n), LeafLevel::localY(n), LeafLevel::localZ(n)};
+                        col[l[b]][l[c]] += double(v);
+                        any = true;
                     }
+                if (!any) continue;
+                for (int i = 0; i < LeafLevel::kDim; ++i)
+                    for (int j = 0; j < LeafLevel::kDim; ++j)
+                        if (col[i][j] != 0.0)
+                            out.emplace_back(uint32_t(((lf[b] + i - loB) / s) * nc + (lf[c] + j - loC) / s), col[i][j]);
             }
         }
-    }
+    });
+    for (const auto& part : parts)
+        for (const auto& [bin, v] : part) sum[bin] += v;
+    // Active tiles of lower nodes (rare in fog grids), in walk order.
+    std::sort(lowerTiles.begin(), lowerTiles.end(), [](const LowerTile& x, const LowerTile& y) {
+        return x.lower != y.lower ? x.lower < y.lower : std::lexicographical_compare(x.origin, x.origin + 3, y.origin, y.origin + 3);
+    });
+    for (const LowerTile& lt : lowerTiles) tile(lt.origin, LeafLevel::kWidth, lt.value);
     const double best = sum.empty() ? 0.0 : *std::max_element(sum.begin(), sum.end());
     return best / double(s * s) * worldPerVoxel;
 }

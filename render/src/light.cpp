@@ -228,6 +228,39 @@ std::vector<std::array<double, 6>> parseInstanceBoxes(const FogGrid& grid)
 
 } // namespace
 
+namespace {
+
+// The index box of a leaf's active voxels from its mask alone (false: none). Voxel n of an
+// 8³ leaf is bit n = x·64 + y·8 + z, so mask word w holds the x = w slice: x spans the
+// non-zero words, y the non-zero bytes of their OR, z the set bits of those bytes' OR.
+bool leafActiveBox(const FogTree::Leaf& leaf, const int32_t o[3], int32_t lo[3], int32_t hi[3])
+{
+    static_assert(LeafLevel::kMaskWords == 8 && LeafLevel::kDim == 8, "the mask layout of an 8^3 leaf");
+    int xLo = -1, xHi = -1;
+    uint64_t any = 0;
+    for (uint32_t w = 0; w < LeafLevel::kMaskWords; ++w) {
+        const uint64_t m = leaf.valueMask[w];
+        if (!m) continue;
+        if (xLo < 0) xLo = int(w);
+        xHi = int(w);
+        any |= m;
+    }
+    if (!any) return false;
+    uint64_t bytes = any | (any >> 32);
+    bytes |= bytes >> 16;
+    bytes |= bytes >> 8;
+    const uint32_t zBits = uint32_t(bytes & 0xff);
+    lo[0] = o[0] + xLo;
+    hi[0] = o[0] + xHi;
+    lo[1] = o[1] + (__builtin_ctzll(any) >> 3);
+    hi[1] = o[1] + ((63 - __builtin_clzll(any)) >> 3);
+    lo[2] = o[2] + __builtin_ctz(zBits);
+    hi[2] = o[2] + (31 - __builtin_clz(zBits));
+    return true;
+}
+
+} // namespace
+
 CloudBoxes findClouds(const FogGrid& grid)
 {
     CloudBoxes out;
@@ -270,24 +303,7 @@ CloudBoxes findClouds(const FogGrid& grid)
                 LeafInfo& L = info[size_t(li)];
                 LowerLevel::coordOf(lo3, b, L.o);
                 const FogTree::Leaf& leaf = tree.leaves[size_t(li)];
-                for (int k = 0; k < 3; ++k) {
-                    L.lo[k] = INT32_MAX;
-                    L.hi[k] = INT32_MIN;
-                }
-                for (uint32_t w = 0; w < LeafLevel::kMaskWords; ++w) {
-                    uint64_t bits = leaf.valueMask[w];
-                    while (bits) {
-                        const uint32_t n = w * 64 + uint32_t(__builtin_ctzll(bits));
-                        bits &= bits - 1;
-                        const int32_t c[3] = {L.o[0] + int32_t(LeafLevel::localX(n)), L.o[1] + int32_t(LeafLevel::localY(n)),
-                                              L.o[2] + int32_t(LeafLevel::localZ(n))};
-                        for (int k = 0; k < 3; ++k) {
-                            L.lo[k] = std::min(L.lo[k], c[k]);
-                            L.hi[k] = std::max(L.hi[k], c[k]);
-                        }
-                    }
-                }
-                active[size_t(li)] = L.lo[0] <= L.hi[0];
+                active[size_t(li)] = leafActiveBox(leaf, L.o, L.lo, L.hi);
             }
         }
     }
