@@ -113,6 +113,28 @@ wait_for() {  # wait_for SECONDS WHAT COMMAND...: until COMMAND succeeds
   return 1
 }
 
+# slurmd 22.05 initializes its cgroup plugin even with proctrack/linuxproc and task/none, and
+# fails where no cgroup filesystem is mounted at all (a chroot or a minimal container whose
+# /sys is a bare sysfs). There, mount a minimal cgroup v1 layout (a tmpfs with the named,
+# controller-less "systemd" hierarchy) and take it down again on stop; machines that have
+# cgroups mounted are left alone.
+CGROUP=/sys/fs/cgroup
+cgroup_mounted() { case "$(stat -f -c %T "$CGROUP" 2>/dev/null)" in cgroup2fs|tmpfs|cgroupfs) return 0 ;; *) return 1 ;; esac; }
+ensure_cgroup() {
+  cgroup_mounted && return 0
+  [ -d "$CGROUP" ] || mkdir -p "$CGROUP" 2>/dev/null || return 0
+  mount -t tmpfs -o mode=755 cgroup "$CGROUP" || { say "no cgroup filesystem and cannot mount one on $CGROUP; slurmd may not start"; return 0; }
+  mkdir -p "$CGROUP/systemd"
+  mount -t cgroup -o none,name=systemd cgroup "$CGROUP/systemd" || say "cannot mount the named systemd cgroup hierarchy"
+  touch "$DIR/mounted-cgroup"
+  say "mounted a minimal cgroup v1 layout on $CGROUP (none was mounted)"
+}
+release_cgroup() {
+  [ -f "$DIR/mounted-cgroup" ] || return 0
+  umount "$CGROUP/systemd" 2>/dev/null || true
+  umount "$CGROUP" 2>/dev/null || true
+}
+
 node_state() { SLURM_CONF=$CONF sinfo -h -n "$HOST" -o %T 2>/dev/null | head -1; }
 node_idle() { case "$(node_state)" in idle|mixed|allocated) return 0 ;; *) return 1 ;; esac; }
 
@@ -131,6 +153,7 @@ start() {
   fi
   wait_for "$START_TIMEOUT" controller sh -c "scontrol ping | grep -q UP" \
     || die "slurmctld did not answer in ${START_TIMEOUT}s (port $PORT taken? set CLOUDBAKE_SLURM_PORT): $(tail -5 "$DIR/slurmctld.log" 2>/dev/null)"
+  ensure_cgroup
   if ! pid_alive "$DIR/slurmd.pid"; then
     slurmd -f "$CONF" || die "slurmd would not start: $(tail -5 "$DIR/slurmd.log" 2>/dev/null)"
   fi
@@ -166,6 +189,7 @@ stop() {
   stop_pid "$DIR/slurmd.pid" slurmd
   stop_pid "$DIR/slurmctld.pid" slurmctld
   stop_pid "$DIR/munge/munged.pid" munged
+  release_cgroup
   if [ "${CLOUDBAKE_SLURM_KEEP:-0}" = 1 ]; then
     say "stopped; logs kept in $DIR"
   else

@@ -24,6 +24,9 @@
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
+#include <atomic>
+#include <exception>
+#include <mutex>
 
 #include <unistd.h>
 #include <memory>
@@ -281,33 +284,50 @@ void bakeSequence(const RunContext& rc, const FrameRange& range)
     // its serial write, few enough that memory stays a few grids.
     const size_t inFlight = size_t(std::clamp(tbb::this_task_arena::max_concurrency(), 2, 4));
     int64_t next = range.first;
-    try {
-        tbb::parallel_pipeline(
-            inFlight,
-            tbb::make_filter<void, int64_t>(tbb::filter_mode::serial_in_order,
-                                            [&](tbb::flow_control& fc) -> int64_t {
-                                                if (next > range.last) {
-                                                    fc.stop();
-                                                    return 0;
-                                                }
-                                                return next++;
-                                            }) &
-                tbb::make_filter<int64_t, std::pair<int64_t, std::string>>(
-                    tbb::filter_mode::parallel,
-                    [&](int64_t f) {
+    // A frame that fails stops the input (no new frames start) and is kept; the frames in
+    // flight finish on their own and the pipeline ends normally, so nothing is cancelled
+    // half-way; then the first failure is reported with the ledger.
+    std::mutex failureMutex;
+    std::exception_ptr failure;
+    std::atomic<bool> failed{false};
+    tbb::parallel_pipeline(
+        inFlight,
+        tbb::make_filter<void, int64_t>(tbb::filter_mode::serial_in_order,
+                                        [&](tbb::flow_control& fc) -> int64_t {
+                                            if (failed.load() || next > range.last) {
+                                                fc.stop();
+                                                return 0;
+                                            }
+                                            return next++;
+                                        }) &
+            tbb::make_filter<int64_t, std::pair<int64_t, std::string>>(
+                tbb::filter_mode::parallel,
+                [&](int64_t f) -> std::pair<int64_t, std::string> {
+                    try {
                         ledger.markStarted(f);
                         std::string line = bakeAndWrite(rc, instances, opt, frameTime(anim, f), f, anim.fps,
                                                         variationPath(rc.job.output, int(f)), false);
                         ledger.markWritten(f);
                         return std::make_pair(f, std::move(line));
-                    }) &
-                tbb::make_filter<std::pair<int64_t, std::string>, void>(
-                    tbb::filter_mode::serial_in_order, [&](const std::pair<int64_t, std::string>& done) {
-                        if (progress) progress->advance();
-                        else summary("cloudbake", rc.job.quiet, done.second);
-                    }));
-    } catch (const Error& e) {
-        throw Error(e.code(), std::string(e.what()) + " (" + ledger.status() + ")");
+                    } catch (...) {
+                        std::lock_guard<std::mutex> lock(failureMutex);
+                        if (!failure) failure = std::current_exception();
+                        failed = true;
+                        return std::make_pair(int64_t(-1), std::string());
+                    }
+                }) &
+            tbb::make_filter<std::pair<int64_t, std::string>, void>(
+                tbb::filter_mode::serial_in_order, [&](const std::pair<int64_t, std::string>& done) {
+                    if (done.first < 0) return;
+                    if (progress) progress->advance();
+                    else summary("cloudbake", rc.job.quiet, done.second);
+                }));
+    if (failure) {
+        try {
+            std::rethrow_exception(failure);
+        } catch (const Error& e) {
+            throw Error(e.code(), std::string(e.what()) + " (" + ledger.status() + ")");
+        }
     }
     if (progress) progress->finish();
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
