@@ -231,9 +231,36 @@ class OceanCli(unittest.TestCase):
                     self.assertGreater(px[..., 0].min() + px[..., 1].min() + px[..., 2].min(), 0.0, "%s: a black pixel" % name)
 
     def test_blender(self):
-        """The add-on's scene set-up adds the sea: Blender's Ocean modifier with the
-        Pierson-Moskowitz spectrum at the scene's wind, seed and tile size, at its altitude,
-        water with F₀ = 0.02, a horizon plane; a scene without `ocean` gets none."""
+        """The add-on's scene set-up adds cloudrender's own sea: a plane at the scene's altitude
+        whose normal is the slope tile cloudrender synthesizes (ocean_synth.py reproduces it:
+        its heights equal --export-pov's 16-bit tile to one step), water with Fresnel for
+        IOR 1.33; a scene without `ocean` gets none."""
+        sys.path.insert(0, os.path.join(HERE, "..", "..", "python", "cloudbake_blender"))
+        import ocean_synth  # noqa: E402  (no bpy: the package's __init__ needs Blender)
+        cam = {"position": [0, 30, 0], "look_at": [0, 100, -3000], "resolution": [64, 48]}
+        sea = {"altitude": -4, "wind_speed": 9, "seed": 5, "patch_size": 150, "resolution": 128, "wind_direction": [0.3, -1]}
+        self.scene("sea.json", sea, cam)
+        self.scene("nosea.json", None, cam)
+        # The numpy synthesis against cloudrender's: the heights of --export-pov's tile.
+        r = subprocess.run([ARGS.cloudrender, self.vdb, "--scene", self.path("sea.json"), "--export-pov", self.path("sea.pov")],
+                           capture_output=True, text=True)
+        self.assertEqual(r.returncode, 0, r.stderr)
+        with open(self.path("sea_ocean.pgm"), "rb") as f:
+            data = f.read()
+        header = b"P5\n128 128\n65535\n"
+        tile = np.frombuffer(data[len(header):], dtype=">u2").reshape(128, 128)[::-1].astype(np.float64)  # first row: last z
+        h, sx, sz, L = ocean_synth.synthesize(dict(sea, color=[0, 0, 0], visibility=0))
+        self.assertAlmostEqual(L, 150.0)
+        q = np.round(65534.0 * (h.astype(np.float64) - h.min()) / (float(h.max()) - float(h.min())))
+        self.assertLessEqual(np.abs(q - tile).max(), 1.0, "the numpy heights differ from cloudrender's")
+        self.assertLess((q != tile).mean(), 0.02, "the numpy heights differ from cloudrender's")
+        # The slopes are the heights' derivatives (spectral): compare with central differences.
+        cell = L / 128
+        dx = (np.roll(h, -1, axis=1) - np.roll(h, 1, axis=1)) / (2 * cell)
+        self.assertGreater(np.corrcoef(dx.ravel(), sx.ravel())[0, 1], 0.9)
+        other = ocean_synth.synthesize(dict(sea, seed=6))[0]
+        self.assertLess(abs(np.corrcoef(other.ravel(), h.ravel())[0, 1]), 0.1, "another seed, the same sea")
+
         blender = shutil.which("blender")
         if not blender:
             raise unittest.SkipTest("blender is not installed")
@@ -241,6 +268,7 @@ class OceanCli(unittest.TestCase):
         with open(probe, "w", encoding="utf-8") as f:
             f.write("""
 import json, sys, bpy
+import numpy as np
 sys.path.insert(0, %r)
 from cloudbake_blender import scene_format, scene_setup
 out = {}
@@ -251,30 +279,39 @@ for name in ("sea.json", "nosea.json"):
     scene_setup.apply_scene(bpy.context.scene, s)
     r = {}
     for o in bpy.context.scene.objects:
-        m = o.modifiers.get("cloudbake ocean")
-        r[o.name] = {"z": o.location[2], "spectrum": m.spectrum if m else None, "wind": m.wind_velocity if m else None,
-                     "seed": m.random_seed if m else None, "size": m.spatial_size if m else None,
+        r[o.name] = {"z": o.location[2], "modifiers": len(o.modifiers),
                      "material": o.active_material.name if o.type == "MESH" and o.active_material else None}
+        if o.type == "MESH" and o.active_material:
+            nodes = o.active_material.node_tree.nodes
+            r[o.name]["ior"] = [n.inputs["IOR"].default_value for n in nodes if n.bl_idname == "ShaderNodeFresnel"]
+            r[o.name]["images"] = [n.image.name for n in nodes if n.bl_idname == "ShaderNodeTexImage" and n.image]
+    img = bpy.data.images.get("cloudbake ocean slopes")
+    if img is not None and name == "sea.json":
+        px = np.array(img.pixels[:], dtype=np.float64).reshape(img.size[1], img.size[0], 4)
+        np.save(sys.argv[-1] + "/pixels.npy", px)
+        r["image"] = {"size": list(img.size), "packed": img.packed_file is not None, "patch": img["cloudbake_patch_size"]}
     out[name] = r
 print("RESULT " + json.dumps(out))
 """ % os.path.join(HERE, "..", "..", "python"))
-        cam = {"position": [0, 30, 0], "look_at": [0, 100, -3000], "resolution": [64, 48]}
-        self.scene("sea.json", {"altitude": -4, "wind_speed": 9, "seed": 5, "patch_size": 150}, cam)
-        self.scene("nosea.json", None, cam)
         r = subprocess.run([blender, "-b", "--factory-startup", "-P", probe, "--", self.dir], capture_output=True, text=True, timeout=300)
         line = [l for l in r.stdout.splitlines() if l.startswith("RESULT ")]
         self.assertTrue(line, r.stdout[-2000:] + r.stderr[-2000:])
         res = json.loads(line[0][len("RESULT "):])
-        sea = res["sea.json"]["cloudbake ocean"]
-        self.assertEqual(sea["spectrum"], "PIERSON_MOSKOWITZ")
-        self.assertAlmostEqual(sea["wind"], 9.0, places=5)
-        self.assertEqual(sea["seed"], 5)
-        self.assertEqual(sea["size"], 150)
-        self.assertAlmostEqual(sea["z"], -4.0, places=2)
-        self.assertEqual(sea["material"], "cloudbake water")
-        self.assertAlmostEqual(res["sea.json"]["cloudbake sea horizon"]["z"], -4.0, places=5)
+        ob = res["sea.json"]["cloudbake ocean"]
+        self.assertAlmostEqual(ob["z"], -4.0, places=4)
+        self.assertEqual(ob["modifiers"], 0)
+        self.assertEqual(ob["material"], "cloudbake water")
+        self.assertAlmostEqual(ob["ior"][0], 1.33, places=5)
+        self.assertEqual(ob["images"], ["cloudbake ocean slopes"])
+        img = res["sea.json"]["image"]
+        self.assertEqual(img["size"], [128, 128])
+        self.assertTrue(img["packed"])
+        self.assertAlmostEqual(img["patch"], 150.0)
+        px = np.load(self.path("pixels.npy"))
+        self.assertLess(np.abs(px[..., 0] - sx).max(), 1e-6, "the image's R is not dh/dx")
+        self.assertLess(np.abs(px[..., 1] - sz).max(), 1e-6, "the image's G is not dh/dz")
+        self.assertLess(np.abs(px[..., 2] - h).max(), 1e-5, "the image's B is not the height")
         self.assertNotIn("cloudbake ocean", res["nosea.json"])
-        self.assertNotIn("cloudbake sea horizon", res["nosea.json"])
 
     def test_bad_keys(self):
         """Bad ocean keys: exit 2, file:line:column and the field named, nothing written."""
