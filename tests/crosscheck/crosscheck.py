@@ -226,6 +226,7 @@ def run_case(args, case, times):
             cmd += ["--voxel-size", voxel]
         times["cloudbake"] += run(cmd, what="cloudbake")[0]
     info = grid_info(vdb_path)
+    info["path"] = vdb_path
     print("%s: %s, %d active voxels, voxel %g m, world box %s .. %s"
           % (name, os.path.basename(vdb_path), info["active"], info["voxel"],
              fmtv(info["world_min"]), fmtv(info["world_max"])), flush=True)
@@ -274,6 +275,93 @@ def run_case(args, case, times):
     return name, info, rep, images
 
 
+# The sea (issue 11): the first case's cloud over a calm-ish sea, seen from 20 m above the
+# water looking 8 degrees down, so that the sea fills most of the picture and mirrors the
+# cloud; the sun behind the camera (cloudrender's sky has no sun disc: no glitter to compare,
+# and the shadows fall away from the view). Every renderer renders the same sea (cloudrender's
+# tile: POV-Ray's height map, Blender's slope image); the check correlates the luminance of the
+# near sea (rows SEA_ROWS of the picture, each row's mean taken out: what is left is the ripple
+# pattern) between every pair, and against cloudrender's sea of another seed (the negative
+# control: the same statistics, other crests). Measured here (docs/blender.md): same sea
+# 0.59-0.77, another seed 0.03-0.05.
+SEA_RES = (240, 150)
+SEA_FOV = 40.0
+SEA_PITCH_DEG = 8.0
+SEA_ROWS = (0.45, 1.0)    # fractions of the height: the horizon is at 0.31
+SEA_OCEAN = {"altitude": 0, "wind_speed": 4, "wind_direction": [1, -0.6], "seed": 1, "resolution": 512,
+             "visibility": 0}
+SEA_OTHER_SEED = 2
+MIN_SEA_CORRELATION = 0.45   # same sea, every renderer pair
+MAX_CONTROL_CORRELATION = 0.2  # another seed's sea against each renderer (absolute value)
+LUMA = np.array([0.2126, 0.7152, 0.0722])
+
+
+def sea_scene(info, path, seed):
+    """A scene file for the sea check around the grid `info` (y-up metres)."""
+    lo, hi = info["world_min"], info["world_max"]
+    c = [0.5 * (a + b) for a, b in zip(lo, hi)]
+    r = 0.5 * math.sqrt(sum((b - a) ** 2 for a, b in zip(lo, hi)))
+    d = 6.0 * r
+    eye = [c[0], 20.0, c[2] + d]
+    look = [c[0], 20.0 - d * math.tan(math.radians(SEA_PITCH_DEG)), c[2]]
+    doc = {"cloudbake": 1, "clouds": [{"template": "unused.json"}],
+           "camera": {"position": eye, "look_at": look, "fov": SEA_FOV, "resolution": list(SEA_RES)},
+           "sun": {"direction": [0.3, 0.8, 1.0]},
+           "ocean": dict(SEA_OCEAN, seed=seed)}
+    with open(path, "w") as f:
+        json.dump(doc, f, indent=1)
+    return path
+
+
+def sea_ripples(path):
+    """The near sea's ripple pattern of a picture: luminance in SEA_ROWS, each row's mean
+    taken out (the sky's reflection darkens and Fresnel brightens with distance)."""
+    px = harness.read_image(path)[..., :3].astype(np.float64)
+    h, w, _ = px.shape
+    if (w, h) != SEA_RES:
+        raise RuntimeError("%s: %dx%d, expected %dx%d" % (path, w, h, SEA_RES[0], SEA_RES[1]))
+    lum = px @ LUMA
+    band = lum[int(SEA_ROWS[0] * h):int(SEA_ROWS[1] * h)]
+    return band - band.mean(axis=1, keepdims=True)
+
+
+def correlation(a, b):
+    return float(np.corrcoef(a.ravel(), b.ravel())[0, 1])
+
+
+def run_sea(args, vdb_path, info, times):
+    """The three renderers over one sea, and cloudrender over another seed's.
+    -> {renderer: png} (cloudrender, blender, povray, control)."""
+    res = "%dx%d" % SEA_RES
+    common = ["--kappa", "%g" % args.kappa]
+    images = {}
+    stem = os.path.join(args.work, "sea")
+    scene = sea_scene(info, stem + ".json", SEA_OCEAN["seed"])
+    other = sea_scene(info, stem + "_control.json", SEA_OTHER_SEED)
+    for key, sc in (("cloudrender", scene), ("control", other)):
+        out = "%s_%s.png" % (stem, key)
+        # No cast shadows: the other renderers' water is its own light, unshadowed.
+        times["cloudrender"] += run([args.cloudrender, vdb_path, "--scene", sc, "-o", out, "--shadows", "off",
+                                     "--threads", str(args.threads), "--quiet"] + common, what="cloudrender (sea)")[0]
+        images[key] = out
+    out = stem + "_blender.png"
+    times["blender"] += run([args.blender, "-b", "--factory-startup", "--python-exit-code", "1", "-P",
+                             os.path.join(os.path.abspath(args.python_dir), "blender_render.py"), "--", vdb_path, out,
+                             "--scene", scene, "--samples", str(args.samples), "--threads", str(args.threads)] + common,
+                            what="blender (sea)")[0]
+    images["blender"] = out
+    if not args.no_pov:
+        pov = stem + ".pov"
+        times["pov-export"] += run([args.cloudrender, vdb_path, "--scene", scene, "--export-pov", pov, "--quiet"] + common,
+                                   what="cloudrender --export-pov (sea)")[0]
+        out = stem + "_povray.png"
+        times["povray"] += run([args.povray, "+I" + os.path.basename(pov), "+O" + os.path.basename(out),
+                                "+W%d" % SEA_RES[0], "+H%d" % SEA_RES[1], "-D", "+WT%d" % args.threads, "-V"],
+                               cwd=args.work, what="povray (sea)")[0]
+        images["povray"] = out
+    return images
+
+
 def options(ap):
     ap.add_argument("--cloudbake", required=True)
     ap.add_argument("--cloudrender", required=True)
@@ -288,6 +376,7 @@ def options(ap):
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--no-pov", action="store_true", help="skip the POV-Ray leg")
     ap.add_argument("--keep", action="store_true", help="keep the work folder")
+    ap.add_argument("--no-sea", action="store_true", help="skip the sea check")
 
 
 class CrossRenderers(unittest.TestCase):
@@ -311,6 +400,15 @@ class CrossRenderers(unittest.TestCase):
                 cls.cases.append(run_case(args, case, cls.times))
             except (RuntimeError, OSError, ValueError) as e:
                 cls.errors[case.partition("=")[0]] = str(e)
+        cls.sea = {}
+        if not args.no_sea and cls.cases:
+            info = cls.cases[0][1]
+            try:
+                images = run_sea(args, info["path"], info, cls.times)
+                cls.sea = {k: sea_ripples(p) for k, p in images.items()}
+            except (RuntimeError, OSError, ValueError) as e:
+                cls.errors["sea"] = str(e)
+        cls.sea_rows = []
         cls.stats = {}
         for name, _, _, images in cls.cases:
             for view, renders in images.items():
@@ -328,6 +426,10 @@ class CrossRenderers(unittest.TestCase):
                                                          "px b", "IoU", "dbb", "ok"))
         for r in cls.rows:
             print("%-10s %-8s %-22s %7d %7d %6.3f %5d %s" % r)
+        if cls.sea_rows:
+            print("\nsea (rows %.2f-%.2f of %dx%d, luminance less each row's mean): correlation" % (SEA_ROWS + SEA_RES))
+            for r in cls.sea_rows:
+                print("%-36s %6.3f %s" % r)
         print("\ntimes (s): " + ", ".join("%s %.1f" % kv for kv in cls.times.items())
               + ", total %.1f" % cls.elapsed)
         if cls.args.no_pov:
@@ -373,6 +475,29 @@ class CrossRenderers(unittest.TestCase):
                         abs(ratio - 1.0), tol, "%s's summed alpha is %.3f x cloudrender's "
                         "(tolerance %.2f): the extinction does not match kappa"
                         % (k, ratio, tol))
+
+    def test_sea(self):
+        """The same sea in every renderer: the near sea's ripple patterns correlate at least
+        MIN_SEA_CORRELATION pairwise; another seed's sea (cloudrender) at most
+        MAX_CONTROL_CORRELATION against each, so a sea with the right statistics but other
+        crests fails."""
+        if self.args.no_sea:
+            self.skipTest("--no-sea")
+        self.assertNotIn("sea", self.errors, self.errors.get("sea"))
+        keys = [k for k in ("cloudrender", "blender", "povray") if k in self.sea]
+        for i in range(len(keys)):
+            for j in range(i + 1, len(keys)):
+                c = correlation(self.sea[keys[i]], self.sea[keys[j]])
+                ok = c >= MIN_SEA_CORRELATION
+                self.sea_rows.append(("%s-%s" % (keys[i], keys[j]), c, "yes" if ok else "NO"))
+                with self.subTest(pair="%s-%s" % (keys[i], keys[j])):
+                    self.assertGreaterEqual(c, MIN_SEA_CORRELATION, "the seas differ")
+        for k in keys:
+            c = correlation(self.sea["control"], self.sea[k])
+            ok = abs(c) <= MAX_CONTROL_CORRELATION
+            self.sea_rows.append(("control (seed %d)-%s" % (SEA_OTHER_SEED, k), c, "yes" if ok else "NO"))
+            with self.subTest(pair="control-%s" % k):
+                self.assertLessEqual(abs(c), MAX_CONTROL_CORRELATION, "another seed's sea correlates")
 
     def test_pairs(self):
         """Pairwise IoU >= MIN_IOU and mask bounding boxes within MAX_BBOX_DIFF px."""
