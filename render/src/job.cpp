@@ -21,7 +21,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <memory>
+#include <thread>
 
 namespace cloudbake::render {
 namespace {
@@ -233,6 +235,26 @@ int runRenderJob(const RenderJob& job)
         const ShadingParams& sp = scene.shading;
         const bool physical = sp.model == format::ShadingModel::Physical;
         const auto tLight0 = Clock::now();
+        // The sea (ocean.h): the tile is synthesized once per image, on its own thread while
+        // the light pass runs (its FFT is serial; the tile depends on the ocean keys only).
+        std::unique_ptr<OceanSurface> surface;
+        std::exception_ptr oceanError;
+        std::thread oceanThread;
+        if (resolved.ocean && resolved.ocean->wind_speed > 0)
+            oceanThread = std::thread([&] {
+                try {
+                    surface = std::make_unique<OceanSurface>(*resolved.ocean);
+                } catch (...) {
+                    oceanError = std::current_exception();
+                }
+            });
+        struct Joiner {
+            std::thread& t;
+            ~Joiner()
+            {
+                if (t.joinable()) t.join();
+            }
+        } joiner{oceanThread};
         const CloudBoxes clouds = findClouds(grid);
         std::unique_ptr<LightPass> sunPass, skyPass[kSkyDirections];
         if (physical || sp.cast_shadows) sunPass = std::make_unique<LightPass>(grid, scene.sun.direction, sp.kappa, job.shadowStep, job.threads);
@@ -265,11 +287,10 @@ int runRenderJob(const RenderJob& job)
             light.phase = sp.phase;
             light.skyEvery = int(std::max(1.0, std::min(64.0, std::floor(2.0 * job.shadowStep / job.step))));
         }
-        // The sea (ocean.h): the tile is synthesized once per image.
-        std::unique_ptr<OceanSurface> surface;
+        if (oceanThread.joinable()) oceanThread.join();
+        if (oceanError) std::rethrow_exception(oceanError);
         OceanView oceanView;
         if (resolved.ocean) {
-            if (resolved.ocean->wind_speed > 0) surface = std::make_unique<OceanSurface>(*resolved.ocean);
             oceanView = makeOceanView(*resolved.ocean, surface.get(), camera, scene.background);
         }
         const auto tLight1 = Clock::now();

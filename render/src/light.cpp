@@ -49,15 +49,19 @@ struct LightPass::Impl {
     int nu = 0, nv = 0;
     std::vector<Row> rows;
 
-    double texelTau(int i, int j, double t) const
+    // The optical depth of texel (i, j)'s ray at lattice position m = t/h, kf = floor(m)
+    // (computed once per lookup: the four texels share them).
+    double texelTau(int i, int j, double m, double kf) const
     {
-        if (i < 0 || j < 0 || i >= nu || j >= nv || !(t > 0)) return 0.0;
+        if (i < 0 || j < 0 || i >= nu || j >= nv) return 0.0;
         const Row& r = rows[size_t(j)];
         const Segment* b = r.segs.data() + r.first[size_t(i)];
         const Segment* e = r.segs.data() + r.first[size_t(i) + 1];
         if (b == e) return 0.0;
-        const double m = t / h;
-        const double kf = std::floor(m);
+        // Past the texel's last segment (a point below or behind its clouds: the common case
+        // of a sun lookup deep in a cloud and of the sea): its whole optical depth.
+        const Segment& last = e[-1];
+        if (kf - double(last.k0) >= double(last.n)) return double(r.tau[last.off + last.n - 1]);
         const Segment* it = std::upper_bound(b, e, kf, [](double k, const Segment& sg) { return k < double(sg.k0); });
         if (it == b) return 0.0;
         --it;
@@ -76,11 +80,13 @@ struct LightPass::Impl {
         const double t = sFar - dot3(p, s);
         if (!std::isfinite(fu) || !std::isfinite(fv) || !std::isfinite(t)) return 0.0;
         if (fu < -1 || fv < -1 || fu > nu || fv > nv) return 0.0;
-        const double iu = std::floor(fu), iv = std::floor(fv);
+        if (!(t > 0)) return 0.0;
+        const double iu = double(floorToInt(fu)), iv = double(floorToInt(fv));
         const double wu = fu - iu, wv = fv - iv;
         const int i = int(iu), j = int(iv);
-        const double t00 = texelTau(i, j, t), t10 = texelTau(i + 1, j, t);
-        const double t01 = texelTau(i, j + 1, t), t11 = texelTau(i + 1, j + 1, t);
+        const double m = t / h, kf = double(floorToInt(m));
+        const double t00 = texelTau(i, j, m, kf), t10 = texelTau(i + 1, j, m, kf);
+        const double t01 = texelTau(i, j + 1, m, kf), t11 = texelTau(i + 1, j + 1, m, kf);
         const double tau = (1 - wv) * ((1 - wu) * t00 + wu * t10) + wv * ((1 - wu) * t01 + wu * t11);
         return tau > 0 ? tau : 0.0;
     }

@@ -424,8 +424,14 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     // eight neighbours' by more than kPixelContrast gets more rays at its own rotation of
     // the fixed low-discrepancy pattern, and the mean of all it got. It reads pass 1 only
     // and writes its own buffer: no pixel depends on the order of the tiles.
-    std::vector<float, PageAllocator<float>> refined;
-    std::vector<float, PageAllocator<float>> refinedOpacity;
+    // Refined pixels go to their tile's list (pixel, colour, opacity), applied after the pass:
+    // a few percent of the pixels, not a copy of the whole image (a serial 41 MB at 1080p).
+    struct Refined {
+        size_t pixel;
+        float c[4];
+        float opacity;
+    };
+    std::vector<std::vector<Refined>> refinedByTile(spp > 1 ? size_t(tiles) : 0);
     std::atomic<uint64_t> refinedPixels{0}, refinedRays{0};
     auto edgeTile = [&](int tile) {
         uint64_t tileSamples = 0, tileRefined = 0, tileRays = 0;
@@ -467,8 +473,9 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                     ++n;
                 }
                 tileRays += uint64_t(n);
-                for (int i = 0; i < 4; ++i) refined[p * 4 + i] = float(sum[i] / n);
-                refinedOpacity[p] = float(sumO / n);
+                Refined r{p, {}, float(sumO / n)};
+                for (int i = 0; i < 4; ++i) r.c[i] = float(sum[i] / n);
+                refinedByTile[size_t(tile)].push_back(r);
             }
         samples += tileSamples;
         refinedPixels += tileRefined;
@@ -486,11 +493,12 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     };
     runTiles(centreTile);
     if (spp > 1) {
-        refined.assign(img.rgba.begin(), img.rgba.end());
-        refinedOpacity.assign(opacity.begin(), opacity.end());
         runTiles(edgeTile);
-        img.rgba.swap(refined);
-        opacity.swap(refinedOpacity);
+        for (const std::vector<Refined>& list : refinedByTile)
+            for (const Refined& r : list) {
+                for (int i = 0; i < 4; ++i) img.rgba[r.pixel * 4 + i] = r.c[i];
+                opacity[r.pixel] = r.opacity;
+            }
     }
     progress.finish();
     img.samples = samples.load();

@@ -198,10 +198,14 @@ struct GridSampler {
     const FogGridData& d;
     const FogTree& tree;
     FogAccessor acc;
+    // The neighbouring leaves a stencil across a leaf border reads: a second cache, so that
+    // the ray's own leaf stays cached in `acc` (one cache thrashed between the two, a third
+    // of the samples, those within a voxel of a leaf's far faces, resolved both every time).
+    FogAccessor accNext;
     double boxMin[3] = {0, 0, 0}, boxMax[3] = {0, 0, 0};  // node box, widened by 2 voxels
     bool empty;
 
-    explicit GridSampler(const FogGrid& g) : d(g.data()), tree(d.tree), acc(d.tree), empty(g.empty())
+    explicit GridSampler(const FogGrid& g) : d(g.data()), tree(d.tree), acc(d.tree), accNext(d.tree), empty(g.empty())
     {
         if (!empty)
             for (int a = 0; a < 3; ++a) {
@@ -256,8 +260,9 @@ struct GridSampler {
                 const int bx = (b >> 2) & 1, by = (b >> 1) & 1, bz = b & 1;
                 if ((bx && !cx) || (by && !cy) || (bz && !cz)) continue;
                 const int32_t x = ix + bx, y = iy + by, z = iz + bz;
-                blockLeaf[b] = acc.probeLeaf(x, y, z);
-                blockTile[b] = blockLeaf[b] ? 0.f : acc.getValue(x, y, z);
+                FogAccessor& a = b == 0 ? acc : accNext;
+                blockLeaf[b] = a.probeLeaf(x, y, z);
+                blockTile[b] = blockLeaf[b] ? 0.f : a.getValue(x, y, z);
             }
             for (int c = 0; c < 8; ++c) {
                 const int dx = (c >> 2) & 1, dy = (c >> 1) & 1, dz = c & 1;
