@@ -254,21 +254,30 @@ struct GridSampler {
             // The stencil crosses leaf borders (or lies outside leaves): look each leaf-sized
             // block it touches up once, 1 to 8 of them.
             const int cx = (ix & kLast) == kLast, cy = (iy & kLast) == kLast, cz = (iz & kLast) == kLast;
+            const int cross = (cx << 2) | (cy << 1) | cz;
             const FogTree::Leaf* blockLeaf[8];
             float blockTile[8];
-            for (int b = 0; b < 8; ++b) {
-                const int bx = (b >> 2) & 1, by = (b >> 1) & 1, bz = b & 1;
-                if ((bx && !cx) || (by && !cy) || (bz && !cz)) continue;
-                const int32_t x = ix + bx, y = iy + by, z = iz + bz;
-                FogAccessor& a = b == 0 ? acc : accNext;
-                blockLeaf[b] = a.probeLeaf(x, y, z);
-                blockTile[b] = blockLeaf[b] ? 0.f : a.getValue(x, y, z);
+            blockLeaf[0] = leaf;
+            blockTile[0] = leaf ? 0.f : acc.getValue(ix, iy, iz);
+            // Inside one tile or empty block: the constant itself (what the trilinear mix of
+            // eight equal values gives, exactly).
+            if (cross == 0 && std::isfinite(blockTile[0])) return blockTile[0];
+            for (int b = cross; b > 0; b = (b - 1) & cross) {  // the blocks across the borders
+                const int32_t x = ix + ((b >> 2) & 1), y = iy + ((b >> 1) & 1), z = iz + (b & 1);
+                blockLeaf[b] = accNext.probeLeaf(x, y, z);
+                blockTile[b] = blockLeaf[b] ? 0.f : accNext.getValue(x, y, z);
             }
+            // Per axis, the in-leaf offset of the stencil's near and far voxel (the far one is
+            // the next leaf's first when the axis crosses) and which block holds the far one.
+            constexpr uint32_t sx = LeafLevel::kStrideX, sy = LeafLevel::kStrideY, sz = LeafLevel::kStrideZ;
+            const uint32_t lx = uint32_t(ix & kLast), ly = uint32_t(iy & kLast), lz = uint32_t(iz & kLast);
+            const uint32_t ox[2] = {lx * sx, cx ? 0u : (lx + 1) * sx}, oy[2] = {ly * sy, cy ? 0u : (ly + 1) * sy},
+                           oz[2] = {lz * sz, cz ? 0u : (lz + 1) * sz};
             for (int c = 0; c < 8; ++c) {
                 const int dx = (c >> 2) & 1, dy = (c >> 1) & 1, dz = c & 1;
-                const int b = ((dx & cx) << 2) | ((dy & cy) << 1) | (dz & cz);
+                const int b = c & cross;
                 const FogTree::Leaf* l = blockLeaf[b];
-                v[c] = l ? l->values[LeafLevel::offsetOf(ix + dx, iy + dy, iz + dz)] : blockTile[b];
+                v[c] = l ? l->values[ox[dx] + oy[dy] + oz[dz]] : blockTile[b];
             }
         }
         // v[(x<<2)|(y<<1)|z]
