@@ -19,6 +19,32 @@
 
 namespace cloudbake::render {
 
+namespace {
+
+// The sample lattice both models march (marcher.h): t_k = (k + ½)·step inside the widened span
+// [ta − kSpanPadding, tb + kSpanPadding), a lattice index never sampled twice where widened
+// spans overlap (kNext: the first index not yet sampled), empty, negative and NaN samples
+// skipped. visit(k, t, p, rho) takes each sample with rho > 0 and returns false to stop the
+// ray (then so does the walker).
+template <typename Visit>
+inline bool walkLattice(GridSampler& g, const double o[3], const double dir[3], double step, double ta, double tb, double& kNext,
+                        uint64_t& samples, Visit&& visit)
+{
+    const double s0 = std::max(0.0, ta - kSpanPadding), s1 = tb + kSpanPadding;
+    double k = std::max(kNext, std::ceil(s0 / step - 0.5));
+    for (double t = (k + 0.5) * step; t < s1; k += 1.0, t = (k + 0.5) * step) {
+        ++samples;
+        const double p[3] = {o[0] + t * dir[0], o[1] + t * dir[1], o[2] + t * dir[2]};
+        const float rho = g.sample(p);
+        if (!(rho > 0.f)) continue;  // empty, negative or NaN
+        if (!visit(k, t, p, rho)) return false;
+    }
+    kNext = k;
+    return true;
+}
+
+} // namespace
+
 struct Marcher::Impl {
     GridSampler g;
     const FogGridData& d;
@@ -85,14 +111,7 @@ struct Marcher::Impl {
                 y0 = c >= 0 ? clouds->yMin[size_t(c)] : clouds->gridYMin;
                 yI = c >= 0 ? clouds->yInv[size_t(c)] : clouds->gridYInv;
             }
-            // Samples t_k = (k + ½)·step inside the widened span [ta − pad, tb + pad).
-            const double s0 = std::max(0.0, ta - kSpanPadding), s1 = tb + kSpanPadding;
-            double k = std::max(kNext, std::ceil(s0 / step - 0.5));
-            for (double t = (k + 0.5) * step; t < s1; k += 1.0, t = (k + 0.5) * step) {
-                ++res.samples;
-                const double p[3] = {o[0] + t * dir[0], o[1] + t * dir[1], o[2] + t * dir[2]};
-                const float rho = g.sample(p);
-                if (!(rho > 0.f)) continue;  // empty, negative or NaN
+            return walkLattice(g, o, dir, step, ta, tb, kNext, res.samples, [&](double k, double t, const double p[3], float rho) {
                 const double dTau = kappa * double(rho) * ds;
                 const double Tnext = T * std::exp(-dTau);
                 const double alt = std::min(1.0, std::max(0.0, (wr.origin.y + t * dyPerT - y0) * yI));
@@ -111,10 +130,8 @@ struct Marcher::Impl {
                     }
                 }
                 T = Tnext;
-                if (T < kMinTransmittance) return false;  // the rest changes o by < T (marcher.h)
-            }
-            kNext = k;
-            return true;
+                return !(T < kMinTransmittance);  // the rest changes o by < T (marcher.h)
+            });
         });
         res.opacity = 1.0 - T;
         res.altitude = res.opacity > 0 ? std::min(1.0, std::max(0.0, altSum / res.opacity)) : 0.0;
@@ -146,13 +163,7 @@ struct Marcher::Impl {
         double kSun = -std::numeric_limits<double>::infinity(), sunIn = 0.0;
         double kNext = -std::numeric_limits<double>::infinity();
         g.traverse(o, dir, t0, t1, [&](double ta, double tb, int32_t) {
-            const double s0 = std::max(0.0, ta - kSpanPadding), s1 = tb + kSpanPadding;
-            double k = std::max(kNext, std::ceil(s0 / step - 0.5));
-            for (double t = (k + 0.5) * step; t < s1; k += 1.0, t = (k + 0.5) * step) {
-                ++res.samples;
-                const double p[3] = {o[0] + t * dir[0], o[1] + t * dir[1], o[2] + t * dir[2]};
-                const float rho = g.sample(p);
-                if (!(rho > 0.f)) continue;
+            return walkLattice(g, o, dir, step, ta, tb, kNext, res.samples, [&](double k, double t, const double p[3], float rho) {
                 const double dTau = kappa * double(rho) * ds;
                 const double e = std::exp(-dTau);
                 const Vec3 ip{p[0], p[1], p[2]};
@@ -184,10 +195,8 @@ struct Marcher::Impl {
                 L = L + Lin * (T * light.albedo * (1.0 - e));
                 depthSum += T * (1.0 - e) * t * worldPerIndex;
                 T *= e;
-                if (T < kMinTransmittance) return false;
-            }
-            kNext = k;
-            return true;
+                return !(T < kMinTransmittance);
+            });
         });
         res.opacity = 1.0 - T;
         res.transmittance = T;
