@@ -193,8 +193,9 @@ def _sky_root(x):
     return math.sqrt(0.5 * (x + math.sqrt(x * x + SKY_HORIZON_WIDTH * SKY_HORIZON_WIDTH)))
 
 
-def setup_world(scene, zenith=None, horizon=None, color=None):
-    """World shader: constant `color`, or a horizon-to-zenith gradient over view z.
+def setup_world(scene, zenith=None, horizon=None, color=None, yup=True):
+    """World shader: constant `color`, or a horizon-to-zenith gradient over view z (Blender's
+    up; with yup=False, over view y: a grid imported as it is keeps its own y-up world).
     `color` wins over the gradient; unset gradient colours take the schema's."""
     world = scene.world or bpy.data.worlds.new("cloudbake sky")
     scene.world = world
@@ -231,7 +232,7 @@ def setup_world(scene, zenith=None, horizon=None, color=None):
     _mix_socket(mix.inputs, "A").default_value = tuple(horizon) + (1.0,)
     _mix_socket(mix.inputs, "B").default_value = tuple(zenith) + (1.0,)
     links.new(coord.outputs["Generated"], sep.inputs["Vector"])
-    z = sep.outputs["Z"]
+    z = sep.outputs["Z" if yup else "Y"]
 
     def math_node(op, a, b=None, c=None):
         node = nodes.new("ShaderNodeMath")
@@ -574,7 +575,7 @@ def apply_scene(scene, s, scale=1.0, volume=None, overrides=None):
     if "color" in bg:
         setup_world(scene, color=bg["color"])
     else:
-        setup_world(scene, zenith=bg["zenith"], horizon=bg["horizon"])
+        setup_world(scene, zenith=bg["zenith"], horizon=bg["horizon"], yup=yup)
     return position, look_at
 
 
