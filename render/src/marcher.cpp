@@ -258,35 +258,56 @@ namespace {
 constexpr double kPixelContrast = 0.1;
 constexpr int kFirstPixelSamples = 4;
 
-// The pixel and its eight neighbours all saw a rippled sea and nothing else (renderImage).
-bool allRippledSea(const std::vector<uint8_t>& sea, int w, int h, int x, int y)
+// Which pixels of one tile pass 2 refines (marcher.h): not those whose 3×3 neighbourhood
+// (clamped to the image) saw only a rippled sea (renderImage), and of the others those whose
+// centre value differs from a neighbour's (8-connected) by more than kPixelContrast in a
+// colour channel (clamped to [0, 1]: the displayed range) or in opacity. Exactly the test
+// pixel by pixel, made with 3×3 minima and maxima (separable): |n − c| > δ for some
+// neighbour n ⟺ max n − c > δ or c − min n > δ, since rounded subtraction is monotone in
+// each operand and c − c = 0 (the centre's own value in the window changes nothing).
+// needs[(y − y0)·kTile + (x − x0)].
+template <int kTile>
+void refineMask(const Image& img, const float* opacity, const uint8_t* seaMask, int x0, int y0, int x1, int y1, uint8_t* needs)
 {
-    for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-            const int nx = std::min(w - 1, std::max(0, x + dx)), ny = std::min(h - 1, std::max(0, y + dy));
-            if (!sea[size_t(ny) * w + nx]) return false;
-        }
-    return true;
-}
-
-bool needsSamples(const Image& img, const float* opacity, int x, int y)
-{
-    const size_t p = size_t(y) * img.width + x;
-    const float* c = &img.rgba[p * 4];
-    for (int dy = -1; dy <= 1; ++dy) {
-        const int ny = y + dy;
-        if (ny < 0 || ny >= img.height) continue;
-        for (int dx = -1; dx <= 1; ++dx) {
-            const int nx = x + dx;
-            if ((dx == 0 && dy == 0) || nx < 0 || nx >= img.width) continue;
-            const size_t q = size_t(ny) * img.width + nx;
-            if (std::fabs(double(opacity[q]) - double(opacity[p])) > kPixelContrast) return true;
-            const float* n = &img.rgba[q * 4];
-            for (int i = 0; i < 4; ++i)
-                if (std::fabs(std::min(1.0, double(n[i])) - std::min(1.0, double(c[i]))) > kPixelContrast) return true;
+    constexpr int kCh = 5;          // r, g, b, a clamped to 1; opacity as it is
+    constexpr int kW = kTile + 2;   // the tile and its one-pixel border
+    const int w = img.width, h = img.height;
+    // The window's values, the border clamped to the image (a repeated pixel changes no
+    // minimum or maximum: it is in the window already); also past x1, y1 (not read back).
+    float g[kCh][kW][kW];
+    uint8_t sea[kW][kW];
+    for (int r = 0; r < kW; ++r) {
+        const size_t row = size_t(std::min(h - 1, std::max(0, y0 - 1 + r))) * size_t(w);
+        for (int q = 0; q < kW; ++q) {
+            const size_t p = row + size_t(std::min(w - 1, std::max(0, x0 - 1 + q)));
+            for (int c = 0; c < 4; ++c) g[c][r][q] = std::min(1.f, img.rgba[p * 4 + size_t(c)]);
+            g[4][r][q] = opacity[p];
+            sea[r][q] = seaMask[p];
         }
     }
-    return false;
+    // Horizontal 3-minima and maxima, and whether all three saw a rippled sea.
+    float lo[kCh][kW][kTile], hi[kCh][kW][kTile];
+    uint8_t hs[kW][kTile];
+    for (int c = 0; c < kCh; ++c)
+        for (int r = 0; r < kW; ++r)
+            for (int q = 0; q < kTile; ++q) {
+                lo[c][r][q] = std::min(std::min(g[c][r][q], g[c][r][q + 1]), g[c][r][q + 2]);
+                hi[c][r][q] = std::max(std::max(g[c][r][q], g[c][r][q + 1]), g[c][r][q + 2]);
+            }
+    for (int r = 0; r < kW; ++r)
+        for (int q = 0; q < kTile; ++q) hs[r][q] = sea[r][q] & sea[r][q + 1] & sea[r][q + 2];
+    for (int r = 0; r < y1 - y0; ++r) {
+        uint8_t refine[kTile] = {};
+        for (int c = 0; c < kCh; ++c)
+            for (int q = 0; q < kTile; ++q) {
+                const float vlo = std::min(std::min(lo[c][r][q], lo[c][r + 1][q]), lo[c][r + 2][q]);
+                const float vhi = std::max(std::max(hi[c][r][q], hi[c][r + 1][q]), hi[c][r + 2][q]);
+                const double v = double(g[c][r + 1][q + 1]);
+                refine[q] |= uint8_t((double(vhi) - v > kPixelContrast) | (v - double(vlo) > kPixelContrast));
+            }
+        for (int q = 0; q < x1 - x0; ++q)
+            needs[size_t(r) * kTile + size_t(q)] = refine[q] & uint8_t(!(hs[r][q] & hs[r + 1][q] & hs[r + 2][q]));
+    }
 }
 
 } // namespace
@@ -444,15 +465,20 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     std::atomic<uint64_t> refinedPixels{0}, refinedRays{0};
     auto edgeTile = [&](int tile) {
         uint64_t tileSamples = 0, tileRefined = 0, tileRays = 0;
-        Marcher marcher(grid, sp.kappa, opt.stepVoxels, opt.light);
-        const std::unique_ptr<Marcher> refl = reflectedMarcher();
+        std::unique_ptr<Marcher> marcher, refl;  // made for the first pixel refined
         int x0, y0, x1, y1;
         tileBounds(tile, x0, y0, x1, y1);
+        uint8_t needs[kTile * kTile];
+        refineMask<kTile>(img, opacity.data(), rippledSea.data(), x0, y0, x1, y1, needs);
         for (int y = y0; y < y1; ++y)
             for (int x = x0; x < x1; ++x) {
                 const size_t p = size_t(y) * img.width + x;
-                if (allRippledSea(rippledSea, img.width, img.height, x, y) || !needsSamples(img, opacity.data(), x, y)) continue;
+                if (!needs[size_t(y - y0) * kTile + size_t(x - x0)]) continue;
                 ++tileRefined;
+                if (!marcher) {
+                    marcher = std::make_unique<Marcher>(grid, sp.kappa, opt.stepVoxels, opt.light);
+                    refl = reflectedMarcher();
+                }
                 double sum[4] = {img.rgba[p * 4], img.rgba[p * 4 + 1], img.rgba[p * 4 + 2], img.rgba[p * 4 + 3]};
                 double sumO = opacity[p];
                 // Spread of the rays so far (opacity and displayed colour): the first
@@ -469,7 +495,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                     }
                     double ox, oy;
                     pixelSampleOffset(x, y, k, ox, oy);
-                    const Shot s = shoot(marcher, refl.get(), x + ox, y + oy);
+                    const Shot s = shoot(*marcher, refl.get(), x + ox, y + oy);
                     tileSamples += s.samples;
                     for (int i = 0; i < 4; ++i) {
                         sum[i] += s.c[i];
