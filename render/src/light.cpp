@@ -30,10 +30,27 @@ struct Segment {
     float before;
 };
 
+// What a lookup needs of a texel (16 bytes, the four of a lookup in two cache lines): the
+// lattice positions of its first sample and past its last, its optical depth after the last,
+// and where its optical depths are. A texel without samples has kBegin = kEnd = INT32_MAX
+// and tauEnd = 0.
+//  - Dense (ref ≥ 0, nearly every texel): P = tau + ref holds τ at every boundary from
+//    kBegin·h to kEnd·h, P[k − kBegin] at k·h (the gaps between runs, where τ is constant,
+//    filled with that constant), so that the lookup reads two values, no search.
+//  - Sparse (ref < 0: runs far apart, whose gaps would cost more than twice the samples):
+//    the runs, segs[~ref] a header whose n counts the runs that follow it.
+struct Texel {
+    int32_t kBegin;
+    int32_t kEnd;
+    float tauEnd;
+    int32_t ref;
+};
+constexpr Texel kNoTexel{INT32_MAX, INT32_MAX, 0.f, 0};
+
+// One row of texels as its task builds it; then copied into the pass's arrays.
 struct Row {
-    std::vector<uint32_t> first;  // per texel of the row: its segments are [first[i], first[i+1])
-    std::vector<Segment> segs;
-    std::vector<float> tau;
+    std::vector<Segment> segs;  // the runs of the row's sparse texels, each set after its header
+    std::vector<float> tau;     // the dense texels' values and the sparse texels' runs
     uint64_t samples = 0;
 };
 
@@ -47,29 +64,39 @@ struct LightPass::Impl {
     double h = 1;        // texel side and lattice step, index units
     double u0 = 0, v0 = 0, sFar = 0;
     int nu = 0, nv = 0;
-    std::vector<Row> rows;
+    // The texels with a border of empty ones (one before, two after, in u and in v), so that
+    // a lookup's four never need a bounds check: texel (i, j) is tex[(j + 1)·stride + i + 1],
+    // i = −1 … nu + 1, j = −1 … nv + 1.
+    std::unique_ptr<Texel[]> tex;
+    size_t stride = 0;
+    std::vector<float> tau;
+    std::vector<Segment> segs;
 
-    // The optical depth of texel (i, j)'s ray at lattice position m = t/h, kf = floor(m)
-    // (computed once per lookup: the four texels share them).
-    double texelTau(int i, int j, double m, double kf) const
+    // The optical depth of texel t at lattice position m = t/h, kf = floor(m) (computed once
+    // per lookup: the four texels share them).
+    double texelTau(const Texel* t, double m, double kf) const
     {
-        if (i < 0 || j < 0 || i >= nu || j >= nv) return 0.0;
-        const Row& r = rows[size_t(j)];
-        const Segment* b = r.segs.data() + r.first[size_t(i)];
-        const Segment* e = r.segs.data() + r.first[size_t(i) + 1];
-        if (b == e) return 0.0;
-        // Past the texel's last segment (a point below or behind its clouds: the common case
-        // of a sun lookup deep in a cloud and of the sea): its whole optical depth.
-        const Segment& last = e[-1];
-        if (kf - double(last.k0) >= double(last.n)) return double(r.tau[last.off + last.n - 1]);
-        const Segment* it = std::upper_bound(b, e, kf, [](double k, const Segment& sg) { return k < double(sg.k0); });
-        if (it == b) return 0.0;
-        --it;
+        // Past the texel's last sample (a point below or behind its clouds: the common case of a
+        // sun lookup deep in a cloud and of the sea): its whole optical depth. An empty texel
+        // answers 0 here or below.
+        if (kf >= double(t->kEnd)) return double(t->tauEnd);
+        if (kf < double(t->kBegin)) return 0.0;  // before its first sample
+        if (t->ref >= 0) {
+            // In a gap both values are the gap's constant c, and c + (m − kf)·0 = c.
+            const float* P = tau.data() + size_t(t->ref) + size_t(kf - double(t->kBegin));
+            const double c0 = double(P[0]), c1 = double(P[1]);
+            return c0 + (m - kf) * (c1 - c0);
+        }
+        const Segment* hdr = segs.data() + size_t(~t->ref);
+        const Segment* b = hdr + 1;
+        const Segment* e = b + hdr->n;
+        // b->k0 <= kf: the run holding kf, or the last one before it (τ constant in between).
+        const Segment* it = std::upper_bound(b + 1, e, kf, [](double k, const Segment& sg) { return k < double(sg.k0); }) - 1;
         const double rel = kf - double(it->k0);
-        if (rel >= double(it->n)) return double(r.tau[it->off + it->n - 1]);
+        if (rel >= double(it->n)) return double(tau[it->off + it->n - 1]);
         const size_t ri = size_t(rel);
-        const double c0 = ri == 0 ? double(it->before) : double(r.tau[it->off + ri - 1]);
-        const double c1 = double(r.tau[it->off + ri]);
+        const double c0 = ri == 0 ? double(it->before) : double(tau[it->off + ri - 1]);
+        const double c1 = double(tau[it->off + ri]);
         return c0 + (m - kf) * (c1 - c0);
     }
 
@@ -85,8 +112,10 @@ struct LightPass::Impl {
         const double wu = fu - iu, wv = fv - iv;
         const int i = int(iu), j = int(iv);
         const double m = t / h, kf = double(floorToInt(m));
-        const double t00 = texelTau(i, j, m, kf), t10 = texelTau(i + 1, j, m, kf);
-        const double t01 = texelTau(i, j + 1, m, kf), t11 = texelTau(i + 1, j + 1, m, kf);
+        const Texel* t0 = &tex[size_t(j + 1) * stride + size_t(i + 1)];
+        const Texel* t1 = t0 + stride;
+        const double t00 = texelTau(t0, m, kf), t10 = texelTau(t0 + 1, m, kf);
+        const double t01 = texelTau(t1, m, kf), t11 = texelTau(t1 + 1, m, kf);
         const double tau = (1 - wv) * ((1 - wu) * t00 + wu * t10) + wv * ((1 - wu) * t01 + wu * t11);
         return tau > 0 ? tau : 0.0;
     }
@@ -137,22 +166,24 @@ LightPass::LightPass(const FogGrid& grid, const Vec3& towardsLight, double kappa
     m.sFar = sMax + 1.0;
     m.nu = int(std::ceil((uMax + h - m.u0) / h)) + 1;
     m.nv = int(std::ceil((vMax + h - m.v0) / h)) + 1;
-    m.rows.resize(size_t(m.nv));
+    std::vector<Row> rows(size_t(m.nv));
+    m.stride = size_t(m.nu) + 3;
+    m.tex.reset(new Texel[m.stride * (size_t(m.nv) + 3)]);  // each row's texels are written by its task
+    for (size_t j : {size_t(0), size_t(m.nv) + 1, size_t(m.nv) + 2})
+        std::fill(&m.tex[j * m.stride], &m.tex[j * m.stride] + m.stride, kNoTexel);
     m.empty = false;
     const double dsWorld = h * worldPerIndex;
 
     auto buildRow = [&](int j) {
         GridSampler g(grid);
-        Row& row = m.rows[size_t(j)];
-        row.first.resize(size_t(m.nu) + 1);
+        Row& row = rows[size_t(j)];
+        Texel* tx = &m.tex[size_t(j + 1) * m.stride];
         const Vec3 mS = m.s * -1.0;
         const double dir[3] = {mS.x, mS.y, mS.z};
-        for (int i = 0; i < m.nu; ++i) {
-            row.first[size_t(i)] = uint32_t(row.segs.size());
-            const Vec3 O = m.u * (m.u0 + (i + 0.5) * h) + m.v * (m.v0 + (j + 0.5) * h) + m.s * m.sFar;
-            const double o[3] = {O.x, O.y, O.z};
-            double ta, tb;
-            if (!g.clip(o, dir, ta, tb)) continue;
+        std::vector<Segment> runs;  // one texel's runs, off into vals
+        std::vector<float> vals;
+        // One texel's ray from o through [ta, tb): its runs.
+        auto traceTexel = [&](const double o[3], double ta, double tb) {
             double C = 0.0;
             double kNext = -std::numeric_limits<double>::infinity();
             double kLast = -2;  // the last stored sample's k
@@ -165,19 +196,54 @@ LightPass::LightPass(const FogGrid& grid, const Vec3& towardsLight, double kappa
                     const double dTau = rho > 0.f ? kappa * double(rho) * dsWorld : 0.0;
                     if (C == 0.0 && dTau == 0.0) continue;  // nothing yet: τ stays 0
                     ++row.samples;
-                    if (k != kLast + 1) row.segs.push_back(Segment{int32_t(k), 0, uint32_t(row.tau.size()), float(C)});
+                    if (k != kLast + 1) runs.push_back(Segment{int32_t(k), 0, uint32_t(vals.size()), float(C)});
                     C += dTau;
-                    row.tau.push_back(float(C));
-                    ++row.segs.back().n;
+                    vals.push_back(float(C));
+                    ++runs.back().n;
                     kLast = k;
                 }
                 kNext = k;
                 return true;
             });
+        };
+        for (int i = -1; i < m.nu + 2; ++i) {
+            Texel& texel = tx[i + 1];
+            texel = kNoTexel;
+            if (i < 0 || i >= m.nu) continue;  // the border
+            const Vec3 O = m.u * (m.u0 + (i + 0.5) * h) + m.v * (m.v0 + (j + 0.5) * h) + m.s * m.sFar;
+            const double o[3] = {O.x, O.y, O.z};
+            double ta, tb;
+            runs.clear();
+            vals.clear();
+            if (g.clip(o, dir, ta, tb)) traceTexel(o, ta, tb);
+            if (runs.empty()) continue;
+            const Segment& last = runs.back();
+            texel.kBegin = runs.front().k0;
+            texel.kEnd = last.k0 + int32_t(last.n);
+            texel.tauEnd = vals[last.off + last.n - 1];
+            if (size_t(texel.kEnd - texel.kBegin) + 1 <= 2 * vals.size() + 1) {
+                // Dense: τ at kBegin·h (the first run's `before`, 0), then at each boundary up
+                // to kEnd·h. A run's `before` is the τ after the run before it (τ grows only
+                // at stored samples), so a gap holds that value.
+                texel.ref = int32_t(row.tau.size());
+                row.tau.push_back(runs.front().before);
+                int32_t k = texel.kBegin;
+                for (const Segment& r : runs) {
+                    const float gap = row.tau.back();
+                    row.tau.insert(row.tau.end(), size_t(r.k0 - k), gap);
+                    row.tau.insert(row.tau.end(), vals.begin() + r.off, vals.begin() + r.off + r.n);
+                    k = r.k0 + int32_t(r.n);
+                }
+            } else {
+                texel.ref = ~int32_t(row.segs.size());
+                row.segs.push_back(Segment{0, uint32_t(runs.size()), 0, 0.f});  // the header
+                for (Segment r : runs) {
+                    r.off += uint32_t(row.tau.size());
+                    row.segs.push_back(r);
+                }
+                row.tau.insert(row.tau.end(), vals.begin(), vals.end());
+            }
         }
-        row.first[size_t(m.nu)] = uint32_t(row.segs.size());
-        row.segs.shrink_to_fit();
-        row.tau.shrink_to_fit();
     };
     tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
     arena.execute([&] {
@@ -185,14 +251,46 @@ LightPass::LightPass(const FogGrid& grid, const Vec3& towardsLight, double kappa
             for (int j = r.begin(); j < r.end(); ++j) buildRow(j);
         }, tbb::simple_partitioner());
     });
+    // The rows' values and runs into one array each, in row order (the texels' references
+    // from their row's start to the arrays').
+    std::vector<size_t> tauBase(rows.size() + 1, 0), segBase(rows.size() + 1, 0);
+    for (size_t j = 0; j < rows.size(); ++j) {
+        tauBase[j + 1] = tauBase[j] + rows[j].tau.size();
+        segBase[j + 1] = segBase[j] + rows[j].segs.size();
+        mStats.samples += rows[j].samples;
+    }
+    if (tauBase.back() > size_t(INT32_MAX) || segBase.back() > size_t(INT32_MAX))
+        throwLimit("the light pass would hold more than 2^31 values; use a larger --shadow-step");
+    m.tau.resize(tauBase.back());
+    m.segs.resize(segBase.back());
+    arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<int>(0, m.nv, 16), [&](const tbb::blocked_range<int>& r) {
+            for (int j = r.begin(); j < r.end(); ++j) {
+                Row& row = rows[size_t(j)];
+                std::copy(row.tau.begin(), row.tau.end(), m.tau.begin() + std::ptrdiff_t(tauBase[size_t(j)]));
+                Segment* sg = m.segs.data() + segBase[size_t(j)];
+                for (size_t q = 0; q < row.segs.size();) {  // a header, then its runs
+                    const uint32_t n = row.segs[q].n;
+                    *sg++ = row.segs[q++];
+                    for (uint32_t r = 0; r < n; ++r, ++q) {
+                        *sg = row.segs[q];
+                        sg++->off += uint32_t(tauBase[size_t(j)]);
+                    }
+                }
+                Texel* tx = &m.tex[size_t(j + 1) * m.stride];
+                for (int i = 0; i < m.nu; ++i) {
+                    Texel& t = tx[i + 1];
+                    if (t.kBegin == INT32_MAX) continue;
+                    t.ref = t.ref >= 0 ? t.ref + int32_t(tauBase[size_t(j)]) : ~(~t.ref + int32_t(segBase[size_t(j)]));
+                }
+                row = Row{};
+            }
+        });
+    });
     mStats.width = m.nu;
     mStats.height = m.nv;
     mStats.texel = h;
-    for (const Row& r : m.rows) {
-        mStats.bytes += r.first.capacity() * sizeof(uint32_t) + r.segs.capacity() * sizeof(Segment) + r.tau.capacity() * sizeof(float);
-        mStats.samples += r.samples;
-    }
-    mStats.bytes += m.rows.capacity() * sizeof(Row);
+    mStats.bytes = m.tau.capacity() * sizeof(float) + m.segs.capacity() * sizeof(Segment) + m.stride * (size_t(m.nv) + 3) * sizeof(Texel);
     mStats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
