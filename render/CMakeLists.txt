@@ -31,6 +31,7 @@ add_library(cloudbake_render STATIC
   src/vdb/transform.cpp
   src/vdb/values.cpp
   src/page_buffer.cpp
+  src/fog_tree.cpp
   src/camera.cpp
   src/marcher.cpp
   src/light.cpp

@@ -185,6 +185,7 @@ void finishGrid(FogGridData& d)
     if (!(std::abs(m.det3()) > 1e-6 * axisProduct))
         throwInput(path + ": grid '" + d.name + "' has a singular or nearly singular transform (index axes almost parallel)");
     d.worldToIndex = m.inverse();
+    markZeroStencils(d.tree);
     if (d.activeVoxels == 0) return;
     for (int i = 0; i < 3; ++i) {
         const int64_t lo = d.indexMin[i], hi = d.indexMax[i];

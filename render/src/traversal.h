@@ -233,14 +233,22 @@ struct GridSampler {
     }
 
     // Trilinear density at an index position (vertex-centred). Reads the 2×2×2 stencil
-    // straight from the leaf when it lies inside one (7/8 of the time per axis).
+    // straight from the leaf when it lies inside one (7/8 of the time per axis). A stencil
+    // that holds no value > 0 (the leaf's zeroStencil, fog_tree.h: about half the samples of
+    // a cloud field, at its edges) returns 0 without reading it: whatever it would give is
+    // not > 0 either, and every caller treats a sample that is not > 0 (0, negative or NaN)
+    // as no density.
     float sample(const double p[3])
     {
         const int32_t ix = int32_t(floorToInt(p[0])), iy = int32_t(floorToInt(p[1])), iz = int32_t(floorToInt(p[2]));
+        const FogTree::Leaf* leaf = acc.probeLeaf(ix, iy, iz);
+        if (leaf) {
+            const uint32_t n = LeafLevel::offsetOf(ix, iy, iz);
+            if ((leaf->zeroStencil[n >> 6] >> (n & 63)) & 1u) return 0.f;
+        }
         const double fx = double(ix), fy = double(iy), fz = double(iz);
         const float wx = float(p[0] - fx), wy = float(p[1] - fy), wz = float(p[2] - fz);
         float v[8];
-        const FogTree::Leaf* leaf = acc.probeLeaf(ix, iy, iz);
         constexpr int32_t kLast = LeafLevel::kDim - 1;  // local coordinate of a leaf's last voxel
         if (leaf && (ix & kLast) != kLast && (iy & kLast) != kLast && (iz & kLast) != kLast) {
             constexpr uint32_t sx = LeafLevel::kStrideX, sy = LeafLevel::kStrideY, sz = LeafLevel::kStrideZ;

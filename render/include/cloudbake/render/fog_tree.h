@@ -84,6 +84,11 @@ struct FogTree {
     struct Leaf {
         float values[LeafLevel::kCount];
         uint64_t valueMask[LeafLevel::kMaskWords];
+        // Bit n (as valueMask's: n = x·64 + y·8 + z) set: the trilinear stencil based at voxel n,
+        // the 2×2×2 voxels n + {0, 1}³ (across the leaf's far faces: the neighbouring leaves',
+        // tiles' or background values), holds no value > 0, so that a sample there is not > 0
+        // either. Set by markZeroStencils (every loaded grid); all clear means unknown.
+        uint64_t zeroStencil[LeafLevel::kMaskWords];
     };
     struct Lower {
         int32_t child[LowerLevel::kCount];  // index into leaves, or -1 for a tile
@@ -135,6 +140,9 @@ struct FogTree {
         return (it != root.end() && it->x == kx && it->y == ky && it->z == kz) ? &*it : nullptr;
     }
 };
+
+// Set every leaf's zeroStencil from the tree's values (in parallel; the tree complete).
+void markZeroStencils(FogTree& tree);
 
 struct FogGridData {
     std::string path;
