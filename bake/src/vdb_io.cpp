@@ -1,5 +1,7 @@
-// Writing baked grids: .vdb with deterministic bytes, .nvdb through NanoVDB (see vdb_io.h).
+// Writing baked grids: .vdb with deterministic bytes (cloudbake's writer, vdb_writer.h), .nvdb
+// through NanoVDB (see vdb_io.h).
 #include "cloudbake/bake/vdb_io.h"
+#include "cloudbake/bake/vdb_writer.h"
 
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
@@ -12,6 +14,7 @@
 #include <nanovdb/util/OpenToNanoVDB.h>
 
 #include <cerrno>
+#include <cstdlib>
 #include <cstdio>
 #include <cstring>
 #include <sstream>
@@ -162,10 +165,9 @@ openvdb::FloatGrid::Ptr gridOf(const BakedGrid& g)
     return std::static_pointer_cast<openvdb::FloatGrid>(g.grid);
 }
 
-// OpenVDB's .vdb stream of the grid with cloudbake's metadata, Blosc (else zip) compressed.
-void writeVdbStream(const BakedGrid& g, const GridMetadata& meta, bool half, std::ostream& os)
+// The grid with cloudbake's metadata and the half flag: a shallow copy shares the tree.
+openvdb::FloatGrid::Ptr gridWithMetadata(const BakedGrid& g, const GridMetadata& meta, bool half)
 {
-    // A shallow copy shares the tree; metadata and the half flag go on the copy only.
     openvdb::FloatGrid::Ptr grid = gridOf(g)->copy();
     grid->insertMeta("cloudbake_version", openvdb::StringMetadata(CLOUDBAKE_VERSION));
     grid->insertMeta("cloudbake_name", openvdb::StringMetadata(meta.name));
@@ -190,22 +192,49 @@ void writeVdbStream(const BakedGrid& g, const GridMetadata& meta, bool half, std
         grid->insertMeta("cloudbake_tile_box", openvdb::StringMetadata(meta.tileBox));
     }
     grid->setSaveFloatAsHalf(half);
+    return grid;
+}
 
-    openvdb::io::Stream stream(os);
+uint32_t vdbCompression()
+{
     uint32_t compression = openvdb::io::COMPRESS_ACTIVE_MASK;
     if (openvdb::io::Archive::hasBloscCompression()) compression |= openvdb::io::COMPRESS_BLOSC;
     else compression |= openvdb::io::COMPRESS_ZIP;
-    stream.setCompression(compression);
-    openvdb::GridPtrVec grids{grid};
-    stream.write(grids);
+    return compression;
+}
+
+// CLOUDBAKE_VDB_WRITER=openvdb: OpenVDB's own io::Stream writer (the same bytes, slower: it
+// compresses every leaf twice, once on one thread); for benchmarks and bisecting.
+bool useOpenVdbWriter()
+{
+    const char* w = std::getenv("CLOUDBAKE_VDB_WRITER");
+    return w && std::strcmp(w, "openvdb") == 0;
+}
+
+// The .vdb stream of the grid with cloudbake's metadata, Blosc (else zip) compressed, in
+// io::Stream's layout (no grid offsets) with the UUID left to the caller: cloudbake's writer
+// (vdb_writer.h), or OpenVDB's io::Stream.
+void writeVdbStream(const BakedGrid& g, const GridMetadata& meta, bool half, std::ostream& os, bool openvdbWriter)
+{
+    const openvdb::FloatGrid::Ptr grid = gridWithMetadata(g, meta, half);
+    if (openvdbWriter) {
+        openvdb::io::Stream stream(os);
+        stream.setCompression(vdbCompression());
+        openvdb::GridPtrVec grids{grid};
+        stream.write(grids);
+    } else {
+        VdbArchiveOptions options;
+        options.compression = vdbCompression();
+        writeVdbArchive(os, openvdb::GridCPtrVec{grid}, openvdb::MetaMap(), options);
+    }
     os.flush();
     if (!os) throw std::runtime_error("failed to write the .vdb stream");
 }
 
-std::string serializeVdb(const BakedGrid& g, const GridMetadata& meta, bool half)
+std::string serializeVdb(const BakedGrid& g, const GridMetadata& meta, bool half, bool openvdbWriter)
 {
     std::ostringstream os(std::ios_base::binary);
-    writeVdbStream(g, meta, half, os);
+    writeVdbStream(g, meta, half, os, openvdbWriter);
     std::string bytes = os.str();
     makeUuidDeterministic(bytes);
     return bytes;
@@ -294,7 +323,17 @@ std::string serializeGrid(const BakedGrid& g, const GridMetadata& meta, OutputFo
 {
     openvdb::initialize();
     try {
-        return format == OutputFormat::Vdb ? serializeVdb(g, meta, half) : serializeNanoVdb(g, half);
+        return format == OutputFormat::Vdb ? serializeVdb(g, meta, half, useOpenVdbWriter()) : serializeNanoVdb(g, half);
+    } catch (const openvdb::Exception& e) {
+        throw std::runtime_error(std::string("openvdb: ") + e.what());
+    }
+}
+
+std::string serializeGridWithOpenVdb(const BakedGrid& g, const GridMetadata& meta, bool half)
+{
+    openvdb::initialize();
+    try {
+        return serializeVdb(g, meta, half, true);
     } catch (const openvdb::Exception& e) {
         throw std::runtime_error(std::string("openvdb: ") + e.what());
     }
@@ -318,7 +357,7 @@ size_t writeGrid(const BakedGrid& g, const GridMetadata& meta, const std::string
     try {
         std::ostream os(&buf);
         os.exceptions(std::ios_base::badbit);
-        writeVdbStream(g, meta, half, os);
+        writeVdbStream(g, meta, half, os, useOpenVdbWriter());
         size = buf.finish();
     } catch (const openvdb::Exception& e) {
         throw std::runtime_error(std::string("openvdb: ") + e.what());

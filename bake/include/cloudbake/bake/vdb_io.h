@@ -2,9 +2,10 @@
 //
 // .vdb: Blosc compression with the active mask (io::COMPRESS_BLOSC | COMPRESS_ACTIVE_MASK),
 // the grid metadata of docs/FORMATS.md ("The baked grid"), optional half-float storage.
-// OpenVDB writes a random UUID into every file header; we serialize into memory and replace
-// those 36 characters by a UUID hashed from the file's bytes, so the same grid gives the same
-// file, for any thread count.
+// The bytes are OpenVDB's io::Stream's, written by cloudbake's own writer (vdb_writer.h: each
+// leaf compressed once, in parallel). OpenVDB writes a random UUID into every file header;
+// ours is hashed from the file's bytes, so the same grid gives the same file, for any thread
+// count.
 // .nvdb: NanoVDB float grid (Fp16 with half), uncompressed; NanoVDB has no string metadata,
 // so only the grid name "density" and class fog volume survive.
 // Every write goes through AtomicOutput: a temporary file in the target's folder, renamed
@@ -54,6 +55,12 @@ OutputFormat outputFormatFor(const std::string& path);
 
 // Serialize to bytes (deterministic).
 std::string serializeGrid(const BakedGrid& g, const GridMetadata& meta, OutputFormat format, bool half);
+
+// The same .vdb bytes as serializeGrid, written by OpenVDB's own io::Stream instead of
+// cloudbake's writer (vdb_writer.h): the reference the writer is tested against. The
+// environment variable CLOUDBAKE_VDB_WRITER=openvdb makes serializeGrid and writeGrid use it
+// too (for benchmarks and bisecting).
+std::string serializeGridWithOpenVdb(const BakedGrid& g, const GridMetadata& meta, bool half);
 
 // Serialize and write atomically; refuses to overwrite any of `inputs`. Returns bytes written.
 size_t writeGrid(const BakedGrid& g, const GridMetadata& meta, const std::string& path, bool half,

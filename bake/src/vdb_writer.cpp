@@ -1,0 +1,328 @@
+// cloudbake's .vdb writer: OpenVDB 10's file layout with each leaf compressed once, in
+// parallel (see vdb_writer.h). The layout follows OpenVDB 10.0.1's io/Archive.cc:
+// Archive::write (header, file metadata, grid count, unique names), Archive::writeGrid
+// (descriptor, stream positions, per-grid compression, metadata with "file_delayed_load" and
+// the statistics, transform, topology, buffers) and PopulateDelayedLoadMetadataOp (each
+// leaf's mask-compression code and compressed size); every piece of the grid itself is
+// serialised by OpenVDB's own functions (GridDescriptor, MetaMap::writeMeta, writeTransform,
+// writeTopology, LeafNode::writeBuffers).
+#include "cloudbake/bake/vdb_writer.h"
+
+#include <openvdb/io/Compression.h>
+#include <openvdb/io/DelayedLoadMetadata.h>
+#include <openvdb/io/GridDescriptor.h>
+#include <openvdb/io/io.h>
+#include <openvdb/tree/LeafManager.h>
+
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_pipeline.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cstring>
+#include <map>
+#include <memory>
+#include <set>
+#include <stdexcept>
+#include <streambuf>
+#include <vector>
+
+namespace cloudbake::bake {
+namespace {
+
+using openvdb::FloatGrid;
+using openvdb::FloatTree;
+using LeafT = FloatTree::LeafNodeType;
+using MaskT = LeafT::NodeMaskType;
+namespace io = openvdb::io;
+
+// An output stream buffer appending to a string (no put area: OpenVDB writes in pieces of a
+// few bytes to a few KiB, each one append).
+class StringSink : public std::streambuf {
+public:
+    explicit StringSink(std::string& s) : mS(s) {}
+
+protected:
+    std::streamsize xsputn(const char* p, std::streamsize n) override
+    {
+        mS.append(p, size_t(n));
+        return n;
+    }
+    int_type overflow(int_type c) override
+    {
+        if (!traits_type::eq_int_type(c, traits_type::eof())) mS.push_back(traits_type::to_char_type(c));
+        return traits_type::not_eof(c);
+    }
+    pos_type seekoff(off_type off, std::ios_base::seekdir dir, std::ios_base::openmode which) override
+    {
+        if (off != 0 || dir != std::ios_base::cur || !(which & std::ios_base::out)) return pos_type(off_type(-1));
+        return pos_type(off_type(mS.size()));
+    }
+
+private:
+    std::string& mS;
+};
+
+constexpr uint32_t kDataCompression = io::COMPRESS_BLOSC | io::COMPRESS_ZIP;
+
+// What PopulateDelayedLoadMetadataOp stores per leaf.
+struct LeafRecord {
+    int8_t mask = 0;
+    int64_t compressedSize = 0;
+};
+
+// The bytes io::writeCompressedValues puts before the compressed values (the data chunk:
+// int64 size, then the Blosc or zip bytes), for the mask-compression code it wrote.
+size_t valuesHeaderBytes(int8_t written)
+{
+    size_t n = 1;  // the code itself
+    if (written == io::NO_MASK_AND_ONE_INACTIVE_VAL || written == io::MASK_AND_ONE_INACTIVE_VAL ||
+        written == io::MASK_AND_TWO_INACTIVE_VALS)
+        n += sizeof(float);
+    if (written == io::MASK_AND_TWO_INACTIVE_VALS) n += sizeof(float);
+    if (written == io::MASK_AND_NO_INACTIVE_VALS || written == io::MASK_AND_ONE_INACTIVE_VAL ||
+        written == io::MASK_AND_TWO_INACTIVE_VALS)
+        n += MaskT::memUsage();
+    return n;
+}
+
+// One grid's leaf buffers, as Tree::writeBuffers writes them (LeafManager's order is the
+// tree's depth-first order, the order of RootNode/InternalNode::writeBuffers).
+class LeafBuffers {
+public:
+    LeafBuffers(const FloatGrid& grid, uint32_t gridCompression, uint32_t archiveCompression)
+        : mLeaves(grid.constTree()), mBackground(grid.constTree().background()), mHalf(grid.saveFloatAsHalf()),
+          mCompression(gridCompression), mArchiveCompression(archiveCompression)
+    {
+    }
+
+    size_t leafCount() const { return mLeaves.leafCount(); }
+
+    // Serialise leaves [begin, end) into `out` (appended), as LeafNode::writeBuffers does on
+    // the file's stream; with `records`, fill in their delayed-load entries.
+    void serialize(size_t begin, size_t end, std::string& out, LeafRecord* records) const
+    {
+        StringSink sink(out);
+        std::ostream os(&sink);
+        // What the file's stream carries when Tree::writeBuffers runs (Archive::writeGrid,
+        // RootNode::writeTopology): the grid's compression and the background.
+        io::setDataCompression(os, mCompression);
+        io::setGridBackgroundValuePtr(os, &mBackground);
+        const bool sizes = (mArchiveCompression & kDataCompression) != 0;
+        // The delayed-load sizes are those of the archive's compression, the data that of the
+        // grid's (Archive::setGridCompression drops zip for fog volumes and level sets):
+        // when they differ, the sizes are computed apart, as OpenVDB does.
+        const bool sizesFromBytes = ((mArchiveCompression ^ mCompression) & kDataCompression) == 0;
+        for (size_t i = begin; i < end; ++i) {
+            const LeafT& leaf = mLeaves.leaf(i);
+            const size_t start = out.size();
+            leaf.writeBuffers(os, mHalf);
+            if (!records) continue;
+            const io::MaskCompress<float, MaskT> mc(leaf.valueMask(), MaskT(), leaf.buffer().data(), mBackground);
+            LeafRecord& r = records[i];
+            r.mask = mc.metadata;
+            if (!sizes) continue;
+            if (sizesFromBytes) {
+                const size_t header = MaskT::memUsage();
+                if (out.size() < start + header + 1) throw std::logic_error("vdb writer: short leaf buffer");
+                const int8_t written = int8_t(out[start + header]);
+                const size_t prefix = header + valuesHeaderBytes(written);
+                if (out.size() < start + prefix) throw std::logic_error("vdb writer: short leaf buffer");
+                const size_t chunk = out.size() - start - prefix;
+                // No values at all (half floats, no active voxel): OpenVDB writes no chunk but
+                // counts 0 + the 8-byte size.
+                r.compressedSize = int64_t(chunk == 0 ? 8 : chunk);
+            } else {
+                r.compressedSize = int64_t(io::writeCompressedValuesSize(leaf.buffer().data(), LeafT::SIZE, leaf.valueMask(),
+                                                                         uint8_t(mc.metadata), mHalf, mArchiveCompression) +
+                                           8);
+            }
+        }
+    }
+
+private:
+    openvdb::tree::LeafManager<const FloatTree> mLeaves;
+    const float mBackground;
+    const bool mHalf;
+    const uint32_t mCompression, mArchiveCompression;
+};
+
+void writeInt64At(std::string& s, size_t at, int64_t v) { std::memcpy(&s[at], &v, sizeof v); }
+
+} // namespace
+
+void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const openvdb::MetaMap& fileMeta,
+                     const VdbArchiveOptions& options)
+{
+    if (options.uuid.size() != 36) throw std::invalid_argument("vdb writer: the UUID must have 36 characters");
+    const uint32_t compression = options.compression;
+    const size_t perChunk = std::max<size_t>(1, options.leavesPerChunk);
+
+    std::vector<openvdb::FloatGrid::ConstPtr> floatGrids;
+    std::set<const openvdb::TreeBase*> trees;
+    for (const auto& g : grids) {
+        if (!g) continue;
+        auto f = openvdb::GridBase::constGrid<FloatGrid>(g);
+        if (!f) throw std::invalid_argument("vdb writer: " + g->getName() + " is a " + g->type() + ", only float grids are written");
+        if (!trees.insert(&f->baseTree()).second)
+            throw std::invalid_argument("vdb writer: grids sharing a tree (OpenVDB's instances) are not written");
+        floatGrids.push_back(f);
+    }
+
+    // The file-level stream state of Archive::write, on a stream into memory; the header,
+    // metadata, descriptors and topology are small and go through it, then to `os`.
+    std::string text;
+    StringSink sink(text);
+    std::ostream ts(&sink);
+    io::StreamMetadata::Ptr fileState(new io::StreamMetadata);
+    io::setStreamMetadataPtr(ts, fileState, /*transfer=*/false);
+    io::setDataCompression(ts, compression);
+    io::setWriteGridStatsMetadata(ts, options.gridStats);
+    uint64_t written = 0;  // bytes already in `os`
+
+    // Archive::writeHeader.
+    {
+        const int64_t magic = openvdb::OPENVDB_MAGIC;
+        ts.write(reinterpret_cast<const char*>(&magic), sizeof magic);
+        uint32_t version = openvdb::OPENVDB_FILE_VERSION;
+        ts.write(reinterpret_cast<const char*>(&version), sizeof version);
+        version = openvdb::OPENVDB_LIBRARY_MAJOR_VERSION;
+        ts.write(reinterpret_cast<const char*>(&version), sizeof version);
+        version = openvdb::OPENVDB_LIBRARY_MINOR_VERSION;
+        ts.write(reinterpret_cast<const char*>(&version), sizeof version);
+        const char hasGridOffsets = options.seekable;
+        ts.write(&hasGridOffsets, 1);
+        ts.write(options.uuid.data(), 36);
+    }
+    fileMeta.writeMeta(ts);
+    const int32_t gridCount = int32_t(floatGrids.size());
+    ts.write(reinterpret_cast<const char*>(&gridCount), sizeof gridCount);
+
+    // Unique names, as Archive::write.
+    std::map<std::string, int> nameCount;
+    for (const auto& g : floatGrids) ++nameCount[g->getName()];
+    std::set<std::string> uniqueNames;
+
+    for (const auto& grid : floatGrids) {
+        std::string name = grid->getName();
+        if (name.empty() || nameCount[name] > 1) name = io::GridDescriptor::addSuffix(name, 0);
+        for (int n = 1; uniqueNames.count(name); ++n) name = io::GridDescriptor::addSuffix(grid->getName(), n);
+        uniqueNames.insert(name);
+        io::GridDescriptor gd(name, grid->type(), grid->saveFloatAsHalf());
+
+        // Archive::writeGrid: per-grid stream metadata.
+        io::StreamMetadata::Ptr gridState(new io::StreamMetadata(*fileState));
+        gridState->setHalfFloat(grid->saveFloatAsHalf());
+        gridState->gridMetadata() = static_cast<const openvdb::MetaMap&>(*grid);
+        io::setStreamMetadataPtr(ts, gridState, /*transfer=*/false);
+
+        gd.writeHeader(ts);
+        const size_t offsetPos = text.size();
+        gd.writeStreamPos(ts);  // zeros; filled in below when seekable
+        const uint64_t gridPos = written + text.size();
+
+        // Archive::setGridCompression.
+        uint32_t c = compression;
+        if (grid->getGridClass() == openvdb::GRID_LEVEL_SET || grid->getGridClass() == openvdb::GRID_FOG_VOLUME)
+            c &= ~uint32_t(io::COMPRESS_ZIP);
+        io::setDataCompression(ts, c);
+        ts.write(reinterpret_cast<const char*>(&c), sizeof c);
+
+        // Every leaf serialised once, in parallel chunks; the chunks beyond the memory cap
+        // are dropped after their sizes are known and serialised again when written.
+        const LeafBuffers leaves(*grid, c, compression);
+        const size_t leafCount = leaves.leafCount();
+        const size_t chunkCount = (leafCount + perChunk - 1) / perChunk;
+        const size_t keep = options.keepBytes ? options.keepBytes
+                                              : std::max<size_t>(size_t(64) << 20, leafCount * LeafT::SIZE * sizeof(float) / 5);
+        std::vector<LeafRecord> records(leafCount);
+        std::vector<std::string> chunks(chunkCount);
+        std::vector<uint64_t> chunkBytes(chunkCount, 0);
+        std::atomic<size_t> kept{0};
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, chunkCount, 1), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t k = r.begin(); k < r.end(); ++k) {
+                std::string& bytes = chunks[k];
+                bytes.reserve(std::min(leafCount - k * perChunk, perChunk) * 1280);
+                leaves.serialize(k * perChunk, std::min(leafCount, (k + 1) * perChunk), bytes, records.data());
+                chunkBytes[k] = bytes.size();
+                if (kept.fetch_add(bytes.size()) + bytes.size() > keep) {
+                    kept.fetch_sub(bytes.size());
+                    std::string().swap(bytes);
+                } else {
+                    bytes.shrink_to_fit();
+                }
+            }
+        });
+        uint64_t bufferBytes = 0;
+        for (uint64_t b : chunkBytes) bufferBytes += b;
+
+        // The metadata: the grid's, the delayed-load entries, the statistics.
+        const openvdb::GridBase::Ptr copy = openvdb::ConstPtrCast<openvdb::GridBase>(grid->copyGrid());
+        {
+            io::DelayedLoadMetadata dl;
+            if (leafCount > 0) {
+                dl.resizeMask(leafCount);
+                if (compression & kDataCompression) dl.resizeCompressedSize(leafCount);
+                for (size_t i = 0; i < leafCount; ++i) {
+                    dl.setMask(i, records[i].mask);
+                    if (compression & kDataCompression) dl.setCompressedSize(i, records[i].compressedSize);
+                }
+            }
+            copy->insertMeta(openvdb::GridBase::META_FILE_DELAYED_LOAD, dl);
+        }
+        std::vector<LeafRecord>().swap(records);
+        if (io::getWriteGridStatsMetadata(ts)) {
+            copy->addStatsMetadata();
+            copy->insertMeta(openvdb::GridBase::META_FILE_COMPRESSION,
+                             openvdb::StringMetadata(io::compressionToString(io::getDataCompression(ts))));
+        }
+        copy->writeMeta(ts);
+        grid->writeTransform(ts);
+        grid->writeTopology(ts);
+        const uint64_t blockPos = written + text.size();
+        if (options.seekable) {
+            writeInt64At(text, offsetPos, int64_t(gridPos));
+            writeInt64At(text, offsetPos + 8, int64_t(blockPos));
+            writeInt64At(text, offsetPos + 16, int64_t(blockPos + bufferBytes));
+        }
+        io::setStreamMetadataPtr(ts, fileState, /*transfer=*/false);
+        io::setDataCompression(ts, compression);
+
+        os.write(text.data(), std::streamsize(text.size()));
+        written += text.size();
+        text.clear();
+
+        // The buffers in file order; dropped chunks serialised again on the way, in parallel.
+        size_t next = 0;
+        const size_t tokens = size_t(std::max(2, 2 * tbb::this_task_arena::max_concurrency()));
+        tbb::parallel_pipeline(
+            tokens,
+            tbb::make_filter<void, size_t>(tbb::filter_mode::serial_in_order,
+                                           [&](tbb::flow_control& fc) -> size_t {
+                                               if (next == chunkCount) {
+                                                   fc.stop();
+                                                   return 0;
+                                               }
+                                               return next++;
+                                           }) &
+                tbb::make_filter<size_t, size_t>(tbb::filter_mode::parallel,
+                                                 [&](size_t k) {
+                                                     if (chunkBytes[k] != 0 && chunks[k].empty()) {
+                                                         leaves.serialize(k * perChunk, std::min(leafCount, (k + 1) * perChunk),
+                                                                          chunks[k], nullptr);
+                                                         if (chunks[k].size() != chunkBytes[k])
+                                                             throw std::logic_error("vdb writer: a leaf chunk serialised to other bytes");
+                                                     }
+                                                     return k;
+                                                 }) &
+                tbb::make_filter<size_t, void>(tbb::filter_mode::serial_in_order, [&](size_t k) {
+                    os.write(chunks[k].data(), std::streamsize(chunks[k].size()));
+                    std::string().swap(chunks[k]);
+                }));
+        written += bufferBytes;
+    }
+    if (!text.empty()) os.write(text.data(), std::streamsize(text.size()));  // no grids: the header only
+}
+
+} // namespace cloudbake::bake
