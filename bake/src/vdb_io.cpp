@@ -14,6 +14,7 @@
 #include <nanovdb/util/OpenToNanoVDB.h>
 
 #include <cerrno>
+#include <chrono>
 #include <cstdlib>
 #include <cstdio>
 #include <cstring>
@@ -370,7 +371,10 @@ size_t writeGrid(const BakedGrid& g, const GridMetadata& meta, const std::string
         throw Error(ExitCode::Output, path + ": cannot write the header: " + std::strerror(err));
     }
     ::close(fd);
+    const auto t0 = std::chrono::steady_clock::now();
     out.commit(size_t(size));
+    if (std::getenv("CLOUDBAKE_PROFILE"))
+        std::fprintf(stderr, "profile:   fsync, rename %6.1f ms\n", 1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     return size_t(size);
 }
 

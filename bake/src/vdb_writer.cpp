@@ -16,12 +16,18 @@
 
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_pipeline.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/task_arena.h>
 
+#include <sys/mman.h>
+
 #include <algorithm>
-#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <map>
+#include <new>
 #include <memory>
 #include <set>
 #include <stdexcept>
@@ -37,11 +43,35 @@ using LeafT = FloatTree::LeafNodeType;
 using MaskT = LeafT::NodeMaskType;
 namespace io = openvdb::io;
 
-// An output stream buffer appending to a string (no put area: OpenVDB writes in pieces of a
-// few bytes to a few KiB, each one append).
-class StringSink : public std::streambuf {
+// Output stream buffers into memory, with what was written readable (no put area: OpenVDB
+// writes in pieces of a few bytes to a few KiB).
+class ByteSink : public std::streambuf {
+public:
+    virtual const char* bytes() const = 0;
+    virtual size_t size() const = 0;
+
+protected:
+    int_type overflow(int_type c) override
+    {
+        if (!traits_type::eq_int_type(c, traits_type::eof())) {
+            const char ch = traits_type::to_char_type(c);
+            xsputn(&ch, 1);
+        }
+        return traits_type::not_eof(c);
+    }
+    pos_type seekoff(off_type off, std::ios_base::seekdir dir, std::ios_base::openmode which) override
+    {
+        if (off != 0 || dir != std::ios_base::cur || !(which & std::ios_base::out)) return pos_type(off_type(-1));
+        return pos_type(off_type(size()));
+    }
+};
+
+// Appending to a string.
+class StringSink : public ByteSink {
 public:
     explicit StringSink(std::string& s) : mS(s) {}
+    const char* bytes() const override { return mS.data(); }
+    size_t size() const override { return mS.size(); }
 
 protected:
     std::streamsize xsputn(const char* p, std::streamsize n) override
@@ -49,22 +79,71 @@ protected:
         mS.append(p, size_t(n));
         return n;
     }
-    int_type overflow(int_type c) override
-    {
-        if (!traits_type::eq_int_type(c, traits_type::eof())) mS.push_back(traits_type::to_char_type(c));
-        return traits_type::not_eof(c);
-    }
-    pos_type seekoff(off_type off, std::ios_base::seekdir dir, std::ios_base::openmode which) override
-    {
-        if (off != 0 || dir != std::ios_base::cur || !(which & std::ios_base::out)) return pos_type(off_type(-1));
-        return pos_type(off_type(mS.size()));
-    }
 
 private:
     std::string& mS;
 };
 
+// Into a fixed region (a chunk's place in the arena), never past its end.
+class SpanSink : public ByteSink {
+public:
+    SpanSink(char* at, size_t capacity) : mAt(at), mCapacity(capacity) {}
+    const char* bytes() const override { return mAt; }
+    size_t size() const override { return mSize; }
+
+protected:
+    std::streamsize xsputn(const char* p, std::streamsize n) override
+    {
+        if (size_t(n) > mCapacity - mSize) throw std::logic_error("vdb writer: a leaf chunk outgrew its bound");
+        std::memcpy(mAt + mSize, p, size_t(n));
+        mSize += size_t(n);
+        return n;
+    }
+
+private:
+    char* mAt;
+    size_t mCapacity, mSize = 0;
+};
+
+// Anonymous memory for the kept chunks, in transparent huge pages where the kernel has them
+// (madvise mode): writing a few MiB into fresh 4 KiB pages is one page fault per page, which
+// costs more than compressing them again on a virtual machine with slow faults; a 2 MiB page
+// is one fault. Untouched parts cost nothing.
+class Arena {
+public:
+    explicit Arena(size_t bytes)
+    {
+        if (bytes == 0) return;
+        const size_t huge = size_t(2) << 20;
+        mSize = (bytes + huge - 1) / huge * huge + huge;  // room to align to 2 MiB
+        void* p = ::mmap(nullptr, mSize, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+        if (p == MAP_FAILED) throw std::bad_alloc();
+        mMap = static_cast<char*>(p);
+        mBase = reinterpret_cast<char*>((reinterpret_cast<uintptr_t>(mMap) + huge - 1) / huge * huge);
+#ifdef MADV_HUGEPAGE
+        ::madvise(mBase, mSize - size_t(mBase - mMap), MADV_HUGEPAGE);  // advice only: failure is fine
+#endif
+    }
+    ~Arena()
+    {
+        if (mMap) ::munmap(mMap, mSize);
+    }
+    Arena(const Arena&) = delete;
+    Arena& operator=(const Arena&) = delete;
+    char* at(size_t offset) const { return mBase + offset; }
+
+private:
+    char* mMap = nullptr;
+    char* mBase = nullptr;
+    size_t mSize = 0;
+};
+
 constexpr uint32_t kDataCompression = io::COMPRESS_BLOSC | io::COMPRESS_ZIP;
+
+// At most what LeafNode<float>::writeBuffers writes: value mask, code, two inactive values,
+// selection mask, int64 size, the values (Blosc adds at most 16 bytes, zip less or raw). The
+// chunk buffers reserve it (untouched capacity costs no memory) and never grow.
+constexpr size_t kLeafBytesBound = 64 + 1 + 2 * sizeof(float) + 64 + 8 + 512 * sizeof(float) + 16;
 
 // What PopulateDelayedLoadMetadataOp stores per leaf.
 struct LeafRecord {
@@ -101,10 +180,9 @@ public:
 
     // Serialise leaves [begin, end) into `out` (appended), as LeafNode::writeBuffers does on
     // the file's stream; with `records`, fill in their delayed-load entries.
-    void serialize(size_t begin, size_t end, std::string& out, LeafRecord* records) const
+    void serialize(size_t begin, size_t end, ByteSink& out, LeafRecord* records) const
     {
-        StringSink sink(out);
-        std::ostream os(&sink);
+        std::ostream os(&out);
         // What the file's stream carries when Tree::writeBuffers runs (Archive::writeGrid,
         // RootNode::writeTopology): the grid's compression and the background.
         io::setDataCompression(os, mCompression);
@@ -119,15 +197,18 @@ public:
             const size_t start = out.size();
             leaf.writeBuffers(os, mHalf);
             if (!records) continue;
-            const io::MaskCompress<float, MaskT> mc(leaf.valueMask(), MaskT(), leaf.buffer().data(), mBackground);
             LeafRecord& r = records[i];
-            r.mask = mc.metadata;
+            const size_t maskBytes = MaskT::memUsage();
+            if (out.size() < start + maskBytes + 1) throw std::logic_error("vdb writer: short leaf buffer");
+            const int8_t written = int8_t(out.bytes()[start + maskBytes]);
+            // The delayed-load mask code is io::MaskCompress's, which writeCompressedValues
+            // wrote with mask compression on; without it, it wrote "all values" and OpenVDB
+            // still records MaskCompress's code.
+            if (mCompression & io::COMPRESS_ACTIVE_MASK) r.mask = written;
+            else r.mask = io::MaskCompress<float, MaskT>(leaf.valueMask(), MaskT(), leaf.buffer().data(), mBackground).metadata;
             if (!sizes) continue;
             if (sizesFromBytes) {
-                const size_t header = MaskT::memUsage();
-                if (out.size() < start + header + 1) throw std::logic_error("vdb writer: short leaf buffer");
-                const int8_t written = int8_t(out[start + header]);
-                const size_t prefix = header + valuesHeaderBytes(written);
+                const size_t prefix = maskBytes + valuesHeaderBytes(written);
                 if (out.size() < start + prefix) throw std::logic_error("vdb writer: short leaf buffer");
                 const size_t chunk = out.size() - start - prefix;
                 // No values at all (half floats, no active voxel): OpenVDB writes no chunk but
@@ -135,7 +216,7 @@ public:
                 r.compressedSize = int64_t(chunk == 0 ? 8 : chunk);
             } else {
                 r.compressedSize = int64_t(io::writeCompressedValuesSize(leaf.buffer().data(), LeafT::SIZE, leaf.valueMask(),
-                                                                         uint8_t(mc.metadata), mHalf, mArchiveCompression) +
+                                                                         uint8_t(r.mask), mHalf, mArchiveCompression) +
                                            8);
             }
         }
@@ -150,6 +231,23 @@ private:
 
 void writeInt64At(std::string& s, size_t at, int64_t v) { std::memcpy(&s[at], &v, sizeof v); }
 
+// CLOUDBAKE_PROFILE=1: the writer's steps on stderr (wall milliseconds), after job.cpp's phases.
+class StepClock {
+public:
+    StepClock() : mOn(std::getenv("CLOUDBAKE_PROFILE") != nullptr), mLast(std::chrono::steady_clock::now()) {}
+    void mark(const char* step)
+    {
+        if (!mOn) return;
+        const auto now = std::chrono::steady_clock::now();
+        std::fprintf(stderr, "profile:   vdb writer: %-28s %6.1f ms\n", step, 1e3 * std::chrono::duration<double>(now - mLast).count());
+        mLast = now;
+    }
+
+private:
+    bool mOn;
+    std::chrono::steady_clock::time_point mLast;
+};
+
 } // namespace
 
 void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const openvdb::MetaMap& fileMeta,
@@ -157,6 +255,7 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
 {
     if (options.uuid.size() != 36) throw std::invalid_argument("vdb writer: the UUID must have 36 characters");
     const uint32_t compression = options.compression;
+    StepClock clock;
     const size_t perChunk = std::max<size_t>(1, options.leavesPerChunk);
 
     std::vector<openvdb::FloatGrid::ConstPtr> floatGrids;
@@ -229,33 +328,42 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
         io::setDataCompression(ts, c);
         ts.write(reinterpret_cast<const char*>(&c), sizeof c);
 
-        // Every leaf serialised once, in parallel chunks; the chunks beyond the memory cap
-        // are dropped after their sizes are known and serialised again when written.
+        // Every leaf serialised once, in parallel chunks, into the arena: chunk k at k times
+        // its bound. The chunks past the memory cap go to a per-thread scratch buffer, only
+        // for their sizes, and are serialised again when their turn to be written comes.
         const LeafBuffers leaves(*grid, c, compression);
         const size_t leafCount = leaves.leafCount();
         const size_t chunkCount = (leafCount + perChunk - 1) / perChunk;
+        const size_t chunkBound = perChunk * kLeafBytesBound;
         const size_t keep = options.keepBytes ? options.keepBytes
                                               : std::max<size_t>(size_t(64) << 20, leafCount * LeafT::SIZE * sizeof(float) / 5);
+        const size_t keptChunks = std::min(chunkCount, keep / chunkBound);
+        const Arena arena(keptChunks * chunkBound);
+        auto chunkLeaves = [&](size_t k) { return std::make_pair(k * perChunk, std::min(leafCount, (k + 1) * perChunk)); };
         std::vector<LeafRecord> records(leafCount);
-        std::vector<std::string> chunks(chunkCount);
         std::vector<uint64_t> chunkBytes(chunkCount, 0);
-        std::atomic<size_t> kept{0};
+        tbb::enumerable_thread_specific<std::string> scratch;
         tbb::parallel_for(tbb::blocked_range<size_t>(0, chunkCount, 1), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t k = r.begin(); k < r.end(); ++k) {
-                std::string& bytes = chunks[k];
-                bytes.reserve(std::min(leafCount - k * perChunk, perChunk) * 1280);
-                leaves.serialize(k * perChunk, std::min(leafCount, (k + 1) * perChunk), bytes, records.data());
-                chunkBytes[k] = bytes.size();
-                if (kept.fetch_add(bytes.size()) + bytes.size() > keep) {
-                    kept.fetch_sub(bytes.size());
-                    std::string().swap(bytes);
+                const auto [begin, end] = chunkLeaves(k);
+                if (k < keptChunks) {
+                    SpanSink sink(arena.at(k * chunkBound), chunkBound);
+                    leaves.serialize(begin, end, sink, records.data());
+                    chunkBytes[k] = sink.size();
                 } else {
-                    bytes.shrink_to_fit();
+                    std::string& bytes = scratch.local();
+                    bytes.clear();
+                    bytes.reserve(chunkBound);
+                    StringSink sink(bytes);
+                    leaves.serialize(begin, end, sink, records.data());
+                    chunkBytes[k] = sink.size();
                 }
             }
         });
+        scratch.clear();
         uint64_t bufferBytes = 0;
         for (uint64_t b : chunkBytes) bufferBytes += b;
+        clock.mark("leaves serialised");
 
         // The metadata: the grid's, the delayed-load entries, the statistics.
         const openvdb::GridBase::Ptr copy = openvdb::ConstPtrCast<openvdb::GridBase>(grid->copyGrid());
@@ -289,38 +397,45 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
         io::setStreamMetadataPtr(ts, fileState, /*transfer=*/false);
         io::setDataCompression(ts, compression);
 
+        clock.mark("metadata, topology");
         os.write(text.data(), std::streamsize(text.size()));
         written += text.size();
         text.clear();
 
-        // The buffers in file order; dropped chunks serialised again on the way, in parallel.
+        // The buffers in file order; the chunks not kept serialised again on the way, in
+        // parallel, each into its own buffer while earlier ones are written (owned here, not
+        // by the pipeline's tokens, so an exception leaks nothing).
+        std::vector<std::string> again(chunkCount - keptChunks);
         size_t next = 0;
         const size_t tokens = size_t(std::max(2, 2 * tbb::this_task_arena::max_concurrency()));
         tbb::parallel_pipeline(
             tokens,
             tbb::make_filter<void, size_t>(tbb::filter_mode::serial_in_order,
                                            [&](tbb::flow_control& fc) -> size_t {
-                                               if (next == chunkCount) {
-                                                   fc.stop();
-                                                   return 0;
-                                               }
+                                               if (next == chunkCount) fc.stop();
                                                return next++;
                                            }) &
                 tbb::make_filter<size_t, size_t>(tbb::filter_mode::parallel,
                                                  [&](size_t k) {
-                                                     if (chunkBytes[k] != 0 && chunks[k].empty()) {
-                                                         leaves.serialize(k * perChunk, std::min(leafCount, (k + 1) * perChunk),
-                                                                          chunks[k], nullptr);
-                                                         if (chunks[k].size() != chunkBytes[k])
-                                                             throw std::logic_error("vdb writer: a leaf chunk serialised to other bytes");
+                                                     if (k >= keptChunks) {
+                                                         const auto [begin, end] = chunkLeaves(k);
+                                                         std::string& bytes = again[k - keptChunks];
+                                                         bytes.reserve(chunkBound);
+                                                         StringSink sink(bytes);
+                                                         leaves.serialize(begin, end, sink, nullptr);
                                                      }
                                                      return k;
                                                  }) &
                 tbb::make_filter<size_t, void>(tbb::filter_mode::serial_in_order, [&](size_t k) {
-                    os.write(chunks[k].data(), std::streamsize(chunks[k].size()));
-                    std::string().swap(chunks[k]);
+                    std::string* bytes = k < keptChunks ? nullptr : &again[k - keptChunks];
+                    const char* at = bytes ? bytes->data() : arena.at(k * chunkBound);
+                    const size_t n = bytes ? bytes->size() : size_t(chunkBytes[k]);
+                    if (n != chunkBytes[k]) throw std::logic_error("vdb writer: a leaf chunk serialised to other bytes");
+                    os.write(at, std::streamsize(n));
+                    if (bytes) std::string().swap(*bytes);
                 }));
         written += bufferBytes;
+        clock.mark("buffers written");
     }
     if (!text.empty()) os.write(text.data(), std::streamsize(text.size()));  // no grids: the header only
 }
