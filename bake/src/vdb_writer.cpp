@@ -84,27 +84,6 @@ private:
     std::string& mS;
 };
 
-// Into a fixed region (a chunk's place in the arena), never past its end.
-class SpanSink : public ByteSink {
-public:
-    SpanSink(char* at, size_t capacity) : mAt(at), mCapacity(capacity) {}
-    const char* bytes() const override { return mAt; }
-    size_t size() const override { return mSize; }
-
-protected:
-    std::streamsize xsputn(const char* p, std::streamsize n) override
-    {
-        if (size_t(n) > mCapacity - mSize) throw std::logic_error("vdb writer: a leaf chunk outgrew its bound");
-        std::memcpy(mAt + mSize, p, size_t(n));
-        mSize += size_t(n);
-        return n;
-    }
-
-private:
-    char* mAt;
-    size_t mCapacity, mSize = 0;
-};
-
 // Anonymous memory for the kept chunks, in transparent huge pages where the kernel has them
 // (madvise mode): writing a few MiB into fresh 4 KiB pages is one page fault per page, which
 // costs more than compressing them again on a virtual machine with slow faults; a 2 MiB page
@@ -328,35 +307,37 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
         io::setDataCompression(ts, c);
         ts.write(reinterpret_cast<const char*>(&c), sizeof c);
 
-        // Every leaf serialised once, in parallel chunks, into the arena: chunk k at k times
-        // its bound. The chunks past the memory cap go to a per-thread scratch buffer, only
-        // for their sizes, and are serialised again when their turn to be written comes.
+        // Every leaf serialised once, in parallel chunks, each into its thread's scratch
+        // buffer, then packed into the arena (in whatever order the chunks finish; each
+        // chunk's place is recorded). The chunks that no longer fit under the memory cap are
+        // only measured, and serialised again when their turn to be written comes.
         const LeafBuffers leaves(*grid, c, compression);
         const size_t leafCount = leaves.leafCount();
         const size_t chunkCount = (leafCount + perChunk - 1) / perChunk;
         const size_t chunkBound = perChunk * kLeafBytesBound;
-        const size_t keep = options.keepBytes ? options.keepBytes
-                                              : std::max<size_t>(size_t(64) << 20, leafCount * LeafT::SIZE * sizeof(float) / 5);
-        const size_t keptChunks = std::min(chunkCount, keep / chunkBound);
-        const Arena arena(keptChunks * chunkBound);
+        const size_t keep = std::min(leafCount * kLeafBytesBound,
+                                     options.keepBytes ? options.keepBytes
+                                                       : std::max<size_t>(size_t(32) << 20, leafCount * LeafT::SIZE * sizeof(float) / 8));
+        const Arena arena(keep);
+        constexpr uint64_t kNotKept = ~uint64_t(0);
+        std::atomic<uint64_t> packed{0};
         auto chunkLeaves = [&](size_t k) { return std::make_pair(k * perChunk, std::min(leafCount, (k + 1) * perChunk)); };
         std::vector<LeafRecord> records(leafCount);
-        std::vector<uint64_t> chunkBytes(chunkCount, 0);
+        std::vector<uint64_t> chunkBytes(chunkCount, 0), chunkAt(chunkCount, kNotKept);
         tbb::enumerable_thread_specific<std::string> scratch;
         tbb::parallel_for(tbb::blocked_range<size_t>(0, chunkCount, 1), [&](const tbb::blocked_range<size_t>& r) {
+            std::string& bytes = scratch.local();
             for (size_t k = r.begin(); k < r.end(); ++k) {
                 const auto [begin, end] = chunkLeaves(k);
-                if (k < keptChunks) {
-                    SpanSink sink(arena.at(k * chunkBound), chunkBound);
-                    leaves.serialize(begin, end, sink, records.data());
-                    chunkBytes[k] = sink.size();
-                } else {
-                    std::string& bytes = scratch.local();
-                    bytes.clear();
-                    bytes.reserve(chunkBound);
-                    StringSink sink(bytes);
-                    leaves.serialize(begin, end, sink, records.data());
-                    chunkBytes[k] = sink.size();
+                bytes.clear();
+                bytes.reserve(chunkBound);
+                StringSink sink(bytes);
+                leaves.serialize(begin, end, sink, records.data());
+                chunkBytes[k] = bytes.size();
+                const uint64_t at = packed.fetch_add(bytes.size());
+                if (at + bytes.size() <= keep) {
+                    std::memcpy(arena.at(size_t(at)), bytes.data(), bytes.size());
+                    chunkAt[k] = at;
                 }
             }
         });
@@ -405,7 +386,7 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
         // The buffers in file order; the chunks not kept serialised again on the way, in
         // parallel, each into its own buffer while earlier ones are written (owned here, not
         // by the pipeline's tokens, so an exception leaks nothing).
-        std::vector<std::string> again(chunkCount - keptChunks);
+        std::vector<std::string> again(chunkCount);
         size_t next = 0;
         const size_t tokens = size_t(std::max(2, 2 * tbb::this_task_arena::max_concurrency()));
         tbb::parallel_pipeline(
@@ -417,9 +398,9 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
                                            }) &
                 tbb::make_filter<size_t, size_t>(tbb::filter_mode::parallel,
                                                  [&](size_t k) {
-                                                     if (k >= keptChunks) {
+                                                     if (k < chunkCount && chunkAt[k] == kNotKept) {
                                                          const auto [begin, end] = chunkLeaves(k);
-                                                         std::string& bytes = again[k - keptChunks];
+                                                         std::string& bytes = again[k];
                                                          bytes.reserve(chunkBound);
                                                          StringSink sink(bytes);
                                                          leaves.serialize(begin, end, sink, nullptr);
@@ -427,8 +408,8 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
                                                      return k;
                                                  }) &
                 tbb::make_filter<size_t, void>(tbb::filter_mode::serial_in_order, [&](size_t k) {
-                    std::string* bytes = k < keptChunks ? nullptr : &again[k - keptChunks];
-                    const char* at = bytes ? bytes->data() : arena.at(k * chunkBound);
+                    std::string* bytes = chunkAt[k] == kNotKept ? &again[k] : nullptr;
+                    const char* at = bytes ? bytes->data() : arena.at(size_t(chunkAt[k]));
                     const size_t n = bytes ? bytes->size() : size_t(chunkBytes[k]);
                     if (n != chunkBytes[k]) throw std::logic_error("vdb writer: a leaf chunk serialised to other bytes");
                     os.write(at, std::streamsize(n));
