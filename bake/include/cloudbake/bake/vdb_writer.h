@@ -12,10 +12,12 @@
 // computes it; then the header, file metadata, grid descriptor, grid metadata, transform and
 // topology (OpenVDB's own functions) and the buffers are written in file order.
 //
-// Memory: the compressed buffers kept between the two steps are capped (keepBytes); the
-// chunks past the cap are compressed again (in parallel, pipelined with the writing) when
-// their turn to be written comes, so a big grid costs at most keepBytes beyond the grid.
-// The bytes are the same whatever is kept and whatever the thread count.
+// Memory: the compressed chunks are packed into one anonymous arena (transparent huge pages
+// where the kernel gives them on madvise: on this project's VMs a 4 KiB page fault costs more
+// than compressing the page's leaves again), capped at keepBytes; the chunks past the cap are
+// only measured, and compressed again (in parallel, pipelined with the writing) when their
+// turn to be written comes, so a big grid costs at most keepBytes beyond the grid. The bytes
+// are the same whatever is kept and whatever the thread count.
 //
 // Scope: FloatGrid only (what cloudbake writes); grids sharing a tree (OpenVDB writes them as
 // instances) are refused (std::invalid_argument). The output stream must be at its start
@@ -43,7 +45,7 @@ struct VdbArchiveOptions {
     bool gridStats = true;
     // The header's UUID: 36 characters (OpenVDB writes a random one).
     std::string uuid = "00000000-0000-0000-0000-000000000000";
-    // Cap on the compressed leaf bytes held at once (0: 64 MiB or a fifth of the grids' leaf
+    // Cap on the compressed leaf bytes held at once (0: 32 MiB or an eighth of the grid's leaf
     // buffers, whichever is larger).
     size_t keepBytes = 0;
     // Leaves per parallel task (any value gives the same bytes).
