@@ -18,6 +18,7 @@
 #include <tbb/parallel_pipeline.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/task_arena.h>
+#include <tbb/task_group.h>
 
 #include <sys/mman.h>
 
@@ -325,22 +326,44 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
         std::vector<LeafRecord> records(leafCount);
         std::vector<uint64_t> chunkBytes(chunkCount, 0), chunkAt(chunkCount, kNotKept);
         tbb::enumerable_thread_specific<std::string> scratch;
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, chunkCount, 1), [&](const tbb::blocked_range<size_t>& r) {
-            std::string& bytes = scratch.local();
-            for (size_t k = r.begin(); k < r.end(); ++k) {
-                const auto [begin, end] = chunkLeaves(k);
-                bytes.clear();
-                bytes.reserve(chunkBound);
-                StringSink sink(bytes);
-                leaves.serialize(begin, end, sink, records.data());
-                chunkBytes[k] = bytes.size();
-                const uint64_t at = packed.fetch_add(bytes.size());
-                if (at + bytes.size() <= keep) {
-                    std::memcpy(arena.at(size_t(at)), bytes.data(), bytes.size());
-                    chunkAt[k] = at;
-                }
-            }
+        // The topology (masks, tiles, node values) does not depend on the leaf buffers: it is
+        // serialised meanwhile, on its own stream with the grid's state (compression c).
+        std::string topology;
+        tbb::task_group topologyTask;
+        topologyTask.run([&] {
+            StringSink sink(topology);
+            std::ostream tos(&sink);
+            io::StreamMetadata::Ptr state(new io::StreamMetadata(*gridState));
+            io::setStreamMetadataPtr(tos, state, /*transfer=*/false);
+            io::setDataCompression(tos, c);
+            grid->writeTopology(tos);
+            if (!tos) throw std::runtime_error("vdb writer: the topology could not be serialised");
         });
+        try {
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, chunkCount, 1), [&](const tbb::blocked_range<size_t>& r) {
+                std::string& bytes = scratch.local();
+                for (size_t k = r.begin(); k < r.end(); ++k) {
+                    const auto [begin, end] = chunkLeaves(k);
+                    bytes.clear();
+                    bytes.reserve(chunkBound);
+                    StringSink sink(bytes);
+                    leaves.serialize(begin, end, sink, records.data());
+                    chunkBytes[k] = bytes.size();
+                    const uint64_t at = packed.fetch_add(bytes.size());
+                    if (at + bytes.size() <= keep) {
+                        std::memcpy(arena.at(size_t(at)), bytes.data(), bytes.size());
+                        chunkAt[k] = at;
+                    }
+                }
+            });
+        } catch (...) {
+            try {
+                topologyTask.wait();  // it reads the grid and writes `topology`: done before unwinding
+            } catch (...) {
+            }
+            throw;
+        }
+        topologyTask.wait();
         scratch.clear();
         uint64_t bufferBytes = 0;
         for (uint64_t b : chunkBytes) bufferBytes += b;
@@ -366,9 +389,11 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
             copy->insertMeta(openvdb::GridBase::META_FILE_COMPRESSION,
                              openvdb::StringMetadata(io::compressionToString(io::getDataCompression(ts))));
         }
+        clock.mark("delayed-load, stats");
         copy->writeMeta(ts);
         grid->writeTransform(ts);
-        grid->writeTopology(ts);
+        text += topology;
+        std::string().swap(topology);
         const uint64_t blockPos = written + text.size();
         if (options.seekable) {
             writeInt64At(text, offsetPos, int64_t(gridPos));
@@ -378,7 +403,7 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
         io::setStreamMetadataPtr(ts, fileState, /*transfer=*/false);
         io::setDataCompression(ts, compression);
 
-        clock.mark("metadata, topology");
+        clock.mark("metadata");
         os.write(text.data(), std::streamsize(text.size()));
         written += text.size();
         text.clear();
