@@ -19,6 +19,32 @@
 
 namespace cloudbake::render {
 
+namespace {
+
+// The sample lattice both models march (marcher.h): t_k = (k + ½)·step inside the widened span
+// [ta − kSpanPadding, tb + kSpanPadding), a lattice index never sampled twice where widened
+// spans overlap (kNext: the first index not yet sampled), empty, negative and NaN samples
+// skipped. visit(k, t, p, rho) takes each sample with rho > 0 and returns false to stop the
+// ray (then so does the walker).
+template <typename Visit>
+inline bool walkLattice(GridSampler& g, const double o[3], const double dir[3], double step, double ta, double tb, double& kNext,
+                        uint64_t& samples, Visit&& visit)
+{
+    const double s0 = std::max(0.0, ta - kSpanPadding), s1 = tb + kSpanPadding;
+    double k = std::max(kNext, std::ceil(s0 / step - 0.5));
+    for (double t = (k + 0.5) * step; t < s1; k += 1.0, t = (k + 0.5) * step) {
+        ++samples;
+        const double p[3] = {o[0] + t * dir[0], o[1] + t * dir[1], o[2] + t * dir[2]};
+        const float rho = g.sample(p);
+        if (!(rho > 0.f)) continue;  // empty, negative or NaN
+        if (!visit(k, t, p, rho)) return false;
+    }
+    kNext = k;
+    return true;
+}
+
+} // namespace
+
 struct Marcher::Impl {
     GridSampler g;
     const FogGridData& d;
@@ -85,14 +111,7 @@ struct Marcher::Impl {
                 y0 = c >= 0 ? clouds->yMin[size_t(c)] : clouds->gridYMin;
                 yI = c >= 0 ? clouds->yInv[size_t(c)] : clouds->gridYInv;
             }
-            // Samples t_k = (k + ½)·step inside the widened span [ta − pad, tb + pad).
-            const double s0 = std::max(0.0, ta - kSpanPadding), s1 = tb + kSpanPadding;
-            double k = std::max(kNext, std::ceil(s0 / step - 0.5));
-            for (double t = (k + 0.5) * step; t < s1; k += 1.0, t = (k + 0.5) * step) {
-                ++res.samples;
-                const double p[3] = {o[0] + t * dir[0], o[1] + t * dir[1], o[2] + t * dir[2]};
-                const float rho = g.sample(p);
-                if (!(rho > 0.f)) continue;  // empty, negative or NaN
+            return walkLattice(g, o, dir, step, ta, tb, kNext, res.samples, [&](double k, double t, const double p[3], float rho) {
                 const double dTau = kappa * double(rho) * ds;
                 const double Tnext = T * std::exp(-dTau);
                 const double alt = std::min(1.0, std::max(0.0, (wr.origin.y + t * dyPerT - y0) * yI));
@@ -111,10 +130,8 @@ struct Marcher::Impl {
                     }
                 }
                 T = Tnext;
-                if (T < kMinTransmittance) return false;  // the rest changes o by < T (marcher.h)
-            }
-            kNext = k;
-            return true;
+                return !(T < kMinTransmittance);  // the rest changes o by < T (marcher.h)
+            });
         });
         res.opacity = 1.0 - T;
         res.altitude = res.opacity > 0 ? std::min(1.0, std::max(0.0, altSum / res.opacity)) : 0.0;
@@ -146,13 +163,7 @@ struct Marcher::Impl {
         double kSun = -std::numeric_limits<double>::infinity(), sunIn = 0.0;
         double kNext = -std::numeric_limits<double>::infinity();
         g.traverse(o, dir, t0, t1, [&](double ta, double tb, int32_t) {
-            const double s0 = std::max(0.0, ta - kSpanPadding), s1 = tb + kSpanPadding;
-            double k = std::max(kNext, std::ceil(s0 / step - 0.5));
-            for (double t = (k + 0.5) * step; t < s1; k += 1.0, t = (k + 0.5) * step) {
-                ++res.samples;
-                const double p[3] = {o[0] + t * dir[0], o[1] + t * dir[1], o[2] + t * dir[2]};
-                const float rho = g.sample(p);
-                if (!(rho > 0.f)) continue;
+            return walkLattice(g, o, dir, step, ta, tb, kNext, res.samples, [&](double k, double t, const double p[3], float rho) {
                 const double dTau = kappa * double(rho) * ds;
                 const double e = std::exp(-dTau);
                 const Vec3 ip{p[0], p[1], p[2]};
@@ -184,10 +195,8 @@ struct Marcher::Impl {
                 L = L + Lin * (T * light.albedo * (1.0 - e));
                 depthSum += T * (1.0 - e) * t * worldPerIndex;
                 T *= e;
-                if (T < kMinTransmittance) return false;
-            }
-            kNext = k;
-            return true;
+                return !(T < kMinTransmittance);
+            });
         });
         res.opacity = 1.0 - T;
         res.transmittance = T;
@@ -424,8 +433,14 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     // eight neighbours' by more than kPixelContrast gets more rays at its own rotation of
     // the fixed low-discrepancy pattern, and the mean of all it got. It reads pass 1 only
     // and writes its own buffer: no pixel depends on the order of the tiles.
-    std::vector<float, PageAllocator<float>> refined;
-    std::vector<float, PageAllocator<float>> refinedOpacity;
+    // Refined pixels go to their tile's list (pixel, colour, opacity), applied after the pass:
+    // a few percent of the pixels, not a copy of the whole image (a serial 41 MB at 1080p).
+    struct Refined {
+        size_t pixel;
+        float c[4];
+        float opacity;
+    };
+    std::vector<std::vector<Refined>> refinedByTile(spp > 1 ? size_t(tiles) : 0);
     std::atomic<uint64_t> refinedPixels{0}, refinedRays{0};
     auto edgeTile = [&](int tile) {
         uint64_t tileSamples = 0, tileRefined = 0, tileRays = 0;
@@ -467,8 +482,9 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                     ++n;
                 }
                 tileRays += uint64_t(n);
-                for (int i = 0; i < 4; ++i) refined[p * 4 + i] = float(sum[i] / n);
-                refinedOpacity[p] = float(sumO / n);
+                Refined r{p, {}, float(sumO / n)};
+                for (int i = 0; i < 4; ++i) r.c[i] = float(sum[i] / n);
+                refinedByTile[size_t(tile)].push_back(r);
             }
         samples += tileSamples;
         refinedPixels += tileRefined;
@@ -486,11 +502,12 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     };
     runTiles(centreTile);
     if (spp > 1) {
-        refined.assign(img.rgba.begin(), img.rgba.end());
-        refinedOpacity.assign(opacity.begin(), opacity.end());
         runTiles(edgeTile);
-        img.rgba.swap(refined);
-        opacity.swap(refinedOpacity);
+        for (const std::vector<Refined>& list : refinedByTile)
+            for (const Refined& r : list) {
+                for (int i = 0; i < 4; ++i) img.rgba[r.pixel * 4 + i] = r.c[i];
+                opacity[r.pixel] = r.opacity;
+            }
     }
     progress.finish();
     img.samples = samples.load();
