@@ -1,7 +1,7 @@
 # cloudbake::bake — instances and fields, noise, density, baking and VDB output (the files
 # are read by cloudbake::format); and the
 # `cloudbake` executable (a flag parser over the library).
-# OpenVDB's headers are compiled only in baker.cpp, vdb_io.cpp and merge.cpp.
+# OpenVDB's headers are compiled only in baker.cpp, vdb_io.cpp, merge.cpp and mesh_depth.cpp.
 # Google Highway (libhwy-dev): SIMD noise with the target chosen at run time. Found as a plain
 # library (no pkg-config), so the exported package needs nothing more than its file.
 find_path(CLOUDBAKE_HWY_INCLUDE_DIR hwy/highway.h REQUIRED)
@@ -14,6 +14,7 @@ add_library(cloudbake_bake STATIC
   src/instance.cpp
   src/field.cpp
   src/density.cpp
+  src/mesh_depth.cpp
   src/baker.cpp
   src/vdb_io.cpp
   src/tiles.cpp

@@ -6,6 +6,7 @@ add_library(cloudbake_format STATIC
   src/keys.cpp
   src/reader.cpp
   src/template.cpp
+  src/mesh.cpp
   src/scene.cpp
   src/input.cpp
   src/dump.cpp

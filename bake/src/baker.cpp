@@ -144,8 +144,10 @@ std::vector<std::array<double, 3>> footprintSamples(const FieldEllipsoid& e, dou
             out.push_back({x, z, w});
             sum += w;
         }
-    const double volume = 4.18879020478639098 * (e.radii[0] / voxelSize) * (e.radii[1] / voxelSize) * (e.radii[2] / voxelSize);
-    for (auto& s : out) s[2] *= volume / sum;
+    const double volume = e.mesh ? e.meshVolume / (voxelSize * voxelSize * voxelSize)
+                                 : 4.18879020478639098 * (e.radii[0] / voxelSize) * (e.radii[1] / voxelSize) * (e.radii[2] / voxelSize);
+    if (sum > 0)
+        for (auto& s : out) s[2] *= volume / sum;
     return out;
 }
 
@@ -166,10 +168,18 @@ BakeEstimate estimateBake(const DensityField& field, double voxelSize, const Til
         double leaves = 1.0;
         for (int k = 0; k < 3; ++k) leaves *= double(hi[k] - lo[k]) + 1.0;
         e.candidateVoxels += leaves * double(kLeafDim * kLeafDim * kLeafDim);
+        // A mesh's SDF covers its box and a leaf around it (mesh_depth.h), clipped or not.
+        if (el.mesh) {
+            double sdfLeaves = 1.0;
+            for (int k = 0; k < 3; ++k)
+                sdfLeaves *= std::floor(el.boxMax[size_t(k)] / leaf) - std::floor(el.boxMin[size_t(k)] / leaf) + 3.0;
+            e.meshVoxels += sdfLeaves * double(kLeafDim * kLeafDim * kLeafDim);
+        }
         // Volume of the ellipsoid in voxels: (4/3)π·a·b·c / voxel³ (divided first: no overflow);
         // in a tile, the share of its footprint's chords that falls inside.
-        const double volume = 4.18879020478639098 * (el.radii[0] / voxelSize) * (el.radii[1] / voxelSize) *
-                              (el.radii[2] / voxelSize);
+        const double volume = el.mesh ? el.meshVolume / voxelSize / voxelSize / voxelSize
+                                      : 4.18879020478639098 * (el.radii[0] / voxelSize) * (el.radii[1] / voxelSize) *
+                                            (el.radii[2] / voxelSize);
         bool inside = !clip;
         if (clip) {
             inside = true;
@@ -210,7 +220,8 @@ double bakeMemoryBytes(const BakeEstimate& e)
     // Every candidate leaf may be allocated: the node (masks, origin, buffer header), its
     // 2 KiB of values on the heap (sizeof does not count them), and its task entry.
     const double leafBytes = double(sizeof(LeafT)) + double(LeafT::SIZE) * sizeof(LeafT::ValueType) + 48.0;
-    return e.candidateVoxels / double(LeafT::SIZE) * leafBytes;
+    // A mesh's SDF: a leaf per SDF leaf, and meshToVolume's own working trees (about as much again).
+    return (e.candidateVoxels + 2.0 * e.meshVoxels) / double(LeafT::SIZE) * leafBytes;
 }
 
 void checkBakeIndexRange(const BakeEstimate& e, double voxelSize, const SourceRef& voxelRef)
@@ -237,7 +248,7 @@ void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels
     const auto span = [&](int k) { return std::to_string(e.indexMax[size_t(k)] - e.indexMin[size_t(k)] + 1); };
     if (e.activeVoxels > double(maxVoxels)) {
         throwLimit("refusing to bake: an estimated " + fmt(e.activeVoxels) +
-                   " active voxels (the ellipsoids' volume at voxel size " + fmt(voxelSize) + "; index bbox " + span(0) +
+                   " active voxels (the shapes' volume at voxel size " + fmt(voxelSize) + "; index bbox " + span(0) +
                    "x" + span(1) + "x" + span(2) + " = " + fmt(e.bboxVoxels) + " voxels) exceeds --max-voxels " +
                    std::to_string(maxVoxels) + "; use a larger --voxel-size or raise --max-voxels, or bake it in tiles "
                    "(cloudbake plan INPUT --tiles N)");
@@ -250,9 +261,9 @@ void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels
                    fmt(e.candidateVoxels / double(LeafT::SIZE)) + " candidate leaves need about " +
                    formatBytes(needBytes) + ", more than half of the memory available (" + formatBytes(budget) +
                    "); use a larger --voxel-size, or bake it in tiles (cloudbake plan INPUT --tiles N)");
-    // Thin ellipsoids have little volume but many leaves to visit: bound the work too.
+    // Thin shapes have little volume but many leaves to visit: bound the work too.
     if (e.candidateVoxels > 8.0 * double(maxVoxels))
-        throwLimit("refusing to bake: the ellipsoids' leaf boxes hold " + fmt(e.candidateVoxels) +
+        throwLimit("refusing to bake: the shapes' leaf boxes hold " + fmt(e.candidateVoxels) +
                    " voxels to evaluate (estimated active voxels " + fmt(e.activeVoxels) + ", voxel size " +
                    fmt(voxelSize) + "), more than 8 x --max-voxels " + std::to_string(maxVoxels) +
                    "; use a larger --voxel-size or raise --max-voxels");
@@ -282,6 +293,7 @@ static BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progr
 {
     openvdb::initialize();
     const std::vector<LeafTask> tasks = listLeaves(field, voxelSize, tile);
+    field.prepareMeshes();  // the meshes' SDFs, once, before the parallel fill reads them
 
     // Fill every candidate leaf in parallel; each task owns its leaf (no shared accessor).
     std::vector<std::unique_ptr<LeafT>> leaves(tasks.size());

@@ -36,6 +36,7 @@ DensityField::DensityField(std::vector<FieldEllipsoid> ellipsoids, std::vector<N
     : mEllipsoids(std::move(ellipsoids)), mNoises(std::move(noises)), mFlow(flow)
 {
     mAll.resize(mEllipsoids.size());
+    for (const FieldEllipsoid& e : mEllipsoids) mHasMeshes = mHasMeshes || e.mesh;
     for (size_t i = 0; i < mAll.size(); ++i) mAll[i] = uint32_t(i);
     for (size_t i = 0; i < mEllipsoids.size(); ++i)
         for (int k = 0; k < 3; ++k) {
@@ -48,7 +49,7 @@ float DensityField::contribution(size_t i, const Vec3& p) const
 {
     const FieldEllipsoid& e = mEllipsoids[i];
     const Vec3 P = e.normalized(p);
-    const double r2 = P[0] * P[0] + P[1] * P[1] + P[2] * P[2];
+    const double r2 = e.mesh ? e.mesh->r2At(p) : P[0] * P[0] + P[1] * P[1] + P[2] * P[2];
     if (!(r2 < 1.0)) return 0.0f;  // outside: ρ_i = 0 (eq. 2.49 sums only containing ellipsoids)
 
     const float t = e.thresholdAt(r2);  // eq. 2.48
@@ -101,7 +102,7 @@ float DensityField::densityOver(const uint32_t* indices, size_t count, const Vec
         while (k + n < count && n < kRun && sameWorldNoise(e, mEllipsoids[indices[k + n]])) {
             const FieldEllipsoid& ei = mEllipsoids[indices[k + n]];
             const Vec3 P = ei.normalized(p);
-            const double r2 = P[0] * P[0] + P[1] * P[1] + P[2] * P[2];
+            const double r2 = ei.mesh ? ei.mesh->r2At(p) : P[0] * P[0] + P[1] * P[1] + P[2] * P[2];
             inside[n] = r2 < 1.0;
             t[n] = inside[n] ? ei.thresholdAt(r2) : 0.0f;
             if (inside[n]) {
@@ -197,6 +198,7 @@ size_t DensityField::densityLeaf(const uint32_t* indices, size_t count, const in
         if (e.space != NoiseSpace::World) {
             // contribution(): inside voxels only, q_i = scale·P_i + c_i, threshold of eq. 2.48.
             normalizeLeaf(e, S, S.P0, S.P1, S.P2, S.r2);
+            if (e.mesh) e.mesh->leafR2(origin, S.r2);  // ‖P_i‖² from the mesh's depth
             thresholdsLeaf(e, S.r2, S.tj[0]);
             for (size_t v = 0; v < kLeafVoxels; ++v) {
                 if (!(S.r2[v] < 1.0)) continue;
@@ -219,6 +221,7 @@ size_t DensityField::densityLeaf(const uint32_t* indices, size_t count, const in
         for (size_t j = 0; j < n; ++j) {
             const FieldEllipsoid& ei = mEllipsoids[indices[k + j]];
             normalizeLeaf(ei, S, S.P0, S.P1, S.P2, S.r2);
+            if (ei.mesh) ei.mesh->leafR2(origin, S.r2);
             thresholdsLeaf(ei, S.r2, S.tj[j]);
         }
         for (size_t v = 0; v < kLeafVoxels; ++v) {
@@ -254,8 +257,25 @@ float DensityField::density(const Vec3& p) const
     return densityOver(mAll.data(), mAll.size(), p);
 }
 
+void DensityField::prepareMeshes() const
+{
+    for (const FieldEllipsoid& e : mEllipsoids)
+        if (e.mesh) e.mesh->build();
+}
+
 bool DensityField::mayTouchBall(size_t i, const Vec3& c, double radius) const
 {
+    if (mEllipsoids[i].mesh) {
+        // A mesh: the ball against its vertices' box.
+        const FieldEllipsoid& e = mEllipsoids[i];
+        double d2 = 0.0;
+        for (int k = 0; k < 3; ++k) {
+            const double lo = e.boxMin[size_t(k)] - c[size_t(k)], hi = c[size_t(k)] - e.boxMax[size_t(k)];
+            const double out = std::max({lo, hi, 0.0});
+            d2 += out * out;
+        }
+        return d2 <= radius * radius;
+    }
     // P is Lipschitz with constant 1/minRadius, so a ball of radius r around c maps into a
     // ball of radius r/minRadius around P(c): it can reach ‖P‖ < 1 only if ‖P(c)‖ < 1 + that.
     const FieldEllipsoid& e = mEllipsoids[i];
@@ -326,6 +346,47 @@ DensityField buildDensityField(const std::vector<Instance>& instances, double vo
                 e.boxMax[size_t(k)] = e.center[size_t(k)] + h[size_t(k)];
             }
             out.push_back(e);
+        }
+        for (const format::MeshShape& ms : t.meshes) {
+            const format::MeshGeometry& g = *ms.geometry;
+            FieldEllipsoid e;
+            // Template space: translate + scale·v; the box's centre and half sizes frame the noise.
+            const auto local = [&](const Vec3& v) {
+                return Vec3{ms.translate[0] + ms.scale * v[0], ms.translate[1] + ms.scale * v[1], ms.translate[2] + ms.scale * v[2]};
+            };
+            const Vec3 lo = local(g.boxMin), hi = local(g.boxMax);
+            const Vec3 centre = {(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2};
+            std::vector<Vec3> world(g.vertices.size());
+            for (size_t v = 0; v < world.size(); ++v) world[v] = toWorld(translateNow, local(g.vertices[v]));
+            e.center = toWorld(translateNow, centre);
+            e.noiseOrigin = moving ? toWorld(inst.translate, centre) : e.center;
+            if (moving && t.noise.space == NoiseSpace::World)
+                e.noiseShift = {time.wind[0] * time.t, time.wind[1] * time.t, time.wind[2] * time.t};
+            e.radii = {(hi[0] - lo[0]) / 2 * inst.scale, (hi[1] - lo[1]) / 2 * inst.scale, (hi[2] - lo[2]) / 2 * inst.scale};
+            e.cosY = c;
+            e.sinY = s;
+            e.space = t.noise.space;
+            e.scale = t.noise.scale;
+            e.invFeature = 1.0 / t.noise.feature_size;
+            const double pixelSize = t.noise.space == NoiseSpace::Ellipsoid ? voxelSize * t.noise.scale / e.minRadius()
+                                                                            : voxelSize * e.invFeature;
+            e.octaves = t.noise.octaves > 0 ? t.noise.octaves : octavesForPixelSize(pixelSize);
+            e.t_B = float(t.threshold.boundary);
+            e.n = t.threshold.falloff;
+            e.densityScale = float(t.density_scale);
+            e.noiseIndex = noiseIndex;
+            e.instanceIndex = uint32_t(ii);
+            e.meshVolume = g.volume * std::pow(ms.scale * inst.scale, 3.0);
+            // The world box of the placed vertices the faces use (unused vertices do not count).
+            e.boxMin = e.boxMax = world[g.triangles[0][0]];
+            for (const auto& tri : g.triangles)
+                for (uint32_t v : tri)
+                    for (size_t k = 0; k < 3; ++k) {
+                        e.boxMin[k] = std::min(e.boxMin[k], world[v][k]);
+                        e.boxMax[k] = std::max(e.boxMax[k], world[v][k]);
+                    }
+            e.mesh = std::make_shared<const MeshDepth>(std::move(world), ms.geometry, voxelSize, ms.path);
+            out.push_back(std::move(e));
         }
     }
     return DensityField(std::move(out), std::move(noises), FlowAngles(time.evolution, time.t));

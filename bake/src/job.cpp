@@ -147,7 +147,18 @@ std::string instancesJson(const BakeInput& input, const std::vector<Instance>& i
         for (size_t e = 0; e < in.ellipsoids.size(); ++e)
             out += std::string(e ? ", " : "") + "{\"center\": " + vec(in.ellipsoids[e].center) + ", \"radii\": " +
                    vec(in.ellipsoids[e].radii) + "}";
-        out += "]}";
+        out += "]";
+        // Meshes are not varied: the template's, in template space (the instance places them).
+        if (!in.tmpl->meshes.empty()) {
+            out += ",\n     \"meshes\": [";
+            for (size_t m = 0; m < in.tmpl->meshes.size(); ++m) {
+                const format::MeshShape& ms = in.tmpl->meshes[m];
+                out += std::string(m ? ", " : "") + "{\"file\": " + quoted(ms.file) + ", \"path\": " + quoted(ms.path) +
+                       ", \"translate\": " + vec(ms.translate) + ", \"scale\": " + number(ms.scale) + "}";
+            }
+            out += "]";
+        }
+        out += "}";
     }
     out += "\n  ]";
     if (input.kind == InputKind::Template) out += ",\n  \"variation_seed\": " + std::to_string(templateSeed);

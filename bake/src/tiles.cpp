@@ -1,6 +1,8 @@
 // A bake cut into tiles: the layout, the cost of each tile, the bake's identity (see tiles.h).
 #include "cloudbake/bake/tiles.h"
 
+#include "cloudbake/format/mesh.h"
+
 #include "cloudbake/error.h"
 #include "cloudbake/format/dump.h"
 
@@ -226,6 +228,16 @@ std::string bakeIdentity(const BakeInput& input, std::optional<int64_t> seed, do
     std::string text = std::string("cloudbake ") + CLOUDBAKE_VERSION + "\n";
     text += input.kind == InputKind::Template ? format::toJson(input.tmpl) : format::toJson(input.scene);
     for (const Template& t : input.templates) text += "\n" + format::toJson(t);
+    // Mesh files are not in the JSON: their bytes' hashes are.
+    const auto meshHashes = [&](const Template& t) {
+        for (const format::MeshShape& m : t.meshes) {
+            char h[40];
+            std::snprintf(h, sizeof h, "\nmesh %016llx", (unsigned long long)(m.geometry ? m.geometry->hash : 0));
+            text += h;
+        }
+    };
+    if (input.kind == InputKind::Template) meshHashes(input.tmpl);
+    for (const Template& t : input.templates) meshHashes(t);
     char buf[96];
     std::snprintf(buf, sizeof buf, "\nseed %lld voxel %.17g half %d", seed ? (long long)*seed : -1LL, voxelSize, half ? 1 : 0);
     text += buf;

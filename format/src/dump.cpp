@@ -116,16 +116,29 @@ std::string toJson(const Template& t)
     w.number("boundary", t.threshold.boundary);
     w.number("falloff", t.threshold.falloff);
     w.close();
-    w.openArray("ellipsoids");
-    for (const Ellipsoid& e : t.ellipsoids) {
-        w.openItem();
-        w.vec("center", e.center);
-        w.vec("radii", e.radii);
-        w.vec("velocity", e.velocity);
-        w.vec("growth", e.growth);
-        w.close();
+    if (!t.ellipsoids.empty() || t.meshes.empty()) {  // a mesh-only template has none
+        w.openArray("ellipsoids");
+        for (const Ellipsoid& e : t.ellipsoids) {
+            w.openItem();
+            w.vec("center", e.center);
+            w.vec("radii", e.radii);
+            w.vec("velocity", e.velocity);
+            w.vec("growth", e.growth);
+            w.close();
+        }
+        w.closeArray();
     }
-    w.closeArray();
+    if (!t.meshes.empty()) {
+        w.openArray("meshes");
+        for (const MeshShape& m : t.meshes) {
+            w.openItem();
+            w.text("file", m.file);  // as written: the printout reads back beside the template
+            w.vec("translate", m.translate);
+            w.number("scale", m.scale);
+            w.close();
+        }
+        w.closeArray();
+    }
     if (t.variation.present) {  // absent means "not varied": printing the defaults would vary it
         w.open("variation");
         w.integer("seed", t.variation.seed);

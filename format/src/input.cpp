@@ -48,8 +48,9 @@ public:
         }
         const json::Value root = json::parse(text, path);
         if (!isTemplateDocument(root))
-            at.fail("'" + path + "' is not a template (it has no \"ellipsoids\"); scenes cannot nest");
+            at.fail("'" + path + "' is not a template (it has no \"ellipsoids\" or \"meshes\"); scenes cannot nest");
         mInput.templates.push_back(parseTemplate(root, path));
+        loadMeshes(mInput.templates.back());
         mInput.files.push_back(path);
         mIndex[path] = mInput.templates.size() - 1;
         return mInput.templates.size() - 1;
@@ -78,7 +79,7 @@ Input parseInput(const std::string& text, const std::string& filename)
         if (in.scene.clouds.empty() && in.scene.fields.empty())
             json::fail(filename, root.loc, "/",
                        "found a scene without clouds, expected a non-empty \"clouds\" or \"fields\" array "
-                       "(or \"ellipsoids\" for a template)");
+                       "(or \"ellipsoids\" or \"meshes\" for a template)");
         TemplateLoader loader(filename, in);
         for (CloudPlacement& c : in.scene.clouds) c.templateIndex = loader.load(c.templatePath, c.templateRef);
         for (FieldSpec& f : in.scene.fields) f.templateIndex = loader.load(f.templatePath, f.templateRef);
@@ -86,6 +87,7 @@ Input parseInput(const std::string& text, const std::string& filename)
         // A template, or neither: report what a template needs (the common case).
         in.kind = InputKind::Template;
         in.tmpl = parseTemplate(root, filename);
+        loadMeshes(in.tmpl);
     }
     return in;
 }

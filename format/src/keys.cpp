@@ -165,13 +165,18 @@ Table makeTemplateTable()
     t.push_back(object("/threshold", "the density threshold of eq. 2.48"));
     t.push_back(number("/threshold/boundary", 0.6, closed(0, 1e6), "t_B of eq. 2.48"));
     t.push_back(number("/threshold/falloff", 2, closed(0, 1000), "n of eq. 2.48"));
-    t.push_back(array("/ellipsoids", Presence::Required, 1, kMaxEllipsoids, "the macrostructure"));
+    t.push_back(array("/ellipsoids", Presence::Optional, 0, kMaxEllipsoids, "the macrostructure: ellipsoids (with meshes: at least one shape)"));
     t.push_back(object("/ellipsoids/*", "one ellipsoid, axis-aligned"));
     t.push_back(says(vec("/ellipsoids/*/center", 3, kCoordinate, Presence::Required, "world units"), kLengthWords));
     t.push_back(says(vec("/ellipsoids/*/radii", 3, above(0, kMaxCoord), Presence::Required, "world units, > 0"),
                      "a radius > 0 and at most 1e12 world units"));
     t.push_back(vector("/ellipsoids/*/velocity", {0, 0, 0}, kSpeed, "m/s: the centre moves by velocity·t"));
     t.push_back(vector("/ellipsoids/*/growth", {0, 0, 0}, kSpeed, "m/s: the radii change by growth·t"));
+    t.push_back(array("/meshes", Presence::Optional, 0, kMaxTemplateMeshes, "the macrostructure: closed meshes (with ellipsoids: at least one shape)"));
+    t.push_back(object("/meshes/*", "one closed mesh, OBJ or PLY"));
+    t.push_back(text("/meshes/*/file", Presence::Required, "OBJ or PLY file, relative to the template file"));
+    t.push_back(says(vector("/meshes/*/translate", {0, 0, 0}, kCoordinate, "world units: template space = translate + scale * file"), kLengthWords));
+    t.push_back(number("/meshes/*/scale", 1, closed(1e-6, 1e6), "uniform scale of the file's coordinates"));
     t.push_back(object("/variation", "randomize by eq. 2.50-2.55; --seed overrides seed"));
     t.push_back(integer("/variation/seed", 1, kSeed, "variation seed"));
     t.push_back(number("/variation/position", 0.5, closed(0, 10), "centre factor of eq. 2.50-2.52"));

@@ -186,7 +186,7 @@ Scene parseScene(const json::Value& root, const std::string& file)
         json::fail(file, root.loc, "/", "found " + root.describe() + ", expected a scene object");
     if (isTemplateDocument(root))
         json::fail(file, root.loc, "/",
-                   "found a cloudbake template (it has \"ellipsoids\"), expected a scene file (see docs/FORMATS.md)");
+                   "found a cloudbake template (it has \"ellipsoids\" or \"meshes\"), expected a scene file (see docs/FORMATS.md)");
     Section r(sceneTable(), file, root, "", "");
     checkVersion(root, file);
     r.integer("cloudbake");

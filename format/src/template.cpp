@@ -1,7 +1,10 @@
 // Template format v1: JSON → Template, through the key table.
 #include "cloudbake/format/template.h"
 
+#include "cloudbake/format/mesh.h"
 #include "cloudbake/format/reader.h"
+
+#include "cloudbake/error.h"
 
 namespace cloudbake::format {
 
@@ -16,7 +19,7 @@ std::string fileStem(const std::string& path)
 
 bool isTemplateDocument(const json::Value& root)
 {
-    return root.kind == json::Kind::Object && root.find("ellipsoids") != nullptr;
+    return root.kind == json::Kind::Object && (root.find("ellipsoids") != nullptr || root.find("meshes") != nullptr);
 }
 
 void checkVersion(const json::Value& root, const std::string& file)
@@ -91,6 +94,19 @@ Template parseTemplate(const json::Value& root, const std::string& file)
         e.finish();
         t.ellipsoids.push_back(el);
     }
+    const auto slash = file.find_last_of('/');
+    const std::string folder = slash == std::string::npos ? "" : file.substr(0, slash + 1);
+    for (Section& m : r.items("meshes")) {
+        MeshShape ms;
+        ms.file = m.string("file");
+        ms.fileRef = m.ref("file");
+        if (ms.file.empty()) m.failAt("file", "found \"\", expected a mesh file (OBJ or PLY), relative to the template");
+        ms.path = ms.file[0] == '/' || file == json::kStdinName ? ms.file : folder + ms.file;
+        ms.translate = m.vec3("translate");
+        ms.scale = m.number("scale");
+        m.finish();
+        t.meshes.push_back(ms);
+    }
 
     t.variation.present = r.has("variation");
     Section v = r.object("variation");
@@ -102,7 +118,32 @@ Template parseTemplate(const json::Value& root, const std::string& file)
 
     t.animation = readAnimation(r);
     r.finish();
+    // At least one shape: ellipsoids, meshes or both.
+    if (t.ellipsoids.empty() && t.meshes.empty()) {
+        const char* expected = ", expected at least 1 item (or a non-empty \"meshes\" array: a template needs a shape)";
+        if (r.has("ellipsoids")) r.failAt("ellipsoids", std::string("found an empty array") + expected);
+        if (r.has("meshes"))
+            r.failAt("meshes", "found an empty array, expected at least 1 item (or a non-empty \"ellipsoids\" array: a "
+                               "template needs a shape)");
+        r.failHere("missing required field \"ellipsoids\" (or \"meshes\"), expected an array of the cloud's shapes");
+    }
     return t;
+}
+
+void loadMeshes(Template& t)
+{
+    for (MeshShape& m : t.meshes) {
+        if (m.geometry) continue;
+        try {
+            m.geometry = std::make_shared<const MeshGeometry>(readMesh(m.path));
+        } catch (const Error& e) {
+            try {
+                m.fileRef.fail(std::string("bad mesh: ") + e.what());
+            } catch (const Error& located) {
+                throw Error(ExitCode::Input, located.what());
+            }
+        }
+    }
 }
 
 } // namespace cloudbake::format

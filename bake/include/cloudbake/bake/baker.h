@@ -37,9 +37,10 @@ struct TileBox {
 
 // What a bake will cost, computed from the ellipsoids alone, before anything is allocated.
 struct BakeEstimate {
-    double activeVoxels = 0;     // Σ (4/3)π·a·b·c / voxel³ (upper bound; overlaps counted twice)
+    double activeVoxels = 0;     // Σ (4/3)π·a·b·c / voxel³ and each mesh's volume / voxel³ (upper bound; overlaps counted twice)
     double bboxVoxels = 0;       // voxels in the union's index bounding box
     double candidateVoxels = 0;  // Σ voxels of the leaf boxes around each ellipsoid (work bound)
+    double meshVoxels = 0;       // Σ voxels of the meshes' SDFs (their boxes and a leaf around)
     std::array<int64_t, 3> indexMin{}, indexMax{};  // index bounding box (inclusive; clamped to ±2^62)
 };
 
@@ -54,7 +55,8 @@ BakeEstimate estimateBake(const DensityField& field, double voxelSize, const Til
 constexpr int kFootprintSamples = 32;
 std::vector<std::array<double, 3>> footprintSamples(const FieldEllipsoid& e, double voxelSize);
 
-// The memory a bake of that estimate may allocate (every candidate leaf and its task entry):
+// The memory a bake of that estimate may allocate (every candidate leaf and its task entry,
+// the meshes' SDFs):
 // what the limit check refuses past half of the machine's memory.
 double bakeMemoryBytes(const BakeEstimate& e);
 

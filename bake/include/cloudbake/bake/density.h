@@ -7,6 +7,10 @@
 //   t   = t_B · ‖P_i‖^n                                       eq. 2.48
 //   ρ_i = Turbulence(q_i) if Turbulence(q_i) > t, else 0      eq. 2.47
 //   ρ(p) = Σ density_scale_i · ρ_i over the ellipsoids containing p (‖P_i‖ < 1)   eq. 2.49
+// A mesh of the template (format/mesh.h) is one more entry of the same list: its ‖P_i‖ is
+// 1 − its normalized depth (bake/mesh_depth.h), its P_i for the noise the position in the
+// frame of its box (centre and half sizes in place of c_i and the radii), and the rest is the
+// ellipsoid's code path, eq. 2.47–2.49 unchanged.
 // All positions are world positions in double; ellipsoid contributions are summed in float
 // in ellipsoid order, the same order everywhere (so the sparse bake and a dense evaluation
 // give identical values). In world space the ellipsoids of one instance share q, so one
@@ -21,8 +25,9 @@
 // Thread-safety: a DensityField is immutable; evaluate it from any number of threads.
 #pragma once
 
-#include "cloudbake/bake/noise.h"
 #include "cloudbake/bake/instance.h"
+#include "cloudbake/bake/mesh_depth.h"
+#include "cloudbake/bake/noise.h"
 
 #include <cstdint>
 #include <memory>
@@ -49,6 +54,10 @@ struct FieldEllipsoid {
     // q = (p − noiseShift) / feature_size with noiseShift = wind·t (the air carries it).
     Vec3 noiseOrigin{};
     Vec3 noiseShift{};
+    // A mesh (null: an ellipsoid). center/radii/cosY/sinY are then its box's frame (the noise's
+    // P_i); inside and ‖P_i‖ come from the mesh's depth; boxMin/boxMax bound its vertices.
+    std::shared_ptr<const MeshDepth> mesh;
+    double meshVolume = 0.0;  // world units³, the estimate's active volume
 
     // P_i for a world position.
     Vec3 normalized(const Vec3& worldPos) const;
@@ -85,6 +94,10 @@ public:
     // Conservative: false only when ellipsoid i is zero on the whole world-space ball.
     bool mayTouchBall(size_t i, const Vec3& centre, double radius) const;
 
+    // Build every mesh's SDF (mesh_depth.h); bakeGrid calls it before its parallel fill.
+    void prepareMeshes() const;
+    bool hasMeshes() const { return mHasMeshes; }
+
     // Union of the ellipsoids' world boxes.
     Vec3 boxMin() const { return mBoxMin; }
     Vec3 boxMax() const { return mBoxMax; }
@@ -95,6 +108,7 @@ private:
     FlowAngles mFlow;
     std::vector<uint32_t> mAll;  // 0 .. N-1
     Vec3 mBoxMin{}, mBoxMax{};
+    bool mHasMeshes = false;
 };
 
 // Time in an animation (issue 13): t seconds after the file's first frame.
@@ -109,6 +123,8 @@ struct FrameTime {
 // velocity·t (in template space, so scaled and turned with its instance) and its radii
 // change by growth·t; an ellipsoid with a radius ≤ 0 at t is left out. The octave counts
 // are those of t = 0, so they never change over a sequence. t = 0 is the still bake exactly.
+// Meshes move with their instance only (no velocity, growth or variation of their own); their
+// SDFs are built later, by prepareMeshes().
 DensityField buildDensityField(const std::vector<Instance>& instances, double voxelSize, const FrameTime& time = {});
 
 } // namespace cloudbake::bake

@@ -76,6 +76,7 @@ constexpr int kMaxFieldCount = 1000;      // clouds per field (dart throwing is 
 constexpr int kMaxFields = 1000;          // fields per scene
 constexpr int kMaxClouds = 10000;         // placed clouds per scene
 constexpr int kMaxEllipsoids = 100000;    // ellipsoids per template
+constexpr int kMaxTemplateMeshes = 1000;  // meshes per template
 constexpr double kMaxFrameNumber = 1e7;   // largest animation frame number (cloudbake/frames.h's kLastFrameNumber)
 constexpr int64_t kMaxFrames = 100000;    // frames one bake writes (a refused limit, exit 4)
 

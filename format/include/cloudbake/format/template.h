@@ -1,6 +1,7 @@
 // cloudbake/format/template.h — the cloud template, format version 1 (docs/FORMATS.md).
 //
-// A template is a union of ellipsoids (the cloud's macrostructure, Taxén 1999 §2.2.3) plus
+// A template is a union of ellipsoids (the cloud's macrostructure, Taxén 1999 §2.2.3) and
+// closed meshes (an extension: the normalized depth inside the mesh plays ‖P_i‖) plus
 // the parameters of the density model. parseTemplate() turns a located JSON document into
 // this plain struct once, with the keys, ranges and defaults of format/keys.h; the density
 // code never sees JSON.
@@ -10,6 +11,7 @@
 #include "cloudbake/vecmath.h"
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -22,6 +24,19 @@ struct Ellipsoid {
     Vec3 radii;   // world units, > 0
     Vec3 velocity;  // m/s: the centre at time t is center + velocity·t (animation)
     Vec3 growth;    // m/s: the radii at time t are radii + growth·t (animation)
+};
+
+struct MeshGeometry;  // format/mesh.h
+
+// A closed mesh of the macrostructure (`meshes`, docs/FORMATS.md "Meshes"): the file's
+// vertices v placed in template space at translate + scale·v.
+struct MeshShape {
+    std::string file;       // as written in the template
+    std::string path;       // resolved: relative to the template file's folder
+    Vec3 translate;         // world units (template space)
+    double scale = 1.0;     // uniform
+    json::SourceRef fileRef;
+    std::shared_ptr<const MeshGeometry> geometry;  // read by loadMeshes() (format/input.h); null before
 };
 
 // The `animation` section of a template or scene: frame f shows the cloud at time
@@ -69,18 +84,24 @@ struct Template {
     NoiseParams noise;
     ThresholdParams threshold;
     std::vector<Ellipsoid> ellipsoids;
+    std::vector<MeshShape> meshes;  // at least one shape in all: ellipsoids or meshes
     VariationParams variation;
     Animation animation;
 };
 
 // Parse a template document (already parsed JSON). Errors: Error(Usage) with location.
+// Mesh files are not read here (loadMeshes() in format/input.h reads them).
 Template parseTemplate(const json::Value& root, const std::string& file);
+
+// Read and check every mesh file of `t` (format/mesh.h), relative to the template's folder.
+// Errors: Error(Input) naming the template's key and the mesh file.
+void loadMeshes(Template& t);
 
 class Section;
 // The `animation` section of a template or scene (absent: present = false, the defaults).
 Animation readAnimation(Section& parent);
 
-// True when the document looks like a template (has "ellipsoids").
+// True when the document looks like a template (has "ellipsoids" or "meshes").
 bool isTemplateDocument(const json::Value& root);
 
 // The file name without folder and extension ("examples/a.json" → "a").
