@@ -257,6 +257,8 @@ class InvalidVariants(unittest.TestCase):
         cls.examples = sorted(glob.glob(os.path.join(ARGS.examples, "*.json")))
         for path in cls.examples:
             shutil.copy(path, cls.dir)
+        # ... and the mesh files the templates name (examples/meshes/).
+        cls.meshes = os.path.join(ARGS.examples, "meshes")
 
     @classmethod
     def tearDownClass(cls):
@@ -271,6 +273,7 @@ class InvalidVariants(unittest.TestCase):
         os.mkdir(folder)
         for path in self.examples:  # the scene's templates beside it
             os.symlink(os.path.join(self.dir, os.path.basename(path)), os.path.join(folder, os.path.basename(path)))
+        os.symlink(self.meshes, os.path.join(folder, "meshes"))
         path = os.path.join(folder, "variant.json")
         with open(path, "w", encoding="utf-8") as f:
             json.dump(v.doc, f, indent=1)
@@ -293,7 +296,7 @@ class InvalidVariants(unittest.TestCase):
             for w in v.words:
                 if w not in r.stderr:
                     problems.append("%s: the message lacks %r: %s" % (what, w, r.stderr.strip()[:300]))
-        left = sorted(set(os.listdir(folder)) - {"variant.json"} - {os.path.basename(p) for p in self.examples})
+        left = sorted(set(os.listdir(folder)) - {"variant.json", "meshes"} - {os.path.basename(p) for p in self.examples})
         if left:
             problems.append("files left behind: %s" % left)
         shutil.rmtree(folder)
@@ -305,7 +308,7 @@ class InvalidVariants(unittest.TestCase):
         for path in self.examples:
             with open(path, encoding="utf-8") as f:
                 doc = json.load(f)
-            kind = "template" if "ellipsoids" in doc else "scene"
+            kind = "template" if "ellipsoids" in doc or "meshes" in doc else "scene"
             full = kind == "template" or first_scene
             first_scene = first_scene and kind != "scene"
             all_variants += variants(os.path.basename(path), doc, kind, self.schemas[kind], full)

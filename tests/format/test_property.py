@@ -93,6 +93,8 @@ class Generator:
         if t == "string":
             if pointer.endswith("/template"):
                 return self.rng.choice(self.templates)
+            if pointer == "/meshes/*/file":
+                return self.rng.choice(MESHES)
             if pointer == "/$schema":
                 return "../schema/x.schema.json"
             return self.rng.choice(["cloud", "a cumulus", "ünïcode ☁", "x" * 40])
@@ -144,12 +146,30 @@ def fix_scene(doc, rng):
     return doc
 
 
+# Closed meshes the generated templates name (written beside them by setUpClass): the readers
+# compare the template's keys; the files only need to be valid.
+MESHES = ("cube.obj", "meshes/cube.ply")
+CUBE_OBJ = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n" \
+           "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n"
+CUBE_PLY = "ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\nproperty float z\n" \
+           "element face 6\nproperty list uchar int vertex_indices\nend_header\n" + \
+           "".join(l[2:] + "\n" for l in CUBE_OBJ.splitlines() if l.startswith("v ")) + \
+           "".join("4 " + " ".join(str(int(i) - 1) for i in l.split()[1:]) + "\n" for l in CUBE_OBJ.splitlines() if l.startswith("f "))
+
+
 def fix_template(doc):
-    """The rule a template has beyond types and ranges, which the generator ignores: each
-    noise space has its own frequency key (scale: ellipsoid, feature_size: world)."""
+    """The rules a template has beyond types and ranges, which the generator ignores: each
+    noise space has its own frequency key (scale: ellipsoid, feature_size: world); at least
+    one shape (the schema's anyOf), and an empty list of one kind left out when the other
+    has shapes (the C++ printout leaves it out)."""
     noise = doc.get("noise")
     if isinstance(noise, dict):
         noise.pop("scale" if noise.get("space") == "world" else "feature_size", None)
+    if not doc.get("ellipsoids") and not doc.get("meshes"):
+        doc["ellipsoids"] = [{"center": [0, 0, 0], "radii": [1, 1, 1]}]
+    for kind in ("ellipsoids", "meshes"):
+        if kind in doc and not doc[kind]:
+            del doc[kind]
     return doc
 
 
@@ -201,6 +221,10 @@ class ReadersAgree(unittest.TestCase):
                 cls.schemas[kind] = json.load(f)
         cls.tmp = tempfile.TemporaryDirectory(prefix="cloudbake-property-")
         cls.dir = cls.tmp.name
+        os.makedirs(os.path.join(cls.dir, "meshes"))
+        for name, text in (("cube.obj", CUBE_OBJ), ("meshes/cube.ply", CUBE_PLY)):
+            with open(os.path.join(cls.dir, name), "w") as f:
+                f.write(text)
 
     @classmethod
     def tearDownClass(cls):
