@@ -56,3 +56,13 @@ foreach(case drift coherence growth determinism files scene errors output_fault 
                    --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender> Animation.test_${case})
   set_tests_properties(bake_animation_${case} PROPERTIES LABELS animation)
 endforeach()
+
+# Meshes as macrostructure: the real `cloudbake` on mesh templates (the torus inside its
+# analytic shape, a mixed template, determinism, bad meshes, printouts, scenes and tiles).
+foreach(case torus_inside_and_mixed_covers_every_shape same_bytes_for_any_thread_count
+             bad_meshes_exit_3_naming_the_file_and_write_nothing mesh_too_large_for_the_voxel_size_is_refused
+             print_input_and_instances scene_and_tiles)
+  add_test(NAME bake_mesh_${case}
+           COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/mesh_cli_test.py
+                   --cloudbake $<TARGET_FILE:cloudbake> --examples ${PROJECT_SOURCE_DIR}/examples MeshCli.test_${case})
+endforeach()

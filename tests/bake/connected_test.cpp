@@ -151,6 +151,9 @@ TEST_F(ConnectedVariation, ExampleTemplatesAreOneBody)
     ASSERT_GE(templates.size(), 3u);
     for (const std::string& name : templates) {
         const BakeInput in = loadInput(example(name));
+        // The overlap graph is the ellipsoids' alone: a template with meshes (whose ellipsoids
+        // may each touch only the mesh) is checked in the baked grid below.
+        if (!in.tmpl.meshes.empty()) continue;
         EXPECT_EQ(groupCount(in.tmpl.ellipsoids), 1u) << name << ": the template itself falls apart";
     }
 }
@@ -162,6 +165,7 @@ TEST_F(ConnectedVariation, EveryExampleStaysOneBodyOverManySeeds)
     // eq. 2.50–2.55 (connected: false) tears some, so the property is not trivially true.
     for (const std::string& name : templates) {
         const BakeInput in = loadInput(example(name));
+        if (!in.tmpl.meshes.empty()) continue;  // the graph sees ellipsoids only (above)
         const auto& e = in.tmpl.ellipsoids;
         VariationFactors f{in.tmpl.variation.position, in.tmpl.variation.radius, true};
         VariationFactors plain = f;
