@@ -23,7 +23,17 @@ with the add-on's material.
 Ellipsoids in the file are axis-aligned: a rotated ellipsoid empty is refused on
 export with its name (clear the rotation with Alt+R). Numbers survive an import and
 export exactly (template_io.py).
+
+Meshes: every mesh object of the template collection is one of the template's `meshes`
+(docs/FORMATS.md, "Meshes"). Export writes each as an OBJ beside the template
+(TEMPLATE_meshes/OBJECT.obj: its evaluated geometry, modifiers applied, placed in y-up
+metres, with translate [0, 0, 0] and scale 1), after checking that it is closed; a mesh
+imported from a template and not edited since keeps its file (copied beside the exported
+template under the same relative name) and its translate and scale. Import reads a
+template's OBJ or PLY files back as mesh objects.
 """
+import hashlib
+import struct
 import json
 import math
 import os
@@ -155,6 +165,37 @@ def new_template(context, name="cloud", doc=None):
     return coll
 
 
+def _meshes(coll):
+    obs = [ob for ob in coll.objects if ob.type == "MESH"]
+    return sorted(obs, key=lambda ob: (ob.get("cloudbake_index", 1 << 30), ob.name))
+
+
+def _mesh_fingerprint(ob):
+    """A hash of what export writes of a mesh object (its placement, vertices, faces and
+    modifiers), to tell an imported mesh that was not edited."""
+    h = hashlib.sha1()
+    h.update(struct.pack("<16f", *[v for row in ob.matrix_world for v in row]))
+    me = ob.data
+    co = [0.0] * (3 * len(me.vertices))
+    me.vertices.foreach_get("co", co)
+    h.update(struct.pack("<%df" % len(co), *co))
+    h.update(struct.pack("<3i", len(me.polygons), len(me.loops), len(ob.modifiers)))
+    return h.hexdigest()
+
+
+def add_mesh(coll, vertices, faces, name="mesh", index=None):
+    """A mesh object in the template: vertices in y-up metres (template space), faces
+    0-based polygons."""
+    me = bpy.data.meshes.new(name)
+    me.from_pydata([tuple(convert.yup_to_zup(v)) for v in vertices], [], [list(f) for f in faces])
+    me.update()
+    ob = bpy.data.objects.new(name, me)
+    existing = [o.get("cloudbake_index", -1) for o in _meshes(coll)]
+    ob["cloudbake_index"] = index if index is not None else (max(existing) + 1 if existing else 0)
+    coll.objects.link(ob)
+    return ob
+
+
 def _ellipsoids(coll):
     obs = [ob for ob in coll.objects if ob.type == "EMPTY" and ob.get("cloudbake_ellipsoid")]
     return sorted(obs, key=lambda ob: (ob.get("cloudbake_index", 1 << 30), ob.name))
@@ -193,6 +234,20 @@ def import_template(context, path):
         for key in template_io.ELLIPSOID_MOTION:
             if key in e:
                 ob["cloudbake_" + key] = [float(v) for v in e[key]]
+    folder = os.path.dirname(os.path.abspath(path))
+    for i, m in enumerate(doc.get("meshes", [])):
+        mesh_path = os.path.join(folder, m["file"])
+        try:
+            verts, faces = template_io.read_mesh(mesh_path)
+        except (OSError, template_io.MeshFileError) as e:
+            raise TemplateError("%s: /meshes/%d/file: cannot read mesh %s: %s" % (path, i, mesh_path, e))
+        t, k = m.get("translate", [0, 0, 0]), m.get("scale", 1)
+        placed = [(t[0] + k * v[0], t[1] + k * v[1], t[2] + k * v[2]) for v in verts]
+        ob = add_mesh(coll, placed, faces, name="%s.mesh%d" % (coll.name, i), index=i)
+        bpy.context.view_layer.update()
+        ob["cloudbake_mesh_entry"] = json.dumps(m)
+        ob["cloudbake_mesh_source"] = os.path.abspath(mesh_path)
+        ob["cloudbake_mesh_fingerprint"] = _mesh_fingerprint(ob)
     coll["cloudbake_source"] = os.path.abspath(path)
     return coll
 
@@ -202,8 +257,50 @@ def _rotation_free(ob):
     return rot.angle < 1e-6 if hasattr(rot, "angle") else True
 
 
-def template_document(coll):
-    """The template file's document for `coll` (template_io's exactness rules)."""
+def _mesh_entries(coll, folder, stem):
+    """The template's `meshes` and the files export writes for them: [(entry, (kind, data))]
+    with kind "copy" (an unedited imported mesh: its source file) or "obj" (vertices, faces).
+    `folder`/`stem`: where the template goes (mesh files: STEM_meshes/NAME.obj)."""
+    out = []
+    used = set()
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    for ob in _meshes(coll):
+        entry = json.loads(ob.get("cloudbake_mesh_entry", "null") or "null")
+        source = ob.get("cloudbake_mesh_source")
+        if (entry and source and os.path.isfile(source) and ob.get("cloudbake_mesh_fingerprint") == _mesh_fingerprint(ob)
+                and not os.path.isabs(entry["file"]) and not os.path.normpath(entry["file"]).startswith("..")):
+            out.append((entry, ("copy", source)))
+            used.add(entry["file"])
+            continue
+        ev = ob.evaluated_get(depsgraph)
+        me = ev.to_mesh()
+        try:
+            m = ev.matrix_world
+            verts = [tuple(template_io.shortest(c) for c in convert.zup_to_yup(m @ v.co)) for v in me.vertices]
+            faces = [list(p.vertices) for p in me.polygons]
+        finally:
+            ev.to_mesh_clear()
+        if not faces:
+            raise TemplateError("mesh '%s' has no faces: a template's mesh is a closed surface" % ob.name, [ob])
+        bad = template_io.open_edges(faces)
+        if bad:
+            raise TemplateError("mesh '%s' is not closed: %d edge%s not shared by exactly two faces; a template's "
+                                "mesh must be a closed surface (fill the holes, e.g. Edit Mode > Select > All by "
+                                "Trait > Non Manifold, then F)" % (ob.name, bad, "" if bad == 1 else "s"), [ob])
+        name = bpy.path.clean_name(ob.name)
+        rel = "%s_meshes/%s.obj" % (stem, name)
+        n = 1
+        while rel in used:
+            n += 1
+            rel = "%s_meshes/%s_%d.obj" % (stem, name, n)
+        used.add(rel)
+        out.append(({"file": rel}, ("obj", (verts, faces, ob.name))))
+    return out
+
+
+def template_document(coll, folder=None, stem="template", meshes_out=None):
+    """The template file's document for `coll` (template_io's exactness rules); the mesh
+    files it names are appended to `meshes_out` (see _mesh_entries)."""
     bpy.context.view_layer.update()  # matrix_world of objects just moved by a script
     t = coll.cloudbake_template
     original = json.loads(coll.get("cloudbake_document", "{}") or "{}")
@@ -212,9 +309,12 @@ def template_document(coll):
     values = {prop: (list(getattr(t, prop)) if kind in ("ints", "floats") else getattr(t, prop))
               for prop, _, kind in template_io.PARAMETERS if prop not in unheld}
     doc = template_io.merge_parameters(original, resolved, values)
+    doc.pop("meshes", None)
     obs = _ellipsoids(coll)
-    if not obs:
-        raise TemplateError("template '%s' has no ellipsoids: add one with cloudbake.ellipsoid_add" % coll.name)
+    mesh_entries = _mesh_entries(coll, folder, stem)
+    if not obs and not mesh_entries:
+        raise TemplateError("template '%s' has no shapes: add an ellipsoid with cloudbake.ellipsoid_add, or a "
+                            "closed mesh object to its collection" % coll.name)
     rotated = [ob for ob in obs if not _rotation_free(ob)]
     if rotated:
         raise TemplateError(
@@ -247,7 +347,12 @@ def template_document(coll):
             if ob.get("cloudbake_" + key) is not None:
                 e[key] = template_io.export_vector(list(ob["cloudbake_" + key]), list(ob["cloudbake_" + key]))
         ellipsoids.append(e)
-    doc["ellipsoids"] = ellipsoids
+    if ellipsoids or not mesh_entries:
+        doc["ellipsoids"] = ellipsoids
+    if mesh_entries:
+        doc["meshes"] = [e for e, _ in mesh_entries]
+    if meshes_out is not None:
+        meshes_out.extend(mesh_entries)
     anim = doc.get("animation")
     if anim and "frames" in anim and anim["frames"][0] > anim["frames"][1]:
         raise TemplateError("template '%s': animation frames %d-%d: the first frame is after the last"
@@ -270,18 +375,40 @@ def write_json_atomic(path, doc):
 
 
 def export_template(coll, path):
-    doc = template_document(coll)
+    folder = os.path.dirname(os.path.abspath(path))
+    stem = os.path.splitext(os.path.basename(path))[0]
+    files = []
+    doc = template_document(coll, folder, stem, files)
     try:
         scene_format.validate(doc, "template", path)
     except scene_format.FormatError as e:
         raise TemplateError("the exported template would not be valid: %s" % e)
+    # The mesh files first (each through a temporary file), then the template that names them.
+    for entry, (kind, data) in files:
+        target = os.path.join(folder, entry["file"])
+        os.makedirs(os.path.dirname(target), exist_ok=True)
+        if kind == "copy" and os.path.exists(target) and os.path.samefile(data, target):
+            continue
+        tmp = target + ".cloudbake-tmp"
+        try:
+            if kind == "copy":
+                shutil.copyfile(data, tmp)
+            else:
+                verts, faces, name = data
+                template_io.write_obj(tmp, verts, faces, "mesh '%s' of template '%s', y-up metres (cloudbake editor)"
+                                      % (name, coll.name))
+            os.replace(tmp, target)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
     write_json_atomic(path, doc)
     return doc
 
 
 # ----------------------------------------------------------------------------- baking
 
-_POINTER = re.compile(r"/ellipsoids/(\d+)")
+_POINTER = re.compile(r"/(ellipsoids|meshes)/(\d+)")
 _PROGRESS = re.compile(r"progress (\d+)%")
 
 
@@ -297,11 +424,12 @@ def bake_command(coll, template_path, output, voxel_size):
 
 
 def objects_named_by_error(coll, message):
-    """The ellipsoid objects a cloudbake error's JSON pointers name (/ellipsoids/N)."""
-    obs = _ellipsoids(coll)
+    """The ellipsoid and mesh objects a cloudbake error's JSON pointers name (/ellipsoids/N,
+    /meshes/N)."""
+    kinds = {"ellipsoids": _ellipsoids(coll), "meshes": _meshes(coll)}
     out = []
     for m in _POINTER.finditer(message):
-        i = int(m.group(1))
+        obs, i = kinds[m.group(1)], int(m.group(2))
         if i < len(obs) and obs[i] not in out:
             out.append(obs[i])
     return out
@@ -432,7 +560,7 @@ class CLOUDBAKE_OT_template_import(_JsonFile, bpy.types.Operator):
         except TemplateError as e:
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
-        self.report({"INFO"}, "Imported template %s (%d ellipsoids)" % (coll.name, len(_ellipsoids(coll))))
+        self.report({"INFO"}, "Imported template %s (%d ellipsoids, %d meshes)" % (coll.name, len(_ellipsoids(coll)), len(_meshes(coll))))
         return {"FINISHED"}
 
 

@@ -132,3 +132,112 @@ def export_vector(file_vector, editor_vector):
             same32(a, b) for a, b in zip(file_vector, editor_vector)):
         return [float(a) if not float(a).is_integer() else int(a) for a in file_vector]
     return [shortest(b) for b in editor_vector]
+
+
+# ----------------------------------------------------------------------------- meshes
+# A template's `meshes` (docs/FORMATS.md, "Meshes"): closed OBJ or PLY files beside the
+# template. The editor reads them back as mesh objects and writes its mesh objects as OBJ.
+
+class MeshFileError(ValueError):
+    pass
+
+
+def _ply_type(name):
+    table = {"char": "b", "int8": "b", "uchar": "B", "uint8": "B", "short": "h", "int16": "h",
+             "ushort": "H", "uint16": "H", "int": "i", "int32": "i", "uint": "I", "uint32": "I",
+             "float": "f", "float32": "f", "double": "d", "float64": "d"}
+    if name not in table:
+        raise MeshFileError("unknown PLY type %r" % name)
+    return table[name]
+
+
+def _read_ply(data, path):
+    end = data.find(b"end_header")
+    if end < 0:
+        raise MeshFileError("%s: no end_header" % path)
+    nl = data.find(b"\n", end)
+    header = data[:end].decode("ascii", "replace").splitlines()
+    body = data[nl + 1:]
+    fmt, elements = None, []
+    for line in header[1:]:
+        t = line.split()
+        if not t or t[0] in ("comment", "obj_info"):
+            continue
+        if t[0] == "format":
+            fmt = t[1]
+        elif t[0] == "element":
+            elements.append((t[1], int(t[2]), []))
+        elif t[0] == "property":
+            elements[-1][2].append((t[-1], t[1] == "list", t[2:-1] if t[1] == "list" else t[1:2]))
+    if fmt not in ("ascii", "binary_little_endian"):
+        raise MeshFileError("%s: PLY format %r, expected ascii or binary_little_endian" % (path, fmt))
+    verts, faces = [], []
+    if fmt == "ascii":
+        tokens = iter(body.decode("ascii", "replace").split())
+        read = lambda code: float(next(tokens))  # noqa: E731
+    else:
+        pos = [0]
+
+        def read(code):
+            v = struct.unpack_from("<" + code, body, pos[0])[0]
+            pos[0] += struct.calcsize(code)
+            return v
+    for name, count, props in elements:
+        for _ in range(count):
+            vals = {}
+            for pname, is_list, types in props:
+                if is_list:
+                    n = int(read(_ply_type(types[0])))
+                    vals[pname] = [int(read(_ply_type(types[1]))) for _ in range(n)]
+                else:
+                    vals[pname] = read(_ply_type(types[0]))
+            if name == "vertex":
+                verts.append((float(vals["x"]), float(vals["y"]), float(vals["z"])))
+            elif name == "face":
+                faces.append(vals.get("vertex_indices", vals.get("vertex_index", [])))
+    return verts, faces
+
+
+def read_mesh(path):
+    """(vertices, faces) of an OBJ or PLY file as cloudbake reads it (0-based indices, the
+    file's own coordinates). Raises MeshFileError or OSError."""
+    with open(path, "rb") as f:
+        data = f.read()
+    if data[:3] == b"ply":
+        return _read_ply(data, path)
+    verts, faces = [], []
+    for no, raw in enumerate(data.decode("utf-8", "replace").splitlines(), 1):
+        line = raw.split("#", 1)[0].split()
+        if not line:
+            continue
+        try:
+            if line[0] == "v":
+                verts.append((float(line[1]), float(line[2]), float(line[3])))
+            elif line[0] == "f":
+                face = []
+                for tok in line[1:]:
+                    i = int(tok.split("/")[0])
+                    face.append(i - 1 if i > 0 else len(verts) + i)
+                faces.append(face)
+        except (ValueError, IndexError):
+            raise MeshFileError("%s:%d: cannot read %r" % (path, no, raw.strip()))
+    return verts, faces
+
+
+def write_obj(path, vertices, faces, comment=""):
+    """An OBJ of y-up vertices and polygons (0-based), numbers as shortest float32 decimals."""
+    lines = ["# %s" % comment] if comment else []
+    lines += ["v %r %r %r" % tuple(float(shortest(c)) for c in v) for v in vertices]
+    lines += ["f " + " ".join(str(i + 1) for i in face) for face in faces]
+    with open(path, "w", encoding="utf-8") as f:
+        f.write("\n".join(lines) + "\n")
+
+
+def open_edges(faces):
+    """The number of edges not shared by exactly two faces (0: a closed mesh)."""
+    count = {}
+    for face in faces:
+        for a, b in zip(face, list(face[1:]) + [face[0]]):
+            key = (a, b) if a < b else (b, a)
+            count[key] = count.get(key, 0) + 1
+    return sum(1 for n in count.values() if n != 2)

@@ -302,6 +302,72 @@ class Editor(unittest.TestCase):
         named = editor.objects_named_by_error(coll, p.stderr)
         self.assertEqual([o.name for o in named], [editor._ellipsoids(coll)[2].name], p.stderr)
 
+    def test_mesh_and_ellipsoid_template(self):
+        """A template of an ellipsoid and a mesh (Blender's torus) built with the operators:
+        exported valid against the schema with the mesh as an OBJ beside it (y-up metres),
+        baked by the bake operator; test_editor.py checks the grid covers both shapes. An
+        open mesh is refused naming (and selecting) its object; the exported template
+        imports back with its mesh."""
+        fresh()
+        bpy.ops.cloudbake.template_new(name="mesh cloud")
+        coll = bpy.context.scene.cloudbake_active_template
+        coll.cloudbake_template.voxel_size = 40.0
+        bpy.ops.cloudbake.ellipsoid_add(center=(1200, 1400, 0), radii=(350, 300, 350))
+        # Blender's torus lies in its x/y plane (z-up): the file's x/z plane at y = 1500.
+        bpy.ops.mesh.primitive_torus_add(major_radius=600, minor_radius=250, location=(0, 0, 1500))
+        torus = bpy.context.active_object
+        for c in list(torus.users_collection):
+            c.objects.unlink(torus)
+        coll.objects.link(torus)
+        out = w("mesh_cloud.json")
+        self.assertEqual(bpy.ops.cloudbake.template_export(filepath=out), {"FINISHED"})
+        with open(out) as f:
+            doc = json.load(f)
+        scene_format.validate(doc, "template", out)
+        self.assertEqual(len(doc["ellipsoids"]), 1)
+        self.assertEqual(doc["meshes"], [{"file": "mesh_cloud_meshes/%s.obj" % bpy.path.clean_name(torus.name)}])
+        from cloudbake_blender import template_io
+        verts, faces = template_io.read_mesh(w(doc["meshes"][0]["file"]))
+        self.assertEqual(template_io.open_edges(faces), 0)
+        ys = [v[1] for v in verts]
+        self.assertAlmostEqual(min(ys), 1250, delta=1)   # y-up: the torus's height is the file's y
+        self.assertAlmostEqual(max(ys), 1750, delta=1)
+        self.assertAlmostEqual(max(v[0] for v in verts), 850, delta=1)
+        # cloudbake reads it as written.
+        p = subprocess.run([job["cloudbake"], out, "--print-input"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           universal_newlines=True)
+        self.assertEqual(p.returncode, 0, p.stderr)
+        vdb = w("mesh_cloud.vdb")
+        bpy.ops.cloudbake.bake(filepath=vdb, voxel_size=40.0)
+        self.assertTrue(os.path.isfile(vdb))
+        self.assertEqual(len([ob for ob in bpy.data.objects if ob.type == "VOLUME"]), 1)
+        box_lo = [min(v[k] for v in verts) for k in range(3)]
+        box_hi = [max(v[k] for v in verts) for k in range(3)]
+        with open(w("bake_mesh.json"), "w") as f:
+            json.dump({"vdb": vdb, "ellipsoids": doc["ellipsoids"], "mesh_box": [box_lo, box_hi]}, f)
+        # Import: the mesh comes back as a mesh object with the same vertices.
+        fresh()
+        self.assertEqual(bpy.ops.cloudbake.template_import(filepath=out), {"FINISHED"})
+        back = bpy.context.scene.cloudbake_active_template
+        self.assertEqual(len(editor._meshes(back)), 1)
+        self.assertEqual(len(editor._meshes(back)[0].data.vertices), len(verts))
+        # ... and exports unchanged: the same entry, the same file bytes.
+        again = w("mesh_again.json")
+        self.assertEqual(bpy.ops.cloudbake.template_export(filepath=again), {"FINISHED"})
+        with open(again) as f:
+            self.assertEqual(json.load(f)["meshes"], doc["meshes"])
+        # An open mesh (a plane) is refused with its name, and selected.
+        bpy.ops.mesh.primitive_plane_add(size=500, location=(0, 0, 1000))
+        plane = bpy.context.active_object
+        for c in list(plane.users_collection):
+            c.objects.unlink(plane)
+        back.objects.link(plane)
+        with self.assertRaises(editor.TemplateError) as cm:
+            editor.export_template(back, w("open.json"))
+        self.assertIn("'%s' is not closed" % plane.name, str(cm.exception))
+        self.assertEqual(cm.exception.objects, [plane])
+        self.assertFalse(os.path.exists(w("open.json")))
+
     def test_cancel_leaves_nothing(self):
         """A bake stopped the way Esc stops it (SIGTERM to cloudbake while it reports progress)
         leaves no output file."""

@@ -32,7 +32,7 @@ def main():
     shutil.rmtree(a.work, ignore_errors=True)
     os.makedirs(a.work)
     examples = sorted(p for p in glob.glob(os.path.join(a.examples, "*.json"))
-                      if json.load(open(p)).get("ellipsoids") is not None)
+                      if any(json.load(open(p)).get(k) is not None for k in ("ellipsoids", "meshes")))
     job = {"python_dir": os.path.normpath(os.path.join(HERE, "..", "..", "python")),
            "cloudbake": os.path.abspath(a.cloudbake), "cloudrender": os.path.abspath(a.cloudrender), "examples": examples, "work": a.work,
            "results": os.path.join(a.work, "results.json")}
@@ -74,6 +74,31 @@ def main():
     else:
         failed = True
         print("no bake.json: the bake test did not run")
+    # The template of an ellipsoid and a mesh: the grid lies within the union of the two
+    # shapes' boxes and reaches into each of them.
+    baked = os.path.join(a.work, "bake_mesh.json")
+    if os.path.exists(baked):
+        info = json.load(open(baked))
+        grid = vdb.read(info["vdb"], "density")
+        voxel = grid.transform.voxelSize()[0]
+        lo_i, hi_i = grid.evalActiveVoxelBoundingBox()
+        lo, hi = grid.transform.indexToWorld(lo_i), grid.transform.indexToWorld(hi_i)
+        e = info["ellipsoids"][0]
+        elo = [c - r for c, r in zip(e["center"], e["radii"])]
+        ehi = [c + r for c, r in zip(e["center"], e["radii"])]
+        mlo, mhi = info["mesh_box"]
+        print("mesh template: active box %s .. %s; ellipsoid %s .. %s; mesh %s .. %s" % (lo, hi, elo, ehi, mlo, mhi))
+        for k in range(3):
+            if lo[k] < min(elo[k], mlo[k]) - voxel or hi[k] > max(ehi[k], mhi[k]) + voxel:
+                failed = True
+                print("FAIL: mesh template, axis %d: active voxels outside both shapes' boxes" % k)
+        # The mesh reaches furthest in -x, the ellipsoid in +x: the grid spans both.
+        if lo[0] > mlo[0] + 0.25 * (mhi[0] - mlo[0]) or hi[0] < ehi[0] - 0.5 * e["radii"][0]:
+            failed = True
+            print("FAIL: mesh template: the grid does not cover both the mesh and the ellipsoid along x")
+    else:
+        failed = True
+        print("no bake_mesh.json: the mesh template test did not run")
     return 1 if failed else 0
 
 
