@@ -20,7 +20,7 @@ for kind in ("template", "scene"):
 
 
 def kind_of(doc):
-    return "template" if "ellipsoids" in doc else "scene"
+    return "template" if "ellipsoids" in doc or "meshes" in doc else "scene"
 
 
 def errors(doc):

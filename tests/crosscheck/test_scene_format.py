@@ -41,7 +41,7 @@ EXAMPLES = sorted(glob.glob(os.path.join(ROOT, "examples", "*.json")))
 
 
 def kind_of(doc):
-    return "template" if "ellipsoids" in doc else "scene"
+    return "template" if "ellipsoids" in doc or "meshes" in doc else "scene"
 
 
 def read_json(path):
