@@ -415,7 +415,8 @@ void checkClosed(MeshGeometry& m, const std::string& path)
     }
     if (bad > 0) {
         const uint64_t lo = firstBad >> 27, hi = firstBad & ((uint64_t(1) << 27) - 1);
-        fail(path, "is not closed: the edge between vertices " + std::to_string(lo + 1) + " and " + std::to_string(hi + 1) +
+        fail(path, std::string(firstCount == 1 ? "is not closed" : "is not a manifold surface") +
+                       ": the edge between vertices " + std::to_string(lo + 1) + " and " + std::to_string(hi + 1) +
                        " (1-based) belongs to " + std::to_string(firstCount) + " face" + (firstCount == 1 ? "" : "s") +
                        ", expected 2 (" + std::to_string(bad) + " edge" + (bad == 1 ? "" : "s") +
                        " like it); a mesh shape must be a closed surface, each edge shared by exactly two faces");

@@ -61,7 +61,7 @@ endforeach()
 # analytic shape, a mixed template, determinism, bad meshes, printouts, scenes and tiles).
 foreach(case torus_inside_and_mixed_covers_every_shape same_bytes_for_any_thread_count
              bad_meshes_exit_3_naming_the_file_and_write_nothing mesh_too_large_for_the_voxel_size_is_refused
-             print_input_and_instances scene_and_tiles)
+             print_input_and_instances scene_and_tiles animated_mesh_moves_with_the_wind)
   add_test(NAME bake_mesh_${case}
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/mesh_cli_test.py
                    --cloudbake $<TARGET_FILE:cloudbake> --examples ${PROJECT_SOURCE_DIR}/examples MeshCli.test_${case})

@@ -10,7 +10,8 @@ usage: mesh_cli_test.py --cloudbake EXE --examples DIR [MeshCli.test_NAME ...]
   folder, past the size limit) exit 3 naming the file, and write nothing; a mesh too large
   for the voxel size is a refused limit (exit 4) or index range (exit 2), nothing written;
 - --print-input reads back as the same input; --print-instances lists the meshes;
-- a scene places a mesh template; tiles of a mesh template merge to the single bake's bytes.
+- a scene places a mesh template; tiles of a mesh template merge to the single bake's bytes;
+- an animated mesh template drifts with the wind, the same bytes for any --threads.
 """
 import argparse
 import json
@@ -114,6 +115,25 @@ class MeshCli(unittest.TestCase):
                 files.append(f.read())
         self.assertEqual(files[0], files[1])
         self.assertEqual(files[0], files[2])
+
+    def test_animated_mesh_moves_with_the_wind(self):
+        shutil.copytree(os.path.join(ARGS.examples, "meshes"), self.path("meshes"))
+        t = self.write("anim.json", json.dumps({
+            "cloudbake": 1, "voxel_size": 40,
+            "meshes": [{"file": "meshes/torus.obj", "translate": [0, 1500, 0], "scale": 400}],
+            "animation": {"frames": [1, 3], "fps": 1, "wind": [200, 0, 0], "evolution": 0.1}}))
+        for threads in ("1", "2"):
+            code, _, err = run(t, "-o", self.path("t%s.vdb" % threads), "--threads", threads, "--quiet")
+            self.assertEqual(code, 0, err)
+        xs = []
+        for f in (1, 2, 3):
+            with open(self.path("t1_%04d.vdb" % f), "rb") as a, open(self.path("t2_%04d.vdb" % f), "rb") as b:
+                self.assertEqual(a.read(), b.read(), "frame %d differs between --threads 1 and 2" % f)
+            ijk, vs = active_coords(self.path("t1_%04d.vdb" % f))
+            xs.append(ijk[:, 0].mean() * vs)
+        # 200 m/s for 1 s a frame: the mesh drifts 200 m (5 voxels) per frame.
+        self.assertAlmostEqual(xs[1] - xs[0], 200, delta=40)
+        self.assertAlmostEqual(xs[2] - xs[1], 200, delta=40)
 
     def test_bad_meshes_exit_3_naming_the_file_and_write_nothing(self):
         os.makedirs(self.path("folder.obj"))

@@ -166,6 +166,7 @@ TEST(MeshReader, BadMeshesAreInputErrorsNamingTheFileAndLine)
         {"repeated vertex", kCube + "f 1 2 2\n", "m.obj:15: found a face that uses vertex 2 twice"},
         {"huge coordinate", "v 0 0 1e13\n" + kCube, "m.obj:1: found"},
         {"binary junk", std::string("\x7f" "ELF\0\0", 6), "m.obj: holds binary data"},
+        {"non-manifold edge", kCube + "v 2 0 0\nv 2 1 0\nf 2 9 10 3\nf 3 10 9 2\n", "m.obj: is not a manifold surface: the edge between vertices 2 and 3 (1-based) belongs to 4 faces"},
         {"flat", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 3 2 1\n", "m.obj: is flat"},
         {"ply without end_header", "ply\nformat ascii 1.0\nelement vertex 0\n", "m.obj: ended in the header"},
         {"ply index out of range", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
