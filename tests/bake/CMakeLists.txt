@@ -1,6 +1,6 @@
 # Bake tests: GoogleTest properties of the library, and integration tests of the executable.
 add_executable(test_bake noise_test.cpp simd_test.cpp density_test.cpp variation_test.cpp connected_test.cpp template_test.cpp
-                         baker_test.cpp animation_test.cpp tiles_unit_test.cpp)
+                         baker_test.cpp animation_test.cpp tiles_unit_test.cpp vdb_writer_test.cpp mesh_test.cpp)
 # connected_test.cpp reads the example templates.
 target_compile_definitions(test_bake PRIVATE CLOUDBAKE_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
 target_link_libraries(test_bake PRIVATE cloudbake::bake OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
@@ -40,6 +40,10 @@ add_test(NAME bake_examples_match_schemas
 add_executable(bench_bake_dense ${PROJECT_SOURCE_DIR}/tests/bench/bake_dense.cpp)
 target_link_libraries(bench_bake_dense PRIVATE cloudbake::bake cloudbake_warnings)
 
+# The .vdb write, cloudbake's writer against OpenVDB's io::Stream (not run by ctest).
+add_executable(bench_vdb_write ${PROJECT_SOURCE_DIR}/tests/bench/vdb_write_bench.cpp)
+target_link_libraries(bench_vdb_write PRIVATE cloudbake::bake cloudbake_warnings)
+
 # Micro-benchmark of Turbulence per sample, scalar and each SIMD target (the floor that
 # tests/bench/bake compares the bake against); Google Benchmark, not run by ctest.
 find_package(benchmark QUIET)
@@ -55,4 +59,14 @@ foreach(case drift coherence growth determinism files scene errors output_fault 
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/animation_cli_test.py
                    --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender> Animation.test_${case})
   set_tests_properties(bake_animation_${case} PROPERTIES LABELS animation)
+endforeach()
+
+# Meshes as macrostructure: the real `cloudbake` on mesh templates (the torus inside its
+# analytic shape, a mixed template, determinism, bad meshes, printouts, scenes and tiles).
+foreach(case torus_inside_and_mixed_covers_every_shape same_bytes_for_any_thread_count
+             bad_meshes_exit_3_naming_the_file_and_write_nothing mesh_too_large_for_the_voxel_size_is_refused
+             print_input_and_instances scene_and_tiles animated_mesh_moves_with_the_wind)
+  add_test(NAME bake_mesh_${case}
+           COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/mesh_cli_test.py
+                   --cloudbake $<TARGET_FILE:cloudbake> --examples ${PROJECT_SOURCE_DIR}/examples MeshCli.test_${case})
 endforeach()
