@@ -258,41 +258,55 @@ struct GridSampler {
             v[2] = b[off + sy];      v[3] = b[off + sy + sz];
             v[4] = b[off + sx];      v[5] = b[off + sx + sz];
             v[6] = b[off + sx + sy]; v[7] = b[off + sx + sy + sz];
-        } else {
-            // The stencil crosses leaf borders (or lies outside leaves): look each leaf-sized
-            // block it touches up once, 1 to 8 of them.
-            const int cx = (ix & kLast) == kLast, cy = (iy & kLast) == kLast, cz = (iz & kLast) == kLast;
-            const int cross = (cx << 2) | (cy << 1) | cz;
-            const FogTree::Leaf* blockLeaf[8];
-            float blockTile[8];
-            blockLeaf[0] = leaf;
-            blockTile[0] = leaf ? 0.f : acc.getValue(ix, iy, iz);
-            // Inside one tile or empty block: the constant itself (what the trilinear mix of
-            // eight equal values gives, exactly).
-            if (cross == 0 && std::isfinite(blockTile[0])) return blockTile[0];
-            for (int b = cross; b > 0; b = (b - 1) & cross) {  // the blocks across the borders
-                const int32_t x = ix + ((b >> 2) & 1), y = iy + ((b >> 1) & 1), z = iz + (b & 1);
-                blockLeaf[b] = accNext.probeLeaf(x, y, z);
-                blockTile[b] = blockLeaf[b] ? 0.f : accNext.getValue(x, y, z);
-            }
-            // Per axis, the in-leaf offset of the stencil's near and far voxel (the far one is
-            // the next leaf's first when the axis crosses) and which block holds the far one.
-            constexpr uint32_t sx = LeafLevel::kStrideX, sy = LeafLevel::kStrideY, sz = LeafLevel::kStrideZ;
-            const uint32_t lx = uint32_t(ix & kLast), ly = uint32_t(iy & kLast), lz = uint32_t(iz & kLast);
-            const uint32_t ox[2] = {lx * sx, cx ? 0u : (lx + 1) * sx}, oy[2] = {ly * sy, cy ? 0u : (ly + 1) * sy},
-                           oz[2] = {lz * sz, cz ? 0u : (lz + 1) * sz};
-            for (int c = 0; c < 8; ++c) {
-                const int dx = (c >> 2) & 1, dy = (c >> 1) & 1, dz = c & 1;
-                const int b = c & cross;
-                const FogTree::Leaf* l = blockLeaf[b];
-                v[c] = l ? l->values[ox[dx] + oy[dy] + oz[dz]] : blockTile[b];
-            }
+            return trilinear(v, wx, wy, wz);
         }
-        // v[(x<<2)|(y<<1)|z]
+        return sampleAcross(ix, iy, iz, leaf, wx, wy, wz);
+    }
+
+    // v[(x<<2)|(y<<1)|z] mixed by the weights along x, y, z.
+    static float trilinear(const float v[8], float wx, float wy, float wz)
+    {
         const float c00 = v[0] + (v[1] - v[0]) * wz, c01 = v[2] + (v[3] - v[2]) * wz;
         const float c10 = v[4] + (v[5] - v[4]) * wz, c11 = v[6] + (v[7] - v[6]) * wz;
         const float c0 = c00 + (c01 - c00) * wy, c1 = c10 + (c11 - c10) * wy;
         return c0 + (c1 - c0) * wx;
+    }
+
+    // sample() of a stencil that crosses leaf borders or lies outside leaves (out of line: the
+    // in-leaf case above stays small).
+    __attribute__((noinline)) float sampleAcross(int32_t ix, int32_t iy, int32_t iz, const FogTree::Leaf* leaf, float wx, float wy, float wz)
+    {
+        constexpr int32_t kLast = LeafLevel::kDim - 1;
+        float v[8];
+        // The stencil crosses leaf borders (or lies outside leaves): look each leaf-sized
+        // block it touches up once, 1 to 8 of them.
+        const int cx = (ix & kLast) == kLast, cy = (iy & kLast) == kLast, cz = (iz & kLast) == kLast;
+        const int cross = (cx << 2) | (cy << 1) | cz;
+        const FogTree::Leaf* blockLeaf[8];
+        float blockTile[8];
+        blockLeaf[0] = leaf;
+        blockTile[0] = leaf ? 0.f : acc.getValue(ix, iy, iz);
+        // Inside one tile or empty block: the constant itself (what the trilinear mix of
+        // eight equal values gives, exactly).
+        if (cross == 0 && std::isfinite(blockTile[0])) return blockTile[0];
+        for (int b = cross; b > 0; b = (b - 1) & cross) {  // the blocks across the borders
+            const int32_t x = ix + ((b >> 2) & 1), y = iy + ((b >> 1) & 1), z = iz + (b & 1);
+            blockLeaf[b] = accNext.probeLeaf(x, y, z);
+            blockTile[b] = blockLeaf[b] ? 0.f : accNext.getValue(x, y, z);
+        }
+        // Per axis, the in-leaf offset of the stencil's near and far voxel (the far one is
+        // the next leaf's first when the axis crosses) and which block holds the far one.
+        constexpr uint32_t sx = LeafLevel::kStrideX, sy = LeafLevel::kStrideY, sz = LeafLevel::kStrideZ;
+        const uint32_t lx = uint32_t(ix & kLast), ly = uint32_t(iy & kLast), lz = uint32_t(iz & kLast);
+        const uint32_t ox[2] = {lx * sx, cx ? 0u : (lx + 1) * sx}, oy[2] = {ly * sy, cy ? 0u : (ly + 1) * sy},
+                       oz[2] = {lz * sz, cz ? 0u : (lz + 1) * sz};
+        for (int c = 0; c < 8; ++c) {
+            const int dx = (c >> 2) & 1, dy = (c >> 1) & 1, dz = c & 1;
+            const int b = c & cross;
+            const FogTree::Leaf* l = blockLeaf[b];
+            v[c] = l ? l->values[ox[dx] + oy[dy] + oz[dz]] : blockTile[b];
+        }
+        return trilinear(v, wx, wy, wz);
     }
 
     // The hierarchical DDA: visit(ta, tb, leaf) for every leaf (leaf: its index in the tree, −1 for a tile) and every active tile the ray
