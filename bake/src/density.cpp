@@ -305,6 +305,25 @@ DensityField buildDensityField(const std::vector<Instance>& instances, double vo
         Vec3 translateNow = inst.translate;
         if (moving)
             for (int k = 0; k < 3; ++k) translateNow[k] = inst.translate[k] + (inst.velocity[k] + time.wind[k]) * time.t;
+        // What a shape takes from its template and instance, ellipsoid or mesh. Octaves: the
+        // thesis's loop with pixelsize = one voxel in the noise domain (density.h).
+        auto setShared = [&](FieldEllipsoid& e, double minRadius) {
+            if (moving && t.noise.space == NoiseSpace::World)
+                e.noiseShift = {time.wind[0] * time.t, time.wind[1] * time.t, time.wind[2] * time.t};
+            e.cosY = c;
+            e.sinY = s;
+            e.space = t.noise.space;
+            e.scale = t.noise.scale;
+            e.invFeature = 1.0 / t.noise.feature_size;
+            const double pixelSize = t.noise.space == NoiseSpace::Ellipsoid ? voxelSize * t.noise.scale / minRadius
+                                                                            : voxelSize * e.invFeature;
+            e.octaves = t.noise.octaves > 0 ? t.noise.octaves : octavesForPixelSize(pixelSize);
+            e.t_B = float(t.threshold.boundary);
+            e.n = t.threshold.falloff;
+            e.densityScale = float(t.density_scale);
+            e.noiseIndex = noiseIndex;
+            e.instanceIndex = uint32_t(ii);
+        };
         for (const Ellipsoid& el : inst.ellipsoids) {
             FieldEllipsoid e;
             // The ellipsoid at t (template space): centre + velocity·t, radii + growth·t.
@@ -318,25 +337,9 @@ DensityField buildDensityField(const std::vector<Instance>& instances, double vo
             }
             e.center = toWorld(translateNow, centerNow);
             e.noiseOrigin = moving ? toWorld(inst.translate, el.center) : e.center;  // the centre at t = 0
-            if (moving && t.noise.space == NoiseSpace::World)
-                e.noiseShift = {time.wind[0] * time.t, time.wind[1] * time.t, time.wind[2] * time.t};
             e.radii = {radiiNow[0] * inst.scale, radiiNow[1] * inst.scale, radiiNow[2] * inst.scale};
-            e.cosY = c;
-            e.sinY = s;
-            e.space = t.noise.space;
-            e.scale = t.noise.scale;
-            e.invFeature = 1.0 / t.noise.feature_size;
-            // Octaves: the thesis's loop with pixelsize = one voxel in the noise domain (density.h),
-            // from the radii at t = 0 so that the count stays the same over a sequence.
-            const double restMinRadius = std::min({el.radii[0], el.radii[1], el.radii[2]}) * inst.scale;
-            const double pixelSize = t.noise.space == NoiseSpace::Ellipsoid ? voxelSize * t.noise.scale / restMinRadius
-                                                                            : voxelSize * e.invFeature;
-            e.octaves = t.noise.octaves > 0 ? t.noise.octaves : octavesForPixelSize(pixelSize);
-            e.t_B = float(t.threshold.boundary);
-            e.n = t.threshold.falloff;
-            e.densityScale = float(t.density_scale);
-            e.noiseIndex = noiseIndex;
-            e.instanceIndex = uint32_t(ii);
+            // Octaves from the radii at t = 0, so that the count stays the same over a sequence.
+            setShared(e, std::min({el.radii[0], el.radii[1], el.radii[2]}) * inst.scale);
             // World box of the rotated ellipsoid: half extents of R·diag(a,b,c) along x, y, z.
             const double hx = std::hypot(c * e.radii[0], s * e.radii[2]);
             const double hz = std::hypot(s * e.radii[0], c * e.radii[2]);
@@ -360,22 +363,8 @@ DensityField buildDensityField(const std::vector<Instance>& instances, double vo
             for (size_t v = 0; v < world.size(); ++v) world[v] = toWorld(translateNow, local(g.vertices[v]));
             e.center = toWorld(translateNow, centre);
             e.noiseOrigin = moving ? toWorld(inst.translate, centre) : e.center;
-            if (moving && t.noise.space == NoiseSpace::World)
-                e.noiseShift = {time.wind[0] * time.t, time.wind[1] * time.t, time.wind[2] * time.t};
             e.radii = {(hi[0] - lo[0]) / 2 * inst.scale, (hi[1] - lo[1]) / 2 * inst.scale, (hi[2] - lo[2]) / 2 * inst.scale};
-            e.cosY = c;
-            e.sinY = s;
-            e.space = t.noise.space;
-            e.scale = t.noise.scale;
-            e.invFeature = 1.0 / t.noise.feature_size;
-            const double pixelSize = t.noise.space == NoiseSpace::Ellipsoid ? voxelSize * t.noise.scale / e.minRadius()
-                                                                            : voxelSize * e.invFeature;
-            e.octaves = t.noise.octaves > 0 ? t.noise.octaves : octavesForPixelSize(pixelSize);
-            e.t_B = float(t.threshold.boundary);
-            e.n = t.threshold.falloff;
-            e.densityScale = float(t.density_scale);
-            e.noiseIndex = noiseIndex;
-            e.instanceIndex = uint32_t(ii);
+            setShared(e, e.minRadius());
             e.meshVolume = g.volume * std::pow(ms.scale * inst.scale, 3.0);
             // The world box of the placed vertices the faces use (unused vertices do not count).
             e.boxMin = e.boxMax = world[g.triangles[0][0]];
