@@ -45,8 +45,22 @@ if [ "${SANITIZE_SKIP_SUITE:-0}" != 1 ]; then
   cmake --build build-asan -j "$jobs"
   t1=$(stamp)
   echo "== sanitize: build took $((t1 - t0)) s; running ctest (excluding: $exclude)"
-  ctest --test-dir build-asan --output-on-failure -j "$jobs" -E "$exclude" \
-    --timeout 900
+  # LeakSanitizer's stop-the-world tracer itself sometimes crashes at process exit on a
+  # loaded machine ("Tracer caught signal 11 ... LeakSanitizer has encountered a fatal
+  # error", google/sanitizers#1353): not a report about our code. When that signature is
+  # the only sanitizer output of a failed run, the failed tests are run once more; a leak
+  # or an error report, or a test that fails again, still fails the pass.
+  log=build-asan/ctest-sanitize.log
+  if ! ctest --test-dir build-asan --output-on-failure -j "$jobs" -E "$exclude" \
+    --timeout 900 2>&1 | tee "$log"; then
+    if grep -q "LeakSanitizer has encountered a fatal error" "$log" &&
+      ! grep -Eq "ERROR: (AddressSanitizer|LeakSanitizer: detected)|runtime error:" "$log"; then
+      echo "== sanitize: LeakSanitizer's tracer crashed (not a finding); re-running the failed tests once"
+      ctest --test-dir build-asan --output-on-failure -j "$jobs" --rerun-failed --timeout 900
+    else
+      exit 1
+    fi
+  fi
   t2=$(stamp)
   echo "== sanitize: suite took $((t2 - t1)) s"
 fi
