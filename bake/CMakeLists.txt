@@ -24,6 +24,7 @@ add_library(cloudbake_bake STATIC
   src/animation.cpp
   src/job.cpp
   src/tile_jobs.cpp
+  src/leaf_grid.cpp
 )
 add_library(cloudbake::bake ALIAS cloudbake_bake)
 set_target_properties(cloudbake_bake PROPERTIES EXPORT_NAME bake)
