@@ -3,6 +3,7 @@
 # cloudbake::common, cloudbake::format, cloudbake::bake, cloudbake::render and the
 # module cloudbake::render_exr). Layout under the prefix (GNUInstallDirs):
 #   bin/cloudbake, bin/cloudrender
+#   libexec/cloudbake/cloudbake-openvdb           the OpenVDB build, run by bin/cloudbake (bake/backend.h)
 #   include/cloudbake/...                        the headers of common, format, bake, render
 #   lib/libcloudbake_{common,format,bake,render}.a
 #   lib/cloudbake/libcloudbake_render_exr.so    dlopened by cloudrender (render/src/image_io.cpp)
@@ -14,6 +15,8 @@ set(CLOUDBAKE_INSTALL_CMAKEDIR "${CMAKE_INSTALL_LIBDIR}/cmake/cloudbake")
 
 install(TARGETS cloudbake cloudrender
   RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
+install(TARGETS cloudbake-openvdb
+  RUNTIME DESTINATION "${CMAKE_INSTALL_LIBEXECDIR}/cloudbake")
 
 install(TARGETS cloudbake_common cloudbake_format cloudbake_bake cloudbake_render
   EXPORT cloudbakeTargets

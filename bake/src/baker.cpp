@@ -1,13 +1,14 @@
-// Sparse bake of a DensityField into an OpenVDB FloatGrid (see baker.h).
+// The bake's plan, without OpenVDB (see baker.h): the candidate leaves and the ellipsoids
+// that may touch each, the estimates and the limits checked before anything is allocated,
+// and the evaluation of one leaf, which both bakes (baker_openvdb.cpp into an OpenVDB tree,
+// leaf_bake.cpp into a LeafGrid) share.
 #include "cloudbake/bake/baker.h"
+#include "leaf_tasks.h"
 
 #include "cloudbake/error.h"
 #include "cloudbake/strings.h"
 #include "cloudbake/progress.h"
 
-#include <openvdb/openvdb.h>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include "cloudbake/system.h"
 
@@ -21,8 +22,7 @@
 namespace cloudbake::bake {
 namespace {
 
-using LeafT = openvdb::FloatTree::LeafNodeType;
-constexpr int kLeafDim = int(LeafT::DIM);  // 8
+constexpr int kLeafDim = 8;  // OpenVDB's LeafNode<float, 3>
 
 // OpenVDB indexes with int32; keep every index (plus a leaf of margin) well inside.
 constexpr double kMaxIndex = double(1 << 30);
@@ -65,12 +65,6 @@ IndexBox indexBoxOf(const FieldEllipsoid& e, double voxelSize)
     return b;
 }
 
-struct LeafTask {
-    openvdb::Coord origin;
-    std::vector<uint32_t> ellipsoids;  // ascending
-};
-
-// Candidate leaves with the ellipsoids that may touch them, sorted by origin (fixed order).
 // The leaf indices (origin / 8) of a tile box's side, inclusive; open sides reach far past
 // any index OpenVDB can hold.
 int64_t firstLeafIn(int64_t lo) { return lo == -kUnbounded ? INT64_MIN / 16 : floorDiv(lo + kLeafDim - 1, kLeafDim); }
@@ -87,9 +81,11 @@ void clipLeafRange(int64_t lo[3], int64_t hi[3], const TileBox* tile)
     }
 }
 
+} // namespace
+
 std::vector<LeafTask> listLeaves(const DensityField& field, double voxelSize, const TileBox* tile)
 {
-    std::vector<std::pair<openvdb::Coord, uint32_t>> pairs;
+    std::vector<std::pair<std::array<int32_t, 3>, uint32_t>> pairs;
     // A leaf's voxel positions lie within 3.5·√3 voxels of its centre.
     const double leafRadius = 0.5 * (kLeafDim - 1) * std::sqrt(3.0) * voxelSize * 1.0001;
     const auto& es = field.ellipsoids();
@@ -108,7 +104,7 @@ std::vector<LeafTask> listLeaves(const DensityField& field, double voxelSize, co
                                          (double(y * kLeafDim) + 0.5 * (kLeafDim - 1)) * voxelSize,
                                          (double(z * kLeafDim) + 0.5 * (kLeafDim - 1)) * voxelSize};
                     if (!field.mayTouchBall(i, centre, leafRadius)) continue;
-                    pairs.emplace_back(openvdb::Coord(int(x * kLeafDim), int(y * kLeafDim), int(z * kLeafDim)), uint32_t(i));
+                    pairs.push_back({{int32_t(x * kLeafDim), int32_t(y * kLeafDim), int32_t(z * kLeafDim)}, uint32_t(i)});
                 }
     }
     std::sort(pairs.begin(), pairs.end(), [](const auto& a, const auto& b) {
@@ -122,7 +118,6 @@ std::vector<LeafTask> listLeaves(const DensityField& field, double voxelSize, co
     return tasks;
 }
 
-} // namespace
 
 std::vector<std::array<double, 3>> footprintSamples(const FieldEllipsoid& e, double voxelSize)
 {
@@ -219,9 +214,9 @@ double bakeMemoryBytes(const BakeEstimate& e)
 {
     // Every candidate leaf may be allocated: the node (masks, origin, buffer header), its
     // 2 KiB of values on the heap (sizeof does not count them), and its task entry.
-    const double leafBytes = double(sizeof(LeafT)) + double(LeafT::SIZE) * sizeof(LeafT::ValueType) + 48.0;
+    const double leafBytes = double(kLeafNodeBytes) + 512.0 * sizeof(float) + 48.0;
     // A mesh's SDF: a leaf per SDF leaf, and meshToVolume's own working trees (about as much again).
-    return (e.candidateVoxels + 2.0 * e.meshVoxels) / double(LeafT::SIZE) * leafBytes;
+    return (e.candidateVoxels + 2.0 * e.meshVoxels) / 512.0 * leafBytes;
 }
 
 void checkBakeIndexRange(const BakeEstimate& e, double voxelSize, const SourceRef& voxelRef)
@@ -258,7 +253,7 @@ void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels
     const double budget = memoryBudgetBytes();
     if (needBytes > 0.5 * budget)
         throwLimit("refusing to bake: an estimated " + fmt(e.activeVoxels) + " active voxels in " +
-                   fmt(e.candidateVoxels / double(LeafT::SIZE)) + " candidate leaves need about " +
+                   fmt(e.candidateVoxels / 512.0) + " candidate leaves need about " +
                    formatBytes(needBytes) + ", more than half of the memory available (" + formatBytes(budget) +
                    "); use a larger --voxel-size, or bake it in tiles (cloudbake plan INPUT --tiles N)");
     // Thin shapes have little volume but many leaves to visit: bound the work too.
@@ -269,87 +264,33 @@ void checkBakeLimits(const BakeEstimate& e, double voxelSize, uint64_t maxVoxels
                    "; use a larger --voxel-size or raise --max-voxels");
 }
 
-static BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* progress,
-                              const SourceRef& densityRef, const TileBox* tile);
-
 size_t countCandidateLeaves(const DensityField& field, double voxelSize, const TileBox* tile)
 {
     return listLeaves(field, voxelSize, tile).size();
 }
 
-BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
-                   const TileBox* tile)
+LeafValues evaluateLeaf(const DensityField& field, const LeafTask& task, double voxelSize, float* values, uint64_t* mask)
 {
-    try {
-        return bakeGridImpl(field, voxelSize, progress, densityRef, tile);
-    } catch (const openvdb::Exception& e) {
-        // Third-party failures are re-reported at the boundary (exit 1: not a user error).
-        throw std::runtime_error(std::string("openvdb: ") + e.what());
-    }
-}
-
-static BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* progress,
-                              const SourceRef& densityRef, const TileBox* tile)
-{
-    openvdb::initialize();
-    const std::vector<LeafTask> tasks = listLeaves(field, voxelSize, tile);
-    field.prepareMeshes();  // the meshes' SDFs, once, before the parallel fill reads them
-
-    // Fill every candidate leaf in parallel; each task owns its leaf (no shared accessor).
-    std::vector<std::unique_ptr<LeafT>> leaves(tasks.size());
-    std::atomic<bool> nonFinite{false};
-    std::atomic<uint64_t> noisePoints{0};
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, tasks.size(), 1), [&](const tbb::blocked_range<size_t>& range) {
-        uint64_t evaluated = 0;
-        for (size_t t = range.begin(); t != range.end(); ++t) {
-            const LeafTask& task = tasks[t];
-            auto leaf = std::make_unique<LeafT>(task.origin, 0.0f, false);
-            const int32_t origin[3] = {task.origin.x(), task.origin.y(), task.origin.z()};
-            float rho[LeafT::SIZE];
-            evaluated += field.densityLeaf(task.ellipsoids.data(), task.ellipsoids.size(), origin, voxelSize, rho);
-            bool any = false;
-            for (openvdb::Index i = 0; i < LeafT::SIZE; ++i) {
-                if (!std::isfinite(rho[i])) {
-                    nonFinite = true;
-                    continue;
-                }
-                if (rho[i] > 0.0f) {  // only voxels with density > 0 are active (docs/FORMATS.md, "The baked grid")
-                    leaf->setValueOn(i, rho[i]);
-                    any = true;
-                }
+    float rho[512];
+    LeafValues out;
+    out.evaluated = field.densityLeaf(task.ellipsoids.data(), task.ellipsoids.size(), task.origin.data(), voxelSize, rho);
+    for (int w = 0; w < 8; ++w) {
+        uint64_t bits = 0;
+        for (int b = 0; b < 64; ++b) {
+            const int i = 64 * w + b;
+            float v = rho[i];
+            if (!std::isfinite(v)) {
+                out.nonFinite = true;
+                v = 0.0f;
             }
-            if (any) leaves[t] = std::move(leaf);
-            if (progress) progress->advance();
+            // Only voxels with density > 0 are active (docs/FORMATS.md, "The baked grid").
+            if (v > 0.0f) bits |= uint64_t(1) << b;
+            else v = 0.0f;
+            values[i] = v;
         }
-        noisePoints += evaluated;
-    });
-    if (nonFinite)
-        densityRef.fail("the density is not finite somewhere in the cloud (NaN or Inf); expected a smaller density_scale");
-
-    // Insert the non-empty leaves serially, in the fixed (sorted) order.
-    auto grid = openvdb::FloatGrid::create(0.0f);
-    grid->setName("density");
-    grid->setGridClass(openvdb::GRID_FOG_VOLUME);
-    grid->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
-    openvdb::FloatTree& tree = grid->tree();
-    BakedGrid out;
-    for (auto& leaf : leaves)
-        if (leaf) {
-            tree.addLeaf(leaf.release());
-            ++out.leafCount;
-        }
-    out.activeVoxels = tree.activeVoxelCount();
-    openvdb::CoordBBox box;
-    if (tree.evalActiveVoxelBoundingBox(box))
-        for (int k = 0; k < 3; ++k) {
-            out.activeMin[size_t(k)] = box.min()[k];
-            out.activeMax[size_t(k)] = box.max()[k];
-        }
-    out.voxelSize = voxelSize;
-    out.noisePoints = noisePoints;
-    out.inCoreBytes = uint64_t(tree.memUsage());
-    out.candidateLeaves = tasks.size();
-    out.grid = grid;
+        mask[w] = bits;
+        out.active += uint32_t(__builtin_popcountll(bits));
+    }
     return out;
 }
 

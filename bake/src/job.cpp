@@ -3,6 +3,7 @@
 
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/bake/animation.h"
+#include "cloudbake/bake/backend.h"
 #include "cloudbake/bake/baker.h"
 #include "cloudbake/bake/instance.h"
 #include "cloudbake/bake/tiles.h"
@@ -168,6 +169,7 @@ std::string instancesJson(const BakeInput& input, const std::vector<Instance>& i
 // What every grid of a run shares (the input, the voxel size, the options).
 struct RunContext {
     const BakeJob& job;
+    const GridBackend& backend;
     const BakeInput& input;
     PhaseClock& clock;
     double voxelSize;
@@ -222,7 +224,7 @@ std::string bakeAndWrite(const RunContext& rc, const std::vector<Instance>& inst
     std::unique_ptr<Progress> progress;
     if (drawProgress && !rc.job.quiet && progressShown())
         progress = std::make_unique<Progress>("baking " + output, countCandidateLeaves(field, rc.voxelSize, clip), rc.job.quiet);
-    const BakedGrid grid = bakeGrid(field, rc.voxelSize, progress.get(), rc.densityRef, clip);
+    const BakedGrid grid = rc.backend.bake(field, rc.voxelSize, progress.get(), rc.densityRef, clip);
     if (progress) progress->finish();
     rc.clock.mark("bake");
     if (std::getenv("CLOUDBAKE_PROFILE"))
@@ -250,7 +252,7 @@ std::string bakeAndWrite(const RunContext& rc, const std::vector<Instance>& inst
         const auto side = [](int64_t v) { return v == -kUnbounded ? std::string("-inf") : v == kUnbounded ? std::string("+inf") : std::to_string(v); };
         meta.tileBox = side(box.lo[0]) + " " + side(box.hi[0]) + " " + side(box.lo[1]) + " " + side(box.hi[1]);
     }
-    const size_t bytes = writeGrid(grid, meta, output, rc.job.half, input.files);
+    const size_t bytes = rc.backend.write(grid, meta, output, rc.job.half, input.files);
     rc.clock.mark("Blosc .vdb write, rename");
 
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -351,7 +353,7 @@ void bakeSequence(const RunContext& rc, const FrameRange& range)
 
 } // namespace
 
-int runBakeJob(const BakeJob& job)
+int runBakeJob(const BakeJob& job, const GridBackend& backend)
 {
     PhaseClock clock;
     clock.mark("start-up (to main)");
@@ -391,6 +393,7 @@ int runBakeJob(const BakeJob& job)
 
     const BakeInput input = loadInput(job.input);
     clock.mark("parse");
+    if (const std::string why = backend.unsupported(input, job); !why.empty()) throw NeedsOpenVdb(why);
     if (job.printInput) {
         std::fputs((input.kind == InputKind::Template ? format::toJson(input.tmpl) : format::toJson(input.scene)).c_str(), stdout);
         if (job.output.empty() && !job.printInstances) return 0;
@@ -421,7 +424,7 @@ int runBakeJob(const BakeJob& job)
     for (const auto& o : outputs) checkOutputPath(o, input.files);
     const OutputFormat format = outputFormatFor(job.output);
 
-    RunContext rc{job, input, clock, 0.0, {}, {}, 0, format};
+    RunContext rc{job, backend, input, clock, 0.0, {}, {}, 0, format};
     rc.tile = tile;
     rc.voxelSize = resolveVoxelSize(input, job.voxelSize, &rc.voxelRef);
     rc.maxVoxels = job.maxVoxels ? job.maxVoxels : defaultMaxVoxels();

@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <chrono>
 #include <climits>
+#include <cstdlib>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -57,8 +58,11 @@ std::string absolutePath(const std::string& path)
     return std::string(buf) + "/" + path;
 }
 
+// The cloudbake a Slurm script runs: this one, or the lean `cloudbake` that handed this run
+// over (backend.h; it sets CLOUDBAKE_EXECUTABLE).
 std::string selfExecutable()
 {
+    if (const char* lean = std::getenv("CLOUDBAKE_EXECUTABLE"); lean && *lean) return lean;
     char buf[PATH_MAX];
     const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
     if (n <= 0) return "cloudbake";

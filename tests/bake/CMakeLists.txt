@@ -70,3 +70,14 @@ foreach(case torus_inside_and_mixed_covers_every_shape same_bytes_for_any_thread
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/mesh_cli_test.py
                    --cloudbake $<TARGET_FILE:cloudbake> --examples ${PROJECT_SOURCE_DIR}/examples MeshCli.test_${case})
 endforeach()
+
+# The two builds (bake/include/cloudbake/bake/backend.h): the lean `cloudbake` without
+# libopenvdb and `cloudbake-openvdb` give the same bytes; what the lean one hands over; alone.
+foreach(case lean_build_has_no_openvdb same_bytes_for_every_example same_bytes_for_options
+             handed_over_runs_give_the_openvdb_builds_results alone_it_bakes_and_says_what_it_needs)
+  add_test(NAME bake_lean_${case}
+           COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/lean_cli_test.py
+                   --cloudbake $<TARGET_FILE:cloudbake> --openvdb $<TARGET_FILE:cloudbake-openvdb>
+                   --examples ${PROJECT_SOURCE_DIR}/examples --bench-cloud ${PROJECT_SOURCE_DIR}/tests/bench/bake_cloud.json
+                   Lean.test_${case})
+endforeach()

@@ -22,6 +22,7 @@ add_test(NAME install.consumer
     "-DCXX_FLAGS=${_cloudbake_consumer_cxx_flags}"
     "-DLINK_FLAGS=${_cloudbake_consumer_link_flags}"
     "-DBINDIR=${CMAKE_INSTALL_BINDIR}"
+    "-DLIBEXECDIR=${CMAKE_INSTALL_LIBEXECDIR}"
     "-DLIBDIR=${CMAKE_INSTALL_LIBDIR}"
     "-DINCLUDEDIR=${CMAKE_INSTALL_INCLUDEDIR}"
     "-DMODULEDIR=${CLOUDBAKE_INSTALL_MODULEDIR}"

@@ -28,7 +28,7 @@ endfunction()
 # 1. Install.
 run("cmake --install" "${CMAKE_BIN}" --install "${BUILD_DIR}" --prefix "${prefix}")
 foreach(f
-    "${BINDIR}/cloudbake" "${BINDIR}/cloudrender"
+    "${BINDIR}/cloudbake" "${BINDIR}/cloudrender" "${LIBEXECDIR}/cloudbake/cloudbake-openvdb"
     "${MODULEDIR}/${MODULE_NAME}"
     "${LIBDIR}/libcloudbake_common.a" "${LIBDIR}/libcloudbake_format.a"
     "${LIBDIR}/libcloudbake_bake.a" "${LIBDIR}/libcloudbake_render.a"
@@ -86,6 +86,14 @@ endif()
 # 3. The installed programs: cloudbake runs, cloudrender writes an .exr with the
 # installed module.
 run("installed cloudbake --version" "${prefix}/${BINDIR}/cloudbake" --version)
+# A template with a mesh: the installed (lean) cloudbake hands it to the installed
+# cloudbake-openvdb (bake/include/cloudbake/bake/backend.h), not to the build tree's.
+run("installed cloudbake on a mesh template" "${CMAKE_BIN}" -E env CLOUDBAKE_PROFILE=1
+  "${prefix}/${BINDIR}/cloudbake" "${SOURCE_DIR}/examples/torus.json" -o "${out}/torus.vdb" --voxel-size 40 -q)
+if(NOT stderr MATCHES "handed to cloudbake-openvdb" OR NOT EXISTS "${out}/torus.vdb")
+  fail("the installed cloudbake did not bake the torus through cloudbake-openvdb: ${stderr}")
+endif()
+run("installed cloudbake-openvdb --version" "${prefix}/${LIBEXECDIR}/cloudbake/cloudbake-openvdb" --version)
 run("installed cloudrender -o .exr" "${CMAKE_BIN}" -E env LD_DEBUG=files
   "${prefix}/${BINDIR}/cloudrender" "${out}/puff.vdb" -o "${out}/puff.exr" --res 32x24 --quiet)
 # "file=PATH [0];  dynamically loaded by" is printed for every path tried; "generating

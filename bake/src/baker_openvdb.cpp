@@ -1,0 +1,97 @@
+// Sparse bake of a DensityField into an OpenVDB FloatGrid (see baker.h); the leaves and their
+// values come from baker.cpp (leaf_tasks.h).
+#include "cloudbake/bake/baker.h"
+#include "leaf_tasks.h"
+
+#include "cloudbake/error.h"
+#include "cloudbake/progress.h"
+
+#include <openvdb/openvdb.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <atomic>
+#include <cstring>
+#include <memory>
+
+namespace cloudbake::bake {
+namespace {
+
+using LeafT = openvdb::FloatTree::LeafNodeType;
+static_assert(LeafT::SIZE == 512 && sizeof(LeafT::NodeMaskType) == 64 && sizeof(LeafT) == kLeafNodeBytes,
+              "the leaf layout and size of leaf_tasks.h");
+
+BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
+                       const TileBox* tile)
+{
+    openvdb::initialize();
+    const std::vector<LeafTask> tasks = listLeaves(field, voxelSize, tile);
+    field.prepareMeshes();  // the meshes' SDFs, once, before the parallel fill reads them
+
+    // Fill every candidate leaf in parallel; each task owns its leaf (no shared accessor).
+    std::vector<std::unique_ptr<LeafT>> leaves(tasks.size());
+    std::atomic<bool> nonFinite{false};
+    std::atomic<uint64_t> noisePoints{0};
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, tasks.size(), 1), [&](const tbb::blocked_range<size_t>& range) {
+        uint64_t evaluated = 0;
+        for (size_t t = range.begin(); t != range.end(); ++t) {
+            const LeafTask& task = tasks[t];
+            float values[LeafT::SIZE];
+            uint64_t mask[8];
+            const LeafValues r = evaluateLeaf(field, task, voxelSize, values, mask);
+            evaluated += r.evaluated;
+            if (r.nonFinite) nonFinite = true;
+            if (r.active > 0) {
+                auto leaf = std::make_unique<LeafT>(openvdb::Coord(task.origin[0], task.origin[1], task.origin[2]), 0.0f, false);
+                std::memcpy(leaf->buffer().data(), values, sizeof values);
+                for (openvdb::Index w = 0; w < 8; ++w) leaf->getValueMask().template getWord<uint64_t>(w) = mask[w];
+                leaves[t] = std::move(leaf);
+            }
+            if (progress) progress->advance();
+        }
+        noisePoints += evaluated;
+    });
+    if (nonFinite)
+        densityRef.fail("the density is not finite somewhere in the cloud (NaN or Inf); expected a smaller density_scale");
+
+    // Insert the non-empty leaves serially, in the fixed (sorted) order.
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    grid->setName("density");
+    grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+    grid->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
+    openvdb::FloatTree& tree = grid->tree();
+    BakedGrid out;
+    for (auto& leaf : leaves)
+        if (leaf) {
+            tree.addLeaf(leaf.release());
+            ++out.leafCount;
+        }
+    out.activeVoxels = tree.activeVoxelCount();
+    openvdb::CoordBBox box;
+    if (tree.evalActiveVoxelBoundingBox(box))
+        for (int k = 0; k < 3; ++k) {
+            out.activeMin[size_t(k)] = box.min()[k];
+            out.activeMax[size_t(k)] = box.max()[k];
+        }
+    out.voxelSize = voxelSize;
+    out.noisePoints = noisePoints;
+    out.inCoreBytes = uint64_t(tree.memUsage());
+    out.candidateLeaves = tasks.size();
+    out.grid = grid;
+    return out;
+}
+
+} // namespace
+
+BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
+                   const TileBox* tile)
+{
+    try {
+        return bakeGridImpl(field, voxelSize, progress, densityRef, tile);
+    } catch (const openvdb::Exception& e) {
+        // Third-party failures are re-reported at the boundary (exit 1: not a user error).
+        throw std::runtime_error(std::string("openvdb: ") + e.what());
+    }
+}
+
+} // namespace cloudbake::bake
