@@ -8,6 +8,24 @@
 find_path(CLOUDBAKE_HWY_INCLUDE_DIR hwy/highway.h REQUIRED)
 find_library(CLOUDBAKE_HWY_LIBRARY NAMES hwy REQUIRED)
 
+# The lean part: baked leaves (LeafGrid) and the .vdb file pieces, without OpenVDB (no OpenVDB
+# header, no libopenvdb: only Blosc, TBB and cloudbake::common), so an executable that links
+# only this bakes and writes without loading libopenvdb (tests/bake: leaf_vdb_smoke).
+find_path(CLOUDBAKE_BLOSC_INCLUDE_DIR blosc.h REQUIRED)
+find_library(CLOUDBAKE_BLOSC_LIBRARY NAMES blosc REQUIRED)
+add_library(cloudbake_bake_lean STATIC
+  src/leaf_grid.cpp
+  src/vdb_file.cpp
+)
+add_library(cloudbake::bake_lean ALIAS cloudbake_bake_lean)
+set_target_properties(cloudbake_bake_lean PROPERTIES EXPORT_NAME bake_lean)
+target_include_directories(cloudbake_bake_lean PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CLOUDBAKE_BLOSC_INCLUDE_DIR})
+target_link_libraries(cloudbake_bake_lean
+  PUBLIC cloudbake::format cloudbake::common TBB::tbb
+  PRIVATE ${CLOUDBAKE_BLOSC_LIBRARY} $<BUILD_INTERFACE:cloudbake_warnings>)
+
 add_library(cloudbake_bake STATIC
   src/noise.cpp
   src/noise_simd.cpp
@@ -24,7 +42,6 @@ add_library(cloudbake_bake STATIC
   src/animation.cpp
   src/job.cpp
   src/tile_jobs.cpp
-  src/leaf_grid.cpp
 )
 add_library(cloudbake::bake ALIAS cloudbake_bake)
 set_target_properties(cloudbake_bake PROPERTIES EXPORT_NAME bake)
@@ -35,7 +52,7 @@ target_include_directories(cloudbake_bake PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CLOUDBAKE_HWY_INCLUDE_DIR})
 target_link_libraries(cloudbake_bake
-  PUBLIC cloudbake::format cloudbake::common TBB::tbb
+  PUBLIC cloudbake::bake_lean cloudbake::format cloudbake::common TBB::tbb
   PRIVATE OpenVDB::openvdb ${CLOUDBAKE_HWY_LIBRARY} $<BUILD_INTERFACE:cloudbake_warnings>)
 
 add_executable(cloudbake main.cpp)

@@ -4,7 +4,7 @@
 # module cloudbake::render_exr). Layout under the prefix (GNUInstallDirs):
 #   bin/cloudbake, bin/cloudrender
 #   include/cloudbake/...                        the headers of common, format, bake, render
-#   lib/libcloudbake_{common,format,bake,render}.a
+#   lib/libcloudbake_{common,format,bake_lean,bake,render}.a
 #   lib/cloudbake/libcloudbake_render_exr.so    dlopened by cloudrender (render/src/image_io.cpp)
 #   lib/cmake/cloudbake/                         cloudbakeConfig.cmake, version, targets
 #   share/doc/cloudbake/                         LICENSE, README.md
@@ -15,7 +15,7 @@ set(CLOUDBAKE_INSTALL_CMAKEDIR "${CMAKE_INSTALL_LIBDIR}/cmake/cloudbake")
 install(TARGETS cloudbake cloudrender
   RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
 
-install(TARGETS cloudbake_common cloudbake_format cloudbake_bake cloudbake_render
+install(TARGETS cloudbake_common cloudbake_format cloudbake_bake_lean cloudbake_bake cloudbake_render
   EXPORT cloudbakeTargets
   ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}")
 install(TARGETS cloudbake_render_exr

@@ -2,6 +2,7 @@
 // through NanoVDB (see vdb_io.h).
 #include "cloudbake/bake/vdb_io.h"
 #include "cloudbake/bake/vdb_writer.h"
+#include "src/vdb_file.h"
 
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
@@ -13,153 +14,17 @@
 #include <nanovdb/util/IO.h>
 #include <nanovdb/util/OpenToNanoVDB.h>
 
-#include <cerrno>
-#include <chrono>
 #include <cstdlib>
 #include <cstdio>
 #include <cstring>
 #include <sstream>
 #include <streambuf>
 
-#include <fcntl.h>
-#include <unistd.h>
-
 namespace cloudbake::bake {
 namespace {
 
-bool endsWith(const std::string& s, const std::string& suffix)
-{
-    return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
-}
-
-// FNV-1a, 64 bit, from two bases (128 bits for the UUID), over 8-byte little-endian words and
-// then the tail bytes: a byte-wise FNV is one dependent multiply per byte (~4 cycles/byte, it
-// was the largest part of serialising a big grid); per word it is 8x fewer. Incremental: feed
-// chunks whose sizes are multiples of 8, then a last chunk of any size.
-struct UuidHash {
-    uint64_t h1 = 0xcbf29ce484222325ULL, h2 = 0x84222325cbf29ce4ULL;
-    void add(const unsigned char* p, size_t n)
-    {
-        const size_t words = n / 8;
-        for (size_t i = 0; i < words; ++i, p += 8) {
-            uint64_t w = 0;
-            for (int b = 0; b < 8; ++b) w |= uint64_t(p[b]) << (8 * b);  // one load on little-endian
-            h1 = (h1 ^ w) * 0x100000001b3ULL;
-            h2 = (h2 ^ w) * 0x100000001b3ULL;
-        }
-        for (size_t i = 0; i < n % 8; ++i) {
-            h1 = (h1 ^ p[i]) * 0x100000001b3ULL;
-            h2 = (h2 ^ p[i]) * 0x100000001b3ULL;
-        }
-    }
-};
-
-// OpenVDB's header (io/Archive.cc writeHeader): int64 magic, uint32 file version, uint32 major,
-// uint32 minor, char hasGridOffsets, then the UUID as 36 ASCII characters.
-constexpr size_t kUuidOffset = 8 + 4 + 4 + 4 + 1;
-constexpr size_t kUuidLength = 36;
-
-void checkUuidLayout(const char* header, size_t size)
-{
-    if (size < kUuidOffset + kUuidLength) throw std::runtime_error("OpenVDB wrote a truncated header");
-    const char* uuid = header + kUuidOffset;
-    if (uuid[8] != '-' || uuid[13] != '-' || uuid[18] != '-' || uuid[23] != '-')
-        throw std::runtime_error("unexpected OpenVDB header layout (no UUID at byte 21)");
-}
-
-// The UUID of a file whose hash (UUID blanked to '0') is `h`. Version-4 and variant bits are
-// kept valid.
-std::string uuidOf(const UuidHash& h)
-{
-    unsigned char b[16];
-    for (int i = 0; i < 8; ++i) {
-        b[i] = uint8_t(h.h1 >> (8 * i));
-        b[8 + i] = uint8_t(h.h2 >> (8 * i));
-    }
-    b[6] = uint8_t((b[6] & 0x0f) | 0x40);  // version 4 layout (the value is a hash, not random)
-    b[8] = uint8_t((b[8] & 0x3f) | 0x80);  // RFC 4122 variant
-    char out[37];
-    std::snprintf(out, sizeof out, "%02x%02x%02x%02x-%02x%02x-%02x%02x-%02x%02x-%02x%02x%02x%02x%02x%02x", b[0], b[1],
-                  b[2], b[3], b[4], b[5], b[6], b[7], b[8], b[9], b[10], b[11], b[12], b[13], b[14], b[15]);
-    return std::string(out, kUuidLength);
-}
-
-// Replace the random UUID with one hashed from the file's bytes (with the UUID blanked), so
-// the same grid and options give the same file.
-void makeUuidDeterministic(std::string& bytes)
-{
-    checkUuidLayout(bytes.data(), bytes.size());
-    std::fill(bytes.begin() + long(kUuidOffset), bytes.begin() + long(kUuidOffset + kUuidLength), '0');
-    UuidHash h;
-    h.add(reinterpret_cast<const unsigned char*>(bytes.data()), bytes.size());
-    bytes.replace(kUuidOffset, kUuidLength, uuidOf(h));
-}
-
-// An output stream buffer straight into an AtomicOutput, hashing as it goes (the UUID bytes
-// hashed as '0'), so a big grid's file never sits in memory: 1 MiB at a time.
-class HashingFileBuf : public std::streambuf {
-public:
-    explicit HashingFileBuf(AtomicOutput& out) : mOut(out), mBuf(size_t(1) << 20) { setp(mBuf.data(), mBuf.data() + mBuf.size()); }
-    // Flush the rest; returns the file's size.
-    uint64_t finish()
-    {
-        flushBuffer();
-        return mWritten;
-    }
-    const UuidHash& hash() const { return mHash; }
-
-protected:
-    int_type overflow(int_type c) override
-    {
-        flushBuffer();  // a full buffer: a multiple of 8 bytes, as the hash needs
-        if (!traits_type::eq_int_type(c, traits_type::eof())) {
-            *pptr() = traits_type::to_char_type(c);
-            pbump(1);
-        }
-        return traits_type::not_eof(c);
-    }
-    std::streamsize xsputn(const char* s, std::streamsize n) override
-    {
-        std::streamsize done = 0;
-        while (done < n) {
-            if (pptr() == epptr()) flushBuffer();
-            const std::streamsize room = std::min<std::streamsize>(epptr() - pptr(), n - done);
-            std::memcpy(pptr(), s + done, size_t(room));
-            pbump(int(room));
-            done += room;
-        }
-        return n;
-    }
-    // tellp() only (OpenVDB's Stream writes sequentially).
-    pos_type seekoff(off_type off, std::ios_base::seekdir dir, std::ios_base::openmode which) override
-    {
-        if (off != 0 || dir != std::ios_base::cur || !(which & std::ios_base::out)) return pos_type(off_type(-1));
-        return pos_type(off_type(mWritten + uint64_t(pptr() - pbase())));
-    }
-
-private:
-    void flushBuffer()
-    {
-        const size_t n = size_t(pptr() - pbase());
-        if (n == 0) return;
-        unsigned char* p = reinterpret_cast<unsigned char*>(pbase());
-        if (mWritten == 0) {
-            checkUuidLayout(pbase(), n);
-            std::memcpy(mUuid, p + kUuidOffset, kUuidLength);
-            std::memset(p + kUuidOffset, '0', kUuidLength);
-        }
-        mHash.add(p, n);
-        if (mWritten == 0) std::memcpy(p + kUuidOffset, mUuid, kUuidLength);  // replaced after the last byte
-        mOut.write(pbase(), n);
-        mWritten += n;
-        setp(mBuf.data(), mBuf.data() + mBuf.size());
-    }
-    AtomicOutput& mOut;
-    std::vector<char> mBuf;
-    UuidHash mHash;
-    uint64_t mWritten = 0;
-    char mUuid[kUuidLength];
-};
+using vdbfile::HashingFileBuf;
+using vdbfile::makeUuidDeterministic;
 
 openvdb::FloatGrid::Ptr gridOf(const BakedGrid& g)
 {
@@ -300,26 +165,6 @@ std::string serializeNanoVdb(const BakedGrid& g, bool half)
 
 } // namespace
 
-std::string instanceBoxesText(const std::vector<std::array<double, 6>>& boxes)
-{
-    std::string text;
-    char buf[64];
-    for (const auto& b : boxes) {
-        for (size_t k = 0; k < 6; ++k) {
-            std::snprintf(buf, sizeof buf, "%.17g", b[k]);
-            text += (k ? " " : text.empty() ? "" : ";") + std::string(buf);
-        }
-    }
-    return text;
-}
-
-OutputFormat outputFormatFor(const std::string& path)
-{
-    if (endsWith(path, ".vdb")) return OutputFormat::Vdb;
-    if (endsWith(path, ".nvdb")) return OutputFormat::NanoVdb;
-    throwUsage("-o " + path + ": unknown output format, expected a file name ending in .vdb or .nvdb");
-}
-
 std::string serializeGrid(const BakedGrid& g, const GridMetadata& meta, OutputFormat format, bool half)
 {
     openvdb::initialize();
@@ -363,18 +208,7 @@ size_t writeGrid(const BakedGrid& g, const GridMetadata& meta, const std::string
     } catch (const openvdb::Exception& e) {
         throw std::runtime_error(std::string("openvdb: ") + e.what());
     }
-    const std::string uuid = uuidOf(buf.hash());
-    const int fd = ::open(out.tempPath().c_str(), O_WRONLY | O_CLOEXEC);
-    if (fd < 0 || ::pwrite(fd, uuid.data(), uuid.size(), off_t(kUuidOffset)) != ssize_t(uuid.size())) {
-        const int err = errno;
-        if (fd >= 0) ::close(fd);
-        throw Error(ExitCode::Output, path + ": cannot write the header: " + std::strerror(err));
-    }
-    ::close(fd);
-    const auto t0 = std::chrono::steady_clock::now();
-    out.commit(size_t(size));
-    if (std::getenv("CLOUDBAKE_PROFILE"))
-        std::fprintf(stderr, "profile:   fsync, rename %6.1f ms\n", 1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    vdbfile::commitHashed(out, buf, size, path);
     return size_t(size);
 }
 

@@ -7,6 +7,7 @@
 // serialised by OpenVDB's own functions (GridDescriptor, MetaMap::writeMeta, writeTransform,
 // writeTopology, LeafNode::writeBuffers).
 #include "cloudbake/bake/vdb_writer.h"
+#include "src/vdb_file.h"
 
 #include <openvdb/io/Compression.h>
 #include <openvdb/io/DelayedLoadMetadata.h>
@@ -19,8 +20,6 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/task_arena.h>
 #include <tbb/task_group.h>
-
-#include <sys/mman.h>
 
 #include <algorithm>
 #include <chrono>
@@ -85,38 +84,7 @@ private:
     std::string& mS;
 };
 
-// Anonymous memory for the kept chunks, in transparent huge pages where the kernel has them
-// (madvise mode): writing a few MiB into fresh 4 KiB pages is one page fault per page, which
-// costs more than compressing them again on a virtual machine with slow faults; a 2 MiB page
-// is one fault. Untouched parts cost nothing.
-class Arena {
-public:
-    explicit Arena(size_t bytes)
-    {
-        if (bytes == 0) return;
-        const size_t huge = size_t(2) << 20;
-        mSize = (bytes + huge - 1) / huge * huge + huge;  // room to align to 2 MiB
-        void* p = ::mmap(nullptr, mSize, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-        if (p == MAP_FAILED) throw std::bad_alloc();
-        mMap = static_cast<char*>(p);
-        mBase = reinterpret_cast<char*>((reinterpret_cast<uintptr_t>(mMap) + huge - 1) / huge * huge);
-#ifdef MADV_HUGEPAGE
-        ::madvise(mBase, mSize - size_t(mBase - mMap), MADV_HUGEPAGE);  // advice only: failure is fine
-#endif
-    }
-    ~Arena()
-    {
-        if (mMap) ::munmap(mMap, mSize);
-    }
-    Arena(const Arena&) = delete;
-    Arena& operator=(const Arena&) = delete;
-    char* at(size_t offset) const { return mBase + offset; }
-
-private:
-    char* mMap = nullptr;
-    char* mBase = nullptr;
-    size_t mSize = 0;
-};
+using vdbfile::Arena;
 
 constexpr uint32_t kDataCompression = io::COMPRESS_BLOSC | io::COMPRESS_ZIP;
 

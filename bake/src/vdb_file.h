@@ -1,0 +1,89 @@
+// The OpenVDB-free parts of writing a .vdb file, shared by cloudbake's two .vdb writers
+// (vdb_io.cpp over an OpenVDB grid, leaf_vdb.cpp over a LeafGrid): the deterministic UUID
+// (hashed from the file's bytes), the hashing stream buffer into an AtomicOutput, and the
+// final UUID write + fsync + rename. Internal to cloudbake::bake; includes no OpenVDB header.
+#pragma once
+
+#include "cloudbake/atomic_output.h"
+
+#include <cstddef>
+#include <cstdint>
+#include <streambuf>
+#include <string>
+#include <vector>
+
+namespace cloudbake::bake::vdbfile {
+
+// FNV-1a, 64 bit, from two bases (128 bits for the UUID), over 8-byte little-endian words and
+// then the tail bytes: a byte-wise FNV is one dependent multiply per byte (~4 cycles/byte, it
+// was the largest part of serialising a big grid); per word it is 8x fewer. Incremental: feed
+// chunks whose sizes are multiples of 8, then a last chunk of any size.
+struct UuidHash {
+    uint64_t h1 = 0xcbf29ce484222325ULL, h2 = 0x84222325cbf29ce4ULL;
+    void add(const unsigned char* p, size_t n);
+};
+
+// OpenVDB's header (io/Archive.cc writeHeader): int64 magic, uint32 file version, uint32 major,
+// uint32 minor, char hasGridOffsets, then the UUID as 36 ASCII characters.
+constexpr size_t kUuidOffset = 8 + 4 + 4 + 4 + 1;
+constexpr size_t kUuidLength = 36;
+
+// Throws std::runtime_error unless `header` has a UUID's dashes at kUuidOffset.
+void checkUuidLayout(const char* header, size_t size);
+
+// The UUID of a file whose hash (UUID blanked to '0') is `h`. Version-4 and variant bits are
+// kept valid.
+std::string uuidOf(const UuidHash& h);
+
+// Replace the UUID in `bytes` with one hashed from the file's bytes (with the UUID blanked),
+// so the same grid and options give the same file.
+void makeUuidDeterministic(std::string& bytes);
+
+// An output stream buffer straight into an AtomicOutput, hashing as it goes (the UUID bytes
+// hashed as '0'), so a big grid's file never sits in memory: 1 MiB at a time. tellp() works
+// (seekoff(0, cur)); nothing else seeks.
+class HashingFileBuf : public std::streambuf {
+public:
+    explicit HashingFileBuf(AtomicOutput& out);
+    // Flush the rest; returns the file's size.
+    uint64_t finish();
+    const UuidHash& hash() const { return mHash; }
+
+protected:
+    int_type overflow(int_type c) override;
+    std::streamsize xsputn(const char* s, std::streamsize n) override;
+    pos_type seekoff(off_type off, std::ios_base::seekdir dir, std::ios_base::openmode which) override;
+
+private:
+    void flushBuffer();
+    AtomicOutput& mOut;
+    std::vector<char> mBuf;
+    UuidHash mHash;
+    uint64_t mWritten = 0;
+    char mUuid[kUuidLength];
+};
+
+// After `buf.finish()` returned `size`: the UUID (known only after the last byte) written in
+// place into the temporary file, then fsync and rename (AtomicOutput::commit). Failures are
+// Error(ExitCode::Output) naming `path`.
+void commitHashed(AtomicOutput& out, const HashingFileBuf& buf, uint64_t size, const std::string& path);
+
+// Anonymous memory for the compressed leaves the writers keep, in transparent huge pages where
+// the kernel has them (madvise mode): writing a few MiB into fresh 4 KiB pages is one page
+// fault per page, which costs more than compressing them again on a virtual machine with slow
+// faults; a 2 MiB page is one fault. Untouched parts cost nothing. std::bad_alloc on failure.
+class Arena {
+public:
+    explicit Arena(size_t bytes);
+    ~Arena();
+    Arena(const Arena&) = delete;
+    Arena& operator=(const Arena&) = delete;
+    char* at(size_t offset) const { return mBase + offset; }
+
+private:
+    char* mMap = nullptr;
+    char* mBase = nullptr;
+    size_t mSize = 0;
+};
+
+} // namespace cloudbake::bake::vdbfile
