@@ -8,13 +8,14 @@
 find_path(CLOUDBAKE_HWY_INCLUDE_DIR hwy/highway.h REQUIRED)
 find_library(CLOUDBAKE_HWY_LIBRARY NAMES hwy REQUIRED)
 
-# The lean part: baked leaves (LeafGrid) and the .vdb file pieces, without OpenVDB (no OpenVDB
+# The lean part: baked leaves (LeafGrid) and their .vdb writer, without OpenVDB (no OpenVDB
 # header, no libopenvdb: only Blosc, TBB and cloudbake::common), so an executable that links
 # only this bakes and writes without loading libopenvdb (tests/bake: leaf_vdb_smoke).
 find_path(CLOUDBAKE_BLOSC_INCLUDE_DIR blosc.h REQUIRED)
 find_library(CLOUDBAKE_BLOSC_LIBRARY NAMES blosc REQUIRED)
 add_library(cloudbake_bake_lean STATIC
   src/leaf_grid.cpp
+  src/leaf_vdb.cpp
   src/vdb_file.cpp
 )
 add_library(cloudbake::bake_lean ALIAS cloudbake_bake_lean)

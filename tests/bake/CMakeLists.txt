@@ -1,10 +1,19 @@
 # Bake tests: GoogleTest properties of the library, and integration tests of the executable.
 add_executable(test_bake noise_test.cpp simd_test.cpp density_test.cpp variation_test.cpp connected_test.cpp template_test.cpp
-                         baker_test.cpp animation_test.cpp tiles_unit_test.cpp vdb_writer_test.cpp mesh_test.cpp)
+                         baker_test.cpp animation_test.cpp tiles_unit_test.cpp vdb_writer_test.cpp mesh_test.cpp
+                         leaf_vdb_test.cpp)
 # connected_test.cpp reads the example templates.
 target_compile_definitions(test_bake PRIVATE CLOUDBAKE_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
 target_link_libraries(test_bake PRIVATE cloudbake::bake OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
 gtest_discover_tests(test_bake DISCOVERY_TIMEOUT 60)
+
+# The lean .vdb writer linked WITHOUT OpenVDB (cloudbake::bake_lean only): that it links is
+# the proof that leaf_vdb/leaf_grid need no libopenvdb; the test checks its NEEDED entries and
+# reads its files back with pyopenvdb.
+add_executable(leaf_vdb_smoke leaf_vdb_smoke.cpp)
+target_link_libraries(leaf_vdb_smoke PRIVATE cloudbake::bake_lean cloudbake_warnings)
+add_test(NAME bake_leaf_vdb_smoke
+         COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/leaf_vdb_smoke_test.py $<TARGET_FILE:leaf_vdb_smoke>)
 
 # Integration: the real `cloudbake` on the examples, read back with pyopenvdb and vdb_print;
 # one unittest method of cli_test.py per test. Determinism across --threads and interruption
