@@ -22,6 +22,9 @@
 #include "cloudbake/error.h"
 
 #include <blosc.h>
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_pipeline.h>
@@ -205,13 +208,24 @@ size_t serializeLeaf(const LeafData& leaf, bool half, char* out, LeafRecord& rec
     // MaskCompress: the distinct inactive values (at most three looked for), in voxel order.
     // Fast path: every inactive value ±0 (the baker's leaves) is "all inactive values are
     // the background" (isExactlyEqual(-0, 0)), whatever the number of inactive voxels.
-    uint32_t bits[512];
-    std::memcpy(bits, leaf.values, sizeof bits);
-    uint32_t nonZeroInactive = 0;
-    for (int w = 0; w < 8; ++w) {
-        const uint64_t m = leaf.mask[w];
-        for (int b = 0; b < 64; ++b) nonZeroInactive |= (bits[w * 64 + b] & 0x7fffffffu) & (uint32_t((m >> b) & 1u) - 1u);
-    }
+    bool allActive = true;
+    for (int w = 0; w < 8; ++w) allActive = allActive && leaf.mask[w] == ~uint64_t(0);
+    uint64_t nonZeroInactive = 0;
+    if (!allActive)
+        for (int w = 0; w < 8; ++w) {
+            const float* v = leaf.values + 64 * w;
+            uint64_t nonZero = 0;  // bit b: voxel 64 w + b is neither +0 nor -0
+#ifdef __SSE2__
+            const __m128 abs = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+            for (int b = 0; b < 64; b += 4) {
+                const __m128 zero = _mm_cmpeq_ps(_mm_and_ps(_mm_loadu_ps(v + b), abs), _mm_setzero_ps());
+                nonZero |= uint64_t(unsigned(~_mm_movemask_ps(zero)) & 0xfu) << b;
+            }
+#else
+            for (int b = 0; b < 64; ++b) nonZero |= uint64_t(v[b] != 0.0f) << b;
+#endif
+            nonZeroInactive |= nonZero & ~leaf.mask[w];
+        }
     float inactive[2] = {kBackground, kBackground};
     int8_t code = NO_MASK_OR_INACTIVE_VALS;
     if (nonZeroInactive) {
@@ -262,9 +276,7 @@ size_t serializeLeaf(const LeafData& leaf, bool half, char* out, LeafRecord& rec
     size_t count = 512;
     float active[512];
     if (code != NO_MASK_AND_ALL_VALS) {
-        bool all = true;
-        for (int w = 0; w < 8; ++w) all = all && leaf.mask[w] == ~uint64_t(0);
-        if (!all) {
+        if (!allActive) {
             count = 0;
             for (int w = 0; w < 8; ++w)
                 for (uint64_t on = leaf.mask[w]; on; on &= on - 1) active[count++] = leaf.values[w * 64 + __builtin_ctzll(on)];

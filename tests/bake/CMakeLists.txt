@@ -49,9 +49,9 @@ add_test(NAME bake_examples_match_schemas
 add_executable(bench_bake_dense ${PROJECT_SOURCE_DIR}/tests/bench/bake_dense.cpp)
 target_link_libraries(bench_bake_dense PRIVATE cloudbake::bake cloudbake_warnings)
 
-# The .vdb write, cloudbake's writer against OpenVDB's io::Stream (not run by ctest).
+# The .vdb write, cloudbake's writer against OpenVDB's io::Stream and the lean writer (not run by ctest).
 add_executable(bench_vdb_write ${PROJECT_SOURCE_DIR}/tests/bench/vdb_write_bench.cpp)
-target_link_libraries(bench_vdb_write PRIVATE cloudbake::bake cloudbake_warnings)
+target_link_libraries(bench_vdb_write PRIVATE cloudbake::bake OpenVDB::openvdb cloudbake_warnings)
 
 # Micro-benchmark of Turbulence per sample, scalar and each SIMD target (the floor that
 # tests/bench/bake compares the bake against); Google Benchmark, not run by ctest.
