@@ -10,11 +10,31 @@
 # library (no pkg-config), so the exported package needs nothing more than its file.
 find_path(CLOUDBAKE_HWY_INCLUDE_DIR hwy/highway.h REQUIRED)
 find_library(CLOUDBAKE_HWY_LIBRARY NAMES hwy REQUIRED)
-# Blosc (libblosc-dev): the lean writer compresses the leaves as OpenVDB's io does.
+
+# The lean part: baked leaves (LeafGrid) and their .vdb writer, without OpenVDB (no OpenVDB
+# header, no libopenvdb: only Blosc, TBB and cloudbake::common), so an executable that links
+# only this bakes and writes without loading libopenvdb (tests/bake: leaf_vdb_smoke).
 find_path(CLOUDBAKE_BLOSC_INCLUDE_DIR blosc.h REQUIRED)
 find_library(CLOUDBAKE_BLOSC_LIBRARY NAMES blosc REQUIRED)
+add_library(cloudbake_bake_lean STATIC
+  src/leaf_grid.cpp
+  src/leaf_vdb.cpp
+  src/vdb_file.cpp
+)
+add_library(cloudbake::bake_lean ALIAS cloudbake_bake_lean)
+set_target_properties(cloudbake_bake_lean PROPERTIES EXPORT_NAME bake_lean)
+target_include_directories(cloudbake_bake_lean PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CLOUDBAKE_BLOSC_INCLUDE_DIR})
+target_link_libraries(cloudbake_bake_lean
+  PUBLIC cloudbake::format cloudbake::common TBB::tbb
+  PRIVATE ${CLOUDBAKE_BLOSC_LIBRARY} $<BUILD_INTERFACE:cloudbake_warnings>)
 
-# Everything that needs no OpenVDB, compiled once for the library and the lean executable.
+# The rest of the bake that needs no OpenVDB (noise, density, the leaf list, the lean bake,
+# the job), compiled once for the library and the lean executable. Not a library of its own:
+# density.cpp calls MeshDepth, which is OpenVDB's meshToVolume in the library
+# (mesh_depth.cpp) and the hand-over to cloudbake-openvdb in the lean executable
+# (mesh_depth_lean.cpp).
 add_library(cloudbake_bake_core OBJECT
   src/noise.cpp
   src/noise_simd.cpp
@@ -23,10 +43,7 @@ add_library(cloudbake_bake_core OBJECT
   src/field.cpp
   src/density.cpp
   src/baker.cpp
-  src/leaf_grid.cpp
   src/leaf_bake.cpp
-  src/leaf_vdb.cpp
-  src/vdb_file.cpp
   src/tiles.cpp
   src/animation.cpp
   src/job.cpp
@@ -34,10 +51,9 @@ add_library(cloudbake_bake_core OBJECT
 # Bit-identical noise on every SIMD target and the scalar path: no fused multiply-adds anywhere
 # in the noise (noise_simd.cpp is compiled once per target, several of which have FMA).
 set_source_files_properties(src/noise.cpp src/noise_simd.cpp src/density.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
-target_include_directories(cloudbake_bake_core
-  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CLOUDBAKE_HWY_INCLUDE_DIR} ${CLOUDBAKE_BLOSC_INCLUDE_DIR})
-target_link_libraries(cloudbake_bake_core PUBLIC cloudbake::format cloudbake::common TBB::tbb PRIVATE cloudbake_warnings)
+target_include_directories(cloudbake_bake_core PRIVATE
+  ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_SOURCE_DIR} ${CLOUDBAKE_HWY_INCLUDE_DIR})
+target_link_libraries(cloudbake_bake_core PRIVATE cloudbake::bake_lean cloudbake_warnings)
 
 add_library(cloudbake_bake STATIC
   $<TARGET_OBJECTS:cloudbake_bake_core>
@@ -55,8 +71,8 @@ target_include_directories(cloudbake_bake PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CLOUDBAKE_HWY_INCLUDE_DIR})
 target_link_libraries(cloudbake_bake
-  PUBLIC cloudbake::format cloudbake::common TBB::tbb
-  PRIVATE OpenVDB::openvdb ${CLOUDBAKE_HWY_LIBRARY} ${CLOUDBAKE_BLOSC_LIBRARY} $<BUILD_INTERFACE:cloudbake_warnings>)
+  PUBLIC cloudbake::bake_lean cloudbake::format cloudbake::common TBB::tbb
+  PRIVATE OpenVDB::openvdb ${CLOUDBAKE_HWY_LIBRARY} $<BUILD_INTERFACE:cloudbake_warnings>)
 
 # The full build: every input, format and form (plan, merge).
 add_executable(cloudbake-openvdb main.cpp)
@@ -69,9 +85,7 @@ add_executable(cloudbake main.cpp
   src/mesh_depth_lean.cpp)
 target_compile_definitions(cloudbake PRIVATE CLOUDBAKE_LEAN)
 target_include_directories(cloudbake PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(cloudbake PRIVATE cloudbake::format cloudbake::common TBB::tbb ${CLOUDBAKE_HWY_LIBRARY}
-  ${CLOUDBAKE_BLOSC_LIBRARY} CLI11::CLI11 cloudbake_warnings)
-target_include_directories(cloudbake PRIVATE $<TARGET_PROPERTY:cloudbake_bake_core,INTERFACE_INCLUDE_DIRECTORIES>)
+target_link_libraries(cloudbake PRIVATE cloudbake::bake_lean ${CLOUDBAKE_HWY_LIBRARY} CLI11::CLI11 cloudbake_warnings)
 # Where the lean build finds the full one once installed: relative to bin/, and absolute.
 cmake_path(ABSOLUTE_PATH CMAKE_INSTALL_LIBEXECDIR BASE_DIRECTORY "${CMAKE_INSTALL_PREFIX}" OUTPUT_VARIABLE _cloudbake_libexec)
 file(RELATIVE_PATH _cloudbake_bin_to_libexec "${CMAKE_INSTALL_FULL_BINDIR}" "${_cloudbake_libexec}")

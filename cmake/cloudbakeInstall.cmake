@@ -5,7 +5,7 @@
 #   bin/cloudbake, bin/cloudrender
 #   libexec/cloudbake/cloudbake-openvdb           the OpenVDB build, run by bin/cloudbake (bake/backend.h)
 #   include/cloudbake/...                        the headers of common, format, bake, render
-#   lib/libcloudbake_{common,format,bake,render}.a
+#   lib/libcloudbake_{common,format,bake_lean,bake,render}.a
 #   lib/cloudbake/libcloudbake_render_exr.so    dlopened by cloudrender (render/src/image_io.cpp)
 #   lib/cmake/cloudbake/                         cloudbakeConfig.cmake, version, targets
 #   share/doc/cloudbake/                         LICENSE, README.md
@@ -18,7 +18,7 @@ install(TARGETS cloudbake cloudrender
 install(TARGETS cloudbake-openvdb
   RUNTIME DESTINATION "${CMAKE_INSTALL_LIBEXECDIR}/cloudbake")
 
-install(TARGETS cloudbake_common cloudbake_format cloudbake_bake cloudbake_render
+install(TARGETS cloudbake_common cloudbake_format cloudbake_bake_lean cloudbake_bake cloudbake_render
   EXPORT cloudbakeTargets
   ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}")
 install(TARGETS cloudbake_render_exr
