@@ -373,7 +373,7 @@ TEST(LeafVdb, WriteLeafGridWritesTheSameBytes)
     const auto lg = makeLeafGrid(leaves, 2.0);
     const BakedGrid bg = makeBakedGrid(leaves, 2.0);
     const GridMetadata m = baseMeta(2.0);
-    const std::string dir = ::testing::TempDir();
+    const std::string dir = ::testing::TempDir() + std::to_string(::getpid()) + "_";
     for (bool half : {false, true}) {
         const std::string path = dir + "leaf_vdb_write.vdb", ref = dir + "leaf_vdb_ref.vdb";
         const size_t n = writeLeafGrid(*lg, m, path, half, {});
@@ -397,7 +397,7 @@ TEST(LeafVdb, WriteLeafGridRefusesInputsAndLeavesNoFileOnError)
 {
     const auto lg = makeLeafGrid(randomLeaves(20, 8), 1.0);
     const GridMetadata m = baseMeta(1.0);
-    const std::string dir = ::testing::TempDir();
+    const std::string dir = ::testing::TempDir() + std::to_string(::getpid()) + "_";
     const std::string input = dir + "leaf_vdb_input.vdb";
     {
         std::ofstream(input) << "the template";

@@ -19,6 +19,8 @@
 #include <random>
 #include <sstream>
 
+#include <unistd.h>
+
 using namespace cloudbake;
 using namespace cloudbake::bake;
 using cloudbake::bake::testing::makeField;
@@ -55,7 +57,7 @@ std::string openvdbBytes(const openvdb::GridCPtrVec& grids, const openvdb::MetaM
         stream.write(grids, meta);
         return os.str();
     }
-    const std::string path = ::testing::TempDir() + "vdb_writer_reference.vdb";
+    const std::string path = ::testing::TempDir() + "vdb_writer_reference." + std::to_string(::getpid()) + ".vdb";
     io::File file(path);
     file.setCompression(c.compression);
     file.setGridStatsMetadataEnabled(c.stats);
@@ -271,7 +273,7 @@ TEST(VdbWriter, FileReadsBackWithDelayedLoadingAndClipping)
     FloatGrid::Ptr g = randomGrid(800, 5);
     VdbArchiveOptions o;
     o.seekable = true;
-    const std::string path = ::testing::TempDir() + "vdb_writer_ours.vdb";
+    const std::string path = ::testing::TempDir() + "vdb_writer_ours." + std::to_string(::getpid()) + ".vdb";
     {
         std::ofstream out(path, std::ios::binary);
         writeVdbArchive(out, one(g), openvdb::MetaMap(), o);
