@@ -25,7 +25,16 @@ cxx="${SANITIZE_CXX:-clang++}"
 exclude="${SANITIZE_CTEST_EXCLUDE:-crosscheck|blender|povray}"
 
 # halt on the first UB report, print stacks; leaks are errors.
-export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1}"
+# intercept_tls_get_addr=0: clang 14's runtime (Debian bookworm's clang) reads the 16 bytes
+# before a dynamically allocated thread-local block as a glibc 2.19 header {size, start};
+# on glibc 2.36 they are ASan's own chunk header, and when the block starts 16 bytes into a
+# page (about one heap layout in 128) LeakSanitizer scans from a bogus address at exit and
+# its tracer dies ("Tracer caught signal 11: addr=0x2230", in ScanRangeForPointers;
+# google/sanitizers#1322, fixed in LLVM 17). cloudrender's EXR module brings in libraries
+# with such blocks (liblog4cplus through OpenImageIO). Reproduced 10 of 10 with a fixed
+# layout, 0 of 10 with the option; heap blocks referenced only from thread-local storage are
+# still found (no false leaks).
+export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1:intercept_tls_get_addr=0}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
 
 stamp() { date +%s; }
@@ -45,22 +54,7 @@ if [ "${SANITIZE_SKIP_SUITE:-0}" != 1 ]; then
   cmake --build build-asan -j "$jobs"
   t1=$(stamp)
   echo "== sanitize: build took $((t1 - t0)) s; running ctest (excluding: $exclude)"
-  # LeakSanitizer's stop-the-world tracer itself sometimes crashes at process exit on a
-  # loaded machine ("Tracer caught signal 11 ... LeakSanitizer has encountered a fatal
-  # error", google/sanitizers#1353): not a report about our code. When that signature is
-  # the only sanitizer output of a failed run, the failed tests are run once more; a leak
-  # or an error report, or a test that fails again, still fails the pass.
-  log=build-asan/ctest-sanitize.log
-  if ! ctest --test-dir build-asan --output-on-failure -j "$jobs" -E "$exclude" \
-    --timeout 900 2>&1 | tee "$log"; then
-    if grep -q "LeakSanitizer has encountered a fatal error" "$log" &&
-      ! grep -Eq "ERROR: (AddressSanitizer|LeakSanitizer: detected)|runtime error:" "$log"; then
-      echo "== sanitize: LeakSanitizer's tracer crashed (not a finding); re-running the failed tests once"
-      ctest --test-dir build-asan --output-on-failure -j "$jobs" --rerun-failed --timeout 900
-    else
-      exit 1
-    fi
-  fi
+  ctest --test-dir build-asan --output-on-failure -j "$jobs" -E "$exclude" --timeout 900
   t2=$(stamp)
   echo "== sanitize: suite took $((t2 - t1)) s"
 fi

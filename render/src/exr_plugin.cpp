@@ -17,11 +17,14 @@ extern "C" __attribute__((visibility("default"))) int cloudbake_write_exr(const 
         return 1;
     };
     try {
-        // No worker threads in OIIO or OpenEXR: an image this size does not need them, and
-        // threads still winding down at exit after a failed write made LeakSanitizer's
-        // tracer crash (the sanitizer suite's full-disk EXR cases).
+        // Few worker threads: an image this size does not need OIIO's pool (one thread is
+        // all "threads" 1 leaves), and -1 turns OpenEXR's own pool off (0 would size it like
+        // OIIO's: two IlmThread workers here). The same bytes either way. (The sanitizer
+        // suite's rare "Tracer caught signal 11" at exit was not these threads but clang 14's
+        // __tls_get_addr interception misreading the thread-local block of a library this
+        // module brings in: google/sanitizers#1322; see .ci/sanitize.sh.)
         OIIO::attribute("threads", 1);
-        OIIO::attribute("exr_threads", 0);
+        OIIO::attribute("exr_threads", -1);
         auto out = OIIO::ImageOutput::create(path);
         if (!out) return fail("OpenImageIO cannot write EXR: " + OIIO::geterror());
         // Linear half-float RGBA, alpha-premultiplied (OpenEXR's convention).
