@@ -20,6 +20,7 @@
 
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
+#include "cloudbake/vdb_format.h"
 
 #include <blosc.h>
 #ifdef __SSE2__
@@ -45,22 +46,11 @@
 namespace cloudbake::bake {
 namespace {
 
-// OpenVDB 10.0.1 (version.h): the header's numbers.
-constexpr int64_t kMagic = 0x56444220;  // OPENVDB_MAGIC, written as int64
-constexpr uint32_t kFileVersion = 224, kLibraryMajor = 10, kLibraryMinor = 0;
-// io::COMPRESS_* (io/Compression.h).
-constexpr uint32_t kCompressActiveMask = 0x2, kCompressBlosc = 0x4;
+// OpenVDB 10.0.1 (version.h): the header's numbers; the compression flags and the per-node
+// mask codes (io/Compression.h) are cloudbake/vdb_format.h's, shared with cloudrender's reader.
+using namespace vdbformat;
+constexpr uint32_t kLibraryMajor = 10, kLibraryMinor = 0;
 constexpr uint32_t kCompression = kCompressBlosc | kCompressActiveMask;
-// Mask-compression codes (io/Compression.h).
-enum : int8_t {
-    NO_MASK_OR_INACTIVE_VALS = 0,
-    NO_MASK_AND_MINUS_BG = 1,
-    NO_MASK_AND_ONE_INACTIVE_VAL = 2,
-    MASK_AND_NO_INACTIVE_VALS = 3,
-    MASK_AND_ONE_INACTIVE_VAL = 4,
-    MASK_AND_TWO_INACTIVE_VALS = 5,
-    NO_MASK_AND_ALL_VALS = 6
-};
 // points/StreamCompression.h.
 constexpr size_t kBloscMinimumBytes = 48, kBloscPadBytes = 128;
 
@@ -508,27 +498,11 @@ private:
     std::streambuf& mB;
 };
 
-// CLOUDBAKE_PROFILE=1: the writer's steps on stderr (wall milliseconds).
-class StepClock {
-public:
-    StepClock() : mOn(std::getenv("CLOUDBAKE_PROFILE") != nullptr), mLast(std::chrono::steady_clock::now()) {}
-    void mark(const char* step)
-    {
-        if (!mOn) return;
-        const auto now = std::chrono::steady_clock::now();
-        std::fprintf(stderr, "profile:   leaf vdb writer: %-23s %6.1f ms\n", step, 1e3 * std::chrono::duration<double>(now - mLast).count());
-        mLast = now;
-    }
-
-private:
-    bool mOn;
-    std::chrono::steady_clock::time_point mLast;
-};
 
 void writeLeafVdb(const LeafGrid& g, const GridMetadata& meta, bool half, Sink& sink, size_t keepBytes = 0,
                   size_t perChunk = 32)
 {
-    StepClock clock;
+    vdbfile::StepClock clock("leaf vdb writer");
     const size_t leafCount = g.size();
     const size_t chunkCount = (leafCount + perChunk - 1) / perChunk;
     const size_t chunkBound = perChunk * kLeafBytesBound;

@@ -161,6 +161,20 @@ Arena::~Arena()
     if (mMap) ::munmap(mMap, mSize);
 }
 
+StepClock::StepClock(const char* writer)
+    : mWriter(writer), mOn(std::getenv("CLOUDBAKE_PROFILE") != nullptr), mLast(std::chrono::steady_clock::now())
+{
+}
+
+void StepClock::mark(const char* step)
+{
+    if (!mOn) return;
+    const auto now = std::chrono::steady_clock::now();
+    const std::string label = std::string(mWriter) + ": " + step;
+    std::fprintf(stderr, "profile:   %-40s %6.1f ms\n", label.c_str(), 1e3 * std::chrono::duration<double>(now - mLast).count());
+    mLast = now;
+}
+
 } // namespace vdbfile
 
 namespace {

@@ -6,6 +6,7 @@
 
 #include "cloudbake/atomic_output.h"
 
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <streambuf>
@@ -84,6 +85,19 @@ private:
     char* mMap = nullptr;
     char* mBase = nullptr;
     size_t mSize = 0;
+};
+
+// CLOUDBAKE_PROFILE=1: a writer's steps on stderr, each with the wall milliseconds since the
+// previous one ("profile:   WRITER: STEP  N ms", after job.cpp's phases).
+class StepClock {
+public:
+    explicit StepClock(const char* writer);
+    void mark(const char* step);
+
+private:
+    const char* mWriter;
+    bool mOn;
+    std::chrono::steady_clock::time_point mLast;
 };
 
 } // namespace cloudbake::bake::vdbfile

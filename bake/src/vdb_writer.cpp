@@ -179,22 +179,6 @@ private:
 
 void writeInt64At(std::string& s, size_t at, int64_t v) { std::memcpy(&s[at], &v, sizeof v); }
 
-// CLOUDBAKE_PROFILE=1: the writer's steps on stderr (wall milliseconds), after job.cpp's phases.
-class StepClock {
-public:
-    StepClock() : mOn(std::getenv("CLOUDBAKE_PROFILE") != nullptr), mLast(std::chrono::steady_clock::now()) {}
-    void mark(const char* step)
-    {
-        if (!mOn) return;
-        const auto now = std::chrono::steady_clock::now();
-        std::fprintf(stderr, "profile:   vdb writer: %-28s %6.1f ms\n", step, 1e3 * std::chrono::duration<double>(now - mLast).count());
-        mLast = now;
-    }
-
-private:
-    bool mOn;
-    std::chrono::steady_clock::time_point mLast;
-};
 
 } // namespace
 
@@ -203,7 +187,7 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
 {
     if (options.uuid.size() != 36) throw std::invalid_argument("vdb writer: the UUID must have 36 characters");
     const uint32_t compression = options.compression;
-    StepClock clock;
+    vdbfile::StepClock clock("vdb writer");
     const size_t perChunk = std::max<size_t>(1, options.leavesPerChunk);
 
     std::vector<openvdb::FloatGrid::ConstPtr> floatGrids;

@@ -4,15 +4,17 @@
 // Private to render/src: the public API is cloudbake/render/grid_io.h.
 #pragma once
 
+#include "cloudbake/vdb_format.h"
+
 #include <cstddef>
 #include <cstdint>
 
 namespace cloudbake::render::vdb {
 
 // --- Archive header (Archive::readHeader) ----------------------------------------------
-constexpr int64_t kMagic = 0x56444220;     // " BDV" as a little-endian int64
+using vdbformat::kMagic;
 constexpr uint32_t kMinFileVersion = 222;  // OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION
-constexpr uint32_t kMaxFileVersion = 224;  // OPENVDB_FILE_VERSION_MULTIPASS_IO
+constexpr uint32_t kMaxFileVersion = vdbformat::kFileVersion;
 constexpr char kNanoVdbMagic[] = "NanoVDB";  // what a NanoVDB file starts with (recognized to say so)
 constexpr size_t kNanoVdbMagicBytes = sizeof(kNanoVdbMagic) - 1;
 constexpr size_t kNanoVdbMinBytes = 4;     // shortest file compared against kNanoVdbMagic
@@ -32,7 +34,9 @@ constexpr char kFloatTreeType[] = "Tree_float_5_4_3";
 constexpr size_t kBboxMetadataBytes = 3 * 4;  // file_bbox_min / file_bbox_max: vec3i
 
 // --- Grid compression flags (io/Compression.h) ------------------------------------------
-constexpr uint32_t kCompressZip = 0x1, kCompressActiveMask = 0x2, kCompressBlosc = 0x4;
+using vdbformat::kCompressActiveMask;
+using vdbformat::kCompressBlosc;
+using vdbformat::kCompressZip;
 constexpr uint32_t kKnownCompressionFlags = kCompressZip | kCompressActiveMask | kCompressBlosc;
 
 // --- Transforms (math/Maps.h read()) ----------------------------------------------------
@@ -55,5 +59,13 @@ constexpr uint32_t kValuesPerMaskWord = 64;
 constexpr size_t kBloscHeaderBytes = 16;  // c-blosc 1.x: version, versionlz, flags, typesize, nbytes, blocksize, cbytes
 constexpr size_t kBloscNbytesOffset = 4, kBloscCbytesOffset = 12;  // uint32 fields of that header
 constexpr size_t kBloscPadBytes = 128;  // OpenVDB pads blosc inputs shorter than this
+// The per-node codes of io::readCompressedValues (cloudbake/vdb_format.h).
+using vdbformat::NO_MASK_OR_INACTIVE_VALS;
+using vdbformat::NO_MASK_AND_MINUS_BG;
+using vdbformat::NO_MASK_AND_ONE_INACTIVE_VAL;
+using vdbformat::MASK_AND_NO_INACTIVE_VALS;
+using vdbformat::MASK_AND_ONE_INACTIVE_VAL;
+using vdbformat::MASK_AND_TWO_INACTIVE_VALS;
+using vdbformat::NO_MASK_AND_ALL_VALS;
 
 } // namespace cloudbake::render::vdb

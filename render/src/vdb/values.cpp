@@ -14,18 +14,6 @@ namespace cloudbake::render::vdb {
 
 namespace {
 
-// io::readCompressedValues' per-node flag: which inactive values the writer dropped, and
-// whether a selection mask picks between two of them.
-enum : int8_t {
-    NO_MASK_OR_INACTIVE_VALS = 0,
-    NO_MASK_AND_MINUS_BG = 1,
-    NO_MASK_AND_ONE_INACTIVE_VAL = 2,
-    MASK_AND_NO_INACTIVE_VALS = 3,
-    MASK_AND_ONE_INACTIVE_VAL = 4,
-    MASK_AND_TWO_INACTIVE_VALS = 5,
-    NO_MASK_AND_ALL_VALS = 6,
-};
-
 // The largest node the selection mask is read for: an upper node.
 constexpr uint32_t kMaxSelectionWords = UpperLevel::kMaskWords;
 
