@@ -509,7 +509,7 @@ void writeLeafVdb(const LeafGrid& g, const GridMetadata& meta, bool half, Sink& 
     const size_t keep = std::min(leafCount * kLeafBytesBound,
                                  keepBytes ? keepBytes : std::max<size_t>(size_t(32) << 20, leafCount * 512 * sizeof(float) / 8));
     const vdbfile::Arena arena(keep);
-    constexpr uint64_t kNotKept = ~uint64_t(0);
+    using vdbfile::kNotKept;
     std::atomic<uint64_t> packed{0};
     const auto chunkLeaves = [&](size_t k) { return std::make_pair(k * perChunk, std::min(leafCount, (k + 1) * perChunk)); };
     std::vector<LeafRecord> records(leafCount);
@@ -631,35 +631,14 @@ void writeLeafVdb(const LeafGrid& g, const GridMetadata& meta, bool half, Sink& 
     sink.reserve(h.s.size() + size_t(bufferBytes));
     sink.write(h.s.data(), h.s.size());
 
-    // The buffers in tree order; the chunks not kept compressed again on the way, in parallel,
-    // each into its own buffer while earlier ones are written.
-    std::vector<std::vector<char>> again(chunkCount);
-    size_t next = 0;
-    const size_t tokens = size_t(std::max(2, 2 * tbb::this_task_arena::max_concurrency()));
-    tbb::parallel_pipeline(
-        tokens,
-        tbb::make_filter<void, size_t>(tbb::filter_mode::serial_in_order,
-                                       [&](tbb::flow_control& fc) -> size_t {
-                                           if (next == chunkCount) fc.stop();
-                                           return next++;
-                                       }) &
-            tbb::make_filter<size_t, size_t>(tbb::filter_mode::parallel,
-                                             [&](size_t k) {
-                                                 if (k < chunkCount && chunkAt[k] == kNotKept) {
-                                                     again[k].resize(chunkBound);
-                                                     again[k].resize(serializeChunk(k, again[k].data(), false));
-                                                 }
-                                                 return k;
-                                             }) &
-            tbb::make_filter<size_t, void>(tbb::filter_mode::serial_in_order, [&](size_t k) {
-                if (k >= chunkCount) return;
-                const bool kept = chunkAt[k] != kNotKept;
-                const char* at = kept ? arena.at(size_t(chunkAt[k])) : again[k].data();
-                const size_t n = kept ? size_t(chunkBytes[k]) : again[k].size();
-                if (n != chunkBytes[k]) throw std::logic_error("leaf vdb writer: a leaf chunk compressed to other bytes");
-                sink.write(at, n);
-                if (!kept) std::vector<char>().swap(again[k]);
-            }));
+    // The buffers in tree order; the chunks not kept compressed again on the way.
+    vdbfile::writeChunksInOrder(
+        "leaf vdb writer", arena, chunkAt, chunkBytes,
+        [&](size_t k, std::string& buf) {
+            buf.resize(chunkBound);
+            buf.resize(serializeChunk(k, buf.data(), false));
+        },
+        [&](const char* p, size_t n) { sink.write(p, n); });
     clock.mark("buffers written");
 }
 

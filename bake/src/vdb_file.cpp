@@ -14,6 +14,9 @@
 #include <new>
 #include <stdexcept>
 
+#include <tbb/parallel_pipeline.h>
+#include <tbb/task_arena.h>
+
 #include <fcntl.h>
 #include <sys/mman.h>
 #include <unistd.h>
@@ -159,6 +162,37 @@ Arena::Arena(size_t bytes)
 Arena::~Arena()
 {
     if (mMap) ::munmap(mMap, mSize);
+}
+
+void writeChunksInOrder(const char* writer, const Arena& arena, const std::vector<uint64_t>& at,
+                        const std::vector<uint64_t>& bytes, const std::function<void(size_t, std::string&)>& recompress,
+                        const std::function<void(const char*, size_t)>& write)
+{
+    const size_t count = at.size();
+    std::vector<std::string> again(count);
+    size_t next = 0;
+    const size_t tokens = size_t(std::max(2, 2 * tbb::this_task_arena::max_concurrency()));
+    tbb::parallel_pipeline(
+        tokens,
+        tbb::make_filter<void, size_t>(tbb::filter_mode::serial_in_order,
+                                       [&](tbb::flow_control& fc) -> size_t {
+                                           if (next == count) fc.stop();
+                                           return next++;
+                                       }) &
+            tbb::make_filter<size_t, size_t>(tbb::filter_mode::parallel,
+                                             [&](size_t k) {
+                                                 if (k < count && at[k] == kNotKept) recompress(k, again[k]);
+                                                 return k;
+                                             }) &
+            tbb::make_filter<size_t, void>(tbb::filter_mode::serial_in_order, [&](size_t k) {
+                if (k >= count) return;
+                const bool kept = at[k] != kNotKept;
+                const char* p = kept ? arena.at(size_t(at[k])) : again[k].data();
+                const size_t n = kept ? size_t(bytes[k]) : again[k].size();
+                if (n != bytes[k]) throw std::logic_error(std::string(writer) + ": a leaf chunk compressed to other bytes");
+                write(p, n);
+                if (!kept) std::string().swap(again[k]);
+            }));
 }
 
 StepClock::StepClock(const char* writer)

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <streambuf>
 #include <string>
 #include <vector>
@@ -86,6 +87,18 @@ private:
     char* mBase = nullptr;
     size_t mSize = 0;
 };
+
+// A chunk of compressed leaves that the arena did not keep (its place in `at` below).
+constexpr uint64_t kNotKept = ~uint64_t(0);
+
+// The leaf buffers of a grid in file order, chunk by chunk, through `write(p, n)`: chunk k is
+// `bytes[k]` long and sits in `arena` at `at[k]`, or (kNotKept) is compressed again by
+// `recompress(k, buffer)`, in parallel, a few chunks ahead of the writing, each into a buffer
+// owned here (an exception leaks nothing). A chunk that comes out another length is a
+// std::logic_error naming `writer`.
+void writeChunksInOrder(const char* writer, const Arena& arena, const std::vector<uint64_t>& at,
+                        const std::vector<uint64_t>& bytes, const std::function<void(size_t, std::string&)>& recompress,
+                        const std::function<void(const char*, size_t)>& write);
 
 // CLOUDBAKE_PROFILE=1: a writer's steps on stderr, each with the wall milliseconds since the
 // previous one ("profile:   WRITER: STEP  N ms", after job.cpp's phases).

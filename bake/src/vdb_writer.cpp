@@ -272,7 +272,7 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
                                      options.keepBytes ? options.keepBytes
                                                        : std::max<size_t>(size_t(32) << 20, leafCount * LeafT::SIZE * sizeof(float) / 8));
         const Arena arena(keep);
-        constexpr uint64_t kNotKept = ~uint64_t(0);
+        using vdbfile::kNotKept;
         std::atomic<uint64_t> packed{0};
         auto chunkLeaves = [&](size_t k) { return std::make_pair(k * perChunk, std::min(leafCount, (k + 1) * perChunk)); };
         std::vector<LeafRecord> records(leafCount);
@@ -360,38 +360,16 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
         written += text.size();
         text.clear();
 
-        // The buffers in file order; the chunks not kept serialised again on the way, in
-        // parallel, each into its own buffer while earlier ones are written (owned here, not
-        // by the pipeline's tokens, so an exception leaks nothing).
-        std::vector<std::string> again(chunkCount);
-        size_t next = 0;
-        const size_t tokens = size_t(std::max(2, 2 * tbb::this_task_arena::max_concurrency()));
-        tbb::parallel_pipeline(
-            tokens,
-            tbb::make_filter<void, size_t>(tbb::filter_mode::serial_in_order,
-                                           [&](tbb::flow_control& fc) -> size_t {
-                                               if (next == chunkCount) fc.stop();
-                                               return next++;
-                                           }) &
-                tbb::make_filter<size_t, size_t>(tbb::filter_mode::parallel,
-                                                 [&](size_t k) {
-                                                     if (k < chunkCount && chunkAt[k] == kNotKept) {
-                                                         const auto [begin, end] = chunkLeaves(k);
-                                                         std::string& bytes = again[k];
-                                                         bytes.reserve(chunkBound);
-                                                         StringSink sink(bytes);
-                                                         leaves.serialize(begin, end, sink, nullptr);
-                                                     }
-                                                     return k;
-                                                 }) &
-                tbb::make_filter<size_t, void>(tbb::filter_mode::serial_in_order, [&](size_t k) {
-                    std::string* bytes = chunkAt[k] == kNotKept ? &again[k] : nullptr;
-                    const char* at = bytes ? bytes->data() : arena.at(size_t(chunkAt[k]));
-                    const size_t n = bytes ? bytes->size() : size_t(chunkBytes[k]);
-                    if (n != chunkBytes[k]) throw std::logic_error("vdb writer: a leaf chunk serialised to other bytes");
-                    os.write(at, std::streamsize(n));
-                    if (bytes) std::string().swap(*bytes);
-                }));
+        // The buffers in file order; the chunks not kept serialised again on the way.
+        vdbfile::writeChunksInOrder(
+            "vdb writer", arena, chunkAt, chunkBytes,
+            [&](size_t k, std::string& bytes) {
+                const auto [begin, end] = chunkLeaves(k);
+                bytes.reserve(chunkBound);
+                StringSink sink(bytes);
+                leaves.serialize(begin, end, sink, nullptr);
+            },
+            [&](const char* p, size_t n) { os.write(p, std::streamsize(n)); });
         written += bufferBytes;
         clock.mark("buffers written");
     }
