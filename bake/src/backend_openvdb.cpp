@@ -6,7 +6,7 @@ namespace {
 
 class OpenVdbBackend final : public GridBackend {
 public:
-    std::string unsupported(const BakeInput&, const BakeJob&) const override { return ""; }
+    std::string unsupported(const BakeInput*, const BakeJob&) const override { return ""; }
     BakedGrid bake(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
                    const TileBox* tile) const override
     {

@@ -391,9 +391,10 @@ int runBakeJob(const BakeJob& job, const GridBackend& backend)
             throwUsage("--tile " + *job.tile + " -o " + job.output + ": tiles are written as .vdb (cloudbake merge reads them)");
     }
 
+    if (const std::string why = backend.unsupported(nullptr, job); !why.empty()) throw NeedsOpenVdb(why);
     const BakeInput input = loadInput(job.input);
     clock.mark("parse");
-    if (const std::string why = backend.unsupported(input, job); !why.empty()) throw NeedsOpenVdb(why);
+    if (const std::string why = backend.unsupported(&input, job); !why.empty()) throw NeedsOpenVdb(why);
     if (job.printInput) {
         std::fputs((input.kind == InputKind::Template ? format::toJson(input.tmpl) : format::toJson(input.scene)).c_str(), stdout);
         if (job.output.empty() && !job.printInstances) return 0;

@@ -14,6 +14,8 @@
 #include <cstring>
 #include <memory>
 
+#include <sys/stat.h>
+
 namespace cloudbake::bake {
 namespace {
 
@@ -76,15 +78,23 @@ bool hasMeshes(const BakeInput& input)
 
 class LeanBackend final : public GridBackend {
 public:
-    std::string unsupported(const BakeInput& input, const BakeJob& job) const override
+    std::string unsupported(const BakeInput* input, const BakeJob& job) const override
     {
-        if (hasMeshes(input)) return "meshes (OpenVDB's meshToVolume)";
-        // By its name alone: a name of no format is job.cpp's error, in its place.
-        const std::string nvdb = ".nvdb";
-        if (job.output.size() >= nvdb.size() && job.output.compare(job.output.size() - nvdb.size(), nvdb.size(), nvdb) == 0)
-            return "NanoVDB output";
-        if (const char* w = std::getenv("CLOUDBAKE_VDB_WRITER"); w && std::strcmp(w, "openvdb") == 0)
-            return "CLOUDBAKE_VDB_WRITER=openvdb";
+        if (!input) {
+            // By its name alone: a name of no format is job.cpp's error, in its place.
+            const std::string nvdb = ".nvdb";
+            if (job.output.size() >= nvdb.size() && job.output.compare(job.output.size() - nvdb.size(), nvdb.size(), nvdb) == 0)
+                return "NanoVDB output";
+            if (const char* w = std::getenv("CLOUDBAKE_VDB_WRITER"); w && std::strcmp(w, "openvdb") == 0)
+                return "CLOUDBAKE_VDB_WRITER=openvdb";
+            // A pipe or a device can be read once: if the input then turned out to need
+            // cloudbake-openvdb, it could not read it again. A missing file is the input
+            // reader's error, in its place.
+            struct stat st;
+            if (::stat(job.input.c_str(), &st) == 0 && !S_ISREG(st.st_mode)) return "an input that is not a regular file";
+            return "";
+        }
+        if (hasMeshes(*input)) return "meshes (OpenVDB's meshToVolume)";
         return "";
     }
     BakedGrid bake(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,

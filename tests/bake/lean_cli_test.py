@@ -9,8 +9,8 @@ usage: lean_cli_test.py --cloudbake EXE --openvdb EXE --examples DIR --bench-clo
 - both write the same bytes for every example (the mesh ones reach cloudbake-openvdb through
   the lean one), for --half, --seed, --variations, --tile, an animation's frames and any
   --threads;
-- what the lean build hands over (meshes, .nvdb, CLOUDBAKE_VDB_WRITER=openvdb, plan, merge)
-  gives what cloudbake-openvdb gives, and `plan --sbatch` scripts run the lean `cloudbake`;
+- what the lean build hands over (meshes, .nvdb, CLOUDBAKE_VDB_WRITER=openvdb, an input that is
+  not a regular file, plan, merge) gives what cloudbake-openvdb gives, and `plan --sbatch` scripts run the lean `cloudbake`;
 - without cloudbake-openvdb beside it, the lean `cloudbake` still bakes what it can, and a run
   that needs OpenVDB fails with exit 1, says why and where it looked, and writes nothing.
 """
@@ -165,6 +165,20 @@ class Lean(unittest.TestCase):
             self.assertEqual(rc, 0, err)
             whole, _ = self.both(mediocris, name="whole.vdb")
             self.assertSameFiles(out, whole, "merged tiles against the whole bake")
+        with self.subTest(case="an input read from a pipe"):
+            # Read once: handed over before it is read, whatever it holds (here .nvdb output,
+            # which is decided only by the flags, and a plain .vdb).
+            with open(mediocris) as f:
+                text = f.read()
+            for name in ("pipe.nvdb", "pipe.vdb"):
+                outs = []
+                for exe in (ARGS.cloudbake, ARGS.openvdb):
+                    out = os.path.join(self.tmp, os.path.basename(exe) + "_" + name)
+                    p = subprocess.run([exe, "/dev/stdin", "-o", out, "-q", "--voxel-size", "20"], input=text,
+                                       capture_output=True, text=True, timeout=300)
+                    self.assertEqual(p.returncode, 0, p.stderr)
+                    outs.append(out)
+                self.assertSameFiles(outs[0], outs[1], name)
         with self.subTest(case="errors are the same"):
             bad = os.path.join(self.tmp, "bad.json")
             with open(bad, "w") as f:

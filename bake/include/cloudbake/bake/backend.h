@@ -8,7 +8,7 @@
 // The `cloudbake` executable is built with the lean backend only, so that a bake does not pay
 // for loading libopenvdb (tens of milliseconds of symbol binding at start-up, a third of a
 // small bake); a run the lean backend cannot do (meshes, .nvdb, `plan`, `merge`, the OpenVDB
-// writer asked for by CLOUDBAKE_VDB_WRITER=openvdb) is handed, before anything is printed or
+// writer asked for by CLOUDBAKE_VDB_WRITER=openvdb, an input that is not a regular file) is handed, before anything is printed or
 // written, to `cloudbake-openvdb`, the same program built with the OpenVDB backend, which is
 // installed beside it (execOpenVdbBuild).
 // This header does not include OpenVDB.
@@ -28,9 +28,10 @@ namespace cloudbake::bake {
 class GridBackend {
 public:
     virtual ~GridBackend() = default;
-    // "" when this backend can bake `input` for `job`; else what it cannot do, for the
-    // message of NeedsOpenVdb.
-    virtual std::string unsupported(const BakeInput& input, const BakeJob& job) const = 0;
+    // "" when this backend can do `job`; else what it cannot do, for the message of
+    // NeedsOpenVdb. Asked twice: before the input is read (`input` null: what the flags,
+    // the environment and the input's kind of file decide) and after.
+    virtual std::string unsupported(const BakeInput* input, const BakeJob& job) const = 0;
     // As bakeGrid (baker.h); the BakedGrid's `grid` is the backend's own.
     virtual BakedGrid bake(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
                            const TileBox* tile) const = 0;
@@ -43,7 +44,7 @@ const GridBackend& openvdbBackend();
 const GridBackend& leanBackend();
 
 // Thrown by runBakeJob(job, backend) when the backend cannot do the run (its what(): why),
-// after the input is read and before anything is printed, baked or written.
+// before anything is printed, baked or written.
 class NeedsOpenVdb : public std::runtime_error {
 public:
     using std::runtime_error::runtime_error;
