@@ -578,26 +578,10 @@ void writeLeafVdb(const LeafGrid& g, const GridMetadata& meta, bool half, Sink& 
     addString(m, "class", "fog volume");
     addString(m, "name", "density");
     m.push_back({"is_saved_as_half_float", "bool", std::string(1, half ? '\1' : '\0')});
-    addString(m, "cloudbake_version", CLOUDBAKE_VERSION);
-    addString(m, "cloudbake_name", meta.name);
-    addString(m, "cloudbake_source", meta.source);
-    addString(m, "cloudbake_source_kind", meta.sourceKind);
-    addInt64(m, "cloudbake_seed", meta.seed);
-    addInt64(m, "cloudbake_noise_seed", meta.noiseSeed);
-    addDouble(m, "cloudbake_voxel_size", meta.voxelSize);
-    addString(m, "cloudbake_up_axis", "y");
-    if (meta.frame >= 0) {
-        addInt64(m, "cloudbake_frame", meta.frame);
-        addDouble(m, "cloudbake_time", meta.time);
-        addDouble(m, "cloudbake_fps", meta.fps);
-    }
-    if (!meta.instanceBoxes.empty()) addString(m, "cloudbake_instance_boxes", instanceBoxesText(meta.instanceBoxes));
-    if (meta.tileIndex > 0) {
-        addInt64(m, "cloudbake_tile_index", meta.tileIndex);
-        addInt64(m, "cloudbake_tile_count", meta.tileCount);
-        addString(m, "cloudbake_scene_hash", meta.sceneHash);
-        addString(m, "cloudbake_tile_layout", meta.tileLayout);
-        addString(m, "cloudbake_tile_box", meta.tileBox);
+    for (const vdbfile::CloudbakeMetadata& e : vdbfile::cloudbakeMetadata(meta)) {
+        if (const auto* v = std::get_if<std::string>(&e.value)) addString(m, e.name, *v);
+        else if (const auto* i = std::get_if<int64_t>(&e.value)) addInt64(m, e.name, *i);
+        else addDouble(m, e.name, std::get<double>(e.value));
     }
     m.push_back({"file_delayed_load", "__delayedload", delayedLoadValue(records)});
     std::vector<LeafRecord>().swap(records);

@@ -2,9 +2,9 @@
 #include "cloudbake/bake/backend.h"
 
 #include "cloudbake/error.h"
+#include "cloudbake/system.h"
 
 #include <cerrno>
-#include <climits>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -17,10 +17,7 @@ namespace cloudbake::bake {
 
 void execOpenVdbBuild(char** argv, const std::string& why)
 {
-    std::string self;
-    char exe[PATH_MAX];
-    const ssize_t n = ::readlink("/proc/self/exe", exe, sizeof exe - 1);
-    if (n > 0) self.assign(exe, size_t(n));
+    const std::string self = executablePath();
     const std::string dir = self.empty() ? std::string() : self.substr(0, self.find_last_of('/'));
     // Beside this executable (the build tree), then the install layout relative to it
     // (bin/ → libexec/cloudbake/), then the install path itself.

@@ -63,11 +63,8 @@ std::string absolutePath(const std::string& path)
 std::string selfExecutable()
 {
     if (const char* lean = std::getenv("CLOUDBAKE_EXECUTABLE"); lean && *lean) return lean;
-    char buf[PATH_MAX];
-    const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
-    if (n <= 0) return "cloudbake";
-    buf[n] = 0;
-    return buf;
+    const std::string self = executablePath();
+    return self.empty() ? "cloudbake" : self;
 }
 
 bool fileExists(const std::string& path)

@@ -164,6 +164,34 @@ Arena::~Arena()
     if (mMap) ::munmap(mMap, mSize);
 }
 
+std::vector<CloudbakeMetadata> cloudbakeMetadata(const GridMetadata& meta)
+{
+    std::vector<CloudbakeMetadata> m = {
+        {"cloudbake_version", std::string(CLOUDBAKE_VERSION)},
+        {"cloudbake_name", meta.name},
+        {"cloudbake_source", meta.source},
+        {"cloudbake_source_kind", meta.sourceKind},
+        {"cloudbake_seed", meta.seed},
+        {"cloudbake_noise_seed", meta.noiseSeed},
+        {"cloudbake_voxel_size", meta.voxelSize},
+        {"cloudbake_up_axis", std::string("y")},
+    };
+    if (meta.frame >= 0) {
+        m.push_back({"cloudbake_frame", meta.frame});
+        m.push_back({"cloudbake_time", meta.time});
+        m.push_back({"cloudbake_fps", meta.fps});
+    }
+    if (!meta.instanceBoxes.empty()) m.push_back({"cloudbake_instance_boxes", instanceBoxesText(meta.instanceBoxes)});
+    if (meta.tileIndex > 0) {
+        m.push_back({"cloudbake_tile_index", int64_t(meta.tileIndex)});
+        m.push_back({"cloudbake_tile_count", int64_t(meta.tileCount)});
+        m.push_back({"cloudbake_scene_hash", meta.sceneHash});
+        m.push_back({"cloudbake_tile_layout", meta.tileLayout});
+        m.push_back({"cloudbake_tile_box", meta.tileBox});
+    }
+    return m;
+}
+
 void writeChunksInOrder(const char* writer, const Arena& arena, const std::vector<uint64_t>& at,
                         const std::vector<uint64_t>& bytes, const std::function<void(size_t, std::string&)>& recompress,
                         const std::function<void(const char*, size_t)>& write)

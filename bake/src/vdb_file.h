@@ -5,6 +5,7 @@
 #pragma once
 
 #include "cloudbake/atomic_output.h"
+#include "cloudbake/bake/vdb_io.h"
 
 #include <chrono>
 #include <cstddef>
@@ -12,6 +13,7 @@
 #include <functional>
 #include <streambuf>
 #include <string>
+#include <variant>
 #include <vector>
 
 namespace cloudbake::bake::vdbfile {
@@ -87,6 +89,15 @@ private:
     char* mBase = nullptr;
     size_t mSize = 0;
 };
+
+// cloudbake's own metadata of a baked grid (docs/FORMATS.md, "The baked grid"): each
+// cloudbake_* entry with its string, int64 or double value, the optional ones (frame, instance
+// boxes, tile) only when present. Both writers write exactly these.
+struct CloudbakeMetadata {
+    std::string name;
+    std::variant<std::string, int64_t, double> value;
+};
+std::vector<CloudbakeMetadata> cloudbakeMetadata(const GridMetadata& meta);
 
 // A chunk of compressed leaves that the arena did not keep (its place in `at` below).
 constexpr uint64_t kNotKept = ~uint64_t(0);

@@ -35,27 +35,10 @@ openvdb::FloatGrid::Ptr gridOf(const BakedGrid& g)
 openvdb::FloatGrid::Ptr gridWithMetadata(const BakedGrid& g, const GridMetadata& meta, bool half)
 {
     openvdb::FloatGrid::Ptr grid = gridOf(g)->copy();
-    grid->insertMeta("cloudbake_version", openvdb::StringMetadata(CLOUDBAKE_VERSION));
-    grid->insertMeta("cloudbake_name", openvdb::StringMetadata(meta.name));
-    grid->insertMeta("cloudbake_source", openvdb::StringMetadata(meta.source));
-    grid->insertMeta("cloudbake_source_kind", openvdb::StringMetadata(meta.sourceKind));
-    grid->insertMeta("cloudbake_seed", openvdb::Int64Metadata(meta.seed));
-    grid->insertMeta("cloudbake_noise_seed", openvdb::Int64Metadata(meta.noiseSeed));
-    grid->insertMeta("cloudbake_voxel_size", openvdb::DoubleMetadata(meta.voxelSize));
-    grid->insertMeta("cloudbake_up_axis", openvdb::StringMetadata("y"));
-    if (meta.frame >= 0) {
-        grid->insertMeta("cloudbake_frame", openvdb::Int64Metadata(meta.frame));
-        grid->insertMeta("cloudbake_time", openvdb::DoubleMetadata(meta.time));
-        grid->insertMeta("cloudbake_fps", openvdb::DoubleMetadata(meta.fps));
-    }
-    if (!meta.instanceBoxes.empty())
-        grid->insertMeta("cloudbake_instance_boxes", openvdb::StringMetadata(instanceBoxesText(meta.instanceBoxes)));
-    if (meta.tileIndex > 0) {
-        grid->insertMeta("cloudbake_tile_index", openvdb::Int64Metadata(meta.tileIndex));
-        grid->insertMeta("cloudbake_tile_count", openvdb::Int64Metadata(meta.tileCount));
-        grid->insertMeta("cloudbake_scene_hash", openvdb::StringMetadata(meta.sceneHash));
-        grid->insertMeta("cloudbake_tile_layout", openvdb::StringMetadata(meta.tileLayout));
-        grid->insertMeta("cloudbake_tile_box", openvdb::StringMetadata(meta.tileBox));
+    for (const vdbfile::CloudbakeMetadata& e : vdbfile::cloudbakeMetadata(meta)) {
+        if (const auto* v = std::get_if<std::string>(&e.value)) grid->insertMeta(e.name, openvdb::StringMetadata(*v));
+        else if (const auto* i = std::get_if<int64_t>(&e.value)) grid->insertMeta(e.name, openvdb::Int64Metadata(*i));
+        else grid->insertMeta(e.name, openvdb::DoubleMetadata(std::get<double>(e.value)));
     }
     grid->setSaveFloatAsHalf(half);
     return grid;

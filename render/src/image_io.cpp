@@ -2,6 +2,7 @@
 
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
+#include "cloudbake/system.h"
 #include "dither.h"
 
 #include <zlib.h>
@@ -239,12 +240,8 @@ WriteExrFn loadExrWriter()
 {
     static WriteExrFn fn = [] () -> WriteExrFn {
         std::vector<std::string> candidates;
-        char exe[PATH_MAX];
-        const ssize_t n = ::readlink("/proc/self/exe", exe, sizeof exe - 1);
-        if (n > 0) {
-            exe[n] = '\0';
-            std::string dir(exe);
-            dir = dir.substr(0, dir.find_last_of('/'));
+        if (const std::string exe = executablePath(); !exe.empty()) {
+            const std::string dir = exe.substr(0, exe.find_last_of('/'));
             candidates.push_back(dir + "/libcloudbake_render_exr.so");
 #ifdef CLOUDBAKE_RENDER_EXR_MODULE_FROM_BIN
             candidates.push_back(dir + "/" CLOUDBAKE_RENDER_EXR_MODULE_FROM_BIN);
