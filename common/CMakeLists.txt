@@ -7,6 +7,7 @@ add_library(cloudbake_common STATIC
   src/signals.cpp
   src/progress.cpp
   src/json.cpp
+  src/json_object.cpp
   src/system.cpp
   src/frames.cpp
 )

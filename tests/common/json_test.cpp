@@ -1,5 +1,6 @@
 #include "cloudbake/error.h"
 #include "cloudbake/json.h"
+#include "cloudbake/json_object.h"
 
 #include <gtest/gtest.h>
 
@@ -61,13 +62,20 @@ TEST(Json, ObjectReaderRefusesUnknownKeysWithSuggestion)
 
 TEST(Json, ObjectReaderNamesFoundAndExpected)
 {
-    const auto v = json::parse("{\"r\": [1, \"x\", 3]}", "t.json");
+    const auto v = json::parse("{\"r\": \"x\", \"n\": 1.5}", "t.json");
     json::ObjectReader r("t.json", v, "");
     try {
-        r.requireVec3("r");
+        r.number("r", 0.0);
         FAIL();
     } catch (const Error& e) {
         const std::string m = e.what();
-        EXPECT_NE(m.find("/r/1: found the string \"x\", expected a number"), std::string::npos) << m;
+        EXPECT_NE(m.find("t.json:1:7: /r: found the string \"x\", expected a number"), std::string::npos) << m;
+    }
+    try {
+        r.integer("n", 0);
+        FAIL();
+    } catch (const Error& e) {
+        const std::string m = e.what();
+        EXPECT_NE(m.find("/n: found the number 1.5, expected an integer"), std::string::npos) << m;
     }
 }

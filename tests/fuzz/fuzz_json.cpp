@@ -9,6 +9,7 @@
 //  - ObjectReader over any object either reads fields or refuses with a located Error.
 #include "cloudbake/error.h"
 #include "cloudbake/json.h"
+#include "cloudbake/json_object.h"
 
 #include <cmath>
 #include <cstdint>
@@ -128,10 +129,12 @@ void readAll(const Value& v, const std::string& pointer, int depth)
                 break;
             }
             case Kind::String: (void)r.string(key, ""); break;
-            case Kind::Bool: (void)r.boolean(key, false); break;
+            case Kind::Bool: (void)r.get(key); break;
             case Kind::Array:
-                if (m.second.items.size() == 3) (void)r.vec3(key, {0, 0, 0});
-                else (void)r.requireArray(key);
+                for (size_t i = 0; i < m.second.items.size(); ++i)
+                    if (m.second.items[i].kind == Kind::Number)
+                        (void)cloudbake::json::asNumber("fuzz.json", m.second.items[i], r.childPointer(key));
+                (void)r.requireArray(key);
                 break;
             case Kind::Object: readAll(m.second, r.childPointer(key), depth + 1); (void)r.get(key); break;
             case Kind::Null: (void)r.get(key); break;

@@ -3,15 +3,14 @@
 // parse() builds a small DOM where every value and key remembers its line and column,
 // refuses what a strict reader should (duplicate keys, trailing commas, a byte-order
 // mark, invalid UTF-8, numbers out of double range, nesting past 200 levels), and
-// reports "file:line:column: message". ObjectReader then reads typed fields by JSON
-// pointer, so every later error names the file, position, field, what was found and
-// what was expected, and finish() refuses unknown keys with a "did you mean".
+// reports "file:line:column: message". json_object.h reads an object's members with
+// their locations, so every later error names the file, position, field, what was found
+// and what was expected, and refuses unknown keys with a "did you mean".
 // Errors are Error(ExitCode::Usage).
 #pragma once
 
 #include <array>
 #include <cstdint>
-#include <set>
 #include <string>
 #include <utility>
 #include <vector>
@@ -79,60 +78,5 @@ std::string closest(const std::string& word, const std::vector<std::string>& can
 // "file:line:col: /pointer: message" — thrown as Error(ExitCode::Usage).
 [[noreturn]] void fail(const std::string& file, const Location& loc, const std::string& pointer,
                        const std::string& message);
-
-// Typed, located access to one JSON object.
-class ObjectReader {
-public:
-    ObjectReader(const std::string& file, const Value& value, std::string pointer);
-
-    const std::string& file() const { return mFile; }
-    const std::string& pointer() const { return mPointer; }
-    const Value& value() const { return *mValue; }
-    std::string childPointer(const std::string& key) const { return mPointer + "/" + pointerEscape(key); }
-
-    bool has(const std::string& key);
-    // The member or nullptr; marks the key as known.
-    const Value* get(const std::string& key);
-    const Value& require(const std::string& key, const char* expected);
-
-    double number(const std::string& key, double fallback);
-    double requireNumber(const std::string& key);
-    int64_t integer(const std::string& key, int64_t fallback);
-    int64_t requireInteger(const std::string& key);
-    bool boolean(const std::string& key, bool fallback);
-    std::string string(const std::string& key, const std::string& fallback);
-    std::string requireString(const std::string& key);
-    std::array<double, 3> vec3(const std::string& key, const std::array<double, 3>& fallback);
-    std::array<double, 3> requireVec3(const std::string& key);
-    std::array<double, 2> requireVec2(const std::string& key);
-    ObjectReader object(const std::string& key);  // requires an object
-    const std::vector<Value>& requireArray(const std::string& key);
-
-    // Where member `key` stands (the object itself when the key is absent).
-    SourceRef ref(const std::string& key) const;
-
-    // Mark keys as known without reading them (sections another program reads).
-    void allow(std::initializer_list<const char*> keys);
-
-    // Range checks with messages: "/p: found 0, expected a number > 0".
-    void checkPositive(const std::string& key, double v) const;
-    void checkRange(const std::string& key, double v, double lo, double hi) const;
-
-    // Refuse every key that was neither read nor allowed, suggesting the closest known one.
-    void finish() const;
-
-    [[noreturn]] void failAt(const std::string& key, const std::string& message) const;
-    [[noreturn]] void failHere(const std::string& message) const;
-
-private:
-    std::string mFile;
-    const Value* mValue;
-    std::string mPointer;
-    std::set<std::string> mKnown;
-};
-
-// Free helpers for values that are not object members (array items).
-double asNumber(const std::string& file, const Value& v, const std::string& pointer);
-std::array<double, 3> asVec3(const std::string& file, const Value& v, const std::string& pointer);
 
 } // namespace cloudbake::json

@@ -13,7 +13,7 @@
 #pragma once
 
 #include "cloudbake/format/keys.h"
-#include "cloudbake/json.h"
+#include "cloudbake/json_object.h"
 #include "cloudbake/vecmath.h"
 
 #include <array>
