@@ -27,3 +27,8 @@ add_test(NAME format.invalid_variants
           --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender>
           --schema-dir ${CMAKE_SOURCE_DIR}/schema --examples ${PROJECT_SOURCE_DIR}/examples)
 set_tests_properties(format.invalid_variants PROPERTIES LABELS format TIMEOUT 300 PROCESSORS 2)
+
+# Every relative link, image and #anchor of README.md and docs/*.md resolves.
+add_test(NAME docs.links
+  COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_doc_links.py --root ${PROJECT_SOURCE_DIR})
+set_tests_properties(docs.links PROPERTIES LABELS "format;docs")
