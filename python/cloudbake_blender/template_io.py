@@ -1,6 +1,6 @@
 """Templates as Blender data: the numbers of a template file <-> editor values, no bpy.
 
-The editor (editor.py) keeps a template as a collection of ellipsoid empties plus a
+The editor (editor/) keeps a template as a collection of ellipsoid empties plus a
 property group of its parameters. Blender stores those as 32-bit floats, a template file
 holds 64-bit numbers (1250.3 or 0.6 are not floats), so an imported template also keeps
 its file's numbers (the document, and each ellipsoid's centre and radii) as ID

@@ -1,4 +1,4 @@
-"""Inside Blender: the cloud editor's operators (python/cloudbake_blender/editor.py).
+"""Inside Blender: the cloud editor's operators (python/cloudbake_blender/editor/).
     blender -b --factory-startup --python-exit-code 1 -P editor_checks.py -- JOB.json
 JOB.json (written by test_editor.py): {"python_dir", "cloudbake", "cloudrender", "examples": [template
 files], "work", "results"}. Writes the outcome of every test as JSON to "results" and

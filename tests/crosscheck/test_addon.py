@@ -177,7 +177,7 @@ class InstalledZip(unittest.TestCase):
         installed = w("user", "scripts", "addons", "cloudbake_blender")
         self.assertEqual(p.returncode, 0, p.stdout[-1500:])
         for f in ("__init__.py", "scene_format.py", "scene.schema.json",
-                  "template.schema.json"):
+                  "template.schema.json", "editor/__init__.py", "editor/templates.py"):
             with self.subTest(installed=f):
                 self.assertTrue(os.path.isfile(os.path.join(installed, f)))
         # The installed copy reads its own schema (not the repository's) and imports.
