@@ -69,7 +69,7 @@ if [ "${SANITIZE_SKIP_FUZZ:-0}" != 1 ]; then
   # List once into a variable: `ninja ... | grep -q` under pipefail fails when grep's early
   # exit gives ninja a SIGPIPE, which silently dropped targets.
   known=$(ninja -C build-fuzz -t targets all 2>/dev/null || true)
-  for t in fuzz_json fuzz_input fuzz_vdb; do
+  for t in fuzz_json fuzz_input fuzz_mesh fuzz_vdb; do
     if grep -q "^$t:" <<<"$known"; then targets+=("$t"); fi
   done
   if [ ${#targets[@]} -eq 0 ]; then

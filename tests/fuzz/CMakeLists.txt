@@ -1,6 +1,6 @@
 # libFuzzer targets (issue 5, case 7). Configure with clang and both options:
 #   CC=clang CXX=clang++ cmake -G Ninja -B build-fuzz -DCLOUDBAKE_FUZZ=ON -DCLOUDBAKE_SANITIZE=ON
-#   ninja -C build-fuzz fuzz_json fuzz_input fuzz_vdb
+#   ninja -C build-fuzz fuzz_json fuzz_input fuzz_mesh fuzz_vdb
 # .ci/sanitize.sh does this and runs each target for a bounded time on tests/fuzz/corpus/.
 # The same sources are built without libFuzzer in the normal build (tests/robustness/)
 # and replayed over corpus/ and regressions/ by CTest.
@@ -10,7 +10,7 @@ endif()
 
 # Our libraries get coverage instrumentation (fuzzer-no-link) so libFuzzer sees their
 # branches; address+undefined come from CLOUDBAKE_SANITIZE, or are added here.
-foreach(lib cloudbake::common cloudbake::bake cloudbake::render)
+foreach(lib cloudbake::common cloudbake::format cloudbake::bake cloudbake::render)
   if(NOT TARGET ${lib})
     continue()
   endif()
@@ -38,6 +38,9 @@ endfunction()
 
 cloudbake_add_fuzzer(fuzz_json fuzz_json.cpp)
 target_link_libraries(fuzz_json PRIVATE cloudbake::common)
+
+cloudbake_add_fuzzer(fuzz_mesh fuzz_mesh.cpp)
+target_link_libraries(fuzz_mesh PRIVATE cloudbake::format cloudbake::common)
 
 if(TARGET cloudbake::bake)
   cloudbake_add_fuzzer(fuzz_input fuzz_input.cpp)

@@ -18,6 +18,7 @@ function(robust_fuzz_replay name source)
 endfunction()
 
 robust_fuzz_replay(json fuzz_json.cpp cloudbake::common)
+robust_fuzz_replay(mesh fuzz_mesh.cpp cloudbake::format cloudbake::common)
 if(TARGET cloudbake::bake AND EXISTS ${FUZZ_DIR}/fuzz_input.cpp)
   robust_fuzz_replay(input fuzz_input.cpp cloudbake::bake cloudbake::common)
 endif()
