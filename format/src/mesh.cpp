@@ -156,6 +156,46 @@ bool plyType(const std::string& s, PlyType& t)
     return false;
 }
 
+// Whether an ascii value fits its declared integer type (floats: any finite value). Binary
+// values fit by construction; an ascii count of 1e300 would not fit the int64 the loop counts in.
+bool plyFits(PlyType t, double v)
+{
+    switch (t) {
+    case PlyType::Int8: return v >= -128 && v <= 127;
+    case PlyType::UInt8: return v >= 0 && v <= 255;
+    case PlyType::Int16: return v >= -32768 && v <= 32767;
+    case PlyType::UInt16: return v >= 0 && v <= 65535;
+    case PlyType::Int32: return v >= -2147483648.0 && v <= 2147483647.0;
+    case PlyType::UInt32: return v >= 0 && v <= 4294967295.0;
+    case PlyType::Float32: case PlyType::Float64: return true;
+    }
+    return false;
+}
+
+const char* plyName(PlyType t)
+{
+    switch (t) {
+    case PlyType::Int8: return "char";
+    case PlyType::UInt8: return "uchar";
+    case PlyType::Int16: return "short";
+    case PlyType::UInt16: return "ushort";
+    case PlyType::Int32: return "int";
+    case PlyType::UInt32: return "uint";
+    case PlyType::Float32: return "float";
+    case PlyType::Float64: return "double";
+    }
+    return "?";
+}
+
+// A value read from the file, for a message: as written for integers, %g otherwise (a cast
+// of a value past int64's range, or NaN, would be undefined).
+std::string shownNumber(double v)
+{
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.17g", v);
+    return buf;
+}
+
 size_t plySize(PlyType t)
 {
     switch (t) {
@@ -218,6 +258,8 @@ public:
                 failLine(mPath, mLine, "found " + shown(tok) + ", expected a number (" + what + ")");
             if (t != PlyType::Float32 && t != PlyType::Float64 && std::floor(v) != v)
                 failLine(mPath, mLine, "found " + shown(tok) + ", expected an integer (" + what + ")");
+            if (!plyFits(t, v))
+                failLine(mPath, mLine, "found " + shown(tok) + ", expected a value of type " + plyName(t) + " (" + what + ")");
             return v;
         }
         const size_t n = plySize(t);
@@ -342,6 +384,8 @@ MeshGeometry parsePly(const std::string& bytes, const std::string& path)
     PlyData data(bytes, pos, ascii, lineNo, path);
     std::vector<uint32_t> face;
     for (const PlyElement& el : elements) {
+        // A binary item of no properties holds no bytes: its count, up to 2^64 - 1, reads nothing.
+        if (!ascii && el.props.empty()) continue;
         for (uint64_t item = 0; item < el.count; ++item) {
             data.beginItem();
             double c[3] = {0, 0, 0};
@@ -362,9 +406,10 @@ MeshGeometry parsePly(const std::string& bytes, const std::string& path)
                     const double v = data.read(p.value, p.name.c_str());
                     if (!isFace) continue;
                     const uint64_t nv = vertexEl->count;
-                    if (v < 0 || v >= double(nv))
-                        fail(data.where(), "found vertex index " + std::to_string(int64_t(v)) + ", expected 0 to " +
-                                               std::to_string(int64_t(nv) - 1) + " (0-based, the vertex element's count)");
+                    // Negated so that NaN is refused too (a float or double index list).
+                    if (!(v >= 0 && v < double(nv) && std::floor(v) == v))
+                        fail(data.where(), "found vertex index " + shownNumber(v) + ", expected 0 to " +
+                                               std::to_string(int64_t(nv) - 1) + " (0-based integers, the vertex element's count)");
                     face.push_back(uint32_t(v));
                 }
                 if (isFace) {

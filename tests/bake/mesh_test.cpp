@@ -172,6 +172,13 @@ TEST(MeshReader, BadMeshesAreInputErrorsNamingTheFileAndLine)
         {"ply index out of range", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
                                    "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 7\n",
          "m.obj:13: found vertex index 7, expected 0 to 2"},
+        // An ascii value past its type: a count of 1e300 for a uchar (the loop counts in int64).
+        {"ply count past its type", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                                    "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n1e300 0 1 2\n",
+         "m.obj:13: found \"1e300\", expected a value of type uchar (vertex_indices count)"},
+        {"ply fractional index", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                                 "element face 1\nproperty list uchar float vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 1.5\n",
+         "m.obj:13: found vertex index 1.5, expected 0 to 2"},
     };
     for (const Case& c : cases) {
         const auto [code, message] = meshError(c.bytes);
