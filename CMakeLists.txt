@@ -47,6 +47,7 @@ set(CLOUDBAKE_INSTALL_MODULEDIR "${CMAKE_INSTALL_LIBDIR}/cloudbake")
 
 add_subdirectory(common)
 add_subdirectory(format)
+add_subdirectory(vdb)
 add_subdirectory(bake)
 add_subdirectory(render)
 

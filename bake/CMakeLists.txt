@@ -25,7 +25,9 @@ add_library(cloudbake::bake_lean ALIAS cloudbake_bake_lean)
 set_target_properties(cloudbake_bake_lean PROPERTIES EXPORT_NAME bake_lean)
 target_include_directories(cloudbake_bake_lean PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
-  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CLOUDBAKE_BLOSC_INCLUDE_DIR})
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CLOUDBAKE_BLOSC_INCLUDE_DIR}
+  # The format's codes (header only) until the lean writer is retired.
+  ${PROJECT_SOURCE_DIR}/vdb/include)
 target_link_libraries(cloudbake_bake_lean
   PUBLIC cloudbake::format cloudbake::common TBB::tbb
   PRIVATE ${CLOUDBAKE_BLOSC_LIBRARY} $<BUILD_INTERFACE:cloudbake_warnings>)

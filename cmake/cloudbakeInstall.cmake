@@ -1,11 +1,11 @@
 # `cmake --install`: the executables, the EXR module, the public headers, the static
 # libraries and the CMake package `cloudbake` (find_package(cloudbake) gives
-# cloudbake::common, cloudbake::format, cloudbake::bake, cloudbake::render and the
+# cloudbake::common, cloudbake::format, cloudbake::vdb, cloudbake::bake, cloudbake::render and the
 # module cloudbake::render_exr). Layout under the prefix (GNUInstallDirs):
 #   bin/cloudbake, bin/cloudrender
 #   libexec/cloudbake/cloudbake-openvdb           the OpenVDB build, run by bin/cloudbake (bake/backend.h)
-#   include/cloudbake/...                        the headers of common, format, bake, render
-#   lib/libcloudbake_{common,format,bake_lean,bake,render}.a
+#   include/cloudbake/...                        the headers of common, format, vdb, bake, render
+#   lib/libcloudbake_{common,format,vdb,bake_lean,bake,render}.a
 #   lib/cloudbake/libcloudbake_render_exr.so    dlopened by cloudrender (render/src/image_io.cpp)
 #   lib/cmake/cloudbake/                         cloudbakeConfig.cmake, version, targets
 #   share/doc/cloudbake/                         LICENSE, README.md
@@ -18,7 +18,7 @@ install(TARGETS cloudbake cloudrender
 install(TARGETS cloudbake-openvdb
   RUNTIME DESTINATION "${CMAKE_INSTALL_LIBEXECDIR}/cloudbake")
 
-install(TARGETS cloudbake_common cloudbake_format cloudbake_bake_lean cloudbake_bake cloudbake_render
+install(TARGETS cloudbake_common cloudbake_format cloudbake_vdb cloudbake_bake_lean cloudbake_bake cloudbake_render
   EXPORT cloudbakeTargets
   ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}")
 install(TARGETS cloudbake_render_exr
@@ -29,6 +29,7 @@ install(TARGETS cloudbake_render_exr
 install(DIRECTORY
     "${PROJECT_SOURCE_DIR}/common/include/"
     "${PROJECT_SOURCE_DIR}/format/include/"
+    "${PROJECT_SOURCE_DIR}/vdb/include/"
     "${PROJECT_SOURCE_DIR}/bake/include/"
     "${PROJECT_SOURCE_DIR}/render/include/"
   DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}"

@@ -1,11 +1,9 @@
 # cloudbake::render — the fog-volume renderer (ontogenetic shading, Taxén 1999 §3.2.2)
 # and the POV-Ray export; `cloudrender` is its command-line parser.
-# cloudbake::render does not use OpenVDB: it reads VDB files itself (src/grid_io.cpp and the
-# layers under src/vdb/, whose headers are private), so cloudrender does not pay libopenvdb's
-# start-up (see render/include/cloudbake/render/fog_tree.h).
+# cloudbake::render does not use OpenVDB: cloudbake::vdb (vdb/) reads the files, so
+# cloudrender does not pay libopenvdb's start-up.
 find_package(ZLIB REQUIRED)
-# blosc and zlib: the compressions of VDB files; zlib also deflates the PNGs.
-find_library(CLOUDBAKE_BLOSC_LIBRARY NAMES blosc REQUIRED)
+# zlib deflates the PNGs.
 # KissFFT (libkissfft-dev, BSD-3-Clause; float build): the ocean's spectral synthesis
 # (src/ocean.cpp). Found as a plain header and library, as Highway is in bake/.
 find_path(CLOUDBAKE_KISSFFT_INCLUDE_DIR kiss_fftnd.h PATH_SUFFIXES kissfft REQUIRED)
@@ -24,13 +22,6 @@ target_link_libraries(cloudbake_render_exr PRIVATE ${CLOUDBAKE_OIIO_LIBRARY} ${C
 
 add_library(cloudbake_render STATIC
   src/grid_io.cpp
-  src/vdb/archive.cpp
-  src/vdb/byte_cursor.cpp
-  src/vdb/nanovdb.cpp
-  src/vdb/topology.cpp
-  src/vdb/transform.cpp
-  src/vdb/values.cpp
-  src/page_buffer.cpp
   src/fog_tree.cpp
   src/camera.cpp
   src/marcher.cpp
@@ -51,11 +42,13 @@ target_compile_definitions(cloudbake_render PRIVATE
 target_include_directories(cloudbake_render PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(cloudbake_render
-  PUBLIC cloudbake::format cloudbake::common TBB::tbb
-  PRIVATE ZLIB::ZLIB ${CLOUDBAKE_BLOSC_LIBRARY} ${CLOUDBAKE_KISSFFT_LIBRARY} ${CMAKE_DL_LIBS} $<BUILD_INTERFACE:cloudbake_warnings>)
+  PUBLIC cloudbake::vdb cloudbake::format cloudbake::common TBB::tbb
+  PRIVATE ZLIB::ZLIB ${CLOUDBAKE_KISSFFT_LIBRARY} ${CMAKE_DL_LIBS} $<BUILD_INTERFACE:cloudbake_warnings>)
 # kiss_fft.h picks its scalar type from this macro; Debian's library is the float build.
 target_compile_definitions(cloudbake_render PRIVATE kiss_fft_scalar=float)
 target_include_directories(cloudbake_render PRIVATE ${CLOUDBAKE_KISSFFT_INCLUDE_DIR})
+# Internal headers sit beside their sources, included by their path under src/.
+target_include_directories(cloudbake_render PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 
 add_executable(cloudrender main.cpp)
 target_link_libraries(cloudrender PRIVATE cloudbake::render CLI11::CLI11 cloudbake_warnings)

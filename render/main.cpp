@@ -70,7 +70,10 @@ int run(int argc, char** argv)
     app.add_option("--shadow-step", job.shadowStep, "light pass texel side and step along the sun, in voxels (default 2)");
     app.add_flag("--print-scene", job.printScene,
                  "print the camera, sun, background and shading the render would use (scene file and flags resolved) as JSON");
-    app.add_flag("--list,--info", job.list, "print the file's grids: type, class, voxel size, active box, voxel count");
+    app.add_flag("--list", job.list, "print the file's grids: type, class, voxel size, active box, voxel count");
+    app.add_flag("--info", job.info,
+                 "print the file's grids as JSON (name, type, class, voxel size, transform, active voxel count, index and "
+                 "world boxes, metadata) and exit");
     app.add_flag("-q,--quiet", job.quiet, "no progress bar or summary line");
     app.set_version_flag("--version", std::string("cloudrender ") + CLOUDBAKE_VERSION);
     if (const auto status = parseCommandLine(app, argc, argv, "cloudrender")) return *status;

@@ -6,7 +6,7 @@ include(GoogleTest)
 # The interpreter with pyopenvdb and numpy (Debian's), not whatever python3 is on PATH.
 set(CLOUDBAKE_PYTHON /usr/bin/python3 CACHE FILEPATH "Python with pyopenvdb and numpy")
 
-foreach(area common format bake render robustness crosscheck install)
+foreach(area common format vdb bake render robustness crosscheck install)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

@@ -20,7 +20,7 @@
 
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
-#include "cloudbake/vdb_format.h"
+#include "cloudbake/vdb/codes.h"
 
 #include <blosc.h>
 #ifdef __SSE2__
@@ -47,8 +47,8 @@ namespace cloudbake::bake {
 namespace {
 
 // OpenVDB 10.0.1 (version.h): the header's numbers; the compression flags and the per-node
-// mask codes (io/Compression.h) are cloudbake/vdb_format.h's, shared with cloudrender's reader.
-using namespace vdbformat;
+// mask codes (io/Compression.h) are cloudbake/vdb/codes.h's, shared with the reader (vdb/).
+using namespace vdb;
 constexpr uint32_t kLibraryMajor = 10, kLibraryMinor = 0;
 constexpr uint32_t kCompression = kCompressBlosc | kCompressActiveMask;
 // points/StreamCompression.h.

@@ -31,7 +31,7 @@ bl_info = {
 if "bpy" in locals():  # support F3 > Reload Scripts
     import importlib
     importlib.reload(scene_format)  # noqa: F821
-    importlib.reload(vdb_meta)  # noqa: F821
+    importlib.reload(grid_info)  # noqa: F821
     importlib.reload(convert)  # noqa: F821
     importlib.reload(importer)  # noqa: F821
     importlib.reload(scene_setup)  # noqa: F821
@@ -43,7 +43,7 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
-from . import convert, importer, properties, scene_format, scene_setup, vdb_meta  # noqa: F401
+from . import convert, grid_info, importer, properties, scene_format, scene_setup  # noqa: F401
 from . import editor, template_io  # noqa: F401
 
 

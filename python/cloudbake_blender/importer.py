@@ -29,7 +29,7 @@ import re
 import bpy
 from mathutils import Matrix, Vector
 
-from . import convert, scene_format, vdb_meta
+from . import convert, grid_info, scene_format
 
 # 1/m per unit density: the scene schema's shading.kappa default, as cloudrender's.
 DEFAULT_KAPPA = scene_format.defaults("scene", "shading")["kappa"]
@@ -78,17 +78,27 @@ def set_scene_rate(scene, fps, first, last):
     scene.frame_end = last
 
 
+def read_grids(path):
+    """(grids, reader) of a VDB file (grid_info.read_grids), with the add-on's cloudbake."""
+    try:
+        from . import editor
+        cloudbake = editor.find_cloudbake()
+    except Exception:  # no bpy context (headless import): PATH and build/ only
+        cloudbake = None
+    return grid_info.read_grids(path, cloudbake)
+
+
 def _pick_grid(grids, path, grid_name):
     names = ", ".join("%s (%s)" % (g["name"], g["type"]) for g in grids) or "none"
     if grid_name:
         for g in grids:
             if g["name"] == grid_name:
-                if not vdb_meta.is_float_grid(g):
+                if not grid_info.is_float_grid(g):
                     raise ImportFailed("%s: grid '%s' is not a float grid; grids: %s"
                                        % (path, grid_name, names))
                 return g
         raise ImportFailed("%s: no grid named '%s'; grids: %s" % (path, grid_name, names))
-    floats = [g for g in grids if vdb_meta.is_float_grid(g)]
+    floats = [g for g in grids if grid_info.is_float_grid(g)]
     for g in floats:
         if g["name"] == "density":
             return g
@@ -163,8 +173,8 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
     if not (scale > 0.0):
         raise ImportFailed("scale must be > 0 (got %r)" % scale)
     try:
-        grids, reader = vdb_meta.read_header(filepath)
-    except (OSError, vdb_meta.VDBFormatError) as e:
+        grids, reader = read_grids(filepath)
+    except (OSError, grid_info.VDBFormatError) as e:
         raise ImportFailed("%s: cannot read VDB file: %s" % (filepath, e))
     grid = _pick_grid(grids, filepath, grid_name)
     meta = {k: v for k, v in grid["metadata"].items() if k.startswith("cloudbake_")}

@@ -23,7 +23,7 @@ import math
 import bpy
 import numpy as np
 
-from . import convert, scene_format, vdb_meta
+from . import convert, grid_info, scene_format
 
 
 class SceneError(ValueError):
@@ -66,8 +66,9 @@ def volume_world_bbox(ob):
     grid = vol.grids[vol.grids.active_index]
     path = bpy.path.abspath(vol.filepath)
     try:
-        grids, _ = vdb_meta.read_header(path)
-    except (OSError, vdb_meta.VDBFormatError) as e:
+        from . import importer  # lazily, as below: importer needs bpy's data at import
+        grids, _ = importer.read_grids(path)
+    except (OSError, grid_info.VDBFormatError) as e:
         raise VolumeError("%s: cannot read VDB file: %s" % (path, e))
     md = next((g["metadata"] for g in grids if g["name"] == grid.name), {})
     if "file_bbox_min" not in md:

@@ -1,42 +1,16 @@
-// grid_io.cpp — open a VDB, choose the fog grid, decode it into a FogTree (see grid_io.h).
-//
-// cloudrender reads VDB files itself instead of linking libopenvdb: loading that library
-// costs ~60 ms of dynamic linking per process, as much as a whole 540×360 render. The
-// reader follows OpenVDB 10's io code (Archive, GridDescriptor, MetaMap, Transform/Maps,
-// RootNode/InternalNode/LeafNode read{Topology,Buffers}, io::readCompressedValues) for
-// file format versions 222–224 (OpenVDB 3 and later), and bounds every length, count and
-// offset by the bytes that are really in the file before it trusts it. Its layers, by
-// concern, live in vdb/ beside this file:
-//  - byte_cursor: bounds-checked reading; format: the format's byte counts and codes;
-//  - archive: header, grid descriptors, metadata (class, half-float flag, box claims);
-//  - transform: a grid's maps as an affine index → world map;
-//  - topology: the chosen grid's tree, counted (the memory check comes before any
-//    allocation), then planned (internal nodes decoded, leaf chunks located), then its
-//    leaves decoded in parallel;
-//  - values: leaf and internal-node value decompression.
-// This file holds the public API: reading the file, choosing the grid, the checks on the
-// decoded grid and the errors that name the file.
+// grid_io.cpp — the fog volume to render: choose the grid of a file (cloudbake::vdb reads
+// it), check its transform and box, join the tiles of one bake (see grid_io.h).
 #include "cloudbake/render/grid_io.h"
-#include "cloudbake/render/fog_tree.h"
 
-#include "vdb/archive.h"
-#include "vdb/nanovdb.h"
-#include "vdb/topology.h"
+#include "fog_tree.h"
 
 #include "cloudbake/error.h"
 #include "cloudbake/strings.h"
-#include "cloudbake/system.h"
+#include "cloudbake/vdb/reader.h"
 
-#include <array>
-#include <cerrno>
-#include <map>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
-#include <fcntl.h>
 #include <memory>
-#include <sys/stat.h>
-#include <unistd.h>
 
 namespace cloudbake::render {
 
@@ -69,62 +43,7 @@ Vec3 FogGrid::voxelSize() const
     return {length(m.row(0)), length(m.row(1)), length(m.row(2))};
 }
 
-std::string describeGrids(const std::vector<GridInfo>& grids)
-{
-    if (grids.empty()) return "no grids";
-    std::string s;
-    for (const auto& g : grids) {
-        if (!s.empty()) s += ", ";
-        s += "'" + g.name + "' (" + g.type + (g.half ? " stored as half" : "") + ", " + g.gridClass + ")";
-    }
-    return s;
-}
-
 namespace {
-
-using vdb::GridRecord;
-
-struct Bytes {
-    PageBuffer buf;
-    size_t n = 0;
-    const uint8_t* data() const { return static_cast<const uint8_t*>(buf.data()); }
-    size_t size() const { return n; }
-};
-
-Bytes readAllBytes(const std::string& path)
-{
-    struct stat st;
-    if (::stat(path.c_str(), &st) != 0) throwInput(path + ": cannot open: " + std::strerror(errno));
-    if (S_ISDIR(st.st_mode)) throwInput(path + ": is a folder, expected a VDB or NanoVDB file");
-    if (!S_ISREG(st.st_mode)) throwInput(path + ": is not a regular file, expected a VDB or NanoVDB file");
-    if (st.st_size == 0) throwInput(path + ": is empty (0 bytes), expected a VDB or NanoVDB file");
-    const uint64_t mem = physicalMemoryBytes();
-    if (mem && uint64_t(st.st_size) > mem / 2)
-        throwLimit(path + ": the file has " + formatBytes(double(st.st_size)) + ", more than half of this machine's memory (" +
-                   formatBytes(double(mem)) + ")");
-    Bytes bytes;
-    bytes.n = size_t(st.st_size);
-    try {
-        bytes.buf = PageBuffer(bytes.n);
-    } catch (const std::bad_alloc&) {
-        throwLimit(path + ": out of memory reading " + formatBytes(double(st.st_size)));
-    }
-    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd < 0) throwInput(path + ": cannot open: " + std::strerror(errno));
-    size_t got = 0;
-    while (got < bytes.size()) {
-        const ssize_t n = ::read(fd, static_cast<uint8_t*>(bytes.buf.data()) + got, bytes.size() - got);
-        if (n < 0 && errno == EINTR) continue;
-        if (n <= 0) {
-            const int err = errno;
-            ::close(fd);
-            throwInput(path + ": cannot read: " + (n < 0 ? std::strerror(err) : "the file shrank while being read"));
-        }
-        got += size_t(n);
-    }
-    ::close(fd);
-    return bytes;
-}
 
 bool isFloatGrid(const GridInfo& g) { return g.floatValues; }
 bool isLevelSet(const GridInfo& g) { return g.gridClass == "level set"; }
@@ -202,95 +121,12 @@ void finishGrid(FogGridData& d)
     }
 }
 
-vdb::Archive readArchive(const std::string& path, const uint8_t* data, size_t size)
-{
-    try {
-        return vdb::readArchive(data, size);
-    } catch (const vdb::FormatError& e) {
-        throwInput(path + ": not a valid VDB file: " + e.message);
-    }
-}
-
-vdb::NanoArchive readNanoArchive(const std::string& path, const uint8_t* data, size_t size)
-{
-    try {
-        return vdb::readNanoArchive(data, size);
-    } catch (const vdb::FormatError& e) {
-        throwInput(path + ": not a valid NanoVDB file: " + e.message);
-    }
-}
-
-template <class ArchiveT>
-std::vector<GridInfo> infosOf(const ArchiveT& archive)
-{
-    std::vector<GridInfo> infos;
-    for (const auto& g : archive.grids) infos.push_back(g.info);
-    return infos;
-}
-
-// Decode the chosen grid into `data` with `decode`, then check it: corrupt bytes are
-// Error(Input) naming the grid (and listing the file's grids), memory Error(Limit).
-template <typename Decode>
-FogGrid decodeChosen(const std::string& path, const std::string& gridName, const std::string& list,
-                     std::shared_ptr<FogGridData> data, Decode&& decode)
-{
-    try {
-        decode(*data);
-    } catch (const vdb::FormatError& e) {
-        throwInput(path + ": grid '" + gridName + "' is corrupt: " + e.message + list);
-    } catch (const std::bad_alloc&) {
-        throwLimit(path + ": out of memory while reading grid '" + gridName + "'");
-    }
-    finishGrid(*data);
-    return FogGrid(std::move(data));
-}
-
-FogGrid loadNanoGrid(const std::string& path, const Bytes& bytes, const std::string& gridName)
-{
-    const vdb::NanoArchive archive = readNanoArchive(path, bytes.data(), bytes.size());
-    const std::vector<GridInfo> infos = infosOf(archive);
-    const std::string list = "; the file has " + describeGrids(infos);
-    const vdb::NanoGridRecord& chosen = archive.grids[chooseGrid(path, infos, {}, gridName)];
-    const uint64_t mem = physicalMemoryBytes();
-    const double need = vdb::nanoGridBytes(chosen);
-    if (mem && need > double(mem) / 2)
-        throwLimit(path + ": grid '" + chosen.info.name + "' needs about " + formatBytes(need) + " in memory, more than half of this machine's " +
-                   formatBytes(double(mem)));
-    auto data = std::make_shared<FogGridData>();
-    data->path = path;
-    data->name = chosen.info.name;
-    data->info = chosen.info;
-    data->fileGrids = infos;
-    return decodeChosen(path, chosen.info.name, list, std::move(data),
-                        [&](FogGridData& d) { vdb::decodeNanoGrid(bytes.data(), chosen, d); });
-}
-
 std::string coordTriple(const int32_t c[3])
 {
     return "(" + std::to_string(c[0]) + "," + std::to_string(c[1]) + "," + std::to_string(c[2]) + ")";
 }
 
 } // namespace
-
-FileInfo fileInfo(const std::string& path)
-{
-    const Bytes bytes = readAllBytes(path);
-    FileInfo fi;
-    fi.path = path;
-    if (vdb::isNanoVdb(bytes.data(), bytes.size())) {
-        const vdb::NanoArchive a = readNanoArchive(path, bytes.data(), bytes.size());
-        fi.format = "NanoVDB " + a.version;
-        fi.grids = infosOf(a);
-    } else {
-        const vdb::Archive a = readArchive(path, bytes.data(), bytes.size());
-        fi.format = "OpenVDB file format " + std::to_string(a.fileVersion) + ", written by OpenVDB " + std::to_string(a.libraryMajor) +
-                    "." + std::to_string(a.libraryMinor);
-        fi.grids = infosOf(a);
-    }
-    return fi;
-}
-
-std::vector<GridInfo> listGrids(const std::string& path) { return fileInfo(path).grids; }
 
 std::string formatFileInfo(const FileInfo& fi)
 {
@@ -321,204 +157,17 @@ std::string formatFileInfo(const FileInfo& fi)
 
 FogGrid loadFogGrid(const std::string& path, const std::string& gridName)
 {
-    const Bytes bytes = readAllBytes(path);
-    if (vdb::isNanoVdb(bytes.data(), bytes.size())) return loadNanoGrid(path, bytes, gridName);
-    const vdb::Archive archive = readArchive(path, bytes.data(), bytes.size());
-    const std::vector<GridInfo> infos = infosOf(archive);
-    const std::string list = "; the file has " + describeGrids(infos);
-    std::vector<std::string> uniqueNames;
-    for (const auto& g : archive.grids) uniqueNames.push_back(g.uniqueName);
-    const GridRecord& chosen = archive.grids[chooseGrid(path, infos, uniqueNames, gridName)];
-    if (!chosen.instanceParent.empty())
-        throwInput(path + ": grid '" + chosen.info.name + "' is an instance of '" + vdb::baseName(chosen.instanceParent) +
-                   "'; instanced grids are not supported" + list);
-    // OpenVDB writes an empty grid's box as [INT_MAX…] to [INT_MIN…]: nothing claimed.
-    const bool claimsBox = chosen.hasClaimedBBox && chosen.claimedMin[0] <= chosen.claimedMax[0] &&
-                           chosen.claimedMin[1] <= chosen.claimedMax[1] && chosen.claimedMin[2] <= chosen.claimedMax[2];
-    if (claimsBox) {
-        for (int i = 0; i < 3; ++i) {
-            const int64_t lo = chosen.claimedMin[i], hi = chosen.claimedMax[i];
-            if (std::abs(lo) > kMaxIndexCoord || std::abs(hi) > kMaxIndexCoord || hi - lo + 1 > kMaxIndexExtent)
-                throwInput(path + ": grid '" + chosen.info.name + "' claims a bounding box from " + coordText(chosen.claimedMin) + " to " +
-                           coordText(chosen.claimedMax) + ", more than " + std::to_string(kMaxIndexExtent) + " voxels per side");
-        }
-    }
+    const vdb::GridFile file(path);
+    const size_t chosen = chooseGrid(path, file.grids(), file.uniqueNames(), gridName);
     auto data = std::make_shared<FogGridData>();
-    data->path = path;
-    data->name = chosen.info.name;
-    data->info = chosen.info;
-    data->fileGrids = infos;
-    return decodeChosen(path, chosen.info.name, list, std::move(data), [&](FogGridData& d) {
-        GridRecord g = chosen;
-        const vdb::TreeCounts counts = vdb::countTree(bytes.data(), bytes.size(), g, /*stream=*/false);  // checks every chunk
-        const uint64_t mem = physicalMemoryBytes();
-        const double need = vdb::treeBytes(counts);
-        if (mem && need > double(mem) / 2)
-            throwLimit(path + ": grid '" + chosen.info.name + "' needs about " + formatBytes(need) + " in memory (" +
-                       formatCount(double(counts.leafNodes)) + " leaves), more than half of this machine's " + formatBytes(double(mem)));
-        g = chosen;
-        const vdb::TreePlan plan = vdb::planTree(bytes.data(), g, counts, d);
-        vdb::decodeLeaves(bytes.data(), plan, d);
-    });
+    file.decode(chosen, *data);
+    finishGrid(*data);
+    return FogGrid(std::move(data));
 }
 
 } // namespace cloudbake::render
 
 namespace cloudbake::render {
-namespace {
-
-// Joins decoded trees whose leaves are disjoint (the tiles of one bake) into one tree, in the
-// reader's order: root entries by origin, then children by offset (tree order).
-class TreeJoiner {
-public:
-    TreeJoiner(const std::vector<FogGrid>& grids, FogTree& out) : mTree(out), mGrids(grids) {}
-
-    void join(FogGridData& out)
-    {
-        // Root entries of every grid, by origin.
-        std::map<std::array<int32_t, 3>, std::vector<std::pair<size_t, const FogTree::RootEntry*>>> roots;
-        for (size_t g = 0; g < mGrids.size(); ++g)
-            for (const FogTree::RootEntry& e : tree(g).root) roots[{e.x, e.y, e.z}].push_back({g, &e});
-        // Count, allocate, fill.
-        size_t nUpper = 0, nLower = 0, nLeaf = 0;
-        for (const auto& [key, entries] : roots) {
-            std::vector<std::pair<size_t, const FogTree::Upper*>> ups;
-            for (const auto& [g, e] : entries)
-                if (e->upper >= 0) ups.push_back({g, &tree(g).uppers[size_t(e->upper)]});
-            if (ups.empty()) continue;
-            ++nUpper;
-            for (uint32_t bit = 0; bit < UpperLevel::kCount; ++bit) {
-                bool any = false;
-                for (const auto& [g, up] : ups)
-                    if (up->child[bit] >= 0) {
-                        any = true;
-                        const FogTree::Lower& low = tree(g).lowers[size_t(up->child[bit])];
-                        for (uint32_t lb = 0; lb < LowerLevel::kCount; ++lb) nLeaf += low.child[lb] >= 0;
-                    }
-                nLower += any;
-            }
-        }
-        FogTree& t = out.tree;
-        t.background = tree(0).background;
-        t.allocate(nUpper, nLower, nLeaf);
-        std::vector<vdb::LeafChunk> chunks;
-        chunks.reserve(nLeaf);
-        for (const auto& [key, entries] : roots) {
-            FogTree::RootEntry root;
-            root.x = key[0], root.y = key[1], root.z = key[2];
-            std::vector<std::pair<size_t, const FogTree::Upper*>> ups;
-            const FogTree::RootEntry* tileEntry = nullptr;
-            for (const auto& [g, e] : entries) {
-                if (e->upper >= 0) ups.push_back({g, &tree(g).uppers[size_t(e->upper)]});
-                else if (e->active || e->value != t.background) tileEntry = claim(tileEntry, e, g, key.data());
-            }
-            if (ups.empty()) {
-                const FogTree::RootEntry& e = tileEntry ? *tileEntry : *entries.front().second;
-                root.value = e.value, root.active = e.active;
-                t.root.push_back(root);
-                continue;
-            }
-            if (tileEntry) overlap(key.data(), "an active root tile and a node");
-            root.upper = int32_t(t.upperCount);
-            FogTree::Upper& up = t.uppers[t.upperCount++];
-            const int32_t origin[3] = {key[0], key[1], key[2]};
-            for (uint32_t bit = 0; bit < UpperLevel::kCount; ++bit) joinUpperSlot(up, bit, ups, origin, chunks);
-            t.root.push_back(root);
-        }
-        t.leafCount = chunks.size();
-        vdb::summarizeTree(chunks, out);
-    }
-
-private:
-    const FogTree& tree(size_t g) const { return mGrids[g].data().tree; }
-
-    [[noreturn]] void overlap(const int32_t at[3], const std::string& what, size_t a = 0, size_t b = 1) const
-    {
-        throwInput(mGrids[a].path() + " and " + mGrids[b].path() + " overlap at index [" + std::to_string(at[0]) + ", " +
-                   std::to_string(at[1]) + ", " + std::to_string(at[2]) + "] (" + what +
-                   "): only grids with disjoint leaves, such as the tiles of one bake, can be rendered together");
-    }
-
-    template <typename T>
-    const T* claim(const T* held, const T* e, size_t g, const int32_t at[3])
-    {
-        if (held) overlap(at, "two active tiles", mHeldGrid, g);
-        mHeldGrid = g;
-        return e;
-    }
-
-    void joinUpperSlot(FogTree::Upper& up, uint32_t bit, const std::vector<std::pair<size_t, const FogTree::Upper*>>& ups,
-                       const int32_t origin[3], std::vector<vdb::LeafChunk>& chunks)
-    {
-        FogTree& t = mOut();
-        int32_t lo[3];
-        UpperLevel::coordOf(origin, bit, lo);
-        std::vector<std::pair<size_t, const FogTree::Lower*>> lows;
-        float tile = t.background;
-        bool active = false, haveTile = false;
-        for (const auto& [g, u] : ups) {
-            if (u->child[bit] >= 0) lows.push_back({g, &tree(g).lowers[size_t(u->child[bit])]});
-            else if (FogTree::bit(u->tileActive, bit) || u->tile[bit] != t.background) {
-                if (haveTile) overlap(lo, "two tiles", mHeldGrid, g);
-                haveTile = true, mHeldGrid = g;
-                tile = u->tile[bit], active = FogTree::bit(u->tileActive, bit);
-            }
-        }
-        up.tile[bit] = tile;
-        if (lows.empty()) {
-            up.child[bit] = -1;
-            if (active) up.tileActive[bit >> 6] |= uint64_t(1) << (bit & 63);
-            return;
-        }
-        if (haveTile) overlap(lo, "a tile and a node", mHeldGrid, lows.front().first);
-        up.tile[bit] = 0.f;  // a child's slot (as the reader leaves it)
-        up.child[bit] = int32_t(t.lowerCount);
-        FogTree::Lower& low = t.lowers[t.lowerCount++];
-        uint64_t childMask[LowerLevel::kMaskWords] = {}, valueMask[LowerLevel::kMaskWords] = {};
-        for (uint32_t lb = 0; lb < LowerLevel::kCount; ++lb) {
-            int32_t l[3];
-            LowerLevel::coordOf(lo, lb, l);
-            const FogTree::Leaf* leaf = nullptr;
-            size_t leafGrid = 0;
-            float v = t.background;
-            bool on = false, held = false;
-            for (const auto& [g, src] : lows) {
-                if (src->child[lb] >= 0) {
-                    if (leaf) overlap(l, "two leaves", leafGrid, g);
-                    leaf = &tree(g).leaves[size_t(src->child[lb])], leafGrid = g;
-                } else if (FogTree::bit(src->tileActive, lb) || src->tile[lb] != t.background) {
-                    if (held) overlap(l, "two tiles", mHeldGrid, g);
-                    held = true, mHeldGrid = g;
-                    v = src->tile[lb], on = FogTree::bit(src->tileActive, lb);
-                }
-            }
-            if (leaf && held) overlap(l, "a tile and a leaf", mHeldGrid, leafGrid);
-            if (leaf) {
-                low.child[lb] = int32_t(chunks.size());
-                low.tile[lb] = 0.f;
-                t.leaves[chunks.size()] = *leaf;
-                vdb::LeafChunk c;
-                c.origin[0] = l[0], c.origin[1] = l[1], c.origin[2] = l[2];
-                chunks.push_back(c);
-                childMask[lb >> 6] |= uint64_t(1) << (lb & 63);
-                valueMask[lb >> 6] |= uint64_t(1) << (lb & 63);
-            } else {
-                low.child[lb] = -1;
-                low.tile[lb] = v;
-                if (on) valueMask[lb >> 6] |= uint64_t(1) << (lb & 63);
-            }
-        }
-        vdb::setLowerMasks(low, childMask, valueMask);
-    }
-
-    FogTree& mOut() { return mTree; }
-
-    FogTree& mTree;
-    const std::vector<FogGrid>& mGrids;
-    size_t mHeldGrid = 0;
-};
-
-} // namespace
 
 FogGrid loadFogGrids(const std::vector<std::string>& paths, const std::string& gridName)
 {
@@ -544,7 +193,9 @@ FogGrid loadFogGrids(const std::vector<std::string>& paths, const std::string& g
     data->fileGrids = first.fileGrids;
     data->indexToWorld = first.indexToWorld;
     try {
-        TreeJoiner(grids, data->tree).join(*data);
+        std::vector<const FogGridData*> parts;
+        for (const FogGrid& g : grids) parts.push_back(&g.data());
+        vdb::joinTrees(parts, *data);
     } catch (const std::bad_alloc&) {
         throwLimit("out of memory joining " + std::to_string(paths.size()) + " grids");
     }

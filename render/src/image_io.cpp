@@ -163,7 +163,7 @@ std::string encodePng(const Png8Pixels& pixels, int width, int height, bool alph
         b.outCapacity = size_t(compressBound(uLong(b.n))) + 64;
         arenaBytes += kStateBytes + (b.outCapacity + 63) / 64 * 64;
     }
-    PageBuffer arena(arenaBytes);
+    vdb::PageBuffer arena(arenaBytes);
     char* cursor = static_cast<char*>(arena.data());
     for (Band& b : band) {
         b.heap = cursor;

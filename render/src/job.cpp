@@ -37,7 +37,7 @@ std::vector<std::string> inputsOf(const RenderJob& job) { return job.inputs.empt
 // Everything about the flags that can be checked before a file is read.
 void checkJob(const RenderJob& job)
 {
-    if (job.output.empty() && job.exportPov.empty() && !job.printScene && !job.list)
+    if (job.output.empty() && job.exportPov.empty() && !job.printScene && !job.list && !job.info)
         throwUsage("nothing to do: give -o OUT.png|OUT.exr and/or --export-pov OUT.pov (or --list)");
     if (!job.output.empty()) {
         imageFormatFor(job.output);
@@ -183,9 +183,22 @@ int runRenderJob(const RenderJob& job)
         for (const std::string& in : job.inputs)
             if (isFramePattern(in))
                 throwUsage(in + ": a sequence pattern (#) among several inputs; render a sequence alone, or several files (the tiles of one bake) without #");
+    if (job.info && isFramePattern(job.input)) throwUsage("--info with a sequence input: describe one frame (name its file)");
     if (isFramePattern(job.input)) return runSequence(job);
     if (!job.frames.empty()) throwUsage("--frames " + job.frames + ": the input " + job.input + " is one file, expected a sequence pattern with # (e.g. cloud_####.vdb)");
     checkJob(job);
+    if (job.info) {
+        // Machine-readable, for programs (the Blender add-on): JSON only on stdout, so it
+        // does not combine with rendering. Several inputs: an array, in their order.
+        if (!job.output.empty() || !job.exportPov.empty() || job.printScene || job.list)
+            throwUsage("--info prints JSON only; run it without -o, --export-pov, --print-scene and --list");
+        const std::vector<std::string> ins = inputsOf(job);
+        std::string out = ins.size() > 1 ? "[\n" : "";
+        for (size_t i = 0; i < ins.size(); ++i) out += (i ? ",\n" : "") + vdb::fileInfoJson(fileInfo(ins[i]));
+        if (ins.size() > 1) out += "]\n";
+        std::fputs(out.c_str(), stdout);
+        return 0;
+    }
     if (job.list) {
         for (const std::string& in : inputsOf(job)) std::fputs(formatFileInfo(fileInfo(in)).c_str(), stdout);
         if (job.output.empty() && job.exportPov.empty() && !job.printScene) return 0;

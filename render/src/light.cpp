@@ -2,7 +2,7 @@
 #include "cloudbake/render/light.h"
 
 #include "cloudbake/error.h"
-#include "cloudbake/render/fog_tree.h"
+#include "fog_tree.h"
 #include "traversal.h"
 
 #include <tbb/blocked_range.h>

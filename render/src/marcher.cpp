@@ -1,5 +1,5 @@
 #include "cloudbake/render/marcher.h"
-#include "cloudbake/render/fog_tree.h"
+#include "fog_tree.h"
 #include "cloudbake/render/light.h"
 #include "cloudbake/render/ocean.h"
 #include "traversal.h"
@@ -344,7 +344,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     img.height = camera.height();
     const size_t nPixels = size_t(img.width) * size_t(img.height);
     img.rgba.assign(nPixels * 4, 0.f);
-    std::vector<float, PageAllocator<float>> opacity(nPixels, 0.f);
+    std::vector<float, vdb::PageAllocator<float>> opacity(nPixels, 0.f);
     // Pixels whose ray reached a rippled sea with no cloud before it: the ocean filters its
     // ripples by the pixel's footprint already (ocean.h), so among such pixels anti-aliasing
     // adds no rays (the horizon, cloud edges and a mirror-flat sea still get them).

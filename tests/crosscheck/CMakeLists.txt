@@ -17,11 +17,11 @@ endif()
 set(_cc ${CMAKE_CURRENT_SOURCE_DIR})
 set(_examples ${PROJECT_SOURCE_DIR}/examples)
 
-# The pure-Python VDB header reader against pyopenvdb (sample files and a baked cloud).
-add_test(NAME crosscheck_vdb_meta
-  COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_vdb_meta.py
+# cloudrender --info (the add-on's grid metadata) against pyopenvdb (sample files and a baked cloud).
+add_test(NAME crosscheck_grid_info
+  COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_grid_info.py --cloudrender $<TARGET_FILE:cloudrender>
           --cloudbake $<TARGET_FILE:cloudbake> ${_examples}/cumulus_humilis.json
-          --work ${CMAKE_CURRENT_BINARY_DIR}/vdb_meta)
+          --work ${CMAKE_CURRENT_BINARY_DIR}/grid_info)
 
 # scene_format.py (the schema-driven scene/template reader): resolve on the examples,
 # error messages, and the defaults the add-on and blender_render.py apply in Blender.
@@ -60,9 +60,9 @@ add_test(NAME crosscheck_renderers
           --case congestus=${_examples}/cumulus_congestus.json@50
           --threads 2)
 set_tests_properties(crosscheck_renderers PROPERTIES TIMEOUT 300 PROCESSORS 2)
-set_tests_properties(crosscheck_vdb_meta crosscheck_blender_addon crosscheck_scene_format
+set_tests_properties(crosscheck_grid_info crosscheck_blender_addon crosscheck_scene_format
   PROPERTIES TIMEOUT 180)
-set_tests_properties(crosscheck_vdb_meta crosscheck_blender_addon crosscheck_scene_format
+set_tests_properties(crosscheck_grid_info crosscheck_blender_addon crosscheck_scene_format
   crosscheck_renderers PROPERTIES LABELS crosscheck SKIP_RETURN_CODE 77)
 
 # --lighting physical against Cycles (issue 10 item 4): a cloud from two sides and a field,

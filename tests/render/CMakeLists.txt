@@ -32,12 +32,6 @@ foreach(case odd_transforms vdb_tool_sphere smoke_cache nanovdb foreign_kappa ve
 endforeach()
 # The golden case reads PNGs committed under golden/; cases that bake need cloudbake built.
 
-# The reader's layers (render/src/vdb/, private headers) and fog_tree.h's level functions.
-add_executable(test_vdb_layers vdb_layers_test.cpp)
-target_include_directories(test_vdb_layers PRIVATE ${PROJECT_SOURCE_DIR}/render/src)
-target_link_libraries(test_vdb_layers PRIVATE cloudbake::render GTest::gtest_main cloudbake_warnings)
-gtest_discover_tests(test_vdb_layers DISCOVERY_TIMEOUT 60)
-
 # The sea (issue 11): the real cloudrender on pyopenvdb clouds over the ocean.
 set(ocean_cli_args --cloudrender $<TARGET_FILE:cloudrender>)
 if(TARGET cloudbake)

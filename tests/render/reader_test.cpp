@@ -5,7 +5,7 @@
 // and without active-mask compression (inactive values restored from one or two
 // distinct values, or ±background), half floats, streams without grid offsets, tiles at
 // every level, negative coordinates, several root entries.
-#include "cloudbake/render/fog_tree.h"
+#include "cloudbake/vdb/tree.h"
 #include "cloudbake/render/grid_io.h"
 
 #include "cloudbake/error.h"
@@ -77,7 +77,7 @@ void expectSameGrid(const openvdb::FloatGrid& ref, const FogGrid& g, const std::
     EXPECT_EQ(ib.max.x, rb.max().x()) << what;
     EXPECT_EQ(ib.max.y, rb.max().y()) << what;
     EXPECT_EQ(ib.max.z, rb.max().z()) << what;
-    FogAccessor acc(g.data().tree);
+    vdb::FogAccessor acc(g.data().tree);
     auto racc = ref.getConstAccessor();
     size_t checked = 0, mismatches = 0;
     auto check = [&](const openvdb::Coord& c) {

@@ -338,7 +338,9 @@ class RenderCli(unittest.TestCase):
         """Files by other writers and versions: the OpenVDB 10 (Debian) file as written, the same
         bytes with the header's library version patched to 12.0 (what Blender 4's OpenVDB 11/12
         writes: file format 224, a newer library; made by patching here, no such writer being
-        installed) render identically; format versions outside 222-224 are refused by number."""
+        installed), and format 225 with library 13.0 (what OpenVDB 13 writes for a float grid:
+        224's bytes, the version changed; made by patching here too) render identically;
+        format versions outside 222-225 are refused by number."""
         g = blob_cloud()
         vdb.write(self.path("v10.vdb"), grids=[g])
         data = open(self.path("v10.vdb"), "rb").read()
@@ -352,14 +354,20 @@ class RenderCli(unittest.TestCase):
         self.render(self.path("v10.vdb"), self.path("v10.png"), "--res", "64x48")
         self.render(self.path("v12.vdb"), self.path("v12.png"), "--res", "64x48")
         self.assert_same_png(self.path("v10.png"), self.path("v12.png"), "library version 10.0 vs 12.0")
-        for v in (221, 225, 300):
+        with open(self.path("v13.vdb"), "wb") as f:
+            f.write(data[:8] + struct.pack("<III", 225, 13, 0) + data[20:])
+        lst = self.tool([ARGS.cloudrender, self.path("v13.vdb"), "--list"]).stdout
+        self.assertIn("file format 225, written by OpenVDB 13.0", lst)
+        self.render(self.path("v13.vdb"), self.path("v13.png"), "--res", "64x48")
+        self.assert_same_png(self.path("v10.png"), self.path("v13.png"), "file format 224 vs 225")
+        for v in (221, 226, 300):
             with self.subTest(version=v):
                 p = self.path(f"v{v}.vdb")
                 with open(p, "wb") as f:
                     f.write(data[:8] + struct.pack("<I", v) + data[12:])
                 err = self.tool([ARGS.cloudrender, p, "-o", self.path("x.png")], expect=3).stderr
                 self.assertIn(f"version {v}", err)
-                self.assertIn("222 to 224", err)
+                self.assertIn("222 to 225", err)
 
     def test_golden(self):
         """64x48 renders of a deterministic pyopenvdb cloud against committed golden PNGs: the

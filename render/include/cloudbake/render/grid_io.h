@@ -1,29 +1,16 @@
-// cloudbake/render/grid_io.h — open a VDB file, choose the fog-volume grid, decode it.
-//
-// cloudrender reads VDB files with its own reader (grid_io.cpp and its layers under
-// render/src/vdb/) into a FogTree
-// (fog_tree.h), without libopenvdb. Every failure is reported as Error(ExitCode::Input)
-// (exit 3) naming the path and, where the file could be read that far, its grids and
-// their types. Every length, count and offset the file holds is checked against the
-// bytes that are really there before it is used, so no input makes the reader allocate
-// without bound, overrun a buffer or loop.
-//
-// NanoVDB files (NanoVDB 32.x, the ABI of Debian's libnanovdb-dev 10.0; float and Fp16
-// grids, uncompressed, zip or blosc, as cloudbake -o X.nvdb and nanovdb_convert write
-// them) are read through the NanoVDB headers' data layout (render/src/vdb/nanovdb.cpp)
-// into the same FogTree, every node offset checked against the grid's buffer first.
-//
-// Supported: OpenVDB file format versions 222–224 (OpenVDB 3.0 and later; what Blender,
-// Houdini, vdb_tool, pyopenvdb and cloudbake write), with or without grid offsets
-// (files and streams), uncompressed, zip or blosc, with or without active-mask
-// compression, float or half-float storage, and linear transforms (scale, translation,
-// affine, unitary). Frustum transforms and instanced grids are refused.
+// cloudbake/render/grid_io.h — the fog-volume grid cloudrender renders: chosen from a VDB
+// or NanoVDB file, decoded by cloudbake's own reader (cloudbake/vdb/reader.h, which lists
+// the versions and encodings it reads) into a FogTree, its transform and box checked.
+// Every failure is reported as Error(ExitCode::Input) (exit 3) naming the path and, where
+// the file could be read that far, its grids and their types.
 //
 // Grid choice (cloudrender --grid): `gridName` if given, else `density`, else the first float grid
 // of class fog volume (or of unknown class: many tools leave the class unset), never a
 // level set or a non-float grid.
 #pragma once
 
+#include "cloudbake/vdb/grid_info.h"
+#include "cloudbake/vdb/reader.h"
 #include "cloudbake/vecmath.h"
 
 #include <cstdint>
@@ -33,35 +20,15 @@
 
 namespace cloudbake::render {
 
-struct GridInfo {
-    std::string name;
-    std::string type;       // OpenVDB type name ("Tree_float_5_4_3", "Tree_vec3s_5_4_3"), or NanoVDB's ("float", "Float16", "Vec3f")
-    std::string gridClass;  // "fog volume", "level set", "unknown", ...
-    bool half = false;      // stored as half floats (OpenVDB) or 16-bit quantized (NanoVDB Fp16)
-    bool floatValues = false;  // a scalar float grid (float, half or Fp16 storage): one cloudrender can render
-    bool nanovdb = false;   // from a NanoVDB (.nvdb) file
-    std::string instanceBoxes;  // cloudbake_instance_boxes metadata ("" when absent): light.h
-    // Written by cloudbake: its `cloudbake_version` metadata (VDB) or blind data (NanoVDB),
-    // empty for other writers. Such grids keep the physical κ of the scene format.
-    std::string cloudbakeVersion;
-    // What --list shows, where the file says it (OpenVDB: the transform and the
-    // file_bbox_min/max and file_voxel_count metadata; NanoVDB: the grid's file metadata).
-    bool hasVoxelSize = false;
-    Vec3 voxelSize;
-    bool hasBox = false;    // active voxels, inclusive, index space
-    int32_t boxMin[3] = {0, 0, 0}, boxMax[3] = {-1, -1, -1};
-    bool hasVoxelCount = false;
-    uint64_t voxelCount = 0;
-};
+using vdb::FileInfo;
+using vdb::GridInfo;
+using vdb::describeGrids;
+using vdb::fileInfo;
+using vdb::kMaxIndexCoord;
+using vdb::kMaxIndexExtent;
+using vdb::listGrids;
 
-// What a file holds, for cloudrender --list.
-struct FileInfo {
-    std::string path;
-    std::string format;  // "OpenVDB file format 224, library 10.0" / "NanoVDB 32.4.2"
-    std::vector<GridInfo> grids;
-};
-
-struct FogGridData;  // the decoded tree, transform and derived data (fog_tree.h)
+using vdb::FogGridData;  // the decoded tree, transform and derived data (cloudbake/vdb/tree.h)
 
 // A validated float fog volume, ready to render. Cheap to copy (shared, immutable).
 class FogGrid {
@@ -105,19 +72,8 @@ FogGrid loadFogGrid(const std::string& path, const std::string& gridName /* "" =
 // otherwise). One path is loadFogGrid().
 FogGrid loadFogGrids(const std::vector<std::string>& paths, const std::string& gridName);
 
-// The grids a file holds (also validated structurally); throws Error(Input).
-std::vector<GridInfo> listGrids(const std::string& path);
-FileInfo fileInfo(const std::string& path);
-
 // The table cloudrender --list prints: one line per grid, as vdb_print -l does (name,
 // type, class, voxel size, active box and its size, active voxel count).
 std::string formatFileInfo(const FileInfo& info);
-
-// "density (Tree_float_5_4_3, fog volume), velocity (Tree_vec3s_5_4_3, unknown)"
-std::string describeGrids(const std::vector<GridInfo>& grids);
-
-// Limits that keep every later step bounded (exit 3 when exceeded).
-constexpr int64_t kMaxIndexExtent = int64_t(1) << 20;  // voxels per axis of the active box
-constexpr int64_t kMaxIndexCoord = int64_t(1) << 30;   // |index coordinate| of any node
 
 } // namespace cloudbake::render

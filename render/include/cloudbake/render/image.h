@@ -2,7 +2,7 @@
 // the top, in huge pages (page_buffer.h). renderImage() makes one; image_io.h writes it.
 #pragma once
 
-#include "cloudbake/render/page_buffer.h"
+#include "cloudbake/vdb/page_buffer.h"
 
 #include <cstdint>
 #include <vector>
@@ -11,7 +11,7 @@ namespace cloudbake::render {
 
 struct Image {
     int width = 0, height = 0;
-    std::vector<float, PageAllocator<float>> rgba;  // width·height·4 floats
+    std::vector<float, vdb::PageAllocator<float>> rgba;  // width·height·4 floats
     uint64_t samples = 0;  // density samples taken (work measure for summaries)
     // Opacity of the pixels' rays (exposure.h's κ diagnosis): how many reach 1/255 (show
     // the grid) and 0.99 (opaque), and the largest.

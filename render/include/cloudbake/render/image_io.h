@@ -28,7 +28,7 @@ ImageFormat imageFormatFor(const std::string& path);
 double linearToSrgb(double v);
 
 // 8-bit rows for the PNG writer (big: in huge pages, page_buffer.h).
-using Png8Pixels = std::vector<unsigned char, PageAllocator<unsigned char>>;
+using Png8Pixels = std::vector<unsigned char, vdb::PageAllocator<unsigned char>>;
 
 // 8-bit values of the PNG written for `img` (channels: 4 with alpha, else 3).
 Png8Pixels toPng8(const Image& img, bool alpha);

@@ -35,6 +35,7 @@ struct RenderJob {
     bool transparent = false;
     bool quiet = false;
     bool printScene = false;  // print the resolved camera, sun, background and shading; render nothing
+    bool info = false;        // --info: the file's grids as JSON (cloudbake::vdb::fileInfoJson), nothing rendered
     bool list = false;        // --list: print the file's grids (vdb_print -l style); render only with -o
 };
 

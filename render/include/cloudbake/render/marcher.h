@@ -27,7 +27,7 @@
 #include "cloudbake/render/camera.h"
 #include "cloudbake/render/grid_io.h"
 #include "cloudbake/render/image.h"
-#include "cloudbake/render/page_buffer.h"
+#include "cloudbake/vdb/page_buffer.h"
 #include "cloudbake/render/scene.h"
 
 #include <limits>

@@ -11,7 +11,7 @@
 #include <new>
 #include <utility>
 
-namespace cloudbake::render {
+namespace cloudbake::vdb {
 
 class PageBuffer {
 public:
@@ -71,4 +71,4 @@ struct PageAllocator {
     bool operator!=(const PageAllocator<U>&) const noexcept { return false; }
 };
 
-} // namespace cloudbake::render
+} // namespace cloudbake::vdb

@@ -10,7 +10,7 @@
 #include <cstring>
 #include <string>
 
-namespace cloudbake::render::vdb {
+namespace cloudbake::vdb {
 
 // A malformed, truncated or unsupported file; `message` says what and where.
 struct FormatError {
@@ -69,4 +69,4 @@ private:
     size_t mPos = 0;
 };
 
-} // namespace cloudbake::render::vdb
+} // namespace cloudbake::vdb

@@ -1,7 +1,9 @@
-// vdb/values.cpp — leaf and internal-node value decompression (see values.h).
+// values.cpp — leaf and internal-node value decompression (see values.h).
 #include "values.h"
 
-#include "cloudbake/render/fog_tree.h"
+#include "cloudbake/vdb/half.h"
+
+#include "cloudbake/vdb/tree.h"
 
 #include <blosc.h>
 #include <zlib.h>
@@ -10,7 +12,7 @@
 #include <cstring>
 #include <string>
 
-namespace cloudbake::render::vdb {
+namespace cloudbake::vdb {
 
 namespace {
 
@@ -30,7 +32,8 @@ uint32_t popcount64(uint64_t x)
 void readOrSkip(ByteCursor& c, float* dest, uint32_t destCount, const uint64_t* valueMask, const ValueCodec& codec,
                 std::vector<uint8_t>* scratchPtr)
 {
-    const bool half = codec.half;
+    // 16-bit value arrays: a half grid, or a float grid saved as half floats.
+    const bool half = codec.half || codec.halfTree;
     const float background = codec.background;
     const uint32_t compression = codec.compression;
     const bool maskCompressed = compression & kCompressActiveMask;
@@ -40,8 +43,8 @@ void readOrSkip(ByteCursor& c, float* dest, uint32_t destCount, const uint64_t* 
     float inactive1 = background;
     float inactive0 = meta == NO_MASK_OR_INACTIVE_VALS ? background : -background;
     if (meta == NO_MASK_AND_ONE_INACTIVE_VAL || meta == MASK_AND_ONE_INACTIVE_VAL || meta == MASK_AND_TWO_INACTIVE_VALS)
-        inactive0 = c.read<float>("inactive value");
-    if (meta == MASK_AND_TWO_INACTIVE_VALS) inactive1 = c.read<float>("second inactive value");
+        inactive0 = readValue(c, codec.halfTree, "inactive value");
+    if (meta == MASK_AND_TWO_INACTIVE_VALS) inactive1 = readValue(c, codec.halfTree, "second inactive value");
     uint64_t selection[kMaxSelectionWords];
     const size_t maskWords = destCount / kValuesPerMaskWord;
     const bool hasSelection = meta == MASK_AND_NO_INACTIVE_VALS || meta == MASK_AND_ONE_INACTIVE_VAL || meta == MASK_AND_TWO_INACTIVE_VALS;
@@ -51,8 +54,9 @@ void readOrSkip(ByteCursor& c, float* dest, uint32_t destCount, const uint64_t* 
     }
     uint32_t count = destCount;
     if (maskCompressed && meta != NO_MASK_AND_ALL_VALS) count = popcount(valueMask, maskWords);
-    // HalfReader reads nothing for an empty array (the inactive values are still restored).
-    const bool nothingStored = half && count < 1;
+    // HalfReader reads nothing for an empty array (the inactive values are still restored);
+    // a half grid's readData reads its chunk as for any count.
+    const bool nothingStored = codec.half && !codec.halfTree && count < 1;
     const size_t valueBytes = half ? kHalfBytes : kFloatBytes;
     const uint64_t numBytes = uint64_t(count) * valueBytes;
 
@@ -164,32 +168,6 @@ uint32_t popcount(const uint64_t* mask, size_t words)
     return n;
 }
 
-float halfToFloat(uint16_t h)
-{
-    // binary16: 1 sign, 5 exponent (bias 15), 10 mantissa bits; binary32: 1, 8 (bias 127), 23.
-    const uint32_t sign = uint32_t(h & 0x8000u) << 16;
-    uint32_t exp = (h >> 10) & 0x1fu, mant = h & 0x3ffu, bits;
-    if (exp == 0) {
-        if (mant == 0) {
-            bits = sign;
-        } else {  // denormal: normalize
-            exp = 127 - 15 + 1;
-            while (!(mant & 0x400u)) {
-                mant <<= 1;
-                --exp;
-            }
-            bits = sign | (exp << 23) | ((mant & 0x3ffu) << 13);
-        }
-    } else if (exp == 31) {
-        bits = sign | 0x7f800000u | (mant << 13);
-    } else {
-        bits = sign | ((exp + 127 - 15) << 23) | (mant << 13);
-    }
-    float f;
-    std::memcpy(&f, &bits, sizeof f);
-    return f;
-}
-
 void readCompressedValues(ByteCursor& c, float* dest, uint32_t count, const uint64_t* valueMask, const ValueCodec& codec,
                           std::vector<uint8_t>& scratch)
 {
@@ -201,4 +179,4 @@ void skipCompressedValues(ByteCursor& c, uint32_t count, const uint64_t* valueMa
     readOrSkip(c, nullptr, count, valueMask, codec, nullptr);
 }
 
-} // namespace cloudbake::render::vdb
+} // namespace cloudbake::vdb

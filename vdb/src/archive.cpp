@@ -1,4 +1,4 @@
-// vdb/archive.cpp — archive header, grid descriptors, metadata (see archive.h).
+// archive.cpp — archive header, grid descriptors, metadata (see archive.h).
 #include "archive.h"
 
 #include "topology.h"
@@ -6,10 +6,12 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <map>
 
-namespace cloudbake::render::vdb {
+namespace cloudbake::vdb {
 
 namespace {
 
@@ -24,6 +26,92 @@ const std::map<std::string, uint32_t>& fixedMetadataSizes()
         {"mat4d", 128},
     };
     return sizes;
+}
+
+std::string jsonNumber(double x)
+{
+    if (!std::isfinite(x)) return "null";
+    char buf[40];
+    std::snprintf(buf, sizeof buf, "%.17g", x);
+    return buf;
+}
+
+// A metadata value as JSON text (for cloudrender --info), or "" for a type not shown:
+// strings (escaped by the caller's quoting rules, see jsonString), bools, numbers, and
+// vectors and matrices of numbers as arrays.
+std::string jsonString(const uint8_t* p, size_t n)
+{
+    // Valid UTF-8 passes through; a file whose string is not UTF-8 gets its high bytes
+    // as \u00XX (Latin-1), so that the output is always valid JSON.
+    bool utf8 = true;
+    for (size_t i = 0; i < n && utf8;) {
+        const uint8_t c = p[i];
+        const size_t len = c < 0x80 ? 1 : (c >> 5) == 6 ? 2 : (c >> 4) == 14 ? 3 : (c >> 3) == 30 ? 4 : 0;
+        if (len == 0 || i + len > n) utf8 = false;
+        for (size_t k = 1; utf8 && k < len; ++k) utf8 = (p[i + k] >> 6) == 2;
+        i += len ? len : 1;
+    }
+    std::string out = "\"";
+    for (size_t i = 0; i < n; ++i) {
+        const uint8_t c = p[i];
+        char buf[8];
+        if (c == '"') out += "\\\"";
+        else if (c == '\\') out += "\\\\";
+        else if (c < 0x20 || (c >= 0x80 && !utf8) || c == 0x7f) {
+            std::snprintf(buf, sizeof buf, "\\u%04x", unsigned(c));
+            out += buf;
+        } else {
+            out += char(c);
+        }
+    }
+    return out + "\"";
+}
+
+std::string metadataJson(const std::string& type, const uint8_t* v, uint32_t size)
+{
+    if (type == "string") return jsonString(v, size);
+    if (type == "bool") return v[0] ? "true" : "false";
+    auto ints = [&](size_t n, size_t bytes) {
+        std::string s = n > 1 ? "[" : "";
+        for (size_t i = 0; i < n; ++i) {
+            int64_t x = 0;
+            if (bytes == 4) {
+                int32_t y;
+                std::memcpy(&y, v + 4 * i, 4);
+                x = y;
+            } else {
+                std::memcpy(&x, v + 8 * i, 8);
+            }
+            s += (i ? ", " : "") + std::to_string(x);
+        }
+        return n > 1 ? s + "]" : s;
+    };
+    auto reals = [&](size_t n, size_t bytes) {
+        std::string s = n > 1 ? "[" : "";
+        for (size_t i = 0; i < n; ++i) {
+            double x;
+            if (bytes == 4) {
+                float y;
+                std::memcpy(&y, v + 4 * i, 4);
+                x = y;
+            } else {
+                std::memcpy(&x, v + 8 * i, 8);
+            }
+            s += (i ? ", " : "") + jsonNumber(x);
+        }
+        return n > 1 ? s + "]" : s;
+    };
+    if (type == "int32") return ints(1, 4);
+    if (type == "int64") return ints(1, 8);
+    if (type == "float") return reals(1, 4);
+    if (type == "double") return reals(1, 8);
+    if (type.size() == 5 && (type.compare(0, 3, "vec") == 0 || type.compare(0, 3, "mat") == 0)) {
+        const size_t n = size_t(type[3] - '0') * (type[0] == 'm' ? size_t(type[3] - '0') : 1);
+        if (type[4] == 'i') return ints(n, 4);
+        if (type[4] == 's') return reals(n, 4);
+        if (type[4] == 'd') return reals(n, 8);
+    }
+    return "";
 }
 
 void readUuid(ByteCursor& c)
@@ -65,6 +153,9 @@ void readMetadata(ByteCursor& c, GridRecord* grid)
             if (type == "bool" && value[0] > 1) c.fail("metadata '" + name + "' is not a valid bool");
         }
         if (grid) {
+            // Only types whose size was checked above (and strings) are decoded.
+            const std::string json = (type == "string" || it != fixed.end()) ? metadataJson(type, value, size) : "";
+            if (!json.empty()) grid->info.metadata.emplace_back(name, json);
             if (name == "class" && type == "string") grid->info.gridClass = std::string(reinterpret_cast<const char*>(value), size);
             if (name == "cloudbake_version" && type == "string")
                 grid->info.cloudbakeVersion = std::string(reinterpret_cast<const char*>(value), size);
@@ -118,7 +209,7 @@ Archive readArchive(const uint8_t* data, size_t size)
                range + ", OpenVDB 3.0 and later); re-save it with a current OpenVDB, e.g. vdb_tool -read IN -write OUT");
     if (archive.fileVersion > kMaxFileVersion)
         c.fail("VDB file format version " + std::to_string(archive.fileVersion) + writer + " is newer than this reader decodes (" +
-               range + "); re-save it as version 224 (OpenVDB 3 to 12 write it)");
+               range + ", OpenVDB 3.0 to 13); re-save it with one of those");
     if (writer.empty()) c.read<uint64_t>("library version");  // too short for it: fails
     // Without grid offsets (written to a stream) grids follow each other: each must be
     // walked whole to find the next one.
@@ -141,6 +232,7 @@ Archive readArchive(const uint8_t* data, size_t size)
         }
         if (type.empty()) c.fail("grid '" + g.info.name + "' has an empty type name");
         g.info.type = type;
+        g.halfTree = type == kHalfTreeType;
         g.instanceParent = c.readString("instance parent name");
         g.gridPos = c.read<int64_t>("grid position");
         g.blockPos = c.read<int64_t>("block position");
@@ -161,9 +253,9 @@ Archive readArchive(const uint8_t* data, size_t size)
                 readMetadata(ic, nullptr);
                 readTransform(ic);
                 g.endPos = int64_t(ic.pos());
-            } else if (type != kFloatTreeType) {
+            } else if (type != kFloatTreeType && type != kHalfTreeType) {
                 c.fail("grid '" + g.info.name + "' is a " + type +
-                       " grid in a file without grid offsets; only float grids can be read from such files");
+                       " grid in a file without grid offsets; only float and half grids can be read from such files");
             } else {
                 countTree(data, size, g, /*stream=*/true);  // sets g.blockPos and g.endPos
             }
@@ -176,13 +268,16 @@ Archive readArchive(const uint8_t* data, size_t size)
             gc.fail("grid '" + g.info.name + "' has unknown compression flags " + std::to_string(compression));
         readMetadata(gc, &g);
         if (g.info.gridClass.empty()) g.info.gridClass = "unknown";
-        g.info.floatValues = type == kFloatTreeType;
+        g.info.floatValues = type == kFloatTreeType || g.halfTree;
+        if (g.halfTree) g.info.half = true;
         // The transform follows: its voxel size is for --list only, so a transform this
         // reader cannot use is not an error here (loading that grid refuses it).
         try {
             bool linear = true;
             const Affine m = readTransform(gc, &linear);
             if (linear) {
+                g.info.hasTransform = true;
+                g.info.indexToWorld = m;
                 g.info.voxelSize = {length(m.row(0)), length(m.row(1)), length(m.row(2))};
                 g.info.hasVoxelSize = isFinite(g.info.voxelSize);
             }
@@ -201,4 +296,4 @@ Archive readArchive(const uint8_t* data, size_t size)
     return archive;
 }
 
-} // namespace cloudbake::render::vdb
+} // namespace cloudbake::vdb

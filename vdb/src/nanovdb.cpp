@@ -4,7 +4,7 @@
 #include "topology.h"
 #include "values.h"
 
-#include "cloudbake/render/page_buffer.h"
+#include "cloudbake/vdb/page_buffer.h"
 
 // Only the data layout is used: IO.h's readers (and its zlib/blosc calls, enabled by
 // NANOVDB_USE_ZIP / NANOVDB_USE_BLOSC, left undefined here) are not.
@@ -19,7 +19,7 @@
 #include <cstring>
 #include <string>
 
-namespace cloudbake::render::vdb {
+namespace cloudbake::vdb {
 
 namespace {
 
@@ -442,4 +442,4 @@ void decodeNanoGrid(const uint8_t* data, const NanoGridRecord& g, FogGridData& o
         c.fail("grid '" + g.info.name + "' is a " + gridTypeName(g.gridType) + " grid, not float or Fp16");
 }
 
-} // namespace cloudbake::render::vdb
+} // namespace cloudbake::vdb

@@ -3,7 +3,7 @@
 
 #include <string>
 
-namespace cloudbake::render::vdb {
+namespace cloudbake::vdb {
 
 Affine readTransform(ByteCursor& c, bool* linear)
 {
@@ -43,4 +43,4 @@ Affine readTransform(ByteCursor& c, bool* linear)
     return a;
 }
 
-} // namespace cloudbake::render::vdb
+} // namespace cloudbake::vdb

@@ -13,14 +13,14 @@
 
 #include "byte_cursor.h"
 
-#include "cloudbake/render/fog_tree.h"
+#include "cloudbake/vdb/tree.h"
 
 #include <cstddef>
 #include <cstdint>
 #include <string>
 #include <vector>
 
-namespace cloudbake::render::vdb {
+namespace cloudbake::vdb {
 
 // The file starts with NanoVDB's magic number ("NanoVDB0", little-endian uint64).
 bool isNanoVdb(const uint8_t* data, size_t size);
@@ -50,4 +50,4 @@ void decodeNanoGrid(const uint8_t* data, const NanoGridRecord& g, FogGridData& o
 // Bytes decodeNanoGrid needs at most for grid `g` (its buffer and the tree built from it).
 double nanoGridBytes(const NanoGridRecord& g);
 
-} // namespace cloudbake::render::vdb
+} // namespace cloudbake::vdb

@@ -5,13 +5,13 @@
 
 #include "byte_cursor.h"
 
-#include "cloudbake/render/grid_io.h"
+#include "cloudbake/vdb/grid_info.h"
 
 #include <cstdint>
 #include <string>
 #include <vector>
 
-namespace cloudbake::render::vdb {
+namespace cloudbake::vdb {
 
 // One grid as its descriptor and its metadata describe it.
 struct GridRecord {
@@ -23,6 +23,7 @@ struct GridRecord {
     // the file's, and GridBase::saveFloatAsHalf() is the "is_saved_as_half_float" entry
     // (false when absent), whatever the descriptor's "_HalfFloat" suffix says.
     bool readAsHalf = false;
+    bool halfTree = false;  // a half grid (Tree_half_5_4_3, file version 225): 2-byte values throughout
     bool hasClaimedBBox = false;
     int32_t claimedMin[3] = {0, 0, 0}, claimedMax[3] = {0, 0, 0};
 };
@@ -46,4 +47,4 @@ void readMetadata(ByteCursor& c, GridRecord* grid);
 // A grid's unique name without the suffix GridDescriptor::addSuffix adds.
 std::string baseName(const std::string& uniqueName);
 
-} // namespace cloudbake::render::vdb
+} // namespace cloudbake::vdb

@@ -14,13 +14,13 @@
 #include "archive.h"
 #include "values.h"
 
-#include "cloudbake/render/fog_tree.h"
+#include "cloudbake/vdb/tree.h"
 
 #include <cstddef>
 #include <cstdint>
 #include <vector>
 
-namespace cloudbake::render::vdb {
+namespace cloudbake::vdb {
 
 struct TreeCounts {
     uint64_t upperNodes = 0, lowerNodes = 0, leafNodes = 0, rootTiles = 0;
@@ -59,4 +59,4 @@ void summarizeTree(const std::vector<LeafChunk>& chunks, FogGridData& out);
 // A lower node's tile activity (value mask without the children) and its occupied32 bits.
 void setLowerMasks(FogTree::Lower& low, const uint64_t* childMask, const uint64_t* valueMask);
 
-} // namespace cloudbake::render::vdb
+} // namespace cloudbake::vdb

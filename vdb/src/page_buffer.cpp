@@ -1,10 +1,10 @@
 // page_buffer.cpp — see page_buffer.h.
-#include "cloudbake/render/page_buffer.h"
+#include "cloudbake/vdb/page_buffer.h"
 
 #include <cstdint>
 #include <sys/mman.h>
 
-namespace cloudbake::render {
+namespace cloudbake::vdb {
 
 namespace {
 constexpr size_t kHugePage = PageBuffer::kHugePage, kMinHugeRequest = PageBuffer::kMinHugeRequest;
@@ -39,4 +39,4 @@ void PageBuffer::unmap(void* p, size_t bytes) noexcept
 PageBuffer::PageBuffer(size_t bytes) : mData(map(bytes)), mSize(bytes) {}
 PageBuffer::~PageBuffer() { unmap(mData, mSize); }
 
-} // namespace cloudbake::render
+} // namespace cloudbake::vdb

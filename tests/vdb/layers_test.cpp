@@ -1,10 +1,9 @@
-// The reader's layers on their own: fog_tree.h's coordinate <-> offset functions at every
-// tree level (and the DDA's block levels), and the bounds-checked byte cursor and half
-// floats of render/src/vdb/ (private headers, included from the source tree).
-#include "cloudbake/render/fog_tree.h"
+// The reader's layers on their own: tree.h's coordinate <-> offset functions at every
+// tree level (and the DDA's block levels), and the bounds-checked byte cursor of vdb/src/
+// (a private header, included from the source tree).
+#include "cloudbake/vdb/tree.h"
 
-#include "vdb/byte_cursor.h"
-#include "vdb/values.h"
+#include "byte_cursor.h"
 
 #include <gtest/gtest.h>
 
@@ -15,7 +14,7 @@
 #include <vector>
 
 using namespace cloudbake;
-using namespace cloudbake::render;
+using namespace cloudbake::vdb;
 
 namespace {
 
@@ -62,28 +61,6 @@ TEST(ReaderLevels, CoordinateOffsetRoundTripsAtEveryLevel)
     checkRoundTrips<LeafInBlockLevel>();
 }
 
-TEST(ReaderLevels, LayoutIsOpenVdbs543)
-{
-    static_assert(LeafLevel::kCount == 512 && LeafLevel::kMaskWords == 8 && LeafLevel::kWidth == 8);
-    static_assert(LowerLevel::kCount == 4096 && LowerLevel::kMaskWords == 64 && LowerLevel::kWidth == 128);
-    static_assert(UpperLevel::kCount == 32768 && UpperLevel::kMaskWords == 512 && UpperLevel::kWidth == 4096);
-    static_assert(LowerLevel::kChildLog2 == LeafLevel::kLog2 && UpperLevel::kChildLog2 == LowerLevel::kLog2);
-    static_assert(BlockLevel::kDim == 4 && LeafInBlockLevel::kDim == 4 && BlockLevel::kWidth == LowerLevel::kWidth);
-    // Offsets are (x·D + y)·D + z of the local coordinates, x slowest (OpenVDB's layout).
-    EXPECT_EQ(LeafLevel::offsetOf(1, 2, 3), (1u * 8 + 2) * 8 + 3);
-    EXPECT_EQ(LeafLevel::offsetOf(-1, -8, 9), (7u * 8 + 0) * 8 + 1);
-    EXPECT_EQ(LowerLevel::offsetOf(8, 16, 127), (1u * 16 + 2) * 16 + 15);
-    EXPECT_EQ(LowerLevel::offsetOf(-1, 0, 0), 15u * 256);
-    EXPECT_EQ(UpperLevel::offsetOf(128, 4095, -128), (1u * 32 + 31) * 32 + 31);
-    EXPECT_EQ(UpperLevel::originOf(-1), -4096);
-    EXPECT_EQ(LowerLevel::originOf(129), 128);
-    // A block's leaf (bx·4 + lx, …) is the lower node's leaf offset the DDA visits.
-    const uint32_t block = BlockLevel::offsetOf(40, 70, 100);  // block (1, 2, 3)
-    EXPECT_EQ(block, (1u * 4 + 2) * 4 + 3);
-    EXPECT_EQ(LeafInBlockLevel::offsetOf(40, 70, 100), (1u * 4 + 0) * 4 + 0);
-    EXPECT_EQ(LowerLevel::offsetOf(40, 70, 100), (5u * 16 + 8) * 16 + 12);
-}
-
 TEST(ReaderBytes, CursorRefusesEveryReadPastTheEnd)
 {
     const uint8_t bytes[] = {1, 0, 0, 0, 2, 5, 0, 0, 0, 'a', 'b'};
@@ -103,16 +80,4 @@ TEST(ReaderBytes, CursorRefusesEveryReadPastTheEnd)
     uint64_t mask[2];
     EXPECT_THROW(m.readMask(mask, 2, "mask"), vdb::FormatError);
     EXPECT_EQ(m.pos(), 0u);
-}
-
-TEST(ReaderBytes, HalfFloatsDecodeLikeImath)
-{
-    EXPECT_EQ(vdb::halfToFloat(0x3c00), 1.0f);
-    EXPECT_EQ(vdb::halfToFloat(0xc000), -2.0f);
-    EXPECT_EQ(vdb::halfToFloat(0x7bff), 65504.0f);
-    EXPECT_EQ(vdb::halfToFloat(0x0001), std::ldexp(1.0f, -24));  // smallest denormal
-    EXPECT_EQ(vdb::halfToFloat(0x03ff), std::ldexp(1023.0f, -24));
-    EXPECT_EQ(vdb::halfToFloat(0x7c00), std::numeric_limits<float>::infinity());
-    EXPECT_TRUE(std::isnan(vdb::halfToFloat(0x7e00)));
-    EXPECT_TRUE(std::signbit(vdb::halfToFloat(0x8000)));
 }

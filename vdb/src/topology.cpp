@@ -11,7 +11,7 @@
 #include <cstdlib>
 #include <string>
 
-namespace cloudbake::render::vdb {
+namespace cloudbake::vdb {
 
 namespace {
 
@@ -33,7 +33,8 @@ GridHeader readGridHeader(ByteCursor& c, GridRecord& g)
     GridHeader h;
     h.codec.compression = c.read<uint32_t>("grid compression flags");
     readMetadata(c, &g);
-    h.codec.half = g.readAsHalf;
+    h.codec.halfTree = g.halfTree;
+    h.codec.half = g.readAsHalf && !g.halfTree;
     h.indexToWorld = readTransform(c, &h.linear);
     return h;
 }
@@ -64,7 +65,7 @@ TreeCounts walkTree(ByteCursor& c, GridRecord& g, bool stream, ValueCodec& codec
     TreeCounts n;
     std::vector<uint8_t> scratch;
     c.read<int32_t>("tree buffer count");
-    codec.background = c.read<float>("background value");
+    codec.background = readValue(c, codec.halfTree, "background value");
     const uint32_t numTiles = c.read<uint32_t>("root tile count");
     const uint32_t numChildren = c.read<uint32_t>("root child count");
     if (uint64_t(numTiles) * kRootTileBytes > c.remaining()) c.fail("root tile count " + std::to_string(numTiles) + " does not fit in the file");
@@ -89,7 +90,7 @@ TreeCounts walkTree(ByteCursor& c, GridRecord& g, bool stream, ValueCodec& codec
     };
     for (uint32_t i = 0; i < numTiles; ++i) {
         FogTree::RootEntry e = rootKey("root tile origin");
-        e.value = c.read<float>("root tile value");
+        e.value = readValue(c, codec.halfTree, "root tile value");
         e.active = c.readBool("root tile active flag");
         root.push_back(e);
     }
@@ -417,4 +418,4 @@ void summarizeTree(const std::vector<LeafChunk>& chunks, FogGridData& out)
     }
 }
 
-} // namespace cloudbake::render::vdb
+} // namespace cloudbake::vdb

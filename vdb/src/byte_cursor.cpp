@@ -1,7 +1,7 @@
 // vdb/byte_cursor.cpp — the cursor's failure messages and variable-length reads.
 #include "byte_cursor.h"
 
-namespace cloudbake::render::vdb {
+namespace cloudbake::vdb {
 
 void ByteCursor::fail(const std::string& what) const
 {
@@ -35,4 +35,4 @@ bool ByteCursor::readBool(const char* what)
     return b == 1;
 }
 
-} // namespace cloudbake::render::vdb
+} // namespace cloudbake::vdb

@@ -1,7 +1,6 @@
-// cloudbake/render/fog_tree.h — the renderer's in-memory form of a float grid: OpenVDB's
-// 5-4-3 tree layout (root → 4096³ upper nodes → 128³ lower nodes → 8³ leaves), decoded
-// from the file by cloudrender's own reader (grid_io.cpp, render/src/vdb/), without
-// linking libopenvdb.
+// cloudbake/vdb/tree.h — a decoded float grid in memory: OpenVDB's 5-4-3 tree layout
+// (root → 4096³ upper nodes → 128³ lower nodes → 8³ leaves), as cloudbake's own reader
+// (reader.h) builds it from a .vdb or .nvdb file, without linking libopenvdb.
 //
 // Why not OpenVDB's tree: loading libopenvdb.so alone (61k symbol relocations) takes about
 // as long as a whole 540×360 render, and its reader copies every leaf through iostreams.
@@ -15,8 +14,9 @@
 // NodeLevel below converts both ways), and a mask bit n sits in 64-bit word n>>6 at bit n&63.
 #pragma once
 
-#include "cloudbake/render/grid_io.h"
-#include "cloudbake/render/page_buffer.h"
+#include "cloudbake/vdb/grid_info.h"
+#include "cloudbake/vdb/page_buffer.h"
+#include "cloudbake/vecmath.h"
 
 #include <algorithm>
 #include <climits>
@@ -26,7 +26,7 @@
 #include <string>
 #include <vector>
 
-namespace cloudbake::render {
+namespace cloudbake::vdb {
 
 // One level of the 5-4-3 tree: a node of 2^kLog2Dim children per axis, each child
 // 2^kChildLog2 voxels wide. Paired functions convert between an index coordinate and the
@@ -87,7 +87,8 @@ struct FogTree {
         // Bit n (as valueMask's: n = x·64 + y·8 + z) set: the trilinear stencil based at voxel n,
         // the 2×2×2 voxels n + {0, 1}³ (across the leaf's far faces: the neighbouring leaves',
         // tiles' or background values), holds no value > 0, so that a sample there is not > 0
-        // either. Set by markZeroStencils (every loaded grid); all clear means unknown.
+        // either. Set by the renderer after reading (render's markZeroStencils); all clear
+        // means unknown.
         uint64_t zeroStencil[LeafLevel::kMaskWords];
     };
     struct Lower {
@@ -141,9 +142,8 @@ struct FogTree {
     }
 };
 
-// Set every leaf's zeroStencil from the tree's values (in parallel; the tree complete).
-void markZeroStencils(FogTree& tree);
-
+// A decoded grid: what the reader fills (reader.h), and the world-space map and box the
+// consumer derives once it has checked the transform (worldToIndex, worldBBox).
 struct FogGridData {
     std::string path;
     std::string name;
@@ -155,10 +155,16 @@ struct FogGridData {
     // Boxes of the leaves that hold an active voxel and of the active tiles (max exclusive):
     // outside it, nothing is sampled.
     int32_t nodeMin[3] = {0, 0, 0}, nodeMax[3] = {0, 0, 0};
-    BBox3 worldBBox;  // see FogGrid::worldBBox()
+    BBox3 worldBBox;  // the density's world support (render's FogGrid::worldBBox())
     uint64_t activeVoxels = 0;
     float maxValue = 0.f;
 };
+
+// Decoded trees whose leaves are disjoint (the tiles of one bake) joined into out.tree, in
+// the reader's order (root entries by origin, children by offset): the same tree, node for
+// node, as reading the merged file gives. Sets out's active count, boxes and maximum. Two
+// grids holding the same leaf or tile are Error(Input) naming both paths.
+void joinTrees(const std::vector<const FogGridData*>& grids, FogGridData& out);
 
 // Cached lookups into one FogTree (not thread-safe: one per thread or per task; the tree
 // must outlive it).
@@ -242,4 +248,4 @@ private:
     float mTileValue = 0.f;
 };
 
-} // namespace cloudbake::render
+} // namespace cloudbake::vdb

@@ -1,20 +1,19 @@
-// vdb/format.h — the byte counts and codes of the OpenVDB file format (versions 222–224)
-// that cloudrender's reader relies on, named after OpenVDB 10's io code
-// (openvdb/version.h, io/Archive.cc, io/Compression.h, io/GridDescriptor.cc).
-// Private to render/src: the public API is cloudbake/render/grid_io.h.
+// format.h — the byte counts of the OpenVDB file format (versions 222–225) the reader
+// relies on, named after OpenVDB's io code (io/Archive.cc, io/Compression.h,
+// io/GridDescriptor.cc, math/Maps.h); the codes are cloudbake/vdb/codes.h's.
+// Private to vdb/src: the public API is cloudbake/vdb/reader.h.
 #pragma once
 
-#include "cloudbake/vdb_format.h"
+#include "cloudbake/vdb/codes.h"
 
 #include <cstddef>
 #include <cstdint>
 
-namespace cloudbake::render::vdb {
+namespace cloudbake::vdb {
 
 // --- Archive header (Archive::readHeader) ----------------------------------------------
-using vdbformat::kMagic;
-constexpr uint32_t kMinFileVersion = 222;  // OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION
-constexpr uint32_t kMaxFileVersion = vdbformat::kFileVersion;
+constexpr uint32_t kMinFileVersion = kFileVersionNodeMaskCompression;
+constexpr uint32_t kMaxFileVersion = kFileVersionHalfGrid;
 constexpr char kNanoVdbMagic[] = "NanoVDB";  // what a NanoVDB file starts with (recognized to say so)
 constexpr size_t kNanoVdbMagicBytes = sizeof(kNanoVdbMagic) - 1;
 constexpr size_t kNanoVdbMinBytes = 4;     // shortest file compared against kNanoVdbMagic
@@ -31,12 +30,10 @@ constexpr size_t kMinDescriptorBytes = 3 * kStringLengthBytes + 3 * 8;
 constexpr char kUniqueNameSeparator = '\x1e';  // GridDescriptor::addSuffix (ASCII RS)
 constexpr char kHalfFloatTypeSuffix[] = "_HalfFloat";  // GridDescriptor's half-float type suffix
 constexpr char kFloatTreeType[] = "Tree_float_5_4_3";
+constexpr char kHalfTreeType[] = "Tree_half_5_4_3";  // OpenVDB 13 (file version 225): math::half values
 constexpr size_t kBboxMetadataBytes = 3 * 4;  // file_bbox_min / file_bbox_max: vec3i
 
 // --- Grid compression flags (io/Compression.h) ------------------------------------------
-using vdbformat::kCompressActiveMask;
-using vdbformat::kCompressBlosc;
-using vdbformat::kCompressZip;
 constexpr uint32_t kKnownCompressionFlags = kCompressZip | kCompressActiveMask | kCompressBlosc;
 
 // --- Transforms (math/Maps.h read()) ----------------------------------------------------
@@ -59,13 +56,5 @@ constexpr uint32_t kValuesPerMaskWord = 64;
 constexpr size_t kBloscHeaderBytes = 16;  // c-blosc 1.x: version, versionlz, flags, typesize, nbytes, blocksize, cbytes
 constexpr size_t kBloscNbytesOffset = 4, kBloscCbytesOffset = 12;  // uint32 fields of that header
 constexpr size_t kBloscPadBytes = 128;  // OpenVDB pads blosc inputs shorter than this
-// The per-node codes of io::readCompressedValues (cloudbake/vdb_format.h).
-using vdbformat::NO_MASK_OR_INACTIVE_VALS;
-using vdbformat::NO_MASK_AND_MINUS_BG;
-using vdbformat::NO_MASK_AND_ONE_INACTIVE_VAL;
-using vdbformat::MASK_AND_NO_INACTIVE_VALS;
-using vdbformat::MASK_AND_ONE_INACTIVE_VAL;
-using vdbformat::MASK_AND_TWO_INACTIVE_VALS;
-using vdbformat::NO_MASK_AND_ALL_VALS;
 
-} // namespace cloudbake::render::vdb
+} // namespace cloudbake::vdb

@@ -4,9 +4,9 @@
 
 #include "byte_cursor.h"
 
-#include "cloudbake/render/fog_tree.h"
+#include "cloudbake/vdb/tree.h"
 
-namespace cloudbake::render::vdb {
+namespace cloudbake::vdb {
 
 // A map type name, then the map's fields (openvdb/math/Maps.h read()): AffineMap,
 // UnitaryMap, the four scale maps and TranslationMap become an Affine. A
@@ -14,4 +14,4 @@ namespace cloudbake::render::vdb {
 // identity and sets *linear to false, which the caller refuses where it matters.
 Affine readTransform(ByteCursor& c, bool* linear = nullptr);
 
-} // namespace cloudbake::render::vdb
+} // namespace cloudbake::vdb

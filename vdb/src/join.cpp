@@ -1,0 +1,176 @@
+// join.cpp — decoded trees with disjoint leaves joined into one (see tree.h's joinTrees).
+#include "cloudbake/vdb/tree.h"
+
+#include "topology.h"
+
+#include "cloudbake/error.h"
+
+#include <array>
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace cloudbake::vdb {
+
+namespace {
+
+// Joins decoded trees whose leaves are disjoint (the tiles of one bake) into one tree, in the
+// reader's order: root entries by origin, then children by offset (tree order).
+class TreeJoiner {
+public:
+    TreeJoiner(const std::vector<const FogGridData*>& grids, FogTree& out) : mTree(out), mGrids(grids) {}
+
+    void join(FogGridData& out)
+    {
+        // Root entries of every grid, by origin.
+        std::map<std::array<int32_t, 3>, std::vector<std::pair<size_t, const FogTree::RootEntry*>>> roots;
+        for (size_t g = 0; g < mGrids.size(); ++g)
+            for (const FogTree::RootEntry& e : tree(g).root) roots[{e.x, e.y, e.z}].push_back({g, &e});
+        // Count, allocate, fill.
+        size_t nUpper = 0, nLower = 0, nLeaf = 0;
+        for (const auto& [key, entries] : roots) {
+            std::vector<std::pair<size_t, const FogTree::Upper*>> ups;
+            for (const auto& [g, e] : entries)
+                if (e->upper >= 0) ups.push_back({g, &tree(g).uppers[size_t(e->upper)]});
+            if (ups.empty()) continue;
+            ++nUpper;
+            for (uint32_t bit = 0; bit < UpperLevel::kCount; ++bit) {
+                bool any = false;
+                for (const auto& [g, up] : ups)
+                    if (up->child[bit] >= 0) {
+                        any = true;
+                        const FogTree::Lower& low = tree(g).lowers[size_t(up->child[bit])];
+                        for (uint32_t lb = 0; lb < LowerLevel::kCount; ++lb) nLeaf += low.child[lb] >= 0;
+                    }
+                nLower += any;
+            }
+        }
+        FogTree& t = out.tree;
+        t.background = tree(0).background;
+        t.allocate(nUpper, nLower, nLeaf);
+        std::vector<LeafChunk> chunks;
+        chunks.reserve(nLeaf);
+        for (const auto& [key, entries] : roots) {
+            FogTree::RootEntry root;
+            root.x = key[0], root.y = key[1], root.z = key[2];
+            std::vector<std::pair<size_t, const FogTree::Upper*>> ups;
+            const FogTree::RootEntry* tileEntry = nullptr;
+            for (const auto& [g, e] : entries) {
+                if (e->upper >= 0) ups.push_back({g, &tree(g).uppers[size_t(e->upper)]});
+                else if (e->active || e->value != t.background) tileEntry = claim(tileEntry, e, g, key.data());
+            }
+            if (ups.empty()) {
+                const FogTree::RootEntry& e = tileEntry ? *tileEntry : *entries.front().second;
+                root.value = e.value, root.active = e.active;
+                t.root.push_back(root);
+                continue;
+            }
+            if (tileEntry) overlap(key.data(), "an active root tile and a node");
+            root.upper = int32_t(t.upperCount);
+            FogTree::Upper& up = t.uppers[t.upperCount++];
+            const int32_t origin[3] = {key[0], key[1], key[2]};
+            for (uint32_t bit = 0; bit < UpperLevel::kCount; ++bit) joinUpperSlot(up, bit, ups, origin, chunks);
+            t.root.push_back(root);
+        }
+        t.leafCount = chunks.size();
+        summarizeTree(chunks, out);
+    }
+
+private:
+    const FogTree& tree(size_t g) const { return mGrids[g]->tree; }
+
+    [[noreturn]] void overlap(const int32_t at[3], const std::string& what, size_t a = 0, size_t b = 1) const
+    {
+        throwInput(mGrids[a]->path + " and " + mGrids[b]->path + " overlap at index [" + std::to_string(at[0]) + ", " +
+                   std::to_string(at[1]) + ", " + std::to_string(at[2]) + "] (" + what +
+                   "): only grids with disjoint leaves, such as the tiles of one bake, can be rendered together");
+    }
+
+    template <typename T>
+    const T* claim(const T* held, const T* e, size_t g, const int32_t at[3])
+    {
+        if (held) overlap(at, "two active tiles", mHeldGrid, g);
+        mHeldGrid = g;
+        return e;
+    }
+
+    void joinUpperSlot(FogTree::Upper& up, uint32_t bit, const std::vector<std::pair<size_t, const FogTree::Upper*>>& ups,
+                       const int32_t origin[3], std::vector<LeafChunk>& chunks)
+    {
+        FogTree& t = mOut();
+        int32_t lo[3];
+        UpperLevel::coordOf(origin, bit, lo);
+        std::vector<std::pair<size_t, const FogTree::Lower*>> lows;
+        float tile = t.background;
+        bool active = false, haveTile = false;
+        for (const auto& [g, u] : ups) {
+            if (u->child[bit] >= 0) lows.push_back({g, &tree(g).lowers[size_t(u->child[bit])]});
+            else if (FogTree::bit(u->tileActive, bit) || u->tile[bit] != t.background) {
+                if (haveTile) overlap(lo, "two tiles", mHeldGrid, g);
+                haveTile = true, mHeldGrid = g;
+                tile = u->tile[bit], active = FogTree::bit(u->tileActive, bit);
+            }
+        }
+        up.tile[bit] = tile;
+        if (lows.empty()) {
+            up.child[bit] = -1;
+            if (active) up.tileActive[bit >> 6] |= uint64_t(1) << (bit & 63);
+            return;
+        }
+        if (haveTile) overlap(lo, "a tile and a node", mHeldGrid, lows.front().first);
+        up.tile[bit] = 0.f;  // a child's slot (as the reader leaves it)
+        up.child[bit] = int32_t(t.lowerCount);
+        FogTree::Lower& low = t.lowers[t.lowerCount++];
+        uint64_t childMask[LowerLevel::kMaskWords] = {}, valueMask[LowerLevel::kMaskWords] = {};
+        for (uint32_t lb = 0; lb < LowerLevel::kCount; ++lb) {
+            int32_t l[3];
+            LowerLevel::coordOf(lo, lb, l);
+            const FogTree::Leaf* leaf = nullptr;
+            size_t leafGrid = 0;
+            float v = t.background;
+            bool on = false, held = false;
+            for (const auto& [g, src] : lows) {
+                if (src->child[lb] >= 0) {
+                    if (leaf) overlap(l, "two leaves", leafGrid, g);
+                    leaf = &tree(g).leaves[size_t(src->child[lb])], leafGrid = g;
+                } else if (FogTree::bit(src->tileActive, lb) || src->tile[lb] != t.background) {
+                    if (held) overlap(l, "two tiles", mHeldGrid, g);
+                    held = true, mHeldGrid = g;
+                    v = src->tile[lb], on = FogTree::bit(src->tileActive, lb);
+                }
+            }
+            if (leaf && held) overlap(l, "a tile and a leaf", mHeldGrid, leafGrid);
+            if (leaf) {
+                low.child[lb] = int32_t(chunks.size());
+                low.tile[lb] = 0.f;
+                t.leaves[chunks.size()] = *leaf;
+                LeafChunk c;
+                c.origin[0] = l[0], c.origin[1] = l[1], c.origin[2] = l[2];
+                chunks.push_back(c);
+                childMask[lb >> 6] |= uint64_t(1) << (lb & 63);
+                valueMask[lb >> 6] |= uint64_t(1) << (lb & 63);
+            } else {
+                low.child[lb] = -1;
+                low.tile[lb] = v;
+                if (on) valueMask[lb >> 6] |= uint64_t(1) << (lb & 63);
+            }
+        }
+        setLowerMasks(low, childMask, valueMask);
+    }
+
+    FogTree& mOut() { return mTree; }
+
+    FogTree& mTree;
+    const std::vector<const FogGridData*>& mGrids;
+    size_t mHeldGrid = 0;
+};
+
+} // namespace
+
+void joinTrees(const std::vector<const FogGridData*>& grids, FogGridData& out)
+{
+    TreeJoiner(grids, out.tree).join(out);
+}
+
+} // namespace cloudbake::vdb
