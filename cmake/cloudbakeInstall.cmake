@@ -6,7 +6,7 @@
 #   libexec/cloudbake/cloudbake-openvdb           the OpenVDB build, run by bin/cloudbake (bake/backend.h)
 #   include/cloudbake/...                        the headers of common, format, vdb, bake, render
 #   lib/libcloudbake_{common,format,vdb,bake_lean,bake,render}.a
-#   lib/cloudbake/libcloudbake_render_exr.so    dlopened by cloudrender (render/src/image_io.cpp)
+#   lib/cloudbake/libcloudbake_render_exr.so    dlopened by cloudrender (render/src/image/image_io.cpp)
 #   lib/cmake/cloudbake/                         cloudbakeConfig.cmake, version, targets
 #   share/doc/cloudbake/                         LICENSE, README.md
 include(CMakePackageConfigHelpers)

@@ -5,7 +5,7 @@
 find_package(ZLIB REQUIRED)
 # zlib deflates the PNGs.
 # KissFFT (libkissfft-dev, BSD-3-Clause; float build): the ocean's spectral synthesis
-# (src/ocean.cpp). Found as a plain header and library, as Highway is in bake/.
+# (src/ocean/ocean.cpp). Found as a plain header and library, as Highway is in bake/.
 find_path(CLOUDBAKE_KISSFFT_INCLUDE_DIR kiss_fftnd.h PATH_SUFFIXES kissfft REQUIRED)
 find_library(CLOUDBAKE_KISSFFT_LIBRARY NAMES kissfft-float REQUIRED)
 # Debian's OpenImageIO::OpenImageIO target lists /usr/include/opencv4 (absent unless
@@ -15,25 +15,36 @@ find_library(CLOUDBAKE_OIIO_LIBRARY NAMES OpenImageIO REQUIRED)
 find_library(CLOUDBAKE_OIIO_UTIL_LIBRARY NAMES OpenImageIO_Util REQUIRED)
 
 # The EXR writer (OpenImageIO) is a module loaded on demand: OIIO's dependency tree costs
-# more start-up time than a whole render (see src/exr_plugin.cpp).
-add_library(cloudbake_render_exr MODULE src/exr_plugin.cpp)
+# more start-up time than a whole render (see src/image/exr_plugin.cpp).
+add_library(cloudbake_render_exr MODULE src/image/exr_plugin.cpp)
 set_target_properties(cloudbake_render_exr PROPERTIES PREFIX "lib" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(cloudbake_render_exr PRIVATE ${CLOUDBAKE_OIIO_LIBRARY} ${CLOUDBAKE_OIIO_UTIL_LIBRARY} cloudbake_warnings)
 
 add_library(cloudbake_render STATIC
-  src/grid_io.cpp
-  src/fog_tree.cpp
-  src/camera.cpp
-  src/marcher.cpp
-  src/light.cpp
-  src/ocean.cpp
-  src/shading.cpp
-  src/dither.cpp
-  src/scene.cpp
-  src/exposure.cpp
-  src/image_io.cpp
-  src/pov_export.cpp
-  src/job.cpp
+  # volume/: the grid to render (cloudbake::vdb decodes it), its zero stencils
+  src/volume/grid_io.cpp
+  src/volume/fog_tree.cpp
+  # integrators/: eye rays through the tree, the image loop, shading
+  src/integrators/phase.cpp
+  src/integrators/sky.cpp
+  src/integrators/marcher.cpp
+  src/integrators/sample_estimate.cpp
+  src/integrators/antialiasing.cpp
+  src/integrators/render_image.cpp
+  src/integrators/shading.cpp
+  # light/: the light passes and cloud boxes
+  src/light/light.cpp
+  # ocean/: the sea
+  src/ocean/ocean.cpp
+  # image/: camera, exposure, dithering, PNG/EXR output
+  src/image/camera.cpp
+  src/image/exposure.cpp
+  src/image/dither.cpp
+  src/image/image_io.cpp
+  # jobs/: one cloudrender run, the scene, the POV-Ray export
+  src/jobs/scene.cpp
+  src/jobs/pov_export.cpp
+  src/jobs/job.cpp
 )
 add_library(cloudbake::render ALIAS cloudbake_render)
 add_dependencies(cloudbake_render cloudbake_render_exr)

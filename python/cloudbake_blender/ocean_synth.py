@@ -1,5 +1,5 @@
 """cloudrender's sea tile, synthesized again in numpy: the same white noise, spectrum and FFT
-as render/src/ocean.cpp (OceanSurface), so Blender shows the very crests cloudrender and the
+as render/src/ocean/ocean.cpp (OceanSurface), so Blender shows the very crests cloudrender and the
 POV-Ray export show, not just a sea with the same statistics.
 
 Everything is in cloudbake's y-up metres: sample (i, j) of an N x N tile is the point

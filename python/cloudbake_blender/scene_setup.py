@@ -11,7 +11,7 @@ are converted to Blender's z-up world and multiplied by `scale` (scene units per
   camera gets sensor_fit VERTICAL so the angle is the vertical one, as in cloudrender),
   `resolution` [w, h]. Without `position` the camera frames the imported volume's
   active bounding box from the +z side of the y-up world as cloudrender's frameCamera()
-  (render/src/camera.cpp) does; without `look_at` it looks at that box's centre.
+  (render/src/image/camera.cpp) does; without `look_at` it looks at that box's centre.
 * sun: `direction` points from the scene towards the sun; a Blender sun shines along its
   local -Z, so its +Z is aimed along the converted direction. `color`, `strength`.
 * background: `zenith` and `horizon` colours give cloudrender's sky gradient
@@ -85,7 +85,7 @@ def volume_world_bbox(ob):
 
 
 def frame_camera(position, look_at, fov, width, height, bbox):
-    """cloudrender's frameCamera() (render/src/camera.cpp): -> (position, look_at).
+    """cloudrender's frameCamera() (render/src/image/camera.cpp): -> (position, look_at).
 
     look_at defaults to the box centre (the origin for an empty grid). Without a
     position the camera looks from +z: the box's x/y extent with a 10% margin
@@ -373,7 +373,7 @@ def setup_render(scene, samples=None, volume_bounces=None, distance=None):
 
 def anisotropy_from_u(u):
     """g of the phase function from the thesis's u (Taxén 1999 eq. 3.14-3.15), as
-    cloudrender's anisotropyFromU() (render/src/marcher.cpp): 0.692 at u = 0.75."""
+    cloudrender's anisotropyFromU() (render/src/integrators/phase.cpp): 0.692 at u = 0.75."""
     x = 5.0 / 9.0 * u + 125.0 / 729.0 * u ** 3 + math.sqrt(
         64.0 / 27.0 - 325.0 / 243.0 * u * u + 1250.0 / 2187.0 * u ** 4)
     return 5.0 / 9.0 * u - (4.0 / 3.0 - 25.0 / 81.0 * u * u) * (1.0 / x) ** (1.0 / 3.0) + x ** (1.0 / 3.0)
@@ -401,7 +401,7 @@ def apply_shading(volume, shading, kappa_given=False):
 
 
 # The sea: one plane to the horizon whose normal is cloudrender's own tile of slopes
-# (ocean_synth.py reproduces render/src/ocean.cpp's synthesis), repeated every patch_size
+# (ocean_synth.py reproduces render/src/ocean/ocean.cpp's synthesis), repeated every patch_size
 # metres, so Blender shows the very crests cloudrender and the POV-Ray export show.
 OCEAN_HORIZON = 200000.0
 OCEAN_IMAGE = "cloudbake ocean slopes"

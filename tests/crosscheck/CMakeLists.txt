@@ -1,4 +1,4 @@
-# Cross-renderer checks (issue 4): cloudrender, Blender (Cycles) and POV-Ray must put the
+# Cross-renderer checks: cloudrender, Blender (Cycles) and POV-Ray must put the
 # same cloud on the same pixels; the Blender add-on imports it upright with the right box.
 # Blender and POV-Ray come from scripts/install-deps.sh; without one, the tests that
 # need it exit 77 and CTest reports them Skipped with the reason (SKIP_RETURN_CODE).
@@ -38,7 +38,7 @@ add_test(NAME crosscheck_blender_addon
           --template ${_examples}/cumulus_humilis.json
           --work ${CMAKE_CURRENT_BINARY_DIR}/addon)
 
-# A new user's route (issue 17): the factory start-up scene, the VDB and scene operators, a
+# A new user's route (the first thing a user does, so it must keep working): the factory start-up scene, the VDB and scene operators, a
 # render with the operator's set-up: Cycles, 32 volume bounces, Standard, no denoiser where
 # there is none, cube and light removed; the sunlit cloud not darker than the sky.
 add_test(NAME crosscheck_scene_render
@@ -65,7 +65,7 @@ set_tests_properties(crosscheck_grid_info crosscheck_blender_addon crosscheck_sc
 set_tests_properties(crosscheck_grid_info crosscheck_blender_addon crosscheck_scene_format
   crosscheck_renderers PROPERTIES LABELS crosscheck SKIP_RETURN_CODE 77)
 
-# --lighting physical against Cycles (issue 10 item 4): a cloud from two sides and a field,
+# --lighting physical against Cycles (an independent path tracer checks the physical model): a cloud from two sides and a field,
 # 160x107, Cycles 256 samples and 32 volume bounces; mean luminance in the cloud within
 # +-15 % and per-pixel correlation >= 0.85. About a minute on two cores.
 add_test(NAME crosscheck_light_physical

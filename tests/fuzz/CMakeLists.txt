@@ -1,4 +1,4 @@
-# libFuzzer targets (issue 5, case 7). Configure with clang and both options:
+# libFuzzer targets. Configure with clang and both options:
 #   CC=clang CXX=clang++ cmake -G Ninja -B build-fuzz -DCLOUDBAKE_FUZZ=ON -DCLOUDBAKE_SANITIZE=ON
 #   ninja -C build-fuzz fuzz_json fuzz_input fuzz_vdb
 # .ci/sanitize.sh does this and runs each target for a bounded time on tests/fuzz/corpus/.
@@ -10,7 +10,7 @@ endif()
 
 # Our libraries get coverage instrumentation (fuzzer-no-link) so libFuzzer sees their
 # branches; address+undefined come from CLOUDBAKE_SANITIZE, or are added here.
-foreach(lib cloudbake::common cloudbake::bake cloudbake::render)
+foreach(lib cloudbake::common cloudbake::vdb cloudbake::bake cloudbake::render)
   if(NOT TARGET ${lib})
     continue()
   endif()
@@ -46,5 +46,5 @@ endif()
 
 if(TARGET cloudbake::render)
   cloudbake_add_fuzzer(fuzz_vdb fuzz_vdb.cpp)
-  target_link_libraries(fuzz_vdb PRIVATE cloudbake::render cloudbake::common)
+  target_link_libraries(fuzz_vdb PRIVATE cloudbake::render cloudbake::vdb cloudbake::common)
 endif()

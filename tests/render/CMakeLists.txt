@@ -1,16 +1,16 @@
-# Renderer tests (issue 3 item 7): analytic unit tests, and integration tests that run the
+# Renderer tests: analytic unit tests, and integration tests that run the
 # real cloudrender (and cloudbake, vdb_tool, Blender, POV-Ray) on real files.
 # One source file per renderer concept (as pbrt-v4 keeps film_test.cpp beside film.cpp),
 # one executable; render_test_util.h holds the grid builders they share.
 add_executable(test_render
-  marcher_test.cpp    # Opacity, Render: render/src/marcher.cpp
-  light_test.cpp      # LightPass, CastShadows, Clouds: render/src/light.cpp and the light in marcher.cpp
-  shading_test.cpp    # Hermite, BaseShadow, Shading: render/src/shading.cpp
-  camera_test.cpp     # Camera: render/src/camera.cpp
-  scene_test.cpp      # Scene: render/src/scene.cpp
-  image_io_test.cpp   # ImageIo: render/src/image_io.cpp
-  ocean_test.cpp      # OceanSpectrum, OceanSurface, OceanShading: render/src/ocean.cpp
-  reader_test.cpp)    # Reader: render/src/grid_io.cpp
+  marcher_test.cpp    # Opacity, Render: render/src/integrators/
+  light_test.cpp      # LightPass, CastShadows, Clouds: render/src/light/ and the light in integrators/marcher.cpp
+  shading_test.cpp    # Hermite, BaseShadow, Shading: render/src/integrators/shading.cpp
+  camera_test.cpp     # Camera: render/src/image/camera.cpp
+  scene_test.cpp      # Scene: render/src/jobs/scene.cpp
+  image_io_test.cpp   # ImageIo: render/src/image/image_io.cpp
+  ocean_test.cpp      # OceanSpectrum, OceanSurface, OceanShading: render/src/ocean/ocean.cpp
+  reader_test.cpp)    # Reader: cloudbake::vdb through render/src/volume/grid_io.cpp
 # The tests build grids with OpenVDB and write them to files for the renderer's own reader.
 target_link_libraries(test_render PRIVATE cloudbake::render OpenVDB::openvdb GTest::gtest_main cloudbake_warnings
   ${CLOUDBAKE_KISSFFT_LIBRARY})
@@ -32,7 +32,7 @@ foreach(case odd_transforms vdb_tool_sphere smoke_cache nanovdb foreign_kappa ve
 endforeach()
 # The golden case reads PNGs committed under golden/; cases that bake need cloudbake built.
 
-# The sea (issue 11): the real cloudrender on pyopenvdb clouds over the ocean.
+# The sea: the real cloudrender on pyopenvdb clouds over the ocean.
 set(ocean_cli_args --cloudrender $<TARGET_FILE:cloudrender>)
 if(TARGET cloudbake)
   list(APPEND ocean_cli_args --cloudbake $<TARGET_FILE:cloudbake>)

@@ -1,4 +1,4 @@
-// The VDB reader (render/src/grid_io.cpp).
+// The VDB reader (cloudbake::vdb, through render/src/volume/grid_io.cpp).
 //
 // cloudrender decodes VDB files itself (grid_io.cpp). Every storage variant OpenVDB
 // writes must decode to exactly OpenVDB's values: compression none / zip / blosc, with

@@ -1,5 +1,6 @@
-"""Integration tests of the real cloudrender on real files (issue 3 item 7, issue 4 item 3,
-issue 5's render side). Each test method of RenderCli is one CTest test:
+"""Integration tests of the real cloudrender on real files (what other tools write, the
+examples, refusals of bad input with their exit codes), where unit tests cannot reach: the
+program as users run it. Each test method of RenderCli is one CTest test:
 
     render_cli_test.py --cloudrender EXE [--cloudbake EXE] [--examples DIR]
                        [--golden DIR] [--update-golden] [RenderCli.test_NAME ...]
@@ -207,7 +208,7 @@ class RenderCli(unittest.TestCase):
         for word in ("velocity", "vec3s", "density", "flame", "temperature", "shadow"):
             self.assertIn(word, err, "refusal of --grid velocity does not list it")
         self.assertFalse(os.path.exists(self.path("vel.png")), "an output was left after a refusal")
-        # Issue 16: with no flags but -o the smoke shows (kappa from the grid), the summary names
+        # Any VDB renders without flags: with no flags but -o the smoke shows (kappa from the grid), the summary names
         # the other grids, and --list prints them all like vdb_print.
         err = self.render_noisy(vdbf, self.path("noflags.png"), "--res", "64x64")
         self.assertIn("from the grid", err)
@@ -220,7 +221,7 @@ class RenderCli(unittest.TestCase):
         for word in ("density", "flame", "temperature", "shadow", "velocity", "Tree_float_5_4_3", "Tree_vec3s_5_4_3", "voxel", "->"):
             self.assertIn(word, lst, "--list output")
 
-    # ---------------------------------------------------------------- issue 16: any VDB
+    # ---------------------------------------------------------------- any VDB, no flags needed
 
     def render_noisy(self, vdb_path, out, *flags, expect=0):
         """Render without --quiet: the summary line (stderr) is part of what is checked."""
@@ -513,7 +514,7 @@ class RenderCli(unittest.TestCase):
         self.assertEqual(px[0, 0, 3], 0.0, "alpha range: the corner sees no cloud")
 
     def test_errors(self):
-        """Render-side refusals (issue 5): exit codes, messages with the path, no output left."""
+        """Render-side refusals of bad input: exit codes, messages with the path, no output left."""
         good = self.path("good.vdb")
         vdb.write(good, grids=[blob_cloud()])
         raw = open(good, "rb").read()
@@ -586,7 +587,7 @@ class RenderCli(unittest.TestCase):
         self.tool([ARGS.cloudrender, good, "-o", self.path("x.png"), "--fov", "200"], expect=2)
         self.tool([ARGS.cloudrender, good], expect=2)
         self.tool([ARGS.cloudrender, self.path("does-not-exist.vdb"), "-o", self.path("x.png")], expect=3)
-        # The light (issue 10): a zero or non-finite sun, bad modes, bad physical parameters
+        # The light: a zero or non-finite sun, bad modes, bad physical parameters
         # are usage errors naming the flag or the scene field; nothing is written.
         light_flags = ((["--sun", "0,0,0"], "--sun"), (["--sun", "nan,1,0"], "--sun"), (["--sun", "inf,1,0"], "--sun"),
                        (["--shadows", "maybe"], "--shadows"), (["--lighting", "pbr"], "--lighting"),

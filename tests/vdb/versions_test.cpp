@@ -143,7 +143,7 @@ TEST(ReaderVersions, FloatGridAt225ReadsAsAt224)
         FAIL() << "226 accepted";
     } catch (const Error& e) {
         EXPECT_EQ(e.code(), ExitCode::Input);
-        EXPECT_NE(std::string(e.what()).find("newer than this reader decodes (222 to 225)"), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("newer than this reader decodes (222 to 225"), std::string::npos) << e.what();
     }
     std::remove(p224.c_str());
     std::remove(p225.c_str());

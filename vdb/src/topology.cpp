@@ -20,6 +20,16 @@ constexpr size_t kMinRootChildBytes = kCoordBytes + 2 * UpperLevel::kMaskWords *
 constexpr size_t kLeafMaskBytes = LeafLevel::kMaskWords * kMaskWordBytes;
 constexpr size_t kLeavesPerTask = 64;  // grain of the parallel leaf decoding
 
+// f(bit) for every set bit of the `words`-word mask, in ascending order: word by word, so
+// that a node's sparse child mask (32,768 bits for an upper node) is not tested bit by bit
+// (that loop was most of the reader's time on small files, e.g. every fuzzing input).
+template <typename F>
+inline void forEachSetBit(const uint64_t* mask, uint32_t words, F&& f)
+{
+    for (uint32_t w = 0; w < words; ++w)
+        for (uint64_t bits = mask[w]; bits; bits &= bits - 1) f(w * 64 + uint32_t(__builtin_ctzll(bits)));
+}
+
 // What precedes a grid's tree: compression flags, metadata (again, for the half-float
 // flag) and transform.
 struct GridHeader {
@@ -110,8 +120,7 @@ TreeCounts walkTree(ByteCursor& c, GridRecord& g, bool stream, ValueCodec& codec
         readCompressedValues(c, v.upperTiles(i), UpperLevel::kCount, valueMask.data(), codec, scratch);
         v.upperRead(i, childMask.data(), valueMask.data());
         const int32_t upperOrigin[3] = {e.x, e.y, e.z};
-        for (uint32_t bit = 0; bit < UpperLevel::kCount; ++bit) {
-            if (!FogTree::bit(childMask.data(), bit)) continue;
+        forEachSetBit(childMask.data(), UpperLevel::kMaskWords, [&](uint32_t bit) {
             ++n.lowerNodes;
             LowerRecord rec;
             UpperLevel::coordOf(upperOrigin, bit, rec.origin);
@@ -126,7 +135,7 @@ TreeCounts walkTree(ByteCursor& c, GridRecord& g, bool stream, ValueCodec& codec
             c.skip(uint64_t(leaves) * kLeafMaskBytes, "leaf value masks");
             n.leafNodes += leaves;
             lowersOf[i].push_back(rec);
-        }
+        });
     }
     // Unique root keys: RootNode keeps one entry per key (a duplicate would leak a child).
     std::vector<size_t> order(root.size());
@@ -149,8 +158,7 @@ TreeCounts walkTree(ByteCursor& c, GridRecord& g, bool stream, ValueCodec& codec
     for (size_t idx : order) {
         if (root[idx].upper < 0) continue;
         for (const LowerRecord& rec : lowersOf[size_t(root[idx].upper)]) {
-            for (uint32_t bit = 0; bit < LowerLevel::kCount; ++bit) {
-                if (!FogTree::bit(rec.childMask, bit)) continue;
+            forEachSetBit(rec.childMask, LowerLevel::kMaskWords, [&](uint32_t bit) {
                 // LeafNode::readBuffers: value mask again, then the values.
                 LeafChunk chunk;
                 chunk.begin = c.pos();
@@ -158,7 +166,7 @@ TreeCounts walkTree(ByteCursor& c, GridRecord& g, bool stream, ValueCodec& codec
                 skipCompressedValues(c, LeafLevel::kCount, leafMask, codec);
                 chunk.end = c.pos();
                 v.leafChunk(c, rec, bit, chunk);
-            }
+            });
         }
     }
     if (stream) g.endPos = int64_t(c.pos());
@@ -166,22 +174,15 @@ TreeCounts walkTree(ByteCursor& c, GridRecord& g, bool stream, ValueCodec& codec
     return n;
 }
 
-// Step 1's visitor: internal-node values into scratch, nothing kept.
+// Step 1's visitor: internal-node values into scratch (sized once for an upper node, every
+// value of it overwritten by each read), nothing kept.
 struct Counter {
-    std::vector<float> tiles;
+    std::vector<float> tiles = std::vector<float>(UpperLevel::kCount);
     void rootRead(ByteCursor&, uint32_t) {}
-    float* upperTiles(uint32_t)
-    {
-        tiles.resize(UpperLevel::kCount);
-        return tiles.data();
-    }
+    float* upperTiles(uint32_t) { return tiles.data(); }
     void upperRead(uint32_t, const uint64_t*, const uint64_t*) {}
     int32_t beginLower(ByteCursor&, uint32_t, uint32_t) { return -1; }
-    float* lowerTiles(int32_t)
-    {
-        tiles.resize(LowerLevel::kCount);
-        return tiles.data();
-    }
+    float* lowerTiles(int32_t) { return tiles.data(); }
     void lowerRead(int32_t, const uint64_t*, const uint64_t*) {}
     void leafChunk(ByteCursor&, const LowerRecord&, uint32_t, const LeafChunk&) {}
     void finish(const std::vector<FogTree::RootEntry>&, const std::vector<size_t>&) {}
@@ -241,11 +242,13 @@ void setLowerMasks(FogTree::Lower& low, const uint64_t* childMask, const uint64_
 {
     for (uint32_t w = 0; w < LowerLevel::kMaskWords; ++w) low.tileActive[w] = valueMask[w] & ~childMask[w];
     low.occupied32 = 0;
-    for (uint32_t lb = 0; lb < LowerLevel::kCount; ++lb)
-        if (FogTree::bit(childMask, lb) || FogTree::bit(low.tileActive, lb))
-            low.occupied32 |= uint64_t(1) << BlockLevel::offsetOfLocal(LowerLevel::localX(lb) >> kLeavesPerBlockLog2,
-                                                                       LowerLevel::localY(lb) >> kLeavesPerBlockLog2,
-                                                                       LowerLevel::localZ(lb) >> kLeavesPerBlockLog2);
+    uint64_t occupied[LowerLevel::kMaskWords];
+    for (uint32_t w = 0; w < LowerLevel::kMaskWords; ++w) occupied[w] = childMask[w] | low.tileActive[w];
+    forEachSetBit(occupied, LowerLevel::kMaskWords, [&](uint32_t lb) {
+        low.occupied32 |= uint64_t(1) << BlockLevel::offsetOfLocal(LowerLevel::localX(lb) >> kLeavesPerBlockLog2,
+                                                                   LowerLevel::localY(lb) >> kLeavesPerBlockLog2,
+                                                                   LowerLevel::localZ(lb) >> kLeavesPerBlockLog2);
+    });
 }
 
 TreeCounts countTree(const uint8_t* data, size_t size, GridRecord& g, bool stream)

@@ -1,4 +1,4 @@
-// cloudbake/render/page_buffer.h — large zero-filled arrays straight from the kernel, with
+// cloudbake/vdb/page_buffer.h — large zero-filled arrays straight from the kernel, with
 // transparent huge pages asked for.
 //
 // Why: a fresh multi-megabyte array from malloc costs one page fault per 4 KiB page on

@@ -2,8 +2,8 @@
 #include "cloudbake/render/light.h"
 
 #include "cloudbake/error.h"
-#include "fog_tree.h"
-#include "traversal.h"
+#include "volume/fog_tree.h"
+#include "integrators/traversal.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>

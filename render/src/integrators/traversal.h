@@ -3,7 +3,7 @@
 // The eye rays (marcher.cpp) and the light pass's sun rays (light.cpp) share it.
 #pragma once
 
-#include "fog_tree.h"
+#include "volume/fog_tree.h"
 #include "cloudbake/render/grid_io.h"
 
 #include <algorithm>

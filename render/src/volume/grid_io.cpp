@@ -2,7 +2,7 @@
 // it), check its transform and box, join the tiles of one bake (see grid_io.h).
 #include "cloudbake/render/grid_io.h"
 
-#include "fog_tree.h"
+#include "volume/fog_tree.h"
 
 #include "cloudbake/error.h"
 #include "cloudbake/strings.h"

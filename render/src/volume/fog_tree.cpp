@@ -1,5 +1,5 @@
 // The leaves' zero stencils (fog_tree.h): which trilinear samples cannot be > 0.
-#include "fog_tree.h"
+#include "volume/fog_tree.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>

@@ -1,5 +1,5 @@
 #include "cloudbake/render/pov_export.h"
-#include "fog_tree.h"
+#include "volume/fog_tree.h"
 #include "cloudbake/render/ocean.h"
 
 #include "cloudbake/atomic_output.h"

@@ -1,7 +1,7 @@
 // The grid's default κ and the image's κ diagnosis (see exposure.h).
 #include "cloudbake/render/exposure.h"
 
-#include "fog_tree.h"
+#include "volume/fog_tree.h"
 #include "cloudbake/strings.h"
 
 #include <algorithm>

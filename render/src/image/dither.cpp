@@ -1,4 +1,4 @@
-#include "dither.h"
+#include "image/dither.h"
 
 #include "cloudbake/rng.h"
 

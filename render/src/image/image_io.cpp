@@ -3,7 +3,7 @@
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
 #include "cloudbake/system.h"
-#include "dither.h"
+#include "image/dither.h"
 
 #include <zlib.h>
 #include <tbb/blocked_range.h>
