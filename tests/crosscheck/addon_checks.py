@@ -158,7 +158,8 @@ class SequenceImport(Case):
         self.assertClose(self.ob.location, (-0.5 * v, 0.5 * v, -0.5 * v), 1e-6 * v)
 
     def test_metadata_reader(self):
-        self.assertEqual(self.ob.get("cloudbake_metadata_reader"), "pyopenvdb")
+        # cloudrender --info (found in the build tree beside the add-on's cloudbake).
+        self.assertEqual(self.ob.get("cloudbake_metadata_reader"), "cloudrender")
 
 
 class AnimationImport(Case):
@@ -199,17 +200,17 @@ class OtherImports(Case):
         bpy.ops.import_scene.cloudbake_vdb(filepath=spec["sequence_first"], sequence=False)
         self.assertFalse(active().data.is_sequence)
 
-    def test_pure_reader(self):
-        """The pure-Python metadata reader gives the same (upright) import."""
+    def test_pyopenvdb_reader(self):
+        """Without cloudrender, pyopenvdb's metadata gives the same (upright) import."""
         clear()
-        os.environ["CLOUDBAKE_PURE_VDB_READER"] = "1"
+        os.environ["CLOUDBAKE_CLOUDRENDER"] = "/nonexistent/cloudrender"  # not found: pyopenvdb
         try:
             bpy.ops.import_scene.cloudbake_vdb(filepath=spec["sequence_first"],
                                                sequence=False)
         finally:
-            del os.environ["CLOUDBAKE_PURE_VDB_READER"]
+            del os.environ["CLOUDBAKE_CLOUDRENDER"]
         ob = active()
-        self.assertEqual(ob.get("cloudbake_metadata_reader"), "pure-python")
+        self.assertEqual(ob.get("cloudbake_metadata_reader"), "pyopenvdb")
         self.assertTrue(ob.get("cloudbake_version"))
         self.assertClose(ob.rotation_euler, (math.pi / 2, 0, 0), 1e-6)
 

@@ -6,7 +6,7 @@
   bl_idname, the Object.cloudbake live settings and their panel), the import operator on
   a baked `--variations 3` run (volume sequence, upright rotation, kappa/scale
   multiplier, FULL precision, half-voxel shift, `density` grid), without sequence
-  detection, with the pure-Python metadata reader, on a foreign pyopenvdb grid
+  detection, with pyopenvdb's metadata when cloudrender is not found, on a foreign pyopenvdb grid
   (imported as it is), on a text file named .vdb (refused); live kappa/density scale
   rewriting the material; the scene operator (camera converted to z-up looking at
   look_at with the vertical fov, sun, ShaderNodeMix sky gradient; a camera without
