@@ -1,4 +1,4 @@
-# Cross-renderer checks (issue 4): cloudrender, Blender (Cycles) and POV-Ray must put the
+# Cross-renderer checks: cloudrender, Blender (Cycles) and POV-Ray must put the
 # same cloud on the same pixels; the Blender add-on imports it upright with the right box.
 # Blender and POV-Ray come from scripts/install-deps.sh; without one, the tests that
 # need it exit 77 and CTest reports them Skipped with the reason (SKIP_RETURN_CODE).
@@ -17,11 +17,11 @@ endif()
 set(_cc ${CMAKE_CURRENT_SOURCE_DIR})
 set(_examples ${PROJECT_SOURCE_DIR}/examples)
 
-# The pure-Python VDB header reader against pyopenvdb (sample files and a baked cloud).
-add_test(NAME crosscheck_vdb_meta
-  COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_vdb_meta.py
+# cloudrender --info (the add-on's grid metadata) against pyopenvdb (sample files and a baked cloud).
+add_test(NAME crosscheck_grid_info
+  COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_grid_info.py --cloudrender $<TARGET_FILE:cloudrender>
           --cloudbake $<TARGET_FILE:cloudbake> ${_examples}/cumulus_humilis.json
-          --work ${CMAKE_CURRENT_BINARY_DIR}/vdb_meta)
+          --work ${CMAKE_CURRENT_BINARY_DIR}/grid_info)
 
 # scene_format.py (the schema-driven scene/template reader): resolve on the examples,
 # error messages, and the defaults the add-on and blender_render.py apply in Blender.
@@ -38,7 +38,7 @@ add_test(NAME crosscheck_blender_addon
           --template ${_examples}/cumulus_humilis.json
           --work ${CMAKE_CURRENT_BINARY_DIR}/addon)
 
-# A new user's route (issue 17): the factory start-up scene, the VDB and scene operators, a
+# A new user's route (the first thing a user does, so it must keep working): the factory start-up scene, the VDB and scene operators, a
 # render with the operator's set-up: Cycles, 32 volume bounces, Standard, no denoiser where
 # there is none, cube and light removed; the sunlit cloud not darker than the sky.
 add_test(NAME crosscheck_scene_render
@@ -60,12 +60,12 @@ add_test(NAME crosscheck_renderers
           --case congestus=${_examples}/cumulus_congestus.json@50
           --threads 2)
 set_tests_properties(crosscheck_renderers PROPERTIES TIMEOUT 300 PROCESSORS 2)
-set_tests_properties(crosscheck_vdb_meta crosscheck_blender_addon crosscheck_scene_format
+set_tests_properties(crosscheck_grid_info crosscheck_blender_addon crosscheck_scene_format
   PROPERTIES TIMEOUT 180)
-set_tests_properties(crosscheck_vdb_meta crosscheck_blender_addon crosscheck_scene_format
+set_tests_properties(crosscheck_grid_info crosscheck_blender_addon crosscheck_scene_format
   crosscheck_renderers PROPERTIES LABELS crosscheck SKIP_RETURN_CODE 77)
 
-# --lighting physical against Cycles (issue 10 item 4): a cloud from two sides and a field,
+# --lighting physical against Cycles (an independent path tracer checks the physical model): a cloud from two sides and a field,
 # 160x107, Cycles 256 samples and 32 volume bounces; mean luminance in the cloud within
 # +-15 % and per-pixel correlation >= 0.85. About a minute on two cores.
 add_test(NAME crosscheck_light_physical

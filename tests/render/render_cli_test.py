@@ -1,5 +1,6 @@
-"""Integration tests of the real cloudrender on real files (issue 3 item 7, issue 4 item 3,
-issue 5's render side). Each test method of RenderCli is one CTest test:
+"""Integration tests of the real cloudrender on real files (what other tools write, the
+examples, refusals of bad input with their exit codes), where unit tests cannot reach: the
+program as users run it. Each test method of RenderCli is one CTest test:
 
     render_cli_test.py --cloudrender EXE [--cloudbake EXE] [--examples DIR]
                        [--golden DIR] [--update-golden] [RenderCli.test_NAME ...]
@@ -207,7 +208,7 @@ class RenderCli(unittest.TestCase):
         for word in ("velocity", "vec3s", "density", "flame", "temperature", "shadow"):
             self.assertIn(word, err, "refusal of --grid velocity does not list it")
         self.assertFalse(os.path.exists(self.path("vel.png")), "an output was left after a refusal")
-        # Issue 16: with no flags but -o the smoke shows (kappa from the grid), the summary names
+        # Any VDB renders without flags: with no flags but -o the smoke shows (kappa from the grid), the summary names
         # the other grids, and --list prints them all like vdb_print.
         err = self.render_noisy(vdbf, self.path("noflags.png"), "--res", "64x64")
         self.assertIn("from the grid", err)
@@ -220,7 +221,7 @@ class RenderCli(unittest.TestCase):
         for word in ("density", "flame", "temperature", "shadow", "velocity", "Tree_float_5_4_3", "Tree_vec3s_5_4_3", "voxel", "->"):
             self.assertIn(word, lst, "--list output")
 
-    # ---------------------------------------------------------------- issue 16: any VDB
+    # ---------------------------------------------------------------- any VDB, no flags needed
 
     def render_noisy(self, vdb_path, out, *flags, expect=0):
         """Render without --quiet: the summary line (stderr) is part of what is checked."""
@@ -338,7 +339,9 @@ class RenderCli(unittest.TestCase):
         """Files by other writers and versions: the OpenVDB 10 (Debian) file as written, the same
         bytes with the header's library version patched to 12.0 (what Blender 4's OpenVDB 11/12
         writes: file format 224, a newer library; made by patching here, no such writer being
-        installed) render identically; format versions outside 222-224 are refused by number."""
+        installed), and format 225 with library 13.0 (what OpenVDB 13 writes for a float grid:
+        224's bytes, the version changed; made by patching here too) render identically;
+        format versions outside 222-225 are refused by number."""
         g = blob_cloud()
         vdb.write(self.path("v10.vdb"), grids=[g])
         data = open(self.path("v10.vdb"), "rb").read()
@@ -352,14 +355,20 @@ class RenderCli(unittest.TestCase):
         self.render(self.path("v10.vdb"), self.path("v10.png"), "--res", "64x48")
         self.render(self.path("v12.vdb"), self.path("v12.png"), "--res", "64x48")
         self.assert_same_png(self.path("v10.png"), self.path("v12.png"), "library version 10.0 vs 12.0")
-        for v in (221, 225, 300):
+        with open(self.path("v13.vdb"), "wb") as f:
+            f.write(data[:8] + struct.pack("<III", 225, 13, 0) + data[20:])
+        lst = self.tool([ARGS.cloudrender, self.path("v13.vdb"), "--list"]).stdout
+        self.assertIn("file format 225, written by OpenVDB 13.0", lst)
+        self.render(self.path("v13.vdb"), self.path("v13.png"), "--res", "64x48")
+        self.assert_same_png(self.path("v10.png"), self.path("v13.png"), "file format 224 vs 225")
+        for v in (221, 226, 300):
             with self.subTest(version=v):
                 p = self.path(f"v{v}.vdb")
                 with open(p, "wb") as f:
                     f.write(data[:8] + struct.pack("<I", v) + data[12:])
                 err = self.tool([ARGS.cloudrender, p, "-o", self.path("x.png")], expect=3).stderr
                 self.assertIn(f"version {v}", err)
-                self.assertIn("222 to 224", err)
+                self.assertIn("222 to 225", err)
 
     def test_golden(self):
         """64x48 renders of a deterministic pyopenvdb cloud against committed golden PNGs: the
@@ -505,7 +514,7 @@ class RenderCli(unittest.TestCase):
         self.assertEqual(px[0, 0, 3], 0.0, "alpha range: the corner sees no cloud")
 
     def test_errors(self):
-        """Render-side refusals (issue 5): exit codes, messages with the path, no output left."""
+        """Render-side refusals of bad input: exit codes, messages with the path, no output left."""
         good = self.path("good.vdb")
         vdb.write(good, grids=[blob_cloud()])
         raw = open(good, "rb").read()
@@ -578,7 +587,7 @@ class RenderCli(unittest.TestCase):
         self.tool([ARGS.cloudrender, good, "-o", self.path("x.png"), "--fov", "200"], expect=2)
         self.tool([ARGS.cloudrender, good], expect=2)
         self.tool([ARGS.cloudrender, self.path("does-not-exist.vdb"), "-o", self.path("x.png")], expect=3)
-        # The light (issue 10): a zero or non-finite sun, bad modes, bad physical parameters
+        # The light: a zero or non-finite sun, bad modes, bad physical parameters
         # are usage errors naming the flag or the scene field; nothing is written.
         light_flags = ((["--sun", "0,0,0"], "--sun"), (["--sun", "nan,1,0"], "--sun"), (["--sun", "inf,1,0"], "--sun"),
                        (["--shadows", "maybe"], "--shadows"), (["--lighting", "pbr"], "--lighting"),
