@@ -1,8 +1,5 @@
 // cloudbake — bake a cloud template or scene into a sparse OpenVDB density grid.
 // This file only parses flags into a BakeJob; everything else is cloudbake::bake (bake/job.h).
-// It is built twice (bake/CMakeLists.txt): `cloudbake`, with CLOUDBAKE_LEAN, bakes with the
-// lean backend and hands every other run to `cloudbake-openvdb`, built with OpenVDB (backend.h).
-#include "cloudbake/bake/backend.h"
 #include "cloudbake/bake/job.h"
 #include "cloudbake/cli.h"
 #include "cloudbake/error.h"
@@ -18,7 +15,6 @@
 
 namespace {
 
-#ifndef CLOUDBAKE_LEAN
 // A size with an optional binary suffix: 512M, 64G, 1.5T (bytes without one).
 double parseSize(const std::string& text, const std::string& flag)
 {
@@ -77,7 +73,6 @@ int merge(int argc, char** argv)
     if (const auto status = cloudbake::parseCommandLine(app, argc, argv, "cloudbake merge")) return *status;
     return cloudbake::bake::runMergeJob(job);
 }
-#endif
 
 } // namespace
 
@@ -86,15 +81,10 @@ int main(int argc, char** argv)
     cloudbake::installSignalHandlers();
     // Two other forms: `cloudbake plan ...` and `cloudbake merge ...` (a file named plan or
     // merge is ./plan).
-#ifdef CLOUDBAKE_LEAN
-    if (argc > 1 && (std::string(argv[1]) == "plan" || std::string(argv[1]) == "merge"))
-        return cloudbake::runMain("cloudbake", [&]() -> int { cloudbake::bake::execOpenVdbBuild(argv, std::string("cloudbake ") + argv[1]); });
-#else
     if (argc > 1 && std::string(argv[1]) == "plan")
         return cloudbake::runMain("cloudbake", [&] { return plan(argc - 1, argv + 1); });
     if (argc > 1 && std::string(argv[1]) == "merge")
         return cloudbake::runMain("cloudbake", [&] { return merge(argc - 1, argv + 1); });
-#endif
     return cloudbake::runMain("cloudbake", [&]() -> int {
         cloudbake::bake::BakeJob job;
         int64_t seed = -1;
@@ -132,14 +122,6 @@ int main(int argc, char** argv)
 
         if (*seedOpt) job.seed = seed;
         if (*tileOpt) job.tile = tile;
-#ifdef CLOUDBAKE_LEAN
-        try {
-            return cloudbake::bake::runBakeJob(job, cloudbake::bake::leanBackend());
-        } catch (const cloudbake::bake::NeedsOpenVdb& why) {
-            cloudbake::bake::execOpenVdbBuild(argv, why.what());
-        }
-#else
         return cloudbake::bake::runBakeJob(job);
-#endif
     });
 }

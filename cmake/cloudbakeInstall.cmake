@@ -3,9 +3,8 @@
 # cloudbake::common, cloudbake::format, cloudbake::bake, cloudbake::render and the
 # module cloudbake::render_exr). Layout under the prefix (GNUInstallDirs):
 #   bin/cloudbake, bin/cloudrender
-#   libexec/cloudbake/cloudbake-openvdb           the OpenVDB build, run by bin/cloudbake (bake/backend.h)
 #   include/cloudbake/...                        the headers of common, format, bake, render
-#   lib/libcloudbake_{common,format,bake_lean,bake,render}.a
+#   lib/libcloudbake_{common,format,bake,render}.a
 #   lib/cloudbake/libcloudbake_render_exr.so    dlopened by cloudrender (render/src/image_io.cpp)
 #   lib/cmake/cloudbake/                         cloudbakeConfig.cmake, version, targets
 #   share/doc/cloudbake/                         LICENSE, README.md
@@ -15,17 +14,16 @@ set(CLOUDBAKE_INSTALL_CMAKEDIR "${CMAKE_INSTALL_LIBDIR}/cmake/cloudbake")
 
 install(TARGETS cloudbake cloudrender
   RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
-install(TARGETS cloudbake-openvdb
-  RUNTIME DESTINATION "${CMAKE_INSTALL_LIBEXECDIR}/cloudbake")
 
-install(TARGETS cloudbake_common cloudbake_format cloudbake_bake_lean cloudbake_bake cloudbake_render
+install(TARGETS cloudbake_common cloudbake_format cloudbake_bake cloudbake_render
   EXPORT cloudbakeTargets
   ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}")
 install(TARGETS cloudbake_render_exr
   EXPORT cloudbakeTargets
   LIBRARY DESTINATION "${CLOUDBAKE_INSTALL_MODULEDIR}")
 
-# cloudbake/cli.h is left out: the executables' CLI11 glue, not part of the libraries.
+# cloudbake/cli.h is left out: the executables' CLI11 glue, not part of the libraries. The
+# bake's internal headers live under bake/src, so only its public ones are installed.
 install(DIRECTORY
     "${PROJECT_SOURCE_DIR}/common/include/"
     "${PROJECT_SOURCE_DIR}/format/include/"

@@ -1,19 +1,12 @@
 # Bake tests: GoogleTest properties of the library, and integration tests of the executable.
 add_executable(test_bake noise_test.cpp simd_test.cpp density_test.cpp variation_test.cpp connected_test.cpp template_test.cpp
-                         baker_test.cpp animation_test.cpp tiles_unit_test.cpp vdb_writer_test.cpp mesh_test.cpp
-                         leaf_vdb_test.cpp)
+                         baker_test.cpp animation_test.cpp tiles_unit_test.cpp vdb_writer_test.cpp mesh_test.cpp)
 # connected_test.cpp reads the example templates.
 target_compile_definitions(test_bake PRIVATE CLOUDBAKE_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
+# The tests reach the library's internal headers (bake/src: model/, output/, tiles/).
+target_include_directories(test_bake PRIVATE ${PROJECT_SOURCE_DIR}/bake/src)
 target_link_libraries(test_bake PRIVATE cloudbake::bake OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
 gtest_discover_tests(test_bake DISCOVERY_TIMEOUT 60)
-
-# The lean .vdb writer linked WITHOUT OpenVDB (cloudbake::bake_lean only): that it links is
-# the proof that leaf_vdb/leaf_grid need no libopenvdb; the test checks its NEEDED entries and
-# reads its files back with pyopenvdb.
-add_executable(leaf_vdb_smoke leaf_vdb_smoke.cpp)
-target_link_libraries(leaf_vdb_smoke PRIVATE cloudbake::bake_lean cloudbake_warnings)
-add_test(NAME bake_leaf_vdb_smoke
-         COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/leaf_vdb_smoke_test.py $<TARGET_FILE:leaf_vdb_smoke>)
 
 # Integration: the real `cloudbake` on the examples, read back with pyopenvdb and vdb_print;
 # one unittest method of cli_test.py per test. Determinism across --threads and interruption
@@ -49,8 +42,9 @@ add_test(NAME bake_examples_match_schemas
 add_executable(bench_bake_dense ${PROJECT_SOURCE_DIR}/tests/bench/bake_dense.cpp)
 target_link_libraries(bench_bake_dense PRIVATE cloudbake::bake cloudbake_warnings)
 
-# The .vdb write, cloudbake's writer against OpenVDB's io::Stream and the lean writer (not run by ctest).
+# The .vdb write, cloudbake's writer against OpenVDB's io::Stream and io::File (not run by ctest).
 add_executable(bench_vdb_write ${PROJECT_SOURCE_DIR}/tests/bench/vdb_write_bench.cpp)
+target_include_directories(bench_vdb_write PRIVATE ${PROJECT_SOURCE_DIR}/bake/src)
 target_link_libraries(bench_vdb_write PRIVATE cloudbake::bake OpenVDB::openvdb cloudbake_warnings)
 
 # Micro-benchmark of Turbulence per sample, scalar and each SIMD target (the floor that
@@ -61,7 +55,7 @@ if(benchmark_FOUND)
   target_link_libraries(bench_noise PRIVATE cloudbake::bake benchmark::benchmark cloudbake_warnings)
 endif()
 
-# Animation (issue 13): sequences of the real `cloudbake` read back with pyopenvdb — drift,
+# Animation: sequences of the real `cloudbake` read back with pyopenvdb — drift,
 # coherence, growth, determinism, file names, errors, interruption; cloudrender on a sequence.
 foreach(case drift coherence growth determinism files scene errors output_fault interrupt render)
   add_test(NAME bake_animation_${case}
@@ -78,15 +72,4 @@ foreach(case torus_inside_and_mixed_covers_every_shape same_bytes_for_any_thread
   add_test(NAME bake_mesh_${case}
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/mesh_cli_test.py
                    --cloudbake $<TARGET_FILE:cloudbake> --examples ${PROJECT_SOURCE_DIR}/examples MeshCli.test_${case})
-endforeach()
-
-# The two builds (bake/include/cloudbake/bake/backend.h): the lean `cloudbake` without
-# libopenvdb and `cloudbake-openvdb` give the same bytes; what the lean one hands over; alone.
-foreach(case lean_build_has_no_openvdb same_bytes_for_every_example same_bytes_for_options
-             handed_over_runs_give_the_openvdb_builds_results alone_it_bakes_and_says_what_it_needs)
-  add_test(NAME bake_lean_${case}
-           COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/lean_cli_test.py
-                   --cloudbake $<TARGET_FILE:cloudbake> --openvdb $<TARGET_FILE:cloudbake-openvdb>
-                   --examples ${PROJECT_SOURCE_DIR}/examples --bench-cloud ${PROJECT_SOURCE_DIR}/tests/bench/bake_cloud.json
-                   Lean.test_${case})
 endforeach()

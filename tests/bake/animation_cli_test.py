@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Animation (issue 13): the real `cloudbake` baking sequences, read back with pyopenvdb.
+"""Animation: the real `cloudbake` baking sequences, read back with pyopenvdb.
 
 usage: animation_cli_test.py --cloudbake EXE [Animation.test_NAME ...]
 

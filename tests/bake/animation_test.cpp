@@ -1,6 +1,6 @@
 // Animation (bake/animation.h, density.h's FrameTime, noise.h's flow noise): properties
 // against their definitions.
-#include "cloudbake/bake/animation.h"
+#include "model/animation.h"
 #include "cloudbake/bake/density.h"
 #include "cloudbake/bake/noise.h"
 #include "cloudbake/error.h"

@@ -3,7 +3,7 @@
 // baked grid (OpenVDB's segmentActiveVoxels).
 #include "cloudbake/bake/baker.h"
 #include "cloudbake/bake/instance.h"
-#include "cloudbake/bake/variation.h"
+#include "model/variation.h"
 
 #include <gtest/gtest.h>
 #include <openvdb/openvdb.h>

@@ -1,6 +1,6 @@
 // Properties of ρ(p), Taxén (1999) eq. 2.47–2.49, with explicit tolerances.
 #include "cloudbake/bake/density.h"
-#include "cloudbake/bake/variation.h"
+#include "model/variation.h"
 #include "test_helpers.h"
 
 #include <gtest/gtest.h>

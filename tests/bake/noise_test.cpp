@@ -1,6 +1,6 @@
 // Properties of Noise() and Turbulence (Taxén 1999 §2.2.3; bake/noise.h).
 #include "cloudbake/bake/noise.h"
-#include "cloudbake/bake/variation.h"
+#include "model/variation.h"
 
 #include <gtest/gtest.h>
 

@@ -1,7 +1,7 @@
 // Properties of the tile layout (tiles.h): the tiles partition the plane along block
 // boundaries, their estimates add up to the whole bake's, and their leaves are the whole
 // bake's leaves, value for value. The CLI (plan, --tile, merge, Slurm) is tiles_test.py.
-#include "cloudbake/bake/tiles.h"
+#include "tiles/tiles.h"
 
 #include "cloudbake/error.h"
 #include "test_helpers.h"

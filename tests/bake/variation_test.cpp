@@ -1,5 +1,5 @@
 // Variations of a template, Taxén (1999) eq. 2.50–2.55.
-#include "cloudbake/bake/variation.h"
+#include "model/variation.h"
 
 #include <gtest/gtest.h>
 

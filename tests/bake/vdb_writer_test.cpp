@@ -5,7 +5,7 @@
 // count and memory cap; and cloudbake's serializeGrid equal to OpenVDB's io::Stream.
 #include "cloudbake/bake/baker.h"
 #include "cloudbake/bake/vdb_io.h"
-#include "cloudbake/bake/vdb_writer.h"
+#include "output/vdb_writer.h"
 #include "test_helpers.h"
 
 #include <gtest/gtest.h>

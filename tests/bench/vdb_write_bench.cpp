@@ -1,19 +1,20 @@
-// bench_vdb_write — the .vdb write of a baked grid, cloudbake's writer (vdb_writer.h) against
-// OpenVDB's io::Stream (CLOUDBAKE_VDB_WRITER=openvdb) and the lean writer of the same leaves
-// as a LeafGrid (leaf_vdb.h, no OpenVDB), in one process on one grid.
+// bench_vdb_write — the .vdb write of a baked grid, cloudbake's writer (output/vdb_writer.h:
+// each leaf compressed once, in parallel) against OpenVDB's io::Stream, in one process on one
+// grid: the measurement that picks the writer.
 //
 // usage: bench_vdb_write IN.json [--threads N] [--repeat R] [--dir D]
-// Bakes IN.json once, then alternates the three writers R times: serializeGrid (serializeLeafGrid)
-// into memory and writeGrid (writeLeafGrid) to D/bench.vdb (temporary file, fsync, rename). Prints key=value medians (wall and
-// process CPU milliseconds). Not run by ctest.
+// Bakes IN.json once, then alternates the two writers R times: into memory (serializeGrid
+// against serializeGridWithOpenVdb) and to D/bench.vdb (temporary file, fsync, rename: writeGrid
+// against io::Stream's bytes written by writeFileAtomic). Prints key=value medians (wall and
+// process CPU milliseconds, minor page faults). Not run by ctest.
 #include "cloudbake/bake/baker.h"
 #include "cloudbake/bake/instance.h"
-#include "cloudbake/bake/leaf_grid.h"
-#include "cloudbake/bake/leaf_vdb.h"
 #include "cloudbake/bake/vdb_io.h"
+#include "output/vdb_writer.h"
+
+#include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
 
-#include <openvdb/openvdb.h>
 #include <tbb/global_control.h>
 
 #include <algorithm>
@@ -71,21 +72,6 @@ struct Times {
     }
 };
 
-// The baked grid's leaves as a LeafGrid (sorted into tree order).
-std::unique_ptr<LeafGrid> leafGridOf(const BakedGrid& g)
-{
-    const auto grid = std::static_pointer_cast<openvdb::FloatGrid>(g.grid);
-    auto out = std::make_unique<LeafGrid>(grid->tree().leafCount(), g.voxelSize);
-    for (auto it = grid->tree().cbeginLeaf(); it; ++it) {
-        LeafData& d = out->add();
-        for (int w = 0; w < 8; ++w) d.mask[w] = it->getValueMask().template getWord<uint64_t>(openvdb::Index(w));
-        std::memcpy(d.values, it->buffer().data(), sizeof d.values);
-        for (int k = 0; k < 3; ++k) d.origin[k] = it->origin()[k];
-    }
-    out->sortTreeOrder();
-    return out;
-}
-
 } // namespace
 
 int main(int argc, char** argv)
@@ -116,24 +102,19 @@ int main(int argc, char** argv)
         meta.voxelSize = vs;
 
         const std::string path = dir + "/bench.vdb";
-        const std::unique_ptr<LeafGrid> leaves = leafGridOf(g);
-        Times openvdbMem, oursMem, openvdbFile, oursFile, leanMem, leanFile;
+        Times openvdbMem, oursMem, openvdbFile, oursFile;
         size_t bytes = 0;
         for (int r = 0; r < repeat; ++r) {
-            std::string a, b, c;
+            std::string a, b;
             openvdbMem.run([&] { a = serializeGridWithOpenVdb(g, meta, false); });
             oursMem.run([&] { b = serializeGrid(g, meta, OutputFormat::Vdb, false); });
-            leanMem.run([&] { c = serializeLeafGrid(*leaves, meta, false); });
-            if (a != b || b != c) {
+            if (a != b) {
                 std::fprintf(stderr, "bench_vdb_write: the writers disagree\n");
                 return 1;
             }
             bytes = a.size();
-            setenv("CLOUDBAKE_VDB_WRITER", "openvdb", 1);
-            openvdbFile.run([&] { writeGrid(g, meta, path, false, {}); });
-            unsetenv("CLOUDBAKE_VDB_WRITER");
+            openvdbFile.run([&] { writeFileAtomic(path, serializeGridWithOpenVdb(g, meta, false), {}); });
             oursFile.run([&] { writeGrid(g, meta, path, false, {}); });
-            leanFile.run([&] { writeLeafGrid(*leaves, meta, path, false, {}); });
         }
         std::remove(path.c_str());
         std::printf("leaves=%zu active_voxels=%llu bytes=%zu\n", size_t(g.leafCount), (unsigned long long)g.activeVoxels, bytes);
@@ -141,8 +122,6 @@ int main(int argc, char** argv)
         oursMem.print("ours_memory");
         openvdbFile.print("openvdb_file");
         oursFile.print("ours_file");
-        leanMem.print("lean_memory");
-        leanFile.print("lean_file");
         return 0;
     });
 }

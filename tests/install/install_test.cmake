@@ -28,7 +28,7 @@ endfunction()
 # 1. Install.
 run("cmake --install" "${CMAKE_BIN}" --install "${BUILD_DIR}" --prefix "${prefix}")
 foreach(f
-    "${BINDIR}/cloudbake" "${BINDIR}/cloudrender" "${LIBEXECDIR}/cloudbake/cloudbake-openvdb"
+    "${BINDIR}/cloudbake" "${BINDIR}/cloudrender"
     "${MODULEDIR}/${MODULE_NAME}"
     "${LIBDIR}/libcloudbake_common.a" "${LIBDIR}/libcloudbake_format.a"
     "${LIBDIR}/libcloudbake_bake.a" "${LIBDIR}/libcloudbake_render.a"
@@ -41,7 +41,10 @@ foreach(f
     fail("not installed: ${f}")
   endif()
 endforeach()
-foreach(f "${BINDIR}/cloudbake_format_table" "${INCLUDEDIR}/cloudbake/cli.h")
+# Nothing of the bake's internals is installed: no second executable, no header that includes
+# OpenVDB's (the writer's) or that only the library's own sources use.
+foreach(f "${BINDIR}/cloudbake_format_table" "${INCLUDEDIR}/cloudbake/cli.h" "${LIBEXECDIR}/cloudbake"
+          "${INCLUDEDIR}/cloudbake/bake/vdb_writer.h" "${INCLUDEDIR}/cloudbake/bake/tiles.h")
   if(EXISTS "${prefix}/${f}")
     fail("installed but should not be: ${f}")
   endif()
@@ -86,14 +89,22 @@ endif()
 # 3. The installed programs: cloudbake runs, cloudrender writes an .exr with the
 # installed module.
 run("installed cloudbake --version" "${prefix}/${BINDIR}/cloudbake" --version)
-# A template with a mesh: the installed (lean) cloudbake hands it to the installed
-# cloudbake-openvdb (bake/include/cloudbake/bake/backend.h), not to the build tree's.
-run("installed cloudbake on a mesh template" "${CMAKE_BIN}" -E env CLOUDBAKE_PROFILE=1
-  "${prefix}/${BINDIR}/cloudbake" "${SOURCE_DIR}/examples/torus.json" -o "${out}/torus.vdb" --voxel-size 40 -q)
-if(NOT stderr MATCHES "handed to cloudbake-openvdb" OR NOT EXISTS "${out}/torus.vdb")
-  fail("the installed cloudbake did not bake the torus through cloudbake-openvdb: ${stderr}")
+# A template with a mesh (OpenVDB's meshToVolume) and a .nvdb, by the installed cloudbake.
+run("installed cloudbake on a mesh template" "${prefix}/${BINDIR}/cloudbake"
+  "${SOURCE_DIR}/examples/torus.json" -o "${out}/torus.vdb" --voxel-size 40 -q)
+run("installed cloudbake -o .nvdb" "${prefix}/${BINDIR}/cloudbake"
+  "${SOURCE_DIR}/examples/torus.json" -o "${out}/torus.nvdb" --voxel-size 40 -q)
+if(NOT EXISTS "${out}/torus.vdb" OR NOT EXISTS "${out}/torus.nvdb")
+  fail("the installed cloudbake did not write the torus as .vdb and .nvdb")
 endif()
-run("installed cloudbake-openvdb --version" "${prefix}/${LIBEXECDIR}/cloudbake/cloudbake-openvdb" --version)
+# No installed header includes OpenVDB's: a consumer of cloudbake::bake needs none.
+file(GLOB_RECURSE bake_headers "${prefix}/${INCLUDEDIR}/cloudbake/bake/*.h")
+foreach(h IN LISTS bake_headers)
+  file(STRINGS "${h}" openvdb_includes REGEX "#include <openvdb/")
+  if(openvdb_includes)
+    fail("${h} includes OpenVDB: ${openvdb_includes}")
+  endif()
+endforeach()
 run("installed cloudrender -o .exr" "${CMAKE_BIN}" -E env LD_DEBUG=files
   "${prefix}/${BINDIR}/cloudrender" "${out}/puff.vdb" -o "${out}/puff.exr" --res 32x24 --quiet)
 # "file=PATH [0];  dynamically loaded by" is printed for every path tried; "generating

@@ -111,7 +111,7 @@ private:
     bool mHasMeshes = false;
 };
 
-// Time in an animation (issue 13): t seconds after the file's first frame.
+// Time in an animation: t seconds after the file's first frame.
 struct FrameTime {
     double t = 0.0;          // seconds
     Vec3 wind;               // m/s, world

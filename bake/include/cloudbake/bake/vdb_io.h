@@ -2,8 +2,8 @@
 //
 // .vdb: Blosc compression with the active mask (io::COMPRESS_BLOSC | COMPRESS_ACTIVE_MASK),
 // the grid metadata of docs/FORMATS.md ("The baked grid"), optional half-float storage.
-// The bytes are OpenVDB's io::Stream's, written by cloudbake's own writer (vdb_writer.h: each
-// leaf compressed once, in parallel). OpenVDB writes a random UUID into every file header;
+// The bytes are OpenVDB's io::Stream's, written by cloudbake's own writer (bake/src/output/
+// vdb_writer.h: each leaf compressed once, in parallel, by OpenVDB's own node serialisers). OpenVDB writes a random UUID into every file header;
 // ours is hashed from the file's bytes, so the same grid gives the same file, for any thread
 // count.
 // .nvdb: NanoVDB float grid (Fp16 with half), uncompressed; NanoVDB has no string metadata,
@@ -55,12 +55,6 @@ OutputFormat outputFormatFor(const std::string& path);
 
 // Serialize to bytes (deterministic).
 std::string serializeGrid(const BakedGrid& g, const GridMetadata& meta, OutputFormat format, bool half);
-
-// The same .vdb bytes as serializeGrid, written by OpenVDB's own io::Stream instead of
-// cloudbake's writer (vdb_writer.h): the reference the writer is tested against. The
-// environment variable CLOUDBAKE_VDB_WRITER=openvdb makes serializeGrid and writeGrid use it
-// too (for benchmarks and bisecting).
-std::string serializeGridWithOpenVdb(const BakedGrid& g, const GridMetadata& meta, bool half);
 
 // Serialize and write atomically; refuses to overwrite any of `inputs`. Returns bytes written.
 size_t writeGrid(const BakedGrid& g, const GridMetadata& meta, const std::string& path, bool half,

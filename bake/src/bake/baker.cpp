@@ -1,7 +1,7 @@
 // Sparse bake of a DensityField into an OpenVDB FloatGrid (see baker.h); the leaves and their
-// values come from baker.cpp (leaf_tasks.h).
+// values come from plan.cpp (plan.h).
 #include "cloudbake/bake/baker.h"
-#include "leaf_tasks.h"
+#include "bake/plan.h"
 
 #include "cloudbake/error.h"
 #include "cloudbake/progress.h"
@@ -19,7 +19,7 @@ namespace {
 
 using LeafT = openvdb::FloatTree::LeafNodeType;
 static_assert(LeafT::SIZE == 512 && sizeof(LeafT::NodeMaskType) == 64 && sizeof(LeafT) == kLeafNodeBytes,
-              "the leaf layout and size of leaf_tasks.h");
+              "the leaf layout and size of plan.h");
 
 BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
                        const TileBox* tile)

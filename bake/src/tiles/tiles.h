@@ -1,4 +1,4 @@
-// cloudbake/bake/tiles.h — a bake cut into N tiles, for clusters (`cloudbake SCENE --tile I/N`,
+// tiles/tiles.h — a bake cut into N tiles, for clusters (`cloudbake SCENE --tile I/N`,
 // `cloudbake plan`, `cloudbake merge`).
 //
 // The layout: the field's index box, seen from above (x/z; a tile holds every y), is cut

@@ -6,8 +6,8 @@
 // leaf's mask-compression code and compressed size); every piece of the grid itself is
 // serialised by OpenVDB's own functions (GridDescriptor, MetaMap::writeMeta, writeTransform,
 // writeTopology, LeafNode::writeBuffers).
-#include "cloudbake/bake/vdb_writer.h"
-#include "src/vdb_file.h"
+#include "output/vdb_writer.h"
+#include "output/vdb_file.h"
 
 #include <openvdb/io/Compression.h>
 #include <openvdb/io/DelayedLoadMetadata.h>

@@ -2,11 +2,10 @@
 #include "cloudbake/bake/job.h"
 
 #include "cloudbake/atomic_output.h"
-#include "cloudbake/bake/animation.h"
-#include "cloudbake/bake/backend.h"
+#include "model/animation.h"
 #include "cloudbake/bake/baker.h"
 #include "cloudbake/bake/instance.h"
-#include "cloudbake/bake/tiles.h"
+#include "tiles/tiles.h"
 #include "cloudbake/bake/vdb_io.h"
 #include "cloudbake/error.h"
 #include "cloudbake/format/dump.h"
@@ -48,7 +47,7 @@ namespace {
 
 // CLOUDBAKE_PROFILE=1: one stderr line per phase of the run, with wall and process-CPU seconds
 // since the previous mark (the first mark measures from process start: dynamic linking, static
-// initialisers). For the profile of issue 14; not part of the CLI's contract.
+// initialisers). For finding where the time of a run goes (README, "Benchmarks"); not part of the CLI's contract.
 class PhaseClock {
 public:
     PhaseClock() : mOn(std::getenv("CLOUDBAKE_PROFILE") != nullptr) { mLastCpu = 0; mLast = processStart(); }
@@ -169,7 +168,6 @@ std::string instancesJson(const BakeInput& input, const std::vector<Instance>& i
 // What every grid of a run shares (the input, the voxel size, the options).
 struct RunContext {
     const BakeJob& job;
-    const GridBackend& backend;
     const BakeInput& input;
     PhaseClock& clock;
     double voxelSize;
@@ -224,7 +222,7 @@ std::string bakeAndWrite(const RunContext& rc, const std::vector<Instance>& inst
     std::unique_ptr<Progress> progress;
     if (drawProgress && !rc.job.quiet && progressShown())
         progress = std::make_unique<Progress>("baking " + output, countCandidateLeaves(field, rc.voxelSize, clip), rc.job.quiet);
-    const BakedGrid grid = rc.backend.bake(field, rc.voxelSize, progress.get(), rc.densityRef, clip);
+    const BakedGrid grid = bakeGrid(field, rc.voxelSize, progress.get(), rc.densityRef, clip);
     if (progress) progress->finish();
     rc.clock.mark("bake");
     if (std::getenv("CLOUDBAKE_PROFILE"))
@@ -252,7 +250,7 @@ std::string bakeAndWrite(const RunContext& rc, const std::vector<Instance>& inst
         const auto side = [](int64_t v) { return v == -kUnbounded ? std::string("-inf") : v == kUnbounded ? std::string("+inf") : std::to_string(v); };
         meta.tileBox = side(box.lo[0]) + " " + side(box.hi[0]) + " " + side(box.lo[1]) + " " + side(box.hi[1]);
     }
-    const size_t bytes = rc.backend.write(grid, meta, output, rc.job.half, input.files);
+    const size_t bytes = writeGrid(grid, meta, output, rc.job.half, input.files);
     rc.clock.mark("Blosc .vdb write, rename");
 
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -353,7 +351,7 @@ void bakeSequence(const RunContext& rc, const FrameRange& range)
 
 } // namespace
 
-int runBakeJob(const BakeJob& job, const GridBackend& backend)
+int runBakeJob(const BakeJob& job)
 {
     PhaseClock clock;
     clock.mark("start-up (to main)");
@@ -391,10 +389,8 @@ int runBakeJob(const BakeJob& job, const GridBackend& backend)
             throwUsage("--tile " + *job.tile + " -o " + job.output + ": tiles are written as .vdb (cloudbake merge reads them)");
     }
 
-    if (const std::string why = backend.unsupported(nullptr, job); !why.empty()) throw NeedsOpenVdb(why);
     const BakeInput input = loadInput(job.input);
     clock.mark("parse");
-    if (const std::string why = backend.unsupported(&input, job); !why.empty()) throw NeedsOpenVdb(why);
     if (job.printInput) {
         std::fputs((input.kind == InputKind::Template ? format::toJson(input.tmpl) : format::toJson(input.scene)).c_str(), stdout);
         if (job.output.empty() && !job.printInstances) return 0;
@@ -425,7 +421,7 @@ int runBakeJob(const BakeJob& job, const GridBackend& backend)
     for (const auto& o : outputs) checkOutputPath(o, input.files);
     const OutputFormat format = outputFormatFor(job.output);
 
-    RunContext rc{job, backend, input, clock, 0.0, {}, {}, 0, format};
+    RunContext rc{job, input, clock, 0.0, {}, {}, 0, format};
     rc.tile = tile;
     rc.voxelSize = resolveVoxelSize(input, job.voxelSize, &rc.voxelRef);
     rc.maxVoxels = job.maxVoxels ? job.maxVoxels : defaultMaxVoxels();

@@ -1,8 +1,8 @@
 // Writing baked grids: .vdb with deterministic bytes (cloudbake's writer, vdb_writer.h), .nvdb
 // through NanoVDB (see vdb_io.h).
 #include "cloudbake/bake/vdb_io.h"
-#include "cloudbake/bake/vdb_writer.h"
-#include "src/vdb_file.h"
+#include "output/vdb_writer.h"
+#include "output/vdb_file.h"
 
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
@@ -14,7 +14,6 @@
 #include <nanovdb/util/IO.h>
 #include <nanovdb/util/OpenToNanoVDB.h>
 
-#include <cstdlib>
 #include <cstdio>
 #include <cstring>
 #include <sstream>
@@ -52,17 +51,9 @@ uint32_t vdbCompression()
     return compression;
 }
 
-// CLOUDBAKE_VDB_WRITER=openvdb: OpenVDB's own io::Stream writer (the same bytes, slower: it
-// compresses every leaf twice, once on one thread); for benchmarks and bisecting.
-bool useOpenVdbWriter()
-{
-    const char* w = std::getenv("CLOUDBAKE_VDB_WRITER");
-    return w && std::strcmp(w, "openvdb") == 0;
-}
-
 // The .vdb stream of the grid with cloudbake's metadata, Blosc (else zip) compressed, in
 // io::Stream's layout (no grid offsets) with the UUID left to the caller: cloudbake's writer
-// (vdb_writer.h), or OpenVDB's io::Stream.
+// (vdb_writer.h), or, as the reference the writer is tested against, OpenVDB's io::Stream.
 void writeVdbStream(const BakedGrid& g, const GridMetadata& meta, bool half, std::ostream& os, bool openvdbWriter)
 {
     const openvdb::FloatGrid::Ptr grid = gridWithMetadata(g, meta, half);
@@ -152,7 +143,7 @@ std::string serializeGrid(const BakedGrid& g, const GridMetadata& meta, OutputFo
 {
     openvdb::initialize();
     try {
-        return format == OutputFormat::Vdb ? serializeVdb(g, meta, half, useOpenVdbWriter()) : serializeNanoVdb(g, half);
+        return format == OutputFormat::Vdb ? serializeVdb(g, meta, half, false) : serializeNanoVdb(g, half);
     } catch (const openvdb::Exception& e) {
         throw std::runtime_error(std::string("openvdb: ") + e.what());
     }
@@ -186,7 +177,7 @@ size_t writeGrid(const BakedGrid& g, const GridMetadata& meta, const std::string
     try {
         std::ostream os(&buf);
         os.exceptions(std::ios_base::badbit);
-        writeVdbStream(g, meta, half, os, useOpenVdbWriter());
+        writeVdbStream(g, meta, half, os, false);
         size = buf.finish();
     } catch (const openvdb::Exception& e) {
         throw std::runtime_error(std::string("openvdb: ") + e.what());

@@ -1,7 +1,7 @@
-// The OpenVDB-free parts of writing a .vdb file, shared by cloudbake's two .vdb writers
-// (vdb_io.cpp over an OpenVDB grid, leaf_vdb.cpp over a LeafGrid): the deterministic UUID
-// (hashed from the file's bytes), the hashing stream buffer into an AtomicOutput, and the
-// final UUID write + fsync + rename. Internal to cloudbake::bake; includes no OpenVDB header.
+// The parts of writing a .vdb file that need no OpenVDB type (vdb_io.cpp, vdb_writer.cpp):
+// the deterministic UUID (hashed from the file's bytes), the hashing stream buffer into an
+// AtomicOutput, the final UUID write + fsync + rename, the arena of compressed leaves and
+// cloudbake's grid metadata. Internal to cloudbake::bake; includes no OpenVDB header.
 #pragma once
 
 #include "cloudbake/atomic_output.h"
@@ -72,7 +72,7 @@ private:
 // Error(ExitCode::Output) naming `path`.
 void commitHashed(AtomicOutput& out, const HashingFileBuf& buf, uint64_t size, const std::string& path);
 
-// Anonymous memory for the compressed leaves the writers keep, in transparent huge pages where
+// Anonymous memory for the compressed leaves the writer keeps, in transparent huge pages where
 // the kernel has them (madvise mode): writing a few MiB into fresh 4 KiB pages is one page
 // fault per page, which costs more than compressing them again on a virtual machine with slow
 // faults; a 2 MiB page is one fault. Untouched parts cost nothing. std::bad_alloc on failure.
@@ -92,7 +92,7 @@ private:
 
 // cloudbake's own metadata of a baked grid (docs/FORMATS.md, "The baked grid"): each
 // cloudbake_* entry with its string, int64 or double value, the optional ones (frame, instance
-// boxes, tile) only when present. Both writers write exactly these.
+// boxes, tile) only when present: what the writer writes.
 struct CloudbakeMetadata {
     std::string name;
     std::variant<std::string, int64_t, double> value;

@@ -1,6 +1,6 @@
 // The OpenVDB-free parts of writing a .vdb file (see vdb_file.h), and vdb_io.h's
 // format-independent helpers (instanceBoxesText, outputFormatFor).
-#include "src/vdb_file.h"
+#include "output/vdb_file.h"
 
 #include "cloudbake/bake/vdb_io.h"
 #include "cloudbake/error.h"
@@ -105,7 +105,7 @@ std::streamsize HashingFileBuf::xsputn(const char* s, std::streamsize n)
     return n;
 }
 
-// tellp() only (the writers write sequentially).
+// tellp() only (the writer writes sequentially).
 HashingFileBuf::pos_type HashingFileBuf::seekoff(off_type off, std::ios_base::seekdir dir, std::ios_base::openmode which)
 {
     if (off != 0 || dir != std::ios_base::cur || !(which & std::ios_base::out)) return pos_type(off_type(-1));

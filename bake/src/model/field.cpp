@@ -1,5 +1,5 @@
 // Fields of clouds: seeded dart throwing in the x/z rectangle.
-#include "cloudbake/bake/field.h"
+#include "model/field.h"
 
 #include "cloudbake/rng.h"
 #include "cloudbake/strings.h"

@@ -1,4 +1,4 @@
-// cloudbake/bake/field.h — fields of clouds: `count` clouds placed by seeded dart throwing
+// model/field.h — fields of clouds: `count` clouds placed by seeded dart throwing
 // (rejection below `min_spacing`, centre to centre in x/z) in the field's x/z rectangle, each
 // with a uniform scale from [lo, hi], a random rotation about +y and its own seed.
 #pragma once

@@ -1,7 +1,7 @@
-// The bake's candidate leaves and the evaluation of one leaf (baker.cpp), shared by the bake
-// into an OpenVDB tree (baker_openvdb.cpp) and the lean bake into a LeafGrid (leaf_bake.cpp):
-// both visit the same leaves in the same order and get the same values and masks, so their
-// files are the same bytes. Internal to cloudbake::bake; no OpenVDB.
+// The bake's plan (plan.cpp): its candidate leaves in a fixed order and the evaluation of one
+// leaf, which the bake into an OpenVDB tree (baker.cpp) runs in parallel; the values of a leaf
+// depend on nothing but the leaf, so the grid is the same for any thread count.
+// Internal to cloudbake::bake; no OpenVDB.
 #pragma once
 
 #include "cloudbake/bake/baker.h"
@@ -13,7 +13,7 @@
 namespace cloudbake::bake {
 
 // sizeof(openvdb::FloatTree::LeafNodeType) in OpenVDB 10 (its values are on the heap besides):
-// what a leaf costs in the memory estimate (checked in baker_openvdb.cpp).
+// what a leaf costs in the memory estimate (checked in baker.cpp).
 constexpr size_t kLeafNodeBytes = 96;
 
 // An 8³ leaf the bake evaluates: its first voxel and the ellipsoids that may touch it.

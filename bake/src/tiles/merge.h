@@ -1,4 +1,4 @@
-// cloudbake/bake/merge.h — tiles of one bake (`cloudbake SCENE --tile I/N`) back into one grid.
+// tiles/merge.h — tiles of one bake (`cloudbake SCENE --tile I/N`) back into one grid.
 //
 // The files are checked as one complete set before any tree is read: every file a tile
 // written by this cloudbake, all of the same bake (cloudbake_scene_hash: the same scene and

@@ -1,8 +1,8 @@
 // Bake input → placed, varied instances.
 #include "cloudbake/bake/instance.h"
 
-#include "cloudbake/bake/field.h"
-#include "cloudbake/bake/variation.h"
+#include "model/field.h"
+#include "model/variation.h"
 #include "cloudbake/rng.h"
 #include "cloudbake/strings.h"
 

@@ -1,9 +1,8 @@
 // The bake's plan, without OpenVDB (see baker.h): the candidate leaves and the ellipsoids
 // that may touch each, the estimates and the limits checked before anything is allocated,
-// and the evaluation of one leaf, which both bakes (baker_openvdb.cpp into an OpenVDB tree,
-// leaf_bake.cpp into a LeafGrid) share.
+// and the evaluation of one leaf (baker.cpp fills the OpenVDB tree with it).
 #include "cloudbake/bake/baker.h"
-#include "leaf_tasks.h"
+#include "bake/plan.h"
 
 #include "cloudbake/error.h"
 #include "cloudbake/strings.h"

@@ -1,4 +1,4 @@
-// cloudbake/bake/variation.h — random variations of a template, Taxén (1999) eq. 2.50–2.55,
+// model/variation.h — random variations of a template, Taxén (1999) eq. 2.50–2.55,
 // redrawn until the varied ellipsoids still form one body.
 //
 // Each ellipsoid's centre moves by up to ±position·radius along each axis and each radius

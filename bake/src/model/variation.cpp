@@ -1,5 +1,5 @@
 // Random template variations, Taxén (1999) eq. 2.50–2.55, kept in one piece (variation.h).
-#include "cloudbake/bake/variation.h"
+#include "model/variation.h"
 
 #include <algorithm>
 #include <cmath>

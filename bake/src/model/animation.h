@@ -1,4 +1,4 @@
-// cloudbake/bake/animation.h — time in a bake (issue 13): which frames a run bakes, the time
+// model/animation.h — time in a bake: which frames a run bakes, the time
 // of each, and what an interrupted sequence left undone.
 //
 // A template or scene with an `animation` section, or any input with `--frames A-B`, bakes

@@ -1,5 +1,5 @@
 // Tiles back into one grid with OpenVDB's tools/Merge.h (see merge.h).
-#include "cloudbake/bake/merge.h"
+#include "tiles/merge.h"
 
 #include "cloudbake/error.h"
 #include "cloudbake/strings.h"

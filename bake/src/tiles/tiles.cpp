@@ -1,5 +1,5 @@
 // A bake cut into tiles: the layout, the cost of each tile, the bake's identity (see tiles.h).
-#include "cloudbake/bake/tiles.h"
+#include "tiles/tiles.h"
 
 #include "cloudbake/format/mesh.h"
 

@@ -1,5 +1,5 @@
 // Frames of an animated bake (see animation.h).
-#include "cloudbake/bake/animation.h"
+#include "model/animation.h"
 
 #include "cloudbake/bake/job.h"
 

@@ -2,10 +2,10 @@
 #include "cloudbake/bake/job.h"
 
 #include "cloudbake/atomic_output.h"
-#include "cloudbake/bake/animation.h"
+#include "model/animation.h"
 #include "cloudbake/bake/instance.h"
-#include "cloudbake/bake/merge.h"
-#include "cloudbake/bake/tiles.h"
+#include "tiles/merge.h"
+#include "tiles/tiles.h"
 #include "cloudbake/bake/vdb_io.h"
 #include "cloudbake/error.h"
 #include "cloudbake/progress.h"
@@ -58,11 +58,9 @@ std::string absolutePath(const std::string& path)
     return std::string(buf) + "/" + path;
 }
 
-// The cloudbake a Slurm script runs: this one, or the lean `cloudbake` that handed this run
-// over (backend.h; it sets CLOUDBAKE_EXECUTABLE).
+// The cloudbake a Slurm script runs by default: this one.
 std::string selfExecutable()
 {
-    if (const char* lean = std::getenv("CLOUDBAKE_EXECUTABLE"); lean && *lean) return lean;
     const std::string self = executablePath();
     return self.empty() ? "cloudbake" : self;
 }

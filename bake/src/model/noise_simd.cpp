@@ -19,7 +19,7 @@
 #include <cstring>
 
 #undef HWY_TARGET_INCLUDE
-#define HWY_TARGET_INCLUDE "src/noise_simd.cpp"  // relative to bake/ (a private include folder)
+#define HWY_TARGET_INCLUDE "model/noise_simd.cpp"  // relative to bake/src (a private include folder)
 #include <hwy/foreach_target.h>  // IWYU pragma: keep
 #include <hwy/highway.h>
 

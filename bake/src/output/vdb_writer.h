@@ -1,4 +1,4 @@
-// cloudbake/bake/vdb_writer.h — cloudbake's own .vdb writer: OpenVDB 10's bytes, each leaf
+// output/vdb_writer.h — cloudbake's own .vdb writer: OpenVDB 10's bytes, each leaf
 // compressed once and in parallel.
 //
 // OpenVDB 10's io::Archive::writeGrid compresses every leaf twice: once (in parallel) to fill
@@ -26,6 +26,8 @@
 // io::File's, UUID aside, for empty grids, tiles, one and many leaves, several grids, file
 // metadata, half floats, other compressions).
 #pragma once
+
+#include "cloudbake/bake/vdb_io.h"
 
 #include <openvdb/openvdb.h>
 
@@ -57,5 +59,9 @@ struct VdbArchiveOptions {
 // grids out of scope, std::ios_base::failure if `os` has exceptions on.
 void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const openvdb::MetaMap& fileMeta,
                      const VdbArchiveOptions& options = {});
+
+// The same .vdb bytes as serializeGrid (vdb_io.h), written by OpenVDB's own io::Stream
+// instead of writeVdbArchive: the reference the writer is tested against.
+std::string serializeGridWithOpenVdb(const BakedGrid& g, const GridMetadata& meta, bool half);
 
 } // namespace cloudbake::bake
