@@ -453,6 +453,21 @@ class BakeCli(unittest.TestCase):
                 p = subprocess.run([ARGS.cloudbake, "-", "-o", self.path("field.vdb"), "--voxel-size", "80"], stdin=f,
                                    cwd=ARGS.examples, capture_output=True, text=True, timeout=120)
             self.assertBaked(p.returncode, p.stderr, "stdin scene")
+        with self.subTest(input="a pipe, written as .nvdb and .vdb: the bytes of the same input from a file"):
+            # A pipe is read once: the bake must not need it a second time (it once came out empty).
+            with open(example("cumulus_mediocris.json")) as f:
+                text = f.read()
+            for name in ("pipe.nvdb", "pipe.vdb"):
+                from_file, from_pipe = self.path("file_" + name), self.path(name)
+                with open(example("cumulus_mediocris.json"), "rb") as f:  # /dev/stdin a regular file
+                    p = subprocess.run([ARGS.cloudbake, "/dev/stdin", "-o", from_file, "-q", "--voxel-size", "20"], stdin=f,
+                                       capture_output=True, text=True, timeout=300)
+                self.assertEqual(p.returncode, 0, p.stderr)
+                p = subprocess.run([ARGS.cloudbake, "/dev/stdin", "-o", from_pipe, "-q", "--voxel-size", "20"], input=text,
+                                   capture_output=True, text=True, timeout=300)
+                self.assertEqual(p.returncode, 0, p.stderr)
+                with open(from_file, "rb") as a, open(from_pipe, "rb") as b:
+                    self.assertEqual(a.read(), b.read(), name)
         with self.subTest(input="a bad template names <stdin>"):
             p = subprocess.run([ARGS.cloudbake, "-", "-o", self.path("bad.vdb")], input='{"cloudbake": 1, "voxel_size": 0}',
                                capture_output=True, text=True, timeout=120)
