@@ -344,9 +344,7 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
         clock.mark("delayed-load, stats");
         copy->writeMeta(ts);
         grid->writeTransform(ts);
-        text += topology;
-        std::string().swap(topology);
-        const uint64_t blockPos = written + text.size();
+        const uint64_t blockPos = written + text.size() + topology.size();
         if (options.seekable) {
             writeInt64At(text, offsetPos, int64_t(gridPos));
             writeInt64At(text, offsetPos + 8, int64_t(blockPos));
@@ -359,6 +357,11 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
         os.write(text.data(), std::streamsize(text.size()));
         written += text.size();
         text.clear();
+        // The topology from its own string, not appended to `text`: a big grid's is tens of
+        // MiB, and a copy of it would sit beside the arena at the writer's peak of memory.
+        os.write(topology.data(), std::streamsize(topology.size()));
+        written += topology.size();
+        std::string().swap(topology);
 
         // The buffers in file order; the chunks not kept serialised again on the way.
         vdbfile::writeChunksInOrder(
