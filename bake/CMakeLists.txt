@@ -42,5 +42,6 @@ target_link_libraries(cloudbake_bake
   PUBLIC cloudbake::format cloudbake::common TBB::tbb
   PRIVATE OpenVDB::openvdb ${CLOUDBAKE_HWY_LIBRARY} $<BUILD_INTERFACE:cloudbake_warnings>)
 
-add_executable(cloudbake main.cpp)
+# huge_page_buffers.cpp: the executable's own operator new[] for the grid's leaf buffers.
+add_executable(cloudbake main.cpp huge_page_buffers.cpp)
 target_link_libraries(cloudbake PRIVATE cloudbake::bake CLI11::CLI11 cloudbake_warnings)
