@@ -258,7 +258,18 @@ class Tiles(unittest.TestCase):
         out = self.path("t_2.vdb")
         p = subprocess.Popen([ARGS.cloudbake, src, "--tile", "2/2", "-o", out, "-q", "--threads", "1", *flags],
                              stderr=subprocess.PIPE, text=True)
-        time.sleep(0.4)
+        # During the bake, not the start-up (loading libopenvdb takes a few hundred ms of a
+        # loaded machine, before the handlers exist): once it has used 0.2 s of CPU.
+        deadline = time.monotonic() + 60
+        while p.poll() is None and time.monotonic() < deadline:
+            try:
+                with open(f"/proc/{p.pid}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+                if (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK") >= 0.2:
+                    break
+            except OSError:
+                break
+            time.sleep(0.01)
         p.send_signal(signal.SIGTERM)
         _, err = p.communicate(timeout=120)
         if p.returncode == 0:
