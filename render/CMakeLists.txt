@@ -35,6 +35,7 @@ add_library(cloudbake_render STATIC
   src/camera.cpp
   src/marcher.cpp
   src/light.cpp
+  src/multiscatter/scatter_field.cpp
   src/ocean.cpp
   src/shading.cpp
   src/dither.cpp

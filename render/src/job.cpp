@@ -16,6 +16,7 @@
 #include "cloudbake/render/pov_export.h"
 #include "cloudbake/render/scene.h"
 #include "cloudbake/strings.h"
+#include "multiscatter/scatter_field.h"
 
 #include <algorithm>
 #include <chrono>
@@ -258,9 +259,22 @@ int runRenderJob(const RenderJob& job)
         const CloudBoxes clouds = findClouds(grid);
         std::unique_ptr<LightPass> sunPass, skyPass[kSkyDirections];
         if (physical || sp.cast_shadows) sunPass = std::make_unique<LightPass>(grid, scene.sun.direction, sp.kappa, job.shadowStep, job.threads);
-        if (physical)
-            for (int d = 0; d < kSkyDirections; ++d)
-                skyPass[d] = std::make_unique<LightPass>(grid, skyDirection(d), sp.kappa, 2.0 * job.shadowStep, job.threads);
+        // --- physical model, multiple scattering (multiscatter/scatter_field.h): the field
+        // replaces the six sky passes.
+        std::unique_ptr<ScatterField> field;
+        if (physical) {
+            ScatterFieldParams fp;
+            fp.sunDir = scene.sun.direction * (1.0 / length(scene.sun.direction));
+            fp.sunIrradiance = scene.sun.color * scene.sun.strength;
+            fp.background = scene.background;
+            fp.kappa = sp.kappa;
+            fp.albedo = sp.albedo;
+            fp.g = anisotropyFromU(sp.anisotropy_u);
+            fp.phase = sp.phase;
+            fp.threads = job.threads;
+            field = std::make_unique<ScatterField>(grid, fp);
+        }
+        // --- end multiple scattering ---
         Lighting light;
         light.clouds = &clouds;
         light.sun = sunPass.get();
@@ -268,6 +282,7 @@ int runRenderJob(const RenderJob& job)
         light.sunEvery = int(std::max(1.0, std::min(64.0, std::floor(job.shadowStep / job.step))));
         if (physical) {
             light.physical = true;
+            light.field = field.get();  // multiscatter/
             const SkyMeans sky = skyMeans(scene.background);
             for (int d = 0; d < kSkyDirections; ++d) {
                 light.sky[d] = skyPass[d].get();
@@ -299,6 +314,7 @@ int runRenderJob(const RenderJob& job)
         if (sunPass) lightBytes += sunPass->stats().bytes, ++passes;
         for (const auto& lp : skyPass)
             if (lp) lightBytes += lp->stats().bytes, ++passes;
+        if (field) lightBytes += field->stats().bytes;  // multiscatter/
         RenderOptions ro;
         ro.light = light;
         ro.stepVoxels = job.step;
@@ -321,6 +337,11 @@ int runRenderJob(const RenderJob& job)
                     (surface ? " and the ocean's " + std::to_string(surface->resolution()) + "² tile of " + formatNumber(std::round(surface->patchSize() * 10) / 10) + " m (" +
                                    formatBytes(double(surface->bytes())) + ")"
                              : resolved.ocean ? " and a mirror-flat sea" : "") +
+                    (field ? " and a light field of " + formatCount(double(field->stats().photons)) + " photons (" +
+                                 formatCount(double(field->stats().collisions)) + " collisions, " + formatCount(double(field->stats().cells)) +
+                                 " cells of " + formatNumber(std::round(field->stats().cell * 10) / 10) + " voxels, " +
+                                 formatSeconds(field->stats().seconds) + ")"
+                           : "") +  // multiscatter/
                     ", render " + formatSeconds(seconds(tLight1, tRendered)) +
                     ", write " + formatSeconds(seconds(tRendered, tWritten)) + "), " + kappaText + otherGrids(grid));
         if (resolved.ocean && oceanView.cameraUnderwater)

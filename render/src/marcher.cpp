@@ -2,6 +2,7 @@
 #include "cloudbake/render/fog_tree.h"
 #include "cloudbake/render/light.h"
 #include "cloudbake/render/ocean.h"
+#include "multiscatter/scatter_field.h"
 #include "traversal.h"
 
 #include "cloudbake/error.h"
@@ -94,6 +95,7 @@ struct Marcher::Impl {
         if (!g.clip(o, dir, t0, t1)) return res;
         t1 = std::min(t1, tMaxWorld * len);  // index length = world length · |M⁻¹d|
         if (!(t0 < t1)) return res;
+        if (light.physical && light.field) return marchMultiscatter(wr, o, dir, t0, t1, worldPerIndex);  // multiscatter/
         if (light.physical) return marchPhysical(wr, o, dir, t0, t1, worldPerIndex);
 
         const double ds = step * worldPerIndex;  // world length per sample
@@ -142,6 +144,47 @@ struct Marcher::Impl {
         res.transmittance = T;
         return res;
     }
+
+    // --- physical model, multiple scattering (multiscatter/scatter_field.h) ---
+    // The sun's exact single scattering (sun pass, true phase function) plus the field's
+    // in-scattering of everything else, each kept for its lookup interval (sunEvery,
+    // skyEvery lattice steps); Hillaire's step integration as marchPhysical.
+    RayResult marchMultiscatter(const Ray& wr, const double o[3], const double dir[3], double t0, double t1, double worldPerIndex)
+    {
+        RayResult res;
+        const double ds = step * worldPerIndex;
+        const double sunPhase = phase(light.phase, light.g, dot(wr.dir, light.sunDir));
+        const Vec3 towardsEye = wr.dir * -1.0;
+        double T = 1.0, depthSum = 0.0, sunIn = 0.0;
+        Vec3 L{0, 0, 0}, msIn{0, 0, 0};
+        double kMs = -std::numeric_limits<double>::infinity(), kSun = kMs, kNext = kMs;
+        g.traverse(o, dir, t0, t1, [&](double ta, double tb, int32_t) {
+            return walkLattice(g, o, dir, step, ta, tb, kNext, res.samples, [&](double k, double t, const double p[3], float rho) {
+                const double dTau = kappa * double(rho) * ds;
+                const double e = std::exp(-dTau);
+                const Vec3 ip{p[0], p[1], p[2]};
+                if (k >= kSun + double(light.sunEvery)) {
+                    kSun = k;
+                    sunIn = light.sun ? sunPhase * std::exp(-light.sun->opticalDepth(ip)) : 0.0;
+                }
+                if (k >= kMs + double(light.skyEvery)) {
+                    kMs = k;
+                    msIn = light.field->inscatter(ip, towardsEye);
+                }
+                const Vec3 Lin = light.sunIrradiance * sunIn + msIn;
+                L = L + Lin * (T * light.albedo * (1.0 - e));
+                depthSum += T * (1.0 - e) * t * worldPerIndex;
+                T *= e;
+                return !(T < kMinTransmittance);
+            });
+        });
+        res.opacity = 1.0 - T;
+        res.transmittance = T;
+        res.radiance = L;
+        res.depth = res.opacity > 0 ? depthSum / res.opacity : 0.0;
+        return res;
+    }
+    // --- end multiple scattering ---
 
     // The physical model (marcher.h): single scattering of the sun and the sky with the light
     // passes' transmittance, octaves for multiple scattering, Hillaire's step integration.

@@ -51,6 +51,7 @@ struct RayResult {
 };
 
 class LightPass;
+class ScatterField;  // physical model: multiscatter/scatter_field.h
 struct OceanView;
 struct CloudBoxes;
 
@@ -76,6 +77,12 @@ struct Lighting {
     // instead of the opacity-weighted mean along it.
     bool sunAtBoundary = false;
     bool physical = false;
+    // --- physical model, multiple scattering (render/src/multiscatter/scatter_field.h) ---
+    // With a field, the sun is single-scattered with the true phase function (no octaves) and
+    // everything else (the sun's orders >= 2, all sky light) comes from the field; the sky
+    // passes and octave constants below are then unused.
+    const ScatterField* field = nullptr;
+    // --- end multiple scattering ---
     const LightPass* sky[kSkyDirections] = {};
     Vec3 skyRadiance[kSkyDirections];  // L_d, already weighted 1/6
     Vec3 sunDir;         // unit, towards the sun (world)

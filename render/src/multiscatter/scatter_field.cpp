@@ -1,0 +1,489 @@
+// The physical model's multiply scattered light field: multiscatter/scatter_field.h.
+#include "scatter_field.h"
+
+#include "../traversal.h"
+#include "cloudbake/render/fog_tree.h"
+#include "cloudbake/render/marcher.h"
+#include "cloudbake/render/shading.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+namespace cloudbake::render {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+// Cycles' volume bounce limit of the references: a photon scatters at most this often
+// (the eye sample's in-scattering is one more bounce).
+constexpr int kMaxScatterings = 511;
+// The lattice: cells of at least kMinCell voxels, about kTargetCells of them holding
+// density (the photon budget is spread over those), at most kMaxLatticeCells in the box.
+constexpr double kMinCell = 2.0;
+constexpr double kTargetCells = 24576.0;
+constexpr double kMaxLatticeCells = double(1 << 24);
+constexpr double kMinPhotons = 32768.0, kMaxPhotons = 1048576.0;
+// Fixed point of the deposits: a photon's relative weight (≤ 1) times ρ/ρ_maj (≤ 1) in
+// units of 2^-32; a cell can take 2^31 full deposits before its sum could overflow.
+constexpr double kFixed = 4294967296.0;
+constexpr int kAcc = 10;  // sun, sun flux (3), sky RGB, sky flux (3)
+
+// splitmix64 as a stream: one per photon, seeded by its index, so that no photon's numbers
+// depend on which thread traces it or in what order.
+struct Rng {
+    uint64_t s;
+    explicit Rng(uint64_t seed) : s(seed * 0xD1342543DE82EF95ULL + 0x2545F4914F6CDD1DULL) {}
+    double next()
+    {
+        s += 0x9E3779B97F4A7C15ULL;
+        uint64_t z = s;
+        z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+        z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+        z ^= z >> 31;
+        return double(z >> 11) * (1.0 / 9007199254740992.0);
+    }
+};
+
+double frac(double x) { return x - std::floor(x); }
+
+// Two unit vectors orthogonal to n and to each other (Duff et al. 2017).
+void basis(const Vec3& n, Vec3& a, Vec3& b)
+{
+    const double sign = std::copysign(1.0, n.z);
+    const double p = -1.0 / (sign + n.z), q = n.x * n.y * p;
+    a = Vec3{1.0 + sign * n.x * n.x * p, sign * q, -sign * n.x};
+    b = Vec3{q, sign + n.y * n.y * p, -n.y};
+}
+
+// A new direction of travel after scattering from `in` with the phase function.
+Vec3 samplePhase(format::PhaseFunction f, double g, const Vec3& in, Rng& rng)
+{
+    double mu;
+    for (;;) {
+        const double xi = rng.next();
+        if (std::fabs(g) < 1e-4) {
+            mu = 1.0 - 2.0 * xi;
+        } else {
+            const double s = (1.0 - g * g) / (1.0 - g + 2.0 * g * xi);
+            mu = (1.0 + g * g - s * s) / (2.0 * g);
+        }
+        mu = std::min(1.0, std::max(-1.0, mu));
+        // Cornette-Shanks is Henyey-Greenstein times (1 + μ²) up to a constant: accept with
+        // probability (1 + μ²)/2.
+        if (f != format::PhaseFunction::CornetteShanks || 2.0 * rng.next() < 1.0 + mu * mu) break;
+    }
+    const double phi = 2.0 * kPi * rng.next();
+    const double st = std::sqrt(std::max(0.0, 1.0 - mu * mu));
+    Vec3 a, b;
+    basis(in, a, b);
+    return normalize(a * (st * std::cos(phi)) + b * (st * std::sin(phi)) + in * mu);
+}
+
+// The phase function's mean cosine (its first Legendre moment): what P1 in-scattering needs.
+double meanCosine(format::PhaseFunction f, double g)
+{
+    if (f == format::PhaseFunction::CornetteShanks) return 3.0 * g * (4.0 + g * g) / (5.0 * (2.0 + g * g));
+    return g;
+}
+
+// Deposits go to the tracing thread's own integer sums, added up at the end: integer
+// addition is associative, so the totals do not depend on which thread traced what.
+inline void add(int64_t* acc, double v)
+{
+    const double x = v * kFixed;
+    *acc += int64_t(x + (x >= 0 ? 0.5 : -0.5));
+}
+
+} // namespace
+
+ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
+{
+    const auto t0 = std::chrono::steady_clock::now();
+    mSunColor = P.sunIrradiance;
+    mMeanCos = meanCosine(P.phase, P.g);
+    if (grid.empty() || !(P.kappa > 0)) return;
+    const FogGridData& d = grid.data();
+    const FogTree& tree = d.tree;
+
+    // The lattice over the node box widened by 2 voxels (what the eye rays sample).
+    double ext[3];
+    for (int a = 0; a < 3; ++a) {
+        mOrigin[a] = double(d.nodeMin[a]) - 2.0;
+        ext[a] = double(d.nodeMax[a] - d.nodeMin[a]) + 4.0;
+    }
+    const double leafVoxels = double(std::max<size_t>(1, tree.leafCount)) * double(LeafLevel::kCount);
+    double cell = std::max(kMinCell, std::cbrt(leafVoxels / kTargetCells));
+    cell = std::max(cell, std::cbrt(ext[0] * ext[1] * ext[2] / kMaxLatticeCells));
+    mInvCell = 1.0 / cell;
+    for (int a = 0; a < 3; ++a) mN[a] = std::max(1, int(std::ceil(ext[a] * mInvCell)));
+    const size_t nCells = size_t(mN[0]) * size_t(mN[1]) * size_t(mN[2]);
+    auto cellIndex = [&](int x, int y, int z) { return (size_t(x) * size_t(mN[1]) + size_t(y)) * size_t(mN[2]) + size_t(z); };
+    auto cellOf = [&](double p, int a) { return std::min(mN[a] - 1, std::max(0, int(std::floor((p - mOrigin[a]) * mInvCell)))); };
+
+    // Per lattice cell: the density mass (Σ ρ over its voxels) and the majorant (the largest
+    // value within a voxel of it: a trilinear sample there mixes only those).
+    std::vector<float> mass(nCells, 0.f), maj(nCells, 0.f);
+    auto addBox = [&](const int64_t lo[3], const int64_t hi[3], float v, bool addMass) {
+        // Voxels lo..hi−1 of value v: the majorant over the positions (lo − 1, hi).
+        int c0[3], c1[3];
+        for (int a = 0; a < 3; ++a) {
+            c0[a] = cellOf(double(lo[a] - 1), a);
+            c1[a] = cellOf(double(hi[a]), a);
+        }
+        for (int x = c0[0]; x <= c1[0]; ++x)
+            for (int y = c0[1]; y <= c1[1]; ++y)
+                for (int z = c0[2]; z <= c1[2]; ++z) {
+                    float& m = maj[cellIndex(x, y, z)];
+                    m = std::max(m, v);
+                }
+        if (!addMass) return;
+        // A tile's mass: v times its voxels in each cell.
+        for (int x = c0[0]; x <= c1[0]; ++x)
+            for (int y = c0[1]; y <= c1[1]; ++y)
+                for (int z = c0[2]; z <= c1[2]; ++z) {
+                    const int c[3] = {x, y, z};
+                    double n = 1.0;
+                    for (int a = 0; a < 3; ++a) {
+                        const double cl = mOrigin[a] + c[a] * cell, ch = cl + cell;
+                        // voxels i with i in [lo, hi) and cell of i = c: i in [ceil(cl), ceil(ch))
+                        const double i0 = std::max(double(lo[a]), std::ceil(cl)), i1 = std::min(double(hi[a]), std::ceil(ch));
+                        n *= std::max(0.0, i1 - i0);
+                    }
+                    mass[cellIndex(x, y, z)] += float(v * n);
+                }
+    };
+    for (const FogTree::RootEntry& e : tree.root) {
+        if (e.upper < 0) {
+            if (e.value > 0.f) {
+                const int64_t lo[3] = {e.x, e.y, e.z}, hi[3] = {e.x + UpperLevel::kWidth, e.y + UpperLevel::kWidth, e.z + UpperLevel::kWidth};
+                addBox(lo, hi, e.value, true);
+            }
+            continue;
+        }
+        const FogTree::Upper& up = tree.uppers[size_t(e.upper)];
+        const int32_t uo[3] = {e.x, e.y, e.z};
+        for (uint32_t a = 0; a < UpperLevel::kCount; ++a) {
+            int32_t lo3[3];
+            UpperLevel::coordOf(uo, a, lo3);
+            if (up.child[a] < 0) {
+                if (up.tile[a] > 0.f) {
+                    const int64_t lo[3] = {lo3[0], lo3[1], lo3[2]};
+                    const int64_t hi[3] = {lo[0] + UpperLevel::kChildWidth, lo[1] + UpperLevel::kChildWidth, lo[2] + UpperLevel::kChildWidth};
+                    addBox(lo, hi, up.tile[a], true);
+                }
+                continue;
+            }
+            const FogTree::Lower& low = tree.lowers[size_t(up.child[a])];
+            for (uint32_t b = 0; b < LowerLevel::kCount; ++b) {
+                int32_t o[3];
+                LowerLevel::coordOf(lo3, b, o);
+                const int32_t li = low.child[b];
+                if (li < 0) {
+                    if (low.tile[b] > 0.f) {
+                        const int64_t lo[3] = {o[0], o[1], o[2]};
+                        const int64_t hi[3] = {lo[0] + LeafLevel::kDim, lo[1] + LeafLevel::kDim, lo[2] + LeafLevel::kDim};
+                        addBox(lo, hi, low.tile[b], true);
+                    }
+                    continue;
+                }
+                const FogTree::Leaf& leaf = tree.leaves[size_t(li)];
+                float vmax = 0.f;
+                for (uint32_t n = 0; n < LeafLevel::kCount; ++n) {
+                    const float v = leaf.values[n];
+                    if (!(v > 0.f)) continue;
+                    vmax = std::max(vmax, v);
+                    const int x = o[0] + int(LeafLevel::localX(n)), y = o[1] + int(LeafLevel::localY(n)), z = o[2] + int(LeafLevel::localZ(n));
+                    mass[cellIndex(cellOf(x, 0), cellOf(y, 1), cellOf(z, 2))] += v;
+                }
+                if (vmax > 0.f) {
+                    const int64_t lo[3] = {o[0], o[1], o[2]};
+                    const int64_t hi[3] = {lo[0] + LeafLevel::kDim, lo[1] + LeafLevel::kDim, lo[2] + LeafLevel::kDim};
+                    addBox(lo, hi, vmax, false);
+                }
+            }
+        }
+    }
+    mSlot.assign(nCells, -1);
+    std::vector<float> slotMaj;
+    std::vector<float> slotMass;
+    for (size_t c = 0; c < nCells; ++c) {
+        if (!(maj[c] > 0.f)) continue;
+        mSlot[c] = int32_t(slotMaj.size());
+        slotMaj.push_back(maj[c]);
+        slotMass.push_back(mass[c]);
+    }
+    std::vector<float>().swap(maj);
+    std::vector<float>().swap(mass);
+    const size_t nSlots = slotMaj.size();
+    if (nSlots == 0) return;
+    mEmpty = false;
+    tbb::enumerable_thread_specific<std::vector<int64_t>> threadAcc([&] { return std::vector<int64_t>(nSlots * kAcc, 0); });
+
+    // Sources. World box of the grid: photons start on a plane beyond it.
+    const BBox3 wb = d.worldBBox;
+    const Vec3 centre = wb.center();
+    const double radius = 0.5 * length(wb.extent()) + 1e-9;
+    auto projectedRect = [&](const Vec3& dir, Vec3& U, Vec3& V, double r[4]) {
+        basis(dir, U, V);
+        r[0] = r[2] = std::numeric_limits<double>::infinity();
+        r[1] = r[3] = -std::numeric_limits<double>::infinity();
+        for (int k = 0; k < 8; ++k) {
+            const Vec3 c{(k & 1) ? wb.max.x : wb.min.x, (k & 2) ? wb.max.y : wb.min.y, (k & 4) ? wb.max.z : wb.min.z};
+            const double u = dot(c - centre, U), v = dot(c - centre, V);
+            r[0] = std::min(r[0], u), r[1] = std::max(r[1], u);
+            r[2] = std::min(r[2], v), r[3] = std::max(r[3], v);
+        }
+    };
+    const format::Background& bg = P.background;
+    double skyMax = 0.0;
+    for (const Vec3& c : {bg.color, bg.zenith, bg.horizon}) skyMax = std::max({skyMax, c.x, c.y, c.z});
+    const bool sunOn = std::max({P.sunIrradiance.x, P.sunIrradiance.y, P.sunIrradiance.z}) > 0.0 && length(P.sunDir) > 0;
+    const bool skyOn = skyMax > 0.0;
+    if (!sunOn && !skyOn) return;
+    Vec3 sunU, sunV;
+    double sunRect[4] = {0, 0, 0, 0};
+    const Vec3 sunTravel = sunOn ? normalize(P.sunDir) * -1.0 : Vec3{0, -1, 0};
+    projectedRect(sunTravel, sunU, sunV, sunRect);
+    const double sunArea = (sunRect[1] - sunRect[0]) * (sunRect[3] - sunRect[2]);
+    // The photon budget, split by the two sources' power (at least a quarter each).
+    const double photons = std::min(kMaxPhotons, std::max(kMinPhotons, P.photonsPerCell * double(nSlots)));
+    const double sunPower = sunOn ? (P.sunIrradiance.x + P.sunIrradiance.y + P.sunIrradiance.z) / 3.0 * sunArea : 0.0;
+    const double skyPower = skyOn ? skyMax * 4.0 * kPi * radius * radius : 0.0;
+    double sunShare = sunPower / (sunPower + skyPower);
+    if (sunOn && skyOn) sunShare = std::min(0.75, std::max(0.25, sunShare));
+    const uint64_t nSun = sunOn ? uint64_t(std::llround(photons * sunShare)) : 0;
+    const uint64_t nSky = skyOn ? uint64_t(std::llround(photons * (1.0 - sunShare))) : 0;
+    // A photon's deposits are relative to its source's unit power: the sun's per unit
+    // irradiance (its colour is applied at lookup), the sky's per skyMax·(2r)²·4π/N.
+    const double sunUnit = nSun ? sunArea / double(nSun) : 0.0;
+    const double skyArea = 4.0 * radius * radius;
+    const double skyUnit = nSky ? skyMax * skyArea * 4.0 * kPi / double(nSky) : 0.0;
+
+    const Affine& w2i = d.worldToIndex;
+    const double kappa = P.kappa;
+    // One photon's walk from world point `start` along world direction `dir`.
+    auto trace = [&](GridSampler& g, int64_t* acc, Rng& rng, Vec3 pos, Vec3 dir, const double w0[3], bool sky, uint64_t& collisions) {
+        Vec3 pw = w2i.apply(pos);
+        double p[3] = {pw.x, pw.y, pw.z};
+        double di[3], s = 1.0;
+        auto setDir = [&](const Vec3& dw) {
+            const Vec3 v = w2i.applyLinear(dw);
+            s = length(v);
+            di[0] = v.x / s, di[1] = v.y / s, di[2] = v.z / s;
+        };
+        setDir(dir);
+        // Enter the lattice box.
+        double tIn = 0.0, tOut = std::numeric_limits<double>::infinity();
+        for (int a = 0; a < 3; ++a) {
+            const double lo = mOrigin[a], hi = mOrigin[a] + mN[a] * cell;
+            if (di[a] == 0.0) {
+                if (p[a] < lo || p[a] > hi) return;
+                continue;
+            }
+            double ta = (lo - p[a]) / di[a], tb = (hi - p[a]) / di[a];
+            if (ta > tb) std::swap(ta, tb);
+            tIn = std::max(tIn, ta), tOut = std::min(tOut, tb);
+        }
+        if (!(tIn < tOut)) return;
+        for (int a = 0; a < 3; ++a) p[a] += di[a] * tIn;
+        int c[3];
+        for (int a = 0; a < 3; ++a) c[a] = cellOf(p[a], a);
+        double w[3] = {w0[0], w0[1], w0[2]};
+        bool deposit = sky;  // sun photons deposit only once they have scattered
+        int scatterings = 0;
+        // The DDA from p in direction di within cell c: distance to the next face per axis.
+        double tNext[3], tDelta[3];
+        int step[3];
+        double t = 0.0;
+        auto initDda = [&] {
+            t = 0.0;
+            for (int a = 0; a < 3; ++a) {
+                if (di[a] > 0) {
+                    step[a] = 1;
+                    tNext[a] = std::max(0.0, (mOrigin[a] + (c[a] + 1) * cell - p[a]) / di[a]);
+                    tDelta[a] = cell / di[a];
+                } else if (di[a] < 0) {
+                    step[a] = -1;
+                    tNext[a] = std::max(0.0, (mOrigin[a] + c[a] * cell - p[a]) / di[a]);
+                    tDelta[a] = -cell / di[a];
+                } else {
+                    step[a] = 0;
+                    tNext[a] = tDelta[a] = std::numeric_limits<double>::infinity();
+                }
+            }
+        };
+        initDda();
+        Vec3 dw = dir;
+        for (;;) {
+            const int a = tNext[0] < tNext[1] ? (tNext[0] < tNext[2] ? 0 : 2) : (tNext[1] < tNext[2] ? 1 : 2);
+            const double tExit = tNext[a];
+            const int32_t slot = mSlot[cellIndex(c[0], c[1], c[2])];
+            bool scattered = false;
+            if (slot >= 0) {
+                const double m = double(slotMaj[size_t(slot)]);
+                const double sigma = kappa * m / s;  // majorant per index length
+                for (;;) {
+                    const double dt = -std::log(1.0 - rng.next()) / sigma;
+                    if (t + dt >= tExit) break;
+                    t += dt;
+                    const double x[3] = {p[0] + di[0] * t, p[1] + di[1] * t, p[2] + di[2] * t};
+                    const float rho = g.sample(x);
+                    if (!(rho > 0.f)) continue;
+                    const double r = std::min(1.0, double(rho) / m);
+                    ++collisions;
+                    if (deposit) {
+                        int64_t* A = acc + size_t(slot) * kAcc;
+                        if (!sky) {
+                            add(A + 0, w[0] * r);
+                            add(A + 1, w[0] * r * dw.x), add(A + 2, w[0] * r * dw.y), add(A + 3, w[0] * r * dw.z);
+                        } else {
+                            add(A + 4, w[0] * r), add(A + 5, w[1] * r), add(A + 6, w[2] * r);
+                            const double wm = (w[0] + w[1] + w[2]) * (r / 3.0);
+                            add(A + 7, wm * dw.x), add(A + 8, wm * dw.y), add(A + 9, wm * dw.z);
+                        }
+                    }
+                    if (rng.next() < r) {
+                        // A real collision: scatter.
+                        if (++scatterings > kMaxScatterings) return;
+                        deposit = true;
+                        for (double& v : w) v *= P.albedo;
+                        const double wmax = std::max({w[0], w[1], w[2]});
+                        if (wmax < 0.05) {  // Russian roulette
+                            if (rng.next() < 0.5) return;
+                            for (double& v : w) v *= 2.0;
+                        }
+                        for (int k = 0; k < 3; ++k) p[k] = x[k];
+                        dw = samplePhase(P.phase, P.g, dw, rng);
+                        setDir(dw);
+                        initDda();
+                        scattered = true;
+                        break;
+                    }
+                }
+            }
+            if (scattered) continue;
+            // To the next cell.
+            t = tExit;
+            c[a] += step[a];
+            if (c[a] < 0 || c[a] >= mN[a]) return;
+            tNext[a] += tDelta[a];
+        }
+    };
+    const uint64_t total = nSun + nSky;
+    std::vector<uint64_t> blockCollisions((total + 255) / 256, 0);
+    tbb::task_arena arena(P.threads > 0 ? P.threads : tbb::task_arena::automatic);
+    arena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<uint64_t>(0, blockCollisions.size(), 1), [&](const tbb::blocked_range<uint64_t>& br) {
+            GridSampler g(grid);
+            int64_t* acc = threadAcc.local().data();
+            for (uint64_t blk = br.begin(); blk < br.end(); ++blk) {
+                uint64_t coll = 0;
+                for (uint64_t i = blk * 256; i < std::min(total, blk * 256 + 256); ++i) {
+                    Rng rng(i);
+                    if (i < nSun) {
+                        // R2 (Roberts 2018) over the sun's rectangle.
+                        const double a = frac(0.5 + double(i) * 0.7548776662466927), b = frac(0.5 + double(i) * 0.5698402909980532);
+                        const Vec3 start = centre + sunU * (sunRect[0] + a * (sunRect[1] - sunRect[0])) +
+                                           sunV * (sunRect[2] + b * (sunRect[3] - sunRect[2])) - sunTravel * (radius + 1.0);
+                        const double w0[3] = {1.0, 1.0, 1.0};
+                        trace(g, acc, rng, start, sunTravel, w0, false, coll);
+                    } else {
+                        // A 4D Kronecker sequence: direction uniform on the sphere, then a point of
+                        // the box's rectangle seen from it.
+                        const double j = double(i - nSun);
+                        const double q1 = 0.8566748838545029, q2 = 0.7338918566271260, q3 = 0.6287067210378087, q4 = 0.5385972572236101;
+                        const double z = 1.0 - 2.0 * frac(0.5 + j * q1), phi = 2.0 * kPi * frac(0.5 + j * q2);
+                        const double rz = std::sqrt(std::max(0.0, 1.0 - z * z));
+                        const Vec3 travel{rz * std::cos(phi), rz * std::sin(phi), z};
+                        Vec3 U, V;
+                        double rect[4];
+                        projectedRect(travel, U, V, rect);
+                        const double area = (rect[1] - rect[0]) * (rect[3] - rect[2]);
+                        const Vec3 L = skyRadiance(bg, travel * -1.0);
+                        const double scale = area / (skyArea * skyMax);
+                        const double w0[3] = {L.x * scale, L.y * scale, L.z * scale};
+                        if (!(w0[0] > 0 || w0[1] > 0 || w0[2] > 0)) continue;
+                        const Vec3 start = centre + U * (rect[0] + frac(0.5 + j * q3) * (rect[1] - rect[0])) +
+                                           V * (rect[2] + frac(0.5 + j * q4) * (rect[3] - rect[2])) - travel * (radius + 1.0);
+                        trace(g, acc, rng, start, travel, w0, true, coll);
+                    }
+                }
+                blockCollisions[blk] = coll;
+            }
+        }, tbb::simple_partitioner());
+    });
+    // The cells: mass Σρ and the deposits over κ·V_voxel, so that deposits / mass is the
+    // density-weighted fluence (scatter_field.h).
+    std::vector<int64_t> acc(nSlots * kAcc, 0);
+    for (const std::vector<int64_t>& t : threadAcc)
+        for (size_t k = 0; k < acc.size(); ++k) acc[k] += t[k];
+    const double voxelVolume = std::fabs(d.indexToWorld.det3());
+    const double norm = 1.0 / (kFixed * kappa * voxelVolume);
+    mCells.resize(nSlots);
+    for (size_t k = 0; k < nSlots; ++k) {
+        const int64_t* A = &acc[k * kAcc];
+        Cell& cl = mCells[k];
+        cl.mass = slotMass[k];
+        const double su = sunUnit * norm, sk = skyUnit * norm;
+        cl.sun = float(double(A[0]) * su);
+        for (int a = 0; a < 3; ++a) {
+            cl.sunF[a] = float(double(A[1 + a]) * su);
+            cl.sky[a] = float(double(A[4 + a]) * sk);
+            cl.skyF[a] = float(double(A[7 + a]) * sk);
+        }
+    }
+    mStats.photons = total;
+    for (uint64_t c : blockCollisions) mStats.collisions += c;
+    mStats.nx = mN[0], mStats.ny = mN[1], mStats.nz = mN[2];
+    mStats.cells = nSlots;
+    mStats.cell = cell;
+    mStats.bytes = mSlot.capacity() * sizeof(int32_t) + mCells.capacity() * sizeof(Cell);
+    mStats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+Vec3 ScatterField::inscatter(const Vec3& p, const Vec3& wo) const
+{
+    if (mEmpty) return Vec3{0, 0, 0};
+    const double q[3] = {(p.x - mOrigin[0]) * mInvCell - 0.5, (p.y - mOrigin[1]) * mInvCell - 0.5, (p.z - mOrigin[2]) * mInvCell - 0.5};
+    int i0[3];
+    double f[3];
+    for (int a = 0; a < 3; ++a) {
+        if (!std::isfinite(q[a])) return Vec3{0, 0, 0};
+        const double fl = std::floor(q[a]);
+        i0[a] = int(std::max(-2.0, std::min(double(mN[a]) + 1.0, fl)));
+        f[a] = q[a] - fl;
+    }
+    double den = 0.0, sun = 0.0, sunF[3] = {0, 0, 0}, sky[3] = {0, 0, 0}, skyF[3] = {0, 0, 0};
+    for (int k = 0; k < 8; ++k) {
+        const int x = i0[0] + ((k >> 2) & 1), y = i0[1] + ((k >> 1) & 1), z = i0[2] + (k & 1);
+        if (x < 0 || y < 0 || z < 0 || x >= mN[0] || y >= mN[1] || z >= mN[2]) continue;
+        const int32_t s = mSlot[(size_t(x) * size_t(mN[1]) + size_t(y)) * size_t(mN[2]) + size_t(z)];
+        if (s < 0) continue;
+        const Cell& c = mCells[size_t(s)];
+        const double w = ((k >> 2) & 1 ? f[0] : 1.0 - f[0]) * ((k >> 1) & 1 ? f[1] : 1.0 - f[1]) * (k & 1 ? f[2] : 1.0 - f[2]);
+        den += w * double(c.mass);
+        sun += w * double(c.sun);
+        for (int a = 0; a < 3; ++a) {
+            sunF[a] += w * double(c.sunF[a]);
+            sky[a] += w * double(c.sky[a]);
+            skyF[a] += w * double(c.skyF[a]);
+        }
+    }
+    if (!(den > 0)) return Vec3{0, 0, 0};
+    const double inv = 1.0 / den, k3 = 3.0 * mMeanCos;
+    const double sunL = std::max(0.0, (sun + k3 * (sunF[0] * wo.x + sunF[1] * wo.y + sunF[2] * wo.z)) * inv);
+    const double skyMean = (sky[0] + sky[1] + sky[2]) / 3.0;
+    const double skyDir = skyMean > 0 ? std::max(0.0, 1.0 + k3 * (skyF[0] * wo.x + skyF[1] * wo.y + skyF[2] * wo.z) / skyMean) : 0.0;
+    const double c = inv / (4.0 * kPi);
+    return Vec3{mSunColor.x * sunL / (4.0 * kPi) + sky[0] * skyDir * c, mSunColor.y * sunL / (4.0 * kPi) + sky[1] * skyDir * c,
+                mSunColor.z * sunL / (4.0 * kPi) + sky[2] * skyDir * c};
+}
+
+} // namespace cloudbake::render

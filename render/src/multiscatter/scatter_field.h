@@ -1,0 +1,91 @@
+// multiscatter/scatter_field.h (private to render/src) — the physical model's multiply
+// scattered light: everything but the sun's single scattering, solved once per render.
+//
+// What the eye rays of --lighting physical in-scatter at a sample x towards the eye (ω_o,
+// the direction light travels to reach the eye):
+//     L_in(x, ω_o) = E_sun·p(ω_sun·ω_o)·e^{−τ_sun(x)}   (exact single scattering: the sun pass)
+//                  + L_ms(x, ω_o)                         (this field)
+// L_ms is the light that has scattered at least once before (the sun's orders ≥ 2 as the eye
+// sees them) plus all the sky's light, direct or scattered. It is estimated by a forward
+// Monte Carlo photon trace (Jensen & Christensen 1998, volumetric photon maps) on a coarse
+// lattice over the grid:
+//  - Photons leave the sun (a parallel beam over the grid's box, power E_sun·A/N each, start
+//    points on a 2D Kronecker sequence) and the sky (a direction uniform on the sphere, a
+//    parallel beam over the box seen from it, power L_sky·A·4π/N), and random-walk through
+//    the full-resolution trilinear density by delta tracking (Woodcock) with a majorant per
+//    lattice cell (the largest value of the leaves within a voxel of it). A real collision
+//    scatters with the true phase function (Henyey-Greenstein, or Cornette-Shanks by
+//    rejection from it) and weights the photon by the albedo; a walk ends when the photon
+//    leaves the lattice or after kMaxScatterings scatterings (Cycles' volume bounce limit).
+//  - Every tentative collision deposits the expected collision weight w·ρ(x)/ρ_maj and that
+//    times the travel direction (a collision estimator of σ_t·φ and σ_t·F; sun photons only
+//    after their first real scattering: the unscattered beam is the sun pass's). Divided by
+//    a cell's σ_t mass (κ Σ ρ over its voxels) this is the density-weighted mean fluence φ
+//    and flux F of the cell, what in-scattering at its density sees.
+//  - Lookup: trilinear over the eight cells around x, each weighted also by its density
+//    mass (cells outside the cloud drop out, so the cloud's edge does not average in the
+//    light of the empty air beside it), then the P1 in-scattering of the phase function:
+//        L_ms = (φ + 3·ḡ·F·ω_o) / 4π  (≥ 0),  ḡ the phase function's mean cosine.
+// Deterministic for any thread count: every photon's random numbers come from its index,
+// and deposits are summed in 64-bit fixed point (integer addition is associative).
+#pragma once
+
+#include "cloudbake/format/scene.h"
+#include "cloudbake/render/grid_io.h"
+#include "cloudbake/vecmath.h"
+
+#include <cstdint>
+#include <vector>
+
+namespace cloudbake::render {
+
+struct ScatterFieldParams {
+    Vec3 sunDir;         // unit, towards the sun (world)
+    Vec3 sunIrradiance;  // sun colour × strength; zero: no sun photons
+    format::Background background;
+    double kappa = 0.01, albedo = 1.0, g = 0.0;
+    format::PhaseFunction phase = format::PhaseFunction::HenyeyGreenstein;
+    int threads = 0;
+    // Photons per occupied lattice cell (their total is then clamped, ScatterField::Stats).
+    double photonsPerCell = 48.0;
+};
+
+class ScatterField {
+public:
+    struct Stats {
+        double seconds = 0;
+        uint64_t bytes = 0;
+        uint64_t photons = 0, collisions = 0;
+        int nx = 0, ny = 0, nz = 0;
+        size_t cells = 0;  // occupied
+        double cell = 0;   // cell side, voxels
+    };
+    ScatterField(const FogGrid& grid, const ScatterFieldParams& params);
+
+    // L_ms (above) at an index-space point towards ω_o (world, unit: the direction the light
+    // travels to the eye, i.e. minus the eye ray's direction). RGB radiance, ≥ 0.
+    Vec3 inscatter(const Vec3& indexPos, const Vec3& towardsEye) const;
+    const Stats& stats() const { return mStats; }
+
+private:
+    // One occupied cell: its σ_t mass and the density-weighted sums (already normalized:
+    // mass × fluence), sun (times the sun's colour at lookup) and sky (RGB).
+    struct Cell {
+        float mass;
+        float sun;
+        float sunF[3];
+        float sky[3];
+        float skyF[3];  // the flux of the sky's mean channel
+    };
+    double mOrigin[3] = {0, 0, 0};  // index position of the lattice's corner
+    double mInvCell = 1;
+    int mN[3] = {0, 0, 0};
+    std::vector<int32_t> mSlot;  // per lattice cell: its Cell, or −1 (no density near it)
+    std::vector<Cell> mCells;
+    Vec3 mSunColor;
+    double mMeanCos = 0;
+    bool mEmpty = true;
+    Stats mStats;
+};
+
+} // namespace cloudbake::render

@@ -1,0 +1,188 @@
+"""cloudrender --lighting physical against converged references, over a matrix of clouds.
+
+The matrix spans optical depths from about 1 to 200 (cubes, a slab, the examples at kappa
+0.002 to 0.2, a field), the sun overhead, at the side, behind the camera and behind the
+cloud, sky-lit and sun-lit. For each case the grid is made here (pyopenvdb cubes and slabs,
+cloudbake bakes of the examples at a coarse voxel size), cloudrender renders a linear
+transparent EXR at twice the reference's size (box-filtered 2x2 down), and inside the cloud
+(alpha > 0.1 in both) the Rec. 709 luminance must agree with the reference: mean within
++-10 % and per-pixel Pearson correlation >= 0.9.
+
+The references are Blender Cycles renders (512 samples, 512 volume bounces, full-precision
+volume), made once with --make-references and stored small (float16 luminance and alpha,
+tests/render/physical_refs/NAME.npz) so that CTest needs no Blender.
+
+    physical_matrix.py --cloudbake B --cloudrender R --examples DIR --work DIR
+                       [--refs DIR] [--cases a,b] [--make-references --blender BL --python-dir DIR]
+"""
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+LUMA = np.array([0.2126, 0.7152, 0.0722])
+BLUE = [0.45, 0.58, 0.85]
+DIM = [0.03, 0.04, 0.06]
+WIDTH, HEIGHT = 96, 64
+
+
+def g_of_u(u):
+    x = 5 / 9 * u + 125 / 729 * u ** 3 + math.sqrt(64 / 27 - 325 / 243 * u * u + 1250 / 2187 * u ** 4)
+    return 5 / 9 * u - (4 / 3 - 25 / 81 * u * u) * x ** (-1 / 3) + x ** (1 / 3)
+
+
+def cam(pos, look, fov):
+    return {"position": pos, "look_at": look, "fov": fov}
+
+
+# name: (grid, kappa, camera, sun direction or None (sky only), sun strength, background)
+# grid: ("box", (sx, sy, sz) metres, voxel m) or ("bake", template, voxel m).
+CASES = {
+    "cube_t2_top_dim": (("box", (40, 40, 40), 1.0), 0.05, cam([0, 25, 150], [0, 0, 0], 25), [0.05, 1, 0.02], 4.0, DIM),
+    "slab_t1_top_dim": (("box", (160, 8, 160), 1.0), 0.125, cam([0, 90, 260], [0, 0, 0], 40), [0.05, 1, 0.1], 4.0, DIM),
+    "cube_t20_side_blue": (("box", (40, 40, 40), 1.0), 0.5, cam([0, 25, 150], [0, 0, 0], 25), [1, 0.2, 0.1], 4.0, BLUE),
+    "cube_t200_behind_dim": (("box", (40, 40, 40), 1.0), 5.0, cam([40, 25, 150], [0, 0, 0], 25), [0.3, 0.3, 1], 4.0, DIM),
+    "cube_t10_skyonly": (("box", (40, 40, 40), 1.0), 0.25, cam([0, 25, 150], [0, 0, 0], 25), None, 0.0, BLUE),
+    "congestus_k01_blue": (("bake", "cumulus_congestus.json", 50), 0.01, cam([0, 2500, 12000], [0, 2500, 0], 22), [0.5, 0.8, 0.6], 4.0, BLUE),
+    "congestus_k05_behind": (("bake", "cumulus_congestus.json", 25), 0.05, cam([0, 2500, 12000], [0, 2500, 0], 22), [0.25, 0.35, 1], 4.0, BLUE),
+    "congestus_k05_backlit": (("bake", "cumulus_congestus.json", 25), 0.05, cam([0, 2500, 12000], [0, 2500, 0], 22), [0.3, 0.4, -1], 4.0, BLUE),
+    "congestus_k1_side": (("bake", "cumulus_congestus.json", 25), 0.1, cam([0, 2500, 12000], [0, 2500, 0], 22), [1, 0.3, 0.1], 4.0, BLUE),
+    "mediocris_k2_top": (("bake", "cumulus_mediocris.json", 25), 0.2, cam([0, 1700, 7000], [0, 1600, 0], 22), [0.1, 1, 0.2], 4.0, BLUE),
+    "humilis_k002_blue": (("bake", "cumulus_humilis.json", 25), 0.002, cam([0, 1300, 6000], [0, 1300, 0], 25), [0.4, 1, 0.5], 4.0, BLUE),
+    "field_humilis_k02": (("bake", "field_humilis.json", 40), 0.02, cam([0, 2500, 14000], [0, 900, 0], 40), [0.4, 1, 0.5], 4.0, BLUE),
+}
+
+
+def run(cmd):
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError("%s failed: %s" % (" ".join(cmd), r.stderr[-2000:]))
+    return r
+
+
+def make_box(path, size, voxel):
+    import pyopenvdb as vdb
+    n = [int(round(s / voxel)) for s in size]
+    g = vdb.FloatGrid()
+    g.name = "density"
+    g.gridClass = vdb.GridClass.FOG_VOLUME
+    g.transform = vdb.createLinearTransform(voxelSize=voxel)
+    # Centred on the origin: voxel i sits at (i + offset)·voxel.
+    lo = [-(k // 2) for k in n]
+    g.fill(tuple(lo), tuple(lo[i] + n[i] - 1 for i in range(3)), 1.0, True)
+    # A cloudbake grid for both renderers' conventions (y up).
+    g["cloudbake_version"] = "physical_matrix"
+    vdb.write(path, grids=[g])
+
+
+def read_exr(path):
+    import OpenImageIO as oiio
+    buf = oiio.ImageBuf(path)
+    a = buf.get_pixels(oiio.FLOAT)
+    if a.shape[2] == 3:
+        a = np.concatenate([a, np.ones(a.shape[:2] + (1,), np.float32)], axis=2)
+    return a
+
+
+def downsample2(img):
+    h, w = img.shape[0] // 2, img.shape[1] // 2
+    return img[:2 * h, :2 * w].reshape(h, 2, w, 2, -1).mean(axis=(1, 3))
+
+
+def prepare(name, args):
+    spec, kappa, camera, sun, strength, bg = CASES[name]
+    work = os.path.join(args.work, name)
+    os.makedirs(work, exist_ok=True)
+    vdb = os.path.join(work, "grid.vdb")
+    if not os.path.exists(vdb):
+        if spec[0] == "box":
+            make_box(vdb, spec[1], spec[2])
+        else:
+            run([args.cloudbake, os.path.join(args.examples, spec[1]), "-o", vdb, "--voxel-size", str(spec[2]), "--quiet"])
+    # The scene file's schema wants clouds; the renderers read the grid given instead.
+    template = os.path.abspath(os.path.join(args.examples, spec[1] if spec[0] == "bake" else "cumulus_humilis.json"))
+    scene = {"cloudbake": 1, "clouds": [{"template": template}], "camera": dict(camera, resolution=[WIDTH, HEIGHT]),
+             "sun": {"direction": sun or [0, 1, 0], "strength": strength, "color": [1, 1, 1]},
+             "background": {"color": bg},
+             "shading": {"model": "physical", "kappa": kappa, "albedo": 1.0, "anisotropy_u": 0.75}}
+    path = os.path.join(work, "scene.json")
+    with open(path, "w") as f:
+        json.dump(scene, f, indent=1)
+    return work, vdb, path, kappa
+
+
+def make_reference(name, args):
+    work, vdb, scene, kappa = prepare(name, args)
+    out = os.path.join(work, "cycles.exr")
+    r = run([args.blender, "-b", "--factory-startup", "-P", os.path.join(args.python_dir, "blender_render.py"), "--",
+             vdb, out, "--scene", scene, "--kappa", repr(kappa), "--res", "%dx%d" % (WIDTH, HEIGHT),
+             "--samples", str(args.samples), "--volume-bounces", "512", "--anisotropy", "%.6f" % g_of_u(0.75),
+             "--albedo", "1", "--transparent", "--threads", str(args.threads)])
+    img = read_exr(out)
+    os.makedirs(args.refs, exist_ok=True)
+    np.savez_compressed(os.path.join(args.refs, name + ".npz"), lum=(img[..., :3] @ LUMA).astype(np.float16),
+                        alpha=img[..., 3].astype(np.float16))
+    secs = next((float(t.split(" in ")[1].split()[0]) for t in r.stdout.splitlines() if t.startswith("blender_render: wrote")), float("nan"))
+    print("%s: reference in %.1f s" % (name, secs), flush=True)
+
+
+def compare(name, args, extra):
+    work, vdb, scene, kappa = prepare(name, args)
+    ref = np.load(os.path.join(args.refs, name + ".npz"))
+    out = os.path.join(work, "cloudrender.exr")
+    r = run([args.cloudrender, vdb, "--scene", scene, "--res", "%dx%d" % (2 * WIDTH, 2 * HEIGHT), "--transparent",
+             "-o", out, "--threads", str(args.threads), "--samples", "1"] + extra)
+    secs = float(r.stderr.split(" in ")[1].split()[0].rstrip("s")) if " in " in r.stderr else float("nan")
+    A = downsample2(read_exr(out))
+    la_img = A[..., :3] @ LUMA
+    lb_img = ref["lum"].astype(np.float64)
+    mask = (A[..., 3] > 0.1) & (ref["alpha"].astype(np.float64) > 0.1)
+    la, lb = la_img[mask], lb_img[mask]
+    ratio = la.mean() / lb.mean()
+    corr = float(np.corrcoef(la, lb)[0, 1])
+    return ratio, corr, int(mask.sum()), secs
+
+
+def main():
+    p = argparse.ArgumentParser()
+    here = os.path.dirname(os.path.abspath(__file__))
+    p.add_argument("--cloudbake", required=True)
+    p.add_argument("--cloudrender", required=True)
+    p.add_argument("--examples", required=True)
+    p.add_argument("--work", required=True)
+    p.add_argument("--refs", default=os.path.join(here, "physical_refs"))
+    p.add_argument("--cases", default="")
+    p.add_argument("--make-references", action="store_true")
+    p.add_argument("--blender", default="blender")
+    p.add_argument("--python-dir", default=os.path.join(here, "..", "..", "python"))
+    p.add_argument("--samples", type=int, default=512)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--no-check", action="store_true", help="print the table, do not fail")
+    p.add_argument("extra", nargs="*", help="more cloudrender flags (after --)")
+    args = p.parse_args()
+    names = [c for c in args.cases.split(",") if c] or list(CASES)
+    if args.make_references:
+        for n in names:
+            make_reference(n, args)
+        return 0
+    failed = []
+    print("| case | pixels | mean ratio | correlation | cloudrender s |")
+    print("|---|---:|---:|---:|---:|")
+    for n in names:
+        ratio, corr, px, secs = compare(n, args, args.extra)
+        ok = 0.9 <= ratio <= 1.1 and corr >= 0.9
+        print("| %s | %d | %.3f | %.3f | %.2f |%s" % (n, px, ratio, corr, secs, "" if ok else " FAIL"), flush=True)
+        if not ok:
+            failed.append(n)
+    if failed and not args.no_check:
+        print("physical_matrix: outside +-10 %% / 0.9: %s" % ", ".join(failed), file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
