@@ -43,6 +43,10 @@ add_library(cloudbake_render STATIC
   src/image_io.cpp
   src/pov_export.cpp
   src/job.cpp
+  # The reference path tracer (--lighting reference).
+  src/reference/majorant_grid.cpp
+  src/reference/volume_path.cpp
+  src/reference/progressive.cpp
 )
 add_library(cloudbake::render ALIAS cloudbake_render)
 add_dependencies(cloudbake_render cloudbake_render_exr)

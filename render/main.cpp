@@ -63,8 +63,14 @@ int run(int argc, char** argv)
     addVec3(app, "--sun", sun, "direction towards the sun, y-up world (default: the scene's sun.direction)");
     app.add_option("--shadows", job.shadows, "ontogenetic cast shadows: on or off (default: the scene's shading.cast_shadows, on)")
         ->type_name("on|off");
-    app.add_option("--lighting", job.lighting, "ontogenetic (Taxén eq. 3.16-3.20, default) or physical (single scattering + octaves)")
-        ->type_name("ontogenetic|physical");
+    app.add_option("--lighting", job.lighting,
+                   "ontogenetic (Taxén eq. 3.16-3.20, default), physical (single scattering + octaves) or reference "
+                   "(unbiased volumetric path tracing, --spp)")
+        ->type_name("ontogenetic|physical|reference");
+    // --- reference path tracer (render/src/reference/) ---
+    app.add_option("--spp", job.spp, "--lighting reference: samples per pixel (default 64)");
+    app.add_option("--seed", job.seed, "--lighting reference: seed of the random streams (default 0)");
+    // --- end reference ---
     app.add_flag("--ocean", job.ocean,
                  "a spectral-synthesis sea under the clouds (altitude 0, wind 7 m/s) when the scene has no `ocean` section");
     app.add_option("--shadow-step", job.shadowStep, "light pass texel side and step along the sun, in voxels (default 2)");

@@ -16,6 +16,7 @@
 #include "cloudbake/render/pov_export.h"
 #include "cloudbake/render/scene.h"
 #include "cloudbake/strings.h"
+#include "reference/progressive.h"  // --lighting reference
 
 #include <algorithm>
 #include <chrono>
@@ -61,8 +62,14 @@ void checkJob(const RenderJob& job)
         throwUsage("--sun: expected a direction towards the sun, three finite numbers X,Y,Z not all zero");
     if (!job.shadows.empty() && job.shadows != "on" && job.shadows != "off")
         throwUsage("--shadows " + job.shadows + ": expected on or off");
-    if (!job.lighting.empty() && job.lighting != "ontogenetic" && job.lighting != "physical")
-        throwUsage("--lighting " + job.lighting + ": expected ontogenetic or physical");
+    if (!job.lighting.empty() && job.lighting != "ontogenetic" && job.lighting != "physical" && job.lighting != "reference")
+        throwUsage("--lighting " + job.lighting + ": expected ontogenetic, physical or reference");
+    // --- reference path tracer ---
+    if (job.spp != 0 || job.seed != 0) {
+        if (job.lighting != "reference") throwUsage(std::string(job.spp != 0 ? "--spp" : "--seed") + ": only with --lighting reference");
+    }
+    if (job.lighting == "reference" && job.spp != 0) reference::checkSpp(job.spp);
+    // --- end reference ---
     if (!(job.shadowStep > 0) || !std::isfinite(job.shadowStep) || job.shadowStep > 1e6)
         throwUsage("--shadow-step " + formatNumber(job.shadowStep) + ": expected a positive number of voxels");
 }
@@ -85,7 +92,8 @@ format::Scene sceneOf(const RenderJob& job)
     if (!job.shadows.empty()) s.shading.cast_shadows = job.shadows == "on";
     if (job.ocean && !s.ocean) s.ocean = format::defaultOcean();
     if (!job.lighting.empty())
-        s.shading.model = job.lighting == "physical" ? format::ShadingModel::Physical : format::ShadingModel::Ontogenetic;
+        s.shading.model = job.lighting == "physical" || job.lighting == "reference" ? format::ShadingModel::Physical
+                                                                                   : format::ShadingModel::Ontogenetic;
     return s;
 }
 
@@ -230,6 +238,38 @@ int runRenderJob(const RenderJob& job)
     const std::string what = (inputsOf(job).size() > 1 ? std::to_string(inputsOf(job).size()) + " files' " : std::string()) + "grid '" + grid.name() + "' (" + formatCount(double(grid.activeVoxelCount())) + " voxels" +
                              (grid.info().nanovdb ? ", NanoVDB " + grid.info().type : "") + ")";
 
+    // --- reference path tracer (render/src/reference/): no light passes, its own driver ---
+    if (!job.output.empty() && job.lighting == "reference") {
+        std::unique_ptr<OceanSurface> surface;
+        if (resolved.ocean && resolved.ocean->wind_speed > 0) surface = std::make_unique<OceanSurface>(*resolved.ocean);
+        OceanView oceanView;
+        if (resolved.ocean) oceanView = makeOceanView(*resolved.ocean, surface.get(), camera, scene.background);
+        reference::ReferenceOptions ro;
+        ro.spp = job.spp != 0 ? int(job.spp) : 64;
+        ro.threads = job.threads;
+        ro.transparent = job.transparent;
+        ro.quiet = job.quiet;
+        ro.seed = job.seed;
+        if (resolved.ocean) ro.ocean = &oceanView;
+        reference::ReferenceStats st;
+        const auto tR0 = Clock::now();
+        Image img = reference::renderReference(grid, camera, scene, ro, &st);
+        const auto tR1 = Clock::now();
+        if (imageFormatFor(job.output) == ImageFormat::Png) toneMap(img, scene.shading.exposure);
+        writeImage(img, job.output, job.transparent, inputsOf(job));
+        const auto tW = Clock::now();
+        summary("cloudrender", job.quiet,
+                "wrote " + job.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what +
+                    ", reference path tracing " + std::to_string(ro.spp) + " spp in " + std::to_string(st.passes) + " passes (" +
+                    formatCount(double(st.paths)) + " paths, " + formatNumber(std::round(double(st.bounces) / std::max(1.0, double(st.paths)) * 100) / 100) +
+                    " bounces per path, " + formatCount(double(st.lookups)) + " density lookups; majorants " + formatCount(double(st.majorantCells)) +
+                    " cells of " + formatNumber(st.majorantCellVoxels) + " voxels), in " + formatSeconds(seconds(t0, tW)) + " (read " +
+                    formatSeconds(seconds(t0, tLoaded)) + ", render " + formatSeconds(seconds(tR0, tR1)) + ", write " +
+                    formatSeconds(seconds(tR1, tW)) + "), " + kappaText + otherGrids(grid));
+        const std::string advice = kappaAdvice(img, scene.shading.kappa, column);
+        if (!advice.empty()) summary("cloudrender", job.quiet, "note: " + advice);
+    } else
+    // --- end reference ---
     if (!job.output.empty()) {
         // The light: clouds for eq. 3.20's alt, the light passes the model needs (light.h).
         const ShadingParams& sp = scene.shading;

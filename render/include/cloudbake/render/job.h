@@ -7,6 +7,7 @@
 
 #include "cloudbake/vecmath.h"
 
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
@@ -28,7 +29,11 @@ struct RenderJob {
     int samples = 4;          // --samples: rays per pixel where the image needs them (marcher.h)
     std::optional<Vec3> sun;  // --sun X,Y,Z: towards the sun (overrides sun.direction)
     std::string shadows;      // --shadows on|off (empty: the scene's shading.cast_shadows)
-    std::string lighting;     // --lighting ontogenetic|physical (empty: the scene's shading.model)
+    std::string lighting;     // --lighting ontogenetic|physical|reference (empty: the scene's shading.model)
+    // --- reference path tracer (render/src/reference/) ---
+    long long spp = 0;        // --spp: samples per pixel of --lighting reference (0: not given, 64)
+    uint64_t seed = 0;        // --seed: the reference tracer's random streams
+    // --- end reference ---
     bool ocean = false;       // --ocean: a sea with every default when the scene has none
     double shadowStep = 2.0;  // --shadow-step, voxels: the light pass's texel side and step
     int threads = 0;          // 0: all cores

@@ -1,0 +1,99 @@
+// reference/majorant_grid.h (private to render/src) — bounds on the density for the path
+// tracer's delta and ratio tracking, taken from the FogTree's nodes (as pbrt-v4's MajorantGrid,
+// but aligned to the tree's leaves instead of a fixed 16³ lattice over the bounds).
+//
+// A dense lattice of cells of side B = 8·2^k voxels (k ≥ 0, the smallest with at most
+// kMaxMajorantCells cells) covering the grid's node box widened by 2 voxels, aligned to the
+// tree's leaves. Each leaf, and each tile of any level whose value is > 0, is "painted" into
+// the cells it overlaps with its largest value. The density at an index point p is the
+// trilinear mix of the voxels floor(p) + {0,1}³, which lie in p's cell or in its neighbours on
+// the +x, +y, +z sides; so a cell's majorant is the largest painted value over itself and those
+// seven neighbours. Negative and NaN values count as 0 (the samplers treat them as no density).
+// A small relative margin covers float rounding in the trilinear lerps.
+#pragma once
+
+#include "cloudbake/render/fog_tree.h"
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+namespace cloudbake::render::reference {
+
+constexpr double kMaxMajorantCells = 8.0 * 1024 * 1024;
+
+class MajorantGrid {
+public:
+    explicit MajorantGrid(const FogGridData& d);
+
+    bool empty() const { return mMaj.empty(); }
+    double cellSize() const { return mCell; }
+    int64_t cellCount() const { return int64_t(mMaj.size()); }
+    float maxValue() const { return mMax; }
+    // The majorant of cell (cx, cy, cz) (0 ≤ c < dims).
+    float at(int64_t cx, int64_t cy, int64_t cz) const { return mMaj[size_t((cx * mDim[1] + cy) * mDim[2] + cz)]; }
+
+    // Calls seg(ta, tb, majorant) for each cell the index ray o + t·d crosses between t0 and t1,
+    // in order, until seg returns false. Outside the lattice nothing is called (density 0).
+    template <typename F>
+    void forEachSegment(const double o[3], const double d[3], double t0, double t1, F&& seg) const
+    {
+        if (mMaj.empty() || !(t0 < t1)) return;
+        // Clip to the lattice.
+        for (int a = 0; a < 3; ++a) {
+            const double lo = mOrigin[a], hi = mOrigin[a] + double(mDim[a]) * mCell;
+            if (d[a] == 0.0) {
+                if (o[a] < lo || o[a] >= hi) return;
+                continue;
+            }
+            double ta = (lo - o[a]) / d[a], tb = (hi - o[a]) / d[a];
+            if (ta > tb) std::swap(ta, tb);
+            t0 = std::max(t0, ta);
+            t1 = std::min(t1, tb);
+        }
+        if (!(t0 < t1)) return;
+        int64_t c[3];
+        double tNext[3], tDelta[3];
+        int step[3];
+        const double tm = 0.5 * (t0 + std::min(t1, t0 + 1e-3 * mCell));  // a point just inside
+        for (int a = 0; a < 3; ++a) {
+            const double p = o[a] + d[a] * tm;
+            int64_t ci = int64_t(std::floor((p - mOrigin[a]) / mCell));
+            ci = std::min<int64_t>(std::max<int64_t>(ci, 0), mDim[a] - 1);
+            c[a] = ci;
+            if (d[a] > 0) {
+                step[a] = 1;
+                tNext[a] = (mOrigin[a] + double(ci + 1) * mCell - o[a]) / d[a];
+                tDelta[a] = mCell / d[a];
+            } else if (d[a] < 0) {
+                step[a] = -1;
+                tNext[a] = (mOrigin[a] + double(ci) * mCell - o[a]) / d[a];
+                tDelta[a] = -mCell / d[a];
+            } else {
+                step[a] = 0;
+                tNext[a] = tDelta[a] = std::numeric_limits<double>::infinity();
+            }
+        }
+        double t = t0;
+        while (t < t1) {
+            const int a = tNext[0] < tNext[1] ? (tNext[0] < tNext[2] ? 0 : 2) : (tNext[1] < tNext[2] ? 1 : 2);
+            const double te = std::min(tNext[a], t1);
+            if (te > t && !seg(t, te, at(c[0], c[1], c[2]))) return;
+            if (!(tNext[a] < t1)) return;
+            t = std::max(t, tNext[a]);
+            c[a] += step[a];
+            if (c[a] < 0 || c[a] >= mDim[a]) return;
+            tNext[a] += tDelta[a];
+        }
+    }
+
+private:
+    double mCell = 8;
+    double mOrigin[3] = {0, 0, 0};
+    int64_t mDim[3] = {0, 0, 0};
+    std::vector<float> mMaj;
+    float mMax = 0.f;
+};
+
+} // namespace cloudbake::render::reference

@@ -1,0 +1,113 @@
+#include "progressive.h"
+
+#include "majorant_grid.h"
+#include "rng.h"
+#include "volume_path.h"
+
+#include "cloudbake/error.h"
+#include "cloudbake/progress.h"
+#include "cloudbake/render/page_buffer.h"
+#include "cloudbake/strings.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <atomic>
+#include <chrono>
+#include <vector>
+
+namespace cloudbake::render::reference {
+
+void checkSpp(long long spp)
+{
+    if (spp < 1 || spp > kMaxSpp)
+        throwUsage("--spp " + std::to_string(spp) + ": expected samples per pixel from 1 to " + std::to_string(kMaxSpp));
+}
+
+Image renderReference(const FogGrid& grid, const Camera& camera, const RenderScene& scene, const ReferenceOptions& opt,
+                      ReferenceStats* stats)
+{
+    checkImageSize(camera.width(), camera.height());
+    checkSpp(opt.spp);
+    const double paths = double(camera.width()) * double(camera.height()) * double(opt.spp);
+    if (paths > kMaxReferencePaths)
+        throwLimit("--spp " + std::to_string(opt.spp) + " at " + std::to_string(camera.width()) + "x" + std::to_string(camera.height()) +
+                   " is " + formatCount(paths) + " paths (limit " + formatCount(kMaxReferencePaths) + "); use fewer samples or a smaller --res");
+    const auto tm0 = std::chrono::steady_clock::now();
+    static const FogGridData kNoData;
+    const MajorantGrid majorants(grid.empty() ? kNoData : grid.data());
+    const auto tm1 = std::chrono::steady_clock::now();
+    const TracerSettings settings = tracerSettings(scene, opt.ocean, opt.transparent);
+
+    Image img;
+    img.width = camera.width();
+    img.height = camera.height();
+    const size_t nPixels = size_t(img.width) * size_t(img.height);
+    img.rgba.assign(nPixels * 4, 0.f);
+    // Per pixel: Σ r, g, b, alpha, opacity.
+    std::vector<double, PageAllocator<double>> sum(nPixels * 5, 0.0);
+
+    constexpr int kTile = 16;
+    const int tilesX = (img.width + kTile - 1) / kTile, tilesY = (img.height + kTile - 1) / kTile;
+    const int tiles = tilesX * tilesY;
+    Progress progress("cloudrender", uint64_t(tiles) * uint64_t(opt.spp), opt.quiet);
+    std::atomic<uint64_t> lookups{0}, bounces{0};
+    tbb::task_arena arena(opt.threads > 0 ? opt.threads : tbb::task_arena::automatic);
+    int passes = 0;
+    for (int s0 = 0; s0 < opt.spp;) {
+        const int n = std::min(opt.spp - s0, std::min(kMaxPassSamples, std::max(1, s0)));
+        const int s1 = s0 + n;
+        arena.execute([&] {
+            tbb::parallel_for(tbb::blocked_range<int>(0, tiles, 1), [&](const tbb::blocked_range<int>& r) {
+                for (int tile = r.begin(); tile < r.end(); ++tile) {
+                    VolumePathTracer tracer(grid, majorants, settings);
+                    uint64_t tileBounces = 0;
+                    const int x0 = (tile % tilesX) * kTile, y0 = (tile / tilesX) * kTile;
+                    const int x1 = std::min(img.width, x0 + kTile), y1 = std::min(img.height, y0 + kTile);
+                    for (int y = y0; y < y1; ++y)
+                        for (int x = x0; x < x1; ++x) {
+                            const size_t p = size_t(y) * size_t(img.width) + size_t(x);
+                            double* acc = &sum[p * 5];
+                            for (int s = s0; s < s1; ++s) {
+                                SampleRng rng(opt.seed, p, uint64_t(s));
+                                const double jx = rng.uniform(), jy = rng.uniform();
+                                const PathSample ps = tracer.trace(camera.ray(x + jx, y + jy), rng);
+                                const double v[5] = {ps.L.x, ps.L.y, ps.L.z, ps.alpha, ps.opacity};
+                                for (int c = 0; c < 5; ++c) acc[c] += std::isfinite(v[c]) ? std::max(0.0, v[c]) : 0.0;
+                                tileBounces += ps.bounces;
+                            }
+                        }
+                    lookups += tracer.lookups();
+                    bounces += tileBounces;
+                    progress.advance(uint64_t(n));
+                }
+            }, tbb::simple_partitioner());
+        });
+        s0 = s1;
+        ++passes;
+    }
+    progress.finish();
+    const double inv = 1.0 / double(opt.spp);
+    for (size_t p = 0; p < nPixels; ++p) {
+        for (int c = 0; c < 4; ++c) img.rgba[p * 4 + size_t(c)] = float(sum[p * 5 + size_t(c)] * inv);
+        const double o = sum[p * 5 + 4] * inv;
+        if (o >= 1.0 / 255.0) ++img.visiblePixels;
+        if (o >= 0.99) ++img.opaquePixels;
+        img.maxOpacity = std::max(img.maxOpacity, o);
+    }
+    img.samples = lookups.load();
+    img.pixelSamples = opt.spp;
+    if (stats) {
+        stats->passes = passes;
+        stats->paths = uint64_t(paths);
+        stats->bounces = bounces.load();
+        stats->lookups = lookups.load();
+        stats->majorantSeconds = std::chrono::duration<double>(tm1 - tm0).count();
+        stats->majorantCells = majorants.cellCount();
+        stats->majorantCellVoxels = majorants.cellSize();
+    }
+    return img;
+}
+
+} // namespace cloudbake::render::reference

@@ -1,0 +1,215 @@
+#include "volume_path.h"
+
+#include "cloudbake/render/marcher.h"
+#include "cloudbake/render/ocean.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace cloudbake::render::reference {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// −ln(1 − u) / σ, u ∈ [0, 1): an exponential free-flight distance.
+inline double freeFlight(double u, double sigma) { return -std::log1p(-u) / sigma; }
+
+} // namespace
+
+TracerSettings tracerSettings(const RenderScene& scene, const OceanView* ocean, bool transparent)
+{
+    TracerSettings s;
+    const ShadingParams& sp = scene.shading;
+    s.kappa = sp.kappa;
+    s.albedo = std::min(1.0, std::max(0.0, sp.albedo));
+    s.g = anisotropyFromU(sp.anisotropy_u);
+    s.phase = sp.phase;
+    const double l = length(scene.sun.direction);
+    s.sunDir = l > 0 ? scene.sun.direction * (1.0 / l) : Vec3{0, 1, 0};
+    s.sunIrradiance = scene.sun.color * scene.sun.strength;
+    s.background = scene.background;
+    s.ocean = ocean;
+    s.shadowStrength = std::min(1.0, std::max(0.0, sp.cast_shadow_strength));
+    s.transparent = transparent;
+    return s;
+}
+
+Vec3 samplePhase(format::PhaseFunction f, double g, const Vec3& d, double u1, double u2, double& weight)
+{
+    double cosT;
+    if (std::abs(g) < 1e-3) {
+        cosT = 1.0 - 2.0 * u1;
+    } else {
+        const double s = (1.0 - g * g) / (1.0 - g + 2.0 * g * u1);
+        cosT = (1.0 + g * g - s * s) / (2.0 * g);
+    }
+    cosT = std::min(1.0, std::max(-1.0, cosT));
+    weight = 1.0;
+    if (f == format::PhaseFunction::CornetteShanks) weight = 3.0 * (1.0 + cosT * cosT) / (2.0 * (2.0 + g * g));
+    const double sinT = std::sqrt(std::max(0.0, 1.0 - cosT * cosT));
+    const double phi = 2.0 * kPi * u2;
+    // An orthonormal basis around d (Duff et al. 2017).
+    const double sign = std::copysign(1.0, d.z);
+    const double a = -1.0 / (sign + d.z), b = d.x * d.y * a;
+    const Vec3 t1{1.0 + sign * d.x * d.x * a, sign * b, -sign * d.x};
+    const Vec3 t2{b, sign + d.y * d.y * a, -d.y};
+    const Vec3 w = t1 * (sinT * std::cos(phi)) + t2 * (sinT * std::sin(phi)) + d * cosT;
+    return w * (1.0 / length(w));
+}
+
+VolumePathTracer::VolumePathTracer(const FogGrid& grid, const MajorantGrid& majorants, const TracerSettings& s)
+    : mSampler(grid), mData(grid.empty() ? nullptr : &grid.data()), mMaj(majorants), mS(s), mEmpty(grid.empty() || majorants.empty())
+{
+}
+
+bool VolumePathTracer::toIndex(const Ray& r, double tMax, IndexSegment& s)
+{
+    if (mEmpty || !(mS.kappa > 0)) return false;
+    const Vec3 oI = mData->worldToIndex.apply(r.origin);
+    Vec3 dI = mData->worldToIndex.applyLinear(r.dir);
+    const double len = length(dI);
+    if (!(len > 0) || !std::isfinite(len)) return false;
+    dI = dI * (1.0 / len);
+    s.o[0] = oI.x, s.o[1] = oI.y, s.o[2] = oI.z;
+    s.d[0] = dI.x, s.d[1] = dI.y, s.d[2] = dI.z;
+    s.len = len;
+    if (!mSampler.clip(s.o, s.d, s.t0, s.t1)) return false;
+    s.t1 = std::min(s.t1, tMax * len);
+    return s.t0 < s.t1;
+}
+
+bool VolumePathTracer::sampleCollision(const Ray& r, double tMax, SampleRng& rng, double& tHit)
+{
+    IndexSegment s;
+    if (!toIndex(r, tMax, s)) return false;
+    // σ_t per index unit along this ray per unit density: κ · world length per index length.
+    const double sigmaPerRho = mS.kappa / s.len;
+    bool hit = false;
+    double tI = 0;
+    mMaj.forEachSegment(s.o, s.d, s.t0, s.t1, [&](double ta, double tb, float M) {
+        if (!(M > 0.f)) return true;
+        const double sbar = sigmaPerRho * double(M);
+        double t = ta;
+        for (;;) {
+            t += freeFlight(rng.uniform(), sbar);
+            if (!(t < tb)) return true;  // memoryless: the next segment starts afresh at tb
+            const double p[3] = {s.o[0] + t * s.d[0], s.o[1] + t * s.d[1], s.o[2] + t * s.d[2]};
+            ++mLookups;
+            const float rho = mSampler.sample(p);
+            if (rho > 0.f && rng.uniform() * double(M) < double(rho)) {
+                hit = true;
+                tI = t;
+                return false;
+            }
+        }
+    });
+    if (hit) tHit = tI / s.len;
+    return hit;
+}
+
+double VolumePathTracer::transmittance(const Ray& r, double tMax, SampleRng& rng)
+{
+    IndexSegment s;
+    if (!toIndex(r, tMax, s)) return 1.0;
+    const double sigmaPerRho = mS.kappa / s.len;
+    double T = 1.0;
+    mMaj.forEachSegment(s.o, s.d, s.t0, s.t1, [&](double ta, double tb, float M) {
+        if (!(M > 0.f)) return true;
+        const double sbar = sigmaPerRho * double(M);
+        const double invM = 1.0 / double(M);
+        double t = ta;
+        for (;;) {
+            t += freeFlight(rng.uniform(), sbar);
+            if (!(t < tb)) return true;
+            const double p[3] = {s.o[0] + t * s.d[0], s.o[1] + t * s.d[1], s.o[2] + t * s.d[2]};
+            ++mLookups;
+            const float rho = mSampler.sample(p);
+            if (rho > 0.f) T *= std::max(0.0, 1.0 - double(rho) * invM);
+            // Russian roulette once the estimate is small (pbrt-v4's ratio tracking): unbiased,
+            // and a shadow ray deep in a cloud stops after a few steps.
+            if (T < 0.05) {
+                if (rng.uniform() < 0.75) {
+                    T = 0.0;
+                    return false;
+                }
+                T /= 0.25;
+            }
+        }
+    });
+    return T;
+}
+
+PathSample VolumePathTracer::trace(const Ray& eye, SampleRng& rng)
+{
+    PathSample out;
+    const OceanView* ocean = mS.ocean;
+    if (ocean && ocean->cameraUnderwater) {
+        // Under the surface the water is all a ray sees (as the marcher).
+        out.L = ocean->params.color;
+        out.alpha = 1.0;
+        return out;
+    }
+    const bool sunLit = mS.sunIrradiance.x > 0 || mS.sunIrradiance.y > 0 || mS.sunIrradiance.z > 0;
+    Ray ray = eye;
+    double beta = 1.0;
+    Vec3 L{0, 0, 0};
+    bool primary = true;
+    double haze = 1.0;  // the camera ray's aerial-perspective transmittance to its first event
+    out.alpha = mS.transparent ? 0.0 : 1.0;
+    auto firstEvent = [&](double distance) {
+        if (!primary) return;
+        primary = false;
+        out.alpha = 1.0;
+        if (ocean) haze = hazeTransmittance(*ocean, distance);
+    };
+    // The sun's transmittance from a point: the grid's, and none from below the sea.
+    auto sunTransmittance = [&](const Vec3& p) {
+        if (ocean && !(mS.sunDir.y > 0)) return 0.0;
+        return transmittance(Ray{p, mS.sunDir}, std::numeric_limits<double>::infinity(), rng);
+    };
+    for (;;) {
+        SeaHit hit;
+        const bool sea = ocean && hitSea(*ocean, ray, hit);
+        double tc = 0;
+        if (sampleCollision(ray, sea ? hit.distance : std::numeric_limits<double>::infinity(), rng, tc)) {
+            if (primary) out.opacity = 1.0;
+            firstEvent(tc);
+            const Vec3 p = ray.origin + ray.dir * tc;
+            if (sunLit) {
+                const double mu = dot(ray.dir, mS.sunDir);
+                const double Ts = sunTransmittance(p);
+                if (Ts > 0) L = L + mS.sunIrradiance * (beta * mS.albedo * phase(mS.phase, mS.g, mu) * Ts);
+            }
+            beta *= mS.albedo;
+            double w = 1.0;
+            const double u1 = rng.uniform(), u2 = rng.uniform();
+            const Vec3 nd = samplePhase(mS.phase, mS.g, ray.dir, u1, u2, w);
+            beta *= w;
+            ray = Ray{p, nd};
+        } else if (sea) {
+            firstEvent(hit.distance);
+            Vec3 own = ocean->params.color * (1.0 - hit.fresnel);
+            if (mS.shadowStrength > 0 && (own.x > 0 || own.y > 0 || own.z > 0))
+                own = own * (1.0 - mS.shadowStrength * (1.0 - sunTransmittance(hit.point)));
+            L = L + own * beta;
+            beta *= hit.fresnel;
+            ray = Ray{hit.point, hit.reflected};
+        } else {
+            if (!(primary && mS.transparent)) L = L + skyRadiance(mS.background, ray.dir) * beta;
+            break;
+        }
+        ++out.bounces;
+        if (!(beta > 0) || int(out.bounces) >= mS.maxBounces) break;
+        if (out.bounces > 3 && beta < 1.0) {
+            const double q = std::max(0.05, 1.0 - beta);
+            if (rng.uniform() < q) break;
+            beta /= 1.0 - q;
+        }
+    }
+    if (haze < 1.0) L = L * haze + ocean->hazeColor * (1.0 - haze);
+    out.L = L;
+    return out;
+}
+
+} // namespace cloudbake::render::reference
