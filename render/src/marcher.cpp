@@ -154,7 +154,7 @@ struct Marcher::Impl {
         RayResult res;
         const double ds = step * worldPerIndex;
         const double sunPhase = phase(light.phase, light.g, dot(wr.dir, light.sunDir));
-        const Vec3 towardsEye = wr.dir * -1.0;
+        const ScatterField::Direction towardsEye = light.field->direction(wr.dir * -1.0);
         double T = 1.0, depthSum = 0.0, sunIn = 0.0;
         Vec3 L{0, 0, 0}, msIn{0, 0, 0};
         double kMs = -std::numeric_limits<double>::infinity(), kSun = kMs, kNext = kMs;

@@ -115,17 +115,28 @@ def prepare(name, args):
     return work, vdb, path, kappa
 
 
+def save_reference(name, args, img):
+    os.makedirs(args.refs, exist_ok=True)
+    np.savez_compressed(os.path.join(args.refs, name + ".npz"), lum=(img[..., :3] @ LUMA).astype(np.float16),
+                        alpha=img[..., 3].astype(np.float16))
+
+
 def make_reference(name, args):
     work, vdb, scene, kappa = prepare(name, args)
+    if args.tracer == "cloudrender":
+        # cloudrender's own unbiased path tracer (--lighting reference), converged.
+        out = os.path.join(work, "reference.exr")
+        r = run([args.cloudrender, vdb, "--scene", scene, "--res", "%dx%d" % (WIDTH, HEIGHT), "--transparent", "-o", out,
+                 "--lighting", "reference", "--spp", str(args.samples), "--threads", str(args.threads)])
+        save_reference(name, args, read_exr(out))
+        print("%s: %s" % (name, r.stderr.strip().splitlines()[-1][:200]), flush=True)
+        return
     out = os.path.join(work, "cycles.exr")
     r = run([args.blender, "-b", "--factory-startup", "-P", os.path.join(args.python_dir, "blender_render.py"), "--",
              vdb, out, "--scene", scene, "--kappa", repr(kappa), "--res", "%dx%d" % (WIDTH, HEIGHT),
              "--samples", str(args.samples), "--volume-bounces", "512", "--anisotropy", "%.6f" % g_of_u(0.75),
              "--albedo", "1", "--transparent", "--threads", str(args.threads)])
-    img = read_exr(out)
-    os.makedirs(args.refs, exist_ok=True)
-    np.savez_compressed(os.path.join(args.refs, name + ".npz"), lum=(img[..., :3] @ LUMA).astype(np.float16),
-                        alpha=img[..., 3].astype(np.float16))
+    save_reference(name, args, read_exr(out))
     secs = next((float(t.split(" in ")[1].split()[0]) for t in r.stdout.splitlines() if t.startswith("blender_render: wrote")), float("nan"))
     print("%s: reference in %.1f s" % (name, secs), flush=True)
 
@@ -158,6 +169,8 @@ def main():
     p.add_argument("--cases", default="")
     p.add_argument("--make-references", action="store_true")
     p.add_argument("--blender", default="blender")
+    p.add_argument("--tracer", choices=["cycles", "cloudrender"], default="cloudrender",
+                   help="--make-references with Blender Cycles or cloudrender --lighting reference")
     p.add_argument("--python-dir", default=os.path.join(here, "..", "..", "python"))
     p.add_argument("--samples", type=int, default=512)
     p.add_argument("--threads", type=int, default=2)

@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 
 namespace cloudbake::render {
@@ -33,7 +34,8 @@ constexpr double kMinPhotons = 32768.0, kMaxPhotons = 1048576.0;
 // Fixed point of the deposits: a photon's relative weight (≤ 1) times ρ/ρ_maj (≤ 1) in
 // units of 2^-32; a cell can take 2^31 full deposits before its sum could overflow.
 constexpr double kFixed = 4294967296.0;
-constexpr int kAcc = 10;  // sun, sun flux (3), sky RGB, sky flux (3)
+// Per cell: the sun's and the sky's (mean channel) SH coefficients, the sky's RGB band 0.
+constexpr int kAcc = 2 * kShCoeffs + 3;
 
 // splitmix64 as a stream: one per photon, seeded by its index, so that no photon's numbers
 // depend on which thread traces it or in what order.
@@ -52,6 +54,32 @@ struct Rng {
 };
 
 double frac(double x) { return x - std::floor(x); }
+
+double kSunMs() { static const double v = std::getenv("CB_NOMS") ? 0.0 : 1.0; return v; }  // TEMP
+
+// The real spherical harmonics of bands 0 .. 3 at a unit direction (Sloan 2008's constants).
+void shBasis(const Vec3& d, double y[kShCoeffs])
+{
+    static_assert(kShCoeffs == 16, "bands 0 to 3");
+    const double x = d.x, yy = d.y, z = d.z;
+    const double x2 = x * x, y2 = yy * yy, z2 = z * z;
+    y[0] = 0.28209479177387814;
+    y[1] = -0.48860251190291992 * yy;
+    y[2] = 0.48860251190291992 * z;
+    y[3] = -0.48860251190291992 * x;
+    y[4] = 1.0925484305920792 * x * yy;
+    y[5] = -1.0925484305920792 * yy * z;
+    y[6] = 0.31539156525252005 * (3.0 * z2 - 1.0);
+    y[7] = -1.0925484305920792 * x * z;
+    y[8] = 0.54627421529603959 * (x2 - y2);
+    y[9] = -0.59004358992664352 * yy * (3.0 * x2 - y2);
+    y[10] = 2.8906114426405538 * x * yy * z;
+    y[11] = -0.45704579946446572 * yy * (5.0 * z2 - 1.0);
+    y[12] = 0.3731763325901154 * z * (5.0 * z2 - 3.0);
+    y[13] = -0.45704579946446572 * x * (5.0 * z2 - 1.0);
+    y[14] = 1.4453057213202769 * z * (x2 - y2);
+    y[15] = -0.59004358992664352 * x * (x2 - 3.0 * y2);
+}
 
 // Two unit vectors orthogonal to n and to each other (Duff et al. 2017).
 void basis(const Vec3& n, Vec3& a, Vec3& b)
@@ -86,11 +114,23 @@ Vec3 samplePhase(format::PhaseFunction f, double g, const Vec3& in, Rng& rng)
     return normalize(a * (st * std::cos(phi)) + b * (st * std::sin(phi)) + in * mu);
 }
 
-// The phase function's mean cosine (its first Legendre moment): what P1 in-scattering needs.
-double meanCosine(format::PhaseFunction f, double g)
+// The phase function's Legendre moments a_l = 2π ∫ p(μ) P_l(μ) dμ (a_0 = 1): in-scattering
+// multiplies a radiance field's band l by a_l (Funk-Hecke). Henyey-Greenstein's are g^l;
+// the others by quadrature (midpoint, 4096 steps: smooth integrands).
+void phaseMoments(format::PhaseFunction f, double g, double a[kShBands])
 {
-    if (f == format::PhaseFunction::CornetteShanks) return 3.0 * g * (4.0 + g * g) / (5.0 * (2.0 + g * g));
-    return g;
+    constexpr int kSteps = 4096;
+    double sum[kShBands] = {};
+    for (int i = 0; i < kSteps; ++i) {
+        const double mu = -1.0 + (i + 0.5) * (2.0 / kSteps);
+        const double p = phase(f, g, mu) * 2.0 * kPi * (2.0 / kSteps);
+        double Pl[kShBands + 1];
+        Pl[0] = 1.0;
+        Pl[1] = mu;
+        for (int l = 1; l < kShBands; ++l) Pl[l + 1] = ((2 * l + 1) * mu * Pl[l] - l * Pl[l - 1]) / (l + 1);
+        for (int l = 0; l < kShBands; ++l) sum[l] += p * Pl[l];
+    }
+    for (int l = 0; l < kShBands; ++l) a[l] = sum[l] / sum[0];
 }
 
 // Deposits go to the tracing thread's own integer sums, added up at the end: integer
@@ -107,7 +147,11 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
 {
     const auto t0 = std::chrono::steady_clock::now();
     mSunColor = P.sunIrradiance;
-    mMeanCos = meanCosine(P.phase, P.g);
+    {
+        double a[kShBands];
+        phaseMoments(P.phase, P.g, a);
+        for (int l = 0; l < kShBands; ++l) mMoment[l] = a[l];
+    }
     if (grid.empty() || !(P.kappa > 0)) return;
     const FogGridData& d = grid.data();
     const FogTree& tree = d.tree;
@@ -121,6 +165,7 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
     const double leafVoxels = double(std::max<size_t>(1, tree.leafCount)) * double(LeafLevel::kCount);
     double cell = std::max(kMinCell, std::cbrt(leafVoxels / kTargetCells));
     cell = std::max(cell, std::cbrt(ext[0] * ext[1] * ext[2] / kMaxLatticeCells));
+    if (const char* e = std::getenv("CB_CELL")) cell = std::atof(e);  // TEMP
     mInvCell = 1.0 / cell;
     for (int a = 0; a < 3; ++a) mN[a] = std::max(1, int(std::ceil(ext[a] * mInvCell)));
     const size_t nCells = size_t(mN[0]) * size_t(mN[1]) * size_t(mN[2]);
@@ -158,6 +203,36 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
                     }
                     mass[cellIndex(x, y, z)] += float(v * n);
                 }
+    };
+    // A voxel's mass goes where its trilinear support is: the tent function over
+    // (i − 1, i + 1) per axis, integrated over each cell it overlaps (cell side ≥ 2: at most
+    // two per axis). Counting it whole in the cell of its centre would misplace half a voxel
+    // of mass at every face of a cloud and bias the fluence there by up to half a voxel / cell.
+    auto tentCdf = [](double x) {
+        if (x <= -1.0) return 0.0;
+        if (x <= 0.0) return 0.5 * (x + 1.0) * (x + 1.0);
+        if (x <= 1.0) return 1.0 - 0.5 * (1.0 - x) * (1.0 - x);
+        return 1.0;
+    };
+    auto addVoxelMass = [&](const int vx[3], float v) {
+        int c0[3], nc[3];
+        double wgt[3][3];
+        for (int a = 0; a < 3; ++a) {
+            c0[a] = cellOf(double(vx[a]) - 1.0, a);
+            const int c1 = cellOf(double(vx[a]) + 1.0, a);
+            nc[a] = std::min(3, c1 - c0[a] + 1);
+            for (int k = 0; k < nc[a]; ++k) {
+                const int c = c0[a] + k;
+                // The lattice's first and last cells take what lies beyond them (none does:
+                // the lattice has two voxels of margin).
+                const double lo = c == 0 ? -1e300 : mOrigin[a] + c * cell, hi = c == mN[a] - 1 ? 1e300 : mOrigin[a] + (c + 1) * cell;
+                wgt[a][k] = tentCdf(hi - vx[a]) - tentCdf(lo - vx[a]);
+            }
+        }
+        for (int i = 0; i < nc[0]; ++i)
+            for (int j = 0; j < nc[1]; ++j)
+                for (int k = 0; k < nc[2]; ++k)
+                    mass[cellIndex(c0[0] + i, c0[1] + j, c0[2] + k)] += float(double(v) * wgt[0][i] * wgt[1][j] * wgt[2][k]);
     };
     for (const FogTree::RootEntry& e : tree.root) {
         if (e.upper < 0) {
@@ -199,8 +274,8 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
                     const float v = leaf.values[n];
                     if (!(v > 0.f)) continue;
                     vmax = std::max(vmax, v);
-                    const int x = o[0] + int(LeafLevel::localX(n)), y = o[1] + int(LeafLevel::localY(n)), z = o[2] + int(LeafLevel::localZ(n));
-                    mass[cellIndex(cellOf(x, 0), cellOf(y, 1), cellOf(z, 2))] += v;
+                    const int vx[3] = {o[0] + int(LeafLevel::localX(n)), o[1] + int(LeafLevel::localY(n)), o[2] + int(LeafLevel::localZ(n))};
+                    addVoxelMass(vx, v);
                 }
                 if (vmax > 0.f) {
                     const int64_t lo[3] = {o[0], o[1], o[2]};
@@ -253,7 +328,9 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
     projectedRect(sunTravel, sunU, sunV, sunRect);
     const double sunArea = (sunRect[1] - sunRect[0]) * (sunRect[3] - sunRect[2]);
     // The photon budget, split by the two sources' power (at least a quarter each).
-    const double photons = std::min(kMaxPhotons, std::max(kMinPhotons, P.photonsPerCell * double(nSlots)));
+    double perCell = P.photonsPerCell;
+    if (const char* e = std::getenv("CB_PPC")) perCell = std::atof(e);  // TEMP experiment
+    const double photons = std::min(kMaxPhotons, std::max(kMinPhotons, perCell * double(nSlots)));
     const double sunPower = sunOn ? (P.sunIrradiance.x + P.sunIrradiance.y + P.sunIrradiance.z) / 3.0 * sunArea : 0.0;
     const double skyPower = skyOn ? skyMax * 4.0 * kPi * radius * radius : 0.0;
     double sunShare = sunPower / (sunPower + skyPower);
@@ -297,6 +374,13 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
         for (int a = 0; a < 3; ++a) c[a] = cellOf(p[a], a);
         double w[3] = {w0[0], w0[1], w0[2]};
         bool deposit = sky;  // sun photons deposit only once they have scattered
+        // The photon's weight (the mean channel) times the SH basis at its direction of travel.
+        double wy[kShCoeffs];
+        auto setWy = [&](const Vec3& dw) {
+            shBasis(dw, wy);
+            const double wm = (w[0] + w[1] + w[2]) / 3.0;
+            for (double& v : wy) v *= wm;
+        };
         int scatterings = 0;
         // The DDA from p in direction di within cell c: distance to the next face per axis.
         double tNext[3], tDelta[3];
@@ -321,6 +405,7 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
         };
         initDda();
         Vec3 dw = dir;
+        setWy(dw);
         for (;;) {
             const int a = tNext[0] < tNext[1] ? (tNext[0] < tNext[2] ? 0 : 2) : (tNext[1] < tNext[2] ? 1 : 2);
             const double tExit = tNext[a];
@@ -341,12 +426,10 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
                     if (deposit) {
                         int64_t* A = acc + size_t(slot) * kAcc;
                         if (!sky) {
-                            add(A + 0, w[0] * r);
-                            add(A + 1, w[0] * r * dw.x), add(A + 2, w[0] * r * dw.y), add(A + 3, w[0] * r * dw.z);
+                            for (int k = 0; k < kShCoeffs; ++k) add(A + k, wy[k] * r);
                         } else {
-                            add(A + 4, w[0] * r), add(A + 5, w[1] * r), add(A + 6, w[2] * r);
-                            const double wm = (w[0] + w[1] + w[2]) * (r / 3.0);
-                            add(A + 7, wm * dw.x), add(A + 8, wm * dw.y), add(A + 9, wm * dw.z);
+                            for (int k = 0; k < kShCoeffs; ++k) add(A + kShCoeffs + k, wy[k] * r);
+                            for (int k = 0; k < 3; ++k) add(A + 2 * kShCoeffs + k, w[k] * r);
                         }
                     }
                     if (rng.next() < r) {
@@ -362,6 +445,7 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
                         for (int k = 0; k < 3; ++k) p[k] = x[k];
                         dw = samplePhase(P.phase, P.g, dw, rng);
                         setDir(dw);
+                        setWy(dw);
                         initDda();
                         scattered = true;
                         break;
@@ -432,12 +516,11 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
         Cell& cl = mCells[k];
         cl.mass = slotMass[k];
         const double su = sunUnit * norm, sk = skyUnit * norm;
-        cl.sun = float(double(A[0]) * su);
-        for (int a = 0; a < 3; ++a) {
-            cl.sunF[a] = float(double(A[1 + a]) * su);
-            cl.sky[a] = float(double(A[4 + a]) * sk);
-            cl.skyF[a] = float(double(A[7 + a]) * sk);
+        for (int c = 0; c < kShCoeffs; ++c) {
+            cl.sun[c] = float(double(A[c]) * su);
+            cl.sky[c] = float(double(A[kShCoeffs + c]) * sk);
         }
+        for (int c = 0; c < 3; ++c) cl.skyRgb[c] = float(double(A[2 * kShCoeffs + c]) * sk);
     }
     mStats.photons = total;
     for (uint64_t c : blockCollisions) mStats.collisions += c;
@@ -448,7 +531,16 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
     mStats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-Vec3 ScatterField::inscatter(const Vec3& p, const Vec3& wo) const
+ScatterField::Direction ScatterField::direction(const Vec3& wo) const
+{
+    Direction d;
+    shBasis(wo, d.y);
+    for (int l = 0, k = 0; l < kShBands; ++l)
+        for (int m = -l; m <= l; ++m, ++k) d.y[k] *= mMoment[l];
+    return d;
+}
+
+Vec3 ScatterField::inscatter(const Vec3& p, const Direction& dir) const
 {
     if (mEmpty) return Vec3{0, 0, 0};
     const double q[3] = {(p.x - mOrigin[0]) * mInvCell - 0.5, (p.y - mOrigin[1]) * mInvCell - 0.5, (p.z - mOrigin[2]) * mInvCell - 0.5};
@@ -460,7 +552,7 @@ Vec3 ScatterField::inscatter(const Vec3& p, const Vec3& wo) const
         i0[a] = int(std::max(-2.0, std::min(double(mN[a]) + 1.0, fl)));
         f[a] = q[a] - fl;
     }
-    double den = 0.0, sun = 0.0, sunF[3] = {0, 0, 0}, sky[3] = {0, 0, 0}, skyF[3] = {0, 0, 0};
+    double den = 0.0, sun = 0.0, sky = 0.0, rgb[3] = {0, 0, 0};
     for (int k = 0; k < 8; ++k) {
         const int x = i0[0] + ((k >> 2) & 1), y = i0[1] + ((k >> 1) & 1), z = i0[2] + (k & 1);
         if (x < 0 || y < 0 || z < 0 || x >= mN[0] || y >= mN[1] || z >= mN[2]) continue;
@@ -468,22 +560,24 @@ Vec3 ScatterField::inscatter(const Vec3& p, const Vec3& wo) const
         if (s < 0) continue;
         const Cell& c = mCells[size_t(s)];
         const double w = ((k >> 2) & 1 ? f[0] : 1.0 - f[0]) * ((k >> 1) & 1 ? f[1] : 1.0 - f[1]) * (k & 1 ? f[2] : 1.0 - f[2]);
-        den += w * double(c.mass);
-        sun += w * double(c.sun);
-        for (int a = 0; a < 3; ++a) {
-            sunF[a] += w * double(c.sunF[a]);
-            sky[a] += w * double(c.sky[a]);
-            skyF[a] += w * double(c.skyF[a]);
+        double su = 0.0, sk = 0.0;
+        for (int j = 0; j < kShCoeffs; ++j) {
+            su += double(c.sun[j]) * dir.y[j];
+            sk += double(c.sky[j]) * dir.y[j];
         }
+        den += w * double(c.mass);
+        sun += w * su;
+        sky += w * sk;
+        for (int a = 0; a < 3; ++a) rgb[a] += w * double(c.skyRgb[a]);
     }
     if (!(den > 0)) return Vec3{0, 0, 0};
-    const double inv = 1.0 / den, k3 = 3.0 * mMeanCos;
-    const double sunL = std::max(0.0, (sun + k3 * (sunF[0] * wo.x + sunF[1] * wo.y + sunF[2] * wo.z)) * inv);
-    const double skyMean = (sky[0] + sky[1] + sky[2]) / 3.0;
-    const double skyDir = skyMean > 0 ? std::max(0.0, 1.0 + k3 * (skyF[0] * wo.x + skyF[1] * wo.y + skyF[2] * wo.z) / skyMean) : 0.0;
-    const double c = inv / (4.0 * kPi);
-    return Vec3{mSunColor.x * sunL / (4.0 * kPi) + sky[0] * skyDir * c, mSunColor.y * sunL / (4.0 * kPi) + sky[1] * skyDir * c,
-                mSunColor.z * sunL / (4.0 * kPi) + sky[2] * skyDir * c};
+    // Band 0 of the sky's mean channel is the mean of its RGB band 0 (times Y_00·2√π = 1 per
+    // unit): the colour of the sky light scales the mean channel's angular shape.
+    const double skyMean = (rgb[0] + rgb[1] + rgb[2]) / 3.0;
+    const double inv = 1.0 / den;
+    const double sunL = kSunMs() * std::max(0.0, sun * inv);
+    const double skyL = skyMean > 0 ? std::max(0.0, sky * inv) / skyMean : 0.0;
+    return Vec3{mSunColor.x * sunL + rgb[0] * skyL, mSunColor.y * sunL + rgb[1] * skyL, mSunColor.z * sunL + rgb[2] * skyL};
 }
 
 } // namespace cloudbake::render

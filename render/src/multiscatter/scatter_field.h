@@ -39,6 +39,10 @@
 
 namespace cloudbake::render {
 
+// The field's angular resolution: real spherical harmonics of bands 0 .. kShBands − 1.
+constexpr int kShBands = 4;
+constexpr int kShCoeffs = kShBands * kShBands;
+
 struct ScatterFieldParams {
     Vec3 sunDir;         // unit, towards the sun (world)
     Vec3 sunIrradiance;  // sun colour × strength; zero: no sun photons
@@ -62,9 +66,14 @@ public:
     };
     ScatterField(const FogGrid& grid, const ScatterFieldParams& params);
 
-    // L_ms (above) at an index-space point towards ω_o (world, unit: the direction the light
-    // travels to the eye, i.e. minus the eye ray's direction). RGB radiance, ≥ 0.
-    Vec3 inscatter(const Vec3& indexPos, const Vec3& towardsEye) const;
+    // What a lookup needs of ω_o (world, unit: the direction the light travels to the eye,
+    // minus the eye ray's direction): the SH basis there times the phase's moments. Once per ray.
+    struct Direction {
+        double y[kShCoeffs];
+    };
+    Direction direction(const Vec3& towardsEye) const;
+    // L_ms (above) at an index-space point towards the Direction's ω_o. RGB radiance, ≥ 0.
+    Vec3 inscatter(const Vec3& indexPos, const Direction& towardsEye) const;
     const Stats& stats() const { return mStats; }
 
 private:
@@ -72,10 +81,9 @@ private:
     // mass × fluence), sun (times the sun's colour at lookup) and sky (RGB).
     struct Cell {
         float mass;
-        float sun;
-        float sunF[3];
-        float sky[3];
-        float skyF[3];  // the flux of the sky's mean channel
+        float sun[kShCoeffs];  // ∫ L(ω) Y_lm(ω) dω per unit sun irradiance
+        float sky[kShCoeffs];  // the same of the sky's mean channel
+        float skyRgb[3];       // the sky's band 0 per channel (its colour)
     };
     double mOrigin[3] = {0, 0, 0};  // index position of the lattice's corner
     double mInvCell = 1;
@@ -83,7 +91,7 @@ private:
     std::vector<int32_t> mSlot;  // per lattice cell: its Cell, or −1 (no density near it)
     std::vector<Cell> mCells;
     Vec3 mSunColor;
-    double mMeanCos = 0;
+    double mMoment[kShBands] = {1, 0, 0, 0};  // the phase function's Legendre moments
     bool mEmpty = true;
     Stats mStats;
 };
