@@ -483,11 +483,23 @@ CloudBoxes findClouds(const FogGrid& grid)
             b[size_t(k) + 3] = std::max(b[size_t(k) + 3], info[i].hi[k]);
         }
     }
-    if (boxes.size() <= 1 && !tiles) {
-        // One cloud: the grid's own box, exactly (as before per-cloud alt existed).
-        out.yMin.assign(boxes.size(), out.gridYMin);
-        out.yInv.assign(boxes.size(), out.gridYInv);
-        return out;
+    // A leaf that holds values but no active voxel (a trilinear ramp, values left inactive)
+    // belongs to the cloud of an active leaf it touches (the smallest id, deterministic):
+    // its samples then take that cloud's box, not the grid's, which would change with
+    // whatever else the grid holds. Every grid, one cloud or many, is shaded per cloud.
+    (void)tiles;
+    for (size_t i = 0; i < tree.leafCount; ++i) {
+        if (active[i]) continue;
+        int32_t best = -1;
+        for (int dx = -1; dx <= 1; ++dx)
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dz = -1; dz <= 1; ++dz) {
+                    const auto it = byOrigin.find(key(info[i].o[0] + 8 * dx, info[i].o[1] + 8 * dy, info[i].o[2] + 8 * dz));
+                    if (it == byOrigin.end()) continue;
+                    const int32_t c = out.leafCloud[size_t(it->second)];
+                    if (c >= 0 && (best < 0 || c < best)) best = c;
+                }
+        out.leafCloud[i] = best;
     }
     for (const auto& b : boxes) {
         BBox3 w;

@@ -327,3 +327,54 @@ TEST(Clouds, InstanceBoxesSplitTouchingClouds)
     EXPECT_NEAR(1.0 / c.yInv[1], 33.0, 1e-9);
     EXPECT_EQ(findClouds(makeBoxes(two, "1 2 3;nonsense")).count(), 1u);
 }
+
+namespace {
+
+// The probe alone, or with a second cloud beside it, higher (its own leaves, not touching).
+FogGrid probeAndCloud(bool second)
+{
+    std::vector<BoxSpec> boxes{kProbe};
+    if (second) boxes.push_back({{50, 20, 28}, {57, 31, 35}, 0.7f});
+    return makeBoxes(boxes);
+}
+
+} // namespace
+
+// eq. 3.20's alt per cloud always: a second cloud elsewhere in the grid does not change the
+// first cloud's ontogenetic shading (--shadows off): the first cloud's pixels are the same.
+TEST(CastShadows, SecondCloudDoesNotChangeTheFirst)
+{
+    const FogGrid one = probeAndCloud(false), two = probeAndCloud(true);
+    const CloudBoxes c1 = findClouds(one), c2 = findClouds(two);
+    ASSERT_EQ(c1.count(), 1u);
+    ASSERT_EQ(c2.count(), 2u);
+    // One camera for both, framed on both clouds; the two clouds' pixels apart.
+    CameraSpec spec;
+    spec.up = Vec3{0, 1, 0};
+    spec.fovDeg = 40;
+    spec.width = 61;
+    spec.height = 31;
+    const Camera cam = frameCamera(spec, two.worldBBox());
+    RenderScene scene;
+    scene.shading.kappa = 0.1;
+    RenderOptions o;
+    o.quiet = true;
+    o.threads = 1;
+    o.transparent = true;
+    o.light.clouds = &c1;
+    const Image a = renderImage(one, cam, scene, o);
+    o.light.clouds = &c2;
+    const Image b = renderImage(two, cam, scene, o);
+    ASSERT_EQ(a.rgba.size(), b.rgba.size());
+    size_t firstCloud = 0, secondCloud = 0;
+    for (size_t p = 0; p < a.rgba.size() / 4; ++p) {
+        if (a.rgba[p * 4 + 3] > 0) {
+            ++firstCloud;
+            for (int c = 0; c < 4; ++c) EXPECT_EQ(a.rgba[p * 4 + c], b.rgba[p * 4 + c]) << "pixel " << p % 61 << "," << p / 61;
+        } else if (b.rgba[p * 4 + 3] > 0) {
+            ++secondCloud;
+        }
+    }
+    EXPECT_GT(firstCloud, 30u);
+    EXPECT_GT(secondCloud, 30u);
+}

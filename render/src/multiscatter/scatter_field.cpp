@@ -30,6 +30,8 @@ constexpr int kMaxScatterings = 511;
 constexpr double kMinCell = 2.0;
 constexpr double kTargetCells = 24576.0;
 constexpr double kMaxLatticeCells = double(1 << 24);
+constexpr double kMinTentative = 2.0;
+static const bool kSmooth = !std::getenv("CB_NOSMOOTH");  // TEMP
 constexpr double kMinPhotons = 32768.0, kMaxPhotons = 1048576.0;
 // Fixed point of the deposits: a photon's relative weight (≤ 1) times ρ/ρ_maj (≤ 1) in
 // units of 2^-32; a cell can take 2^31 full deposits before its sum could overflow.
@@ -412,8 +414,11 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
             const int32_t slot = mSlot[cellIndex(c[0], c[1], c[2])];
             bool scattered = false;
             if (slot >= 0) {
-                const double m = double(slotMaj[size_t(slot)]);
-                const double sigma = kappa * m / s;  // majorant per index length
+                // The majorant per index length, at least kMinTentative per cell side: in thin
+                // cloud the extra null collisions are extra deposits (each of weight σ/σ_maj),
+                // which brings the collision estimator's noise down towards a track length's.
+                const double sigma = std::max(kappa * double(slotMaj[size_t(slot)]) / s, kMinTentative / cell);
+                const double rhoToRatio = kappa / (s * sigma);
                 for (;;) {
                     const double dt = -std::log(1.0 - rng.next()) / sigma;
                     if (t + dt >= tExit) break;
@@ -421,7 +426,7 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
                     const double x[3] = {p[0] + di[0] * t, p[1] + di[1] * t, p[2] + di[2] * t};
                     const float rho = g.sample(x);
                     if (!(rho > 0.f)) continue;
-                    const double r = std::min(1.0, double(rho) / m);
+                    const double r = std::min(1.0, double(rho) * rhoToRatio);
                     ++collisions;
                     if (deposit) {
                         int64_t* A = acc + size_t(slot) * kAcc;
@@ -521,6 +526,41 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
             cl.sky[c] = float(double(A[kShCoeffs + c]) * sk);
         }
         for (int c = 0; c < 3; ++c) cl.skyRgb[c] = float(double(A[2 * kShCoeffs + c]) * sk);
+    }
+    // A [1 2 1]/4 filter per axis over the cells' sums (mass and deposits alike, so that a
+    // cell's fluence becomes the mass-weighted mean of its neighbourhood's): the photon noise
+    // drops about fivefold in variance, and the field is smooth on the scale of a cell but
+    // where the light enters, which the sun's exact single scattering carries.
+    if (kSmooth) {
+        std::vector<Cell> out(nSlots);
+        constexpr int kFloats = int(sizeof(Cell) / sizeof(float));
+        static_assert(sizeof(Cell) == kFloats * sizeof(float), "a cell is floats");
+        tbb::task_arena smoothArena(P.threads > 0 ? P.threads : tbb::task_arena::automatic);
+        smoothArena.execute([&] {
+            tbb::parallel_for(tbb::blocked_range<int>(0, mN[0]), [&](const tbb::blocked_range<int>& r) {
+                for (int x = r.begin(); x < r.end(); ++x)
+                    for (int y = 0; y < mN[1]; ++y)
+                        for (int z = 0; z < mN[2]; ++z) {
+                            const int32_t self = mSlot[cellIndex(x, y, z)];
+                            if (self < 0) continue;
+                            double sum[kFloats] = {};
+                            for (int dx = -1; dx <= 1; ++dx)
+                                for (int dy = -1; dy <= 1; ++dy)
+                                    for (int dz = -1; dz <= 1; ++dz) {
+                                        const int X = x + dx, Y = y + dy, Z = z + dz;
+                                        if (X < 0 || Y < 0 || Z < 0 || X >= mN[0] || Y >= mN[1] || Z >= mN[2]) continue;
+                                        const int32_t n = mSlot[cellIndex(X, Y, Z)];
+                                        if (n < 0) continue;
+                                        const double wgt = double((2 - std::abs(dx)) * (2 - std::abs(dy)) * (2 - std::abs(dz))) / 64.0;
+                                        const float* v = reinterpret_cast<const float*>(&mCells[size_t(n)]);
+                                        for (int k = 0; k < kFloats; ++k) sum[k] += wgt * double(v[k]);
+                                    }
+                            float* o = reinterpret_cast<float*>(&out[size_t(self)]);
+                            for (int k = 0; k < kFloats; ++k) o[k] = float(sum[k]);
+                        }
+            });
+        });
+        mCells.swap(out);
     }
     mStats.photons = total;
     for (uint64_t c : blockCollisions) mStats.collisions += c;

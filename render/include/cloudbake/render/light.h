@@ -29,8 +29,10 @@
 // centre when several do); otherwise, and for leaves in no box, the leaves holding active
 // voxels grouped by 26-connectivity of leaves (two leaves that touch, even at a corner, are
 // one cloud). Each cloud's box is the box of its active voxels, widened
-// by one voxel and transformed corner by corner as FogGrid::worldBBox. A grid with one
-// cloud (and no active tiles) gets exactly the grid's box, so it renders as before.
+// by one voxel and transformed corner by corner as FogGrid::worldBBox, whatever else the
+// grid holds (a cloud's look does not depend on the other clouds of the file). A leaf with
+// no active voxel goes to the cloud of an active leaf it touches; only samples in active
+// tiles, or in leaves touching no cloud, use the grid's box.
 #pragma once
 
 #include "cloudbake/render/grid_io.h"
