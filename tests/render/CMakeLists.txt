@@ -48,3 +48,19 @@ foreach(case mirror grazing threads shadow underwater ocean_flag pov blender the
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/ocean_cli_test.py ${ocean_cli_args} OceanCli.test_${case})
   set_tests_properties(ocean_cli.${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS render)
 endforeach()
+
+# The physical model (--lighting physical) against converged path-traced references stored
+# small under physical_refs/ (physical_matrix.py: mean luminance within +-10 %, per-pixel
+# correlation >= 0.9), one test per case of the matrix; the first also checks that the
+# image is the same for 1 and 2 threads.
+if(TARGET cloudbake)
+  foreach(case cube_t2_top_dim slab_t1_top_dim cube_t20_side_blue cube_t200_behind_dim cube_t10_skyonly
+               congestus_k01_blue congestus_k05_behind congestus_k05_backlit congestus_k1_side)
+    add_test(NAME physical_matrix.${case}
+             COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/physical_matrix.py --cloudbake $<TARGET_FILE:cloudbake>
+                     --cloudrender $<TARGET_FILE:cloudrender> --examples ${CMAKE_SOURCE_DIR}/examples
+                     --work ${CMAKE_CURRENT_BINARY_DIR}/physical_matrix --cases ${case})
+    set_tests_properties(physical_matrix.${case} PROPERTIES TIMEOUT 300 LABELS render)
+  endforeach()
+  set_tests_properties(physical_matrix.cube_t2_top_dim PROPERTIES ENVIRONMENT CLOUDBAKE_PHYSICAL_THREADS_CHECK=1)
+endif()

@@ -148,6 +148,13 @@ def compare(name, args, extra):
     r = run([args.cloudrender, vdb, "--scene", scene, "--res", "%dx%d" % (2 * WIDTH, 2 * HEIGHT), "--transparent",
              "-o", out, "--threads", str(args.threads), "--samples", "1"] + extra)
     secs = float(r.stderr.split(" in ")[1].split()[0].rstrip("s")) if " in " in r.stderr else float("nan")
+    if os.environ.get("CLOUDBAKE_PHYSICAL_THREADS_CHECK"):
+        # Deterministic: the same bytes for one thread as for several.
+        one = os.path.join(work, "cloudrender_1thread.exr")
+        run([args.cloudrender, vdb, "--scene", scene, "--res", "%dx%d" % (2 * WIDTH, 2 * HEIGHT), "--transparent",
+             "-o", one, "--threads", "1", "--samples", "1"] + extra)
+        if not np.array_equal(read_exr(one), read_exr(out)):
+            raise AssertionError("%s: --threads 1 and --threads %d differ" % (name, args.threads))
     A = downsample2(read_exr(out))
     la_img = A[..., :3] @ LUMA
     lb_img = ref["lum"].astype(np.float64)

@@ -14,7 +14,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdlib>
 #include <limits>
 
 namespace cloudbake::render {
@@ -31,8 +30,7 @@ constexpr double kMinCell = 2.0;
 constexpr double kTargetCells = 24576.0;
 constexpr double kMaxLatticeCells = double(1 << 24);
 constexpr double kMinTentative = 2.0;
-static const bool kSmooth = !std::getenv("CB_NOSMOOTH");  // TEMP
-constexpr double kMinPhotons = 32768.0, kMaxPhotons = 1048576.0;
+constexpr double kMinPhotons = 32768.0, kMaxPhotons = 524288.0;
 // Fixed point of the deposits: a photon's relative weight (≤ 1) times ρ/ρ_maj (≤ 1) in
 // units of 2^-32; a cell can take 2^31 full deposits before its sum could overflow.
 constexpr double kFixed = 4294967296.0;
@@ -56,8 +54,6 @@ struct Rng {
 };
 
 double frac(double x) { return x - std::floor(x); }
-
-double kSunMs() { static const double v = std::getenv("CB_NOMS") ? 0.0 : 1.0; return v; }  // TEMP
 
 // The real spherical harmonics of bands 0 .. 3 at a unit direction (Sloan 2008's constants).
 void shBasis(const Vec3& d, double y[kShCoeffs])
@@ -167,7 +163,6 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
     const double leafVoxels = double(std::max<size_t>(1, tree.leafCount)) * double(LeafLevel::kCount);
     double cell = std::max(kMinCell, std::cbrt(leafVoxels / kTargetCells));
     cell = std::max(cell, std::cbrt(ext[0] * ext[1] * ext[2] / kMaxLatticeCells));
-    if (const char* e = std::getenv("CB_CELL")) cell = std::atof(e);  // TEMP
     mInvCell = 1.0 / cell;
     for (int a = 0; a < 3; ++a) mN[a] = std::max(1, int(std::ceil(ext[a] * mInvCell)));
     const size_t nCells = size_t(mN[0]) * size_t(mN[1]) * size_t(mN[2]);
@@ -296,6 +291,15 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
         slotMaj.push_back(maj[c]);
         slotMass.push_back(mass[c]);
     }
+    // Bricks of 4³ cells holding no slot: a photon crosses one in a single jump (the sky's
+    // photons cross a field's box mostly through empty air).
+    const int nb[3] = {(mN[0] + 3) / 4, (mN[1] + 3) / 4, (mN[2] + 3) / 4};
+    std::vector<uint8_t> brickFull(size_t(nb[0]) * size_t(nb[1]) * size_t(nb[2]), 0);
+    auto brickIndex = [&](int x, int y, int z) { return (size_t(x >> 2) * size_t(nb[1]) + size_t(y >> 2)) * size_t(nb[2]) + size_t(z >> 2); };
+    for (int x = 0; x < mN[0]; ++x)
+        for (int y = 0; y < mN[1]; ++y)
+            for (int z = 0; z < mN[2]; ++z)
+                if (maj[cellIndex(x, y, z)] > 0.f) brickFull[brickIndex(x, y, z)] = 1;
     std::vector<float>().swap(maj);
     std::vector<float>().swap(mass);
     const size_t nSlots = slotMaj.size();
@@ -331,7 +335,6 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
     const double sunArea = (sunRect[1] - sunRect[0]) * (sunRect[3] - sunRect[2]);
     // The photon budget, split by the two sources' power (at least a quarter each).
     double perCell = P.photonsPerCell;
-    if (const char* e = std::getenv("CB_PPC")) perCell = std::atof(e);  // TEMP experiment
     const double photons = std::min(kMaxPhotons, std::max(kMinPhotons, perCell * double(nSlots)));
     const double sunPower = sunOn ? (P.sunIrradiance.x + P.sunIrradiance.y + P.sunIrradiance.z) / 3.0 * sunArea : 0.0;
     const double skyPower = skyOn ? skyMax * 4.0 * kPi * radius * radius : 0.0;
@@ -458,6 +461,28 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
                 }
             }
             if (scattered) continue;
+            if (slot < 0 && !brickFull[brickIndex(c[0], c[1], c[2])]) {
+                // Across the empty brick: to its far face along the ray, then on from the cell there.
+                double tb = std::numeric_limits<double>::infinity();
+                for (int k = 0; k < 3; ++k) {
+                    if (di[k] == 0.0) continue;
+                    const int b0 = (c[k] >> 2) << 2;
+                    const double face = mOrigin[k] + double(di[k] > 0 ? b0 + 4 : b0) * cell;
+                    tb = std::min(tb, (face - p[k]) / di[k]);
+                }
+                const double tNew = tb + 1e-7 * cell;
+                if (tNew > tExit) {
+                    for (int k = 0; k < 3; ++k) {
+                        const double x = p[k] + di[k] * tNew;
+                        const int ck = int(std::floor((x - mOrigin[k]) * mInvCell));
+                        if (ck < 0 || ck >= mN[k]) return;
+                        c[k] = ck;
+                        if (di[k] != 0.0) tNext[k] = (mOrigin[k] + double(di[k] > 0 ? ck + 1 : ck) * cell - p[k]) / di[k];
+                    }
+                    t = tNew;
+                    continue;
+                }
+            }
             // To the next cell.
             t = tExit;
             c[a] += step[a];
@@ -531,10 +556,11 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
     // cell's fluence becomes the mass-weighted mean of its neighbourhood's): the photon noise
     // drops about fivefold in variance, and the field is smooth on the scale of a cell but
     // where the light enters, which the sun's exact single scattering carries.
-    if (kSmooth) {
+    {
         std::vector<Cell> out(nSlots);
         constexpr int kFloats = int(sizeof(Cell) / sizeof(float));
         static_assert(sizeof(Cell) == kFloats * sizeof(float), "a cell is floats");
+        const double cellVoxels = cell * cell * cell, cellWorld = cell * std::cbrt(voxelVolume);
         tbb::task_arena smoothArena(P.threads > 0 ? P.threads : tbb::task_arena::automatic);
         smoothArena.execute([&] {
             tbb::parallel_for(tbb::blocked_range<int>(0, mN[0]), [&](const tbb::blocked_range<int>& r) {
@@ -555,8 +581,15 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
                                         const float* v = reinterpret_cast<const float*>(&mCells[size_t(n)]);
                                         for (int k = 0; k < kFloats; ++k) sum[k] += wgt * double(v[k]);
                                     }
+                            // Optically thick cells hold many collisions (little noise) and
+                            // steep light gradients (the lit face of a dense cloud): they keep
+                            // their own values, blended out over optical thickness 2 to 6.
+                            const Cell& own = mCells[size_t(self)];
+                            const double tauCell = kappa * double(own.mass) / cellVoxels * cellWorld;
+                            const double keep = std::min(1.0, std::max(0.0, (tauCell - 2.0) / 4.0));
+                            const float* v = reinterpret_cast<const float*>(&own);
                             float* o = reinterpret_cast<float*>(&out[size_t(self)]);
-                            for (int k = 0; k < kFloats; ++k) o[k] = float(sum[k]);
+                            for (int k = 0; k < kFloats; ++k) o[k] = float(keep * double(v[k]) + (1.0 - keep) * sum[k]);
                         }
             });
         });
@@ -615,7 +648,7 @@ Vec3 ScatterField::inscatter(const Vec3& p, const Direction& dir) const
     // unit): the colour of the sky light scales the mean channel's angular shape.
     const double skyMean = (rgb[0] + rgb[1] + rgb[2]) / 3.0;
     const double inv = 1.0 / den;
-    const double sunL = kSunMs() * std::max(0.0, sun * inv);
+    const double sunL = std::max(0.0, sun * inv);
     const double skyL = skyMean > 0 ? std::max(0.0, sky * inv) / skyMean : 0.0;
     return Vec3{mSunColor.x * sunL + rgb[0] * skyL, mSunColor.y * sunL + rgb[1] * skyL, mSunColor.z * sunL + rgb[2] * skyL};
 }

@@ -51,7 +51,7 @@ struct ScatterFieldParams {
     format::PhaseFunction phase = format::PhaseFunction::HenyeyGreenstein;
     int threads = 0;
     // Photons per occupied lattice cell (their total is then clamped, ScatterField::Stats).
-    double photonsPerCell = 48.0;
+    double photonsPerCell = 16.0;
 };
 
 class ScatterField {
