@@ -55,7 +55,8 @@ endforeach()
 # image is the same for 1 and 2 threads.
 if(TARGET cloudbake)
   foreach(case cube_t2_top_dim slab_t1_top_dim cube_t20_side_blue cube_t200_behind_dim cube_t10_skyonly
-               congestus_k01_blue congestus_k05_behind congestus_k05_backlit congestus_k1_side)
+               congestus_k01_blue congestus_k05_behind congestus_k05_backlit congestus_k1_side
+               mediocris_k2_top humilis_k002_blue field_humilis_k02)
     add_test(NAME physical_matrix.${case}
              COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/physical_matrix.py --cloudbake $<TARGET_FILE:cloudbake>
                      --cloudrender $<TARGET_FILE:cloudrender> --examples ${CMAKE_SOURCE_DIR}/examples
