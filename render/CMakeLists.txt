@@ -24,6 +24,7 @@ add_library(cloudbake_render STATIC
   # volume/: the grid to render (cloudbake::vdb decodes it), its zero stencils
   src/volume/grid_io.cpp
   src/volume/fog_tree.cpp
+  src/volume/majorant_grid.cpp
   # integrators/: eye rays through the tree, the image loop, shading
   src/integrators/phase.cpp
   src/integrators/sky.cpp
@@ -32,8 +33,12 @@ add_library(cloudbake_render STATIC
   src/integrators/antialiasing.cpp
   src/integrators/render_image.cpp
   src/integrators/shading.cpp
+  # the reference path tracer (--lighting reference)
+  src/integrators/volume_path.cpp
+  src/integrators/reference_render.cpp
   # light/: the light passes and cloud boxes
   src/light/light.cpp
+  src/light/scatter_field.cpp
   # ocean/: the sea
   src/ocean/ocean.cpp
   # image/: camera, exposure, dithering, PNG/EXR output

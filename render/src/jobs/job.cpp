@@ -16,6 +16,8 @@
 #include "cloudbake/render/pov_export.h"
 #include "cloudbake/render/scene.h"
 #include "cloudbake/strings.h"
+#include "light/scatter_field.h"
+#include "integrators/reference_render.h"
 
 #include <algorithm>
 #include <chrono>
@@ -61,8 +63,12 @@ void checkJob(const RenderJob& job)
         throwUsage("--sun: expected a direction towards the sun, three finite numbers X,Y,Z not all zero");
     if (!job.shadows.empty() && job.shadows != "on" && job.shadows != "off")
         throwUsage("--shadows " + job.shadows + ": expected on or off");
-    if (!job.lighting.empty() && job.lighting != "ontogenetic" && job.lighting != "physical")
-        throwUsage("--lighting " + job.lighting + ": expected ontogenetic or physical");
+    if (!job.lighting.empty() && job.lighting != "ontogenetic" && job.lighting != "physical" && job.lighting != "reference")
+        throwUsage("--lighting " + job.lighting + ": expected ontogenetic, physical or reference");
+    if (job.spp != 0 || job.seed != 0) {
+        if (job.lighting != "reference") throwUsage(std::string(job.spp != 0 ? "--spp" : "--seed") + ": only with --lighting reference");
+    }
+    if (job.lighting == "reference" && job.spp != 0) reference::checkSpp(job.spp);
     if (!(job.shadowStep > 0) || !std::isfinite(job.shadowStep) || job.shadowStep > 1e6)
         throwUsage("--shadow-step " + formatNumber(job.shadowStep) + ": expected a positive number of voxels");
 }
@@ -85,7 +91,8 @@ format::Scene sceneOf(const RenderJob& job)
     if (!job.shadows.empty()) s.shading.cast_shadows = job.shadows == "on";
     if (job.ocean && !s.ocean) s.ocean = format::defaultOcean();
     if (!job.lighting.empty())
-        s.shading.model = job.lighting == "physical" ? format::ShadingModel::Physical : format::ShadingModel::Ontogenetic;
+        s.shading.model = job.lighting == "physical" || job.lighting == "reference" ? format::ShadingModel::Physical
+                                                                                   : format::ShadingModel::Ontogenetic;
     return s;
 }
 
@@ -243,7 +250,37 @@ int runRenderJob(const RenderJob& job)
     const std::string what = (inputsOf(job).size() > 1 ? std::to_string(inputsOf(job).size()) + " files' " : std::string()) + "grid '" + grid.name() + "' (" + formatCount(double(grid.activeVoxelCount())) + " voxels" +
                              (grid.info().nanovdb ? ", NanoVDB " + grid.info().type : "") + ")";
 
-    if (!job.output.empty()) {
+    // The reference path tracer needs no light passes: it has its own driver.
+    if (!job.output.empty() && job.lighting == "reference") {
+        std::unique_ptr<OceanSurface> surface;
+        if (resolved.ocean && resolved.ocean->wind_speed > 0) surface = std::make_unique<OceanSurface>(*resolved.ocean);
+        OceanView oceanView;
+        if (resolved.ocean) oceanView = makeOceanView(*resolved.ocean, surface.get(), camera, scene.background);
+        reference::ReferenceOptions ro;
+        ro.spp = job.spp != 0 ? int(job.spp) : 64;
+        ro.threads = job.threads;
+        ro.transparent = job.transparent;
+        ro.quiet = job.quiet;
+        ro.seed = job.seed;
+        if (resolved.ocean) ro.ocean = &oceanView;
+        reference::ReferenceStats st;
+        const auto tR0 = Clock::now();
+        Image img = reference::renderReference(grid, camera, scene, ro, &st);
+        const auto tR1 = Clock::now();
+        if (imageFormatFor(job.output) == ImageFormat::Png) toneMap(img, scene.shading.exposure);
+        writeImage(img, job.output, job.transparent, inputsOf(job));
+        const auto tW = Clock::now();
+        summary("cloudrender", job.quiet,
+                "wrote " + job.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what +
+                    ", reference path tracing " + std::to_string(ro.spp) + " spp in " + std::to_string(st.passes) + " passes (" +
+                    formatCount(double(st.paths)) + " paths, " + formatNumber(std::round(double(st.bounces) / std::max(1.0, double(st.paths)) * 100) / 100) +
+                    " bounces per path, " + formatCount(double(st.lookups)) + " density lookups; majorants " + formatCount(double(st.majorantCells)) +
+                    " cells of " + formatNumber(st.majorantCellVoxels) + " voxels), in " + formatSeconds(seconds(t0, tW)) + " (read " +
+                    formatSeconds(seconds(t0, tLoaded)) + ", render " + formatSeconds(seconds(tR0, tR1)) + ", write " +
+                    formatSeconds(seconds(tR1, tW)) + "), " + kappaText + otherGrids(grid));
+        const std::string advice = kappaAdvice(img, scene.shading.kappa, column);
+        if (!advice.empty()) summary("cloudrender", job.quiet, "note: " + advice);
+    } else if (!job.output.empty()) {
         // The light: clouds for eq. 3.20's alt, the light passes the model needs (light.h).
         const ShadingParams& sp = scene.shading;
         const bool physical = sp.model == format::ShadingModel::Physical;
@@ -271,9 +308,21 @@ int runRenderJob(const RenderJob& job)
         const CloudBoxes clouds = findClouds(grid);
         std::unique_ptr<LightPass> sunPass, skyPass[kSkyDirections];
         if (physical || sp.cast_shadows) sunPass = std::make_unique<LightPass>(grid, scene.sun.direction, sp.kappa, job.shadowStep, job.threads);
-        if (physical)
-            for (int d = 0; d < kSkyDirections; ++d)
-                skyPass[d] = std::make_unique<LightPass>(grid, skyDirection(d), sp.kappa, 2.0 * job.shadowStep, job.threads);
+        // The physical model: the sun single-scattered through the sun pass, everything
+        // else from the multiple-scattering field (light/scatter_field.h).
+        std::unique_ptr<ScatterField> field;
+        if (physical) {
+            ScatterFieldParams fp;
+            fp.sunDir = scene.sun.direction * (1.0 / length(scene.sun.direction));
+            fp.sunIrradiance = scene.sun.color * scene.sun.strength;
+            fp.background = scene.background;
+            fp.kappa = sp.kappa;
+            fp.albedo = sp.albedo;
+            fp.g = anisotropyFromU(sp.anisotropy_u);
+            fp.phase = sp.phase;
+            fp.threads = job.threads;
+            field = std::make_unique<ScatterField>(grid, fp);
+        }
         Lighting light;
         light.clouds = &clouds;
         light.sun = sunPass.get();
@@ -281,6 +330,7 @@ int runRenderJob(const RenderJob& job)
         light.sunEvery = int(std::max(1.0, std::min(64.0, std::floor(job.shadowStep / job.step))));
         if (physical) {
             light.physical = true;
+            light.field = field.get();
             const SkyMeans sky = skyMeans(scene.background);
             for (int d = 0; d < kSkyDirections; ++d) {
                 light.sky[d] = skyPass[d].get();
@@ -312,6 +362,7 @@ int runRenderJob(const RenderJob& job)
         if (sunPass) lightBytes += sunPass->stats().bytes, ++passes;
         for (const auto& lp : skyPass)
             if (lp) lightBytes += lp->stats().bytes, ++passes;
+        if (field) lightBytes += field->stats().bytes;
         RenderOptions ro;
         ro.light = light;
         ro.stepVoxels = job.step;
@@ -334,6 +385,11 @@ int runRenderJob(const RenderJob& job)
                     (surface ? " and the ocean's " + std::to_string(surface->resolution()) + "² tile of " + formatNumber(std::round(surface->patchSize() * 10) / 10) + " m (" +
                                    formatBytes(double(surface->bytes())) + ")"
                              : resolved.ocean ? " and a mirror-flat sea" : "") +
+                    (field ? " and a light field of " + formatCount(double(field->stats().photons)) + " photons (" +
+                                 formatCount(double(field->stats().collisions)) + " collisions, " + formatCount(double(field->stats().cells)) +
+                                 " cells of " + formatNumber(std::round(field->stats().cell * 10) / 10) + " voxels, " +
+                                 formatSeconds(field->stats().seconds) + ")"
+                           : "") +
                     ", render " + formatSeconds(seconds(tLight1, tRendered)) +
                     ", write " + formatSeconds(seconds(tRendered, tWritten)) + "), " + kappaText + otherGrids(grid));
         if (resolved.ocean && oceanView.cameraUnderwater)
