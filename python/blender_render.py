@@ -53,7 +53,7 @@ EXIT_USAGE, EXIT_INPUT, EXIT_OUTPUT = 2, 3, 5
 # before argparse sees them, so coordinates that start with '-' are not taken for flags.
 VALUE_FLAGS = ("--res", "--camera", "--look-at", "--up", "--fov", "--kappa", "--scene",
                "--samples", "--threads", "--tile", "--volume-bounces", "--scale", "--grid",
-               "--anisotropy", "--albedo")
+               "--anisotropy", "--albedo", "--seed")
 
 _registered = False
 
@@ -160,6 +160,8 @@ def make_parser():
     ap.add_argument("--albedo", type=float, default=None, metavar="A",
                     help="Principled Volume colour A,A,A: the scattering albedo (default: the "
                          "scene's shading.albedo, 0.99)")
+    ap.add_argument("--seed", type=_int_in(0, (1 << 31) - 1), default=0, metavar="N",
+                    help="Cycles sampling seed (default 0; two seeds measure the noise)")
     ap.add_argument("--grid", default="", metavar="NAME",
                     help="grid to render (default density, else the first float grid)")
     return ap
@@ -286,7 +288,7 @@ def render(opts):
     scene_setup.setup_render(scene, samples=opts["samples"], volume_bounces=opts["volume_bounces"])
     scene.cycles.use_denoising = False
     scene.cycles.tile_size = opts["tile"]
-    scene.cycles.seed = 0
+    scene.cycles.seed = opts["seed"]
     if opts["threads"]:
         scene.render.threads_mode = "FIXED"
         scene.render.threads = opts["threads"]

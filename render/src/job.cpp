@@ -65,10 +65,9 @@ void checkJob(const RenderJob& job)
     if (!job.lighting.empty() && job.lighting != "ontogenetic" && job.lighting != "physical" && job.lighting != "reference")
         throwUsage("--lighting " + job.lighting + ": expected ontogenetic, physical or reference");
     // --- reference path tracer ---
-    if (job.spp != 0 || job.seed != 0) {
-        if (job.lighting != "reference") throwUsage(std::string(job.spp != 0 ? "--spp" : "--seed") + ": only with --lighting reference");
-    }
-    if (job.lighting == "reference" && job.spp != 0) reference::checkSpp(job.spp);
+    if ((job.spp || job.seed != 0) && job.lighting != "reference")
+        throwUsage(std::string(job.spp ? "--spp" : "--seed") + ": only with --lighting reference");
+    if (job.spp) reference::checkSpp(*job.spp);
     // --- end reference ---
     if (!(job.shadowStep > 0) || !std::isfinite(job.shadowStep) || job.shadowStep > 1e6)
         throwUsage("--shadow-step " + formatNumber(job.shadowStep) + ": expected a positive number of voxels");
@@ -245,7 +244,7 @@ int runRenderJob(const RenderJob& job)
         OceanView oceanView;
         if (resolved.ocean) oceanView = makeOceanView(*resolved.ocean, surface.get(), camera, scene.background);
         reference::ReferenceOptions ro;
-        ro.spp = job.spp != 0 ? int(job.spp) : 64;
+        ro.spp = job.spp ? int(*job.spp) : 64;
         ro.threads = job.threads;
         ro.transparent = job.transparent;
         ro.quiet = job.quiet;

@@ -48,3 +48,10 @@ foreach(case mirror grazing threads shadow underwater ocean_flag pov blender the
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/ocean_cli_test.py ${ocean_cli_args} OceanCli.test_${case})
   set_tests_properties(ocean_cli.${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS render)
 endforeach()
+
+# --- reference path tracer (render/src/reference/, private headers) ---
+add_executable(test_reference reference_test.cpp)
+target_include_directories(test_reference PRIVATE ${PROJECT_SOURCE_DIR}/render/src)
+target_link_libraries(test_reference PRIVATE cloudbake::render OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
+gtest_discover_tests(test_reference DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "render;reference")
+# --- end reference ---

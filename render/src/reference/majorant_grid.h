@@ -34,6 +34,17 @@ public:
     // The majorant of cell (cx, cy, cz) (0 ≤ c < dims).
     float at(int64_t cx, int64_t cy, int64_t cz) const { return mMaj[size_t((cx * mDim[1] + cy) * mDim[2] + cz)]; }
 
+    // The majorant at an index point (0 outside the lattice).
+    float majorantAt(const double p[3]) const
+    {
+        int64_t c[3];
+        for (int a = 0; a < 3; ++a) {
+            c[a] = int64_t(std::floor((p[a] - mOrigin[a]) / mCell));
+            if (c[a] < 0 || c[a] >= mDim[a]) return 0.f;
+        }
+        return at(c[0], c[1], c[2]);
+    }
+
     // Calls seg(ta, tb, majorant) for each cell the index ray o + t·d crosses between t0 and t1,
     // in order, until seg returns false. Outside the lattice nothing is called (density 0).
     template <typename F>

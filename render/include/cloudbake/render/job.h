@@ -31,7 +31,7 @@ struct RenderJob {
     std::string shadows;      // --shadows on|off (empty: the scene's shading.cast_shadows)
     std::string lighting;     // --lighting ontogenetic|physical|reference (empty: the scene's shading.model)
     // --- reference path tracer (render/src/reference/) ---
-    long long spp = 0;        // --spp: samples per pixel of --lighting reference (0: not given, 64)
+    std::optional<long long> spp;  // --spp: samples per pixel of --lighting reference (unset: 64)
     uint64_t seed = 0;        // --seed: the reference tracer's random streams
     // --- end reference ---
     bool ocean = false;       // --ocean: a sea with every default when the scene has none

@@ -1,0 +1,237 @@
+// The reference path tracer (render/src/reference/): majorants bound the trilinear density,
+// ratio and delta tracking against the analytic transmittance of a homogeneous box, single
+// scattering of the sun against quadrature, the white furnace, thread-independent bytes and
+// --spp validation.
+#include "reference/majorant_grid.h"
+#include "reference/progressive.h"
+#include "reference/volume_path.h"
+
+#include "render_test_util.h"
+
+#include "cloudbake/error.h"
+#include "cloudbake/render/job.h"
+#include "cloudbake/render/marcher.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <random>
+#include <unistd.h>
+
+namespace cloudbake::render::reference {
+namespace {
+
+using testing::makeBox;
+using testing::makeFogGrid;
+
+constexpr int kN = 32;  // box voxels [0, 31]³, index = world (voxel size 1)
+
+FogGrid unitBox(float rho) { return makeFogGrid(makeBox(kN, rho, openvdb::math::Transform::createLinearTransform(1.0))); }
+
+TracerSettings blackSky(double kappa)
+{
+    TracerSettings s;
+    s.kappa = kappa;
+    s.background.gradient = false;
+    s.background.color = Vec3{0, 0, 0};
+    s.sunIrradiance = Vec3{0, 0, 0};
+    return s;
+}
+
+// The box's trilinear profile along one axis: 1 inside [0, 31], linear ramps over one voxel.
+double ramp(double x) { return std::max(0.0, std::min(1.0, std::min(x + 1.0, double(kN) - x))); }
+
+TEST(ReferenceMajorants, BoundTheTrilinearDensity)
+{
+    openvdb::initialize();
+    auto grid = openvdb::FloatGrid::create(0.f);
+    grid->setName("density");
+    grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+    std::mt19937 gen(7);
+    std::uniform_real_distribution<float> u(0.f, 1.f);
+    auto acc = grid->getAccessor();
+    // Sparse blobs of random density with a few leaves alone, and one active tile.
+    for (int i = 0; i < 4000; ++i) {
+        const openvdb::Coord c(int(u(gen) * 60) - 20, int(u(gen) * 40), int(u(gen) * 50) - 30);
+        acc.setValue(c, u(gen) * (c.x() > 10 ? 3.f : 1.f));
+    }
+    grid->fill(openvdb::CoordBBox(openvdb::Coord(64, 0, 0), openvdb::Coord(64 + 127, 127, 127)), 0.7f, true);
+    const FogGrid g = makeFogGrid(grid);
+    const MajorantGrid maj(g.data());
+    ASSERT_FALSE(maj.empty());
+    GridSampler s(g);
+    for (int i = 0; i < 200000; ++i) {
+        const double p[3] = {-24.0 + 220.0 * u(gen), -4.0 + 136.0 * u(gen), -34.0 + 166.0 * u(gen)};
+        const float rho = s.sample(p);
+        if (rho > 0.f) {
+            ASSERT_LE(rho, maj.majorantAt(p)) << p[0] << " " << p[1] << " " << p[2];
+        }
+    }
+}
+
+TEST(ReferenceTracking, HomogeneousBoxTransmittance)
+{
+    const FogGrid g = unitBox(1.f);
+    const MajorantGrid maj(g.data());
+    const double kappa = 0.05;
+    VolumePathTracer tr(g, maj, blackSky(kappa));
+    // Along x through the interior: τ = κ·(31 + 2·½) (the trilinear ramps at both faces).
+    const double expected = std::exp(-kappa * kN);
+    const Ray r{Vec3{-10, 15.5, 12.25}, Vec3{1, 0, 0}};
+    const int n = 20000;
+    double sumT = 0, sumT2 = 0, hits = 0;
+    for (int i = 0; i < n; ++i) {
+        SampleRng rng(1, 0, uint64_t(i));
+        const double T = tr.transmittance(r, 1e30, rng);
+        sumT += T;
+        sumT2 += T * T;
+        double t;
+        if (tr.sampleCollision(r, 1e30, rng, t)) ++hits;
+    }
+    const double mean = sumT / n, sd = std::sqrt(std::max(1e-12, sumT2 / n - mean * mean) / n);
+    EXPECT_NEAR(mean, expected, 4 * sd + 1e-4) << "ratio tracking";
+    const double p = 1 - expected, sdHit = std::sqrt(p * (1 - p) / n);
+    EXPECT_NEAR(hits / n, p, 4 * sdHit) << "delta tracking's collision probability";
+    // A ray that stops halfway (the sea, or a tMax): half the optical depth.
+    double half = 0;
+    for (int i = 0; i < n; ++i) {
+        SampleRng rng(2, 0, uint64_t(i));
+        half += tr.transmittance(r, 10.0 + 15.5, rng);
+    }
+    EXPECT_NEAR(half / n, std::exp(-kappa * 16.0), 0.01);
+}
+
+TEST(ReferenceTracking, SingleScatteringOfTheSun)
+{
+    // One bounce, black sky: L = ∫ σ(x)·T_eye(x)·p(μ = 0)·E·T_sun(x) dx along +x through
+    // y = z = 15.5, the sun straight up (+y); ρ(x, y, z) = ramp(x)·ramp(y)·ramp(z) there.
+    const FogGrid g = unitBox(1.f);
+    const MajorantGrid maj(g.data());
+    const double kappa = 0.04, albedo = 0.8, gg = 0.5;
+    TracerSettings s = blackSky(kappa);
+    s.albedo = albedo;
+    s.g = gg;
+    s.sunDir = Vec3{0, 1, 0};
+    s.sunIrradiance = Vec3{2.0, 2.0, 2.0};
+    s.maxBounces = 1;
+    VolumePathTracer tr(g, maj, s);
+    double expected = 0, tauEye = 0;
+    const double dx = 1e-3;
+    const double tauSunUnit = kappa * (31.0 - 15.5 + 0.5);  // ∫ ramp(y) dy from 15.5 up
+    for (double x = -1.0 + 0.5 * dx; x < kN; x += dx) {
+        const double sigma = kappa * ramp(x);
+        expected += sigma * albedo * std::exp(-tauEye - 0.5 * sigma * dx) * phase(format::PhaseFunction::HenyeyGreenstein, gg, 0.0) *
+                    2.0 * std::exp(-tauSunUnit * ramp(x)) * dx;
+        tauEye += sigma * dx;
+    }
+    const Ray r{Vec3{-10, 15.5, 15.5}, Vec3{1, 0, 0}};
+    const int n = 100000;
+    double sum = 0, sum2 = 0;
+    for (int i = 0; i < n; ++i) {
+        SampleRng rng(3, 0, uint64_t(i));
+        const double L = tr.trace(r, rng).L.x;
+        sum += L;
+        sum2 += L * L;
+    }
+    const double mean = sum / n, sd = std::sqrt((sum2 / n - mean * mean) / n);
+    EXPECT_NEAR(mean, expected, 4 * sd) << "sd " << sd;
+    EXPECT_LT(sd / expected, 0.02);
+}
+
+RenderScene furnaceScene(const Vec3& sky)
+{
+    RenderScene sc;
+    sc.background.gradient = false;
+    sc.background.color = sky;
+    sc.sun.strength = 0;
+    sc.shading.albedo = 1.0;
+    sc.shading.anisotropy_u = 0.75;
+    sc.shading.phase = format::PhaseFunction::HenyeyGreenstein;
+    sc.shading.kappa = 0.2;  // optical depth 6 across the box: many bounces
+    return sc;
+}
+
+TEST(ReferenceImage, WhiteFurnace)
+{
+    // Albedo 1 under a uniform sky and no sun: every path leaves with its throughput 1, so
+    // the cloud vanishes: every pixel is the sky's radiance exactly, whatever the samples.
+    const FogGrid g = unitBox(1.f);
+    const Vec3 sky{0.3, 0.5, 0.9};
+    const RenderScene sc = furnaceScene(sky);
+    const Camera cam(Vec3{15.5, 15.5, 90}, Vec3{15.5, 15.5, 15.5}, Vec3{0, 1, 0}, 30, 24, 16);
+    ReferenceOptions o;
+    o.spp = 4;
+    o.quiet = true;
+    const Image img = renderReference(g, cam, sc, o);
+    for (size_t p = 0; p < size_t(img.width * img.height); ++p) {
+        ASSERT_NEAR(img.rgba[p * 4 + 0], sky.x, 1e-5);
+        ASSERT_NEAR(img.rgba[p * 4 + 1], sky.y, 1e-5);
+        ASSERT_NEAR(img.rgba[p * 4 + 2], sky.z, 1e-5);
+        ASSERT_EQ(img.rgba[p * 4 + 3], 1.f);
+    }
+    EXPECT_GT(img.opaquePixels, 0u);  // the cloud is there (and opaque at its centre)
+}
+
+TEST(ReferenceImage, SameBytesForAnyThreads)
+{
+    const FogGrid g = unitBox(1.f);
+    RenderScene sc = furnaceScene(Vec3{0.4, 0.5, 0.8});
+    sc.sun.strength = 3.0;
+    sc.sun.direction = Vec3{0.3, 1.0, 0.5};
+    sc.sun.color = Vec3{1, 1, 1};
+    sc.shading.albedo = 0.9;
+    sc.shading.phase = format::PhaseFunction::CornetteShanks;
+    const Camera cam(Vec3{15.5, 25, 90}, Vec3{15.5, 15.5, 15.5}, Vec3{0, 1, 0}, 30, 40, 27);
+    ReferenceOptions o;
+    o.spp = 5;  // passes of 1, 1, 2, 1
+    o.quiet = true;
+    o.transparent = true;
+    o.threads = 1;
+    const Image a = renderReference(g, cam, sc, o);
+    o.threads = 2;
+    const Image b = renderReference(g, cam, sc, o);
+    ASSERT_EQ(a.rgba.size(), b.rgba.size());
+    EXPECT_EQ(0, std::memcmp(a.rgba.data(), b.rgba.data(), a.rgba.size() * sizeof(float)));
+    o.seed = 1;
+    const Image c = renderReference(g, cam, sc, o);
+    EXPECT_NE(0, std::memcmp(a.rgba.data(), c.rgba.data(), a.rgba.size() * sizeof(float))) << "--seed changes the streams";
+}
+
+TEST(ReferenceCli, SppValidation)
+{
+    for (long long bad : {0LL, -1LL, -1000LL, (1LL << 20) + 1, 1LL << 40}) {
+        try {
+            checkSpp(bad);
+            FAIL() << bad;
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ExitCode::Usage);
+            EXPECT_NE(std::string(e.what()).find("--spp"), std::string::npos);
+        }
+    }
+    EXPECT_NO_THROW(checkSpp(1));
+    EXPECT_NO_THROW(checkSpp(1 << 20));
+    // Through the job: refused before anything is read or written.
+    const std::string out = ::testing::TempDir() + "reference_spp_" + std::to_string(::getpid()) + ".png";
+    RenderJob job;
+    job.input = "/nonexistent.vdb";
+    job.inputs = {job.input};
+    job.output = out;
+    job.lighting = "reference";
+    for (long long bad : {0LL, -5LL, 1LL << 33}) {
+        job.spp = bad;
+        try {
+            runRenderJob(job);
+            FAIL() << bad;
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ExitCode::Usage) << e.what();
+        }
+        EXPECT_NE(0, ::access(out.c_str(), F_OK));
+    }
+    job.lighting = "physical";
+    job.spp = 16;
+    EXPECT_THROW(runRenderJob(job), Error) << "--spp without --lighting reference";
+}
+
+} // namespace
+} // namespace cloudbake::render::reference
