@@ -60,6 +60,7 @@ TEST(ReferenceMajorants, BoundTheTrilinearDensity)
     const FogGrid g = makeFogGrid(grid);
     const MajorantGrid maj(g.data());
     ASSERT_FALSE(maj.empty());
+    EXPECT_EQ(maj.cellSize(), 2.0);  // small enough for the finest cells
     GridSampler s(g);
     for (int i = 0; i < 200000; ++i) {
         const double p[3] = {-24.0 + 220.0 * u(gen), -4.0 + 136.0 * u(gen), -34.0 + 166.0 * u(gen)};
@@ -67,6 +68,8 @@ TEST(ReferenceMajorants, BoundTheTrilinearDensity)
         if (rho > 0.f) {
             ASSERT_LE(rho, maj.majorantAt(p)) << p[0] << " " << p[1] << " " << p[2];
         }
+        ASSERT_GE(std::max(0.f, rho), maj.minorantAt(p)) << p[0] << " " << p[1] << " " << p[2];
+        ASSERT_LE(maj.minorantAt(p), maj.majorantAt(p));
     }
 }
 

@@ -2,14 +2,17 @@
 // tracer's delta and ratio tracking, taken from the FogTree's nodes (as pbrt-v4's MajorantGrid,
 // but aligned to the tree's leaves instead of a fixed 16³ lattice over the bounds).
 //
-// A dense lattice of cells of side B = 8·2^k voxels (k ≥ 0, the smallest with at most
+// A dense lattice of cells of side B = 2^k voxels (k ≥ 1, the smallest with at most
 // kMaxMajorantCells cells) covering the grid's node box widened by 2 voxels, aligned to the
-// tree's leaves. Each leaf, and each tile of any level whose value is > 0, is "painted" into
-// the cells it overlaps with its largest value. The density at an index point p is the
-// trilinear mix of the voxels floor(p) + {0,1}³, which lie in p's cell or in its neighbours on
-// the +x, +y, +z sides; so a cell's majorant is the largest painted value over itself and those
-// seven neighbours. Negative and NaN values count as 0 (the samplers treat them as no density).
-// A small relative margin covers float rounding in the trilinear lerps.
+// tree's leaves. Each leaf (or, for B < 8, each B³ block of it) and each tile of any level is
+// "painted" into the cells it overlaps with its largest and smallest value; the part of a cell
+// nothing covers holds the background. The density at an index point p is the trilinear mix of
+// the voxels floor(p) + {0,1}³, which lie in p's cell or in its neighbours on the +x, +y, +z
+// sides; so a cell's majorant (minorant) is the largest (smallest) painted value over itself
+// and those seven neighbours. Negative and NaN values count as 0 (the samplers treat them as
+// no density). A small relative margin covers float rounding in the trilinear lerps.
+// The minorant is the control density of decomposition tracking (Kutz et al. 2017) and of
+// residual ratio tracking (Novák et al. 2014): inside a cloud most collisions need no lookup.
 #pragma once
 
 #include "cloudbake/render/fog_tree.h"
@@ -21,7 +24,7 @@
 
 namespace cloudbake::render::reference {
 
-constexpr double kMaxMajorantCells = 8.0 * 1024 * 1024;
+constexpr double kMaxMajorantCells = 4.0 * 1024 * 1024;
 
 class MajorantGrid {
 public:
@@ -31,8 +34,10 @@ public:
     double cellSize() const { return mCell; }
     int64_t cellCount() const { return int64_t(mMaj.size()); }
     float maxValue() const { return mMax; }
-    // The majorant of cell (cx, cy, cz) (0 ≤ c < dims).
-    float at(int64_t cx, int64_t cy, int64_t cz) const { return mMaj[size_t((cx * mDim[1] + cy) * mDim[2] + cz)]; }
+    // The majorant and minorant of cell (cx, cy, cz) (0 ≤ c < dims).
+    size_t index(int64_t cx, int64_t cy, int64_t cz) const { return size_t((cx * mDim[1] + cy) * mDim[2] + cz); }
+    float at(int64_t cx, int64_t cy, int64_t cz) const { return mMaj[index(cx, cy, cz)]; }
+    float minAt(int64_t cx, int64_t cy, int64_t cz) const { return mMin[index(cx, cy, cz)]; }
 
     // The majorant at an index point (0 outside the lattice).
     float majorantAt(const double p[3]) const
@@ -44,8 +49,17 @@ public:
         }
         return at(c[0], c[1], c[2]);
     }
+    float minorantAt(const double p[3]) const
+    {
+        int64_t c[3];
+        for (int a = 0; a < 3; ++a) {
+            c[a] = int64_t(std::floor((p[a] - mOrigin[a]) / mCell));
+            if (c[a] < 0 || c[a] >= mDim[a]) return 0.f;
+        }
+        return minAt(c[0], c[1], c[2]);
+    }
 
-    // Calls seg(ta, tb, majorant) for each cell the index ray o + t·d crosses between t0 and t1,
+    // Calls seg(ta, tb, majorant, minorant) for each cell the index ray o + t·d crosses between t0 and t1,
     // in order, until seg returns false. Outside the lattice nothing is called (density 0).
     template <typename F>
     void forEachSegment(const double o[3], const double d[3], double t0, double t1, F&& seg) const
@@ -90,7 +104,10 @@ public:
         while (t < t1) {
             const int a = tNext[0] < tNext[1] ? (tNext[0] < tNext[2] ? 0 : 2) : (tNext[1] < tNext[2] ? 1 : 2);
             const double te = std::min(tNext[a], t1);
-            if (te > t && !seg(t, te, at(c[0], c[1], c[2]))) return;
+            if (te > t) {
+                const size_t i = index(c[0], c[1], c[2]);
+                if (!seg(t, te, mMaj[i], mMin[i])) return;
+            }
             if (!(tNext[a] < t1)) return;
             t = std::max(t, tNext[a]);
             c[a] += step[a];
@@ -103,7 +120,7 @@ private:
     double mCell = 8;
     double mOrigin[3] = {0, 0, 0};
     int64_t mDim[3] = {0, 0, 0};
-    std::vector<float> mMaj;
+    std::vector<float> mMaj, mMin;
     float mMax = 0.f;
 };
 

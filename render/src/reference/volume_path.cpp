@@ -13,7 +13,7 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 
 // −ln(1 − u) / σ, u ∈ [0, 1): an exponential free-flight distance.
-inline double freeFlight(double u, double sigma) { return -std::log1p(-u) / sigma; }
+inline double freeFlight(double u, double sigma) { return -std::log(1.0 - u) / sigma; }
 
 } // namespace
 
@@ -87,17 +87,27 @@ bool VolumePathTracer::sampleCollision(const Ray& r, double tMax, SampleRng& rng
     const double sigmaPerRho = mS.kappa / s.len;
     bool hit = false;
     double tI = 0;
-    mMaj.forEachSegment(s.o, s.d, s.t0, s.t1, [&](double ta, double tb, float M) {
+    // Decomposition tracking (Kutz et al. 2017): σ = σ_c + σ_r with the cell's minorant as the
+    // control σ_c, whose collisions are real without a lookup, and delta tracking of the
+    // residual against majorant − minorant; the first real collision of the two wins.
+    mMaj.forEachSegment(s.o, s.d, s.t0, s.t1, [&](double ta, double tb, float M, float m) {
         if (!(M > 0.f)) return true;
-        const double sbar = sigmaPerRho * double(M);
+        const double sc = sigmaPerRho * double(m), range = double(M) - double(m), sr = sigmaPerRho * range;
+        const double tControl = sc > 0 ? ta + freeFlight(rng.uniform(), sc) : std::numeric_limits<double>::infinity();
         double t = ta;
         for (;;) {
-            t += freeFlight(rng.uniform(), sbar);
-            if (!(t < tb)) return true;  // memoryless: the next segment starts afresh at tb
+            t = sr > 0 ? t + freeFlight(rng.uniform(), sr) : std::numeric_limits<double>::infinity();
+            if (tControl <= t) {
+                if (!(tControl < tb)) return true;  // memoryless: the next segment starts afresh at tb
+                hit = true;
+                tI = tControl;
+                return false;
+            }
+            if (!(t < tb)) return true;
             const double p[3] = {s.o[0] + t * s.d[0], s.o[1] + t * s.d[1], s.o[2] + t * s.d[2]};
             ++mLookups;
             const float rho = mSampler.sample(p);
-            if (rho > 0.f && rng.uniform() * double(M) < double(rho)) {
+            if (rho > 0.f && rng.uniform() * range < double(rho) - double(m)) {
                 hit = true;
                 tI = t;
                 return false;
@@ -114,28 +124,35 @@ double VolumePathTracer::transmittance(const Ray& r, double tMax, SampleRng& rng
     if (!toIndex(r, tMax, s)) return 1.0;
     const double sigmaPerRho = mS.kappa / s.len;
     double T = 1.0;
-    mMaj.forEachSegment(s.o, s.d, s.t0, s.t1, [&](double ta, double tb, float M) {
+    // Residual ratio tracking (Novák et al. 2014) with the minorant as the control: the
+    // control's transmittance is exact, the residual's is ratio-tracked against
+    // majorant − minorant (factors in [0, 1]), with few steps and little variance in a core.
+    mMaj.forEachSegment(s.o, s.d, s.t0, s.t1, [&](double ta, double tb, float M, float m) {
         if (!(M > 0.f)) return true;
-        const double sbar = sigmaPerRho * double(M);
-        const double invM = 1.0 / double(M);
+        if (m > 0.f) T *= std::exp(-sigmaPerRho * double(m) * (tb - ta));
+        const double range = double(M) - double(m);
+        if (!(range > 0)) return true;
+        const double sr = sigmaPerRho * range, inv = 1.0 / range;
         double t = ta;
         for (;;) {
-            t += freeFlight(rng.uniform(), sbar);
-            if (!(t < tb)) return true;
+            t += freeFlight(rng.uniform(), sr);
+            if (!(t < tb)) break;
             const double p[3] = {s.o[0] + t * s.d[0], s.o[1] + t * s.d[1], s.o[2] + t * s.d[2]};
             ++mLookups;
             const float rho = mSampler.sample(p);
-            if (rho > 0.f) T *= std::max(0.0, 1.0 - double(rho) * invM);
-            // Russian roulette once the estimate is small (pbrt-v4's ratio tracking): unbiased,
-            // and a shadow ray deep in a cloud stops after a few steps.
-            if (T < 0.05) {
-                if (rng.uniform() < 0.75) {
-                    T = 0.0;
-                    return false;
-                }
-                T /= 0.25;
-            }
+            const double res = (rho > 0.f ? double(rho) : 0.0) - double(m);
+            T *= std::min(1.0, std::max(0.0, 1.0 - res * inv));
         }
+        // Russian roulette once the estimate is small (as pbrt-v4's ratio tracking): unbiased,
+        // and a shadow ray deep in a cloud stops after a few cells.
+        if (T < 0.05) {
+            if (rng.uniform() < 0.75) {
+                T = 0.0;
+                return false;
+            }
+            T /= 0.25;
+        }
+        return true;
     });
     return T;
 }
