@@ -165,8 +165,9 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
     cell = std::max(cell, std::cbrt(ext[0] * ext[1] * ext[2] / kMaxLatticeCells));
     mInvCell = 1.0 / cell;
     for (int a = 0; a < 3; ++a) mN[a] = std::max(1, int(std::ceil(ext[a] * mInvCell)));
-    const size_t nCells = size_t(mN[0]) * size_t(mN[1]) * size_t(mN[2]);
-    auto cellIndex = [&](int x, int y, int z) { return (size_t(x) * size_t(mN[1]) + size_t(y)) * size_t(mN[2]) + size_t(z); };
+    for (int a = 0; a < 3; ++a) mNb[a] = (mN[a] + 3) / 4;
+    const size_t nCells = size_t(mNb[0]) * size_t(mNb[1]) * size_t(mNb[2]) * 64;
+    auto cellIndex = [&](int x, int y, int z) { return slotIndex(x, y, z); };
     auto cellOf = [&](double p, int a) { return std::min(mN[a] - 1, std::max(0, int(std::floor((p - mOrigin[a]) * mInvCell)))); };
 
     // Per lattice cell: the density mass (Σ ρ over its voxels) and the majorant (the largest
@@ -296,10 +297,15 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
     const int nb[3] = {(mN[0] + 3) / 4, (mN[1] + 3) / 4, (mN[2] + 3) / 4};
     std::vector<uint8_t> brickFull(size_t(nb[0]) * size_t(nb[1]) * size_t(nb[2]), 0);
     auto brickIndex = [&](int x, int y, int z) { return (size_t(x >> 2) * size_t(nb[1]) + size_t(y >> 2)) * size_t(nb[2]) + size_t(z >> 2); };
+    // And super-bricks of 16³ cells (4³ bricks) holding none: most of a field's air is
+    // crossed in jumps of 16 cells, not 4.
+    const int ns[3] = {(mN[0] + 15) / 16, (mN[1] + 15) / 16, (mN[2] + 15) / 16};
+    std::vector<uint8_t> superFull(size_t(ns[0]) * size_t(ns[1]) * size_t(ns[2]), 0);
+    auto superIndex = [&](int x, int y, int z) { return (size_t(x >> 4) * size_t(ns[1]) + size_t(y >> 4)) * size_t(ns[2]) + size_t(z >> 4); };
     for (int x = 0; x < mN[0]; ++x)
         for (int y = 0; y < mN[1]; ++y)
             for (int z = 0; z < mN[2]; ++z)
-                if (maj[cellIndex(x, y, z)] > 0.f) brickFull[brickIndex(x, y, z)] = 1;
+                if (maj[cellIndex(x, y, z)] > 0.f) brickFull[brickIndex(x, y, z)] = 1, superFull[superIndex(x, y, z)] = 1;
     std::vector<float>().swap(maj);
     std::vector<float>().swap(mass);
     const size_t nSlots = slotMaj.size();
@@ -414,7 +420,7 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
         for (;;) {
             const int a = tNext[0] < tNext[1] ? (tNext[0] < tNext[2] ? 0 : 2) : (tNext[1] < tNext[2] ? 1 : 2);
             const double tExit = tNext[a];
-            const int32_t slot = mSlot[cellIndex(c[0], c[1], c[2])];
+            const int32_t slot = brickFull[brickIndex(c[0], c[1], c[2])] ? mSlot[cellIndex(c[0], c[1], c[2])] : -1;
             bool scattered = false;
             if (slot >= 0) {
                 // The majorant per index length, at least kMinTentative per cell side: in thin
@@ -461,13 +467,14 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
                 }
             }
             if (scattered) continue;
-            if (slot < 0 && !brickFull[brickIndex(c[0], c[1], c[2])]) {
-                // Across the empty brick: to its far face along the ray, then on from the cell there.
+            const int shift = slot >= 0 ? 0 : !superFull[superIndex(c[0], c[1], c[2])] ? 4 : !brickFull[brickIndex(c[0], c[1], c[2])] ? 2 : 0;
+            if (shift) {
+                // Across the empty (super-)brick: to its far face along the ray, then on from the cell there.
                 double tb = std::numeric_limits<double>::infinity();
                 for (int k = 0; k < 3; ++k) {
                     if (di[k] == 0.0) continue;
-                    const int b0 = (c[k] >> 2) << 2;
-                    const double face = mOrigin[k] + double(di[k] > 0 ? b0 + 4 : b0) * cell;
+                    const int b0 = (c[k] >> shift) << shift;
+                    const double face = mOrigin[k] + double(di[k] > 0 ? b0 + (1 << shift) : b0) * cell;
                     tb = std::min(tb, (face - p[k]) / di[k]);
                 }
                 const double tNew = tb + 1e-7 * cell;
@@ -629,7 +636,7 @@ Vec3 ScatterField::inscatter(const Vec3& p, const Direction& dir) const
     for (int k = 0; k < 8; ++k) {
         const int x = i0[0] + ((k >> 2) & 1), y = i0[1] + ((k >> 1) & 1), z = i0[2] + (k & 1);
         if (x < 0 || y < 0 || z < 0 || x >= mN[0] || y >= mN[1] || z >= mN[2]) continue;
-        const int32_t s = mSlot[(size_t(x) * size_t(mN[1]) + size_t(y)) * size_t(mN[2]) + size_t(z)];
+        const int32_t s = mSlot[slotIndex(x, y, z)];
         if (s < 0) continue;
         const Cell& c = mCells[size_t(s)];
         const double w = ((k >> 2) & 1 ? f[0] : 1.0 - f[0]) * ((k >> 1) & 1 ? f[1] : 1.0 - f[1]) * (k & 1 ? f[2] : 1.0 - f[2]);

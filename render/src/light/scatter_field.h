@@ -88,7 +88,16 @@ private:
     double mOrigin[3] = {0, 0, 0};  // index position of the lattice's corner
     double mInvCell = 1;
     int mN[3] = {0, 0, 0};
-    std::vector<int32_t> mSlot;  // per lattice cell: its Cell, or −1 (no density near it)
+    // Per lattice cell: its Cell, or −1 (no density near it). Stored by bricks of 4³ cells
+    // (256 bytes, four cache lines): a photon's or an eye ray's next cell is mostly in the
+    // same brick, where a row-major layout would miss the cache at nearly every step.
+    std::vector<int32_t> mSlot;
+    int mNb[3] = {0, 0, 0};  // bricks per axis
+    size_t slotIndex(int x, int y, int z) const
+    {
+        const size_t brick = (size_t(x >> 2) * size_t(mNb[1]) + size_t(y >> 2)) * size_t(mNb[2]) + size_t(z >> 2);
+        return brick * 64 + size_t(((x & 3) << 4) | ((y & 3) << 2) | (z & 3));
+    }
     std::vector<Cell> mCells;
     Vec3 mSunColor;
     double mMoment[kShBands] = {1, 0, 0, 0};  // the phase function's Legendre moments
