@@ -27,7 +27,6 @@ add_library(cloudbake_render STATIC
   src/volume/majorant_grid.cpp
   # integrators/: eye rays through the tree, the image loop, shading
   src/integrators/phase.cpp
-  src/integrators/sky.cpp
   src/integrators/marcher.cpp
   src/integrators/sample_estimate.cpp
   src/integrators/antialiasing.cpp

@@ -41,7 +41,7 @@ const BoxSpec kProbe{{28, 8, 28}, {35, 15, 35}, 0.5f};
 // 10 voxels deep (trilinear support integrates to exactly 10 voxels of ρ), 60 m above the probe.
 const BoxSpec kSlab{{0, 70, 0}, {63, 79, 63}, 0.8f};
 
-// The physical model with one octave, no sky: radiance is sun light × transmittance only.
+// The physical model without a multiple-scattering field, no sky: radiance is sun light × transmittance only.
 Lighting sunOnly(const LightPass& sun, const Vec3& sunDir)
 {
     Lighting l;
@@ -51,7 +51,6 @@ Lighting sunOnly(const LightPass& sun, const Vec3& sunDir)
     l.sunIrradiance = Vec3{1, 1, 1};
     l.albedo = 1.0;
     l.g = anisotropyFromU(0.75);
-    l.octaves = 1;
     return l;
 }
 
@@ -118,7 +117,6 @@ TEST(LightPass, StepIntegrationConservesEnergy)
         l.sunIrradiance = Vec3{2, 2, 2};
         l.albedo = 0.9;
         l.g = 0.5;
-        l.octaves = 1;
         Marcher m(probe, 0.2, step, l);
         const RayResult r = m.march(probeRay());
         const double p = phase(l.phase, l.g, 0.0);
@@ -226,16 +224,9 @@ bool sameBytes(const Image& a, const Image& b)
     return a.rgba.size() == b.rgba.size() && std::memcmp(a.rgba.data(), b.rgba.data(), a.rgba.size() * sizeof(float)) == 0;
 }
 
-Lighting physicalLighting(const LightPass& sun, const LightPass& up, const LightPass& down, const Vec3& sunDir)
-{
-    Lighting l = sunOnly(sun, sunDir);
-    l.sky[2] = &up;
-    l.sky[3] = &down;
-    l.skyRadiance[2] = Vec3{0.2, 0.3, 0.5};
-    l.skyRadiance[3] = Vec3{0.3, 0.35, 0.45};
-    l.octaves = 3;
-    return l;
-}
+// The physical model without its field (whose thread-count determinism the physical CLI
+// tests check): the sun's single scattering through the sun pass.
+Lighting physicalLighting(const LightPass& sun, const LightPass&, const LightPass&, const Vec3& sunDir) { return sunOnly(sun, sunDir); }
 
 } // namespace
 

@@ -50,22 +50,6 @@ Vec3 shade(const ShadingParams& p, double o, double alt, const Vec3& I_bg)
     return I;
 }
 
-SkyMeans skyMeans(const Background& bg)
-{
-    if (!bg.gradient) return {bg.color, bg.color};
-    // Uniform in solid angle, sin(elevation) is uniform in [0, 1] over the upper hemisphere
-    // and in [−1, 0] over the lower: the mean blend is the mean of t over each half
-    // (midpoint rule, 4096 steps: smooth integrand, error far below 1e-6).
-    constexpr int kSteps = 4096;
-    double up = 0.0, down = 0.0;
-    for (int i = 0; i < kSteps; ++i) {
-        const double s = (i + 0.5) / kSteps;
-        up += skyBlend(s);
-        down += skyBlend(-s);
-    }
-    return {lerp(bg.horizon, bg.zenith, up / kSteps), lerp(bg.horizon, bg.zenith, down / kSteps)};
-}
-
 void toneMap(Image& img, double exposureStops)
 {
     const double scale = std::exp2(exposureStops);

@@ -305,7 +305,7 @@ int runRenderJob(const RenderJob& job)
             }
         } joiner{oceanThread};
         const CloudBoxes clouds = findClouds(grid);
-        std::unique_ptr<LightPass> sunPass, skyPass[kSkyDirections];
+        std::unique_ptr<LightPass> sunPass;
         if (physical || sp.cast_shadows) sunPass = std::make_unique<LightPass>(grid, scene.sun.direction, sp.kappa, job.shadowStep, job.threads);
         // The physical model: the sun single-scattered through the sun pass, everything
         // else from the multiple-scattering field (light/scatter_field.h).
@@ -330,22 +330,10 @@ int runRenderJob(const RenderJob& job)
         if (physical) {
             light.physical = true;
             light.field = field.get();
-            const SkyMeans sky = skyMeans(scene.background);
-            for (int d = 0; d < kSkyDirections; ++d) {
-                light.sky[d] = skyPass[d].get();
-                // The sixth of the sphere around ±y sees the upper or lower mean; around a
-                // horizontal axis, half of each.
-                const Vec3 L = d == 2 ? sky.upper : d == 3 ? sky.lower : (sky.upper + sky.lower) * 0.5;
-                light.skyRadiance[d] = L * (1.0 / kSkyDirections);
-            }
             light.sunDir = scene.sun.direction * (1.0 / length(scene.sun.direction));
             light.sunIrradiance = scene.sun.color * scene.sun.strength;
             light.albedo = sp.albedo;
             light.g = anisotropyFromU(sp.anisotropy_u);
-            light.a = sp.octave_a;
-            light.b = sp.octave_b;
-            light.c = sp.octave_c;
-            light.octaves = sp.octaves;
             light.phase = sp.phase;
             light.skyEvery = int(std::max(1.0, std::min(64.0, std::floor(2.0 * job.shadowStep / job.step))));
         }
@@ -359,8 +347,6 @@ int runRenderJob(const RenderJob& job)
         uint64_t lightBytes = clouds.leafCloud.capacity() * sizeof(int32_t);
         int passes = 0;
         if (sunPass) lightBytes += sunPass->stats().bytes, ++passes;
-        for (const auto& lp : skyPass)
-            if (lp) lightBytes += lp->stats().bytes, ++passes;
         if (field) lightBytes += field->stats().bytes;
         RenderOptions ro;
         ro.light = light;

@@ -55,20 +55,17 @@ class ScatterField;  // the physical model's multiple scattering (render/src/lig
 struct OceanView;
 struct CloudBoxes;
 
-constexpr int kMaxLightOctaves = 16;
-
 // What the eye rays use of the light (all optional; the default is today's ontogenetic march).
 //  - clouds: eq. 3.20's alt over each cloud's box (light.h) instead of the grid's.
 //  - sun: ontogenetic: T̄_sun, the opacity-weighted mean of the sun transmittance along the
 //    ray, for the cast shadows of shading.h. Physical: the sun's optical depth per sample.
-//  - physical (shading.h "The physical model"): per sample, with τ_sun from the sun's light
-//    pass and τ_d from six sky passes along ±x, ±y, ±z (d = 1..6), μ = cos θ = dot(ray, sunDir):
-//        L_in = E_sun Σ_i c^i p(μ; g b^i) e^{−a^i τ_sun} + Σ_d L_d Σ_i c^i e^{−a^i τ_d}
+//  - physical (shading.h "The physical model"): per sample, μ = cos θ = dot(ray, sunDir),
+//    τ_sun from the sun's light pass and L_ms from the multiple-scattering field:
+//        L_in = E_sun·p(μ)·e^{−τ_sun} + L_ms(x, −ray)
 //        L += T·albedo·(1 − e^{−Δτ})·L_in,   T *= e^{−Δτ}     (Hillaire 2015)
-//    and the pixel is L + T·L_bg. L_d is the sky radiance of the sixth of the sphere around
-//    d, weighted 1/6 (isotropic phase for sky light): a six-direction quadrature of the sky
-//    light a point receives, each direction attenuated by the optical depth along it.
-constexpr int kSkyDirections = 6;
+//    and the pixel is L + T·L_bg. L_ms (light/scatter_field.h) is everything but the sun's
+//    single scattering: the sun's orders ≥ 2 and all the sky's light, from a photon trace
+//    solved once per render. Without a field, the sun's single scattering alone.
 struct Lighting {
     const CloudBoxes* clouds = nullptr;
     const LightPass* sun = nullptr;
@@ -77,29 +74,22 @@ struct Lighting {
     // instead of the opacity-weighted mean along it.
     bool sunAtBoundary = false;
     bool physical = false;
-    // With a field, the sun is single-scattered with the true phase function (no octaves) and
-    // everything else (the sun's orders >= 2, all sky light) comes from the field; the sky
-    // passes and octave constants below are then unused.
+    // The physical model's multiply scattered light (nullptr: single scattering only).
     const ScatterField* field = nullptr;
-    const LightPass* sky[kSkyDirections] = {};
-    Vec3 skyRadiance[kSkyDirections];  // L_d, already weighted 1/6
     Vec3 sunDir;         // unit, towards the sun (world)
     Vec3 sunIrradiance;  // sun.color × sun.strength
-    double albedo = 1.0, g = 0.0, a = 0.5, b = 0.5, c = 0.5;
-    int octaves = 1;
+    double albedo = 1.0, g = 0.0;
     format::PhaseFunction phase = format::PhaseFunction::HenyeyGreenstein;
-    // The sky term is evaluated at a sample and kept for the next skyEvery − 1 lattice steps
-    // (cloudrender: 2·--shadow-step / --step, at least 1: one texel of its sky passes, which
-    // are built at twice the sun pass's texel side: sky light is smooth).
+    // The field is looked up at a sample and kept for the next skyEvery − 1 lattice steps
+    // (cloudrender: 2·--shadow-step / --step, at least 1: the field is smooth over its cells,
+    // several voxels wide).
     int skyEvery = 1;
     // The sun pass is looked up at a lattice sample with density and kept for the next
     // sunEvery − 1 lattice steps (cloudrender: --shadow-step / --step, at least 1: about one
     // lookup per texel of the sun pass, whose values are bilinear in between): T_sun of the
-    // ontogenetic cast shadows, τ_sun and its octave sum in the physical model.
+    // ontogenetic cast shadows, τ_sun in the physical model.
     int sunEvery = 1;
 };
-// The six sky directions (world): +x, −x, +y, −y, +z, −z.
-Vec3 skyDirection(int d);
 
 // g from the thesis's u (eq. 3.14-3.15): anisotropyFromU(0.75) ≈ 0.69.
 double anisotropyFromU(double u);

@@ -76,13 +76,6 @@ Vec3 shade(const ShadingParams& p, double o, double alt, const Vec3& I_bg);
 // (I_shadow = cast_shadow_color). T̄ = 1 gives shade() exactly.
 Vec3 shadeShadowed(const ShadingParams& p, double o, double alt, double sunT, const Vec3& I_bg);
 
-// The physical model's sky: the mean background radiance over the upper and the lower
-// hemisphere (uniform in solid angle; for the gradient, the mean of t above and below).
-struct SkyMeans {
-    Vec3 upper, lower;
-};
-SkyMeans skyMeans(const Background& bg);
-
 // The physical model's PNG tone curve on linear radiance x (colour channels; alpha kept):
 // v = 2^exposure · x; v' = v up to the knee 0.8, above it 0.8 + 0.2·(1 − exp(−(v − 0.8)/0.2))
 // (a soft shoulder, C¹ at the knee, never reaching 1), then the PNG writer's sRGB encoding.
