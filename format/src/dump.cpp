@@ -228,10 +228,6 @@ std::string toJson(const Scene& s, SceneParts parts)
     w.number("albedo", s.shading.albedo);
     w.number("anisotropy_u", s.shading.anisotropy_u);
     w.text("phase", s.shading.phase == PhaseFunction::CornetteShanks ? "cornette_shanks" : "henyey_greenstein");
-    w.integer("octaves", s.shading.octaves);
-    w.number("octave_a", s.shading.octave_a);
-    w.number("octave_b", s.shading.octave_b);
-    w.number("octave_c", s.shading.octave_c);
     w.number("exposure", s.shading.exposure);
     w.close();
     if (s.ocean) {  // absent means no sea: printing the defaults would add one

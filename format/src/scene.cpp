@@ -141,10 +141,6 @@ void readShading(Section& r, Scene& s)
     p.albedo = c.number("albedo");
     p.anisotropy_u = c.number("anisotropy_u");
     p.phase = c.choice("phase") == "cornette_shanks" ? PhaseFunction::CornetteShanks : PhaseFunction::HenyeyGreenstein;
-    p.octaves = int(c.integer("octaves"));
-    p.octave_a = c.number("octave_a");
-    p.octave_b = c.number("octave_b");
-    p.octave_c = c.number("octave_c");
     p.exposure = c.number("exposure");
     c.finish();
 }

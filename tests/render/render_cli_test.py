@@ -599,8 +599,6 @@ class RenderCli(unittest.TestCase):
                 self.assertFalse(os.path.exists(self.path("l.png")), "output written")
         for field, value, pointer in (("sun", {"direction": [0, 0, 0]}, "/sun/direction"),
                                       ("shading", {"albedo": -0.1}, "/shading/albedo"),
-                                      ("shading", {"octave_a": 1.5}, "/shading/octave_a"),
-                                      ("shading", {"octave_c": -1}, "/shading/octave_c"),
                                       ("shading", {"cast_shadows": 1}, "/shading/cast_shadows"),
                                       ("shading", {"model": "pbr"}, "/shading/model")):
             with self.subTest(field=pointer):

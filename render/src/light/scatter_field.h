@@ -17,15 +17,20 @@
 //    scatters with the true phase function (Henyey-Greenstein, or Cornette-Shanks by
 //    rejection from it) and weights the photon by the albedo; a walk ends when the photon
 //    leaves the lattice or after kMaxScatterings scatterings (Cycles' volume bounce limit).
-//  - Every tentative collision deposits the expected collision weight w·ρ(x)/ρ_maj and that
-//    times the travel direction (a collision estimator of σ_t·φ and σ_t·F; sun photons only
-//    after their first real scattering: the unscattered beam is the sun pass's). Divided by
-//    a cell's σ_t mass (κ Σ ρ over its voxels) this is the density-weighted mean fluence φ
-//    and flux F of the cell, what in-scattering at its density sees.
+//  - Every tentative collision deposits the expected collision weight w·ρ(x)/ρ_maj into the
+//    cell's radiance field as real spherical harmonics of bands 0 to 3 of the photon's travel
+//    direction (a collision estimator of σ_t·L; sun photons only after their first real
+//    scattering: the unscattered beam is the sun pass's). Band 1 alone (the P1 flux term)
+//    was 31 % too bright on a cube of optical depth 2: the low orders behind a forward-peaked
+//    phase function need the higher bands. Each voxel's σ_t mass is spread over the cells its
+//    trilinear tent reaches, and the field is divided by it: the density-weighted mean
+//    radiance that in-scattering at a cell's density sees. A mass-weighted 1-2-1 filter
+//    smooths the photon noise of optically thin cells (thick ones keep their own values).
 //  - Lookup: trilinear over the eight cells around x, each weighted also by its density
 //    mass (cells outside the cloud drop out, so the cloud's edge does not average in the
-//    light of the empty air beside it), then the P1 in-scattering of the phase function:
-//        L_ms = (φ + 3·ḡ·F·ω_o) / 4π  (≥ 0),  ḡ the phase function's mean cosine.
+//    light of the empty air beside it), then in-scattering towards ω_o by Funk–Hecke: band l
+//    times the phase function's Legendre moment a_l (g^l for Henyey–Greenstein), evaluated
+//    at ω_o, clamped at 0.
 // Deterministic for any thread count: every photon's random numbers come from its index,
 // and deposits are summed in 64-bit fixed point (integer addition is associative).
 #pragma once

@@ -99,8 +99,6 @@ struct Shading {
     double albedo = 1;
     double anisotropy_u = 0;
     PhaseFunction phase = PhaseFunction::HenyeyGreenstein;
-    int octaves = 1;
-    double octave_a = 0, octave_b = 0, octave_c = 0;
     double exposure = 0;  // stops
 };
 

@@ -33,9 +33,10 @@
 // --shadows on|off): shadeShadowed() below, with T̄ from the light pass (light.h, marcher.h).
 //
 // The physical model (shading.model "physical", --lighting physical; keys albedo,
-// anisotropy_u, phase, octaves, octave_a/b/c, exposure): single scattering of the sun and
-// the sky with the light passes' transmittance, g from eq. 3.14-3.15, octaves (Wrenninge
-// 2013) and Hillaire's (2015) energy-conserving step; the equations are at Lighting in
+// anisotropy_u, phase, exposure): the sun's single scattering through its light pass with
+// the true phase function (g from eq. 3.14-3.15), everything else — the sun's higher orders
+// and all sky light — from a photon-traced multiple-scattering field (light/scatter_field.h),
+// integrated with Hillaire's (2015) energy-conserving step; the equations are at Lighting in
 // marcher.h. PNG output goes through toneMap() below; EXR stays linear radiance.
 #pragma once
 
