@@ -33,9 +33,10 @@
 // --shadows on|off): shadeShadowed() below, with T̄ from the light pass (light.h, marcher.h).
 //
 // The physical model (shading.model "physical", --lighting physical; keys albedo,
-// anisotropy_u, phase, octaves, octave_a/b/c, exposure): single scattering of the sun and
-// the sky with the light passes' transmittance, g from eq. 3.14-3.15, octaves (Wrenninge
-// 2013) and Hillaire's (2015) energy-conserving step; the equations are at Lighting in
+// anisotropy_u, phase, exposure): the sun's single scattering through its light pass with
+// the true phase function (g from eq. 3.14-3.15), everything else — the sun's higher orders
+// and all sky light — from a photon-traced multiple-scattering field (light/scatter_field.h),
+// integrated with Hillaire's (2015) energy-conserving step; the equations are at Lighting in
 // marcher.h. PNG output goes through toneMap() below; EXR stays linear radiance.
 #pragma once
 
@@ -75,13 +76,6 @@ Vec3 shade(const ShadingParams& p, double o, double alt, const Vec3& I_bg);
 //     I = k_bg(o)·I_bg + (1 − s)·[(1 − a)·(k_c(o)·I_c + k_s(o)·I_s) + a_k·a·o·I_l] + s·o·I_shadow
 // (I_shadow = cast_shadow_color). T̄ = 1 gives shade() exactly.
 Vec3 shadeShadowed(const ShadingParams& p, double o, double alt, double sunT, const Vec3& I_bg);
-
-// The physical model's sky: the mean background radiance over the upper and the lower
-// hemisphere (uniform in solid angle; for the gradient, the mean of t above and below).
-struct SkyMeans {
-    Vec3 upper, lower;
-};
-SkyMeans skyMeans(const Background& bg);
 
 // The physical model's PNG tone curve on linear radiance x (colour channels; alpha kept):
 // v = 2^exposure · x; v' = v up to the knee 0.8, above it 0.8 + 0.2·(1 − exp(−(v − 0.8)/0.2))
