@@ -86,11 +86,10 @@ add_test(NAME crosscheck_editor
           --examples ${_examples} --work ${CMAKE_CURRENT_BINARY_DIR}/editor)
 set_tests_properties(crosscheck_editor PROPERTIES TIMEOUT 300 LABELS crosscheck SKIP_RETURN_CODE 77)
 
-# --- reference path tracer ---
-# --lighting reference against converged Cycles (512 samples, 512 volume bounces, albedo 1):
-# congestus front- and backlit, a cube of optical depth 2 under an overhead sun, a tall thin
-# column under a blue gradient sky; mean luminance within +-3 %, correlation >= 0.95 at
-# 2x2-downsampled 160x107. Cycles' images are cached in the build tree (the first run renders
+# The reference path tracer: --lighting reference against converged Cycles (512 samples, 512 volume bounces, albedo 1):
+# congestus front- and backlit, a cube of optical depth 2 under an overhead sun (160x107), a
+# tall thin column under a blue gradient sky (80x240, portrait); mean luminance within +-3 %,
+# correlation >= 0.95 after a 2x2 box. Cycles' images are cached in the build tree (the first run renders
 # them: minutes); later runs take cloudrender's time only (tens of seconds).
 add_test(NAME crosscheck_light_reference
   COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_light_reference.py
@@ -99,4 +98,3 @@ add_test(NAME crosscheck_light_reference
           --examples ${_examples} --work ${CMAKE_CURRENT_BINARY_DIR}/light_reference --threads 2)
 set_tests_properties(crosscheck_light_reference PROPERTIES TIMEOUT 1800 PROCESSORS 2
   LABELS "crosscheck;reference" SKIP_RETURN_CODE 77)
-# --- end reference ---

@@ -1,7 +1,7 @@
 """cloudrender --lighting reference (the unbiased path tracer) against converged Blender Cycles.
 
-Four cases, both renderers make a transparent linear EXR at --res: Cycles with --cycles-samples
-samples and --volume-bounces bounces (Principled Volume: density kappa x grid, Color (1,1,1),
+Four cases, both renderers make a transparent linear EXR at --res (or the case's own
+camera.resolution): Cycles with --cycles-samples samples and --volume-bounces bounces (Principled Volume: density kappa x grid, Color (1,1,1),
 black absorption: albedo 1, anisotropy g(anisotropy_u) of eq. 3.14-3.15, full precision), and
 cloudrender --lighting reference --spp --spp (the scene's shading: albedo 1, HG). Both are
 box-filtered 2x2 (matched noise, and the two pixel filters). Inside the cloud (cloudrender's
@@ -42,9 +42,11 @@ CASES = [
      {"camera": {"position": [0, 40, 160], "look_at": [0, 0, 0], "fov": 30},
       "sun": {"direction": [0, 1, 0], "strength": 3.0},
       "background": {"color": [0.04, 0.05, 0.07]}}),
-    # A tall thin column, 120 x 1200 x 120 m at 10 m voxels, under a blue gradient sky.
+    # A tall thin column, 120 x 1200 x 120 m at 10 m voxels, under a blue gradient sky, in a
+    # portrait frame that it fills (about 20 x 200 px, 10 px wide after the 2x2 box): thinner,
+    # most of its pixels would be edge pixels, where the two renderers' pixel filters differ.
     ("tall_thin", ("box", (12, 120, 12), 10.0), 0.01,
-     {"camera": {"position": [0, 650, 3200], "look_at": [0, 600, 0], "fov": 30},
+     {"camera": {"position": [0, 650, 2700], "look_at": [0, 600, 0], "fov": 30, "resolution": [80, 240]},
       "sun": {"direction": [1.0, 0.6, 0.4], "strength": 3.0},
       "background": {"zenith": [0.12, 0.25, 0.7], "horizon": [0.55, 0.65, 0.85]}}),
 ]
@@ -57,6 +59,11 @@ def make_box(path, dims, voxel):
     g.fill((0, 0, 0), tuple(d - 1 for d in dims), 1.0, True)
     g.name = "density"
     g.gridClass = vdb.GridClass.FOG_VOLUME
+    # Blender's importer puts grids without cloudbake_version "as they are" (z-up, no
+    # rotation) and the scene's camera, sun and sky with them; cloudrender reads every grid
+    # y-up. With the key both see the same y-up world (without it a gradient sky differs,
+    # and a camera that does not look along -z can miss the grid: an empty Cycles image).
+    g["cloudbake_version"] = "crosscheck"
     ox, oz = -(dims[0] - 1) * voxel / 2, -(dims[2] - 1) * voxel / 2
     oy = 0.0 if dims[1] > 2 * dims[0] else -(dims[1] - 1) * voxel / 2
     g.transform = vdb.createLinearTransform([[voxel, 0, 0, 0], [0, voxel, 0, 0], [0, 0, voxel, 0], [ox, oy, oz, 1]])
@@ -100,8 +107,7 @@ class ReferenceAgreesWithCycles(unittest.TestCase):
         shading = {"model": "physical", "albedo": 1.0, "anisotropy_u": 0.75, "kappa": kappa}
         scene = {"cloudbake": 1, "clouds": [{"template": template}], "shading": shading}
         scene.update(overrides)
-        w, h = a.res
-        scene["camera"]["resolution"] = [w, h]
+        w, h = scene["camera"].setdefault("resolution", list(a.res))
         scene_path = os.path.join(work, "scene.json")
         with open(scene_path, "w") as f:
             json.dump(scene, f, indent=1)
