@@ -46,7 +46,7 @@ Image renderReference(const FogGrid& grid, const Camera& camera, const RenderSce
     const size_t nPixels = size_t(img.width) * size_t(img.height);
     img.rgba.assign(nPixels * 4, 0.f);
     // Per pixel: Σ r, g, b, alpha, opacity.
-    std::vector<double, PageAllocator<double>> sum(nPixels * 5, 0.0);
+    std::vector<double, vdb::PageAllocator<double>> sum(nPixels * 5, 0.0);
 
     constexpr int kTile = 16;
     const int tilesX = (img.width + kTile - 1) / kTile, tilesY = (img.height + kTile - 1) / kTile;
