@@ -201,6 +201,61 @@ TEST(ReferenceImage, SameBytesForAnyThreads)
     EXPECT_NE(0, std::memcmp(a.rgba.data(), c.rgba.data(), a.rgba.size() * sizeof(float))) << "--seed changes the streams";
 }
 
+TEST(ReferencePixelSampler, BlackmanHarrisFilter)
+{
+    // The offsets span [−0.75, 0.75] px, symmetric, with the window's variance: the integral
+    // of x²·w(x) over that of w(x), by quadrature.
+    EXPECT_NEAR(pixelFilterOffset(0.0), -0.5 * kPixelFilterWidth, 1e-9);
+    EXPECT_NEAR(pixelFilterOffset(1.0), 0.5 * kPixelFilterWidth, 1e-9);
+    EXPECT_NEAR(pixelFilterOffset(0.5), 0.0, 1e-6);
+    double num = 0, den = 0, mean = 0, var = 0;
+    constexpr int n = 20000;
+    for (int i = 0; i < n; ++i) {
+        const double t = (i + 0.5) / n, x = (t - 0.5) * kPixelFilterWidth, a = 2 * 3.141592653589793 * t;
+        const double w = 0.35875 - 0.48829 * std::cos(a) + 0.14128 * std::cos(2 * a) - 0.01168 * std::cos(3 * a);
+        num += x * x * w, den += w;
+        const double o = pixelFilterOffset((i + 0.5) / n);
+        mean += o, var += o * o;
+    }
+    EXPECT_NEAR(mean / n, 0.0, 1e-6);
+    EXPECT_NEAR(var / n, num / den, 2e-3 * num / den);  // the tails, where the inverse CDF is steep, are linearly interpolated
+}
+
+TEST(ReferencePixelSampler, ScrambledSobolIsUniformAndStratified)
+{
+    // Each scrambled point is uniform on its own (the estimator keeps its mean): over many
+    // pixels the mean and second moments of every sample index are those of U[0, 1)²; and a
+    // pixel's first 4 points fall one in each quadrant (a (0, 2, 2)-net), its first 16 one in
+    // each 4 × 4 cell.
+    constexpr int kPixels = 20000;
+    for (uint32_t s : {0u, 1u, 5u, 100u}) {
+        double m0 = 0, m1 = 0, q0 = 0, q01 = 0;
+        for (int p = 0; p < kPixels; ++p) {
+            double u, v;
+            pixelSample(7, uint64_t(p), s, u, v);
+            ASSERT_GE(u, 0.0);
+            ASSERT_LT(u, 1.0);
+            m0 += u, m1 += v, q0 += u * u, q01 += u * v;
+        }
+        const double sd = 1.0 / std::sqrt(12.0 * kPixels);
+        EXPECT_NEAR(m0 / kPixels, 0.5, 5 * sd) << s;
+        EXPECT_NEAR(m1 / kPixels, 0.5, 5 * sd) << s;
+        EXPECT_NEAR(q0 / kPixels, 1.0 / 3.0, 0.01) << s;
+        EXPECT_NEAR(q01 / kPixels, 0.25, 0.01) << s;
+    }
+    for (uint64_t p = 0; p < 50; ++p) {
+        int quad[4] = {0, 0, 0, 0}, cell[16] = {};
+        for (uint32_t s = 0; s < 16; ++s) {
+            double u, v;
+            pixelSample(3, p, s, u, v);
+            if (s < 4) ++quad[int(u * 2) * 2 + int(v * 2)];
+            ++cell[int(u * 4) * 4 + int(v * 4)];
+        }
+        for (int c : quad) EXPECT_EQ(c, 1) << p;
+        for (int c : cell) EXPECT_EQ(c, 1) << p;
+    }
+}
+
 TEST(ReferenceCli, SppValidation)
 {
     for (long long bad : {0LL, -1LL, -1000LL, (1LL << 20) + 1, 1LL << 40}) {

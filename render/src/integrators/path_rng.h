@@ -47,4 +47,49 @@ private:
     uint64_t mState = 0, mInc = 1;
 };
 
+inline uint32_t reverseBits32(uint32_t v)
+{
+    v = ((v >> 1) & 0x55555555u) | ((v & 0x55555555u) << 1);
+    v = ((v >> 2) & 0x33333333u) | ((v & 0x33333333u) << 2);
+    v = ((v >> 4) & 0x0f0f0f0fu) | ((v & 0x0f0f0f0fu) << 4);
+    v = ((v >> 8) & 0x00ff00ffu) | ((v & 0x00ff00ffu) << 8);
+    return (v >> 16) | (v << 16);
+}
+
+// The first two dimensions of the Sobol sequence, point i (32-bit fixed point): the van der
+// Corput radical inverse, and the second dimension's generator (v_k = v_{k−1} ^ v_{k−1} >> 1).
+inline uint32_t sobol32(uint32_t i, int dim)
+{
+    if (dim == 0) return reverseBits32(i);
+    uint32_t r = 0, v = 1u << 31;
+    for (; i; i >>= 1, v ^= v >> 1)
+        if (i & 1u) r ^= v;
+    return r;
+}
+
+// Owen scrambling by the Laine–Karras hash (as pbrt-v4's FastOwenScrambler): each bit is
+// flipped by a hash of the bits above it, so every scrambled point is uniform on [0, 1) on its
+// own (the estimator stays unbiased) while a pixel's first 2^k points keep their stratification.
+inline uint32_t owenScramble(uint32_t v, uint32_t seed)
+{
+    v = reverseBits32(v);
+    v ^= v * 0x3d20adeau;
+    v += seed;
+    v *= (seed >> 16) | 1u;
+    v ^= v * 0x05526c56u;
+    v ^= v * 0x53a22864u;
+    return reverseBits32(v);
+}
+
+// The pixel position of sample s of pixel p: a 2D Owen-scrambled Sobol point, one scramble
+// per (seed, pixel, dimension), in [0, 1)². Deterministic per pixel × sample, independent of
+// the order of samples or threads.
+inline void pixelSample(uint64_t seed, uint64_t pixel, uint32_t s, double& u0, double& u1)
+{
+    const uint64_t h = mix64(mix64(seed ^ 0x5851f42d4c957f2dULL) + pixel);
+    const uint32_t a = owenScramble(sobol32(s, 0), uint32_t(h)), b = owenScramble(sobol32(s, 1), uint32_t(h >> 32));
+    u0 = double(a) * (1.0 / 4294967296.0);
+    u1 = double(b) * (1.0 / 4294967296.0);
+}
+
 } // namespace cloudbake::render::reference

@@ -13,11 +13,52 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <chrono>
 #include <vector>
 
 namespace cloudbake::render::reference {
+
+namespace {
+
+constexpr int kFilterTable = 4096;
+
+// The inverse CDF of the Blackman–Harris window over [−w/2, w/2] (w = kPixelFilterWidth),
+// tabulated at kFilterTable + 1 points by the trapezoid rule on a fine grid.
+struct FilterTable {
+    double x[kFilterTable + 1];
+    FilterTable()
+    {
+        constexpr int n = 1 << 16;
+        constexpr double kTwoPi = 6.283185307179586;
+        std::vector<double> cdf(n + 1, 0.0);
+        auto w = [](double t) {  // t ∈ [0, 1] across the window
+            const double a = kTwoPi * t;
+            return std::max(0.0, 0.35875 - 0.48829 * std::cos(a) + 0.14128 * std::cos(2 * a) - 0.01168 * std::cos(3 * a));
+        };
+        for (int i = 0; i < n; ++i) cdf[i + 1] = cdf[i] + 0.5 * (w(double(i) / n) + w(double(i + 1) / n));
+        int j = 0;
+        for (int k = 0; k <= kFilterTable; ++k) {
+            const double target = cdf[n] * double(k) / kFilterTable;
+            while (j < n - 1 && cdf[j + 1] < target) ++j;
+            const double span = cdf[j + 1] - cdf[j];
+            const double f = span > 0 ? std::min(1.0, std::max(0.0, (target - cdf[j]) / span)) : 0.0;
+            x[k] = ((double(j) + f) / n - 0.5) * kPixelFilterWidth;
+        }
+    }
+};
+
+} // namespace
+
+double pixelFilterOffset(double u)
+{
+    static const FilterTable table;
+    const double f = std::min(1.0, std::max(0.0, u)) * kFilterTable;
+    const int i = std::min(kFilterTable - 1, int(f));
+    return table.x[i] + (f - i) * (table.x[i + 1] - table.x[i]);
+}
 
 void checkSpp(long long spp)
 {
@@ -71,7 +112,9 @@ Image renderReference(const FogGrid& grid, const Camera& camera, const RenderSce
                             double* acc = &sum[p * 5];
                             for (int s = s0; s < s1; ++s) {
                                 SampleRng rng(opt.seed, p, uint64_t(s));
-                                const double jx = rng.uniform(), jy = rng.uniform();
+                                double ux, uy;
+                                pixelSample(opt.seed, p, uint32_t(s), ux, uy);
+                                const double jx = 0.5 + pixelFilterOffset(ux), jy = 0.5 + pixelFilterOffset(uy);
                                 const PathSample ps = tracer.trace(camera.ray(x + jx, y + jy), rng);
                                 const double v[5] = {ps.L.x, ps.L.y, ps.L.z, ps.alpha, ps.opacity};
                                 for (int c = 0; c < 5; ++c) acc[c] += std::isfinite(v[c]) ? std::max(0.0, v[c]) : 0.0;

@@ -3,8 +3,11 @@
 //
 // The image is rendered in passes of samples per pixel (1, 2, 4, … then kMaxPassSamples each,
 // until N), each pass over 16×16 tiles in parallel (TBB). Sample s of pixel p uses its own
-// random stream SampleRng(seed, p, s) and a uniformly jittered position in the pixel (box
-// filter); each pixel's sums are added in sample order by the one task that owns its tile in
+// random stream SampleRng(seed, p, s) and a position drawn from the pixel filter: Cycles'
+// default, Blackman–Harris 1.5 px wide, separable, by filter importance sampling (the weight
+// is 1: the window is positive), at the point s of a 2D Owen-scrambled Sobol sequence
+// scrambled per pixel (stratified over a pixel's samples, each sample uniform on its own:
+// path_rng.h's pixelSample); each pixel's sums are added in sample order by the one task that owns its tile in
 // that pass, so the image is the same bytes for any --threads. The progress bar counts
 // samples (so its time estimate holds across passes).
 // Output as the other modes: linear RGBA, premultiplied; alpha = the mean of the camera
@@ -26,6 +29,7 @@ struct OceanView;
 namespace cloudbake::render::reference {
 
 constexpr int kMaxSpp = 1 << 20;
+constexpr double kPixelFilterWidth = 1.5;  // pixels, as Cycles' film filter_width
 constexpr int kMaxPassSamples = 16;
 // Work estimate refused before rendering (paths): about a day on two cores.
 constexpr double kMaxReferencePaths = 2e11;
@@ -46,6 +50,11 @@ struct ReferenceStats {
     int64_t majorantCells = 0;
     double majorantCellVoxels = 0;
 };
+
+// The pixel filter's importance sampling along one axis: u ∈ [0, 1] to an offset in pixels from
+// the pixel's centre, in [−kPixelFilterWidth/2, kPixelFilterWidth/2], distributed as the
+// Blackman–Harris window.
+double pixelFilterOffset(double u);
 
 // Error(Usage) unless 1 ≤ spp ≤ kMaxSpp.
 void checkSpp(long long spp);
