@@ -109,6 +109,8 @@ TEST(ReferenceTracking, SingleScatteringOfTheSun)
 {
     // One bounce, black sky: L = ∫ σ(x)·T_eye(x)·p(μ = 0)·E·T_sun(x) dx along +x through
     // y = z = 15.5, the sun straight up (+y); ρ(x, y, z) = ramp(x)·ramp(y)·ramp(z) there.
+    // At μ = 0 and g = 0.5 the shadow ray is traced with probability 0.3·4π·p(0) ≈ 0.16: the
+    // NEE roulette (neeScale) is in the estimate.
     const FogGrid g = unitBox(1.f);
     const MajorantGrid maj(g.data());
     const double kappa = 0.04, albedo = 0.8, gg = 0.5;

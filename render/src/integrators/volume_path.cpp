@@ -194,9 +194,16 @@ PathSample VolumePathTracer::trace(const Ray& eye, SampleRng& rng)
             firstEvent(tc);
             const Vec3 p = ray.origin + ray.dir * tc;
             if (sunLit) {
-                const double mu = dot(ray.dir, mS.sunDir);
-                const double Ts = sunTransmittance(p);
-                if (Ts > 0) L = L + mS.sunIrradiance * (beta * mS.albedo * phase(mS.phase, mS.g, mu) * Ts);
+                // The shadow ray is traced with probability q = min(1, c·4π·p(μ)) and its term
+                // weighted by 1/q (Russian roulette on the phase value, c = neeScale): where the
+                // phase function is small the term is small, and with g ≈ 0.7 that is most of
+                // the sphere, so most shadow rays are saved for a small increase of the variance.
+                const double pf = phase(mS.phase, mS.g, dot(ray.dir, mS.sunDir));
+                const double q = std::min(1.0, 4.0 * kPi * pf * mS.neeScale);
+                if (q > 0 && (q >= 1.0 || rng.uniform() < q)) {
+                    const double Ts = sunTransmittance(p);
+                    if (Ts > 0) L = L + mS.sunIrradiance * (beta * mS.albedo * pf * Ts / q);
+                }
             }
             beta *= mS.albedo;
             double w = 1.0;

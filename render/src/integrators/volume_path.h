@@ -8,7 +8,8 @@
 //    marcher samples it). A tentative collision at ρ is real with probability ρ/ρ̄.
 //  - At a real collision: next-event estimation to the sun, a delta light of irradiance
 //    E = sun.color × sun.strength from sun.direction: albedo·p(μ)·E·T_sun, T_sun by ratio
-//    tracking (with Russian roulette once it is small, as pbrt-v4); then the throughput is
+//    tracking (with Russian roulette once it is small, as pbrt-v4), the shadow ray itself
+//    traced with a probability that follows the phase value (TracerSettings::neeScale); then the throughput is
 //    multiplied by the albedo (scattering is never "absorbed" by a coin: the weight carries
 //    it) and a new direction is drawn from the phase function: Henyey–Greenstein exactly, and
 //    Cornette–Shanks by drawing Henyey–Greenstein with the same g and weighting by
@@ -65,6 +66,10 @@ struct TracerSettings {
     const OceanView* ocean = nullptr;
     double shadowStrength = 1.0;  // cast_shadow_strength, for the sea's shadow term
     bool transparent = false;
+    // Sun NEE by Russian roulette on the phase value: a shadow ray with probability
+    // min(1, neeScale·4π·p(μ)). 0.3 (always traced above 3.3× isotropic) was the best time ×
+    // variance on congestus κ 0.05 at g 0.69 among 0.03 … 1 (1.6× the efficiency of always).
+    double neeScale = 0.3;
     int maxBounces = kMaxReferenceBounces;
 };
 TracerSettings tracerSettings(const RenderScene& scene, const OceanView* ocean, bool transparent);
