@@ -61,21 +61,47 @@ Vec3 samplePhase(format::PhaseFunction f, double g, const Vec3& d, double u1, do
 VolumePathTracer::VolumePathTracer(const FogGrid& grid, const MajorantGrid& majorants, const TracerSettings& s)
     : mSampler(grid), mData(grid.empty() ? nullptr : &grid.data()), mMaj(majorants), mS(s), mEmpty(grid.empty() || majorants.empty())
 {
+    if (mEmpty) return;
+    Vec3 dI = mData->worldToIndex.applyLinear(s.sunDir);
+    const double len = length(dI);
+    if (!(len > 0) || !std::isfinite(len)) return;
+    dI = dI * (1.0 / len);
+    mSunDirIndex.world = s.sunDir;
+    mSunDirIndex.d[0] = dI.x, mSunDirIndex.d[1] = dI.y, mSunDirIndex.d[2] = dI.z;
+    mSunDirIndex.len = len;
 }
 
 bool VolumePathTracer::toIndex(const Ray& r, double tMax, IndexSegment& s)
 {
     if (mEmpty || !(mS.kappa > 0)) return false;
     const Vec3 oI = mData->worldToIndex.apply(r.origin);
-    Vec3 dI = mData->worldToIndex.applyLinear(r.dir);
-    const double len = length(dI);
-    if (!(len > 0) || !std::isfinite(len)) return false;
-    dI = dI * (1.0 / len);
     s.o[0] = oI.x, s.o[1] = oI.y, s.o[2] = oI.z;
-    s.d[0] = dI.x, s.d[1] = dI.y, s.d[2] = dI.z;
-    s.len = len;
-    if (!mSampler.clip(s.o, s.d, s.t0, s.t1)) return false;
-    s.t1 = std::min(s.t1, tMax * len);
+    if (r.dir.x == mSunDirIndex.world.x && r.dir.y == mSunDirIndex.world.y && r.dir.z == mSunDirIndex.world.z) {
+        // Every shadow ray has the sun's direction: its index direction is computed once.
+        std::copy(mSunDirIndex.d, mSunDirIndex.d + 3, s.d);
+        s.len = mSunDirIndex.len;
+    } else {
+        Vec3 dI = mData->worldToIndex.applyLinear(r.dir);
+        const double len = length(dI);
+        if (!(len > 0) || !std::isfinite(len)) return false;
+        dI = dI * (1.0 / len);
+        s.d[0] = dI.x, s.d[1] = dI.y, s.d[2] = dI.z;
+        s.len = len;
+    }
+    // The grid's widened node box (GridSampler::clip) by slabs, with one division per axis.
+    s.t0 = 0.0;
+    s.t1 = tMax * s.len;
+    for (int a = 0; a < 3; ++a) {
+        if (s.d[a] == 0.0) {
+            if (s.o[a] < mSampler.boxMin[a] || s.o[a] > mSampler.boxMax[a]) return false;
+            continue;
+        }
+        const double inv = 1.0 / s.d[a];
+        double ta = (mSampler.boxMin[a] - s.o[a]) * inv, tb = (mSampler.boxMax[a] - s.o[a]) * inv;
+        if (ta > tb) std::swap(ta, tb);
+        s.t0 = std::max(s.t0, ta);
+        s.t1 = std::min(s.t1, tb);
+    }
     return s.t0 < s.t1;
 }
 

@@ -102,6 +102,11 @@ private:
     };
     bool toIndex(const Ray& r, double tMax, IndexSegment& s);
 
+    struct CachedDirection {
+        Vec3 world{std::numeric_limits<double>::quiet_NaN(), 0, 0};  // NaN: matches no ray
+        double d[3] = {0, 0, 0};
+        double len = 1;
+    } mSunDirIndex;
     GridSampler mSampler;
     const FogGridData* mData;
     const MajorantGrid& mMaj;

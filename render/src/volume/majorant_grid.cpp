@@ -38,6 +38,7 @@ MajorantGrid::MajorantGrid(const FogGridData& d)
         mOrigin[a] = double(c0[a] * B);
     }
     mCell = double(B);
+    mInvCell = 1.0 / mCell;  // exact: B is a power of two
     const size_t n = size_t(mDim[0] * mDim[1] * mDim[2]);
     std::vector<float> rawMax(n, 0.f), rawMin(n, std::numeric_limits<float>::infinity());
     std::vector<double> covered(n, 0.0);  // voxels of the cell painted (regions are disjoint)

@@ -66,13 +66,18 @@ public:
     {
         if (mMaj.empty() || !(t0 < t1)) return;
         // Clip to the lattice.
+        // One division per axis (the reciprocal direction), and a floor without libm's call:
+        // this runs once per free flight and shadow ray, tens of times per path in a cloud.
+        double inv[3];
         for (int a = 0; a < 3; ++a) {
             const double lo = mOrigin[a], hi = mOrigin[a] + double(mDim[a]) * mCell;
             if (d[a] == 0.0) {
                 if (o[a] < lo || o[a] >= hi) return;
+                inv[a] = 0.0;
                 continue;
             }
-            double ta = (lo - o[a]) / d[a], tb = (hi - o[a]) / d[a];
+            inv[a] = 1.0 / d[a];
+            double ta = (lo - o[a]) * inv[a], tb = (hi - o[a]) * inv[a];
             if (ta > tb) std::swap(ta, tb);
             t0 = std::max(t0, ta);
             t1 = std::min(t1, tb);
@@ -84,17 +89,19 @@ public:
         const double tm = 0.5 * (t0 + std::min(t1, t0 + 1e-3 * mCell));  // a point just inside
         for (int a = 0; a < 3; ++a) {
             const double p = o[a] + d[a] * tm;
-            int64_t ci = int64_t(std::floor((p - mOrigin[a]) / mCell));
+            const double q = (p - mOrigin[a]) * mInvCell;
+            int64_t ci = int64_t(q);
+            ci -= double(ci) > q;  // floor
             ci = std::min<int64_t>(std::max<int64_t>(ci, 0), mDim[a] - 1);
             c[a] = ci;
             if (d[a] > 0) {
                 step[a] = 1;
-                tNext[a] = (mOrigin[a] + double(ci + 1) * mCell - o[a]) / d[a];
-                tDelta[a] = mCell / d[a];
+                tNext[a] = (mOrigin[a] + double(ci + 1) * mCell - o[a]) * inv[a];
+                tDelta[a] = mCell * inv[a];
             } else if (d[a] < 0) {
                 step[a] = -1;
-                tNext[a] = (mOrigin[a] + double(ci) * mCell - o[a]) / d[a];
-                tDelta[a] = -mCell / d[a];
+                tNext[a] = (mOrigin[a] + double(ci) * mCell - o[a]) * inv[a];
+                tDelta[a] = -mCell * inv[a];
             } else {
                 step[a] = 0;
                 tNext[a] = tDelta[a] = std::numeric_limits<double>::infinity();
@@ -117,7 +124,7 @@ public:
     }
 
 private:
-    double mCell = 8;
+    double mCell = 8, mInvCell = 1.0 / 8;
     double mOrigin[3] = {0, 0, 0};
     int64_t mDim[3] = {0, 0, 0};
     std::vector<float> mMaj, mMin;
