@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Sanitizer and fuzzing pass (issue 5, cases 7 and 8), called by .ci/run after the
-# normal suite.
+# Sanitizer and fuzzing pass (memory errors and undefined behaviour under the suite, and
+# the input parsers fuzzed), called by .ci/run after the normal suite.
 #   1. build-asan/: the whole project with -DCLOUDBAKE_SANITIZE=ON (ASan + UBSan,
 #      no recovery), then the whole CTest suite there.
 #   2. build-fuzz/: the libFuzzer targets with clang, each run for a bounded time on a

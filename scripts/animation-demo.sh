@@ -1,5 +1,5 @@
 #!/bin/sh
-# The animation pictures of the README (issue 13): a growing cumulus congestus drifting in the
+# The animation pictures (docs/GUIDE.md): a growing cumulus congestus drifting in the
 # wind (examples/cumulus_congestus_growing.json, a time-lapse: one frame per second of cloud
 # time), baked as a 48-frame sequence, rendered with one camera, joined into a strip of six
 # frames (OpenImageIO's oiiotool) and an animated GIF (Debian's ffmpeg).

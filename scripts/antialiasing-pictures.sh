@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Makes the README's anti-aliasing and dithering pictures (docs/images/antialiasing.png,
+# Makes docs/GUIDE.md's anti-aliasing and dithering pictures (docs/images/antialiasing.png,
 # docs/images/dithering.png) with the real cloudbake and cloudrender.
 #   scripts/antialiasing-pictures.sh [BUILD_DIR]
 set -euo pipefail

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Makes the README's four-way light picture (docs/images/light_four_way.png): the shadow
+# Makes docs/GUIDE.md's four-way light picture (docs/images/light_four_way.png): the shadow
 # demo scene rendered ontogenetic without shadows, with cast shadows, physical, and by
 # Blender's Cycles (256 samples, 32 volume bounces, the same κ, sun, sky, g and albedo),
 # the Cycles EXR put through cloudrender's exposure and tone curve.

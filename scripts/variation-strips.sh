@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The README's variation strips: six variations (cloudbake --variations 6, seeds 1-6) of each
+# docs/GUIDE.md's variation strips: six variations (cloudbake --variations 6, seeds 1-6) of each
 # example template, rendered by cloudrender from the front (+z) and from the side (+x) with
 # one camera per template, so the six can be compared.
 #   scripts/variation-strips.sh [OUTDIR]   (default docs/images; needs build/ and oiiotool)

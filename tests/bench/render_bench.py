@@ -114,12 +114,12 @@ def main():
     print(f"vdb_render always traces shadow rays to its light (step {SHADOW_STEP} voxels); cloudrender's light pass")
     print(f"uses the same direction and --shadow-step {SHADOW_STEP}. Both trace one ray per pixel (cloudrender")
     print("--samples 1; its default anti-aliasing adds rays at edges, which vdb_render does not have).")
-    print("targets (issue 10): physical >= 2x at both σ_t; ontogenetic with cast shadows >= 3x")
+    print("targets: physical >= 2x at both σ_t; ontogenetic with cast shadows >= 3x")
     cycles_ratio(a, cloudbake, cloudrender, tmp)
 
 
 def cycles_ratio(a, cloudbake, cloudrender, tmp):
-    """Physical mode against Cycles at the settings of the crosscheck (issue 10 item 4)."""
+    """Physical mode against Cycles at the settings of the crosscheck (tests/crosscheck/test_light_physical.py)."""
     import shutil
     blender = shutil.which("blender")
     if not blender:

@@ -40,7 +40,7 @@ import pyopenvdb as vdb  # noqa: E402  (Debian's python3-openvdb)
 RES = (160, 107)
 FOV = 30.0
 ALPHA_THRESHOLD = 0.1
-MIN_IOU = 0.9            # issue 4: intersection over union of every pair
+MIN_IOU = 0.9            # least intersection over union of the masks, every pair of renderers
 MAX_BBOX_DIFF = 2        # pixels, each side of the masks' bounding boxes
 BBOX_TOL_VOXELS = 1e-3   # Blender's bounding box vs the expected one, in voxels
 LEAF = 8                 # OpenVDB leaf size: Blender's bound_box is leaf-aligned
@@ -275,7 +275,7 @@ def run_case(args, case, times):
     return name, info, rep, images
 
 
-# The sea (issue 11): the first case's cloud over a calm-ish sea, seen from 20 m above the
+# The sea: the first case's cloud over a calm-ish sea, seen from 20 m above the
 # water looking 8 degrees down, so that the sea fills most of the picture and mirrors the
 # cloud; the sun behind the camera (cloudrender's sky has no sun disc: no glitter to compare,
 # and the shadows fall away from the view). Every renderer renders the same sea (cloudrender's

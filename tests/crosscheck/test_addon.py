@@ -78,7 +78,7 @@ def setUpModule():
     subprocess.check_call([harness.args.cloudbake, harness.args.template, "-o",
                            w("seq", "cloud.vdb"), "--variations", "3", "--voxel-size", "40",
                            "--quiet"])
-    # An animation (issue 13): frames 5-8 of a drifting template at 12.5 fps.
+    # An animation: frames 5-8 of a drifting template at 12.5 fps.
     os.makedirs(w("anim"))
     with open(harness.args.template) as f:
         animated = json.load(f)

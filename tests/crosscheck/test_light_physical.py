@@ -1,4 +1,4 @@
-"""cloudrender --lighting physical against Blender Cycles (issue 10 item 4).
+"""cloudrender --lighting physical against Blender Cycles.
 
 For each case (a baked cloud or field, a camera, a sun, a constant sky), both renderers
 make a transparent linear EXR: Cycles at --res with --samples and --volume-bounces (the

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""A new user's Blender set-up renders white clouds on a blue sky (issue 17, item 3).
+"""A new user's Blender set-up renders white clouds on a blue sky.
 
 examples/field_humilis.json baked at a coarse voxel size, then in a real headless Blender
 started from the factory start-up file (cube, light, camera): the import operator, the

@@ -219,7 +219,7 @@ def variants(name, doc, kind, root, full):
                 out.append(Variant(name, kind, "required key removed", d, concrete[:concrete.rfind("/")] or "/",
                                    ('missing required field "%s"' % last,)))
     if kind == "scene":
-        # The issue's own example: a misspelt kappa in the shading of a scene cloudbake bakes.
+        # The motivating example: a misspelt kappa in the shading of a scene cloudbake bakes.
         d = copy.deepcopy(doc)
         d.setdefault("shading", {})["kapa"] = 0.02
         out.append(Variant(name, kind, "shading.kapa", d, "/shading/kapa", ("did you mean", '"kappa"')))

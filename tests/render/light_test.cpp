@@ -1,4 +1,4 @@
-// Unit tests of the light (issue 10 item 5): the light pass (render/src/light.cpp), cast
+// Unit tests of the light: the light pass (render/src/light.cpp), cast
 // shadows and the physical model (render/src/marcher.cpp, shading.cpp), against analytic truth.
 #include "cloudbake/render/camera.h"
 #include "cloudbake/render/light.h"
@@ -63,7 +63,7 @@ Ray probeRay() { return Ray{Vec3{-40.0, 11.7, 31.6}, Vec3{1, 0, 0}}; }
 TEST(LightPass, AnisotropyFromThesisU)
 {
     EXPECT_NEAR(anisotropyFromU(0.0), 0.0, 1e-12);
-    EXPECT_NEAR(anisotropyFromU(0.75), 0.69, 0.01);  // the issue: u = 0.75 → g ≈ 0.69
+    EXPECT_NEAR(anisotropyFromU(0.75), 0.69, 0.01);  // Taxén eq. 3.14-3.15: u = 0.75 → g ≈ 0.69
     EXPECT_GT(anisotropyFromU(0.85), anisotropyFromU(0.7));
 }
 

@@ -1,5 +1,5 @@
 // Unit tests of the ray marcher and the image loop (render/src/marcher.cpp) against
-// analytic truth (issue 3 item 7). Grids are built here in memory; tolerances are explicit.
+// analytic truth. Grids are built here in memory; tolerances are explicit.
 #include "cloudbake/render/camera.h"
 #include "cloudbake/render/marcher.h"
 #include "cloudbake/render/scene.h"

@@ -1,4 +1,4 @@
-"""The sea under the clouds through the real cloudrender (render/src/ocean.cpp, issue 11):
+"""The sea under the clouds through the real cloudrender (render/src/ocean.cpp):
 a mirror-flat sea mirrors a cloud 10 km away, grazing views stay finite and never black, the
 bytes do not depend on --threads, a camera under the surface is handled and said, bad ocean keys
 exit 2 naming the field, a tile too large for the memory exits 4 before anything is written.

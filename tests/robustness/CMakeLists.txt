@@ -1,4 +1,4 @@
-# Issue 5: bad input, faults and limits. Integration tests run the real executables
+# Bad input, faults and limits. Integration tests run the real executables
 # (passed as $<TARGET_FILE:...>) from /usr/bin/python3 scripts; the fuzz targets'
 # entry points are replayed over their seed corpora and committed crash inputs.
 set(ROBUST_DIR ${CMAKE_CURRENT_SOURCE_DIR})

@@ -1,4 +1,4 @@
-"""Shared helpers for the robustness tests (issue 5).
+"""Shared helpers for the robustness tests (bad input, faults, limits).
 
 Every script runs the real executables with bad input or under a fault, checks the exit
 status (docs/FORMATS.md: 2 usage/template, 3 input file, 4 limit, 5 output, 130/143 interrupted),

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Issue 5 case 9: bake and render twice each at --threads 1, 2 and 8: the same bytes every time.
+"""Bake and render twice each at --threads 1, 2 and 8: the same bytes every time.
 
 Bakes: a template (.vdb), the same with --half, a NanoVDB file (.nvdb), and a field scene.
 Renders: PNG and EXR of a baked grid, and of a grid made with pyopenvdb with an odd
@@ -18,7 +18,7 @@ THREADS = (1, 2, 8)
 
 
 class Determinism(robust.RobustCase):
-    title = "determinism across --threads (issue 5 case 9)"
+    title = "determinism across --threads"
     scratch_prefix = "robust-determinism-"
 
     def test_same_bytes_for_any_thread_count(self):

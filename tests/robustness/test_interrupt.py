@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Issue 5 case 5: interruption leaves neither a partial output nor a temporary file.
+"""Interruption leaves neither a partial output nor a temporary file.
 
 For a bake (a template at a small voxel size, a few seconds of work) and a render (a
 large --res), each with an existing previous output at the target:
@@ -47,7 +47,7 @@ def nonempty_temp_file(folder, target_name):
 
 
 class Interrupt(robust.RobustCase):
-    title = "interruption (issue 5 case 5)"
+    title = "interruption"
     scratch_prefix = "robust-interrupt-"
 
     def test_interruption(self):

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Issue 5 case 2: limits are checked before anything is allocated.
+"""Limits are checked before anything is allocated.
 
 Voxel estimates past --max-voxels or the machine's memory, image sides past 65536,
 w·h past 32 bits, absurd octave, field and variation counts, absurd ray steps: each
@@ -49,7 +49,7 @@ def memory_template(t):
 
 
 class Limits(robust.RobustCase):
-    title = "limits before allocation (issue 5 case 2)"
+    title = "limits before allocation"
     scratch_prefix = "robust-limits-"
 
     def test_refused_before_allocation(self):

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Issue 5 case 6: NaN and Inf never reach a grid or an image.
+"""NaN and Inf never reach a grid or an image.
 
 Baker: extreme but syntactically valid templates (density_scale up to 1e300, falloff
 1e300, boundaries 0 and 1e300, a 1e-300 radius, noise coordinates near 5e11, world-space
@@ -98,7 +98,7 @@ def judge(r, target, out, check, refused_codes, program=None):
 
 
 class Numbers(robust.RobustCase):
-    title = "numbers: NaN/Inf never reach a grid or an image (issue 5 case 6)"
+    title = "numbers: NaN/Inf never reach a grid or an image"
     scratch_prefix = "robust-numbers-"
 
     def test_no_nan_or_inf_in_grids_and_images(self):

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Issue 5 case 4: output faults for cloudbake and cloudrender.
+"""Output faults for cloudbake and cloudrender.
 
 Faults: a missing folder, an output path that is a folder, a read-only folder, a full
 disk (RLIMIT_FSIZE = `ulimit -f`, and a 64 KiB tmpfs filled to the brim), the output path
@@ -92,7 +92,7 @@ class Folder:
 
 
 class OutputFaults(robust.RobustCase):
-    title = "output faults (issue 5 case 4)"
+    title = "output faults"
     scratch_prefix = "robust-output-"
 
     def test_faults_leave_the_folder_as_it_was(self):

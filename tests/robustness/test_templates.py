@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Issue 5 case 1: bad templates, scenes and flags are refused with exit 2 and a located message.
+"""Bad templates, scenes and flags are refused with exit 2 and a located message.
 
 Each case writes one file, runs `cloudbake FILE -o OUT/cloud.vdb` and checks:
   - exit status (2, or the listed alternatives where another kind is also right: docs/FORMATS.md, "Exit codes"),
@@ -279,7 +279,7 @@ def usage_cases(tpl):
 
 
 class Templates(robust.RobustCase):
-    title = "templates, scenes and flags (issue 5 case 1)"
+    title = "templates, scenes and flags"
     scratch_prefix = "robust-templates-"
 
     def test_refused_with_a_located_message(self):

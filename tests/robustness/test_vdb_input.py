@@ -1,7 +1,7 @@
 #!/usr/bin/python3
-"""Issue 5 case 3: bad VDB input to cloudrender is refused with exit 3, never a crash or a hang.
+"""Bad VDB input to cloudrender is refused with exit 3, never a crash or a hang.
 
-Inputs (OpenVDB and, since issue 16, NanoVDB: cloudbake's float and Fp16 .nvdb and
+Inputs (OpenVDB and NanoVDB: cloudbake's float and Fp16 .nvdb and
 nanovdb_convert's zip and blosc files are damaged like the .vdb files): a missing path, a folder, a FIFO, /dev/null, a 0-byte file, a text file and a PNG
 named .vdb, seeded random bytes, a real file (baked by cloudbake, and a multi-grid file
 made with pyopenvdb) truncated at many offsets and with seeded byte mutations, a file whose
@@ -69,7 +69,7 @@ def mutations_flag(ap):
 
 
 class VdbInput(robust.RobustCase):
-    title = "VDB input to cloudrender (issue 5 case 3)"
+    title = "VDB input to cloudrender"
     scratch_prefix = "robust-vdb-"
 
     def test_bad_input_is_refused(self):
@@ -138,7 +138,7 @@ class VdbInput(robust.RobustCase):
                 reals.append(("cloudbake file", baked))
             else:
                 self.add("bake the real input", r, ["cloudbake failed: %s" % robust.excerpt(r.err)])
-            # NanoVDB input (issue 16): cloudbake's float and Fp16 .nvdb.
+            # NanoVDB input: cloudbake's float and Fp16 .nvdb.
             for half in (False, True):
                 nv = os.path.join(ind, "baked_half.nvdb" if half else "baked.nvdb")
                 r = robust.run([args.cloudbake, tpl, "-o", nv, "--quiet"] +
