@@ -8,7 +8,7 @@ File > Import > cloudbake scene (.json)  -> bpy.ops.import_scene.cloudbake_scene
     removed from an otherwise untouched start-up scene.
 
 Both operators work from the interface and headless (`blender -b`). The cloud editor
-(editor.py: templates as collections of ellipsoid empties, bpy.ops.cloudbake.*) is in
+(the editor/ package: templates as collections of ellipsoid empties, bpy.ops.cloudbake.*) is in
 the 3D view's sidebar, tab cloudbake. Conventions
 (y-up metres, kappa, half-voxel shift) are documented in importer.py and docs/blender.md.
 Scene files are read through scene_format.py by schema/scene.schema.json (defaults
