@@ -9,9 +9,10 @@ target_link_libraries(test_bake PRIVATE cloudbake::bake OpenVDB::openvdb GTest::
 gtest_discover_tests(test_bake DISCOVERY_TIMEOUT 60)
 
 # Integration: the real `cloudbake` on the examples, read back with pyopenvdb and vdb_print;
-# one unittest method of cli_test.py per test. Determinism across --threads and interruption
-# are robustness.determinism and robustness.interrupt (tests/robustness/).
-foreach(case conventions variations half nvdb errors limits outputs scene stdin simd print_instances)
+# one unittest method of cli_test.py per test. Determinism across --threads, interruption,
+# limits and output faults are robustness.determinism, .interrupt, .limits and .output_faults
+# (tests/robustness/).
+foreach(case conventions variations half nvdb errors scene stdin simd print_instances)
   add_test(NAME bake_cli_${case}
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.py
                    --cloudbake $<TARGET_FILE:cloudbake> --examples ${PROJECT_SOURCE_DIR}/examples

@@ -6,20 +6,17 @@ usage: cli_test.py --cloudbake EXE --examples DIR --version X.Y.Z [BakeCli.test_
 Each test runs the executable, reads the output back with pyopenvdb (and vdb_print), and
 checks one group of the behaviours docs/FORMATS.md describes (the baked grid, errors, exit
 codes); loops over examples, bad templates and flags are subtests. --version is the project's version (CMake passes PROJECT_VERSION).
-Determinism across --threads and interruption are tests/robustness/ (test_determinism.py,
-test_interrupt.py).
+Determinism across --threads, interruption, limits and output faults are tests/robustness/
+(test_determinism.py, test_interrupt.py, test_limits.py, test_output_faults.py).
 """
 import argparse
 import json
 import os
 import re
-import resource
 import shutil
-import signal
 import subprocess
 import sys
 import tempfile
-import time
 import unittest
 import hashlib
 
@@ -280,64 +277,6 @@ class BakeCli(unittest.TestCase):
             self.assertEqual(rc, 0)
             self.assertEqual(so, "cloudbake %s\n" % ARGS.version, "--version is not the project's version")
             self.assertEqual(se, "")
-
-    def test_limits(self):
-        outdir = self.path("out")
-        os.mkdir(outdir)
-        target = os.path.join(outdir, "c.vdb")
-        t0 = time.monotonic()
-        for what, args, code, pattern in [
-            ("--max-voxels 1000", ["--max-voxels", 1000], 4,
-             r"an estimated [0-9.e+]+ active voxels .* exceeds --max-voxels 1000"),
-            ("voxel 0.001 m", ["--voxel-size", "0.001"], 4, r"estimated"),
-            # --max-voxels raised past the machine: the memory estimate still refuses, before allocating.
-            ("memory", ["--voxel-size", "0.05", "--max-voxels", 2 ** 50], 4,
-             r"need about [0-9.]+ [KMGTP]iB, more than half of the memory"),
-            ("voxel 2e-5", ["--voxel-size", "2e-5"], 2,
-             re.escape("--voxel-size: found voxel size 2e-05, expected at least 1e-4")),
-            ("voxel 1e-300", ["--voxel-size", "1e-300"], 2, re.escape("--voxel-size: found voxel size 1e-300, too small")),
-        ]:
-            with self.subTest(what):
-                rc, _, se = run(example("cumulus_humilis.json"), "-o", target, *args)
-                self.assertEqual(rc, code, f"stderr: {se}")
-                self.assertRegex(se, pattern)
-        elapsed = time.monotonic() - t0
-        print(f"five refusals took {elapsed:.2f} s in all")
-        self.assertEqual(listing(outdir), [], "files left behind")
-
-    def test_outputs(self):
-        # Missing folder, output = input, file size limit (a full disk): exit 5, nothing left.
-        with self.subTest("missing folder"):
-            rc, _, se = run(example("cumulus_humilis.json"), "-o", self.path("no", "such", "c.vdb"))
-            self.assertEqual(rc, 5, f"stderr: {se}")
-            self.assertIn("no", se)
-        src = self.path("in.json")
-        shutil.copy(example("cumulus_humilis.json"), src)
-        before = open(src).read()
-        with self.subTest("output = input"):
-            rc, _, se = run(src, "-o", src)
-            self.assertEqual(rc, 5, f"stderr: {se}")
-            self.assertIn("is the input file", se)
-        with self.subTest("output = input (hard link)"):
-            same = self.path("same.vdb")
-            os.link(src, same)  # another name of the input file
-            rc, _, se = run(src, "-o", same)
-            self.assertEqual(rc, 5, f"stderr: {se}")
-            self.assertIn("input", se)
-            os.unlink(same)
-        self.assertEqual(open(src).read(), before, "input changed")
-
-        def small_fsize():
-            resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, 100_000))
-            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-
-        with self.subTest("file size limit"):
-            outdir = self.path("full")
-            os.mkdir(outdir)
-            rc, _, se = run(example("cumulus_humilis.json"), "-o", os.path.join(outdir, "c.vdb"), preexec_fn=small_fsize)
-            self.assertEqual(rc, 5, f"stderr: {se}")
-            self.assertIn("write failed", se)
-            self.assertEqual(listing(outdir), [], "file size limit left files")
 
     def test_scene(self):
         for name in FIELDS:

@@ -481,19 +481,6 @@ class RenderCli(unittest.TestCase):
         self.assertLess(jump, 4 * np.median(np.abs(np.diff(slope))) + 2e-4,
                         f"the sky's slope jumps by {jump:.2e} at row {horizon}: a line at the horizon")
 
-    def test_threads(self):
-        """Byte-identical PNG and EXR for --threads 1 and 2 (and 8)."""
-        vdb.write(self.path("blobs.vdb"), grids=[blob_cloud()])
-        for ext in ("png", "exr"):
-            with self.subTest(format=ext):
-                outs = []
-                for t in ("1", "2", "8"):
-                    out = self.path(f"t{t}.{ext}")
-                    self.render(self.path("blobs.vdb"), out, "--res", "97x61", "--threads", t, "--kappa", "0.2")
-                    outs.append(open(out, "rb").read())
-                self.assertEqual(outs[0], outs[1], "--threads 1 and 2 differ")
-                self.assertEqual(outs[0], outs[2], "--threads 1 and 8 differ")
-
     def test_exr(self):
         """EXR: linear half RGBA; alpha is the opacity with --transparent, colour premultiplied."""
         vdb.write(self.path("blobs.vdb"), grids=[blob_cloud()])

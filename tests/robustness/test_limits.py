@@ -104,13 +104,16 @@ class Limits(robust.RobustCase):
         # hold is trusted; the bake starts and dies "out of memory" after ~40 s under RLIMIT_AS.
         mem = scratch.write("in/memory.json", robust.small_template(extra=memory_template))
         case("bake: 2e12-voxel cloud with --max-voxels 2^50 (past the machine's memory)", "cloudbake",
-             [mem, "-o", vdb, "--max-voxels", str(1 << 50)], (4,), ["memory"], [ESTIMATE])
+             [mem, "-o", vdb, "--max-voxels", str(1 << 50)], (4,), ["memory"],
+             [ESTIMATE, r"need about [0-9.]+ [KMGTP]iB, more than half of the memory"])
         case("bake: --max-voxels 1000", "cloudbake", [small, "-o", vdb, "--max-voxels", "1000"], (4,),
-             ["1000"], [ESTIMATE])
+             ["1000"], [ESTIMATE, r"an estimated [0-9.e+]+ active voxels .* exceeds --max-voxels 1000"])
         case("bake: --voxel-size 0.01 on a 1.4 km cloud", "cloudbake", [small, "-o", vdb, "--voxel-size", "0.01"],
              (4,), ["max-voxels"], [ESTIMATE])
-        case("bake: --voxel-size 1e-300", "cloudbake", [small, "-o", vdb, "--voxel-size", "1e-300"], (2, 4),
-             ["voxel"])
+        case("bake: --voxel-size 2e-5 (below the documented 1e-4)", "cloudbake", [small, "-o", vdb, "--voxel-size", "2e-5"],
+             (2,), [], [re.escape("--voxel-size: found voxel size 2e-05, expected at least 1e-4")])
+        case("bake: --voxel-size 1e-300", "cloudbake", [small, "-o", vdb, "--voxel-size", "1e-300"], (2,),
+             ["voxel"], [re.escape("--voxel-size: found voxel size 1e-300, too small")])
         case("bake: --max-voxels 0", "cloudbake", [small, "-o", vdb, "--max-voxels", "0"], (2,), ["max-voxels"])
         case("bake: --max-voxels 2^64", "cloudbake", [small, "-o", vdb, "--max-voxels", str(1 << 64)], (2,),
              ["max-voxels"])

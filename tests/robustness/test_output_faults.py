@@ -182,7 +182,8 @@ class OutputFaults(robust.RobustCase):
                 f.fill()
                 f.method = "RLIMIT_FSIZE %d B, output %d B" % (fsize, full_size)
                 run_fault("%s: ulimit -f (RLIMIT_FSIZE)" % tag, program, argv(), f, os.path.join(f.path, "out" + ext),
-                          limits={resource.RLIMIT_FSIZE: fsize})
+                          limits={resource.RLIMIT_FSIZE: fsize},
+                          words=["write failed"] if (program, ext) == ("cloudbake", ".vdb") else ())
 
                 # Full disk via a tiny tmpfs.
                 f = Folder(os.path.join(scratch.path, "full_%s_%s" % (program, ext[1:])), {"out" + ext: OLD})
@@ -227,11 +228,11 @@ class OutputFaults(robust.RobustCase):
                 named_vdb = os.path.join(f.path, "t.vdb")   # a template named .vdb, so the extension is valid
                 shutil.copy(tpl, named_vdb)
                 os.link(named_vdb, os.path.join(f.path, "hardlink.vdb"))
-                for label, target in [("same path", named_vdb),
-                                      ("another spelling", os.path.join(f.path, "..", "same_bake", ".", "t.vdb")),
-                                      ("a hard link to it", os.path.join(f.path, "hardlink.vdb"))]:
+                for label, target, words in [("same path", named_vdb, ["is the input file"]),
+                                             ("another spelling", os.path.join(f.path, "..", "same_bake", ".", "t.vdb"), ["input"]),
+                                             ("a hard link to it", os.path.join(f.path, "hardlink.vdb"), ["input"])]:
                     run_fault("cloudbake: output = input (%s)" % label, "cloudbake",
-                              lambda target: [named_vdb, "-o", target, "--quiet"], f, target, words=["input"])
+                              lambda target: [named_vdb, "-o", target, "--quiet"], f, target, words=words)
                 scene = os.path.join(f.path, "scene.json")
                 with open(scene, "w") as sf:
                     sf.write('{"cloudbake": 1, "name": "s", "clouds": [{"template": "t.vdb"}]}\n')
