@@ -40,8 +40,8 @@ target_include_directories(cloudbake_bake PUBLIC
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CLOUDBAKE_HWY_INCLUDE_DIR})
 target_link_libraries(cloudbake_bake
   PUBLIC cloudbake::format cloudbake::common TBB::tbb
-  PRIVATE OpenVDB::openvdb ${CLOUDBAKE_HWY_LIBRARY} $<BUILD_INTERFACE:cloudbake_warnings>)
+  PRIVATE cloudbake::vdb OpenVDB::openvdb ${CLOUDBAKE_HWY_LIBRARY} $<BUILD_INTERFACE:cloudbake_warnings>)
 
 # huge_page_buffers.cpp: the executable's own operator new[] for the grid's leaf buffers.
 add_executable(cloudbake main.cpp huge_page_buffers.cpp)
-target_link_libraries(cloudbake PRIVATE cloudbake::bake CLI11::CLI11 cloudbake_warnings)
+target_link_libraries(cloudbake PRIVATE cloudbake::bake cloudbake::vdb CLI11::CLI11 cloudbake_warnings)

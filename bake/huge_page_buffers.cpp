@@ -10,6 +10,8 @@
 // given back. When the mapping cannot be had (an address-space limit) or is full, the heap
 // serves them. Linked into the executable only: a consumer of cloudbake::bake keeps its own
 // allocator.
+#include "cloudbake/vdb/page_buffer.h"
+
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
@@ -17,14 +19,13 @@
 #include <mutex>
 #include <new>
 
-#include <sys/mman.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
 namespace {
 
 constexpr size_t kBlock = 2048;                 // sizeof(float[512])
-constexpr size_t kHugePage = size_t(2) << 20;
+constexpr size_t kHugePage = cloudbake::vdb::PageBuffer::kHugePage;
 
 class BufferPool {
 public:
@@ -41,11 +42,10 @@ public:
             bytes = size_t(as.rlim_cur / 2);
         bytes = bytes / kHugePage * kHugePage;
         if (bytes == 0) return;
-        void* p = ::mmap(nullptr, bytes + kHugePage, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
-        if (p == MAP_FAILED) return;
-        // Aligned to a huge page, so that every 2 MiB of it can be one.
-        char* base = reinterpret_cast<char*>((reinterpret_cast<uintptr_t>(p) + kHugePage - 1) / kHugePage * kHugePage);
-        ::madvise(base, bytes, MADV_HUGEPAGE);
+        // The project's huge-page mapping (aligned to a huge page, so that every 2 MiB of it can
+        // be one), address space only until written.
+        char* base = static_cast<char*>(cloudbake::vdb::PageBuffer::mapHuge(bytes, /*noReserve=*/true));
+        if (!base) return;
         mBase = base;
         mEnd = base + bytes;
     }

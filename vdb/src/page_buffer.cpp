@@ -21,9 +21,18 @@ void* PageBuffer::map(size_t bytes)
         if (p == MAP_FAILED) throw std::bad_alloc();
         return p;
     }
+    void* p = mapHuge(size);
+    if (!p) throw std::bad_alloc();
+    return p;
+}
+
+void* PageBuffer::mapHuge(size_t bytes, bool noReserve) noexcept
+{
+    const size_t size = (bytes + kHugePage - 1) / kHugePage * kHugePage;
+    if (size == 0) return nullptr;
     // Huge pages need 2 MiB alignment: map one more, keep the aligned part.
-    void* p = ::mmap(nullptr, size + kHugePage, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-    if (p == MAP_FAILED) throw std::bad_alloc();
+    void* p = ::mmap(nullptr, size + kHugePage, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | (noReserve ? MAP_NORESERVE : 0), -1, 0);
+    if (p == MAP_FAILED) return nullptr;
     const uintptr_t start = reinterpret_cast<uintptr_t>(p), aligned = (start + kHugePage - 1) / kHugePage * kHugePage;
     if (aligned > start) ::munmap(p, aligned - start);
     ::munmap(reinterpret_cast<void*>(aligned + size), start + kHugePage - aligned);

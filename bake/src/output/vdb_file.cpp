@@ -18,7 +18,6 @@
 #include <tbb/task_arena.h>
 
 #include <fcntl.h>
-#include <sys/mman.h>
 #include <unistd.h>
 
 namespace cloudbake::bake {
@@ -143,25 +142,6 @@ void commitHashed(AtomicOutput& out, const HashingFileBuf& buf, uint64_t size, c
     out.commit(size_t(size));
     if (std::getenv("CLOUDBAKE_PROFILE"))
         std::fprintf(stderr, "profile:   fsync, rename %6.1f ms\n", 1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-}
-
-Arena::Arena(size_t bytes)
-{
-    if (bytes == 0) return;
-    const size_t huge = size_t(2) << 20;
-    mSize = (bytes + huge - 1) / huge * huge + huge;  // room to align to 2 MiB
-    void* p = ::mmap(nullptr, mSize, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-    if (p == MAP_FAILED) throw std::bad_alloc();
-    mMap = static_cast<char*>(p);
-    mBase = reinterpret_cast<char*>((reinterpret_cast<uintptr_t>(mMap) + huge - 1) / huge * huge);
-#ifdef MADV_HUGEPAGE
-    ::madvise(mBase, mSize - size_t(mBase - mMap), MADV_HUGEPAGE);  // advice only: failure is fine
-#endif
-}
-
-Arena::~Arena()
-{
-    if (mMap) ::munmap(mMap, mSize);
 }
 
 std::vector<CloudbakeMetadata> cloudbakeMetadata(const GridMetadata& meta)

@@ -6,6 +6,7 @@
 
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/bake/vdb_io.h"
+#include "cloudbake/vdb/page_buffer.h"
 
 #include <chrono>
 #include <cstddef>
@@ -72,22 +73,18 @@ private:
 // Error(ExitCode::Output) naming `path`.
 void commitHashed(AtomicOutput& out, const HashingFileBuf& buf, uint64_t size, const std::string& path);
 
-// Anonymous memory for the compressed leaves the writer keeps, in transparent huge pages where
-// the kernel has them (madvise mode): writing a few MiB into fresh 4 KiB pages is one page
-// fault per page, which costs more than compressing them again on a virtual machine with slow
-// faults; a 2 MiB page is one fault. Untouched parts cost nothing. std::bad_alloc on failure.
+// Anonymous memory for the compressed leaves the writer keeps: the project's page-mapped
+// arena (cloudbake/vdb/page_buffer.h), in transparent huge pages where the kernel has them
+// (madvise mode): writing a few MiB into fresh 4 KiB pages is one page fault per page, which
+// costs more than compressing them again on a virtual machine with slow faults; a 2 MiB page
+// is one fault. Untouched parts cost nothing. std::bad_alloc on failure.
 class Arena {
 public:
-    explicit Arena(size_t bytes);
-    ~Arena();
-    Arena(const Arena&) = delete;
-    Arena& operator=(const Arena&) = delete;
-    char* at(size_t offset) const { return mBase + offset; }
+    explicit Arena(size_t bytes) : mBuf(bytes) {}
+    char* at(size_t offset) const { return static_cast<char*>(mBuf.data()) + offset; }
 
 private:
-    char* mMap = nullptr;
-    char* mBase = nullptr;
-    size_t mSize = 0;
+    cloudbake::vdb::PageBuffer mBuf;
 };
 
 // cloudbake's own metadata of a baked grid (docs/FORMATS.md, "The baked grid"): each

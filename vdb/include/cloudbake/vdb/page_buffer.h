@@ -37,6 +37,12 @@ public:
     // The mapping itself (also PageAllocator's): unmap takes the size map was given.
     static void* map(size_t bytes);  // throws std::bad_alloc
     static void unmap(void* p, size_t bytes) noexcept;
+    // The huge-page mapping under map() for 2 MiB and up (and under the cloudbake
+    // executable's leaf-buffer pool, bake/huge_page_buffers.cpp): `bytes` rounded up to whole
+    // huge pages, aligned to one and madvised for them; nullptr when the kernel refuses.
+    // `noReserve`: address space only (MAP_NORESERVE), for a pool as large as the memory.
+    // Unmap with unmap(p, bytes) (bytes >= kHugePage).
+    static void* mapHuge(size_t bytes, bool noReserve = false) noexcept;
 
 private:
     void* mData = nullptr;
