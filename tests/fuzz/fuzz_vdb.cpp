@@ -1,29 +1,32 @@
 // libFuzzer target: the renderer's VDB and NanoVDB readers, cloudbake::render::loadFogGrid,
-// on arbitrary bytes written to a file (it takes a path, like cloudrender does; the format
-// is told by the magic number). The corpus holds .nvdb seeds (zip, blosc, Fp16+zip from
-// nanovdb_convert): an uncompressed NanoVDB grid has a 270 kB upper node, past -max_len, so
-// the grid-buffer walk is mutated through real files by tests/robustness/test_vdb_input.py.
+// on arbitrary bytes, opened once from memory (vdb::GridFile's in-memory constructor: the
+// same archive reading and decoding as a path, without the file; the format is told by the
+// magic number). The corpus holds .nvdb seeds (zip, blosc, Fp16+zip from nanovdb_convert):
+// an uncompressed NanoVDB grid has a 270 kB upper node, past -max_len, so the grid-buffer
+// walk is mutated through real files by tests/robustness/test_vdb_input.py, which also
+// covers reading from a path.
 //
 // Properties, beyond "does not crash, hang, leak or allocate without bound" (the run's
 // -rss_limit_mb / -malloc_limit_mb / -timeout catch the last three):
 //  - the only exceptions are cloudbake::Error with ExitCode::Input (exit 3) or
-//    ExitCode::Limit (exit 4), and the message names the file's path;
-//  - listGrids() agrees: it either throws the same way or lists grids;
+//    ExitCode::Limit (exit 4), and the message names the input (its name stands for the path);
+//  - an opened file's grids can be described, and a loaded grid is one of them;
 //  - an accepted grid has a finite, non-degenerate transform, an index box inside the
 //    documented limits, a finite maximum value, and round-trips index → world → index.
 #include "cloudbake/error.h"
 #include "cloudbake/render/grid_io.h"
+#include "cloudbake/vdb/reader.h"
 
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <string>
-#include <unistd.h>
 
 namespace {
 
-std::string gPath;
+const std::string gPath = "fuzz_vdb.input";  // the name messages must carry
 
 [[noreturn]] void violated(const char* what, const std::string& detail)
 {
@@ -46,35 +49,23 @@ bool finite(const cloudbake::Vec3& v)
 
 } // namespace
 
-extern "C" int LLVMFuzzerInitialize(int*, char***)
-{
-    // tmpfs when there is one: the file is rewritten for every input.
-    const char* dir = ::access("/dev/shm", W_OK) == 0 ? "/dev/shm" : "/tmp";
-    gPath = std::string(dir) + "/fuzz_vdb." + std::to_string(::getpid()) + ".vdb";
-    return 0;
-}
-
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size)
 {
-    if (gPath.empty()) LLVMFuzzerInitialize(nullptr, nullptr);
-    FILE* f = std::fopen(gPath.c_str(), "wb");
-    if (!f) std::abort();
-    if (size && std::fwrite(data, 1, size, f) != size) std::abort();
-    std::fclose(f);
-
     using namespace cloudbake;
     using namespace cloudbake::render;
-    bool listed = false;
+    std::optional<cloudbake::vdb::GridFile> file;
     try {
-        const std::vector<GridInfo> grids = listGrids(gPath);
-        (void)describeGrids(grids);
-        listed = true;
+        file.emplace(gPath, data, size);
+        (void)describeGrids(file->grids());
     } catch (const cloudbake::Error& e) {
-        checkError(e, "listGrids errors are input (3) or limit (4) errors");
+        checkError(e, "opening errors are input (3) or limit (4) errors");
+        return 0;
     }
     try {
-        const FogGrid g = loadFogGrid(gPath, "");
-        if (!listed) violated("a file that loads also lists its grids", gPath);
+        const FogGrid g = loadFogGrid(*file, "");
+        if (file->grids().empty()) violated("a file that loads lists its grids", "");
+        if (g.fileGrids().size() != file->grids().size()) violated("the loaded grid names the file's grids", "");
+        if (g.path() != gPath) violated("the loaded grid names the input", g.path());
         if (!g.valid()) violated("loadFogGrid returns a valid grid", "");
         const Vec3 vs = g.voxelSize();
         if (!finite(vs) || !(vs[0] > 0) || !(vs[1] > 0) || !(vs[2] > 0)) violated("voxel size finite and > 0", "");

@@ -193,3 +193,45 @@ TEST(ReaderVersions, HalfGridInAStream)
     expectSameValues(*grid, decodeOnly(path), "half grid in a stream");
     std::remove(path.c_str());
 }
+
+TEST(ReaderVersions, BytesInMemoryReadAsTheFile)
+{
+    // GridFile(name, data, size), the fuzz target's entry: the same grids and values as the
+    // file, for a file with grid offsets and a stream (whose walk at open also counts the
+    // tree, which decoding then reuses); messages carry the name.
+    openvdb::initialize();
+    auto grid = openvdb::FloatGrid::create(0.f);
+    fill<openvdb::FloatGrid>(*grid, [](float x) { return x; });
+    const std::string path = tempPath("memory.vdb");
+    writeFile<openvdb::FloatGrid>(grid, path, openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK);
+    std::ostringstream os(std::ios::binary);
+    openvdb::io::Stream(os).write(openvdb::GridCPtrVec{grid});
+    for (const auto& [what, bytes] : {std::make_pair(std::string("file"), readBytes(path)), std::make_pair(std::string("stream"), os.str())}) {
+        SCOPED_TRACE(what);
+        const vdb::GridFile file("in-memory " + what, bytes.data(), bytes.size());
+        ASSERT_EQ(file.grids().size(), 1u);
+        EXPECT_EQ(file.info().path, "in-memory " + what);
+        vdb::FogGridData d;
+        file.decode(0, d);
+        expectSameValues(*grid, d, what + " from memory");
+        EXPECT_EQ(d.path, "in-memory " + what);
+        // Cut short: refused as the file would be, naming the input.
+        try {
+            const vdb::GridFile cut("cut " + what, bytes.data(), bytes.size() / 2);
+            vdb::FogGridData c;
+            cut.decode(0, c);
+            ADD_FAILURE() << "half the bytes were accepted";
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ExitCode::Input);
+            EXPECT_NE(std::string(e.what()).find("cut " + what), std::string::npos) << e.what();
+        }
+    }
+    try {
+        const vdb::GridFile empty("nothing", nullptr, 0);
+        ADD_FAILURE() << "0 bytes were accepted";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::Input);
+        EXPECT_NE(std::string(e.what()).find("nothing: is empty"), std::string::npos) << e.what();
+    }
+    std::remove(path.c_str());
+}

@@ -257,7 +257,7 @@ Archive readArchive(const uint8_t* data, size_t size)
                 c.fail("grid '" + g.info.name + "' is a " + type +
                        " grid in a file without grid offsets; only float and half grids can be read from such files");
             } else {
-                countTree(data, size, g, /*stream=*/true);  // sets g.blockPos and g.endPos
+                g.streamCounts = countTree(data, size, g, /*stream=*/true);  // sets g.blockPos and g.endPos
             }
         }
         // The grid's compression flags and metadata (for its class), bounded by its end.

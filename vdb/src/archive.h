@@ -8,10 +8,16 @@
 #include "cloudbake/vdb/grid_info.h"
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
 namespace cloudbake::vdb {
+
+// A float tree's node counts (topology.h's first step).
+struct TreeCounts {
+    uint64_t upperNodes = 0, lowerNodes = 0, leafNodes = 0, rootTiles = 0;
+};
 
 // One grid as its descriptor and its metadata describe it.
 struct GridRecord {
@@ -26,6 +32,9 @@ struct GridRecord {
     bool halfTree = false;  // a half grid (Tree_half_5_4_3, file version 225): 2-byte values throughout
     bool hasClaimedBBox = false;
     int32_t claimedMin[3] = {0, 0, 0}, claimedMax[3] = {0, 0, 0};
+    // In a file without grid offsets: the counts of the walk that found endPos (the same
+    // walk, over the same bytes, as countTree() bounded by endPos would repeat).
+    std::optional<TreeCounts> streamCounts;
 };
 
 struct Archive {

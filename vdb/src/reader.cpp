@@ -149,8 +149,27 @@ struct GridFile::Impl {
 
 GridFile::GridFile(const std::string& path) : mImpl(std::make_unique<Impl>())
 {
+    mImpl->bytes = readAllBytes(path);
+    describe(path);
+}
+
+GridFile::GridFile(const std::string& name, const void* data, size_t size) : mImpl(std::make_unique<Impl>())
+{
+    if (size == 0) throwInput(name + ": is empty (0 bytes), expected a VDB or NanoVDB file");
+    Bytes& b = mImpl->bytes;
+    b.n = size;
+    try {
+        b.buf = PageBuffer(size);
+    } catch (const std::bad_alloc&) {
+        throwLimit(name + ": out of memory reading " + formatBytes(double(size)));
+    }
+    std::memcpy(b.buf.data(), data, size);
+    describe(name);
+}
+
+void GridFile::describe(const std::string& path)
+{
     Impl& m = *mImpl;
-    m.bytes = readAllBytes(path);
     m.info.path = path;
     m.nano = isNanoVdb(m.bytes.data(), m.bytes.size());
     if (m.nano) {
@@ -214,7 +233,8 @@ void GridFile::decode(size_t index, FogGridData& out) const
     const size_t size = m.bytes.size();
     decodeGuarded(path, chosen.info.name, list, out, [&](FogGridData& d) {
         GridRecord g = chosen;
-        const TreeCounts counts = countTree(data, size, g, /*stream=*/false);  // checks every chunk
+        // A stream's grids were walked (and counted) when the archive was read.
+        const TreeCounts counts = chosen.streamCounts ? *chosen.streamCounts : countTree(data, size, g, /*stream=*/false);  // checks every chunk
         const double need = treeBytes(counts);
         if (mem && need > double(mem) / 2)
             throwLimit(path + ": grid '" + chosen.info.name + "' needs about " + formatBytes(need) + " in memory (" +

@@ -22,10 +22,6 @@
 
 namespace cloudbake::vdb {
 
-struct TreeCounts {
-    uint64_t upperNodes = 0, lowerNodes = 0, leafNodes = 0, rootTiles = 0;
-};
-
 // Where one leaf's buffer lies in the file: its value mask, then its compressed values.
 struct LeafChunk {
     size_t begin = 0, end = 0;

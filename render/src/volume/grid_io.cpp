@@ -155,10 +155,11 @@ std::string formatFileInfo(const FileInfo& fi)
     return out;
 }
 
-FogGrid loadFogGrid(const std::string& path, const std::string& gridName)
+FogGrid loadFogGrid(const std::string& path, const std::string& gridName) { return loadFogGrid(vdb::GridFile(path), gridName); }
+
+FogGrid loadFogGrid(const vdb::GridFile& file, const std::string& gridName)
 {
-    const vdb::GridFile file(path);
-    const size_t chosen = chooseGrid(path, file.grids(), file.uniqueNames(), gridName);
+    const size_t chosen = chooseGrid(file.info().path, file.grids(), file.uniqueNames(), gridName);
     auto data = std::make_shared<FogGridData>();
     file.decode(chosen, *data);
     finishGrid(*data);

@@ -63,6 +63,8 @@ private:
 // numbers, whatever the name) and return the chosen grid. Throws Error(Input) on every malformed,
 // unsupported or unrenderable input; Error(Limit) when the grid would not fit in memory.
 FogGrid loadFogGrid(const std::string& path, const std::string& gridName /* "" = default choice */);
+// The same from a file already open (its path in messages is the one it was opened with).
+FogGrid loadFogGrid(const vdb::GridFile& file, const std::string& gridName);
 
 // Several files as one grid: the tiles of one bake (cloudbake --tile I/N), rendered without
 // merging them into one file first. Each file's grid is chosen and decoded as loadFogGrid()

@@ -34,6 +34,8 @@ namespace cloudbake::vdb {
 class GridFile {
 public:
     explicit GridFile(const std::string& path);  // throws Error(Input), Error(Limit)
+    // The same from bytes in memory (copied); `name` stands for the path in messages.
+    GridFile(const std::string& name, const void* data, size_t size);
     ~GridFile();
     GridFile(GridFile&&) noexcept;
     GridFile& operator=(GridFile&&) noexcept;
@@ -52,6 +54,7 @@ public:
     void decode(size_t index, FogGridData& out) const;
 
 private:
+    void describe(const std::string& path);  // the archive of the bytes read
     struct Impl;
     std::unique_ptr<Impl> mImpl;
 };
