@@ -177,12 +177,19 @@ TreeCounts walkTree(ByteCursor& c, GridRecord& g, bool stream, ValueCodec& codec
 // Step 1's visitor: internal-node values into scratch (sized once for an upper node, every
 // value of it overwritten by each read), nothing kept.
 struct Counter {
-    std::vector<float> tiles = std::vector<float>(UpperLevel::kCount);
+    // Internal-node values are decompressed here to be checked, then dropped: one upper
+    // node's worth per thread, kept between walks (a fresh zeroed 128 KiB per walk was most
+    // of the cost of walking a small file).
+    static float* scratch()
+    {
+        static thread_local std::vector<float> tiles(UpperLevel::kCount);
+        return tiles.data();
+    }
     void rootRead(ByteCursor&, uint32_t) {}
-    float* upperTiles(uint32_t) { return tiles.data(); }
+    float* upperTiles(uint32_t) { return scratch(); }
     void upperRead(uint32_t, const uint64_t*, const uint64_t*) {}
     int32_t beginLower(ByteCursor&, uint32_t, uint32_t) { return -1; }
-    float* lowerTiles(int32_t) { return tiles.data(); }
+    float* lowerTiles(int32_t) { return scratch(); }
     void lowerRead(int32_t, const uint64_t*, const uint64_t*) {}
     void leafChunk(ByteCursor&, const LowerRecord&, uint32_t, const LeafChunk&) {}
     void finish(const std::vector<FogTree::RootEntry>&, const std::vector<size_t>&) {}
