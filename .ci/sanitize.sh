@@ -9,7 +9,11 @@
 #      input that caused it is left in build-fuzz/artifacts/<target>/ — commit it under
 #      tests/fuzz/regressions/<target>/ so CTest replays it.
 # Environment:
-#   FUZZ_SECONDS (default 60)        time per fuzz target
+#   FUZZ_SECONDS (default 30)        time per fuzz target: at the targets' rates on two cores
+#                                    under ASan (json ~5,000/s, mesh ~3,800/s, input ~3,400/s,
+#                                    vdb ~1,700/s) 50,000 to 160,000 inputs each, mutated from
+#                                    a corpus whose replay CTest already runs; 60 s doubled that
+#                                    for two more minutes of CI.
 #   SANITIZE_CC / SANITIZE_CXX       compiler for build-asan (default clang / clang++)
 #   SANITIZE_CTEST_EXCLUDE           ctest -E regex (default: the Blender/POV-Ray checks,
 #                                    which exercise third-party renderers, not our code)
@@ -19,7 +23,7 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 jobs="${CLOUDBAKE_JOBS:-2}"
-fuzz_seconds="${FUZZ_SECONDS:-60}"
+fuzz_seconds="${FUZZ_SECONDS:-30}"
 cc="${SANITIZE_CC:-clang}"
 cxx="${SANITIZE_CXX:-clang++}"
 exclude="${SANITIZE_CTEST_EXCLUDE:-crosscheck|blender|povray}"
@@ -45,12 +49,15 @@ ignorelist() {
     *) echo "" ;;
   esac
 }
+# ccache, when there is one, for both builds (they are rebuilt from scratch otherwise).
+launcher=()
+if command -v ccache >/dev/null 2>&1; then launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache); fi
 t0=$(stamp)
 
 if [ "${SANITIZE_SKIP_SUITE:-0}" != 1 ]; then
   echo "== sanitize: configure + build build-asan ($cxx, ASan+UBSan)"
   CC="$cc" CXX="$cxx" cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    -DCLOUDBAKE_SANITIZE=ON -DCMAKE_CXX_FLAGS="$(ignorelist "$cxx")" >/dev/null
+    -DCLOUDBAKE_SANITIZE=ON -DCMAKE_CXX_FLAGS="$(ignorelist "$cxx")" "${launcher[@]}" >/dev/null
   cmake --build build-asan -j "$jobs"
   t1=$(stamp)
   echo "== sanitize: build took $((t1 - t0)) s; running ctest (excluding: $exclude)"
@@ -64,7 +71,7 @@ if [ "${SANITIZE_SKIP_FUZZ:-0}" != 1 ]; then
   echo "== fuzz: configure + build build-fuzz (clang, libFuzzer)"
   CC=clang CXX=clang++ cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCLOUDBAKE_FUZZ=ON -DCLOUDBAKE_SANITIZE=ON -DCLOUDBAKE_BUILD_TESTS=OFF \
-    -DCMAKE_CXX_FLAGS="$(ignorelist clang++)" >/dev/null
+    -DCMAKE_CXX_FLAGS="$(ignorelist clang++)" "${launcher[@]}" >/dev/null
   targets=()
   # List once into a variable: `ninja ... | grep -q` under pipefail fails when grep's early
   # exit gives ninja a SIGPIPE, which silently dropped targets.
