@@ -78,7 +78,7 @@ TEST(LightPass, PhaseFunctionsAreNormalized)
         }
 }
 
-// Item 5: a slab of constant density between the sun and a probe: the sun light the probe
+// A slab of constant density between the sun and a probe: the sun light the probe
 // receives (single scattering) is exp(−κρL) of the unshadowed value, to 1e-3.
 TEST(LightPass, SlabBetweenSunAndProbeAttenuatesByBeerLambert)
 {
@@ -155,7 +155,7 @@ struct ProbeUnderSlab {
 
 } // namespace
 
-// Item 5: the cloud in the sun's shadow is darker by what the transmittance predicts.
+// The cloud in the sun's shadow is darker by what the transmittance predicts.
 TEST(CastShadows, ShadowedCloudDarkerByTheTransmittance)
 {
     const ProbeUnderSlab s;
@@ -239,7 +239,7 @@ Lighting physicalLighting(const LightPass& sun, const LightPass& up, const Light
 
 } // namespace
 
-// Item 5: --shadows off with per-cloud alt renders a single cloud exactly as before.
+// --shadows off with per-cloud alt renders a single cloud exactly as before.
 TEST(CastShadows, OffWithOneCloudIsTodaysImageExactly)
 {
     const FogGrid g = makeBoxes({kProbe, {{30, 14, 30}, {40, 20, 33}, 0.9f}});
@@ -250,7 +250,7 @@ TEST(CastShadows, OffWithOneCloudIsTodaysImageExactly)
     EXPECT_TRUE(sameBytes(renderWith(g, 1, Lighting{}), renderWith(g, 1, l)));
 }
 
-// Item 5: the same bytes for any thread count, light pass included.
+// The same bytes for any thread count, light pass included.
 TEST(LightPass, IdenticalForAnyThreadCount)
 {
     const FogGrid g = makeBoxes({kProbe, kSlab, {{40, 30, 5}, {60, 45, 20}, 1.1f}});
@@ -271,7 +271,7 @@ TEST(LightPass, IdenticalForAnyThreadCount)
     EXPECT_TRUE(sameBytes(phys[0], phys[2]));
 }
 
-// Item 5: no NaN at grazing sun angles, along an axis, or with the sun below the horizon.
+// No NaN at grazing sun angles, along an axis, or with the sun below the horizon.
 TEST(LightPass, NoNaNAtGrazingOrBelowHorizonSun)
 {
     const FogGrid g = makeBoxes({kProbe, kSlab});
