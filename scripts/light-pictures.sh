@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Makes the docs' light pictures, the Cycles EXRs put through cloudrender's exposure and tone
+# Makes docs/GUIDE.md's light pictures, the Cycles EXRs put through cloudrender's exposure and tone
 # curve:
 #  - four-way (docs/images/light_four_way.png): the shadow demo scene rendered ontogenetic
 #    without shadows, with cast shadows, physical, and by Blender's Cycles (256 samples, 32

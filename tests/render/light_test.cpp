@@ -1,4 +1,4 @@
-// Unit tests of the light (issue 10 item 5): the light pass (render/src/light.cpp), cast
+// Unit tests of the light: the light pass (render/src/light.cpp), cast
 // shadows and the physical model (render/src/marcher.cpp, shading.cpp), against analytic truth.
 #include "cloudbake/render/camera.h"
 #include "cloudbake/render/light.h"
@@ -62,7 +62,7 @@ Ray probeRay() { return Ray{Vec3{-40.0, 11.7, 31.6}, Vec3{1, 0, 0}}; }
 TEST(LightPass, AnisotropyFromThesisU)
 {
     EXPECT_NEAR(anisotropyFromU(0.0), 0.0, 1e-12);
-    EXPECT_NEAR(anisotropyFromU(0.75), 0.69, 0.01);  // the issue: u = 0.75 → g ≈ 0.69
+    EXPECT_NEAR(anisotropyFromU(0.75), 0.69, 0.01);  // Taxén eq. 3.14-3.15: u = 0.75 → g ≈ 0.69
     EXPECT_GT(anisotropyFromU(0.85), anisotropyFromU(0.7));
 }
 
@@ -77,7 +77,7 @@ TEST(LightPass, PhaseFunctionsAreNormalized)
         }
 }
 
-// Item 5: a slab of constant density between the sun and a probe: the sun light the probe
+// A slab of constant density between the sun and a probe: the sun light the probe
 // receives (single scattering) is exp(−κρL) of the unshadowed value, to 1e-3.
 TEST(LightPass, SlabBetweenSunAndProbeAttenuatesByBeerLambert)
 {
@@ -153,7 +153,7 @@ struct ProbeUnderSlab {
 
 } // namespace
 
-// Item 5: the cloud in the sun's shadow is darker by what the transmittance predicts.
+// The cloud in the sun's shadow is darker by what the transmittance predicts.
 TEST(CastShadows, ShadowedCloudDarkerByTheTransmittance)
 {
     const ProbeUnderSlab s;
@@ -230,7 +230,7 @@ Lighting physicalLighting(const LightPass& sun, const LightPass&, const LightPas
 
 } // namespace
 
-// Item 5: --shadows off with per-cloud alt renders a single cloud exactly as before.
+// --shadows off with per-cloud alt renders a single cloud exactly as before.
 TEST(CastShadows, OffWithOneCloudIsTodaysImageExactly)
 {
     const FogGrid g = makeBoxes({kProbe, {{30, 14, 30}, {40, 20, 33}, 0.9f}});
@@ -241,7 +241,7 @@ TEST(CastShadows, OffWithOneCloudIsTodaysImageExactly)
     EXPECT_TRUE(sameBytes(renderWith(g, 1, Lighting{}), renderWith(g, 1, l)));
 }
 
-// Item 5: the same bytes for any thread count, light pass included.
+// The same bytes for any thread count, light pass included.
 TEST(LightPass, IdenticalForAnyThreadCount)
 {
     const FogGrid g = makeBoxes({kProbe, kSlab, {{40, 30, 5}, {60, 45, 20}, 1.1f}});
@@ -262,7 +262,7 @@ TEST(LightPass, IdenticalForAnyThreadCount)
     EXPECT_TRUE(sameBytes(phys[0], phys[2]));
 }
 
-// Item 5: no NaN at grazing sun angles, along an axis, or with the sun below the horizon.
+// No NaN at grazing sun angles, along an axis, or with the sun below the horizon.
 TEST(LightPass, NoNaNAtGrazingOrBelowHorizonSun)
 {
     const FogGrid g = makeBoxes({kProbe, kSlab});
