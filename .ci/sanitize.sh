@@ -16,7 +16,9 @@
 #                                    for two more minutes of CI.
 #   SANITIZE_CC / SANITIZE_CXX       compiler for build-asan (default clang / clang++)
 #   SANITIZE_CTEST_EXCLUDE           ctest -E regex (default: the Blender/POV-Ray checks,
-#                                    which exercise third-party renderers, not our code)
+#                                    which exercise third-party renderers, not our code, and
+#                                    the physical model's accuracy matrix but its four cubes:
+#                                    the same code on bigger clouds, minutes under ASan)
 #   SANITIZE_SKIP_SUITE=1 / SANITIZE_SKIP_FUZZ=1   run only one half
 #   CLOUDBAKE_JOBS (default 2)
 set -euo pipefail
@@ -26,7 +28,7 @@ jobs="${CLOUDBAKE_JOBS:-2}"
 fuzz_seconds="${FUZZ_SECONDS:-30}"
 cc="${SANITIZE_CC:-clang}"
 cxx="${SANITIZE_CXX:-clang++}"
-exclude="${SANITIZE_CTEST_EXCLUDE:-crosscheck|blender|povray}"
+exclude="${SANITIZE_CTEST_EXCLUDE:-crosscheck|blender|povray|physical_matrix\.[a-bd-z]|physical_matrix\.congestus}"
 
 # halt on the first UB report, print stacks; leaks are errors.
 # intercept_tls_get_addr=0: clang 14's runtime (Debian bookworm's clang) reads the 16 bytes

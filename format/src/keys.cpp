@@ -125,7 +125,7 @@ void hermite(Table& t, const std::string& p, double p0, double p1, double r0, do
     t.push_back(number(p + "/r1", r1, coeff, "slope at opacity 1"));
 }
 
-// Animation (issue 13): the same section in templates and scenes. Frame numbers are what
+// Animation: the same section in templates and scenes. Frame numbers are what
 // Blender numbers frames with (≥ 0); a sequence of more than kMaxFrames is a refused limit
 // when baked, not a format error.
 const Range kSpeed = closed(-1e6, 1e6);  // m/s
@@ -246,7 +246,7 @@ Table makeSceneTable()
     t.push_back(vector("/shading/I_l", {0.42, 0.45, 0.52}, kColour, "base-shadow colour (eq. 3.19)"));
     t.push_back(number("/shading/a_k", 0.8, closed(0, 1e6), "base-shadow strength (eq. 3.19)"));
     t.push_back(number("/shading/a_e", 3.0, closed(0, 1e6), "base-shadow exponent (eq. 3.20)"));
-    // Light (issue 10): the light pass, cast shadows, the physical model.
+    // Light: the light pass, cast shadows, the physical model.
     t.push_back(choice("/shading/model", "ontogenetic", {"ontogenetic", "physical"},
                        "ontogenetic: Taxén's eq. 3.16-3.20; physical: the sun single-scattered and a multiple-scattering light field (section 3.1.1 optics)"));
     t.push_back(boolean("/shading/cast_shadows", true, "ontogenetic: darken by the sun transmittance of the light pass"));

@@ -1,4 +1,4 @@
-// cloudbake/render/light.h — the light pass (issue 10 item 1) and the clouds of a grid.
+// cloudbake/render/light.h — the light pass (the sun's deep shadow map) and the clouds of a grid.
 //
 // Light pass: a deep shadow map (Lokovic & Veach 2000) of the whole grid along one
 // direction (the sun's; the physical model also makes one straight up for the sky).
