@@ -12,9 +12,13 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <array>
+#include <climits>
+#include <cstring>
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <memory>
 
 namespace cloudbake::render {
 
@@ -34,6 +38,11 @@ constexpr double kMinPhotons = 32768.0, kMaxPhotons = 524288.0;
 // Fixed point of the deposits: a photon's relative weight (≤ 1) times ρ/ρ_maj (≤ 1) in
 // units of 2^-32; a cell can take 2^31 full deposits before its sum could overflow.
 constexpr double kFixed = 4294967296.0;
+// Fixed point of the cells' density mass (a cell of 6³ voxels of density 100 is far within).
+constexpr double kMassFixed = 268435456.0;
+// The photon sources: at most this many boxes of connected occupied bricks (more: the
+// boxes of connected super-bricks, then one box).
+constexpr int kMaxSourceBoxes = 256;
 // Per cell: the sun's and the sky's (mean channel) SH coefficients, the sky's RGB band 0.
 constexpr int kAcc = 2 * kShCoeffs + 3;
 
@@ -171,8 +180,23 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
     auto cellOf = [&](double p, int a) { return std::min(mN[a] - 1, std::max(0, int(std::floor((p - mOrigin[a]) * mInvCell)))); };
 
     // Per lattice cell: the density mass (Σ ρ over its voxels) and the majorant (the largest
-    // value within a voxel of it: a trilinear sample there mixes only those).
-    std::vector<float> mass(nCells, 0.f), maj(nCells, 0.f);
+    // value within a voxel of it: a trilinear sample there mixes only those). The leaves are
+    // spread over the threads; the mass is summed in fixed point (kMassFixed) and the
+    // majorant by an atomic maximum, both independent of the order the leaves come in.
+    std::vector<int64_t> massFx(nCells, 0);
+    std::vector<float> maj(nCells, 0.f);
+    auto raiseMaj = [&](size_t c, float v) {
+        // Positive floats order like their bit patterns.
+        uint32_t bits;
+        std::memcpy(&bits, &v, 4);
+        uint32_t* m = reinterpret_cast<uint32_t*>(&maj[c]);
+        uint32_t cur = __atomic_load_n(m, __ATOMIC_RELAXED);
+        while (cur < bits && !__atomic_compare_exchange_n(m, &cur, bits, true, __ATOMIC_RELAXED, __ATOMIC_RELAXED)) {}
+    };
+    auto addMassFx = [&](size_t c, double v) {
+        if (v == 0.0) return;
+        __atomic_fetch_add(&massFx[c], int64_t(std::llround(v * kMassFixed)), __ATOMIC_RELAXED);
+    };
     auto addBox = [&](const int64_t lo[3], const int64_t hi[3], float v, bool addMass) {
         // Voxels lo..hi−1 of value v: the majorant over the positions (lo − 1, hi).
         int c0[3], c1[3];
@@ -182,10 +206,7 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
         }
         for (int x = c0[0]; x <= c1[0]; ++x)
             for (int y = c0[1]; y <= c1[1]; ++y)
-                for (int z = c0[2]; z <= c1[2]; ++z) {
-                    float& m = maj[cellIndex(x, y, z)];
-                    m = std::max(m, v);
-                }
+                for (int z = c0[2]; z <= c1[2]; ++z) raiseMaj(cellIndex(x, y, z), v);
         if (!addMass) return;
         // A tile's mass: v times its voxels in each cell.
         for (int x = c0[0]; x <= c1[0]; ++x)
@@ -199,7 +220,7 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
                         const double i0 = std::max(double(lo[a]), std::ceil(cl)), i1 = std::min(double(hi[a]), std::ceil(ch));
                         n *= std::max(0.0, i1 - i0);
                     }
-                    mass[cellIndex(x, y, z)] += float(v * n);
+                    addMassFx(cellIndex(x, y, z), double(v) * n);
                 }
     };
     // A voxel's mass goes where its trilinear support is: the tent function over
@@ -212,26 +233,59 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
         if (x <= 1.0) return 1.0 - 0.5 * (1.0 - x) * (1.0 - x);
         return 1.0;
     };
-    auto addVoxelMass = [&](const int vx[3], float v) {
-        int c0[3], nc[3];
-        double wgt[3][3];
+    // A leaf's voxels reach the cells from cellOf(o − 1) on, at most kLeafCells per axis
+    // (cell side ≥ 2: 10 positions span ≤ 6 cells): summed in a local box first, then added.
+    constexpr int kDim = int(LeafLevel::kDim), kLeafCells = 6;
+    auto addLeafMass = [&](const int32_t o[3], const FogTree::Leaf& leaf) {
+        int base[3], nLoc[3], off[3][kDim], nc[3][kDim];
+        double wgt[3][kDim][3];
         for (int a = 0; a < 3; ++a) {
-            c0[a] = cellOf(double(vx[a]) - 1.0, a);
-            const int c1 = cellOf(double(vx[a]) + 1.0, a);
-            nc[a] = std::min(3, c1 - c0[a] + 1);
-            for (int k = 0; k < nc[a]; ++k) {
-                const int c = c0[a] + k;
-                // The lattice's first and last cells take what lies beyond them (none does:
-                // the lattice has two voxels of margin).
-                const double lo = c == 0 ? -1e300 : mOrigin[a] + c * cell, hi = c == mN[a] - 1 ? 1e300 : mOrigin[a] + (c + 1) * cell;
-                wgt[a][k] = tentCdf(hi - vx[a]) - tentCdf(lo - vx[a]);
+            base[a] = cellOf(double(o[a]) - 1.0, a);
+            nLoc[a] = cellOf(double(o[a] + kDim), a) - base[a] + 1;
+            for (int i = 0; i < kDim; ++i) {
+                const double vx = double(o[a] + i);
+                const int c0 = cellOf(vx - 1.0, a), c1 = cellOf(vx + 1.0, a);
+                off[a][i] = c0 - base[a];
+                nc[a][i] = std::min(3, c1 - c0 + 1);
+                for (int k = 0; k < nc[a][i]; ++k) {
+                    const int c = c0 + k;
+                    // The lattice's first and last cells take what lies beyond them (none does:
+                    // the lattice has two voxels of margin).
+                    const double lo = c == 0 ? -1e300 : mOrigin[a] + c * cell, hi = c == mN[a] - 1 ? 1e300 : mOrigin[a] + (c + 1) * cell;
+                    wgt[a][i][k] = tentCdf(hi - vx) - tentCdf(lo - vx);
+                }
             }
         }
-        for (int i = 0; i < nc[0]; ++i)
-            for (int j = 0; j < nc[1]; ++j)
-                for (int k = 0; k < nc[2]; ++k)
-                    mass[cellIndex(c0[0] + i, c0[1] + j, c0[2] + k)] += float(double(v) * wgt[0][i] * wgt[1][j] * wgt[2][k]);
+        double local[kLeafCells][kLeafCells][kLeafCells] = {};
+        float vmax = 0.f;
+        for (uint32_t n = 0; n < LeafLevel::kCount; ++n) {
+            const float v = leaf.values[n];
+            if (!(v > 0.f)) continue;
+            vmax = std::max(vmax, v);
+            const int lx = int(LeafLevel::localX(n)), ly = int(LeafLevel::localY(n)), lz = int(LeafLevel::localZ(n));
+            for (int i = 0; i < nc[0][lx]; ++i) {
+                const double wx = double(v) * wgt[0][lx][i];
+                for (int j = 0; j < nc[1][ly]; ++j) {
+                    const double wxy = wx * wgt[1][ly][j];
+                    for (int k = 0; k < nc[2][lz]; ++k) local[off[0][lx] + i][off[1][ly] + j][off[2][lz] + k] += wxy * wgt[2][lz][k];
+                }
+            }
+        }
+        if (!(vmax > 0.f)) return;
+        for (int i = 0; i < nLoc[0]; ++i)
+            for (int j = 0; j < nLoc[1]; ++j)
+                for (int k = 0; k < nLoc[2]; ++k) addMassFx(cellIndex(base[0] + i, base[1] + j, base[2] + k), local[i][j][k]);
+        const int64_t lo[3] = {o[0], o[1], o[2]};
+        const int64_t hi[3] = {lo[0] + kDim, lo[1] + kDim, lo[2] + kDim};
+        addBox(lo, hi, vmax, false);
     };
+    // The tiles here (few), the leaves listed for the threads.
+    struct LeafRef {
+        int32_t o[3];
+        int32_t leaf;
+    };
+    std::vector<LeafRef> leafRefs;
+    leafRefs.reserve(tree.leafCount);
     for (const FogTree::RootEntry& e : tree.root) {
         if (e.upper < 0) {
             if (e.value > 0.f) {
@@ -266,48 +320,51 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
                     }
                     continue;
                 }
-                const FogTree::Leaf& leaf = tree.leaves[size_t(li)];
-                float vmax = 0.f;
-                for (uint32_t n = 0; n < LeafLevel::kCount; ++n) {
-                    const float v = leaf.values[n];
-                    if (!(v > 0.f)) continue;
-                    vmax = std::max(vmax, v);
-                    const int vx[3] = {o[0] + int(LeafLevel::localX(n)), o[1] + int(LeafLevel::localY(n)), o[2] + int(LeafLevel::localZ(n))};
-                    addVoxelMass(vx, v);
-                }
-                if (vmax > 0.f) {
-                    const int64_t lo[3] = {o[0], o[1], o[2]};
-                    const int64_t hi[3] = {lo[0] + LeafLevel::kDim, lo[1] + LeafLevel::kDim, lo[2] + LeafLevel::kDim};
-                    addBox(lo, hi, vmax, false);
-                }
+                leafRefs.push_back(LeafRef{{o[0], o[1], o[2]}, li});
             }
         }
     }
+    tbb::task_arena massArena(P.threads > 0 ? P.threads : tbb::task_arena::automatic);
+    massArena.execute([&] {
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, leafRefs.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t k = r.begin(); k < r.end(); ++k) addLeafMass(leafRefs[k].o, tree.leaves[size_t(leafRefs[k].leaf)]);
+        });
+    });
+    std::vector<LeafRef>().swap(leafRefs);
+    // The slots, in the lattice's storage order (bricks of 4³ cells), and which bricks and
+    // super-bricks of 16³ cells hold any: a photon crosses an empty one in a single jump (the
+    // sky's photons cross a field's box mostly through empty air), and most of a field's air
+    // in jumps of 16 cells, not 4. Each brick keeps the cell box of its occupied cells (the
+    // photon sources below).
     mSlot.assign(nCells, -1);
     std::vector<float> slotMaj;
     std::vector<float> slotMass;
-    for (size_t c = 0; c < nCells; ++c) {
-        if (!(maj[c] > 0.f)) continue;
-        mSlot[c] = int32_t(slotMaj.size());
-        slotMaj.push_back(maj[c]);
-        slotMass.push_back(mass[c]);
-    }
-    // Bricks of 4³ cells holding no slot: a photon crosses one in a single jump (the sky's
-    // photons cross a field's box mostly through empty air).
     const int nb[3] = {(mN[0] + 3) / 4, (mN[1] + 3) / 4, (mN[2] + 3) / 4};
-    std::vector<uint8_t> brickFull(size_t(nb[0]) * size_t(nb[1]) * size_t(nb[2]), 0);
+    const size_t nBricks = size_t(nb[0]) * size_t(nb[1]) * size_t(nb[2]);
+    std::vector<uint8_t> brickFull(nBricks, 0);
     auto brickIndex = [&](int x, int y, int z) { return (size_t(x >> 2) * size_t(nb[1]) + size_t(y >> 2)) * size_t(nb[2]) + size_t(z >> 2); };
-    // And super-bricks of 16³ cells (4³ bricks) holding none: most of a field's air is
-    // crossed in jumps of 16 cells, not 4.
     const int ns[3] = {(mN[0] + 15) / 16, (mN[1] + 15) / 16, (mN[2] + 15) / 16};
     std::vector<uint8_t> superFull(size_t(ns[0]) * size_t(ns[1]) * size_t(ns[2]), 0);
     auto superIndex = [&](int x, int y, int z) { return (size_t(x >> 4) * size_t(ns[1]) + size_t(y >> 4)) * size_t(ns[2]) + size_t(z >> 4); };
-    for (int x = 0; x < mN[0]; ++x)
-        for (int y = 0; y < mN[1]; ++y)
-            for (int z = 0; z < mN[2]; ++z)
-                if (maj[cellIndex(x, y, z)] > 0.f) brickFull[brickIndex(x, y, z)] = 1, superFull[superIndex(x, y, z)] = 1;
+    std::vector<std::array<int, 6>> brickBox(nBricks, std::array<int, 6>{INT32_MAX, INT32_MAX, INT32_MAX, -1, -1, -1});
+    for (size_t bi = 0; bi < nBricks; ++bi) {
+        const int bx = int(bi / (size_t(nb[1]) * size_t(nb[2]))), by = int(bi / size_t(nb[2]) % size_t(nb[1])), bz = int(bi % size_t(nb[2]));
+        for (int l = 0; l < 64; ++l) {
+            const size_t c = bi * 64 + size_t(l);
+            if (!(maj[c] > 0.f)) continue;
+            const int x = bx * 4 + (l >> 4), y = by * 4 + ((l >> 2) & 3), z = bz * 4 + (l & 3);
+            mSlot[c] = int32_t(slotMaj.size());
+            slotMaj.push_back(maj[c]);
+            slotMass.push_back(float(double(massFx[c]) * (1.0 / kMassFixed)));
+            brickFull[bi] = 1;
+            superFull[superIndex(x, y, z)] = 1;
+            std::array<int, 6>& bb = brickBox[bi];
+            bb[0] = std::min(bb[0], x), bb[1] = std::min(bb[1], y), bb[2] = std::min(bb[2], z);
+            bb[3] = std::max(bb[3], x), bb[4] = std::max(bb[4], y), bb[5] = std::max(bb[5], z);
+        }
+    }
     std::vector<float>().swap(maj);
-    std::vector<float>().swap(mass);
+    std::vector<int64_t>().swap(massFx);
     const size_t nSlots = slotMaj.size();
     if (nSlots == 0) return;
     mEmpty = false;
@@ -328,6 +385,125 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
             r[2] = std::min(r[2], v), r[3] = std::max(r[3], v);
         }
     };
+    // The photons start only over the shadows of the occupied regions: world boxes around the
+    // groups of connected occupied bricks. A photon whose line misses them all crosses no
+    // occupied cell and deposits nothing, so dropping those changes no expectation (a grid of
+    // small clouds far apart launched nearly all its photons past them). A source point is
+    // drawn from the boxes' projected rectangles in proportion to their areas; where those
+    // overlap the point could come from each of them, so its photon's power is divided by
+    // how many hold it (the sampling density is that count over the rectangles' total area).
+    struct SourceBox {
+        Vec3 c, h;  // world centre and half extents
+    };
+    std::vector<SourceBox> sources;
+    {
+        auto group = [&](const int m[3], const std::vector<std::array<int, 6>>& ub, std::vector<std::array<int, 6>>& out) {
+            std::vector<int32_t> parent(ub.size(), -1);
+            for (size_t i = 0; i < ub.size(); ++i)
+                if (ub[i][3] >= 0) parent[i] = int32_t(i);
+            auto find = [&](int32_t a) {
+                while (parent[size_t(a)] != a) a = parent[size_t(a)] = parent[size_t(parent[size_t(a)])];
+                return a;
+            };
+            auto idx = [&](int x, int y, int z) { return (size_t(x) * size_t(m[1]) + size_t(y)) * size_t(m[2]) + size_t(z); };
+            for (int x = 0; x < m[0]; ++x)
+                for (int y = 0; y < m[1]; ++y)
+                    for (int z = 0; z < m[2]; ++z) {
+                        const size_t i = idx(x, y, z);
+                        if (parent[i] < 0) continue;
+                        for (int dx = 0; dx <= 1; ++dx)
+                            for (int dy = -1; dy <= 1; ++dy)
+                                for (int dz = -1; dz <= 1; ++dz) {
+                                    if (dx == 0 && (dy < 0 || (dy == 0 && dz <= 0))) continue;
+                                    const int X = x + dx, Y = y + dy, Z = z + dz;
+                                    if (X >= m[0] || Y < 0 || Y >= m[1] || Z < 0 || Z >= m[2]) continue;
+                                    const size_t j = idx(X, Y, Z);
+                                    if (parent[j] < 0) continue;
+                                    const int32_t a = find(int32_t(i)), b = find(int32_t(j));
+                                    if (a != b) parent[size_t(std::max(a, b))] = std::min(a, b);
+                                }
+                    }
+            std::vector<int32_t> slotOf(ub.size(), -1);
+            out.clear();
+            for (size_t i = 0; i < ub.size(); ++i) {
+                if (parent[i] < 0) continue;
+                const int32_t r = find(int32_t(i));
+                if (slotOf[size_t(r)] < 0) {
+                    slotOf[size_t(r)] = int32_t(out.size());
+                    out.push_back(ub[i]);
+                    continue;
+                }
+                std::array<int, 6>& b = out[size_t(slotOf[size_t(r)])];
+                for (int a = 0; a < 3; ++a) b[a] = std::min(b[a], ub[i][a]), b[a + 3] = std::max(b[a + 3], ub[i][a + 3]);
+            }
+            return out.size() <= size_t(kMaxSourceBoxes);
+        };
+        std::vector<std::array<int, 6>> cellBoxes;
+        if (!group(nb, brickBox, cellBoxes)) {
+            std::vector<std::array<int, 6>> superBox(superFull.size(), std::array<int, 6>{INT32_MAX, INT32_MAX, INT32_MAX, -1, -1, -1});
+            for (int x = 0; x < nb[0]; ++x)
+                for (int y = 0; y < nb[1]; ++y)
+                    for (int z = 0; z < nb[2]; ++z) {
+                        const std::array<int, 6>& b = brickBox[brickIndex(x * 4, y * 4, z * 4)];
+                        if (b[3] < 0) continue;
+                        std::array<int, 6>& s = superBox[superIndex(x * 4, y * 4, z * 4)];
+                        for (int a = 0; a < 3; ++a) s[a] = std::min(s[a], b[a]), s[a + 3] = std::max(s[a + 3], b[a + 3]);
+                    }
+            if (!group(ns, superBox, cellBoxes)) {
+                std::array<int, 6> all{INT32_MAX, INT32_MAX, INT32_MAX, -1, -1, -1};
+                for (const std::array<int, 6>& b : cellBoxes)
+                    for (int a = 0; a < 3; ++a) all[a] = std::min(all[a], b[a]), all[a + 3] = std::max(all[a + 3], b[a + 3]);
+                cellBoxes.assign(1, all);
+            }
+        }
+        for (const std::array<int, 6>& b : cellBoxes) {
+            BBox3 w;
+            for (int k = 0; k < 8; ++k) {
+                const Vec3 corner{mOrigin[0] + double((k & 1) ? b[3] + 1 : b[0]) * cell, mOrigin[1] + double((k & 2) ? b[4] + 1 : b[1]) * cell,
+                                  mOrigin[2] + double((k & 4) ? b[5] + 1 : b[2]) * cell};
+                w.expand(d.indexToWorld.apply(corner));
+            }
+            sources.push_back(SourceBox{w.center(), w.extent() * 0.5});
+        }
+    }
+    // The start plane lies beyond every source box.
+    double reach = radius;
+    for (const SourceBox& b : sources) reach = std::max(reach, length(b.c - centre) + length(b.h));
+    reach += 1.0;
+    const size_t nSources = sources.size();
+    // The sources' rectangles on the plane (U, V) normal to a direction, their areas'
+    // running sums (cdf[k + 1]), and of a point there: which box it comes from, how many hold it.
+    struct Shadows {
+        double rect[kMaxSourceBoxes][4];
+        double cdf[kMaxSourceBoxes + 1];
+    };
+    auto shadows = [&](const Vec3& U, const Vec3& V, Shadows& s) {
+        s.cdf[0] = 0.0;
+        for (size_t k = 0; k < nSources; ++k) {
+            const Vec3& c = sources[k].c;
+            const Vec3& h = sources[k].h;
+            const double cu = dot(c - centre, U), cv = dot(c - centre, V);
+            const double hu = std::fabs(U.x) * h.x + std::fabs(U.y) * h.y + std::fabs(U.z) * h.z;
+            const double hv = std::fabs(V.x) * h.x + std::fabs(V.y) * h.y + std::fabs(V.z) * h.z;
+            s.rect[k][0] = cu - hu, s.rect[k][1] = cu + hu, s.rect[k][2] = cv - hv, s.rect[k][3] = cv + hv;
+            s.cdf[k + 1] = s.cdf[k] + 4.0 * hu * hv;
+        }
+    };
+    // A point of the rectangles from two numbers in [0, 1): (u, v) and the count holding it.
+    auto pickShadow = [&](const Shadows& s, double a, double b, double& u, double& v) {
+        const double total = s.cdf[nSources];
+        const double at = a * total;
+        size_t k = size_t(std::upper_bound(s.cdf + 1, s.cdf + nSources + 1, at) - (s.cdf + 1));
+        k = std::min(k, nSources - 1);
+        const double area = s.cdf[k + 1] - s.cdf[k];
+        const double f = area > 0 ? std::min(1.0, std::max(0.0, (at - s.cdf[k]) / area)) : 0.5;
+        u = s.rect[k][0] + f * (s.rect[k][1] - s.rect[k][0]);
+        v = s.rect[k][2] + b * (s.rect[k][3] - s.rect[k][2]);
+        int count = 0;
+        for (size_t j = 0; j < nSources; ++j)
+            count += u >= s.rect[j][0] && u <= s.rect[j][1] && v >= s.rect[j][2] && v <= s.rect[j][3];
+        return std::max(1, count);
+    };
     const format::Background& bg = P.background;
     double skyMax = 0.0;
     for (const Vec3& c : {bg.color, bg.zenith, bg.horizon}) skyMax = std::max({skyMax, c.x, c.y, c.z});
@@ -339,6 +515,9 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
     const Vec3 sunTravel = sunOn ? normalize(P.sunDir) * -1.0 : Vec3{0, -1, 0};
     projectedRect(sunTravel, sunU, sunV, sunRect);
     const double sunArea = (sunRect[1] - sunRect[0]) * (sunRect[3] - sunRect[2]);
+    auto sunShadows = std::make_unique<Shadows>();
+    shadows(sunU, sunV, *sunShadows);
+    const double sunShadowArea = sunShadows->cdf[nSources];
     // The photon budget, split by the two sources' power (at least a quarter each).
     double perCell = P.photonsPerCell;
     const double photons = std::min(kMaxPhotons, std::max(kMinPhotons, perCell * double(nSlots)));
@@ -346,11 +525,32 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
     const double skyPower = skyOn ? skyMax * 4.0 * kPi * radius * radius : 0.0;
     double sunShare = sunPower / (sunPower + skyPower);
     if (sunOn && skyOn) sunShare = std::min(0.75, std::max(0.25, sunShare));
-    const uint64_t nSun = sunOn ? uint64_t(std::llround(photons * sunShare)) : 0;
-    const uint64_t nSky = skyOn ? uint64_t(std::llround(photons * (1.0 - sunShare))) : 0;
+    // The budget was the grid's box's; of it, the sources' shadows take about their share of
+    // its area (the sky's averaged over directions): as many photons reach the clouds as a
+    // launch over the whole box would bring there, at a fraction of the cost.
+    double skyFraction = 0.0;
+    {
+        auto s = std::make_unique<Shadows>();
+        constexpr int kDirs = 256;
+        for (int j = 0; j < kDirs; ++j) {
+            const double z = 1.0 - 2.0 * frac(0.5 + j * 0.8566748838545029), phi = 2.0 * kPi * frac(0.5 + j * 0.7338918566271260);
+            const double rz = std::sqrt(std::max(0.0, 1.0 - z * z));
+            Vec3 U, V;
+            double rect[4];
+            projectedRect(Vec3{rz * std::cos(phi), rz * std::sin(phi), z}, U, V, rect);
+            shadows(U, V, *s);
+            skyFraction += std::min(1.0, s->cdf[nSources] / std::max(1e-300, (rect[1] - rect[0]) * (rect[3] - rect[2])));
+        }
+        skyFraction /= kDirs;
+    }
+    const double sunFraction = std::min(1.0, sunShadowArea / std::max(1e-300, sunArea));
+    constexpr double kMinSourcePhotons = 8192.0;
+    auto budget = [&](double n, double fraction) { return uint64_t(std::llround(std::min(n, std::max(kMinSourcePhotons, n * fraction)))); };
+    const uint64_t nSun = sunOn && sunShadowArea > 0 ? budget(photons * sunShare, sunFraction) : 0;
+    const uint64_t nSky = skyOn ? budget(photons * (1.0 - sunShare), skyFraction) : 0;
     // A photon's deposits are relative to its source's unit power: the sun's per unit
     // irradiance (its colour is applied at lookup), the sky's per skyMax·(2r)²·4π/N.
-    const double sunUnit = nSun ? sunArea / double(nSun) : 0.0;
+    const double sunUnit = nSun ? sunShadowArea / double(nSun) : 0.0;
     const double skyArea = 4.0 * radius * radius;
     const double skyUnit = nSky ? skyMax * skyArea * 4.0 * kPi / double(nSky) : 0.0;
 
@@ -498,12 +698,14 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
         }
     };
     const uint64_t total = nSun + nSky;
+    tbb::enumerable_thread_specific<Shadows> threadShadows;
     std::vector<uint64_t> blockCollisions((total + 255) / 256, 0);
     tbb::task_arena arena(P.threads > 0 ? P.threads : tbb::task_arena::automatic);
     arena.execute([&] {
         tbb::parallel_for(tbb::blocked_range<uint64_t>(0, blockCollisions.size(), 1), [&](const tbb::blocked_range<uint64_t>& br) {
             GridSampler g(grid);
             int64_t* acc = threadAcc.local().data();
+            Shadows& sh = threadShadows.local();
             for (uint64_t blk = br.begin(); blk < br.end(); ++blk) {
                 uint64_t coll = 0;
                 for (uint64_t i = blk * 256; i < std::min(total, blk * 256 + 256); ++i) {
@@ -511,9 +713,10 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
                     if (i < nSun) {
                         // R2 (Roberts 2018) over the sun's rectangle.
                         const double a = frac(0.5 + double(i) * 0.7548776662466927), b = frac(0.5 + double(i) * 0.5698402909980532);
-                        const Vec3 start = centre + sunU * (sunRect[0] + a * (sunRect[1] - sunRect[0])) +
-                                           sunV * (sunRect[2] + b * (sunRect[3] - sunRect[2])) - sunTravel * (radius + 1.0);
-                        const double w0[3] = {1.0, 1.0, 1.0};
+                        double u, v;
+                        const double inv = 1.0 / double(pickShadow(*sunShadows, a, b, u, v));
+                        const Vec3 start = centre + sunU * u + sunV * v - sunTravel * reach;
+                        const double w0[3] = {inv, inv, inv};
                         trace(g, acc, rng, start, sunTravel, w0, false, coll);
                     } else {
                         // A 4D Kronecker sequence: direction uniform on the sphere, then a point of
@@ -524,15 +727,15 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
                         const double rz = std::sqrt(std::max(0.0, 1.0 - z * z));
                         const Vec3 travel{rz * std::cos(phi), rz * std::sin(phi), z};
                         Vec3 U, V;
-                        double rect[4];
-                        projectedRect(travel, U, V, rect);
-                        const double area = (rect[1] - rect[0]) * (rect[3] - rect[2]);
+                        basis(travel, U, V);
+                        shadows(U, V, sh);
+                        double u, v;
+                        const int count = pickShadow(sh, frac(0.5 + j * q3), frac(0.5 + j * q4), u, v);
                         const Vec3 L = skyRadiance(bg, travel * -1.0);
-                        const double scale = area / (skyArea * skyMax);
+                        const double scale = sh.cdf[nSources] / (double(count) * skyArea * skyMax);
                         const double w0[3] = {L.x * scale, L.y * scale, L.z * scale};
                         if (!(w0[0] > 0 || w0[1] > 0 || w0[2] > 0)) continue;
-                        const Vec3 start = centre + U * (rect[0] + frac(0.5 + j * q3) * (rect[1] - rect[0])) +
-                                           V * (rect[2] + frac(0.5 + j * q4) * (rect[3] - rect[2])) - travel * (radius + 1.0);
+                        const Vec3 start = centre + U * u + V * v - travel * reach;
                         trace(g, acc, rng, start, travel, w0, true, coll);
                     }
                 }

@@ -9,9 +9,14 @@
 // sees them) plus all the sky's light, direct or scattered. It is estimated by a forward
 // Monte Carlo photon trace (Jensen & Christensen 1998, volumetric photon maps) on a coarse
 // lattice over the grid:
-//  - Photons leave the sun (a parallel beam over the grid's box, power E_sun·A/N each, start
-//    points on a 2D Kronecker sequence) and the sky (a direction uniform on the sphere, a
-//    parallel beam over the box seen from it, power L_sky·A·4π/N), and random-walk through
+//  - Photons leave the sun (a parallel beam, power E_sun·A/N each, start points on a 2D
+//    Kronecker sequence) and the sky (a direction uniform on the sphere, a parallel beam seen
+//    from it, power L_sky·A·4π/N). A beam covers only the shadows of the occupied regions (the
+//    world boxes of connected occupied bricks of the lattice, A the sum of their projected
+//    rectangles; a point where k of them overlap carries 1/k of the power): a photon that misses
+//    them all could deposit nothing. The budget is the one a beam over the whole grid's box
+//    would get, times the shadows' share of that box's (so as many reach the clouds). They
+//    random-walk through
 //    the full-resolution trilinear density by delta tracking (Woodcock) with a majorant per
 //    lattice cell (the largest value of the leaves within a voxel of it). A real collision
 //    scatters with the true phase function (Henyey-Greenstein, or Cornette-Shanks by
@@ -32,7 +37,8 @@
 //    times the phase function's Legendre moment a_l (g^l for Henyey–Greenstein), evaluated
 //    at ω_o, clamped at 0.
 // Deterministic for any thread count: every photon's random numbers come from its index,
-// and deposits are summed in 64-bit fixed point (integer addition is associative).
+// and deposits, like the cells' density mass (summed over the leaves in parallel), are
+// summed in 64-bit fixed point (integer addition is associative).
 #pragma once
 
 #include "cloudbake/format/scene.h"
