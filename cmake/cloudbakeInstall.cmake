@@ -1,11 +1,12 @@
 # `cmake --install`: the executables, the EXR module, the public headers, the static
 # libraries and the CMake package `cloudbake` (find_package(cloudbake) gives
 # cloudbake::common, cloudbake::format, cloudbake::vdb, cloudbake::bake, cloudbake::render and the
-# module cloudbake::render_exr). Layout under the prefix (GNUInstallDirs):
+# modules cloudbake::render_exr and cloudbake::render_vdbout). Layout under the prefix (GNUInstallDirs):
 #   bin/cloudbake, bin/cloudrender
 #   include/cloudbake/...                        the headers of common, format, vdb, bake, render
 #   lib/libcloudbake_{common,format,vdb,bake,render}.a
 #   lib/cloudbake/libcloudbake_render_exr.so    dlopened by cloudrender (render/src/image/image_io.cpp)
+#   lib/cloudbake/libcloudbake_render_vdbout.so dlopened by cloudrender --export-light (render/src/light/light_export.cpp)
 #   lib/cmake/cloudbake/                         cloudbakeConfig.cmake, version, targets
 #   share/doc/cloudbake/                         LICENSE, README.md
 include(CMakePackageConfigHelpers)
@@ -18,7 +19,7 @@ install(TARGETS cloudbake cloudrender
 install(TARGETS cloudbake_common cloudbake_format cloudbake_vdb cloudbake_bake cloudbake_render
   EXPORT cloudbakeTargets
   ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}")
-install(TARGETS cloudbake_render_exr
+install(TARGETS cloudbake_render_exr cloudbake_render_vdbout
   EXPORT cloudbakeTargets
   LIBRARY DESTINATION "${CLOUDBAKE_INSTALL_MODULEDIR}")
 

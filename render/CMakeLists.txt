@@ -19,6 +19,12 @@ find_library(CLOUDBAKE_OIIO_UTIL_LIBRARY NAMES OpenImageIO_Util REQUIRED)
 add_library(cloudbake_render_exr MODULE src/image/exr_plugin.cpp)
 set_target_properties(cloudbake_render_exr PROPERTIES PREFIX "lib" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(cloudbake_render_exr PRIVATE ${CLOUDBAKE_OIIO_LIBRARY} ${CLOUDBAKE_OIIO_UTIL_LIBRARY} cloudbake_warnings)
+# The OpenVDB writer of --export-light, a module for the same reason: cloudrender reads VDBs
+# with cloudbake::vdb and does not link libopenvdb (src/light/vdbout_plugin.cpp).
+add_library(cloudbake_render_vdbout MODULE src/light/vdbout_plugin.cpp)
+set_target_properties(cloudbake_render_vdbout PROPERTIES PREFIX "lib" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+target_include_directories(cloudbake_render_vdbout PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(cloudbake_render_vdbout PRIVATE OpenVDB::openvdb cloudbake_warnings)
 
 add_library(cloudbake_render STATIC
   # volume/: the grid to render (cloudbake::vdb decodes it), its zero stencils
@@ -38,6 +44,7 @@ add_library(cloudbake_render STATIC
   # light/: the light passes and cloud boxes
   src/light/light.cpp
   src/light/scatter_field.cpp
+  src/light/light_export.cpp
   # ocean/: the sea
   src/ocean/ocean.cpp
   # image/: camera, exposure, dithering, PNG/EXR output
@@ -51,9 +58,10 @@ add_library(cloudbake_render STATIC
   src/jobs/job.cpp
 )
 add_library(cloudbake::render ALIAS cloudbake_render)
-add_dependencies(cloudbake_render cloudbake_render_exr)
+add_dependencies(cloudbake_render cloudbake_render_exr cloudbake_render_vdbout)
 target_compile_definitions(cloudbake_render PRIVATE
-  CLOUDBAKE_RENDER_EXR_MODULE="$<TARGET_FILE:cloudbake_render_exr>")
+  CLOUDBAKE_RENDER_EXR_MODULE="$<TARGET_FILE:cloudbake_render_exr>"
+  CLOUDBAKE_RENDER_VDBOUT_MODULE="$<TARGET_FILE:cloudbake_render_vdbout>")
 target_include_directories(cloudbake_render PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(cloudbake_render
@@ -74,9 +82,12 @@ target_link_libraries(cloudrender PRIVATE cloudbake::render CLI11::CLI11 cloudba
 # the installed cloudbake::render).
 set_target_properties(cloudbake_render PROPERTIES EXPORT_NAME render)
 set_target_properties(cloudbake_render_exr PROPERTIES EXPORT_NAME render_exr)
+set_target_properties(cloudbake_render_vdbout PROPERTIES EXPORT_NAME render_vdbout)
 cmake_path(ABSOLUTE_PATH CLOUDBAKE_INSTALL_MODULEDIR BASE_DIRECTORY "${CMAKE_INSTALL_PREFIX}"
   OUTPUT_VARIABLE _cloudbake_module_dir)
 file(RELATIVE_PATH _cloudbake_bin_to_module "${CMAKE_INSTALL_FULL_BINDIR}" "${_cloudbake_module_dir}")
 target_compile_definitions(cloudbake_render PRIVATE
   CLOUDBAKE_RENDER_EXR_MODULE_FROM_BIN="${_cloudbake_bin_to_module}/$<TARGET_FILE_NAME:cloudbake_render_exr>"
-  CLOUDBAKE_RENDER_EXR_MODULE_INSTALLED="${_cloudbake_module_dir}/$<TARGET_FILE_NAME:cloudbake_render_exr>")
+  CLOUDBAKE_RENDER_EXR_MODULE_INSTALLED="${_cloudbake_module_dir}/$<TARGET_FILE_NAME:cloudbake_render_exr>"
+  CLOUDBAKE_RENDER_VDBOUT_MODULE_FROM_BIN="${_cloudbake_bin_to_module}/$<TARGET_FILE_NAME:cloudbake_render_vdbout>"
+  CLOUDBAKE_RENDER_VDBOUT_MODULE_INSTALLED="${_cloudbake_module_dir}/$<TARGET_FILE_NAME:cloudbake_render_vdbout>")

@@ -41,6 +41,10 @@ int run(int argc, char** argv)
                    "output image: .png (8-bit sRGB) or .exr (linear half RGBA); for a sequence a pattern, frame_####.png");
     app.add_option("--frames", job.frames, "the frames A-B of a sequence input (default: every frame whose file exists)");
     app.add_option("--export-pov", job.exportPov, "write OUT.pov and OUT.df3 for POV-Ray (same camera, sun, background, kappa)");
+    app.add_option("--export-light", job.exportLight,
+                   "--lighting physical: write OUT.vdb, the density and the light it computed (sun_transmittance, "
+                   "multiple_scattering) for other renderers' emission (docs/FORMATS.md \"Light grids\")")
+        ->type_name("OUT.vdb");
     app.add_option("--res", job.resolution, "image size WxH (default 540x360, or the scene's camera resolution)")
         ->delimiter('x')
         ->expected(2)

@@ -1,6 +1,7 @@
 # install.consumer: `cmake --install` this build tree into a temporary prefix, build the
 # program in consumer/ against it with find_package(cloudbake), run it, and render an
-# .exr with the installed cloudrender (which must load the installed EXR module).
+# .exr with the installed cloudrender (which must load the installed EXR module), and export
+# light grids (the installed VDB writer module).
 # The consumer is compiled like this tree (compiler, build type, flags, sanitizers).
 get_directory_property(_cloudbake_compile_options COMPILE_OPTIONS)
 get_directory_property(_cloudbake_link_options LINK_OPTIONS)
@@ -27,5 +28,6 @@ add_test(NAME install.consumer
     "-DINCLUDEDIR=${CMAKE_INSTALL_INCLUDEDIR}"
     "-DMODULEDIR=${CLOUDBAKE_INSTALL_MODULEDIR}"
     "-DMODULE_NAME=$<TARGET_FILE_NAME:cloudbake_render_exr>"
+    "-DVDBOUT_MODULE_NAME=$<TARGET_FILE_NAME:cloudbake_render_vdbout>"
     -P "${CMAKE_CURRENT_SOURCE_DIR}/install_test.cmake")
 set_tests_properties(install.consumer PROPERTIES LABELS install TIMEOUT 900)

@@ -2,7 +2,8 @@
 #   1. cmake --install BUILD_DIR --prefix WORK_DIR/prefix; check the layout.
 #   2. Configure consumer/ with CMAKE_PREFIX_PATH=<prefix>, build it, run it.
 #   3. Render an .exr with <prefix>/bin/cloudrender; LD_DEBUG=files must show the
-#      installed EXR module being loaded, not the build tree's.
+#      installed EXR module being loaded, not the build tree's; the same for the VDB
+#      writer module of --export-light.
 # WORK_DIR is removed when everything passed (kept for inspection on failure, and removed
 # at the start of the next run).
 cmake_minimum_required(VERSION 3.20)
@@ -29,7 +30,7 @@ endfunction()
 run("cmake --install" "${CMAKE_BIN}" --install "${BUILD_DIR}" --prefix "${prefix}")
 foreach(f
     "${BINDIR}/cloudbake" "${BINDIR}/cloudrender"
-    "${MODULEDIR}/${MODULE_NAME}"
+    "${MODULEDIR}/${MODULE_NAME}" "${MODULEDIR}/${VDBOUT_MODULE_NAME}"
     "${LIBDIR}/libcloudbake_common.a" "${LIBDIR}/libcloudbake_format.a"
     "${LIBDIR}/libcloudbake_bake.a" "${LIBDIR}/libcloudbake_render.a"
     "${INCLUDEDIR}/cloudbake/error.h" "${INCLUDEDIR}/cloudbake/format/input.h"
@@ -123,5 +124,22 @@ if(NOT magic STREQUAL "762f3101")
   fail("${out}/puff.exr is not an OpenEXR file (${magic})")
 endif()
 message(STATUS "installed cloudrender loaded ${loaded_real} and wrote ${out}/puff.exr")
+
+run("installed cloudrender --export-light" "${CMAKE_BIN}" -E env LD_DEBUG=files
+  "${prefix}/${BINDIR}/cloudrender" "${out}/puff.vdb" --export-light "${out}/puff_light.vdb" --lighting physical --quiet)
+if(NOT stderr MATCHES "file=([^ \t\n]*/${VDBOUT_MODULE_NAME}) \\[[0-9]+\\];  generating link map")
+  fail("cloudrender --export-light loaded no ${VDBOUT_MODULE_NAME} (LD_DEBUG=files)")
+endif()
+file(REAL_PATH "${CMAKE_MATCH_1}" loaded_real)
+file(REAL_PATH "${prefix}/${MODULEDIR}/${VDBOUT_MODULE_NAME}" expected_real)
+if(NOT loaded_real STREQUAL expected_real)
+  fail("the installed cloudrender --export-light loaded ${loaded_real}, not ${expected_real}")
+endif()
+# OpenVDB's magic: the int64 0x56444220 (" BDV") little-endian.
+file(READ "${out}/puff_light.vdb" magic LIMIT 8 HEX)
+if(NOT magic STREQUAL "2042445600000000")
+  fail("${out}/puff_light.vdb is not an OpenVDB file (${magic})")
+endif()
+message(STATUS "installed cloudrender --export-light loaded ${loaded_real} and wrote ${out}/puff_light.vdb")
 
 file(REMOVE_RECURSE "${WORK_DIR}")

@@ -669,6 +669,114 @@ class RenderCli(unittest.TestCase):
               "df3 not scaled to 65535 or not padded")
 
 
+    # ------------------------------------------------------------------ --export-light
+
+    def export_light(self, src, out, *flags, expect=0):
+        return self.tool([ARGS.cloudrender, src, "--export-light", out, "--quiet", *flags], expect=expect)
+
+    def assert_light_grids(self, src, out):
+        """OUT holds the density (same name, values, transform, active voxels) and the light
+        grids on exactly its active voxels; returns (density, sun_transmittance, multiple_scattering)."""
+        names = {m.name: m for m in vdb.readAllGridMetadata(out)}
+        self.assertEqual(set(names), {"density", "sun_transmittance", "multiple_scattering"}, f"{out}: grids")
+        src_d = vdb.read(src, "density")
+        d, t, ms = (vdb.read(out, n) for n in ("density", "sun_transmittance", "multiple_scattering"))
+        self.assertIsInstance(t, vdb.FloatGrid)
+        self.assertIsInstance(ms, vdb.Vec3SGrid)
+        for g in (d, t, ms):
+            self.assertEqual(g.gridClass, vdb.GridClass.FOG_VOLUME, f"{g.name}: class")
+            for p in ((0, 0, 0), (7, -3, 11), (100, 40, -25)):
+                np.testing.assert_allclose(g.transform.indexToWorld(p), src_d.transform.indexToWorld(p), rtol=1e-12, atol=1e-9,
+                                           err_msg=f"{g.name}: transform differs from the input's density")
+        def active(g):
+            out = set()
+            for v in g.citerOnValues():  # a tile stands for its whole box
+                lo, hi = v.min, v.max
+                out.update((i, j, k) for i in range(lo[0], hi[0] + 1) for j in range(lo[1], hi[1] + 1) for k in range(lo[2], hi[2] + 1))
+            return out
+        want = active(src_d)
+        self.assertEqual(active(d), want, "density: active voxels")
+        self.assertEqual(active(t), want, "sun_transmittance: active voxels")
+        self.assertEqual(active(ms), want, "multiple_scattering: active voxels")
+        sa, da = src_d.getConstAccessor(), d.getConstAccessor()
+        self.assertTrue(all(sa.getValue(c) == da.getValue(c) for c in want), "density values changed")
+        tv = np.array([v.value for v in t.citerOnValues()])
+        self.assertTrue(np.all(tv > 0) and np.all(tv <= 1), f"sun_transmittance outside (0, 1]: {tv.min()} .. {tv.max()}")
+        mv = np.array([v.value for v in ms.citerOnValues()])
+        self.assertTrue(np.all(np.isfinite(mv)) and np.all(mv >= 0) and mv.max() > 0, "multiple_scattering not finite, >= 0 and > 0 somewhere")
+        self.assertEqual(t["sun_direction"], ms["sun_direction"])
+        for g in (t, ms):
+            for key in ("cloudbake_light", "sun_direction", "sun_irradiance", "kappa", "albedo"):
+                self.assertIn(key, g.metadata, f"{g.name}: metadata {key}")
+        return d, t, ms
+
+    def test_export_light(self):
+        """--lighting physical --export-light: a cube lit from +y (transmittance falls as
+        exp(-kappa*depth) from its sunlit face, ~1 there) and a cloud baked by cloudbake."""
+        g = fog_grid()
+        g.transform = vdb.createLinearTransform(voxelSize=0.5)
+        acc = g.getAccessor()
+        for i in range(16):
+            for j in range(16):
+                for k in range(16):
+                    acc.setValueOn((i, j, k), 1.0)
+        cube = self.path("cube.vdb")
+        vdb.write(cube, grids=[g])
+        out = self.path("cube_light.vdb")
+        err = self.export_light(cube, out, "--lighting", "physical", "--sun", "0,1,0", "--kappa", "0.4").stderr
+        d, t, ms = self.assert_light_grids(cube, out)
+        ta = t.getConstAccessor()
+        column = [ta.getValue((8, j, 8)) for j in range(15, -1, -1)]  # from the sunlit face down
+        self.assertGreater(column[0], 0.85, f"sunlit face: T {column[0]}")
+        self.assertTrue(all(b < a for a, b in zip(column, column[1:])), f"T not decreasing away from the sun: {column}")
+        # kappa 0.4 per world unit, voxel 0.5: optical depth 0.2 per voxel below the face.
+        for depth in (4, 8, 12):
+            want = math.exp(-0.2 * depth)
+            self.assertAlmostEqual(column[depth] / column[0], want, delta=0.1 * want,
+                                   msg=f"T at depth {depth} voxels relative to the face")
+        self.assertEqual(t["sun_direction"], "0,1,0")
+        self.assertIn("wrote " + self.path("again.vdb"), self.tool([ARGS.cloudrender, cube, "--export-light", self.path("again.vdb"),
+                                                 "--lighting", "physical", "--sun", "0,1,0", "--kappa", "0.4"]).stderr)
+        # Together with an image, the same grids.
+        self.tool([ARGS.cloudrender, cube, "-o", self.path("cube.png"), "--res", "32x24", "--export-light", self.path("both.vdb"),
+                   "--lighting", "physical", "--sun", "0,1,0", "--kappa", "0.4", "--quiet"])
+        self.assertTrue(os.path.exists(self.path("cube.png")) and os.path.exists(self.path("both.vdb")))
+        if ARGS.cloudbake and os.access(ARGS.cloudbake, os.X_OK):
+            baked = self.path("c.vdb")
+            self.tool([ARGS.cloudbake, os.path.join(ARGS.examples, "cumulus_humilis.json"), "-o", baked, "--voxel-size", "40", "--quiet"])
+            self.export_light(baked, self.path("c_light.vdb"), "--lighting", "physical")
+            self.assert_light_grids(baked, self.path("c_light.vdb"))
+
+    def test_export_light_errors(self):
+        """Each refusal: its exit status, a message naming the flag, and no file written."""
+        g = blob_cloud()
+        src = self.path("blobs.vdb")
+        vdb.write(src, grids=[g])
+        out = self.path("light.vdb")
+        cases = [
+            ([src, "--export-light", out], 2, "only with --lighting physical", out),
+            ([src, "--export-light", out, "--lighting", "reference"], 2, "only with --lighting physical", out),
+            ([src, "--export-light", self.path("missing/light.vdb"), "--lighting", "physical"], 5, "--export-light", self.path("missing/light.vdb")),
+            ([src, "--export-light", src, "--lighting", "physical"], 5, "--export-light", None),
+            ([src, "--export-light", self.path("light.exr"), "--lighting", "physical"], 2, "ending in .vdb", self.path("light.exr")),
+        ]
+        for args, code, words, absent in cases:
+            with self.subTest(args=args[1:]):
+                p = self.tool([ARGS.cloudrender, *args], expect=code)
+                self.assertIn("--export-light", p.stderr)
+                self.assertIn(words, p.stderr)
+                if absent:
+                    self.assertFalse(os.path.exists(absent), f"{absent} written")
+        self.assertEqual(os.listdir(self.tmp), ["blobs.vdb"], "a file or temporary left behind")
+        # An input that already holds light grids (an exported file) is refused before any work.
+        self.export_light(src, out, "--lighting", "physical")
+        again = self.path("again.vdb")
+        p = self.tool([ARGS.cloudrender, out, "--export-light", again, "--lighting", "physical"], expect=2)
+        self.assertIn("--export-light", p.stderr)
+        self.assertIn("already holds a grid named 'sun_transmittance'", p.stderr)
+        self.assertFalse(os.path.exists(again))
+
+
 def main():
     global ARGS
     ap = argparse.ArgumentParser()

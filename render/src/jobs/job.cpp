@@ -16,6 +16,7 @@
 #include "cloudbake/render/pov_export.h"
 #include "cloudbake/render/scene.h"
 #include "cloudbake/strings.h"
+#include "light/light_export.h"
 #include "light/scatter_field.h"
 #include "integrators/reference_render.h"
 
@@ -39,8 +40,8 @@ std::vector<std::string> inputsOf(const RenderJob& job) { return job.inputs.empt
 // Everything about the flags that can be checked before a file is read.
 void checkJob(const RenderJob& job)
 {
-    if (job.output.empty() && job.exportPov.empty() && !job.printScene && !job.list && !job.info)
-        throwUsage("nothing to do: give -o OUT.png|OUT.exr and/or --export-pov OUT.pov (or --list)");
+    if (job.output.empty() && job.exportPov.empty() && job.exportLight.empty() && !job.printScene && !job.list && !job.info)
+        throwUsage("nothing to do: give -o OUT.png|OUT.exr, --export-pov OUT.pov and/or --export-light OUT.vdb (or --list)");
     if (!job.output.empty()) {
         imageFormatFor(job.output);
         checkOutputPath(job.output, inputsOf(job));
@@ -48,6 +49,13 @@ void checkJob(const RenderJob& job)
     if (!job.exportPov.empty()) {
         checkOutputPath(job.exportPov, inputsOf(job));
         checkOutputPath(df3PathFor(job.exportPov), inputsOf(job));
+    }
+    if (!job.exportLight.empty()) {
+        // The light grids are the physical model's; reference renders compute no light grids
+        // and the ontogenetic model has none to export.
+        if (job.lighting != "physical")
+            throwUsage("--export-light " + job.exportLight + ": only with --lighting physical (the light it exports is the physical model's)");
+        checkLightExportPath(job.exportLight, inputsOf(job));
     }
     if (job.threads < 0) throwUsage("--threads " + std::to_string(job.threads) + ": expected 0 (all cores) or more");
     if (!(job.step > 0) || !std::isfinite(job.step) || job.step > 1e6)
@@ -130,6 +138,7 @@ int runSequence(const RenderJob& job)
         throwUsage("-o " + (job.output.empty() ? std::string("(none)") : job.output) + ": the input " + job.input +
                    " is a sequence, expected an output pattern with # for the frame number too (e.g. -o frame_####.png)");
     if (!job.exportPov.empty()) throwUsage("--export-pov with a sequence input: export one frame (name its file)");
+    if (!job.exportLight.empty()) throwUsage("--export-light with a sequence input: export one frame (name its file)");
     if (job.list) throwUsage("--list with a sequence input: list one frame (name its file)");
     std::vector<int64_t> frames;
     if (!job.frames.empty()) {
@@ -196,8 +205,8 @@ int runRenderJob(const RenderJob& job)
     if (job.info) {
         // Machine-readable, for programs (the Blender add-on): JSON only on stdout, so it
         // does not combine with rendering. Several inputs: an array, in their order.
-        if (!job.output.empty() || !job.exportPov.empty() || job.printScene || job.list)
-            throwUsage("--info prints JSON only; run it without -o, --export-pov, --print-scene and --list");
+        if (!job.output.empty() || !job.exportPov.empty() || !job.exportLight.empty() || job.printScene || job.list)
+            throwUsage("--info prints JSON only; run it without -o, --export-pov, --export-light, --print-scene and --list");
         const std::vector<std::string> ins = inputsOf(job);
         std::string out = ins.size() > 1 ? "[\n" : "";
         for (size_t i = 0; i < ins.size(); ++i) out += (i ? ",\n" : "") + vdb::fileInfoJson(fileInfo(ins[i]));
@@ -207,18 +216,19 @@ int runRenderJob(const RenderJob& job)
     }
     if (job.list) {
         for (const std::string& in : inputsOf(job)) std::fputs(formatFileInfo(fileInfo(in)).c_str(), stdout);
-        if (job.output.empty() && job.exportPov.empty() && !job.printScene) return 0;
+        if (job.output.empty() && job.exportPov.empty() && job.exportLight.empty() && !job.printScene) return 0;
     }
     const format::Scene resolved = sceneOf(job);
     if (job.printScene) {
         std::fputs(format::toJson(resolved, format::SceneParts::Render).c_str(), stdout);
-        if (job.output.empty() && job.exportPov.empty()) return 0;
+        if (job.output.empty() && job.exportPov.empty() && job.exportLight.empty()) return 0;
     }
     checkImageSize(resolved.camera.width, resolved.camera.height);
     if (resolved.ocean && !job.output.empty()) checkOceanMemory(*resolved.ocean);  // before anything is allocated
 
     const auto t0 = Clock::now();
     const FogGrid grid = loadFogGrids(inputsOf(job), job.gridName);
+    if (!job.exportLight.empty()) checkNoLightGrids(grid);
     const auto tLoaded = Clock::now();
     const Camera camera = frameCamera(resolved.camera, grid.worldBBox());
     // κ (exposure.h): --kappa, else the scene file's, else cloudbake's physical default for
@@ -279,7 +289,7 @@ int runRenderJob(const RenderJob& job)
                     formatSeconds(seconds(tR1, tW)) + "), " + kappaText + otherGrids(grid));
         const std::string advice = kappaAdvice(img, scene.shading.kappa, column);
         if (!advice.empty()) summary("cloudrender", job.quiet, "note: " + advice);
-    } else if (!job.output.empty()) {
+    } else if (!job.output.empty() || !job.exportLight.empty()) {
         // The light: clouds for eq. 3.20's alt, the light passes the model needs (light.h).
         const ShadingParams& sp = scene.shading;
         const bool physical = sp.model == format::ShadingModel::Physical;
@@ -348,42 +358,57 @@ int runRenderJob(const RenderJob& job)
         int passes = 0;
         if (sunPass) lightBytes += sunPass->stats().bytes, ++passes;
         if (field) lightBytes += field->stats().bytes;
-        RenderOptions ro;
-        ro.light = light;
-        ro.stepVoxels = job.step;
-        ro.samples = job.samples;
-        ro.threads = job.threads;
-        ro.transparent = job.transparent;
-        ro.quiet = job.quiet;
-        if (resolved.ocean) ro.ocean = &oceanView;
-        Image img = renderImage(grid, camera, scene, ro);
-        const auto tRendered = Clock::now();
-        if (physical && imageFormatFor(job.output) == ImageFormat::Png) toneMap(img, sp.exposure);
-        writeImage(img, job.output, job.transparent, inputsOf(job));
-        const auto tWritten = Clock::now();
-        summary("cloudrender", job.quiet,
-                "wrote " + job.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what +
-                    ", " + formatCount(double(img.samples)) + " samples" + antialiasing(img) + ", in " + formatSeconds(seconds(t0, tWritten)) +
-                    " (read " + formatSeconds(seconds(t0, tLoaded)) + ", light " + formatSeconds(seconds(tLight0, tLight1)) + " and " +
-                    formatBytes(double(lightBytes)) + " for " + std::to_string(clouds.count()) + " cloud" +
-                    (clouds.count() == 1 ? "" : "s") + (passes ? " and " + std::to_string(passes) + " light pass" + (passes == 1 ? "" : "es") : "") +
-                    (surface ? " and the ocean's " + std::to_string(surface->resolution()) + "² tile of " + formatNumber(std::round(surface->patchSize() * 10) / 10) + " m (" +
-                                   formatBytes(double(surface->bytes())) + ")"
-                             : resolved.ocean ? " and a mirror-flat sea" : "") +
-                    (field ? " and a light field of " + formatCount(double(field->stats().photons)) + " photons (" +
-                                 formatCount(double(field->stats().collisions)) + " collisions, " + formatCount(double(field->stats().cells)) +
-                                 " cells of " + formatNumber(std::round(field->stats().cell * 10) / 10) + " voxels, " +
-                                 formatSeconds(field->stats().seconds) + ")"
-                           : "") +
-                    ", render " + formatSeconds(seconds(tLight1, tRendered)) +
-                    ", write " + formatSeconds(seconds(tRendered, tWritten)) + "), " + kappaText + otherGrids(grid));
-        if (resolved.ocean && oceanView.cameraUnderwater)
+        if (!job.exportLight.empty()) {
+            LightExportParams ep;
+            ep.sunDir = light.sunDir;
+            ep.sunIrradiance = light.sunIrradiance;
+            ep.kappa = sp.kappa;
+            ep.albedo = sp.albedo;
+            const auto tE0 = Clock::now();
+            const LightExportResult r = exportLight(grid, *sunPass, field.get(), ep, job.exportLight, inputsOf(job));
             summary("cloudrender", job.quiet,
-                    "note: the camera (y " + formatNumber(camera.position().y) + ") is not above the ocean's surface (altitude " +
-                        formatNumber(resolved.ocean->altitude) +
-                        "): every ray is under water and the picture is the water's colour; raise the camera or lower ocean.altitude");
-        const std::string advice = kappaAdvice(img, scene.shading.kappa, column);
-        if (!advice.empty()) summary("cloudrender", job.quiet, "note: " + advice);
+                    "wrote " + job.exportLight + ": '" + grid.name() + "', '" + kSunTransmittanceGrid + "' (float) and '" +
+                        kMultipleScatteringGrid + "' (vec3s) over " + formatCount(double(r.voxels)) + " voxels in " +
+                        formatSeconds(seconds(tE0, Clock::now())) + " (light " + formatSeconds(seconds(tLight0, tLight1)) + "), " + kappaText);
+        }
+        if (!job.output.empty()) {
+            RenderOptions ro;
+            ro.light = light;
+            ro.stepVoxels = job.step;
+            ro.samples = job.samples;
+            ro.threads = job.threads;
+            ro.transparent = job.transparent;
+            ro.quiet = job.quiet;
+            if (resolved.ocean) ro.ocean = &oceanView;
+            Image img = renderImage(grid, camera, scene, ro);
+            const auto tRendered = Clock::now();
+            if (physical && imageFormatFor(job.output) == ImageFormat::Png) toneMap(img, sp.exposure);
+            writeImage(img, job.output, job.transparent, inputsOf(job));
+            const auto tWritten = Clock::now();
+            summary("cloudrender", job.quiet,
+                    "wrote " + job.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what +
+                        ", " + formatCount(double(img.samples)) + " samples" + antialiasing(img) + ", in " + formatSeconds(seconds(t0, tWritten)) +
+                        " (read " + formatSeconds(seconds(t0, tLoaded)) + ", light " + formatSeconds(seconds(tLight0, tLight1)) + " and " +
+                        formatBytes(double(lightBytes)) + " for " + std::to_string(clouds.count()) + " cloud" +
+                        (clouds.count() == 1 ? "" : "s") + (passes ? " and " + std::to_string(passes) + " light pass" + (passes == 1 ? "" : "es") : "") +
+                        (surface ? " and the ocean's " + std::to_string(surface->resolution()) + "² tile of " + formatNumber(std::round(surface->patchSize() * 10) / 10) + " m (" +
+                                       formatBytes(double(surface->bytes())) + ")"
+                                 : resolved.ocean ? " and a mirror-flat sea" : "") +
+                        (field ? " and a light field of " + formatCount(double(field->stats().photons)) + " photons (" +
+                                     formatCount(double(field->stats().collisions)) + " collisions, " + formatCount(double(field->stats().cells)) +
+                                     " cells of " + formatNumber(std::round(field->stats().cell * 10) / 10) + " voxels, " +
+                                     formatSeconds(field->stats().seconds) + ")"
+                               : "") +
+                        ", render " + formatSeconds(seconds(tLight1, tRendered)) +
+                        ", write " + formatSeconds(seconds(tRendered, tWritten)) + "), " + kappaText + otherGrids(grid));
+            if (resolved.ocean && oceanView.cameraUnderwater)
+                summary("cloudrender", job.quiet,
+                        "note: the camera (y " + formatNumber(camera.position().y) + ") is not above the ocean's surface (altitude " +
+                            formatNumber(resolved.ocean->altitude) +
+                            "): every ray is under water and the picture is the water's colour; raise the camera or lower ocean.altitude");
+            const std::string advice = kappaAdvice(img, scene.shading.kappa, column);
+            if (!advice.empty()) summary("cloudrender", job.quiet, "note: " + advice);
+        }
     }
     if (!job.exportPov.empty()) {
         const PovExportResult r = exportPov(grid, camera, scene, job.transparent, job.exportPov, inputsOf(job));

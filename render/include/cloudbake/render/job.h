@@ -20,6 +20,7 @@ struct RenderJob {
     std::string frames;      // --frames A-B of a sequence (empty: every frame whose file exists)
     std::string output;      // .png or .exr (empty: no image)
     std::string exportPov;   // OUT.pov (+ OUT.df3) (empty: no export)
+    std::string exportLight; // --export-light OUT.vdb: density + the physical model's light grids (empty: none)
     std::string scenePath;   // --scene
     std::string gridName;    // --grid (empty: density, else the first float fog volume)
     std::vector<double> resolution;  // --res W,H (empty: the scene's)
