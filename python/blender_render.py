@@ -162,6 +162,9 @@ def make_parser():
                          "scene's shading.albedo, 0.99)")
     ap.add_argument("--seed", type=_int_in(0, (1 << 31) - 1), default=0, metavar="N",
                     help="Cycles sampling seed (default 0; two seeds measure the noise)")
+    ap.add_argument("--engine", choices=("cycles", "eevee"), default="cycles",
+                    help="cycles (default) or eevee: EEVEE with volumetrics over the cloud's depth "
+                         "range, for a file of cloudrender --export-light (its light as emission)")
     ap.add_argument("--grid", default="", metavar="NAME",
                     help="grid to render (default density, else the first float grid)")
     return ap
@@ -219,6 +222,26 @@ def load_scene(path):
         return scene_format.load(path, "scene")
     except scene_format.FormatError as e:
         raise UserError(EXIT_USAGE, str(e))
+
+
+def setup_eevee(scene, ob, samples):
+    """EEVEE with its volumetric froxels spread linearly over the distances from the camera
+    to the cloud's box (EEVEE integrates volumes only between volumetric start and end, in
+    slices: a cloud kilometres away needs them there, not near the camera)."""
+    import bpy
+    from mathutils import Vector
+    scene.render.engine = "BLENDER_EEVEE"
+    bpy.context.view_layer.update()
+    cam = scene.camera.matrix_world.translation
+    d = [((ob.matrix_world @ Vector(c)) - cam).length for c in ob.bound_box]
+    eevee = scene.eevee
+    eevee.volumetric_start = max(0.01, 0.98 * min(d))
+    eevee.volumetric_end = 1.02 * max(d)
+    eevee.volumetric_sample_distribution = 0.0
+    eevee.volumetric_tile_size = "2"
+    eevee.volumetric_samples = 256
+    eevee.taa_render_samples = min(samples, 64)
+    scene.camera.data.clip_end = max(scene.camera.data.clip_end, 1.1 * max(d))
 
 
 def render(opts):
@@ -292,6 +315,8 @@ def render(opts):
     if opts["threads"]:
         scene.render.threads_mode = "FIXED"
         scene.render.threads = opts["threads"]
+    if opts["engine"] == "eevee":
+        setup_eevee(scene, ob, opts["samples"])
     scene.render.film_transparent = opts["transparent"]
     ext = os.path.splitext(opts["output"])[1].lower()
     settings = scene.render.image_settings

@@ -23,6 +23,7 @@ Units and conventions
   along each index axis (through the grid transform) to put the density back where the
   VDB says it is. `half_voxel='AUTO'` does that for cloudbake grids only.
 """
+import math
 import os
 import re
 
@@ -126,6 +127,69 @@ def make_material(name, grid_name, density_multiplier):
     return mat
 
 
+# cloudrender --export-light's grids (docs/FORMATS.md "Light grids").
+LIGHT_GRIDS = ("sun_transmittance", "multiple_scattering")
+
+
+def light_grids(grids, grid_name):
+    """The light grids' metadata when the file holds both for `grid_name`, else None:
+    {"sun_irradiance": (r, g, b), "albedo": a, "kappa": k}."""
+    by_name = {g["name"]: g for g in grids}
+    if not all(n in by_name for n in LIGHT_GRIDS):
+        return None
+    meta = by_name["sun_transmittance"]["metadata"]
+    if meta.get("density_grid", grid_name) != grid_name:
+        return None
+    try:
+        e = tuple(float(v) for v in str(meta["sun_irradiance"]).split(","))
+        return {"sun_irradiance": e, "albedo": float(meta["albedo"]), "kappa": float(meta["kappa"])}
+    except (KeyError, ValueError):
+        return None
+
+
+def make_light_material(name, grid_name, density_multiplier, albedo, sun_irradiance):
+    """The physical look as emission from the light grids (FORMATS.md "Light grids"):
+    absorption only (black colour: no light of the scene reaches the cloud, the grids hold
+    it), extinction density_multiplier * rho, and emission per scene unit
+        albedo * density_multiplier * rho * (E_sun * T_sun / (4 pi) + L_ms)
+    as Emission Strength (albedo * multiplier, rewritten by update_material) times Emission
+    Color (rho * (E_sun/(4 pi) * T_sun + L_ms), from Attribute nodes). Cycles and EEVEE."""
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes.clear()
+    out = nodes.new("ShaderNodeOutputMaterial")
+    out.location = (600, 0)
+    pv = nodes.new("ShaderNodeVolumePrincipled")
+    pv.location = (300, 0)
+    pv.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    pv.inputs["Absorption Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    pv.inputs["Density"].default_value = density_multiplier
+    pv.inputs["Density Attribute"].default_value = grid_name
+    pv.inputs["Emission Strength"].default_value = albedo * density_multiplier
+    attrs = {}
+    for i, n in enumerate((grid_name,) + LIGHT_GRIDS):
+        a = nodes.new("ShaderNodeAttribute")
+        a.attribute_name = n
+        a.location = (-600, 200 - 200 * i)
+        attrs[n] = a
+    mad = nodes.new("ShaderNodeVectorMath")  # T_sun * E_sun/(4 pi) + L_ms
+    mad.operation = "MULTIPLY_ADD"
+    mad.location = (-300, -100)
+    links.new(attrs["sun_transmittance"].outputs["Fac"], mad.inputs[0])
+    mad.inputs[1].default_value = tuple(e / (4.0 * math.pi) for e in sun_irradiance)
+    links.new(attrs["multiple_scattering"].outputs["Vector"], mad.inputs[2])
+    rho = nodes.new("ShaderNodeVectorMath")  # times rho
+    rho.operation = "SCALE"
+    rho.location = (0, -100)
+    links.new(mad.outputs["Vector"], rho.inputs[0])
+    links.new(attrs[grid_name].outputs["Fac"], rho.inputs["Scale"])
+    links.new(rho.outputs["Vector"], pv.inputs["Emission Color"])
+    links.new(pv.outputs["Volume"], out.inputs["Volume"])
+    mat["cloudbake_light_albedo"] = albedo
+    return mat
+
+
 def density_multiplier(kappa, density_scale=1.0, scale=1.0):
     """Principled Volume `Density` in WORLD render space: kappa * density_scale / scale
     (extinction per scene unit per unit of the grid's density; see the docstring)."""
@@ -160,6 +224,9 @@ def update_material(ob):
             vol.materials.append(mat)
     else:
         pv.inputs["Density"].default_value = value
+        mat = ob.data.materials[0]
+        if "cloudbake_light_albedo" in mat:  # emission scales with the extinction
+            pv.inputs["Emission Strength"].default_value = float(mat["cloudbake_light_albedo"]) * value
     return value
 
 
@@ -218,8 +285,14 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
     # Blender renders at half precision unless told otherwise.
     vol.render.precision = "FULL"
     vol.render.space = "WORLD"
-    vol.materials.append(make_material(name + " volume", grid["name"],
-                                       density_multiplier(kappa, 1.0, scale)))
+    light = light_grids(grids, grid["name"])
+    if light:
+        # A file of cloudrender --export-light: its physical look as emission.
+        vol.materials.append(make_light_material(name + " light", grid["name"], density_multiplier(kappa, 1.0, scale),
+                                                 light["albedo"], light["sun_irradiance"]))
+    else:
+        vol.materials.append(make_material(name + " volume", grid["name"],
+                                           density_multiplier(kappa, 1.0, scale)))
 
     ob = bpy.data.objects.new(name, vol)
     context.collection.objects.link(ob)

@@ -391,7 +391,11 @@ def apply_shading(volume, shading, kappa_given=False):
         return None
     a = float(shading["albedo"])
     g = anisotropy_from_u(float(shading["anisotropy_u"]))
-    pv.inputs["Color"].default_value = (a, a, a, 1.0)
+    mat = volume.data.materials[0]
+    if "cloudbake_light_albedo" not in mat:
+        # A light material (importer.make_light_material) scatters nothing: its albedo is
+        # in the emission, the one the light grids were computed with.
+        pv.inputs["Color"].default_value = (a, a, a, 1.0)
     pv.inputs["Anisotropy"].default_value = g
     done = {"albedo": a, "anisotropy": g}
     if kappa_given and hasattr(volume, "cloudbake") and shading["kappa"] > 0.0:

@@ -98,3 +98,13 @@ add_test(NAME crosscheck_light_reference
           --examples ${_examples} --work ${CMAKE_CURRENT_BINARY_DIR}/light_reference --threads 2)
 set_tests_properties(crosscheck_light_reference PROPERTIES TIMEOUT 1800 PROCESSORS 2
   LABELS "crosscheck;reference" SKIP_RETURN_CODE 77)
+
+# cloudrender --export-light in EEVEE: the exported light as the add-on's emission material
+# against cloudrender --lighting physical's picture of the front-lit congestus (160x107);
+# mean luminance in the cloud within +-15 %, correlation >= 0.85. About 40 s.
+add_test(NAME crosscheck_light_export
+  COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_light_export.py
+          --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender>
+          --blender ${CLOUDBAKE_BLENDER} --python-dir ${PROJECT_SOURCE_DIR}/python
+          --examples ${_examples} --work ${CMAKE_CURRENT_BINARY_DIR}/light_export --threads 2)
+set_tests_properties(crosscheck_light_export PROPERTIES TIMEOUT 600 PROCESSORS 2 LABELS crosscheck SKIP_RETURN_CODE 77)

@@ -1,0 +1,91 @@
+"""cloudrender --export-light in Blender's EEVEE: the exported light as emission
+(importer.make_light_material) against cloudrender --lighting physical's own picture.
+
+A baked cloud, a camera, a sun and a constant sky (test_light_physical.py's front-lit
+congestus): cloudrender renders a transparent linear EXR at twice --res (box-filtered 2x2)
+and writes the light grids; python/blender_render.py --engine eevee renders the exported
+file, whose light is emission and whose sun and sky reach nothing. Inside the cloud
+(cloudrender's alpha > 0.1) the Rec. 709 luminance must agree: mean within +-15 %,
+per-pixel Pearson correlation >= 0.85. The exported light is isotropic (FORMATS.md "Light
+grids"), so the front-lit view, where the phase function is near its mean, is the one compared.
+
+    test_light_export.py --cloudbake B --cloudrender R --blender BL --python-dir python
+                         --examples examples --work DIR
+"""
+import json
+import os
+import subprocess
+import sys
+import unittest
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import harness  # noqa: E402
+from test_light_physical import CASES, SKY, downsample2, luminance, side_by_side  # noqa: E402
+
+
+class ExportedLightInEevee(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        a = harness.args
+        cls.blender = harness.need_program(a.blender, "blender")
+        os.makedirs(a.work, exist_ok=True)
+
+    def run_ok(self, cmd, **kw):
+        r = subprocess.run(cmd, capture_output=True, text=True, **kw)
+        self.assertEqual(r.returncode, 0, "%s failed: %s" % (" ".join(cmd), r.stderr[-2000:] + r.stdout[-2000:]))
+        return r
+
+    def test_front(self):
+        a = harness.args
+        name, source, voxel, overrides = CASES[0]
+        work = os.path.join(a.work, name)
+        os.makedirs(work, exist_ok=True)
+        vdb = os.path.join(work, "cloud.vdb")
+        light = os.path.join(work, "cloud_light.vdb")
+        src = os.path.join(a.examples, source)
+        self.run_ok([a.cloudbake, src, "-o", vdb, "--voxel-size", str(voxel), "--quiet"])
+        scene = {"cloudbake": 1, "clouds": [{"template": src}], "background": {"color": SKY},
+                 "shading": {"model": "physical", "albedo": 0.99, "anisotropy_u": 0.75}}
+        scene.update(json.loads(json.dumps(overrides)))
+        w, h = a.res
+        scene["camera"]["resolution"] = [w, h]
+        scene_path = os.path.join(work, "scene.json")
+        with open(scene_path, "w") as f:
+            json.dump(scene, f, indent=1)
+        ours = os.path.join(work, "cloudrender.exr")
+        eevee = os.path.join(work, "eevee.exr")
+        self.run_ok([a.cloudrender, vdb, "--scene", scene_path, "--lighting", "physical", "--res", "%dx%d" % (2 * w, 2 * h),
+                     "--transparent", "-o", ours, "--export-light", light, "--quiet", "--threads", str(a.threads)])
+        self.run_ok([self.blender, "-b", "--factory-startup", "-P", os.path.join(a.python_dir, "blender_render.py"), "--",
+                     light, eevee, "--scene", scene_path, "--res", "%dx%d" % (w, h), "--engine", "eevee",
+                     "--samples", "16", "--transparent", "--threads", str(a.threads)], timeout=600)
+        A = downsample2(harness.read_image(ours))
+        B = harness.read_image(eevee)
+        self.assertEqual(A.shape[:2], B.shape[:2])
+        mask = A[..., 3] > 0.1
+        self.assertGreater(mask.sum(), 200, "the cloud covers too few pixels")
+        la, lb = luminance(A)[mask], luminance(B)[mask]
+        ratio = la.mean() / lb.mean()
+        corr = float(np.corrcoef(la, lb)[0, 1])
+        side_by_side([A, B], os.path.join(work, "side_by_side.png"))
+        print("%s: %d px  cloudrender %.4f  EEVEE %.4f  ratio %.3f  corr %.3f" % (name, mask.sum(), la.mean(), lb.mean(), ratio, corr),
+              flush=True)
+        self.assertTrue(0.85 <= ratio <= 1.15, "mean luminance ratio %.3f outside +-15 %%" % ratio)
+        self.assertGreaterEqual(corr, 0.85, "per-pixel correlation %.3f" % corr)
+
+
+def options(p):
+    p.add_argument("--cloudbake", required=True)
+    p.add_argument("--cloudrender", required=True)
+    p.add_argument("--blender", default="blender")
+    p.add_argument("--python-dir", required=True)
+    p.add_argument("--examples", required=True)
+    p.add_argument("--work", required=True)
+    p.add_argument("--res", type=lambda s: tuple(int(v) for v in s.split("x")), default=(160, 107))
+    p.add_argument("--threads", type=int, default=2)
+
+
+if __name__ == "__main__":
+    harness.main(options, sys.argv[1:])
