@@ -364,6 +364,7 @@ int runRenderJob(const RenderJob& job)
             ep.sunIrradiance = light.sunIrradiance;
             ep.kappa = sp.kappa;
             ep.albedo = sp.albedo;
+            ep.threads = job.threads;
             const auto tE0 = Clock::now();
             const LightExportResult r = exportLight(grid, *sunPass, field.get(), ep, job.exportLight, inputsOf(job));
             summary("cloudrender", job.quiet,

@@ -12,6 +12,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include <cstring>
 #include <dlfcn.h>
@@ -147,7 +148,9 @@ LightExportResult exportLight(const FogGrid& grid, const LightPass& sun, const S
     // isotropic in-scattering sees.
     ScatterField::Direction iso{};
     iso.y[0] = 0.28209479177387814;
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n), [&](const tbb::blocked_range<size_t>& r) {
+    // Each voxel's values depend on it alone: the same file for any thread count.
+    tbb::task_arena arena(P.threads > 0 ? P.threads : tbb::task_arena::automatic);
+    arena.execute([&] { tbb::parallel_for(tbb::blocked_range<size_t>(0, n), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t l = r.begin(); l < r.end(); ++l) {
             const OutLeaf& o = leaves[l];
             for (int a = 0; a < 3; ++a) origins[3 * l + a] = o.origin[a];
@@ -164,7 +167,7 @@ LightExportResult exportLight(const FogGrid& grid, const LightPass& sun, const S
                 }
             }
         }
-    });
+    }); });
 
     const std::string sunDir = vec3Text(P.sunDir), sunE = vec3Text(P.sunIrradiance), kappa = formatNumber(P.kappa),
                       albedo = formatNumber(P.albedo);

@@ -28,6 +28,7 @@ struct LightExportParams {
     Vec3 sunDir;         // unit, towards the sun (world)
     Vec3 sunIrradiance;  // sun.color × sun.strength
     double kappa = 0, albedo = 1;
+    int threads = 0;  // --threads (0: all cores)
 };
 
 struct LightExportResult {
