@@ -52,6 +52,7 @@ add_library(cloudbake_render STATIC
   src/image/exposure.cpp
   src/image/dither.cpp
   src/image/image_io.cpp
+  src/image/modules.cpp
   # jobs/: one cloudrender run, the scene, the POV-Ray export
   src/jobs/scene.cpp
   src/jobs/pov_export.cpp

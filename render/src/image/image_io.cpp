@@ -3,6 +3,7 @@
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
 #include "cloudbake/system.h"
+#include "image/modules.h"
 #include "image/dither.h"
 
 #include <zlib.h>
@@ -232,34 +233,22 @@ std::string encodePng(const Png8Pixels& pixels, int width, int height, bool alph
 
 using WriteExrFn = int (*)(const char*, int, int, const float*, char*, size_t);
 
-// Find the OIIO EXR module: next to the executable (build tree: render/cloudrender beside
-// render/libcloudbake_render_exr.so), at its install folder relative to the executable
-// (bin/ → lib/cloudbake/), in the build tree, at its install path (programs linking the
-// installed library), then on the loader's path.
+// The OIIO EXR module (image/modules.h).
 WriteExrFn loadExrWriter()
 {
-    static WriteExrFn fn = [] () -> WriteExrFn {
-        std::vector<std::string> candidates;
-        if (const std::string exe = executablePath(); !exe.empty()) {
-            const std::string dir = exe.substr(0, exe.find_last_of('/'));
-            candidates.push_back(dir + "/libcloudbake_render_exr.so");
+    static const WriteExrFn fn = [] {
+        ModulePaths paths;
+        paths.fileName = "libcloudbake_render_exr.so";
 #ifdef CLOUDBAKE_RENDER_EXR_MODULE_FROM_BIN
-            candidates.push_back(dir + "/" CLOUDBAKE_RENDER_EXR_MODULE_FROM_BIN);
+        paths.fromBin = CLOUDBAKE_RENDER_EXR_MODULE_FROM_BIN;
 #endif
-            candidates.push_back(dir + "/../render/libcloudbake_render_exr.so");
-        }
 #ifdef CLOUDBAKE_RENDER_EXR_MODULE
-        candidates.push_back(CLOUDBAKE_RENDER_EXR_MODULE);
+        paths.buildTree = CLOUDBAKE_RENDER_EXR_MODULE;
 #endif
 #ifdef CLOUDBAKE_RENDER_EXR_MODULE_INSTALLED
-        candidates.push_back(CLOUDBAKE_RENDER_EXR_MODULE_INSTALLED);
+        paths.installed = CLOUDBAKE_RENDER_EXR_MODULE_INSTALLED;
 #endif
-        candidates.push_back("libcloudbake_render_exr.so");
-        for (const auto& c : candidates) {
-            if (void* h = ::dlopen(c.c_str(), RTLD_NOW | RTLD_LOCAL))
-                if (void* sym = ::dlsym(h, "cloudbake_write_exr")) return reinterpret_cast<WriteExrFn>(sym);
-        }
-        return nullptr;
+        return reinterpret_cast<WriteExrFn>(findModuleSymbol(paths, "cloudbake_write_exr"));
     }();
     return fn;
 }

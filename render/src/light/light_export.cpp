@@ -7,6 +7,7 @@
 #include "cloudbake/render/light.h"
 #include "cloudbake/strings.h"
 #include "cloudbake/system.h"
+#include "image/modules.h"
 #include "light/scatter_field.h"
 #include "light/vdbout_plugin.h"
 
@@ -25,32 +26,22 @@ using vdb::LeafLevel;
 using vdb::LowerLevel;
 using vdb::UpperLevel;
 
-// Find the module as image_io.cpp finds the EXR one: beside the executable, at its install
-// folder relative to it (bin/ → lib/cloudbake/), in the build tree, at its install path, then
-// on the loader's path.
+// The OpenVDB writer module (image/modules.h).
 CloudbakeWriteVdbFn loadVdbWriter()
 {
-    static CloudbakeWriteVdbFn fn = []() -> CloudbakeWriteVdbFn {
-        std::vector<std::string> candidates;
-        if (const std::string exe = executablePath(); !exe.empty()) {
-            const std::string dir = exe.substr(0, exe.find_last_of('/'));
-            candidates.push_back(dir + "/libcloudbake_render_vdbout.so");
+    static const CloudbakeWriteVdbFn fn = [] {
+        ModulePaths paths;
+        paths.fileName = "libcloudbake_render_vdbout.so";
 #ifdef CLOUDBAKE_RENDER_VDBOUT_MODULE_FROM_BIN
-            candidates.push_back(dir + "/" CLOUDBAKE_RENDER_VDBOUT_MODULE_FROM_BIN);
+        paths.fromBin = CLOUDBAKE_RENDER_VDBOUT_MODULE_FROM_BIN;
 #endif
-            candidates.push_back(dir + "/../render/libcloudbake_render_vdbout.so");
-        }
 #ifdef CLOUDBAKE_RENDER_VDBOUT_MODULE
-        candidates.push_back(CLOUDBAKE_RENDER_VDBOUT_MODULE);
+        paths.buildTree = CLOUDBAKE_RENDER_VDBOUT_MODULE;
 #endif
 #ifdef CLOUDBAKE_RENDER_VDBOUT_MODULE_INSTALLED
-        candidates.push_back(CLOUDBAKE_RENDER_VDBOUT_MODULE_INSTALLED);
+        paths.installed = CLOUDBAKE_RENDER_VDBOUT_MODULE_INSTALLED;
 #endif
-        candidates.push_back("libcloudbake_render_vdbout.so");
-        for (const auto& c : candidates)
-            if (void* h = ::dlopen(c.c_str(), RTLD_NOW | RTLD_LOCAL))
-                if (void* sym = ::dlsym(h, "cloudbake_write_vdb")) return reinterpret_cast<CloudbakeWriteVdbFn>(sym);
-        return nullptr;
+        return reinterpret_cast<CloudbakeWriteVdbFn>(findModuleSymbol(paths, "cloudbake_write_vdb"));
     }();
     return fn;
 }
