@@ -18,7 +18,10 @@
 #   SANITIZE_CTEST_EXCLUDE           ctest -E regex (default: the Blender/POV-Ray checks,
 #                                    which exercise third-party renderers, not our code, and
 #                                    the physical model's accuracy matrix but its four cubes:
-#                                    the same code on bigger clouds, minutes under ASan)
+#                                    the same code on bigger clouds, minutes under ASan; and
+#                                    the format's schema-driven property and variant runs,
+#                                    hundreds of processes over the parser that fuzz_json and
+#                                    fuzz_input drive under the same sanitizers below)
 #   SANITIZE_SKIP_SUITE=1 / SANITIZE_SKIP_FUZZ=1   run only one half
 #   CLOUDBAKE_JOBS (default 2)
 set -euo pipefail
@@ -28,7 +31,7 @@ jobs="${CLOUDBAKE_JOBS:-2}"
 fuzz_seconds="${FUZZ_SECONDS:-30}"
 cc="${SANITIZE_CC:-clang}"
 cxx="${SANITIZE_CXX:-clang++}"
-exclude="${SANITIZE_CTEST_EXCLUDE:-crosscheck|blender|povray|physical_matrix\.[a-bd-z]|physical_matrix\.congestus}"
+exclude="${SANITIZE_CTEST_EXCLUDE:-crosscheck|blender|povray|physical_matrix\.[a-bd-z]|physical_matrix\.congestus|format\.property|format\.invalid_variants}"
 
 # halt on the first UB report, print stacks; leaks are errors.
 # intercept_tls_get_addr=0: clang 14's runtime (Debian bookworm's clang) reads the 16 bytes
