@@ -17,6 +17,13 @@ usage: animation_cli_test.py --cloudbake EXE [Animation.test_NAME ...]
   interrupt    SIGINT in the middle of a sequence: exit 130, only complete frames, the missing ones named
   render       cloudrender IN_####.vdb -o OUT_####.png: one image per frame, one camera for all
                (the drifting cloud moves across a fixed view), bad patterns refused
+  velocity_wind    the velocity grid of a wind-only cloud: the wind (within 5 %) at every active
+                   voxel, active exactly where the density is, vec3s, contravariant relative
+  velocity_growth  a growing ellipsoid's velocity: growth_i·P_i, outward, growth_i at the surface;
+                   a rotated, scaled, moving scene instance: its velocity, turned and scaled
+  velocity_options --no-velocity leaves it out, a still bake has none (--no-velocity harmless),
+                   .nvdb carries it (a Vec3f grid); cloudrender renders density and refuses
+                   --grid velocity
 """
 import argparse
 import json
@@ -184,11 +191,133 @@ class Animation(unittest.TestCase):
                 runs[simd] = f.read()
         self.assertGreaterEqual(len(runs), 7, "too few SIMD targets ran: %s" % sorted(runs))
         ref = runs["range t2"]
+        self.assertEqual(sorted(self.grids(self.frame(self.path("range_t2.vdb"), 4))), ["density", "velocity"])
         for name, data in runs.items():
             self.assertTrue(data == ref, "frame 4 of '%s' differs from frame 4 of the whole range" % name)
         # And the frames differ from each other (time really moves).
         with open(self.frame(self.path("range_t2.vdb"), 3), "rb") as f:
             self.assertNotEqual(f.read(), ref)
+
+    def grids(self, path):
+        grids, _ = vdb.readAll(path)
+        return {g.name: g for g in grids}
+
+    def active_arrays(self, path):
+        """(density, velocity, index origin) over the density's active box."""
+        g = self.grids(path)
+        d, v = g["density"], g["velocity"]
+        lo, hi = d.evalActiveVoxelBoundingBox()
+        shape = tuple(h - l + 1 for l, h in zip(lo, hi))
+        a = np.zeros(shape, dtype=np.float32)
+        d.copyToArray(a, ijk=lo)
+        u = np.zeros(shape + (3,), dtype=np.float32)
+        v.copyToArray(u, ijk=lo)
+        return a, u, np.array(lo)
+
+    def test_velocity_wind(self):
+        wind = [14.0, 3.0, -9.0]
+        for space in ("ellipsoid", "world"):
+            with self.subTest(space=space):
+                src = self.write("vw_%s.json" % space, cloud({"frames": [1, 3], "fps": 2.0, "wind": wind}, space))
+                out = self.path("vw_%s.vdb" % space)
+                self.bake(src, out)
+                for f in (1, 3):
+                    g = self.grids(self.frame(out, f))
+                    self.assertEqual(sorted(g), ["density", "velocity"])
+                    v = g["velocity"]
+                    self.assertEqual(v.valueTypeName, "vec3s")
+                    self.assertEqual(v.vectorType, "contravariant relative")
+                    self.assertEqual(v.gridClass, "unknown")
+                    self.assertEqual(v.transform.voxelSize(), g["density"].transform.voxelSize())
+                    self.assertEqual(v.activeVoxelCount(), g["density"].activeVoxelCount())
+                    a, u, _ = self.active_arrays(self.frame(out, f))
+                    active = a > 0
+                    # Same topology: every density voxel has a velocity, none outside.
+                    self.assertTrue(np.array_equal(np.linalg.norm(u, axis=-1) > 0, active))
+                    err = np.linalg.norm(u[active] - np.array(wind), axis=-1) / np.linalg.norm(wind)
+                    self.assertLess(err.max(), 0.05, "frame %d: velocity off the wind by %.3g" % (f, err.max()))
+
+    def test_velocity_growth(self):
+        growth = [30.0, 12.0, -8.0]
+        radii, center = np.array([300.0, 160.0, 220.0]), np.array([0.0, 1000.0, 0.0])
+        t = cloud({"frames": [1, 3], "fps": 1.0}, threshold={"boundary": 0.0, "falloff": 2.0})
+        t["ellipsoids"] = [{"center": list(center), "radii": list(radii), "growth": growth}]
+        src = self.write("vg.json", t)
+        out = self.path("vg.vdb")
+        self.bake(src, out)
+        for f in (1, 3):
+            a, u, lo = self.active_arrays(self.frame(out, f))
+            r = radii + np.array(growth) * (f - 1)  # t = f − 1 s
+            idx = np.argwhere(a > 0)
+            p = (idx + lo) * VOXEL
+            P = (p - center) / r
+            want = P * np.array(growth)  # a point at offset d moves at ġ·d/r per axis
+            got = u[tuple(idx.T)]
+            self.assertLess(np.abs(got - want).max(), 1e-3 * max(map(abs, growth)), "frame %d" % f)
+            for i in range(3):
+                # Outward (inward for the shrinking z), and about growth_i near the surface on axis i.
+                self.assertTrue(np.all(got[:, i] * P[:, i] * np.sign(growth[i]) >= 0))
+                edge = np.abs(got[:, i]).max()
+                self.assertTrue(0.9 * abs(growth[i]) <= edge <= abs(growth[i]) * 1.0001,
+                                "frame %d axis %d: fastest %.4g, growth %.4g" % (f, i, edge, growth[i]))
+
+        # A scene instance turned 90° about +y, scaled 2, moving, in a wind; its ellipsoid moves too.
+        tmpl = cloud(None)
+        tmpl["ellipsoids"] = [{"center": [0, 0, 0], "radii": [150, 80, 110], "velocity": [5, 0, 0]}]
+        self.write("vg_tmpl.json", tmpl)
+        scene = {"cloudbake": 1, "voxel_size": VOXEL,
+                 "animation": {"frames": [1, 2], "fps": 1.0, "wind": [3, 0, 0]},
+                 "clouds": [{"template": "vg_tmpl.json", "translate": [0, 1000, 0], "scale": 2, "rotate_y": 90,
+                             "velocity": [0, 1, 0]}]}
+        src = self.write("vs.json", scene)
+        out = self.path("vs.vdb")
+        self.bake(src, out)
+        a, u, _ = self.active_arrays(self.frame(out, 2))
+        # R_y(90°) maps local +x to world −z; scale 2 doubles the ellipsoid's own velocity.
+        want = np.array([3.0, 1.0, -10.0])
+        self.assertLess(np.abs(u[a > 0] - want).max(), 1e-4, "scene instance velocity")
+
+    def test_velocity_options(self):
+        src = self.write("vo.json", cloud({"frames": [1, 2], "fps": 4.0, "wind": [8, 0, 2]}))
+        out = self.path("vo.vdb")
+        self.bake(src, out, "--no-velocity")
+        self.assertEqual(sorted(self.grids(self.frame(out, 2))), ["density"])
+        with_v = self.path("vo_v.vdb")
+        self.bake(src, with_v)
+        # The density is the same with or without the velocity beside it.
+        a0, _, g0 = density(self.frame(out, 2))
+        a1, _, _ = density(self.frame(with_v, 2))
+        self.assertTrue(np.array_equal(a0, a1))
+        # A still bake has none; --no-velocity on it is harmless (the same bytes).
+        still = self.write("still.json", cloud(None))
+        self.bake(still, self.path("s1.vdb"))
+        self.bake(still, self.path("s2.vdb"), "--no-velocity")
+        self.assertEqual(sorted(self.grids(self.path("s1.vdb"))), ["density"])
+        with open(self.path("s1.vdb"), "rb") as f1, open(self.path("s2.vdb"), "rb") as f2:
+            self.assertEqual(f1.read(), f2.read())
+        # .nvdb: two grids in one segment, density first, then the Vec3f velocity.
+        self.bake(src, self.path("vo.nvdb"))
+        with open(self.frame(self.path("vo.nvdb"), 1), "rb") as f:
+            data = f.read()
+        self.assertEqual(int.from_bytes(data[12:14], "little"), 2, "grid count of the NanoVDB segment")
+        self.assertIn(b"velocity", data)
+        self.bake(src, self.path("vo_n.nvdb"), "--no-velocity")
+        with open(self.frame(self.path("vo_n.nvdb"), 1), "rb") as f:
+            self.assertEqual(int.from_bytes(f.read()[12:14], "little"), 1)
+        if not ARGS.cloudrender:
+            self.skipTest("no cloudrender given")
+        # cloudrender picks density beside the velocity, and refuses the vector grid by name.
+        frame = self.frame(with_v, 2)
+        for path in (frame, self.frame(self.path("vo.nvdb"), 2)):
+            p = subprocess.run([ARGS.cloudrender, path, "-o", self.path("vo.png"), "--res", "48x32"],
+                               capture_output=True, text=True, timeout=300)
+            self.assertEqual(p.returncode, 0, p.stderr)
+        p = subprocess.run([ARGS.cloudrender, frame, "-o", self.path("vv.png"), "--res", "48x32", "--grid", "velocity"],
+                           capture_output=True, text=True, timeout=300)
+        self.assertNotEqual(p.returncode, 0)
+        self.assertIn("velocity", p.stderr)
+        self.assertRegex(p.stderr, r"vec3s|vector|not a float")
+        self.assertFalse(os.path.exists(self.path("vv.png")))
 
     def test_files(self):
         src = self.write("f.json", cloud({"frames": [1, 48], "fps": 30, "wind": [10, 0, 0]}))

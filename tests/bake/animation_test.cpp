@@ -100,6 +100,67 @@ TEST(FrameTimeField, MovesGrowsAndKeepsTheOctaves)
     EXPECT_EQ(buildDensityField({inst}, 10.0, ft).ellipsoids().size(), 1u);
 }
 
+TEST(FrameTimeField, VelocityOfEveryPointAndOverlapsWeighedByDensity)
+{
+    // Turned 90° about +y, scaled 2, moving, in a wind; the first ellipsoid moves and grows.
+    Template t = makeTemplate({{{0, 1000, 0}, {200, 100, 150}, {1, 2, 3}, {4, -5, 6}}, {{50, 1000, 0}, {80, 80, 80}}});
+    Instance inst;
+    inst.tmpl = &t;
+    inst.ellipsoids = t.ellipsoids;
+    inst.scale = 2.0;
+    inst.rotate_y = 90.0;
+    inst.velocity = {0, 0, 7};
+    FrameTime ft;
+    ft.t = 1.0;
+    ft.wind = {5, 0, 0};
+    // At t = 0 too (a sequence's first frame): the rates do not depend on t.
+    for (double time : {0.0, 1.0}) {
+        ft.t = time;
+        const DensityField f = buildDensityField({inst}, 10.0, ft);
+        const FieldEllipsoid& e = f.ellipsoids()[0];
+        // Centre: wind + instance + R_y(90°)·(2·(1, 2, 3)); R_y(90°) maps local x to world −z, z to x.
+        EXPECT_NEAR(e.velocity[0], 5 + 2 * 3, 1e-12);
+        EXPECT_NEAR(e.velocity[1], 2 * 2, 1e-12);
+        EXPECT_NEAR(e.velocity[2], 7 - 2 * 1, 1e-12);
+        // On the surface along local +x (world −z): + growth·scale along world −z.
+        const Vec3 surface = {e.center[0], e.center[1], e.center[2] - e.radii[0]};
+        const Vec3 v = e.velocityAt(surface);
+        EXPECT_NEAR(v[2], e.velocity[2] - 2 * 4, 1e-9);
+        EXPECT_NEAR(v[0], e.velocity[0], 1e-9);
+        // Top (local +y): −5·2 along +y.
+        EXPECT_NEAR(e.velocityAt({e.center[0], e.center[1] + e.radii[1], e.center[2]})[1], e.velocity[1] - 10, 1e-9);
+        EXPECT_EQ(f.ellipsoids()[1].growthRate, (Vec3{0, 0, 0}));
+    }
+    // densityLeaf's velocity: Σρ_i·v_i / Σρ_i over the contributing ellipsoids, 0 where ρ = 0;
+    // the density the same with or without it.
+    ft.t = 0.5;
+    const DensityField f = buildDensityField({inst}, 10.0, ft);
+    const uint32_t both[2] = {0, 1};
+    int overlap = 0;
+    for (int32_t x = -16; x < 16; x += 8)
+        for (int32_t y = 192; y < 216; y += 8)
+            for (int32_t z = -48; z < 48; z += 8) {
+                const int32_t origin[3] = {x, y, z};
+                float rho[512], rho2[512], vel[3 * 512];
+                f.densityLeaf(both, 2, origin, 10.0, rho);
+                f.densityLeaf(both, 2, origin, 10.0, rho2, vel);
+                for (int i = 0; i < 512; ++i) {
+                    ASSERT_EQ(rho[i], rho2[i]);
+                    const Vec3 p = {double(x + (i >> 6)) * 10.0, double(y + ((i >> 3) & 7)) * 10.0, double(z + (i & 7)) * 10.0};
+                    const float c0 = f.contribution(0, p), c1 = f.contribution(1, p);
+                    if (!(rho[i] > 0)) {
+                        EXPECT_EQ(vel[3 * i], 0.0f);
+                        continue;
+                    }
+                    overlap += c0 > 0 && c1 > 0;
+                    const Vec3 v0 = f.ellipsoids()[0].velocityAt(p), v1 = f.ellipsoids()[1].velocityAt(p);
+                    for (int k = 0; k < 3; ++k)
+                        EXPECT_NEAR(vel[3 * i + k], (c0 * v0[k] + c1 * v1[k]) / (double(c0) + c1), 1e-4);
+                }
+            }
+    EXPECT_GT(overlap, 100);
+}
+
 TEST(FrameTimeField, WorldNoiseDriftsWithTheWind)
 {
     // Only wind: ρ(p, t) = ρ(p − wind·t, 0) for world-space noise, exactly up to rounding of q.

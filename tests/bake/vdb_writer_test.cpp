@@ -252,11 +252,32 @@ TEST(VdbWriter, SeveralGridsAndFileMetadata)
     expectSameBytes(openvdb::GridCPtrVec{a, b, c, d}, file);
 }
 
+TEST(VdbWriter, VelocityBesideDensity)
+{
+    // A Vec3SGrid (the velocity of animated bakes) with the density's topology, after it;
+    // floats and half floats, inactive values of the background and not.
+    openvdb::initialize();
+    FloatGrid::Ptr d = randomGrid(300, 5);
+    auto v = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.0f));
+    v->setName("velocity");
+    v->setVectorType(openvdb::VEC_CONTRAVARIANT_RELATIVE);
+    v->setTransform(d->transform().copy());
+    v->tree().topologyUnion(d->tree());
+    std::mt19937 rng(9);
+    std::uniform_real_distribution<float> value(-20.0f, 20.0f);
+    for (auto it = v->tree().beginValueOn(); it; ++it) it.setValue(openvdb::Vec3s(value(rng), value(rng), value(rng)));
+    expectSameBytes(openvdb::GridCPtrVec{d, v});
+    auto h = v->deepCopy();
+    h->setSaveFloatAsHalf(true);
+    h->tree().setValueOff(openvdb::Coord(d->tree().cbeginLeaf()->origin()), openvdb::Vec3s(1.0f, 2.0f, 3.0f));
+    expectSameBytes(openvdb::GridCPtrVec{d, h});
+}
+
 TEST(VdbWriter, RefusesWhatItDoesNotWrite)
 {
     openvdb::initialize();
     std::ostringstream os;
-    EXPECT_THROW(writeVdbArchive(os, one(openvdb::Vec3SGrid::create()), openvdb::MetaMap()), std::invalid_argument);
+    EXPECT_THROW(writeVdbArchive(os, one(openvdb::Vec3DGrid::create()), openvdb::MetaMap()), std::invalid_argument);
     FloatGrid::Ptr g = fog();
     FloatGrid::Ptr shared = FloatGrid::create(g->treePtr());
     EXPECT_THROW(writeVdbArchive(os, openvdb::GridCPtrVec{g, shared}, openvdb::MetaMap()), std::invalid_argument);
@@ -320,13 +341,16 @@ TEST(VdbWriter, CloudbakeBytesEqualOpenVdbStream)
     m.sceneHash = "abc";
     m.tileLayout = "2x2";
     m.tileBox = "0 10 -inf +inf";
-    const BakedGrid g = bakeGrid(makeField(t, 4.0), 4.0, nullptr, SourceRef{});
+    for (bool velocity : {false, true}) {
+    const BakedGrid g = bakeGrid(makeField(t, 4.0), 4.0, nullptr, SourceRef{}, nullptr, velocity);
     for (bool half : {false, true}) {
         const std::string want = serializeGridWithOpenVdb(g, m, half);
         for (int threads : {1, 2}) {
             tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
             const std::string got = serializeGrid(g, m, OutputFormat::Vdb, half);
-            EXPECT_TRUE(got == want) << threads << " threads, half " << half << ": " << firstDifference(got, want);
+            EXPECT_TRUE(got == want) << threads << " threads, half " << half << ", velocity " << velocity << ": "
+                                     << firstDifference(got, want);
         }
+    }
     }
 }

@@ -254,8 +254,15 @@ Archive readArchive(const uint8_t* data, size_t size)
                 readTransform(ic);
                 g.endPos = int64_t(ic.pos());
             } else if (type != kFloatTreeType && type != kHalfTreeType) {
-                c.fail("grid '" + g.info.name + "' is a " + type +
-                       " grid in a file without grid offsets; only float and half grids can be read from such files");
+                // The last grid needs no walk: nothing follows it, and its compression flags,
+                // metadata and transform (what describes it) come before its tree. So cloudbake's
+                // frames, a density then a vec3s velocity, list both; the vector grid is described
+                // only (never decoded: it is not a float grid).
+                if (i + 1 != count)
+                    c.fail("grid '" + g.info.name + "' is a " + type +
+                           " grid in a file without grid offsets; only float and half grids can be read from such files "
+                           "(or a last grid of another type)");
+                g.blockPos = g.endPos;
             } else {
                 g.streamCounts = countTree(data, size, g, /*stream=*/true);  // sets g.blockPos and g.endPos
             }

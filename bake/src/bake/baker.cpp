@@ -18,11 +18,13 @@ namespace cloudbake::bake {
 namespace {
 
 using LeafT = openvdb::FloatTree::LeafNodeType;
+using VelLeafT = openvdb::Vec3STree::LeafNodeType;
+static_assert(sizeof(openvdb::Vec3s) == 3 * sizeof(float), "Vec3s is three packed floats");
 static_assert(LeafT::SIZE == 512 && sizeof(LeafT::NodeMaskType) == 64 && sizeof(LeafT) == kLeafNodeBytes,
               "the leaf layout and size of plan.h");
 
 BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
-                       const TileBox* tile)
+                       const TileBox* tile, bool withVelocity)
 {
     openvdb::initialize();
     const std::vector<LeafTask> tasks = listLeaves(field, voxelSize, tile);
@@ -30,6 +32,7 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
 
     // Fill every candidate leaf in parallel; each task owns its leaf (no shared accessor).
     std::vector<std::unique_ptr<LeafT>> leaves(tasks.size());
+    std::vector<std::unique_ptr<VelLeafT>> velLeaves(withVelocity ? tasks.size() : 0);
     std::atomic<bool> nonFinite{false};
     std::atomic<uint64_t> noisePoints{0};
     tbb::parallel_for(tbb::blocked_range<size_t>(0, tasks.size(), 1), [&](const tbb::blocked_range<size_t>& range) {
@@ -37,8 +40,9 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
         for (size_t t = range.begin(); t != range.end(); ++t) {
             const LeafTask& task = tasks[t];
             float values[LeafT::SIZE];
+            float vel[3 * LeafT::SIZE];
             uint64_t mask[8];
-            const LeafValues r = evaluateLeaf(field, task, voxelSize, values, mask);
+            const LeafValues r = evaluateLeaf(field, task, voxelSize, values, mask, withVelocity ? vel : nullptr);
             evaluated += r.evaluated;
             if (r.nonFinite) nonFinite = true;
             if (r.active > 0) {
@@ -46,6 +50,14 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
                 std::memcpy(leaf->buffer().data(), values, sizeof values);
                 for (openvdb::Index w = 0; w < 8; ++w) leaf->getValueMask().template getWord<uint64_t>(w) = mask[w];
                 leaves[t] = std::move(leaf);
+                if (withVelocity) {
+                    // The same origin and mask: the velocity grid has the density's topology.
+                    auto v = std::make_unique<VelLeafT>(openvdb::Coord(task.origin[0], task.origin[1], task.origin[2]),
+                                                        openvdb::Vec3s(0.0f), false);
+                    std::memcpy(static_cast<void*>(v->buffer().data()), vel, sizeof vel);
+                    for (openvdb::Index w = 0; w < 8; ++w) v->getValueMask().template getWord<uint64_t>(w) = mask[w];
+                    velLeaves[t] = std::move(v);
+                }
             }
             if (progress) progress->advance();
         }
@@ -78,16 +90,26 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
     out.inCoreBytes = uint64_t(tree.memUsage());
     out.candidateLeaves = tasks.size();
     out.grid = grid;
+    if (withVelocity) {
+        auto vgrid = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.0f));
+        vgrid->setName("velocity");
+        vgrid->setGridClass(openvdb::GRID_UNKNOWN);
+        vgrid->setVectorType(openvdb::VEC_CONTRAVARIANT_RELATIVE);
+        vgrid->setTransform(grid->transform().copy());
+        for (auto& leaf : velLeaves)
+            if (leaf) vgrid->tree().addLeaf(leaf.release());
+        out.velocity = vgrid;
+    }
     return out;
 }
 
 } // namespace
 
 BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
-                   const TileBox* tile)
+                   const TileBox* tile, bool velocity)
 {
     try {
-        return bakeGridImpl(field, voxelSize, progress, densityRef, tile);
+        return bakeGridImpl(field, voxelSize, progress, densityRef, tile, velocity);
     } catch (const openvdb::Exception& e) {
         // Third-party failures are re-reported at the boundary (exit 1: not a user error).
         throw std::runtime_error(std::string("openvdb: ") + e.what());

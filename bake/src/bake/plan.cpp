@@ -268,11 +268,12 @@ size_t countCandidateLeaves(const DensityField& field, double voxelSize, const T
     return listLeaves(field, voxelSize, tile).size();
 }
 
-LeafValues evaluateLeaf(const DensityField& field, const LeafTask& task, double voxelSize, float* values, uint64_t* mask)
+LeafValues evaluateLeaf(const DensityField& field, const LeafTask& task, double voxelSize, float* values, uint64_t* mask,
+                        float* velocity)
 {
     float rho[512];
     LeafValues out;
-    out.evaluated = field.densityLeaf(task.ellipsoids.data(), task.ellipsoids.size(), task.origin.data(), voxelSize, rho);
+    out.evaluated = field.densityLeaf(task.ellipsoids.data(), task.ellipsoids.size(), task.origin.data(), voxelSize, rho, velocity);
     for (int w = 0; w < 8; ++w) {
         uint64_t bits = 0;
         for (int b = 0; b < 64; ++b) {
@@ -284,7 +285,10 @@ LeafValues evaluateLeaf(const DensityField& field, const LeafTask& task, double 
             }
             // Only voxels with density > 0 are active (docs/FORMATS.md, "The baked grid").
             if (v > 0.0f) bits |= uint64_t(1) << b;
-            else v = 0.0f;
+            else {
+                v = 0.0f;
+                if (velocity) velocity[3 * i] = velocity[3 * i + 1] = velocity[3 * i + 2] = 0.0f;  // the background
+            }
             values[i] = v;
         }
         mask[w] = bits;

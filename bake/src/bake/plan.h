@@ -35,6 +35,9 @@ struct LeafValues {
 // The leaf's 512 densities in OpenVDB's leaf order (offset 64·x + 8·y + z) into `values`, and
 // its active mask (density > 0; NodeMask<3>'s words) into `mask`; inactive voxels get 0, the
 // background.
-LeafValues evaluateLeaf(const DensityField& field, const LeafTask& task, double voxelSize, float* values, uint64_t* mask);
+// With `velocity` (3·512 floats), the velocity grid's values too (DensityField::densityLeaf),
+// (0, 0, 0) wherever the density is inactive.
+LeafValues evaluateLeaf(const DensityField& field, const LeafTask& task, double voxelSize, float* values, uint64_t* mask,
+                        float* velocity = nullptr);
 
 } // namespace cloudbake::bake

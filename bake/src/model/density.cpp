@@ -30,6 +30,15 @@ float FieldEllipsoid::thresholdAt(double r2) const
     return float(t_B * rn);
 }
 
+Vec3 FieldEllipsoid::velocityAt(const Vec3& p) const
+{
+    if (growthRate[0] == 0.0 && growthRate[1] == 0.0 && growthRate[2] == 0.0) return velocity;
+    const Vec3 P = normalized(p);
+    const double gx = growthRate[0] * P[0], gy = growthRate[1] * P[1], gz = growthRate[2] * P[2];
+    // R_y maps local (x, z) to world (x c + z s, −x s + z c), as buildDensityField's toWorld.
+    return {velocity[0] + cosY * gx + sinY * gz, velocity[1] + gy, velocity[2] - sinY * gx + cosY * gz};
+}
+
 double FieldEllipsoid::minRadius() const { return std::min({radii[0], radii[1], radii[2]}); }
 
 DensityField::DensityField(std::vector<FieldEllipsoid> ellipsoids, std::vector<Noise> noises, FlowAngles flow)
@@ -136,6 +145,7 @@ struct LeafScratch {
     uint16_t voxel[kLeafVoxels];                                // the listed voxels
     double P0[kLeafVoxels], P1[kLeafVoxels], P2[kLeafVoxels], r2[kLeafVoxels];  // one ellipsoid's P and ‖P‖²
     float tj[kMaxRun][kLeafVoxels];                             // thresholds per ellipsoid (+inf outside)
+    double w[kLeafVoxels], vx[kLeafVoxels], vy[kLeafVoxels], vz[kLeafVoxels];  // velocity: Σc_i, Σc_i·v_i
 };
 
 LeafScratch& leafScratch()
@@ -180,9 +190,20 @@ void thresholdsLeaf(const FieldEllipsoid& e, const double* r2, float* t)
 } // namespace
 
 size_t DensityField::densityLeaf(const uint32_t* indices, size_t count, const int32_t origin[3], double voxelSize,
-                                 float* out) const
+                                 float* out, float* velocity) const
 {
     LeafScratch& S = leafScratch();
+    // The velocity's sums: the contribution c (the float the density adds) weighs v_i(p).
+    const auto addVelocity = [&](const FieldEllipsoid& e, size_t v, float c) {
+        if (!velocity || !(c > 0.0f)) return;
+        const Vec3 u = e.velocityAt({S.px[v], S.py[v], S.pz[v]});
+        S.w[v] += double(c);
+        S.vx[v] += double(c) * u[0];
+        S.vy[v] += double(c) * u[1];
+        S.vz[v] += double(c) * u[2];
+    };
+    if (velocity)
+        for (size_t v = 0; v < kLeafVoxels; ++v) S.w[v] = S.vx[v] = S.vy[v] = S.vz[v] = 0.0;
     for (size_t v = 0; v < kLeafVoxels; ++v) {
         // The baker's world position: index (int) times the voxel size, in double.
         S.px[v] = double(origin[0] + int32_t(v >> 6)) * voxelSize;
@@ -209,7 +230,11 @@ size_t DensityField::densityLeaf(const uint32_t* indices, size_t count, const in
                 S.voxel[listed++] = uint16_t(v);
             }
             thresholdedTurbulenceBatch(mNoises[e.noiseIndex], S.qx, S.qy, S.qz, S.t, e.octaves, listed, S.T, mFlow.data());
-            for (size_t m = 0; m < listed; ++m) out[S.voxel[m]] += S.T[m] * e.densityScale;
+            for (size_t m = 0; m < listed; ++m) {
+                const float c = S.T[m] * e.densityScale;
+                out[S.voxel[m]] += c;
+                addVelocity(e, S.voxel[m], c);
+            }
             evaluated += listed;
             ++k;
             continue;
@@ -242,11 +267,22 @@ size_t DensityField::densityLeaf(const uint32_t* indices, size_t count, const in
             if (!(T > 0.0f)) continue;  // T = 0 would add only zeros: rho + (±0) = rho (rho is never −0)
             const size_t v = S.voxel[m];
             for (size_t j = 0; j < n; ++j)
-                if (T > S.tj[j][v]) out[v] += T * mEllipsoids[indices[k + j]].densityScale;
+                if (T > S.tj[j][v]) {
+                    const float c = T * mEllipsoids[indices[k + j]].densityScale;
+                    out[v] += c;
+                    addVelocity(mEllipsoids[indices[k + j]], v, c);
+                }
         }
         evaluated += listed;
         k += n;
     }
+    if (velocity)
+        for (size_t v = 0; v < kLeafVoxels; ++v) {
+            const bool any = S.w[v] > 0.0;
+            velocity[3 * v + 0] = any ? float(S.vx[v] / S.w[v]) : 0.0f;
+            velocity[3 * v + 1] = any ? float(S.vy[v] / S.w[v]) : 0.0f;
+            velocity[3 * v + 2] = any ? float(S.vz[v] / S.w[v]) : 0.0f;
+        }
     return evaluated;
 }
 
@@ -324,6 +360,8 @@ DensityField buildDensityField(const std::vector<Instance>& instances, double vo
             e.noiseIndex = noiseIndex;
             e.instanceIndex = uint32_t(ii);
         };
+        // The instance's world velocity: its own and the wind's (translateNow's rate).
+        const Vec3 instanceVelocity = {inst.velocity[0] + time.wind[0], inst.velocity[1] + time.wind[1], inst.velocity[2] + time.wind[2]};
         for (const Ellipsoid& el : inst.ellipsoids) {
             FieldEllipsoid e;
             // The ellipsoid at t (template space): centre + velocity·t, radii + growth·t.
@@ -340,6 +378,13 @@ DensityField buildDensityField(const std::vector<Instance>& instances, double vo
             e.radii = {radiiNow[0] * inst.scale, radiiNow[1] * inst.scale, radiiNow[2] * inst.scale};
             // Octaves from the radii at t = 0, so that the count stays the same over a sequence.
             setShared(e, std::min({el.radii[0], el.radii[1], el.radii[2]}) * inst.scale);
+            // e.center's rate: the instance's, plus R_y·(scale·velocity) (toWorld's linear part).
+            {
+                const Vec3 l = {el.velocity[0] * inst.scale, el.velocity[1] * inst.scale, el.velocity[2] * inst.scale};
+                e.velocity = {instanceVelocity[0] + c * l[0] + s * l[2], instanceVelocity[1] + l[1],
+                              instanceVelocity[2] - s * l[0] + c * l[2]};
+                e.growthRate = {el.growth[0] * inst.scale, el.growth[1] * inst.scale, el.growth[2] * inst.scale};
+            }
             // World box of the rotated ellipsoid: half extents of R·diag(a,b,c) along x, y, z.
             const double hx = std::hypot(c * e.radii[0], s * e.radii[2]);
             const double hz = std::hypot(s * e.radii[0], c * e.radii[2]);
@@ -365,6 +410,7 @@ DensityField buildDensityField(const std::vector<Instance>& instances, double vo
             e.noiseOrigin = moving ? toWorld(inst.translate, centre) : e.center;
             e.radii = {(hi[0] - lo[0]) / 2 * inst.scale, (hi[1] - lo[1]) / 2 * inst.scale, (hi[2] - lo[2]) / 2 * inst.scale};
             setShared(e, e.minRadius());
+            e.velocity = instanceVelocity;  // a mesh moves with its instance only
             e.meshVolume = g.volume * std::pow(ms.scale * inst.scale, 3.0);
             // The world box of the placed vertices the faces use (unused vertices do not count).
             e.boxMin = e.boxMax = world[g.triangles[0][0]];

@@ -57,15 +57,21 @@ uint32_t vdbCompression()
 void writeVdbStream(const BakedGrid& g, const GridMetadata& meta, bool half, std::ostream& os, bool openvdbWriter)
 {
     const openvdb::FloatGrid::Ptr grid = gridWithMetadata(g, meta, half);
+    // The velocity (animated bakes) after the density, stored as the density is (half or not).
+    openvdb::GridPtrVec grids{grid};
+    if (g.velocity) {
+        openvdb::Vec3SGrid::Ptr velocity = std::static_pointer_cast<openvdb::Vec3SGrid>(g.velocity)->copy();
+        velocity->setSaveFloatAsHalf(half);
+        grids.push_back(velocity);
+    }
     if (openvdbWriter) {
         openvdb::io::Stream stream(os);
         stream.setCompression(vdbCompression());
-        openvdb::GridPtrVec grids{grid};
         stream.write(grids);
     } else {
         VdbArchiveOptions options;
         options.compression = vdbCompression();
-        writeVdbArchive(os, openvdb::GridCPtrVec{grid}, openvdb::MetaMap(), options);
+        writeVdbArchive(os, openvdb::GridCPtrVec(grids.begin(), grids.end()), openvdb::MetaMap(), options);
     }
     os.flush();
     if (!os) throw std::runtime_error("failed to write the .vdb stream");
@@ -80,17 +86,17 @@ std::string serializeVdb(const BakedGrid& g, const GridMetadata& meta, bool half
     return bytes;
 }
 
-template <typename HandleT>
-std::string nanoBytes(const HandleT& handle)
+// The grids as one NanoVDB segment (density first).
+std::string nanoBytes(const std::vector<nanovdb::GridHandle<nanovdb::HostBuffer>>& handles)
 {
-    // nanovdb::io::writeGrid seeks past its header before writing it; a string stream cannot
+    // nanovdb::io::writeGrids seeks past its header before writing it; a string stream cannot
     // seek past its end, so reserve the header's bytes first and start at 0.
     nanovdb::io::Segment segment(nanovdb::io::Codec::NONE);
-    segment.add(handle);
+    for (const auto& h : handles) segment.add(h);
     std::stringstream os(std::ios_base::in | std::ios_base::out | std::ios_base::binary);
     os << std::string(size_t(segment.memUsage()), '\0');
     os.seekp(0);
-    nanovdb::io::writeGrid(os, handle, nanovdb::io::Codec::NONE);
+    nanovdb::io::writeGrids(os, handles, nanovdb::io::Codec::NONE);
     if (!os) throw std::runtime_error("nanovdb: failed to serialize the grid");
     return os.str();
 }
@@ -132,9 +138,16 @@ nanovdb::GridHandle<nanovdb::HostBuffer> withCloudbakeMarker(const nanovdb::Grid
 std::string serializeNanoVdb(const BakedGrid& g, bool half)
 {
     const openvdb::FloatGrid& grid = *gridOf(g);
+    std::vector<nanovdb::GridHandle<nanovdb::HostBuffer>> handles;
     if (half)
-        return nanoBytes(withCloudbakeMarker<nanovdb::Fp16>(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::FloatTree, nanovdb::Fp16>(grid)));
-    return nanoBytes(withCloudbakeMarker<float>(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::FloatTree, float>(grid)));
+        handles.push_back(withCloudbakeMarker<nanovdb::Fp16>(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::FloatTree, nanovdb::Fp16>(grid)));
+    else
+        handles.push_back(withCloudbakeMarker<float>(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::FloatTree, float>(grid)));
+    // The velocity: a Vec3f grid (NanoVDB has no half vectors), its name and class carried over.
+    if (g.velocity)
+        handles.push_back(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::Vec3STree, nanovdb::Vec3f>(
+            *std::static_pointer_cast<openvdb::Vec3SGrid>(g.velocity)));
+    return nanoBytes(handles);
 }
 
 } // namespace

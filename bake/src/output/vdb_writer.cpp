@@ -32,6 +32,7 @@
 #include <set>
 #include <stdexcept>
 #include <streambuf>
+#include <type_traits>
 #include <vector>
 
 namespace cloudbake::bake {
@@ -40,7 +41,7 @@ namespace {
 using openvdb::FloatGrid;
 using openvdb::FloatTree;
 using LeafT = FloatTree::LeafNodeType;
-using MaskT = LeafT::NodeMaskType;
+using MaskT = LeafT::NodeMaskType;  // the same NodeMask<3> for every value type
 namespace io = openvdb::io;
 
 // Output stream buffers into memory, with what was written readable (no put area: OpenVDB
@@ -91,7 +92,8 @@ constexpr uint32_t kDataCompression = io::COMPRESS_BLOSC | io::COMPRESS_ZIP;
 // At most what LeafNode<float>::writeBuffers writes: value mask, code, two inactive values,
 // selection mask, int64 size, the values (Blosc adds at most 16 bytes, zip less or raw). The
 // chunk buffers reserve it (untouched capacity costs no memory) and never grow.
-constexpr size_t kLeafBytesBound = 64 + 1 + 2 * sizeof(float) + 64 + 8 + 512 * sizeof(float) + 16;
+template <typename ValueT>
+constexpr size_t kLeafBytesBound = 64 + 1 + 2 * sizeof(ValueT) + 64 + 8 + 512 * sizeof(ValueT) + 16;
 
 // What PopulateDelayedLoadMetadataOp stores per leaf.
 struct LeafRecord {
@@ -101,13 +103,15 @@ struct LeafRecord {
 
 // The bytes io::writeCompressedValues puts before the compressed values (the data chunk:
 // int64 size, then the Blosc or zip bytes), for the mask-compression code it wrote.
+// (Inactive values are written as whole ValueT, half floats or not: io::writeCompressedValues.)
+template <typename ValueT>
 size_t valuesHeaderBytes(int8_t written)
 {
     size_t n = 1;  // the code itself
     if (written == io::NO_MASK_AND_ONE_INACTIVE_VAL || written == io::MASK_AND_ONE_INACTIVE_VAL ||
         written == io::MASK_AND_TWO_INACTIVE_VALS)
-        n += sizeof(float);
-    if (written == io::MASK_AND_TWO_INACTIVE_VALS) n += sizeof(float);
+        n += sizeof(ValueT);
+    if (written == io::MASK_AND_TWO_INACTIVE_VALS) n += sizeof(ValueT);
     if (written == io::MASK_AND_NO_INACTIVE_VALS || written == io::MASK_AND_ONE_INACTIVE_VAL ||
         written == io::MASK_AND_TWO_INACTIVE_VALS)
         n += MaskT::memUsage();
@@ -115,10 +119,17 @@ size_t valuesHeaderBytes(int8_t written)
 }
 
 // One grid's leaf buffers, as Tree::writeBuffers writes them (LeafManager's order is the
-// tree's depth-first order, the order of RootNode/InternalNode::writeBuffers).
+// tree's depth-first order, the order of RootNode/InternalNode::writeBuffers). GridT: FloatGrid
+// or Vec3SGrid (the density and the velocity).
+template <typename GridT>
 class LeafBuffers {
 public:
-    LeafBuffers(const FloatGrid& grid, uint32_t gridCompression, uint32_t archiveCompression)
+    using TreeT = typename GridT::TreeType;
+    using ValueT = typename GridT::ValueType;
+    using GridLeafT = typename TreeT::LeafNodeType;
+    static_assert(std::is_same_v<typename GridLeafT::NodeMaskType, MaskT>, "8³ leaves");
+
+    LeafBuffers(const GridT& grid, uint32_t gridCompression, uint32_t archiveCompression)
         : mLeaves(grid.constTree()), mBackground(grid.constTree().background()), mHalf(grid.saveFloatAsHalf()),
           mCompression(gridCompression), mArchiveCompression(archiveCompression)
     {
@@ -141,7 +152,7 @@ public:
         // when they differ, the sizes are computed apart, as OpenVDB does.
         const bool sizesFromBytes = ((mArchiveCompression ^ mCompression) & kDataCompression) == 0;
         for (size_t i = begin; i < end; ++i) {
-            const LeafT& leaf = mLeaves.leaf(i);
+            const GridLeafT& leaf = mLeaves.leaf(i);
             const size_t start = out.size();
             leaf.writeBuffers(os, mHalf);
             if (!records) continue;
@@ -153,17 +164,17 @@ public:
             // wrote with mask compression on; without it, it wrote "all values" and OpenVDB
             // still records MaskCompress's code.
             if (mCompression & io::COMPRESS_ACTIVE_MASK) r.mask = written;
-            else r.mask = io::MaskCompress<float, MaskT>(leaf.valueMask(), MaskT(), leaf.buffer().data(), mBackground).metadata;
+            else r.mask = io::MaskCompress<ValueT, MaskT>(leaf.valueMask(), MaskT(), leaf.buffer().data(), mBackground).metadata;
             if (!sizes) continue;
             if (sizesFromBytes) {
-                const size_t prefix = maskBytes + valuesHeaderBytes(written);
+                const size_t prefix = maskBytes + valuesHeaderBytes<ValueT>(written);
                 if (out.size() < start + prefix) throw std::logic_error("vdb writer: short leaf buffer");
                 const size_t chunk = out.size() - start - prefix;
                 // No values at all (half floats, no active voxel): OpenVDB writes no chunk but
                 // counts 0 + the 8-byte size.
                 r.compressedSize = int64_t(chunk == 0 ? 8 : chunk);
             } else {
-                r.compressedSize = int64_t(io::writeCompressedValuesSize(leaf.buffer().data(), LeafT::SIZE, leaf.valueMask(),
+                r.compressedSize = int64_t(io::writeCompressedValuesSize(leaf.buffer().data(), GridLeafT::SIZE, leaf.valueMask(),
                                                                          uint8_t(r.mask), mHalf, mArchiveCompression) +
                                            8);
             }
@@ -171,8 +182,8 @@ public:
     }
 
 private:
-    openvdb::tree::LeafManager<const FloatTree> mLeaves;
-    const float mBackground;
+    openvdb::tree::LeafManager<const TreeT> mLeaves;
+    const ValueT mBackground;
     const bool mHalf;
     const uint32_t mCompression, mArchiveCompression;
 };
@@ -190,15 +201,16 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
     vdbfile::StepClock clock("vdb writer");
     const size_t perChunk = std::max<size_t>(1, options.leavesPerChunk);
 
-    std::vector<openvdb::FloatGrid::ConstPtr> floatGrids;
+    std::vector<openvdb::GridBase::ConstPtr> floatGrids;  // float or Vec3s grids
     std::set<const openvdb::TreeBase*> trees;
     for (const auto& g : grids) {
         if (!g) continue;
-        auto f = openvdb::GridBase::constGrid<FloatGrid>(g);
-        if (!f) throw std::invalid_argument("vdb writer: " + g->getName() + " is a " + g->type() + ", only float grids are written");
-        if (!trees.insert(&f->baseTree()).second)
+        if (!g->isType<FloatGrid>() && !g->isType<openvdb::Vec3SGrid>())
+            throw std::invalid_argument("vdb writer: " + g->getName() + " is a " + g->type() +
+                                        ", only float and vec3s grids are written");
+        if (!trees.insert(&g->baseTree()).second)
             throw std::invalid_argument("vdb writer: grids sharing a tree (OpenVDB's instances) are not written");
-        floatGrids.push_back(f);
+        floatGrids.push_back(g);
     }
 
     // The file-level stream state of Archive::write, on a stream into memory; the header,
@@ -232,10 +244,12 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
 
     // Unique names, as Archive::write.
     std::map<std::string, int> nameCount;
-    for (const auto& g : floatGrids) ++nameCount[g->getName()];
+    for (const auto& g : floatGrids) ++nameCount[g->getName()];  // (the grids' own names)
     std::set<std::string> uniqueNames;
 
-    for (const auto& grid : floatGrids) {
+    // One grid, as Archive::writeGrid; GridT is the grid's concrete type.
+    const auto writeOne = [&](const auto& grid) {
+        using GridT = typename std::decay_t<decltype(grid)>::element_type;
         std::string name = grid->getName();
         if (name.empty() || nameCount[name] > 1) name = io::GridDescriptor::addSuffix(name, 0);
         for (int n = 1; uniqueNames.count(name); ++n) name = io::GridDescriptor::addSuffix(grid->getName(), n);
@@ -264,13 +278,13 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
         // buffer, then packed into the arena (in whatever order the chunks finish; each
         // chunk's place is recorded). The chunks that no longer fit under the memory cap are
         // only measured, and serialised again when their turn to be written comes.
-        const LeafBuffers leaves(*grid, c, compression);
+        const LeafBuffers<GridT> leaves(*grid, c, compression);
         const size_t leafCount = leaves.leafCount();
         const size_t chunkCount = (leafCount + perChunk - 1) / perChunk;
-        const size_t chunkBound = perChunk * kLeafBytesBound;
-        const size_t keep = std::min(leafCount * kLeafBytesBound,
+        const size_t chunkBound = perChunk * kLeafBytesBound<typename GridT::ValueType>;
+        const size_t keep = std::min(leafCount * kLeafBytesBound<typename GridT::ValueType>,
                                      options.keepBytes ? options.keepBytes
-                                                       : std::max<size_t>(size_t(32) << 20, leafCount * LeafT::SIZE * sizeof(float) / 8));
+                                                       : std::max<size_t>(size_t(32) << 20, leafCount * LeafT::SIZE * sizeof(typename GridT::ValueType) / 8));
         const Arena arena(keep);
         using vdbfile::kNotKept;
         std::atomic<uint64_t> packed{0};
@@ -375,6 +389,10 @@ void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const 
             [&](const char* p, size_t n) { os.write(p, std::streamsize(n)); });
         written += bufferBytes;
         clock.mark("buffers written");
+    };
+    for (const auto& grid : floatGrids) {
+        if (auto f = openvdb::GridBase::constGrid<FloatGrid>(grid)) writeOne(f);
+        else writeOne(openvdb::GridBase::constGrid<openvdb::Vec3SGrid>(grid));
     }
     if (!text.empty()) os.write(text.data(), std::streamsize(text.size()));  // no grids: the header only
 }

@@ -19,7 +19,7 @@
 // turn to be written comes, so a big grid costs at most keepBytes beyond the grid. The bytes
 // are the same whatever is kept and whatever the thread count.
 //
-// Scope: FloatGrid only (what cloudbake writes); grids sharing a tree (OpenVDB writes them as
+// Scope: FloatGrid and Vec3SGrid (what cloudbake writes: density, velocity); grids sharing a tree (OpenVDB writes them as
 // instances) are refused (std::invalid_argument). The output stream must be at its start
 // (grid offsets are counted from the first byte written).
 // Checked against OpenVDB: tests/bake/vdb_writer_test.cpp (bytes equal to io::Stream's and
@@ -54,7 +54,7 @@ struct VdbArchiveOptions {
     size_t leavesPerChunk = 32;
 };
 
-// Write `grids` (each a FloatGrid; null entries skipped, as OpenVDB does) and the file-level
+// Write `grids` (each a FloatGrid or Vec3SGrid; null entries skipped, as OpenVDB does) and the file-level
 // metadata. Throws openvdb::Exception from OpenVDB's serialisation, std::invalid_argument for
 // grids out of scope, std::ios_base::failure if `os` has exceptions on.
 void writeVdbArchive(std::ostream& os, const openvdb::GridCPtrVec& grids, const openvdb::MetaMap& fileMeta,

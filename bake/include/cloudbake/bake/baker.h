@@ -71,6 +71,8 @@ void checkBakeIndexRange(const BakeEstimate& e, double voxelSize, const SourceRe
 
 struct BakedGrid {
     std::shared_ptr<void> grid;  // openvdb::FloatGrid (opaque here)
+    // openvdb::Vec3SGrid "velocity" (m/s, world), the density's topology; null unless asked for.
+    std::shared_ptr<void> velocity;
     uint64_t activeVoxels = 0;
     std::array<int64_t, 3> activeMin{}, activeMax{};  // active index bbox (inclusive), 0 when empty
     double voxelSize = 0;
@@ -84,8 +86,12 @@ struct BakedGrid {
 // Throws Error(Usage) when a density is not finite (names `densityRef`). With `tile`, only
 // the leaves whose origin lies in that box (a tile's boundaries are multiples of 8, so a
 // leaf is wholly in one tile): the same leaves, with the same values, as the whole bake has there.
+// With `velocity`, also the velocity grid: Vec3SGrid "velocity", class unknown, vector type
+// VEC_CONTRAVARIANT_RELATIVE (OpenVDB's tools' convention for velocity), not staggered; at each
+// active density voxel the density-weighted mean of the contributing ellipsoids' velocities
+// (density.h, FieldEllipsoid::velocityAt), active exactly where the density is.
 BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
-                   const TileBox* tile = nullptr);
+                   const TileBox* tile = nullptr, bool velocity = false);
 
 // Candidate leaves the bake will visit (for the progress bar's total).
 size_t countCandidateLeaves(const DensityField& field, double voxelSize, const TileBox* tile = nullptr);

@@ -58,12 +58,22 @@ struct FieldEllipsoid {
     // P_i); inside and ‖P_i‖ come from the mesh's depth; boxMin/boxMax bound its vertices.
     std::shared_ptr<const MeshDepth> mesh;
     double meshVolume = 0.0;  // world units³, the estimate's active volume
+    // Motion (the velocity grid, velocityAt()): the world velocity of the centre (wind +
+    // instance velocity + the ellipsoid's own, turned and scaled with its instance), and the
+    // growth of the world radii per local axis (scale·growth; 0 for a mesh). Set at every
+    // time, t = 0 included; the density never reads them.
+    Vec3 velocity{};
+    Vec3 growthRate{};
 
     // P_i for a world position.
     Vec3 normalized(const Vec3& worldPos) const;
     // eq. 2.48: t = t_B · ‖P_i‖^n, from r² = ‖P_i‖².
     float thresholdAt(double r2) const;
     double minRadius() const;
+    // The world velocity (m/s) of the point at worldPos: velocity + the expansion about the
+    // centre, R_y · (growthRate_i · P_i) (a point at offset d_i along local axis i of radius r_i
+    // growing at ġ_i moves at ġ_i·d_i/r_i = ġ_i·P_i).
+    Vec3 velocityAt(const Vec3& worldPos) const;
 };
 
 class DensityField {
@@ -88,8 +98,11 @@ public:
     // Bit for bit the same values: the same arithmetic per voxel and ellipsoid, in the same
     // order, with the Turbulence of the voxels inside each ellipsoid (or world-space run)
     // evaluated together by thresholdedTurbulenceBatch. Returns the noise points evaluated.
+    // With `velocity` (3·512 floats, x y z per voxel), also the density-weighted mean of the
+    // contributing ellipsoids' velocityAt() at each voxel (0 where the density is 0): each
+    // contribution c_i to the density adds c_i·v_i, summed in double in the same order.
     size_t densityLeaf(const uint32_t* indices, size_t count, const int32_t origin[3], double voxelSize,
-                       float* out) const;
+                       float* out, float* velocity = nullptr) const;
 
     // Conservative: false only when ellipsoid i is zero on the whole world-space ball.
     bool mayTouchBall(size_t i, const Vec3& centre, double radius) const;
