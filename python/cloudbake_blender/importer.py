@@ -215,6 +215,16 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
         vol.sequence_mode = "EXTEND"
         if animation:
             set_scene_rate(context.scene, float(meta["cloudbake_fps"]), first, first + count - 1)
+    # An animated bake's velocity grid (m/s in the grid's y-up metres): Cycles moves each
+    # point by velocity * velocity_scale * dt in the volume's object space, which the object's
+    # rotation and scale then carry to the scene, as they carry the density; so the import's
+    # R_x(+90 deg) and `scale` apply to the velocity already and velocity_scale stays 1.
+    has_velocity = any(g["name"] == "velocity" for g in grids)
+    if has_velocity:
+        vol.velocity_grid = "velocity"
+        vol.velocity_unit = "SECOND"
+        vol.velocity_scale = 1.0
+        context.scene.render.use_motion_blur = True
     # Blender renders at half precision unless told otherwise.
     vol.render.precision = "FULL"
     vol.render.space = "WORLD"
@@ -243,6 +253,7 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
         ob.cloudbake.density_scale = 1.0
         ob.cloudbake.kappa = kappa  # its update writes the same multiplier
     ob["cloudbake_metadata_reader"] = reader
+    ob["cloudbake_velocity"] = has_velocity
     for k in ("cloudbake_version", "cloudbake_name", "cloudbake_seed",
               "cloudbake_noise_seed", "cloudbake_voxel_size", "cloudbake_up_axis",
               "cloudbake_fps"):

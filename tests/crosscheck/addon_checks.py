@@ -38,6 +38,7 @@ def clear():
         bpy.data.objects.remove(ob, do_unlink=True)
     for mat in list(bpy.data.materials):
         bpy.data.materials.remove(mat)
+    bpy.context.scene.render.use_motion_blur = False  # an animated import turns it on
 
 
 def principled(ob):
@@ -161,6 +162,12 @@ class SequenceImport(Case):
         # cloudrender --info (found in the build tree beside the add-on's cloudbake).
         self.assertEqual(self.ob.get("cloudbake_metadata_reader"), "cloudrender")
 
+    def test_no_velocity(self):
+        """Still grids (variations) have no velocity: none set, motion blur left off."""
+        self.assertFalse(self.ob["cloudbake_velocity"])
+        self.assertEqual(self.ob.data.velocity_grid, "")
+        self.assertFalse(bpy.context.scene.render.use_motion_blur)
+
 
 class AnimationImport(Case):
     """Frames 5-8 of an animation baked with --frames 5-8 at 12.5 fps: an animated volume
@@ -192,6 +199,18 @@ class AnimationImport(Case):
         r = bpy.context.scene.render
         self.assertAlmostEqual(r.fps / r.fps_base, 12.5, places=5)
         self.assertAlmostEqual(self.ob["cloudbake_fps"], 12.5)
+
+    def test_velocity(self):
+        """The animated bake's velocity grid drives Cycles' motion blur: m/s, scale 1 (the
+        object's rotation and scale carry the vectors as they carry the density)."""
+        vol = self.ob.data
+        self.assertTrue(self.ob["cloudbake_velocity"])
+        self.assertEqual(vol.velocity_grid, "velocity")
+        self.assertEqual(vol.velocity_unit, "SECOND")
+        self.assertAlmostEqual(vol.velocity_scale, 1.0)
+        self.assertTrue(bpy.context.scene.render.use_motion_blur)
+        ev = self.ob.evaluated_get(bpy.context.evaluated_depsgraph_get())
+        self.assertIn("velocity", [g.name for g in ev.data.grids])
 
 
 class OtherImports(Case):
