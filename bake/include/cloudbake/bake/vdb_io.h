@@ -8,6 +8,8 @@
 // count.
 // .nvdb: NanoVDB float grid (Fp16 with half), uncompressed; NanoVDB has no string metadata,
 // so only the grid name "density" and class fog volume survive.
+// An animated frame's velocity (BakedGrid::velocity) follows the density in the same file:
+// a Vec3SGrid in the .vdb (half floats with half), a Vec3f grid in the .nvdb.
 // Every write goes through AtomicOutput: a temporary file in the target's folder, renamed
 // when complete; failures are Error(Output) and leave no partial file.
 #pragma once

@@ -13,7 +13,8 @@
 // blosc, with or without active-mask compression; float grids (Tree_float_5_4_3) stored
 // as floats or as half floats, and OpenVDB 13's half grids (Tree_half_5_4_3); linear
 // transforms (scale, translation, affine, unitary). Frustum transforms and instanced
-// grids are described but not decoded.
+// grids are described but not decoded; so are grids of other types (vec3s, ...), in a file
+// without grid offsets only as its last grid (cloudbake's velocity after its density).
 //
 // NanoVDB: NanoVDB 32.x (the ABI of Debian's libnanovdb-dev 10.0); float and Fp16 grids,
 // uncompressed, zip or blosc, as cloudbake -o X.nvdb and nanovdb_convert write them.
