@@ -148,6 +148,43 @@ TEST(Reader, DecodesEveryStorageVariantLikeOpenVdb)
     }
 }
 
+TEST(Reader, AStreamsLastVectorGridIsListedNotWalked)
+{
+    // cloudbake's animated frames: density, then velocity, in a stream (no grid offsets).
+    openvdb::initialize();
+    auto d = openvdb::FloatGrid::create(0.f);
+    d->setName("density");
+    d->setGridClass(openvdb::GRID_FOG_VOLUME);
+    d->tree().setValueOn(openvdb::Coord(1, 2, 3), 0.5f);
+    auto vel = openvdb::Vec3SGrid::create();
+    vel->setName("velocity");
+    vel->tree().setValueOn(openvdb::Coord(1, 2, 3), openvdb::Vec3s(1, 2, 3));
+    const std::string path = tempVdb("stream_vectors");
+    {
+        std::ofstream os(path, std::ios::binary | std::ios::trunc);
+        openvdb::io::Stream(os).write({d, vel});
+    }
+    const std::vector<GridInfo> grids = listGrids(path);
+    ASSERT_EQ(grids.size(), 2u);
+    EXPECT_EQ(grids[1].type, "Tree_vec3s_5_4_3");
+    const FogGrid g = loadFogGrid(path, "");
+    EXPECT_EQ(g.name(), "density");
+    EXPECT_EQ(g.activeVoxelCount(), 1u);
+    // A vector grid before another one cannot be walked past: refused, saying so.
+    {
+        std::ofstream os(path, std::ios::binary | std::ios::trunc);
+        openvdb::io::Stream(os).write({vel, d});
+    }
+    try {
+        listGrids(path);
+        ADD_FAILURE() << "a vector grid before the density was walked";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::Input);
+        EXPECT_NE(std::string(e.what()).find("without grid offsets"), std::string::npos) << e.what();
+    }
+    ::unlink(path.c_str());
+}
+
 TEST(Reader, ListsGridsAndRefusesLevelSetsAndVectors)
 {
     openvdb::initialize();
