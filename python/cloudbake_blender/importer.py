@@ -220,11 +220,6 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
     # rotation and scale then carry to the scene, as they carry the density; so the import's
     # R_x(+90 deg) and `scale` apply to the velocity already and velocity_scale stays 1.
     has_velocity = any(g["name"] == "velocity" for g in grids)
-    if has_velocity:
-        vol.velocity_grid = "velocity"
-        vol.velocity_unit = "SECOND"
-        vol.velocity_scale = 1.0
-        context.scene.render.use_motion_blur = True
     # Blender renders at half precision unless told otherwise.
     vol.render.precision = "FULL"
     vol.render.space = "WORLD"
@@ -238,6 +233,12 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
         # data-block its current frame, and then the grid list loads again.
         context.view_layer.update()
         vol.grids.load()
+    # (Set once the grids are loaded again: Blender checks that the velocity grid exists.)
+    if has_velocity:
+        vol.velocity_grid = "velocity"
+        vol.velocity_unit = "SECOND"
+        vol.velocity_scale = 1.0
+        context.scene.render.use_motion_blur = True
     rotation = convert.YUP_TO_ZUP if is_cloudbake else Matrix.Identity(3)
     if is_cloudbake:
         ob.rotation_euler = convert.YUP_TO_ZUP_EULER
