@@ -51,6 +51,23 @@ add_subdirectory(vdb)
 add_subdirectory(bake)
 add_subdirectory(render)
 
+# The Python module (`import cloudbake`, python/): on when pybind11 and Python's headers are
+# found. Debian's /usr/bin/python3 is preferred over the first python3 on PATH, which need
+# not be the one pyopenvdb, numpy and Blender use.
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3)
+endif()
+find_package(Python3 COMPONENTS Interpreter Development.Module QUIET)
+find_package(pybind11 CONFIG QUIET)
+set(CLOUDBAKE_PYTHON_DEFAULT OFF)
+if(Python3_FOUND AND pybind11_FOUND)
+  set(CLOUDBAKE_PYTHON_DEFAULT ON)
+endif()
+option(CLOUDBAKE_PYTHON "Build the Python module cloudbake (pybind11)" ${CLOUDBAKE_PYTHON_DEFAULT})
+if(CLOUDBAKE_PYTHON)
+  add_subdirectory(python)
+endif()
+
 if(CLOUDBAKE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

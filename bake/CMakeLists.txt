@@ -28,6 +28,8 @@ add_library(cloudbake_bake STATIC
   src/tiles/merge.cpp
   src/tiles/tile_jobs.cpp
   src/jobs/job.cpp
+  src/jobs/metadata.cpp
+  src/jobs/in_memory.cpp
 )
 # Bit-identical noise on every SIMD target and the scalar path: no fused multiply-adds anywhere
 # in the noise (noise_simd.cpp is compiled once per target, several of which have FMA).

@@ -15,6 +15,7 @@ PKGS=(
   libcli11-dev libkissfft-dev
   libgtest-dev
   libopenvdb-tools python3-openvdb python3-numpy python3-jsonschema python3-openimageio python3-pil
+  python3-dev pybind11-dev python3-pytest
   clang libclang-rt-14-dev
   blender povray
   slurm-wlm munge

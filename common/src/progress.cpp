@@ -25,8 +25,8 @@ bool progressLines()
 
 bool progressShown() { return stderrIsTerminal() || progressLines(); }
 
-Progress::Progress(std::string label, uint64_t total, bool quiet)
-    : mLabel(std::move(label)), mTotal(total ? total : 1), mLines(!quiet && progressLines()),
+Progress::Progress(std::string label, uint64_t total, bool quiet, ProgressSink* sink)
+    : mLabel(std::move(label)), mTotal(total ? total : 1), mSink(sink), mLines(!quiet && progressLines()),
       mDraw(!quiet && (mLines || stderrIsTerminal())), mStart(std::chrono::steady_clock::now())
 {
 }
@@ -41,6 +41,10 @@ double Progress::elapsedSeconds() const
 void Progress::advance(uint64_t n)
 {
     const uint64_t done = mDone.fetch_add(n) + n;
+    if (mSink) {
+        mSink->done.fetch_add(n);
+        if (mSink->stop.load(std::memory_order_relaxed)) throw Error(ExitCode::Interrupted, "interrupted");
+    }
     if (!mDraw) return;
     const int64_t nowMs = int64_t(elapsedSeconds() * 1000.0);
     int64_t last = mLastDrawMs.load();

@@ -6,6 +6,7 @@
 #include "cloudbake/bake/baker.h"
 #include "cloudbake/bake/instance.h"
 #include "tiles/tiles.h"
+#include "jobs/metadata.h"
 #include "cloudbake/bake/vdb_io.h"
 #include "cloudbake/error.h"
 #include "cloudbake/format/dump.h"
@@ -177,25 +178,6 @@ struct RunContext {
     std::optional<TileSpec> tile = std::nullopt;  // --tile I/N: bake only that tile (tiles.h)
 };
 
-// The metadata's instance boxes: the union of each instance's ellipsoid boxes, in instance
-// order (an instance whose ellipsoids have all shrunk away at this frame has none).
-std::vector<std::array<double, 6>> instanceBoxes(const DensityField& field, size_t instances)
-{
-    std::vector<std::array<double, 6>> boxes(instances, {1e300, 1e300, 1e300, -1e300, -1e300, -1e300});
-    for (const FieldEllipsoid& fe : field.ellipsoids()) {
-        auto& b = boxes[fe.instanceIndex];
-        const double lo[3] = {fe.boxMin.x, fe.boxMin.y, fe.boxMin.z}, hi[3] = {fe.boxMax.x, fe.boxMax.y, fe.boxMax.z};
-        for (int a = 0; a < 3; ++a) {
-            b[size_t(a)] = std::min(b[size_t(a)], lo[a]);
-            b[size_t(a) + 3] = std::max(b[size_t(a) + 3], hi[a]);
-        }
-    }
-    std::vector<std::array<double, 6>> out;
-    for (const auto& b : boxes)
-        if (b[0] <= b[3]) out.push_back(b);
-    return out;
-}
-
 // One grid: field → limits → bake → write. Returns the summary line. `frame` < 0: a still grid.
 std::string bakeAndWrite(const RunContext& rc, const std::vector<Instance>& instances, const InstanceOptions& opt,
                          const FrameTime& time, int64_t frame, double fps, const std::string& output, bool drawProgress)
@@ -233,17 +215,7 @@ std::string bakeAndWrite(const RunContext& rc, const std::vector<Instance>& inst
                      activeSimdTarget().c_str());
 
     const BakeInput& input = rc.input;
-    GridMetadata meta;
-    meta.name = input.name();
-    meta.source = input.text;
-    meta.sourceKind = input.kindName();
-    meta.seed = variationSeedOf(input, opt);
-    meta.noiseSeed = input.kind == InputKind::Template ? input.tmpl.noise.seed : -1;
-    meta.voxelSize = rc.voxelSize;
-    meta.instanceBoxes = instanceBoxes(field, instances.size());
-    meta.frame = frame;
-    meta.time = time.t;
-    meta.fps = fps;
+    GridMetadata meta = gridMetadata(input, opt, field, instances.size(), rc.voxelSize, frame, time, fps);
     if (rc.tile) {
         meta.tileIndex = rc.tile->index;
         meta.tileCount = rc.tile->count;

@@ -15,9 +15,20 @@
 
 namespace cloudbake {
 
+// What a caller on another thread sees of a run in progress, and how it stops one (the Python
+// module: it reports progress and checks for Ctrl-C on its own thread while the bake runs).
+// Every Progress attached to the sink adds its advances to `done`; once `stop` is set the
+// next advance() throws Error(Interrupted), which unwinds the bake (TBB cancels its other
+// tasks) with nothing written.
+struct ProgressSink {
+    std::atomic<uint64_t> done{0};
+    std::atomic<uint64_t> total{0};  // set by the run before its work starts
+    std::atomic<bool> stop{false};
+};
+
 class Progress {
 public:
-    Progress(std::string label, uint64_t total, bool quiet);
+    Progress(std::string label, uint64_t total, bool quiet, ProgressSink* sink = nullptr);
     ~Progress();
     void advance(uint64_t n = 1);
     void finish();
@@ -28,6 +39,7 @@ private:
     void draw(uint64_t done, bool final);
     std::string mLabel;
     uint64_t mTotal;
+    ProgressSink* mSink;
     bool mLines;  // CLOUDBAKE_PROGRESS=lines (progress.cpp)
     bool mDraw;
     int mLastPercent = -1;

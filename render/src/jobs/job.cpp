@@ -40,7 +40,7 @@ std::vector<std::string> inputsOf(const RenderJob& job) { return job.inputs.empt
 // Everything about the flags that can be checked before a file is read.
 void checkJob(const RenderJob& job)
 {
-    if (job.output.empty() && job.exportPov.empty() && job.exportLight.empty() && !job.printScene && !job.list && !job.info)
+    if (job.output.empty() && !job.image && job.exportPov.empty() && job.exportLight.empty() && !job.printScene && !job.list && !job.info)
         throwUsage("nothing to do: give -o OUT.png|OUT.exr, --export-pov OUT.pov and/or --export-light OUT.vdb (or --list)");
     if (!job.output.empty()) {
         imageFormatFor(job.output);
@@ -224,10 +224,11 @@ int runRenderJob(const RenderJob& job)
         if (job.output.empty() && job.exportPov.empty() && job.exportLight.empty()) return 0;
     }
     checkImageSize(resolved.camera.width, resolved.camera.height);
-    if (resolved.ocean && !job.output.empty()) checkOceanMemory(*resolved.ocean);  // before anything is allocated
+    const bool wantImage = !job.output.empty() || job.image;
+    if (resolved.ocean && wantImage) checkOceanMemory(*resolved.ocean);  // before anything is allocated
 
     const auto t0 = Clock::now();
-    const FogGrid grid = loadFogGrids(inputsOf(job), job.gridName);
+    const FogGrid grid = job.file ? loadFogGrid(*job.file, job.gridName) : loadFogGrids(inputsOf(job), job.gridName);
     if (!job.exportLight.empty()) checkNoLightGrids(grid);
     const auto tLoaded = Clock::now();
     const Camera camera = frameCamera(resolved.camera, grid.worldBBox());
@@ -260,7 +261,7 @@ int runRenderJob(const RenderJob& job)
                              (grid.info().nanovdb ? ", NanoVDB " + grid.info().type : "") + ")";
 
     // The reference path tracer needs no light passes: it has its own driver.
-    if (!job.output.empty() && job.lighting == "reference") {
+    if (wantImage && job.lighting == "reference") {
         std::unique_ptr<OceanSurface> surface;
         if (resolved.ocean && resolved.ocean->wind_speed > 0) surface = std::make_unique<OceanSurface>(*resolved.ocean);
         OceanView oceanView;
@@ -276,8 +277,8 @@ int runRenderJob(const RenderJob& job)
         const auto tR0 = Clock::now();
         Image img = reference::renderReference(grid, camera, scene, ro, &st);
         const auto tR1 = Clock::now();
-        if (imageFormatFor(job.output) == ImageFormat::Png) toneMap(img, scene.shading.exposure);
-        writeImage(img, job.output, job.transparent, inputsOf(job));
+        if (!job.image && imageFormatFor(job.output) == ImageFormat::Png) toneMap(img, scene.shading.exposure);
+        if (!job.image) writeImage(img, job.output, job.transparent, inputsOf(job));
         const auto tW = Clock::now();
         summary("cloudrender", job.quiet,
                 "wrote " + job.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what +
@@ -289,7 +290,8 @@ int runRenderJob(const RenderJob& job)
                     formatSeconds(seconds(tR1, tW)) + "), " + kappaText + otherGrids(grid));
         const std::string advice = kappaAdvice(img, scene.shading.kappa, column);
         if (!advice.empty()) summary("cloudrender", job.quiet, "note: " + advice);
-    } else if (!job.output.empty() || !job.exportLight.empty()) {
+        if (job.image) *job.image = std::move(img);
+    } else if (wantImage || !job.exportLight.empty()) {
         // The light: clouds for eq. 3.20's alt, the light passes the model needs (light.h).
         const ShadingParams& sp = scene.shading;
         const bool physical = sp.model == format::ShadingModel::Physical;
@@ -372,7 +374,7 @@ int runRenderJob(const RenderJob& job)
                         kMultipleScatteringGrid + "' (vec3s) over " + formatCount(double(r.voxels)) + " voxels in " +
                         formatSeconds(seconds(tE0, Clock::now())) + " (light " + formatSeconds(seconds(tLight0, tLight1)) + "), " + kappaText);
         }
-        if (!job.output.empty()) {
+        if (wantImage) {
             RenderOptions ro;
             ro.light = light;
             ro.stepVoxels = job.step;
@@ -383,8 +385,8 @@ int runRenderJob(const RenderJob& job)
             if (resolved.ocean) ro.ocean = &oceanView;
             Image img = renderImage(grid, camera, scene, ro);
             const auto tRendered = Clock::now();
-            if (physical && imageFormatFor(job.output) == ImageFormat::Png) toneMap(img, sp.exposure);
-            writeImage(img, job.output, job.transparent, inputsOf(job));
+            if (!job.image && physical && imageFormatFor(job.output) == ImageFormat::Png) toneMap(img, sp.exposure);
+            if (!job.image) writeImage(img, job.output, job.transparent, inputsOf(job));
             const auto tWritten = Clock::now();
             summary("cloudrender", job.quiet,
                     "wrote " + job.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what +
@@ -409,6 +411,7 @@ int runRenderJob(const RenderJob& job)
                             "): every ray is under water and the picture is the water's colour; raise the camera or lower ocean.altitude");
             const std::string advice = kappaAdvice(img, scene.shading.kappa, column);
             if (!advice.empty()) summary("cloudrender", job.quiet, "note: " + advice);
+            if (job.image) *job.image = std::move(img);
         }
     }
     if (!job.exportPov.empty()) {

@@ -12,7 +12,11 @@
 #include <string>
 #include <vector>
 
+namespace cloudbake::vdb { class GridFile; }
+
 namespace cloudbake::render {
+
+struct Image;
 
 struct RenderJob {
     std::string input;       // the VDB file, or a sequence pattern (cloud_####.vdb: # the frame number); the first of `inputs`
@@ -41,6 +45,12 @@ struct RenderJob {
     bool printScene = false;  // print the resolved camera, sun, background and shading; render nothing
     bool info = false;        // --info: the file's grids as JSON (cloudbake::vdb::fileInfoJson), nothing rendered
     bool list = false;        // --list: print the file's grids (vdb_print -l style); render only with -o
+    // For programs that link the library (the Python module). `image`: the rendered image is
+    // moved here, the pixels an .exr would get (linear, no tone mapping), instead of being
+    // written (`output` may be empty). `file`: a VDB already in memory, rendered instead of
+    // reading `input` (which then only names it in messages).
+    Image* image = nullptr;
+    const vdb::GridFile* file = nullptr;
 };
 
 // Run the job; throws cloudbake::Error with the right exit code. Returns 0.

@@ -1,0 +1,83 @@
+// A bake that returns its grids (in_memory.h): runBakeJob()'s steps without the files.
+#include "cloudbake/bake/in_memory.h"
+
+#include "cloudbake/bake/baker.h"
+#include "cloudbake/error.h"
+#include "cloudbake/progress.h"
+#include "cloudbake/strings.h"
+#include "cloudbake/system.h"
+#include "jobs/metadata.h"
+#include "model/animation.h"
+
+#include <tbb/global_control.h>
+
+#include <memory>
+
+namespace cloudbake::bake {
+
+std::vector<BakedFrame> bakeInMemory(const BakeInput& input, const MemoryBakeOptions& options, ProgressSink* sink,
+                                     bool* sequence)
+{
+    if (options.threads < 0 || options.threads > 1024)
+        throwUsage("threads " + std::to_string(options.threads) + ": expected 0 (all cores) to 1024");
+    if (options.seed && (*options.seed < 0 || *options.seed > (int64_t(1) << 53)))
+        throwUsage("seed " + std::to_string(*options.seed) + ": expected 0 to 2^53");
+    if (!options.frames.empty()) parseFrameRange(options.frames, "frames");
+    std::unique_ptr<tbb::global_control> threads;
+    if (options.threads > 0)
+        threads = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(options.threads));
+
+    const std::optional<FrameRange> range = framesToBake(input, options.frames);
+
+    SourceRef voxelRef, densityRef;
+    const double voxelSize = resolveVoxelSize(input, options.voxelSize, &voxelRef);
+    if (input.kind == InputKind::Template) densityRef = input.tmpl.voxelSizeRef, densityRef.pointer = "/density_scale";
+    else densityRef.file = input.path, densityRef.pointer = "/clouds";
+    const uint64_t maxVoxels = options.maxVoxels ? options.maxVoxels : defaultMaxVoxels();
+
+    InstanceOptions opt;
+    opt.seed = options.seed;
+    const std::vector<Instance> instances = instantiate(input, opt);
+
+    // The frames: a sequence's (each at its time), or one still grid (frame -1, time 0).
+    struct Planned {
+        int64_t frame;
+        FrameTime time;
+        DensityField field;
+    };
+    std::vector<Planned> planned;
+    double fps = 0.0;
+    if (range) {
+        const format::Animation& anim = animationOf(input);
+        fps = anim.fps;
+        for (int64_t f = range->first; f <= range->last; ++f)
+            planned.push_back({f, frameTime(anim, f), buildDensityField(instances, voxelSize, frameTime(anim, f))});
+    } else {
+        planned.push_back({-1, FrameTime{}, buildDensityField(instances, voxelSize, FrameTime{})});
+    }
+    if (sequence) *sequence = bool(range);
+
+    // Every frame's limits before any is baked, as the CLI checks them.
+    uint64_t total = 0;
+    for (const Planned& p : planned) {
+        checkBakeLimits(estimateBake(p.field, voxelSize), voxelSize, maxVoxels, voxelRef);
+        if (sink) total += countCandidateLeaves(p.field, voxelSize);
+    }
+    if (sink) sink->total = total;
+
+    std::vector<BakedFrame> out;
+    for (const Planned& p : planned) {
+        std::unique_ptr<Progress> progress;
+        if (sink) progress = std::make_unique<Progress>("baking", countCandidateLeaves(p.field, voxelSize), true, sink);
+        if (sink && sink->stop) throw Error(ExitCode::Interrupted, "interrupted");
+        BakedFrame bf;
+        bf.frame = p.frame;
+        bf.grid = bakeGrid(p.field, voxelSize, progress.get(), densityRef, nullptr, p.frame >= 0 && !options.noVelocity);
+        bf.meta = gridMetadata(input, opt, p.field, instances.size(), voxelSize, p.frame, p.time, fps);
+        bf.inputs = input.files;
+        out.push_back(std::move(bf));
+    }
+    return out;
+}
+
+} // namespace cloudbake::bake

@@ -1,0 +1,29 @@
+# The `cloudbake` Python package: `_cloudbake` (pybind11, python/module/) and the thin
+# package around it (python/cloudbake/). Built into ${CMAKE_BINARY_DIR}/python/cloudbake/ so
+# that PYTHONPATH=build/python imports it; installed Debian's way, under
+# PREFIX/lib/python3/dist-packages/cloudbake. Debian's own Python (/usr/bin/python3) is the
+# one it is built for: it has pyopenvdb, numpy and OpenImageIO, and Blender 3.4 runs it.
+
+set(CLOUDBAKE_PYTHON_DIR "${CMAKE_BINARY_DIR}/python/cloudbake")
+
+pybind11_add_module(_cloudbake MODULE
+  module/module.cpp
+  module/bake.cpp
+  module/grid.cpp
+  module/render.cpp
+)
+target_include_directories(_cloudbake PRIVATE ${PROJECT_SOURCE_DIR}/bake/src)
+target_link_libraries(_cloudbake PRIVATE cloudbake::bake cloudbake::render OpenVDB::openvdb cloudbake_warnings)
+set_target_properties(_cloudbake PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${CLOUDBAKE_PYTHON_DIR}")
+
+# The pure-Python part, copied beside the extension at build time.
+set(CLOUDBAKE_PYTHON_FILES __init__.py __init__.pyi _errors.py py.typed)
+foreach(f IN LISTS CLOUDBAKE_PYTHON_FILES)
+  add_custom_command(TARGET _cloudbake POST_BUILD
+    COMMAND ${CMAKE_COMMAND} -E copy_if_different "${CMAKE_CURRENT_SOURCE_DIR}/cloudbake/${f}" "${CLOUDBAKE_PYTHON_DIR}/${f}")
+endforeach()
+
+set(CLOUDBAKE_INSTALL_PYTHONDIR "lib/python3/dist-packages/cloudbake")
+install(TARGETS _cloudbake LIBRARY DESTINATION "${CLOUDBAKE_INSTALL_PYTHONDIR}")
+list(TRANSFORM CLOUDBAKE_PYTHON_FILES PREPEND "${CMAKE_CURRENT_SOURCE_DIR}/cloudbake/")
+install(FILES ${CLOUDBAKE_PYTHON_FILES} DESTINATION "${CLOUDBAKE_INSTALL_PYTHONDIR}")

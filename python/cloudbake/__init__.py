@@ -1,0 +1,148 @@
+"""cloudbake from Python: bake cloud templates and scenes into grids, render them.
+
+The library of the ``cloudbake`` and ``cloudrender`` programs, in-process::
+
+    import cloudbake
+    grid = cloudbake.bake("examples/cumulus_humilis.json", voxel_size=20)
+    grid.write("out/humilis.vdb")                    # the CLI's bytes
+    rgba = cloudbake.render(grid, res=(540, 360))    # H x W x 4 float32, linear, premultiplied
+    cloudbake.write_image(rgba, "out/humilis.png")   # the CLI's PNG
+
+Errors are the CLI's: the same message (what it prints after ``cloudbake: ``) as an
+``InputError`` (a ``ValueError``), ``LimitError`` or ``OutputError``, with the exit code the
+CLI would return as ``exit_code``. See docs/python.md.
+"""
+import json
+import os
+import tempfile
+
+from ._errors import CloudbakeError, InputError, LimitError, OutputError
+from . import _cloudbake
+from ._cloudbake import Grid
+
+__all__ = ["load", "bake", "render", "write_image", "Grid", "CloudbakeError", "InputError", "LimitError", "OutputError"]
+__version__ = _cloudbake.__version__
+
+
+def _source(path_or_dict):
+    """(text or path, is_text): a dict goes to the parser as JSON text, anything else is a path."""
+    if isinstance(path_or_dict, dict):
+        return json.dumps(path_or_dict), True
+    if isinstance(path_or_dict, (str, bytes, os.PathLike)):
+        return os.fsdecode(path_or_dict), False
+    raise TypeError("expected a path or a dict, got %s" % type(path_or_dict).__name__)
+
+
+def _frames_text(frames):
+    if frames is None:
+        return ""
+    if isinstance(frames, bool):
+        raise TypeError("frames: expected an int, 'A-B', (first, last) or a range")
+    if isinstance(frames, int):
+        return str(frames)
+    if isinstance(frames, str):
+        return frames
+    if isinstance(frames, range) and frames.step == 1 and len(frames) > 0:
+        return "%d-%d" % (frames.start, frames.stop - 1)
+    if isinstance(frames, (tuple, list)) and len(frames) == 2 and all(isinstance(f, int) for f in frames):
+        return "%d-%d" % (frames[0], frames[1])
+    raise TypeError("frames: expected an int, 'A-B', (first, last) or a range, got %r" % (frames,))
+
+
+def load(path_or_dict):
+    """The template or scene as cloudbake resolves it: every default filled in.
+
+    ``path_or_dict``: a template or scene file (``"-"`` reads standard input), or a dict of
+    the same JSON (serialised and read by the same parser; its errors name no file, only the
+    JSON pointer). Returns a dict, what ``cloudbake FILE --print-input`` prints, with the key
+    ``"kind"`` added (``"template"`` or ``"scene"``). Raises InputError exactly where the
+    CLI exits 2 or 3, with the CLI's message.
+    """
+    kind, text = _cloudbake.load(*_source(path_or_dict))
+    resolved = json.loads(text)
+    resolved["kind"] = kind
+    return resolved
+
+
+def bake(input, voxel_size=None, seed=None, frames=None, threads=0, progress=None, velocity=True):
+    """Bake a template or scene (a path or a dict) into a Grid held in memory.
+
+    ``voxel_size``, ``seed``, ``frames``, ``threads`` are the CLI's ``--voxel-size``,
+    ``--seed``, ``--frames`` (an int, ``"A-B"``, ``(first, last)`` or a range) and
+    ``--threads`` (0: all cores; the grid is identical for any count); ``velocity=False`` is
+    ``--no-velocity``. A sequence (``frames`` given, or the input's ``animation.frames``)
+    returns a list of Grids, one per frame; a still bake one Grid.
+
+    ``progress``: called as ``progress(fraction)``, fraction in [0, 1] rising to 1.0, on the
+    calling thread (with the GIL) about every 50 ms while the bake runs without the GIL. An
+    exception it raises stops the bake and propagates; so does Ctrl-C (KeyboardInterrupt).
+    """
+    text, is_text = _source(input)
+    return _cloudbake.bake(text, is_text, None if voxel_size is None else float(voxel_size),
+                           None if seed is None else int(seed), _frames_text(frames), int(threads),
+                           not velocity, progress)
+
+
+def render(grid_or_path, scene=None, res=None, lighting="ontogenetic", samples=None, threads=0,
+           transparent=False, kappa=None):
+    """Render a Grid or a VDB/NanoVDB file as cloudrender does.
+
+    Returns a float32 array of shape (H, W, 4): linear, alpha-premultiplied RGBA, rows from
+    the top, the pixels ``cloudrender -o OUT.exr`` writes (before its half-float rounding).
+    ``scene``: a scene file (camera, sun, background, shading, ocean); ``res``: (W, H);
+    ``lighting``: ``"ontogenetic"``, ``"physical"`` or None for the scene's model;
+    ``samples``, ``threads``, ``transparent``, ``kappa``: the flags of the same names (None:
+    the default). A Grid is rendered from the bytes it would write (one serialisation, in
+    memory), so its image is that of its file.
+    """
+    source = grid_or_path if isinstance(grid_or_path, Grid) else os.fsdecode(grid_or_path)
+    if res is not None:
+        res = (float(res[0]), float(res[1]))
+    return _cloudbake.render(source, "" if scene is None else os.fsdecode(scene), res, lighting or "",
+                             samples, int(threads), bool(transparent), kappa)
+
+
+def write_image(array, path, transparent=False):
+    """Write an (H, W, 4) linear premultiplied RGBA array as cloudrender writes images.
+
+    ``.png``: 8-bit sRGB, dithered exactly as cloudrender's (RGB, or RGBA with straight alpha
+    when ``transparent``); ``.exr``: linear half-float RGBA through cloudrender's OpenImageIO
+    module. The file appears whole or not at all. (cloudrender tone-maps a physically lit
+    image before its PNG; pass such an image through your own tone mapping first.)
+    """
+    _cloudbake.write_image(array, os.fsdecode(path), bool(transparent))
+
+
+def _to_pyopenvdb(self):
+    """This grid as a pyopenvdb FloatGrid (metadata included).
+
+    Cost: the grid is written to a temporary .vdb and read back by pyopenvdb (about the time
+    of ``write()`` plus OpenVDB's read); pyopenvdb must import (Debian: python3-openvdb).
+    """
+    import pyopenvdb
+    with tempfile.TemporaryDirectory(prefix="cloudbake-") as folder:
+        path = os.path.join(folder, "grid.vdb")
+        self.write(path)
+        return pyopenvdb.read(path, "density")
+
+
+def _repr(self):
+    return "<cloudbake.Grid %s voxels, voxel %g, bbox %s%s>" % (
+        self.active_voxel_count, self.voxel_size, self.active_bbox,
+        "" if self.frame is None else ", frame %d" % self.frame)
+
+
+Grid.to_pyopenvdb = _to_pyopenvdb
+Grid.__repr__ = _repr
+Grid.__doc__ = """A baked density grid in memory (what bake() returns).
+
+Properties: ``voxel_size`` (world units), ``transform`` (4x4, OpenVDB's convention: row
+vectors, translation in the last row), ``active_bbox`` (inclusive index box ((i, j, k), (i, j,
+k))), ``active_voxel_count``, ``leaf_count``, ``metadata`` (the dict the file will hold:
+class, name and cloudbake_* keys), ``frame`` (None for a still grid), ``has_velocity``.
+
+Methods: ``to_numpy(box=None)`` a dense float32 copy over ``box`` (default: the active box),
+indexed [x, y, z] (x slowest) like pyopenvdb's ``copyToArray``; ``write(path, half=False)``
+``.vdb`` or ``.nvdb`` with exactly the CLI's bytes; ``to_bytes(format="vdb", half=False)``;
+``to_pyopenvdb()``.
+"""

@@ -1,0 +1,108 @@
+// render() and write_image(): cloudrender's run (render/job.h) with the image returned
+// instead of written, and cloudrender's PNG and EXR writers (image_io.h).
+#include "bindings.h"
+#include "grid.h"
+
+#include "cloudbake/bake/vdb_io.h"
+#include "cloudbake/error.h"
+#include "cloudbake/frames.h"
+#include "cloudbake/render/image.h"
+#include "cloudbake/render/image_io.h"
+#include "cloudbake/render/job.h"
+#include "cloudbake/vdb/reader.h"
+
+#include <pybind11/numpy.h>
+#include <pybind11/stl.h>
+
+#include <cstring>
+#include <optional>
+
+namespace py = pybind11;
+
+namespace cloudbake::python {
+namespace {
+
+// The options both programs share with cloudrender's flags (None: the flag not given).
+struct RenderOptions {
+    std::string scene;
+    std::optional<std::pair<double, double>> res;
+    std::string lighting;
+    std::optional<int> samples;
+    int threads = 0;
+    bool transparent = false;
+    std::optional<double> kappa;
+};
+
+py::array_t<float> imageArray(const render::Image& img)
+{
+    py::array_t<float> out({size_t(img.height), size_t(img.width), size_t(4)});
+    std::memcpy(out.mutable_data(), img.rgba.data(), img.rgba.size() * sizeof(float));
+    return out;
+}
+
+py::array_t<float> renderEntry(py::object input, const RenderOptions& o)
+{
+    render::RenderJob job;
+    job.scenePath = o.scene;
+    if (o.res) job.resolution = {o.res->first, o.res->second};
+    job.lighting = o.lighting;
+    if (o.samples) job.samples = *o.samples;
+    job.threads = o.threads;
+    job.transparent = o.transparent;
+    job.kappa = o.kappa;
+    job.quiet = true;
+    render::Image img;
+    job.image = &img;
+    if (py::isinstance<Grid>(input)) {
+        // An in-memory grid goes through the bytes the CLI would write and cloudrender
+        // would read (its metadata sets κ and the clouds' altitudes): the same image as
+        // rendering the written file, for the cost of one serialisation.
+        const Grid& g = input.cast<const Grid&>();
+        py::gil_scoped_release release;
+        const std::string bytes = bake::serializeGrid(g.frame->grid, g.frame->meta, bake::OutputFormat::Vdb, false);
+        const vdb::GridFile file("<grid>", bytes.data(), bytes.size());
+        job.input = "<grid>";
+        job.file = &file;
+        render::runRenderJob(job);
+    } else {
+        job.input = py::str(input);
+        if (isFramePattern(job.input))
+            throwUsage(job.input + ": a sequence pattern; render() renders one file (render each frame's path)");
+        py::gil_scoped_release release;
+        render::runRenderJob(job);
+    }
+    return imageArray(img);
+}
+
+void writeImageEntry(py::array_t<float, py::array::c_style | py::array::forcecast> array, const std::string& path, bool transparent)
+{
+    if (array.ndim() != 3 || array.shape(2) != 4 || array.shape(0) < 1 || array.shape(1) < 1)
+        throw py::value_error("write_image: expected an H x W x 4 array of linear premultiplied RGBA, got shape " +
+                              std::string(py::str(py::tuple(py::cast(std::vector<py::ssize_t>(array.shape(), array.shape() + array.ndim()))))));
+    render::Image img;
+    img.height = int(array.shape(0));
+    img.width = int(array.shape(1));
+    img.rgba.resize(size_t(array.size()));
+    std::memcpy(img.rgba.data(), array.data(), img.rgba.size() * sizeof(float));
+    py::gil_scoped_release release;
+    render::writeImage(img, path, transparent, {});
+}
+
+} // namespace
+
+void registerRender(py::module_& m)
+{
+    m.def(
+        "render",
+        [](py::object input, const std::string& scene, std::optional<std::pair<double, double>> res, const std::string& lighting,
+           std::optional<int> samples, int threads, bool transparent, std::optional<double> kappa) {
+            RenderOptions o{scene, res, lighting, samples, threads, transparent, kappa};
+            return renderEntry(std::move(input), o);
+        },
+        py::arg("input"), py::arg("scene"), py::arg("res"), py::arg("lighting"), py::arg("samples"), py::arg("threads"),
+        py::arg("transparent"), py::arg("kappa"), "render a Grid or a VDB file: H x W x 4 float32, linear premultiplied RGBA");
+    m.def("write_image", &writeImageEntry, py::arg("array"), py::arg("path"), py::arg("transparent"),
+          "write an H x W x 4 linear premultiplied RGBA array as cloudrender writes images (.png, .exr)");
+}
+
+} // namespace cloudbake::python
