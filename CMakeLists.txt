@@ -60,11 +60,13 @@ endif()
 find_package(Python3 COMPONENTS Interpreter Development.Module QUIET)
 find_package(pybind11 CONFIG QUIET)
 set(CLOUDBAKE_PYTHON_DEFAULT OFF)
-if(Python3_FOUND AND pybind11_FOUND)
+# Not under the sanitizers: an instrumented extension cannot load into an uninstrumented
+# interpreter.
+if(Python3_FOUND AND pybind11_FOUND AND NOT CLOUDBAKE_SANITIZE)
   set(CLOUDBAKE_PYTHON_DEFAULT ON)
 endif()
-option(CLOUDBAKE_PYTHON "Build the Python module cloudbake (pybind11)" ${CLOUDBAKE_PYTHON_DEFAULT})
-if(CLOUDBAKE_PYTHON)
+option(CLOUDBAKE_PYTHON_MODULE "Build the Python module cloudbake (pybind11)" ${CLOUDBAKE_PYTHON_DEFAULT})
+if(CLOUDBAKE_PYTHON_MODULE)
   add_subdirectory(python)
 endif()
 

@@ -11,3 +11,7 @@ foreach(area common format vdb bake render robustness crosscheck install)
     add_subdirectory(${area})
   endif()
 endforeach()
+# The Python module's tests, when the module is built (CLOUDBAKE_PYTHON_MODULE).
+if(TARGET _cloudbake)
+  add_subdirectory(python)
+endif()

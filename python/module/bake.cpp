@@ -11,6 +11,7 @@
 
 #include <pybind11/stl.h>
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <mutex>
@@ -46,6 +47,10 @@ struct SavedError {
         throw py::error_already_set();
     }
 };
+
+// The last bake's (leaves done, leaves in all): the tests check that an interrupted bake
+// stopped before its end.
+std::atomic<uint64_t> lastDone{0}, lastTotal{0};
 
 py::object bakeEntry(const std::string& source, bool isText, std::optional<double> voxelSize, std::optional<int64_t> seed,
                      const std::string& frames, int threads, bool noVelocity, py::object progress)
@@ -106,6 +111,8 @@ py::object bakeEntry(const std::string& source, bool isText, std::optional<doubl
             }
         }
         worker.join();
+        lastDone = sink.done.load();
+        lastTotal = sink.total.load();
     }
     if (pyError.set()) pyError.restore();
     if (failure) std::rethrow_exception(failure);
@@ -131,6 +138,8 @@ void registerBake(py::module_& m)
         },
         py::arg("source"), py::arg("is_text"),
         "(kind, JSON text) of a template or scene as --print-input prints it: a path, or JSON text (is_text)");
+    m.def("_last_bake_work", [] { return std::make_pair(lastDone.load(), lastTotal.load()); },
+          "(leaves baked, leaves in all) of the last bake, for tests of interruption");
     m.def("bake", &bakeEntry, py::arg("source"), py::arg("is_text"), py::arg("voxel_size"), py::arg("seed"), py::arg("frames"),
           py::arg("threads"), py::arg("no_velocity"), py::arg("progress"),
           "bake a template or scene (a path, or JSON text): a Grid, or a list of Grids for a sequence");

@@ -1,0 +1,62 @@
+"""Progress and interruption of cloudbake.bake(): a progress callback that raises, and
+Ctrl-C (SIGINT, and _thread.interrupt_main), stop the bake cleanly and leave no file.
+
+The bakes are long enough (about a second) that the interruption, raised at the first
+progress report, comes long before the bake's end: the last fraction seen is below 1.
+"""
+import _thread
+import os
+import signal
+
+import pytest
+
+import cloudbake
+from conftest import ROOT
+
+LONG = os.path.join(ROOT, "examples", "cumulus_humilis.json")  # 8 m voxels: ~1 M active
+
+
+class Stop(Exception):
+    pass
+
+
+def bake_and_write(folder, progress):
+    grid = cloudbake.bake(LONG, progress=progress)
+    grid.write(os.path.join(folder, "cloud.vdb"))
+
+
+def test_progress_fractions():
+    seen = []
+    grid = cloudbake.bake(LONG, voxel_size=12, progress=seen.append)
+    assert grid.active_voxel_count > 0
+    assert seen and seen[-1] == 1.0
+    assert all(0.0 <= f <= 1.0 for f in seen)
+    assert seen == sorted(seen)
+    done, total = cloudbake._cloudbake._last_bake_work()
+    assert done == total > 0
+
+
+@pytest.mark.parametrize("how", ["raise", "interrupt_main", "SIGINT"])
+def test_interruption_leaves_nothing(how, tmp_path):
+    seen = []
+
+    def progress(fraction):
+        seen.append(fraction)
+        if len(seen) > 1:
+            return  # after an interrupt_main/SIGINT: the bake must stop at the next check
+        if how == "raise":
+            raise Stop("stop at %g" % fraction)
+        if how == "interrupt_main":
+            _thread.interrupt_main()
+        else:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    expected = Stop if how == "raise" else KeyboardInterrupt
+    with pytest.raises(expected):
+        bake_and_write(str(tmp_path), progress)
+    assert seen and seen[-1] < 1.0
+    done, total = cloudbake._cloudbake._last_bake_work()
+    assert 0 < done < total, (done, total)  # stopped, not finished and then raised
+    assert os.listdir(str(tmp_path)) == []
+    # The module is usable afterwards, and the next bake is whole.
+    assert cloudbake.bake(LONG, voxel_size=40).active_voxel_count > 0
