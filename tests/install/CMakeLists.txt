@@ -7,6 +7,11 @@ get_directory_property(_cloudbake_compile_options COMPILE_OPTIONS)
 get_directory_property(_cloudbake_link_options LINK_OPTIONS)
 string(JOIN " " _cloudbake_consumer_cxx_flags ${CMAKE_CXX_FLAGS} ${_cloudbake_compile_options})
 string(JOIN " " _cloudbake_consumer_link_flags ${CMAKE_EXE_LINKER_FLAGS} ${_cloudbake_link_options})
+# The Python package, when it is built: imported from the prefix and asked to bake.
+set(_cloudbake_python_args)
+if(TARGET _cloudbake)
+  set(_cloudbake_python_args "-DPYTHON=${CLOUDBAKE_PYTHON}" "-DPYTHON_MODULE_NAME=$<TARGET_FILE_NAME:_cloudbake>")
+endif()
 
 add_test(NAME install.consumer
   COMMAND ${CMAKE_COMMAND}
@@ -29,5 +34,6 @@ add_test(NAME install.consumer
     "-DMODULEDIR=${CLOUDBAKE_INSTALL_MODULEDIR}"
     "-DMODULE_NAME=$<TARGET_FILE_NAME:cloudbake_render_exr>"
     "-DVDBOUT_MODULE_NAME=$<TARGET_FILE_NAME:cloudbake_render_vdbout>"
+    ${_cloudbake_python_args}
     -P "${CMAKE_CURRENT_SOURCE_DIR}/install_test.cmake")
 set_tests_properties(install.consumer PROPERTIES LABELS install TIMEOUT 900)

@@ -4,6 +4,8 @@
 #   3. Render an .exr with <prefix>/bin/cloudrender; LD_DEBUG=files must show the
 #      installed EXR module being loaded, not the build tree's; the same for the VDB
 #      writer module of --export-light.
+#   4. The Python package, when built: installed under lib/python3/dist-packages, imported
+#      from there, bakes.
 # WORK_DIR is removed when everything passed (kept for inspection on failure, and removed
 # at the start of the next run).
 cmake_minimum_required(VERSION 3.20)
@@ -141,5 +143,27 @@ if(NOT magic STREQUAL "2042445600000000")
   fail("${out}/puff_light.vdb is not an OpenVDB file (${magic})")
 endif()
 message(STATUS "installed cloudrender --export-light loaded ${loaded_real} and wrote ${out}/puff_light.vdb")
+
+# 4. The Python package (when built), in Debian's layout: PREFIX/lib/python3/dist-packages.
+if(PYTHON_MODULE_NAME)
+  set(pkg "${prefix}/lib/python3/dist-packages/cloudbake")
+  foreach(f __init__.py __init__.pyi _errors.py py.typed "${PYTHON_MODULE_NAME}")
+    if(NOT EXISTS "${pkg}/${f}")
+      fail("not installed: lib/python3/dist-packages/cloudbake/${f}")
+    endif()
+  endforeach()
+  run("installed Python package" "${CMAKE_BIN}" -E env "PYTHONPATH=${prefix}/lib/python3/dist-packages" "${PYTHON}" -c
+    "import cloudbake, sys\ng = cloudbake.bake(sys.argv[1], voxel_size=80)\nprint(cloudbake.__file__, g.active_voxel_count)"
+    "${SOURCE_DIR}/examples/torus.json")
+  file(REAL_PATH "${pkg}/__init__.py" expected_real)
+  if(NOT stdout MATCHES "^([^ ]*) ([0-9]+)")
+    fail("the installed Python package printed: ${stdout}")
+  endif()
+  file(REAL_PATH "${CMAKE_MATCH_1}" loaded_real)
+  if(NOT loaded_real STREQUAL expected_real OR CMAKE_MATCH_2 EQUAL 0)
+    fail("import cloudbake found ${loaded_real} (expected ${expected_real}) and baked ${CMAKE_MATCH_2} voxels")
+  endif()
+  message(STATUS "the installed Python package ${loaded_real} baked ${CMAKE_MATCH_2} voxels")
+endif()
 
 file(REMOVE_RECURSE "${WORK_DIR}")
