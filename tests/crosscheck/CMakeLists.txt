@@ -108,3 +108,14 @@ add_test(NAME crosscheck_light_export
           --blender ${CLOUDBAKE_BLENDER} --python-dir ${PROJECT_SOURCE_DIR}/python
           --examples ${_examples} --work ${CMAKE_CURRENT_BINARY_DIR}/light_export --threads 2)
 set_tests_properties(crosscheck_light_export PROPERTIES TIMEOUT 600 PROCESSORS 2 LABELS crosscheck SKIP_RETURN_CODE 77)
+
+# The editor's preview bake in Blender's process through the cloudbake Python module, and
+# through the executable (CLOUDBAKE_BLENDER_SUBPROCESS=1): the same file and errors, a stopped
+# bake leaves nothing. A few seconds.
+if(TARGET _cloudbake)
+  add_test(NAME crosscheck_blender_inprocess
+    COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_blender_inprocess.py
+            --blender ${CLOUDBAKE_BLENDER} --cloudbake $<TARGET_FILE:cloudbake>
+            --work ${CMAKE_CURRENT_BINARY_DIR}/blender_inprocess)
+  set_tests_properties(crosscheck_blender_inprocess PROPERTIES TIMEOUT 300 LABELS "crosscheck;blender" SKIP_RETURN_CODE 77)
+endif()

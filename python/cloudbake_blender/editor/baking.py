@@ -1,4 +1,5 @@
-"""Baking: cloudbake run as a subprocess on the template written to a temporary file, the
+"""Baking: cloudbake run on the template written to a temporary file (in-process through the
+cloudbake module where it imports, inprocess.py; else as a subprocess), the
 bake operator (in the background with progress from the interface, to completion from a
 script) and the baked grid shown as a volume object in place of the previous one.
 
@@ -18,6 +19,7 @@ import bpy
 from bpy.props import BoolProperty, FloatProperty, StringProperty
 
 from .. import importer
+from . import inprocess
 from .errors import TemplateError, select_only
 from .meshes import _meshes
 from .settings import active_template, find_cloudbake
@@ -74,12 +76,15 @@ class _Bake:
         export_template(coll, self.template)
         self.cmd = bake_command(coll, self.template, output, voxel_size)
         self.output = output
+        self.voxel_size = voxel_size
+        self.frames = None
         with open(self.template) as f:
             animated = "animation" in json.load(f)
         if animated:
             # An animated template: the bake previews the scene's current frame, OUT_000F.vdb.
             frame = max(0, bpy.context.scene.frame_current)
             self.cmd += ["--frames", str(frame)]
+            self.frames = frame
             base, ext = os.path.splitext(output)
             self.output = "%s_%04d%s" % (base, frame, ext)
 
@@ -143,8 +148,9 @@ class CLOUDBAKE_OT_bake(bpy.types.Operator):
             select_only(context, e.objects)
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
-        p = subprocess.run(bake.cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                           universal_newlines=True, env=bake.env())
+        # In Blender's process where the cloudbake module imports (inprocess.py), else the executable.
+        p = inprocess.run(bake) or subprocess.run(bake.cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                                  universal_newlines=True, env=bake.env())
         return self._finish(context, coll, bake, p.returncode, p.stderr)
 
     def invoke(self, context, event):
@@ -154,15 +160,16 @@ class CLOUDBAKE_OT_bake(bpy.types.Operator):
             select_only(context, e.objects)
             self.report({"ERROR"}, str(e))
             return {"CANCELLED"}
-        self._proc = subprocess.Popen(self._bake.cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                      universal_newlines=True, env=self._bake.env())
+        self._proc = inprocess.popen(self._bake) or subprocess.Popen(
+            self._bake.cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, universal_newlines=True, env=self._bake.env())
         self._lines = queue.Queue()
         self._stderr = []
 
         def pump(stream, q):
             for line in stream:
                 q.put(line)
-            stream.close()
+            if hasattr(stream, "close"):
+                stream.close()
 
         threading.Thread(target=pump, args=(self._proc.stderr, self._lines), daemon=True).start()
         wm = context.window_manager
