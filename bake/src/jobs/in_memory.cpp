@@ -44,6 +44,7 @@ std::vector<BakedFrame> bakeInMemory(const BakeInput& input, const MemoryBakeOpt
         int64_t frame;
         FrameTime time;
         DensityField field;
+        uint64_t leaves = 0;  // candidate leaves, counted only for a sink (it walks the leaf list)
     };
     std::vector<Planned> planned;
     double fps = 0.0;
@@ -51,24 +52,24 @@ std::vector<BakedFrame> bakeInMemory(const BakeInput& input, const MemoryBakeOpt
         const format::Animation& anim = animationOf(input);
         fps = anim.fps;
         for (int64_t f = range->first; f <= range->last; ++f)
-            planned.push_back({f, frameTime(anim, f), buildDensityField(instances, voxelSize, frameTime(anim, f))});
+            planned.push_back({f, frameTime(anim, f), buildDensityField(instances, voxelSize, frameTime(anim, f)), 0});
     } else {
-        planned.push_back({-1, FrameTime{}, buildDensityField(instances, voxelSize, FrameTime{})});
+        planned.push_back({-1, FrameTime{}, buildDensityField(instances, voxelSize, FrameTime{}), 0});
     }
     if (sequence) *sequence = bool(range);
 
     // Every frame's limits before any is baked, as the CLI checks them.
     uint64_t total = 0;
-    for (const Planned& p : planned) {
+    for (Planned& p : planned) {
         checkBakeLimits(estimateBake(p.field, voxelSize), voxelSize, maxVoxels, voxelRef);
-        if (sink) total += countCandidateLeaves(p.field, voxelSize);
+        if (sink) total += p.leaves = countCandidateLeaves(p.field, voxelSize);
     }
     if (sink) sink->total = total;
 
     std::vector<BakedFrame> out;
     for (const Planned& p : planned) {
         std::unique_ptr<Progress> progress;
-        if (sink) progress = std::make_unique<Progress>("baking", countCandidateLeaves(p.field, voxelSize), true, sink);
+        if (sink) progress = std::make_unique<Progress>("baking", p.leaves, true, sink);
         if (sink && sink->stop) throw Error(ExitCode::Interrupted, "interrupted");
         BakedFrame bf;
         bf.frame = p.frame;
