@@ -84,14 +84,15 @@ def bake(input, voxel_size=None, seed=None, frames=None, threads=0, progress=Non
 
 
 def render(grid_or_path, scene=None, res=None, lighting="ontogenetic", samples=None, threads=0,
-           transparent=False, kappa=None):
+           transparent=False, kappa=None, camera=None, look_at=None, fov=None):
     """Render a Grid or a VDB/NanoVDB file as cloudrender does.
 
     Returns a float32 array of shape (H, W, 4): linear, alpha-premultiplied RGBA, rows from
     the top, the pixels ``cloudrender -o OUT.exr`` writes (before its half-float rounding).
     ``scene``: a scene file (camera, sun, background, shading, ocean); ``res``: (W, H);
     ``lighting``: ``"ontogenetic"``, ``"physical"`` or None for the scene's model;
-    ``samples``, ``threads``, ``transparent``, ``kappa``: the flags of the same names (None:
+    ``samples``, ``threads``, ``transparent``, ``kappa``, ``camera``, ``look_at`` (x, y, z in
+    the grid's world), ``fov`` (degrees): the flags of the same names (None: the scene's, or
     the default). A Grid is rendered from the bytes it would write (one serialisation, in
     memory), so its image is that of its file.
     """
@@ -99,7 +100,7 @@ def render(grid_or_path, scene=None, res=None, lighting="ontogenetic", samples=N
     if res is not None:
         res = (float(res[0]), float(res[1]))
     return _cloudbake.render(source, "" if scene is None else os.fsdecode(scene), res, lighting or "",
-                             samples, int(threads), bool(transparent), kappa)
+                             samples, int(threads), bool(transparent), kappa, camera, look_at, fov)
 
 
 def write_image(array, path, transparent=False):

@@ -14,6 +14,7 @@
 #include <pybind11/numpy.h>
 #include <pybind11/stl.h>
 
+#include <array>
 #include <cstring>
 #include <optional>
 
@@ -31,7 +32,15 @@ struct RenderOptions {
     int threads = 0;
     bool transparent = false;
     std::optional<double> kappa;
+    std::optional<std::array<double, 3>> camera, lookAt;
+    std::optional<double> fov;
 };
+
+std::optional<Vec3> vec3(const std::optional<std::array<double, 3>>& v)
+{
+    if (!v) return std::nullopt;
+    return Vec3{(*v)[0], (*v)[1], (*v)[2]};
+}
 
 py::array_t<float> imageArray(const render::Image& img)
 {
@@ -50,6 +59,9 @@ py::array_t<float> renderEntry(py::object input, const RenderOptions& o)
     job.threads = o.threads;
     job.transparent = o.transparent;
     job.kappa = o.kappa;
+    job.camera = vec3(o.camera);
+    job.lookAt = vec3(o.lookAt);
+    job.fov = o.fov;
     job.quiet = true;
     render::Image img;
     job.image = &img;
@@ -95,12 +107,13 @@ void registerRender(py::module_& m)
     m.def(
         "render",
         [](py::object input, const std::string& scene, std::optional<std::pair<double, double>> res, const std::string& lighting,
-           std::optional<int> samples, int threads, bool transparent, std::optional<double> kappa) {
-            RenderOptions o{scene, res, lighting, samples, threads, transparent, kappa};
+           std::optional<int> samples, int threads, bool transparent, std::optional<double> kappa,
+           std::optional<std::array<double, 3>> camera, std::optional<std::array<double, 3>> lookAt, std::optional<double> fov) {
+            RenderOptions o{scene, res, lighting, samples, threads, transparent, kappa, camera, lookAt, fov};
             return renderEntry(std::move(input), o);
         },
         py::arg("input"), py::arg("scene"), py::arg("res"), py::arg("lighting"), py::arg("samples"), py::arg("threads"),
-        py::arg("transparent"), py::arg("kappa"), "render a Grid or a VDB file: H x W x 4 float32, linear premultiplied RGBA");
+        py::arg("transparent"), py::arg("kappa"), py::arg("camera"), py::arg("look_at"), py::arg("fov"), "render a Grid or a VDB file: H x W x 4 float32, linear premultiplied RGBA");
     m.def("write_image", &writeImageEntry, py::arg("array"), py::arg("path"), py::arg("transparent"),
           "write an H x W x 4 linear premultiplied RGBA array as cloudrender writes images (.png, .exr)");
 }

@@ -18,6 +18,8 @@ VARIANTS = {
     "default": dict(cli=[], py={}),
     "scene, physical, 2 samples": dict(cli=["--scene", "examples/field_humilis.json", "--lighting", "physical", "--samples", "2"],
                                        py=dict(scene="examples/field_humilis.json", lighting="physical", samples=2)),
+    "camera, look-at, fov": dict(cli=["--camera", "2000,1800,14000", "--look-at", "0,1200,0", "--fov", "40"],
+                                 py=dict(camera=(2000, 1800, 14000), look_at=(0, 1200, 0), fov=40)),
     "transparent, kappa": dict(cli=["--transparent", "--kappa", "0.02"], py=dict(transparent=True, kappa=0.02)),
 }
 
