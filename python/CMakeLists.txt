@@ -16,12 +16,18 @@ target_include_directories(_cloudbake PRIVATE ${PROJECT_SOURCE_DIR}/bake/src)
 target_link_libraries(_cloudbake PRIVATE cloudbake::bake cloudbake::render OpenVDB::openvdb cloudbake_warnings)
 set_target_properties(_cloudbake PROPERTIES LIBRARY_OUTPUT_DIRECTORY "${CLOUDBAKE_PYTHON_DIR}")
 
-# The pure-Python part, copied beside the extension at build time.
+# The pure-Python part, copied beside the extension whenever a file changes (a dependency of
+# the extension, so building _cloudbake alone brings them too).
 set(CLOUDBAKE_PYTHON_FILES __init__.py __init__.pyi _errors.py py.typed)
+set(_cloudbake_python_copies)
 foreach(f IN LISTS CLOUDBAKE_PYTHON_FILES)
-  add_custom_command(TARGET _cloudbake POST_BUILD
-    COMMAND ${CMAKE_COMMAND} -E copy_if_different "${CMAKE_CURRENT_SOURCE_DIR}/cloudbake/${f}" "${CLOUDBAKE_PYTHON_DIR}/${f}")
+  add_custom_command(OUTPUT "${CLOUDBAKE_PYTHON_DIR}/${f}"
+    COMMAND ${CMAKE_COMMAND} -E copy "${CMAKE_CURRENT_SOURCE_DIR}/cloudbake/${f}" "${CLOUDBAKE_PYTHON_DIR}/${f}"
+    DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cloudbake/${f}")
+  list(APPEND _cloudbake_python_copies "${CLOUDBAKE_PYTHON_DIR}/${f}")
 endforeach()
+add_custom_target(cloudbake_python_files ALL DEPENDS ${_cloudbake_python_copies})
+add_dependencies(_cloudbake cloudbake_python_files)
 
 set(CLOUDBAKE_INSTALL_PYTHONDIR "lib/python3/dist-packages/cloudbake")
 install(TARGETS _cloudbake LIBRARY DESTINATION "${CLOUDBAKE_INSTALL_PYTHONDIR}")

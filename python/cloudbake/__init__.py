@@ -12,10 +12,10 @@ Errors are the CLI's: the same message (what it prints after ``cloudbake: ``) as
 ``InputError`` (a ``ValueError``), ``LimitError`` or ``OutputError``, with the exit code the
 CLI would return as ``exit_code``. See docs/python.md.
 """
-import json
 import os
-import tempfile
 
+# json and tempfile are imported where they are used: `import cloudbake` stays the cost of
+# loading the extension (OpenVDB's libraries), as the executables' start-up is.
 from ._errors import CloudbakeError, InputError, LimitError, OutputError
 from . import _cloudbake
 from ._cloudbake import Grid
@@ -27,6 +27,7 @@ __version__ = _cloudbake.__version__
 def _source(path_or_dict):
     """(text or path, is_text): a dict goes to the parser as JSON text, anything else is a path."""
     if isinstance(path_or_dict, dict):
+        import json
         return json.dumps(path_or_dict), True
     if isinstance(path_or_dict, (str, bytes, os.PathLike)):
         return os.fsdecode(path_or_dict), False
@@ -58,6 +59,7 @@ def load(path_or_dict):
     ``"kind"`` added (``"template"`` or ``"scene"``). Raises InputError exactly where the
     CLI exits 2 or 3, with the CLI's message.
     """
+    import json
     kind, text = _cloudbake.load(*_source(path_or_dict))
     resolved = json.loads(text)
     resolved["kind"] = kind
@@ -120,6 +122,8 @@ def _to_pyopenvdb(self):
     Cost: the grid is written to a temporary .vdb and read back by pyopenvdb (about the time
     of ``write()`` plus OpenVDB's read); pyopenvdb must import (Debian: python3-openvdb).
     """
+    import tempfile
+
     import pyopenvdb
     with tempfile.TemporaryDirectory(prefix="cloudbake-") as folder:
         path = os.path.join(folder, "grid.vdb")

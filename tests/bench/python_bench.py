@@ -8,11 +8,13 @@ Bake: the congestus example at 6 m (about 12 M active voxels), `cloudbake ... -o
 against `python3 -c "cloudbake.bake(...).write(OUT.vdb)"`, whole processes (Python's start-up
 and `import cloudbake` included), alternated, median of RUNS. Render: that grid at 540x360,
 `cloudrender OUT.vdb -o OUT.exr -q` against `cloudbake.render(OUT.vdb)` + write_image(OUT.exr),
-likewise. Also each Python run's time inside the calls (without start-up and import). The
+likewise. Also each Python run's time inside the calls (without start-up and import), and
+both processes' CPU time (user + system: less sensitive to a shared machine's load). The
 outputs are compared byte for byte: a faster run of something else would not count.
 """
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -38,12 +40,15 @@ print(time.perf_counter() - t1, t1 - t0)
 
 
 def timed(cmd, env=None):
+    """(wall seconds, CPU seconds (user + system), stdout) of one run."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, universal_newlines=True, env=env)
     elapsed = time.perf_counter() - t
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if p.returncode != 0:
         sys.exit("failed (%d): %s\n%s" % (p.returncode, " ".join(cmd), p.stderr))
-    return elapsed, p.stdout
+    return elapsed, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), p.stdout
 
 
 def read(path):
@@ -75,22 +80,27 @@ def main():
              ["/usr/bin/python3", "-c", RENDER, cli_vdb, py_exr], cli_exr, py_exr),
         ]
         for name, cli, py, cli_out, py_out in cases:
-            t_cli, t_py, t_in, t_import = [], [], [], []
+            t_cli, t_py, t_in, t_import, c_cli, c_py = [], [], [], [], [], []
             for _ in range(a.runs):
-                t_cli.append(timed(cli)[0])
-                t, out = timed(py, env)
+                t, c, _ = timed(cli)
+                t_cli.append(t)
+                c_cli.append(c)
+                t, c, out = timed(py, env)
                 inside, imported = (float(v) for v in out.split())
                 t_py.append(t)
+                c_py.append(c)
                 t_in.append(inside)
                 t_import.append(imported)
             if read(cli_out) != read(py_out):
                 sys.exit("%s: the Python run's file differs from the executable's" % name)
-            rows.append((name, statistics.median(t_cli), statistics.median(t_py), statistics.median(t_in),
-                         statistics.median(t_import)))
-    print("| what | executable (s) | Python, whole process (s) | ratio | Python, inside the calls (s) | ratio | import cloudbake (s) |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
-    for name, c, p, i, imp in rows:
-        print("| %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f |" % (name, c, p, p / c, i, i / c, imp))
+            m = statistics.median
+            rows.append((name, m(t_cli), m(t_py), m(t_in), m(t_import), m(c_cli), m(c_py)))
+    print("| what | executable (s) | Python, whole process (s) | ratio | Python, inside the calls (s) | ratio "
+          "| import cloudbake (s) | executable CPU (s) | Python CPU (s) | CPU ratio |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for name, c, p, i, imp, cc, cp in rows:
+        print("| %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f |"
+              % (name, c, p, p / c, i, i / c, imp, cc, cp, cp / cc))
     print("(median of %d alternated runs; identical output files)" % a.runs)
 
 
