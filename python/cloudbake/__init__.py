@@ -66,13 +66,14 @@ def load(path_or_dict):
     return resolved
 
 
-def bake(input, voxel_size=None, seed=None, frames=None, threads=0, progress=None, velocity=True):
+def bake(input, voxel_size=None, seed=None, frames=None, threads=0, progress=None, velocity=True, max_voxels=None):
     """Bake a template or scene (a path or a dict) into a Grid held in memory.
 
     ``voxel_size``, ``seed``, ``frames``, ``threads`` are the CLI's ``--voxel-size``,
     ``--seed``, ``--frames`` (an int, ``"A-B"``, ``(first, last)`` or a range) and
     ``--threads`` (0: all cores; the grid is identical for any count); ``velocity=False`` is
-    ``--no-velocity``. A sequence (``frames`` given, or the input's ``animation.frames``)
+    ``--no-velocity``; ``max_voxels`` is ``--max-voxels`` (a bake estimated past it raises
+    LimitError before anything is allocated; default: what fits in half of the memory). A sequence (``frames`` given, or the input's ``animation.frames``)
     returns a list of Grids, one per frame; a still bake one Grid.
 
     ``progress``: called as ``progress(fraction)``, fraction in [0, 1] rising to 1.0, on the
@@ -82,7 +83,7 @@ def bake(input, voxel_size=None, seed=None, frames=None, threads=0, progress=Non
     text, is_text = _source(input)
     return _cloudbake.bake(text, is_text, None if voxel_size is None else float(voxel_size),
                            None if seed is None else int(seed), _frames_text(frames), int(threads),
-                           not velocity, progress)
+                           not velocity, None if max_voxels is None else int(max_voxels), progress)
 
 
 def render(grid_or_path, scene=None, res=None, lighting="ontogenetic", samples=None, threads=0,

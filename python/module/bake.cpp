@@ -53,7 +53,8 @@ struct SavedError {
 std::atomic<uint64_t> lastDone{0}, lastTotal{0};
 
 py::object bakeEntry(const std::string& source, bool isText, std::optional<double> voxelSize, std::optional<int64_t> seed,
-                     const std::string& frames, int threads, bool noVelocity, py::object progress)
+                     const std::string& frames, int threads, bool noVelocity, std::optional<int64_t> maxVoxels,
+                     py::object progress)
 {
     const bake::BakeInput input = readInput(source, isText);
     bake::MemoryBakeOptions options;
@@ -62,6 +63,12 @@ py::object bakeEntry(const std::string& source, bool isText, std::optional<doubl
     options.frames = frames;
     options.threads = threads;
     options.noVelocity = noVelocity;
+    if (maxVoxels) {
+        // The flag's own range (bake/main.cpp): 1 to 2^50.
+        if (*maxVoxels < 1 || *maxVoxels > (int64_t(1) << 50))
+            throwUsage("max_voxels " + std::to_string(*maxVoxels) + ": expected 1 to 2^50");
+        options.maxVoxels = uint64_t(*maxVoxels);
+    }
 
     ProgressSink sink;
     std::vector<bake::BakedFrame> frameGrids;
@@ -141,7 +148,7 @@ void registerBake(py::module_& m)
     m.def("_last_bake_work", [] { return std::make_pair(lastDone.load(), lastTotal.load()); },
           "(leaves baked, leaves in all) of the last bake, for tests of interruption");
     m.def("bake", &bakeEntry, py::arg("source"), py::arg("is_text"), py::arg("voxel_size"), py::arg("seed"), py::arg("frames"),
-          py::arg("threads"), py::arg("no_velocity"), py::arg("progress"),
+          py::arg("threads"), py::arg("no_velocity"), py::arg("max_voxels"), py::arg("progress"),
           "bake a template or scene (a path, or JSON text): a Grid, or a list of Grids for a sequence");
 }
 

@@ -50,6 +50,21 @@ def test_same_message_as_cli(case, tmp_path, cloudbake_exe):
     assert os.listdir(out) == []
 
 
+def test_limit_same_message_as_cli(tmp_path, cloudbake_exe):
+    path = os.path.join(ROOT, "examples", "cumulus_humilis.json")
+    status, _, err = run([cloudbake_exe, path, "--max-voxels", "10000", "-o", str(tmp_path / "x.vdb"), "-q"])
+    assert status == 4, err
+    with pytest.raises(cloudbake.LimitError) as caught:
+        cloudbake.bake(path, max_voxels=10000)
+    assert isinstance(caught.value, MemoryError) and caught.value.exit_code == 4
+    assert err == "cloudbake: %s\n" % caught.value
+    # The same bake under a limit it fits in goes through.
+    assert cloudbake.bake(path, voxel_size=80, max_voxels=10000).active_voxel_count > 0
+    with pytest.raises(cloudbake.InputError):
+        cloudbake.bake(path, max_voxels=0)
+    assert os.listdir(str(tmp_path)) == []
+
+
 def test_attributes():
     bad = os.path.join(ROOT, "examples", "cumulus_humilis.json")
     with open(bad) as f:
