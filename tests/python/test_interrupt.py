@@ -1,7 +1,7 @@
 """Progress and interruption of cloudbake.bake(): a progress callback that raises, and
 Ctrl-C (SIGINT, and _thread.interrupt_main), stop the bake cleanly and leave no file.
 
-The bakes are long enough (about a second) that the interruption, raised at the first
+The bakes are long enough that the interruption, raised at the first
 progress report, comes long before the bake's end: the last fraction seen is below 1.
 """
 import _thread
@@ -13,7 +13,10 @@ import pytest
 import cloudbake
 from conftest import ROOT
 
-LONG = os.path.join(ROOT, "examples", "cumulus_humilis.json")  # 8 m voxels: ~1 M active
+# At 6 m (about 2.3 M active voxels, most of a second on two cores) the first progress
+# report, after 50 ms, comes long before the end.
+LONG = os.path.join(ROOT, "examples", "cumulus_humilis.json")
+LONG_VOXEL = 6.0
 
 
 class Stop(Exception):
@@ -21,7 +24,7 @@ class Stop(Exception):
 
 
 def bake_and_write(folder, progress):
-    grid = cloudbake.bake(LONG, progress=progress)
+    grid = cloudbake.bake(LONG, voxel_size=LONG_VOXEL, progress=progress)
     grid.write(os.path.join(folder, "cloud.vdb"))
 
 
