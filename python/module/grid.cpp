@@ -79,24 +79,29 @@ py::dict metadataOf(const Grid& g)
 void registerGrid(py::module_& m)
 {
     py::class_<Grid>(m, "Grid", "a baked density grid in memory (see the cloudbake package's docs)")
-        .def_property_readonly("voxel_size", [](const Grid& g) { return g.frame->grid.voxelSize; })
-        .def_property_readonly("transform", &transformOf)
-        .def_property_readonly("active_bbox", &activeBox)
-        .def_property_readonly("active_voxel_count", [](const Grid& g) { return g.frame->grid.activeVoxels; })
-        .def_property_readonly("leaf_count", [](const Grid& g) { return g.frame->grid.leafCount; })
+        .def_property_readonly("voxel_size", [](const Grid& g) { return g.frame->grid.voxelSize; }, "voxel size in world units (metres)")
+        .def_property_readonly("transform", &transformOf,
+                               "4x4 index-to-world matrix, OpenVDB's convention (row vectors, translation in the last row)")
+        .def_property_readonly("active_bbox", &activeBox, "inclusive index box of the active voxels: ([i, j, k], [i, j, k])")
+        .def_property_readonly("active_voxel_count", [](const Grid& g) { return g.frame->grid.activeVoxels; }, "voxels with density > 0")
+        .def_property_readonly("leaf_count", [](const Grid& g) { return g.frame->grid.leafCount; }, "8x8x8 leaves of the tree")
         .def_property_readonly("frame", [](const Grid& g) -> py::object {
             return g.frame->frame < 0 ? py::object(py::none()) : py::object(py::int_(g.frame->frame));
-        })
-        .def_property_readonly("has_velocity", [](const Grid& g) { return bool(g.frame->grid.velocity); })
-        .def_property_readonly("metadata", &metadataOf)
-        .def("to_numpy", &toNumpy, py::arg("box") = py::none())
+        }, "the frame number of a sequence's grid; None for a still grid")
+        .def_property_readonly("has_velocity", [](const Grid& g) { return bool(g.frame->grid.velocity); },
+                               "whether the file will hold the velocity grid (an animated frame's, m/s)")
+        .def_property_readonly("metadata", &metadataOf, "the metadata the file will hold: class, name and cloudbake's keys")
+        .def("to_numpy", &toNumpy, py::arg("box") = py::none(),
+             "dense float32 copy over an inclusive index box (default: the active box), indexed [x, y, z] like "
+             "pyopenvdb's copyToArray")
         .def(
             "write",
             [](const Grid& g, const std::string& path, bool half) {
                 py::gil_scoped_release release;
                 return bake::writeGrid(g.frame->grid, g.frame->meta, path, half, g.frame->inputs);
             },
-            py::arg("path"), py::arg("half") = false)
+            py::arg("path"), py::arg("half") = false,
+            "write .vdb or .nvdb (half: 16-bit floats) with the CLI's bytes, atomically; returns the bytes written")
         .def(
             "to_bytes",
             [](const Grid& g, const std::string& format, bool half) {
@@ -107,7 +112,7 @@ void registerGrid(py::module_& m)
                 }
                 return py::bytes(bytes);
             },
-            py::arg("format") = "vdb", py::arg("half") = false);
+            py::arg("format") = "vdb", py::arg("half") = false, "the file's bytes (format \"vdb\" or \"nvdb\")");
 }
 
 } // namespace cloudbake::python
