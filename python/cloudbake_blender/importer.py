@@ -230,16 +230,6 @@ def update_material(ob):
     return value
 
 
-def bake_fps(meta):
-    """The frame rate the grid's velocity is per second of: the bake's `cloudbake_fps`
-    (cloudbake writes it on every animated frame), else Blender's default 24."""
-    try:
-        fps = float(meta.get("cloudbake_fps", 24.0))
-    except (TypeError, ValueError):
-        fps = 24.0
-    return fps if fps > 0.0 and math.isfinite(fps) else 24.0
-
-
 def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
                half_voxel="AUTO", grid_name=""):
     """Import `filepath`; returns the new object. Raises ImportFailed on bad input."""
@@ -295,10 +285,7 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
     # An animated bake's velocity grid (m/s in the grid's y-up metres): Cycles moves each
     # point by velocity * velocity_scale * dt in the volume's object space, which the object's
     # rotation and scale then carry to the scene, as they carry the density; so the import's
-    # R_x(+90 deg) and `scale` apply to the velocity already. The unit is FRAME with the scale
-    # 1/fps of the bake (metres per frame of the bake): with the unit SECOND Cycles divides by
-    # the *scene's* rate, which is Blender's 24 fps unless the import set it (a lone frame, or
-    # blender_render.py's single-file import), and the blur came out 24/fps times too short.
+    # R_x(+90 deg) and `scale` apply to the velocity already and velocity_scale stays 1.
     has_velocity = any(g["name"] == "velocity" for g in grids)
     # Blender renders at half precision unless told otherwise.
     vol.render.precision = "FULL"
@@ -322,8 +309,8 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
     # (Set once the grids are loaded again: Blender checks that the velocity grid exists.)
     if has_velocity:
         vol.velocity_grid = "velocity"
-        vol.velocity_unit = "FRAME"
-        vol.velocity_scale = 1.0 / bake_fps(meta)
+        vol.velocity_unit = "SECOND"
+        vol.velocity_scale = 1.0
         context.scene.render.use_motion_blur = True
     rotation = convert.YUP_TO_ZUP if is_cloudbake else Matrix.Identity(3)
     if is_cloudbake:
