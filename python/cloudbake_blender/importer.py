@@ -69,12 +69,17 @@ def find_sequence(filepath):
     return (first, count) if count > 1 else None
 
 
-def set_scene_rate(scene, fps, first, last):
-    """The scene plays frames first..last at `fps` frames per second: Blender's rate is the
-    integer render.fps divided by render.fps_base, so 12.5 fps is 13 / 1.04."""
+def set_scene_fps(scene, fps):
+    """The scene plays at `fps` frames per second: Blender's rate is the integer render.fps
+    divided by render.fps_base, so 12.5 fps is 13 / 1.04."""
     whole = max(1, int(round(fps)))
     scene.render.fps = whole
     scene.render.fps_base = whole / fps
+
+
+def set_scene_rate(scene, fps, first, last):
+    """The scene plays frames first..last at `fps` frames per second."""
+    set_scene_fps(scene, fps)
     scene.frame_start = first
     scene.frame_end = last
 
@@ -286,6 +291,10 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
     # point by velocity * velocity_scale * dt in the volume's object space, which the object's
     # rotation and scale then carry to the scene, as they carry the density; so the import's
     # R_x(+90 deg) and `scale` apply to the velocity already and velocity_scale stays 1.
+    # Cycles turns metres per second into a displacement with the *scene's* rate
+    # (shutter / (fps / fps_base) seconds), so the scene plays at the bake's rate whenever
+    # the grid has velocity, a sequence or not: a lone frame (blender_render.py imports one
+    # file) kept Blender's 24 fps and blurred 24/fps times too little.
     has_velocity = any(g["name"] == "velocity" for g in grids)
     # Blender renders at half precision unless told otherwise.
     vol.render.precision = "FULL"
@@ -312,6 +321,8 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
         vol.velocity_unit = "SECOND"
         vol.velocity_scale = 1.0
         context.scene.render.use_motion_blur = True
+        if "cloudbake_fps" in meta and not animation:
+            set_scene_fps(context.scene, float(meta["cloudbake_fps"]))
     rotation = convert.YUP_TO_ZUP if is_cloudbake else Matrix.Identity(3)
     if is_cloudbake:
         ob.rotation_euler = convert.YUP_TO_ZUP_EULER
