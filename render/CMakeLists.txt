@@ -19,9 +19,10 @@ find_library(CLOUDBAKE_OIIO_UTIL_LIBRARY NAMES OpenImageIO_Util REQUIRED)
 add_library(cloudbake_render_exr MODULE src/image/exr_plugin.cpp)
 set_target_properties(cloudbake_render_exr PROPERTIES PREFIX "lib" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(cloudbake_render_exr PRIVATE ${CLOUDBAKE_OIIO_LIBRARY} ${CLOUDBAKE_OIIO_UTIL_LIBRARY} cloudbake_warnings)
-# The OpenVDB writer of --export-light, a module for the same reason: cloudrender reads VDBs
-# with cloudbake::vdb and does not link libopenvdb (src/light/vdbout_plugin.cpp).
-add_library(cloudbake_render_vdbout MODULE src/light/vdbout_plugin.cpp)
+# The OpenVDB module, for the same reason: cloudrender reads VDBs with cloudbake::vdb and does
+# not link libopenvdb. It writes --export-light's grids (src/light/vdbout_plugin.cpp) and reads
+# the velocity grid of --shutter (src/volume/velocity_plugin.cpp: vdb/ decodes float grids only).
+add_library(cloudbake_render_vdbout MODULE src/light/vdbout_plugin.cpp src/volume/velocity_plugin.cpp)
 set_target_properties(cloudbake_render_vdbout PROPERTIES PREFIX "lib" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 target_include_directories(cloudbake_render_vdbout PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(cloudbake_render_vdbout PRIVATE OpenVDB::openvdb cloudbake_warnings)
@@ -31,6 +32,7 @@ add_library(cloudbake_render STATIC
   src/volume/grid_io.cpp
   src/volume/fog_tree.cpp
   src/volume/majorant_grid.cpp
+  src/volume/velocity_field.cpp
   # integrators/: eye rays through the tree, the image loop, shading
   src/integrators/phase.cpp
   src/integrators/marcher.cpp

@@ -53,6 +53,13 @@ int run(int argc, char** argv)
     addVec3(app, "--look-at", lookAt, "point the camera looks at (default: the grid's centre)");
     addVec3(app, "--up", up, "camera up vector (default 0,1,0)");
     app.add_option("--fov", job.fov, "vertical field of view in degrees (default 30)");
+    app.add_option("--shutter", job.shutter,
+                   "motion blur from the file's velocity grid: the shutter's length in frames, centred on the frame "
+                   "(default: the scene's camera.shutter, 0 = none)")
+        ->type_name("FRAMES");
+    app.add_option("--fps", job.fps,
+                   "frames per second of the velocity's seconds when the grid has no cloudbake_fps metadata (default: the "
+                   "scene's animation.fps, 24)");
     app.add_flag("--transparent", job.transparent, "no background: alpha is the cloud's opacity");
     app.add_option("--kappa", job.kappa,
                    "extinction per world unit per unit density, eq. 3.17 (default: 0.01 for cloudbake's grids, else chosen "

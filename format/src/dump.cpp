@@ -196,6 +196,7 @@ std::string toJson(const Scene& s, SceneParts parts)
     w.vec("up", s.camera.up);
     w.number("fov", s.camera.fovDeg);
     w.numbers("resolution", {double(s.camera.width), double(s.camera.height)});
+    w.number("shutter", s.camera.shutter);
     w.close();
     w.open("sun");
     w.vec("direction", s.sun.direction);

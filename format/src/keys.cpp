@@ -228,6 +228,8 @@ Table makeSceneTable()
     Key res = vector("/camera/resolution", {540, 360}, closed(1, kMaxImageSide), "[width, height], pixels");
     res.integral = true;
     t.push_back(res);
+    t.push_back(number("/camera/shutter", 0, closed(0, kMaxShutterFrames),
+                       "motion blur from the grid's velocity: the shutter's length in frames, centred on the frame (0: none)"));
     t.push_back(object("/sun", "the sun"));
     t.push_back(vector("/sun/direction", {0.3, 1.0, 0.4}, kCoordinate, "towards the sun, y-up; not zero"));
     t.push_back(vector("/sun/color", {1.0, 0.97, 0.9}, kColour, "linear RGB"));

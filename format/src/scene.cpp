@@ -84,6 +84,7 @@ void readCamera(Section& r, Scene& s)
     cam.lookAt = c.optionalVec3("look_at");
     cam.up = c.vec3("up");
     cam.fovDeg = c.number("fov");
+    cam.shutter = c.number("shutter");
     const auto res = c.vec2("resolution");
     cam.width = int(res[0]);
     cam.height = int(res[1]);

@@ -14,9 +14,10 @@ namespace cloudbake::render {
 // [ta − kSpanPadding, tb + kSpanPadding), a lattice index never sampled twice where widened
 // spans overlap (kNext: the first index not yet sampled), empty, negative and NaN samples
 // skipped. visit(k, t, p, rho) takes each sample with rho > 0 and returns false to stop the
-// ray (then so does the walker).
-template <typename Visit>
-inline bool walkLattice(GridSampler& g, const double o[3], const double dir[3], double step, double ta, double tb, double& kNext,
+// ray (then so does the walker). `g` is what looks the density up: a GridSampler, or a
+// DensityLookup (motion.h) that moves the lookup back along the velocity.
+template <typename Sampler, typename Visit>
+inline bool walkLattice(Sampler& g, const double o[3], const double dir[3], double step, double ta, double tb, double& kNext,
                         uint64_t& samples, Visit&& visit)
 {
     const double s0 = std::max(0.0, ta - kSpanPadding), s1 = tb + kSpanPadding;

@@ -5,6 +5,7 @@
 #include "cloudbake/render/light.h"
 #include "cloudbake/render/ocean.h"
 #include "integrators/lattice.h"
+#include "integrators/motion.h"
 #include "integrators/traversal.h"
 #include "light/scatter_field.h"
 
@@ -17,14 +18,15 @@ namespace cloudbake::render {
 
 struct Marcher::Impl {
     GridSampler g;
+    DensityLookup density;  // g itself, or g at the point advected back (motion.h)
     const FogGridData& d;
     double kappa, step;
     double yMin = 0, yInv = 0;
     bool empty;
     Lighting light;
 
-    Impl(const FogGrid& grid, double kappa_, double step_, const Lighting& light_)
-        : g(grid), d(grid.data()), kappa(kappa_), step(step_), empty(grid.empty()), light(light_)
+    Impl(const FogGrid& grid, double kappa_, double step_, const Lighting& light_, const MotionBlur& motion)
+        : g(grid), density(g, motion), d(grid.data()), kappa(kappa_), step(step_), empty(grid.empty()), light(light_)
     {
         if (!empty) {
             const BBox3 wb = d.worldBBox;
@@ -37,6 +39,7 @@ struct Marcher::Impl {
     {
         RayResult res;
         if (empty) return res;
+        density.setTime(wr.time);
         // The world ray in index space (full affine transform).
         const Vec3 oI = d.worldToIndex.apply(wr.origin);
         Vec3 dI = d.worldToIndex.applyLinear(wr.dir);
@@ -66,7 +69,7 @@ struct Marcher::Impl {
                 y0 = c >= 0 ? clouds->yMin[size_t(c)] : clouds->gridYMin;
                 yI = c >= 0 ? clouds->yInv[size_t(c)] : clouds->gridYInv;
             }
-            return walkLattice(g, o, dir, step, ta, tb, kNext, res.samples, [&](double k, double t, const double p[3], float rho) {
+            return walkLattice(density, o, dir, step, ta, tb, kNext, res.samples, [&](double k, double t, const double p[3], float rho) {
                 const double dTau = kappa * double(rho) * ds;
                 const double Tnext = T * std::exp(-dTau);
                 const double alt = std::min(1.0, std::max(0.0, (wr.origin.y + t * dyPerT - y0) * yI));
@@ -113,7 +116,7 @@ struct Marcher::Impl {
         Vec3 L{0, 0, 0}, msIn{0, 0, 0};
         double kMs = -std::numeric_limits<double>::infinity(), kSun = kMs, kNext = kMs;
         g.traverse(o, dir, t0, t1, [&](double ta, double tb, int32_t) {
-            return walkLattice(g, o, dir, step, ta, tb, kNext, res.samples, [&](double k, double t, const double p[3], float rho) {
+            return walkLattice(density, o, dir, step, ta, tb, kNext, res.samples, [&](double k, double t, const double p[3], float rho) {
                 const double dTau = kappa * double(rho) * ds;
                 const double e = std::exp(-dTau);
                 const Vec3 ip{p[0], p[1], p[2]};
@@ -140,9 +143,13 @@ struct Marcher::Impl {
     }
 };
 
-Marcher::Marcher(const FogGrid& grid, double kappa, double stepVoxels) : mImpl(new Impl(grid, kappa, stepVoxels, Lighting{})) {}
+Marcher::Marcher(const FogGrid& grid, double kappa, double stepVoxels) : mImpl(new Impl(grid, kappa, stepVoxels, Lighting{}, MotionBlur{})) {}
 Marcher::Marcher(const FogGrid& grid, double kappa, double stepVoxels, const Lighting& light)
-    : mImpl(new Impl(grid, kappa, stepVoxels, light))
+    : mImpl(new Impl(grid, kappa, stepVoxels, light, MotionBlur{}))
+{
+}
+Marcher::Marcher(const FogGrid& grid, double kappa, double stepVoxels, const Lighting& light, const MotionBlur& motion)
+    : mImpl(new Impl(grid, kappa, stepVoxels, light, motion))
 {
 }
 Marcher::~Marcher() = default;

@@ -5,6 +5,7 @@
 #include "cloudbake/render/light.h"
 #include "cloudbake/render/ocean.h"
 #include "integrators/antialiasing.h"
+#include "integrators/path_rng.h"
 #include "integrators/traversal.h"
 
 #include "cloudbake/error.h"
@@ -48,6 +49,21 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     const int spp = std::max(1, std::min(opt.samples, kMaxPixelSamples));
     Progress progress("cloudrender", uint64_t(spp > 1 ? 2 * tiles : tiles), opt.quiet);
     const ShadingParams& sp = scene.shading;
+    // Motion blur (marcher.h): ray k of pixel (x, y) is at time (frac(φ(k) + u) − ½)·shutter,
+    // φ the van der Corput sequence (any first 2^m rays stratify the shutter) rotated by u, a
+    // hash of the pixel; pixel and ray alone decide it, whatever the thread count.
+    const bool blur = opt.motion.velocity && opt.motion.shutterSeconds > 0;
+    auto rayTime = [&](int x, int y, int k) {
+        if (!blur) return 0.0;
+        const uint64_t h = reference::mix64((uint64_t(uint32_t(y)) << 32 | uint32_t(x)) ^ 0x7f4a7c159e3779b9ULL);
+        const double u = double(h >> 11) * (1.0 / 9007199254740992.0);
+        double s = double(reference::reverseBits32(uint32_t(k))) * (1.0 / 4294967296.0) + u;
+        s -= std::floor(s);
+        return (s - 0.5) * opt.motion.shutterSeconds;
+    };
+    // With motion blur, the pixels whose first ray reached the grid's leaves (its samples > 0):
+    // those get every ray (pass 2), for the shutter as much as for anti-aliasing.
+    std::vector<uint8_t> touched(blur ? nPixels : 0, 0);
 
     // One ray's colour over its background bg (eq. 3.16–3.20, cast shadows, or the physical
     // model), with the clouds' own light blended into the haze by their mean distance (ocean.h).
@@ -67,8 +83,8 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     const FogGridData* gridData = grid.empty() ? nullptr : &grid.data();
     // Reflected rays march at twice the eye rays' step: what they gather is seen through
     // Fresnel's F (< 1) and the waves, and they are a third of the image's rays.
-    auto seaColour = [&](Marcher& marcher, const SeaHit& hit, uint64_t& tileSamples) {
-        const Ray refl{hit.point, hit.reflected};
+    auto seaColour = [&](Marcher& marcher, const SeaHit& hit, double time, uint64_t& tileSamples) {
+        const Ray refl{hit.point, hit.reflected, time};
         const RayResult rf = marcher.march(refl);
         tileSamples += rf.samples;
         const Vec3 reflected = shadeRay(rf, skyRadiance(scene.background, hit.reflected));
@@ -79,7 +95,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     };
 
     auto reflectedMarcher = [&] {
-        return ocean ? std::make_unique<Marcher>(grid, sp.kappa, kReflectedStepFactor * opt.stepVoxels, opt.light)
+        return ocean ? std::make_unique<Marcher>(grid, sp.kappa, kReflectedStepFactor * opt.stepVoxels, opt.light, opt.motion)
                      : std::unique_ptr<Marcher>();
     };
 
@@ -92,8 +108,9 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
         bool rippledSea = false;  // the ray reached a rippled sea with no cloud before it
     };
     // refl: the marcher of the rays the sea reflects (with an ocean; else unused).
-    auto shoot = [&](Marcher& marcher, Marcher* refl, double px, double py) {
-        const Ray r = camera.ray(px, py);
+    auto shoot = [&](Marcher& marcher, Marcher* refl, double px, double py, double time) {
+        Ray r = camera.ray(px, py);
+        r.time = time;
         Vec3 c;
         RayResult rr;
         double alpha = 1.0;
@@ -106,7 +123,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
             SeaHit hit;
             const bool sea = ocean && hitSea(*ocean, r, hit);
             rr = marcher.march(r, sea ? hit.distance : std::numeric_limits<double>::infinity());
-            const Vec3 bg = sea ? seaColour(*refl, hit, reflSamples)
+            const Vec3 bg = sea ? seaColour(*refl, hit, time, reflSamples)
                                 : opt.transparent ? Vec3{0, 0, 0} : skyRadiance(scene.background, r.dir);
             c = shadeRay(rr, bg);
             alpha = opt.transparent && !sea ? rr.opacity : 1.0;
@@ -126,15 +143,16 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     // Pass 1: one ray through each pixel's centre.
     auto centreTile = [&](int tile) {
         uint64_t tileSamples = 0;
-        Marcher marcher(grid, sp.kappa, opt.stepVoxels, opt.light);
+        Marcher marcher(grid, sp.kappa, opt.stepVoxels, opt.light, opt.motion);
         const std::unique_ptr<Marcher> refl = reflectedMarcher();
         int x0, y0, x1, y1;
         tileBounds(tile, x0, y0, x1, y1);
         for (int y = y0; y < y1; ++y)
             for (int x = x0; x < x1; ++x) {
-                const Shot s = shoot(marcher, refl.get(), x + 0.5, y + 0.5);
+                const Shot s = shoot(marcher, refl.get(), x + 0.5, y + 0.5, rayTime(x, y, 0));
                 tileSamples += s.samples;
                 const size_t p = size_t(y) * img.width + x;
+                if (blur) touched[p] = s.samples > 0;
                 for (int i = 0; i < 4; ++i) img.rgba[p * 4 + i] = float(s.c[i]);
                 opacity[p] = float(s.opacity);
                 rippledSea[p] = s.rippledSea;
@@ -165,10 +183,10 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
         for (int y = y0; y < y1; ++y)
             for (int x = x0; x < x1; ++x) {
                 const size_t p = size_t(y) * img.width + x;
-                if (!needs[size_t(y - y0) * kTile + size_t(x - x0)]) continue;
+                if (!needs[size_t(y - y0) * kTile + size_t(x - x0)] && !(blur && touched[p])) continue;
                 ++tileRefined;
                 if (!marcher) {
-                    marcher = std::make_unique<Marcher>(grid, sp.kappa, opt.stepVoxels, opt.light);
+                    marcher = std::make_unique<Marcher>(grid, sp.kappa, opt.stepVoxels, opt.light, opt.motion);
                     refl = reflectedMarcher();
                 }
                 double sum[4] = {img.rgba[p * 4], img.rgba[p * 4 + 1], img.rgba[p * 4 + 2], img.rgba[p * 4 + 3]};
@@ -180,14 +198,14 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                 lo[4] = hi[4] = sumO;
                 int n = 1;
                 for (int k = 1; k < spp; ++k) {
-                    if (k == kFirstPixelSamples) {
+                    if (k == kFirstPixelSamples && !blur) {
                         double spread = 0.0;
                         for (int i = 0; i < 5; ++i) spread = std::max(spread, hi[i] - lo[i]);
                         if (spread <= kPixelContrast) break;
                     }
                     double ox, oy;
                     pixelSampleOffset(x, y, k, ox, oy);
-                    const Shot s = shoot(*marcher, refl.get(), x + ox, y + oy);
+                    const Shot s = shoot(*marcher, refl.get(), x + ox, y + oy, rayTime(x, y, k));
                     tileSamples += s.samples;
                     for (int i = 0; i < 4; ++i) {
                         sum[i] += s.c[i];

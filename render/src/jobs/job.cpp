@@ -4,6 +4,7 @@
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
 #include "cloudbake/format/dump.h"
+#include "cloudbake/format/keys.h"
 #include "cloudbake/frames.h"
 #include "cloudbake/progress.h"
 #include "cloudbake/render/camera.h"
@@ -19,6 +20,7 @@
 #include "light/light_export.h"
 #include "light/scatter_field.h"
 #include "integrators/reference_render.h"
+#include "volume/velocity_field.h"
 
 #include <algorithm>
 #include <chrono>
@@ -65,6 +67,11 @@ void checkJob(const RenderJob& job)
     if (job.kappa && !(*job.kappa >= 0 && std::isfinite(*job.kappa))) throwUsage("--kappa: expected a finite number >= 0");
     if (job.fov && !(*job.fov > 0 && *job.fov < 180))
         throwUsage("--fov " + formatNumber(*job.fov) + ": expected degrees in (0, 180)");
+    if (job.shutter && !(*job.shutter >= 0 && *job.shutter <= format::kMaxShutterFrames))
+        throwUsage("--shutter " + formatNumber(*job.shutter) + ": expected the shutter's length in frames, 0 to " +
+                   formatNumber(format::kMaxShutterFrames));
+    if (job.fps && !(*job.fps > 0 && *job.fps <= 1000))
+        throwUsage("--fps " + formatNumber(*job.fps) + ": expected frames per second in (0, 1000]");
     for (const auto& [flag, v] : {std::pair{"--camera", job.camera}, {"--look-at", job.lookAt}, {"--up", job.up}})
         if (v && !isFinite(*v)) throwUsage(std::string(flag) + ": expected three finite numbers X,Y,Z");
     if (job.sun && (!isFinite(*job.sun) || !(length(*job.sun) > 0)))
@@ -93,6 +100,7 @@ format::Scene sceneOf(const RenderJob& job)
     if (job.lookAt) s.camera.lookAt = job.lookAt;
     if (job.up) s.camera.up = *job.up;
     if (job.fov) s.camera.fovDeg = *job.fov;
+    if (job.shutter) s.camera.shutter = *job.shutter;
     if (job.kappa) s.shading.kappa = *job.kappa;
     if (job.sun) s.sun.direction = *job.sun;
     if (!job.shadows.empty()) s.shading.cast_shadows = job.shadows == "on";
@@ -229,6 +237,21 @@ int runRenderJob(const RenderJob& job)
     const auto t0 = Clock::now();
     const FogGrid grid = loadFogGrids(inputsOf(job), job.gridName);
     if (!job.exportLight.empty()) checkNoLightGrids(grid);
+    // Motion blur (marcher.h): the velocity grid of the same file, its seconds at the bake's rate.
+    const bool blur = resolved.camera.shutter > 0 && !job.output.empty();
+    if (blur && job.lighting == "reference")
+        throwUsage("--shutter with --lighting reference: the path tracer has no motion blur; use ontogenetic or physical");
+    if (blur && inputsOf(job).size() > 1)
+        throwUsage("--shutter with " + std::to_string(inputsOf(job).size()) + " files: motion blur reads one file's velocity; merge the tiles first (cloudbake merge)");
+    VelocityField velocity;
+    double fps = 0.0;
+    std::string fpsFrom;
+    if (blur) {
+        velocity = loadVelocityField(grid);
+        if (job.fps) fps = *job.fps, fpsFrom = "--fps";
+        else if ((fps = gridFramesPerSecond(grid)) > 0) fpsFrom = "the bake's";
+        else fps = resolved.animation.fps, fpsFrom = resolved.animation.present ? "the scene's animation.fps" : "the default";
+    }
     const auto tLoaded = Clock::now();
     const Camera camera = frameCamera(resolved.camera, grid.worldBBox());
     // κ (exposure.h): --kappa, else the scene file's, else cloudbake's physical default for
@@ -381,6 +404,10 @@ int runRenderJob(const RenderJob& job)
             ro.transparent = job.transparent;
             ro.quiet = job.quiet;
             if (resolved.ocean) ro.ocean = &oceanView;
+            if (blur) {
+                ro.motion.velocity = &velocity;
+                ro.motion.shutterSeconds = resolved.camera.shutter / fps;
+            }
             Image img = renderImage(grid, camera, scene, ro);
             const auto tRendered = Clock::now();
             if (physical && imageFormatFor(job.output) == ImageFormat::Png) toneMap(img, sp.exposure);
@@ -400,6 +427,9 @@ int runRenderJob(const RenderJob& job)
                                      " cells of " + formatNumber(std::round(field->stats().cell * 10) / 10) + " voxels, " +
                                      formatSeconds(field->stats().seconds) + ")"
                                : "") +
+                        (blur ? ", motion blur over " + formatNumber(resolved.camera.shutter) + " frames (" +
+                                    formatNumber(resolved.camera.shutter / fps) + " s at " + formatNumber(fps) + " fps, " + fpsFrom + ")"
+                              : "") +
                         ", render " + formatSeconds(seconds(tLight1, tRendered)) +
                         ", write " + formatSeconds(seconds(tRendered, tWritten)) + "), " + kappaText + otherGrids(grid));
             if (resolved.ocean && oceanView.cameraUnderwater)

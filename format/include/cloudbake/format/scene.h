@@ -65,6 +65,7 @@ struct CameraSettings {
     Vec3 up;
     double fovDeg = 0;  // vertical, degrees
     int width = 0, height = 0;
+    double shutter = 0;  // motion blur: the shutter's length in frames, centred on the frame (0: none)
 };
 
 struct Sun {

@@ -19,6 +19,7 @@ using CameraSpec = format::CameraSettings;
 struct Ray {
     Vec3 origin;
     Vec3 dir;  // unit length
+    double time = 0.0;  // seconds from the frame's instant (motion blur, marcher.h); 0: the frame
 };
 
 class Camera {

@@ -51,6 +51,7 @@ struct RayResult {
 };
 
 class LightPass;
+struct VelocityField;  // render/src/volume/velocity_field.h
 class ScatterField;  // the physical model's multiple scattering (render/src/light/scatter_field.h)
 struct OceanView;
 struct CloudBoxes;
@@ -91,6 +92,13 @@ struct Lighting {
     int sunEvery = 1;
 };
 
+// Motion blur (cloudrender --shutter; render/src/integrators/motion.h): each eye ray's density
+// is looked up at p − v(p)·t for the ray's Ray::time t; the light stays at the frame's instant.
+struct MotionBlur {
+    const VelocityField* velocity = nullptr;  // null: no motion blur
+    double shutterSeconds = 0.0;              // the shutter's length; rays draw t in [−½, ½)·this
+};
+
 // g from the thesis's u (eq. 3.14-3.15): anisotropyFromU(0.75) ≈ 0.69.
 double anisotropyFromU(double u);
 // The phase function (normalized over the sphere, 1/sr) at μ = cos θ: Henyey-Greenstein,
@@ -103,6 +111,7 @@ class Marcher {
 public:
     Marcher(const FogGrid& grid, double kappa, double stepVoxels);
     Marcher(const FogGrid& grid, double kappa, double stepVoxels, const Lighting& light);
+    Marcher(const FogGrid& grid, double kappa, double stepVoxels, const Lighting& light, const MotionBlur& motion);
     ~Marcher();
     Marcher(const Marcher&) = delete;
     Marcher& operator=(const Marcher&) = delete;
@@ -140,6 +149,10 @@ struct RenderOptions {
     bool quiet = false;
     Lighting light;           // the light passes and the model (default: ontogenetic, no shadows)
     const OceanView* ocean = nullptr;  // the sea under the clouds (ocean.h), or none
+    // Motion blur (none by default). With a velocity and a shutter > 0 every ray gets a time
+    // from its pixel's own sequence, and every pixel whose first ray reached the grid's
+    // leaves gets all `samples` rays (anti-aliasing and the shutter are sampled together).
+    MotionBlur motion;
 };
 
 // Work estimate (samples) for the budget check: pixels × the longest possible ray.
