@@ -58,8 +58,8 @@ int run(int argc, char** argv)
                    "(default: the scene's camera.shutter, 0 = none)")
         ->type_name("FRAMES");
     app.add_option("--fps", job.fps,
-                   "frames per second of the velocity's seconds when the grid has no cloudbake_fps metadata (default: the "
-                   "scene's animation.fps, 24)");
+                   "with --shutter: frames per second, the shutter's frames in seconds (default: the grid's cloudbake_fps "
+                   "metadata, else the scene's animation.fps, 24)");
     app.add_flag("--transparent", job.transparent, "no background: alpha is the cloud's opacity");
     app.add_option("--kappa", job.kappa,
                    "extinction per world unit per unit density, eq. 3.17 (default: 0.01 for cloudbake's grids, else chosen "

@@ -35,6 +35,17 @@ foreach(case odd_transforms vdb_tool_sphere smoke_cache nanovdb foreign_kappa ve
 endforeach()
 # The golden case reads PNGs committed under golden/; cases that bake need cloudbake built.
 
+# Motion blur (--shutter) from a baked drifting cloud's velocity grid: the smear along the wind,
+# its extent, a still cloud unchanged, 1 vs 2 threads, the refusals. A few seconds each.
+if(TARGET cloudbake)
+  foreach(case smear extent still threads refused)
+    add_test(NAME motion_blur.${case}
+             COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/motion_blur_test.py --cloudrender $<TARGET_FILE:cloudrender>
+                     --cloudbake $<TARGET_FILE:cloudbake> MotionBlur.test_${case})
+    set_tests_properties(motion_blur.${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120 LABELS render)
+  endforeach()
+endif()
+
 # The sea: the real cloudrender on pyopenvdb clouds over the ocean.
 set(ocean_cli_args --cloudrender $<TARGET_FILE:cloudrender>)
 if(TARGET cloudbake)

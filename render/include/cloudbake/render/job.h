@@ -27,8 +27,8 @@ struct RenderJob {
     std::optional<Vec3> camera, lookAt, up;
     std::optional<double> fov, kappa;
     // --shutter S: motion blur over S frames centred on the frame, from the file's velocity grid
-    // (overrides camera.shutter); --fps F: the frame rate of its seconds when the grid has no
-    // cloudbake_fps (default: the scene's animation.fps, 24).
+    // (overrides camera.shutter); --fps F: the frames per second the shutter's frames are
+    // counted in (default: the grid's cloudbake_fps, else the scene's animation.fps, 24).
     std::optional<double> shutter, fps;
     double step = 1.0;        // --step, voxels
     int samples = 4;          // --samples: rays per pixel where the image needs them (marcher.h)
