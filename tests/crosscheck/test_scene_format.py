@@ -173,7 +173,7 @@ class Resolve(unittest.TestCase):
         """The sections a scene leaves out get cloudrender's values from the schema."""
         got = sf.resolve({"cloudbake": 1, "clouds": [{"template": "t.json"}]}, "scene")
         self.assertEqual(got["camera"], {"up": [0, 1, 0], "fov": 30,
-                                         "resolution": [540, 360]})
+                                         "resolution": [540, 360], "shutter": 0})
         self.assertEqual(got["sun"], {"direction": [0.3, 1.0, 0.4],
                                       "color": [1.0, 0.97, 0.9], "strength": 4.0})
         self.assertEqual(got["background"], {"zenith": [0.16, 0.34, 0.72],
