@@ -20,6 +20,8 @@ flags win over the scene file, as in cloudrender):
   --volume-bounces N   Cycles volume bounces (default 32: enough for a white cloud)
   --scale S            scene units per metre for the import (default 1)
   --grid NAME          grid to render (default density, else the first float grid)
+  --shutter FRAMES     motion blur over FRAMES frames centred on the frame, from the grid's
+                       velocity (default: the scene's camera.shutter, 0 = none)
   --anisotropy G       Principled Volume anisotropy (default: g(shading.anisotropy_u) of
                        the scene, eq. 3.14-3.15, as cloudrender: 0.692 at the default 0.75)
   --albedo A           Principled Volume scattering colour A,A,A (default: the scene's
@@ -53,7 +55,7 @@ EXIT_USAGE, EXIT_INPUT, EXIT_OUTPUT = 2, 3, 5
 # before argparse sees them, so coordinates that start with '-' are not taken for flags.
 VALUE_FLAGS = ("--res", "--camera", "--look-at", "--up", "--fov", "--kappa", "--scene",
                "--samples", "--threads", "--tile", "--volume-bounces", "--scale", "--grid",
-               "--anisotropy", "--albedo", "--seed")
+               "--anisotropy", "--albedo", "--seed", "--shutter")
 
 _registered = False
 
@@ -102,6 +104,16 @@ def _fov(text):
     v = _positive(text)
     if v >= 180.0:
         raise argparse.ArgumentTypeError("found %g, expected (0, 180)" % v)
+    return v
+
+
+def _shutter(text):
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (math.isfinite(v) and 0.0 <= v <= 100.0):
+        raise argparse.ArgumentTypeError("found '%s', expected the shutter's length in frames, 0 to 100" % text)
     return v
 
 
@@ -165,6 +177,10 @@ def make_parser():
     ap.add_argument("--engine", choices=("cycles", "eevee"), default="cycles",
                     help="cycles (default) or eevee: EEVEE with volumetrics over the cloud's depth "
                          "range, for a file of cloudrender --export-light (its light as emission)")
+    ap.add_argument("--shutter", type=_shutter, default=None, metavar="FRAMES",
+                    help="motion blur over a shutter of FRAMES frames centred on the frame, from the "
+                         "grid's velocity, as cloudrender --shutter (default: the scene's "
+                         "camera.shutter, 0 = none)")
     ap.add_argument("--grid", default="", metavar="NAME",
                     help="grid to render (default density, else the first float grid)")
     return ap
@@ -317,6 +333,13 @@ def render(opts):
         scene.render.threads = opts["threads"]
     if opts["engine"] == "eevee":
         setup_eevee(scene, ob, opts["samples"])
+    # Motion blur as cloudrender's: none unless --shutter or the scene's camera.shutter asks
+    # (the import turns it on for a grid with velocity, at Blender's shutter of 0.5 frames).
+    shutter = opts["shutter"] if opts["shutter"] is not None else float(doc["camera"].get("shutter", 0.0))
+    scene.render.use_motion_blur = shutter > 0.0
+    if shutter > 0.0:
+        scene.render.motion_blur_shutter = shutter
+        scene.cycles.motion_blur_position = "CENTER"
     scene.render.film_transparent = opts["transparent"]
     ext = os.path.splitext(opts["output"])[1].lower()
     settings = scene.render.image_settings

@@ -65,6 +65,15 @@ set_tests_properties(crosscheck_grid_info crosscheck_blender_addon crosscheck_sc
 set_tests_properties(crosscheck_grid_info crosscheck_blender_addon crosscheck_scene_format
   crosscheck_renderers PROPERTIES LABELS crosscheck SKIP_RETURN_CODE 77)
 
+# Motion blur from the velocity grid: cloudrender --shutter along the wind, Cycles through the
+# add-on's import (a still cloud unchanged, the object-motion control, the velocity blur an
+# expected failure in Blender 3.4.1: see test_motion_blur.py). 96x64, about 25 s.
+add_test(NAME crosscheck_motion_blur
+  COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_motion_blur.py --blender ${CLOUDBAKE_BLENDER}
+          --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender>
+          --python-dir ${PROJECT_SOURCE_DIR}/python --work ${CMAKE_CURRENT_BINARY_DIR}/motion_blur)
+set_tests_properties(crosscheck_motion_blur PROPERTIES TIMEOUT 180 PROCESSORS 2 LABELS "crosscheck;blender" SKIP_RETURN_CODE 77)
+
 # --lighting physical against Cycles (an independent path tracer checks the physical model): a cloud from two sides and a field,
 # 160x107, Cycles 256 samples and 32 volume bounces; mean luminance in the cloud within
 # +-15 % and per-pixel correlation >= 0.85. About a minute on two cores.

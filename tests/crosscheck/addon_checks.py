@@ -219,6 +219,19 @@ class OtherImports(Case):
         bpy.ops.import_scene.cloudbake_vdb(filepath=spec["sequence_first"], sequence=False)
         self.assertFalse(active().data.is_sequence)
 
+    def test_lone_frame_rate(self):
+        """One animated frame imported alone (as blender_render.py imports): the scene still
+        plays at the bake's 12.5 fps, the rate Cycles turns the velocity's m/s into a smear
+        with (it kept Blender's 24 fps before, a blur 24/12.5 times too short)."""
+        clear()
+        r = bpy.context.scene.render
+        r.fps, r.fps_base = 24, 1.0
+        bpy.ops.import_scene.cloudbake_vdb(filepath=spec["animation_first"], sequence=False)
+        self.assertFalse(active().data.is_sequence)
+        self.assertEqual(active().data.velocity_grid, "velocity")
+        self.assertTrue(r.use_motion_blur)
+        self.assertAlmostEqual(r.fps / r.fps_base, 12.5, places=5)
+
     def test_pyopenvdb_reader(self):
         """Without cloudrender, pyopenvdb's metadata gives the same (upright) import."""
         clear()

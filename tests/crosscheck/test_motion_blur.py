@@ -1,0 +1,164 @@
+#!/usr/bin/python3
+"""Motion blur from the velocity grid in Cycles (the add-on's import) and in cloudrender.
+
+A small cloud (25 m voxels, a few thousand voxels) is baked as frame 1 of an animation at
+1 fps drifting with a 400 m/s wind along +x, the screen's horizontal (both renderers frame it
+from +z), and as a still one (wind 0: a velocity grid of zeros). Each is rendered 96x64 with a
+transparent film, by blender_render.py (Cycles, through the add-on's import) and by
+cloudrender, without blur and with a shutter of 1 frame (400 m, a quarter of the cloud).
+
+The measure, robust to Cycles' noise: the alpha image's mean over rows is the cloud's profile
+along x, its mean over columns the profile along y; ex and ey are the squared differences of
+the two profiles. A blur along x lowers ex and leaves ey: A = (ex_blur / ex) / (ey_blur / ey)
+falls well under 1 (cloudrender: about 0.75). Checked:
+  - cloudrender's blur runs along the wind (A < 0.85);
+  - Cycles' still cloud is not changed by the shutter (A within 0.1 of 1);
+  - Cycles can show blur with this measure: the same cloud moved by the object's own
+    animation (keyframes, no velocity) gives A < 0.85 (the control: the measure and the set-up
+    do see Cycles' motion blur);
+  - Cycles' velocity blur runs along the wind as cloudrender's does (A < 0.85 and within 0.15
+    of cloudrender's) -- an expected failure: Debian's Blender 3.4.1 renders the same image
+    with and without the velocity (also at 10x velocity_scale, in OBJECT space, at any
+    precision), though the import sets everything Cycles reads (velocity grid, unit SECOND,
+    scale 1, the scene's motion blur and rate) and the velocity grid is loaded (an Attribute
+    node reads it). When a Blender does blur, this test reports an unexpected success.
+About 20 s (six Blender start-ups).
+"""
+import json
+import os
+import shutil
+import subprocess
+import sys
+import unittest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+import harness  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+RES = "96x64"
+CYCLES_SAMPLES = "32"
+WIND = 400.0
+
+# Keyframes the imported object by the wind (frames 0 and 2 around frame 1), so Cycles'
+# object motion blur shows what a shutter of one frame does to this cloud.
+OBJECT_MOTION = r'''
+import sys, bpy
+sys.path.insert(0, {python!r})
+import blender_render as br
+from cloudbake_blender import scene_setup
+orig = scene_setup.setup_render
+def keyed(*a, **k):
+    r = orig(*a, **k)
+    sc = bpy.context.scene
+    ob = [o for o in sc.objects if o.type == "VOLUME"][0]
+    v = ob.data
+    v.velocity_grid = ""
+    x = ob.location.x
+    ob.location.x = x - {wind!r}; ob.keyframe_insert("location", frame=0)
+    ob.location.x = x + {wind!r}; ob.keyframe_insert("location", frame=2)
+    sc.frame_set(1)
+    return r
+scene_setup.setup_render = keyed
+br.main(sys.argv[sys.argv.index("--") + 1:])
+'''
+
+
+def w(*p):
+    return os.path.join(harness.args.work, *p)
+
+
+def template(wind):
+    return {
+        "cloudbake": 1,
+        "name": "drifting cloud",
+        "voxel_size": 25.0,
+        "noise": {"seed": 3, "space": "ellipsoid", "scale": 1.0, "octaves": 0},
+        "threshold": {"boundary": 0.6, "falloff": 2.0},
+        "ellipsoids": [
+            {"center": [0, 1250, 0], "radii": [500, 280, 400]},
+            {"center": [-350, 1210, 80], "radii": [330, 230, 300]},
+            {"center": [380, 1220, -60], "radii": [340, 230, 300]},
+        ],
+        "animation": {"frames": [1, 1], "fps": 1, "wind": list(wind), "evolution": 0},
+    }
+
+
+def profile_energies(path):
+    a = np.asarray(harness.read_image(path), dtype=np.float64)[..., 3]
+    px, py = a.mean(axis=0), a.mean(axis=1)
+    return float((np.diff(px) ** 2).sum()), float((np.diff(py) ** 2).sum())
+
+
+def anisotropy(still, blurred):
+    (ex0, ey0), (ex1, ey1) = profile_energies(still), profile_energies(blurred)
+    return (ex1 / ex0) / (ey1 / ey0)
+
+
+class MotionBlurCrosscheck(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.blender = harness.need_program(harness.args.blender, "blender")
+        shutil.rmtree(harness.args.work, ignore_errors=True)
+        os.makedirs(harness.args.work)
+        for name, wind in (("drift", (WIND, 0, 0)), ("still", (0, 0, 0))):
+            with open(w(name + ".json"), "w") as f:
+                json.dump(template(wind), f)
+            subprocess.run([harness.args.cloudbake, w(name + ".json"), "-o", w(name + ".vdb"), "-q"], check=True)
+        cls.render_py = os.path.join(harness.args.python_dir, "blender_render.py")
+        cls.images = {}
+
+    def cycles(self, name, out, *flags, script=None):
+        path = w(out)
+        if path in self.images:
+            return path
+        cmd = [self.blender, "-b", "--factory-startup", "-P", script or self.render_py, "--",
+               w(name + "_0001.vdb"), path, "--res", RES, "--samples", CYCLES_SAMPLES, "--transparent",
+               "--threads", "2"] + list(flags)
+        p = subprocess.run(cmd, capture_output=True, text=True)
+        self.assertEqual(p.returncode, 0, p.stdout[-2000:] + p.stderr[-2000:])
+        self.assertTrue(os.path.exists(path), p.stdout[-2000:])
+        self.images[path] = True
+        return path
+
+    def cloudrender(self, name, out, *flags):
+        path = w(out)
+        subprocess.run([harness.args.cloudrender, w(name + "_0001.vdb"), "-o", path, "--res", RES, "--transparent",
+                        "--samples", "16", "-q"] + list(flags), check=True)
+        return path
+
+    def cloudrender_anisotropy(self):
+        return anisotropy(self.cloudrender("drift", "cr_0.png"), self.cloudrender("drift", "cr_1.png", "--shutter", "1"))
+
+    def test_cloudrender_along_the_wind(self):
+        self.assertLess(self.cloudrender_anisotropy(), 0.85)
+
+    def test_cycles_still_cloud_unchanged(self):
+        a = anisotropy(self.cycles("still", "cy_still_0.png"), self.cycles("still", "cy_still_1.png", "--shutter", "1"))
+        self.assertLess(abs(a - 1.0), 0.1)
+
+    def test_cycles_object_motion_control(self):
+        script = w("object_motion.py")
+        with open(script, "w") as f:
+            f.write(OBJECT_MOTION.format(python=harness.args.python_dir, wind=WIND))
+        a = anisotropy(self.cycles("drift", "cy_0.png"), self.cycles("drift", "cy_keyed.png", "--shutter", "1", script=script))
+        self.assertLess(a, 0.85)
+
+    @unittest.expectedFailure
+    def test_cycles_velocity_along_the_wind(self):
+        a = anisotropy(self.cycles("drift", "cy_0.png"), self.cycles("drift", "cy_1.png", "--shutter", "1"))
+        self.assertLess(a, 0.85)
+        self.assertLess(abs(a - self.cloudrender_anisotropy()), 0.15)
+
+
+def options(ap):
+    ap.add_argument("--blender", default="blender")
+    ap.add_argument("--cloudbake", required=True)
+    ap.add_argument("--cloudrender", required=True)
+    ap.add_argument("--python-dir", required=True)
+    ap.add_argument("--work", required=True)
+
+
+if __name__ == "__main__":
+    harness.main(options)
