@@ -18,7 +18,8 @@ namespace cloudbake::render {
 
 struct Marcher::Impl {
     GridSampler g;
-    DensityLookup density;  // g itself, or g at the point advected back (motion.h)
+    DensityLookup density;  // g at the point advected back (motion.h), for rays with a time
+    bool moving = false;    // this ray samples `density`, not g itself (kept as before for a still frame)
     const FogGridData& d;
     double kappa, step;
     double yMin = 0, yInv = 0;
@@ -40,6 +41,7 @@ struct Marcher::Impl {
         RayResult res;
         if (empty) return res;
         density.setTime(wr.time);
+        moving = density.moving();
         // The world ray in index space (full affine transform).
         const Vec3 oI = d.worldToIndex.apply(wr.origin);
         Vec3 dI = d.worldToIndex.applyLinear(wr.dir);
@@ -69,7 +71,8 @@ struct Marcher::Impl {
                 y0 = c >= 0 ? clouds->yMin[size_t(c)] : clouds->gridYMin;
                 yI = c >= 0 ? clouds->yInv[size_t(c)] : clouds->gridYInv;
             }
-            return walkLattice(density, o, dir, step, ta, tb, kNext, res.samples, [&](double k, double t, const double p[3], float rho) {
+            // The frame's own density, or (motion blur) the density moved back along the velocity.
+            auto visit = [&](double k, double t, const double p[3], float rho) {
                 const double dTau = kappa * double(rho) * ds;
                 const double Tnext = T * std::exp(-dTau);
                 const double alt = std::min(1.0, std::max(0.0, (wr.origin.y + t * dyPerT - y0) * yI));
@@ -89,7 +92,9 @@ struct Marcher::Impl {
                 }
                 T = Tnext;
                 return !(T < kMinTransmittance);  // the rest changes o by < T (marcher.h)
-            });
+            };
+            return moving ? walkLattice(density, o, dir, step, ta, tb, kNext, res.samples, visit)
+                          : walkLattice(g, o, dir, step, ta, tb, kNext, res.samples, visit);
         });
         res.opacity = 1.0 - T;
         res.altitude = res.opacity > 0 ? std::min(1.0, std::max(0.0, altSum / res.opacity)) : 0.0;
@@ -116,7 +121,8 @@ struct Marcher::Impl {
         Vec3 L{0, 0, 0}, msIn{0, 0, 0};
         double kMs = -std::numeric_limits<double>::infinity(), kSun = kMs, kNext = kMs;
         g.traverse(o, dir, t0, t1, [&](double ta, double tb, int32_t) {
-            return walkLattice(density, o, dir, step, ta, tb, kNext, res.samples, [&](double k, double t, const double p[3], float rho) {
+            // The frame's own density, or (motion blur) the density moved back along the velocity.
+            auto visit = [&](double k, double t, const double p[3], float rho) {
                 const double dTau = kappa * double(rho) * ds;
                 const double e = std::exp(-dTau);
                 const Vec3 ip{p[0], p[1], p[2]};
@@ -133,7 +139,9 @@ struct Marcher::Impl {
                 depthSum += T * (1.0 - e) * t * worldPerIndex;
                 T *= e;
                 return !(T < kMinTransmittance);
-            });
+            };
+            return moving ? walkLattice(density, o, dir, step, ta, tb, kNext, res.samples, visit)
+                          : walkLattice(g, o, dir, step, ta, tb, kNext, res.samples, visit);
         });
         res.opacity = 1.0 - T;
         res.transmittance = T;

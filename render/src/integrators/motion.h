@@ -32,6 +32,8 @@ public:
 
     // The ray's time in seconds (0: the frame itself, the lookup is the density's own).
     void setTime(double seconds) { mTime = mVelocity[0] ? seconds : 0.0; }
+    // Whether a lookup moves at all (else the caller samples the density directly).
+    bool moving() const { return mTime != 0.0; }
 
     float sample(const double p[3])
     {
