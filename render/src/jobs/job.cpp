@@ -427,7 +427,8 @@ int runRenderJob(const RenderJob& job)
                                      " cells of " + formatNumber(std::round(field->stats().cell * 10) / 10) + " voxels, " +
                                      formatSeconds(field->stats().seconds) + ")"
                                : "") +
-                        (blur ? ", motion blur over " + formatNumber(resolved.camera.shutter) + " frames (" +
+                        (blur ? ", motion blur over a shutter of " + formatNumber(resolved.camera.shutter) +
+                                    (resolved.camera.shutter == 1 ? " frame (" : " frames (") +
                                     formatNumber(resolved.camera.shutter / fps) + " s at " + formatNumber(fps) + " fps, " + fpsFrom + ")"
                               : "") +
                         ", render " + formatSeconds(seconds(tLight1, tRendered)) +
