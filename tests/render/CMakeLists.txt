@@ -78,3 +78,8 @@ add_executable(test_reference reference_test.cpp)
 target_include_directories(test_reference PRIVATE ${PROJECT_SOURCE_DIR}/render/src)
 target_link_libraries(test_reference PRIVATE cloudbake::render OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
 gtest_discover_tests(test_reference DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "render;reference")
+# Motion blur's units (private headers of render/src): the velocity field, the advected lookup.
+add_executable(test_motion motion_test.cpp)
+target_include_directories(test_motion PRIVATE ${PROJECT_SOURCE_DIR}/render/src)
+target_link_libraries(test_motion PRIVATE cloudbake::render OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
+gtest_discover_tests(test_motion DISCOVERY_TIMEOUT 60 PROPERTIES LABELS render)
