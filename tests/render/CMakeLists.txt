@@ -35,6 +35,17 @@ foreach(case odd_transforms vdb_tool_sphere smoke_cache nanovdb foreign_kappa ve
 endforeach()
 # The golden case reads PNGs committed under golden/; cases that bake need cloudbake built.
 
+# Motion blur (--shutter) from a baked drifting cloud's velocity grid: the smear along the wind,
+# its extent, a still cloud unchanged, 1 vs 2 threads, the refusals. A few seconds each.
+if(TARGET cloudbake)
+  foreach(case smear extent still threads refused)
+    add_test(NAME motion_blur.${case}
+             COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/motion_blur_test.py --cloudrender $<TARGET_FILE:cloudrender>
+                     --cloudbake $<TARGET_FILE:cloudbake> MotionBlur.test_${case})
+    set_tests_properties(motion_blur.${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120 LABELS render)
+  endforeach()
+endif()
+
 # The sea: the real cloudrender on pyopenvdb clouds over the ocean.
 set(ocean_cli_args --cloudrender $<TARGET_FILE:cloudrender>)
 if(TARGET cloudbake)
@@ -67,3 +78,8 @@ add_executable(test_reference reference_test.cpp)
 target_include_directories(test_reference PRIVATE ${PROJECT_SOURCE_DIR}/render/src)
 target_link_libraries(test_reference PRIVATE cloudbake::render OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
 gtest_discover_tests(test_reference DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "render;reference")
+# Motion blur's units (private headers of render/src): the velocity field, the advected lookup.
+add_executable(test_motion motion_test.cpp)
+target_include_directories(test_motion PRIVATE ${PROJECT_SOURCE_DIR}/render/src)
+target_link_libraries(test_motion PRIVATE cloudbake::render OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
+gtest_discover_tests(test_motion DISCOVERY_TIMEOUT 60 PROPERTIES LABELS render)
