@@ -44,6 +44,9 @@ add_library(cloudbake_render STATIC
   # light/: the light passes and cloud boxes
   src/light/light.cpp
   src/light/scatter_field.cpp
+  src/light/scatter_lattice.cpp
+  src/light/photon_sources.cpp
+  src/light/photon_trace.cpp
   src/light/light_export.cpp
   # ocean/: the sea
   src/ocean/ocean.cpp

@@ -36,6 +36,9 @@
 //    light of the empty air beside it), then in-scattering towards ω_o by Funk–Hecke: band l
 //    times the phase function's Legendre moment a_l (g^l for Henyey–Greenstein), evaluated
 //    at ω_o, clamped at 0.
+// The code: the lattice in light/scatter_lattice.h, the photon sources and budget in
+// light/photon_sources.h, the walks in light/photon_trace.h, their numbers in
+// light/scatter_math.h; the cells and the lookup here.
 // Deterministic for any thread count: every photon's random numbers come from its index,
 // and deposits, like the cells' density mass (summed over the leaves in parallel), are
 // summed in 64-bit fixed point (integer addition is associative).
@@ -114,6 +117,11 @@ private:
     double mMoment[kShBands] = {1, 0, 0, 0};  // the phase function's Legendre moments
     bool mEmpty = true;
     Stats mStats;
+    // The deposits of the photon trace (light/photon_trace.h) as the cells' radiance sums.
+    void setCells(const std::vector<int64_t>& acc, const std::vector<float>& slotMass, double sunUnit, double skyUnit, double kappa,
+                  double voxelVolume);
+    // The mass-weighted 1-2-1 filter over the cells (optically thick ones keep their own).
+    void smooth(double cell, double kappa, double voxelVolume, int threads);
 };
 
 } // namespace cloudbake::render
