@@ -34,6 +34,8 @@ if "bpy" in locals():  # support F3 > Reload Scripts
     importlib.reload(grid_info)  # noqa: F821
     importlib.reload(convert)  # noqa: F821
     importlib.reload(importer)  # noqa: F821
+    importlib.reload(render_setup)  # noqa: F821
+    importlib.reload(ocean_setup)  # noqa: F821
     importlib.reload(scene_setup)  # noqa: F821
     importlib.reload(properties)  # noqa: F821
     importlib.reload(template_io)  # noqa: F821
@@ -43,7 +45,8 @@ import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
-from . import convert, grid_info, importer, properties, scene_format, scene_setup  # noqa: F401
+from . import convert, grid_info, importer, properties, scene_format  # noqa: F401
+from . import ocean_setup, render_setup, scene_setup  # noqa: F401
 from . import editor, template_io  # noqa: F401
 
 

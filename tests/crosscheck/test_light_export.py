@@ -18,11 +18,10 @@ import subprocess
 import sys
 import unittest
 
-import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import harness  # noqa: E402
-from test_light_physical import CASES, SKY, downsample2, luminance, side_by_side  # noqa: E402
+from test_light_physical import CASES, SKY  # noqa: E402
 
 
 class ExportedLightInEevee(unittest.TestCase):
@@ -61,30 +60,19 @@ class ExportedLightInEevee(unittest.TestCase):
         self.run_ok([self.blender, "-b", "--factory-startup", "-P", os.path.join(a.python_dir, "blender_render.py"), "--",
                      light, eevee, "--scene", scene_path, "--res", "%dx%d" % (w, h), "--engine", "eevee",
                      "--samples", "16", "--transparent", "--threads", str(a.threads)], timeout=600)
-        A = downsample2(harness.read_image(ours))
+        A = harness.downsample2(harness.read_image(ours))
         B = harness.read_image(eevee)
-        self.assertEqual(A.shape[:2], B.shape[:2])
-        mask = A[..., 3] > 0.1
-        self.assertGreater(mask.sum(), 200, "the cloud covers too few pixels")
-        la, lb = luminance(A)[mask], luminance(B)[mask]
-        ratio = la.mean() / lb.mean()
-        corr = float(np.corrcoef(la, lb)[0, 1])
-        side_by_side([A, B], os.path.join(work, "side_by_side.png"))
-        print("%s: %d px  cloudrender %.4f  EEVEE %.4f  ratio %.3f  corr %.3f" % (name, mask.sum(), la.mean(), lb.mean(), ratio, corr),
+        c = harness.compare_luminance(A, B, 200)
+        ratio, corr = c["ratio"], c["corr"]
+        harness.side_by_side([A, B], os.path.join(work, "side_by_side.png"))
+        print("%s: %d px  cloudrender %.4f  EEVEE %.4f  ratio %.3f  corr %.3f" % (name, c["pixels"], c["ours"], c["theirs"], ratio, corr),
               flush=True)
         self.assertTrue(0.85 <= ratio <= 1.15, "mean luminance ratio %.3f outside +-15 %%" % ratio)
         self.assertGreaterEqual(corr, 0.85, "per-pixel correlation %.3f" % corr)
 
 
 def options(p):
-    p.add_argument("--cloudbake", required=True)
-    p.add_argument("--cloudrender", required=True)
-    p.add_argument("--blender", default="blender")
-    p.add_argument("--python-dir", required=True)
-    p.add_argument("--examples", required=True)
-    p.add_argument("--work", required=True)
-    p.add_argument("--res", type=lambda s: tuple(int(v) for v in s.split("x")), default=(160, 107))
-    p.add_argument("--threads", type=int, default=2)
+    harness.light_options(p)
 
 
 if __name__ == "__main__":

@@ -13,25 +13,17 @@ side-by-side PNG per case.
                            --examples examples --work DIR [--samples 256] [--volume-bounces 32]
 """
 import json
-import math
 import os
 import subprocess
 import sys
 import unittest
 
-import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import harness  # noqa: E402
 
-LUMA = np.array([0.2126, 0.7152, 0.0722])
-SKY = [0.45, 0.58, 0.85]
-
-
-def g_of_u(u):
-    """Taxén eq. 3.14-3.15 (as render/src/marcher.cpp anisotropyFromU)."""
-    x = 5 / 9 * u + 125 / 729 * u ** 3 + math.sqrt(64 / 27 - 325 / 243 * u * u + 1250 / 2187 * u ** 4)
-    return 5 / 9 * u - (4 / 3 - 25 / 81 * u * u) * x ** (-1 / 3) + x ** (1 / 3)
+SKY = harness.SKY
+g_of_u = harness.g_of_u
 
 
 # name: template or scene, voxel size for the bake, scene overrides (camera, sun).
@@ -46,27 +38,6 @@ CASES = [
      {"camera": {"position": [0, 1600, 11000], "look_at": [0, 700, 0], "fov": 40},
       "sun": {"direction": [0.4, 1.0, 0.5], "strength": 4.0}}),
 ]
-
-
-def luminance(img):
-    return img[..., :3] @ LUMA
-
-
-def downsample2(img):
-    h, w = img.shape[0] // 2, img.shape[1] // 2
-    return img[:2 * h, :2 * w].reshape(h, 2, w, 2, -1).mean(axis=(1, 3))
-
-
-def side_by_side(images, path):
-    from PIL import Image
-    rows = []
-    for a in images:
-        rgb = a[..., :3] + (1 - a[..., 3:4]) * np.array(SKY)
-        y = np.where(rgb <= 0.8, rgb, 0.8 + 0.2 * (1 - np.exp(-(np.maximum(rgb, 0.8) - 0.8) / 0.2)))
-        y = np.clip(y, 0, 1)
-        s = np.where(y <= 0.0031308, 12.92 * y, 1.055 * np.power(y, 1 / 2.4) - 0.055)
-        rows.append((np.clip(s, 0, 1) * 255 + 0.5).astype(np.uint8))
-    Image.fromarray(np.concatenate(rows, axis=1)).save(path)
 
 
 class PhysicalAgreesWithCycles(unittest.TestCase):
@@ -108,16 +79,12 @@ class PhysicalAgreesWithCycles(unittest.TestCase):
                          "--albedo", "0.99", "--transparent", "--threads", str(a.threads)])
         seconds = next((float(t.split(" in ")[1].split()[0]) for t in r.stdout.splitlines()
                         if t.startswith("blender_render: wrote")), float("nan"))
-        A = downsample2(harness.read_image(ours))
+        A = harness.downsample2(harness.read_image(ours))
         B = harness.read_image(cycles)
-        self.assertEqual(A.shape[:2], B.shape[:2])
-        mask = A[..., 3] > 0.1
-        self.assertGreater(mask.sum(), 200, "%s: the cloud covers too few pixels" % name)
-        la, lb = luminance(A)[mask], luminance(B)[mask]
-        ratio = la.mean() / lb.mean()
-        corr = float(np.corrcoef(la, lb)[0, 1])
-        side_by_side([A, B], os.path.join(work, "side_by_side.png"))
-        row = (name, int(mask.sum()), la.mean(), lb.mean(), ratio, corr, seconds)
+        c = harness.compare_luminance(A, B, 200)
+        ratio, corr = c["ratio"], c["corr"]
+        harness.side_by_side([A, B], os.path.join(work, "side_by_side.png"))
+        row = (name, c["pixels"], c["ours"], c["theirs"], ratio, corr, seconds)
         self.rows.append(row)
         print("%-18s %6d px  cloudrender %.4f  Cycles %.4f  ratio %.3f  corr %.3f  (Cycles %.1f s)" % row, flush=True)
         self.assertTrue(0.85 <= ratio <= 1.15, "%s: mean luminance ratio %.3f outside +-15 %%" % (name, ratio))
@@ -130,28 +97,15 @@ class PhysicalAgreesWithCycles(unittest.TestCase):
 
     @classmethod
     def tearDownClass(cls):
-        a = harness.args
-        lines = ["| case | pixels | cloudrender mean L | Cycles mean L | ratio | correlation | Cycles s |",
-                 "|---|---|---|---|---|---|---|"]
-        for r in cls.rows:
-            lines.append("| %s | %d | %.4f | %.4f | %.3f | %.3f | %.1f |" % r)
-        text = "\n".join(lines) + "\n"
-        with open(os.path.join(a.work, "light_table.md"), "w") as f:
-            f.write(text)
-        print(text)
+        harness.write_table(os.path.join(harness.args.work, "light_table.md"),
+                            ["case", "pixels", "cloudrender mean L", "Cycles mean L", "ratio", "correlation", "Cycles s"],
+                            cls.rows, "| %s | %d | %.4f | %.4f | %.3f | %.3f | %.1f |")
 
 
 def options(p):
-    p.add_argument("--cloudbake", required=True)
-    p.add_argument("--cloudrender", required=True)
-    p.add_argument("--blender", default="blender")
-    p.add_argument("--python-dir", required=True)
-    p.add_argument("--examples", required=True)
-    p.add_argument("--work", required=True)
-    p.add_argument("--res", type=lambda s: tuple(int(v) for v in s.split("x")), default=(160, 107))
+    harness.light_options(p)
     p.add_argument("--samples", type=int, default=256)
     p.add_argument("--volume-bounces", type=int, default=32)
-    p.add_argument("--threads", type=int, default=2)
 
 
 if __name__ == "__main__":

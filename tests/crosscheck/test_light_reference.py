@@ -20,13 +20,11 @@ import subprocess
 import sys
 import unittest
 
-import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import harness  # noqa: E402
-from test_light_physical import downsample2, g_of_u, luminance, side_by_side  # noqa: E402
 
-SKY = [0.45, 0.58, 0.85]
+SKY = harness.SKY
 CONGESTUS_CAMERA = {"position": [0, 1400, 9000], "look_at": [0, 1400, 0], "fov": 30}
 
 # name: how the grid is made, kappa, scene overrides.
@@ -111,7 +109,7 @@ class ReferenceAgreesWithCycles(unittest.TestCase):
         scene_path = os.path.join(work, "scene.json")
         with open(scene_path, "w") as f:
             json.dump(scene, f, indent=1)
-        g = "%.6f" % g_of_u(0.75)
+        g = "%.6f" % harness.g_of_u(0.75)
         key = hashlib.sha256()
         with open(vdb, "rb") as f:
             grid_bytes = f.read()
@@ -134,16 +132,12 @@ class ReferenceAgreesWithCycles(unittest.TestCase):
         ours = os.path.join(work, "reference.exr")
         r, our_cpu = self.run_ok([a.cloudrender, vdb, "--scene", scene_path, "--lighting", "reference", "--spp", str(a.spp),
                                   "--transparent", "-o", ours, "--threads", str(a.threads)])
-        A = downsample2(harness.read_image(ours))
-        B = downsample2(harness.read_image(cycles))
-        self.assertEqual(A.shape[:2], B.shape[:2])
-        mask = A[..., 3] > 0.1
-        self.assertGreater(mask.sum(), 50, "%s: the cloud covers too few pixels" % name)
-        la, lb = luminance(A)[mask], luminance(B)[mask]
-        ratio = la.mean() / lb.mean()
-        corr = float(np.corrcoef(la, lb)[0, 1])
-        side_by_side([A, B], os.path.join(work, "side_by_side.png"))
-        row = (name, int(mask.sum()), la.mean(), lb.mean(), ratio, corr, a.spp, our_cpu, a.cycles_samples, cyc_cpu)
+        A = harness.downsample2(harness.read_image(ours))
+        B = harness.downsample2(harness.read_image(cycles))
+        c = harness.compare_luminance(A, B, 50)
+        ratio, corr = c["ratio"], c["corr"]
+        harness.side_by_side([A, B], os.path.join(work, "side_by_side.png"))
+        row = (name, c["pixels"], c["ours"], c["theirs"], ratio, corr, a.spp, our_cpu, a.cycles_samples, cyc_cpu)
         self.rows.append(row)
         print("%-18s %5d px  reference %.4f  Cycles %.4f  ratio %.3f  corr %.3f  (%d spp %.1f s cpu; Cycles %d spp %.1f s cpu)"
               % row, flush=True)
@@ -160,29 +154,17 @@ class ReferenceAgreesWithCycles(unittest.TestCase):
 
     @classmethod
     def tearDownClass(cls):
-        a = harness.args
-        lines = ["| case | pixels (2x2) | reference mean L | Cycles mean L | ratio | correlation | spp | cpu s | Cycles spp | Cycles cpu s |",
-                 "|---|---|---|---|---|---|---|---|---|---|"]
-        for r in cls.rows:
-            lines.append("| %s | %d | %.4f | %.4f | %.3f | %.3f | %d | %.1f | %d | %.1f |" % r)
-        text = "\n".join(lines) + "\n"
-        with open(os.path.join(a.work, "reference_table.md"), "w") as f:
-            f.write(text)
-        print(text)
+        harness.write_table(os.path.join(harness.args.work, "reference_table.md"),
+                            ["case", "pixels (2x2)", "reference mean L", "Cycles mean L", "ratio", "correlation", "spp", "cpu s",
+                             "Cycles spp", "Cycles cpu s"],
+                            cls.rows, "| %s | %d | %.4f | %.4f | %.3f | %.3f | %d | %.1f | %d | %.1f |")
 
 
 def options(p):
-    p.add_argument("--cloudbake", required=True)
-    p.add_argument("--cloudrender", required=True)
-    p.add_argument("--blender", default="blender")
-    p.add_argument("--python-dir", required=True)
-    p.add_argument("--examples", required=True)
-    p.add_argument("--work", required=True)
-    p.add_argument("--res", type=lambda s: tuple(int(v) for v in s.split("x")), default=(160, 107))
+    harness.light_options(p)
     p.add_argument("--spp", type=int, default=256)
     p.add_argument("--cycles-samples", type=int, default=512)
     p.add_argument("--volume-bounces", type=int, default=512)
-    p.add_argument("--threads", type=int, default=2)
     p.add_argument("--case", action="append", help="run only this case (repeatable)")
 
 

@@ -1,0 +1,117 @@
+"""Render settings under which an imported cloud looks as the docs show it: Cycles, its
+samples and volume bounces, the view transform, the denoiser and path guiding where this
+Blender has them; and the start-up scene's cube and light, recognised and removed.
+Shared by the scene operator (scene_setup.py) and python/blender_render.py.
+"""
+import bpy
+
+# Cycles volume bounces for a white cloud: light scatters many times inside a cumulus, and a
+# path cut short paints it grey. Measured on the three example templates (docs/blender.md):
+# the mean luminance inside the cloud is within 0.2 % of its 128-bounce value at 32
+# bounces, 0.97-1.00 at 16, 0.32-0.47 at 1 and 0.17-0.26 at Blender's default of 0.
+VOLUME_BOUNCES = 32
+# Cycles samples of a final render: enough for a clean cloud without a denoiser (Debian's
+# Blender has none); the viewport previews with fewer.
+RENDER_SAMPLES = 128
+PREVIEW_SAMPLES = 32
+
+
+def _cycles_built_with(feature):
+    """Cycles' own build flag `with_<feature>` (bpy.app.build_options does not list them)."""
+    try:
+        import _cycles
+    except ImportError:
+        return False
+    return bool(getattr(_cycles, "with_" + feature, False))
+
+
+def has_denoiser():
+    """Whether this Blender's Cycles was built with OpenImageDenoise (Debian's 3.4 is not:
+    rendering with denoising on then fails with "Build without OpenImageDenoiser")."""
+    return _cycles_built_with("openimagedenoise")
+
+
+def has_path_guiding():
+    """Whether this Blender's Cycles was built with Open PGL path guiding (CPU only)."""
+    return _cycles_built_with("path_guiding")
+
+
+def is_factory_scene(scene):
+    """True when `scene` holds Blender's start-up objects (the cube, the point light and the
+    camera, untouched) and otherwise only volumes: the start-up file, perhaps with clouds
+    imported. Anything else is the user's scene and is left alone."""
+    factory = {"Cube": "MESH", "Light": "LIGHT", "Camera": "CAMERA"}
+    seen = set()
+    for ob in scene.objects:
+        if ob.type == "VOLUME":
+            continue
+        if factory.get(ob.name) != ob.type:
+            return False
+        seen.add(ob.name)
+    if seen != set(factory):
+        return False
+    cube, light = scene.objects["Cube"], scene.objects["Light"]
+    return (len(cube.data.vertices) == 8 and tuple(cube.location) == (0.0, 0.0, 0.0)
+            and tuple(cube.scale) == (1.0, 1.0, 1.0) and len(cube.modifiers) == 0
+            and light.data.type == "POINT")
+
+
+def remove_factory_objects(scene):
+    """Remove the start-up cube and point light; call it only for a scene is_factory_scene()
+    called untouched (the camera is kept and reused). Returns the names removed."""
+    removed = []
+    for name in ("Cube", "Light"):
+        ob = scene.objects[name]
+        data = ob.data
+        bpy.data.objects.remove(ob, do_unlink=True)
+        if data is not None and data.users == 0:
+            (bpy.data.meshes if name == "Cube" else bpy.data.lights).remove(data)
+        removed.append(name)
+    return removed
+
+
+def setup_render(scene, samples=None, volume_bounces=None, distance=None):
+    """Render settings under which a cloud looks as the docs show it (docs/blender.md):
+
+    * Cycles on the CPU with `volume_bounces` (default VOLUME_BOUNCES) volume bounces, the
+      total bounce limit raised to match (it caps the volume bounces), `samples` (default
+      RENDER_SAMPLES) without adaptive sampling;
+    * the denoiser on only where the build has one (has_denoiser()), path guiding likewise;
+    * view transform Standard, look None, exposure 0, gamma 1: the scene's colours are
+      linear RGB and reach the image as sRGB, as in cloudrender's PNGs (Filmic washes the
+      sky's blue out to grey and darkens the sunlit cloud; measured in docs/blender.md);
+    * EEVEE, should the user switch to it: volumetrics over `distance` (the camera's
+      distance to the cloud, doubled), with volumetric shadows. EEVEE scatters light once,
+      so its clouds stay darker than Cycles'.
+    """
+    cycles = scene.cycles
+    scene.render.engine = "CYCLES"
+    cycles.device = "CPU"
+    cycles.samples = RENDER_SAMPLES if samples is None else samples
+    cycles.preview_samples = min(PREVIEW_SAMPLES, cycles.samples)
+    cycles.use_adaptive_sampling = False
+    bounces = VOLUME_BOUNCES if volume_bounces is None else volume_bounces
+    cycles.volume_bounces = bounces
+    cycles.max_bounces = max(cycles.max_bounces, bounces)
+    denoise = has_denoiser()
+    cycles.use_denoising = denoise
+    cycles.use_preview_denoising = denoise
+    # Path guiding (Open PGL) lowers the noise of forward-scattering volumes, where built
+    # (not in Debian's 3.4).
+    guiding = has_path_guiding()
+    cycles.use_guiding = guiding
+    cycles.use_volume_guiding = guiding
+    view = scene.view_settings
+    view.view_transform = "Standard"
+    view.look = "None"
+    view.exposure = 0.0
+    view.gamma = 1.0
+    eevee = scene.eevee
+    eevee.use_volumetric_shadows = True
+    eevee.volumetric_tile_size = "4"
+    eevee.volumetric_samples = 64
+    if distance:
+        eevee.volumetric_start = max(0.1, 0.01 * distance)
+        eevee.volumetric_end = 2.0 * distance
+    return {"engine": scene.render.engine, "samples": cycles.samples, "volume_bounces": bounces,
+            "denoising": denoise, "view_transform": view.view_transform}
