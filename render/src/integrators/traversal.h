@@ -33,30 +33,31 @@ struct IndexRay {
     double o[3], d[3], inv[3];
 };
 
-// A 3D DDA (Amanatides & Woo) over the cells of side 2^CellLog2 of a node whose first
-// cell starts at `base`, 2^DimLog2 cells per axis (DimLog2 < 0: unbounded, the root
-// level), between ray parameters t0 and t1. Calls cell(c, ta, tb) for each cell the ray
-// crosses, in order, until it returns false (then returns false).
-template <int CellLog2, int DimLog2, typename F>
-bool ddaCells(const IndexRay& r, const int64_t base[3], double t0, double t1, F&& cell)
+// A 3D DDA (Amanatides & Woo) over a lattice of cells, between ray parameters t0 and t1,
+// starting in the cell that holds the ray's point at tLocate (clamped into the lattice when
+// it is bounded). Calls cell(c, ta, tb) for each cell the ray crosses, in order, until it
+// returns false (then returns false). The lattice (`Cells`) gives origin(a), size(),
+// invSize() (exactly 1 / size: sizes are powers of two), dim(a) and kBounded (false: no
+// bounds, the root level). The tree's levels below and the path tracer's majorant grid
+// (volume/majorant_grid.h) step through theirs with it.
+template <typename Cells, typename F>
+bool ddaWalk(const IndexRay& r, const Cells& g, double tLocate, double t0, double t1, F&& cell)
 {
-    constexpr double size = double(int64_t(1) << CellLog2);
-    constexpr int64_t dim = DimLog2 < 0 ? 0 : int64_t(1) << DimLog2;
     int64_t c[3];
     double tNext[3], tDelta[3];
     int step[3];
     for (int a = 0; a < 3; ++a) {
-        int64_t ci = floorToInt((r.o[a] + r.d[a] * t0 - double(base[a])) / size);
-        if constexpr (dim != 0) ci = std::min<int64_t>(std::max<int64_t>(ci, 0), dim - 1);
+        int64_t ci = floorToInt((r.o[a] + r.d[a] * tLocate - g.origin(a)) * g.invSize());
+        if constexpr (Cells::kBounded) ci = std::min<int64_t>(std::max<int64_t>(ci, 0), g.dim(a) - 1);
         c[a] = ci;
         if (r.d[a] > 0) {
             step[a] = 1;
-            tNext[a] = (double(base[a]) + double(ci + 1) * size - r.o[a]) * r.inv[a];
-            tDelta[a] = size * r.inv[a];
+            tNext[a] = (g.origin(a) + double(ci + 1) * g.size() - r.o[a]) * r.inv[a];
+            tDelta[a] = g.size() * r.inv[a];
         } else if (r.d[a] < 0) {
             step[a] = -1;
-            tNext[a] = (double(base[a]) + double(ci) * size - r.o[a]) * r.inv[a];
-            tDelta[a] = -size * r.inv[a];
+            tNext[a] = (g.origin(a) + double(ci) * g.size() - r.o[a]) * r.inv[a];
+            tDelta[a] = -g.size() * r.inv[a];
         } else {
             step[a] = 0;
             tNext[a] = tDelta[a] = std::numeric_limits<double>::infinity();
@@ -71,11 +72,30 @@ bool ddaCells(const IndexRay& r, const int64_t base[3], double t0, double t1, F&
         t = std::max(t, tNext[a]);
         c[a] += step[a];
         tNext[a] += tDelta[a];
-        if constexpr (dim != 0) {
-            if (c[a] < 0 || c[a] >= dim) break;
+        if constexpr (Cells::kBounded) {
+            if (c[a] < 0 || c[a] >= g.dim(a)) break;
         }
     }
     return true;
+}
+
+// The cells of side 2^CellLog2 of a node whose first cell starts at `base`, 2^DimLog2 cells
+// per axis (DimLog2 < 0: unbounded, the root level).
+template <int CellLog2, int DimLog2>
+struct NodeCells {
+    static constexpr bool kBounded = DimLog2 >= 0;
+    const int64_t* base;
+    double origin(int a) const { return double(base[a]); }
+    static constexpr double size() { return double(int64_t(1) << CellLog2); }
+    static constexpr double invSize() { return 1.0 / double(int64_t(1) << CellLog2); }
+    static constexpr int64_t dim(int) { return DimLog2 < 0 ? 0 : int64_t(1) << DimLog2; }
+};
+
+// ddaWalk over a node's cells from the ray's point at t0.
+template <int CellLog2, int DimLog2, typename F>
+bool ddaCells(const IndexRay& r, const int64_t base[3], double t0, double t1, F&& cell)
+{
+    return ddaWalk(r, NodeCells<CellLog2, DimLog2>{base}, t0, t0, t1, cell);
 }
 
 // The hierarchical DDA's levels, coarsest first (OpenVDB's VolumeHDDA has one DDA per

@@ -15,6 +15,7 @@
 // residual ratio tracking (Novák et al. 2014): inside a cloud most collisions need no lookup.
 #pragma once
 
+#include "integrators/traversal.h"
 #include "volume/fog_tree.h"
 
 #include <cmath>
@@ -83,47 +84,25 @@ public:
             t1 = std::min(t1, tb);
         }
         if (!(t0 < t1)) return;
-        int64_t c[3];
-        double tNext[3], tDelta[3];
-        int step[3];
         const double tm = 0.5 * (t0 + std::min(t1, t0 + 1e-3 * mCell));  // a point just inside
-        for (int a = 0; a < 3; ++a) {
-            const double p = o[a] + d[a] * tm;
-            const double q = (p - mOrigin[a]) * mInvCell;
-            int64_t ci = int64_t(q);
-            ci -= double(ci) > q;  // floor
-            ci = std::min<int64_t>(std::max<int64_t>(ci, 0), mDim[a] - 1);
-            c[a] = ci;
-            if (d[a] > 0) {
-                step[a] = 1;
-                tNext[a] = (mOrigin[a] + double(ci + 1) * mCell - o[a]) * inv[a];
-                tDelta[a] = mCell * inv[a];
-            } else if (d[a] < 0) {
-                step[a] = -1;
-                tNext[a] = (mOrigin[a] + double(ci) * mCell - o[a]) * inv[a];
-                tDelta[a] = -mCell * inv[a];
-            } else {
-                step[a] = 0;
-                tNext[a] = tDelta[a] = std::numeric_limits<double>::infinity();
-            }
-        }
-        double t = t0;
-        while (t < t1) {
-            const int a = tNext[0] < tNext[1] ? (tNext[0] < tNext[2] ? 0 : 2) : (tNext[1] < tNext[2] ? 1 : 2);
-            const double te = std::min(tNext[a], t1);
-            if (te > t) {
-                const size_t i = index(c[0], c[1], c[2]);
-                if (!seg(t, te, mMaj[i], mMin[i])) return;
-            }
-            if (!(tNext[a] < t1)) return;
-            t = std::max(t, tNext[a]);
-            c[a] += step[a];
-            if (c[a] < 0 || c[a] >= mDim[a]) return;
-            tNext[a] += tDelta[a];
-        }
+        IndexRay r;
+        for (int k = 0; k < 3; ++k) r.o[k] = o[k], r.d[k] = d[k], r.inv[k] = inv[k];
+        ddaWalk(r, Cells{*this}, tm, t0, t1, [&](const int64_t c[3], double ta, double tb) {
+            const size_t i = index(c[0], c[1], c[2]);
+            return bool(seg(ta, tb, mMaj[i], mMin[i]));
+        });
     }
 
 private:
+    // The lattice as the DDA (integrators/traversal.h) sees it.
+    struct Cells {
+        static constexpr bool kBounded = true;
+        const MajorantGrid& g;
+        double origin(int a) const { return g.mOrigin[a]; }
+        double size() const { return g.mCell; }
+        double invSize() const { return g.mInvCell; }
+        int64_t dim(int a) const { return g.mDim[a]; }
+    };
     double mCell = 8, mInvCell = 1.0 / 8;
     double mOrigin[3] = {0, 0, 0};
     int64_t mDim[3] = {0, 0, 0};
