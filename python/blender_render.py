@@ -17,7 +17,8 @@ flags win over the scene file, as in cloudrender):
   --transparent        transparent film: RGBA PNG, alpha = the cloud's opacity
   --threads N          render threads (default 0 = all cores)
   --tile N             Cycles tile size in pixels (default 64)
-  --volume-bounces N   Cycles volume bounces (default 32: enough for a white cloud)
+  --volume-bounces N   Cycles volume bounces (default: as the add-on sets them for the cloud,
+                       from its optical depth; at least 32)
   --scale S            scene units per metre for the import (default 1)
   --grid NAME          grid to render (default density, else the first float grid)
   --anisotropy G       Principled Volume anisotropy (default: g(shading.anisotropy_u) of
@@ -150,8 +151,9 @@ def make_parser():
                     help="render threads (default 0 = all cores)")
     ap.add_argument("--tile", type=_int_in(8, 8192), default=64, metavar="N",
                     help="Cycles tile size (default 64)")
-    ap.add_argument("--volume-bounces", type=_int_in(0, 1024), default=VOLUME_BOUNCES, metavar="N",
-                    help="Cycles volume bounces (default %d: a white cloud)" % VOLUME_BOUNCES)
+    ap.add_argument("--volume-bounces", type=_int_in(0, 1024), default=None, metavar="N",
+                    help="Cycles volume bounces (default: from the cloud's optical depth, at least %d)"
+                    % VOLUME_BOUNCES)
     ap.add_argument("--scale", type=_positive, default=1.0, metavar="S",
                     help="scene units per metre for the import (default 1)")
     ap.add_argument("--anisotropy", type=float, default=None, metavar="G",

@@ -107,3 +107,22 @@ def cloudbake_metadata(grids, grid_name="density"):
         if g["name"] == grid_name:
             return {k: v for k, v in g["metadata"].items() if k.startswith("cloudbake_")}
     return {}
+
+
+def density_depth(path, grid_name="density"):
+    """The grid's largest value times the thinnest side of its active voxels' box in world
+    units (metres for cloudbake's grids): the cloud's optical depth per unit of kappa, at
+    most, across its thinnest direction. From pyopenvdb (which reads the values); None when
+    pyopenvdb is missing or cannot read the grid (the caller then assumes a thin cloud)."""
+    try:
+        import pyopenvdb
+        grid = pyopenvdb.read(path, grid_name)
+        lo, hi = grid.evalActiveVoxelBoundingBox()
+        voxel = grid.transform.voxelSize()
+        largest = float(grid.evalMinMax()[1])
+    except Exception:  # ImportError, an ABI mismatch with Blender's Python, a bad file
+        return None
+    sides = [(hi[a] - lo[a] + 1) * float(voxel[a]) for a in range(3)]
+    if not (largest > 0.0) or min(sides) <= 0.0:
+        return 0.0
+    return largest * min(sides)

@@ -30,7 +30,7 @@ import re
 import bpy
 from mathutils import Matrix, Vector
 
-from . import convert, grid_info, scene_format
+from . import convert, grid_info, render_setup, scene_format
 
 # 1/m per unit density: the scene schema's shading.kappa default, as cloudrender's.
 DEFAULT_KAPPA = scene_format.defaults("scene", "shading")["kappa"]
@@ -326,6 +326,14 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
     if hasattr(ob, "cloudbake"):  # the add-on's live settings (registered)
         ob.cloudbake.density_scale = 1.0
         ob.cloudbake.kappa = kappa  # its update writes the same multiplier
+    if not light:
+        # How dense the cloud is decides the volume bounces Cycles needs to render it white
+        # (render_setup.volume_bounces_for): raised for it, never lowered.
+        depth = grid_info.density_depth(filepath, grid["name"])
+        if depth is not None:
+            ob["cloudbake_depth_per_kappa"] = depth
+            needed = render_setup.scene_volume_bounces(context.scene) or render_setup.VOLUME_BOUNCES
+            render_setup.set_volume_bounces(context.scene, max(context.scene.cycles.volume_bounces, needed))
     ob["cloudbake_metadata_reader"] = reader
     ob["cloudbake_velocity"] = has_velocity
     for k in ("cloudbake_version", "cloudbake_name", "cloudbake_seed",

@@ -3,17 +3,76 @@ samples and volume bounces, the view transform, the denoiser and path guiding wh
 Blender has them; and the start-up scene's cube and light, recognised and removed.
 Shared by the scene operator (scene_setup.py) and python/blender_render.py.
 """
+import math
+
 import bpy
 
 # Cycles volume bounces for a white cloud: light scatters many times inside a cumulus, and a
-# path cut short paints it grey. Measured on the three example templates (docs/blender.md):
-# the mean luminance inside the cloud is within 0.2 % of its 128-bounce value at 32
-# bounces, 0.97-1.00 at 16, 0.32-0.47 at 1 and 0.17-0.26 at Blender's default of 0.
+# path cut short paints it grey. Measured on the three example templates at the default
+# kappa (docs/blender.md): the mean luminance inside the cloud is within 0.2 % of its
+# 128-bounce value at 32 bounces, 0.97-1.00 at 16, 0.32-0.47 at 1 and 0.17-0.26 at
+# Blender's default of 0. A denser cloud needs more (volume_bounces_for()); 32 is the
+# least the add-on sets, and what it sets when no imported cloud says otherwise.
 VOLUME_BOUNCES = 32
+# Cycles' own upper limit of the volume bounces.
+MAX_VOLUME_BOUNCES = 1024
+# The phase function's g the bounce estimate assumes: g(u = 0.75) of eq. 3.14-3.15, the
+# scene format's default anisotropy (a smaller g needs fewer bounces).
+BOUNCE_G = 0.6918
+# The diffusion limit's extrapolated boundary (Milne problem, in transport mean free paths)
+# and how far the remaining light is let decay: e^-4, 2 %.
+_EXTRAPOLATION = 0.7104
+_DECAY = 4.0
 # Cycles samples of a final render: enough for a clean cloud without a denoiser (Debian's
 # Blender has none); the viewport previews with fewer.
 RENDER_SAMPLES = 128
 PREVIEW_SAMPLES = 32
+
+
+def volume_bounces_for(tau, g=BOUNCE_G):
+    """Cycles volume bounces that carry a cloud of optical depth `tau` (its thinnest
+    direction) to within about 2 % of its converged brightness.
+
+    In the diffusion limit a slab of transport optical depth T = (1 - g) * tau (the
+    similarity relation: a forward-peaked phase function with g is an isotropic one with
+    the scattering coefficient times 1 - g) loses its light after n isotropic scatterings
+    like exp(-n * pi^2 / (3 * (T + 2 * z0)^2)), z0 = 0.7104 the extrapolated boundary: the
+    number of scattering events grows as tau^2. The light left after n is e^-4 (2 %) at
+    n = 12 / pi^2 * (T + 2 z0)^2, and each isotropic event is 1 / (1 - g) real ones.
+    Clamped to [VOLUME_BOUNCES, MAX_VOLUME_BOUNCES]."""
+    if tau is None or not (tau > 0.0):  # None: the depth is unknown (no pyopenvdb)
+        return VOLUME_BOUNCES
+    transport = (1.0 - g) * tau
+    n = 3.0 * _DECAY / math.pi ** 2 * (transport + 2.0 * _EXTRAPOLATION) ** 2 / (1.0 - g)
+    return int(min(MAX_VOLUME_BOUNCES, max(VOLUME_BOUNCES, math.ceil(n))))
+
+
+def cloud_optical_depth(ob):
+    """An imported cloud's optical depth across its thinnest side (kappa x the grid's largest
+    density x that side, in metres: ob["cloudbake_depth_per_kappa"] from the import) at its
+    current kappa and density scale (ob.cloudbake); None for other objects."""
+    depth = ob.get("cloudbake_depth_per_kappa")
+    if ob.type != "VOLUME" or depth is None:
+        return None
+    settings = getattr(ob, "cloudbake", None)
+    kappa = settings.kappa if settings is not None else float(ob.get("cloudbake_kappa", 0.0))
+    density_scale = settings.density_scale if settings is not None else 1.0
+    return kappa * density_scale * float(depth)
+
+
+def scene_volume_bounces(scene):
+    """The volume bounces the scene's densest imported cloud needs (volume_bounces_for()), or
+    None when no cloud of the add-on is in the scene."""
+    taus = [t for t in (cloud_optical_depth(ob) for ob in scene.objects) if t is not None]
+    return max(volume_bounces_for(t) for t in taus) if taus else None
+
+
+def set_volume_bounces(scene, bounces):
+    """Cycles' volume bounces, with the total limit (which caps them) raised to match."""
+    cycles = scene.cycles
+    cycles.volume_bounces = bounces
+    cycles.max_bounces = max(cycles.max_bounces, bounces)
+    return bounces
 
 
 def _cycles_built_with(feature):
@@ -73,7 +132,8 @@ def remove_factory_objects(scene):
 def setup_render(scene, samples=None, volume_bounces=None, distance=None):
     """Render settings under which a cloud looks as the docs show it (docs/blender.md):
 
-    * Cycles on the CPU with `volume_bounces` (default VOLUME_BOUNCES) volume bounces, the
+    * Cycles on the CPU with `volume_bounces` volume bounces (default: what the scene's
+      densest imported cloud needs, scene_volume_bounces(), else VOLUME_BOUNCES), the
       total bounce limit raised to match (it caps the volume bounces), `samples` (default
       RENDER_SAMPLES) without adaptive sampling;
     * the denoiser on only where the build has one (has_denoiser()), path guiding likewise;
@@ -90,9 +150,9 @@ def setup_render(scene, samples=None, volume_bounces=None, distance=None):
     cycles.samples = RENDER_SAMPLES if samples is None else samples
     cycles.preview_samples = min(PREVIEW_SAMPLES, cycles.samples)
     cycles.use_adaptive_sampling = False
-    bounces = VOLUME_BOUNCES if volume_bounces is None else volume_bounces
-    cycles.volume_bounces = bounces
-    cycles.max_bounces = max(cycles.max_bounces, bounces)
+    if volume_bounces is None:
+        volume_bounces = scene_volume_bounces(scene) or VOLUME_BOUNCES
+    bounces = set_volume_bounces(scene, volume_bounces)
     denoise = has_denoiser()
     cycles.use_denoising = denoise
     cycles.use_preview_denoising = denoise

@@ -9,7 +9,7 @@ a 3-file --variations bake), "foreign" (a pyopenvdb grid without cloudbake metad
 "not_vdb", "scene", "scene_camera", "scene_sun", "scene_background", "bad_scene"
 (camera without position), "bad_fov_scene", "framed_scene" (a camera with only a fov),
 "framed_expected" ({position, look_at} by cloudrender's frameCamera rule, y-up),
-"results"}.
+"thin_box", "thick_box" (20^3 voxels of density 1 at 2 m, of density 2 at 20 m), "results"}.
 """
 import json
 import math
@@ -383,6 +383,43 @@ class SceneFiles(Case):
         view = -(cam.matrix_world.to_3x3() @ Vector((0, 0, 1)))
         want = Vector((t[0] - p[0], -(t[2] - p[2]), t[1] - p[1])).normalized()
         self.assertClose(view, want, 1e-6)
+
+
+class VolumeBounces(Case):
+    """The import sets Cycles' volume bounces from the cloud's optical depth: the diffusion
+    limit's count of scattering events, growing as tau^2 (render_setup.volume_bounces_for)."""
+
+    @staticmethod
+    def diffusion_bounces(tau, g=0.6918):
+        transport = (1 - g) * tau
+        return min(1024, max(32, math.ceil(12 / math.pi ** 2 * (transport + 1.4208) ** 2 / (1 - g))))
+
+    def imported(self, key, kappa):
+        clear()
+        scene = bpy.context.scene
+        scene.cycles.volume_bounces = 0
+        scene.cycles.max_bounces = 12
+        self.assertEqual(bpy.ops.import_scene.cloudbake_vdb(filepath=spec[key], kappa=kappa), {"FINISHED"})
+        return active(), scene.cycles
+
+    def test_thin_cloud_few(self):
+        """40 m of density 1 at kappa 0.01: optical depth 0.4, the least (32) bounces."""
+        ob, cycles = self.imported("thin_box", 0.01)
+        self.assertAlmostEqual(ob["cloudbake_depth_per_kappa"], 40.0, delta=1e-6)
+        self.assertEqual(cycles.volume_bounces, 32)
+
+    def test_thick_cloud_many(self):
+        """400 m of density 2 at kappa 0.05: optical depth 40, hundreds of bounces, the total
+        limit raised to match; a smaller kappa afterwards lowers what setup_render() sets."""
+        ob, cycles = self.imported("thick_box", 0.05)
+        self.assertAlmostEqual(ob["cloudbake_depth_per_kappa"], 800.0, delta=1e-6)
+        self.assertEqual(cycles.volume_bounces, self.diffusion_bounces(40.0))
+        self.assertGreater(cycles.volume_bounces, 500)
+        self.assertGreaterEqual(cycles.max_bounces, cycles.volume_bounces)
+        ob.cloudbake.kappa = 0.01
+        cloudbake_blender.scene_setup.setup_render(bpy.context.scene)
+        self.assertEqual(cycles.volume_bounces, self.diffusion_bounces(8.0))
+        self.assertLess(cycles.volume_bounces, 100)
 
 
 class ScaleOpacity(Case):

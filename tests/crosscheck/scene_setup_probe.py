@@ -53,6 +53,7 @@ report.update(
     objects=sorted(o.name for o in scene.objects),
     engine=scene.render.engine,
     volume_bounces=scene.cycles.volume_bounces,
+    cloud_bounces=cloudbake_blender.render_setup.volume_bounces_for(cloudbake_blender.render_setup.cloud_optical_depth(ob)),
     max_bounces=scene.cycles.max_bounces,
     samples=scene.cycles.samples,
     denoising=scene.cycles.use_denoising,

@@ -97,6 +97,16 @@ def setUpModule():
     g.transform = xf
     vdb.write(w("foreign.vdb"), grids=[g])
     lo, hi = g.evalActiveVoxelBoundingBox()
+    # Two clouds for the volume bounces: 20^3 voxels of density 1 at 2 m (40 m across) and
+    # of density 2 at 20 m (400 m across).
+    for name, voxel, value in (("thin_box", 2.0, 1.0), ("thick_box", 20.0, 2.0)):
+        b = vdb.FloatGrid(0.0)
+        b.copyFromArray(np.full((20, 20, 20), value, np.float32))
+        b.name = "density"
+        b.gridClass = vdb.GridClass.FOG_VOLUME
+        b.transform = vdb.createLinearTransform(voxelSize=voxel)
+        vdb.write(w(name + ".vdb"), grids=[b])
+        spec[name] = w(name + ".vdb")
     with open(w("not_vdb.vdb"), "w") as f:
         f.write("this is not a VDB file\n")
     camera = {"position": [0, 800, 9000], "look_at": [0, 1200, 0], "up": [0, 1, 0],

@@ -1,16 +1,17 @@
 """cloudrender --lighting physical against Blender Cycles.
 
 For each case (a baked cloud or field, a camera, a sun, a constant sky), both renderers
-make a transparent linear EXR: Cycles at --res with --samples and --volume-bounces (the
-Principled Volume with cloudrender's kappa, anisotropy g(anisotropy_u) of eq. 3.14-3.15,
-albedo shading.albedo); cloudrender at twice the size, box-filtered 2x2 down to --res
+make a transparent linear EXR: Cycles at --res with --samples and the volume bounces the
+add-on sets for the cloud, which converge (render_setup.volume_bounces_for; --volume-bounces
+N overrides them), the Principled Volume with cloudrender's kappa, anisotropy
+g(anisotropy_u) of eq. 3.14-3.15, albedo shading.albedo; cloudrender at twice the size, box-filtered 2x2 down to --res
 (it shoots one ray per pixel, Cycles filters many). Inside the cloud (cloudrender's alpha
 > 0.1) the Rec. 709 luminance of the two images must agree: mean within +-15 %, per-pixel
 Pearson correlation >= 0.85. Writes a table (stdout and --work/light_table.md) and a
 side-by-side PNG per case.
 
     test_light_physical.py --cloudbake B --cloudrender R --blender BL --python-dir python
-                           --examples examples --work DIR [--samples 256] [--volume-bounces 32]
+                           --examples examples --work DIR [--samples 256] [--volume-bounces N]
 """
 import json
 import os
@@ -74,9 +75,9 @@ class PhysicalAgreesWithCycles(unittest.TestCase):
         self.run_ok([a.cloudrender, vdb, "--scene", scene_path, "--res", "%dx%d" % (2 * w, 2 * h), "--transparent",
                      "-o", ours, "--quiet", "--threads", str(a.threads)])
         r = self.run_ok([self.blender, "-b", "--factory-startup", "-P", os.path.join(a.python_dir, "blender_render.py"), "--",
-                         vdb, cycles, "--scene", scene_path, "--res", "%dx%d" % (w, h), "--samples", str(a.samples),
-                         "--volume-bounces", str(a.volume_bounces), "--anisotropy", "%.6f" % g_of_u(0.75),
-                         "--albedo", "0.99", "--transparent", "--threads", str(a.threads)])
+                         vdb, cycles, "--scene", scene_path, "--res", "%dx%d" % (w, h), "--samples", str(a.samples)]
+                        + (["--volume-bounces", str(a.volume_bounces)] if a.volume_bounces is not None else [])
+                        + ["--anisotropy", "%.6f" % g_of_u(0.75), "--albedo", "0.99", "--transparent", "--threads", str(a.threads)])
         seconds = next((float(t.split(" in ")[1].split()[0]) for t in r.stdout.splitlines()
                         if t.startswith("blender_render: wrote")), float("nan"))
         A = harness.downsample2(harness.read_image(ours))
@@ -105,7 +106,7 @@ class PhysicalAgreesWithCycles(unittest.TestCase):
 def options(p):
     harness.light_options(p)
     p.add_argument("--samples", type=int, default=256)
-    p.add_argument("--volume-bounces", type=int, default=32)
+    p.add_argument("--volume-bounces", type=int, default=None, help="default: the add-on's, from the cloud")
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ started from the factory start-up file (cube, light, camera): the import operato
 scene operator, a render with the operator's settings (scene_setup_probe.py; only the
 resolution percentage and the samples lowered, for time). Checked:
   - a start-up scene the user has changed keeps its cube and light;
-  - the set-up: Cycles, 32 volume bounces (the total limit raised to match), denoising
+  - the set-up: Cycles, the volume bounces the cloud needs (at least 32; the total limit raised to match), denoising
     only if the build has a denoiser (Debian's Blender has none, and rendering with it on
     fails there), Standard view transform, the start-up cube and light gone and the
     camera kept, the scene's albedo, g(anisotropy_u), sun strength and colour applied;
@@ -97,7 +97,8 @@ class SceneSetupRenders(unittest.TestCase):
         self.assertNotIn("Light", r["objects"])
         self.assertIn("Camera", r["objects"], "the start-up camera is reused, not removed")
         self.assertEqual(r["engine"], "CYCLES")
-        self.assertEqual(r["volume_bounces"], 32)
+        self.assertGreaterEqual(r["volume_bounces"], 32)
+        self.assertEqual(r["volume_bounces"], r["cloud_bounces"], "the bounces the imported cloud needs")
         self.assertGreaterEqual(r["max_bounces"], r["volume_bounces"], "the total limit caps volume bounces")
         self.assertEqual(r["denoising"], r["has_denoiser"])
         self.assertEqual((r["view_transform"], r["look"], r["exposure"]), ("Standard", "None", 0.0))
