@@ -71,7 +71,7 @@ int run(int argc, char** argv)
                    "ontogenetic (Taxén eq. 3.16-3.20, default), physical (single scattering of the sun + a multiple-scattering light field) or reference "
                    "(unbiased volumetric path tracing, --spp)")
         ->type_name("ontogenetic|physical|reference");
-    app.add_option("--spp", job.spp, "--lighting reference: samples per pixel (default 64)");
+    app.add_option("--spp", job.spp, "--lighting reference: samples per pixel (default: the scene's shading.spp, 64)");
     app.add_option("--seed", job.seed, "--lighting reference: seed of the random streams (default 0)");
     app.add_flag("--ocean", job.ocean,
                  "a spectral-synthesis sea under the clouds (altitude 0, wind 7 m/s) when the scene has no `ocean` section");

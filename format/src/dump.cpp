@@ -220,7 +220,10 @@ std::string toJson(const Scene& s, SceneParts parts)
     w.vec("I_l", s.shading.I_l);
     w.number("a_k", s.shading.a_k);
     w.number("a_e", s.shading.a_e);
-    w.text("model", s.shading.model == ShadingModel::Physical ? "physical" : "ontogenetic");
+    w.text("model", s.shading.model == ShadingModel::Physical    ? "physical"
+                    : s.shading.model == ShadingModel::Reference ? "reference"
+                                                                 : "ontogenetic");
+    w.integer("spp", s.shading.spp);
     w.boolean("cast_shadows", s.shading.cast_shadows);
     w.vec("cast_shadow_color", s.shading.cast_shadow_color);
     w.number("cast_shadow_strength", s.shading.cast_shadow_strength);

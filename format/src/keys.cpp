@@ -247,8 +247,10 @@ Table makeSceneTable()
     t.push_back(number("/shading/a_k", 0.8, closed(0, 1e6), "base-shadow strength (eq. 3.19)"));
     t.push_back(number("/shading/a_e", 3.0, closed(0, 1e6), "base-shadow exponent (eq. 3.20)"));
     // Light: the light pass, cast shadows, the physical model.
-    t.push_back(choice("/shading/model", "ontogenetic", {"ontogenetic", "physical"},
-                       "ontogenetic: Taxén's eq. 3.16-3.20; physical: the sun single-scattered and a multiple-scattering light field (section 3.1.1 optics)"));
+    t.push_back(choice("/shading/model", "ontogenetic", {"ontogenetic", "physical", "reference"},
+                       "ontogenetic: Taxén's eq. 3.16-3.20; physical: the sun single-scattered and a multiple-scattering light field (section 3.1.1 optics); "
+                       "reference: the same optics by unbiased volumetric path tracing"));
+    t.push_back(integer("/shading/spp", 64, closed(1, kMaxReferenceSpp), "reference: samples per pixel of the path tracer"));
     t.push_back(boolean("/shading/cast_shadows", true, "ontogenetic: darken by the sun transmittance of the light pass"));
     t.push_back(vector("/shading/cast_shadow_color", {0.36, 0.40, 0.50}, kColour, "colour a fully shadowed cloud takes"));
     t.push_back(number("/shading/cast_shadow_strength", 0.75, closed(0, 1), "0: no cast shadow, 1: full"));
@@ -258,7 +260,7 @@ Table makeSceneTable()
     t.push_back(number("/shading/anisotropy_u", 0.75, closed(0, 0.99), "physical: u of eq. 3.14-3.15 (g = 0.69 at 0.75)"));
     t.push_back(choice("/shading/phase", "henyey_greenstein", {"henyey_greenstein", "cornette_shanks"},
                        "physical: phase function with g from eq. 3.14-3.15 (Cornette-Shanks is eq. 3.13)"));
-    t.push_back(number("/shading/exposure", 0, closed(-20, 20), "physical: PNG exposure in stops before the tone curve"));
+    t.push_back(number("/shading/exposure", 0, closed(-20, 20), "physical, reference: PNG exposure in stops before the tone curve"));
     // The sea (Mastin et al. 1987: Pierson-Moskowitz spectrum, FFT synthesis; render/ocean.h).
     t.push_back(object("/ocean", "a spectral-synthesis sea; absent: none (--ocean adds one with every default)"));
     t.push_back(says(number("/ocean/altitude", 0, kCoordinate, "height of the mean sea surface, metres (y)"), kLengthWords));

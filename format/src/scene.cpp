@@ -133,7 +133,9 @@ void readShading(Section& r, Scene& s)
     p.I_l = colour(c, "I_l");
     p.a_k = c.number("a_k");
     p.a_e = c.number("a_e");
-    p.model = c.choice("model") == "physical" ? ShadingModel::Physical : ShadingModel::Ontogenetic;
+    const std::string model = c.choice("model");
+    p.model = model == "physical" ? ShadingModel::Physical : model == "reference" ? ShadingModel::Reference : ShadingModel::Ontogenetic;
+    p.spp = int(c.integer("spp"));
     p.cast_shadows = c.boolean("cast_shadows");
     p.cast_shadow_color = colour(c, "cast_shadow_color");
     p.cast_shadow_strength = c.number("cast_shadow_strength");

@@ -28,8 +28,9 @@ ARGS = None
 
 
 def short(v):
-    """A range end as FORMATS.md writes it: 1e-6, 0.9, 1e12, 65536."""
-    if v == int(v) and abs(v) < 1e6:
+    """A range end as FORMATS.md writes it: 1e-6, 0.9, 1e12, 65536, 1048576 (an integer that
+    six digits would round is written whole)."""
+    if v == int(v) and (abs(v) < 1e6 or float("%.6g" % v) != v):
         return str(int(v))
     s = "%.6g" % v
     return re.sub(r"e([+-])0*(\d)", lambda m: "e" + ("-" if m.group(1) == "-" else "") + m.group(2), s)

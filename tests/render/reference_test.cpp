@@ -1,7 +1,7 @@
 // The reference path tracer (render/src/integrators/volume_path, reference_render; volume/majorant_grid): majorants bound the trilinear density,
 // ratio and delta tracking against the analytic transmittance of a homogeneous box, single
 // scattering of the sun against quadrature, the white furnace, thread-independent bytes and
-// --spp validation.
+// --spp validation, shading.model "reference" in a scene.
 #include "volume/majorant_grid.h"
 #include "integrators/reference_render.h"
 #include "integrators/volume_path.h"
@@ -15,7 +15,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
+#include <fstream>
+#include <iterator>
+#include <optional>
+#include <string>
+#include <tuple>
+#include <vector>
 #include <random>
 #include <unistd.h>
 
@@ -291,6 +298,67 @@ TEST(ReferenceCli, SppValidation)
     job.lighting = "physical";
     job.spp = 16;
     EXPECT_THROW(runRenderJob(job), Error) << "--spp without --lighting reference";
+}
+
+// shading.model "reference" and shading.spp in a scene file: the same image as
+// --lighting reference --spp N, --spp over the scene's; bad values exit 2, nothing written.
+TEST(ReferenceCli, SceneModel)
+{
+    const std::string dir = ::testing::TempDir() + "reference_scene_" + std::to_string(::getpid()) + "_";
+    const std::string vdb = dir + "box.vdb";
+    openvdb::io::File(vdb).write({makeBox(16, 1.f, openvdb::math::Transform::createLinearTransform(1.0))});
+    auto scene = [&](const std::string& name, const std::string& shading) {
+        const std::string path = dir + name;
+        FILE* f = std::fopen(path.c_str(), "w");
+        std::fprintf(f, "{\"cloudbake\": 1, \"camera\": {\"position\": [8, 8, 60], \"look_at\": [8, 8, 8], \"fov\": 30, "
+                        "\"resolution\": [24, 16]}, \"shading\": {\"kappa\": 0.2%s}}",
+                     shading.c_str());
+        std::fclose(f);
+        return path;
+    };
+    const std::string ref2 = scene("ref2.json", ", \"model\": \"reference\", \"spp\": 2");
+    const std::string onto = scene("onto.json", "");
+    auto render = [&](const std::string& scenePath, const std::string& lighting, std::optional<long long> spp, const std::string& out) {
+        RenderJob job;
+        job.input = vdb;
+        job.inputs = {vdb};
+        job.scenePath = scenePath;
+        job.lighting = lighting;
+        job.spp = spp;
+        job.output = out;
+        job.quiet = true;
+        job.threads = 2;
+        runRenderJob(job);
+        std::ifstream in(out, std::ios::binary);
+        return std::string(std::istreambuf_iterator<char>(in), {});
+    };
+    const std::string fromScene = render(ref2, "", std::nullopt, dir + "a.exr");
+    EXPECT_EQ(fromScene, render(onto, "reference", 2, dir + "b.exr")) << "the scene's model and spp as the flags";
+    const std::string flagWins = render(ref2, "", 3, dir + "c.exr");
+    EXPECT_EQ(flagWins, render(onto, "reference", 3, dir + "d.exr")) << "--spp over shading.spp";
+    EXPECT_NE(fromScene, flagWins);
+    EXPECT_NE(fromScene, render(onto, "", std::nullopt, dir + "e.exr")) << "the ontogenetic model's image";
+    const std::string bad = dir + "bad.exr";
+    const std::vector<std::tuple<std::string, std::string, std::optional<long long>, std::string>> cases = {
+        {scene("spp0.json", ", \"model\": \"reference\", \"spp\": 0"), "", std::nullopt, "/shading/spp"},
+        {scene("spp_big.json", ", \"model\": \"reference\", \"spp\": 2097152"), "", std::nullopt, "/shading/spp"},
+        {ref2, "", 0, "--spp"},
+        {ref2, "", 1LL << 21, "--spp"},
+        {onto, "", 4, "--spp"},
+        {ref2, "physical", 4, "--spp"},
+    };
+    for (const auto& [scenePath, lighting, spp, words] : cases) {
+        try {
+            render(scenePath, lighting, spp, bad);
+            ADD_FAILURE() << scenePath << " " << lighting << " rendered";
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ExitCode::Usage) << e.what();
+            EXPECT_NE(std::string(e.what()).find(words), std::string::npos) << e.what();
+        }
+        EXPECT_NE(0, ::access(bad.c_str(), F_OK)) << scenePath;
+    }
+    for (const char* name : {"box.vdb", "ref2.json", "onto.json", "spp0.json", "spp_big.json", "a.exr", "b.exr", "c.exr", "d.exr", "e.exr"})
+        ::unlink((dir + name).c_str());
 }
 
 } // namespace

@@ -4,6 +4,7 @@
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
 #include "cloudbake/format/dump.h"
+#include "cloudbake/format/keys.h"
 #include "cloudbake/frames.h"
 #include "cloudbake/progress.h"
 #include "cloudbake/render/camera.h"
@@ -73,7 +74,8 @@ void checkJob(const RenderJob& job)
         throwUsage("--shadows " + job.shadows + ": expected on or off");
     if (!job.lighting.empty() && job.lighting != "ontogenetic" && job.lighting != "physical" && job.lighting != "reference")
         throwUsage("--lighting " + job.lighting + ": expected ontogenetic, physical or reference");
-    if ((job.spp || job.seed != 0) && job.lighting != "reference")
+    // Without --lighting the scene's shading.model decides (sceneOf checks it then).
+    if ((job.spp || job.seed != 0) && !job.lighting.empty() && job.lighting != "reference")
         throwUsage(std::string(job.spp ? "--spp" : "--seed") + ": only with --lighting reference");
     if (job.spp) reference::checkSpp(*job.spp);
     if (!(job.shadowStep > 0) || !std::isfinite(job.shadowStep) || job.shadowStep > 1e6)
@@ -98,8 +100,13 @@ format::Scene sceneOf(const RenderJob& job)
     if (!job.shadows.empty()) s.shading.cast_shadows = job.shadows == "on";
     if (job.ocean && !s.ocean) s.ocean = format::defaultOcean();
     if (!job.lighting.empty())
-        s.shading.model = job.lighting == "physical" || job.lighting == "reference" ? format::ShadingModel::Physical
-                                                                                   : format::ShadingModel::Ontogenetic;
+        s.shading.model = job.lighting == "physical"    ? format::ShadingModel::Physical
+                          : job.lighting == "reference" ? format::ShadingModel::Reference
+                                                        : format::ShadingModel::Ontogenetic;
+    if ((job.spp || job.seed != 0) && s.shading.model != format::ShadingModel::Reference)
+        throwUsage(std::string(job.spp ? "--spp" : "--seed") + ": only with --lighting reference (or a scene whose shading.model is reference)");
+    static_assert(reference::kMaxSpp == format::kMaxReferenceSpp, "the format's spp range is the path tracer's");
+    if (job.spp) s.shading.spp = int(*job.spp);
     return s;
 }
 
@@ -260,13 +267,13 @@ int runRenderJob(const RenderJob& job)
                              (grid.info().nanovdb ? ", NanoVDB " + grid.info().type : "") + ")";
 
     // The reference path tracer needs no light passes: it has its own driver.
-    if (!job.output.empty() && job.lighting == "reference") {
+    if (!job.output.empty() && resolved.shading.model == format::ShadingModel::Reference) {
         std::unique_ptr<OceanSurface> surface;
         if (resolved.ocean && resolved.ocean->wind_speed > 0) surface = std::make_unique<OceanSurface>(*resolved.ocean);
         OceanView oceanView;
         if (resolved.ocean) oceanView = makeOceanView(*resolved.ocean, surface.get(), camera, scene.background);
         reference::ReferenceOptions ro;
-        ro.spp = job.spp ? int(*job.spp) : 64;
+        ro.spp = resolved.shading.spp;
         ro.threads = job.threads;
         ro.transparent = job.transparent;
         ro.quiet = job.quiet;

@@ -79,5 +79,6 @@ constexpr int kMaxEllipsoids = 100000;    // ellipsoids per template
 constexpr int kMaxTemplateMeshes = 1000;  // meshes per template
 constexpr double kMaxFrameNumber = 1e7;   // largest animation frame number (cloudbake/frames.h's kLastFrameNumber)
 constexpr int64_t kMaxFrames = 100000;    // frames one bake writes (a refused limit, exit 4)
+constexpr int kMaxReferenceSpp = 1 << 20; // samples per pixel of the reference path tracer (shading.spp, --spp)
 
 } // namespace cloudbake::format

@@ -80,7 +80,7 @@ struct Background {
     Vec3 color;  // when !gradient
 };
 
-enum class ShadingModel { Ontogenetic, Physical };
+enum class ShadingModel { Ontogenetic, Physical, Reference };
 enum class PhaseFunction { HenyeyGreenstein, CornetteShanks };
 
 // The shading parameters: the ontogenetic model's (Taxén 1999 §3.2.2), its cast shadows and
@@ -92,6 +92,7 @@ struct Shading {
     Vec3 I_c, I_s, I_l;
     double a_k = 0, a_e = 0;
     ShadingModel model = ShadingModel::Ontogenetic;
+    int spp = 64;  // model reference: the path tracer's samples per pixel
     bool cast_shadows = true;
     Vec3 cast_shadow_color;
     double cast_shadow_strength = 0;

@@ -31,7 +31,7 @@ struct RenderJob {
     std::optional<Vec3> sun;  // --sun X,Y,Z: towards the sun (overrides sun.direction)
     std::string shadows;      // --shadows on|off (empty: the scene's shading.cast_shadows)
     std::string lighting;     // --lighting ontogenetic|physical|reference (empty: the scene's shading.model)
-    std::optional<long long> spp;  // --spp: samples per pixel of --lighting reference (unset: 64)
+    std::optional<long long> spp;  // --spp: samples per pixel of --lighting reference (unset: the scene's shading.spp)
     uint64_t seed = 0;        // --seed: the reference tracer's random streams
     bool ocean = false;       // --ocean: a sea with every default when the scene has none
     double shadowStep = 2.0;  // --shadow-step, voxels: the light pass's texel side and step
