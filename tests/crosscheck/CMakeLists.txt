@@ -66,14 +66,14 @@ set_tests_properties(crosscheck_grid_info crosscheck_blender_addon crosscheck_sc
   crosscheck_renderers PROPERTIES LABELS crosscheck SKIP_RETURN_CODE 77)
 
 # --lighting physical against Cycles (an independent path tracer checks the physical model): a cloud from two sides and a field,
-# 160x107, Cycles 256 samples and 32 volume bounces; mean luminance in the cloud within
+# 160x107, Cycles 256 samples and the volume bounces the add-on sets for the cloud (converged); mean luminance in the cloud within
 # +-15 % and per-pixel correlation >= 0.85. About a minute on two cores.
 add_test(NAME crosscheck_light_physical
   COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_light_physical.py
           --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender>
           --blender ${CLOUDBAKE_BLENDER} --python-dir ${PROJECT_SOURCE_DIR}/python
           --examples ${_examples} --work ${CMAKE_CURRENT_BINARY_DIR}/light_physical
-          --samples 256 --volume-bounces 32 --threads 2)
+          --samples 256 --threads 2)
 set_tests_properties(crosscheck_light_physical PROPERTIES TIMEOUT 400 PROCESSORS 2 LABELS crosscheck SKIP_RETURN_CODE 77)
 
 # The cloud editor (the add-on's templates as Blender objects): operators headless, the
