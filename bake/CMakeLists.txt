@@ -28,7 +28,18 @@ add_library(cloudbake_bake STATIC
   src/tiles/merge.cpp
   src/tiles/tile_jobs.cpp
   src/jobs/job.cpp
+  src/weather/map.cpp
+  src/weather/placement.cpp
 )
+# The weather map reader (OpenImageIO) is a module loaded on demand, as cloudrender's EXR
+# writer is: OIIO's dependency tree costs more start-up time than a small bake
+# (src/weather/map_plugin.cpp). Debian's OpenImageIO target is unusable (render/CMakeLists.txt).
+find_library(CLOUDBAKE_BAKE_OIIO_LIBRARY NAMES OpenImageIO REQUIRED)
+add_library(cloudbake_bake_map MODULE src/weather/map_plugin.cpp)
+set_target_properties(cloudbake_bake_map PROPERTIES PREFIX "lib" LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
+  EXPORT_NAME bake_map)
+target_link_libraries(cloudbake_bake_map PRIVATE ${CLOUDBAKE_BAKE_OIIO_LIBRARY} cloudbake_warnings)
+
 # Bit-identical noise on every SIMD target and the scalar path: no fused multiply-adds anywhere
 # in the noise (noise_simd.cpp is compiled once per target, several of which have FMA).
 set_source_files_properties(src/model/noise.cpp src/model/noise_simd.cpp src/model/density.cpp
@@ -40,7 +51,15 @@ target_include_directories(cloudbake_bake PUBLIC
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src ${CLOUDBAKE_HWY_INCLUDE_DIR})
 target_link_libraries(cloudbake_bake
   PUBLIC cloudbake::format cloudbake::common TBB::tbb
-  PRIVATE cloudbake::vdb OpenVDB::openvdb ${CLOUDBAKE_HWY_LIBRARY} $<BUILD_INTERFACE:cloudbake_warnings>)
+  PRIVATE cloudbake::vdb OpenVDB::openvdb ${CLOUDBAKE_HWY_LIBRARY} ${CMAKE_DL_LIBS} $<BUILD_INTERFACE:cloudbake_warnings>)
+# The map module: beside the executable, relative to it once installed (bin/ → lib/cloudbake/),
+# in the build tree, at its install path.
+add_dependencies(cloudbake_bake cloudbake_bake_map)
+cmake_path(ABSOLUTE_PATH CLOUDBAKE_INSTALL_MODULEDIR BASE_DIRECTORY "${CMAKE_INSTALL_PREFIX}"
+  OUTPUT_VARIABLE _cloudbake_bake_module_dir)
+file(RELATIVE_PATH _cloudbake_bake_bin_to_module "${CMAKE_INSTALL_FULL_BINDIR}" "${_cloudbake_bake_module_dir}")
+set_source_files_properties(src/weather/map.cpp PROPERTIES COMPILE_DEFINITIONS
+  "CLOUDBAKE_BAKE_MAP_MODULE=\"$<TARGET_FILE:cloudbake_bake_map>\";CLOUDBAKE_BAKE_MAP_MODULE_FROM_BIN=\"${_cloudbake_bake_bin_to_module}/$<TARGET_FILE_NAME:cloudbake_bake_map>\";CLOUDBAKE_BAKE_MAP_MODULE_INSTALLED=\"${_cloudbake_bake_module_dir}/$<TARGET_FILE_NAME:cloudbake_bake_map>\"")
 
 # huge_page_buffers.cpp: the executable's own operator new[] for the grid's leaf buffers.
 add_executable(cloudbake main.cpp huge_page_buffers.cpp)

@@ -7,6 +7,7 @@
 #   lib/libcloudbake_{common,format,vdb,bake,render}.a
 #   lib/cloudbake/libcloudbake_render_exr.so    dlopened by cloudrender (render/src/image/image_io.cpp)
 #   lib/cloudbake/libcloudbake_render_vdbout.so dlopened by cloudrender --export-light (render/src/light/light_export.cpp)
+#   lib/cloudbake/libcloudbake_bake_map.so      dlopened by cloudbake for a weather map (bake/src/weather/map.cpp)
 #   lib/cmake/cloudbake/                         cloudbakeConfig.cmake, version, targets
 #   share/doc/cloudbake/                         LICENSE, README.md
 include(CMakePackageConfigHelpers)
@@ -19,7 +20,7 @@ install(TARGETS cloudbake cloudrender
 install(TARGETS cloudbake_common cloudbake_format cloudbake_vdb cloudbake_bake cloudbake_render
   EXPORT cloudbakeTargets
   ARCHIVE DESTINATION "${CMAKE_INSTALL_LIBDIR}")
-install(TARGETS cloudbake_render_exr cloudbake_render_vdbout
+install(TARGETS cloudbake_render_exr cloudbake_render_vdbout cloudbake_bake_map
   EXPORT cloudbakeTargets
   LIBRARY DESTINATION "${CLOUDBAKE_INSTALL_MODULEDIR}")
 

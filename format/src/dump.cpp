@@ -188,6 +188,25 @@ std::string toJson(const Scene& s, SceneParts parts)
             w.close();
         }
         w.closeArray();
+        if (s.weather) {
+            const WeatherSpec& ws = *s.weather;
+            w.open("weather");
+            if (!ws.map.empty()) w.text("map", ws.map);
+            if (ws.coverage) w.number("coverage", *ws.coverage);
+            w.number("feature_size", ws.feature_size);
+            w.open("area");
+            w.numbers("min", {ws.areaMin[0], ws.areaMin[1]});
+            w.numbers("max", {ws.areaMax[0], ws.areaMax[1]});
+            w.close();
+            w.openArray("templates");
+            for (const WeatherTemplate& t : ws.templates) w.text(nullptr, t.path);
+            w.closeArray();
+            w.integer("seed", ws.seed);
+            w.number("altitude", ws.altitude);
+            w.number("min_spacing", ws.min_spacing);
+            w.numbers("scale", {ws.scaleLo, ws.scaleHi});
+            w.close();
+        }
         animation(w, s.animation);
     }
     w.open("camera");

@@ -73,16 +73,21 @@ Input parseInput(const std::string& text, const std::string& filename)
     const json::Value root = json::parse(text, filename);
     if (root.kind != json::Kind::Object)
         json::fail(filename, root.loc, "/", "found " + root.describe() + ", expected an object (a template or a scene)");
-    if (!isTemplateDocument(root) && (root.find("clouds") || root.find("fields"))) {
+    if (!isTemplateDocument(root) && (root.find("clouds") || root.find("fields") || root.find("weather"))) {
         in.kind = InputKind::Scene;
         in.scene = parseScene(root, filename);
-        if (in.scene.clouds.empty() && in.scene.fields.empty())
+        if (in.scene.clouds.empty() && in.scene.fields.empty() && !in.scene.weather)
             json::fail(filename, root.loc, "/",
-                       "found a scene without clouds, expected a non-empty \"clouds\" or \"fields\" array "
+                       "found a scene without clouds, expected a non-empty \"clouds\" or \"fields\" array or a \"weather\" map "
                        "(or \"ellipsoids\" or \"meshes\" for a template)");
         TemplateLoader loader(filename, in);
         for (CloudPlacement& c : in.scene.clouds) c.templateIndex = loader.load(c.templatePath, c.templateRef);
         for (FieldSpec& f : in.scene.fields) f.templateIndex = loader.load(f.templatePath, f.templateRef);
+        if (in.scene.weather) {
+            WeatherSpec& w = *in.scene.weather;
+            for (WeatherTemplate& t : w.templates) t.templateIndex = loader.load(t.path, t.ref);
+            if (!w.map.empty()) w.mapPath = w.map[0] == '/' ? w.map : folderOf(filename) + w.map;
+        }
     } else {
         // A template, or neither: report what a template needs (the common case).
         in.kind = InputKind::Template;

@@ -218,6 +218,26 @@ Table makeSceneTable()
     t.push_back(number("/fields/*/min_spacing", 0, closed(0, kMaxCoord), "centre to centre in x/z"));
     t.push_back(vector("/fields/*/scale", {1, 1}, closed(1e-6, 1e6), "[lo, hi] of the uniform scale"));
     t.push_back(integer("/fields/*/seed", 0, kSeed, "placement seed"));
+    // A sky drawn as a map of coverage and cloud type (bake/src/model/weather.h).
+    t.push_back(object("/weather", "clouds placed so that the coverage seen from above follows a map"));
+    t.push_back(text("/weather/map", Presence::Optional,
+                     "PNG, EXR or TIFF, relative to the scene file: red = coverage, green = cloud type"));
+    t.push_back(says(with(number("/weather/coverage", 0, closed(0, 1), "without map: the mean coverage of an fBm pattern"),
+                          Presence::Optional),
+                     "a coverage in [0, 1]"));
+    t.push_back(number("/weather/feature_size", 5000, above(0, kMaxCoord), "without map: the fBm pattern's largest features, metres"));
+    Key warea = object("/weather/area", "the x/z rectangle the map covers");
+    warea.presence = Presence::Required;
+    t.push_back(warea);
+    t.push_back(vec("/weather/area/min", 2, kCoordinate, Presence::Required, "[x, z]: the map's top-left corner"));
+    t.push_back(vec("/weather/area/max", 2, kCoordinate, Presence::Required, "[x, z]: the map's bottom-right corner"));
+    Key wt = array("/weather/templates", Presence::Required, 1, kMaxWeatherTemplates, "template files, type 0 to type 1");
+    t.push_back(wt);
+    t.push_back(text("/weather/templates/*", Presence::Optional, "a template file, relative to the scene file"));
+    t.push_back(integer("/weather/seed", 0, kSeed, "placement seed"));
+    t.push_back(number("/weather/altitude", 0, kCoordinate, "y offset of every cloud"));
+    t.push_back(number("/weather/min_spacing", 0, closed(0, kMaxCoord), "centre to centre in x/z"));
+    t.push_back(vector("/weather/scale", {1, 1}, closed(1e-6, 1e6), "[lo, hi] of the uniform scale"));
     animation(t);
     // The renderer's sections.
     t.push_back(object("/camera", "a pinhole camera; without position it frames the grid from the +z side"));

@@ -219,4 +219,26 @@ std::vector<Section> Section::items(const std::string& name)
     return out;
 }
 
+std::vector<std::pair<std::string, json::SourceRef>> Section::texts(const std::string& name)
+{
+    const Key& k = key(name, ValueType::Array);
+    if (!findKey(*mTable, mPattern + "/" + name + "/*")) throw std::logic_error("format key " + mPattern + "/" + name + " lists no strings");
+    std::vector<std::pair<std::string, json::SourceRef>> out;
+    if (!member(k, name)) return out;
+    const std::vector<json::Value>& list = mReader.requireArray(name);
+    if (!k.range.contains(double(list.size()))) {
+        if (list.empty()) failAt(name, "found an empty array, expected at least " + std::to_string(int64_t(k.range.lo)) + " item");
+        failAt(name, "found " + std::to_string(list.size()) + " items, expected at most " +
+                         std::to_string(int64_t(k.range.hi)));
+    }
+    for (size_t i = 0; i < list.size(); ++i) {
+        const json::Value& item = list[i];
+        json::SourceRef ref{file(), item.loc, mReader.childPointer(name) + "/" + std::to_string(i), ""};
+        if (item.kind != json::Kind::String) ref.fail("found " + item.describe() + ", expected a string");
+        if (item.text.empty()) ref.fail("found an empty string, expected a file path");
+        out.emplace_back(item.text, ref);
+    }
+    return out;
+}
+
 } // namespace cloudbake::format

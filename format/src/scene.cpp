@@ -76,6 +76,48 @@ void readFields(Section& r, Scene& s)
     }
 }
 
+void readWeather(Section& r, Scene& s)
+{
+    if (!r.has("weather")) return;
+    Section w = r.object("weather");
+    WeatherSpec ws;
+    ws.map = w.string("map");
+    ws.mapRef = w.ref("map");
+    if (w.has("map") && ws.map.empty()) ws.mapRef.fail("found an empty string, expected an image file path (PNG, EXR or TIFF)");
+    ws.coverage = w.optionalNumber("coverage");
+    ws.coverageRef = w.ref("coverage");
+    if (w.has("map") && ws.coverage)
+        w.failAt("coverage", "found both a map and a coverage, expected one of them (the map's red channel is the coverage)");
+    if (!w.has("map") && !ws.coverage)
+        w.failHere("found neither \"map\" nor \"coverage\", expected an image path in \"map\" or a mean coverage in \"coverage\"");
+    ws.feature_size = w.number("feature_size");
+    Section area = w.object("area");
+    ws.areaRef = w.ref("area");
+    const auto mn = area.vec2("min");
+    const auto mx = area.vec2("max");
+    for (int k = 0; k < 2; ++k)
+        if (!(mx[size_t(k)] > mn[size_t(k)]))
+            area.failAt("max", "found max " + formatNumber(mx[size_t(k)]) + (mx[size_t(k)] == mn[size_t(k)] ? " equal to" : " below") +
+                                   " min " + formatNumber(mn[size_t(k)]) + ", expected an area of non-zero size: max > min for x and z");
+    area.finish();
+    ws.areaMin[0] = mn[0];
+    ws.areaMin[1] = mn[1];
+    ws.areaMax[0] = mx[0];
+    ws.areaMax[1] = mx[1];
+    for (auto& [path, ref] : w.texts("templates")) ws.templates.push_back({path, ref, 0});
+    ws.seed = w.integer("seed");
+    ws.altitude = w.number("altitude");
+    ws.min_spacing = w.number("min_spacing");
+    ws.spacingRef = w.ref("min_spacing");
+    const auto sc = w.vec2("scale");
+    if (!(sc[0] <= sc[1]))
+        w.failAt("scale", "found [" + formatNumber(sc[0]) + ", " + formatNumber(sc[1]) + "], expected [lo, hi] with lo ≤ hi");
+    ws.scaleLo = sc[0];
+    ws.scaleHi = sc[1];
+    w.finish();
+    s.weather = ws;
+}
+
 void readCamera(Section& r, Scene& s)
 {
     Section c = r.object("camera");
@@ -193,6 +235,7 @@ Scene parseScene(const json::Value& root, const std::string& file)
     if (s.voxel_size) s.voxelSizeRef = r.ref("voxel_size");
     readClouds(r, s);
     readFields(r, s);
+    readWeather(r, s);
     s.animation = readAnimation(r);
     readCamera(r, s);
     readSun(r, s);

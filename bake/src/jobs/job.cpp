@@ -279,6 +279,7 @@ void bakeSequence(const RunContext& rc, const FrameRange& range)
     const InstanceOptions opt = [&] {
         InstanceOptions o;
         if (rc.job.seed) o.seed = *rc.job.seed;
+        o.voxelSize = rc.voxelSize;
         return o;
     }();
     const std::vector<Instance> instances = instantiate(rc.input, opt);
@@ -400,6 +401,7 @@ int runBakeJob(const BakeJob& job)
     if (job.printInstances) {
         InstanceOptions io;
         io.seed = job.seed;
+        io.voxelSize = resolveVoxelSize(input, job.voxelSize, nullptr);
         std::fputs(instancesJson(input, instantiate(input, io), variationSeedOf(input, io)).c_str(), stdout);
         if (job.output.empty()) return 0;
     }
@@ -445,7 +447,11 @@ int runBakeJob(const BakeJob& job)
     for (size_t v = 0; v < outputs.size(); ++v) {
         InstanceOptions opt;
         if (base >= 0) opt.seed = base + int64_t(v);
+        opt.voxelSize = rc.voxelSize;
+        std::string weather;
+        opt.weatherSummary = &weather;
         const std::vector<Instance> instances = instantiate(input, opt);
+        if (!weather.empty()) summary("cloudbake", job.quiet, weather);
         summary("cloudbake", job.quiet, bakeAndWrite(rc, instances, opt, FrameTime{}, -1, 0.0, outputs[v], true));
     }
     clock.mark("free grid, summary");

@@ -3,6 +3,7 @@
 
 #include "model/field.h"
 #include "model/variation.h"
+#include "weather/placement.h"
 #include "cloudbake/rng.h"
 #include "cloudbake/strings.h"
 
@@ -108,6 +109,13 @@ std::vector<Instance> instantiate(const BakeInput& in, const InstanceOptions& op
     for (const format::FieldSpec& f : s.fields)
         for (const FieldCloud& fc : placeField(f, offset, taken))
             out.push_back(placed(in.templates[f.templateIndex], fc.translate, fc.scale, fc.rotate_y, fc.seed));
+    if (s.weather) {
+        const double vs = opt.voxelSize ? *opt.voxelSize : resolveVoxelSize(in, std::nullopt, nullptr);
+        const WeatherPlacement wp = placeWeather(in, vs, offset, taken);
+        for (const WeatherCloud& wc : wp.clouds)
+            out.push_back(placed(in.templates[wc.templateIndex], wc.translate, wc.scale, wc.rotate_y, wc.seed));
+        if (opt.weatherSummary) *opt.weatherSummary = wp.summary();
+    }
     return out;
 }
 

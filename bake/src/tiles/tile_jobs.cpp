@@ -134,6 +134,7 @@ int runPlanJob(const PlanJob& job)
     InstanceOptions opt;
     if (job.seed) opt.seed = *job.seed;
     else if (input.kind == InputKind::Template && input.tmpl.variation.present) opt.seed = input.tmpl.variation.seed;
+    opt.voxelSize = voxelSize;
     const std::vector<Instance> instances = instantiate(input, opt);
     const DensityField field = buildDensityField(instances, voxelSize);
     const TileCost whole = estimateTileCost(field, voxelSize, nullptr, job.half);

@@ -12,6 +12,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <string>
 #include <vector>
 
 namespace cloudbake::bake {
@@ -41,6 +42,11 @@ struct InstanceOptions {
     // Template: the variation seed (overrides variation.seed; enables the thesis's
     // variation when the template has none). Scene: added to every instance and field seed.
     std::optional<int64_t> seed;
+    // A scene's weather map: the bake's voxel size (the clouds' fill factors are measured at
+    // it; without it, the scene's own voxel size), and where to
+    // put the placement's summary line (how many clouds fitted, of how many asked).
+    std::optional<double> voxelSize;
+    std::string* weatherSummary = nullptr;
 };
 
 // The seed the template's variation uses, or -1 when it is not varied.

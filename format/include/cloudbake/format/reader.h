@@ -21,6 +21,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace cloudbake::format {
@@ -51,6 +52,9 @@ public:
     Section object(const std::string& key);
     // The items of an array of objects, its length checked against the table.
     std::vector<Section> items(const std::string& key);
+    // The items of an array of non-empty strings (the table's key/* is a String), its length
+    // checked against the table; each with where it stands.
+    std::vector<std::pair<std::string, json::SourceRef>> texts(const std::string& key);
 
     json::SourceRef ref(const std::string& key) const { return mReader.ref(key); }
     [[noreturn]] void failAt(const std::string& key, const std::string& message) const { mReader.failAt(key, message); }

@@ -43,6 +43,33 @@ struct FieldSpec {
     json::SourceRef countRef;  // for "could not place" errors
 };
 
+// A sky drawn as a map (bake/src/model/weather.h): clouds of `templates` placed in the x/z
+// rectangle so that the coverage seen from above follows the map's red channel (or an fBm
+// pattern of mean `coverage`), the template chosen by the green channel.
+struct WeatherTemplate {
+    std::string path;  // as written, relative to the scene file
+    json::SourceRef ref;
+    size_t templateIndex = 0;  // into Input::templates, set by loadInput()
+};
+
+struct WeatherSpec {
+    std::string map;  // as written; empty: the procedural pattern
+    json::SourceRef mapRef;
+    std::string mapPath;  // resolved against the scene's folder (by loadInput())
+    std::optional<double> coverage;
+    json::SourceRef coverageRef;
+    double feature_size = 0;
+    double areaMin[2] = {0, 0};  // x, z: the map's top-left corner
+    double areaMax[2] = {0, 0};  // x, z: the map's bottom-right corner
+    json::SourceRef areaRef;
+    std::vector<WeatherTemplate> templates;
+    int64_t seed = 0;
+    double altitude = 0;
+    double min_spacing = 0;
+    json::SourceRef spacingRef;
+    double scaleLo = 1, scaleHi = 1;
+};
+
 // Eq. 3.18: k(t) = (2t³ − 3t² + 1)p0 + (−2t³ + 3t²)p1 + (t³ − 2t² + t)r0 + (t³ − t²)r1
 struct Hermite {
     double p0 = 0, p1 = 0, r0 = 0, r1 = 0;
@@ -122,6 +149,7 @@ struct Scene {
     json::SourceRef voxelSizeRef;
     std::vector<CloudPlacement> clouds;
     std::vector<FieldSpec> fields;
+    std::optional<WeatherSpec> weather;  // absent: no weather map
     CameraSettings camera;
     Sun sun;
     Background background;
