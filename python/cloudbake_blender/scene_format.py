@@ -168,6 +168,10 @@ def _is_object(schema):
     return t == "object" or (isinstance(t, list) and "object" in t)
 
 
+# The scene's sections whose absence means "none" rather than "all defaults".
+_ABSENT_MEANS_NONE = ("ocean", "weather")
+
+
 def resolve(doc, kind):
     """A deep copy of `doc` with the defaults of the schema of `kind` filled in.
 
@@ -178,7 +182,8 @@ def resolve(doc, kind):
     (camera.position, background.color, clouds[].seed, ...). Meant for valid documents:
     validate first.
 
-    A scene's `ocean` stays absent when the document has none: absence means no sea.
+    A scene's `ocean` stays absent when the document has none: absence means no sea; so
+    does its `weather` (no weather map).
 
     Note that background's gradient colours have defaults, so a resolved background
     with a constant `color` also holds `zenith` and `horizon`; `color` wins (as in
@@ -186,8 +191,10 @@ def resolve(doc, kind):
     """
     root = load_schema(kind)
     out = _fill(copy.deepcopy(doc), root, root)
-    if kind == "scene" and "ocean" not in doc:
-        out.pop("ocean", None)  # absent means no sea, as in cloudrender
+    if kind == "scene":
+        for section in _ABSENT_MEANS_NONE:
+            if section not in doc:
+                out.pop(section, None)  # absent means no sea / no weather map, as in cloudbake
     return out
 
 
@@ -245,8 +252,10 @@ def defaults(kind, *pointer):
     """The resolved defaults of the section at `pointer` of an empty document, e.g.
     defaults("scene", "sun") -> {"direction": [...], "color": [...], "strength": 4.0}."""
     d = _fill({}, load_schema(kind), load_schema(kind))
-    if kind == "scene" and pointer[:1] != ("ocean",):
-        d.pop("ocean", None)  # an empty scene has no sea (its defaults: defaults("scene", "ocean"))
+    if kind == "scene":
+        for section in _ABSENT_MEANS_NONE:
+            if pointer[:1] != (section,):
+                d.pop(section, None)  # an empty scene has no sea (its defaults: defaults("scene", "ocean"))
     for part in pointer:
         d = d[part]
     return d

@@ -35,6 +35,15 @@ add_test(NAME bake_tiles_slurm
 # Its own cluster (folder and ports): never two at once, and never beside a user's on 6817.
 set_tests_properties(bake_tiles_slurm PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900 RUN_SERIAL TRUE)
 
+# Skies from a weather map (tests/bake/weather_test.py): coverage seen from above against the
+# map over regions of a tenth of the area, none over 0, the fBm pattern's mean, determinism,
+# the type channel.
+foreach(case coverage_follows_gradient coverage_follows_island procedural_coverage deterministic type_channel_selects_templates)
+  add_test(NAME bake_weather_${case}
+           COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/weather_test.py
+                   --cloudbake $<TARGET_FILE:cloudbake> --examples ${PROJECT_SOURCE_DIR}/examples Weather.test_${case})
+endforeach()
+
 add_test(NAME bake_examples_match_schemas
          COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/schema_test.py
                  ${PROJECT_SOURCE_DIR}/schema ${PROJECT_SOURCE_DIR}/examples)

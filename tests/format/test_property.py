@@ -91,10 +91,12 @@ class Generator:
         if t in ("number", "integer"):
             return self.number(s, t == "integer")
         if t == "string":
-            if pointer.endswith("/template"):
+            if pointer.endswith("/template") or pointer == "/weather/templates/*":
                 return self.rng.choice(self.templates)
             if pointer == "/meshes/*/file":
                 return self.rng.choice(MESHES)
+            if pointer == "/weather/map":
+                return "map.png"
             if pointer == "/$schema":
                 return "../schema/x.schema.json"
             return self.rng.choice(["cloud", "a cumulus", "ünïcode ☁", "x" * 40])
@@ -131,6 +133,20 @@ def fix_scene(doc, rng):
         a["max"] = [max(x, y) for x, y in zip(a["min"], a["max"])]  # max >= min
         if "scale" in f:
             f["scale"] = sorted(f["scale"])
+    weather = doc.get("weather")
+    if weather is not None:
+        a = weather["area"]
+        for k in range(2):  # max > min: an area of non-zero size
+            lo, hi = sorted((a["min"][k], a["max"][k]))
+            if hi <= lo:  # stay within the schema's range
+                lo, hi = (lo, lo + 1.0) if lo < 0 else (lo - 1.0, lo)
+            a["min"][k], a["max"][k] = lo, hi
+        if "scale" in weather:
+            weather["scale"] = sorted(weather["scale"])
+        if "map" in weather and "coverage" in weather:  # exactly one of them
+            del weather["coverage"]
+        if "map" not in weather and "coverage" not in weather:
+            weather["coverage"] = 0.5
     sun = doc.get("sun", {})
     if "direction" in sun and not any(sun["direction"]):
         sun["direction"][1] = 1.0

@@ -83,6 +83,12 @@ def schema_keys(root):
                     out.append(item)
                     walk(items, pointer + "/*")
                     continue
+                if items.get("type") == "string":  # a list of file names: the items are one string key
+                    e.update(type="array", integral=False, min=s.get("minItems", 0), max=s.get("maxItems"),
+                             min_open=False, max_open=False)
+                    out.append(e)
+                    out.append({"pointer": pointer + "/*", "type": "string", "presence": "optional", "integral": False})
+                    continue
                 assert s.get("minItems") == s.get("maxItems"), pointer
                 lo, hi, lo_open, hi_open = number_range(items)
                 e.update(type="vector", components=s["minItems"], integral=items.get("type") == "integer",

@@ -48,3 +48,11 @@ foreach(t templates limits vdb_input output_faults interrupt numbers determinism
     robust_script(${t} test_${t}.py)
   endif()
 endforeach()
+# Bad weather maps and sections (not an image, empty, NaN or out-of-range pixels, a zero
+# area, no templates, a spacing that cannot hold the coverage): refused, key named, nothing written.
+if(TARGET cloudbake)
+  add_test(NAME robustness.weather_input
+           COMMAND ${CLOUDBAKE_PYTHON} ${ROBUST_DIR}/test_weather_input.py --cloudbake $<TARGET_FILE:cloudbake>
+                   --examples ${PROJECT_SOURCE_DIR}/examples)
+  set_tests_properties(robustness.weather_input PROPERTIES LABELS robustness TIMEOUT 300)
+endif()

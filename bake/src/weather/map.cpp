@@ -63,6 +63,7 @@ WeatherMap readImage(const format::WeatherSpec& w)
     struct stat st;
     if (::stat(path.c_str(), &st) != 0) failInput(w.mapRef, "cannot read weather map '" + path + "': no such file");
     if (!S_ISREG(st.st_mode)) failInput(w.mapRef, "cannot read weather map '" + path + "': not a regular file");
+    if (st.st_size == 0) w.mapRef.fail("'" + path + "' is empty (0 bytes), expected a PNG, EXR or TIFF image");
     const ReadMapFn read = readerModule();
     if (!read) failInput(w.mapRef, "cannot read weather map '" + path + "': the image module libcloudbake_bake_map.so (OpenImageIO) is not installed beside cloudbake");
     int width = 0, height = 0, channels = 0;
