@@ -279,6 +279,17 @@ WeatherPlacement placeWeather(const format::Input& in, double voxelSize, uint64_
             if (!(keep < map.coverageAt(x, z)) || !spaced(x, z)) continue;
             const size_t ti = chooseTemplate(map.typeAt(x, z), pick, fps.size());
             const TemplateFootprint& fp = fps[ti];
+            // Before the variation (the costly part): the window about the centre must lack
+            // at least the third of a footprint the test below asks of the real one.
+            {
+                const double reach = 1.5 * fp.radius * scale;
+                Placed box;
+                box.i0 = std::max(0, int(std::floor((x - reach - r.x0) / r.h))), box.i1 = std::min(r.nx - 1, int(std::floor((x + reach - r.x0) / r.h)));
+                box.k0 = std::max(0, int(std::floor((z - reach - r.z0) / r.h))), box.k1 = std::min(r.nz - 1, int(std::floor((z + reach - r.z0) / r.h)));
+                double sumT, sumP;
+                windowSums(box, sumT, sumP);
+                if (sumT - sumP < fp.fill * fp.area * scale * scale / (r.h * r.h) / 3.0) continue;
+            }
             if (!footprint(fp, x, z, scale, rot, seed, c)) continue;
             double sumT, sumP, delta = 0;
             windowSums(c, sumT, sumP);
