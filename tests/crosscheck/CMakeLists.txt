@@ -85,6 +85,13 @@ add_test(NAME crosscheck_editor
           --cloudrender $<TARGET_FILE:cloudrender>
           --examples ${_examples} --work ${CMAKE_CURRENT_BINARY_DIR}/editor)
 set_tests_properties(crosscheck_editor PROPERTIES TIMEOUT 300 LABELS crosscheck SKIP_RETURN_CODE 77)
+# A sky painted on the editor's weather plane, baked through its operator: the painted half
+# covered as painted, the clear half clear (the image's rows where cloudbake reads them).
+add_test(NAME crosscheck_editor_weather
+  COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_editor_weather.py
+          --blender ${CLOUDBAKE_BLENDER} --cloudbake $<TARGET_FILE:cloudbake>
+          --examples ${_examples} --work ${CMAKE_CURRENT_BINARY_DIR}/editor_weather)
+set_tests_properties(crosscheck_editor_weather PROPERTIES TIMEOUT 300 LABELS "crosscheck;blender" SKIP_RETURN_CODE 77)
 
 # The reference path tracer: --lighting reference against converged Cycles (512 samples, 512 volume bounces, albedo 1):
 # congestus front- and backlit, a cube of optical depth 2 under an overhead sun (160x107), a

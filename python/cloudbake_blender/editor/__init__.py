@@ -15,6 +15,8 @@ Operators (all usable headless from scripts):
     bpy.ops.cloudbake.variation_next(step=1)   outlines of the next variation
     bpy.ops.cloudbake.make_field(count=12, ...)  linked duplicates placed by the field rules
     bpy.ops.cloudbake.scene_export(filepath=...)  clouds, camera, sun and sky as a scene file
+    bpy.ops.cloudbake.weather_plane_add(...), bpy.ops.cloudbake.weather_bake(filepath=...)
+                                                 a painted weather map's sky (weather.py)
 From the interface, bake runs cloudbake in the background (progress in the status bar,
 Esc cancels: the process is stopped and leaves no file); from a script it runs to
 completion. The baked grid replaces the template's previous one as a volume object
@@ -28,18 +30,19 @@ One concept per module:
     baking.py      the cloudbake subprocess, the bake operator, the baked grid shown
     variations.py  outlines of a variation before a bake
     fields.py      make_field and scene_document (scene export), and their operators
+    weather.py     a weather map painted on a ground plane, baked into a sky
     panels.py      the sidebar panel
 This package re-exports the names the add-on, the tests and the scripts use as editor.X.
 """
 
 if "settings" in locals():  # F3 > Reload Scripts reloads this package: its modules too
     import importlib
-    for _m in (settings, errors, meshes, templates, baking, variations, fields, panels):  # noqa: F821
+    for _m in (settings, errors, meshes, templates, baking, variations, fields, weather, panels):  # noqa: F821
         importlib.reload(_m)
 
 import bpy
 
-from . import baking, errors, fields, meshes, panels, settings, templates, variations  # noqa: F401
+from . import baking, errors, fields, meshes, panels, settings, templates, variations, weather  # noqa: F401
 from .baking import (CLOUDBAKE_OT_bake, _Bake, _error_text, bake_command,  # noqa: F401
                      objects_named_by_error, run_cloudbake, show_baked)
 from .errors import TemplateError, require_template, select_only  # noqa: F401
@@ -58,7 +61,7 @@ from .variations import CLOUDBAKE_OT_variation_next, show_variation, variation_e
 # Registered after the settings (settings.register), which the operators and the panel read.
 _classes = (CLOUDBAKE_OT_template_new, CLOUDBAKE_OT_ellipsoid_add, CLOUDBAKE_OT_template_import,
             CLOUDBAKE_OT_template_export, CLOUDBAKE_OT_bake, CLOUDBAKE_OT_variation_next,
-            CLOUDBAKE_OT_make_field, CLOUDBAKE_OT_scene_export, VIEW3D_PT_cloudbake_template)
+            CLOUDBAKE_OT_make_field, CLOUDBAKE_OT_scene_export, *weather.classes, VIEW3D_PT_cloudbake_template)
 
 
 def register():
