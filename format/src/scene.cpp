@@ -86,10 +86,6 @@ void readWeather(Section& r, Scene& s)
     if (w.has("map") && ws.map.empty()) ws.mapRef.fail("found an empty string, expected an image file path (PNG, EXR or TIFF)");
     ws.coverage = w.optionalNumber("coverage");
     ws.coverageRef = w.ref("coverage");
-    if (w.has("map") && ws.coverage)
-        w.failAt("coverage", "found both a map and a coverage, expected one of them (the map's red channel is the coverage)");
-    if (!w.has("map") && !ws.coverage)
-        w.failHere("found neither \"map\" nor \"coverage\", expected an image path in \"map\" or a mean coverage in \"coverage\"");
     ws.feature_size = w.number("feature_size");
     Section area = w.object("area");
     ws.areaRef = w.ref("area");
@@ -114,6 +110,11 @@ void readWeather(Section& r, Scene& s)
         w.failAt("scale", "found [" + formatNumber(sc[0]) + ", " + formatNumber(sc[1]) + "], expected [lo, hi] with lo ≤ hi");
     ws.scaleLo = sc[0];
     ws.scaleHi = sc[1];
+    // After every key's own type and range, so a bad value is named before a missing one.
+    if (w.has("map") && ws.coverage)
+        w.failAt("coverage", "found both a map and a coverage, expected one of them (the map's red channel is the coverage)");
+    if (!w.has("map") && !ws.coverage)
+        w.failHere("found neither \"map\" nor \"coverage\", expected an image path in \"map\" or a mean coverage in \"coverage\"");
     w.finish();
     s.weather = ws;
 }

@@ -14,8 +14,9 @@ From each file of examples/ (templates and scenes) the test derives, by walking 
 Each variant must be invalid for the schema (python3-jsonschema, draft 2020-12); `cloudbake
 VARIANT -o OUT.vdb` must exit 2 naming the key as file:line:column: /pointer and write
 nothing; misspelt keys also go through `cloudbake --print-input`; scene variants also
-through `cloudrender IN.vdb --scene VARIANT --print-scene`. The renderer's sections of
-scenes are varied in full on the first scene only (the others repeat the same keys).
+through `cloudrender IN.vdb --scene VARIANT --print-scene`. The first template and the first
+scene are varied in full, sections they lack included; the others in the sections they have
+(absent ones would repeat the first's variants), and scenes in all of the baker's sections.
 
     test_invalid_variants.py --cloudbake B --cloudrender R --schema-dir schema --examples examples
 """
@@ -173,8 +174,17 @@ def variants(name, doc, kind, root, full):
     keys, objects = schema_keys(root)
     renderer = ("/camera", "/sun", "/background", "/shading")
 
+    def needs_keys(pattern):
+        """An absent top-level section with required keys: a variant made inside it would be
+        refused for the missing keys first (the sections' own examples vary them)."""
+        top = pattern.split("/")[1] if pattern.count("/") else ""
+        s = deref(root, root.get("properties", {}).get(top, {}))
+        return top not in doc and bool(s.get("required"))
+
     def wanted(pattern):
-        return full or kind == "template" or not pattern.startswith(renderer) or locate(doc, pattern, False)
+        if needs_keys(pattern):
+            return False
+        return full or (locate(doc, pattern, False) and (kind == "template" or not pattern.startswith(renderer)))
 
     out = []
     # A misspelt key in every object.
@@ -304,13 +314,13 @@ class InvalidVariants(unittest.TestCase):
 
     def test_every_variant_is_refused(self):
         all_variants = []
-        first_scene = True
+        first = {"template": True, "scene": True}
         for path in self.examples:
             with open(path, encoding="utf-8") as f:
                 doc = json.load(f)
             kind = "template" if "ellipsoids" in doc or "meshes" in doc else "scene"
-            full = kind == "template" or first_scene
-            first_scene = first_scene and kind != "scene"
+            full = first[kind]
+            first[kind] = False
             all_variants += variants(os.path.basename(path), doc, kind, self.schemas[kind], full)
         kinds = {k: sum(v.kind == k for v in all_variants) for k in ("template", "scene")}
         self.assertGreater(kinds["template"], 100)
