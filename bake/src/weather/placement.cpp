@@ -206,148 +206,148 @@ WeatherPlacement placeWeather(const format::Input& in, double voxelSize, uint64_
     const size_t fieldClouds = placed.size();  // the fields' clouds come first in `placed`
     double gain = 1.0;  // the target's correction, pass by pass
     for (int pass = 0; pass < 3; ++pass) {
-    Rng rng(mixSeeds(uint64_t(w.seed) + seedOffset, 0x77656174686572ULL /* "weather" */));
-    for (size_t c = 0; c < mapTarget.size(); ++c) r.target[c] = float(std::min(1.0, gain * mapTarget[c]));
-    std::fill(r.p.begin(), r.p.end(), 0.0);
-    placed.resize(fieldClouds);
-    std::vector<Placed> sky;
-    std::vector<uint32_t> stamp(r.p.size(), 0);
-    uint32_t generation = 0;
-
-    // The window of a footprint: its cells' box grown by half the cloud's radius.
-    auto windowSums = [&](const Placed& c, double& sumT, double& sumP) {
-        sumT = sumP = 0;
-        for (int k = c.k0; k <= c.k1; ++k)
-            for (int i = c.i0; i <= c.i1; ++i) {
-                sumT += r.target[r.at(i, k)];
-                sumP += r.p[r.at(i, k)];
-            }
-    };
-    auto spaced = [&](double x, double z) {
-        if (spacing2 <= 0) return true;
-        for (const auto& q : placed)
-            if ((q[0] - x) * (q[0] - x) + (q[1] - z) * (q[1] - z) < spacing2) return false;
-        return true;
-    };
-    // The footprint of a candidate inside the area, or false when it touches a 0 (past the
-    // area's edge a cloud may reach: the map says nothing there).
-    auto footprint = [&](const TemplateFootprint& fp, double x, double z, double scale, double rot, uint64_t seed, Placed& c) {
-        const std::vector<Ellipse> local = ellipsesOf(varyEllipsoids(fp.tmpl->ellipsoids, factorsOf(*fp.tmpl), seed), fp.meshes);
-        // World ellipses: world = (x, z) + R_y · (scale · local), R_y(x, z) = (x c + z s, −x s + z c).
-        const double cs = std::cos(rot * kDegToRad), sn = std::sin(rot * kDegToRad);
-        ++generation;
-        c.cells.clear();
-        int bi0 = r.nx, bi1 = -1, bk0 = r.nz, bk1 = -1;
-        for (const Ellipse& e : local) {
-            const double ex = x + scale * (cs * e.cx + sn * e.cz), ez = z + scale * (-sn * e.cx + cs * e.cz);
-            const double a = scale * e.rx, b = scale * e.rz;
-            const double hx = std::hypot(a * cs, b * sn), hz = std::hypot(a * sn, b * cs);
-            const int i0 = std::max(0, int(std::floor((ex - hx - r.x0) / r.h))), i1 = std::min(r.nx - 1, int(std::floor((ex + hx - r.x0) / r.h)));
-            const int k0 = std::max(0, int(std::floor((ez - hz - r.z0) / r.h))), k1 = std::min(r.nz - 1, int(std::floor((ez + hz - r.z0) / r.h)));
-            for (int k = k0; k <= k1; ++k)
-                for (int i = i0; i <= i1; ++i) {
-                    const size_t ci = r.at(i, k);
-                    // Any cell the ellipse's box overlaps: conservative, so no column over a 0 gets density.
-                    if (r.zero[ci]) return false;
-                    if (stamp[ci] == generation) continue;
-                    const double dx = r.x0 + (i + 0.5) * r.h - ex, dz = r.z0 + (k + 0.5) * r.h - ez;
-                    const double lx = cs * dx - sn * dz, lz = sn * dx + cs * dz;
-                    if ((lx / a) * (lx / a) + (lz / b) * (lz / b) < 1.0) {
-                        stamp[ci] = generation;
-                        c.cells.push_back(ci);
-                        bi0 = std::min(bi0, i), bi1 = std::max(bi1, i), bk0 = std::min(bk0, k), bk1 = std::max(bk1, k);
-                    }
-                }
-        }
-        if (c.cells.empty()) return false;
-        const int grow = int(std::ceil(0.5 * fp.radius * scale / r.h));
-        c.i0 = std::max(0, bi0 - grow), c.i1 = std::min(r.nx - 1, bi1 + grow);
-        c.k0 = std::max(0, bk0 - grow), c.k1 = std::min(r.nz - 1, bk1 + grow);
-        return true;
-    };
-    auto throwDarts = [&](int64_t budget, int64_t patience) {
-        int64_t misses = 0;
-        Placed c;
-        for (int64_t attempt = 0; attempt < budget && misses < patience; ++attempt, ++misses) {
-            const double x = rng.uniform(w.areaMin[0], w.areaMax[0]);
-            const double z = rng.uniform(w.areaMin[1], w.areaMax[1]);
-            const double keep = rng.uniform(0.0, 1.0);
-            const double pick = rng.uniform(0.0, 1.0);
-            const double scale = w.scaleLo == w.scaleHi ? w.scaleLo : rng.uniform(w.scaleLo, w.scaleHi);
-            const double rot = rng.uniform(0.0, 360.0);
-            const uint64_t seed = rng.next();
-            if (!(keep < map.coverageAt(x, z)) || !spaced(x, z)) continue;
-            const size_t ti = chooseTemplate(map.typeAt(x, z), pick, fps.size());
-            const TemplateFootprint& fp = fps[ti];
-            // Before the variation (the costly part): the window about the centre must lack
-            // at least the third of a footprint the test below asks of the real one.
-            {
-                const double reach = 1.5 * fp.radius * scale;
-                Placed box;
-                box.i0 = std::max(0, int(std::floor((x - reach - r.x0) / r.h))), box.i1 = std::min(r.nx - 1, int(std::floor((x + reach - r.x0) / r.h)));
-                box.k0 = std::max(0, int(std::floor((z - reach - r.z0) / r.h))), box.k1 = std::min(r.nz - 1, int(std::floor((z + reach - r.z0) / r.h)));
-                double sumT, sumP;
-                windowSums(box, sumT, sumP);
-                if (sumT - sumP < fp.fill * fp.area * scale * scale / (r.h * r.h) / 3.0) continue;
-            }
-            if (!footprint(fp, x, z, scale, rot, seed, c)) continue;
-            double sumT, sumP, delta = 0;
-            windowSums(c, sumT, sumP);
-            for (size_t ci : c.cells) delta += fp.fill * (1.0 - r.p[ci]);
-            // Kept when the window stays at or below the map with it, and when at least a
-            // third of it covers sky that was clear (no clouds stacked on clouds for nothing).
-            if (!(sumP + delta <= sumT) || delta < fp.fill * double(c.cells.size()) / 3.0) continue;
-            for (size_t ci : c.cells) r.p[ci] += fp.fill * (1.0 - r.p[ci]);
-            c.fill = fp.fill;
-            c.cloud = {w.templates[ti].templateIndex, {x, w.altitude, z}, scale, rot, seed};
-            c.alive = true;
-            sky.push_back(c);
-            placed.push_back({x, z});
-            if (int64_t(sky.size()) > format::kMaxWeatherClouds)
-                w.areaRef.fail("the map needs more than " + std::to_string(format::kMaxWeatherClouds) +
-                               " clouds, expected fewer (a larger scale, larger templates or a smaller area)");
-            misses = 0;
-        }
-    };
-    // Windows overlap, so a cloud kept by its own window can push a neighbour's past the map:
-    // take back every cloud whose window is over the map by more than half of what it adds.
-    auto thin = [&] {
-        size_t removed = 0;
-        for (Placed& c : sky) {
-            if (!c.alive) continue;
-            double sumT, sumP, part = 0;
-            windowSums(c, sumT, sumP);
-            for (size_t ci : c.cells) part += r.p[ci] - (1.0 - (1.0 - r.p[ci]) / (1.0 - c.fill));
-            if (!(sumP - 0.5 * part > sumT)) continue;
-            for (size_t ci : c.cells) r.p[ci] = std::max(0.0, 1.0 - (1.0 - r.p[ci]) / (1.0 - c.fill));
-            c.alive = false;
-            ++removed;
-        }
+        Rng rng(mixSeeds(uint64_t(w.seed) + seedOffset, 0x77656174686572ULL /* "weather" */));
+        for (size_t c = 0; c < mapTarget.size(); ++c) r.target[c] = float(std::min(1.0, gain * mapTarget[c]));
+        std::fill(r.p.begin(), r.p.end(), 0.0);
         placed.resize(fieldClouds);
-        for (const Placed& c : sky)
-            if (c.alive) placed.push_back({c.cloud.translate[0], c.cloud.translate[2]});
-        return removed;
-    };
-    const int64_t budget = std::min<int64_t>(400 * out.asked + 20000, 4000000);
-    const int64_t patience = std::max<int64_t>(20000, 40 * out.asked);  // refusals in a row before stopping
-    throwDarts(budget, patience);
-    for (int round = 0; round < 3; ++round) {
-        if (thin() == 0) break;
-        throwDarts(budget / 4, patience / 2);
-    }
-    double sumP = 0;
-    for (double v : r.p) sumP += v;
-    out.expected = sumP / double(r.p.size());
-    // Overlapping windows leave the whole a little over (or under) the map: the next pass
-    // aims at the map scaled by what this one missed by, from the same darts.
-    const bool last = pass == 2 || std::abs(out.expected - out.mapMean) < 0.01 || out.expected <= 0;
-    if (last) {
-        out.clouds.clear();
-        for (const Placed& c : sky)
-            if (c.alive) out.clouds.push_back(c.cloud);
-        break;
-    }
-    gain *= out.mapMean / out.expected;
+        std::vector<Placed> sky;
+        std::vector<uint32_t> stamp(r.p.size(), 0);
+        uint32_t generation = 0;
+
+        // The window of a footprint: its cells' box grown by half the cloud's radius.
+        auto windowSums = [&](const Placed& c, double& sumT, double& sumP) {
+            sumT = sumP = 0;
+            for (int k = c.k0; k <= c.k1; ++k)
+                for (int i = c.i0; i <= c.i1; ++i) {
+                    sumT += r.target[r.at(i, k)];
+                    sumP += r.p[r.at(i, k)];
+                }
+        };
+        auto spaced = [&](double x, double z) {
+            if (spacing2 <= 0) return true;
+            for (const auto& q : placed)
+                if ((q[0] - x) * (q[0] - x) + (q[1] - z) * (q[1] - z) < spacing2) return false;
+            return true;
+        };
+        // The footprint of a candidate inside the area, or false when it touches a 0 (past the
+        // area's edge a cloud may reach: the map says nothing there).
+        auto footprint = [&](const TemplateFootprint& fp, double x, double z, double scale, double rot, uint64_t seed, Placed& c) {
+            const std::vector<Ellipse> local = ellipsesOf(varyEllipsoids(fp.tmpl->ellipsoids, factorsOf(*fp.tmpl), seed), fp.meshes);
+            // World ellipses: world = (x, z) + R_y · (scale · local), R_y(x, z) = (x c + z s, −x s + z c).
+            const double cs = std::cos(rot * kDegToRad), sn = std::sin(rot * kDegToRad);
+            ++generation;
+            c.cells.clear();
+            int bi0 = r.nx, bi1 = -1, bk0 = r.nz, bk1 = -1;
+            for (const Ellipse& e : local) {
+                const double ex = x + scale * (cs * e.cx + sn * e.cz), ez = z + scale * (-sn * e.cx + cs * e.cz);
+                const double a = scale * e.rx, b = scale * e.rz;
+                const double hx = std::hypot(a * cs, b * sn), hz = std::hypot(a * sn, b * cs);
+                const int i0 = std::max(0, int(std::floor((ex - hx - r.x0) / r.h))), i1 = std::min(r.nx - 1, int(std::floor((ex + hx - r.x0) / r.h)));
+                const int k0 = std::max(0, int(std::floor((ez - hz - r.z0) / r.h))), k1 = std::min(r.nz - 1, int(std::floor((ez + hz - r.z0) / r.h)));
+                for (int k = k0; k <= k1; ++k)
+                    for (int i = i0; i <= i1; ++i) {
+                        const size_t ci = r.at(i, k);
+                        // Any cell the ellipse's box overlaps: conservative, so no column over a 0 gets density.
+                        if (r.zero[ci]) return false;
+                        if (stamp[ci] == generation) continue;
+                        const double dx = r.x0 + (i + 0.5) * r.h - ex, dz = r.z0 + (k + 0.5) * r.h - ez;
+                        const double lx = cs * dx - sn * dz, lz = sn * dx + cs * dz;
+                        if ((lx / a) * (lx / a) + (lz / b) * (lz / b) < 1.0) {
+                            stamp[ci] = generation;
+                            c.cells.push_back(ci);
+                            bi0 = std::min(bi0, i), bi1 = std::max(bi1, i), bk0 = std::min(bk0, k), bk1 = std::max(bk1, k);
+                        }
+                    }
+            }
+            if (c.cells.empty()) return false;
+            const int grow = int(std::ceil(0.5 * fp.radius * scale / r.h));
+            c.i0 = std::max(0, bi0 - grow), c.i1 = std::min(r.nx - 1, bi1 + grow);
+            c.k0 = std::max(0, bk0 - grow), c.k1 = std::min(r.nz - 1, bk1 + grow);
+            return true;
+        };
+        auto throwDarts = [&](int64_t budget, int64_t patience) {
+            int64_t misses = 0;
+            Placed c;
+            for (int64_t attempt = 0; attempt < budget && misses < patience; ++attempt, ++misses) {
+                const double x = rng.uniform(w.areaMin[0], w.areaMax[0]);
+                const double z = rng.uniform(w.areaMin[1], w.areaMax[1]);
+                const double keep = rng.uniform(0.0, 1.0);
+                const double pick = rng.uniform(0.0, 1.0);
+                const double scale = w.scaleLo == w.scaleHi ? w.scaleLo : rng.uniform(w.scaleLo, w.scaleHi);
+                const double rot = rng.uniform(0.0, 360.0);
+                const uint64_t seed = rng.next();
+                if (!(keep < map.coverageAt(x, z)) || !spaced(x, z)) continue;
+                const size_t ti = chooseTemplate(map.typeAt(x, z), pick, fps.size());
+                const TemplateFootprint& fp = fps[ti];
+                // Before the variation (the costly part): the window about the centre must lack
+                // at least the third of a footprint the test below asks of the real one.
+                {
+                    const double reach = 1.5 * fp.radius * scale;
+                    Placed box;
+                    box.i0 = std::max(0, int(std::floor((x - reach - r.x0) / r.h))), box.i1 = std::min(r.nx - 1, int(std::floor((x + reach - r.x0) / r.h)));
+                    box.k0 = std::max(0, int(std::floor((z - reach - r.z0) / r.h))), box.k1 = std::min(r.nz - 1, int(std::floor((z + reach - r.z0) / r.h)));
+                    double sumT, sumP;
+                    windowSums(box, sumT, sumP);
+                    if (sumT - sumP < fp.fill * fp.area * scale * scale / (r.h * r.h) / 3.0) continue;
+                }
+                if (!footprint(fp, x, z, scale, rot, seed, c)) continue;
+                double sumT, sumP, delta = 0;
+                windowSums(c, sumT, sumP);
+                for (size_t ci : c.cells) delta += fp.fill * (1.0 - r.p[ci]);
+                // Kept when the window stays at or below the map with it, and when at least a
+                // third of it covers sky that was clear (no clouds stacked on clouds for nothing).
+                if (!(sumP + delta <= sumT) || delta < fp.fill * double(c.cells.size()) / 3.0) continue;
+                for (size_t ci : c.cells) r.p[ci] += fp.fill * (1.0 - r.p[ci]);
+                c.fill = fp.fill;
+                c.cloud = {w.templates[ti].templateIndex, {x, w.altitude, z}, scale, rot, seed};
+                c.alive = true;
+                sky.push_back(c);
+                placed.push_back({x, z});
+                if (int64_t(sky.size()) > format::kMaxWeatherClouds)
+                    w.areaRef.fail("the map needs more than " + std::to_string(format::kMaxWeatherClouds) +
+                                   " clouds, expected fewer (a larger scale, larger templates or a smaller area)");
+                misses = 0;
+            }
+        };
+        // Windows overlap, so a cloud kept by its own window can push a neighbour's past the map:
+        // take back every cloud whose window is over the map by more than half of what it adds.
+        auto thin = [&] {
+            size_t removed = 0;
+            for (Placed& c : sky) {
+                if (!c.alive) continue;
+                double sumT, sumP, part = 0;
+                windowSums(c, sumT, sumP);
+                for (size_t ci : c.cells) part += r.p[ci] - (1.0 - (1.0 - r.p[ci]) / (1.0 - c.fill));
+                if (!(sumP - 0.5 * part > sumT)) continue;
+                for (size_t ci : c.cells) r.p[ci] = std::max(0.0, 1.0 - (1.0 - r.p[ci]) / (1.0 - c.fill));
+                c.alive = false;
+                ++removed;
+            }
+            placed.resize(fieldClouds);
+            for (const Placed& c : sky)
+                if (c.alive) placed.push_back({c.cloud.translate[0], c.cloud.translate[2]});
+            return removed;
+        };
+        const int64_t budget = std::min<int64_t>(400 * out.asked + 20000, 4000000);
+        const int64_t patience = std::max<int64_t>(20000, 40 * out.asked);  // refusals in a row before stopping
+        throwDarts(budget, patience);
+        for (int round = 0; round < 3; ++round) {
+            if (thin() == 0) break;
+            throwDarts(budget / 4, patience / 2);
+        }
+        double sumP = 0;
+        for (double v : r.p) sumP += v;
+        out.expected = sumP / double(r.p.size());
+        // Overlapping windows leave the whole a little over (or under) the map: the next pass
+        // aims at the map scaled by what this one missed by, from the same darts.
+        const bool last = pass == 2 || std::abs(out.expected - out.mapMean) < 0.01 || out.expected <= 0;
+        if (last) {
+            out.clouds.clear();
+            for (const Placed& c : sky)
+                if (c.alive) out.clouds.push_back(c.cloud);
+            break;
+        }
+        gain *= out.mapMean / out.expected;
     }
     if (w.min_spacing > 0 && out.expected < out.mapMean - 0.1)
         w.spacingRef.fail("placed " + std::to_string(out.clouds.size()) + " clouds of " + std::to_string(out.asked) +
