@@ -65,8 +65,8 @@ def schema_defaults(schema, root, doc, pointer=""):
             if key in doc:
                 out += schema_defaults(sub, root, doc[key], p)
                 continue
-            if pointer == "" and key == "ocean":
-                continue  # a scene without "ocean" has no sea: resolve() leaves it absent
+            if pointer == "" and key in ("ocean", "weather"):
+                continue  # a scene without "ocean" has no sea, without "weather" no map: resolve() leaves them absent
             s = sub
             while "$ref" in s and "default" not in s:
                 t = root

@@ -37,6 +37,7 @@ std::vector<BakedFrame> bakeInMemory(const BakeInput& input, const MemoryBakeOpt
 
     InstanceOptions opt;
     opt.seed = options.seed;
+    opt.voxelSize = voxelSize;  // weather placement measures footprints at the bake's voxel size
     const std::vector<Instance> instances = instantiate(input, opt);
 
     // The frames: a sequence's (each at its time), or one still grid (frame -1, time 0).
