@@ -24,6 +24,7 @@ add_library(cloudbake_bake STATIC
   src/output/vdb_file.cpp
   src/output/vdb_writer.cpp
   src/output/vdb_io.cpp
+  src/output/lod.cpp
   src/tiles/tiles.cpp
   src/tiles/merge.cpp
   src/tiles/tile_jobs.cpp

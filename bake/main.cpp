@@ -103,6 +103,8 @@ int main(int argc, char** argv)
         app.add_option("--frames", job.frames,
                        "bake frames A-B (or A) of the animation as OUT_0001.vdb ... named by frame number (overrides animation.frames)");
         app.add_flag("--half", job.half, "store values as 16-bit half floats");
+        app.add_option("--lod", job.lod,
+                       "write N levels of detail: density, density_level_1 ... at 2x, 4x ... the voxel size (1-16; default 1: none)");
         app.add_flag("--no-velocity", job.noVelocity,
                      "animated bakes: leave out the velocity grid (m/s, for motion blur) written beside density");
         app.add_option("--max-voxels", job.maxVoxels, "refuse bakes estimated past this many active voxels (default: from memory)")

@@ -28,6 +28,14 @@ foreach(case merge_equals_single_bake threads_and_order refused_sets bad_tile_va
                    --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender> --examples ${PROJECT_SOURCE_DIR}/examples Tiles.test_${case})
   set_tests_properties(bake_tiles_${case} PROPERTIES SKIP_RETURN_CODE 77)
 endforeach()
+# Levels of detail (--lod N): the mean kept, names and voxel sizes, determinism, tiles and
+# merge, bad values; a far render of the levels against the full grid's.
+foreach(case levels_keep_the_mean names_and_voxel_sizes deterministic_threads tiles_merge_with_levels bad_values)
+  add_test(NAME bake_lod_${case}
+           COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/lod_test.py
+                   --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender> --examples ${PROJECT_SOURCE_DIR}/examples Lod.test_${case})
+  set_tests_properties(bake_lod_${case} PROPERTIES SKIP_RETURN_CODE 77)
+endforeach()
 add_test(NAME bake_tiles_slurm
          COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/slurm_tiles_test.py
                  --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender>

@@ -244,6 +244,7 @@ std::string bakeAndWrite(const RunContext& rc, const std::vector<Instance>& inst
     meta.frame = frame;
     meta.time = time.t;
     meta.fps = fps;
+    meta.lodLevels = rc.job.lod;
     if (rc.tile) {
         meta.tileIndex = rc.tile->index;
         meta.tileCount = rc.tile->count;
@@ -372,6 +373,10 @@ int runBakeJob(const BakeJob& job)
         }
     }
     // The flag's own form first (exit 2), before the input is read.
+    if (job.lod < 1 || job.lod > kMaxLodLevels)
+        throwUsage("--lod " + std::to_string(job.lod) + ": expected 1 to " + std::to_string(kMaxLodLevels) +
+                   " levels (1: the grid alone; level " + std::to_string(kMaxLodLevels - 1) + " already has " +
+                   std::to_string(1 << (kMaxLodLevels - 1)) + " times the voxel size)");
     if (!job.frames.empty()) {
         parseFrameRange(job.frames);
         if (job.variations > 0)

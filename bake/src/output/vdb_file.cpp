@@ -162,6 +162,7 @@ std::vector<CloudbakeMetadata> cloudbakeMetadata(const GridMetadata& meta)
         m.push_back({"cloudbake_fps", meta.fps});
     }
     if (!meta.instanceBoxes.empty()) m.push_back({"cloudbake_instance_boxes", instanceBoxesText(meta.instanceBoxes)});
+    if (meta.lodLevels > 1) m.push_back({"cloudbake_lod_levels", int64_t(meta.lodLevels)});
     if (meta.tileIndex > 0) {
         m.push_back({"cloudbake_tile_index", int64_t(meta.tileIndex)});
         m.push_back({"cloudbake_tile_count", int64_t(meta.tileCount)});

@@ -3,6 +3,7 @@
 #include "cloudbake/bake/vdb_io.h"
 #include "output/vdb_writer.h"
 #include "output/vdb_file.h"
+#include "output/lod.h"
 
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
@@ -43,6 +44,27 @@ openvdb::FloatGrid::Ptr gridWithMetadata(const BakedGrid& g, const GridMetadata&
     return grid;
 }
 
+// The grids of one file in order: density, its levels, velocity, its levels (vdb_io.h).
+// `density` is the density grid with its metadata; the levels carry cloudbake_lod_level.
+openvdb::GridPtrVec gridsToWrite(const BakedGrid& g, const GridMetadata& meta, const openvdb::FloatGrid::Ptr& density)
+{
+    openvdb::GridPtrVec grids{density};
+    const std::vector<openvdb::FloatGrid::Ptr> levels = densityLevels(*gridOf(g), meta.lodLevels);
+    for (size_t l = 0; l < levels.size(); ++l) {
+        levels[l]->insertMeta("cloudbake_lod_level", openvdb::Int64Metadata(int64_t(l) + 1));
+        grids.push_back(levels[l]);
+    }
+    if (g.velocity) {
+        const auto& velocity = std::static_pointer_cast<openvdb::Vec3SGrid>(g.velocity);
+        grids.push_back(velocity->copy());
+        for (const auto& v : velocityLevels(*velocity, *gridOf(g), levels)) {
+            v->insertMeta("cloudbake_lod_level", openvdb::Int64Metadata(int64_t(grids.size() - 1 - levels.size())));
+            grids.push_back(v);
+        }
+    }
+    return grids;
+}
+
 uint32_t vdbCompression()
 {
     uint32_t compression = openvdb::io::COMPRESS_ACTIVE_MASK;
@@ -58,12 +80,8 @@ void writeVdbStream(const BakedGrid& g, const GridMetadata& meta, bool half, std
 {
     const openvdb::FloatGrid::Ptr grid = gridWithMetadata(g, meta, half);
     // The velocity (animated bakes) after the density, stored as the density is (half or not).
-    openvdb::GridPtrVec grids{grid};
-    if (g.velocity) {
-        openvdb::Vec3SGrid::Ptr velocity = std::static_pointer_cast<openvdb::Vec3SGrid>(g.velocity)->copy();
-        velocity->setSaveFloatAsHalf(half);
-        grids.push_back(velocity);
-    }
+    openvdb::GridPtrVec grids = gridsToWrite(g, meta, grid);
+    for (auto& level : grids) level->setSaveFloatAsHalf(half);
     if (openvdbWriter) {
         openvdb::io::Stream stream(os);
         stream.setCompression(vdbCompression());
@@ -71,6 +89,8 @@ void writeVdbStream(const BakedGrid& g, const GridMetadata& meta, bool half, std
     } else {
         VdbArchiveOptions options;
         options.compression = vdbCompression();
+        // Levels: io::File's layout (grid offsets), so a reader can skip to one level.
+        options.seekable = meta.lodLevels > 1;
         writeVdbArchive(os, openvdb::GridCPtrVec(grids.begin(), grids.end()), openvdb::MetaMap(), options);
     }
     os.flush();
@@ -135,18 +155,22 @@ nanovdb::GridHandle<nanovdb::HostBuffer> withCloudbakeMarker(const nanovdb::Grid
     return out;
 }
 
-std::string serializeNanoVdb(const BakedGrid& g, bool half)
+std::string serializeNanoVdb(const BakedGrid& g, const GridMetadata& meta, bool half)
 {
-    const openvdb::FloatGrid& grid = *gridOf(g);
     std::vector<nanovdb::GridHandle<nanovdb::HostBuffer>> handles;
-    if (half)
-        handles.push_back(withCloudbakeMarker<nanovdb::Fp16>(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::FloatTree, nanovdb::Fp16>(grid)));
-    else
-        handles.push_back(withCloudbakeMarker<float>(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::FloatTree, float>(grid)));
-    // The velocity: a Vec3f grid (NanoVDB has no half vectors), its name and class carried over.
-    if (g.velocity)
-        handles.push_back(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::Vec3STree, nanovdb::Vec3f>(
-            *std::static_pointer_cast<openvdb::Vec3SGrid>(g.velocity)));
+    // The grids in the .vdb's order; each float grid (density and its levels) marked as cloudbake's.
+    for (const openvdb::GridBase::Ptr& base : gridsToWrite(g, meta, gridOf(g))) {
+        if (const auto grid = openvdb::GridBase::grid<openvdb::FloatGrid>(base)) {
+            if (half)
+                handles.push_back(withCloudbakeMarker<nanovdb::Fp16>(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::FloatTree, nanovdb::Fp16>(*grid)));
+            else
+                handles.push_back(withCloudbakeMarker<float>(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::FloatTree, float>(*grid)));
+        } else {
+            // The velocity: a Vec3f grid (NanoVDB has no half vectors), its name and class carried over.
+            handles.push_back(nanovdb::openToNanoVDB<nanovdb::HostBuffer, openvdb::Vec3STree, nanovdb::Vec3f>(
+                *openvdb::GridBase::grid<openvdb::Vec3SGrid>(base)));
+        }
+    }
     return nanoBytes(handles);
 }
 
@@ -156,7 +180,7 @@ std::string serializeGrid(const BakedGrid& g, const GridMetadata& meta, OutputFo
 {
     openvdb::initialize();
     try {
-        return format == OutputFormat::Vdb ? serializeVdb(g, meta, half, false) : serializeNanoVdb(g, half);
+        return format == OutputFormat::Vdb ? serializeVdb(g, meta, half, false) : serializeNanoVdb(g, meta, half);
     } catch (const openvdb::Exception& e) {
         throw std::runtime_error(std::string("openvdb: ") + e.what());
     }

@@ -100,6 +100,8 @@ TileFile readTileMetadata(const std::string& path)
     need(getMeta<openvdb::DoubleMetadata>(*g, "cloudbake_voxel_size", m.voxelSize), "cloudbake_voxel_size");
     std::string boxes;
     if (getMeta<openvdb::StringMetadata>(*g, "cloudbake_instance_boxes", boxes)) m.instanceBoxes = parseBoxes(boxes);
+    int64_t lod = 1;
+    if (getMeta<openvdb::Int64Metadata>(*g, "cloudbake_lod_levels", lod)) m.lodLevels = int(lod);
     int64_t mem = 0;
     if (getMeta<openvdb::Int64Metadata>(*g, "file_mem_bytes", mem)) t.memBytes = double(mem);
     if (t.count < 1 || t.index < 1 || t.index > t.count)
@@ -132,6 +134,11 @@ void checkSet(const std::vector<TileFile>& tiles)
                        ": " + differenceOf(first, t) + " (cloudbake_scene_hash " + t.hash + ", not " + first.hash + ")");
         if (t.count != first.count || t.layout != first.layout)
             throwUsage("refusing to merge tiles of different layouts: " + tileName(t) + " and " + tileName(first));
+        // The merge makes the levels again from the merged grid (a level voxel may span two
+        // tiles), so every tile must have been baked with the same --lod.
+        if (t.meta.lodLevels != first.meta.lodLevels)
+            throwUsage("refusing to merge tiles baked with different --lod: " + tileName(t) + " has " +
+                       std::to_string(t.meta.lodLevels) + " levels, " + tileName(first) + " " + std::to_string(first.meta.lodLevels));
     }
     std::map<int64_t, const TileFile*> byIndex;
     for (const TileFile& t : tiles) {

@@ -20,6 +20,7 @@ struct BakeJob {
     int variations = 0;                // --variations K (0: one file, no numbering)
     std::string frames;                // --frames A-B ("": animation.frames, or one still grid)
     bool half = false;                 // --half
+    int lod = 1;                       // --lod N: levels of detail written (1: level 0 only; bake/src/output/lod.h)
     bool noVelocity = false;           // --no-velocity: an animated bake's frames without the velocity grid
     bool quiet = false;                // --quiet
     bool printInput = false;           // --print-input: the input as read, as JSON

@@ -10,6 +10,10 @@
 // so only the grid name "density" and class fog volume survive.
 // An animated frame's velocity (BakedGrid::velocity) follows the density in the same file:
 // a Vec3SGrid in the .vdb (half floats with half), a Vec3f grid in the .nvdb.
+// With GridMetadata::lodLevels N > 1, levels 1 … N−1 follow each grid (density_level_1 …
+// after density, velocity_level_1 … after velocity; bake/src/output/lod.h), and the .vdb
+// is written in io::File's layout, with grid offsets, so a reader can go straight to the
+// level it wants; the .nvdb holds the same grids in the same order.
 // Every write goes through AtomicOutput: a temporary file in the target's folder, renamed
 // when complete; failures are Error(Output) and leave no partial file.
 #pragma once
@@ -22,6 +26,10 @@
 #include <vector>
 
 namespace cloudbake::bake {
+
+// The most levels --lod takes: level 15 has 32768 times the voxel size; a cloud of a few
+// kilometres is one voxel long well before that.
+constexpr int kMaxLodLevels = 16;
 
 struct GridMetadata {
     std::string name;
@@ -45,6 +53,9 @@ struct GridMetadata {
     // cloudbake_tile_box ("xlo xhi zlo zhi", voxel indices, "-inf"/"+inf" at open sides).
     int tileIndex = 0, tileCount = 0;
     std::string sceneHash, tileLayout, tileBox;
+    // --lod N: the levels of detail written beside each grid (1: none), as
+    // cloudbake_lod_levels on the density when > 1 (bake/src/output/lod.h).
+    int lodLevels = 1;
 };
 
 // The metadata text of instance boxes, and back (%.17g: the doubles round-trip exactly).

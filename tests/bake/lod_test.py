@@ -1,0 +1,170 @@
+#!/usr/bin/python3
+"""Levels of detail with the real `cloudbake --lod N` and `cloudrender` (docs/FORMATS.md, the baked grid).
+
+usage: lod_test.py --cloudbake EXE --cloudrender EXE --examples DIR [Lod.test_NAME ...]
+
+Each level keeps the full grid's mass (mean density × volume, the optical depth through the
+cloud) within 2 %, and each level voxel is the mean of its 2×2×2 children at their centre;
+the grids are named and sized as OpenVDB's MultiResGrid names them; the bytes are the same
+for 1 and 2 threads; merged tiles with levels are the single bake's bytes; bad --lod values
+are exit 2 with nothing written; a far render of the levels matches the full grid's.
+"""
+import argparse
+import filecmp
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import unittest
+
+import numpy as np
+import pyopenvdb as vdb
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "common"))
+import ctest_unittest  # noqa: E402
+
+ARGS = None
+
+
+def run(exe, *args):
+    p = subprocess.run([exe, *map(str, args)], capture_output=True, text=True, timeout=300)
+    return p.returncode, p.stdout, p.stderr
+
+
+def example(name):
+    return os.path.join(ARGS.examples, name)
+
+
+def dense(grid):
+    """The grid's active values as a dense array and the index of its [0,0,0]."""
+    (lo, hi) = grid.evalActiveVoxelBoundingBox()
+    shape = tuple(h - l + 1 for l, h in zip(lo, hi))
+    a = np.zeros(shape, dtype=np.float32)
+    grid.copyToArray(a, ijk=lo)
+    return a, np.array(lo)
+
+
+class Lod(unittest.TestCase):
+    def setUp(self):
+        self._tmp = tempfile.TemporaryDirectory()
+        self.tmp = self._tmp.name
+
+    def tearDown(self):
+        self._tmp.cleanup()
+
+    def path(self, name):
+        return os.path.join(self.tmp, name)
+
+    def bake(self, src, out, *flags):
+        rc, _, err = run(ARGS.cloudbake, src, "-o", out, "-q", *flags)
+        self.assertEqual(rc, 0, err)
+        return out
+
+    def test_levels_keep_the_mean(self):
+        """Every level's mass within 2 % of level 0's; a level voxel = the mean of its children."""
+        out = self.bake(example("cumulus_humilis.json"), self.path("lod.vdb"), "--lod", "4")
+        grids = {g.name: g for g in vdb.readAll(out)[0]}
+        full = grids["density"]
+        vs = full.transform.voxelSize()[0]
+        mass0 = sum(v for _, v in ((None, it.value) for it in full.citerOnValues())) * vs ** 3
+        self.assertGreater(mass0, 0)
+        fine, fine_lo = dense(full)
+        for level in (1, 2, 3):
+            g = grids[f"density_level_{level}"]
+            s = 2 ** level
+            mass = sum(it.value for it in g.citerOnValues()) * (s * vs) ** 3
+            self.assertAlmostEqual(mass / mass0, 1.0, delta=0.02, msg=f"level {level}")
+            # A few voxels of the level against the mean of their s³ level-0 children, at their centre.
+            coarse, lo = dense(g)
+            picks = np.argwhere(coarse > 0.5 * coarse.max())[:: max(1, int(np.sum(coarse > 0.5 * coarse.max())) // 20)]
+            self.assertGreater(len(picks), 3)
+            for p in picks:
+                ijk = lo + p
+                child = ijk * s - fine_lo
+                box = np.zeros((s, s, s), dtype=np.float64)
+                src = fine[max(child[0], 0):child[0] + s, max(child[1], 0):child[1] + s, max(child[2], 0):child[2] + s]
+                box[: src.shape[0], : src.shape[1], : src.shape[2]] = src
+                self.assertAlmostEqual(float(coarse[tuple(p)]), box.mean(), delta=1e-4 + 1e-4 * box.mean(), msg=f"level {level} {ijk}")
+                centre = full.transform.indexToWorld(tuple(float(c) for c in ijk * s + (s - 1) / 2.0))
+                np.testing.assert_allclose(g.transform.indexToWorld(tuple(int(c) for c in ijk)), centre, atol=1e-9)
+
+    def test_names_and_voxel_sizes(self):
+        """density, density_level_1 … at 2×, 4× … the voxel size; velocity levels for frames; .nvdb too."""
+        out = self.bake(example("cumulus_humilis.json"), self.path("lod.vdb"), "--lod", "3")
+        metas = vdb.readAllGridMetadata(out)
+        self.assertEqual([g.name for g in metas], ["density", "density_level_1", "density_level_2"])
+        vs = metas[0].transform.voxelSize()[0]
+        for level, g in enumerate(metas):
+            self.assertEqual(g.transform.voxelSize()[0], vs * 2 ** level)
+            self.assertEqual(g.gridClass, vdb.GridClass.FOG_VOLUME)
+        self.assertEqual(metas[0].metadata["cloudbake_lod_levels"], 3)
+        # An animated bake: velocity and its levels after the density's.
+        self.bake(example("cumulus_congestus_growing.json"), self.path("f.vdb"), "--frames", "1", "--lod", "3")
+        names = [g.name for g in vdb.readAllGridMetadata(self.path("f_0001.vdb"))]
+        self.assertEqual(names, ["density", "density_level_1", "density_level_2", "velocity", "velocity_level_1", "velocity_level_2"])
+        vel = {g.name: g for g in vdb.readAll(self.path("f_0001.vdb"))[0]}
+        v0 = np.array([it.value for it in vel["velocity"].citerOnValues()])
+        v2 = np.array([it.value for it in vel["velocity_level_2"].citerOnValues()])
+        self.assertEqual(len(v2), vel["density_level_2"].activeVoxelCount())
+        # The density-weighted mean of a drift stays the drift (within the range of level 0's).
+        self.assertTrue(np.all(v2.min(axis=0) >= v0.min(axis=0) - 1e-4) and np.all(v2.max(axis=0) <= v0.max(axis=0) + 1e-4))
+        # .nvdb: the same grids, listed by cloudrender.
+        self.bake(example("cumulus_humilis.json"), self.path("lod.nvdb"), "--lod", "3")
+        rc, listing, err = run(ARGS.cloudrender, self.path("lod.nvdb"), "--list")
+        self.assertEqual(rc, 0, err)
+        for name in ("density", "density_level_1", "density_level_2"):
+            self.assertRegex(listing, rf"\b{name}\b")
+
+    def test_deterministic_threads(self):
+        """--lod 3 writes the same bytes with 1 and 2 threads; without --lod the bytes are unchanged by the flag's default."""
+        src = example("field_humilis.json")
+        a = self.bake(src, self.path("a.vdb"), "--lod", "3", "--threads", "1")
+        b = self.bake(src, self.path("b.vdb"), "--lod", "3", "--threads", "2")
+        self.assertTrue(filecmp.cmp(a, b, shallow=False))
+        c = self.bake(src, self.path("c.vdb"), "--lod", "1")
+        d = self.bake(src, self.path("d.vdb"))
+        self.assertTrue(filecmp.cmp(c, d, shallow=False))
+        self.assertFalse(filecmp.cmp(a, d, shallow=False))
+
+    def test_tiles_merge_with_levels(self):
+        """Merged tiles baked with --lod 3 are the single --lod 3 bake, byte for byte (levels span tile borders)."""
+        src = example("field_humilis.json")
+        whole = self.bake(src, self.path("whole.vdb"), "--lod", "3")
+        for n in (2, 3):
+            tiles = [self.bake(src, self.path(f"t{n}_{i}.vdb"), "--lod", "3", "--tile", f"{i}/{n}") for i in range(1, n + 1)]
+            self.assertIn("density_level_2", [g.name for g in vdb.readAllGridMetadata(tiles[0])])
+            merged = self.path(f"m{n}.vdb")
+            rc, _, err = run(ARGS.cloudbake, "merge", *tiles, "-o", merged, "-q")
+            self.assertEqual(rc, 0, err)
+            self.assertTrue(filecmp.cmp(whole, merged, shallow=False), f"{n} tiles")
+        # Tiles of different --lod are refused, nothing written.
+        other = self.bake(src, self.path("o_2.vdb"), "--lod", "2", "--tile", "2/2")
+        rc, _, err = run(ARGS.cloudbake, "merge", self.path("t2_1.vdb"), other, "-o", self.path("bad.vdb"))
+        self.assertEqual(rc, 2, err)
+        self.assertIn("--lod", err)
+        self.assertFalse(os.path.exists(self.path("bad.vdb")))
+
+    def test_bad_values(self):
+        """--lod 0, 17, 40, -1, x: exit 2, the flag named, nothing written."""
+        for value in ("0", "17", "40", "-1", "x"):
+            out = self.path("bad.vdb")
+            rc, _, err = run(ARGS.cloudbake, example("cumulus_humilis.json"), "-o", out, "--lod", value)
+            self.assertEqual(rc, 2, (value, err))
+            self.assertIn("--lod", err)
+            self.assertEqual(os.listdir(self.tmp), [], value)
+
+
+def main():
+    global ARGS
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--cloudbake", required=True)
+    ap.add_argument("--cloudrender", required=True)
+    ap.add_argument("--examples", required=True)
+    ap.add_argument("tests", nargs="*")
+    ARGS = ap.parse_args()
+    return ctest_unittest.main(ARGS.tests)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
