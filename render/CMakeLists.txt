@@ -31,6 +31,7 @@ add_library(cloudbake_render STATIC
   src/volume/grid_io.cpp
   src/volume/fog_tree.cpp
   src/volume/majorant_grid.cpp
+  src/volume/lod_levels.cpp
   # integrators/: eye rays through the tree, the image loop, shading
   src/integrators/phase.cpp
   src/integrators/marcher.cpp

@@ -75,6 +75,10 @@ int run(int argc, char** argv)
     app.add_option("--seed", job.seed, "--lighting reference: seed of the random streams (default 0)");
     app.add_flag("--ocean", job.ocean,
                  "a spectral-synthesis sea under the clouds (altitude 0, wind 7 m/s) when the scene has no `ocean` section");
+    app.add_option("--lod-bias", job.lodBias,
+                   "levels of detail (cloudbake --lod): levels added to each sample's footprint level (default 0; negative: finer)")
+        ->check(CLI::Range(-16.0, 16.0));
+    app.add_flag("--no-lod", job.noLod, "render level 0 only, ignoring the file's levels of detail (NAME_level_1 ...)");
     app.add_option("--shadow-step", job.shadowStep, "light pass texel side and step along the sun, in voxels (default 2)");
     app.add_flag("--print-scene", job.printScene,
                  "print the camera, sun, background and shading the render would use (scene file and flags resolved) as JSON");

@@ -5,6 +5,7 @@
 #include "cloudbake/render/light.h"
 #include "cloudbake/render/ocean.h"
 #include "integrators/lattice.h"
+#include "integrators/level_sampler.h"
 #include "integrators/traversal.h"
 #include "light/scatter_field.h"
 
@@ -22,10 +23,14 @@ struct Marcher::Impl {
     double yMin = 0, yInv = 0;
     bool empty;
     Lighting light;
+    std::unique_ptr<LevelSampler> levels;  // levels of detail (marcher.h), or none
+    uint32_t levelsUsed = 0;
 
-    Impl(const FogGrid& grid, double kappa_, double step_, const Lighting& light_)
+    Impl(const FogGrid& grid, double kappa_, double step_, const Lighting& light_, const LevelsOfDetail* lod = nullptr)
         : g(grid), d(grid.data()), kappa(kappa_), step(step_), empty(grid.empty()), light(light_)
     {
+        if (lod && lod->levels && lod->levels->size() > 1)
+            levels = std::make_unique<LevelSampler>(*lod->levels, lod->pixelAngle, lod->bias);
         if (!empty) {
             const BBox3 wb = d.worldBBox;
             yMin = wb.min.y;
@@ -37,6 +42,7 @@ struct Marcher::Impl {
     {
         RayResult res;
         if (empty) return res;
+        if (levels) return marchLevels(wr, tMaxWorld);
         // The world ray in index space (full affine transform).
         const Vec3 oI = d.worldToIndex.apply(wr.origin);
         Vec3 dI = d.worldToIndex.applyLinear(wr.dir);
@@ -98,6 +104,84 @@ struct Marcher::Impl {
         return res;
     }
 
+    // The cloud of level 0's leaf at index position p (eq. 3.20's alt), -1 where none.
+    int32_t cloudAt(const Vec3& p)
+    {
+        const FogTree::Leaf* leaf =
+            g.acc.probeLeaf(int32_t(floorToInt(p.x)), int32_t(floorToInt(p.y)), int32_t(floorToInt(p.z)));
+        return leaf ? light.clouds->leafCloud[size_t(leaf - d.tree.leaves)] : -1;
+    }
+
+    // Both models' march over the levels of detail (level_sampler.h): the same sums as
+    // march() and marchPhysical(), each sample from the level its footprint asks for, its
+    // world length ds; the light looked up at level 0's index position, every sunEvery
+    // (skyEvery) of level 0's steps at most.
+    RayResult marchLevels(const Ray& wr, double tMaxWorld)
+    {
+        RayResult res;
+        const Vec3 o0 = d.worldToIndex.apply(wr.origin), d0 = d.worldToIndex.applyLinear(wr.dir);
+        const double h0 = step / length(d0);
+        const CloudBoxes* clouds = light.clouds;
+        const LightPass* sun = light.sun;
+        const double sunPhase = light.physical ? phase(light.phase, light.g, dot(wr.dir, light.sunDir)) : 0.0;
+        const ScatterField::Direction towardsEye =
+            light.physical && light.field ? light.field->direction(wr.dir * -1.0) : ScatterField::Direction{};
+        double T = 1.0, altSum = 0.0, sunSum = 0.0, sunEntry = -1.0, sunT = 1.0, depthSum = 0.0, sunIn = 0.0;
+        Vec3 L{0, 0, 0}, msIn{0, 0, 0};
+        double tSun = -std::numeric_limits<double>::infinity(), tMs = tSun;
+        uint32_t used = 0;
+        levels->walk(wr, tMaxWorld, step, res.samples, used, [&](double t, float rho, double ds) {
+            const Vec3 p{o0.x + t * d0.x, o0.y + t * d0.y, o0.z + t * d0.z};
+            const double dTau = kappa * double(rho) * ds;
+            const double e = std::exp(-dTau), Tnext = T * e;
+            if (light.physical) {
+                if (t >= tSun + double(light.sunEvery) * h0) {
+                    tSun = t;
+                    sunIn = sunPhase * (sun ? std::exp(-sun->opticalDepth(p)) : 1.0);
+                }
+                if (light.field && t >= tMs + double(light.skyEvery) * h0) {
+                    tMs = t;
+                    msIn = light.field->inscatter(p, towardsEye);
+                }
+                L = L + (light.sunIrradiance * sunIn + msIn) * (T * light.albedo * (1.0 - e));
+            } else {
+                double y0 = yMin, yI = yInv;
+                if (clouds) {
+                    const int32_t c = cloudAt(p);
+                    y0 = c >= 0 ? clouds->yMin[size_t(c)] : clouds->gridYMin;
+                    yI = c >= 0 ? clouds->yInv[size_t(c)] : clouds->gridYInv;
+                }
+                altSum += (T - Tnext) * std::min(1.0, std::max(0.0, (wr.origin.y + t * wr.dir.y - y0) * yI));
+                if (sun) {
+                    if (!light.sunAtBoundary) {
+                        if (t >= tSun + double(light.sunEvery) * h0) {
+                            tSun = t;
+                            sunT = sun->transmittance(p);
+                        }
+                        sunSum += (T - Tnext) * sunT;
+                    } else if (sunEntry < 0) {
+                        sunEntry = sun->transmittance(p);
+                    }
+                }
+            }
+            depthSum += (T - Tnext) * t;
+            T = Tnext;
+            return !(T < kMinTransmittance);
+        });
+        levelsUsed |= used;
+        res.opacity = 1.0 - T;
+        res.transmittance = T;
+        res.radiance = L;
+        res.depth = res.opacity > 0 ? depthSum / res.opacity : 0.0;
+        if (!light.physical) {
+            res.altitude = res.opacity > 0 ? std::min(1.0, std::max(0.0, altSum / res.opacity)) : 0.0;
+            res.sunTransmittance = !(res.opacity > 0)      ? 1.0
+                                   : light.sunAtBoundary ? std::min(1.0, std::max(0.0, sunEntry))
+                                                         : std::min(1.0, std::max(0.0, sunSum / res.opacity));
+        }
+        return res;
+    }
+
     // The physical model (marcher.h): the sun's exact single scattering (sun pass, true phase
     // function) plus the multiple-scattering field's in-scattering of everything else
     // (light/scatter_field.h), each kept for its lookup interval (sunEvery, skyEvery lattice
@@ -145,7 +229,12 @@ Marcher::Marcher(const FogGrid& grid, double kappa, double stepVoxels, const Lig
     : mImpl(new Impl(grid, kappa, stepVoxels, light))
 {
 }
+Marcher::Marcher(const FogGrid& grid, double kappa, double stepVoxels, const Lighting& light, const LevelsOfDetail& lod)
+    : mImpl(new Impl(grid, kappa, stepVoxels, light, &lod))
+{
+}
 Marcher::~Marcher() = default;
+uint32_t Marcher::levelsUsed() const { return mImpl->levelsUsed; }
 RayResult Marcher::march(const Ray& r, double tMax) { return mImpl->march(r, tMax); }
 
 } // namespace cloudbake::render

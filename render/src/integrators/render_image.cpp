@@ -119,6 +119,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     };
 
     std::atomic<uint64_t> samples{0};
+    std::atomic<uint32_t> levelsUsed{0};
     auto tileBounds = [&](int tile, int& x0, int& y0, int& x1, int& y1) {
         x0 = (tile % tilesX) * kTile, y0 = (tile / tilesX) * kTile;
         x1 = std::min(img.width, x0 + kTile), y1 = std::min(img.height, y0 + kTile);
@@ -126,7 +127,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     // Pass 1: one ray through each pixel's centre.
     auto centreTile = [&](int tile) {
         uint64_t tileSamples = 0;
-        Marcher marcher(grid, sp.kappa, opt.stepVoxels, opt.light);
+        Marcher marcher(grid, sp.kappa, opt.stepVoxels, opt.light, opt.lod);
         const std::unique_ptr<Marcher> refl = reflectedMarcher();
         int x0, y0, x1, y1;
         tileBounds(tile, x0, y0, x1, y1);
@@ -140,6 +141,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                 rippledSea[p] = s.rippledSea;
             }
         samples += tileSamples;
+        levelsUsed |= marcher.levelsUsed();
         progress.advance();
     };
     // Pass 2 (anti-aliasing, marcher.h): a pixel whose centre value differs from one of its
@@ -168,7 +170,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                 if (!needs[size_t(y - y0) * kTile + size_t(x - x0)]) continue;
                 ++tileRefined;
                 if (!marcher) {
-                    marcher = std::make_unique<Marcher>(grid, sp.kappa, opt.stepVoxels, opt.light);
+                    marcher = std::make_unique<Marcher>(grid, sp.kappa, opt.stepVoxels, opt.light, opt.lod);
                     refl = reflectedMarcher();
                 }
                 double sum[4] = {img.rgba[p * 4], img.rgba[p * 4 + 1], img.rgba[p * 4 + 2], img.rgba[p * 4 + 3]};
@@ -205,6 +207,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                 refinedByTile[size_t(tile)].push_back(r);
             }
         samples += tileSamples;
+        if (marcher) levelsUsed |= marcher->levelsUsed();
         refinedPixels += tileRefined;
         refinedRays += tileRays;
         progress.advance();
@@ -229,6 +232,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     }
     progress.finish();
     img.samples = samples.load();
+    img.levelsUsed = levelsUsed.load();
     img.pixelSamples = spp;
     img.refinedPixels = refinedPixels.load();
     img.refinedRays = refinedRays.load();

@@ -17,6 +17,7 @@
 #include "cloudbake/render/scene.h"
 #include "cloudbake/strings.h"
 #include "light/light_export.h"
+#include "volume/lod_levels.h"
 #include "light/scatter_field.h"
 #include "integrators/reference_render.h"
 
@@ -111,6 +112,7 @@ std::string otherGrids(const FogGrid& grid)
     bool renderable = false;
     for (const GridInfo& g : grid.fileGrids()) {
         if (g.name == grid.name() && g.type == grid.info().type) continue;
+        if (g.name.rfind(grid.name() + "_level_", 0) == 0) continue;  // its levels of detail (the summary counts them)
         const bool usable = g.floatValues && g.gridClass != "level set";
         renderable = renderable || usable;
         s += std::string(s.empty() ? "" : ", ") + "'" + g.name + "' (" + g.type + (usable ? "" : ", not renderable") + ")";
@@ -227,10 +229,19 @@ int runRenderJob(const RenderJob& job)
     if (resolved.ocean && !job.output.empty()) checkOceanMemory(*resolved.ocean);  // before anything is allocated
 
     const auto t0 = Clock::now();
-    const FogGrid grid = loadFogGrids(inputsOf(job), job.gridName);
+    // One file: kept open until its levels of detail are chosen by the camera (lod_levels.h).
+    std::unique_ptr<vdb::GridFile> file;
+    if (inputsOf(job).size() == 1) file = std::make_unique<vdb::GridFile>(inputsOf(job)[0]);
+    const FogGrid grid = file ? loadFogGrid(*file, job.gridName) : loadFogGrids(inputsOf(job), job.gridName);
     if (!job.exportLight.empty()) checkNoLightGrids(grid);
-    const auto tLoaded = Clock::now();
     const Camera camera = frameCamera(resolved.camera, grid.worldBBox());
+    // The eye rays' levels of detail: the ones the farthest footprint asks for (none with
+    // --no-lod, or for the tiles of a bake, or an export).
+    std::vector<FogGrid> levels;
+    if (file && !job.noLod && !job.output.empty() && job.lighting != "reference")
+        levels = loadLevels(*file, grid, coarsestLevelNeeded(grid, camera, job.lodBias));
+    file.reset();
+    const auto tLoaded = Clock::now();
     // κ (exposure.h): --kappa, else the scene file's, else cloudbake's physical default for
     // its own grids, else the grid's own.
     format::Scene shaded = resolved;
@@ -381,6 +392,9 @@ int runRenderJob(const RenderJob& job)
             ro.transparent = job.transparent;
             ro.quiet = job.quiet;
             if (resolved.ocean) ro.ocean = &oceanView;
+            ro.lod.levels = &levels;
+            ro.lod.pixelAngle = pixelAngle(camera);
+            ro.lod.bias = job.lodBias;
             Image img = renderImage(grid, camera, scene, ro);
             const auto tRendered = Clock::now();
             if (physical && imageFormatFor(job.output) == ImageFormat::Png) toneMap(img, sp.exposure);
@@ -388,6 +402,7 @@ int runRenderJob(const RenderJob& job)
             const auto tWritten = Clock::now();
             summary("cloudrender", job.quiet,
                     "wrote " + job.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what +
+ (img.levelsUsed ? ", " + levelsText(img.levelsUsed) + " of " + std::to_string(levelsInFile(grid)) : std::string()) +
                         ", " + formatCount(double(img.samples)) + " samples" + antialiasing(img) + ", in " + formatSeconds(seconds(t0, tWritten)) +
                         " (read " + formatSeconds(seconds(t0, tLoaded)) + ", light " + formatSeconds(seconds(tLight0, tLight1)) + " and " +
                         formatBytes(double(lightBytes)) + " for " + std::to_string(clouds.count()) + " cloud" +

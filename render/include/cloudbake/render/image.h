@@ -13,6 +13,7 @@ struct Image {
     int width = 0, height = 0;
     std::vector<float, vdb::PageAllocator<float>> rgba;  // width·height·4 floats
     uint64_t samples = 0;  // density samples taken (work measure for summaries)
+    uint32_t levelsUsed = 0;  // the levels of detail the eye rays read, one bit each (marcher.h)
     // Opacity of the pixels' rays (exposure.h's κ diagnosis): how many reach 1/255 (show
     // the grid) and 0.99 (opaque), and the largest.
     uint64_t visiblePixels = 0, opaquePixels = 0;

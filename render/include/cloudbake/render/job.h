@@ -35,6 +35,8 @@ struct RenderJob {
     uint64_t seed = 0;        // --seed: the reference tracer's random streams
     bool ocean = false;       // --ocean: a sea with every default when the scene has none
     double shadowStep = 2.0;  // --shadow-step, voxels: the light pass's texel side and step
+    double lodBias = 0.0;     // --lod-bias: levels added to the footprint's level (marcher.h, LevelsOfDetail)
+    bool noLod = false;       // --no-lod: level 0 only, whatever levels of detail the file holds
     int threads = 0;          // 0: all cores
     bool transparent = false;
     bool quiet = false;

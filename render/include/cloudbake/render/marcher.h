@@ -91,6 +91,17 @@ struct Lighting {
     int sunEvery = 1;
 };
 
+// Levels of detail (cloudbake --lod N: a grid NAME with NAME_level_1, … at 2×, 4× … its
+// voxel size, each voxel the mean of its 2×2×2 children): each sample reads the level whose
+// voxel matches the pixel's footprint at its distance, L = log2(t·pixelAngle / voxel) + bias,
+// blending the two levels around L, and the samples of level l are 2^l times as far apart
+// (render/src/integrators/level_sampler.h). The light passes stay on level 0.
+struct LevelsOfDetail {
+    const std::vector<FogGrid>* levels = nullptr;  // [0]: the grid rendered, [l]: its level l; none or one: no levels
+    double pixelAngle = 0.0;                       // a pixel's angle, radians (camera fov / height)
+    double bias = 0.0;                             // --lod-bias: levels added to L (negative: finer)
+};
+
 // g from the thesis's u (eq. 3.14-3.15): anisotropyFromU(0.75) ≈ 0.69.
 double anisotropyFromU(double u);
 // The phase function (normalized over the sphere, 1/sr) at μ = cos θ: Henyey-Greenstein,
@@ -103,11 +114,14 @@ class Marcher {
 public:
     Marcher(const FogGrid& grid, double kappa, double stepVoxels);
     Marcher(const FogGrid& grid, double kappa, double stepVoxels, const Lighting& light);
+    Marcher(const FogGrid& grid, double kappa, double stepVoxels, const Lighting& light, const LevelsOfDetail& lod);
     ~Marcher();
     Marcher(const Marcher&) = delete;
     Marcher& operator=(const Marcher&) = delete;
     // Only the part of the ray nearer than tMax (world distance; the sea plane) is marched.
     RayResult march(const Ray& worldRay, double tMax = std::numeric_limits<double>::infinity());
+    // The levels of detail the rays so far read, one bit per level (0 without levels).
+    uint32_t levelsUsed() const;
 
 private:
     struct Impl;
@@ -140,6 +154,7 @@ struct RenderOptions {
     bool quiet = false;
     Lighting light;           // the light passes and the model (default: ontogenetic, no shadows)
     const OceanView* ocean = nullptr;  // the sea under the clouds (ocean.h), or none
+    LevelsOfDetail lod;                // the eye rays' levels of detail (none: level 0 only)
 };
 
 // Work estimate (samples) for the budget check: pixels × the longest possible ray.

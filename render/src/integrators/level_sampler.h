@@ -1,0 +1,130 @@
+// level_sampler.h — density along a ray from a grid's levels of detail (cloudbake --lod N:
+// NAME, NAME_level_1, … at 2×, 4× … the voxel size), each sample from the level whose voxel
+// matches the pixel's footprint there (marcher.h, "Levels of detail").
+//
+// The footprint of a pixel at world distance t is its cone's width t·θ (θ: the pixel's
+// angle); the level for it is L(t) = log2(t·θ / v₀) + bias (v₀: level 0's voxel along the
+// ray), clamped to the levels loaded. A sample at L between levels l and l+1 is the mix
+// (1−f)·ρ_l + f·ρ_{l+1}, f = L − l (trilinear in space, linear in level: no seam where
+// the level changes). The ray is cut into bands of constant l, [B_l, B_{l+1}) with
+// B_l = v₀·2^(l−bias)/θ; band l samples at the fixed world lattice t_k = (k + ½)·step·v_l
+// (v_l: level l's voxel along the ray), so the work falls with the distance, and skips empty
+// space by the DDA over level l's own tree (as fine as its samples; a coarser tree's leaves
+// hold more empty space), its spans widened by twice kSpanPadding: level l+1's trilinear
+// ramps reach one coarse voxel, two of level l's, past its active voxels, which lie within
+// a voxel of level l's. Band 0 takes level 0's own lattice.
+// Deterministic: every position depends on the ray only.
+#pragma once
+
+#include "integrators/traversal.h"
+#include "cloudbake/render/camera.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <vector>
+
+namespace cloudbake::render {
+
+class LevelSampler {
+public:
+    // `levels[0]` is the grid rendered, `levels[l]` its level l (consecutive, at least two).
+    LevelSampler(const std::vector<FogGrid>& levels, double pixelAngle, double bias) : mTheta(pixelAngle), mBias(bias)
+    {
+        for (const FogGrid& g : levels) mSamplers.push_back(std::make_unique<GridSampler>(g));
+    }
+
+    int levelCount() const { return int(mSamplers.size()); }
+    const FogGridData& data(int level) const { return mSamplers[size_t(level)]->d; }
+    GridSampler& sampler(int level) { return *mSamplers[size_t(level)]; }
+
+    // One ray: visit(tw, rho, ds) for every sample with rho > 0 at world distance tw < tMax
+    // (ds: its world length), in ray order, until visit returns false. `used` gets the bit
+    // of every level a sample read.
+    template <typename Visit>
+    void walk(const Ray& wr, double tMax, double step, uint64_t& samples, uint32_t& used, Visit&& visit)
+    {
+        const int n = levelCount();
+        Level lv[kMaxLevels];
+        for (int l = 0; l < n; ++l) {
+            const FogGridData& d = data(l);
+            const Vec3 o = d.worldToIndex.apply(wr.origin), di = d.worldToIndex.applyLinear(wr.dir);
+            lv[l] = {{o.x, o.y, o.z}, {di.x, di.y, di.z}, length(di)};
+            if (!(lv[l].len > 0) || !std::isfinite(lv[l].len)) return;
+        }
+        const double v0 = 1.0 / lv[0].len;
+        for (int l = 0; l < n; ++l) {
+            const double b0 = l == 0 ? 0.0 : bandStart(l, v0), b1 = l + 1 < n ? bandStart(l + 1, v0) : kInf;
+            const double lo = b0, hi = std::min(b1, tMax);
+            if (!(lo < hi)) continue;
+            const int c = l;  // the tree whose DDA skips empty space
+            const double pad = l + 1 < n ? 2.0 * kSpanPadding : kSpanPadding;
+            GridSampler& gc = sampler(c);
+            if (gc.empty) continue;
+            const Level& rc = lv[c];
+            const double inv = 1.0 / rc.len;
+            const double o[3] = {rc.o[0], rc.o[1], rc.o[2]}, dn[3] = {rc.d[0] * inv, rc.d[1] * inv, rc.d[2] * inv};
+            // Clipped to the coarser level's box, which holds both levels' ramps (in world
+            // units, then level l's index units).
+            const int cb = std::min(l + 1, n - 1);
+            const Level& rb = lv[cb];
+            const double invb = 1.0 / rb.len;
+            const double ob[3] = {rb.o[0], rb.o[1], rb.o[2]}, db[3] = {rb.d[0] * invb, rb.d[1] * invb, rb.d[2] * invb};
+            double t0, t1;
+            if (!sampler(cb).clip(ob, db, t0, t1)) continue;
+            const double w0 = std::max(lo, t0 * invb), w1 = std::min(hi, t1 * invb);
+            if (!(w0 < w1)) continue;
+            t0 = w0 * rc.len, t1 = w1 * rc.len;
+            const double h = step / lv[l].len;  // world length per sample of band l
+            double kNext = -kInf;
+            bool go = true;
+            gc.traverse(o, dn, t0, t1, [&](double ta, double tb, int32_t) {
+                // The span in world units, widened for the trilinear ramps, within the band.
+                const double s0 = std::max(lo, (ta - pad) * inv), s1 = std::min(hi, (tb + pad) * inv);
+                double k = std::max(kNext, std::ceil(s0 / h - 0.5));
+                for (double t = (k + 0.5) * h; t < s1; k += 1.0, t = (k + 0.5) * h) {
+                    ++samples;
+                    const double L = std::min(double(n - 1), std::max(0.0, std::log2(t * mTheta / v0) + mBias));
+                    const double f = l + 1 < n ? std::min(1.0, std::max(0.0, L - double(l))) : 0.0;
+                    float rho = f < 1.0 ? sampleAt(l, lv[l], t) : 0.f;
+                    used |= f < 1.0 ? 1u << l : 0u;
+                    if (f > 0.0) {
+                        const float coarse = sampleAt(l + 1, lv[l + 1], t);
+                        rho = float((1.0 - f) * double(rho > 0.f ? rho : 0.f) + f * double(coarse > 0.f ? coarse : 0.f));
+                        used |= 1u << (l + 1);
+                    }
+                    if (!(rho > 0.f)) continue;  // empty, negative or NaN
+                    if (!visit(t, rho, h)) {
+                        go = false;
+                        return false;
+                    }
+                }
+                kNext = k;
+                return true;
+            });
+            if (!go) return;
+        }
+    }
+
+    static constexpr int kMaxLevels = 16;
+
+private:
+    static constexpr double kInf = std::numeric_limits<double>::infinity();
+    struct Level {
+        double o[3], d[3];  // index position at world distance t: o + t·d
+        double len;         // |d|: index units per world unit along the ray
+    };
+    double bandStart(int l, double v0) const { return v0 * std::exp2(double(l) - mBias) / mTheta; }
+    float sampleAt(int l, const Level& r, double t)
+    {
+        const double p[3] = {r.o[0] + t * r.d[0], r.o[1] + t * r.d[1], r.o[2] + t * r.d[2]};
+        return sampler(l).sample(p);
+    }
+
+    double mTheta, mBias;
+    std::vector<std::unique_ptr<GridSampler>> mSamplers;
+};
+
+} // namespace cloudbake::render
