@@ -145,6 +145,37 @@ class Lod(unittest.TestCase):
         self.assertIn("--lod", err)
         self.assertFalse(os.path.exists(self.path("bad.vdb")))
 
+    def render(self, vdb_path, out, *flags):
+        rc, _, err = run(ARGS.cloudrender, vdb_path, "-o", out, "--camera", "0,1300,40000", "--look-at", "0,1300,0",
+                         "--fov", "5", "--res", "320x200", "--transparent", *flags)
+        self.assertEqual(rc, 0, err)
+        return out, err
+
+    @staticmethod
+    def luminance(path):
+        import OpenImageIO as oiio
+        a = oiio.ImageBuf(path).get_pixels(oiio.FLOAT)
+        return 0.2126 * a[..., 0] + 0.7152 * a[..., 1] + 0.0722 * a[..., 2]
+
+    def test_far_render_matches_full_grid(self):
+        """A cloud 40 km away: the levels' render within 3 % of level 0's mean luminance, correlation >= 0.95,
+        and its summary names the coarse levels it read; --no-lod and a file without levels read none."""
+        lod = self.bake(example("cumulus_humilis.json"), self.path("lod.vdb"), "--lod", "5")
+        a, err = self.render(lod, self.path("lod.png"))
+        m = re.search(r"levels? (\d+)(?:-(\d+))? of 5", err)
+        self.assertIsNotNone(m, err)
+        self.assertGreaterEqual(int(m.group(1)), 1, err)  # level 0 not read at all from 40 km
+        b, err0 = self.render(lod, self.path("full.png"), "--no-lod")
+        self.assertNotRegex(err0, r"levels? \d+")
+        la, lb = self.luminance(a), self.luminance(b)
+        self.assertGreater(lb.mean(), 0.005)  # the cloud is in the picture
+        self.assertAlmostEqual(la.mean() / lb.mean(), 1.0, delta=0.03)
+        self.assertGreaterEqual(np.corrcoef(la.ravel(), lb.ravel())[0, 1], 0.95)
+        # A file without levels renders exactly as --no-lod renders the file with them.
+        plain = self.bake(example("cumulus_humilis.json"), self.path("plain.vdb"))
+        c, _ = self.render(plain, self.path("plain.png"))
+        self.assertTrue(filecmp.cmp(b, c, shallow=False))
+
     def test_bad_values(self):
         """--lod 0, 17, 40, -1, x: exit 2, the flag named, nothing written."""
         for value in ("0", "17", "40", "-1", "x"):
