@@ -53,6 +53,7 @@ int plan(int argc, char** argv)
     auto* seedOpt = app.add_option("--seed", seed, "as for the bake")->check(CLI::Range(int64_t(0), int64_t(1) << 53));
     app.add_option("--voxel-size", job.voxelSize, "as for the bake");
     app.add_flag("--half", job.half, "as for the bake");
+    app.add_option("--lod", job.lod, "as for the bake: the script's tasks bake N levels of detail");
     app.add_option("--cloudbake", job.cloudbakePath, "the cloudbake the script runs (default: this one)");
     if (const auto status = cloudbake::parseCommandLine(app, argc, argv, "cloudbake plan")) return *status;
     if (*seedOpt) job.seed = seed;

@@ -115,6 +115,8 @@ int runPlanJob(const PlanJob& job)
     int count = job.tiles.value_or(1);  // with --tile-size: set once the scene is read
     if (count < 1 || count > kMaxTiles)
         throwUsage("--tiles " + std::to_string(count) + ": expected 1 to " + std::to_string(kMaxTiles) + " tiles");
+    if (job.lod < 1 || job.lod > kMaxLodLevels)
+        throwUsage("--lod " + std::to_string(job.lod) + ": expected 1 to " + std::to_string(kMaxLodLevels) + " levels");
     if (job.throttle < 0) throwUsage("--throttle " + std::to_string(job.throttle) + ": expected at least 1 task at once");
     if (job.cpusPerTask < 1 || job.cpusPerTask > 1024)
         throwUsage("--cpus-per-task " + std::to_string(job.cpusPerTask) + ": expected 1 to 1024");
@@ -231,6 +233,7 @@ int runPlanJob(const PlanJob& job)
         if (job.seed) flags += " --seed " + std::to_string(*job.seed);
         if (job.voxelSize) flags += " --voxel-size " + formatNumber(*job.voxelSize);
         if (job.half) flags += " --half";
+        if (job.lod > 1) flags += " --lod " + std::to_string(job.lod);
         std::string stem = input.name();
         for (char& c : stem)
             if (!std::isalnum((unsigned char)c) && c != '-' && c != '_') c = '_';

@@ -9,10 +9,9 @@
 // the level changes). The ray is cut into bands of constant l, [B_l, B_{l+1}) with
 // B_l = v₀·2^(l−bias)/θ; band l samples at the fixed world lattice t_k = (k + ½)·step·v_l
 // (v_l: level l's voxel along the ray), so the work falls with the distance, and skips empty
-// space by the DDA over level l's own tree (as fine as its samples; a coarser tree's leaves
-// hold more empty space), its spans widened by twice kSpanPadding: level l+1's trilinear
-// ramps reach one coarse voxel, two of level l's, past its active voxels, which lie within
-// a voxel of level l's. Band 0 takes level 0's own lattice.
+// space by the DDA over level 0's tree (the tightest: a coarse level's leaves hold the gaps
+// between clouds), its spans widened by the ramps of the coarsest level read. Before B_0
+// (L < 0) level 0 alone, on its own lattice.
 // Deterministic: every position depends on the ray only.
 #pragma once
 
@@ -55,19 +54,27 @@ public:
             if (!(lv[l].len > 0) || !std::isfinite(lv[l].len)) return;
         }
         const double v0 = 1.0 / lv[0].len;
-        for (int l = 0; l < n; ++l) {
-            const double b0 = l == 0 ? 0.0 : bandStart(l, v0), b1 = l + 1 < n ? bandStart(l + 1, v0) : kInf;
-            const double lo = b0, hi = std::min(b1, tMax);
+        // Segments: level 0 alone up to B_0 (L < 0), then each band l blending l and l+1, the
+        // last level alone; a segment that reads one level needs only that level's ramps.
+        for (int seg = -1; seg < n; ++seg) {
+            const int l = std::max(seg, 0);
+            const bool blend = seg >= 0 && l + 1 < n;
+            const double lo = seg < 0 ? 0.0 : bandStart(l, v0), hi = std::min(l + 1 < n && seg >= 0 ? bandStart(l + 1, v0) : seg < 0 ? bandStart(0, v0) : kInf, tMax);
             if (!(lo < hi)) continue;
-            const int c = l;  // the tree whose DDA skips empty space
-            const double pad = l + 1 < n ? 2.0 * kSpanPadding : kSpanPadding;
+            // Empty space is skipped by level 0's DDA, whatever the level sampled: its leaves
+            // are the tightest (a coarse level's leaves, 2^l times as wide, hold the gaps
+            // between clouds). Its spans are widened by the ramps of the coarsest level read:
+            // level l's trilinear support reaches 1.5 of its voxels, 1.5·2^l of level 0's,
+            // past level 0's active voxels.
+            const int c = 0;
+            const double pad = kSpanPadding * std::exp2(double(blend ? l + 1 : l));
             GridSampler& gc = sampler(c);
             if (gc.empty) continue;
             const Level& rc = lv[c];
             const double inv = 1.0 / rc.len;
             const double o[3] = {rc.o[0], rc.o[1], rc.o[2]}, dn[3] = {rc.d[0] * inv, rc.d[1] * inv, rc.d[2] * inv};
             // Clipped to the coarser level's box, which holds both levels' ramps (in world
-            // units, then level l's index units).
+            // units, then level 0's index units).
             const int cb = std::min(l + 1, n - 1);
             const Level& rb = lv[cb];
             const double invb = 1.0 / rb.len;
@@ -77,8 +84,8 @@ public:
             const double w0 = std::max(lo, t0 * invb), w1 = std::min(hi, t1 * invb);
             if (!(w0 < w1)) continue;
             t0 = w0 * rc.len, t1 = w1 * rc.len;
-            const double h = step / lv[l].len;  // world length per sample of band l
-            double kNext = -kInf;
+            const double h = step / lv[l].len;  // world length per sample of band l (level l's --step)
+            double kNext = -kInf;  // within a segment; segments do not overlap
             bool go = true;
             gc.traverse(o, dn, t0, t1, [&](double ta, double tb, int32_t) {
                 // The span in world units, widened for the trilinear ramps, within the band.

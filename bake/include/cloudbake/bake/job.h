@@ -38,6 +38,7 @@ struct PlanJob {
     std::optional<int64_t> seed;       // --seed, --voxel-size, --half: as the bake will get them
     std::optional<double> voxelSize;
     bool half = false;
+    int lod = 1;                       // --lod N: the tasks bake N levels of detail (the merge makes them again)
     std::string output;                // -o OUT.vdb: the merged grid; tile I is OUT_tile_000I.vdb
     std::string sbatch;                // --sbatch FILE: write the array job script
     int throttle = 0;                  // --throttle K: at most K tasks at once (%K; 0: no limit)
