@@ -159,7 +159,8 @@ class Lod(unittest.TestCase):
 
     def test_far_render_matches_full_grid(self):
         """A cloud 40 km away: the levels' render within 3 % of level 0's mean luminance, correlation >= 0.95,
-        and its summary names the coarse levels it read; --no-lod and a file without levels read none."""
+        and its summary names the coarse levels it read; the same bytes for any thread count and from the .nvdb;
+        --no-lod and a file without levels read none."""
         lod = self.bake(example("cumulus_humilis.json"), self.path("lod.vdb"), "--lod", "5")
         a, err = self.render(lod, self.path("lod.png"))
         m = re.search(r"levels? (\d+)(?:-(\d+))? of 5", err)
@@ -171,6 +172,14 @@ class Lod(unittest.TestCase):
         self.assertGreater(lb.mean(), 0.005)  # the cloud is in the picture
         self.assertAlmostEqual(la.mean() / lb.mean(), 1.0, delta=0.03)
         self.assertGreaterEqual(np.corrcoef(la.ravel(), lb.ravel())[0, 1], 0.95)
+        # The same bytes for 1 and 2 threads, and from the .nvdb's levels.
+        one, _ = self.render(lod, self.path("one.png"), "--threads", "1")
+        two, _ = self.render(lod, self.path("two.png"), "--threads", "2")
+        self.assertTrue(filecmp.cmp(one, two, shallow=False))
+        self.assertTrue(filecmp.cmp(one, a, shallow=False))
+        nano = self.bake(example("cumulus_humilis.json"), self.path("lod.nvdb"), "--lod", "5")
+        n, _ = self.render(nano, self.path("nano.png"))
+        self.assertTrue(filecmp.cmp(n, a, shallow=False))
         # A file without levels renders exactly as --no-lod renders the file with them.
         plain = self.bake(example("cumulus_humilis.json"), self.path("plain.vdb"))
         c, _ = self.render(plain, self.path("plain.png"))
