@@ -39,8 +39,9 @@ public:
     const FogGridData& data(int level) const { return mSamplers[size_t(level)]->d; }
     GridSampler& sampler(int level) { return *mSamplers[size_t(level)]; }
 
-    // One ray: visit(tw, rho, ds) for every sample with rho > 0 at world distance tw < tMax
-    // (ds: its world length), in ray order, until visit returns false. `used` gets the bit
+    // One ray: visit(tw, rho, ds, leaf) for every sample with rho > 0 at world distance tw <
+    // tMax (ds: its world length; leaf: level 0's leaf whose widened span holds it, −1 for a
+    // tile), in ray order, until visit returns false. `used` gets the bit
     // of every level a sample read.
     template <typename Visit>
     void walk(const Ray& wr, double tMax, double step, uint64_t& samples, uint32_t& used, Visit&& visit)
@@ -87,14 +88,14 @@ public:
             const double h = step / lv[l].len;  // world length per sample of band l (level l's --step)
             double kNext = -kInf;  // within a segment; segments do not overlap
             bool go = true;
-            gc.traverse(o, dn, t0, t1, [&](double ta, double tb, int32_t) {
+            gc.traverse(o, dn, t0, t1, [&](double ta, double tb, int32_t leaf) {
                 // The span in world units, widened for the trilinear ramps, within the band.
                 const double s0 = std::max(lo, (ta - pad) * inv), s1 = std::min(hi, (tb + pad) * inv);
                 double k = std::max(kNext, std::ceil(s0 / h - 0.5));
                 for (double t = (k + 0.5) * h; t < s1; k += 1.0, t = (k + 0.5) * h) {
                     ++samples;
-                    const double L = std::min(double(n - 1), std::max(0.0, std::log2(t * mTheta / v0) + mBias));
-                    const double f = l + 1 < n ? std::min(1.0, std::max(0.0, L - double(l))) : 0.0;
+                    // The blend weight (only where two levels are read: else 0).
+                    const double f = blend ? std::min(1.0, std::max(0.0, std::log2(t * mTheta / v0) + mBias - double(l))) : 0.0;
                     float rho = f < 1.0 ? sampleAt(l, lv[l], t) : 0.f;
                     used |= f < 1.0 ? 1u << l : 0u;
                     if (f > 0.0) {
@@ -103,7 +104,7 @@ public:
                         used |= 1u << (l + 1);
                     }
                     if (!(rho > 0.f)) continue;  // empty, negative or NaN
-                    if (!visit(t, rho, h)) {
+                    if (!visit(t, rho, h, leaf)) {
                         go = false;
                         return false;
                     }

@@ -104,14 +104,6 @@ struct Marcher::Impl {
         return res;
     }
 
-    // The cloud of level 0's leaf at index position p (eq. 3.20's alt), -1 where none.
-    int32_t cloudAt(const Vec3& p)
-    {
-        const FogTree::Leaf* leaf =
-            g.acc.probeLeaf(int32_t(floorToInt(p.x)), int32_t(floorToInt(p.y)), int32_t(floorToInt(p.z)));
-        return leaf ? light.clouds->leafCloud[size_t(leaf - d.tree.leaves)] : -1;
-    }
-
     // Both models' march over the levels of detail (level_sampler.h): the same sums as
     // march() and marchPhysical(), each sample from the level its footprint asks for, its
     // world length ds; the light looked up at level 0's index position, every sunEvery
@@ -130,7 +122,7 @@ struct Marcher::Impl {
         Vec3 L{0, 0, 0}, msIn{0, 0, 0};
         double tSun = -std::numeric_limits<double>::infinity(), tMs = tSun;
         uint32_t used = 0;
-        levels->walk(wr, tMaxWorld, step, res.samples, used, [&](double t, float rho, double ds) {
+        levels->walk(wr, tMaxWorld, step, res.samples, used, [&](double t, float rho, double ds, int32_t leaf) {
             const Vec3 p{o0.x + t * d0.x, o0.y + t * d0.y, o0.z + t * d0.z};
             const double dTau = kappa * double(rho) * ds;
             const double e = std::exp(-dTau), Tnext = T * e;
@@ -147,7 +139,8 @@ struct Marcher::Impl {
             } else {
                 double y0 = yMin, yI = yInv;
                 if (clouds) {
-                    const int32_t c = cloudAt(p);
+                    // The cloud of level 0's span, as march() takes it.
+                    const int32_t c = leaf >= 0 ? clouds->leafCloud[size_t(leaf)] : -1;
                     y0 = c >= 0 ? clouds->yMin[size_t(c)] : clouds->gridYMin;
                     yI = c >= 0 ? clouds->yInv[size_t(c)] : clouds->gridYInv;
                 }
