@@ -31,7 +31,7 @@ endforeach()
 # Levels of detail (--lod N): the mean kept, names and voxel sizes, determinism, tiles and
 # merge, bad values; a far render of the levels against the full grid's.
 foreach(case levels_keep_the_mean names_and_voxel_sizes deterministic_threads tiles_merge_with_levels bad_values
-             far_render_matches_full_grid)
+             far_render_matches_full_grid foreign_levels)
   add_test(NAME bake_lod_${case}
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/lod_test.py
                    --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender> --examples ${PROJECT_SOURCE_DIR}/examples Lod.test_${case})

@@ -185,6 +185,37 @@ class Lod(unittest.TestCase):
         c, _ = self.render(plain, self.path("plain.png"))
         self.assertTrue(filecmp.cmp(b, c, shallow=False))
 
+    def test_foreign_levels(self):
+        """A foreign file whose density_level_1 is not at twice the voxel size: exit 3 naming it and --no-lod,
+        no image; --no-lod renders it; a foreign file with well-formed levels uses them."""
+        def write(path, level_voxel):
+            g = vdb.FloatGrid()
+            g.name = "density"
+            g.gridClass = vdb.GridClass.FOG_VOLUME
+            g.transform = vdb.createLinearTransform(voxelSize=10.0)
+            g.fill((-40, -40, -40), (40, 40, 40), 1.0)
+            c = vdb.FloatGrid()
+            c.name = "density_level_1"
+            c.gridClass = vdb.GridClass.FOG_VOLUME
+            c.transform = vdb.createLinearTransform(voxelSize=level_voxel)
+            c.fill((-20, -20, -20), (20, 20, 20), 1.0)
+            vdb.write(path, grids=[g, c])
+            return path
+        far = ("--camera", "0,0,60000", "--look-at", "0,0,0", "--fov", "2", "--res", "64x64", "-q")
+        bad = write(self.path("bad.vdb"), 10.0)
+        out = self.path("bad.png")
+        rc, _, err = run(ARGS.cloudrender, bad, "-o", out, *far)
+        self.assertEqual(rc, 3, err)
+        self.assertIn("density_level_1", err)
+        self.assertIn("--no-lod", err)
+        self.assertFalse(os.path.exists(out))
+        rc, _, err = run(ARGS.cloudrender, bad, "-o", out, "--no-lod", *far)
+        self.assertEqual(rc, 0, err)
+        good = write(self.path("good.vdb"), 20.0)
+        rc, _, err = run(ARGS.cloudrender, good, "-o", self.path("good.png"), *far[:-1])
+        self.assertEqual(rc, 0, err)
+        self.assertRegex(err, r"levels? [01](-1)? of 2")
+
     def test_bad_values(self):
         """--lod 0, 17, 40, -1, x: exit 2, the flag named, nothing written."""
         for value in ("0", "17", "40", "-1", "x"):
