@@ -331,7 +331,16 @@ int runRenderJob(const RenderJob& job)
         } joiner{oceanThread};
         const CloudBoxes clouds = findClouds(grid);
         std::unique_ptr<LightPass> sunPass;
-        if (physical || sp.cast_shadows) sunPass = std::make_unique<LightPass>(grid, scene.sun.direction, sp.kappa, job.shadowStep, job.threads);
+        // With levels of detail and texels of 2 voxels or more, the sun pass marches level 1
+        // at half the step: the same texels and lattice, a quarter of the leaves (its
+        // voxels are the means of level 0's, so the optical depths agree). Not for an
+        // export, whose light grids are level 0's.
+        const bool coarseLight = levels.size() > 1 && job.shadowStep >= 2.0 && job.exportLight.empty();
+        if (physical || sp.cast_shadows) {
+            sunPass = std::make_unique<LightPass>(coarseLight ? levels[1] : grid, scene.sun.direction, sp.kappa,
+                                                  coarseLight ? job.shadowStep / 2.0 : job.shadowStep, job.threads);
+            if (coarseLight) sunPass->lookUpFrom(levels[1], grid);
+        }
         // The physical model: the sun single-scattered through the sun pass, everything
         // else from the multiple-scattering field (light/scatter_field.h).
         std::unique_ptr<ScatterField> field;

@@ -60,6 +60,9 @@ double dot3(const Vec3& a, const Vec3& b) { return a.x * b.x + a.y * b.y + a.z *
 
 struct LightPass::Impl {
     bool empty = true;
+    // lookUpFrom(): lookups come in another grid's index space, mapped to this pass's.
+    bool mapped = false;
+    Affine fromIndex, toIndex;  // the other grid's index → world, world → this grid's index
     Vec3 s, u, v;        // index-space frame, s towards the light (unit)
     double h = 1;        // texel side and lattice step, index units
     double u0 = 0, v0 = 0, sFar = 0;
@@ -296,8 +299,18 @@ LightPass::LightPass(const FogGrid& grid, const Vec3& towardsLight, double kappa
 
 LightPass::~LightPass() = default;
 
-double LightPass::opticalDepth(const Vec3& p) const { return mImpl->tauAt(p); }
-double LightPass::transmittance(const Vec3& p) const { return std::exp(-mImpl->tauAt(p)); }
+double LightPass::opticalDepth(const Vec3& p) const
+{
+    return mImpl->tauAt(mImpl->mapped ? mImpl->toIndex.apply(mImpl->fromIndex.apply(p)) : p);
+}
+double LightPass::transmittance(const Vec3& p) const { return std::exp(-opticalDepth(p)); }
+
+void LightPass::lookUpFrom(const FogGrid& built, const FogGrid& lookups)
+{
+    mImpl->mapped = true;
+    mImpl->fromIndex = lookups.data().indexToWorld;
+    mImpl->toIndex = built.data().worldToIndex;
+}
 
 namespace {
 

@@ -69,6 +69,9 @@ public:
     // Optical depth towards the light from an index-space point (κ included); ≥ 0, finite.
     double opticalDepth(const Vec3& indexPos) const;
     double transmittance(const Vec3& indexPos) const;
+    // Take lookups in `lookups`' index space from now on (the pass was built on `built`, a
+    // coarser level of detail of the same grid: marcher.h, LevelsOfDetail).
+    void lookUpFrom(const FogGrid& built, const FogGrid& lookups);
     const Stats& stats() const { return mStats; }
 
 private:
