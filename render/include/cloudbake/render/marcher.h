@@ -95,7 +95,8 @@ struct Lighting {
 // voxel size, each voxel the mean of its 2×2×2 children): each sample reads the level whose
 // voxel matches the pixel's footprint at its distance, L = log2(t·pixelAngle / voxel) + bias,
 // blending the two levels around L, and the samples of level l are 2^l times as far apart
-// (render/src/integrators/level_sampler.h). The light passes stay on level 0.
+// (render/src/integrators/level_sampler.h). The sun pass may march level 1 (job.cpp); the
+// lookups stay in level 0's index space (LightPass::lookUpFrom).
 struct LevelsOfDetail {
     const std::vector<FogGrid>* levels = nullptr;  // [0]: the grid rendered, [l]: its level l; none or one: no levels
     double pixelAngle = 0.0;                       // a pixel's angle, radians (camera fov / height)
