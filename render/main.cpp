@@ -53,6 +53,13 @@ int run(int argc, char** argv)
     addVec3(app, "--look-at", lookAt, "point the camera looks at (default: the grid's centre)");
     addVec3(app, "--up", up, "camera up vector (default 0,1,0)");
     app.add_option("--fov", job.fov, "vertical field of view in degrees (default 30)");
+    app.add_option("--shutter", job.shutter,
+                   "motion blur from the file's velocity grid: the shutter's length in frames, centred on the frame "
+                   "(default: the scene's camera.shutter, 0 = none)")
+        ->type_name("FRAMES");
+    app.add_option("--fps", job.fps,
+                   "with --shutter: frames per second, the shutter's frames in seconds (default: the grid's cloudbake_fps "
+                   "metadata, else the scene's animation.fps, 24)");
     app.add_flag("--transparent", job.transparent, "no background: alpha is the cloud's opacity");
     app.add_option("--kappa", job.kappa,
                    "extinction per world unit per unit density, eq. 3.17 (default: 0.01 for cloudbake's grids, else chosen "
@@ -71,7 +78,7 @@ int run(int argc, char** argv)
                    "ontogenetic (Taxén eq. 3.16-3.20, default), physical (single scattering of the sun + a multiple-scattering light field) or reference "
                    "(unbiased volumetric path tracing, --spp)")
         ->type_name("ontogenetic|physical|reference");
-    app.add_option("--spp", job.spp, "--lighting reference: samples per pixel (default 64)");
+    app.add_option("--spp", job.spp, "--lighting reference: samples per pixel (default: the scene's shading.spp, 64)");
     app.add_option("--seed", job.seed, "--lighting reference: seed of the random streams (default 0)");
     app.add_flag("--ocean", job.ocean,
                  "a spectral-synthesis sea under the clouds (altitude 0, wind 7 m/s) when the scene has no `ocean` section");

@@ -196,6 +196,7 @@ std::string toJson(const Scene& s, SceneParts parts)
     w.vec("up", s.camera.up);
     w.number("fov", s.camera.fovDeg);
     w.numbers("resolution", {double(s.camera.width), double(s.camera.height)});
+    w.number("shutter", s.camera.shutter);
     w.close();
     w.open("sun");
     w.vec("direction", s.sun.direction);
@@ -220,7 +221,10 @@ std::string toJson(const Scene& s, SceneParts parts)
     w.vec("I_l", s.shading.I_l);
     w.number("a_k", s.shading.a_k);
     w.number("a_e", s.shading.a_e);
-    w.text("model", s.shading.model == ShadingModel::Physical ? "physical" : "ontogenetic");
+    w.text("model", s.shading.model == ShadingModel::Physical    ? "physical"
+                    : s.shading.model == ShadingModel::Reference ? "reference"
+                                                                 : "ontogenetic");
+    w.integer("spp", s.shading.spp);
     w.boolean("cast_shadows", s.shading.cast_shadows);
     w.vec("cast_shadow_color", s.shading.cast_shadow_color);
     w.number("cast_shadow_strength", s.shading.cast_shadow_strength);

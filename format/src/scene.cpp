@@ -84,6 +84,7 @@ void readCamera(Section& r, Scene& s)
     cam.lookAt = c.optionalVec3("look_at");
     cam.up = c.vec3("up");
     cam.fovDeg = c.number("fov");
+    cam.shutter = c.number("shutter");
     const auto res = c.vec2("resolution");
     cam.width = int(res[0]);
     cam.height = int(res[1]);
@@ -133,7 +134,9 @@ void readShading(Section& r, Scene& s)
     p.I_l = colour(c, "I_l");
     p.a_k = c.number("a_k");
     p.a_e = c.number("a_e");
-    p.model = c.choice("model") == "physical" ? ShadingModel::Physical : ShadingModel::Ontogenetic;
+    const std::string model = c.choice("model");
+    p.model = model == "physical" ? ShadingModel::Physical : model == "reference" ? ShadingModel::Reference : ShadingModel::Ontogenetic;
+    p.spp = int(c.integer("spp"));
     p.cast_shadows = c.boolean("cast_shadows");
     p.cast_shadow_color = colour(c, "cast_shadow_color");
     p.cast_shadow_strength = c.number("cast_shadow_strength");

@@ -4,6 +4,7 @@
 #include "cloudbake/atomic_output.h"
 #include "cloudbake/error.h"
 #include "cloudbake/format/dump.h"
+#include "cloudbake/format/keys.h"
 #include "cloudbake/frames.h"
 #include "cloudbake/progress.h"
 #include "cloudbake/render/camera.h"
@@ -20,6 +21,7 @@
 #include "volume/lod_levels.h"
 #include "light/scatter_field.h"
 #include "integrators/reference_render.h"
+#include "volume/velocity_field.h"
 
 #include <algorithm>
 #include <chrono>
@@ -66,6 +68,11 @@ void checkJob(const RenderJob& job)
     if (job.kappa && !(*job.kappa >= 0 && std::isfinite(*job.kappa))) throwUsage("--kappa: expected a finite number >= 0");
     if (job.fov && !(*job.fov > 0 && *job.fov < 180))
         throwUsage("--fov " + formatNumber(*job.fov) + ": expected degrees in (0, 180)");
+    if (job.shutter && !(*job.shutter >= 0 && *job.shutter <= format::kMaxShutterFrames))
+        throwUsage("--shutter " + formatNumber(*job.shutter) + ": expected the shutter's length in frames, 0 to " +
+                   formatNumber(format::kMaxShutterFrames));
+    if (job.fps && !(*job.fps > 0 && *job.fps <= 1000))
+        throwUsage("--fps " + formatNumber(*job.fps) + ": expected frames per second in (0, 1000]");
     for (const auto& [flag, v] : {std::pair{"--camera", job.camera}, {"--look-at", job.lookAt}, {"--up", job.up}})
         if (v && !isFinite(*v)) throwUsage(std::string(flag) + ": expected three finite numbers X,Y,Z");
     if (job.sun && (!isFinite(*job.sun) || !(length(*job.sun) > 0)))
@@ -74,7 +81,8 @@ void checkJob(const RenderJob& job)
         throwUsage("--shadows " + job.shadows + ": expected on or off");
     if (!job.lighting.empty() && job.lighting != "ontogenetic" && job.lighting != "physical" && job.lighting != "reference")
         throwUsage("--lighting " + job.lighting + ": expected ontogenetic, physical or reference");
-    if ((job.spp || job.seed != 0) && job.lighting != "reference")
+    // Without --lighting the scene's shading.model decides (sceneOf checks it then).
+    if ((job.spp || job.seed != 0) && !job.lighting.empty() && job.lighting != "reference")
         throwUsage(std::string(job.spp ? "--spp" : "--seed") + ": only with --lighting reference");
     if (job.spp) reference::checkSpp(*job.spp);
     if (!(job.shadowStep > 0) || !std::isfinite(job.shadowStep) || job.shadowStep > 1e6)
@@ -94,13 +102,19 @@ format::Scene sceneOf(const RenderJob& job)
     if (job.lookAt) s.camera.lookAt = job.lookAt;
     if (job.up) s.camera.up = *job.up;
     if (job.fov) s.camera.fovDeg = *job.fov;
+    if (job.shutter) s.camera.shutter = *job.shutter;
     if (job.kappa) s.shading.kappa = *job.kappa;
     if (job.sun) s.sun.direction = *job.sun;
     if (!job.shadows.empty()) s.shading.cast_shadows = job.shadows == "on";
     if (job.ocean && !s.ocean) s.ocean = format::defaultOcean();
     if (!job.lighting.empty())
-        s.shading.model = job.lighting == "physical" || job.lighting == "reference" ? format::ShadingModel::Physical
-                                                                                   : format::ShadingModel::Ontogenetic;
+        s.shading.model = job.lighting == "physical"    ? format::ShadingModel::Physical
+                          : job.lighting == "reference" ? format::ShadingModel::Reference
+                                                        : format::ShadingModel::Ontogenetic;
+    if ((job.spp || job.seed != 0) && s.shading.model != format::ShadingModel::Reference)
+        throwUsage(std::string(job.spp ? "--spp" : "--seed") + ": only with --lighting reference (or a scene whose shading.model is reference)");
+    static_assert(reference::kMaxSpp == format::kMaxReferenceSpp, "the format's spp range is the path tracer's");
+    if (job.spp) s.shading.spp = int(*job.spp);
     return s;
 }
 
@@ -237,6 +251,21 @@ int runRenderJob(const RenderJob& job)
     const vdb::GridFile* file = job.file ? job.file : opened.get();
     const FogGrid grid = file ? loadFogGrid(*file, job.gridName) : loadFogGrids(inputsOf(job), job.gridName);
     if (!job.exportLight.empty()) checkNoLightGrids(grid);
+    // Motion blur (marcher.h): the velocity grid of the same file, its seconds at the bake's rate.
+    const bool blur = resolved.camera.shutter > 0 && wantImage;
+    if (blur && resolved.shading.model == format::ShadingModel::Reference)
+        throwUsage("--shutter with the reference path tracer: it has no motion blur; use ontogenetic or physical lighting");
+    if (blur && inputsOf(job).size() > 1)
+        throwUsage("--shutter with " + std::to_string(inputsOf(job).size()) + " files: motion blur reads one file's velocity; merge the tiles first (cloudbake merge)");
+    VelocityField velocity;
+    double fps = 0.0;
+    std::string fpsFrom;
+    if (blur) {
+        velocity = loadVelocityField(grid);
+        if (job.fps) fps = *job.fps, fpsFrom = "--fps";
+        else if ((fps = gridFramesPerSecond(grid)) > 0) fpsFrom = "the bake's";
+        else fps = resolved.animation.fps, fpsFrom = resolved.animation.present ? "the scene's animation.fps" : "the default";
+    }
     const Camera camera = frameCamera(resolved.camera, grid.worldBBox());
     // The eye rays' levels of detail: the ones the farthest footprint asks for (none with
     // --no-lod, or for the tiles of a bake, or an export).
@@ -274,13 +303,13 @@ int runRenderJob(const RenderJob& job)
                              (grid.info().nanovdb ? ", NanoVDB " + grid.info().type : "") + ")";
 
     // The reference path tracer needs no light passes: it has its own driver.
-    if (wantImage && job.lighting == "reference") {
+    if (wantImage && resolved.shading.model == format::ShadingModel::Reference) {
         std::unique_ptr<OceanSurface> surface;
         if (resolved.ocean && resolved.ocean->wind_speed > 0) surface = std::make_unique<OceanSurface>(*resolved.ocean);
         OceanView oceanView;
         if (resolved.ocean) oceanView = makeOceanView(*resolved.ocean, surface.get(), camera, scene.background);
         reference::ReferenceOptions ro;
-        ro.spp = job.spp ? int(*job.spp) : 64;
+        ro.spp = resolved.shading.spp;
         ro.threads = job.threads;
         ro.transparent = job.transparent;
         ro.quiet = job.quiet;
@@ -408,6 +437,10 @@ int runRenderJob(const RenderJob& job)
             ro.lod.levels = &levels;
             ro.lod.pixelAngle = pixelAngle(camera);
             ro.lod.bias = job.lodBias;
+            if (blur) {
+                ro.motion.velocity = &velocity;
+                ro.motion.shutterSeconds = resolved.camera.shutter / fps;
+            }
             Image img = renderImage(grid, camera, scene, ro);
             const auto tRendered = Clock::now();
             if (!job.image && physical && imageFormatFor(job.output) == ImageFormat::Png) toneMap(img, sp.exposure);
@@ -428,6 +461,10 @@ int runRenderJob(const RenderJob& job)
                                      " cells of " + formatNumber(std::round(field->stats().cell * 10) / 10) + " voxels, " +
                                      formatSeconds(field->stats().seconds) + ")"
                                : "") +
+                        (blur ? ", motion blur over a shutter of " + formatNumber(resolved.camera.shutter) +
+                                    (resolved.camera.shutter == 1 ? " frame (" : " frames (") +
+                                    formatNumber(resolved.camera.shutter / fps) + " s at " + formatNumber(fps) + " fps, " + fpsFrom + ")"
+                              : "") +
                         ", render " + formatSeconds(seconds(tLight1, tRendered)) +
                         ", write " + formatSeconds(seconds(tRendered, tWritten)) + "), " + kappaText + otherGrids(grid));
             if (resolved.ocean && oceanView.cameraUnderwater)

@@ -30,12 +30,16 @@ struct RenderJob {
     std::vector<double> resolution;  // --res W,H (empty: the scene's)
     std::optional<Vec3> camera, lookAt, up;
     std::optional<double> fov, kappa;
+    // --shutter S: motion blur over S frames centred on the frame, from the file's velocity grid
+    // (overrides camera.shutter); --fps F: the frames per second the shutter's frames are
+    // counted in (default: the grid's cloudbake_fps, else the scene's animation.fps, 24).
+    std::optional<double> shutter, fps;
     double step = 1.0;        // --step, voxels
     int samples = 4;          // --samples: rays per pixel where the image needs them (marcher.h)
     std::optional<Vec3> sun;  // --sun X,Y,Z: towards the sun (overrides sun.direction)
     std::string shadows;      // --shadows on|off (empty: the scene's shading.cast_shadows)
     std::string lighting;     // --lighting ontogenetic|physical|reference (empty: the scene's shading.model)
-    std::optional<long long> spp;  // --spp: samples per pixel of --lighting reference (unset: 64)
+    std::optional<long long> spp;  // --spp: samples per pixel of --lighting reference (unset: the scene's shading.spp)
     uint64_t seed = 0;        // --seed: the reference tracer's random streams
     bool ocean = false;       // --ocean: a sea with every default when the scene has none
     double shadowStep = 2.0;  // --shadow-step, voxels: the light pass's texel side and step
