@@ -53,6 +53,7 @@ int plan(int argc, char** argv)
     auto* seedOpt = app.add_option("--seed", seed, "as for the bake")->check(CLI::Range(int64_t(0), int64_t(1) << 53));
     app.add_option("--voxel-size", job.voxelSize, "as for the bake");
     app.add_flag("--half", job.half, "as for the bake");
+    app.add_option("--lod", job.lod, "as for the bake: the script's tasks bake N levels of detail");
     app.add_option("--cloudbake", job.cloudbakePath, "the cloudbake the script runs (default: this one)");
     if (const auto status = cloudbake::parseCommandLine(app, argc, argv, "cloudbake plan")) return *status;
     if (*seedOpt) job.seed = seed;
@@ -103,6 +104,8 @@ int main(int argc, char** argv)
         app.add_option("--frames", job.frames,
                        "bake frames A-B (or A) of the animation as OUT_0001.vdb ... named by frame number (overrides animation.frames)");
         app.add_flag("--half", job.half, "store values as 16-bit half floats");
+        app.add_option("--lod", job.lod,
+                       "write N levels of detail: density, density_level_1 ... at 2x, 4x ... the voxel size (1-16; default 1: none)");
         app.add_flag("--no-velocity", job.noVelocity,
                      "animated bakes: leave out the velocity grid (m/s, for motion blur) written beside density");
         app.add_option("--max-voxels", job.maxVoxels, "refuse bakes estimated past this many active voxels (default: from memory)")

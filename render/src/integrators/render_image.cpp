@@ -136,6 +136,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     };
 
     std::atomic<uint64_t> samples{0};
+    std::atomic<uint32_t> levelsUsed{0};
     auto tileBounds = [&](int tile, int& x0, int& y0, int& x1, int& y1) {
         x0 = (tile % tilesX) * kTile, y0 = (tile / tilesX) * kTile;
         x1 = std::min(img.width, x0 + kTile), y1 = std::min(img.height, y0 + kTile);
@@ -143,7 +144,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     // Pass 1: one ray through each pixel's centre.
     auto centreTile = [&](int tile) {
         uint64_t tileSamples = 0;
-        Marcher marcher(grid, sp.kappa, opt.stepVoxels, opt.light, opt.motion);
+        Marcher marcher(grid, sp.kappa, opt.stepVoxels, opt.light, opt.motion, opt.lod);
         const std::unique_ptr<Marcher> refl = reflectedMarcher();
         int x0, y0, x1, y1;
         tileBounds(tile, x0, y0, x1, y1);
@@ -158,6 +159,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                 rippledSea[p] = s.rippledSea;
             }
         samples += tileSamples;
+        levelsUsed |= marcher.levelsUsed();
         progress.advance();
     };
     // Pass 2 (anti-aliasing, marcher.h): a pixel whose centre value differs from one of its
@@ -186,7 +188,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                 if (!needs[size_t(y - y0) * kTile + size_t(x - x0)] && !(blur && touched[p])) continue;
                 ++tileRefined;
                 if (!marcher) {
-                    marcher = std::make_unique<Marcher>(grid, sp.kappa, opt.stepVoxels, opt.light, opt.motion);
+                    marcher = std::make_unique<Marcher>(grid, sp.kappa, opt.stepVoxels, opt.light, opt.motion, opt.lod);
                     refl = reflectedMarcher();
                 }
                 double sum[4] = {img.rgba[p * 4], img.rgba[p * 4 + 1], img.rgba[p * 4 + 2], img.rgba[p * 4 + 3]};
@@ -223,6 +225,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
                 refinedByTile[size_t(tile)].push_back(r);
             }
         samples += tileSamples;
+        if (marcher) levelsUsed |= marcher->levelsUsed();
         refinedPixels += tileRefined;
         refinedRays += tileRays;
         progress.advance();
@@ -247,6 +250,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     }
     progress.finish();
     img.samples = samples.load();
+    img.levelsUsed = levelsUsed.load();
     img.pixelSamples = spp;
     img.refinedPixels = refinedPixels.load();
     img.refinedRays = refinedRays.load();

@@ -18,6 +18,7 @@
 #include "cloudbake/render/scene.h"
 #include "cloudbake/strings.h"
 #include "light/light_export.h"
+#include "volume/lod_levels.h"
 #include "light/scatter_field.h"
 #include "integrators/reference_render.h"
 #include "volume/velocity_field.h"
@@ -125,6 +126,7 @@ std::string otherGrids(const FogGrid& grid)
     bool renderable = false;
     for (const GridInfo& g : grid.fileGrids()) {
         if (g.name == grid.name() && g.type == grid.info().type) continue;
+        if (g.name.rfind(grid.name() + "_level_", 0) == 0) continue;  // its levels of detail (the summary counts them)
         const bool usable = g.floatValues && g.gridClass != "level set";
         renderable = renderable || usable;
         s += std::string(s.empty() ? "" : ", ") + "'" + g.name + "' (" + g.type + (usable ? "" : ", not renderable") + ")";
@@ -242,7 +244,12 @@ int runRenderJob(const RenderJob& job)
     if (resolved.ocean && wantImage) checkOceanMemory(*resolved.ocean);  // before anything is allocated
 
     const auto t0 = Clock::now();
-    const FogGrid grid = job.file ? loadFogGrid(*job.file, job.gridName) : loadFogGrids(inputsOf(job), job.gridName);
+    // One file (or one in memory): kept open until its levels of detail are chosen by the
+    // camera (lod_levels.h).
+    std::unique_ptr<vdb::GridFile> opened;
+    if (!job.file && inputsOf(job).size() == 1) opened = std::make_unique<vdb::GridFile>(inputsOf(job)[0]);
+    const vdb::GridFile* file = job.file ? job.file : opened.get();
+    const FogGrid grid = file ? loadFogGrid(*file, job.gridName) : loadFogGrids(inputsOf(job), job.gridName);
     if (!job.exportLight.empty()) checkNoLightGrids(grid);
     // Motion blur (marcher.h): the velocity grid of the same file, its seconds at the bake's rate.
     const bool blur = resolved.camera.shutter > 0 && wantImage;
@@ -259,8 +266,14 @@ int runRenderJob(const RenderJob& job)
         else if ((fps = gridFramesPerSecond(grid)) > 0) fpsFrom = "the bake's";
         else fps = resolved.animation.fps, fpsFrom = resolved.animation.present ? "the scene's animation.fps" : "the default";
     }
-    const auto tLoaded = Clock::now();
     const Camera camera = frameCamera(resolved.camera, grid.worldBBox());
+    // The eye rays' levels of detail: the ones the farthest footprint asks for (none with
+    // --no-lod, or for the tiles of a bake, or an export).
+    std::vector<FogGrid> levels;
+    if (file && !job.noLod && wantImage && job.lighting != "reference")
+        levels = loadLevels(*file, grid, coarsestLevelNeeded(grid, camera, job.lodBias));
+    opened.reset();
+    const auto tLoaded = Clock::now();
     // κ (exposure.h): --kappa, else the scene file's, else cloudbake's physical default for
     // its own grids, else the grid's own.
     format::Scene shaded = resolved;
@@ -347,7 +360,16 @@ int runRenderJob(const RenderJob& job)
         } joiner{oceanThread};
         const CloudBoxes clouds = findClouds(grid);
         std::unique_ptr<LightPass> sunPass;
-        if (physical || sp.cast_shadows) sunPass = std::make_unique<LightPass>(grid, scene.sun.direction, sp.kappa, job.shadowStep, job.threads);
+        // With levels of detail and texels of 2 voxels or more, the sun pass marches level 1
+        // at half the step: the same texels and lattice, a quarter of the leaves (its
+        // voxels are the means of level 0's, so the optical depths agree). Not for an
+        // export, whose light grids are level 0's.
+        const bool coarseLight = levels.size() > 1 && job.shadowStep >= 2.0 && job.exportLight.empty();
+        if (physical || sp.cast_shadows) {
+            sunPass = std::make_unique<LightPass>(coarseLight ? levels[1] : grid, scene.sun.direction, sp.kappa,
+                                                  coarseLight ? job.shadowStep / 2.0 : job.shadowStep, job.threads);
+            if (coarseLight) sunPass->lookUpFrom(levels[1], grid);
+        }
         // The physical model: the sun single-scattered through the sun pass, everything
         // else from the multiple-scattering field (light/scatter_field.h).
         std::unique_ptr<ScatterField> field;
@@ -412,6 +434,9 @@ int runRenderJob(const RenderJob& job)
             ro.transparent = job.transparent;
             ro.quiet = job.quiet;
             if (resolved.ocean) ro.ocean = &oceanView;
+            ro.lod.levels = &levels;
+            ro.lod.pixelAngle = pixelAngle(camera);
+            ro.lod.bias = job.lodBias;
             if (blur) {
                 ro.motion.velocity = &velocity;
                 ro.motion.shutterSeconds = resolved.camera.shutter / fps;
@@ -423,6 +448,7 @@ int runRenderJob(const RenderJob& job)
             const auto tWritten = Clock::now();
             summary("cloudrender", job.quiet,
                     "wrote " + job.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what +
+ (img.levelsUsed ? ", " + levelsText(img.levelsUsed) + " of " + std::to_string(levelsInFile(grid)) : std::string()) +
                         ", " + formatCount(double(img.samples)) + " samples" + antialiasing(img) + ", in " + formatSeconds(seconds(t0, tWritten)) +
                         " (read " + formatSeconds(seconds(t0, tLoaded)) + ", light " + formatSeconds(seconds(tLight0, tLight1)) + " and " +
                         formatBytes(double(lightBytes)) + " for " + std::to_string(clouds.count()) + " cloud" +

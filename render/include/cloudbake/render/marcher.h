@@ -92,6 +92,18 @@ struct Lighting {
     int sunEvery = 1;
 };
 
+// Levels of detail (cloudbake --lod N: a grid NAME with NAME_level_1, … at 2×, 4× … its
+// voxel size, each voxel the mean of its 2×2×2 children): each sample reads the level whose
+// voxel matches the pixel's footprint at its distance, L = log2(t·pixelAngle / voxel) + bias,
+// blending the two levels around L, and the samples of level l are 2^l times as far apart
+// (render/src/integrators/level_sampler.h). The sun pass may march level 1 (job.cpp); the
+// lookups stay in level 0's index space (LightPass::lookUpFrom).
+struct LevelsOfDetail {
+    const std::vector<FogGrid>* levels = nullptr;  // [0]: the grid rendered, [l]: its level l; none or one: no levels
+    double pixelAngle = 0.0;                       // a pixel's angle, radians (camera fov / height)
+    double bias = 0.0;                             // --lod-bias: levels added to L (negative: finer)
+};
+
 // Motion blur (cloudrender --shutter; render/src/integrators/motion.h): each eye ray's density
 // is looked up at p − v(p)·t for the ray's Ray::time t; the light stays at the frame's instant.
 struct MotionBlur {
@@ -112,11 +124,15 @@ public:
     Marcher(const FogGrid& grid, double kappa, double stepVoxels);
     Marcher(const FogGrid& grid, double kappa, double stepVoxels, const Lighting& light);
     Marcher(const FogGrid& grid, double kappa, double stepVoxels, const Lighting& light, const MotionBlur& motion);
+    Marcher(const FogGrid& grid, double kappa, double stepVoxels, const Lighting& light, const MotionBlur& motion,
+            const LevelsOfDetail& lod);
     ~Marcher();
     Marcher(const Marcher&) = delete;
     Marcher& operator=(const Marcher&) = delete;
     // Only the part of the ray nearer than tMax (world distance; the sea plane) is marched.
     RayResult march(const Ray& worldRay, double tMax = std::numeric_limits<double>::infinity());
+    // The levels of detail the rays so far read, one bit per level (0 without levels).
+    uint32_t levelsUsed() const;
 
 private:
     struct Impl;
@@ -153,6 +169,7 @@ struct RenderOptions {
     // from its pixel's own sequence, and every pixel whose first ray reached the grid's
     // leaves gets all `samples` rays (anti-aliasing and the shutter are sampled together).
     MotionBlur motion;
+    LevelsOfDetail lod;                // the eye rays' levels of detail (none: level 0 only)
 };
 
 // Work estimate (samples) for the budget check: pixels × the longest possible ray.
