@@ -27,9 +27,14 @@ if(TARGET cloudbake)
 endif()
 # Byte-identical output across --threads is robustness.determinism (tests/robustness/); the sea
 # with cast shadows across --threads is ocean_cli.threads.
-foreach(case odd_transforms vdb_tool_sphere smoke_cache nanovdb foreign_kappa versions golden antialiasing sky_banding exr errors regressions examples pov
-    export_light export_light_errors)
-  # One unittest method of render_cli_test.py per test; SkipTest (a tool missing) exits 77.
+# One unittest method per test; SkipTest (a tool missing) exits 77. Grids other tools write
+# (render_foreign_test.py), then the rest (render_cli_test.py).
+foreach(case odd_transforms vdb_tool_sphere smoke_cache nanovdb foreign_kappa versions)
+  add_test(NAME render_cli.${case} COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/render_foreign_test.py
+    ${render_cli_args} ForeignGrids.test_${case})
+  set_tests_properties(render_cli.${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS render)
+endforeach()
+foreach(case golden antialiasing sky_banding exr errors regressions examples pov export_light export_light_errors)
   add_test(NAME render_cli.${case} COMMAND ${CLOUDBAKE_PYTHON} ${render_cli} ${render_cli_args} RenderCli.test_${case})
   set_tests_properties(render_cli.${case} PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS render)
 endforeach()

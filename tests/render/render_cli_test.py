@@ -1,6 +1,7 @@
-"""Integration tests of the real cloudrender on real files (what other tools write, the
-examples, refusals of bad input with their exit codes), where unit tests cannot reach: the
-program as users run it. Each test method of RenderCli is one CTest test:
+"""Integration tests of the real cloudrender as users run it, where unit tests cannot reach:
+the golden images, anti-aliasing, the sky's banding, EXR output, refusals of bad input with
+their exit codes, the examples, the POV-Ray export and the light export (grids that other
+tools write are render_foreign_test.py's). Each test method of RenderCli is one CTest test:
 
     render_cli_test.py --cloudrender EXE [--cloudbake EXE] [--examples DIR]
                        [--golden DIR] [--update-golden] [RenderCli.test_NAME ...]
@@ -10,366 +11,22 @@ a Blender Mantaflow smoke cache, examples baked by the real cloudbake. Images ar
 with OpenImageIO. Loops over inputs, views and formats are subtests. A test whose tool (vdb_tool, Blender,
 POV-Ray, a built cloudbake) is missing raises unittest.SkipTest; exit 77 = skipped.
 """
-import argparse
-import math
 import json
+import math
 import os
-import re
 import shutil
-import struct
-import subprocess
 import sys
-import tempfile
 import time
-import unittest
 
 import numpy as np
 import OpenImageIO as oiio
 import pyopenvdb as vdb
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(HERE, "..", "common"))
-import ctest_unittest  # noqa: E402
-
-ARGS = None  # set by main()
+import render_cli_common as common
+from render_cli_common import HERE, alpha_mask, blob_cloud, centroid, fog_grid, iou, read_image
 
 
-def read_image(path):
-    buf = oiio.ImageBuf(path)
-    px = buf.get_pixels(oiio.FLOAT)
-    if px is None or buf.has_error:
-        raise AssertionError(f"cannot read {path}: {buf.geterror()}")
-    return np.asarray(px), buf.spec()
-
-
-def alpha_mask(path, threshold=0.1):
-    px, _ = read_image(path)
-    if px.shape[2] != 4:
-        raise AssertionError(f"{path}: expected RGBA, found {px.shape[2]} channels")
-    return px[..., 3] > threshold
-
-
-def iou(a, b):
-    union = (a | b).sum()
-    return (a & b).sum() / union if union else 1.0
-
-
-def centroid(mask):
-    ys, xs = np.nonzero(mask)
-    return xs.mean() + 0.5, ys.mean() + 0.5
-
-
-# ----------------------------------------------------------------------------- grids
-
-def fog_grid(name="density"):
-    g = vdb.FloatGrid(0.0)
-    g.name = name
-    g.gridClass = vdb.GridClass.FOG_VOLUME
-    return g
-
-
-def fill_world_ellipsoid(grid, center, radii, rho=1.0):
-    """Set every voxel of `grid` whose world position lies inside the ellipsoid to a smooth
-    density ρ·(1 − r²), whatever the grid's transform."""
-    xf = grid.transform
-    corners = [(center[0] + sx * radii[0], center[1] + sy * radii[1], center[2] + sz * radii[2])
-               for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
-    idx = np.array([xf.worldToIndex(c) for c in corners])
-    lo = np.floor(idx.min(axis=0)).astype(int) - 1
-    hi = np.ceil(idx.max(axis=0)).astype(int) + 1
-    acc = grid.getAccessor()
-    for i in range(lo[0], hi[0] + 1):
-        for j in range(lo[1], hi[1] + 1):
-            for k in range(lo[2], hi[2] + 1):
-                w = xf.indexToWorld((i, j, k))
-                r2 = sum(((w[a] - center[a]) / radii[a]) ** 2 for a in range(3))
-                if r2 < 1.0:
-                    acc.setValueOn((i, j, k), float(rho * (1.0 - r2)))
-
-
-def odd_transform():
-    """Non-uniform scale (0.9, 0.45, 0.7), a rotation about a tilted axis, a translation
-    (row-vector matrix, as OpenVDB stores it)."""
-    s = np.diag([0.9, 0.45, 0.7])
-    a, b = 0.6, -0.45
-    rz = np.array([[math.cos(a), math.sin(a), 0], [-math.sin(a), math.cos(a), 0], [0, 0, 1]])
-    rx = np.array([[1, 0, 0], [0, math.cos(b), math.sin(b)], [0, -math.sin(b), math.cos(b)]])
-    m3 = s @ rz @ rx
-    m = np.eye(4)
-    m[:3, :3] = m3
-    m[3, :3] = [120.0, -35.0, 14.0]
-    return vdb.createLinearTransform(m.tolist())
-
-
-def blob_cloud():
-    """A small deterministic cloud: a few overlapping ellipsoids, voxel 1 m."""
-    g = fog_grid()
-    g.transform = vdb.createLinearTransform(voxelSize=1.0)
-    for c, r, rho in (((0, 0, 0), (14, 7, 9), 1.0), ((8, 5, 2), (8, 7, 7), 0.9), ((-9, 3, -1), (7, 6, 6), 1.2)):
-        fill_world_ellipsoid(g, c, r, rho)
-    return g
-
-
-# ----------------------------------------------------------------------------- cases
-
-
-class RenderCli(unittest.TestCase):
-    def setUp(self):
-        self.tmp = tempfile.mkdtemp(prefix=f"render_{self._testMethodName[5:]}_")
-
-    def tearDown(self):
-        # Kept after a failure, for a look at the images.
-        if getattr(self._outcome, "success", True):
-            shutil.rmtree(self.tmp, ignore_errors=True)
-        else:
-            print(f"(files kept in {self.tmp})")
-
-    def path(self, name):
-        return os.path.join(self.tmp, name)
-
-    def tool(self, args, expect=0, timeout=120):
-        """Run a program; with `expect` set, its exit status must be that."""
-        p = subprocess.run(args, capture_output=True, text=True, timeout=timeout)
-        if expect is not None:
-            self.assertEqual(p.returncode, expect,
-                             f"{' '.join(map(str, args))}: exit status\nstderr: {p.stderr}")
-        return p
-
-    def render(self, vdb_path, out, *flags, expect=0):
-        return self.tool([ARGS.cloudrender, vdb_path, "-o", out, "--quiet", *flags], expect=expect)
-
-    def test_odd_transforms(self):
-        """The same world-space ellipsoid in a plain grid and in a rotated, non-uniformly scaled,
-        translated grid stored as half floats covers the same pixels with the same opacity."""
-        center, radii = (120.0, -35.0, 14.0), (9.0, 6.0, 5.0)
-        plain = fog_grid()
-        plain.transform = vdb.createLinearTransform(voxelSize=0.5)
-        fill_world_ellipsoid(plain, center, radii)
-        odd = fog_grid()
-        odd.transform = odd_transform()
-        odd.saveFloatAsHalf = True
-        fill_world_ellipsoid(odd, center, radii)
-        vdb.write(self.path("plain.vdb"), grids=[plain])
-        vdb.write(self.path("odd.vdb"), grids=[odd])
-        flags = ["--res", "96x72", "--camera", "150,-20,60", "--look-at", "120,-35,14", "--fov", "35",
-                 "--kappa", "0.4", "--transparent"]
-        self.render(self.path("plain.vdb"), self.path("plain.png"), *flags)
-        self.render(self.path("odd.vdb"), self.path("odd.png"), *flags)
-        a, b = alpha_mask(self.path("plain.png")), alpha_mask(self.path("odd.png"))
-        self.assertTrue(a.sum() > 300, f"plain grid covers only {a.sum()} pixels")
-        self.assertTrue(iou(a, b) >= 0.95, f"odd-transform grid covers other pixels: IoU {iou(a, b):.3f}")
-        pa, _ = read_image(self.path("plain.png"))
-        pb, _ = read_image(self.path("odd.png"))
-        diff = np.abs(pa[..., 3] - pb[..., 3])
-        self.assertTrue(diff.mean() < 0.02, f"alpha differs by {diff.mean():.4f} on average")
-        # The grids' own voxel sizes differ by up to 2x: the same opacity shows κ is per world unit.
-
-    def test_vdb_tool_sphere(self):
-        """vdb_tool's fog sphere renders as a centred disc of the projected radius; its level set
-        (without -ls2fog) is refused, naming the grid's class."""
-        if not shutil.which("vdb_tool"):
-            self.skipTest("vdb_tool is not installed")
-        fog, ls = self.path("fog.vdb"), self.path("ls.vdb")
-        self.tool(["vdb_tool", "-sphere", "r=20", "center=0,0,0", "dim=96", "-ls2fog", "-write", fog])
-        self.tool(["vdb_tool", "-sphere", "r=20", "center=0,0,0", "dim=96", "-write", ls])
-        info = self.tool([ARGS.cloudrender, ls, "-o", self.path("ls.png")], expect=3).stderr
-        self.assertTrue("level set" in info and ls in info, f"level-set refusal message: {info}")
-        out = self.path("fog.png")
-        self.render(fog, out, "--res", "80x80", "--camera", "0,0,100", "--look-at", "0,0,0", "--fov", "30",
-                 "--kappa", "1", "--transparent")
-        m = alpha_mask(out, 0.5)
-        cx, cy = centroid(m)
-        self.assertTrue(abs(cx - 40) < 1 and abs(cy - 40) < 1, f"sphere centred at ({cx:.1f}, {cy:.1f}), expected (40, 40)")
-        # Projected radius of a sphere of radius 20 seen from 100: tan⁻¹ of the tangent cone.
-        half = math.tan(math.radians(15))
-        r_px = (math.tan(math.asin(20 / 100)) / half) * 40
-        r_meas = math.sqrt(m.sum() / math.pi)
-        self.assertTrue(abs(r_meas - r_px) < 2.5, f"disc radius {r_meas:.1f} px, expected {r_px:.1f} px")
-
-    def test_smoke_cache(self):
-        """A Blender Mantaflow smoke cache (OpenVDB format, half floats, a vector velocity grid)."""
-        if not shutil.which("blender"):
-            self.skipTest("blender is not installed")
-        cache = self.path("cache")
-        self.tool(["blender", "-b", "--factory-startup", "-P", os.path.join(HERE, "make_smoke_cache.py"), "--", cache, "3"],
-            timeout=300)
-        vdbf = os.path.join(cache, "data", "fluid_data_0003.vdb")
-        self.assertTrue(os.path.exists(vdbf), f"Blender wrote no {vdbf}")
-        out = self.path("smoke.png")
-        self.render(vdbf, out, "--res", "64x64", "--kappa", "20", "--transparent")
-        m = alpha_mask(out)
-        self.assertTrue(m.sum() > 50, f"smoke covers only {m.sum()} pixels")
-        # Default choice is `density`; --grid picks another float grid; a vector grid is refused.
-        self.render(vdbf, self.path("flame.png"), "--grid", "flame", "--res", "32x32")
-        flame, flame_spec = read_image(self.path("flame.png"))
-        self.assertEqual((flame_spec.width, flame_spec.height), (32, 32), "--grid flame: image size")
-        self.assertTrue(np.isfinite(flame).all(), "--grid flame: non-finite pixels")
-        err = self.tool([ARGS.cloudrender, vdbf, "-o", self.path("vel.png"), "--grid", "velocity"], expect=3).stderr
-        for word in ("velocity", "vec3s", "density", "flame", "temperature", "shadow"):
-            self.assertIn(word, err, "refusal of --grid velocity does not list it")
-        self.assertFalse(os.path.exists(self.path("vel.png")), "an output was left after a refusal")
-        # Any VDB renders without flags: with no flags but -o the smoke shows (kappa from the grid), the summary names
-        # the other grids, and --list prints them all like vdb_print.
-        err = self.render_noisy(vdbf, self.path("noflags.png"), "--res", "64x64")
-        self.assertIn("from the grid", err)
-        for word in ("flame", "temperature", "velocity", "--grid"):
-            self.assertIn(word, err, "the summary lists the file's other grids")
-        self.render(vdbf, self.path("noflags_t.png"), "--res", "64x64", "--transparent")
-        m = alpha_mask(self.path("noflags_t.png"))
-        self.assertTrue(m.sum() > 50, f"no-flag smoke covers only {m.sum()} pixels")
-        lst = self.tool([ARGS.cloudrender, vdbf, "--list"]).stdout
-        for word in ("density", "flame", "temperature", "shadow", "velocity", "Tree_float_5_4_3", "Tree_vec3s_5_4_3", "voxel", "->"):
-            self.assertIn(word, lst, "--list output")
-
-    # ---------------------------------------------------------------- any VDB, no flags needed
-
-    def render_noisy(self, vdb_path, out, *flags, expect=0):
-        """Render without --quiet: the summary line (stderr) is part of what is checked."""
-        return self.tool([ARGS.cloudrender, vdb_path, "-o", out, *flags], expect=expect).stderr
-
-    def assert_same_png(self, a, b, what):
-        with open(a, "rb") as fa, open(b, "rb") as fb:
-            self.assertTrue(fa.read() == fb.read(), f"{what}: {a} and {b} differ")
-
-    def assert_close_png(self, a, b, what, max_diff=3 / 255, mean_diff=0.25 / 255):
-        pa, _ = read_image(a)
-        pb, _ = read_image(b)
-        d = np.abs(pa - pb)
-        self.assertTrue(d.max() <= max_diff + 1e-6 and d.mean() <= mean_diff,
-                        f"{what}: differ by up to {d.max() * 255:.2f}/255, {d.mean() * 255:.4f}/255 on average")
-
-    def test_nanovdb(self):
-        """.nvdb input renders to the same image as the .vdb of the same grid: byte for byte for
-        float grids (cloudbake's and nanovdb_convert's, uncompressed, zip and blosc), within
-        3/255 per channel and 0.25/255 on average for Fp16 (16-bit quantization per leaf:
-        |error| <= (max - min)/131070 of the leaf's values). With no flags but -o."""
-        if not ARGS.cloudbake:
-            self.skipTest("cloudbake is not built")
-        tpl = os.path.join(ARGS.examples, "cumulus_humilis.json")
-        for name, extra in (("c.vdb", []), ("c.nvdb", []), ("ch.nvdb", ["--half"])):
-            self.tool([ARGS.cloudbake, tpl, "-o", self.path(name), "--voxel-size", "40", "--quiet", *extra])
-        res = ["--res", "96x64"]
-        err_vdb = self.render_noisy(self.path("c.vdb"), self.path("c_vdb.png"), *res)
-        err_nvdb = self.render_noisy(self.path("c.nvdb"), self.path("c_nvdb.png"), *res)
-        self.render(self.path("ch.nvdb"), self.path("ch_nvdb.png"), *res)
-        for err in (err_vdb, err_nvdb):
-            self.assertIn("cloudbake's physical default", err, "a cloudbake grid keeps kappa 0.01")
-        self.assertIn("NanoVDB float", err_nvdb)
-        self.assert_same_png(self.path("c_vdb.png"), self.path("c_nvdb.png"), "cloudbake .vdb vs .nvdb")
-        self.assert_close_png(self.path("c_vdb.png"), self.path("ch_nvdb.png"), "cloudbake .vdb vs Fp16 .nvdb")
-        lst = self.tool([ARGS.cloudrender, self.path("ch.nvdb"), "--list"]).stdout
-        self.assertIn("NanoVDB 32.", lst)
-        self.assertIn("Float16", lst)
-        # nanovdb_convert of a foreign grid with an odd transform (kappa chosen from the grid).
-        if not shutil.which("nanovdb_convert"):
-            self.skipTest("nanovdb_convert is not installed (libnanovdb-tools)")
-        g = fog_grid()
-        g.transform = odd_transform()
-        fill_world_ellipsoid(g, (120.0, -35.0, 14.0), (9.0, 6.0, 5.0))
-        t = fog_grid("temperature")
-        t.fill((0, 0, 0), (3, 3, 3), 300.0, True)
-        v = vdb.Vec3SGrid()
-        v.name = "velocity"
-        v.fill((0, 0, 0), (3, 3, 3), (1.0, 0.0, 0.0), True)
-        vdb.write(self.path("odd.vdb"), grids=[g, t, v])
-        self.render(self.path("odd.vdb"), self.path("odd_vdb.png"), *res)
-        for label, flags in (("none", []), ("zip", ["-z"]), ("blosc", ["-b"]), ("fp16", ["--fp16"])):
-            with self.subTest(codec=label):
-                nv = self.path(f"odd_{label}.nvdb")
-                self.tool(["nanovdb_convert", "-f", *flags, self.path("odd.vdb"), nv])
-                out = self.path(f"odd_{label}.png")
-                self.render(nv, out, *res)
-                if label == "fp16":
-                    self.assert_close_png(self.path("odd_vdb.png"), out, "nanovdb_convert --fp16")
-                else:
-                    self.assert_same_png(self.path("odd_vdb.png"), out, f"nanovdb_convert {label}")
-                # --grid picks another float grid of a NanoVDB file; a vector grid is refused.
-                self.render(nv, self.path("t.png"), "--grid", "temperature", "--res", "16x16")
-                err = self.tool([ARGS.cloudrender, nv, "-o", self.path("v.png"), "--grid", "velocity"], expect=3).stderr
-                self.assertIn("Vec3f", err)
-
-    def test_foreign_kappa(self):
-        """A grid without cloudbake metadata renders visibly with no flags (kappa from the grid);
-        a kappa that empties or saturates the image is named in the summary with a suggestion."""
-        g = fog_grid()
-        g.transform = odd_transform()
-        fill_world_ellipsoid(g, (120.0, -35.0, 14.0), (9.0, 6.0, 5.0), rho=37.0)  # any density scale
-        vdb.write(self.path("odd.vdb"), grids=[g])
-        res = ["--res", "96x72", "--transparent"]
-        err = self.render_noisy(self.path("odd.vdb"), self.path("odd.png"), *res)
-        self.assertIn("from the grid", err)
-        self.assertNotIn("note:", err, "the grid's own kappa needs no advice")
-        px, _ = read_image(self.path("odd.png"))
-        a = px[..., 3]
-        self.assertTrue((a > 0.1).sum() > 300 and a.max() > 0.9, f"no-flag render: {(a > 0.1).sum()} px, max alpha {a.max():.3f}")
-        self.assertTrue((a > 0.99).sum() < 0.9 * (a > 1 / 255).sum(), "the grid's kappa saturates the image")
-        chosen = re.search(r"kappa (\S+) \(from the grid", err).group(1)
-        for kappa, word in (("1e-7", "nearly empty"), ("1e5", "fully opaque")):
-            with self.subTest(kappa=kappa):
-                e = self.render_noisy(self.path("odd.vdb"), self.path("k.png"), *res, "--kappa", kappa)
-                self.assertIn(word, e)
-                self.assertIn(f"try --kappa {chosen} ", e, "the suggestion is the grid's kappa")
-        # The same grid scaled by 1000 renders the same picture (kappa follows the density scale).
-        g2 = fog_grid()
-        g2.transform = odd_transform()
-        fill_world_ellipsoid(g2, (120.0, -35.0, 14.0), (9.0, 6.0, 5.0), rho=37000.0)
-        vdb.write(self.path("odd1000.vdb"), grids=[g2])
-        self.render(self.path("odd1000.vdb"), self.path("odd1000.png"), *res)
-        self.assert_close_png(self.path("odd.png"), self.path("odd1000.png"), "density x1000", 2 / 255, 0.1 / 255)
-        # A scene that sets kappa wins; one that does not leaves the grid's rule.
-        scene = self.path("s.json")
-        with open(scene, "w") as f:
-            f.write('{"cloudbake": 1, "shading": {"kappa": 1e-7}}')
-        e = self.render_noisy(self.path("odd.vdb"), self.path("k.png"), *res, "--scene", scene)
-        self.assertIn("the scene's shading.kappa", e)
-        with open(scene, "w") as f:
-            f.write('{"cloudbake": 1, "shading": {}}')
-        e = self.render_noisy(self.path("odd.vdb"), self.path("k.png"), *res, "--scene", scene)
-        self.assertIn("from the grid", e)
-        # vdb_tool's fog sphere, no flags at all but -o.
-        if not shutil.which("vdb_tool"):
-            self.skipTest("vdb_tool is not installed")
-        fog = self.path("fog.vdb")
-        self.tool(["vdb_tool", "-sphere", "r=20", "center=0,0,0", "dim=96", "-ls2fog", "-write", fog])
-        self.render(fog, self.path("fog.png"), "--res", "64x64", "--transparent")
-        m = alpha_mask(self.path("fog.png"), 0.5)
-        self.assertTrue(m.sum() > 200, f"vdb_tool sphere covers only {m.sum()} pixels")
-
-    def test_versions(self):
-        """Files by other writers and versions: the OpenVDB 10 (Debian) file as written, the same
-        bytes with the header's library version patched to 12.0 (what Blender 4's OpenVDB 11/12
-        writes: file format 224, a newer library; made by patching here, no such writer being
-        installed), and format 225 with library 13.0 (what OpenVDB 13 writes for a float grid:
-        224's bytes, the version changed; made by patching here too) render identically;
-        format versions outside 222-225 are refused by number."""
-        g = blob_cloud()
-        vdb.write(self.path("v10.vdb"), grids=[g])
-        data = open(self.path("v10.vdb"), "rb").read()
-        version, major, minor = struct.unpack("<III", data[8:20])
-        self.assertEqual((version, major), (224, 10), "Debian's OpenVDB 10 writes format 224")
-        patched = data[:12] + struct.pack("<II", 12, 0) + data[20:]
-        with open(self.path("v12.vdb"), "wb") as f:
-            f.write(patched)
-        lst = self.tool([ARGS.cloudrender, self.path("v12.vdb"), "--list"]).stdout
-        self.assertIn("file format 224, written by OpenVDB 12.0", lst)
-        self.render(self.path("v10.vdb"), self.path("v10.png"), "--res", "64x48")
-        self.render(self.path("v12.vdb"), self.path("v12.png"), "--res", "64x48")
-        self.assert_same_png(self.path("v10.png"), self.path("v12.png"), "library version 10.0 vs 12.0")
-        with open(self.path("v13.vdb"), "wb") as f:
-            f.write(data[:8] + struct.pack("<III", 225, 13, 0) + data[20:])
-        lst = self.tool([ARGS.cloudrender, self.path("v13.vdb"), "--list"]).stdout
-        self.assertIn("file format 225, written by OpenVDB 13.0", lst)
-        self.render(self.path("v13.vdb"), self.path("v13.png"), "--res", "64x48")
-        self.assert_same_png(self.path("v10.png"), self.path("v13.png"), "file format 224 vs 225")
-        for v in (221, 226, 300):
-            with self.subTest(version=v):
-                p = self.path(f"v{v}.vdb")
-                with open(p, "wb") as f:
-                    f.write(data[:8] + struct.pack("<I", v) + data[12:])
-                err = self.tool([ARGS.cloudrender, p, "-o", self.path("x.png")], expect=3).stderr
-                self.assertIn(f"version {v}", err)
-                self.assertIn("222 to 225", err)
-
+class RenderCli(common.RenderCliCase):
     def test_golden(self):
         """64x48 renders of a deterministic pyopenvdb cloud against committed golden PNGs: the
         ontogenetic model without and with cast shadows, and --lighting physical, each over
@@ -385,8 +42,8 @@ class RenderCli(unittest.TestCase):
             with self.subTest(image=name):
                 out = self.path(name + ".png")
                 self.render(self.path("blobs.vdb"), out, "--res", "64x48", "--kappa", "0.15", *flags)
-                golden = os.path.join(ARGS.golden, name + ".png")
-                if ARGS.update_golden:
+                golden = os.path.join(common.ARGS.golden, name + ".png")
+                if common.ARGS.update_golden:
                     shutil.copy(out, golden)
                     continue
                 a, sa = read_image(out)
@@ -444,7 +101,7 @@ class RenderCli(unittest.TestCase):
             self.render(self.path("cube.vdb"), self.path(f"cube_t{t}.png"), *view, "--threads", t)
             outs.append(open(self.path(f"cube_t{t}.png"), "rb").read())
         self.assertEqual(outs[0], outs[1], "--threads 1 and 2 differ with anti-aliasing")
-        err = self.tool([ARGS.cloudrender, self.path("cube.vdb"), "-o", self.path("x.png"), "--samples", "0"], expect=2).stderr
+        err = self.tool([common.ARGS.cloudrender, self.path("cube.vdb"), "-o", self.path("x.png"), "--samples", "0"], expect=2).stderr
         self.assertIn("--samples 0: expected rays per pixel from 1 to 256", err)
         self.assertFalse(os.path.exists(self.path("x.png")))
 
@@ -508,7 +165,7 @@ class RenderCli(unittest.TestCase):
         cases = {
             "empty.vdb": b"",
             "text.vdb": b"this is not a vdb file\n" * 10,
-            "png.vdb": open(os.path.join(ARGS.golden, "blobs_sky.png"), "rb").read(),
+            "png.vdb": open(os.path.join(common.ARGS.golden, "blobs_sky.png"), "rb").read(),
             "random.vdb": np.random.default_rng(7).integers(0, 256, 4096, dtype=np.uint8).tobytes(),
         }
         for cut in (4, 12, 30, 100, len(raw) // 3, len(raw) // 2, len(raw) - 7):
@@ -525,7 +182,7 @@ class RenderCli(unittest.TestCase):
                 open(p, "wb").write(data)
                 out = self.path(name + ".png")
                 t0 = time.monotonic()
-                r = self.tool([ARGS.cloudrender, p, "-o", out], expect=None, timeout=60)
+                r = self.tool([common.ARGS.cloudrender, p, "-o", out], expect=None, timeout=60)
                 dt = time.monotonic() - t0
                 if name.startswith("mut") and r.returncode == 0:
                     # A mutation in padding or a value may leave a valid file: then a whole PNG.
@@ -536,27 +193,27 @@ class RenderCli(unittest.TestCase):
                 self.assertFalse(os.path.exists(out), "output left behind")
                 self.assertLess(dt, 10, "seconds to refuse")
         # A template or scene given where a grid belongs: said in words, not a byte offset.
-        scene = os.path.join(ARGS.examples, "field_humilis.json")
-        err = self.tool([ARGS.cloudrender, scene, "-o", self.path("json.png")], expect=3).stderr
+        scene = os.path.join(common.ARGS.examples, "field_humilis.json")
+        err = self.tool([common.ARGS.cloudrender, scene, "-o", self.path("json.png")], expect=3).stderr
         self.assertIn("it is JSON, not a grid", err)
         self.assertNotIn("byte offset", err)
         # --help names the program, not the path it was started by.
-        out = self.tool([ARGS.cloudrender, "--help"], expect=0).stdout
+        out = self.tool([common.ARGS.cloudrender, "--help"], expect=0).stdout
         self.assertIn("Usage: cloudrender ", out)
         # -q is --quiet, as in cloudbake: nothing on stderr.
-        r = self.tool([ARGS.cloudrender, good, "-q", "-o", self.path("quiet.png"), "--res", "32x24"], expect=0)
+        r = self.tool([common.ARGS.cloudrender, good, "-q", "-o", self.path("quiet.png"), "--res", "32x24"], expect=0)
         self.assertEqual(r.stderr, "")
         # The POV-Ray hint renders without the interactive preview (-D).
-        r = self.tool([ARGS.cloudrender, good, "--export-pov", self.path("hint.pov"), "--res", "32x24"], expect=0)
+        r = self.tool([common.ARGS.cloudrender, good, "--export-pov", self.path("hint.pov"), "--res", "32x24"], expect=0)
         self.assertIn("render with: povray -D +I", r.stderr)
         # A missing --grid lists the file's grids.
-        err = self.tool([ARGS.cloudrender, good, "-o", self.path("x.png"), "--grid", "nope"], expect=3).stderr
+        err = self.tool([common.ARGS.cloudrender, good, "-o", self.path("x.png"), "--grid", "nope"], expect=3).stderr
         self.assertTrue("'density'" in err and "Tree_float_5_4_3" in err, f"missing --grid message: {err}")
         # Limits before allocation: refused at once, with the size in the message.
         for res, code in (("70000x10", 4), ("65536x65536", 4), ("0x10", 2), ("10", 2)):
             with self.subTest(res=res):
                 t0 = time.monotonic()
-                err = self.tool([ARGS.cloudrender, good, "-o", self.path("x.png"), "--res", res], expect=code).stderr
+                err = self.tool([common.ARGS.cloudrender, good, "-o", self.path("x.png"), "--res", res], expect=code).stderr
                 self.assertLess(time.monotonic() - t0, 1.0, f"--res {res} not refused at once")
                 if code == 4:
                     self.assertIn(res, err, "message lacks the size")
@@ -564,16 +221,16 @@ class RenderCli(unittest.TestCase):
         same = self.path("same.png")
         shutil.copy(good, same)
         before = open(same, "rb").read()
-        self.tool([ARGS.cloudrender, same, "-o", same], expect=5)
-        self.tool([ARGS.cloudrender, same, "-o", os.path.join(self.tmp, ".", "same.png")], expect=5)
+        self.tool([common.ARGS.cloudrender, same, "-o", same], expect=5)
+        self.tool([common.ARGS.cloudrender, same, "-o", os.path.join(self.tmp, ".", "same.png")], expect=5)
         self.assertEqual(open(same, "rb").read(), before, "input changed")
         # Missing output folder; unknown extension; bad flags.
-        self.tool([ARGS.cloudrender, good, "-o", self.path("no/such/dir/x.png")], expect=5)
-        self.tool([ARGS.cloudrender, good, "-o", self.path("x.tif")], expect=2)
-        self.tool([ARGS.cloudrender, good, "-o", self.path("x.png"), "--camera", "1,2"], expect=2)
-        self.tool([ARGS.cloudrender, good, "-o", self.path("x.png"), "--fov", "200"], expect=2)
-        self.tool([ARGS.cloudrender, good], expect=2)
-        self.tool([ARGS.cloudrender, self.path("does-not-exist.vdb"), "-o", self.path("x.png")], expect=3)
+        self.tool([common.ARGS.cloudrender, good, "-o", self.path("no/such/dir/x.png")], expect=5)
+        self.tool([common.ARGS.cloudrender, good, "-o", self.path("x.tif")], expect=2)
+        self.tool([common.ARGS.cloudrender, good, "-o", self.path("x.png"), "--camera", "1,2"], expect=2)
+        self.tool([common.ARGS.cloudrender, good, "-o", self.path("x.png"), "--fov", "200"], expect=2)
+        self.tool([common.ARGS.cloudrender, good], expect=2)
+        self.tool([common.ARGS.cloudrender, self.path("does-not-exist.vdb"), "-o", self.path("x.png")], expect=3)
         # The light: a zero or non-finite sun, bad modes, bad physical parameters
         # are usage errors naming the flag or the scene field; nothing is written.
         light_flags = ((["--sun", "0,0,0"], "--sun"), (["--sun", "nan,1,0"], "--sun"), (["--sun", "inf,1,0"], "--sun"),
@@ -581,7 +238,7 @@ class RenderCli(unittest.TestCase):
                        (["--shadow-step", "0"], "--shadow-step"))
         for flags, named in light_flags:
             with self.subTest(flags=flags):
-                err = self.tool([ARGS.cloudrender, good, "-o", self.path("l.png")] + flags, expect=2).stderr
+                err = self.tool([common.ARGS.cloudrender, good, "-o", self.path("l.png")] + flags, expect=2).stderr
                 self.assertIn(named, err)
                 self.assertFalse(os.path.exists(self.path("l.png")), "output written")
         for field, value, pointer in (("sun", {"direction": [0, 0, 0]}, "/sun/direction"),
@@ -592,7 +249,7 @@ class RenderCli(unittest.TestCase):
                 scene = self.path("bad_scene.json")
                 with open(scene, "w") as f:
                     json.dump({"cloudbake": 1, field: value}, f)
-                err = self.tool([ARGS.cloudrender, good, "--scene", scene, "-o", self.path("l.png"),
+                err = self.tool([common.ARGS.cloudrender, good, "--scene", scene, "-o", self.path("l.png"),
                                  "--lighting", "physical"], expect=2).stderr
                 self.assertIn(pointer, err)
                 self.assertFalse(os.path.exists(self.path("l.png")), "output written")
@@ -609,18 +266,18 @@ class RenderCli(unittest.TestCase):
             with self.subTest(input=name):
                 p = os.path.join(folder, name)
                 out = self.path(name + ".png")
-                r = self.tool([ARGS.cloudrender, p, "-o", out], expect=3, timeout=60)
+                r = self.tool([common.ARGS.cloudrender, p, "-o", out], expect=3, timeout=60)
                 self.assertIn(p, r.stderr, "message lacks the path")
                 self.assertFalse(os.path.exists(out), "output written")
 
     def test_examples(self):
         """The three examples baked by the real cloudbake render as centred clouds."""
-        if not ARGS.cloudbake or not os.access(ARGS.cloudbake, os.X_OK):
+        if not common.ARGS.cloudbake or not os.access(common.ARGS.cloudbake, os.X_OK):
             self.skipTest("cloudbake is not built")
         for name in ("cumulus_humilis", "cumulus_mediocris", "cumulus_congestus"):
             with self.subTest(example=name):
                 v = self.path(name + ".vdb")
-                self.tool([ARGS.cloudbake, os.path.join(ARGS.examples, name + ".json"), "-o", v, "--quiet"], timeout=300)
+                self.tool([common.ARGS.cloudbake, os.path.join(common.ARGS.examples, name + ".json"), "-o", v, "--quiet"], timeout=300)
                 out = self.path(name + ".png")
                 self.render(v, out, "--res", "90x60", "--transparent")
                 m = alpha_mask(out)
@@ -644,7 +301,7 @@ class RenderCli(unittest.TestCase):
             with self.subTest(view=view):
                 pov = self.path(f"{view}.pov")
                 ours = self.path(f"{view}_ours.png")
-                self.tool([ARGS.cloudrender, self.path("blobs.vdb"), "-o", ours, "--export-pov", pov, "--res", "96x64", "--kappa", "0.15",
+                self.tool([common.ARGS.cloudrender, self.path("blobs.vdb"), "-o", ours, "--export-pov", pov, "--res", "96x64", "--kappa", "0.15",
                      "--transparent", "--quiet", *cam])
                 self.assertTrue(os.path.exists(pov[:-4] + ".df3"), "no df3 written")
                 theirs = self.path(f"{view}_pov.png")
@@ -656,7 +313,7 @@ class RenderCli(unittest.TestCase):
                 print(f"pov {view}: IoU {score:.3f} ({a.sum()} vs {b.sum()} pixels)")
                 self.assertGreaterEqual(score, 0.9, "POV-Ray and cloudrender masks differ: IoU")
         # Without --transparent the .pov has a sky and no +UA alpha hole.
-        self.tool([ARGS.cloudrender, self.path("blobs.vdb"), "--export-pov", self.path("sky.pov"), "--res", "48x32", "--quiet"])
+        self.tool([common.ARGS.cloudrender, self.path("blobs.vdb"), "--export-pov", self.path("sky.pov"), "--res", "48x32", "--quiet"])
         text = open(self.path("sky.pov")).read()
         self.assertTrue("sky_sphere" in text and "right <-" in text, "sky or mirrored camera missing from the .pov")
         # The df3: big-endian sizes = active box + 2 (padding), values scaled to 65535 at most.
@@ -672,7 +329,7 @@ class RenderCli(unittest.TestCase):
     # ------------------------------------------------------------------ --export-light
 
     def export_light(self, src, out, *flags, expect=0):
-        return self.tool([ARGS.cloudrender, src, "--export-light", out, "--quiet", *flags], expect=expect)
+        return self.tool([common.ARGS.cloudrender, src, "--export-light", out, "--quiet", *flags], expect=expect)
 
     def assert_light_grids(self, src, out):
         """OUT holds the density (same name, values, transform, active voxels) and the light
@@ -735,15 +392,15 @@ class RenderCli(unittest.TestCase):
             self.assertAlmostEqual(column[depth] / column[0], want, delta=0.1 * want,
                                    msg=f"T at depth {depth} voxels relative to the face")
         self.assertEqual(t["sun_direction"], "0,1,0")
-        self.assertIn("wrote " + self.path("again.vdb"), self.tool([ARGS.cloudrender, cube, "--export-light", self.path("again.vdb"),
+        self.assertIn("wrote " + self.path("again.vdb"), self.tool([common.ARGS.cloudrender, cube, "--export-light", self.path("again.vdb"),
                                                  "--lighting", "physical", "--sun", "0,1,0", "--kappa", "0.4"]).stderr)
         # Together with an image, the same grids.
-        self.tool([ARGS.cloudrender, cube, "-o", self.path("cube.png"), "--res", "32x24", "--export-light", self.path("both.vdb"),
+        self.tool([common.ARGS.cloudrender, cube, "-o", self.path("cube.png"), "--res", "32x24", "--export-light", self.path("both.vdb"),
                    "--lighting", "physical", "--sun", "0,1,0", "--kappa", "0.4", "--quiet"])
         self.assertTrue(os.path.exists(self.path("cube.png")) and os.path.exists(self.path("both.vdb")))
-        if ARGS.cloudbake and os.access(ARGS.cloudbake, os.X_OK):
+        if common.ARGS.cloudbake and os.access(common.ARGS.cloudbake, os.X_OK):
             baked = self.path("c.vdb")
-            self.tool([ARGS.cloudbake, os.path.join(ARGS.examples, "cumulus_humilis.json"), "-o", baked, "--voxel-size", "40", "--quiet"])
+            self.tool([common.ARGS.cloudbake, os.path.join(common.ARGS.examples, "cumulus_humilis.json"), "-o", baked, "--voxel-size", "40", "--quiet"])
             self.export_light(baked, self.path("c_light.vdb"), "--lighting", "physical")
             self.assert_light_grids(baked, self.path("c_light.vdb"))
 
@@ -762,7 +419,7 @@ class RenderCli(unittest.TestCase):
         ]
         for args, code, words, absent in cases:
             with self.subTest(args=args[1:]):
-                p = self.tool([ARGS.cloudrender, *args], expect=code)
+                p = self.tool([common.ARGS.cloudrender, *args], expect=code)
                 self.assertIn("--export-light", p.stderr)
                 self.assertIn(words, p.stderr)
                 if absent:
@@ -771,24 +428,13 @@ class RenderCli(unittest.TestCase):
         # An input that already holds light grids (an exported file) is refused before any work.
         self.export_light(src, out, "--lighting", "physical")
         again = self.path("again.vdb")
-        p = self.tool([ARGS.cloudrender, out, "--export-light", again, "--lighting", "physical"], expect=2)
+        p = self.tool([common.ARGS.cloudrender, out, "--export-light", again, "--lighting", "physical"], expect=2)
         self.assertIn("--export-light", p.stderr)
         self.assertIn("already holds a grid named 'sun_transmittance'", p.stderr)
         self.assertFalse(os.path.exists(again))
 
 
-def main():
-    global ARGS
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--cloudrender", required=True)
-    ap.add_argument("--cloudbake", default="")
-    ap.add_argument("--examples", default=os.path.join(HERE, "..", "..", "examples"))
-    ap.add_argument("--golden", default=os.path.join(HERE, "golden"))
-    ap.add_argument("--update-golden", action="store_true")
-    ap.add_argument("tests", nargs="*", help="RenderCli or RenderCli.test_NAME (default: all)")
-    ARGS = ap.parse_args()
-    return ctest_unittest.main(ARGS.tests)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(common.main(__doc__))
