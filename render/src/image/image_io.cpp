@@ -237,18 +237,7 @@ using WriteExrFn = int (*)(const char*, int, int, const float*, char*, size_t);
 WriteExrFn loadExrWriter()
 {
     static const WriteExrFn fn = [] {
-        ModulePaths paths;
-        paths.fileName = "libcloudbake_render_exr.so";
-#ifdef CLOUDBAKE_RENDER_EXR_MODULE_FROM_BIN
-        paths.fromBin = CLOUDBAKE_RENDER_EXR_MODULE_FROM_BIN;
-#endif
-#ifdef CLOUDBAKE_RENDER_EXR_MODULE
-        paths.buildTree = CLOUDBAKE_RENDER_EXR_MODULE;
-#endif
-#ifdef CLOUDBAKE_RENDER_EXR_MODULE_INSTALLED
-        paths.installed = CLOUDBAKE_RENDER_EXR_MODULE_INSTALLED;
-#endif
-        return reinterpret_cast<WriteExrFn>(findModuleSymbol(paths, "cloudbake_write_exr"));
+        return reinterpret_cast<WriteExrFn>(findModuleSymbol(exrModulePaths(), "cloudbake_write_exr"));
     }();
     return fn;
 }

@@ -26,4 +26,36 @@ void* findModuleSymbol(const ModulePaths& paths, const char* name)
     return nullptr;
 }
 
+ModulePaths exrModulePaths()
+{
+    ModulePaths paths;
+    paths.fileName = "libcloudbake_render_exr.so";
+#ifdef CLOUDBAKE_RENDER_EXR_MODULE_FROM_BIN
+    paths.fromBin = CLOUDBAKE_RENDER_EXR_MODULE_FROM_BIN;
+#endif
+#ifdef CLOUDBAKE_RENDER_EXR_MODULE
+    paths.buildTree = CLOUDBAKE_RENDER_EXR_MODULE;
+#endif
+#ifdef CLOUDBAKE_RENDER_EXR_MODULE_INSTALLED
+    paths.installed = CLOUDBAKE_RENDER_EXR_MODULE_INSTALLED;
+#endif
+    return paths;
+}
+
+ModulePaths vdbModulePaths()
+{
+    ModulePaths paths;
+    paths.fileName = "libcloudbake_render_vdbout.so";
+#ifdef CLOUDBAKE_RENDER_VDBOUT_MODULE_FROM_BIN
+    paths.fromBin = CLOUDBAKE_RENDER_VDBOUT_MODULE_FROM_BIN;
+#endif
+#ifdef CLOUDBAKE_RENDER_VDBOUT_MODULE
+    paths.buildTree = CLOUDBAKE_RENDER_VDBOUT_MODULE;
+#endif
+#ifdef CLOUDBAKE_RENDER_VDBOUT_MODULE_INSTALLED
+    paths.installed = CLOUDBAKE_RENDER_VDBOUT_MODULE_INSTALLED;
+#endif
+    return paths;
+}
+
 } // namespace cloudbake::render

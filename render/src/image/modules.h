@@ -22,4 +22,9 @@ struct ModulePaths {
 // loader's path. nullptr when none loads or none has the symbol.
 void* findModuleSymbol(const ModulePaths& paths, const char* name);
 
+// cloudrender's two modules: the EXR writer (libcloudbake_render_exr.so, over OpenImageIO) and
+// the OpenVDB one (libcloudbake_render_vdbout.so: the light-grid writer, the velocity reader).
+ModulePaths exrModulePaths();
+ModulePaths vdbModulePaths();
+
 } // namespace cloudbake::render

@@ -30,18 +30,7 @@ using vdb::UpperLevel;
 CloudbakeWriteVdbFn loadVdbWriter()
 {
     static const CloudbakeWriteVdbFn fn = [] {
-        ModulePaths paths;
-        paths.fileName = "libcloudbake_render_vdbout.so";
-#ifdef CLOUDBAKE_RENDER_VDBOUT_MODULE_FROM_BIN
-        paths.fromBin = CLOUDBAKE_RENDER_VDBOUT_MODULE_FROM_BIN;
-#endif
-#ifdef CLOUDBAKE_RENDER_VDBOUT_MODULE
-        paths.buildTree = CLOUDBAKE_RENDER_VDBOUT_MODULE;
-#endif
-#ifdef CLOUDBAKE_RENDER_VDBOUT_MODULE_INSTALLED
-        paths.installed = CLOUDBAKE_RENDER_VDBOUT_MODULE_INSTALLED;
-#endif
-        return reinterpret_cast<CloudbakeWriteVdbFn>(findModuleSymbol(paths, "cloudbake_write_vdb"));
+        return reinterpret_cast<CloudbakeWriteVdbFn>(findModuleSymbol(vdbModulePaths(), "cloudbake_write_vdb"));
     }();
     return fn;
 }

@@ -21,18 +21,7 @@ namespace {
 CloudbakeReadVelocityFn loadVelocityReader()
 {
     static const CloudbakeReadVelocityFn fn = [] {
-        ModulePaths paths;
-        paths.fileName = "libcloudbake_render_vdbout.so";
-#ifdef CLOUDBAKE_RENDER_VDBOUT_MODULE_FROM_BIN
-        paths.fromBin = CLOUDBAKE_RENDER_VDBOUT_MODULE_FROM_BIN;
-#endif
-#ifdef CLOUDBAKE_RENDER_VDBOUT_MODULE
-        paths.buildTree = CLOUDBAKE_RENDER_VDBOUT_MODULE;
-#endif
-#ifdef CLOUDBAKE_RENDER_VDBOUT_MODULE_INSTALLED
-        paths.installed = CLOUDBAKE_RENDER_VDBOUT_MODULE_INSTALLED;
-#endif
-        return reinterpret_cast<CloudbakeReadVelocityFn>(findModuleSymbol(paths, "cloudbake_read_velocity"));
+        return reinterpret_cast<CloudbakeReadVelocityFn>(findModuleSymbol(vdbModulePaths(), "cloudbake_read_velocity"));
     }();
     return fn;
 }
