@@ -47,8 +47,8 @@ std::array<const LeafT*, 8> childLeaves(const TreeT& fine, const Coord& origin)
     std::array<const LeafT*, 8> out{};
     const int d = int(LeafT::DIM);
     for (int n = 0; n < 8; ++n)
-        out[size_t(n)] = fine.template probeConstLeaf(Coord(2 * origin.x() + ((n >> 2) & 1) * d, 2 * origin.y() + ((n >> 1) & 1) * d,
-                                                            2 * origin.z() + (n & 1) * d));
+        out[size_t(n)] = fine.probeConstLeaf(Coord(2 * origin.x() + ((n >> 2) & 1) * d, 2 * origin.y() + ((n >> 1) & 1) * d,
+                                                   2 * origin.z() + (n & 1) * d));
     return out;
 }
 
