@@ -18,6 +18,8 @@ import cloudbake_blender  # noqa: E402
 from cloudbake_blender import editor  # noqa: E402
 
 cloudbake_blender.register()
+# The sidebar panel that offers the plane, the painting and the bake is registered.
+assert hasattr(bpy.types, "VIEW3D_PT_cloudbake_weather"), "no weather map panel"
 for ob in list(bpy.data.objects):
     bpy.data.objects.remove(ob, do_unlink=True)
 

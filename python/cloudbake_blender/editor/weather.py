@@ -190,4 +190,35 @@ class CLOUDBAKE_OT_weather_bake(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = (CLOUDBAKE_OT_weather_plane_add, CLOUDBAKE_OT_weather_bake)
+class VIEW3D_PT_cloudbake_weather(bpy.types.Panel):
+    """The sidebar's weather map: add a plane, paint its map, bake the sky it draws."""
+    bl_label = "Weather map"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "cloudbake"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.operator(CLOUDBAKE_OT_weather_plane_add.bl_idname, icon="MESH_PLANE")
+        planes = weather_planes(context.scene)
+        if not planes:
+            layout.label(text="Red: coverage, green: cloud type")
+            return
+        ob = context.active_object if context.active_object in planes else planes[0]
+        col = layout.column(align=True)
+        col.label(text="Plane: %s" % ob.name, icon="IMAGE_DATA")
+        try:
+            image = map_image(ob)
+            col.label(text="Map: %s, %d x %d" % (image.name, image.size[0], image.size[1]))
+        except TemplateError as e:
+            col.label(text=str(e), icon="ERROR")
+        # Texture Paint on the active plane paints the map; red is coverage, green the type.
+        if context.active_object is ob:
+            mode = "OBJECT" if ob.mode == "TEXTURE_PAINT" else "TEXTURE_PAINT"
+            layout.operator("object.mode_set", text="Paint the map" if mode == "TEXTURE_PAINT" else "Stop painting",
+                            icon="BRUSH_DATA").mode = mode
+        layout.operator(CLOUDBAKE_OT_weather_bake.bl_idname, icon="RENDER_STILL")
+
+
+classes = (CLOUDBAKE_OT_weather_plane_add, CLOUDBAKE_OT_weather_bake, VIEW3D_PT_cloudbake_weather)
