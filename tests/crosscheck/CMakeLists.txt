@@ -67,7 +67,8 @@ set_tests_properties(crosscheck_grid_info crosscheck_blender_addon crosscheck_sc
 
 # Motion blur from the velocity grid: cloudrender --shutter along the wind, Cycles through the
 # add-on's import (a still cloud unchanged, the object-motion control, the velocity blur an
-# expected failure in Blender 3.4.1: see test_motion_blur.py). 96x64, about 25 s.
+# expected failure on the bake's own velocity, active only where its density is, and a pass on
+# a copy whose velocity is dilated: see test_motion_blur.py). 96x64, about 25 s.
 add_test(NAME crosscheck_motion_blur
   COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_motion_blur.py --blender ${CLOUDBAKE_BLENDER}
           --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender>

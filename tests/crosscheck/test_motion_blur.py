@@ -17,12 +17,20 @@ falls well under 1 (cloudrender: about 0.75). Checked:
     animation (keyframes, no velocity) gives A < 0.85 (the control: the measure and the set-up
     do see Cycles' motion blur);
   - Cycles' velocity blur runs along the wind as cloudrender's does (A < 0.85 and within 0.15
-    of cloudrender's) -- an expected failure: Debian's Blender 3.4.1 renders the same image
-    with and without the velocity (also at 10x velocity_scale, in OBJECT space, at any
-    precision), though the import sets everything Cycles reads (velocity grid, unit SECOND,
-    scale 1, the scene's motion blur and rate) and the velocity grid is loaded (an Attribute
-    node reads it). When a Blender does blur, this test reports an unexpected success.
-About 20 s (six Blender start-ups).
+    of cloudrender's) on a copy of the bake whose velocity grid is dilated: the wind over
+    the density's bounding box padded by 12 voxels (300 m, more than the 200 m half-shutter
+    smear). Cycles' kernel (volume_shader_motion_blur) reads the velocity at the shading
+    point P and looks the density up at P - (t - 1/2) * velocity_scale * v(P): a point
+    outside the frame's cloud, where the bake's velocity is inactive (background 0), never
+    moves, so the density cannot be carried out of its own footprint. With the velocity
+    dilated both renderers blur alike (A about 0.51 each) and the unblurred render is the
+    bake's (the velocity only moves lookups);
+  - on the bake's own file, whose velocity is active only where the density is, Cycles
+    barely blurs (A about 0.92: edges thicken within the footprint rather than stretch) --
+    an expected failure until the bake writes its velocity beyond the density. Blender
+    3.4.1 does use the grid: at a velocity_scale of 100 this 96x64 render ran for over ten
+    minutes (stopped) where it takes 3 s at 1.
+About 25 s (eight Blender start-ups).
 """
 import json
 import os
@@ -36,8 +44,12 @@ sys.path.insert(0, HERE)
 import harness  # noqa: E402
 
 import numpy as np  # noqa: E402
+import pyopenvdb as vdb  # noqa: E402
 
 RES = "96x64"
+# Voxels of wind written round the density's bounding box in the dilated copy: 300 m, more
+# than the half-shutter smear of 200 m (400 m/s over half a frame at 1 fps).
+DILATE_VOXELS = 12
 CYCLES_SAMPLES = "32"
 WIND = 400.0
 
@@ -85,6 +97,19 @@ def template(wind):
     }
 
 
+def dilate_velocity(src, dst, wind):
+    """`src` with its velocity grid also active, at `wind`, over the density's bounding box
+    padded by DILATE_VOXELS: what Cycles needs to carry the density out of its footprint.
+    (The wind is the velocity everywhere in this drifting cloud: no evolution.)"""
+    grids, meta = vdb.readAll(src)
+    density = next(g for g in grids if g.name == "density")
+    velocity = next(g for g in grids if g.name == "velocity")
+    lo, hi = density.evalActiveVoxelBoundingBox()
+    d = DILATE_VOXELS
+    velocity.fill(tuple(c - d for c in lo), tuple(c + d for c in hi), tuple(wind), True)
+    vdb.write(dst, grids, meta)
+
+
 def profile_energies(path):
     a = np.asarray(harness.read_image(path), dtype=np.float64)[..., 3]
     px, py = a.mean(axis=0), a.mean(axis=1)
@@ -106,6 +131,7 @@ class MotionBlurCrosscheck(unittest.TestCase):
             with open(w(name + ".json"), "w") as f:
                 json.dump(template(wind), f)
             subprocess.run([harness.args.cloudbake, w(name + ".json"), "-o", w(name + ".vdb"), "-q"], check=True)
+        dilate_velocity(w("drift_0001.vdb"), w("dilated_0001.vdb"), (WIND, 0.0, 0.0))
         cls.render_py = os.path.join(harness.args.python_dir, "blender_render.py")
         cls.images = {}
 
@@ -128,9 +154,6 @@ class MotionBlurCrosscheck(unittest.TestCase):
                         "--samples", "16", "-q"] + list(flags), check=True)
         return path
 
-    def cloudrender_anisotropy(self):
-        return anisotropy(self.cloudrender("drift", "cr_0.png"), self.cloudrender("drift", "cr_1.png", "--shutter", "1"))
-
     def test_cloudrender_along_the_wind(self):
         self.assertLess(self.cloudrender_anisotropy(), 0.85)
 
@@ -145,12 +168,23 @@ class MotionBlurCrosscheck(unittest.TestCase):
         a = anisotropy(self.cycles("drift", "cy_0.png"), self.cycles("drift", "cy_keyed.png", "--shutter", "1", script=script))
         self.assertLess(a, 0.85)
 
-    @unittest.expectedFailure
+    def cloudrender_anisotropy(self, name="drift"):
+        return anisotropy(self.cloudrender(name, "cr_%s_0.png" % name),
+                          self.cloudrender(name, "cr_%s_1.png" % name, "--shutter", "1"))
+
     def test_cycles_velocity_along_the_wind(self):
+        # The velocity active beyond the cloud: Cycles blurs, as much as cloudrender.
+        still = self.cycles("dilated", "cy_dilated_0.png")
+        self.assertLess(abs(anisotropy(self.cycles("drift", "cy_0.png"), still) - 1.0), 0.02)
+        a = anisotropy(still, self.cycles("dilated", "cy_dilated_1.png", "--shutter", "1"))
+        self.assertLess(a, 0.85)
+        self.assertLess(abs(a - self.cloudrender_anisotropy("dilated")), 0.15)
+
+    @unittest.expectedFailure
+    def test_cycles_velocity_of_the_bake_along_the_wind(self):
+        # The bake's velocity is active only where its density is (see the docstring).
         a = anisotropy(self.cycles("drift", "cy_0.png"), self.cycles("drift", "cy_1.png", "--shutter", "1"))
         self.assertLess(a, 0.85)
-        self.assertLess(abs(a - self.cloudrender_anisotropy()), 0.15)
-
 
 def options(ap):
     ap.add_argument("--blender", default="blender")
