@@ -21,7 +21,11 @@
 #                                    the same code on bigger clouds, minutes under ASan; and
 #                                    the format's schema-driven property and variant runs,
 #                                    hundreds of processes over the parser that fuzz_json and
-#                                    fuzz_input drive under the same sanitizers below)
+#                                    fuzz_input drive under the same sanitizers below; and
+#                                    the connectivity of every example's variations at full
+#                                    resolution, a property of the cloud model that the
+#                                    release suite checks, two minutes of bakes under ASan
+#                                    whose code Baker.* and bake_cli_* run here already)
 #   SANITIZE_SKIP_SUITE=1 / SANITIZE_SKIP_FUZZ=1   run only one half
 #   CLOUDBAKE_JOBS (default 2)
 set -euo pipefail
@@ -31,7 +35,7 @@ jobs="${CLOUDBAKE_JOBS:-2}"
 fuzz_seconds="${FUZZ_SECONDS:-30}"
 cc="${SANITIZE_CC:-clang}"
 cxx="${SANITIZE_CXX:-clang++}"
-exclude="${SANITIZE_CTEST_EXCLUDE:-crosscheck|blender|povray|physical_matrix\.[a-bd-z]|physical_matrix\.congestus|format\.property|format\.invalid_variants}"
+exclude="${SANITIZE_CTEST_EXCLUDE:-crosscheck|blender|povray|physical_matrix\.[a-bd-z]|physical_matrix\.congestus|format\.property|format\.invalid_variants|ConnectedVariation\.BakedVariationsAreOneBody|ConnectedVariation\.TheReadmeStripsAreOneBodyAtFullResolution}"
 
 # halt on the first UB report, print stacks; leaks are errors.
 # intercept_tls_get_addr=0: clang 14's runtime (Debian bookworm's clang) reads the 16 bytes
