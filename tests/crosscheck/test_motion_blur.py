@@ -42,6 +42,9 @@ import unittest
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import harness  # noqa: E402
+# The drifting cloud of cloudrender's own motion-blur test, so both renderers see the same one.
+sys.path.insert(0, os.path.join(HERE, "..", "render"))
+from motion_blur_test import template  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pyopenvdb as vdb  # noqa: E402
@@ -79,22 +82,6 @@ br.main(sys.argv[sys.argv.index("--") + 1:])
 
 def w(*p):
     return os.path.join(harness.args.work, *p)
-
-
-def template(wind):
-    return {
-        "cloudbake": 1,
-        "name": "drifting cloud",
-        "voxel_size": 25.0,
-        "noise": {"seed": 3, "space": "ellipsoid", "scale": 1.0, "octaves": 0},
-        "threshold": {"boundary": 0.6, "falloff": 2.0},
-        "ellipsoids": [
-            {"center": [0, 1250, 0], "radii": [500, 280, 400]},
-            {"center": [-350, 1210, 80], "radii": [330, 230, 300]},
-            {"center": [380, 1220, -60], "radii": [340, 230, 300]},
-        ],
-        "animation": {"frames": [1, 1], "fps": 1, "wind": list(wind), "evolution": 0},
-    }
 
 
 def dilate_velocity(src, dst, wind):
