@@ -1,6 +1,7 @@
 // Sparse bake of a DensityField into an OpenVDB FloatGrid (see baker.h); the leaves and their
 // values come from plan.cpp (plan.h).
 #include "cloudbake/bake/baker.h"
+#include "bake/leaf_arena.h"
 #include "bake/plan.h"
 
 #include "cloudbake/error.h"
@@ -24,7 +25,7 @@ static_assert(LeafT::SIZE == 512 && sizeof(LeafT::NodeMaskType) == 64 && sizeof(
               "the leaf layout and size of plan.h");
 
 BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
-                       const TileBox* tile, bool withVelocity)
+                       const TileBox* tile, bool withVelocity, bool arenaBuffers)
 {
     openvdb::initialize();
     const std::vector<LeafTask> tasks = listLeaves(field, voxelSize, tile);
@@ -35,6 +36,14 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
     std::vector<std::unique_ptr<VelLeafT>> velLeaves(withVelocity ? tasks.size() : 0);
     std::atomic<bool> nonFinite{false};
     std::atomic<uint64_t> noisePoints{0};
+    // Room for every candidate leaf (address space: only the filled leaves' blocks are touched).
+    std::shared_ptr<LeafArena> arena, velArena;
+    if (arenaBuffers) {
+        arena = std::make_shared<LeafArena>(sizeof(float) * LeafT::SIZE, tasks.size());
+        if (withVelocity) velArena = std::make_shared<LeafArena>(sizeof(openvdb::Vec3s) * LeafT::SIZE, tasks.size());
+    }
+    const ArenaLeavesGuard<LeafT> leavesGuard{leaves, arena.get()};
+    const ArenaLeavesGuard<VelLeafT> velLeavesGuard{velLeaves, velArena.get()};
     tbb::parallel_for(tbb::blocked_range<size_t>(0, tasks.size(), 1), [&](const tbb::blocked_range<size_t>& range) {
         uint64_t evaluated = 0;
         for (size_t t = range.begin(); t != range.end(); ++t) {
@@ -46,14 +55,16 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
             evaluated += r.evaluated;
             if (r.nonFinite) nonFinite = true;
             if (r.active > 0) {
-                auto leaf = std::make_unique<LeafT>(openvdb::Coord(task.origin[0], task.origin[1], task.origin[2]), 0.0f, false);
+                const openvdb::Coord origin(task.origin[0], task.origin[1], task.origin[2]);
+                std::unique_ptr<LeafT> leaf = arena ? makeArenaLeaf<LeafT>(*arena, origin) : nullptr;
+                if (!leaf) leaf = std::make_unique<LeafT>(origin, 0.0f, false);
                 std::memcpy(leaf->buffer().data(), values, sizeof values);
                 for (openvdb::Index w = 0; w < 8; ++w) leaf->getValueMask().template getWord<uint64_t>(w) = mask[w];
                 leaves[t] = std::move(leaf);
                 if (withVelocity) {
                     // The same origin and mask: the velocity grid has the density's topology.
-                    auto v = std::make_unique<VelLeafT>(openvdb::Coord(task.origin[0], task.origin[1], task.origin[2]),
-                                                        openvdb::Vec3s(0.0f), false);
+                    std::unique_ptr<VelLeafT> v = velArena ? makeArenaLeaf<VelLeafT>(*velArena, origin) : nullptr;
+                    if (!v) v = std::make_unique<VelLeafT>(origin, openvdb::Vec3s(0.0f), false);
                     std::memcpy(static_cast<void*>(v->buffer().data()), vel, sizeof vel);
                     for (openvdb::Index w = 0; w < 8; ++w) v->getValueMask().template getWord<uint64_t>(w) = mask[w];
                     velLeaves[t] = std::move(v);
@@ -71,8 +82,10 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
     grid->setName("density");
     grid->setGridClass(openvdb::GRID_FOG_VOLUME);
     grid->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
-    openvdb::FloatTree& tree = grid->tree();
+    // Owned with the arena before the first leaf goes in: from here the owner frees them.
     BakedGrid out;
+    out.grid = arena ? ownWithArena<openvdb::FloatGrid>(grid, arena) : grid;
+    openvdb::FloatTree& tree = grid->tree();
     for (auto& leaf : leaves)
         if (leaf) {
             tree.addLeaf(leaf.release());
@@ -89,16 +102,15 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
     out.noisePoints = noisePoints;
     out.inCoreBytes = uint64_t(tree.memUsage());
     out.candidateLeaves = tasks.size();
-    out.grid = grid;
     if (withVelocity) {
         auto vgrid = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.0f));
         vgrid->setName("velocity");
         vgrid->setGridClass(openvdb::GRID_UNKNOWN);
         vgrid->setVectorType(openvdb::VEC_CONTRAVARIANT_RELATIVE);
         vgrid->setTransform(grid->transform().copy());
+        out.velocity = velArena ? ownWithArena<openvdb::Vec3SGrid>(vgrid, velArena) : vgrid;
         for (auto& leaf : velLeaves)
             if (leaf) vgrid->tree().addLeaf(leaf.release());
-        out.velocity = vgrid;
     }
     return out;
 }
@@ -106,10 +118,10 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
 } // namespace
 
 BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
-                   const TileBox* tile, bool velocity)
+                   const TileBox* tile, bool velocity, bool arenaBuffers)
 {
     try {
-        return bakeGridImpl(field, voxelSize, progress, densityRef, tile, velocity);
+        return bakeGridImpl(field, voxelSize, progress, densityRef, tile, velocity, arenaBuffers);
     } catch (const openvdb::Exception& e) {
         // Third-party failures are re-reported at the boundary (exit 1: not a user error).
         throw std::runtime_error(std::string("openvdb: ") + e.what());

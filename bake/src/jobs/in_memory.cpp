@@ -74,7 +74,10 @@ std::vector<BakedFrame> bakeInMemory(const BakeInput& input, const MemoryBakeOpt
         if (sink && sink->stop) throw Error(ExitCode::Interrupted, "interrupted");
         BakedFrame bf;
         bf.frame = p.frame;
-        bf.grid = bakeGrid(p.field, voxelSize, progress.get(), densityRef, nullptr, p.frame >= 0 && !options.noVelocity);
+        // The leaves from arenas the grids own: this process's operator new[] is not the
+        // executable's huge-page one (leaf_arena.h).
+        bf.grid = bakeGrid(p.field, voxelSize, progress.get(), densityRef, nullptr, p.frame >= 0 && !options.noVelocity,
+                           /*arenaBuffers=*/true);
         bf.meta = gridMetadata(input, opt, p.field, instances.size(), voxelSize, p.frame, p.time, fps);
         bf.inputs = input.files;
         out.push_back(std::move(bf));

@@ -90,8 +90,12 @@ struct BakedGrid {
 // VEC_CONTRAVARIANT_RELATIVE (OpenVDB's tools' convention for velocity), not staggered; at each
 // active density voxel the density-weighted mean of the contributing ellipsoids' velocities
 // (density.h, FieldEllipsoid::velocityAt), active exactly where the density is.
+// With `arenaBuffers`, the leaves' value arrays come from huge-page arenas that the returned
+// grids own (bake/src/bake/leaf_arena.h): for a process whose operator new[] is not the
+// cloudbake executable's (the executable serves them from huge pages itself); the grids must
+// then be destroyed only through BakedGrid's pointers.
 BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
-                   const TileBox* tile = nullptr, bool velocity = false);
+                   const TileBox* tile = nullptr, bool velocity = false, bool arenaBuffers = false);
 
 // Candidate leaves the bake will visit (for the progress bar's total).
 size_t countCandidateLeaves(const DensityField& field, double voxelSize, const TileBox* tile = nullptr);
