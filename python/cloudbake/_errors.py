@@ -4,15 +4,24 @@ Each carries the message the command-line programs print after ``cloudbake: `` a
 code they would return (docs/FORMATS.md, "Exit codes"); an InputError also the parts of its
 message: the file, line and column, the JSON pointer, and what was found and expected.
 """
-import re
-
 __all__ = ["CloudbakeError", "InputError", "LimitError", "OutputError", "from_cli"]
 
-# "file:line:col: /pointer: detail" (json.h: every located error has this form; the pointer
-# may be absent), or "--flag: detail" / plain text.
-_LOCATED = re.compile(r"^(?P<file>.*?):(?P<line>\d+):(?P<column>\d+): (?:(?P<pointer>/[^ ]*): )?(?P<detail>.*)$", re.S)
-_POINTER = re.compile(r"^(?P<pointer>/[^ ]*): (?P<detail>.*)$", re.S)
-_FOUND = re.compile(r"found (?P<found>.*?), expected (?P<expected>.*)$", re.S)
+_compiled = None
+
+
+def _patterns():
+    """(located, pointer, found): compiled on the first error, so that `import cloudbake` does
+    not pay for importing `re` (a tenth of Python's own start-up)."""
+    global _compiled
+    if _compiled is not None:
+        return _compiled
+    import re
+    # "file:line:col: /pointer: detail" (json.h: every located error has this form; the
+    # pointer may be absent), or "--flag: detail" / plain text.
+    _compiled = (re.compile(r"^(?P<file>.*?):(?P<line>\d+):(?P<column>\d+): (?:(?P<pointer>/[^ ]*): )?(?P<detail>.*)$", re.S),
+                 re.compile(r"^(?P<pointer>/[^ ]*): (?P<detail>.*)$", re.S),
+                 re.compile(r"found (?P<found>.*?), expected (?P<expected>.*)$", re.S))
+    return _compiled
 
 
 class CloudbakeError(Exception):
@@ -39,7 +48,8 @@ class InputError(CloudbakeError, ValueError):
         super().__init__(message)
         self.file = self.line = self.column = self.pointer = self.found = self.expected = None
         self.detail = message
-        m = _LOCATED.match(message)
+        located, pointer, found = _patterns()
+        m = located.match(message)
         if m:
             self.file = m.group("file")
             self.line = int(m.group("line"))
@@ -47,10 +57,10 @@ class InputError(CloudbakeError, ValueError):
             self.pointer = m.group("pointer")
             self.detail = m.group("detail")
         else:
-            m = _POINTER.match(message)
+            m = pointer.match(message)
             if m:
                 self.pointer, self.detail = m.group("pointer"), m.group("detail")
-        f = _FOUND.search(self.detail)
+        f = found.search(self.detail)
         if f:
             self.found, self.expected = f.group("found"), f.group("expected")
 
@@ -78,7 +88,7 @@ def from_cli(code, message):
     if message.startswith(DICT_NAME + ":"):
         # A dict has no file: its line and column would point into JSON text the caller
         # never saw, so only the pointer and what was wrong remain.
-        m = _LOCATED.match(message)
+        m = _patterns()[0].match(message)
         if m:
             message = (m.group("pointer") + ": " if m.group("pointer") else "") + m.group("detail")
     # One argument only: OSError reads two as (errno, strerror).
