@@ -11,6 +11,7 @@ pybind11_add_module(_cloudbake MODULE
   module/bake.cpp
   module/grid.cpp
   module/render.cpp
+  module/watch.cpp
 )
 target_include_directories(_cloudbake PRIVATE ${PROJECT_SOURCE_DIR}/bake/src)
 target_link_libraries(_cloudbake PRIVATE cloudbake::bake cloudbake::render OpenVDB::openvdb cloudbake_warnings)

@@ -66,15 +66,18 @@ def load(path_or_dict):
     return resolved
 
 
-def bake(input, voxel_size=None, seed=None, frames=None, threads=0, progress=None, velocity=True, max_voxels=None):
+def bake(input, voxel_size=None, seed=None, frames=None, threads=0, progress=None, velocity=True, max_voxels=None, lod=1):
     """Bake a template or scene (a path or a dict) into a Grid held in memory.
 
     ``voxel_size``, ``seed``, ``frames``, ``threads`` are the CLI's ``--voxel-size``,
     ``--seed``, ``--frames`` (an int, ``"A-B"``, ``(first, last)`` or a range) and
     ``--threads`` (0: all cores; the grid is identical for any count); ``velocity=False`` is
     ``--no-velocity``; ``max_voxels`` is ``--max-voxels`` (a bake estimated past it raises
-    LimitError before anything is allocated; default: what fits in half of the memory). A sequence (``frames`` given, or the input's ``animation.frames``)
-    returns a list of Grids, one per frame; a still bake one Grid.
+    LimitError before anything is allocated; default: what fits in half of the memory);
+    ``lod`` is ``--lod N``: ``write()`` (and ``render()``) then put N levels of detail in the
+    file, ``density_level_1`` ..., the bytes ``cloudbake --lod N`` writes (1: the grid alone).
+    A sequence (``frames`` given, or the input's ``animation.frames``) returns a list of
+    Grids, one per frame; a still bake one Grid.
 
     ``progress``: called as ``progress(fraction)``, fraction in [0, 1] rising to 1.0, on the
     calling thread (with the GIL) about every 50 ms while the bake runs without the GIL. An
@@ -83,11 +86,12 @@ def bake(input, voxel_size=None, seed=None, frames=None, threads=0, progress=Non
     text, is_text = _source(input)
     return _cloudbake.bake(text, is_text, None if voxel_size is None else float(voxel_size),
                            None if seed is None else int(seed), _frames_text(frames), int(threads),
-                           not velocity, None if max_voxels is None else int(max_voxels), progress)
+                           not velocity, None if max_voxels is None else int(max_voxels), int(lod), progress)
 
 
 def render(grid_or_path, scene=None, res=None, lighting="ontogenetic", samples=None, threads=0,
-           transparent=False, kappa=None, camera=None, look_at=None, fov=None):
+           transparent=False, kappa=None, camera=None, look_at=None, fov=None, progress=None,
+           shutter=None, fps=None, lod_bias=0.0, no_lod=False):
     """Render a Grid or a VDB/NanoVDB file as cloudrender does.
 
     Returns a float32 array of shape (H, W, 4): linear, alpha-premultiplied RGBA, rows from
@@ -96,14 +100,23 @@ def render(grid_or_path, scene=None, res=None, lighting="ontogenetic", samples=N
     ``lighting``: ``"ontogenetic"``, ``"physical"`` or None for the scene's model;
     ``samples``, ``threads``, ``transparent``, ``kappa``, ``camera``, ``look_at`` (x, y, z in
     the grid's world), ``fov`` (degrees): the flags of the same names (None: the scene's, or
-    the default). A Grid is rendered from the bytes it would write (one serialisation, in
-    memory), so its image is that of its file.
+    the default); ``shutter``, ``fps``: ``--shutter`` (motion blur over that many frames,
+    from the grid's velocity) and ``--fps``; ``lod_bias``, ``no_lod``: ``--lod-bias`` and
+    ``--no-lod`` (a grid baked with ``lod`` > 1). A Grid is rendered from the bytes it would
+    write (one serialisation, in memory), so its image is that of its file.
+
+    ``progress``: called as ``progress(fraction)`` about every 50 ms on the calling thread,
+    the fraction of the image's tiles done, ending with 1.0 (the light passes before the
+    first tile report nothing; the reference tracer reports nothing). An exception it raises,
+    or Ctrl-C, stops the render at its next tile and propagates; nothing is returned.
     """
     source = grid_or_path if isinstance(grid_or_path, Grid) else os.fsdecode(grid_or_path)
     if res is not None:
         res = (float(res[0]), float(res[1]))
     return _cloudbake.render(source, "" if scene is None else os.fsdecode(scene), res, lighting or "",
-                             samples, int(threads), bool(transparent), kappa, camera, look_at, fov)
+                             samples, int(threads), bool(transparent), kappa, camera, look_at, fov,
+                             None if shutter is None else float(shutter), None if fps is None else float(fps),
+                             float(lod_bias), bool(no_lod), progress)
 
 
 def write_image(array, path, transparent=False):

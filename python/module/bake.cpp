@@ -3,6 +3,7 @@
 // (Python) thread while the bake runs on its own thread without the GIL.
 #include "bindings.h"
 #include "grid.h"
+#include "watch.h"
 
 #include "cloudbake/bake/in_memory.h"
 #include "cloudbake/error.h"
@@ -12,10 +13,6 @@
 #include <pybind11/stl.h>
 
 #include <atomic>
-#include <chrono>
-#include <condition_variable>
-#include <mutex>
-#include <thread>
 
 namespace py = pybind11;
 
@@ -31,30 +28,13 @@ bake::BakeInput readInput(const std::string& source, bool isText)
     return isText ? bake::parseInput(source, kDictName) : bake::loadInput(source);
 }
 
-// How often the waiting thread reports progress and checks for signals: often enough that
-// Ctrl-C feels immediate, rarely enough that the callback costs nothing next to the bake.
-constexpr auto kPollInterval = std::chrono::milliseconds(50);
-
-// A Python error saved while the bake winds down, raised again once it has.
-struct SavedError {
-    PyObject *type = nullptr, *value = nullptr, *trace = nullptr;
-    bool set() const { return type != nullptr; }
-    void fetch() { PyErr_Fetch(&type, &value, &trace); }
-    [[noreturn]] void restore()
-    {
-        PyErr_Restore(type, value, trace);
-        type = value = trace = nullptr;
-        throw py::error_already_set();
-    }
-};
-
 // The last bake's (leaves done, leaves in all): the tests check that an interrupted bake
 // stopped before its end.
 std::atomic<uint64_t> lastDone{0}, lastTotal{0};
 
 py::object bakeEntry(const std::string& source, bool isText, std::optional<double> voxelSize, std::optional<int64_t> seed,
                      const std::string& frames, int threads, bool noVelocity, std::optional<int64_t> maxVoxels,
-                     py::object progress)
+                     int lod, py::object progress)
 {
     const bake::BakeInput input = readInput(source, isText);
     bake::MemoryBakeOptions options;
@@ -63,6 +43,7 @@ py::object bakeEntry(const std::string& source, bool isText, std::optional<doubl
     options.frames = frames;
     options.threads = threads;
     options.noVelocity = noVelocity;
+    options.lod = lod;
     if (maxVoxels) {
         // The flag's own range (bake/main.cpp): 1 to 2^50.
         if (*maxVoxels < 1 || *maxVoxels > (int64_t(1) << 50))
@@ -73,57 +54,15 @@ py::object bakeEntry(const std::string& source, bool isText, std::optional<doubl
     ProgressSink sink;
     std::vector<bake::BakedFrame> frameGrids;
     bool sequence = false;
-    std::exception_ptr failure;
-    std::mutex mutex;
-    std::condition_variable finished;
-    bool done = false;
-    SavedError pyError;
-    double reported = -1.0;
-    {
-        py::gil_scoped_release release;
-        std::thread worker([&] {
-            try {
-                frameGrids = bake::bakeInMemory(input, options, &sink, &sequence);
-            } catch (...) {
-                failure = std::current_exception();
-            }
-            std::lock_guard<std::mutex> lock(mutex);
-            done = true;
-            finished.notify_all();
-        });
-        for (;;) {
-            {
-                std::unique_lock<std::mutex> lock(mutex);
-                if (finished.wait_for(lock, kPollInterval, [&] { return done; })) break;
-            }
-            if (pyError.set()) continue;  // stopping: wait for the bake to unwind
-            py::gil_scoped_acquire gil;
-            // Signal handlers run only on the main thread, in PyErr_CheckSignals: Ctrl-C
-            // raises KeyboardInterrupt here, and the bake stops at its next leaf.
-            if (PyErr_CheckSignals() != 0) {
-                pyError.fetch();
-                sink.stop = true;
-                continue;
-            }
-            const uint64_t total = sink.total.load();
-            if (!progress.is_none() && total > 0) {
-                const double fraction = std::min(1.0, double(sink.done.load()) / double(total));
-                if (fraction != reported) {
-                    reported = fraction;
-                    if (!PyObject_CallFunction(progress.ptr(), "d", fraction)) {
-                        pyError.fetch();
-                        sink.stop = true;
-                    }
-                }
-            }
-        }
-        worker.join();
+    try {
+        runWatched([&] { frameGrids = bake::bakeInMemory(input, options, &sink, &sequence); }, sink, progress);
+    } catch (...) {
         lastDone = sink.done.load();
         lastTotal = sink.total.load();
+        throw;
     }
-    if (pyError.set()) pyError.restore();
-    if (failure) std::rethrow_exception(failure);
-    if (!progress.is_none()) progress(1.0);
+    lastDone = sink.done.load();
+    lastTotal = sink.total.load();
 
     std::vector<Grid> grids;
     for (bake::BakedFrame& f : frameGrids) grids.emplace_back(std::make_shared<const bake::BakedFrame>(std::move(f)));
@@ -148,7 +87,7 @@ void registerBake(py::module_& m)
     m.def("_last_bake_work", [] { return std::make_pair(lastDone.load(), lastTotal.load()); },
           "(leaves baked, leaves in all) of the last bake, for tests of interruption");
     m.def("bake", &bakeEntry, py::arg("source"), py::arg("is_text"), py::arg("voxel_size"), py::arg("seed"), py::arg("frames"),
-          py::arg("threads"), py::arg("no_velocity"), py::arg("max_voxels"), py::arg("progress"),
+          py::arg("threads"), py::arg("no_velocity"), py::arg("max_voxels"), py::arg("lod"), py::arg("progress"),
           "bake a template or scene (a path, or JSON text): a Grid, or a list of Grids for a sequence");
 }
 

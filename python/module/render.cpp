@@ -1,11 +1,14 @@
 // render() and write_image(): cloudrender's run (render/job.h) with the image returned
-// instead of written, and cloudrender's PNG and EXR writers (image_io.h).
+// instead of written, watched as bake() is (watch.h: progress per tile, Ctrl-C), and
+// cloudrender's PNG and EXR writers (image_io.h).
 #include "bindings.h"
 #include "grid.h"
+#include "watch.h"
 
 #include "cloudbake/bake/vdb_io.h"
 #include "cloudbake/error.h"
 #include "cloudbake/frames.h"
+#include "cloudbake/progress.h"
 #include "cloudbake/render/image.h"
 #include "cloudbake/render/image_io.h"
 #include "cloudbake/render/job.h"
@@ -34,6 +37,9 @@ struct RenderOptions {
     std::optional<double> kappa;
     std::optional<std::array<double, 3>> camera, lookAt;
     std::optional<double> fov;
+    std::optional<double> shutter, fps;  // --shutter, --fps
+    double lodBias = 0.0;                // --lod-bias
+    bool noLod = false;                  // --no-lod
 };
 
 std::optional<Vec3> vec3(const std::optional<std::array<double, 3>>& v)
@@ -49,7 +55,7 @@ py::array_t<float> imageArray(const render::Image& img)
     return out;
 }
 
-py::array_t<float> renderEntry(py::object input, const RenderOptions& o)
+py::array_t<float> renderEntry(py::object input, const RenderOptions& o, const py::object& progress)
 {
     render::RenderJob job;
     job.scenePath = o.scene;
@@ -62,26 +68,35 @@ py::array_t<float> renderEntry(py::object input, const RenderOptions& o)
     job.camera = vec3(o.camera);
     job.lookAt = vec3(o.lookAt);
     job.fov = o.fov;
+    job.shutter = o.shutter;
+    job.fps = o.fps;
+    job.lodBias = o.lodBias;
+    job.noLod = o.noLod;
     job.quiet = true;
     render::Image img;
     job.image = &img;
+    ProgressSink sink;
+    job.progress = &sink;
     if (py::isinstance<Grid>(input)) {
         // An in-memory grid goes through the bytes the CLI would write and cloudrender
-        // would read (its metadata sets κ and the clouds' altitudes): the same image as
-        // rendering the written file, for the cost of one serialisation.
-        const Grid& g = input.cast<const Grid&>();
-        py::gil_scoped_release release;
-        const std::string bytes = bake::serializeGrid(g.frame->grid, g.frame->meta, bake::OutputFormat::Vdb, false);
-        const vdb::GridFile file("<grid>", bytes.data(), bytes.size());
+        // would read (its metadata sets κ and the clouds' altitudes; its levels of detail
+        // and velocity are in them): the same image as rendering the written file, for the
+        // cost of one serialisation.
+        std::shared_ptr<const bake::BakedFrame> frame = input.cast<const Grid&>().frame;
         job.input = "<grid>";
-        job.file = &file;
-        render::runRenderJob(job);
+        runWatched(
+            [&] {
+                const std::string bytes = bake::serializeGrid(frame->grid, frame->meta, bake::OutputFormat::Vdb, false);
+                const vdb::GridFile file("<grid>", bytes.data(), bytes.size());
+                job.file = &file;
+                render::runRenderJob(job);
+            },
+            sink, progress);
     } else {
         job.input = py::str(input);
         if (isFramePattern(job.input))
             throwUsage(job.input + ": a sequence pattern; render() renders one file (render each frame's path)");
-        py::gil_scoped_release release;
-        render::runRenderJob(job);
+        runWatched([&] { render::runRenderJob(job); }, sink, progress);
     }
     return imageArray(img);
 }
@@ -108,12 +123,14 @@ void registerRender(py::module_& m)
         "render",
         [](py::object input, const std::string& scene, std::optional<std::pair<double, double>> res, const std::string& lighting,
            std::optional<int> samples, int threads, bool transparent, std::optional<double> kappa,
-           std::optional<std::array<double, 3>> camera, std::optional<std::array<double, 3>> lookAt, std::optional<double> fov) {
-            RenderOptions o{scene, res, lighting, samples, threads, transparent, kappa, camera, lookAt, fov};
-            return renderEntry(std::move(input), o);
+           std::optional<std::array<double, 3>> camera, std::optional<std::array<double, 3>> lookAt, std::optional<double> fov,
+           std::optional<double> shutter, std::optional<double> fps, double lodBias, bool noLod, py::object progress) {
+            RenderOptions o{scene, res, lighting, samples, threads, transparent, kappa, camera, lookAt, fov, shutter, fps, lodBias, noLod};
+            return renderEntry(std::move(input), o, progress);
         },
         py::arg("input"), py::arg("scene"), py::arg("res"), py::arg("lighting"), py::arg("samples"), py::arg("threads"),
-        py::arg("transparent"), py::arg("kappa"), py::arg("camera"), py::arg("look_at"), py::arg("fov"), "render a Grid or a VDB file: H x W x 4 float32, linear premultiplied RGBA");
+        py::arg("transparent"), py::arg("kappa"), py::arg("camera"), py::arg("look_at"), py::arg("fov"), py::arg("shutter"),
+        py::arg("fps"), py::arg("lod_bias"), py::arg("no_lod"), py::arg("progress"), "render a Grid or a VDB file: H x W x 4 float32, linear premultiplied RGBA");
     m.def("write_image", &writeImageEntry, py::arg("array"), py::arg("path"), py::arg("transparent"),
           "write an H x W x 4 linear premultiplied RGBA array as cloudrender writes images (.png, .exr)");
 }

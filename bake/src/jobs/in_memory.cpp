@@ -22,6 +22,10 @@ std::vector<BakedFrame> bakeInMemory(const BakeInput& input, const MemoryBakeOpt
         throwUsage("threads " + std::to_string(options.threads) + ": expected 0 (all cores) to 1024");
     if (options.seed && (*options.seed < 0 || *options.seed > (int64_t(1) << 53)))
         throwUsage("seed " + std::to_string(*options.seed) + ": expected 0 to 2^53");
+    if (options.lod < 1 || options.lod > kMaxLodLevels)
+        throwUsage("lod " + std::to_string(options.lod) + ": expected 1 to " + std::to_string(kMaxLodLevels) +
+                   " levels (1: the grid alone; level " + std::to_string(kMaxLodLevels - 1) + " already has " +
+                   std::to_string(1 << (kMaxLodLevels - 1)) + " times the voxel size)");
     if (!options.frames.empty()) parseFrameRange(options.frames, "frames");
     std::unique_ptr<tbb::global_control> threads;
     if (options.threads > 0)
@@ -79,6 +83,7 @@ std::vector<BakedFrame> bakeInMemory(const BakeInput& input, const MemoryBakeOpt
         bf.grid = bakeGrid(p.field, voxelSize, progress.get(), densityRef, nullptr, p.frame >= 0 && !options.noVelocity,
                            /*arenaBuffers=*/true);
         bf.meta = gridMetadata(input, opt, p.field, instances.size(), voxelSize, p.frame, p.time, fps);
+        bf.meta.lodLevels = options.lod;  // the levels are made when the grid is written, as the CLI's are
         bf.inputs = input.files;
         out.push_back(std::move(bf));
     }

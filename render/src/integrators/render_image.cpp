@@ -47,7 +47,9 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
     const int tilesX = (img.width + kTile - 1) / kTile, tilesY = (img.height + kTile - 1) / kTile;
     const int tiles = tilesX * tilesY;
     const int spp = std::max(1, std::min(opt.samples, kMaxPixelSamples));
-    Progress progress("cloudrender", uint64_t(spp > 1 ? 2 * tiles : tiles), opt.quiet);
+    const uint64_t tilePasses = uint64_t(spp > 1 ? 2 * tiles : tiles);
+    if (opt.progress) opt.progress->total = tilePasses;
+    Progress progress("cloudrender", tilePasses, opt.quiet, opt.progress);
     const ShadingParams& sp = scene.shading;
     // Motion blur (marcher.h): ray k of pixel (x, y) is at time (frac(φ(k) + u) − ½)·shutter,
     // φ the van der Corput sequence (any first 2^m rays stratify the shutter) rotated by u, a

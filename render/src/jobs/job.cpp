@@ -433,6 +433,7 @@ int runRenderJob(const RenderJob& job)
             ro.threads = job.threads;
             ro.transparent = job.transparent;
             ro.quiet = job.quiet;
+            ro.progress = job.progress;
             if (resolved.ocean) ro.ocean = &oceanView;
             ro.lod.levels = &levels;
             ro.lod.pixelAngle = pixelAngle(camera);

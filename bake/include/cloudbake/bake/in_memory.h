@@ -27,6 +27,7 @@ struct MemoryBakeOptions {
     int threads = 0;                   // as --threads (0: all cores)
     bool noVelocity = false;           // as --no-velocity
     uint64_t maxVoxels = 0;            // as --max-voxels (0: cloudbake::defaultMaxVoxels())
+    int lod = 1;                       // as --lod N: the levels of detail writeGrid() writes beside each grid
 };
 
 struct BakedFrame {

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+namespace cloudbake { struct ProgressSink; }
 namespace cloudbake::vdb { class GridFile; }
 
 namespace cloudbake::render {
@@ -57,6 +58,10 @@ struct RenderJob {
     // reading `input` (which then only names it in messages).
     Image* image = nullptr;
     const vdb::GridFile* file = nullptr;
+    // `progress`: the image's tiles counted into it, its stop flag ends the render at the
+    // next tile with Error(Interrupted) (the ontogenetic and physical models; the reference
+    // tracer reports nothing).
+    ProgressSink* progress = nullptr;
 };
 
 // Run the job; throws cloudbake::Error with the right exit code. Returns 0.

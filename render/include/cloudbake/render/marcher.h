@@ -34,6 +34,8 @@
 #include <memory>
 #include <vector>
 
+namespace cloudbake { struct ProgressSink; }
+
 namespace cloudbake::render {
 
 constexpr double kMinTransmittance = 1.0 / 2048.0;
@@ -163,6 +165,9 @@ struct RenderOptions {
     int threads = 0;          // 0 = all cores
     bool transparent = false; // --transparent: no background, alpha = opacity
     bool quiet = false;
+    // A program's watcher (the Python module): its total set to the image's tile passes, each
+    // finished tile advances it, its stop flag ends the render at the next tile (Error(Interrupted)).
+    ProgressSink* progress = nullptr;
     Lighting light;           // the light passes and the model (default: ontogenetic, no shadows)
     const OceanView* ocean = nullptr;  // the sea under the clouds (ocean.h), or none
     // Motion blur (none by default). With a velocity and a shutter > 0 every ray gets a time
