@@ -102,7 +102,8 @@ def render(grid_or_path, scene=None, res=None, lighting="ontogenetic", samples=N
     the grid's world), ``fov`` (degrees): the flags of the same names (None: the scene's, or
     the default); ``shutter``, ``fps``: ``--shutter`` (motion blur over that many frames,
     from the grid's velocity) and ``--fps``; ``lod_bias``, ``no_lod``: ``--lod-bias`` and
-    ``--no-lod`` (a grid baked with ``lod`` > 1). A Grid is rendered from the bytes it would
+    ``--no-lod`` (a grid baked with ``lod`` > 1). A Grid with a shutter is written to a
+    temporary file first (the velocity is read from a file, as cloudrender reads it). A Grid is rendered from the bytes it would
     write (one serialisation, in memory), so its image is that of its file.
 
     ``progress``: called as ``progress(fraction)`` about every 50 ms on the calling thread,
@@ -110,9 +111,18 @@ def render(grid_or_path, scene=None, res=None, lighting="ontogenetic", samples=N
     first tile report nothing; the reference tracer reports nothing). An exception it raises,
     or Ctrl-C, stops the render at its next tile and propagates; nothing is returned.
     """
-    source = grid_or_path if isinstance(grid_or_path, Grid) else os.fsdecode(grid_or_path)
     if res is not None:
         res = (float(res[0]), float(res[1]))
+    if isinstance(grid_or_path, Grid) and shutter:
+        # cloudrender reads the velocity of --shutter with OpenVDB from a file: the Grid's bytes
+        # go to a temporary one (the cost of a write()), which is then rendered as a path.
+        import tempfile
+        with tempfile.TemporaryDirectory(prefix="cloudbake-") as folder:
+            path = os.path.join(folder, "grid.vdb")
+            grid_or_path.write(path)
+            return render(path, scene, res, lighting, samples, threads, transparent, kappa, camera, look_at, fov,
+                          progress, shutter, fps, lod_bias, no_lod)
+    source = grid_or_path if isinstance(grid_or_path, Grid) else os.fsdecode(grid_or_path)
     return _cloudbake.render(source, "" if scene is None else os.fsdecode(scene), res, lighting or "",
                              samples, int(threads), bool(transparent), kappa, camera, look_at, fov,
                              None if shutter is None else float(shutter), None if fps is None else float(fps),

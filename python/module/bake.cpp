@@ -54,15 +54,17 @@ py::object bakeEntry(const std::string& source, bool isText, std::optional<doubl
     ProgressSink sink;
     std::vector<bake::BakedFrame> frameGrids;
     bool sequence = false;
-    try {
+    {
+        struct Record {  // the work done, finished or not
+            ProgressSink& sink;
+            ~Record()
+            {
+                lastDone = sink.done.load();
+                lastTotal = sink.total.load();
+            }
+        } record{sink};
         runWatched([&] { frameGrids = bake::bakeInMemory(input, options, &sink, &sequence); }, sink, progress);
-    } catch (...) {
-        lastDone = sink.done.load();
-        lastTotal = sink.total.load();
-        throw;
     }
-    lastDone = sink.done.load();
-    lastTotal = sink.total.load();
 
     std::vector<Grid> grids;
     for (bake::BakedFrame& f : frameGrids) grids.emplace_back(std::make_shared<const bake::BakedFrame>(std::move(f)));

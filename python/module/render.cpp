@@ -18,6 +18,7 @@
 #include <pybind11/stl.h>
 
 #include <array>
+#include <atomic>
 #include <cstring>
 #include <optional>
 
@@ -55,6 +56,24 @@ py::array_t<float> imageArray(const render::Image& img)
     return out;
 }
 
+// The last render's (tile passes done, in all): the tests check that an interrupted render
+// stopped before its end.
+std::atomic<uint64_t> lastDone{0}, lastTotal{0};
+
+// Runs the watched render and records its work, finished or not.
+void watchRender(const std::function<void()>& work, ProgressSink& sink, const py::object& progress)
+{
+    struct Record {
+        ProgressSink& sink;
+        ~Record()
+        {
+            lastDone = sink.done.load();
+            lastTotal = sink.total.load();
+        }
+    } record{sink};
+    runWatched(work, sink, progress);
+}
+
 py::array_t<float> renderEntry(py::object input, const RenderOptions& o, const py::object& progress)
 {
     render::RenderJob job;
@@ -84,7 +103,7 @@ py::array_t<float> renderEntry(py::object input, const RenderOptions& o, const p
         // cost of one serialisation.
         std::shared_ptr<const bake::BakedFrame> frame = input.cast<const Grid&>().frame;
         job.input = "<grid>";
-        runWatched(
+        watchRender(
             [&] {
                 const std::string bytes = bake::serializeGrid(frame->grid, frame->meta, bake::OutputFormat::Vdb, false);
                 const vdb::GridFile file("<grid>", bytes.data(), bytes.size());
@@ -96,7 +115,7 @@ py::array_t<float> renderEntry(py::object input, const RenderOptions& o, const p
         job.input = py::str(input);
         if (isFramePattern(job.input))
             throwUsage(job.input + ": a sequence pattern; render() renders one file (render each frame's path)");
-        runWatched([&] { render::runRenderJob(job); }, sink, progress);
+        watchRender([&] { render::runRenderJob(job); }, sink, progress);
     }
     return imageArray(img);
 }
@@ -131,6 +150,8 @@ void registerRender(py::module_& m)
         py::arg("input"), py::arg("scene"), py::arg("res"), py::arg("lighting"), py::arg("samples"), py::arg("threads"),
         py::arg("transparent"), py::arg("kappa"), py::arg("camera"), py::arg("look_at"), py::arg("fov"), py::arg("shutter"),
         py::arg("fps"), py::arg("lod_bias"), py::arg("no_lod"), py::arg("progress"), "render a Grid or a VDB file: H x W x 4 float32, linear premultiplied RGBA");
+    m.def("_last_render_work", [] { return std::make_pair(lastDone.load(), lastTotal.load()); },
+          "(tile passes rendered, in all) of the last render, for tests of interruption");
     m.def("write_image", &writeImageEntry, py::arg("array"), py::arg("path"), py::arg("transparent"),
           "write an H x W x 4 linear premultiplied RGBA array as cloudrender writes images (.png, .exr)");
 }

@@ -6,7 +6,7 @@ set(PY_TEST_ENV
   "CLOUDBAKE_EXE=$<TARGET_FILE:cloudbake>"
   "CLOUDRENDER_EXE=$<TARGET_FILE:cloudrender>"
   "PYTHONDONTWRITEBYTECODE=1")
-foreach(part bytes errors render interrupt)
+foreach(part bytes errors render interrupt levels memory)
   add_test(NAME python.${part}
            COMMAND ${CLOUDBAKE_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_${part}.py
            WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR})
