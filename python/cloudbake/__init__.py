@@ -13,15 +13,58 @@ Errors are the CLI's: the same message (what it prints after ``cloudbake: ``) as
 CLI would return as ``exit_code``. See docs/python.md.
 """
 import os
+import sys
 
-# json and tempfile are imported where they are used: `import cloudbake` stays the cost of
-# loading the extension (OpenVDB's libraries), as the executables' start-up is.
+# Nothing heavy is imported here: `import cloudbake` costs a millisecond. The extensions are
+# imported when first needed, each with what its executable loads: _cloudbake (load, bake,
+# Grid) brings OpenVDB's libraries, as cloudbake does; _cloudrender (render, write_image)
+# does not, as cloudrender does not. json, tempfile, re are imported where they are used.
 from ._errors import CloudbakeError, InputError, LimitError, OutputError
-from . import _cloudbake
-from ._cloudbake import Grid
 
 __all__ = ["load", "bake", "render", "write_image", "Grid", "CloudbakeError", "InputError", "LimitError", "OutputError"]
-__version__ = _cloudbake.__version__
+
+
+def _baker():
+    """The _cloudbake extension, its Grid completed with the Python methods on first import."""
+    module = sys.modules.get(__name__ + "._cloudbake")
+    if module is None or not hasattr(module.Grid, "to_pyopenvdb"):
+        module = _extension("_cloudbake")
+        module.Grid.to_pyopenvdb = _to_pyopenvdb
+        module.Grid.__repr__ = _repr
+        module.Grid.__doc__ = _GRID_DOC
+    return module
+
+
+def _extension(name):
+    # Through the import system, not `from . import`: that would ask this package's
+    # __getattr__ first, which is what calls here.
+    full = __name__ + "." + name
+    module = sys.modules.get(full)
+    if module is None:
+        __import__(full)
+        module = sys.modules[full]
+    return module
+
+
+def _renderer():
+    return _extension("_cloudrender")
+
+
+def __getattr__(name):
+    # Grid and __version__ without importing anything until they are asked for.
+    if name == "Grid":
+        return _baker().Grid
+    if name == "__version__":
+        return _renderer().__version__
+    if name in ("_cloudbake", "_cloudrender"):
+        return _baker() if name == "_cloudbake" else _renderer()
+    raise AttributeError("module %r has no attribute %r" % (__name__, name))
+
+
+def _is_grid(obj):
+    # Without importing _cloudbake: a Grid exists only once it has been imported.
+    module = sys.modules.get(__name__ + "._cloudbake")
+    return module is not None and isinstance(obj, module.Grid)
 
 
 def _source(path_or_dict):
@@ -60,7 +103,7 @@ def load(path_or_dict):
     CLI exits 2 or 3, with the CLI's message.
     """
     import json
-    kind, text = _cloudbake.load(*_source(path_or_dict))
+    kind, text = _baker().load(*_source(path_or_dict))
     resolved = json.loads(text)
     resolved["kind"] = kind
     return resolved
@@ -84,7 +127,7 @@ def bake(input, voxel_size=None, seed=None, frames=None, threads=0, progress=Non
     exception it raises stops the bake and propagates; so does Ctrl-C (KeyboardInterrupt).
     """
     text, is_text = _source(input)
-    return _cloudbake.bake(text, is_text, None if voxel_size is None else float(voxel_size),
+    return _baker().bake(text, is_text, None if voxel_size is None else float(voxel_size),
                            None if seed is None else int(seed), _frames_text(frames), int(threads),
                            not velocity, None if max_voxels is None else int(max_voxels), int(lod), progress)
 
@@ -102,9 +145,9 @@ def render(grid_or_path, scene=None, res=None, lighting="ontogenetic", samples=N
     the grid's world), ``fov`` (degrees): the flags of the same names (None: the scene's, or
     the default); ``shutter``, ``fps``: ``--shutter`` (motion blur over that many frames,
     from the grid's velocity) and ``--fps``; ``lod_bias``, ``no_lod``: ``--lod-bias`` and
-    ``--no-lod`` (a grid baked with ``lod`` > 1). A Grid with a shutter is written to a
-    temporary file first (the velocity is read from a file, as cloudrender reads it). A Grid is rendered from the bytes it would
-    write (one serialisation, in memory), so its image is that of its file.
+    ``--no-lod`` (a grid baked with ``lod`` > 1). A Grid is rendered from the bytes it
+    would write (one serialisation, in memory), so its image is that of its file; with a
+    shutter they go to a temporary file first (cloudrender reads the velocity from a file).
 
     ``progress``: called as ``progress(fraction)`` about every 50 ms on the calling thread,
     the fraction of the image's tiles done, ending with 1.0 (the light passes before the
@@ -113,7 +156,7 @@ def render(grid_or_path, scene=None, res=None, lighting="ontogenetic", samples=N
     """
     if res is not None:
         res = (float(res[0]), float(res[1]))
-    if isinstance(grid_or_path, Grid) and shutter:
+    if _is_grid(grid_or_path) and shutter:
         # cloudrender reads the velocity of --shutter with OpenVDB from a file: the Grid's bytes
         # go to a temporary one (the cost of a write()), which is then rendered as a path.
         import tempfile
@@ -122,8 +165,8 @@ def render(grid_or_path, scene=None, res=None, lighting="ontogenetic", samples=N
             grid_or_path.write(path)
             return render(path, scene, res, lighting, samples, threads, transparent, kappa, camera, look_at, fov,
                           progress, shutter, fps, lod_bias, no_lod)
-    source = grid_or_path if isinstance(grid_or_path, Grid) else os.fsdecode(grid_or_path)
-    return _cloudbake.render(source, "" if scene is None else os.fsdecode(scene), res, lighting or "",
+    source = grid_or_path._serialized() if _is_grid(grid_or_path) else os.fsdecode(grid_or_path)
+    return _renderer().render(source, "" if scene is None else os.fsdecode(scene), res, lighting or "",
                              samples, int(threads), bool(transparent), kappa, camera, look_at, fov,
                              None if shutter is None else float(shutter), None if fps is None else float(fps),
                              float(lod_bias), bool(no_lod), progress)
@@ -137,7 +180,7 @@ def write_image(array, path, transparent=False):
     module. The file appears whole or not at all. (cloudrender tone-maps a physically lit
     image before its PNG; pass such an image through your own tone mapping first.)
     """
-    _cloudbake.write_image(array, os.fsdecode(path), bool(transparent))
+    _renderer().write_image(array, os.fsdecode(path), bool(transparent))
 
 
 def _to_pyopenvdb(self):
@@ -161,9 +204,7 @@ def _repr(self):
         "" if self.frame is None else ", frame %d" % self.frame)
 
 
-Grid.to_pyopenvdb = _to_pyopenvdb
-Grid.__repr__ = _repr
-Grid.__doc__ = """A baked density grid in memory (what bake() returns).
+_GRID_DOC = """A baked density grid in memory (what bake() returns).
 
 Properties: ``voxel_size`` (world units), ``transform`` (4x4, OpenVDB's convention: row
 vectors, translation in the last row), ``active_bbox`` (inclusive index box ((i, j, k), (i, j,

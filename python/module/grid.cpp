@@ -2,6 +2,7 @@
 // dense NumPy copy, and writing through cloudbake's own writer (vdb_io.h), so a Grid's file
 // has the CLI's bytes.
 #include "grid.h"
+#include "bindings.h"
 
 #include "cloudbake/bake/vdb_io.h"
 #include "output/vdb_file.h"
@@ -112,7 +113,24 @@ void registerGrid(py::module_& m)
                 }
                 return py::bytes(bytes);
             },
-            py::arg("format") = "vdb", py::arg("half") = false, "the file's bytes (format \"vdb\" or \"nvdb\")");
+            py::arg("format") = "vdb", py::arg("half") = false, "the file's bytes (format \"vdb\" or \"nvdb\")")
+        .def(
+            "_serialized",
+            [](const Grid& g) {
+                // The .vdb bytes for _cloudrender.render(), handed over without a copy into a
+                // Python bytes object (kSerializedCapsule, bindings.h).
+                auto bytes = std::make_unique<std::string>();
+                {
+                    py::gil_scoped_release release;
+                    *bytes = bake::serializeGrid(g.frame->grid, g.frame->meta, bake::OutputFormat::Vdb, false);
+                }
+                py::capsule capsule(bytes.get(), kSerializedCapsule, [](PyObject* c) {
+                    delete static_cast<std::string*>(PyCapsule_GetPointer(c, kSerializedCapsule));
+                });
+                bytes.release();
+                return capsule;
+            },
+            "the .vdb bytes write() would write, in a capsule for render()");
 }
 
 } // namespace cloudbake::python

@@ -2,10 +2,8 @@
 // instead of written, watched as bake() is (watch.h: progress per tile, Ctrl-C), and
 // cloudrender's PNG and EXR writers (image_io.h).
 #include "bindings.h"
-#include "grid.h"
 #include "watch.h"
 
-#include "cloudbake/bake/vdb_io.h"
 #include "cloudbake/error.h"
 #include "cloudbake/frames.h"
 #include "cloudbake/progress.h"
@@ -96,17 +94,16 @@ py::array_t<float> renderEntry(py::object input, const RenderOptions& o, const p
     job.image = &img;
     ProgressSink sink;
     job.progress = &sink;
-    if (py::isinstance<Grid>(input)) {
-        // An in-memory grid goes through the bytes the CLI would write and cloudrender
-        // would read (its metadata sets κ and the clouds' altitudes; its levels of detail
-        // and velocity are in them): the same image as rendering the written file, for the
+    if (PyCapsule_IsValid(input.ptr(), kSerializedCapsule)) {
+        // An in-memory grid comes as the bytes the CLI would write (Grid._serialized()) and
+        // cloudrender would read (its metadata sets κ and the clouds' altitudes; its levels
+        // of detail are in them): the same image as rendering the written file, for the
         // cost of one serialisation.
-        std::shared_ptr<const bake::BakedFrame> frame = input.cast<const Grid&>().frame;
+        const auto* bytes = static_cast<const std::string*>(PyCapsule_GetPointer(input.ptr(), kSerializedCapsule));
         job.input = "<grid>";
         watchRender(
             [&] {
-                const std::string bytes = bake::serializeGrid(frame->grid, frame->meta, bake::OutputFormat::Vdb, false);
-                const vdb::GridFile file("<grid>", bytes.data(), bytes.size());
+                const vdb::GridFile file("<grid>", bytes->data(), bytes->size());
                 job.file = &file;
                 render::runRenderJob(job);
             },
@@ -157,3 +154,11 @@ void registerRender(py::module_& m)
 }
 
 } // namespace cloudbake::python
+
+PYBIND11_MODULE(_cloudrender, m)
+{
+    m.doc() = "cloudrender's C++ library (use the cloudbake package, which wraps it)";
+    m.attr("__version__") = CLOUDBAKE_VERSION;
+    cloudbake::python::registerErrors(m);
+    cloudbake::python::registerRender(m);
+}

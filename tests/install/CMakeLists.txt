@@ -10,7 +10,8 @@ string(JOIN " " _cloudbake_consumer_link_flags ${CMAKE_EXE_LINKER_FLAGS} ${_clou
 # The Python package, when it is built: imported from the prefix and asked to bake.
 set(_cloudbake_python_args)
 if(TARGET _cloudbake)
-  set(_cloudbake_python_args "-DPYTHON=${CLOUDBAKE_PYTHON}" "-DPYTHON_MODULE_NAME=$<TARGET_FILE_NAME:_cloudbake>")
+  set(_cloudbake_python_args "-DPYTHON=${CLOUDBAKE_PYTHON}" "-DPYTHON_MODULE_NAME=$<TARGET_FILE_NAME:_cloudbake>"
+      "-DPYTHON_RENDER_MODULE_NAME=$<TARGET_FILE_NAME:_cloudrender>")
 endif()
 
 add_test(NAME install.consumer

@@ -147,7 +147,7 @@ message(STATUS "installed cloudrender --export-light loaded ${loaded_real} and w
 # 4. The Python package (when built), in Debian's layout: PREFIX/lib/python3/dist-packages.
 if(PYTHON_MODULE_NAME)
   set(pkg "${prefix}/lib/python3/dist-packages/cloudbake")
-  foreach(f __init__.py __init__.pyi _errors.py py.typed "${PYTHON_MODULE_NAME}")
+  foreach(f __init__.py __init__.pyi _errors.py py.typed "${PYTHON_MODULE_NAME}" "${PYTHON_RENDER_MODULE_NAME}")
     if(NOT EXISTS "${pkg}/${f}")
       fail("not installed: lib/python3/dist-packages/cloudbake/${f}")
     endif()

@@ -81,7 +81,7 @@ def test_render_progress_fractions(render_input):
     assert seen and seen[-1] == 1.0
     assert all(0.0 <= f <= 1.0 for f in seen)
     assert seen == sorted(seen)
-    done, total = cloudbake._cloudbake._last_render_work()
+    done, total = cloudbake._cloudrender._last_render_work()
     assert done == total > 0
 
 
@@ -101,7 +101,7 @@ def test_render_interruption(how, render_input):
     with pytest.raises(expected):
         cloudbake.render(render_input, res=(1920, 1080), samples=16, progress=progress)
     assert seen and seen[-1] < 1.0
-    done, total = cloudbake._cloudbake._last_render_work()
+    done, total = cloudbake._cloudrender._last_render_work()
     assert 0 < done < total, (done, total)  # stopped at a tile, not finished and then raised
     # The module renders again afterwards.
     assert cloudbake.render(render_input, res=(32, 24)).shape == (24, 32, 4)

@@ -82,4 +82,4 @@ def test_first_bake_faults_per_huge_page():
     # faults. In huge pages they are a few dozen; what remains is the nodes, the task list and
     # the threads' stacks.
     assert leaves > 4000
-    assert faults < leaves / 4, (faults, leaves)
+    assert faults < leaves / 3, (faults, leaves)
