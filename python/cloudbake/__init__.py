@@ -134,11 +134,14 @@ def bake(input, voxel_size=None, seed=None, frames=None, threads=0, progress=Non
 
 def render(grid_or_path, scene=None, res=None, lighting="ontogenetic", samples=None, threads=0,
            transparent=False, kappa=None, camera=None, look_at=None, fov=None, progress=None,
-           shutter=None, fps=None, lod_bias=0.0, no_lod=False):
+           shutter=None, fps=None, lod_bias=0.0, no_lod=False, output=None):
     """Render a Grid or a VDB/NanoVDB file as cloudrender does.
 
     Returns a float32 array of shape (H, W, 4): linear, alpha-premultiplied RGBA, rows from
     the top, the pixels ``cloudrender -o OUT.exr`` writes (before its half-float rounding).
+    With ``output`` (a .png or .exr path) the image is written instead, exactly as
+    ``cloudrender -o OUTPUT`` writes it (a physically lit PNG tone-mapped as cloudrender does),
+    and None is returned: no array, so NumPy is never imported.
     ``scene``: a scene file (camera, sun, background, shading, ocean); ``res``: (W, H);
     ``lighting``: ``"ontogenetic"``, ``"physical"`` or None for the scene's model;
     ``samples``, ``threads``, ``transparent``, ``kappa``, ``camera``, ``look_at`` (x, y, z in
@@ -164,12 +167,12 @@ def render(grid_or_path, scene=None, res=None, lighting="ontogenetic", samples=N
             path = os.path.join(folder, "grid.vdb")
             grid_or_path.write(path)
             return render(path, scene, res, lighting, samples, threads, transparent, kappa, camera, look_at, fov,
-                          progress, shutter, fps, lod_bias, no_lod)
+                          progress, shutter, fps, lod_bias, no_lod, output)
     source = grid_or_path._serialized() if _is_grid(grid_or_path) else os.fsdecode(grid_or_path)
     return _renderer().render(source, "" if scene is None else os.fsdecode(scene), res, lighting or "",
                              samples, int(threads), bool(transparent), kappa, camera, look_at, fov,
                              None if shutter is None else float(shutter), None if fps is None else float(fps),
-                             float(lod_bias), bool(no_lod), progress)
+                             float(lod_bias), bool(no_lod), "" if output is None else os.fsdecode(output), progress)
 
 
 def write_image(array, path, transparent=False):

@@ -59,11 +59,20 @@ def bake(input: Source, voxel_size: Optional[float] = None, seed: Optional[int] 
 def bake(input: Source, voxel_size: Optional[float] = None, seed: Optional[int] = None, frames: Frames = ...,
          threads: int = 0, progress: Optional[Callable[[float], object]] = None, velocity: bool = True,
          max_voxels: Optional[int] = None, lod: int = 1) -> List[Grid]: ...
+@overload
 def render(grid_or_path: Union[Grid, PathLike], scene: Optional[PathLike] = None, res: Optional[Tuple[int, int]] = None,
            lighting: Optional[str] = "ontogenetic", samples: Optional[int] = None, threads: int = 0,
            transparent: bool = False, kappa: Optional[float] = None,
            camera: Optional[Sequence[float]] = None, look_at: Optional[Sequence[float]] = None,
            fov: Optional[float] = None, progress: Optional[Callable[[float], object]] = None,
            shutter: Optional[float] = None, fps: Optional[float] = None, lod_bias: float = 0.0,
-           no_lod: bool = False) -> npt.NDArray[np.float32]: ...
+           no_lod: bool = False, output: None = None) -> npt.NDArray[np.float32]: ...
+@overload
+def render(grid_or_path: Union[Grid, PathLike], scene: Optional[PathLike] = None, res: Optional[Tuple[int, int]] = None,
+           lighting: Optional[str] = "ontogenetic", samples: Optional[int] = None, threads: int = 0,
+           transparent: bool = False, kappa: Optional[float] = None,
+           camera: Optional[Sequence[float]] = None, look_at: Optional[Sequence[float]] = None,
+           fov: Optional[float] = None, progress: Optional[Callable[[float], object]] = None,
+           shutter: Optional[float] = None, fps: Optional[float] = None, lod_bias: float = 0.0,
+           no_lod: bool = False, *, output: PathLike) -> None: ...
 def write_image(array: npt.ArrayLike, path: PathLike, transparent: bool = False) -> None: ...

@@ -39,6 +39,7 @@ struct RenderOptions {
     std::optional<double> shutter, fps;  // --shutter, --fps
     double lodBias = 0.0;                // --lod-bias
     bool noLod = false;                  // --no-lod
+    std::string output;                  // -o: written as cloudrender writes it, no array returned
 };
 
 std::optional<Vec3> vec3(const std::optional<std::array<double, 3>>& v)
@@ -72,7 +73,7 @@ void watchRender(const std::function<void()>& work, ProgressSink& sink, const py
     runWatched(work, sink, progress);
 }
 
-py::array_t<float> renderEntry(py::object input, const RenderOptions& o, const py::object& progress)
+py::object renderEntry(py::object input, const RenderOptions& o, const py::object& progress)
 {
     render::RenderJob job;
     job.scenePath = o.scene;
@@ -91,7 +92,11 @@ py::array_t<float> renderEntry(py::object input, const RenderOptions& o, const p
     job.noLod = o.noLod;
     job.quiet = true;
     render::Image img;
-    job.image = &img;
+    // With an output the job writes it (tone mapping, dithering, atomic file: cloudrender's
+    // -o) and no array is made, so NumPy is not imported (a tenth of a second, more than
+    // rendering a small grid).
+    job.output = o.output;
+    job.image = o.output.empty() ? &img : nullptr;
     ProgressSink sink;
     job.progress = &sink;
     if (PyCapsule_IsValid(input.ptr(), kSerializedCapsule)) {
@@ -114,6 +119,7 @@ py::array_t<float> renderEntry(py::object input, const RenderOptions& o, const p
             throwUsage(job.input + ": a sequence pattern; render() renders one file (render each frame's path)");
         watchRender([&] { render::runRenderJob(job); }, sink, progress);
     }
+    if (!o.output.empty()) return py::none();
     return imageArray(img);
 }
 
@@ -140,13 +146,14 @@ void registerRender(py::module_& m)
         [](py::object input, const std::string& scene, std::optional<std::pair<double, double>> res, const std::string& lighting,
            std::optional<int> samples, int threads, bool transparent, std::optional<double> kappa,
            std::optional<std::array<double, 3>> camera, std::optional<std::array<double, 3>> lookAt, std::optional<double> fov,
-           std::optional<double> shutter, std::optional<double> fps, double lodBias, bool noLod, py::object progress) {
-            RenderOptions o{scene, res, lighting, samples, threads, transparent, kappa, camera, lookAt, fov, shutter, fps, lodBias, noLod};
+           std::optional<double> shutter, std::optional<double> fps, double lodBias, bool noLod, const std::string& output,
+           py::object progress) {
+            RenderOptions o{scene, res, lighting, samples, threads, transparent, kappa, camera, lookAt, fov, shutter, fps, lodBias, noLod, output};
             return renderEntry(std::move(input), o, progress);
         },
         py::arg("input"), py::arg("scene"), py::arg("res"), py::arg("lighting"), py::arg("samples"), py::arg("threads"),
         py::arg("transparent"), py::arg("kappa"), py::arg("camera"), py::arg("look_at"), py::arg("fov"), py::arg("shutter"),
-        py::arg("fps"), py::arg("lod_bias"), py::arg("no_lod"), py::arg("progress"), "render a Grid or a VDB file: H x W x 4 float32, linear premultiplied RGBA");
+        py::arg("fps"), py::arg("lod_bias"), py::arg("no_lod"), py::arg("output"), py::arg("progress"), "render a Grid or a VDB file: H x W x 4 float32, linear premultiplied RGBA");
     m.def("_last_render_work", [] { return std::make_pair(lastDone.load(), lastTotal.load()); },
           "(tile passes rendered, in all) of the last render, for tests of interruption");
     m.def("write_image", &writeImageEntry, py::arg("array"), py::arg("path"), py::arg("transparent"),

@@ -9,7 +9,8 @@ For each voxel size of the congestus example (default 13, 6 and 3.5 m: about 1.2
 - bake: `cloudbake ... -o OUT.vdb -q` against `python3 -c "cloudbake.bake(...).write(OUT.vdb)"`
   (Python's start-up and `import cloudbake` included);
 - render: that grid at 540x360, `cloudrender OUT.vdb -o OUT.exr -q` against
-  `cloudbake.write_image(cloudbake.render(OUT.vdb), OUT.exr)`.
+  `cloudbake.render(OUT.vdb, output=OUT.exr)`, and against
+  `cloudbake.write_image(cloudbake.render(OUT.vdb), OUT.exr)` (an array: NumPy imported).
 Then the loop the docs show: 10 variations (seeds 1-10 of the humilis template at 16 m), each
 baked, written and rendered to PNG, in one Python process against 20 executable runs.
 
@@ -38,6 +39,14 @@ cloudbake.bake(sys.argv[1], voxel_size=float(sys.argv[2])).write(sys.argv[3])
 print(time.perf_counter() - t1, t1 - t0)
 """
 RENDER = """
+import sys, time
+t0 = time.perf_counter()
+import cloudbake
+t1 = time.perf_counter()
+cloudbake.render(sys.argv[1], res=(540, 360), output=sys.argv[2])
+print(time.perf_counter() - t1, t1 - t0)
+"""
+RENDER_ARRAY = """
 import sys, time
 t0 = time.perf_counter()
 import cloudbake
@@ -133,6 +142,10 @@ def main():
                                 [(cli_vdb, py_vdb)], a.runs, env, bake_start))
             rows.append(compare("render 540×360 EXR, " + label, [[cloudrender, cli_vdb, "-o", cli_exr, "-q"]],
                                 ["/usr/bin/python3", "-c", RENDER, cli_vdb, py_exr], [(cli_exr, py_exr)], a.runs, env, render_start))
+            rows.append(compare("render to an array + write_image (NumPy imported), " + label,
+                                [[cloudrender, cli_vdb, "-o", cli_exr, "-q"]],
+                                ["/usr/bin/python3", "-c", RENDER_ARRAY, cli_vdb, py_exr], [(cli_exr, py_exr)], a.runs, env,
+                                render_start))
         if not a.no_loop:
             cli_dir, py_dir = os.path.join(d, "cli"), os.path.join(d, "py")
             os.mkdir(cli_dir), os.mkdir(py_dir)

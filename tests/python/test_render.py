@@ -94,3 +94,49 @@ def test_render_errors(baked, tmp_path):
     with pytest.raises(cloudbake.InputError):
         cloudbake.write_image(np.zeros((4, 4, 4), np.float32), str(tmp_path / "x.tif"))
     assert os.listdir(str(tmp_path)) == []
+
+
+@pytest.mark.parametrize("name", ["default", "scene, physical, 2 samples", "transparent, kappa"])
+@pytest.mark.parametrize("ext", ["png", "exr"])
+def test_output_is_the_cli_file(name, ext, baked, cloudrender_exe):
+    # render(output=...) writes what cloudrender -o writes, a physically lit PNG included
+    # (tone-mapped as cloudrender does), from a Grid and from its file.
+    grid, vdb, folder = baked
+    v = VARIANTS[name]
+    stem = "out_%s_%s" % (name.replace(" ", "_").replace(",", ""), ext)
+    cli = str(folder / (stem + "_cli." + ext))
+    status, _, err = run([cloudrender_exe, vdb, "--res", "96x64", "-o", cli, "-q"] + v["cli"], cwd=ROOT)
+    assert status == 0, err
+    cwd = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        for source in (grid, vdb):
+            ours = str(folder / (stem + "_py." + ext))
+            assert cloudbake.render(source, res=(96, 64), output=ours, **v["py"]) is None
+            assert read(ours) == read(cli)
+            os.unlink(ours)
+    finally:
+        os.chdir(cwd)
+
+
+def test_output_refused_leaves_nothing(baked, tmp_path):
+    with pytest.raises(cloudbake.OutputError) as caught:
+        cloudbake.render(baked[1], res=(32, 24), output=str(tmp_path / "missing" / "x.png"))
+    assert caught.value.exit_code == 5
+    with pytest.raises(cloudbake.InputError):
+        cloudbake.render(baked[1], res=(32, 24), output=str(tmp_path / "x.tif"))
+    assert os.listdir(str(tmp_path)) == []
+
+
+def test_output_without_numpy(baked, tmp_path):
+    # import cloudbake and a render to a file import neither NumPy nor OpenVDB's bindings;
+    # a render of a path does not load _cloudbake (OpenVDB) either.
+    import subprocess
+    import sys
+    script = ("import sys, cloudbake\n"
+              "assert cloudbake.render(sys.argv[1], res=(32, 24), output=sys.argv[2]) is None\n"
+              "print(sorted(m for m in ('numpy', 'cloudbake._cloudbake', 'cloudbake._cloudrender') if m in sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", script, baked[1], str(tmp_path / "x.png")], capture_output=True,
+                         universal_newlines=True, check=True).stdout
+    assert out.strip() == "['cloudbake._cloudrender']"
+    assert os.path.getsize(str(tmp_path / "x.png")) > 0
