@@ -51,14 +51,18 @@ def _renderer():
 
 
 def __getattr__(name):
-    # Grid and __version__ without importing anything until they are asked for.
-    if name == "Grid":
-        return _baker().Grid
-    if name == "__version__":
-        return _renderer().__version__
-    if name in ("_cloudbake", "_cloudrender"):
-        return _baker() if name == "_cloudbake" else _renderer()
-    raise AttributeError("module %r has no attribute %r" % (__name__, name))
+    # Grid and __version__ without importing anything until they are asked for. An extension
+    # that does not import makes them missing attributes (so that hasattr(cloudbake, "Grid")
+    # tells a caller, as a failed `import cloudbake` used to, that the module is unusable);
+    # bake() and render() raise the ImportError itself.
+    loaders = {"Grid": lambda: _baker().Grid, "__version__": lambda: _renderer().__version__,
+               "_cloudbake": _baker, "_cloudrender": _renderer}
+    if name not in loaders:
+        raise AttributeError("module %r has no attribute %r" % (__name__, name))
+    try:
+        return loaders[name]()
+    except ImportError as e:
+        raise AttributeError("cloudbake.%s: the extension does not import: %s" % (name, e)) from e
 
 
 def _is_grid(obj):
