@@ -1,6 +1,6 @@
 # Bake tests: GoogleTest properties of the library, and integration tests of the executable.
 add_executable(test_bake noise_test.cpp simd_test.cpp density_test.cpp variation_test.cpp connected_test.cpp template_test.cpp
-                         baker_test.cpp animation_test.cpp tiles_unit_test.cpp vdb_writer_test.cpp mesh_test.cpp)
+                         baker_test.cpp leaf_arena_test.cpp animation_test.cpp tiles_unit_test.cpp vdb_writer_test.cpp mesh_test.cpp)
 # connected_test.cpp reads the example templates.
 target_compile_definitions(test_bake PRIVATE CLOUDBAKE_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
 # The tests reach the library's internal headers (bake/src: model/, output/, tiles/).
