@@ -21,6 +21,7 @@ add_library(cloudbake_bake STATIC
   src/model/animation.cpp
   src/bake/plan.cpp
   src/bake/baker.cpp
+  src/bake/velocity_shell.cpp
   src/output/vdb_file.cpp
   src/output/vdb_writer.cpp
   src/output/vdb_io.cpp

@@ -167,11 +167,13 @@ class MotionBlurCrosscheck(unittest.TestCase):
         self.assertLess(a, 0.85)
         self.assertLess(abs(a - self.cloudrender_anisotropy("dilated")), 0.15)
 
-    @unittest.expectedFailure
     def test_cycles_velocity_of_the_bake_along_the_wind(self):
-        # The bake's velocity is active only where its density is (see the docstring).
+        # The bake's own velocity reaches a shell of one frame's motion beyond the density
+        # (16 voxels here, 400 m): Cycles blurs it as much as cloudrender does.
         a = anisotropy(self.cycles("drift", "cy_0.png"), self.cycles("drift", "cy_1.png", "--shutter", "1"))
+        print("blur measure A: Cycles %.3f, cloudrender %.3f" % (a, self.cloudrender_anisotropy()), file=sys.stderr)
         self.assertLess(a, 0.85)
+        self.assertLess(abs(a - self.cloudrender_anisotropy()), 0.15)
 
 def options(ap):
     ap.add_argument("--blender", default="blender")

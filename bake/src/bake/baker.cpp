@@ -2,6 +2,7 @@
 // values come from plan.cpp (plan.h).
 #include "cloudbake/bake/baker.h"
 #include "bake/plan.h"
+#include "bake/velocity_shell.h"
 
 #include "cloudbake/error.h"
 #include "cloudbake/progress.h"
@@ -10,6 +11,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstring>
 #include <memory>
@@ -24,10 +26,18 @@ static_assert(LeafT::SIZE == 512 && sizeof(LeafT::NodeMaskType) == 64 && sizeof(
               "the leaf layout and size of plan.h");
 
 BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
-                       const TileBox* tile, bool withVelocity)
+                       const TileBox* tile, bool withVelocity, double fps)
 {
     openvdb::initialize();
-    const std::vector<LeafTask> tasks = listLeaves(field, voxelSize, tile);
+    // The velocity's shell reaches `shell` voxels past the density; a tile's shell also comes
+    // from the density of its neighbours' leaves within that reach, so a tile with velocity
+    // evaluates them too (the halo) and keeps only its own leaves (velocity_shell.h).
+    const int shell = withVelocity ? velocityShellVoxels(field, voxelSize, fps) : 0;
+    const TileBox halo = tile && withVelocity ? haloBox(*tile, shell) : TileBox{};
+    const std::vector<LeafTask> tasks = listLeaves(field, voxelSize, tile && withVelocity ? &halo : tile);
+    const auto inTile = [&](const LeafTask& task) {
+        return !tile || (tile->holds(0, task.origin[0]) && tile->holds(1, task.origin[2]));
+    };
     field.prepareMeshes();  // the meshes' SDFs, once, before the parallel fill reads them
 
     // Fill every candidate leaf in parallel; each task owns its leaf (no shared accessor).
@@ -45,21 +55,21 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
             const LeafValues r = evaluateLeaf(field, task, voxelSize, values, mask, withVelocity ? vel : nullptr);
             evaluated += r.evaluated;
             if (r.nonFinite) nonFinite = true;
-            if (r.active > 0) {
+            if (r.active > 0 && inTile(task)) {
                 auto leaf = std::make_unique<LeafT>(openvdb::Coord(task.origin[0], task.origin[1], task.origin[2]), 0.0f, false);
                 std::memcpy(leaf->buffer().data(), values, sizeof values);
                 for (openvdb::Index w = 0; w < 8; ++w) leaf->getValueMask().template getWord<uint64_t>(w) = mask[w];
                 leaves[t] = std::move(leaf);
-                if (withVelocity) {
-                    // The same origin and mask: the velocity grid has the density's topology.
-                    auto v = std::make_unique<VelLeafT>(openvdb::Coord(task.origin[0], task.origin[1], task.origin[2]),
-                                                        openvdb::Vec3s(0.0f), false);
-                    std::memcpy(static_cast<void*>(v->buffer().data()), vel, sizeof vel);
-                    for (openvdb::Index w = 0; w < 8; ++w) v->getValueMask().template getWord<uint64_t>(w) = mask[w];
-                    velLeaves[t] = std::move(v);
-                }
             }
-            if (progress) progress->advance();
+            if (r.active > 0 && withVelocity) {
+                // The same origin and mask: the density's topology, which dilateVelocity() grows.
+                auto v = std::make_unique<VelLeafT>(openvdb::Coord(task.origin[0], task.origin[1], task.origin[2]),
+                                                    openvdb::Vec3s(0.0f), false);
+                std::memcpy(static_cast<void*>(v->buffer().data()), vel, sizeof vel);
+                for (openvdb::Index w = 0; w < 8; ++w) v->getValueMask().template getWord<uint64_t>(w) = mask[w];
+                velLeaves[t] = std::move(v);
+            }
+            if (progress && inTile(task)) progress->advance();
         }
         noisePoints += evaluated;
     });
@@ -88,7 +98,7 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
     out.voxelSize = voxelSize;
     out.noisePoints = noisePoints;
     out.inCoreBytes = uint64_t(tree.memUsage());
-    out.candidateLeaves = tasks.size();
+    out.candidateLeaves = size_t(std::count_if(tasks.begin(), tasks.end(), inTile));
     out.grid = grid;
     if (withVelocity) {
         auto vgrid = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.0f));
@@ -98,6 +108,7 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
         vgrid->setTransform(grid->transform().copy());
         for (auto& leaf : velLeaves)
             if (leaf) vgrid->tree().addLeaf(leaf.release());
+        dilateVelocity(*vgrid, *grid, field, voxelSize, shell, tile);
         out.velocity = vgrid;
     }
     return out;
@@ -106,10 +117,10 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
 } // namespace
 
 BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
-                   const TileBox* tile, bool velocity)
+                   const TileBox* tile, bool velocity, double fps)
 {
     try {
-        return bakeGridImpl(field, voxelSize, progress, densityRef, tile, velocity);
+        return bakeGridImpl(field, voxelSize, progress, densityRef, tile, velocity, fps);
     } catch (const openvdb::Exception& e) {
         // Third-party failures are re-reported at the boundary (exit 1: not a user error).
         throw std::runtime_error(std::string("openvdb: ") + e.what());

@@ -74,7 +74,7 @@ std::vector<BakedFrame> bakeInMemory(const BakeInput& input, const MemoryBakeOpt
         if (sink && sink->stop) throw Error(ExitCode::Interrupted, "interrupted");
         BakedFrame bf;
         bf.frame = p.frame;
-        bf.grid = bakeGrid(p.field, voxelSize, progress.get(), densityRef, nullptr, p.frame >= 0 && !options.noVelocity);
+        bf.grid = bakeGrid(p.field, voxelSize, progress.get(), densityRef, nullptr, p.frame >= 0 && !options.noVelocity, fps);
         bf.meta = gridMetadata(input, opt, p.field, instances.size(), voxelSize, p.frame, p.time, fps);
         bf.inputs = input.files;
         out.push_back(std::move(bf));

@@ -206,7 +206,7 @@ std::string bakeAndWrite(const RunContext& rc, const std::vector<Instance>& inst
         progress = std::make_unique<Progress>("baking " + output, countCandidateLeaves(field, rc.voxelSize, clip), rc.job.quiet);
     // An animated frame carries its velocity (motion blur) unless --no-velocity; a still grid none.
     const bool velocity = frame >= 0 && !rc.job.noVelocity;
-    const BakedGrid grid = bakeGrid(field, rc.voxelSize, progress.get(), rc.densityRef, clip, velocity);
+    const BakedGrid grid = bakeGrid(field, rc.voxelSize, progress.get(), rc.densityRef, clip, velocity, fps);
     if (progress) progress->finish();
     rc.clock.mark("bake");
     if (std::getenv("CLOUDBAKE_PROFILE"))

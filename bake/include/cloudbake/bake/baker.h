@@ -89,9 +89,13 @@ struct BakedGrid {
 // With `velocity`, also the velocity grid: Vec3SGrid "velocity", class unknown, vector type
 // VEC_CONTRAVARIANT_RELATIVE (OpenVDB's tools' convention for velocity), not staggered; at each
 // active density voxel the density-weighted mean of the contributing ellipsoids' velocities
-// (density.h, FieldEllipsoid::velocityAt), active exactly where the density is.
+// (density.h, FieldEllipsoid::velocityAt), and active beyond the density too: on a shell of
+// one frame's largest displacement at `fps` (1 to 16 voxels), where each voxel carries the
+// velocity of the ellipsoid that owns it (bake/src/bake/velocity_shell.h). A tile evaluates
+// the density of the leaves within that reach of its box as well, so its shell is the whole
+// bake's there.
 BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
-                   const TileBox* tile = nullptr, bool velocity = false);
+                   const TileBox* tile = nullptr, bool velocity = false, double fps = 24.0);
 
 // Candidate leaves the bake will visit (for the progress bar's total).
 size_t countCandidateLeaves(const DensityField& field, double voxelSize, const TileBox* tile = nullptr);
