@@ -76,9 +76,10 @@ endif()
 
 # Animation: sequences of the real `cloudbake` read back with pyopenvdb — drift,
 # coherence, growth, determinism, file names, errors, interruption; cloudrender on a sequence;
-# the velocity grid (wind, growth, scene instances, --no-velocity, .nvdb, cloudrender).
+# the velocity grid (wind, growth, the shell beyond the density, scene instances, --no-velocity, .nvdb,
+# cloudrender).
 foreach(case drift coherence growth determinism files scene errors output_fault interrupt render
-             velocity_wind velocity_growth velocity_options)
+             velocity_wind velocity_growth velocity_shell velocity_options)
   add_test(NAME bake_animation_${case}
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/animation_cli_test.py
                    --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender> Animation.test_${case})

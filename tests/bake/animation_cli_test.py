@@ -18,9 +18,13 @@ usage: animation_cli_test.py --cloudbake EXE [Animation.test_NAME ...]
   render       cloudrender IN_####.vdb -o OUT_####.png: one image per frame, one camera for all
                (the drifting cloud moves across a fixed view), bad patterns refused
   velocity_wind    the velocity grid of a wind-only cloud: the wind (within 5 %) at every active
-                   voxel, active exactly where the density is, vec3s, contravariant relative
-  velocity_growth  a growing ellipsoid's velocity: growth_i·P_i, outward, growth_i at the surface;
-                   a rotated, scaled, moving scene instance: its velocity, turned and scaled
+                   voxel, active wherever the density is, vec3s, contravariant relative
+  velocity_growth  a growing ellipsoid's velocity: growth_i·P_i, outward, growth_i at the surface,
+                   and extrapolated on the shell beyond it; a rotated, scaled, moving scene
+                   instance: its velocity, turned and scaled
+  velocity_shell   the velocity active on a shell beyond the density: exactly the density dilated
+                   by ceil(|v|max / fps / voxel) voxels (a cube about each voxel), 16 at most, the
+                   wind (within 5 %) on it
   velocity_options --no-velocity leaves it out, a still bake has none (--no-velocity harmless),
                    .nvdb carries it (a Vec3f grid); cloudrender renders density and refuses
                    --grid velocity
@@ -69,6 +73,26 @@ def density(path):
     a = np.zeros(tuple(h - l + 1 for l, h in zip(lo, hi)), dtype=np.float32)
     g.copyToArray(a, ijk=lo)
     return a, np.array(lo), g
+
+
+def dilate_cube(mask, width):
+    """`mask` grown by `width` voxels along each axis in turn: the cube of side 2·width + 1
+    about every set voxel (26-neighbour dilation repeated `width` times). The array must hold
+    the result (the velocity's box does)."""
+    out = mask.copy()
+    for axis in range(3):
+        grown = out.copy()
+        n = out.shape[axis]
+        for s in range(1, width + 1):
+            if s >= n:
+                break
+            lo = [slice(None)] * 3
+            hi = [slice(None)] * 3
+            lo[axis], hi[axis] = slice(0, n - s), slice(s, n)
+            grown[tuple(hi)] |= out[tuple(lo)]
+            grown[tuple(lo)] |= out[tuple(hi)]
+        out = grown
+    return out
 
 
 def centroid(path):
@@ -203,10 +227,10 @@ class Animation(unittest.TestCase):
         return {g.name: g for g in grids}
 
     def active_arrays(self, path):
-        """(density, velocity, index origin) over the density's active box."""
+        """(density, velocity, index origin) over the velocity's active box (it holds the density's)."""
         g = self.grids(path)
         d, v = g["density"], g["velocity"]
-        lo, hi = d.evalActiveVoxelBoundingBox()
+        lo, hi = v.evalActiveVoxelBoundingBox()
         shape = tuple(h - l + 1 for l, h in zip(lo, hi))
         a = np.zeros(shape, dtype=np.float32)
         d.copyToArray(a, ijk=lo)
@@ -229,13 +253,31 @@ class Animation(unittest.TestCase):
                     self.assertEqual(v.vectorType, "contravariant relative")
                     self.assertEqual(v.gridClass, "unknown")
                     self.assertEqual(v.transform.voxelSize(), g["density"].transform.voxelSize())
-                    self.assertEqual(v.activeVoxelCount(), g["density"].activeVoxelCount())
+                    self.assertGreater(v.activeVoxelCount(), g["density"].activeVoxelCount())
                     a, u, _ = self.active_arrays(self.frame(out, f))
                     active = a > 0
-                    # Same topology: every density voxel has a velocity, none outside.
-                    self.assertTrue(np.array_equal(np.linalg.norm(u, axis=-1) > 0, active))
+                    # Every density voxel has a velocity (the shell beyond is test_velocity_shell's).
+                    self.assertTrue(np.all(np.linalg.norm(u[active], axis=-1) > 0))
                     err = np.linalg.norm(u[active] - np.array(wind), axis=-1) / np.linalg.norm(wind)
                     self.assertLess(err.max(), 0.05, "frame %d: velocity off the wind by %.3g" % (f, err.max()))
+
+    def test_velocity_shell(self):
+        wind = np.array([14.0, 3.0, -9.0])
+        # One frame's motion |wind| / fps in voxels, rounded up: 3.4 -> 4; 17.0 -> 18, capped at 16.
+        for fps, width in ((0.5, 4), (0.1, 16)):
+            with self.subTest(fps=fps):
+                src = self.write("vsh_%g.json" % fps, cloud({"frames": [1, 1], "fps": fps, "wind": list(wind)}))
+                out = self.path("vsh_%g.vdb" % fps)
+                self.bake(src, out)
+                a, u, _ = self.active_arrays(self.frame(out, 1))
+                density_on = a > 0
+                velocity_on = np.linalg.norm(u, axis=-1) > 0  # the wind is never 0: active = nonzero
+                self.assertTrue(np.array_equal(velocity_on, dilate_cube(density_on, width)),
+                                "fps %g: the velocity is not the density dilated by %d voxels" % (fps, width))
+                shell = velocity_on & ~density_on
+                self.assertGreater(shell.sum(), density_on.sum() // 4)
+                err = np.linalg.norm(u[shell] - wind, axis=-1) / np.linalg.norm(wind)
+                self.assertLess(err.max(), 0.05, "fps %g: shell velocity off the wind by %.3g" % (fps, err.max()))
 
     def test_velocity_growth(self):
         growth = [30.0, 12.0, -8.0]
@@ -254,6 +296,14 @@ class Animation(unittest.TestCase):
             want = P * np.array(growth)  # a point at offset d moves at ġ·d/r per axis
             got = u[tuple(idx.T)]
             self.assertLess(np.abs(got - want).max(), 1e-3 * max(map(abs, growth)), "frame %d" % f)
+            # The shell beyond the density (3 voxels: 30 m/s over one frame at 1 fps, 10 m voxels)
+            # carries the same expansion, extrapolated past the surface (|P_i| > 1 there).
+            shell = np.argwhere((np.linalg.norm(u, axis=-1) > 0) & ~(a > 0))
+            self.assertGreater(len(shell), 0)
+            Ps = ((shell + lo) * VOXEL - center) / r
+            self.assertLess(np.abs(u[tuple(shell.T)] - Ps * np.array(growth)).max(), 1e-3 * max(map(abs, growth)),
+                            "frame %d: shell" % f)
+            self.assertGreater(np.abs(Ps).max(), 1.0)
             for i in range(3):
                 # Outward (inward for the shrinking z), and about growth_i near the surface on axis i.
                 self.assertTrue(np.all(got[:, i] * P[:, i] * np.sign(growth[i]) >= 0))

@@ -25,11 +25,13 @@ falls well under 1 (cloudrender: about 0.75). Checked:
     moves, so the density cannot be carried out of its own footprint. With the velocity
     dilated both renderers blur alike (A about 0.51 each) and the unblurred render is the
     bake's (the velocity only moves lookups);
-  - on the bake's own file, whose velocity is active only where the density is, Cycles
-    barely blurs (A about 0.92: edges thicken within the footprint rather than stretch) --
-    an expected failure until the bake writes its velocity beyond the density. Blender
-    3.4.1 does use the grid: at a velocity_scale of 100 this 96x64 render ran for over ten
-    minutes (stopped) where it takes 3 s at 1.
+  - on the bake's own file Cycles blurs as much (A about 0.51, within 0.15 of cloudrender's):
+    the bake writes its velocity on a shell beyond the density, one frame's motion wide (400 m,
+    16 voxels here), so Cycles' lookups outside the cloud find the wind too. Before that shell,
+    with the velocity active only where the density is, Cycles barely blurred (A about 0.92:
+    edges thickened within the footprint rather than stretched). Blender 3.4.1 does use the
+    grid: at a velocity_scale of 100 this 96x64 render ran for over ten minutes (stopped) where
+    it takes 3 s at 1.
 About 25 s (eight Blender start-ups).
 """
 import json
