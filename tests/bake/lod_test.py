@@ -106,7 +106,11 @@ class Lod(unittest.TestCase):
         vel = {g.name: g for g in vdb.readAll(self.path("f_0001.vdb"))[0]}
         v0 = np.array([it.value for it in vel["velocity"].citerOnValues()])
         v2 = np.array([it.value for it in vel["velocity_level_2"].citerOnValues()])
-        self.assertEqual(len(v2), vel["density_level_2"].activeVoxelCount())
+        # Active where density_level_2 is, and on the velocity's shell beyond it: wherever a
+        # child in velocity_level_1 is active.
+        on2 = {it.min for it in vel["velocity_level_2"].citerOnValues()}
+        self.assertTrue({it.min for it in vel["density_level_2"].citerOnValues()} < on2)
+        self.assertEqual(on2, {tuple(c >> 1 for c in it.min) for it in vel["velocity_level_1"].citerOnValues()})
         # The density-weighted mean of a drift stays the drift (within the range of level 0's).
         self.assertTrue(np.all(v2.min(axis=0) >= v0.min(axis=0) - 1e-4) and np.all(v2.max(axis=0) <= v0.max(axis=0) + 1e-4))
         # .nvdb: the same grids, listed by cloudrender.

@@ -130,5 +130,52 @@ TEST(Tiles, TilesHoldTheWholeBakesLeavesValueForValue)
     }
 }
 
+// A tile's velocity is the whole bake's over the tile's leaves, its shell too: the shell of a
+// density voxel near a tile border reaches into the next tile, which bakes it from its halo.
+TEST(Tiles, TilesHoldTheWholeBakesVelocityShellAcrossBorders)
+{
+    openvdb::initialize();
+    Template t = spreadTemplate();
+    for (size_t i = 0; i < t.ellipsoids.size(); ++i) t.ellipsoids[i].growth = {double(i), 2.0, 5.0 - double(i)};
+    const double voxel = 20.0;
+    Instance inst;
+    inst.tmpl = &t;
+    inst.ellipsoids = t.ellipsoids;
+    inst.noiseSeed = uint64_t(t.noise.seed);
+    // 260 m/s at 1 fps and growth up to 10 m/s: a shell of 14 voxels, wider than a leaf.
+    const DensityField field = buildDensityField({inst}, voxel, FrameTime{0.5, {240.0, 0.0, -100.0}, 0.0});
+    const double fps = 1.0;
+    const BakedGrid whole = bakeGrid(field, voxel, nullptr, {}, nullptr, true, fps);
+    const auto& wholeTree = std::static_pointer_cast<openvdb::Vec3SGrid>(whole.velocity)->tree();
+    const auto& wholeDensity = std::static_pointer_cast<openvdb::FloatGrid>(whole.grid)->tree();
+    EXPECT_GT(wholeTree.activeVoxelCount(), 2 * wholeDensity.activeVoxelCount());
+    for (int n : {3, 8}) {
+        const TileLayout L = layoutTiles(field, voxel, n);
+        std::map<openvdb::Coord, int> owner;
+        uint64_t active = 0, densityActive = 0;
+        for (int i = 1; i <= n; ++i) {
+            const TileBox box = L.box(i);
+            const BakedGrid g = bakeGrid(field, voxel, nullptr, {}, &box, true, fps);
+            densityActive += g.activeVoxels;
+            const auto& tree = std::static_pointer_cast<openvdb::Vec3SGrid>(g.velocity)->tree();
+            active += tree.activeVoxelCount();
+            for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) {
+                const openvdb::Coord o = leaf->origin();
+                EXPECT_TRUE(box.holds(0, o.x()) && box.holds(1, o.z())) << "leaf " << o << " outside tile " << i;
+                EXPECT_TRUE(owner.emplace(o, i).second) << "leaf " << o << " in two tiles";
+                const auto* w = wholeTree.probeConstLeaf(o);
+                ASSERT_NE(w, nullptr) << "leaf " << o << " not in the whole bake";
+                for (openvdb::Index k = 0; k < leaf->SIZE; ++k) {
+                    ASSERT_EQ(leaf->isValueOn(k), w->isValueOn(k)) << "tile " << i << " leaf " << o << " voxel " << k;
+                    ASSERT_EQ(leaf->getValue(k), w->getValue(k)) << "tile " << i << " leaf " << o << " voxel " << k;
+                }
+            }
+        }
+        EXPECT_EQ(owner.size(), wholeTree.leafCount()) << n;
+        EXPECT_EQ(active, wholeTree.activeVoxelCount()) << n;
+        EXPECT_EQ(densityActive, whole.activeVoxels) << n;  // the halo's density is not kept
+    }
+}
+
 } // namespace
 } // namespace cloudbake::bake

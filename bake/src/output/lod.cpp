@@ -94,32 +94,39 @@ openvdb::Vec3SGrid::Ptr restrictVelocity(const openvdb::Vec3SGrid& fine, const o
                                          const openvdb::FloatGrid& coarseDensity)
 {
     using openvdb::Vec3s;
-    std::vector<Coord> origins;
-    for (auto it = coarseDensity.tree().cbeginLeaf(); it; ++it) origins.push_back(it->origin());
+    // Every coarse leaf over a fine velocity leaf: the velocity's shell beyond the density
+    // (bake/src/bake/velocity_shell.h) goes on at each level, half as many voxels wide.
+    const std::vector<Coord> origins = coarseLeafOrigins(fine.tree());
     std::vector<std::unique_ptr<VecLeaf>> leaves(origins.size());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, origins.size(), 16), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t i = r.begin(); i < r.end(); ++i) {
             const Coord& origin = origins[i];
-            std::array<Vec3s, VecLeaf::SIZE> moment;
+            std::array<Vec3s, VecLeaf::SIZE> moment, sum;
             moment.fill(Vec3s(0.0f));
+            sum.fill(Vec3s(0.0f));
             std::array<float, VecLeaf::SIZE> mass{};
+            std::array<uint8_t, VecLeaf::SIZE> count{};
             const auto density = childLeaves<FloatLeaf>(fineDensity.tree(), origin);
             const auto velocity = childLeaves<VecLeaf>(fine.tree(), origin);
             for (size_t n = 0; n < 8; ++n) {
-                if (!density[n] || !velocity[n]) continue;
+                if (!velocity[n]) continue;
                 for (auto v = velocity[n]->cbeginValueOn(); v; ++v) {
-                    const float rho = density[n]->getValue(v.pos());
                     const openvdb::Index o = coarseOffset(v.getCoord(), origin);
+                    sum[o] += *v;
+                    ++count[o];
+                    if (!density[n]) continue;
+                    const float rho = density[n]->getValue(v.pos());
                     moment[o] += *v * rho;
                     mass[o] += rho;
                 }
             }
-            // Active exactly where the coarse density is, as the bake's velocity is.
+            // Where the coarse density is (mass > 0: its children's density is > 0) the velocity
+            // of the box's mass, as before; beyond it the plain mean of the shell's children.
             const FloatLeaf* coarse = coarseDensity.tree().probeConstLeaf(origin);
             auto leaf = std::make_unique<VecLeaf>(origin, Vec3s(0.0f), false);
-            for (auto v = coarse->cbeginValueOn(); v; ++v) {
-                const openvdb::Index o = v.pos();
-                leaf->setValueOn(o, mass[o] > 0.0f ? moment[o] / mass[o] : Vec3s(0.0f));
+            for (openvdb::Index o = 0; o < VecLeaf::SIZE; ++o) {
+                if (coarse && coarse->isValueOn(o)) leaf->setValueOn(o, mass[o] > 0.0f ? moment[o] / mass[o] : Vec3s(0.0f));
+                else if (count[o] > 0) leaf->setValueOn(o, sum[o] / float(count[o]));
             }
             leaves[i] = std::move(leaf);
         }

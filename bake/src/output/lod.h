@@ -10,7 +10,9 @@
 // is a 3×3×3 full-weighting stencil centred on the even child, a tent that blurs across two
 // children on each side and whose active region grows by a voxel per level). A level voxel is
 // active where any child is. The velocity of a level voxel is the density-weighted mean of
-// its children's (the velocity of the box's mass, as the bake defines a voxel's velocity).
+// its children's (the velocity of the box's mass, as the bake defines a voxel's velocity)
+// where the level's density is, and beyond it, on the shell the bake writes past the density,
+// the mean of its active children's; active where any child's velocity is.
 //
 // Every level depends only on level 0's voxels (summed in a fixed order), so a level is
 // the same for any thread count, and the merged tiles' levels are the single bake's.
