@@ -118,13 +118,18 @@ class MotionBlur(unittest.TestCase):
                         self.assertGreater(a, 1.0 / 0.85, "wind along y: gy should fall much more than gx")
 
     def test_extent(self):
-        """A longer shutter smears further: a shutter of 2 frames lowers gx more than 1 frame."""
+        """A longer shutter smears further: a shutter of 1 frame lowers gx more than half a frame."""
         base = ["--samples", SAMPLES]
         still, _ = self.render("x", "ext_0.png", *base)
+        half, _ = self.render("x", "ext_h.png", *base, "--shutter", "0.5")
         one, _ = self.render("x", "ext_1.png", *base, "--shutter", "1")
-        two, _ = self.render("x", "ext_2.png", *base, "--shutter", "2")
-        self.assertLess(energies(two)[0], 0.9 * energies(one)[0])
-        self.assertLess(energies(one)[0], 0.9 * energies(still)[0])
+        # Half a frame and one frame carry lookups 100 and 200 m (4 and 8 voxels) each way. The
+        # bake's velocity reaches 16 voxels past the density, but cloudrender samples it only
+        # in the density's own leaves (render/src/volume/velocity_field.h), so its smear stops
+        # growing where those leaves end, up to 8 voxels out: a shutter of 2 frames (16 voxels)
+        # smears this cloud barely more than 1 frame does.
+        self.assertLess(energies(one)[0], 0.9 * energies(half)[0])
+        self.assertLess(energies(half)[0], 0.9 * energies(still)[0])
         # --fps (over the grid's cloudbake_fps of 1) counts the frames in seconds: 2 frames at
         # 2 fps are the same second as 1 frame at 1 fps.
         fps, _ = self.render("x", "ext_fps.png", *base, "--shutter", "2", "--fps", "2")
