@@ -297,8 +297,8 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
     # file) kept Blender's 24 fps and blurred 24/fps times too little.
     # Cycles reads the velocity at the shading point (and again at the advected point), so a
     # point where the velocity grid is inactive does not move: the smear reaches only as far
-    # as the grid's active voxels, and a bake whose velocity is active only inside its
-    # density is hardly blurred (docs/blender.md, "Motion blur in Cycles").
+    # as the grid's active voxels. cloudbake writes its velocity on a shell beyond the
+    # density for that reason (docs/blender.md, "Motion blur in Cycles").
     has_velocity = any(g["name"] == "velocity" for g in grids)
     # Blender renders at half precision unless told otherwise.
     vol.render.precision = "FULL"
