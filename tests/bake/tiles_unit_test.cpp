@@ -137,12 +137,12 @@ TEST(Tiles, TilesHoldTheWholeBakesVelocityShellAcrossBorders)
     openvdb::initialize();
     Template t = spreadTemplate();
     for (size_t i = 0; i < t.ellipsoids.size(); ++i) t.ellipsoids[i].growth = {double(i), 2.0, 5.0 - double(i)};
-    const double voxel = 20.0;
+    const double voxel = 25.0;
     Instance inst;
     inst.tmpl = &t;
     inst.ellipsoids = t.ellipsoids;
     inst.noiseSeed = uint64_t(t.noise.seed);
-    // 260 m/s at 1 fps and growth up to 10 m/s: a shell of 14 voxels, wider than a leaf.
+    // 260 m/s at 1 fps and growth up to 10 m/s: a shell of 11 voxels, wider than a leaf.
     const DensityField field = buildDensityField({inst}, voxel, FrameTime{0.5, {240.0, 0.0, -100.0}, 0.0});
     const double fps = 1.0;
     const BakedGrid whole = bakeGrid(field, voxel, nullptr, {}, nullptr, true, fps);

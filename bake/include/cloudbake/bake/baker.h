@@ -71,7 +71,7 @@ void checkBakeIndexRange(const BakeEstimate& e, double voxelSize, const SourceRe
 
 struct BakedGrid {
     std::shared_ptr<void> grid;  // openvdb::FloatGrid (opaque here)
-    // openvdb::Vec3SGrid "velocity" (m/s, world), the density's topology; null unless asked for.
+    // openvdb::Vec3SGrid "velocity" (m/s, world), the density's topology and a shell beyond; null unless asked for.
     std::shared_ptr<void> velocity;
     uint64_t activeVoxels = 0;
     std::array<int64_t, 3> activeMin{}, activeMax{};  // active index bbox (inclusive), 0 when empty
