@@ -23,10 +23,17 @@ int64_t floorDiv(int64_t a, int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) 
 
 using BlockKey = std::array<int64_t, 3>;
 
-// For each block, the ellipsoids (ascending) whose box widened by `margin` meets it.
-std::map<BlockKey, std::vector<uint32_t>> bucketEllipsoids(const DensityField& field, double voxelSize, double margin)
+// For each block that holds a leaf of `leaves`, the ellipsoids (ascending) whose box widened
+// by `margin` meets it (only those blocks: a sky's ellipsoids span far more).
+template <class LeafT>
+std::map<BlockKey, std::vector<uint32_t>> bucketEllipsoids(const DensityField& field, double voxelSize, double margin,
+                                                           const std::vector<LeafT*>& leaves)
 {
     std::map<BlockKey, std::vector<uint32_t>> blocks;
+    for (const LeafT* leaf : leaves) {
+        const openvdb::Coord o = leaf->origin();
+        blocks[{floorDiv(o.x(), kBlock), floorDiv(o.y(), kBlock), floorDiv(o.z(), kBlock)}];
+    }
     const auto& es = field.ellipsoids();
     for (size_t i = 0; i < es.size(); ++i) {
         int64_t lo[3], hi[3];
@@ -36,7 +43,10 @@ std::map<BlockKey, std::vector<uint32_t>> bucketEllipsoids(const DensityField& f
         }
         for (int64_t x = lo[0]; x <= hi[0]; ++x)
             for (int64_t y = lo[1]; y <= hi[1]; ++y)
-                for (int64_t z = lo[2]; z <= hi[2]; ++z) blocks[{x, y, z}].push_back(uint32_t(i));
+                for (int64_t z = lo[2]; z <= hi[2]; ++z) {
+                    const auto b = blocks.find({x, y, z});
+                    if (b != blocks.end()) b->second.push_back(uint32_t(i));
+                }
     }
     return blocks;
 }
@@ -113,9 +123,9 @@ void dilateVelocity(openvdb::Vec3SGrid& velocity, const openvdb::FloatGrid& dens
     }
 
     const double margin = (double(width) + 1.0) * voxelSize;
-    const auto blocks = bucketEllipsoids(field, voxelSize, margin);
     std::vector<VecLeaf*> leaves;
     for (auto it = velocity.tree().beginLeaf(); it; ++it) leaves.push_back(it.getLeaf());
+    const auto blocks = bucketEllipsoids(field, voxelSize, margin, leaves);
     const std::vector<uint32_t> none;
     tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), 8), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t n = r.begin(); n != r.end(); ++n) {
