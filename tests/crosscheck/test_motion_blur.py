@@ -25,11 +25,13 @@ falls well under 1 (cloudrender: about 0.75). Checked:
     moves, so the density cannot be carried out of its own footprint. With the velocity
     dilated both renderers blur alike (A about 0.51 each) and the unblurred render is the
     bake's (the velocity only moves lookups);
-  - on the bake's own file, whose velocity is active only where the density is, Cycles
-    barely blurs (A about 0.92: edges thicken within the footprint rather than stretch) --
-    an expected failure until the bake writes its velocity beyond the density. Blender
-    3.4.1 does use the grid: at a velocity_scale of 100 this 96x64 render ran for over ten
-    minutes (stopped) where it takes 3 s at 1.
+  - on the bake's own file Cycles blurs as much (A about 0.51, within 0.15 of cloudrender's):
+    the bake writes its velocity on a shell beyond the density, one frame's motion wide (400 m,
+    16 voxels here), so Cycles' lookups outside the cloud find the wind too. Before that shell,
+    with the velocity active only where the density is, Cycles barely blurred (A about 0.92:
+    edges thickened within the footprint rather than stretched). Blender 3.4.1 does use the
+    grid: at a velocity_scale of 100 this 96x64 render ran for over ten minutes (stopped) where
+    it takes 3 s at 1.
 About 25 s (eight Blender start-ups).
 """
 import json
@@ -167,11 +169,13 @@ class MotionBlurCrosscheck(unittest.TestCase):
         self.assertLess(a, 0.85)
         self.assertLess(abs(a - self.cloudrender_anisotropy("dilated")), 0.15)
 
-    @unittest.expectedFailure
     def test_cycles_velocity_of_the_bake_along_the_wind(self):
-        # The bake's velocity is active only where its density is (see the docstring).
+        # The bake's own velocity reaches a shell of one frame's motion beyond the density
+        # (16 voxels here, 400 m): Cycles blurs it as much as cloudrender does.
         a = anisotropy(self.cycles("drift", "cy_0.png"), self.cycles("drift", "cy_1.png", "--shutter", "1"))
+        print("blur measure A: Cycles %.3f, cloudrender %.3f" % (a, self.cloudrender_anisotropy()), file=sys.stderr)
         self.assertLess(a, 0.85)
+        self.assertLess(abs(a - self.cloudrender_anisotropy()), 0.15)
 
 def options(ap):
     ap.add_argument("--blender", default="blender")
