@@ -55,7 +55,7 @@ TEST(LeafArena, BakeEqualsTheHeapsBake)
     const Template t = makeTemplate(kCloud);
     const DensityField f = makeField(t, 8.0);
     const BakedGrid heap = bakeGrid(f, 8.0, nullptr, SourceRef{});
-    const BakedGrid arena = bakeGrid(f, 8.0, nullptr, SourceRef{}, nullptr, false, /*arenaBuffers=*/true);
+    const BakedGrid arena = bakeGrid(f, 8.0, nullptr, SourceRef{}, nullptr, false, 24.0, /*arenaBuffers=*/true);
     ASSERT_GT(arena.leafCount, 10u);
     EXPECT_EQ(arena.leafCount, heap.leafCount);
     EXPECT_EQ(arena.activeVoxels, heap.activeVoxels);
@@ -68,10 +68,11 @@ TEST(LeafArena, BakeEqualsTheHeapsBake)
 
 TEST(LeafArena, VelocityBakeEqualsTheHeapsBake)
 {
+    // The density's leaves in the arena, the velocity's (grown by its shell afterwards) not.
     const Template t = makeTemplate(kCloud);
     const DensityField f = makeField(t, 8.0);
     const BakedGrid heap = bakeGrid(f, 8.0, nullptr, SourceRef{}, nullptr, true);
-    const BakedGrid arena = bakeGrid(f, 8.0, nullptr, SourceRef{}, nullptr, true, /*arenaBuffers=*/true);
+    const BakedGrid arena = bakeGrid(f, 8.0, nullptr, SourceRef{}, nullptr, true, 24.0, /*arenaBuffers=*/true);
     ASSERT_TRUE(arena.velocity && heap.velocity);
     GridMetadata meta = metaFor(8.0);
     meta.frame = 1;
@@ -85,7 +86,7 @@ TEST(LeafArena, GridLivesAsLongAsAnyPointerToIt)
     openvdb::FloatGrid::Ptr copy;
     std::vector<std::pair<openvdb::Coord, float>> expected;
     {
-        const BakedGrid g = bakeGrid(makeField(t, 8.0), 8.0, nullptr, SourceRef{}, nullptr, false, true);
+        const BakedGrid g = bakeGrid(makeField(t, 8.0), 8.0, nullptr, SourceRef{}, nullptr, false, 24.0, true);
         kept = gridOf(g);
         copy = kept->deepCopy();  // an independent tree, its values from new[]
         for (auto v = kept->cbeginValueOn(); v; ++v) expected.emplace_back(v.getCoord(), *v);
@@ -107,7 +108,7 @@ TEST(LeafArena, InterruptedBakeFreesItsLeaves)
     sink.stop = true;  // the first finished leaf throws, after it was made in the arena
     Progress progress("baking", countCandidateLeaves(f, 4.0), true, &sink);
     try {
-        bakeGrid(f, 4.0, &progress, SourceRef{}, nullptr, true, /*arenaBuffers=*/true);
+        bakeGrid(f, 4.0, &progress, SourceRef{}, nullptr, true, 24.0, /*arenaBuffers=*/true);
         FAIL() << "the bake was not interrupted";
     } catch (const Error& e) {
         EXPECT_EQ(e.code(), ExitCode::Interrupted);

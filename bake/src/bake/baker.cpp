@@ -3,6 +3,7 @@
 #include "cloudbake/bake/baker.h"
 #include "bake/leaf_arena.h"
 #include "bake/plan.h"
+#include "bake/velocity_shell.h"
 
 #include "cloudbake/error.h"
 #include "cloudbake/progress.h"
@@ -11,6 +12,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstring>
 #include <memory>
@@ -25,10 +27,18 @@ static_assert(LeafT::SIZE == 512 && sizeof(LeafT::NodeMaskType) == 64 && sizeof(
               "the leaf layout and size of plan.h");
 
 BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
-                       const TileBox* tile, bool withVelocity, bool arenaBuffers)
+                       const TileBox* tile, bool withVelocity, double fps, bool arenaBuffers)
 {
     openvdb::initialize();
-    const std::vector<LeafTask> tasks = listLeaves(field, voxelSize, tile);
+    // The velocity's shell reaches `shell` voxels past the density; a tile's shell also comes
+    // from the density of its neighbours' leaves within that reach, so a tile with velocity
+    // evaluates them too (the halo) and keeps only its own leaves (velocity_shell.h).
+    const int shell = withVelocity ? velocityShellVoxels(field, voxelSize, fps) : 0;
+    const TileBox halo = tile && withVelocity ? haloBox(*tile, shell) : TileBox{};
+    const std::vector<LeafTask> tasks = listLeaves(field, voxelSize, tile && withVelocity ? &halo : tile);
+    const auto inTile = [&](const LeafTask& task) {
+        return !tile || (tile->holds(0, task.origin[0]) && tile->holds(1, task.origin[2]));
+    };
     field.prepareMeshes();  // the meshes' SDFs, once, before the parallel fill reads them
 
     // Fill every candidate leaf in parallel; each task owns its leaf (no shared accessor).
@@ -36,14 +46,12 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
     std::vector<std::unique_ptr<VelLeafT>> velLeaves(withVelocity ? tasks.size() : 0);
     std::atomic<bool> nonFinite{false};
     std::atomic<uint64_t> noisePoints{0};
-    // Room for every candidate leaf (address space: only the filled leaves' blocks are touched).
-    std::shared_ptr<LeafArena> arena, velArena;
-    if (arenaBuffers) {
-        arena = std::make_shared<LeafArena>(sizeof(float) * LeafT::SIZE, tasks.size());
-        if (withVelocity) velArena = std::make_shared<LeafArena>(sizeof(openvdb::Vec3s) * LeafT::SIZE, tasks.size());
-    }
+    // Room for every candidate leaf (address space: only the filled leaves' blocks are
+    // touched). The density only: the velocity's tree is grown afterwards (its shell), and
+    // only an animated frame has one.
+    std::shared_ptr<LeafArena> arena;
+    if (arenaBuffers) arena = std::make_shared<LeafArena>(sizeof(float) * LeafT::SIZE, tasks.size());
     const ArenaLeavesGuard<LeafT> leavesGuard{leaves, arena.get()};
-    const ArenaLeavesGuard<VelLeafT> velLeavesGuard{velLeaves, velArena.get()};
     tbb::parallel_for(tbb::blocked_range<size_t>(0, tasks.size(), 1), [&](const tbb::blocked_range<size_t>& range) {
         uint64_t evaluated = 0;
         for (size_t t = range.begin(); t != range.end(); ++t) {
@@ -54,23 +62,23 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
             const LeafValues r = evaluateLeaf(field, task, voxelSize, values, mask, withVelocity ? vel : nullptr);
             evaluated += r.evaluated;
             if (r.nonFinite) nonFinite = true;
-            if (r.active > 0) {
+            if (r.active > 0 && inTile(task)) {
                 const openvdb::Coord origin(task.origin[0], task.origin[1], task.origin[2]);
                 std::unique_ptr<LeafT> leaf = arena ? makeArenaLeaf<LeafT>(*arena, origin) : nullptr;
                 if (!leaf) leaf = std::make_unique<LeafT>(origin, 0.0f, false);
                 std::memcpy(leaf->buffer().data(), values, sizeof values);
                 for (openvdb::Index w = 0; w < 8; ++w) leaf->getValueMask().template getWord<uint64_t>(w) = mask[w];
                 leaves[t] = std::move(leaf);
-                if (withVelocity) {
-                    // The same origin and mask: the velocity grid has the density's topology.
-                    std::unique_ptr<VelLeafT> v = velArena ? makeArenaLeaf<VelLeafT>(*velArena, origin) : nullptr;
-                    if (!v) v = std::make_unique<VelLeafT>(origin, openvdb::Vec3s(0.0f), false);
-                    std::memcpy(static_cast<void*>(v->buffer().data()), vel, sizeof vel);
-                    for (openvdb::Index w = 0; w < 8; ++w) v->getValueMask().template getWord<uint64_t>(w) = mask[w];
-                    velLeaves[t] = std::move(v);
-                }
             }
-            if (progress) progress->advance();
+            if (r.active > 0 && withVelocity) {
+                // The same origin and mask: the density's topology, which dilateVelocity() grows.
+                auto v = std::make_unique<VelLeafT>(openvdb::Coord(task.origin[0], task.origin[1], task.origin[2]),
+                                                    openvdb::Vec3s(0.0f), false);
+                std::memcpy(static_cast<void*>(v->buffer().data()), vel, sizeof vel);
+                for (openvdb::Index w = 0; w < 8; ++w) v->getValueMask().template getWord<uint64_t>(w) = mask[w];
+                velLeaves[t] = std::move(v);
+            }
+            if (progress && inTile(task)) progress->advance();
         }
         noisePoints += evaluated;
     });
@@ -101,16 +109,17 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
     out.voxelSize = voxelSize;
     out.noisePoints = noisePoints;
     out.inCoreBytes = uint64_t(tree.memUsage());
-    out.candidateLeaves = tasks.size();
+    out.candidateLeaves = size_t(std::count_if(tasks.begin(), tasks.end(), inTile));
     if (withVelocity) {
         auto vgrid = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.0f));
         vgrid->setName("velocity");
         vgrid->setGridClass(openvdb::GRID_UNKNOWN);
         vgrid->setVectorType(openvdb::VEC_CONTRAVARIANT_RELATIVE);
         vgrid->setTransform(grid->transform().copy());
-        out.velocity = velArena ? ownWithArena<openvdb::Vec3SGrid>(vgrid, velArena) : vgrid;
         for (auto& leaf : velLeaves)
             if (leaf) vgrid->tree().addLeaf(leaf.release());
+        dilateVelocity(*vgrid, *grid, field, voxelSize, shell, tile);
+        out.velocity = vgrid;
     }
     return out;
 }
@@ -118,10 +127,10 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
 } // namespace
 
 BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
-                   const TileBox* tile, bool velocity, bool arenaBuffers)
+                   const TileBox* tile, bool velocity, double fps, bool arenaBuffers)
 {
     try {
-        return bakeGridImpl(field, voxelSize, progress, densityRef, tile, velocity, arenaBuffers);
+        return bakeGridImpl(field, voxelSize, progress, densityRef, tile, velocity, fps, arenaBuffers);
     } catch (const openvdb::Exception& e) {
         // Third-party failures are re-reported at the boundary (exit 1: not a user error).
         throw std::runtime_error(std::string("openvdb: ") + e.what());

@@ -78,9 +78,9 @@ std::vector<BakedFrame> bakeInMemory(const BakeInput& input, const MemoryBakeOpt
         if (sink && sink->stop) throw Error(ExitCode::Interrupted, "interrupted");
         BakedFrame bf;
         bf.frame = p.frame;
-        // The leaves from arenas the grids own: this process's operator new[] is not the
-        // executable's huge-page one (leaf_arena.h).
-        bf.grid = bakeGrid(p.field, voxelSize, progress.get(), densityRef, nullptr, p.frame >= 0 && !options.noVelocity,
+        // The density's leaves from an arena the grid owns: this process's operator new[] is
+        // not the executable's huge-page one (leaf_arena.h).
+        bf.grid = bakeGrid(p.field, voxelSize, progress.get(), densityRef, nullptr, p.frame >= 0 && !options.noVelocity, fps,
                            /*arenaBuffers=*/true);
         bf.meta = gridMetadata(input, opt, p.field, instances.size(), voxelSize, p.frame, p.time, fps);
         bf.meta.lodLevels = options.lod;  // the levels are made when the grid is written, as the CLI's are

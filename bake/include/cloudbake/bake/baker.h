@@ -71,7 +71,7 @@ void checkBakeIndexRange(const BakeEstimate& e, double voxelSize, const SourceRe
 
 struct BakedGrid {
     std::shared_ptr<void> grid;  // openvdb::FloatGrid (opaque here)
-    // openvdb::Vec3SGrid "velocity" (m/s, world), the density's topology; null unless asked for.
+    // openvdb::Vec3SGrid "velocity" (m/s, world), the density's topology and a shell beyond; null unless asked for.
     std::shared_ptr<void> velocity;
     uint64_t activeVoxels = 0;
     std::array<int64_t, 3> activeMin{}, activeMax{};  // active index bbox (inclusive), 0 when empty
@@ -89,13 +89,17 @@ struct BakedGrid {
 // With `velocity`, also the velocity grid: Vec3SGrid "velocity", class unknown, vector type
 // VEC_CONTRAVARIANT_RELATIVE (OpenVDB's tools' convention for velocity), not staggered; at each
 // active density voxel the density-weighted mean of the contributing ellipsoids' velocities
-// (density.h, FieldEllipsoid::velocityAt), active exactly where the density is.
-// With `arenaBuffers`, the leaves' value arrays come from huge-page arenas that the returned
-// grids own (bake/src/bake/leaf_arena.h): for a process whose operator new[] is not the
-// cloudbake executable's (the executable serves them from huge pages itself); the grids must
-// then be destroyed only through BakedGrid's pointers.
+// (density.h, FieldEllipsoid::velocityAt), and active beyond the density too: on a shell of
+// one frame's largest displacement at `fps` (1 to 16 voxels), where each voxel carries the
+// velocity of the ellipsoid that owns it (bake/src/bake/velocity_shell.h). A tile evaluates
+// the density of the leaves within that reach of its box as well, so its shell is the whole
+// bake's there.
+// With `arenaBuffers`, the density leaves' value arrays come from a huge-page arena that the
+// returned grid owns (bake/src/bake/leaf_arena.h): for a process whose operator new[] is not
+// the cloudbake executable's (the executable serves them from huge pages itself); the grid
+// must then be destroyed only through BakedGrid's pointer.
 BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
-                   const TileBox* tile = nullptr, bool velocity = false, bool arenaBuffers = false);
+                   const TileBox* tile = nullptr, bool velocity = false, double fps = 24.0, bool arenaBuffers = false);
 
 // Candidate leaves the bake will visit (for the progress bar's total).
 size_t countCandidateLeaves(const DensityField& field, double voxelSize, const TileBox* tile = nullptr);
