@@ -31,7 +31,7 @@ def test_grids_outlive_each_other(tmp_path):
     assert np.array_equal(alias.to_numpy(), reference)
     assert alias.to_bytes() == reference_bytes
     assert all(g.active_voxel_count > 0 for g in others)
-    # A sequence's frames (density and velocity arenas) freed out of order.
+    # A sequence's frames (their velocity grids beside the density's arena) freed out of order.
     frames = cloudbake.bake(os.path.join(ROOT, "examples", "cumulus_congestus_growing.json"), voxel_size=150, frames="3-5")
     kept = frames[1]
     kept_bytes = kept.to_bytes()
