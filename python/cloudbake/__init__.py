@@ -21,6 +21,21 @@ import sys
 # does not, as cloudrender does not. json, tempfile, re are imported where they are used.
 from ._errors import CloudbakeError, InputError, LimitError, OutputError
 
+
+def _check_extensions():
+    # The extensions are imported later, but a package without them (the source tree's
+    # python/cloudbake/, on a path before the build's) must fail here, as it did when it
+    # imported them at once: callers such as the Blender add-on try the next folder then.
+    from importlib.machinery import EXTENSION_SUFFIXES  # loaded with the interpreter
+    here = os.listdir(os.path.dirname(os.path.abspath(__file__)))
+    for name in ("_cloudbake", "_cloudrender"):
+        if not any(name + suffix in here for suffix in EXTENSION_SUFFIXES):
+            raise ImportError("cloudbake: the extension %s is not built beside %s (build the project; see docs/python.md)"
+                              % (name, __file__), name=__name__ + "." + name)
+
+
+_check_extensions()
+
 __all__ = ["load", "bake", "render", "write_image", "Grid", "CloudbakeError", "InputError", "LimitError", "OutputError"]
 
 
