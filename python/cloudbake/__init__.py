@@ -13,15 +13,77 @@ Errors are the CLI's: the same message (what it prints after ``cloudbake: ``) as
 CLI would return as ``exit_code``. See docs/python.md.
 """
 import os
+import sys
 
-# json and tempfile are imported where they are used: `import cloudbake` stays the cost of
-# loading the extension (OpenVDB's libraries), as the executables' start-up is.
+# Nothing heavy is imported here: `import cloudbake` costs a millisecond. The extensions are
+# imported when first needed, each with what its executable loads: _cloudbake (load, bake,
+# Grid) brings OpenVDB's libraries, as cloudbake does; _cloudrender (render, write_image)
+# does not, as cloudrender does not. json, tempfile, re are imported where they are used.
 from ._errors import CloudbakeError, InputError, LimitError, OutputError
-from . import _cloudbake
-from ._cloudbake import Grid
+
+
+def _check_extensions():
+    # The extensions are imported later, but a package without them (the source tree's
+    # python/cloudbake/, on a path before the build's) must fail here, as it did when it
+    # imported them at once: callers such as the Blender add-on try the next folder then.
+    from importlib.machinery import EXTENSION_SUFFIXES  # loaded with the interpreter
+    here = os.listdir(os.path.dirname(os.path.abspath(__file__)))
+    for name in ("_cloudbake", "_cloudrender"):
+        if not any(name + suffix in here for suffix in EXTENSION_SUFFIXES):
+            raise ImportError("cloudbake: the extension %s is not built beside %s (build the project; see docs/python.md)"
+                              % (name, __file__), name=__name__ + "." + name)
+
+
+_check_extensions()
 
 __all__ = ["load", "bake", "render", "write_image", "Grid", "CloudbakeError", "InputError", "LimitError", "OutputError"]
-__version__ = _cloudbake.__version__
+
+
+def _baker():
+    """The _cloudbake extension, its Grid completed with the Python methods on first import."""
+    module = sys.modules.get(__name__ + "._cloudbake")
+    if module is None or not hasattr(module.Grid, "to_pyopenvdb"):
+        module = _extension("_cloudbake")
+        module.Grid.to_pyopenvdb = _to_pyopenvdb
+        module.Grid.__repr__ = _repr
+        module.Grid.__doc__ = _GRID_DOC
+    return module
+
+
+def _extension(name):
+    # Through the import system, not `from . import`: that would ask this package's
+    # __getattr__ first, which is what calls here.
+    full = __name__ + "." + name
+    module = sys.modules.get(full)
+    if module is None:
+        __import__(full)
+        module = sys.modules[full]
+    return module
+
+
+def _renderer():
+    return _extension("_cloudrender")
+
+
+def __getattr__(name):
+    # Grid and __version__ without importing anything until they are asked for. An extension
+    # that does not import makes them missing attributes (so that hasattr(cloudbake, "Grid")
+    # tells a caller, as a failed `import cloudbake` used to, that the module is unusable);
+    # bake() and render() raise the ImportError itself.
+    loaders = {"Grid": lambda: _baker().Grid, "__version__": lambda: _renderer().__version__,
+               "_cloudbake": _baker, "_cloudrender": _renderer}
+    if name not in loaders:
+        raise AttributeError("module %r has no attribute %r" % (__name__, name))
+    try:
+        return loaders[name]()
+    except ImportError as e:
+        raise AttributeError("cloudbake.%s: the extension does not import: %s" % (name, e)) from e
+
+
+def _is_grid(obj):
+    # Without importing _cloudbake: a Grid exists only once it has been imported.
+    module = sys.modules.get(__name__ + "._cloudbake")
+    return module is not None and isinstance(obj, module.Grid)
 
 
 def _source(path_or_dict):
@@ -60,50 +122,76 @@ def load(path_or_dict):
     CLI exits 2 or 3, with the CLI's message.
     """
     import json
-    kind, text = _cloudbake.load(*_source(path_or_dict))
+    kind, text = _baker().load(*_source(path_or_dict))
     resolved = json.loads(text)
     resolved["kind"] = kind
     return resolved
 
 
-def bake(input, voxel_size=None, seed=None, frames=None, threads=0, progress=None, velocity=True, max_voxels=None):
+def bake(input, voxel_size=None, seed=None, frames=None, threads=0, progress=None, velocity=True, max_voxels=None, lod=1):
     """Bake a template or scene (a path or a dict) into a Grid held in memory.
 
     ``voxel_size``, ``seed``, ``frames``, ``threads`` are the CLI's ``--voxel-size``,
     ``--seed``, ``--frames`` (an int, ``"A-B"``, ``(first, last)`` or a range) and
     ``--threads`` (0: all cores; the grid is identical for any count); ``velocity=False`` is
     ``--no-velocity``; ``max_voxels`` is ``--max-voxels`` (a bake estimated past it raises
-    LimitError before anything is allocated; default: what fits in half of the memory). A sequence (``frames`` given, or the input's ``animation.frames``)
-    returns a list of Grids, one per frame; a still bake one Grid.
+    LimitError before anything is allocated; default: what fits in half of the memory);
+    ``lod`` is ``--lod N``: ``write()`` (and ``render()``) then put N levels of detail in the
+    file, ``density_level_1`` ..., the bytes ``cloudbake --lod N`` writes (1: the grid alone).
+    A sequence (``frames`` given, or the input's ``animation.frames``) returns a list of
+    Grids, one per frame; a still bake one Grid.
 
     ``progress``: called as ``progress(fraction)``, fraction in [0, 1] rising to 1.0, on the
     calling thread (with the GIL) about every 50 ms while the bake runs without the GIL. An
     exception it raises stops the bake and propagates; so does Ctrl-C (KeyboardInterrupt).
     """
     text, is_text = _source(input)
-    return _cloudbake.bake(text, is_text, None if voxel_size is None else float(voxel_size),
+    return _baker().bake(text, is_text, None if voxel_size is None else float(voxel_size),
                            None if seed is None else int(seed), _frames_text(frames), int(threads),
-                           not velocity, None if max_voxels is None else int(max_voxels), progress)
+                           not velocity, None if max_voxels is None else int(max_voxels), int(lod), progress)
 
 
 def render(grid_or_path, scene=None, res=None, lighting="ontogenetic", samples=None, threads=0,
-           transparent=False, kappa=None, camera=None, look_at=None, fov=None):
+           transparent=False, kappa=None, camera=None, look_at=None, fov=None, progress=None,
+           shutter=None, fps=None, lod_bias=0.0, no_lod=False, output=None):
     """Render a Grid or a VDB/NanoVDB file as cloudrender does.
 
     Returns a float32 array of shape (H, W, 4): linear, alpha-premultiplied RGBA, rows from
     the top, the pixels ``cloudrender -o OUT.exr`` writes (before its half-float rounding).
+    With ``output`` (a .png or .exr path) the image is written instead, exactly as
+    ``cloudrender -o OUTPUT`` writes it (a physically lit PNG tone-mapped as cloudrender does),
+    and None is returned: no array, so NumPy is never imported.
     ``scene``: a scene file (camera, sun, background, shading, ocean); ``res``: (W, H);
     ``lighting``: ``"ontogenetic"``, ``"physical"`` or None for the scene's model;
     ``samples``, ``threads``, ``transparent``, ``kappa``, ``camera``, ``look_at`` (x, y, z in
     the grid's world), ``fov`` (degrees): the flags of the same names (None: the scene's, or
-    the default). A Grid is rendered from the bytes it would write (one serialisation, in
-    memory), so its image is that of its file.
+    the default); ``shutter``, ``fps``: ``--shutter`` (motion blur over that many frames,
+    from the grid's velocity) and ``--fps``; ``lod_bias``, ``no_lod``: ``--lod-bias`` and
+    ``--no-lod`` (a grid baked with ``lod`` > 1). A Grid is rendered from the bytes it
+    would write (one serialisation, in memory), so its image is that of its file; with a
+    shutter they go to a temporary file first (cloudrender reads the velocity from a file).
+
+    ``progress``: called as ``progress(fraction)`` about every 50 ms on the calling thread,
+    the fraction of the image's tiles done, ending with 1.0 (the light passes before the
+    first tile report nothing; the reference tracer reports nothing). An exception it raises,
+    or Ctrl-C, stops the render at its next tile and propagates; nothing is returned.
     """
-    source = grid_or_path if isinstance(grid_or_path, Grid) else os.fsdecode(grid_or_path)
     if res is not None:
         res = (float(res[0]), float(res[1]))
-    return _cloudbake.render(source, "" if scene is None else os.fsdecode(scene), res, lighting or "",
-                             samples, int(threads), bool(transparent), kappa, camera, look_at, fov)
+    if _is_grid(grid_or_path) and shutter:
+        # cloudrender reads the velocity of --shutter with OpenVDB from a file: the Grid's bytes
+        # go to a temporary one (the cost of a write()), which is then rendered as a path.
+        import tempfile
+        with tempfile.TemporaryDirectory(prefix="cloudbake-") as folder:
+            path = os.path.join(folder, "grid.vdb")
+            grid_or_path.write(path)
+            return render(path, scene, res, lighting, samples, threads, transparent, kappa, camera, look_at, fov,
+                          progress, shutter, fps, lod_bias, no_lod, output)
+    source = grid_or_path._serialized() if _is_grid(grid_or_path) else os.fsdecode(grid_or_path)
+    return _renderer().render(source, "" if scene is None else os.fsdecode(scene), res, lighting or "",
+                             samples, int(threads), bool(transparent), kappa, camera, look_at, fov,
+                             None if shutter is None else float(shutter), None if fps is None else float(fps),
+                             float(lod_bias), bool(no_lod), "" if output is None else os.fsdecode(output), progress)
 
 
 def write_image(array, path, transparent=False):
@@ -114,7 +202,7 @@ def write_image(array, path, transparent=False):
     module. The file appears whole or not at all. (cloudrender tone-maps a physically lit
     image before its PNG; pass such an image through your own tone mapping first.)
     """
-    _cloudbake.write_image(array, os.fsdecode(path), bool(transparent))
+    _renderer().write_image(array, os.fsdecode(path), bool(transparent))
 
 
 def _to_pyopenvdb(self):
@@ -138,9 +226,7 @@ def _repr(self):
         "" if self.frame is None else ", frame %d" % self.frame)
 
 
-Grid.to_pyopenvdb = _to_pyopenvdb
-Grid.__repr__ = _repr
-Grid.__doc__ = """A baked density grid in memory (what bake() returns).
+_GRID_DOC = """A baked density grid in memory (what bake() returns).
 
 Properties: ``voxel_size`` (world units), ``transform`` (4x4, OpenVDB's convention: row
 vectors, translation in the last row), ``active_bbox`` (inclusive index box ((i, j, k), (i, j,

@@ -1,6 +1,7 @@
 // Sparse bake of a DensityField into an OpenVDB FloatGrid (see baker.h); the leaves and their
 // values come from plan.cpp (plan.h).
 #include "cloudbake/bake/baker.h"
+#include "bake/leaf_arena.h"
 #include "bake/plan.h"
 #include "bake/velocity_shell.h"
 
@@ -26,7 +27,7 @@ static_assert(LeafT::SIZE == 512 && sizeof(LeafT::NodeMaskType) == 64 && sizeof(
               "the leaf layout and size of plan.h");
 
 BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
-                       const TileBox* tile, bool withVelocity, double fps)
+                       const TileBox* tile, bool withVelocity, double fps, bool arenaBuffers)
 {
     openvdb::initialize();
     // The velocity's shell reaches `shell` voxels past the density; a tile's shell also comes
@@ -45,6 +46,12 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
     std::vector<std::unique_ptr<VelLeafT>> velLeaves(withVelocity ? tasks.size() : 0);
     std::atomic<bool> nonFinite{false};
     std::atomic<uint64_t> noisePoints{0};
+    // Room for every candidate leaf (address space: only the filled leaves' blocks are
+    // touched). The density only: the velocity's tree is grown afterwards (its shell), and
+    // only an animated frame has one.
+    std::shared_ptr<LeafArena> arena;
+    if (arenaBuffers) arena = std::make_shared<LeafArena>(sizeof(float) * LeafT::SIZE, tasks.size());
+    const ArenaLeavesGuard<LeafT> leavesGuard{leaves, arena.get()};
     tbb::parallel_for(tbb::blocked_range<size_t>(0, tasks.size(), 1), [&](const tbb::blocked_range<size_t>& range) {
         uint64_t evaluated = 0;
         for (size_t t = range.begin(); t != range.end(); ++t) {
@@ -56,7 +63,9 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
             evaluated += r.evaluated;
             if (r.nonFinite) nonFinite = true;
             if (r.active > 0 && inTile(task)) {
-                auto leaf = std::make_unique<LeafT>(openvdb::Coord(task.origin[0], task.origin[1], task.origin[2]), 0.0f, false);
+                const openvdb::Coord origin(task.origin[0], task.origin[1], task.origin[2]);
+                std::unique_ptr<LeafT> leaf = arena ? makeArenaLeaf<LeafT>(*arena, origin) : nullptr;
+                if (!leaf) leaf = std::make_unique<LeafT>(origin, 0.0f, false);
                 std::memcpy(leaf->buffer().data(), values, sizeof values);
                 for (openvdb::Index w = 0; w < 8; ++w) leaf->getValueMask().template getWord<uint64_t>(w) = mask[w];
                 leaves[t] = std::move(leaf);
@@ -81,8 +90,10 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
     grid->setName("density");
     grid->setGridClass(openvdb::GRID_FOG_VOLUME);
     grid->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
-    openvdb::FloatTree& tree = grid->tree();
+    // Owned with the arena before the first leaf goes in: from here the owner frees them.
     BakedGrid out;
+    out.grid = arena ? ownWithArena<openvdb::FloatGrid>(grid, arena) : grid;
+    openvdb::FloatTree& tree = grid->tree();
     for (auto& leaf : leaves)
         if (leaf) {
             tree.addLeaf(leaf.release());
@@ -99,7 +110,6 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
     out.noisePoints = noisePoints;
     out.inCoreBytes = uint64_t(tree.memUsage());
     out.candidateLeaves = size_t(std::count_if(tasks.begin(), tasks.end(), inTile));
-    out.grid = grid;
     if (withVelocity) {
         auto vgrid = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.0f));
         vgrid->setName("velocity");
@@ -117,10 +127,10 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
 } // namespace
 
 BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
-                   const TileBox* tile, bool velocity, double fps)
+                   const TileBox* tile, bool velocity, double fps, bool arenaBuffers)
 {
     try {
-        return bakeGridImpl(field, voxelSize, progress, densityRef, tile, velocity, fps);
+        return bakeGridImpl(field, voxelSize, progress, densityRef, tile, velocity, fps, arenaBuffers);
     } catch (const openvdb::Exception& e) {
         // Third-party failures are re-reported at the boundary (exit 1: not a user error).
         throw std::runtime_error(std::string("openvdb: ") + e.what());

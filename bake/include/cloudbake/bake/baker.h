@@ -94,8 +94,12 @@ struct BakedGrid {
 // velocity of the ellipsoid that owns it (bake/src/bake/velocity_shell.h). A tile evaluates
 // the density of the leaves within that reach of its box as well, so its shell is the whole
 // bake's there.
+// With `arenaBuffers`, the density leaves' value arrays come from a huge-page arena that the
+// returned grid owns (bake/src/bake/leaf_arena.h): for a process whose operator new[] is not
+// the cloudbake executable's (the executable serves them from huge pages itself); the grid
+// must then be destroyed only through BakedGrid's pointer.
 BakedGrid bakeGrid(const DensityField& field, double voxelSize, Progress* progress, const SourceRef& densityRef,
-                   const TileBox* tile = nullptr, bool velocity = false, double fps = 24.0);
+                   const TileBox* tile = nullptr, bool velocity = false, double fps = 24.0, bool arenaBuffers = false);
 
 // Candidate leaves the bake will visit (for the progress bar's total).
 size_t countCandidateLeaves(const DensityField& field, double voxelSize, const TileBox* tile = nullptr);
