@@ -5,6 +5,7 @@
 
 #include "cloudbake/error.h"
 
+#include <algorithm>
 #include <array>
 #include <map>
 #include <string>
@@ -19,7 +20,10 @@ namespace {
 // reader's order: root entries by origin, then children by offset (tree order).
 class TreeJoiner {
 public:
-    TreeJoiner(const std::vector<const FogGridData*>& grids, FogTree& out) : mTree(out), mGrids(grids) {}
+    TreeJoiner(const std::vector<const FogGridData*>& grids, FogTree& out, bool mergeLeaves)
+        : mTree(out), mGrids(grids), mMerge(mergeLeaves)
+    {
+    }
 
     void join(FogGridData& out)
     {
@@ -48,7 +52,10 @@ public:
         }
         FogTree& t = out.tree;
         t.background = tree(0).background;
-        t.allocate(nUpper, nLower, nLeaf);
+        bool partial = false;
+        for (size_t g = 0; g < mGrids.size(); ++g) partial = partial || !tree(g).stubOf.empty();
+        // Merged leaves make nLeaf an upper bound; the unused room is never touched.
+        t.allocate(nUpper, nLower, nLeaf, partial || mMerge);
         std::vector<LeafChunk> chunks;
         chunks.reserve(nLeaf);
         for (const auto& [key, entries] : roots) {
@@ -74,6 +81,11 @@ public:
             t.root.push_back(root);
         }
         t.leafCount = chunks.size();
+        if (!t.stubOf.empty()) t.stubOf.resize(t.leafCount, -1);
+        out.leavesDecoded = 0;
+        out.bytesDecoded = 0;
+        for (const FogGridData* g : mGrids) out.bytesDecoded += g->bytesDecoded;
+        for (size_t i = 0; i < t.leafCount; ++i) out.leavesDecoded += t.decoded(i);
         summarizeTree(chunks, out);
     }
 
@@ -127,13 +139,19 @@ private:
             int32_t l[3];
             LowerLevel::coordOf(lo, lb, l);
             const FogTree::Leaf* leaf = nullptr;
-            size_t leafGrid = 0;
+            size_t leafGrid = 0, leafIndex = 0;
+            std::vector<std::pair<size_t, size_t>> more;  // further leaves at l (mMerge)
             float v = t.background;
             bool on = false, held = false;
             for (const auto& [g, src] : lows) {
                 if (src->child[lb] >= 0) {
+                    if (leaf && mMerge) {
+                        more.push_back({g, size_t(src->child[lb])});
+                        continue;
+                    }
                     if (leaf) overlap(l, "two leaves", leafGrid, g);
-                    leaf = &tree(g).leaves[size_t(src->child[lb])], leafGrid = g;
+                    leafIndex = size_t(src->child[lb]);
+                    leaf = &tree(g).leaves[leafIndex], leafGrid = g;
                 } else if (FogTree::bit(src->tileActive, lb) || src->tile[lb] != t.background) {
                     if (held) overlap(l, "two tiles", mHeldGrid, g);
                     held = true, mHeldGrid = g;
@@ -144,7 +162,7 @@ private:
             if (leaf) {
                 low.child[lb] = int32_t(chunks.size());
                 low.tile[lb] = 0.f;
-                t.leaves[chunks.size()] = *leaf;
+                copyLeaf(leafGrid, leafIndex, more, l, chunks.size());
                 LeafChunk c;
                 c.origin[0] = l[0], c.origin[1] = l[1], c.origin[2] = l[2];
                 chunks.push_back(c);
@@ -159,18 +177,54 @@ private:
         setLowerMasks(low, childMask, valueMask);
     }
 
+    // Leaf `index` of grid `g` (and, merged into it, the `more` leaves at the same origin)
+    // into the joined tree's leaf `to`. A leaf not decoded stays so (its mask beside the tree,
+    // its slot untouched); leaves are merged voxel by voxel (a coarse level's leaf that two
+    // tiles share holds each tile's own voxels, active in one of them only).
+    void copyLeaf(size_t g, size_t index, const std::vector<std::pair<size_t, size_t>>& more, const int32_t at[3], size_t to)
+    {
+        FogTree& t = mOut();
+        bool decoded = tree(g).decoded(index);
+        for (const auto& [mg, mi] : more) decoded = decoded && tree(mg).decoded(mi);
+        uint64_t mask[LeafLevel::kMaskWords];
+        std::copy_n(tree(g).valueMask(index), LeafLevel::kMaskWords, mask);
+        for (const auto& [mg, mi] : more) {
+            const uint64_t* m = tree(mg).valueMask(mi);
+            for (uint32_t w = 0; w < LeafLevel::kMaskWords; ++w) {
+                if (mask[w] & m[w]) overlap(at, "a voxel active in two leaves", g, mg);
+                mask[w] |= m[w];
+            }
+        }
+        if (!decoded) {
+            if (t.stubOf.size() < to + 1) t.stubOf.resize(to + 1, -1);
+            t.stubOf[to] = int32_t(t.stubMasks.size() / LeafLevel::kMaskWords);
+            t.stubMasks.insert(t.stubMasks.end(), mask, mask + LeafLevel::kMaskWords);
+            return;
+        }
+        if (!t.stubOf.empty() && t.stubOf.size() < to + 1) t.stubOf.resize(to + 1, -1);
+        FogTree::Leaf& dst = t.leaves[to];
+        dst = tree(g).leaves[index];
+        for (const auto& [mg, mi] : more) {
+            const FogTree::Leaf& src = tree(mg).leaves[mi];
+            for (uint32_t n = 0; n < LeafLevel::kCount; ++n)
+                if (FogTree::bit(src.valueMask, n)) dst.values[n] = src.values[n];
+        }
+        std::copy_n(mask, LeafLevel::kMaskWords, dst.valueMask);
+    }
+
     FogTree& mOut() { return mTree; }
 
     FogTree& mTree;
     const std::vector<const FogGridData*>& mGrids;
+    bool mMerge = false;
     size_t mHeldGrid = 0;
 };
 
 } // namespace
 
-void joinTrees(const std::vector<const FogGridData*>& grids, FogGridData& out)
+void joinTrees(const std::vector<const FogGridData*>& grids, FogGridData& out, bool mergeLeaves)
 {
-    TreeJoiner(grids, out.tree).join(out);
+    TreeJoiner(grids, out.tree, mergeLeaves).join(out);
 }
 
 } // namespace cloudbake::vdb

@@ -301,6 +301,7 @@ void buildTree(const uint8_t* buf, uint64_t size, FogGridData& out)
         maskWords(leaf->valueMask(), fl.valueMask);
         for (uint32_t v = 0; v < LeafLevel::kCount; ++v) fl.values[v] = float(leaf->getValue(v));
     }
+    out.leavesDecoded = origins.size();
     summarizeTree(origins, out);
 }
 

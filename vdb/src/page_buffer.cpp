@@ -12,16 +12,16 @@ constexpr size_t kHugePage = PageBuffer::kHugePage, kMinHugeRequest = PageBuffer
 size_t mappedSize(size_t bytes) { return bytes >= kMinHugeRequest ? (bytes + kHugePage - 1) / kHugePage * kHugePage : bytes; }
 } // namespace
 
-void* PageBuffer::map(size_t bytes)
+void* PageBuffer::map(size_t bytes, bool noReserve)
 {
     if (bytes == 0) return nullptr;
     const size_t size = mappedSize(bytes);
     if (size < kHugePage) {
-        void* p = ::mmap(nullptr, size, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+        void* p = ::mmap(nullptr, size, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | (noReserve ? MAP_NORESERVE : 0), -1, 0);
         if (p == MAP_FAILED) throw std::bad_alloc();
         return p;
     }
-    void* p = mapHuge(size);
+    void* p = mapHuge(size, noReserve);
     if (!p) throw std::bad_alloc();
     return p;
 }
@@ -45,7 +45,7 @@ void PageBuffer::unmap(void* p, size_t bytes) noexcept
     if (p) ::munmap(p, mappedSize(bytes));
 }
 
-PageBuffer::PageBuffer(size_t bytes) : mData(map(bytes)), mSize(bytes) {}
+PageBuffer::PageBuffer(size_t bytes, bool noReserve) : mData(map(bytes, noReserve)), mSize(bytes) {}
 PageBuffer::~PageBuffer() { unmap(mData, mSize); }
 
 } // namespace cloudbake::vdb

@@ -194,7 +194,7 @@ GridFile& GridFile::operator=(GridFile&&) noexcept = default;
 const FileInfo& GridFile::info() const { return mImpl->info; }
 const std::vector<std::string>& GridFile::uniqueNames() const { return mImpl->uniqueNames; }
 
-void GridFile::decode(size_t index, FogGridData& out) const
+void GridFile::decode(size_t index, FogGridData& out, const LeafSelect* select) const
 {
     const Impl& m = *mImpl;
     const std::string& path = m.info.path;
@@ -235,13 +235,24 @@ void GridFile::decode(size_t index, FogGridData& out) const
         GridRecord g = chosen;
         // A stream's grids were walked (and counted) when the archive was read.
         const TreeCounts counts = chosen.streamCounts ? *chosen.streamCounts : countTree(data, size, g, /*stream=*/false);  // checks every chunk
-        const double need = treeBytes(counts);
-        if (mem && need > double(mem) / 2)
-            throwLimit(path + ": grid '" + chosen.info.name + "' needs about " + formatBytes(need) + " in memory (" +
-                       formatCount(double(counts.leafNodes)) + " leaves), more than half of this machine's " + formatBytes(double(mem)));
+        auto check = [&](double need, uint64_t leaves) {
+            if (mem && need > double(mem) / 2)
+                throwLimit(path + ": grid '" + chosen.info.name + "' needs about " + formatBytes(need) + " in memory (" +
+                           formatCount(double(leaves)) + " leaves), more than half of this machine's " + formatBytes(double(mem)));
+        };
+        // A partial read is checked once the leaves it keeps are known (after planning,
+        // whose leaf room is address space only).
+        if (!select) check(treeBytes(counts), counts.leafNodes);
         g = chosen;
-        const TreePlan plan = planTree(data, g, counts, d);
-        decodeLeaves(data, plan, d);
+        const TreePlan plan = planTree(data, g, counts, d, /*noReserve=*/select != nullptr);
+        std::vector<uint8_t> keep;
+        if (select) {
+            keep.resize(plan.chunks.size());
+            uint64_t kept = 0;
+            for (size_t i = 0; i < keep.size(); ++i) kept += keep[i] = (*select)(plan.chunks[i].origin) ? 1 : 0;
+            check(treeBytes(counts, kept), kept);
+        }
+        decodeLeaves(data, plan, d, select ? &keep : nullptr);
     });
 }
 

@@ -274,7 +274,13 @@ double treeBytes(const TreeCounts& n)
            double(n.rootTiles + n.upperNodes) * sizeof(FogTree::RootEntry);
 }
 
-TreePlan planTree(const uint8_t* data, GridRecord& g, const TreeCounts& counts, FogGridData& out)
+double treeBytes(const TreeCounts& n, uint64_t decoded)
+{
+    const uint64_t stubs = n.leafNodes > decoded ? n.leafNodes - decoded : 0;
+    return treeBytes(n) - double(stubs) * (sizeof(FogTree::Leaf) - kLeafMaskBytes - sizeof(int32_t));
+}
+
+TreePlan planTree(const uint8_t* data, GridRecord& g, const TreeCounts& counts, FogGridData& out, bool noReserve)
 {
     ByteCursor c(data, size_t(g.endPos));
     c.seek(size_t(g.gridPos), "grid position");
@@ -282,7 +288,7 @@ TreePlan planTree(const uint8_t* data, GridRecord& g, const TreeCounts& counts, 
     if (!h.linear) c.fail("the grid has a non-linear (frustum) transform; only affine transforms are supported");
     out.indexToWorld = h.indexToWorld;
     FogTree& tree = out.tree;
-    tree.allocate(size_t(counts.upperNodes), size_t(counts.lowerNodes), size_t(counts.leafNodes));
+    tree.allocate(size_t(counts.upperNodes), size_t(counts.lowerNodes), size_t(counts.leafNodes), noReserve);
     TreePlan plan;
     plan.chunks.reserve(size_t(counts.leafNodes));
     Planner planner{tree, counts, plan.chunks};
@@ -292,13 +298,23 @@ TreePlan planTree(const uint8_t* data, GridRecord& g, const TreeCounts& counts, 
     return plan;
 }
 
-void decodeLeaves(const uint8_t* data, const TreePlan& plan, FogGridData& out)
+void decodeLeaves(const uint8_t* data, const TreePlan& plan, FogGridData& out, const std::vector<uint8_t>* keep)
 {
     FogTree& tree = out.tree;
     const std::vector<LeafChunk>& chunks = plan.chunks;
     const size_t n = chunks.size();
     std::vector<std::string> errors(n);
     const ValueCodec codec = plan.codec;
+    // A partial read: the leaves not kept get their value mask (the chunk's first bytes,
+    // uncompressed) beside the tree, in leaf order.
+    size_t stubs = 0;
+    if (keep) {
+        tree.stubOf.assign(n, -1);
+        for (size_t i = 0; i < n; ++i)
+            if (!(*keep)[i]) tree.stubOf[i] = int32_t(stubs++);
+        tree.stubMasks.assign(stubs * LeafLevel::kMaskWords, 0);
+        if (!stubs) tree.stubOf.clear();
+    }
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kLeavesPerTask), [&](const tbb::blocked_range<size_t>& r) {
         std::vector<uint8_t> scratch;
         scratch.reserve(LeafLevel::kCount * kFloatBytes + kBloscPadBytes);
@@ -307,6 +323,10 @@ void decodeLeaves(const uint8_t* data, const TreePlan& plan, FogGridData& out)
             try {
                 ByteCursor c(data, chunks[i].end);
                 c.seek(chunks[i].begin, "leaf buffer");
+                if (!tree.decoded(i)) {
+                    c.readMask(&tree.stubMasks[size_t(tree.stubOf[i]) * LeafLevel::kMaskWords], LeafLevel::kMaskWords, "leaf value mask");
+                    continue;
+                }
                 c.readMask(leaf.valueMask, LeafLevel::kMaskWords, "leaf value mask");
                 readCompressedValues(c, leaf.values, LeafLevel::kCount, leaf.valueMask, codec, scratch);
             } catch (const FormatError& e) {
@@ -318,6 +338,10 @@ void decodeLeaves(const uint8_t* data, const TreePlan& plan, FogGridData& out)
         if (!errors[i].empty())
             throw FormatError{"leaf at [" + std::to_string(chunks[i].origin[0]) + ", " + std::to_string(chunks[i].origin[1]) + ", " +
                               std::to_string(chunks[i].origin[2]) + "]: " + errors[i]};
+    out.leavesDecoded = n - stubs;
+    out.bytesDecoded = 0;
+    for (size_t i = 0; i < n; ++i)
+        if (tree.decoded(i)) out.bytesDecoded += chunks[i].end - chunks[i].begin;
     summarizeTree(chunks, out);
 }
 
@@ -333,9 +357,10 @@ void summarizeTree(const std::vector<LeafChunk>& chunks, FogGridData& out)
     std::vector<LeafStats> stats(n);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kLeavesPerTask), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t i = r.begin(); i < r.end(); ++i) {
-            const FogTree::Leaf& leaf = tree.leaves[i];
+            const uint64_t* mask = tree.valueMask(i);
+            const bool decoded = tree.decoded(i);
             LeafStats& s = stats[i];
-            s.active = popcount(leaf.valueMask, LeafLevel::kMaskWords);
+            s.active = popcount(mask, LeafLevel::kMaskWords);
             if (!s.active) continue;
             // Mask word x holds the bits y·8 + z of slice x.
             static_assert(LeafLevel::kStrideX == kValuesPerMaskWord, "one mask word per x slice");
@@ -343,13 +368,14 @@ void summarizeTree(const std::vector<LeafChunk>& chunks, FogGridData& out)
             int xlo = LeafLevel::kDim, xhi = -1;
             float maxV = 0.f;
             for (int x = 0; x < LeafLevel::kDim; ++x) {
-                const uint64_t w = leaf.valueMask[x];
+                const uint64_t w = mask[x];
                 if (!w) continue;
                 any |= w;
                 xlo = std::min(xlo, x);
                 xhi = x;
+                if (!decoded) continue;
                 for (uint64_t bits = w; bits; bits &= bits - 1) {
-                    const float v = leaf.values[uint32_t(x) * LeafLevel::kStrideX + uint32_t(__builtin_ctzll(bits))];
+                    const float v = tree.leaves[i].values[uint32_t(x) * LeafLevel::kStrideX + uint32_t(__builtin_ctzll(bits))];
                     if (std::isfinite(v) && v > maxV) maxV = v;
                 }
             }

@@ -38,15 +38,19 @@ struct TreePlan {
 // in a stream (`stream`: no grid offsets), where it also sets g.blockPos and g.endPos.
 TreeCounts countTree(const uint8_t* data, size_t size, GridRecord& g, bool stream);
 
-// Approximate bytes the decoded tree takes for these counts.
+// Approximate bytes the decoded tree takes for these counts (with `decoded` of its leaves
+// decoded and the others only their masks: a partial read).
 double treeBytes(const TreeCounts& counts);
+double treeBytes(const TreeCounts& counts, uint64_t decoded);
 
 // Step 2: the transform into out.indexToWorld (a frustum is refused), the nodes into
 // out.tree, sized by `counts` (a tree that differs from them fails).
-TreePlan planTree(const uint8_t* data, GridRecord& g, const TreeCounts& counts, FogGridData& out);
+// `noReserve`: the leaves' room as address space only (a partial read touches some).
+TreePlan planTree(const uint8_t* data, GridRecord& g, const TreeCounts& counts, FogGridData& out, bool noReserve = false);
 
-// Step 3: every leaf, and out's active count, index and node boxes and maximum value.
-void decodeLeaves(const uint8_t* data, const TreePlan& plan, FogGridData& out);
+// Step 3: every leaf (or those whose `keep` byte is set: the others only their value masks,
+// FogTree::stubOf), and out's active count, index and node boxes and maximum value.
+void decodeLeaves(const uint8_t* data, const TreePlan& plan, FogGridData& out, const std::vector<uint8_t>* keep = nullptr);
 
 // The active count, index and node boxes and maximum value of a built tree whose leaf i
 // lies at chunks[i].origin (decodeLeaves' last step; the NanoVDB reader's too).

@@ -247,9 +247,26 @@ int runRenderJob(const RenderJob& job)
     // One file (or one in memory): kept open until its levels of detail are chosen by the
     // camera (lod_levels.h).
     std::unique_ptr<vdb::GridFile> opened;
-    if (!job.file && inputsOf(job).size() == 1) opened = std::make_unique<vdb::GridFile>(inputsOf(job)[0]);
-    const vdb::GridFile* file = job.file ? job.file : opened.get();
-    const FogGrid grid = file ? loadFogGrid(*file, job.gridName) : loadFogGrids(inputsOf(job), job.gridName);
+    // Levels of detail read for the view (lod_levels.h: each level decoded only where the
+    // view samples it, one file or the tiles of a bake): with a camera the grid's box does not
+    // place, and light that needs level 0 nowhere else (not the physical model's field, motion
+    // blur or an export). Else everything as before.
+    const bool blurWanted = resolved.camera.shutter > 0 && wantImage;
+    const bool viewRead = !job.noLod && wantImage && resolved.shading.model == format::ShadingModel::Ontogenetic && !blurWanted &&
+                          job.exportLight.empty() && job.exportPov.empty() && resolved.camera.position && resolved.camera.lookAt;
+    ViewGrids view;
+    if (viewRead) {
+        if (!job.file && inputsOf(job).size() == 1) opened = std::make_unique<vdb::GridFile>(inputsOf(job)[0]);
+        const vdb::GridFile* one = job.file ? job.file : opened.get();
+        // The sun pass marches level 1 (below) when --shadow-step is 2 voxels or more, else level 0.
+        const int fullLevel = !resolved.shading.cast_shadows ? -1 : job.shadowStep >= 2.0 ? 1 : 0;
+        view = loadForView(one, inputsOf(job), job.gridName, frameCamera(resolved.camera, BBox3()), job.lodBias, fullLevel);
+        opened.reset();
+    } else if (!job.file && inputsOf(job).size() == 1) {
+        opened = std::make_unique<vdb::GridFile>(inputsOf(job)[0]);
+    }
+    const vdb::GridFile* file = viewRead ? nullptr : job.file ? job.file : opened.get();
+    const FogGrid grid = viewRead ? view.grid : file ? loadFogGrid(*file, job.gridName) : loadFogGrids(inputsOf(job), job.gridName);
     if (!job.exportLight.empty()) checkNoLightGrids(grid);
     // Motion blur (marcher.h): the velocity grid of the same file, its seconds at the bake's rate.
     const bool blur = resolved.camera.shutter > 0 && wantImage;
@@ -269,8 +286,8 @@ int runRenderJob(const RenderJob& job)
     const Camera camera = frameCamera(resolved.camera, grid.worldBBox());
     // The eye rays' levels of detail: the ones the farthest footprint asks for (none with
     // --no-lod, or for the tiles of a bake, or an export).
-    std::vector<FogGrid> levels;
-    if (file && !job.noLod && wantImage && job.lighting != "reference")
+    std::vector<FogGrid> levels = std::move(view.levels);
+    if (file && !viewRead && !job.noLod && wantImage && job.lighting != "reference")
         levels = loadLevels(*file, grid, coarsestLevelNeeded(grid, camera, job.lodBias));
     opened.reset();
     const auto tLoaded = Clock::now();
@@ -449,6 +466,10 @@ int runRenderJob(const RenderJob& job)
             summary("cloudrender", job.quiet,
                     "wrote " + job.output + ": " + std::to_string(img.width) + "x" + std::to_string(img.height) + " of " + what +
  (img.levelsUsed ? ", " + levelsText(img.levelsUsed) + " of " + std::to_string(levelsInFile(grid)) : std::string()) +
+                        (viewRead && view.leaves > view.leavesDecoded
+                             ? " (decoded " + formatCount(double(view.leavesDecoded)) + " of " + formatCount(double(view.leaves)) + " leaves, " +
+                                   formatBytes(double(view.bytesDecoded)) + ")"
+                             : std::string()) +
                         ", " + formatCount(double(img.samples)) + " samples" + antialiasing(img) + ", in " + formatSeconds(seconds(t0, tWritten)) +
                         " (read " + formatSeconds(seconds(t0, tLoaded)) + ", light " + formatSeconds(seconds(tLight0, tLight1)) + " and " +
                         formatBytes(double(lightBytes)) + " for " + std::to_string(clouds.count()) + " cloud" +

@@ -350,13 +350,13 @@ namespace {
 // The index box of a leaf's active voxels from its mask alone (false: none). Voxel n of an
 // 8³ leaf is bit n = x·64 + y·8 + z, so mask word w holds the x = w slice: x spans the
 // non-zero words, y the non-zero bytes of their OR, z the set bits of those bytes' OR.
-bool leafActiveBox(const FogTree::Leaf& leaf, const int32_t o[3], int32_t lo[3], int32_t hi[3])
+bool leafActiveBox(const uint64_t* valueMask, const int32_t o[3], int32_t lo[3], int32_t hi[3])
 {
     static_assert(LeafLevel::kMaskWords == 8 && LeafLevel::kDim == 8, "the mask layout of an 8^3 leaf");
     int xLo = -1, xHi = -1;
     uint64_t any = 0;
     for (uint32_t w = 0; w < LeafLevel::kMaskWords; ++w) {
-        const uint64_t m = leaf.valueMask[w];
+        const uint64_t m = valueMask[w];
         if (!m) continue;
         if (xLo < 0) xLo = int(w);
         xHi = int(w);
@@ -419,8 +419,8 @@ CloudBoxes findClouds(const FogGrid& grid)
                 }
                 LeafInfo& L = info[size_t(li)];
                 LowerLevel::coordOf(lo3, b, L.o);
-                const FogTree::Leaf& leaf = tree.leaves[size_t(li)];
-                active[size_t(li)] = leafActiveBox(leaf, L.o, L.lo, L.hi);
+                // The mask, also of a leaf whose values a partial read left undecoded.
+                active[size_t(li)] = leafActiveBox(tree.valueMask(size_t(li)), L.o, L.lo, L.hi);
             }
         }
     }

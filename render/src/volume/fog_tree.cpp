@@ -84,7 +84,12 @@ void markZeroStencils(FogTree& tree)
     }
     std::vector<Bits> pos(n);
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t i = r.begin(); i < r.end(); ++i) pos[i] = positive(tree.leaves[i]);
+        // A leaf a partial read did not decode counts as positive everywhere: its neighbours'
+        // stencils stay unknown (never wrongly zero), and its own slot is not touched.
+        for (size_t i = r.begin(); i < r.end(); ++i) {
+            if (tree.decoded(i)) pos[i] = positive(tree.leaves[i]);
+            else pos[i].fill(~uint64_t(0));
+        }
     });
     // The stencil at voxel v reads v + {0, 1}³: OR the positive voxels over +z, +y, +x, each
     // across the far face from the neighbouring block (a leaf's voxels, or a tile's or the
@@ -92,6 +97,7 @@ void markZeroStencils(FogTree& tree)
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 64), [&](const tbb::blocked_range<size_t>& r) {
         FogAccessor acc(tree);
         for (size_t i = r.begin(); i < r.end(); ++i) {
+            if (!tree.decoded(i)) continue;
             const int32_t* o = origin[i].data();
             Bits nb[8];  // nb[(dx << 2) | (dy << 1) | dz]: the block at o + 8·(dx, dy, dz)
             nb[0] = pos[i];

@@ -157,11 +157,18 @@ std::string formatFileInfo(const FileInfo& fi)
 
 FogGrid loadFogGrid(const std::string& path, const std::string& gridName) { return loadFogGrid(vdb::GridFile(path), gridName); }
 
-FogGrid loadFogGrid(const vdb::GridFile& file, const std::string& gridName)
+FogGrid loadFogGrid(const vdb::GridFile& file, const std::string& gridName) { return loadFogGrid(file, gridName, nullptr); }
+
+FogGrid loadFogGrid(const vdb::GridFile& file, const std::string& gridName, const std::function<vdb::LeafSelect(const GridInfo&)>& selectFor)
 {
     const size_t chosen = chooseGrid(file.info().path, file.grids(), file.uniqueNames(), gridName);
     auto data = std::make_shared<FogGridData>();
-    file.decode(chosen, *data);
+    if (selectFor) {
+        const vdb::LeafSelect select = selectFor(file.grids()[chosen]);
+        file.decode(chosen, *data, select ? &select : nullptr);
+    } else {
+        file.decode(chosen, *data);
+    }
     finishGrid(*data);
     return FogGrid(std::move(data));
 }
@@ -175,6 +182,12 @@ FogGrid loadFogGrids(const std::vector<std::string>& paths, const std::string& g
     if (paths.size() == 1) return loadFogGrid(paths[0], gridName);
     std::vector<FogGrid> grids;
     for (const std::string& p : paths) grids.push_back(loadFogGrid(p, gridName));
+    return joinFogGrids(std::move(grids), false);
+}
+
+FogGrid joinFogGrids(std::vector<FogGrid> grids, bool mergeLeaves)
+{
+    if (grids.size() == 1) return grids.front();
     const FogGridData& first = grids.front().data();
     for (const FogGrid& g : grids) {
         const Affine &a = g.data().indexToWorld, &b = first.indexToWorld;
@@ -188,7 +201,7 @@ FogGrid loadFogGrids(const std::vector<std::string>& paths, const std::string& g
             throwInput(g.path() + ": its background differs from " + grids.front().path() + "'s");
     }
     auto data = std::make_shared<FogGridData>();
-    data->path = first.path + " (and " + std::to_string(paths.size() - 1) + " more)";
+    data->path = first.path + " (and " + std::to_string(grids.size() - 1) + " more)";
     data->name = first.name;
     data->info = first.info;
     data->fileGrids = first.fileGrids;
@@ -196,9 +209,9 @@ FogGrid loadFogGrids(const std::vector<std::string>& paths, const std::string& g
     try {
         std::vector<const FogGridData*> parts;
         for (const FogGrid& g : grids) parts.push_back(&g.data());
-        vdb::joinTrees(parts, *data);
+        vdb::joinTrees(parts, *data, mergeLeaves);
     } catch (const std::bad_alloc&) {
-        throwLimit("out of memory joining " + std::to_string(paths.size()) + " grids");
+        throwLimit("out of memory joining " + std::to_string(grids.size()) + " grids");
     }
     grids.clear();
     finishGrid(*data);

@@ -5,28 +5,56 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 
 namespace cloudbake::render {
 namespace {
 
 // At most as many as cloudbake writes (--lod 16) and LevelSampler holds.
 constexpr int kMaxLevels = 16;
+constexpr double kHuge = 1e300;
 
 std::string levelName(const FogGrid& grid, int level) { return grid.name() + "_level_" + std::to_string(level); }
 
-bool hasGrid(const FogGrid& grid, const std::string& name)
+// The leaves of a level (transform `indexToWorld`) that a view from `eye` samples: L(t) =
+// log2(t·θ / v₀) + bias within (lo, hi) somewhere on the leaf's box widened by two voxels
+// (a trilinear sample reads one voxel beyond its cell; the other for rounding). v₀: level
+// 0's voxel, its smallest and largest axes bounding L from both sides.
+vdb::LeafSelect viewSelect(const Vec3& eye, double theta, double bias, double v0Min, double v0Max, const Affine& indexToWorld, double lo,
+                           double hi)
 {
-    for (const GridInfo& g : grid.fileGrids())
-        if (g.name == name && g.floatValues) return true;
-    return false;
+    return [=](const int32_t o[3]) {
+        BBox3 box;
+        for (int c = 0; c < 8; ++c) {
+            const Vec3 p(o[0] + ((c & 1) ? 10.0 : -2.0), o[1] + ((c & 2) ? 10.0 : -2.0), o[2] + ((c & 4) ? 10.0 : -2.0));
+            box.expand(indexToWorld.apply(p));
+        }
+        double near2 = 0.0, far2 = 0.0;
+        const double e[3] = {eye.x, eye.y, eye.z}, bmin[3] = {box.min.x, box.min.y, box.min.z}, bmax[3] = {box.max.x, box.max.y, box.max.z};
+        for (int a = 0; a < 3; ++a) {
+            const double d = e[a] < bmin[a] ? bmin[a] - e[a] : e[a] > bmax[a] ? e[a] - bmax[a] : 0.0;
+            const double f = std::max(std::abs(e[a] - bmin[a]), std::abs(e[a] - bmax[a]));
+            near2 += d * d, far2 += f * f;
+        }
+        const double lNear = near2 > 0 ? std::log2(std::sqrt(near2) * theta / v0Max) + bias : -kHuge;
+        const double lFar = far2 > 0 ? std::log2(std::sqrt(far2) * theta / v0Min) + bias : -kHuge;
+        return lNear < hi && lFar > lo;
+    };
 }
 
 } // namespace
 
-int levelsInFile(const FogGrid& grid)
+int levelsInFile(const FogGrid& grid) { return levelsInFile(grid.fileGrids(), grid.name()); }
+
+int levelsInFile(const std::vector<GridInfo>& grids, const std::string& name)
 {
+    auto has = [&](int l) {
+        for (const GridInfo& g : grids)
+            if (g.name == name + "_level_" + std::to_string(l) && g.floatValues) return true;
+        return false;
+    };
     int n = 1;
-    while (n < kMaxLevels && hasGrid(grid, levelName(grid, n))) ++n;
+    while (n < kMaxLevels && has(n)) ++n;
     return n;
 }
 
@@ -66,6 +94,72 @@ std::vector<FogGrid> loadLevels(const vdb::GridFile& file, const FogGrid& grid, 
         levels.push_back(std::move(g));
     }
     return levels;
+}
+
+ViewGrids loadForView(const vdb::GridFile* file, const std::vector<std::string>& paths, const std::string& gridName, const Camera& camera,
+                      double bias, int fullLevel)
+{
+    const double theta = pixelAngle(camera);
+    const size_t sources = file ? 1 : paths.size();
+    std::vector<std::vector<FogGrid>> perLevel;  // [level][source]
+    int count = 0;
+    for (size_t s = 0; s < sources; ++s) {
+        // One tile's file at a time: its bytes go once its grids are decoded.
+        std::unique_ptr<vdb::GridFile> opened;
+        if (!file) opened = std::make_unique<vdb::GridFile>(paths[s]);
+        const vdb::GridFile& f = file ? *file : *opened;
+        double v0Min = 0, v0Max = 0;
+        int n = 0;
+        // Level 0's voxel and the file's level count from the chosen grid's description.
+        auto selectFor = [&](int level) {
+            return [&, level](const GridInfo& g) -> vdb::LeafSelect {
+                if (level == 0) {
+                    n = levelsInFile(f.grids(), g.name);
+                    if (g.hasTransform) {
+                        const Affine& m = g.indexToWorld;
+                        const double x = length(m.row(0)), y = length(m.row(1)), z = length(m.row(2));
+                        v0Min = std::min(x, std::min(y, z)), v0Max = std::max(x, std::max(y, z));
+                    }
+                }
+                if (level == fullLevel || !g.hasTransform || !(v0Min > 0) || n < 2) return nullptr;
+                const double lo = level == 0 ? -kHuge : double(level) - 1.0, hi = level == n - 1 ? kHuge : double(level) + 1.0;
+                return viewSelect(camera.position(), theta, bias, v0Min, v0Max, g.indexToWorld, lo, hi);
+            };
+        };
+        FogGrid g0 = loadFogGrid(f, gridName, selectFor(0));
+        if (s == 0) count = n;
+        else if (n != count)
+            throwInput(f.info().path + ": holds " + std::to_string(n) + " levels of detail, " + paths[0] + " " + std::to_string(count) +
+                       "; the tiles of one bake share their --lod");
+        perLevel.resize(size_t(count));
+        for (int l = 1; l < count; ++l) {
+            FogGrid g = loadFogGrid(f, levelName(g0, l), selectFor(l));
+            const Vec3 a = g0.voxelSize(), c = g.voxelSize();
+            const double ratio = std::exp2(double(l));
+            if (!(std::abs(c.x / a.x - ratio) < 1e-6 * ratio && std::abs(c.y / a.y - ratio) < 1e-6 * ratio &&
+                  std::abs(c.z / a.z - ratio) < 1e-6 * ratio))
+                throwInput(f.info().path + ": grid '" + g.name() + "' has voxels of " + std::to_string(c.x) + ", expected " +
+                           std::to_string(ratio) + " times '" + g0.name() + "''s " + std::to_string(a.x) +
+                           " (a level of detail; render '" + g0.name() + "' alone with --no-lod)");
+            perLevel[size_t(l)].push_back(std::move(g));
+        }
+        perLevel[0].push_back(std::move(g0));
+    }
+    ViewGrids out;
+    for (int l = 0; l < count; ++l) {
+        for (const FogGrid& g : perLevel[size_t(l)]) {
+            out.leaves += g.data().tree.leafCount;
+            out.leavesDecoded += g.data().leavesDecoded;
+            out.bytesDecoded += g.data().bytesDecoded;
+        }
+        out.levels.push_back(joinFogGrids(std::move(perLevel[size_t(l)]), /*mergeLeaves=*/l > 0));
+    }
+    out.grid = out.levels.front();
+    // As loadLevels: up to the coarsest level the view asks for (the same sampler, bands and
+    // boxes as a full read); none when it asks for level 0 alone.
+    const int last = coarsestLevelNeeded(out.grid, camera, bias);
+    out.levels.resize(last > 0 ? size_t(last) + 1 : 0);
+    return out;
 }
 
 std::string levelsText(uint32_t used)

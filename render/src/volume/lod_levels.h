@@ -25,6 +25,27 @@ int coarsestLevelNeeded(const FogGrid& grid, const Camera& camera, double bias);
 // `grid`. A level that is not a float grid on `grid`'s axes is Error(Input).
 std::vector<FogGrid> loadLevels(const vdb::GridFile& file, const FogGrid& grid, int last);
 
+// The grid and its levels as a view reads them (cloudrender with levels, one file or the
+// tiles of one bake): every leaf of level l is decoded only where the view samples level l —
+// where the footprint level L (level_sampler.h) at the leaf, widened by two of its voxels,
+// lies in (l − 1, l + 1) (level 0: L < 1; the last level: L > l − 1) — the others keep their
+// masks (the cloud boxes and the empty-space skipping need those alone). `fullLevel`: a level
+// decoded everywhere (the sun pass's; −1: none). The camera must not depend on the grid's box
+// (the scene gives its position and look-at). `levels` holds [0] = grid … up to the coarsest
+// level the view asks for (coarsestLevelNeeded), as loadLevels; a tile's level leaves are
+// merged with the other tiles' (their voxels are disjoint when the tiles are cut at the coarse
+// voxels' boundaries; a voxel active in two tiles is Error(Input)).
+struct ViewGrids {
+    FogGrid grid;
+    std::vector<FogGrid> levels;
+    uint64_t leaves = 0, leavesDecoded = 0, bytesDecoded = 0;  // over every level read
+};
+ViewGrids loadForView(const vdb::GridFile* file, const std::vector<std::string>& paths, const std::string& gridName, const Camera& camera,
+                      double bias, int fullLevel);
+
+// How many levels of detail a file holds for the grid to render (as levelsInFile).
+int levelsInFile(const std::vector<GridInfo>& grids, const std::string& name);
+
 // "levels 0-3" (or "level 2") of the bits of Image::levelsUsed; "" when none.
 std::string levelsText(uint32_t used);
 

@@ -14,6 +14,7 @@
 #include "cloudbake/vecmath.h"
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -65,6 +66,10 @@ private:
 FogGrid loadFogGrid(const std::string& path, const std::string& gridName /* "" = default choice */);
 // The same from a file already open (its path in messages is the one it was opened with).
 FogGrid loadFogGrid(const vdb::GridFile& file, const std::string& gridName);
+// The same, decoding only the leaves that selectFor(the chosen grid's description) accepts
+// (vdb::LeafSelect; the others keep their masks, not their values).
+FogGrid loadFogGrid(const vdb::GridFile& file, const std::string& gridName,
+                    const std::function<vdb::LeafSelect(const GridInfo&)>& selectFor);
 
 // Several files as one grid: the tiles of one bake (cloudbake --tile I/N), rendered without
 // merging them into one file first. Each file's grid is chosen and decoded as loadFogGrid()
@@ -73,6 +78,10 @@ FogGrid loadFogGrid(const vdb::GridFile& file, const std::string& gridName);
 // transform and background, and hold disjoint leaves (Error(Input) naming the two files
 // otherwise). One path is loadFogGrid().
 FogGrid loadFogGrids(const std::vector<std::string>& paths, const std::string& gridName);
+// Decoded grids of several files (the same grid of each tile) joined as loadFogGrids joins
+// them; `mergeLeaves`: leaves at one origin merged (a level of detail whose leaves span
+// two tiles; their voxels must be disjoint).
+FogGrid joinFogGrids(std::vector<FogGrid> grids, bool mergeLeaves);
 
 // The table cloudrender --list prints: one line per grid, as vdb_print -l does (name,
 // type, class, voxel size, active box and its size, active voxel count).

@@ -16,7 +16,7 @@ namespace cloudbake::vdb {
 class PageBuffer {
 public:
     PageBuffer() = default;
-    explicit PageBuffer(size_t bytes);  // zero-filled; throws std::bad_alloc
+    explicit PageBuffer(size_t bytes, bool noReserve = false);  // zero-filled; throws std::bad_alloc
     ~PageBuffer();
     PageBuffer(PageBuffer&& o) noexcept : mData(std::exchange(o.mData, nullptr)), mSize(std::exchange(o.mSize, 0)) {}
     PageBuffer& operator=(PageBuffer&& o) noexcept
@@ -35,7 +35,7 @@ public:
     static constexpr size_t kMinHugeRequest = kHugePage / 4;
 
     // The mapping itself (also PageAllocator's): unmap takes the size map was given.
-    static void* map(size_t bytes);  // throws std::bad_alloc
+    static void* map(size_t bytes, bool noReserve = false);  // throws std::bad_alloc
     static void unmap(void* p, size_t bytes) noexcept;
     // The huge-page mapping under map() for 2 MiB and up (and under the cloudbake
     // executable's leaf-buffer pool, bake/huge_page_buffers.cpp): `bytes` rounded up to whole

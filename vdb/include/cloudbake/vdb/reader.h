@@ -24,11 +24,19 @@
 #include "cloudbake/vdb/tree.h"
 
 #include <cstddef>
+#include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
 
 namespace cloudbake::vdb {
+
+// Which leaves of a grid to decode, by their origin (index space): a leaf it refuses keeps
+// its place in the tree and its value mask, but its values are not decompressed (their
+// chunk is skipped by its byte count, after the same structural checks) and take no memory
+// (FogTree::stubOf). For the levels of detail, where a view samples only some of a level.
+using LeafSelect = std::function<bool(const int32_t origin[3])>;
 
 // One file, read whole into memory and its grids described (told apart by the magic
 // number, whatever the name). Movable, not copyable.
@@ -52,7 +60,8 @@ public:
     // or worldBBox, which the caller derives once it accepts the transform). Throws
     // Error(Input) for an instanced grid, a claimed box beyond the limits or corrupt
     // bytes, Error(Limit) when the tree would take more than half the memory.
-    void decode(size_t index, FogGridData& out) const;
+    // With `select`, only the leaves it accepts are decoded (the memory check counts those).
+    void decode(size_t index, FogGridData& out, const LeafSelect* select = nullptr) const;
 
 private:
     void describe(const std::string& path);  // the archive of the bytes read

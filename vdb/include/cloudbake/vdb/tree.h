@@ -119,12 +119,26 @@ struct FogTree {
     Lower* lowers = nullptr;
     Leaf* leaves = nullptr;
     size_t upperCount = 0, lowerCount = 0, leafCount = 0;
+    // Leaves read in part (reader.h's LeafSelect): a leaf whose values were not decoded has
+    // an index into stubMasks (its value mask, kMaskWords words; its Leaf slot is left as the
+    // kernel zeroed it, never touched, so that it takes no memory), a decoded one −1. Empty:
+    // every leaf decoded.
+    std::vector<int32_t> stubOf;
+    std::vector<uint64_t> stubMasks;
+
+    bool decoded(size_t leaf) const { return stubOf.empty() || stubOf[leaf] < 0; }
+    // A leaf's value mask, decoded or not.
+    const uint64_t* valueMask(size_t leaf) const
+    {
+        return decoded(leaf) ? leaves[leaf].valueMask : &stubMasks[size_t(stubOf[leaf]) * LeafLevel::kMaskWords];
+    }
 
     // Lay out room for the given node counts in `storage` (counts stay 0 until filled).
-    void allocate(size_t nUpper, size_t nLower, size_t nLeaf)
+    // `noReserve`: address space only for leaves that may never be touched (a partial read).
+    void allocate(size_t nUpper, size_t nLower, size_t nLeaf, bool noReserve = false)
     {
         const size_t bytes = nUpper * sizeof(Upper) + nLower * sizeof(Lower) + nLeaf * sizeof(Leaf);
-        storage = PageBuffer(std::max<size_t>(bytes, 64));
+        storage = PageBuffer(std::max<size_t>(bytes, 64), noReserve);
         char* p = static_cast<char*>(storage.data());
         uppers = reinterpret_cast<Upper*>(p);
         lowers = reinterpret_cast<Lower*>(p + nUpper * sizeof(Upper));
@@ -157,14 +171,19 @@ struct FogGridData {
     int32_t nodeMin[3] = {0, 0, 0}, nodeMax[3] = {0, 0, 0};
     BBox3 worldBBox;  // the density's world support (render's FogGrid::worldBBox())
     uint64_t activeVoxels = 0;
-    float maxValue = 0.f;
+    float maxValue = 0.f;  // of the decoded voxels
+    // What the read decoded: leaves whose values were decompressed, and their chunks' bytes
+    // in the file (all of them without a LeafSelect).
+    uint64_t leavesDecoded = 0, bytesDecoded = 0;
 };
 
 // Decoded trees whose leaves are disjoint (the tiles of one bake) joined into out.tree, in
 // the reader's order (root entries by origin, children by offset): the same tree, node for
 // node, as reading the merged file gives. Sets out's active count, boxes and maximum. Two
-// grids holding the same leaf or tile are Error(Input) naming both paths.
-void joinTrees(const std::vector<const FogGridData*>& grids, FogGridData& out);
+// grids holding the same leaf or tile are Error(Input) naming both paths; with `mergeLeaves`
+// leaves at the same origin are merged (their active voxels must be disjoint: a coarse
+// level of detail's leaf spanning two tiles).
+void joinTrees(const std::vector<const FogGridData*>& grids, FogGridData& out, bool mergeLeaves = false);
 
 // Cached lookups into one FogTree (not thread-safe: one per thread or per task; the tree
 // must outlive it).
