@@ -95,7 +95,8 @@ public:
                 for (double t = (k + 0.5) * h; t < s1; k += 1.0, t = (k + 0.5) * h) {
                     ++samples;
                     // The blend weight (only where two levels are read: else 0).
-                    const double f = blend ? std::min(1.0, std::max(0.0, std::log2(t * mTheta / v0) + mBias - double(l))) : 0.0;
+                    const double f =
+                        blend ? std::min(1.0, std::max(0.0, (std::log2(t * mTheta / v0) + mBias - double(l) - (1.0 - kBlendBand)) / kBlendBand)) : 0.0;
                     float rho = f < 1.0 ? sampleAt(l, lv[l], t) : 0.f;
                     used |= f < 1.0 ? 1u << l : 0u;
                     if (f > 0.0) {
@@ -117,6 +118,8 @@ public:
     }
 
     static constexpr int kMaxLevels = 16;
+    // The share of a level's band, before the next level's, where the two are blended.
+    static constexpr double kBlendBand = 0.5;
 
 private:
     static constexpr double kInf = std::numeric_limits<double>::infinity();

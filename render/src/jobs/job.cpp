@@ -468,6 +468,7 @@ int runRenderJob(const RenderJob& job)
  (img.levelsUsed ? ", " + levelsText(img.levelsUsed) + " of " + std::to_string(levelsInFile(grid)) : std::string()) +
                         (viewRead && view.leaves > view.leavesDecoded
                              ? " (decoded " + formatCount(double(view.leavesDecoded)) + " of " + formatCount(double(view.leaves)) + " leaves, " +
+                                   formatCount(double(view.level0Decoded)) + " of level 0's " + formatCount(double(view.level0Leaves)) + "; " +
                                    formatBytes(double(view.bytesDecoded)) + ")"
                              : std::string()) +
                         ", " + formatCount(double(img.samples)) + " samples" + antialiasing(img) + ", in " + formatSeconds(seconds(t0, tWritten)) +

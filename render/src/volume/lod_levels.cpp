@@ -151,6 +151,7 @@ ViewGrids loadForView(const vdb::GridFile* file, const std::vector<std::string>&
             out.leaves += g.data().tree.leafCount;
             out.leavesDecoded += g.data().leavesDecoded;
             out.bytesDecoded += g.data().bytesDecoded;
+            if (l == 0) out.level0Leaves += g.data().tree.leafCount, out.level0Decoded += g.data().leavesDecoded;
         }
         out.levels.push_back(joinFogGrids(std::move(perLevel[size_t(l)]), /*mergeLeaves=*/l > 0));
     }

@@ -39,6 +39,7 @@ struct ViewGrids {
     FogGrid grid;
     std::vector<FogGrid> levels;
     uint64_t leaves = 0, leavesDecoded = 0, bytesDecoded = 0;  // over every level read
+    uint64_t level0Leaves = 0, level0Decoded = 0;               // of level 0 alone
 };
 ViewGrids loadForView(const vdb::GridFile* file, const std::vector<std::string>& paths, const std::string& gridName, const Camera& camera,
                       double bias, int fullLevel);

@@ -1,0 +1,142 @@
+#!/usr/bin/python3
+"""cloudrender reads a file's levels of detail for the view (docs/FORMATS.md, levels of detail).
+
+usage: lod_read_test.py --cloudbake EXE --cloudrender EXE --examples DIR [LodRead.test_NAME ...]
+
+Each level's leaves are decoded only where the view samples that level; the summary line
+counts them ("decoded D of N leaves, D0 of level 0's N0"). From far away no leaf of level 0
+is decoded and the picture still matches level 0's (--no-lod); a view from inside the field
+decodes level 0 near the camera only; the tiles of a bake rendered directly with their
+levels give the merged file's bytes.
+"""
+import argparse
+import filecmp
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import unittest
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "common"))
+import ctest_unittest  # noqa: E402
+
+ARGS = None
+DECODED = re.compile(r"decoded (\S+) of (\S+) leaves, (\S+) of level 0's (\S+);")
+
+
+def run(exe, *args):
+    p = subprocess.run([exe, *map(str, args)], capture_output=True, text=True, timeout=300)
+    return p.returncode, p.stdout, p.stderr
+
+
+def count(text):
+    """'1234' or '12.3 k' as a number (the summary's formatCount)."""
+    return int(text) if text.isdigit() else None
+
+
+def luminance(path):
+    import OpenImageIO as oiio
+    a = oiio.ImageBuf(path).get_pixels(oiio.FLOAT)
+    return 0.2126 * a[..., 0] + 0.7152 * a[..., 1] + 0.0722 * a[..., 2]
+
+
+class LodRead(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls._tmp = tempfile.TemporaryDirectory()
+        cls.tmp = cls._tmp.name
+        cls.field = os.path.join(cls.tmp, "field.vdb")
+        rc, _, err = run(ARGS.cloudbake, os.path.join(ARGS.examples, "field_humilis.json"), "--lod", "4", "-o", cls.field, "-q")
+        assert rc == 0, err
+
+    @classmethod
+    def tearDownClass(cls):
+        cls._tmp.cleanup()
+
+    def path(self, name):
+        return os.path.join(self.tmp, name)
+
+    def render(self, inputs, out, view, *flags):
+        rc, _, err = run(ARGS.cloudrender, *inputs, "-o", out, *view, "--res", "240x150", *flags)
+        self.assertEqual(rc, 0, err)
+        return out, err
+
+    def decoded(self, err):
+        m = DECODED.search(err)
+        self.assertIsNotNone(m, err)
+        d, n, d0, n0 = (count(g) for g in m.groups())
+        self.assertTrue(None not in (d, n, d0, n0), err)  # a small file: plain counts
+        return d, n, d0, n0
+
+    def assertSamePicture(self, a, b):
+        la, lb = luminance(a), luminance(b)
+        self.assertGreater(lb.mean(), 0.01)
+        self.assertAlmostEqual(la.mean() / lb.mean(), 1.0, delta=0.03)
+        self.assertGreaterEqual(np.corrcoef(la.ravel(), lb.ravel())[0, 1], 0.95)
+
+    def test_far_view_decodes_no_level0_leaf(self):
+        """40 km away: no leaf of level 0 decoded (its masks give the cloud boxes), the picture level 0's."""
+        view = ["--camera", "0,1500,40000", "--look-at", "0,800,0", "--fov", "12"]
+        a, err = self.render([self.field], self.path("far.png"), view)
+        d, n, d0, n0 = self.decoded(err)
+        self.assertEqual(d0, 0, err)
+        self.assertGreater(n0, 1000, err)
+        self.assertLess(d, n, err)
+        b, err0 = self.render([self.field], self.path("far0.png"), view, "--no-lod")
+        self.assertNotRegex(err0, "decoded")
+        self.assertSamePicture(a, b)
+        # The same bytes for 1 and 2 threads.
+        one, _ = self.render([self.field], self.path("one.png"), view, "--threads", "1")
+        self.assertTrue(filecmp.cmp(one, a, shallow=False))
+
+    def test_near_and_far_decodes_level0_only_near(self):
+        """From inside the field, looking across it: level 0 decoded near the camera, not over the whole field."""
+        view = ["--camera", "0,900,6000", "--look-at", "0,700,-20000", "--fov", "50"]
+        a, err = self.render([self.field], self.path("near.png"), view)
+        d, n, d0, n0 = self.decoded(err)
+        self.assertGreater(d0, 0, err)
+        self.assertLess(d0, n0 // 2, err)
+        self.assertRegex(err, r"levels 0-\d of 4")
+        b, _ = self.render([self.field], self.path("near0.png"), view, "--no-lod")
+        self.assertSamePicture(a, b)
+        # Finer levels asked for (--lod-bias -1: level 0 twice as far): more of level 0 decoded.
+        c, errc = self.render([self.field], self.path("finer.png"), view, "--lod-bias", "-1")
+        self.assertGreater(self.decoded(errc)[2], d0, errc)
+
+    def test_tiles_with_levels_equal_merged(self):
+        """Three tiles rendered directly, with their levels (coarse leaves span the cuts), give the merged file's bytes."""
+        src = os.path.join(ARGS.examples, "field_humilis.json")
+        tiles = []
+        for i in range(1, 4):
+            t = self.path(f"t_{i}.vdb")
+            rc, _, err = run(ARGS.cloudbake, src, "--lod", "4", "--tile", f"{i}/3", "-o", t, "-q")
+            self.assertEqual(rc, 0, err)
+            tiles.append(t)
+        merged = self.path("merged.vdb")
+        rc, _, err = run(ARGS.cloudbake, "merge", *tiles, "-o", merged, "-q")
+        self.assertEqual(rc, 0, err)
+        for name, view in (("far", ["--camera", "0,1500,40000", "--look-at", "0,800,0", "--fov", "12"]),
+                           ("near", ["--camera", "0,900,6000", "--look-at", "0,700,-20000", "--fov", "50"])):
+            a, erra = self.render(tiles, self.path(f"tiles_{name}.png"), view)
+            b, errb = self.render([merged], self.path(f"merged_{name}.png"), view)
+            self.assertRegex(erra, r"levels? \d", erra)
+            self.assertEqual(self.decoded(erra)[2], self.decoded(errb)[2], erra + errb)
+            self.assertTrue(filecmp.cmp(a, b, shallow=False), name + ": " + erra + errb)
+
+
+def main():
+    global ARGS
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--cloudbake", required=True)
+    ap.add_argument("--cloudrender", required=True)
+    ap.add_argument("--examples", required=True)
+    ap.add_argument("tests", nargs="*")
+    ARGS = ap.parse_args()
+    return ctest_unittest.main(ARGS.tests)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
