@@ -376,6 +376,46 @@ bool leafActiveBox(const uint64_t* valueMask, const int32_t o[3], int32_t lo[3],
     return true;
 }
 
+// The instance boxes binned on a grid over x and z (a field's clouds lie side by side): a
+// point tests only the boxes of its cell, in ascending order, so the nearest box centre it
+// finds is the one a scan of every box finds (a scan of 3000 boxes per leaf was most of the
+// light's time on a sky of millions of leaves).
+struct InstanceBins {
+    double x0 = 0, z0 = 0, inv = 0;
+    int nx = 0, nz = 0;
+    std::vector<std::vector<int32_t>> bins;
+    std::vector<int32_t> all;
+
+    explicit InstanceBins(const std::vector<std::array<double, 6>>& boxes)
+    {
+        double x1 = -1e300, z1 = -1e300;
+        x0 = z0 = 1e300;
+        bool finite = true;
+        for (const auto& b : boxes) {
+            for (double v : b) finite = finite && std::isfinite(v);
+            x0 = std::min(x0, b[0]), z0 = std::min(z0, b[2]), x1 = std::max(x1, b[3]), z1 = std::max(z1, b[5]);
+        }
+        for (size_t k = 0; k < boxes.size(); ++k) all.push_back(int32_t(k));
+        if (!finite || boxes.size() < 64 || !(x1 > x0) || !(z1 > z0)) return;  // few or odd boxes: scan them all
+        const double cell = std::sqrt((x1 - x0) * (z1 - z0) / double(boxes.size()));
+        nx = int(std::min(1024.0, std::floor((x1 - x0) / cell) + 1)), nz = int(std::min(1024.0, std::floor((z1 - z0) / cell) + 1));
+        inv = std::min(double(nx) / (x1 - x0), double(nz) / (z1 - z0));
+        bins.resize(size_t(nx) * size_t(nz));
+        for (size_t k = 0; k < boxes.size(); ++k) {
+            const auto& b = boxes[k];
+            for (int i = cellOf(b[0], x0, nx); i <= cellOf(b[3], x0, nx); ++i)
+                for (int j = cellOf(b[2], z0, nz); j <= cellOf(b[5], z0, nz); ++j) bins[size_t(i) * size_t(nz) + size_t(j)].push_back(int32_t(k));
+        }
+    }
+    int cellOf(double v, double o, int n) const { return int(std::max(0.0, std::min(double(n - 1), std::floor((v - o) * inv)))); }
+    // The boxes that may hold a point at (x, z), ascending.
+    const std::vector<int32_t>& at(double x, double z) const
+    {
+        if (bins.empty()) return all;
+        return bins[size_t(cellOf(x, x0, nx)) * size_t(nz) + size_t(cellOf(z, z0, nz))];
+    }
+};
+
 } // namespace
 
 CloudBoxes findClouds(const FogGrid& grid)
@@ -460,24 +500,28 @@ CloudBoxes findClouds(const FogGrid& grid)
     const std::vector<std::array<double, 6>> instances = parseInstanceBoxes(grid);
     std::vector<int32_t> group(tree.leafCount, -1);
     const int32_t blobBase = int32_t(instances.size());
-    for (size_t i = 0; i < tree.leafCount; ++i) {
-        if (!active[i]) continue;
-        group[i] = blobBase + find(int32_t(i));
-        if (instances.empty()) continue;
-        const Vec3 c = d.indexToWorld.apply(Vec3{0.5 * (info[i].lo[0] + info[i].hi[0]), 0.5 * (info[i].lo[1] + info[i].hi[1]),
-                                                 0.5 * (info[i].lo[2] + info[i].hi[2])});
-        double best = 1e300;
-        for (size_t k = 0; k < instances.size(); ++k) {
-            const auto& b = instances[k];
-            if (!(c.x >= b[0] && c.y >= b[1] && c.z >= b[2] && c.x <= b[3] && c.y <= b[4] && c.z <= b[5])) continue;
-            const Vec3 m{0.5 * (b[0] + b[3]), 0.5 * (b[1] + b[4]), 0.5 * (b[2] + b[5])};
-            const double dist = length(c - m);
-            if (dist < best) {
-                best = dist;
-                group[i] = int32_t(k);
+    for (size_t i = 0; i < tree.leafCount; ++i)
+        if (active[i]) group[i] = blobBase + find(int32_t(i));
+    const InstanceBins bins(instances);
+    // Each leaf on its own (the result does not depend on the threads).
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, instances.empty() ? 0 : tree.leafCount, 4096), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i < r.end(); ++i) {
+            if (!active[i]) continue;
+            const Vec3 c = d.indexToWorld.apply(Vec3{0.5 * (info[i].lo[0] + info[i].hi[0]), 0.5 * (info[i].lo[1] + info[i].hi[1]),
+                                                     0.5 * (info[i].lo[2] + info[i].hi[2])});
+            double best = 1e300;
+            for (const int32_t k : bins.at(c.x, c.z)) {
+                const auto& b = instances[size_t(k)];
+                if (!(c.x >= b[0] && c.y >= b[1] && c.z >= b[2] && c.x <= b[3] && c.y <= b[4] && c.z <= b[5])) continue;
+                const Vec3 m{0.5 * (b[0] + b[3]), 0.5 * (b[1] + b[4]), 0.5 * (b[2] + b[5])};
+                const double dist = length(c - m);
+                if (dist < best) {
+                    best = dist;
+                    group[i] = k;
+                }
             }
         }
-    }
+    });
     // Clouds numbered by their smallest leaf index (deterministic); boxes of active voxels.
     std::vector<int32_t> cloudOfRoot(size_t(blobBase) + tree.leafCount, -1);
     std::vector<std::array<int32_t, 6>> boxes;
