@@ -31,6 +31,7 @@
 #include <cmath>
 #include <cstring>
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -49,12 +50,27 @@ std::string describeGrids(const std::vector<GridInfo>& grids)
 
 namespace {
 
+// A file's bytes: read into memory, or (large files) mapped read-only.
+struct Unmap {
+    size_t n;
+    void operator()(void* p) const { ::munmap(p, n); }
+};
+
 struct Bytes {
     PageBuffer buf;
+    std::unique_ptr<void, Unmap> mapped{nullptr, Unmap{0}};
     size_t n = 0;
-    const uint8_t* data() const { return static_cast<const uint8_t*>(buf.data()); }
+    const uint8_t* data() const { return static_cast<const uint8_t*>(mapped ? mapped.get() : buf.data()); }
     size_t size() const { return n; }
 };
+
+// From this size up a file is mapped, not read: reading it copies every byte into fresh
+// memory that the kernel first zeroes (a quarter of a 1 GiB tile's render went to zeroing
+// pages), while a mapping shares the page cache's pages, and a chunk the reader skips by its
+// byte count is never copied. The price: a file truncated by another process while it is
+// being read ends the process (SIGBUS) instead of giving an error, as any reader that maps
+// files (OpenVDB's delayed loading) has it. Small files are read.
+constexpr uint64_t kMapFrom = uint64_t(64) << 20;
 
 Bytes readAllBytes(const std::string& path)
 {
@@ -69,6 +85,17 @@ Bytes readAllBytes(const std::string& path)
                    formatBytes(double(mem)) + ")");
     Bytes bytes;
     bytes.n = size_t(st.st_size);
+    if (uint64_t(st.st_size) >= kMapFrom) {
+        const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+        if (fd < 0) throwInput(path + ": cannot open: " + std::strerror(errno));
+        void* p = ::mmap(nullptr, bytes.n, PROT_READ, MAP_PRIVATE, fd, 0);
+        const int err = errno;
+        ::close(fd);
+        if (p == MAP_FAILED) throwInput(path + ": cannot read: " + std::strerror(err));
+        ::madvise(p, bytes.n, MADV_WILLNEED);  // read ahead: the walks go through it in order
+        bytes.mapped = std::unique_ptr<void, Unmap>(p, Unmap{bytes.n});
+        return bytes;
+    }
     try {
         bytes.buf = PageBuffer(bytes.n);
     } catch (const std::bad_alloc&) {
