@@ -91,6 +91,11 @@ class LodRead(unittest.TestCase):
         # The same bytes for 1 and 2 threads.
         one, _ = self.render([self.field], self.path("one.png"), view, "--threads", "1")
         self.assertTrue(filecmp.cmp(one, a, shallow=False))
+        # A shadow lattice of 4 voxels: the sun pass on level 2, the picture still level 0's.
+        c, errc = self.render([self.field], self.path("far4.png"), view, "--shadow-step", "4")
+        self.assertEqual(self.decoded(errc)[2], 0, errc)
+        c0, _ = self.render([self.field], self.path("far40.png"), view, "--shadow-step", "4", "--no-lod")
+        self.assertSamePicture(c, c0)
 
     def test_near_and_far_decodes_level0_only_near(self):
         """From inside the field, looking across it: level 0 decoded near the camera, not over the whole field."""

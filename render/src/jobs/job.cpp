@@ -258,8 +258,10 @@ int runRenderJob(const RenderJob& job)
     if (viewRead) {
         if (!job.file && inputsOf(job).size() == 1) opened = std::make_unique<vdb::GridFile>(inputsOf(job)[0]);
         const vdb::GridFile* one = job.file ? job.file : opened.get();
-        // The sun pass marches level 1 (below) when --shadow-step is 2 voxels or more, else level 0.
-        const int fullLevel = !resolved.shading.cast_shadows ? -1 : job.shadowStep >= 2.0 ? 1 : 0;
+        // The sun pass marches the level whose voxel matches its lattice (below): level k for a
+        // --shadow-step of 2^k voxels or more.
+        const int fullLevel =
+            !resolved.shading.cast_shadows ? -1 : std::max(0, int(std::floor(std::log2(std::min(job.shadowStep, 65536.0)) + 1e-9)));
         view = loadForView(one, inputsOf(job), job.gridName, frameCamera(resolved.camera, BBox3()), job.lodBias, fullLevel);
         opened.reset();
     } else if (!job.file && inputsOf(job).size() == 1) {
@@ -381,11 +383,16 @@ int runRenderJob(const RenderJob& job)
         // at half the step: the same texels and lattice, a quarter of the leaves (its
         // voxels are the means of level 0's, so the optical depths agree). Not for an
         // export, whose light grids are level 0's.
+        // Read for the view, the pass marches level k (its voxel 2^k, k = log2 of --shadow-step,
+        // at most the file's last) at 2^-k of the step: the same texels and lattice again.
+        const int lightLevel = viewRead && levels.size() > 1 && view.lightLevel > 0 ? view.lightLevel : 1;
+        const FogGrid& lightGrid = viewRead && levels.size() > 1 && view.lightLevel > 0 ? view.light : levels.size() > 1 ? levels[1] : grid;
         const bool coarseLight = levels.size() > 1 && job.shadowStep >= 2.0 && job.exportLight.empty();
         if (physical || sp.cast_shadows) {
-            sunPass = std::make_unique<LightPass>(coarseLight ? levels[1] : grid, scene.sun.direction, sp.kappa,
-                                                  coarseLight ? job.shadowStep / 2.0 : job.shadowStep, job.threads);
-            if (coarseLight) sunPass->lookUpFrom(levels[1], grid);
+            const double scale = std::exp2(double(lightLevel));
+            sunPass = std::make_unique<LightPass>(coarseLight ? lightGrid : grid, scene.sun.direction, sp.kappa,
+                                                  coarseLight ? job.shadowStep / scale : job.shadowStep, job.threads);
+            if (coarseLight) sunPass->lookUpFrom(lightGrid, grid);
         }
         // The physical model: the sun single-scattered through the sun pass, everything
         // else from the multiple-scattering field (light/scatter_field.h).

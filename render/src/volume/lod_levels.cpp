@@ -121,7 +121,7 @@ ViewGrids loadForView(const vdb::GridFile* file, const std::vector<std::string>&
                         v0Min = std::min(x, std::min(y, z)), v0Max = std::max(x, std::max(y, z));
                     }
                 }
-                if (level == fullLevel || !g.hasTransform || !(v0Min > 0) || n < 2) return nullptr;
+                if (level == std::min(fullLevel, n - 1) || !g.hasTransform || !(v0Min > 0) || n < 2) return nullptr;
                 const double lo = level == 0 ? -kHuge : double(level) - 1.0, hi = level == n - 1 ? kHuge : double(level) + 1.0;
                 return viewSelect(camera.position(), theta, bias, v0Min, v0Max, g.indexToWorld, lo, hi);
             };
@@ -156,6 +156,8 @@ ViewGrids loadForView(const vdb::GridFile* file, const std::vector<std::string>&
         out.levels.push_back(joinFogGrids(std::move(perLevel[size_t(l)]), /*mergeLeaves=*/l > 0));
     }
     out.grid = out.levels.front();
+    out.lightLevel = fullLevel < 0 ? -1 : std::min(fullLevel, count - 1);
+    if (out.lightLevel >= 0) out.light = out.levels[size_t(out.lightLevel)];
     // As loadLevels: up to the coarsest level the view asks for (the same sampler, bands and
     // boxes as a full read); none when it asks for level 0 alone.
     const int last = coarsestLevelNeeded(out.grid, camera, bias);

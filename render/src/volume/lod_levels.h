@@ -30,7 +30,7 @@ std::vector<FogGrid> loadLevels(const vdb::GridFile& file, const FogGrid& grid, 
 // where the footprint level L (level_sampler.h) at the leaf, widened by two of its voxels,
 // lies in (l − 1, l + 1) (level 0: L < 1; the last level: L > l − 1) — the others keep their
 // masks (the cloud boxes and the empty-space skipping need those alone). `fullLevel`: a level
-// decoded everywhere (the sun pass's; −1: none). The camera must not depend on the grid's box
+// decoded everywhere (the sun pass's, −1: none), at most the file's last; it is `light`. The camera must not depend on the grid's box
 // (the scene gives its position and look-at). `levels` holds [0] = grid … up to the coarsest
 // level the view asks for (coarsestLevelNeeded), as loadLevels; a tile's level leaves are
 // merged with the other tiles' (their voxels are disjoint when the tiles are cut at the coarse
@@ -40,6 +40,8 @@ struct ViewGrids {
     std::vector<FogGrid> levels;
     uint64_t leaves = 0, leavesDecoded = 0, bytesDecoded = 0;  // over every level read
     uint64_t level0Leaves = 0, level0Decoded = 0;               // of level 0 alone
+    FogGrid light;       // the level decoded everywhere (fullLevel), when one is
+    int lightLevel = -1;
 };
 ViewGrids loadForView(const vdb::GridFile* file, const std::vector<std::string>& paths, const std::string& gridName, const Camera& camera,
                       double bias, int fullLevel);
