@@ -7,6 +7,8 @@
 
 #include <algorithm>
 #include <array>
+#include <cstdint>
+#include <sys/mman.h>
 #include <map>
 #include <string>
 #include <utility>
@@ -20,13 +22,16 @@ namespace {
 // reader's order: root entries by origin, then children by offset (tree order).
 class TreeJoiner {
 public:
-    TreeJoiner(const std::vector<const FogGridData*>& grids, FogTree& out, bool mergeLeaves)
-        : mTree(out), mGrids(grids), mMerge(mergeLeaves)
+    TreeJoiner(const std::vector<const FogGridData*>& grids, FogTree& out, bool mergeLeaves, bool consume)
+        : mTree(out), mGrids(grids), mMerge(mergeLeaves), mConsume(consume), mReleased(grids.size(), 0)
     {
     }
 
     void join(FogGridData& out)
     {
+        // Memory is given back only from grids whose leaves lie in the order the join meets them.
+        mOrdered.assign(mGrids.size(), false);
+        for (size_t g = 0; mConsume && g < mGrids.size(); ++g) mOrdered[g] = inTreeOrder(tree(g));
         // Root entries of every grid, by origin.
         std::map<std::array<int32_t, 3>, std::vector<std::pair<size_t, const FogTree::RootEntry*>>> roots;
         for (size_t g = 0; g < mGrids.size(); ++g)
@@ -163,6 +168,8 @@ private:
                 low.child[lb] = int32_t(chunks.size());
                 low.tile[lb] = 0.f;
                 copyLeaf(leafGrid, leafIndex, more, l, chunks.size());
+                release(leafGrid, leafIndex);
+                for (const auto& [mg, mi] : more) release(mg, mi);
                 LeafChunk c;
                 c.origin[0] = l[0], c.origin[1] = l[1], c.origin[2] = l[2];
                 chunks.push_back(c);
@@ -212,19 +219,56 @@ private:
         std::copy_n(mask, LeafLevel::kMaskWords, dst.valueMask);
     }
 
+    // With mConsume: grid g's leaves before `index` are copied (a grid's leaves are met in their
+    // own order), so the whole huge pages under them go back to the kernel.
+    void release(size_t g, size_t index)
+    {
+        if (!mConsume || !mOrdered[g]) return;
+        const FogTree& src = tree(g);
+        const uintptr_t base = reinterpret_cast<uintptr_t>(src.leaves), page = PageBuffer::kHugePage;
+        const uintptr_t done = base + index * sizeof(FogTree::Leaf);
+        const uintptr_t from = std::max((base + page - 1) / page * page, mReleased[g]), to = done / page * page;
+        if (to < from + 16 * page) return;  // in steps of 32 MiB at least
+        ::madvise(reinterpret_cast<void*>(from), to - from, MADV_DONTNEED);
+        mReleased[g] = to;
+    }
+
+    // Are the tree's leaves indexed in tree order (root entries by origin, children by offset),
+    // as the reader lays them out?
+    static bool inTreeOrder(const FogTree& t)
+    {
+        int64_t last = -1;
+        for (const FogTree::RootEntry& e : t.root) {
+            if (e.upper < 0) continue;
+            const FogTree::Upper& up = t.uppers[size_t(e.upper)];
+            for (uint32_t a = 0; a < UpperLevel::kCount; ++a) {
+                if (up.child[a] < 0) continue;
+                const FogTree::Lower& low = t.lowers[size_t(up.child[a])];
+                for (uint32_t b = 0; b < LowerLevel::kCount; ++b) {
+                    if (low.child[b] < 0) continue;
+                    if (low.child[b] <= last) return false;
+                    last = low.child[b];
+                }
+            }
+        }
+        return true;
+    }
+
     FogTree& mOut() { return mTree; }
 
     FogTree& mTree;
     const std::vector<const FogGridData*>& mGrids;
-    bool mMerge = false;
+    bool mMerge = false, mConsume = false;
+    std::vector<uintptr_t> mReleased;  // per grid: its leaves' memory below this address is given back
+    std::vector<bool> mOrdered;
     size_t mHeldGrid = 0;
 };
 
 } // namespace
 
-void joinTrees(const std::vector<const FogGridData*>& grids, FogGridData& out, bool mergeLeaves)
+void joinTrees(const std::vector<const FogGridData*>& grids, FogGridData& out, bool mergeLeaves, bool consume)
 {
-    TreeJoiner(grids, out.tree, mergeLeaves).join(out);
+    TreeJoiner(grids, out.tree, mergeLeaves, consume).join(out);
 }
 
 } // namespace cloudbake::vdb

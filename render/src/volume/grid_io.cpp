@@ -208,8 +208,11 @@ FogGrid joinFogGrids(std::vector<FogGrid> grids, bool mergeLeaves)
     data->indexToWorld = first.indexToWorld;
     try {
         std::vector<const FogGridData*> parts;
-        for (const FogGrid& g : grids) parts.push_back(&g.data());
-        vdb::joinTrees(parts, *data, mergeLeaves);
+        bool sole = true;
+        for (const FogGrid& g : grids) parts.push_back(&g.data()), sole = sole && g.sole();
+        // Grids held here alone give their leaves' memory back as they are copied, so that
+        // joining tiles does not need the tiles' leaves twice.
+        vdb::joinTrees(parts, *data, mergeLeaves, /*consume=*/sole);
     } catch (const std::bad_alloc&) {
         throwLimit("out of memory joining " + std::to_string(grids.size()) + " grids");
     }

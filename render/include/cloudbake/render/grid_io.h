@@ -39,6 +39,7 @@ public:
 
     const FogGridData& data() const { return *mData; }
     bool valid() const { return bool(mData); }
+    bool sole() const { return mData.use_count() == 1; }  // no other FogGrid shares the data
 
     const std::string& name() const;
     const std::string& path() const;

@@ -182,8 +182,10 @@ struct FogGridData {
 // node, as reading the merged file gives. Sets out's active count, boxes and maximum. Two
 // grids holding the same leaf or tile are Error(Input) naming both paths; with `mergeLeaves`
 // leaves at the same origin are merged (their active voxels must be disjoint: a coarse
-// level of detail's leaf spanning two tiles).
-void joinTrees(const std::vector<const FogGridData*>& grids, FogGridData& out, bool mergeLeaves = false);
+// level of detail's leaf spanning two tiles). `consume`: the grids are dropped afterwards and
+// nothing else reads them: the memory of their leaves is given back as they are copied
+// (each grid's leaves are copied in their own order), their values then read as zero.
+void joinTrees(const std::vector<const FogGridData*>& grids, FogGridData& out, bool mergeLeaves = false, bool consume = false);
 
 // Cached lookups into one FogTree (not thread-safe: one per thread or per task; the tree
 // must outlive it).
