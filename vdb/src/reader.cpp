@@ -276,7 +276,10 @@ void GridFile::decode(size_t index, FogGridData& out, const LeafSelect* select) 
         if (select) {
             keep.resize(plan.chunks.size());
             uint64_t kept = 0;
-            for (size_t i = 0; i < keep.size(); ++i) kept += keep[i] = (*select)(plan.chunks[i].origin) ? 1 : 0;
+            for (size_t i = 0; i < keep.size(); ++i) {
+                keep[i] = (*select)(plan.chunks[i].origin) ? 1 : 0;
+                kept += keep[i];
+            }
             check(treeBytes(counts, kept), kept);
         }
         decodeLeaves(data, plan, d, select ? &keep : nullptr);
