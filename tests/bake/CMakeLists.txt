@@ -39,7 +39,8 @@ foreach(case levels_keep_the_mean names_and_voxel_sizes deterministic_threads ti
 endforeach()
 # Levels read for the view: no level-0 leaf decoded from far away, level 0 only near, tiles
 # with levels as the merged file.
-foreach(case far_view_decodes_no_level0_leaf near_and_far_decodes_level0_only_near tiles_with_levels_equal_merged)
+foreach(case far_view_decodes_no_level0_leaf near_and_far_decodes_level0_only_near tiles_with_levels_equal_merged
+             large_tiles_joined_as_merged)
   add_test(NAME bake_lod_read_${case}
            COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/lod_read_test.py
                    --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender> --examples ${PROJECT_SOURCE_DIR}/examples LodRead.test_${case})

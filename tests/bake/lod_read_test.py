@@ -7,7 +7,8 @@ Each level's leaves are decoded only where the view samples that level; the summ
 counts them ("decoded D of N leaves, D0 of level 0's N0"). From far away no leaf of level 0
 is decoded and the picture still matches level 0's (--no-lod); a view from inside the field
 decodes level 0 near the camera only; the tiles of a bake rendered directly with their
-levels give the merged file's bytes.
+levels give the merged file's bytes, as do tiles large enough for the join to give their
+leaves' memory back as it copies them.
 """
 import argparse
 import filecmp
@@ -130,6 +131,24 @@ class LodRead(unittest.TestCase):
             self.assertRegex(erra, r"levels? \d", erra)
             self.assertEqual(self.decoded(erra)[2], self.decoded(errb)[2], erra + errb)
             self.assertTrue(filecmp.cmp(a, b, shallow=False), name + ": " + erra + errb)
+
+    def test_large_tiles_joined_as_merged(self):
+        """Tiles whose leaves take over 32 MiB each (joining gives their memory back as it copies them) render as the merged file."""
+        src = os.path.join(ARGS.examples, "field_humilis.json")
+        tiles = []
+        for i in (1, 2):
+            t = self.path(f"big_{i}.vdb")
+            rc, _, err = run(ARGS.cloudbake, src, "--voxel-size", "6", "--tile", f"{i}/2", "-o", t, "-q")
+            self.assertEqual(rc, 0, err)
+            tiles.append(t)
+        merged = self.path("big.vdb")
+        rc, _, err = run(ARGS.cloudbake, "merge", *tiles, "-o", merged, "-q")
+        self.assertEqual(rc, 0, err)
+        view = ["--camera", "0,1500,40000", "--look-at", "0,800,0", "--fov", "12"]
+        a, erra = self.render(tiles, self.path("big_tiles.png"), view)
+        b, errb = self.render([merged], self.path("big_merged.png"), view)
+        self.assertRegex(errb, r"\(\d+(\.\d+)? M voxels\)")  # millions: over 32 MiB of leaves a tile
+        self.assertTrue(filecmp.cmp(a, b, shallow=False), erra + errb)
 
 
 def main():
