@@ -5,7 +5,10 @@
 
 #include "cloudbake/error.h"
 
+#include <algorithm>
 #include <array>
+#include <cstdint>
+#include <sys/mman.h>
 #include <map>
 #include <string>
 #include <utility>
@@ -19,10 +22,16 @@ namespace {
 // reader's order: root entries by origin, then children by offset (tree order).
 class TreeJoiner {
 public:
-    TreeJoiner(const std::vector<const FogGridData*>& grids, FogTree& out) : mTree(out), mGrids(grids) {}
+    TreeJoiner(const std::vector<const FogGridData*>& grids, FogTree& out, bool mergeLeaves, bool consume)
+        : mTree(out), mGrids(grids), mMerge(mergeLeaves), mConsume(consume), mReleased(grids.size(), 0)
+    {
+    }
 
     void join(FogGridData& out)
     {
+        // Memory is given back only from grids whose leaves lie in the order the join meets them.
+        mOrdered.assign(mGrids.size(), false);
+        for (size_t g = 0; mConsume && g < mGrids.size(); ++g) mOrdered[g] = inTreeOrder(tree(g));
         // Root entries of every grid, by origin.
         std::map<std::array<int32_t, 3>, std::vector<std::pair<size_t, const FogTree::RootEntry*>>> roots;
         for (size_t g = 0; g < mGrids.size(); ++g)
@@ -48,7 +57,10 @@ public:
         }
         FogTree& t = out.tree;
         t.background = tree(0).background;
-        t.allocate(nUpper, nLower, nLeaf);
+        bool partial = false;
+        for (size_t g = 0; g < mGrids.size(); ++g) partial = partial || !tree(g).stubOf.empty();
+        // Merged leaves make nLeaf an upper bound; the unused room is never touched.
+        t.allocate(nUpper, nLower, nLeaf, partial || mMerge);
         std::vector<LeafChunk> chunks;
         chunks.reserve(nLeaf);
         for (const auto& [key, entries] : roots) {
@@ -74,6 +86,11 @@ public:
             t.root.push_back(root);
         }
         t.leafCount = chunks.size();
+        if (!t.stubOf.empty()) t.stubOf.resize(t.leafCount, -1);
+        out.leavesDecoded = 0;
+        out.bytesDecoded = 0;
+        for (const FogGridData* g : mGrids) out.bytesDecoded += g->bytesDecoded;
+        for (size_t i = 0; i < t.leafCount; ++i) out.leavesDecoded += t.decoded(i);
         summarizeTree(chunks, out);
     }
 
@@ -127,13 +144,19 @@ private:
             int32_t l[3];
             LowerLevel::coordOf(lo, lb, l);
             const FogTree::Leaf* leaf = nullptr;
-            size_t leafGrid = 0;
+            size_t leafGrid = 0, leafIndex = 0;
+            std::vector<std::pair<size_t, size_t>> more;  // further leaves at l (mMerge)
             float v = t.background;
             bool on = false, held = false;
             for (const auto& [g, src] : lows) {
                 if (src->child[lb] >= 0) {
+                    if (leaf && mMerge) {
+                        more.push_back({g, size_t(src->child[lb])});
+                        continue;
+                    }
                     if (leaf) overlap(l, "two leaves", leafGrid, g);
-                    leaf = &tree(g).leaves[size_t(src->child[lb])], leafGrid = g;
+                    leafIndex = size_t(src->child[lb]);
+                    leaf = &tree(g).leaves[leafIndex], leafGrid = g;
                 } else if (FogTree::bit(src->tileActive, lb) || src->tile[lb] != t.background) {
                     if (held) overlap(l, "two tiles", mHeldGrid, g);
                     held = true, mHeldGrid = g;
@@ -144,7 +167,9 @@ private:
             if (leaf) {
                 low.child[lb] = int32_t(chunks.size());
                 low.tile[lb] = 0.f;
-                t.leaves[chunks.size()] = *leaf;
+                copyLeaf(leafGrid, leafIndex, more, l, chunks.size());
+                release(leafGrid, leafIndex);
+                for (const auto& [mg, mi] : more) release(mg, mi);
                 LeafChunk c;
                 c.origin[0] = l[0], c.origin[1] = l[1], c.origin[2] = l[2];
                 chunks.push_back(c);
@@ -159,18 +184,91 @@ private:
         setLowerMasks(low, childMask, valueMask);
     }
 
+    // Leaf `index` of grid `g` (and, merged into it, the `more` leaves at the same origin)
+    // into the joined tree's leaf `to`. A leaf not decoded stays so (its mask beside the tree,
+    // its slot untouched); leaves are merged voxel by voxel (a coarse level's leaf that two
+    // tiles share holds each tile's own voxels, active in one of them only).
+    void copyLeaf(size_t g, size_t index, const std::vector<std::pair<size_t, size_t>>& more, const int32_t at[3], size_t to)
+    {
+        FogTree& t = mOut();
+        bool decoded = tree(g).decoded(index);
+        for (const auto& [mg, mi] : more) decoded = decoded && tree(mg).decoded(mi);
+        uint64_t mask[LeafLevel::kMaskWords];
+        std::copy_n(tree(g).valueMask(index), LeafLevel::kMaskWords, mask);
+        for (const auto& [mg, mi] : more) {
+            const uint64_t* m = tree(mg).valueMask(mi);
+            for (uint32_t w = 0; w < LeafLevel::kMaskWords; ++w) {
+                if (mask[w] & m[w]) overlap(at, "a voxel active in two leaves", g, mg);
+                mask[w] |= m[w];
+            }
+        }
+        if (!decoded) {
+            if (t.stubOf.size() < to + 1) t.stubOf.resize(to + 1, -1);
+            t.stubOf[to] = int32_t(t.stubMasks.size() / LeafLevel::kMaskWords);
+            t.stubMasks.insert(t.stubMasks.end(), mask, mask + LeafLevel::kMaskWords);
+            return;
+        }
+        if (!t.stubOf.empty() && t.stubOf.size() < to + 1) t.stubOf.resize(to + 1, -1);
+        FogTree::Leaf& dst = t.leaves[to];
+        dst = tree(g).leaves[index];
+        for (const auto& [mg, mi] : more) {
+            const FogTree::Leaf& src = tree(mg).leaves[mi];
+            for (uint32_t n = 0; n < LeafLevel::kCount; ++n)
+                if (FogTree::bit(src.valueMask, n)) dst.values[n] = src.values[n];
+        }
+        std::copy_n(mask, LeafLevel::kMaskWords, dst.valueMask);
+    }
+
+    // With mConsume: grid g's leaves before `index` are copied (a grid's leaves are met in their
+    // own order), so the whole huge pages under them go back to the kernel.
+    void release(size_t g, size_t index)
+    {
+        if (!mConsume || !mOrdered[g]) return;
+        const FogTree& src = tree(g);
+        const uintptr_t base = reinterpret_cast<uintptr_t>(src.leaves), page = PageBuffer::kHugePage;
+        const uintptr_t done = base + index * sizeof(FogTree::Leaf);
+        const uintptr_t from = std::max((base + page - 1) / page * page, mReleased[g]), to = done / page * page;
+        if (to < from + 16 * page) return;  // in steps of 32 MiB at least
+        ::madvise(reinterpret_cast<void*>(from), to - from, MADV_DONTNEED);
+        mReleased[g] = to;
+    }
+
+    // Are the tree's leaves indexed in tree order (root entries by origin, children by offset),
+    // as the reader lays them out?
+    static bool inTreeOrder(const FogTree& t)
+    {
+        int64_t last = -1;
+        for (const FogTree::RootEntry& e : t.root) {
+            if (e.upper < 0) continue;
+            const FogTree::Upper& up = t.uppers[size_t(e.upper)];
+            for (uint32_t a = 0; a < UpperLevel::kCount; ++a) {
+                if (up.child[a] < 0) continue;
+                const FogTree::Lower& low = t.lowers[size_t(up.child[a])];
+                for (uint32_t b = 0; b < LowerLevel::kCount; ++b) {
+                    if (low.child[b] < 0) continue;
+                    if (low.child[b] <= last) return false;
+                    last = low.child[b];
+                }
+            }
+        }
+        return true;
+    }
+
     FogTree& mOut() { return mTree; }
 
     FogTree& mTree;
     const std::vector<const FogGridData*>& mGrids;
+    bool mMerge = false, mConsume = false;
+    std::vector<uintptr_t> mReleased;  // per grid: its leaves' memory below this address is given back
+    std::vector<bool> mOrdered;
     size_t mHeldGrid = 0;
 };
 
 } // namespace
 
-void joinTrees(const std::vector<const FogGridData*>& grids, FogGridData& out)
+void joinTrees(const std::vector<const FogGridData*>& grids, FogGridData& out, bool mergeLeaves, bool consume)
 {
-    TreeJoiner(grids, out.tree).join(out);
+    TreeJoiner(grids, out.tree, mergeLeaves, consume).join(out);
 }
 
 } // namespace cloudbake::vdb
