@@ -68,6 +68,30 @@ def make_box(path, dims, voxel):
     vdb.write(path, grids=[g])
 
 
+def prepare_case(work, examples, cloudbake, res, source, kappa, overrides):
+    """The case's grid (baked or made once in `work`) and scene file: (vdb, scene path, scene)."""
+    os.makedirs(work, exist_ok=True)
+    vdb = os.path.join(work, "cloud.vdb")
+    template = os.path.join(examples, "cumulus_congestus.json")
+    if source[0] == "bake":
+        template = os.path.join(examples, source[1])
+        if not os.path.exists(vdb):
+            r = subprocess.run([cloudbake, template, "-o", vdb, "--voxel-size", str(source[2]), "--quiet"],
+                               capture_output=True, text=True)
+            if r.returncode != 0:
+                raise RuntimeError("cloudbake %s failed: %s" % (template, r.stderr[-2000:]))
+    elif not os.path.exists(vdb):
+        make_box(vdb, source[1], source[2])
+    shading = {"model": "physical", "albedo": 1.0, "anisotropy_u": 0.75, "kappa": kappa}
+    scene = {"cloudbake": 1, "clouds": [{"template": template}], "shading": shading}
+    scene.update(json.loads(json.dumps(overrides)))
+    scene["camera"].setdefault("resolution", list(res))
+    scene_path = os.path.join(work, "scene.json")
+    with open(scene_path, "w") as f:
+        json.dump(scene, f, indent=1)
+    return vdb, scene_path, scene
+
+
 def cpu_seconds(cmd):
     """Run cmd; (CompletedProcess, CPU seconds of the children: user + system)."""
     before = os.times()
@@ -93,22 +117,8 @@ class ReferenceAgreesWithCycles(unittest.TestCase):
     def check_case(self, name, source, kappa, overrides):
         a = harness.args
         work = os.path.join(a.work, name)
-        os.makedirs(work, exist_ok=True)
-        vdb = os.path.join(work, "cloud.vdb")
-        template = os.path.join(a.examples, "cumulus_congestus.json")
-        if source[0] == "bake":
-            template = os.path.join(a.examples, source[1])
-            if not os.path.exists(vdb):
-                self.run_ok([a.cloudbake, template, "-o", vdb, "--voxel-size", str(source[2]), "--quiet"])
-        elif not os.path.exists(vdb):
-            make_box(vdb, source[1], source[2])
-        shading = {"model": "physical", "albedo": 1.0, "anisotropy_u": 0.75, "kappa": kappa}
-        scene = {"cloudbake": 1, "clouds": [{"template": template}], "shading": shading}
-        scene.update(overrides)
-        w, h = scene["camera"].setdefault("resolution", list(a.res))
-        scene_path = os.path.join(work, "scene.json")
-        with open(scene_path, "w") as f:
-            json.dump(scene, f, indent=1)
+        vdb, scene_path, scene = prepare_case(work, a.examples, a.cloudbake, a.res, source, kappa, overrides)
+        w, h = scene["camera"]["resolution"]
         g = "%.6f" % harness.g_of_u(0.75)
         key = hashlib.sha256()
         with open(vdb, "rb") as f:
