@@ -62,13 +62,37 @@ VolumePathTracer::VolumePathTracer(const FogGrid& grid, const MajorantGrid& majo
     : mSampler(grid), mData(grid.empty() ? nullptr : &grid.data()), mMaj(majorants), mS(s), mEmpty(grid.empty() || majorants.empty())
 {
     if (mEmpty) return;
-    Vec3 dI = mData->worldToIndex.applyLinear(s.sunDir);
-    const double len = length(dI);
-    if (!(len > 0) || !std::isfinite(len)) return;
-    dI = dI * (1.0 / len);
+    const Affine& m = mData->worldToIndex;
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) mLinear[r][c] = m.m[r][c];
+    // A similarity maps every direction to the same length: rows orthogonal and of equal length.
+    double n2[3], off = 0;
+    for (int r = 0; r < 3; ++r) n2[r] = mLinear[r][0] * mLinear[r][0] + mLinear[r][1] * mLinear[r][1] + mLinear[r][2] * mLinear[r][2];
+    for (int r = 0; r < 3; ++r)
+        for (int q = r + 1; q < 3; ++q)
+            off = std::max(off, std::abs(mLinear[r][0] * mLinear[q][0] + mLinear[r][1] * mLinear[q][1] + mLinear[r][2] * mLinear[q][2]));
+    const double tol = 1e-12 * n2[0];
+    if (n2[0] > 0 && std::isfinite(n2[0]) && std::abs(n2[1] - n2[0]) <= tol && std::abs(n2[2] - n2[0]) <= tol && off <= tol)
+        mScale = std::sqrt(n2[0]);
+    double d[3], len;
+    if (!indexDirection(s.sunDir, d, len)) return;
     mSunDirIndex.world = s.sunDir;
-    mSunDirIndex.d[0] = dI.x, mSunDirIndex.d[1] = dI.y, mSunDirIndex.d[2] = dI.z;
+    std::copy(d, d + 3, mSunDirIndex.d);
     mSunDirIndex.len = len;
+}
+
+bool VolumePathTracer::indexDirection(const Vec3& w, double d[3], double& len) const
+{
+    for (int c = 0; c < 3; ++c) d[c] = w.x * mLinear[0][c] + w.y * mLinear[1][c] + w.z * mLinear[2][c];
+    if (mScale > 0) {
+        len = mScale;
+    } else {
+        len = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+        if (!(len > 0) || !std::isfinite(len)) return false;
+    }
+    const double inv = 1.0 / len;
+    for (int c = 0; c < 3; ++c) d[c] *= inv;
+    return true;
 }
 
 bool VolumePathTracer::toIndex(const Ray& r, double tMax, IndexSegment& s)
@@ -77,42 +101,37 @@ bool VolumePathTracer::toIndex(const Ray& r, double tMax, IndexSegment& s)
     const Vec3 oI = mData->worldToIndex.apply(r.origin);
     s.o[0] = oI.x, s.o[1] = oI.y, s.o[2] = oI.z;
     if (r.dir.x == mSunDirIndex.world.x && r.dir.y == mSunDirIndex.world.y && r.dir.z == mSunDirIndex.world.z) {
-        // Every shadow ray has the sun's direction: its index direction is computed once.
         std::copy(mSunDirIndex.d, mSunDirIndex.d + 3, s.d);
         s.len = mSunDirIndex.len;
-    } else {
-        Vec3 dI = mData->worldToIndex.applyLinear(r.dir);
-        const double len = length(dI);
-        if (!(len > 0) || !std::isfinite(len)) return false;
-        dI = dI * (1.0 / len);
-        s.d[0] = dI.x, s.d[1] = dI.y, s.d[2] = dI.z;
-        s.len = len;
+    } else if (!indexDirection(r.dir, s.d, s.len)) {
+        return false;
     }
-    // The grid's widened node box (GridSampler::clip) by slabs, with one division per axis.
+    // The majorant lattice (which covers the grid's widened node box) clips the segment.
     s.t0 = 0.0;
     s.t1 = tMax * s.len;
-    for (int a = 0; a < 3; ++a) {
-        if (s.d[a] == 0.0) {
-            if (s.o[a] < mSampler.boxMin[a] || s.o[a] > mSampler.boxMax[a]) return false;
-            continue;
-        }
-        const double inv = 1.0 / s.d[a];
-        double ta = (mSampler.boxMin[a] - s.o[a]) * inv, tb = (mSampler.boxMax[a] - s.o[a]) * inv;
-        if (ta > tb) std::swap(ta, tb);
-        s.t0 = std::max(s.t0, ta);
-        s.t1 = std::min(s.t1, tb);
-    }
-    return s.t0 < s.t1;
+    return true;
 }
 
 bool VolumePathTracer::sampleCollision(const Ray& r, double tMax, SampleRng& rng, double& tHit)
 {
     IndexSegment s;
-    if (!toIndex(r, tMax, s)) return false;
+    double tI;
+    if (!toIndex(r, tMax, s) || !collide(s, rng, tI)) return false;
+    tHit = tI / s.len;
+    return true;
+}
+
+double VolumePathTracer::transmittance(const Ray& r, double tMax, SampleRng& rng)
+{
+    IndexSegment s;
+    return toIndex(r, tMax, s) ? transmittanceIndex(s, rng) : 1.0;
+}
+
+bool VolumePathTracer::collide(const IndexSegment& s, SampleRng& rng, double& tI)
+{
     // σ_t per index unit along this ray per unit density: κ · world length per index length.
     const double sigmaPerRho = mS.kappa / s.len;
     bool hit = false;
-    double tI = 0;
     // Decomposition tracking (Kutz et al. 2017): σ = σ_c + σ_r with the cell's minorant as the
     // control σ_c, whose collisions are real without a lookup, and delta tracking of the
     // residual against majorant − minorant; the first real collision of the two wins.
@@ -140,14 +159,11 @@ bool VolumePathTracer::sampleCollision(const Ray& r, double tMax, SampleRng& rng
             }
         }
     });
-    if (hit) tHit = tI / s.len;
     return hit;
 }
 
-double VolumePathTracer::transmittance(const Ray& r, double tMax, SampleRng& rng)
+double VolumePathTracer::transmittanceIndex(const IndexSegment& s, SampleRng& rng)
 {
-    IndexSegment s;
-    if (!toIndex(r, tMax, s)) return 1.0;
     const double sigmaPerRho = mS.kappa / s.len;
     double T = 1.0;
     // Residual ratio tracking (Novák et al. 2014) with the minorant as the control: the
@@ -211,14 +227,24 @@ PathSample VolumePathTracer::trace(const Ray& eye, SampleRng& rng)
         if (ocean && !(mS.sunDir.y > 0)) return 0.0;
         return transmittance(Ray{p, mS.sunDir}, std::numeric_limits<double>::infinity(), rng);
     };
+    // The path in index space beside the world ray: a collision's point and the next
+    // direction are carried over without mapping the ray again (the index point is exact where
+    // the world point would be rounded twice), shadow rays start from the index point.
+    const bool tracking = !mEmpty && mS.kappa > 0;
+    const bool sunIndex = !std::isnan(mSunDirIndex.world.x);
+    IndexSegment seg;
+    bool segOk = tracking && toIndex(ray, std::numeric_limits<double>::infinity(), seg);
     for (;;) {
         SeaHit hit;
         const bool sea = ocean && hitSea(*ocean, ray, hit);
-        double tc = 0;
-        if (sampleCollision(ray, sea ? hit.distance : std::numeric_limits<double>::infinity(), rng, tc)) {
+        seg.t1 = sea ? hit.distance * seg.len : std::numeric_limits<double>::infinity();
+        double tI = 0;
+        if (segOk && collide(seg, rng, tI)) {
+            const double tc = tI / seg.len;
             if (primary) out.opacity = 1.0;
             firstEvent(tc);
             const Vec3 p = ray.origin + ray.dir * tc;
+            const double pI[3] = {seg.o[0] + tI * seg.d[0], seg.o[1] + tI * seg.d[1], seg.o[2] + tI * seg.d[2]};
             if (sunLit) {
                 // The shadow ray is traced with probability q = min(1, c·4π·p(μ)) and its term
                 // weighted by 1/q (Russian roulette on the phase value, c = neeScale): where the
@@ -227,7 +253,17 @@ PathSample VolumePathTracer::trace(const Ray& eye, SampleRng& rng)
                 const double pf = phase(mS.phase, mS.g, dot(ray.dir, mS.sunDir));
                 const double q = std::min(1.0, 4.0 * kPi * pf * mS.neeScale);
                 if (q > 0 && (q >= 1.0 || rng.uniform() < q)) {
-                    const double Ts = sunTransmittance(p);
+                    double Ts = 1.0;
+                    if (ocean && !(mS.sunDir.y > 0)) {
+                        Ts = 0.0;
+                    } else if (sunIndex) {
+                        IndexSegment sh;
+                        std::copy(pI, pI + 3, sh.o);
+                        std::copy(mSunDirIndex.d, mSunDirIndex.d + 3, sh.d);
+                        sh.len = mSunDirIndex.len;
+                        sh.t1 = std::numeric_limits<double>::infinity();
+                        Ts = transmittanceIndex(sh, rng);
+                    }
                     if (Ts > 0) L = L + mS.sunIrradiance * (beta * mS.albedo * pf * Ts / q);
                 }
             }
@@ -237,6 +273,8 @@ PathSample VolumePathTracer::trace(const Ray& eye, SampleRng& rng)
             const Vec3 nd = samplePhase(mS.phase, mS.g, ray.dir, u1, u2, w);
             beta *= w;
             ray = Ray{p, nd};
+            std::copy(pI, pI + 3, seg.o);
+            segOk = indexDirection(nd, seg.d, seg.len);
         } else if (sea) {
             firstEvent(hit.distance);
             Vec3 own = ocean->params.color * (1.0 - hit.fresnel);
@@ -245,6 +283,7 @@ PathSample VolumePathTracer::trace(const Ray& eye, SampleRng& rng)
             L = L + own * beta;
             beta *= hit.fresnel;
             ray = Ray{hit.point, hit.reflected};
+            segOk = tracking && toIndex(ray, std::numeric_limits<double>::infinity(), seg);
         } else {
             if (!(primary && mS.transparent)) L = L + skyRadiance(mS.background, ray.dir) * beta;
             break;

@@ -95,18 +95,29 @@ public:
     uint64_t lookups() const { return mLookups; }
 
 private:
+    // A ray in the grid's index space: origin, unit direction, index length per world length
+    // along it, and the parameter range [t0, t1) (index units) to track.
     struct IndexSegment {
         double o[3], d[3];
-        double len = 1;  // index length per world length along the ray
+        double len = 1;
         double t0 = 0, t1 = 0;
     };
     bool toIndex(const Ray& r, double tMax, IndexSegment& s);
+    // A world direction's index direction and length factor (false if the map degenerates).
+    bool indexDirection(const Vec3& world, double d[3], double& len) const;
+    bool collide(const IndexSegment& s, SampleRng& rng, double& tI);
+    double transmittanceIndex(const IndexSegment& s, SampleRng& rng);
 
     struct CachedDirection {
         Vec3 world{std::numeric_limits<double>::quiet_NaN(), 0, 0};  // NaN: matches no ray
         double d[3] = {0, 0, 0};
         double len = 1;
     } mSunDirIndex;
+    // The world-to-index map's linear part, and its scale when it is a similarity (a scale
+    // times a rotation, as every voxel-size transform): then an index direction needs no
+    // square root, only this factor.
+    double mLinear[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+    double mScale = 0;  // 0: not a similarity
     GridSampler mSampler;
     const FogGridData* mData;
     const MajorantGrid& mMaj;
