@@ -1,4 +1,5 @@
-// The reference path tracer (render/src/integrators/volume_path, reference_render; volume/majorant_grid): majorants bound the trilinear density,
+// The reference path tracer (render/src/integrators/volume_path, reference_render; volume/majorant_grid): majorants bound the trilinear density
+// and are tight to its support,
 // ratio and delta tracking against the analytic transmittance of a homogeneous box, single
 // scattering of the sun against quadrature, the white furnace, thread-independent bytes and
 // --spp validation, shading.model "reference" in a scene.
@@ -78,6 +79,43 @@ TEST(ReferenceMajorants, BoundTheTrilinearDensity)
         ASSERT_GE(std::max(0.f, rho), maj.minorantAt(p)) << p[0] << " " << p[1] << " " << p[2];
         ASSERT_LE(maj.minorantAt(p), maj.majorantAt(p));
     }
+}
+
+// A cell's bounds are the extremes of exactly the voxels its points read: one voxel of
+// density 1 at (1, 1, 1) reaches only the cells whose support [c·B, c·B + B]³ holds it, and
+// the minorant of a box's interior cells is the box's density (not its zero surroundings).
+TEST(ReferenceMajorants, TightToTheTrilinearSupport)
+{
+    openvdb::initialize();
+    auto grid = openvdb::FloatGrid::create(0.f);
+    grid->setName("density");
+    grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+    grid->getAccessor().setValue(openvdb::Coord(1, 1, 1), 1.f);
+    grid->fill(openvdb::CoordBBox(openvdb::Coord(40, 0, 0), openvdb::Coord(55, 15, 15)), 0.5f, true);
+    const FogGrid g = makeFogGrid(grid);
+    const MajorantGrid maj(g.data());
+    ASSERT_FALSE(maj.empty());
+    const double B = maj.cellSize();
+    ASSERT_EQ(B, 2.0);
+    GridSampler s(g);
+    for (double x = -5.5; x < 6; x += 0.25)
+        for (double y = -5.5; y < 6; y += 0.25)
+            for (double z = -5.5; z < 6; z += 0.25) {
+                const double p[3] = {x, y, z};
+                // The cell of p holds the voxel in its support iff c·B ≤ 1 ≤ c·B + B on each axis
+                // (one cell per axis: a bound over the cell and its + neighbours reaches two).
+                bool reaches = true;
+                for (int a = 0; a < 3; ++a) {
+                    const double c = std::floor(p[a] / B);
+                    reaches = reaches && c * B <= 1 && 1 <= c * B + B;
+                }
+                EXPECT_EQ(maj.majorantAt(p) > 0.f, reaches) << x << " " << y << " " << z;
+                EXPECT_LE(std::max(0.f, s.sample(p)), maj.majorantAt(p));
+            }
+    // Inside the box (its support away from the faces) the bounds are its density.
+    const double in[3] = {48.5, 7.5, 7.5};
+    EXPECT_NEAR(maj.minorantAt(in), 0.5f, 1e-5);
+    EXPECT_NEAR(maj.majorantAt(in), 0.5f, 1e-5);
 }
 
 TEST(ReferenceTracking, HomogeneousBoxTransmittance)

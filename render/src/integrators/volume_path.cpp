@@ -12,8 +12,8 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// −ln(1 − u) / σ, u ∈ [0, 1): an exponential free-flight distance.
-inline double freeFlight(double u, double sigma) { return -std::log(1.0 - u) / sigma; }
+// An exponential optical depth (mean 1): −ln(1 − u), u ∈ [0, 1).
+inline double exponential(SampleRng& rng) { return -std::log(1.0 - rng.uniform()); }
 
 } // namespace
 
@@ -134,21 +134,32 @@ bool VolumePathTracer::collide(const IndexSegment& s, SampleRng& rng, double& tI
     bool hit = false;
     // Decomposition tracking (Kutz et al. 2017): σ = σ_c + σ_r with the cell's minorant as the
     // control σ_c, whose collisions are real without a lookup, and delta tracking of the
-    // residual against majorant − minorant; the first real collision of the two wins.
+    // residual against majorant − minorant; the first real collision of the two wins. Each
+    // process's next event is an exponential optical depth drawn once and spent cell by cell
+    // (the processes are Poisson with a piecewise constant rate), so that crossing a cell costs
+    // no random number and no logarithm.
+    double depthC = exponential(rng), depthR = exponential(rng);
     mMaj.forEachSegment(s.o, s.d, s.t0, s.t1, [&](double ta, double tb, float M, float m) {
         if (!(M > 0.f)) return true;
         const double sc = sigmaPerRho * double(m), range = double(M) - double(m), sr = sigmaPerRho * range;
-        const double tControl = sc > 0 ? ta + freeFlight(rng.uniform(), sc) : std::numeric_limits<double>::infinity();
+        // Compared in optical depth, the divisions only where an event falls in the cell.
+        const bool controlHere = depthC < sc * (tb - ta);
+        const double tControl = controlHere ? ta + depthC / sc : std::numeric_limits<double>::infinity();
         double t = ta;
         for (;;) {
-            t = sr > 0 ? t + freeFlight(rng.uniform(), sr) : std::numeric_limits<double>::infinity();
-            if (tControl <= t) {
-                if (!(tControl < tb)) return true;  // memoryless: the next segment starts afresh at tb
+            const double tr = depthR < sr * (tb - t) ? t + depthR / sr : std::numeric_limits<double>::infinity();
+            if (controlHere && tControl <= tr) {
                 hit = true;
                 tI = tControl;
                 return false;
             }
-            if (!(t < tb)) return true;
+            if (!(tr < tb)) {
+                depthC = std::max(0.0, depthC - sc * (tb - ta));
+                depthR = std::max(0.0, depthR - sr * (tb - t));
+                return true;
+            }
+            t = tr;
+            depthR = exponential(rng);
             const double p[3] = {s.o[0] + t * s.d[0], s.o[1] + t * s.d[1], s.o[2] + t * s.d[2]};
             ++mLookups;
             const float rho = mSampler.sample(p);
@@ -166,6 +177,7 @@ double VolumePathTracer::transmittanceIndex(const IndexSegment& s, SampleRng& rn
 {
     const double sigmaPerRho = mS.kappa / s.len;
     double T = 1.0;
+    double depthR = exponential(rng);  // the residual's next event, spent cell by cell as in collide()
     // Residual ratio tracking (Novák et al. 2014) with the minorant as the control: the
     // control's transmittance is exact, the residual's is ratio-tracked against
     // majorant − minorant (factors in [0, 1]), with few steps and little variance in a core.
@@ -177,8 +189,13 @@ double VolumePathTracer::transmittanceIndex(const IndexSegment& s, SampleRng& rn
         const double sr = sigmaPerRho * range, inv = 1.0 / range;
         double t = ta;
         for (;;) {
-            t += freeFlight(rng.uniform(), sr);
-            if (!(t < tb)) break;
+            if (!(depthR < sr * (tb - t))) {
+                depthR = std::max(0.0, depthR - sr * (tb - t));
+                break;
+            }
+            const double tr = t + depthR / sr;
+            t = tr;
+            depthR = exponential(rng);
             const double p[3] = {s.o[0] + t * s.d[0], s.o[1] + t * s.d[1], s.o[2] + t * s.d[2]};
             ++mLookups;
             const float rho = mSampler.sample(p);

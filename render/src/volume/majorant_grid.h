@@ -2,15 +2,14 @@
 // tracer's delta and ratio tracking, taken from the FogTree's nodes (as pbrt-v4's MajorantGrid,
 // but aligned to the tree's leaves instead of a fixed 16³ lattice over the bounds).
 //
-// A dense lattice of cells of side B = 2^k voxels (k ≥ 1, the smallest with at most
-// kMaxMajorantCells cells) covering the grid's node box widened by 2 voxels, aligned to the
-// tree's leaves. Each leaf (or, for B < 8, each B³ block of it) and each tile of any level is
-// "painted" into the cells it overlaps with its largest and smallest value; the part of a cell
-// nothing covers holds the background. The density at an index point p is the trilinear mix of
-// the voxels floor(p) + {0,1}³, which lie in p's cell or in its neighbours on the +x, +y, +z
-// sides; so a cell's majorant (minorant) is the largest (smallest) painted value over itself
-// and those seven neighbours. Negative and NaN values count as 0 (the samplers treat them as
-// no density). A small relative margin covers float rounding in the trilinear lerps.
+// A dense lattice of cells of side B = 2^k voxels (k ≥ kMinMajorantCellLog2, the smallest with
+// at most kMaxMajorantCells cells) covering the grid's node box widened by 2 voxels, aligned to
+// the tree's leaves. The density at an index point p is the trilinear mix of the voxels
+// floor(p) + {0,1}³, so over a cell c it reads exactly the voxels of its support
+// [c·B, c·B + B]³; a cell's majorant (minorant) is the largest (smallest) value there: leaves
+// voxel by voxel, tiles of any level by their value, and the background where the cells the
+// support reaches are not all covered. Negative and NaN values count as 0 (the samplers treat
+// them as no density). A small relative margin covers float rounding in the trilinear lerps.
 // The minorant is the control density of decomposition tracking (Kutz et al. 2017) and of
 // residual ratio tracking (Novák et al. 2014): inside a cloud most collisions need no lookup.
 #pragma once
@@ -26,6 +25,9 @@
 namespace cloudbake::render::reference {
 
 constexpr double kMaxMajorantCells = 4.0 * 1024 * 1024;
+// The finest cells: 2 voxels (with exact supports, 1-voxel cells halved the density lookups
+// on congestus but cost as much in cell steps).
+constexpr int kMinMajorantCellLog2 = 1;
 
 class MajorantGrid {
 public:
