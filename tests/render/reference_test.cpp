@@ -150,6 +150,46 @@ TEST(ReferenceTracking, HomogeneousBoxTransmittance)
     EXPECT_NEAR(half / n, std::exp(-kappa * 16.0), 0.01);
 }
 
+// Two boxes far apart, the air between them many empty blocks of the majorant lattice (which
+// the DDA jumps over): the transmittance and the collision probability along axis-aligned and
+// oblique rays through both are those of the two optical depths together.
+TEST(ReferenceTracking, TwoBoxesAcrossEmptyBlocks)
+{
+    openvdb::initialize();
+    auto grid = openvdb::FloatGrid::create(0.f);
+    grid->setName("density");
+    grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+    grid->fill(openvdb::CoordBBox(openvdb::Coord(0, 0, 0), openvdb::Coord(15, 15, 15)), 1.f, true);
+    // The second box starts one voxel into a block of the lattice (cells of 2 from -2, blocks of 16).
+    grid->fill(openvdb::CoordBBox(openvdb::Coord(95, 0, 0), openvdb::Coord(110, 15, 15)), 0.5f, true);
+    const FogGrid g = makeFogGrid(grid);
+    const MajorantGrid maj(g.data());
+    const double kappa = 0.05;
+    VolumePathTracer tr(g, maj, blackSky(kappa));
+    // Through both interiors: τ = κ·16·(1 + 0.5) along x (the ramps add half a voxel at each face);
+    // the oblique ray crosses each box's x extent over the same length / cos.
+    const Vec3 dirs[2] = {Vec3{1, 0, 0}, Vec3{1, 0.06, -0.06} * (1.0 / std::sqrt(1.0072))};
+    for (const Vec3& d : dirs) {
+        // Through (50, 7.5, 7.25), the middle of the gap: at most 4 voxels off the boxes' axis.
+        const Vec3 start = Vec3{50, 7.5, 7.25} - d * 80.0;
+        const double expected = std::exp(-kappa * 16.0 * 1.5 / d.x);
+        const int n = 20000;
+        double sumT = 0, sumT2 = 0, hits = 0;
+        for (int i = 0; i < n; ++i) {
+            SampleRng rng(3, 0, uint64_t(i));
+            const double T = tr.transmittance(Ray{start, d}, 1e30, rng);
+            sumT += T;
+            sumT2 += T * T;
+            double t;
+            if (tr.sampleCollision(Ray{start, d}, 1e30, rng, t)) ++hits;
+        }
+        const double mean = sumT / n, sd = std::sqrt(std::max(1e-12, sumT2 / n - mean * mean) / n);
+        EXPECT_NEAR(mean, expected, 4 * sd + 1e-4) << "ratio tracking, direction " << d.x << " " << d.y;
+        const double p = 1 - expected, sdHit = std::sqrt(p * (1 - p) / n);
+        EXPECT_NEAR(hits / n, p, 4 * sdHit) << "delta tracking, direction " << d.x << " " << d.y;
+    }
+}
+
 TEST(ReferenceTracking, SingleScatteringOfTheSun)
 {
     // One bounce, black sky: L = ∫ σ(x)·T_eye(x)·p(μ = 0)·E·T_sun(x) dx along +x through

@@ -42,8 +42,7 @@ MajorantGrid::MajorantGrid(const FogGridData& d)
     const size_t n = size_t(mDim[0] * mDim[1] * mDim[2]);
     // Per cell: the largest and smallest value of the voxels of its trilinear support
     // [c·B, c·B + B]³ (B + 1 voxels per axis: a point of the cell reads floor(p) + {0, 1}).
-    mMaj.assign(n, 0.f);
-    mMin.assign(n, std::numeric_limits<float>::infinity());
+    std::vector<float> hiV(n, 0.f), loV(n, std::numeric_limits<float>::infinity());
     std::vector<double> covered(n, 0.0);  // voxels of the cell itself painted (regions are disjoint)
     // The cells whose support meets voxels [v0, v1] along an axis: c·B ≤ v1 and c·B + B ≥ v0.
     auto cellRange = [&](int a, int64_t v0, int64_t v1, int64_t& lo, int64_t& hi) {
@@ -66,8 +65,8 @@ MajorantGrid::MajorantGrid(const FogGridData& d)
             for (int64_t y = a0[1]; y <= a1[1]; ++y)
                 for (int64_t z = a0[2]; z <= a1[2]; ++z) {
                     const size_t i = index(x, y, z);
-                    mMaj[i] = std::max(mMaj[i], v);
-                    mMin[i] = std::min(mMin[i], v);
+                    hiV[i] = std::max(hiV[i], v);
+                    loV[i] = std::min(loV[i], v);
                     covered[i] += overlap(0, x) * overlap(1, y) * overlap(2, z);
                 }
     };
@@ -92,8 +91,8 @@ MajorantGrid::MajorantGrid(const FogGridData& d)
                                 mn = std::min(mn, v);
                             }
                     const size_t c = index(x, y, z);
-                    mMaj[c] = std::max(mMaj[c], mx);
-                    mMin[c] = std::min(mMin[c], mn);
+                    hiV[c] = std::max(hiV[c], mx);
+                    loV[c] = std::min(loV[c], mn);
                     const int64_t ox = std::min<int64_t>(sx + B, W) - std::max<int64_t>(sx, 0),
                                   oy = std::min<int64_t>(sy + B, W) - std::max<int64_t>(sy, 0),
                                   oz = std::min<int64_t>(sz + B, W) - std::max<int64_t>(sz, 0);
@@ -134,6 +133,9 @@ MajorantGrid::MajorantGrid(const FogGridData& d)
     const double full = double(B) * double(B) * double(B);
     const float bg = positive(t.background);
     constexpr float kUp = 1.0f + 1e-5f, kDown = 1.0f - 1e-5f;
+    mBounds.assign(n, Bounds{});
+    for (int a = 0; a < 3; ++a) mBlockDim[a] = (mDim[a] + kBlockCells - 1) >> kBlockLog2;
+    mBlockOccupied.assign(size_t(mBlockDim[0] * mBlockDim[1] * mBlockDim[2]), 0);
     for (int64_t x = 0; x < mDim[0]; ++x)
         for (int64_t y = 0; y < mDim[1]; ++y)
             for (int64_t z = 0; z < mDim[2]; ++z) {
@@ -143,14 +145,16 @@ MajorantGrid::MajorantGrid(const FogGridData& d)
                     all = X < mDim[0] && Y < mDim[1] && Z < mDim[2] && covered[index(X, Y, Z)] >= full;
                 }
                 const size_t i = index(x, y, z);
-                float mx = mMaj[i], mn = mMin[i];
+                float mx = hiV[i], mn = loV[i];
                 if (!all) {
                     mx = std::max(mx, bg);
                     mn = std::min(mn, bg);
                 }
-                mMaj[i] = mx * kUp;
-                mMin[i] = std::isfinite(mn) ? std::min(mn * kDown, mMaj[i]) : 0.f;
-                mMax = std::max(mMax, mMaj[i]);
+                Bounds& b = mBounds[i];
+                b.maj = mx * kUp;
+                b.min = std::isfinite(mn) ? std::min(mn * kDown, b.maj) : 0.f;
+                mMax = std::max(mMax, b.maj);
+                if (b.maj > 0.f) mBlockOccupied[blockIndex(x >> kBlockLog2, y >> kBlockLog2, z >> kBlockLog2)] = 1;
             }
 }
 
