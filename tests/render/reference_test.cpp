@@ -11,6 +11,7 @@
 
 #include "cloudbake/error.h"
 #include "cloudbake/render/job.h"
+#include "cloudbake/render/light.h"
 #include "cloudbake/render/marcher.h"
 
 #include <gtest/gtest.h>
@@ -205,7 +206,9 @@ TEST(ReferenceTracking, SingleScatteringOfTheSun)
     s.sunDir = Vec3{0, 1, 0};
     s.sunIrradiance = Vec3{2.0, 2.0, 2.0};
     s.maxBounces = 1;
-    VolumePathTracer tr(g, maj, s);
+    // Also with the sun map as the control variate, coarse (4-voxel texels: far from T, so
+    // that the shadow rays' correction carries weight) and fine.
+    const LightPass coarse(g, s.sunDir, kappa, 4.0, 1), fine(g, s.sunDir, kappa, 1.0, 1);
     double expected = 0, tauEye = 0;
     const double dx = 1e-3;
     const double tauSunUnit = kappa * (31.0 - 15.5 + 0.5);  // ∫ ramp(y) dy from 15.5 up
@@ -217,16 +220,21 @@ TEST(ReferenceTracking, SingleScatteringOfTheSun)
     }
     const Ray r{Vec3{-10, 15.5, 15.5}, Vec3{1, 0, 0}};
     const int n = 100000;
-    double sum = 0, sum2 = 0;
-    for (int i = 0; i < n; ++i) {
-        SampleRng rng(3, 0, uint64_t(i));
-        const double L = tr.trace(r, rng).L.x;
-        sum += L;
-        sum2 += L * L;
+    for (const LightPass* map : {static_cast<const LightPass*>(nullptr), &coarse, &fine}) {
+        s.sunMap = map;
+        VolumePathTracer tr(g, maj, s);
+        double sum = 0, sum2 = 0;
+        for (int i = 0; i < n; ++i) {
+            SampleRng rng(3, 0, uint64_t(i));
+            const double L = tr.trace(r, rng).L.x;
+            sum += L;
+            sum2 += L * L;
+        }
+        const double mean = sum / n, sd = std::sqrt((sum2 / n - mean * mean) / n);
+        const char* what = map == &coarse ? "coarse sun map" : map ? "fine sun map" : "no sun map";
+        EXPECT_NEAR(mean, expected, 4 * sd) << what << ", sd " << sd;
+        EXPECT_LT(sd / expected, 0.02) << what;
     }
-    const double mean = sum / n, sd = std::sqrt((sum2 / n - mean * mean) / n);
-    EXPECT_NEAR(mean, expected, 4 * sd) << "sd " << sd;
-    EXPECT_LT(sd / expected, 0.02);
 }
 
 RenderScene furnaceScene(const Vec3& sky)

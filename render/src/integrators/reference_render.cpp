@@ -5,6 +5,7 @@
 #include "integrators/volume_path.h"
 
 #include "cloudbake/error.h"
+#include "cloudbake/render/light.h"
 #include "cloudbake/progress.h"
 #include "cloudbake/vdb/page_buffer.h"
 #include "cloudbake/strings.h"
@@ -17,6 +18,7 @@
 #include <atomic>
 #include <cmath>
 #include <chrono>
+#include <memory>
 #include <vector>
 
 namespace cloudbake::render::reference {
@@ -79,7 +81,15 @@ Image renderReference(const FogGrid& grid, const Camera& camera, const RenderSce
     static const FogGridData kNoData;
     const MajorantGrid majorants(grid.empty() ? kNoData : grid.data());
     const auto tm1 = std::chrono::steady_clock::now();
-    const TracerSettings settings = tracerSettings(scene, opt.ocean, opt.transparent);
+    TracerSettings settings = tracerSettings(scene, opt.ocean, opt.transparent);
+    const auto tm2 = std::chrono::steady_clock::now();
+    std::unique_ptr<LightPass> sunMap;
+    const Vec3& E = settings.sunIrradiance;
+    if (!grid.empty() && !majorants.empty() && settings.kappa > 0 && (E.x > 0 || E.y > 0 || E.z > 0) && opt.sunMapStep > 0) {
+        sunMap = std::make_unique<LightPass>(grid, settings.sunDir, settings.kappa, opt.sunMapStep, opt.threads);
+        settings.sunMap = sunMap.get();
+    }
+    const auto tm3 = std::chrono::steady_clock::now();
 
     Image img;
     img.width = camera.width();
@@ -117,7 +127,9 @@ Image renderReference(const FogGrid& grid, const Camera& camera, const RenderSce
                                 const double jx = 0.5 + pixelFilterOffset(ux), jy = 0.5 + pixelFilterOffset(uy);
                                 const PathSample ps = tracer.trace(camera.ray(x + jx, y + jy), rng);
                                 const double v[5] = {ps.L.x, ps.L.y, ps.L.z, ps.alpha, ps.opacity};
-                                for (int c = 0; c < 5; ++c) acc[c] += std::isfinite(v[c]) ? std::max(0.0, v[c]) : 0.0;
+                                // Not clamped: with the sun map's control variate a sample may be
+                                // below 0, and only the mean is (the image is clamped at the end).
+                                for (int c = 0; c < 5; ++c) acc[c] += std::isfinite(v[c]) ? v[c] : 0.0;
                                 tileBounces += ps.bounces;
                             }
                         }
@@ -133,7 +145,7 @@ Image renderReference(const FogGrid& grid, const Camera& camera, const RenderSce
     progress.finish();
     const double inv = 1.0 / double(opt.spp);
     for (size_t p = 0; p < nPixels; ++p) {
-        for (int c = 0; c < 4; ++c) img.rgba[p * 4 + size_t(c)] = float(sum[p * 5 + size_t(c)] * inv);
+        for (int c = 0; c < 4; ++c) img.rgba[p * 4 + size_t(c)] = float(std::max(0.0, sum[p * 5 + size_t(c)] * inv));
         const double o = sum[p * 5 + 4] * inv;
         if (o >= 1.0 / 255.0) ++img.visiblePixels;
         if (o >= 0.99) ++img.opaquePixels;
@@ -149,6 +161,7 @@ Image renderReference(const FogGrid& grid, const Camera& camera, const RenderSce
         stats->majorantSeconds = std::chrono::duration<double>(tm1 - tm0).count();
         stats->majorantCells = majorants.cellCount();
         stats->majorantCellVoxels = majorants.cellSize();
+        stats->sunMapSeconds = std::chrono::duration<double>(tm3 - tm2).count();
     }
     return img;
 }

@@ -41,6 +41,8 @@ struct ReferenceOptions {
     bool quiet = false;
     uint64_t seed = 0;
     const OceanView* ocean = nullptr;
+    // The sun map's texel side and step in voxels (volume_path.h's control variate; 0: none).
+    double sunMapStep = 1.0;
 };
 
 struct ReferenceStats {
@@ -49,6 +51,7 @@ struct ReferenceStats {
     double majorantSeconds = 0;
     int64_t majorantCells = 0;
     double majorantCellVoxels = 0;
+    double sunMapSeconds = 0;
 };
 
 // The pixel filter's importance sampling along one axis: u ∈ [0, 1] to an offset in pixels from

@@ -1,5 +1,6 @@
 #include "integrators/volume_path.h"
 
+#include "cloudbake/render/light.h"
 #include "cloudbake/render/marcher.h"
 #include "cloudbake/render/ocean.h"
 
@@ -263,25 +264,37 @@ PathSample VolumePathTracer::trace(const Ray& eye, SampleRng& rng)
             const Vec3 p = ray.origin + ray.dir * tc;
             const double pI[3] = {seg.o[0] + tI * seg.d[0], seg.o[1] + tI * seg.d[1], seg.o[2] + tI * seg.d[2]};
             if (sunLit) {
-                // The shadow ray is traced with probability q = min(1, c·4π·p(μ)) and its term
-                // weighted by 1/q (Russian roulette on the phase value, c = neeScale): where the
-                // phase function is small the term is small, and with g ≈ 0.7 that is most of
-                // the sphere, so most shadow rays are saved for a small increase of the variance.
+                // With the sun map, its transmittance as a control variate (TracerSettings::sunMap).
+                // Without, the shadow ray is traced with probability q = min(1, c·4π·p(μ)) and
+                // its term weighted by 1/q (Russian roulette on the phase value, c = neeScale):
+                // where the phase function is small the term is small, and with g ≈ 0.7 that is
+                // most of the sphere, so most shadow rays are saved for a small increase of the
+                // variance.
                 const double pf = phase(mS.phase, mS.g, dot(ray.dir, mS.sunDir));
-                const double q = std::min(1.0, 4.0 * kPi * pf * mS.neeScale);
-                if (q > 0 && (q >= 1.0 || rng.uniform() < q)) {
-                    double Ts = 1.0;
-                    if (ocean && !(mS.sunDir.y > 0)) {
-                        Ts = 0.0;
-                    } else if (sunIndex) {
-                        IndexSegment sh;
-                        std::copy(pI, pI + 3, sh.o);
-                        std::copy(mSunDirIndex.d, mSunDirIndex.d + 3, sh.d);
-                        sh.len = mSunDirIndex.len;
-                        sh.t1 = std::numeric_limits<double>::infinity();
-                        Ts = transmittanceIndex(sh, rng);
+                const bool belowSea = ocean && !(mS.sunDir.y > 0);
+                auto shadowRay = [&]() {
+                    if (!sunIndex) return 1.0;
+                    IndexSegment sh;
+                    std::copy(pI, pI + 3, sh.o);
+                    std::copy(mSunDirIndex.d, mSunDirIndex.d + 3, sh.d);
+                    sh.len = mSunDirIndex.len;
+                    sh.t1 = std::numeric_limits<double>::infinity();
+                    return transmittanceIndex(sh, rng);
+                };
+                if (belowSea) {
+                    // No sun from below the sea.
+                } else if (mS.sunMap) {
+                    const double Tc = mS.sunMap->transmittance(Vec3{pI[0], pI[1], pI[2]});
+                    const double q = std::min(1.0, 4.0 * kPi * pf * (mS.cvScale * Tc + mS.cvFloor));
+                    double Ts = Tc;
+                    if (q > 0 && (q >= 1.0 || rng.uniform() < q)) Ts += (shadowRay() - Tc) / q;
+                    L = L + mS.sunIrradiance * (beta * mS.albedo * pf * Ts);
+                } else {
+                    const double q = std::min(1.0, 4.0 * kPi * pf * mS.neeScale);
+                    if (q > 0 && (q >= 1.0 || rng.uniform() < q)) {
+                        const double Ts = shadowRay();
+                        if (Ts > 0) L = L + mS.sunIrradiance * (beta * mS.albedo * pf * Ts / q);
                     }
-                    if (Ts > 0) L = L + mS.sunIrradiance * (beta * mS.albedo * pf * Ts / q);
                 }
             }
             beta *= mS.albedo;

@@ -9,7 +9,9 @@
 //  - At a real collision: next-event estimation to the sun, a delta light of irradiance
 //    E = sun.color × sun.strength from sun.direction: albedo·p(μ)·E·T_sun, T_sun by ratio
 //    tracking (with Russian roulette once it is small, as pbrt-v4), the shadow ray itself
-//    traced with a probability that follows the phase value (TracerSettings::neeScale); then the throughput is
+//    traced with a probability that follows the phase value (TracerSettings::neeScale), or,
+//    with the renderer's sun map, T_sun's deterministic approximation from the light pass as
+//    a control variate and a shadow ray for the difference (TracerSettings::sunMap); then the throughput is
 //    multiplied by the albedo (scattering is never "absorbed" by a coin: the weight carries
 //    it) and a new direction is drawn from the phase function: Henyey–Greenstein exactly, and
 //    Cornette–Shanks by drawing Henyey–Greenstein with the same g and weighting by
@@ -48,6 +50,7 @@
 
 namespace cloudbake::render {
 struct OceanView;
+class LightPass;
 }
 
 namespace cloudbake::render::reference {
@@ -70,6 +73,16 @@ struct TracerSettings {
     // min(1, neeScale·4π·p(μ)). 0.3 (always traced above 3.3× isotropic) was the best time ×
     // variance on congestus κ 0.05 at g 0.69 among 0.03 … 1 (1.6× the efficiency of always).
     double neeScale = 0.3;
+    // With a sun map (a deterministic approximation T̃ of the sun's transmittance: the light
+    // pass, light.h): every real collision adds the sun's term with T̃, and a shadow ray traced
+    // with probability q = min(1, 4π·p(μ)·(cvScale·T̃ + cvFloor)) adds (T − T̃)/q, T ratio-tracked:
+    // T̃ is a control variate, the estimate stays unbiased (q > 0 wherever p(μ) > 0) and
+    // most shadow rays are saved where T̃ is near T. On congestus κ 0.05 (light pass of
+    // 1-voxel texels) 1 and 0.01 gave 1.12× the efficiency of the phase roulette alone
+    // (0.3 and 0.02: 1.02×, 0.1 and 0.01: 0.8×, 3 and 0.05: 1.12×): the variance left is the
+    // random walk's, not the shadow rays'.
+    const LightPass* sunMap = nullptr;
+    double cvScale = 1.0, cvFloor = 0.01;
     int maxBounces = kMaxReferenceBounces;
 };
 TracerSettings tracerSettings(const RenderScene& scene, const OceanView* ocean, bool transparent);
