@@ -13,8 +13,14 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-// An exponential optical depth (mean 1): −ln(1 − u), u ∈ [0, 1).
-inline double exponential(SampleRng& rng) { return -std::log(1.0 - rng.uniform()); }
+// An exponential optical depth (mean 1): −ln u from one 32-bit draw, u = (k + ½)·2⁻³² in (0, 1),
+// by the float logarithm (accurate to float precision, a third of the double one's cost);
+// the largest depth is 22.9, whose tail beyond weighs e^−22.9 ≈ 1e−10.
+inline double exponential(SampleRng& rng)
+{
+    const float u = float(double(rng.next()) * 0x1p-32 + 0x1p-33);
+    return -double(std::log(u));
+}
 
 } // namespace
 
