@@ -351,6 +351,45 @@ TEST(ReferencePixelSampler, ScrambledSobolIsUniformAndStratified)
     }
 }
 
+TEST(ReferencePixelSampler, LowDiscrepancyPrefix)
+{
+    // permutationElement permutes [0, n) for any n (powers of two or not).
+    for (uint32_t n : {1u, 7u, 64u, 100u})
+        for (uint32_t seed : {0u, 12345u}) {
+            std::vector<int> seen(n, 0);
+            for (uint32_t i = 0; i < n; ++i) ++seen[permutationElement(i, n, seed)];
+            for (uint32_t k = 0; k < n; ++k) EXPECT_EQ(seen[k], 1) << n << " " << seed;
+        }
+    // Each draw uniform on its own over pixels, the two draws uncorrelated with each other and
+    // with the pixel position (which shares the sample index).
+    constexpr int kPixels = 20000;
+    double m0 = 0, m1 = 0, c01 = 0, cpx = 0;
+    for (int p = 0; p < kPixels; ++p) {
+        uint32_t v[2];
+        ldPrefix(7, uint64_t(p), 3, 16, 1, v);
+        double ux, uy;
+        pixelSample(7, uint64_t(p), 3, ux, uy);
+        const double a = v[0] * 0x1p-32, b = v[1] * 0x1p-32;
+        m0 += a, m1 += b, c01 += (a - 0.5) * (b - 0.5), cpx += (a - 0.5) * (ux - 0.5);
+    }
+    const double sd = 1.0 / std::sqrt(12.0 * kPixels);
+    EXPECT_NEAR(m0 / kPixels, 0.5, 5 * sd);
+    EXPECT_NEAR(m1 / kPixels, 0.5, 5 * sd);
+    EXPECT_NEAR(c01 / kPixels, 0.0, 5.0 / (12.0 * std::sqrt(double(kPixels))));
+    EXPECT_NEAR(cpx / kPixels, 0.0, 5.0 / (12.0 * std::sqrt(double(kPixels))));
+    // A pixel's 16 samples: one in each 4 × 4 cell of the pair; SampleRng returns them first.
+    for (uint64_t p = 0; p < 50; ++p) {
+        int cell[16] = {};
+        for (uint32_t s = 0; s < 16; ++s) {
+            SampleRng rng(3, p, s);
+            rng.setLowDiscrepancy(3, p, s, 16, 1);
+            const double a = rng.uniform(), b = rng.uniform();
+            ++cell[int(a * 4) * 4 + int(b * 4)];
+        }
+        for (int c : cell) EXPECT_EQ(c, 1) << p;
+    }
+}
+
 TEST(ReferenceCli, SppValidation)
 {
     for (long long bad : {0LL, -1LL, -1000LL, (1LL << 20) + 1, 1LL << 40}) {

@@ -26,6 +26,11 @@ namespace cloudbake::render::reference {
 namespace {
 
 constexpr int kFilterTable = 4096;
+// Low-discrepancy pairs of draws per path (path_rng.h's ldPrefix): the first, the camera ray's
+// first depths, gave 2.1x the efficiency on the thin column at kappa 0.01, 1.07x on the cube of
+// optical depth 2 and 1.03x on congestus kappa 0.05 (interior walks); a second pair (the draws
+// after it mean different things on different paths) gained nothing more.
+constexpr int kLdPairs = 1;
 
 // The inverse CDF of the Blackman–Harris window over [−w/2, w/2] (w = kPixelFilterWidth),
 // tabulated at kFilterTable + 1 points by the trapezoid rule on a fine grid.
@@ -122,6 +127,7 @@ Image renderReference(const FogGrid& grid, const Camera& camera, const RenderSce
                             double* acc = &sum[p * 5];
                             for (int s = s0; s < s1; ++s) {
                                 SampleRng rng(opt.seed, p, uint64_t(s));
+                                rng.setLowDiscrepancy(opt.seed, p, uint32_t(s), uint32_t(opt.spp), kLdPairs);
                                 double ux, uy;
                                 pixelSample(opt.seed, p, uint32_t(s), ux, uy);
                                 const double jx = 0.5 + pixelFilterOffset(ux), jy = 0.5 + pixelFilterOffset(uy);

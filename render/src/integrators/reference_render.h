@@ -7,7 +7,8 @@
 // default, Blackman–Harris 1.5 px wide, separable, by filter importance sampling (the weight
 // is 1: the window is positive), at the point s of a 2D Owen-scrambled Sobol sequence
 // scrambled per pixel (stratified over a pixel's samples, each sample uniform on its own:
-// path_rng.h's pixelSample); each pixel's sums are added in sample order by the one task that owns its tile in
+// path_rng.h's pixelSample), its first two draws another such pair, shuffled over the pixel's
+// --spp samples (ldPrefix: where the camera ray first scatters); each pixel's sums are added in sample order by the one task that owns its tile in
 // that pass, so the image is the same bytes for any --threads. The progress bar counts
 // samples (so its time estimate holds across passes).
 // Output as the other modes: linear RGBA, premultiplied; alpha = the mean of the camera

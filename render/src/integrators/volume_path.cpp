@@ -145,9 +145,14 @@ bool VolumePathTracer::collide(const IndexSegment& s, SampleRng& rng, double& tI
     // process's next event is an exponential optical depth drawn once and spent cell by cell
     // (the processes are Poisson with a piecewise constant rate), so that crossing a cell costs
     // no random number and no logarithm.
-    double depthC = exponential(rng), depthR = exponential(rng);
+    // Drawn at the first cell of density (a ray that misses the cloud draws nothing).
+    double depthC = -1, depthR = 0;
     mMaj.forEachSegment(s.o, s.d, s.t0, s.t1, [&](double ta, double tb, float M, float m) {
         if (!(M > 0.f)) return true;
+        if (depthC < 0) {
+            depthC = exponential(rng);
+            depthR = exponential(rng);
+        }
         const double sc = sigmaPerRho * double(m), range = double(M) - double(m), sr = sigmaPerRho * range;
         // Compared in optical depth, the divisions only where an event falls in the cell.
         const bool controlHere = depthC < sc * (tb - ta);
