@@ -109,6 +109,9 @@ def main():
         pilots = [r.pair(a.pilot) for r in renderers]
         mask = pilots[0][0][..., 3] > 0.1
         rms_c = rms_difference(cyc[0], cyc[1], mask)
+        mean_c = 0.5 * float(harness.luminance(cyc[0])[mask].mean() + harness.luminance(cyc[1])[mask].mean())
+        print("%s: Cycles %d samples, rms %.4f, mean luminance %.4f inside the cloud, relative noise %.4f"
+              % (name, a.cycles_samples, rms_c, mean_c, rms_c / mean_c), flush=True)
         cyc_s = sum(cyc_cpu) / 2
         spps = []
         for (pa, pb, _) in pilots:
