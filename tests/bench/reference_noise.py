@@ -9,7 +9,8 @@ spp that reaches Cycles' noise is predicted from noise ~ 1/sqrt(spp), and that s
 with seeds 0 and 1. Times are CPU seconds (user + system of the child) per image; the ratio is
 Cycles' CPU seconds over ours scaled to exactly Cycles' noise (t x (rms / rms_Cycles)^2).
 With --peer EXE another cloudrender (e.g. an earlier commit's) is measured the same way, each
-of its runs next to ours. Prints a Markdown table and the load average.
+of its runs next to ours. Prints a Markdown table and the load average; writes
+WORK/SCENE/side_by_side.png (ours at equal noise, Cycles; seed 0).
 """
 import argparse
 import math
@@ -118,6 +119,8 @@ def main():
             rms_p = rms_difference(pa, pb, mask)
             spps.append(max(1, int(math.ceil(a.pilot * (rms_p / rms_c) ** 2))))
         finals = [r.pair(spp) for r, spp in zip(renderers, spps)]
+        # Ours at equal noise beside Cycles (seed 0 of each), over the scene's sky.
+        harness.side_by_side([finals[0][0], cyc[0]], os.path.join(cw, "side_by_side.png"))
         for r, spp, (fa, fb, cpu) in zip(renderers, spps, finals):
             rms = rms_difference(fa, fb, mask)
             equal = cpu * (rms / rms_c) ** 2
