@@ -1,4 +1,5 @@
-// The reference path tracer (render/src/integrators/volume_path, reference_render; volume/majorant_grid): majorants bound the trilinear density,
+// The reference path tracer (render/src/integrators/volume_path, reference_render; volume/majorant_grid): majorants bound the trilinear density
+// and are tight to its support,
 // ratio and delta tracking against the analytic transmittance of a homogeneous box, single
 // scattering of the sun against quadrature, the white furnace, thread-independent bytes and
 // --spp validation, shading.model "reference" in a scene.
@@ -10,6 +11,7 @@
 
 #include "cloudbake/error.h"
 #include "cloudbake/render/job.h"
+#include "cloudbake/render/light.h"
 #include "cloudbake/render/marcher.h"
 
 #include <gtest/gtest.h>
@@ -80,6 +82,43 @@ TEST(ReferenceMajorants, BoundTheTrilinearDensity)
     }
 }
 
+// A cell's bounds are the extremes of exactly the voxels its points read: one voxel of
+// density 1 at (1, 1, 1) reaches only the cells whose support [c·B, c·B + B]³ holds it, and
+// the minorant of a box's interior cells is the box's density (not its zero surroundings).
+TEST(ReferenceMajorants, TightToTheTrilinearSupport)
+{
+    openvdb::initialize();
+    auto grid = openvdb::FloatGrid::create(0.f);
+    grid->setName("density");
+    grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+    grid->getAccessor().setValue(openvdb::Coord(1, 1, 1), 1.f);
+    grid->fill(openvdb::CoordBBox(openvdb::Coord(40, 0, 0), openvdb::Coord(55, 15, 15)), 0.5f, true);
+    const FogGrid g = makeFogGrid(grid);
+    const MajorantGrid maj(g.data());
+    ASSERT_FALSE(maj.empty());
+    const double B = maj.cellSize();
+    ASSERT_EQ(B, 2.0);
+    GridSampler s(g);
+    for (double x = -5.5; x < 6; x += 0.25)
+        for (double y = -5.5; y < 6; y += 0.25)
+            for (double z = -5.5; z < 6; z += 0.25) {
+                const double p[3] = {x, y, z};
+                // The cell of p holds the voxel in its support iff c·B ≤ 1 ≤ c·B + B on each axis
+                // (one cell per axis: a bound over the cell and its + neighbours reaches two).
+                bool reaches = true;
+                for (int a = 0; a < 3; ++a) {
+                    const double c = std::floor(p[a] / B);
+                    reaches = reaches && c * B <= 1 && 1 <= c * B + B;
+                }
+                EXPECT_EQ(maj.majorantAt(p) > 0.f, reaches) << x << " " << y << " " << z;
+                EXPECT_LE(std::max(0.f, s.sample(p)), maj.majorantAt(p));
+            }
+    // Inside the box (its support away from the faces) the bounds are its density.
+    const double in[3] = {48.5, 7.5, 7.5};
+    EXPECT_NEAR(maj.minorantAt(in), 0.5f, 1e-5);
+    EXPECT_NEAR(maj.majorantAt(in), 0.5f, 1e-5);
+}
+
 TEST(ReferenceTracking, HomogeneousBoxTransmittance)
 {
     const FogGrid g = unitBox(1.f);
@@ -112,6 +151,46 @@ TEST(ReferenceTracking, HomogeneousBoxTransmittance)
     EXPECT_NEAR(half / n, std::exp(-kappa * 16.0), 0.01);
 }
 
+// Two boxes far apart, the air between them many empty blocks of the majorant lattice (which
+// the DDA jumps over): the transmittance and the collision probability along axis-aligned and
+// oblique rays through both are those of the two optical depths together.
+TEST(ReferenceTracking, TwoBoxesAcrossEmptyBlocks)
+{
+    openvdb::initialize();
+    auto grid = openvdb::FloatGrid::create(0.f);
+    grid->setName("density");
+    grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+    grid->fill(openvdb::CoordBBox(openvdb::Coord(0, 0, 0), openvdb::Coord(15, 15, 15)), 1.f, true);
+    // The second box starts one voxel into a block of the lattice (cells of 2 from -2, blocks of 16).
+    grid->fill(openvdb::CoordBBox(openvdb::Coord(95, 0, 0), openvdb::Coord(110, 15, 15)), 0.5f, true);
+    const FogGrid g = makeFogGrid(grid);
+    const MajorantGrid maj(g.data());
+    const double kappa = 0.05;
+    VolumePathTracer tr(g, maj, blackSky(kappa));
+    // Through both interiors: τ = κ·16·(1 + 0.5) along x (the ramps add half a voxel at each face);
+    // the oblique ray crosses each box's x extent over the same length / cos.
+    const Vec3 dirs[2] = {Vec3{1, 0, 0}, Vec3{1, 0.06, -0.06} * (1.0 / std::sqrt(1.0072))};
+    for (const Vec3& d : dirs) {
+        // Through (50, 7.5, 7.25), the middle of the gap: at most 4 voxels off the boxes' axis.
+        const Vec3 start = Vec3{50, 7.5, 7.25} - d * 80.0;
+        const double expected = std::exp(-kappa * 16.0 * 1.5 / d.x);
+        const int n = 20000;
+        double sumT = 0, sumT2 = 0, hits = 0;
+        for (int i = 0; i < n; ++i) {
+            SampleRng rng(3, 0, uint64_t(i));
+            const double T = tr.transmittance(Ray{start, d}, 1e30, rng);
+            sumT += T;
+            sumT2 += T * T;
+            double t;
+            if (tr.sampleCollision(Ray{start, d}, 1e30, rng, t)) ++hits;
+        }
+        const double mean = sumT / n, sd = std::sqrt(std::max(1e-12, sumT2 / n - mean * mean) / n);
+        EXPECT_NEAR(mean, expected, 4 * sd + 1e-4) << "ratio tracking, direction " << d.x << " " << d.y;
+        const double p = 1 - expected, sdHit = std::sqrt(p * (1 - p) / n);
+        EXPECT_NEAR(hits / n, p, 4 * sdHit) << "delta tracking, direction " << d.x << " " << d.y;
+    }
+}
+
 TEST(ReferenceTracking, SingleScatteringOfTheSun)
 {
     // One bounce, black sky: L = ∫ σ(x)·T_eye(x)·p(μ = 0)·E·T_sun(x) dx along +x through
@@ -127,7 +206,9 @@ TEST(ReferenceTracking, SingleScatteringOfTheSun)
     s.sunDir = Vec3{0, 1, 0};
     s.sunIrradiance = Vec3{2.0, 2.0, 2.0};
     s.maxBounces = 1;
-    VolumePathTracer tr(g, maj, s);
+    // Also with the sun map as the control variate, coarse (4-voxel texels: far from T, so
+    // that the shadow rays' correction carries weight) and fine.
+    const LightPass coarse(g, s.sunDir, kappa, 4.0, 1), fine(g, s.sunDir, kappa, 1.0, 1);
     double expected = 0, tauEye = 0;
     const double dx = 1e-3;
     const double tauSunUnit = kappa * (31.0 - 15.5 + 0.5);  // ∫ ramp(y) dy from 15.5 up
@@ -139,16 +220,21 @@ TEST(ReferenceTracking, SingleScatteringOfTheSun)
     }
     const Ray r{Vec3{-10, 15.5, 15.5}, Vec3{1, 0, 0}};
     const int n = 100000;
-    double sum = 0, sum2 = 0;
-    for (int i = 0; i < n; ++i) {
-        SampleRng rng(3, 0, uint64_t(i));
-        const double L = tr.trace(r, rng).L.x;
-        sum += L;
-        sum2 += L * L;
+    for (const LightPass* map : {static_cast<const LightPass*>(nullptr), &coarse, &fine}) {
+        s.sunMap = map;
+        VolumePathTracer tr(g, maj, s);
+        double sum = 0, sum2 = 0;
+        for (int i = 0; i < n; ++i) {
+            SampleRng rng(3, 0, uint64_t(i));
+            const double L = tr.trace(r, rng).L.x;
+            sum += L;
+            sum2 += L * L;
+        }
+        const double mean = sum / n, sd = std::sqrt((sum2 / n - mean * mean) / n);
+        const char* what = map == &coarse ? "coarse sun map" : map ? "fine sun map" : "no sun map";
+        EXPECT_NEAR(mean, expected, 4 * sd) << what << ", sd " << sd;
+        EXPECT_LT(sd / expected, 0.02) << what;
     }
-    const double mean = sum / n, sd = std::sqrt((sum2 / n - mean * mean) / n);
-    EXPECT_NEAR(mean, expected, 4 * sd) << "sd " << sd;
-    EXPECT_LT(sd / expected, 0.02);
 }
 
 RenderScene furnaceScene(const Vec3& sky)
@@ -261,6 +347,45 @@ TEST(ReferencePixelSampler, ScrambledSobolIsUniformAndStratified)
             ++cell[int(u * 4) * 4 + int(v * 4)];
         }
         for (int c : quad) EXPECT_EQ(c, 1) << p;
+        for (int c : cell) EXPECT_EQ(c, 1) << p;
+    }
+}
+
+TEST(ReferencePixelSampler, LowDiscrepancyPrefix)
+{
+    // permutationElement permutes [0, n) for any n (powers of two or not).
+    for (uint32_t n : {1u, 7u, 64u, 100u})
+        for (uint32_t seed : {0u, 12345u}) {
+            std::vector<int> seen(n, 0);
+            for (uint32_t i = 0; i < n; ++i) ++seen[permutationElement(i, n, seed)];
+            for (uint32_t k = 0; k < n; ++k) EXPECT_EQ(seen[k], 1) << n << " " << seed;
+        }
+    // Each draw uniform on its own over pixels, the two draws uncorrelated with each other and
+    // with the pixel position (which shares the sample index).
+    constexpr int kPixels = 20000;
+    double m0 = 0, m1 = 0, c01 = 0, cpx = 0;
+    for (int p = 0; p < kPixels; ++p) {
+        uint32_t v[2];
+        ldPrefix(7, uint64_t(p), 3, 16, 1, v);
+        double ux, uy;
+        pixelSample(7, uint64_t(p), 3, ux, uy);
+        const double a = v[0] * 0x1p-32, b = v[1] * 0x1p-32;
+        m0 += a, m1 += b, c01 += (a - 0.5) * (b - 0.5), cpx += (a - 0.5) * (ux - 0.5);
+    }
+    const double sd = 1.0 / std::sqrt(12.0 * kPixels);
+    EXPECT_NEAR(m0 / kPixels, 0.5, 5 * sd);
+    EXPECT_NEAR(m1 / kPixels, 0.5, 5 * sd);
+    EXPECT_NEAR(c01 / kPixels, 0.0, 5.0 / (12.0 * std::sqrt(double(kPixels))));
+    EXPECT_NEAR(cpx / kPixels, 0.0, 5.0 / (12.0 * std::sqrt(double(kPixels))));
+    // A pixel's 16 samples: one in each 4 × 4 cell of the pair; SampleRng returns them first.
+    for (uint64_t p = 0; p < 50; ++p) {
+        int cell[16] = {};
+        for (uint32_t s = 0; s < 16; ++s) {
+            SampleRng rng(3, p, s);
+            rng.setLowDiscrepancy(3, p, s, 16, 1);
+            const double a = rng.uniform(), b = rng.uniform();
+            ++cell[int(a * 4) * 4 + int(b * 4)];
+        }
         for (int c : cell) EXPECT_EQ(c, 1) << p;
     }
 }

@@ -5,6 +5,7 @@
 #include "integrators/volume_path.h"
 
 #include "cloudbake/error.h"
+#include "cloudbake/render/light.h"
 #include "cloudbake/progress.h"
 #include "cloudbake/vdb/page_buffer.h"
 #include "cloudbake/strings.h"
@@ -17,6 +18,7 @@
 #include <atomic>
 #include <cmath>
 #include <chrono>
+#include <memory>
 #include <vector>
 
 namespace cloudbake::render::reference {
@@ -24,6 +26,11 @@ namespace cloudbake::render::reference {
 namespace {
 
 constexpr int kFilterTable = 4096;
+// Low-discrepancy pairs of draws per path (path_rng.h's ldPrefix): the first, the camera ray's
+// first depths, gave 2.1x the efficiency on the thin column at kappa 0.01, 1.07x on the cube of
+// optical depth 2 and 1.03x on congestus kappa 0.05 (interior walks); a second pair (the draws
+// after it mean different things on different paths) gained nothing more.
+constexpr int kLdPairs = 1;
 
 // The inverse CDF of the Blackman–Harris window over [−w/2, w/2] (w = kPixelFilterWidth),
 // tabulated at kFilterTable + 1 points by the trapezoid rule on a fine grid.
@@ -79,7 +86,15 @@ Image renderReference(const FogGrid& grid, const Camera& camera, const RenderSce
     static const FogGridData kNoData;
     const MajorantGrid majorants(grid.empty() ? kNoData : grid.data());
     const auto tm1 = std::chrono::steady_clock::now();
-    const TracerSettings settings = tracerSettings(scene, opt.ocean, opt.transparent);
+    TracerSettings settings = tracerSettings(scene, opt.ocean, opt.transparent);
+    const auto tm2 = std::chrono::steady_clock::now();
+    std::unique_ptr<LightPass> sunMap;
+    const Vec3& E = settings.sunIrradiance;
+    if (!grid.empty() && !majorants.empty() && settings.kappa > 0 && (E.x > 0 || E.y > 0 || E.z > 0) && opt.sunMapStep > 0) {
+        sunMap = std::make_unique<LightPass>(grid, settings.sunDir, settings.kappa, opt.sunMapStep, opt.threads);
+        settings.sunMap = sunMap.get();
+    }
+    const auto tm3 = std::chrono::steady_clock::now();
 
     Image img;
     img.width = camera.width();
@@ -112,12 +127,15 @@ Image renderReference(const FogGrid& grid, const Camera& camera, const RenderSce
                             double* acc = &sum[p * 5];
                             for (int s = s0; s < s1; ++s) {
                                 SampleRng rng(opt.seed, p, uint64_t(s));
+                                rng.setLowDiscrepancy(opt.seed, p, uint32_t(s), uint32_t(opt.spp), kLdPairs);
                                 double ux, uy;
                                 pixelSample(opt.seed, p, uint32_t(s), ux, uy);
                                 const double jx = 0.5 + pixelFilterOffset(ux), jy = 0.5 + pixelFilterOffset(uy);
                                 const PathSample ps = tracer.trace(camera.ray(x + jx, y + jy), rng);
                                 const double v[5] = {ps.L.x, ps.L.y, ps.L.z, ps.alpha, ps.opacity};
-                                for (int c = 0; c < 5; ++c) acc[c] += std::isfinite(v[c]) ? std::max(0.0, v[c]) : 0.0;
+                                // Not clamped: with the sun map's control variate a sample may be
+                                // below 0, and only the mean is (the image is clamped at the end).
+                                for (int c = 0; c < 5; ++c) acc[c] += std::isfinite(v[c]) ? v[c] : 0.0;
                                 tileBounces += ps.bounces;
                             }
                         }
@@ -133,7 +151,7 @@ Image renderReference(const FogGrid& grid, const Camera& camera, const RenderSce
     progress.finish();
     const double inv = 1.0 / double(opt.spp);
     for (size_t p = 0; p < nPixels; ++p) {
-        for (int c = 0; c < 4; ++c) img.rgba[p * 4 + size_t(c)] = float(sum[p * 5 + size_t(c)] * inv);
+        for (int c = 0; c < 4; ++c) img.rgba[p * 4 + size_t(c)] = float(std::max(0.0, sum[p * 5 + size_t(c)] * inv));
         const double o = sum[p * 5 + 4] * inv;
         if (o >= 1.0 / 255.0) ++img.visiblePixels;
         if (o >= 0.99) ++img.opaquePixels;
@@ -149,6 +167,7 @@ Image renderReference(const FogGrid& grid, const Camera& camera, const RenderSce
         stats->majorantSeconds = std::chrono::duration<double>(tm1 - tm0).count();
         stats->majorantCells = majorants.cellCount();
         stats->majorantCellVoxels = majorants.cellSize();
+        stats->sunMapSeconds = std::chrono::duration<double>(tm3 - tm2).count();
     }
     return img;
 }

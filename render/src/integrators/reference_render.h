@@ -7,7 +7,8 @@
 // default, Blackman–Harris 1.5 px wide, separable, by filter importance sampling (the weight
 // is 1: the window is positive), at the point s of a 2D Owen-scrambled Sobol sequence
 // scrambled per pixel (stratified over a pixel's samples, each sample uniform on its own:
-// path_rng.h's pixelSample); each pixel's sums are added in sample order by the one task that owns its tile in
+// path_rng.h's pixelSample), its first two draws another such pair, shuffled over the pixel's
+// --spp samples (ldPrefix: where the camera ray first scatters); each pixel's sums are added in sample order by the one task that owns its tile in
 // that pass, so the image is the same bytes for any --threads. The progress bar counts
 // samples (so its time estimate holds across passes).
 // Output as the other modes: linear RGBA, premultiplied; alpha = the mean of the camera
@@ -41,6 +42,8 @@ struct ReferenceOptions {
     bool quiet = false;
     uint64_t seed = 0;
     const OceanView* ocean = nullptr;
+    // The sun map's texel side and step in voxels (volume_path.h's control variate; 0: none).
+    double sunMapStep = 1.0;
 };
 
 struct ReferenceStats {
@@ -49,6 +52,7 @@ struct ReferenceStats {
     double majorantSeconds = 0;
     int64_t majorantCells = 0;
     double majorantCellVoxels = 0;
+    double sunMapSeconds = 0;
 };
 
 // The pixel filter's importance sampling along one axis: u ∈ [0, 1] to an offset in pixels from
