@@ -65,11 +65,16 @@ endforeach()
 # The physical model (--lighting physical) against converged path-traced references stored
 # small under physical_refs/ (physical_matrix.py: mean luminance within +-10 %, per-pixel
 # correlation >= 0.9), one test per case of the matrix; the first also checks that the
-# image is the same for 1 and 2 threads.
+# image is the same for 1 and 2 threads. The cases from towering_k05_side on were added
+# after the method's constants were fixed (held out); the script's XFAIL list names those
+# it does not meet yet, which still run and fail if they come inside the bounds.
 if(TARGET cloudbake)
   foreach(case cube_t2_top_dim slab_t1_top_dim cube_t20_side_blue cube_t200_behind_dim cube_t10_skyonly
                congestus_k01_blue congestus_k05_behind congestus_k05_backlit congestus_k1_side
-               mediocris_k2_top humilis_k002_blue field_humilis_k02)
+               mediocris_k2_top humilis_k002_blue field_humilis_k02
+               towering_k05_side cumulonimbus_k02_top stratocumulus_k02_below fractus_k05_lowsun
+               field_congestus_k03 figure_4_3_k05 congestus_k1_silver slab_t1_below_dim cube_t20_black_sun
+               cube_t20_u05_side cube_t10_u09_backlit cube_t10_albedo09)
     add_test(NAME physical_matrix.${case}
              COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/physical_matrix.py --cloudbake $<TARGET_FILE:cloudbake>
                      --cloudrender $<TARGET_FILE:cloudrender> --examples ${CMAKE_SOURCE_DIR}/examples

@@ -8,9 +8,11 @@ transparent EXR at twice the reference's size (box-filtered 2x2 down), and insid
 (alpha > 0.1 in both) the Rec. 709 luminance must agree with the reference: mean within
 +-10 % and per-pixel Pearson correlation >= 0.9.
 
-The references are Blender Cycles renders (512 samples, 512 volume bounces, full-precision
-volume), made once with --make-references and stored small (float16 luminance and alpha,
-tests/render/physical_refs/NAME.npz) so that CTest needs no Blender.
+The references are made once with --make-references, by default with cloudrender's own
+unbiased path tracer (--lighting reference, 512 samples per pixel), with --tracer cycles by
+Blender Cycles (512 samples, 512 volume bounces), and stored small (float16 luminance and
+alpha, tests/render/physical_refs/NAME.npz) so that CTest needs neither. The cases after
+field_humilis_k02 were added after the method's constants were fixed (held out).
 
     physical_matrix.py --cloudbake B --cloudrender R --examples DIR --work DIR
                        [--refs DIR] [--cases a,b] [--make-references --blender BL --python-dir DIR]
@@ -39,8 +41,10 @@ def cam(pos, look, fov):
     return {"position": pos, "look_at": look, "fov": fov}
 
 
-# name: (grid, kappa, camera, sun direction or None (sky only), sun strength, background)
+# name: (grid, kappa, camera, sun direction or None (sky only), sun strength, background
+#        [, shading overrides: albedo, anisotropy_u])
 # grid: ("box", (sx, sy, sz) metres, voxel m) or ("bake", template, voxel m).
+SUN_5_DEG = [0.6, 0.0872, 0.795]  # elevation asin(0.0872 / |v|) = 5 degrees
 CASES = {
     "cube_t2_top_dim": (("box", (40, 40, 40), 1.0), 0.05, cam([0, 25, 150], [0, 0, 0], 25), [0.05, 1, 0.02], 4.0, DIM),
     "slab_t1_top_dim": (("box", (160, 8, 160), 1.0), 0.125, cam([0, 90, 260], [0, 0, 0], 40), [0.05, 1, 0.1], 4.0, DIM),
@@ -54,7 +58,35 @@ CASES = {
     "mediocris_k2_top": (("bake", "cumulus_mediocris.json", 25), 0.2, cam([0, 1700, 7000], [0, 1600, 0], 22), [0.1, 1, 0.2], 4.0, BLUE),
     "humilis_k002_blue": (("bake", "cumulus_humilis.json", 25), 0.002, cam([0, 1300, 6000], [0, 1300, 0], 25), [0.4, 1, 0.5], 4.0, BLUE),
     "field_humilis_k02": (("bake", "field_humilis.json", 40), 0.02, cam([0, 2500, 14000], [0, 900, 0], 40), [0.4, 1, 0.5], 4.0, BLUE),
+    # Held out: added after the method's constants were fixed, never tuned on.
+    "towering_k05_side": (("bake", "cumulus_towering.json", 50), 0.05, cam([0, 3200, 17000], [0, 3200, 0], 26), [1, 0.4, 0.3], 4.0, BLUE),
+    "cumulonimbus_k02_top": (("bake", "cumulonimbus.json", 100), 0.02, cam([0, 5000, 36000], [0, 5000, 0], 30), [0.3, 1, 0.4], 4.0, BLUE),
+    "stratocumulus_k02_below": (("bake", "stratocumulus.json", 40), 0.02, cam([0, 100, 5000], [0, 1200, 0], 60), [0.2, 1, 0.3], 4.0, BLUE),
+    "fractus_k05_lowsun": (("bake", "cumulus_fractus.json", 10), 0.05, cam([0, 1160, 3000], [0, 1160, 0], 25), SUN_5_DEG, 4.0, BLUE),
+    "field_congestus_k03": (("bake", "field_congestus.json", 80), 0.03, cam([0, 1200, 20000], [0, 2200, 0], 35), [0.4, 1, 0.5], 4.0, BLUE),
+    "figure_4_3_k05": (("bake", "thesis/figure_4_3.json", 200), 0.05, cam([0, 25, 0], [0, 2200, -10000], 40), [0.55, 0.55, 0.6], 4.0, BLUE),
+    "congestus_k1_silver": (("bake", "cumulus_congestus.json", 25), 0.1, cam([0, 2500, 12000], [0, 2500, 0], 22), [0.03, 0.12, -1], 4.0, BLUE),
+    "slab_t1_below_dim": (("box", (160, 8, 160), 1.0), 0.125, cam([0, -90, 260], [0, 0, 0], 40), [0.05, 1, 0.1], 4.0, DIM),
+    "cube_t20_black_sun": (("box", (40, 40, 40), 1.0), 0.5, cam([0, 25, 150], [0, 0, 0], 25), [0.6, 0.5, 0.6], 4.0, [0, 0, 0]),
+    "cube_t20_u05_side": (("box", (40, 40, 40), 1.0), 0.5, cam([0, 25, 150], [0, 0, 0], 25), [1, 0.2, 0.1], 4.0, BLUE, {"anisotropy_u": 0.5}),
+    "cube_t10_u09_backlit": (("box", (40, 40, 40), 1.0), 0.25, cam([0, 25, 150], [0, 0, 0], 25), [0.3, 0.4, -1], 4.0, BLUE, {"anisotropy_u": 0.9}),
+    "cube_t10_albedo09": (("box", (40, 40, 40), 1.0), 0.25, cam([0, 25, 150], [0, 0, 0], 25), [0.3, 0.6, 1], 4.0, BLUE, {"albedo": 0.9}),
 }
+
+# Held-out cases the method does not yet meet, still run and reported: outside the bounds
+# they pass as XFAIL with the reason; inside them they fail as XPASS, so that the entry is
+# removed once the method holds there.
+XFAIL = {
+    "congestus_k1_silver": "the silver lining's bright rims are about 25 % too dark: the multiply scattered "
+                           "light's forward peak, a few degrees from the sun, is cut by the field's spherical "
+                           "harmonics to band 3 (the exact single scattering alone does not make the rims)",
+}
+
+
+def shading_of(name):
+    """The case's albedo and anisotropy_u: 1 and 0.75 unless the case overrides them."""
+    over = CASES[name][6] if len(CASES[name]) > 6 else {}
+    return over.get("albedo", 1.0), over.get("anisotropy_u", 0.75)
 
 
 def run(cmd):
@@ -94,7 +126,8 @@ def downsample2(img):
 
 
 def prepare(name, args):
-    spec, kappa, camera, sun, strength, bg = CASES[name]
+    spec, kappa, camera, sun, strength, bg = CASES[name][:6]
+    albedo, u = shading_of(name)
     work = os.path.join(args.work, name)
     os.makedirs(work, exist_ok=True)
     vdb = os.path.join(work, "grid.vdb")
@@ -108,7 +141,7 @@ def prepare(name, args):
     scene = {"cloudbake": 1, "clouds": [{"template": template}], "camera": dict(camera, resolution=[WIDTH, HEIGHT]),
              "sun": {"direction": sun or [0, 1, 0], "strength": strength, "color": [1, 1, 1]},
              "background": {"color": bg},
-             "shading": {"model": "physical", "kappa": kappa, "albedo": 1.0, "anisotropy_u": 0.75}}
+             "shading": {"model": "physical", "kappa": kappa, "albedo": albedo, "anisotropy_u": u}}
     path = os.path.join(work, "scene.json")
     with open(path, "w") as f:
         json.dump(scene, f, indent=1)
@@ -132,10 +165,11 @@ def make_reference(name, args):
         print("%s: %s" % (name, r.stderr.strip().splitlines()[-1][:200]), flush=True)
         return
     out = os.path.join(work, "cycles.exr")
+    albedo, u = shading_of(name)
     r = run([args.blender, "-b", "--factory-startup", "-P", os.path.join(args.python_dir, "blender_render.py"), "--",
              vdb, out, "--scene", scene, "--kappa", repr(kappa), "--res", "%dx%d" % (WIDTH, HEIGHT),
-             "--samples", str(args.samples), "--volume-bounces", "512", "--anisotropy", "%.6f" % g_of_u(0.75),
-             "--albedo", "1", "--transparent", "--threads", str(args.threads)])
+             "--samples", str(args.samples), "--volume-bounces", "512", "--anisotropy", "%.6f" % g_of_u(u),
+             "--albedo", repr(albedo), "--transparent", "--threads", str(args.threads)])
     save_reference(name, args, read_exr(out))
     secs = next((float(t.split(" in ")[1].split()[0]) for t in r.stdout.splitlines() if t.startswith("blender_render: wrote")), float("nan"))
     print("%s: reference in %.1f s" % (name, secs), flush=True)
@@ -195,11 +229,17 @@ def main():
     for n in names:
         ratio, corr, px, secs = compare(n, args, args.extra)
         ok = 0.9 <= ratio <= 1.1 and corr >= 0.9
-        print("| %s | %d | %.3f | %.3f | %.2f |%s" % (n, px, ratio, corr, secs, "" if ok else " FAIL"), flush=True)
-        if not ok:
-            failed.append(n)
+        if n in XFAIL:
+            mark = " XPASS (listed in XFAIL but inside the bounds)" if ok else " XFAIL: " + XFAIL[n]
+            if ok:
+                failed.append(n)
+        else:
+            mark = "" if ok else " FAIL"
+            if not ok:
+                failed.append(n)
+        print("| %s | %d | %.3f | %.3f | %.2f |%s" % (n, px, ratio, corr, secs, mark), flush=True)
     if failed and not args.no_check:
-        print("physical_matrix: outside +-10 %% / 0.9: %s" % ", ".join(failed), file=sys.stderr)
+        print("physical_matrix: outside +-10 %% / 0.9 (or XPASS): %s" % ", ".join(failed), file=sys.stderr)
         return 1
     return 0
 
