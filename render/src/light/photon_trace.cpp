@@ -176,7 +176,16 @@ bool PhotonWalk::jump(int shift, double tExit, bool& jumped)
         const int ck = int(std::floor((x - mL.origin[k]) * mL.invCell));
         if (ck < 0 || ck >= mL.n[k]) return false;
         c[k] = ck;
-        if (di[k] != 0.0) tNext[k] = (mL.origin[k] + double(di[k] > 0 ? ck + 1 : ck) * cell - p[k]) / di[k];
+        if (di[k] == 0.0) continue;
+        tNext[k] = (mL.origin[k] + double(di[k] > 0 ? ck + 1 : ck) * cell - p[k]) / di[k];
+        // A direction almost parallel to a face (a component of 1e-16) moves the point by less
+        // than a rounding step across it: the cell found is then behind the ray's t, and the
+        // walk would pick that face again forever. Step on as the DDA does.
+        while (tNext[k] <= tNew) {
+            c[k] += step[k];
+            if (c[k] < 0 || c[k] >= mL.n[k]) return false;
+            tNext[k] += tDelta[k];
+        }
     }
     t = tNew;
     jumped = true;
