@@ -15,7 +15,8 @@ alpha, tests/render/physical_refs/NAME.npz) so that CTest needs neither. The cas
 field_humilis_k02 were added after the method's constants were fixed (held out).
 
     physical_matrix.py --cloudbake B --cloudrender R --examples DIR --work DIR
-                       [--refs DIR] [--cases a,b] [--make-references --blender BL --python-dir DIR]
+                       [--refs DIR] [--cases a,b] [--picture PNG] [--no-check]
+                   [--make-references [--tracer cycles --blender BL --python-dir DIR]]
 """
 import argparse
 import json
@@ -199,7 +200,21 @@ def compare(name, args, extra):
     la, lb = la_img[mask], lb_img[mask]
     ratio = la.mean() / lb.mean()
     corr = float(np.corrcoef(la, lb)[0, 1])
-    return ratio, corr, int(mask.sum()), secs
+    # One row of --picture: physical, reference, three times their difference, grey.
+    scale = float(np.quantile(lb, 0.99)) or 1.0
+    row = np.concatenate([la_img, lb_img, 3 * np.abs(la_img - lb_img)], axis=1) / scale
+    return ratio, corr, int(mask.sum()), secs, np.clip(row, 0, 1) ** (1 / 2.2)
+
+
+def write_picture(path, rows):
+    import OpenImageIO as oiio
+    img = np.repeat(np.repeat(np.concatenate(rows, axis=0), 2, axis=0), 2, axis=1).astype(np.float32)
+    buf = oiio.ImageBuf(oiio.ImageSpec(img.shape[1], img.shape[0], 1, oiio.FLOAT))
+    buf.set_pixels(oiio.ROI(), img[..., None])
+    tmp = path + ".tmp.png"
+    if not buf.write(tmp, "uint8"):
+        raise RuntimeError("%s: %s" % (path, buf.geterror()))
+    os.replace(tmp, path)
 
 
 def main():
@@ -219,6 +234,7 @@ def main():
     p.add_argument("--samples", type=int, default=512)
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--no-check", action="store_true", help="print the table, do not fail")
+    p.add_argument("--picture", help="also write PNG: per case physical | reference | 3x difference")
     p.add_argument("extra", nargs="*", help="more cloudrender flags (after --)")
     args = p.parse_args()
     names = [c for c in args.cases.split(",") if c] or list(CASES)
@@ -226,11 +242,12 @@ def main():
         for n in names:
             make_reference(n, args)
         return 0
-    failed = []
+    failed, rows = [], []
     print("| case | pixels | mean ratio | correlation | cloudrender s |")
     print("|---|---:|---:|---:|---:|")
     for n in names:
-        ratio, corr, px, secs = compare(n, args, args.extra)
+        ratio, corr, px, secs, row = compare(n, args, args.extra)
+        rows.append(row)
         ok = 0.9 <= ratio <= 1.1 and corr >= 0.9
         if n in XFAIL:
             mark = " XPASS (listed in XFAIL but inside the bounds)" if ok else " XFAIL: " + XFAIL[n]
@@ -241,6 +258,8 @@ def main():
             if not ok:
                 failed.append(n)
         print("| %s | %d | %.3f | %.3f | %.2f |%s" % (n, px, ratio, corr, secs, mark), flush=True)
+    if args.picture:
+        write_picture(args.picture, rows)
     if failed and not args.no_check:
         print("physical_matrix: outside +-10 %% / 0.9 (or XPASS): %s" % ", ".join(failed), file=sys.stderr)
         return 1
