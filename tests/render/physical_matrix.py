@@ -16,7 +16,7 @@ field_humilis_k02 were added after the method's constants were fixed (held out).
 
     physical_matrix.py --cloudbake B --cloudrender R --examples DIR --work DIR
                        [--refs DIR] [--cases a,b] [--picture PNG] [--no-check]
-                   [--make-references [--tracer cycles --blender BL --python-dir DIR]]
+                       [--make-references [--tracer cycles --blender BL --python-dir DIR]]
 """
 import argparse
 import json
@@ -82,8 +82,8 @@ XFAIL = {
                            "light's forward peak, a few degrees from the sun, is cut by the field's spherical "
                            "harmonics to band 3 (the exact single scattering alone does not make the rims)",
     "figure_4_3_k05": "correlation 0.89: the thin edges of the many small far clouds (reference alpha 0.1-0.5, "
-                      "a tenth of the pixels) are about 40 % too bright; inside (alpha > 0.9) the mean is within "
-                      "3 %, its correlation 0.73 partly the reference's own noise",
+                      "a tenth of the pixels) are about 40 % too bright, of which the eye rays' opacity there is "
+                      "20 % too high and the light per opacity 20 %; inside (alpha > 0.9) the mean is within 3 %",
 }
 
 
