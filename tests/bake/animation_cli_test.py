@@ -29,7 +29,6 @@ usage: animation_cli_test.py --cloudbake EXE [Animation.test_NAME ...]
                    .nvdb carries it (a Vec3f grid); cloudrender renders density and refuses
                    --grid velocity
 """
-import argparse
 import json
 import os
 import re
@@ -569,11 +568,7 @@ class Animation(unittest.TestCase):
 
 def main():
     global ARGS
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--cloudbake", required=True)
-    ap.add_argument("--cloudrender")
-    ap.add_argument("tests", nargs="*")
-    ARGS = ap.parse_args()
+    ARGS = ctest_unittest.parse(["cloudbake"], ["cloudrender"])
     return ctest_unittest.main(ARGS.tests)
 
 

@@ -9,7 +9,6 @@ codes); loops over examples, bad templates and flags are subtests. --version is 
 Determinism across --threads, interruption, limits and output faults are tests/robustness/
 (test_determinism.py, test_interrupt.py, test_limits.py, test_output_faults.py).
 """
-import argparse
 import json
 import os
 import re
@@ -417,12 +416,7 @@ class BakeCli(unittest.TestCase):
 
 def main():
     global ARGS
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--cloudbake", required=True)
-    ap.add_argument("--examples", required=True)
-    ap.add_argument("--version", required=True, help="the project's version (CMake's PROJECT_VERSION)")
-    ap.add_argument("tests", nargs="*", help="BakeCli or BakeCli.test_NAME (default: all)")
-    ARGS = ap.parse_args()
+    ARGS = ctest_unittest.parse(["cloudbake", "examples", "version"])
     return ctest_unittest.main(ARGS.tests)
 
 

@@ -10,7 +10,6 @@ decodes level 0 near the camera only; the tiles of a bake rendered directly with
 levels give the merged file's bytes, as do tiles large enough for the join to give their
 leaves' memory back as it copies them.
 """
-import argparse
 import filecmp
 import os
 import re
@@ -153,12 +152,7 @@ class LodRead(unittest.TestCase):
 
 def main():
     global ARGS
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--cloudbake", required=True)
-    ap.add_argument("--cloudrender", required=True)
-    ap.add_argument("--examples", required=True)
-    ap.add_argument("tests", nargs="*")
-    ARGS = ap.parse_args()
+    ARGS = ctest_unittest.parse(["cloudbake", "cloudrender", "examples"])
     return ctest_unittest.main(ARGS.tests)
 
 

@@ -9,7 +9,6 @@ the grids are named and sized as OpenVDB's MultiResGrid names them; the bytes ar
 for 1 and 2 threads; merged tiles with levels are the single bake's bytes; bad --lod values
 are exit 2 with nothing written; a far render of the levels matches the full grid's.
 """
-import argparse
 import filecmp
 import os
 import re
@@ -232,12 +231,7 @@ class Lod(unittest.TestCase):
 
 def main():
     global ARGS
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--cloudbake", required=True)
-    ap.add_argument("--cloudrender", required=True)
-    ap.add_argument("--examples", required=True)
-    ap.add_argument("tests", nargs="*")
-    ARGS = ap.parse_args()
+    ARGS = ctest_unittest.parse(["cloudbake", "cloudrender", "examples"])
     return ctest_unittest.main(ARGS.tests)
 
 

@@ -13,7 +13,6 @@ usage: mesh_cli_test.py --cloudbake EXE --examples DIR [MeshCli.test_NAME ...]
 - a scene places a mesh template; tiles of a mesh template merge to the single bake's bytes;
 - an animated mesh template drifts with the wind, the same bytes for any --threads.
 """
-import argparse
 import json
 import math
 import os
@@ -236,11 +235,7 @@ class MeshCli(unittest.TestCase):
 
 def main():
     global ARGS
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--cloudbake", required=True)
-    ap.add_argument("--examples", required=True)
-    ap.add_argument("tests", nargs="*")
-    ARGS = ap.parse_args()
+    ARGS = ctest_unittest.parse(["cloudbake", "examples"])
     return ctest_unittest.main(ARGS.tests)
 
 

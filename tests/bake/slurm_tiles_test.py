@@ -13,7 +13,6 @@ script `plan --missing` writes bakes only the missing tiles, which completes the
 cluster is stopped when the test ends, also when it fails or is killed (SIGTERM from
 CTest's timeout). Skipped (77) without root or without slurm-wlm and munge.
 """
-import argparse
 import filecmp
 import glob
 import os
@@ -173,13 +172,7 @@ class SlurmTiles(unittest.TestCase):
 
 def main():
     global ARGS
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--cloudbake", required=True)
-    ap.add_argument("--cloudrender", required=True)
-    ap.add_argument("--examples", required=True)
-    ap.add_argument("--slurm-local", required=True)
-    ap.add_argument("tests", nargs="*")
-    ARGS = ap.parse_args()
+    ARGS = ctest_unittest.parse(["cloudbake", "cloudrender", "examples", "slurm-local"])
     if os.geteuid() != 0:
         print("skipped: the local Slurm cluster needs root")
         return ctest_unittest.SKIP

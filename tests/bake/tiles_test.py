@@ -10,7 +10,6 @@ nothing; bad --tile values are exit 2; an interrupted tile leaves no file, and b
 only the missing tiles completes the set. The same on a real Slurm cluster:
 tests/bake/slurm_tiles_test.py.
 """
-import argparse
 import filecmp
 import glob
 import os
@@ -288,12 +287,7 @@ class Tiles(unittest.TestCase):
 
 def main():
     global ARGS
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--cloudbake", required=True)
-    ap.add_argument("--cloudrender", required=True)
-    ap.add_argument("--examples", required=True)
-    ap.add_argument("tests", nargs="*")
-    ARGS = ap.parse_args()
+    ARGS = ctest_unittest.parse(["cloudbake", "cloudrender", "examples"])
     return ctest_unittest.main(ARGS.tests)
 
 

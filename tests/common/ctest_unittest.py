@@ -81,3 +81,17 @@ def main(names=(), module="__main__"):
         return 1
     result = _Runner().run(suite)
     return exit_code(result, ids)
+
+
+def parse(required=(), optional=()):
+    """A test script's command line: `--NAME PATH` for each name in `required`, and for each
+    in `optional` (which may be left out: then ""), then the tests to run (see main()).
+    Dashes in a name become underscores in the result, as argparse does."""
+    import argparse
+    ap = argparse.ArgumentParser()
+    for name in required:
+        ap.add_argument("--" + name, required=True)
+    for name in optional:
+        ap.add_argument("--" + name, default="")
+    ap.add_argument("tests", nargs="*", help="Class or Class.test_NAME (default: all)")
+    return ap.parse_args()

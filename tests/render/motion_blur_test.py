@@ -12,7 +12,6 @@ than gy (A well under 1); along y the reverse (A well over 1); a still cloud, or
 of 0, changes no byte. The texture's own averaging lowers both energies, so the test is on
 their ratio, not on either alone. Each render is 96x64 and takes well under a second.
 """
-import argparse
 import json
 import math
 import os
@@ -186,11 +185,7 @@ class MotionBlur(unittest.TestCase):
 
 def main():
     global ARGS
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--cloudrender", required=True)
-    ap.add_argument("--cloudbake", default="")
-    ap.add_argument("tests", nargs="*", help="MotionBlur or MotionBlur.test_NAME (default: all)")
-    ARGS = ap.parse_args()
+    ARGS = ctest_unittest.parse(["cloudrender"], ["cloudbake"])
     return ctest_unittest.main(ARGS.tests)
 
 

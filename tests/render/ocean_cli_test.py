@@ -7,7 +7,6 @@ exit 2 naming the field, a tile too large for the memory exits 4 before anything
 
 The cloud is a pyopenvdb fog ellipsoid; images are read back with OpenImageIO.
 """
-import argparse
 import json
 import math
 import os
@@ -349,11 +348,7 @@ print("RESULT " + json.dumps(out))
 
 def main():
     global ARGS
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--cloudrender", required=True)
-    ap.add_argument("--cloudbake", default="")
-    ap.add_argument("tests", nargs="*", help="OceanCli or OceanCli.test_NAME (default: all)")
-    ARGS = ap.parse_args()
+    ARGS = ctest_unittest.parse(["cloudrender"], ["cloudbake"])
     return ctest_unittest.main(ARGS.tests)
 
 
