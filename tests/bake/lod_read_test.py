@@ -131,6 +131,43 @@ class LodRead(unittest.TestCase):
             self.assertEqual(self.decoded(erra)[2], self.decoded(errb)[2], erra + errb)
             self.assertTrue(filecmp.cmp(a, b, shallow=False), name + ": " + erra + errb)
 
+    def test_tiles_whose_coarse_voxels_straddle_the_cuts(self):
+        """Levels wider than the tiles' block (256 voxels against cuts every 128): a coarse voxel active in two tiles holds each one's share, summed as the merged file's."""
+        src = os.path.join(ARGS.examples, "field_humilis.json")
+        tiles = []
+        for i in range(1, 4):
+            t = self.path(f"s_{i}.vdb")
+            rc, _, err = run(ARGS.cloudbake, src, "--lod", "9", "--tile", f"{i}/3", "-o", t, "-q")
+            self.assertEqual(rc, 0, err)
+            tiles.append(t)
+        merged = self.path("s_merged.vdb")
+        rc, _, err = run(ARGS.cloudbake, "merge", *tiles, "-o", merged, "-q")
+        self.assertEqual(rc, 0, err)
+        view = ["--camera", "0,1500,40000", "--look-at", "0,800,0", "--fov", "12", "--lod-bias", "7"]
+        a, erra = self.render(tiles, self.path("s_tiles.png"), view)
+        b, errb = self.render([merged], self.path("s_merged.png"), view)
+        self.assertRegex(erra, r"level 8 of 9", erra)
+        self.assertSamePicture(a, b)
+
+    def test_foreign_levels_take_kappa_from_the_whole_grid(self):
+        """A grid with levels but not cloudbake's (MultiResGrid's names, no metadata) and no kappa given: its kappa comes from level 0's densest line of sight, whatever the camera decodes."""
+        try:
+            import pyopenvdb as vdb
+        except ImportError:
+            self.skipTest("pyopenvdb is not installed")
+        grids, _ = vdb.readAll(self.field)
+        for g in grids:
+            for key in [k for k in g.metadata.keys() if k.startswith("cloudbake_")]:
+                del g[key]
+        foreign = self.path("foreign_levels.vdb")
+        vdb.write(foreign, grids=grids)
+        view = ["--camera", "0,1500,40000", "--look-at", "0,800,0", "--fov", "12"]
+        kappa = re.compile(r"kappa \S+ \(from the grid[^)]*\)")
+        _, err = self.render([foreign], self.path("foreign.png"), view)
+        _, err0 = self.render([foreign], self.path("foreign0.png"), view, "--no-lod")
+        self.assertRegex(err0, kappa)
+        self.assertEqual(kappa.search(err).group(0), kappa.search(err0).group(0), err + err0)
+
     def test_large_tiles_joined_as_merged(self):
         """Tiles whose leaves take over 32 MiB each (joining gives their memory back as it copies them) render as the merged file."""
         src = os.path.join(ARGS.examples, "field_humilis.json")

@@ -167,7 +167,7 @@ private:
             if (leaf) {
                 low.child[lb] = int32_t(chunks.size());
                 low.tile[lb] = 0.f;
-                copyLeaf(leafGrid, leafIndex, more, l, chunks.size());
+                copyLeaf(leafGrid, leafIndex, more, chunks.size());
                 release(leafGrid, leafIndex);
                 for (const auto& [mg, mi] : more) release(mg, mi);
                 LeafChunk c;
@@ -186,9 +186,12 @@ private:
 
     // Leaf `index` of grid `g` (and, merged into it, the `more` leaves at the same origin)
     // into the joined tree's leaf `to`. A leaf not decoded stays so (its mask beside the tree,
-    // its slot untouched); leaves are merged voxel by voxel (a coarse level's leaf that two
-    // tiles share holds each tile's own voxels, active in one of them only).
-    void copyLeaf(size_t g, size_t index, const std::vector<std::pair<size_t, size_t>>& more, const int32_t at[3], size_t to)
+    // its slot untouched); leaves are merged voxel by voxel. A coarse level's leaf that two
+    // tiles share holds each tile's own voxels, and a voxel that straddles the cut between
+    // them (2^l wider than the tiles' block) is active in both, each holding its own children's
+    // share of the box mean (the others counted as 0): their sum, in the grids' order, is the
+    // merged file's voxel up to rounding.
+    void copyLeaf(size_t g, size_t index, const std::vector<std::pair<size_t, size_t>>& more, size_t to)
     {
         FogTree& t = mOut();
         bool decoded = tree(g).decoded(index);
@@ -197,10 +200,7 @@ private:
         std::copy_n(tree(g).valueMask(index), LeafLevel::kMaskWords, mask);
         for (const auto& [mg, mi] : more) {
             const uint64_t* m = tree(mg).valueMask(mi);
-            for (uint32_t w = 0; w < LeafLevel::kMaskWords; ++w) {
-                if (mask[w] & m[w]) overlap(at, "a voxel active in two leaves", g, mg);
-                mask[w] |= m[w];
-            }
+            for (uint32_t w = 0; w < LeafLevel::kMaskWords; ++w) mask[w] |= m[w];
         }
         if (!decoded) {
             if (t.stubOf.size() < to + 1) t.stubOf.resize(to + 1, -1);
@@ -213,8 +213,11 @@ private:
         dst = tree(g).leaves[index];
         for (const auto& [mg, mi] : more) {
             const FogTree::Leaf& src = tree(mg).leaves[mi];
-            for (uint32_t n = 0; n < LeafLevel::kCount; ++n)
-                if (FogTree::bit(src.valueMask, n)) dst.values[n] = src.values[n];
+            for (uint32_t n = 0; n < LeafLevel::kCount; ++n) {
+                if (!FogTree::bit(src.valueMask, n)) continue;
+                dst.values[n] = FogTree::bit(dst.valueMask, n) ? dst.values[n] + src.values[n] : src.values[n];
+                dst.valueMask[n >> 6] |= uint64_t(1) << (n & 63);
+            }
         }
         std::copy_n(mask, LeafLevel::kMaskWords, dst.valueMask);
     }

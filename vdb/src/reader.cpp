@@ -88,6 +88,15 @@ Bytes readAllBytes(const std::string& path)
     if (uint64_t(st.st_size) >= kMapFrom) {
         const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
         if (fd < 0) throwInput(path + ": cannot open: " + std::strerror(errno));
+        // The size of the file opened, not of the path's file a moment ago (a tile replaced by
+        // an atomic rename in between): a mapping past the end would end in SIGBUS.
+        struct stat opened;
+        if (::fstat(fd, &opened) != 0 || !S_ISREG(opened.st_mode) || opened.st_size == 0) {
+            const int err = errno;
+            ::close(fd);
+            throwInput(path + ": changed while it was opened: " + std::strerror(err));
+        }
+        bytes.n = size_t(opened.st_size);
         void* p = ::mmap(nullptr, bytes.n, PROT_READ, MAP_PRIVATE, fd, 0);
         const int err = errno;
         ::close(fd);

@@ -14,9 +14,14 @@
 // PartialCreate) and given a block of the arena, and the grid is handed out through a
 // shared pointer whose owner, when the last reference goes, first takes every arena block
 // back out of the tree (OpenVDB then deletes nothing it did not allocate) and then unmaps
-// the arena. Anything that replaces a leaf's buffer meanwhile gets one from new[] as usual,
-// and that one OpenVDB frees. The tree must therefore not be destroyed by anyone but that
-// owner: the bake hands out only that pointer (copies of the Grid share it).
+// the arena. A buffer that replaces a leaf's by allocating (a deep copy, a leaf added) comes
+// from new[] as usual, and that one OpenVDB frees. Two things the grid must never meet:
+// a tool that swaps leaf buffers (LeafBuffer::swap, LeafManager's auxiliary buffers,
+// tools::Filter), which would hand an arena block to delete[]; and a shallow copy of the tree
+// that outlives the owner, whose leaves would then read as zero. The tree must therefore not
+// be destroyed by anyone but that owner: the bake hands out only that pointer (copies of the
+// Grid share it), and the Python module gives out no OpenVDB handle (to_pyopenvdb() reads a
+// written file).
 #pragma once
 
 #include <openvdb/openvdb.h>

@@ -252,7 +252,7 @@ int runRenderJob(const RenderJob& job)
     // place, and light that needs level 0 nowhere else (not the physical model's field, motion
     // blur or an export). Else everything as before.
     const bool blurWanted = resolved.camera.shutter > 0 && wantImage;
-    const bool viewRead = !job.noLod && wantImage && resolved.shading.model == format::ShadingModel::Ontogenetic && !blurWanted &&
+    bool viewRead = !job.noLod && wantImage && resolved.shading.model == format::ShadingModel::Ontogenetic && !blurWanted &&
                           job.exportLight.empty() && job.exportPov.empty() && resolved.camera.position && resolved.camera.lookAt;
     ViewGrids view;
     if (viewRead) {
@@ -264,9 +264,14 @@ int runRenderJob(const RenderJob& job)
             !resolved.shading.cast_shadows ? -1 : std::max(0, int(std::floor(std::log2(std::min(job.shadowStep, 65536.0)) + 1e-9)));
         view = loadForView(one, inputsOf(job), job.gridName, frameCamera(resolved.camera, BBox3()), job.lodBias, fullLevel);
         opened.reset();
-    } else if (!job.file && inputsOf(job).size() == 1) {
-        opened = std::make_unique<vdb::GridFile>(inputsOf(job)[0]);
     }
+    // κ from the grid's densest line of sight (below) needs every leaf of level 0: a foreign
+    // grid without a κ given is read whole, or its exposure would depend on the camera.
+    if (viewRead && !job.kappa && !resolved.shading.kappaGiven && view.grid.info().cloudbakeVersion.empty()) {
+        viewRead = false;
+        view = ViewGrids();
+    }
+    if (!viewRead && !job.file && inputsOf(job).size() == 1) opened = std::make_unique<vdb::GridFile>(inputsOf(job)[0]);
     const vdb::GridFile* file = viewRead ? nullptr : job.file ? job.file : opened.get();
     const FogGrid grid = viewRead ? view.grid : file ? loadFogGrid(*file, job.gridName) : loadFogGrids(inputsOf(job), job.gridName);
     if (!job.exportLight.empty()) checkNoLightGrids(grid);

@@ -33,8 +33,8 @@ std::vector<FogGrid> loadLevels(const vdb::GridFile& file, const FogGrid& grid, 
 // decoded everywhere (the sun pass's, −1: none), at most the file's last; it is `light`. The camera must not depend on the grid's box
 // (the scene gives its position and look-at). `levels` holds [0] = grid … up to the coarsest
 // level the view asks for (coarsestLevelNeeded), as loadLevels; a tile's level leaves are
-// merged with the other tiles' (their voxels are disjoint when the tiles are cut at the coarse
-// voxels' boundaries; a voxel active in two tiles is Error(Input)).
+// merged with the other tiles' (a coarse voxel that straddles a cut is active in both tiles,
+// each holding its own children's share of the mean: the two are summed).
 struct ViewGrids {
     FogGrid grid;
     std::vector<FogGrid> levels;

@@ -181,8 +181,8 @@ struct FogGridData {
 // the reader's order (root entries by origin, children by offset): the same tree, node for
 // node, as reading the merged file gives. Sets out's active count, boxes and maximum. Two
 // grids holding the same leaf or tile are Error(Input) naming both paths; with `mergeLeaves`
-// leaves at the same origin are merged (their active voxels must be disjoint: a coarse
-// level of detail's leaf spanning two tiles). `consume`: the grids are dropped afterwards and
+// leaves at the same origin are merged (a coarse level of detail's leaf spanning two tiles;
+// a voxel active in both holds each tile's share of the box mean, and they are summed). `consume`: the grids are dropped afterwards and
 // nothing else reads them: the memory of their leaves is given back as they are copied
 // (each grid's leaves are copied in their own order), their values then read as zero.
 void joinTrees(const std::vector<const FogGridData*>& grids, FogGridData& out, bool mergeLeaves = false, bool consume = false);
