@@ -64,6 +64,20 @@ class LodRead(unittest.TestCase):
         self.assertEqual(rc, 0, err)
         return out, err
 
+    def bake_tiles(self, prefix, count, *flags):
+        """The field baked as `count` tiles with `flags`, and the tiles merged: (tile paths, merged path)."""
+        src = os.path.join(ARGS.examples, "field_humilis.json")
+        tiles = []
+        for i in range(1, count + 1):
+            t = self.path(f"{prefix}_{i}.vdb")
+            rc, _, err = run(ARGS.cloudbake, src, *flags, "--tile", f"{i}/{count}", "-o", t, "-q")
+            self.assertEqual(rc, 0, err)
+            tiles.append(t)
+        merged = self.path(f"{prefix}_merged.vdb")
+        rc, _, err = run(ARGS.cloudbake, "merge", *tiles, "-o", merged, "-q")
+        self.assertEqual(rc, 0, err)
+        return tiles, merged
+
     def decoded(self, err):
         m = DECODED.search(err)
         self.assertIsNotNone(m, err)
@@ -113,16 +127,7 @@ class LodRead(unittest.TestCase):
 
     def test_tiles_with_levels_equal_merged(self):
         """Three tiles rendered directly, with their levels (coarse leaves span the cuts), give the merged file's bytes."""
-        src = os.path.join(ARGS.examples, "field_humilis.json")
-        tiles = []
-        for i in range(1, 4):
-            t = self.path(f"t_{i}.vdb")
-            rc, _, err = run(ARGS.cloudbake, src, "--lod", "4", "--tile", f"{i}/3", "-o", t, "-q")
-            self.assertEqual(rc, 0, err)
-            tiles.append(t)
-        merged = self.path("merged.vdb")
-        rc, _, err = run(ARGS.cloudbake, "merge", *tiles, "-o", merged, "-q")
-        self.assertEqual(rc, 0, err)
+        tiles, merged = self.bake_tiles("t", 3, "--lod", "4")
         for name, view in (("far", ["--camera", "0,1500,40000", "--look-at", "0,800,0", "--fov", "12"]),
                            ("near", ["--camera", "0,900,6000", "--look-at", "0,700,-20000", "--fov", "50"])):
             a, erra = self.render(tiles, self.path(f"tiles_{name}.png"), view)
@@ -133,16 +138,7 @@ class LodRead(unittest.TestCase):
 
     def test_tiles_whose_coarse_voxels_straddle_the_cuts(self):
         """Levels wider than the tiles' block (256 voxels against cuts every 128): a coarse voxel active in two tiles holds each one's share, summed as the merged file's."""
-        src = os.path.join(ARGS.examples, "field_humilis.json")
-        tiles = []
-        for i in range(1, 4):
-            t = self.path(f"s_{i}.vdb")
-            rc, _, err = run(ARGS.cloudbake, src, "--lod", "9", "--tile", f"{i}/3", "-o", t, "-q")
-            self.assertEqual(rc, 0, err)
-            tiles.append(t)
-        merged = self.path("s_merged.vdb")
-        rc, _, err = run(ARGS.cloudbake, "merge", *tiles, "-o", merged, "-q")
-        self.assertEqual(rc, 0, err)
+        tiles, merged = self.bake_tiles("s", 3, "--lod", "9")
         view = ["--camera", "0,1500,40000", "--look-at", "0,800,0", "--fov", "12", "--lod-bias", "7"]
         a, erra = self.render(tiles, self.path("s_tiles.png"), view)
         b, errb = self.render([merged], self.path("s_merged.png"), view)
@@ -170,16 +166,7 @@ class LodRead(unittest.TestCase):
 
     def test_large_tiles_joined_as_merged(self):
         """Tiles whose leaves take over 32 MiB each (joining gives their memory back as it copies them) render as the merged file."""
-        src = os.path.join(ARGS.examples, "field_humilis.json")
-        tiles = []
-        for i in (1, 2):
-            t = self.path(f"big_{i}.vdb")
-            rc, _, err = run(ARGS.cloudbake, src, "--voxel-size", "6", "--tile", f"{i}/2", "-o", t, "-q")
-            self.assertEqual(rc, 0, err)
-            tiles.append(t)
-        merged = self.path("big.vdb")
-        rc, _, err = run(ARGS.cloudbake, "merge", *tiles, "-o", merged, "-q")
-        self.assertEqual(rc, 0, err)
+        tiles, merged = self.bake_tiles("big", 2, "--voxel-size", "6")
         view = ["--camera", "0,1500,40000", "--look-at", "0,800,0", "--fov", "12"]
         a, erra = self.render(tiles, self.path("big_tiles.png"), view)
         b, errb = self.render([merged], self.path("big_merged.png"), view)
