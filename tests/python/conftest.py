@@ -37,3 +37,14 @@ def run(args, **kw):
 def read(path):
     with open(path, "rb") as f:
         return f.read()
+
+
+def read_exr(path):
+    """An EXR's pixels as cloudrender wrote them (half floats), as a NumPy array."""
+    import numpy as np
+    OIIO = pytest.importorskip("OpenImageIO")
+    image = OIIO.ImageInput.open(path)
+    assert image, OIIO.geterror()
+    pixels = image.read_image("half")
+    image.close()
+    return np.asarray(pixels)

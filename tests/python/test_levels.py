@@ -8,20 +8,12 @@ import numpy as np
 import pytest
 
 import cloudbake
-from conftest import ROOT, read, run
+from conftest import ROOT, read, read_exr, run
 
 OIIO = pytest.importorskip("OpenImageIO")
 
 HUMILIS = os.path.join(ROOT, "examples", "cumulus_humilis.json")
 GROWING = os.path.join(ROOT, "examples", "cumulus_congestus_growing.json")
-
-
-def read_exr(path):
-    image = OIIO.ImageInput.open(path)
-    assert image, OIIO.geterror()
-    pixels = image.read_image("half")
-    image.close()
-    return np.asarray(pixels)
 
 
 def half(a):

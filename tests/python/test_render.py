@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import cloudbake
-from conftest import ROOT, read, run
+from conftest import ROOT, read, read_exr, run
 
 OIIO = pytest.importorskip("OpenImageIO")
 
@@ -22,14 +22,6 @@ VARIANTS = {
                                  py=dict(camera=(2000, 1800, 14000), look_at=(0, 1200, 0), fov=40)),
     "transparent, kappa": dict(cli=["--transparent", "--kappa", "0.02"], py=dict(transparent=True, kappa=0.02)),
 }
-
-
-def read_exr(path):
-    image = OIIO.ImageInput.open(path)
-    assert image, OIIO.geterror()
-    pixels = image.read_image("half")
-    image.close()
-    return np.asarray(pixels)
 
 
 @pytest.fixture(scope="module")
