@@ -96,7 +96,10 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
     openvdb::FloatTree& tree = grid->tree();
     for (auto& leaf : leaves)
         if (leaf) {
-            tree.addLeaf(leaf.release());
+            // Released only once the tree holds it: addLeaf can throw bad_alloc while it
+            // allocates the internal nodes above the leaf, and the leaf must not leak then.
+            tree.addLeaf(leaf.get());
+            leaf.release();
             ++out.leafCount;
         }
     out.activeVoxels = tree.activeVoxelCount();
@@ -117,7 +120,10 @@ BakedGrid bakeGridImpl(const DensityField& field, double voxelSize, Progress* pr
         vgrid->setVectorType(openvdb::VEC_CONTRAVARIANT_RELATIVE);
         vgrid->setTransform(grid->transform().copy());
         for (auto& leaf : velLeaves)
-            if (leaf) vgrid->tree().addLeaf(leaf.release());
+            if (leaf) {
+                vgrid->tree().addLeaf(leaf.get());
+                leaf.release();
+            }
         dilateVelocity(*vgrid, *grid, field, voxelSize, shell, tile);
         out.velocity = vgrid;
     }

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <memory>
 #include <vector>
 
 namespace cloudbake::bake {
@@ -118,7 +119,11 @@ void dilateVelocity(openvdb::Vec3SGrid& velocity, const openvdb::FloatGrid& dens
     if (keep) {
         auto kept = std::make_shared<openvdb::Vec3STree>(velocity.background());
         for (auto it = velocity.tree().cbeginLeaf(); it; ++it)
-            if (inBox(*keep, it->origin())) kept->addLeaf(new VecLeaf(*it));
+            if (inBox(*keep, it->origin())) {
+                auto leaf = std::make_unique<VecLeaf>(*it);
+                kept->addLeaf(leaf.get());
+                leaf.release();
+            }
         velocity.setTree(kept);
     }
 

@@ -84,7 +84,11 @@ openvdb::FloatGrid::Ptr restrictDensity(const openvdb::FloatGrid& fine)
     });
     openvdb::FloatGrid::Ptr coarse = openvdb::FloatGrid::create(fine.background());
     for (auto& leaf : leaves)
-        if (leaf) coarse->tree().addLeaf(leaf.release());
+        if (leaf) {
+            // Released once the tree holds it, so a bad_alloc in addLeaf does not leak it.
+            coarse->tree().addLeaf(leaf.get());
+            leaf.release();
+        }
     coarse->setTransform(coarserTransform(fine.transform()));
     coarse->setGridClass(fine.getGridClass());
     return coarse;
@@ -132,7 +136,10 @@ openvdb::Vec3SGrid::Ptr restrictVelocity(const openvdb::Vec3SGrid& fine, const o
         }
     });
     openvdb::Vec3SGrid::Ptr out = openvdb::Vec3SGrid::create(fine.background());
-    for (auto& leaf : leaves) out->tree().addLeaf(leaf.release());
+    for (auto& leaf : leaves) {
+        out->tree().addLeaf(leaf.get());
+        leaf.release();
+    }
     out->setTransform(coarseDensity.transform().copy());
     out->setGridClass(fine.getGridClass());
     out->setVectorType(fine.getVectorType());
