@@ -84,7 +84,7 @@ if(TARGET cloudbake)
   set_tests_properties(physical_matrix.cube_t2_top_dim PROPERTIES ENVIRONMENT CLOUDBAKE_PHYSICAL_THREADS_CHECK=1)
 endif()
 # The reference path tracer's units (private headers of render/src).
-add_executable(test_reference reference_test.cpp)
+add_executable(test_reference reference_test.cpp reference_slab_test.cpp)
 target_include_directories(test_reference PRIVATE ${PROJECT_SOURCE_DIR}/render/src)
 target_link_libraries(test_reference PRIVATE cloudbake::render OpenVDB::openvdb GTest::gtest_main cloudbake_warnings)
 gtest_discover_tests(test_reference DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "render;reference")

@@ -85,6 +85,14 @@ Image renderReference(const FogGrid& grid, const Camera& camera, const RenderSce
     const auto tm0 = std::chrono::steady_clock::now();
     static const FogGridData kNoData;
     const MajorantGrid majorants(grid.empty() ? kNoData : grid.data());
+    if (!majorants.finite()) {
+        // Free flights against an infinite majorant step by zero and never end: refused
+        // (NaN and negative values are no density, as everywhere in cloudrender).
+        const int64_t* v = majorants.nonFiniteVoxel();
+        throwInput(grid.path() + ": grid '" + grid.name() + "' holds +inf (or a density within 1e-5 of the float range) near index voxel (" +
+                   std::to_string(v[0]) + ", " + std::to_string(v[1]) + ", " + std::to_string(v[2]) +
+                   "): --lighting reference needs finite densities to bound its free flights");
+    }
     const auto tm1 = std::chrono::steady_clock::now();
     TracerSettings settings = tracerSettings(scene, opt.ocean, opt.transparent);
     const auto tm2 = std::chrono::steady_clock::now();

@@ -152,6 +152,11 @@ MajorantGrid::MajorantGrid(const FogGridData& d)
                 }
                 Bounds& b = mBounds[i];
                 b.maj = mx * kUp;
+                if (!std::isfinite(b.maj) && !mNonFinite) {
+                    mNonFinite = true;
+                    const int64_t cc[3] = {x, y, z};
+                    for (int a = 0; a < 3; ++a) mNonFiniteVoxel[a] = (cc[a] + c0[a]) * B;
+                }
                 b.min = std::isfinite(mn) ? std::min(mn * kDown, b.maj) : 0.f;
                 mMax = std::max(mMax, b.maj);
                 if (b.maj > 0.f) mBlockOccupied[blockIndex(x >> kBlockLog2, y >> kBlockLog2, z >> kBlockLog2)] = 1;

@@ -9,7 +9,9 @@
 // [c·B, c·B + B]³; a cell's majorant (minorant) is the largest (smallest) value there: leaves
 // voxel by voxel, tiles of any level by their value, and the background where the cells the
 // support reaches are not all covered. Negative and NaN values count as 0 (the samplers treat
-// them as no density). A small relative margin covers float rounding in the trilinear lerps.
+// them as no density); +inf cannot be bounded (nor a value within the margin of the float
+// range), and finite() tells the renderer to refuse such a grid. A small relative margin
+// covers float rounding in the trilinear lerps.
 // The minorant is the control density of decomposition tracking (Kutz et al. 2017) and of
 // residual ratio tracking (Novák et al. 2014): inside a cloud most collisions need no lookup.
 #pragma once
@@ -37,6 +39,11 @@ public:
     double cellSize() const { return mCell; }
     int64_t cellCount() const { return int64_t(mBounds.size()); }
     float maxValue() const { return mMax; }
+    // False when some cell's majorant is +inf (a voxel or tile of +inf, or a value whose
+    // margin overflows a float): delta tracking would step by zero forever there.
+    // nonFiniteVoxel() is the first such cell's lowest index voxel (in x, then y, then z order).
+    bool finite() const { return !mNonFinite; }
+    const int64_t* nonFiniteVoxel() const { return mNonFiniteVoxel; }
     // The majorant and minorant of cell (cx, cy, cz) (0 ≤ c < dims).
     size_t index(int64_t cx, int64_t cy, int64_t cz) const { return size_t((cx * mDim[1] + cy) * mDim[2] + cz); }
     float at(int64_t cx, int64_t cy, int64_t cz) const { return mBounds[index(cx, cy, cz)].maj; }
@@ -167,6 +174,8 @@ private:
     std::vector<Bounds> mBounds;
     std::vector<uint8_t> mBlockOccupied;
     float mMax = 0.f;
+    bool mNonFinite = false;
+    int64_t mNonFiniteVoxel[3] = {0, 0, 0};
 };
 
 } // namespace cloudbake::render::reference
