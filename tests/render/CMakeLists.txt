@@ -66,7 +66,8 @@ endforeach()
 # small under physical_refs/ (physical_matrix.py: mean luminance within +-10 %, per-pixel
 # correlation >= 0.9), one test per case of the matrix; the first also checks that the
 # image is the same for 1 and 2 threads. The cases from towering_k05_side on were added
-# after the method's constants were fixed (held out); the script's XFAIL list names those
+# after the method's constants were fixed (held out), those from mediocris_s7_k05_side on
+# before the forward peak and thin edges were worked on; the script's XFAIL list names those
 # it does not meet yet, which still run and fail if they come inside the bounds.
 if(TARGET cloudbake)
   foreach(case cube_t2_top_dim slab_t1_top_dim cube_t20_side_blue cube_t200_behind_dim cube_t10_skyonly
@@ -74,7 +75,9 @@ if(TARGET cloudbake)
                mediocris_k2_top humilis_k002_blue field_humilis_k02
                towering_k05_side cumulonimbus_k02_top stratocumulus_k02_below fractus_k05_lowsun
                field_congestus_k03 figure_4_3_k05 congestus_k1_silver slab_t1_below_dim cube_t20_black_sun
-               cube_t20_u05_side cube_t10_u09_backlit cube_t10_albedo09)
+               cube_t20_u05_side cube_t10_u09_backlit cube_t10_albedo09
+               mediocris_s7_k05_side humilis_k2_side congestus_k002_top field_humilis_s3_overhead
+               slab_t10_skyonly_below field_humilis_backlit10 cube_t20_albedo099_u06)
     add_test(NAME physical_matrix.${case}
              COMMAND ${CLOUDBAKE_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/physical_matrix.py --cloudbake $<TARGET_FILE:cloudbake>
                      --cloudrender $<TARGET_FILE:cloudrender> --examples ${CMAKE_SOURCE_DIR}/examples

@@ -12,7 +12,8 @@ The references are made once with --make-references, by default with cloudrender
 unbiased path tracer (--lighting reference, 512 samples per pixel), with --tracer cycles by
 Blender Cycles (512 samples, 512 volume bounces), and stored small (float16 luminance and
 alpha, tests/render/physical_refs/NAME.npz) so that CTest needs neither. The cases after
-field_humilis_k02 were added after the method's constants were fixed (held out).
+field_humilis_k02 were added after the method's constants were fixed (held out); those after
+cube_t10_albedo09 before the forward peak and the thin edges were fixed (held out again).
 
     physical_matrix.py --cloudbake B --cloudrender R --examples DIR --work DIR
                        [--refs DIR] [--cases a,b] [--picture PNG] [--no-check]
@@ -44,8 +45,9 @@ def cam(pos, look, fov):
 
 # name: (grid, kappa, camera, sun direction or None (sky only), sun strength, background
 #        [, shading overrides: albedo, anisotropy_u])
-# grid: ("box", (sx, sy, sz) metres, voxel m) or ("bake", template, voxel m).
+# grid: ("box", (sx, sy, sz) metres, voxel m) or ("bake", template, voxel m[, seed]).
 SUN_5_DEG = [0.6, 0.0872, 0.795]  # elevation asin(0.0872 / |v|) = 5 degrees
+SUN_10_DEG_BEHIND = [0.1, 0.1772, -1]  # 10 degrees above the horizon, behind the clouds
 CASES = {
     "cube_t2_top_dim": (("box", (40, 40, 40), 1.0), 0.05, cam([0, 25, 150], [0, 0, 0], 25), [0.05, 1, 0.02], 4.0, DIM),
     "slab_t1_top_dim": (("box", (160, 8, 160), 1.0), 0.125, cam([0, 90, 260], [0, 0, 0], 40), [0.05, 1, 0.1], 4.0, DIM),
@@ -72,6 +74,16 @@ CASES = {
     "cube_t20_u05_side": (("box", (40, 40, 40), 1.0), 0.5, cam([0, 25, 150], [0, 0, 0], 25), [1, 0.2, 0.1], 4.0, BLUE, {"anisotropy_u": 0.5}),
     "cube_t10_u09_backlit": (("box", (40, 40, 40), 1.0), 0.25, cam([0, 25, 150], [0, 0, 0], 25), [0.3, 0.4, -1], 4.0, BLUE, {"anisotropy_u": 0.9}),
     "cube_t10_albedo09": (("box", (40, 40, 40), 1.0), 0.25, cam([0, 25, 150], [0, 0, 0], 25), [0.3, 0.6, 1], 4.0, BLUE, {"albedo": 0.9}),
+    # Held out a second time: written and their figures recorded before the silver lining's
+    # and figure 4.3's fixes were worked on, never tuned on.
+    "mediocris_s7_k05_side": (("bake", "cumulus_mediocris.json", 25, 7), 0.05, cam([0, 1700, 7000], [0, 1600, 0], 22), [1, 0.3, 0.2], 4.0, BLUE),
+    "humilis_k2_side": (("bake", "cumulus_humilis.json", 25), 0.2, cam([0, 1300, 6000], [0, 1300, 0], 25), [1, 0.5, 0.3], 4.0, BLUE),
+    "congestus_k002_top": (("bake", "cumulus_congestus.json", 50), 0.002, cam([0, 2500, 12000], [0, 2500, 0], 22), [0.1, 1, 0.2], 4.0, BLUE),
+    "field_humilis_s3_overhead": (("bake", "field_humilis.json", 40, 3), 0.03, cam([0, 2500, 14000], [0, 900, 0], 40), [0, 1, 0], 4.0, BLUE),
+    "slab_t10_skyonly_below": (("box", (160, 8, 160), 1.0), 1.25, cam([0, -90, 260], [0, 0, 0], 40), None, 0.0, BLUE),
+    "field_humilis_backlit10": (("bake", "field_humilis.json", 40), 0.05, cam([0, 2500, 14000], [0, 900, 0], 40), SUN_10_DEG_BEHIND, 4.0, BLUE),
+    "cube_t20_albedo099_u06": (("box", (40, 40, 40), 1.0), 0.5, cam([0, 25, 150], [0, 0, 0], 25), [0.6, 0.5, 1], 4.0, BLUE,
+                               {"albedo": 0.99, "anisotropy_u": 0.6}),
 }
 
 # Held-out cases the method does not yet meet, still run and reported: outside the bounds
@@ -139,7 +151,8 @@ def prepare(name, args):
         if spec[0] == "box":
             make_box(vdb, spec[1], spec[2])
         else:
-            run([args.cloudbake, os.path.join(args.examples, spec[1]), "-o", vdb, "--voxel-size", str(spec[2]), "--quiet"])
+            seed = ["--seed", str(spec[3])] if len(spec) > 3 else []
+            run([args.cloudbake, os.path.join(args.examples, spec[1]), "-o", vdb, "--voxel-size", str(spec[2]), "--quiet"] + seed)
     # The scene file's schema wants clouds; the renderers read the grid given instead.
     template = os.path.abspath(os.path.join(args.examples, spec[1] if spec[0] == "bake" else "cumulus_humilis.json"))
     scene = {"cloudbake": 1, "clouds": [{"template": template}], "camera": dict(camera, resolution=[WIDTH, HEIGHT]),
