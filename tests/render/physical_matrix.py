@@ -4,7 +4,8 @@ The matrix spans optical depths from about 1 to 200 (cubes, a slab, the examples
 0.002 to 0.2, a field), the sun overhead, at the side, behind the camera and behind the
 cloud, sky-lit and sun-lit. For each case the grid is made here (pyopenvdb cubes and slabs,
 cloudbake bakes of the examples at a coarse voxel size), cloudrender renders a linear
-transparent EXR at twice the reference's size (box-filtered 2x2 down), and inside the cloud
+transparent EXR at four times the reference's size (filtered down with the reference's own
+pixel filter, Blackman-Harris 1.5 pixels wide), and inside the cloud
 (alpha > 0.1 in both) the Rec. 709 luminance must agree with the reference: mean within
 +-10 % and per-pixel Pearson correlation >= 0.9.
 
@@ -136,9 +137,27 @@ def read_exr(path):
     return a
 
 
-def downsample2(img):
-    h, w = img.shape[0] // 2, img.shape[1] // 2
-    return img[:2 * h, :2 * w].reshape(h, 2, w, 2, -1).mean(axis=(1, 3))
+# The reference's pixel filter: a Blackman-Harris window 1.5 pixels wide (cloudrender
+# --lighting reference, as Cycles' film). The image compared with it is rendered at SUPER
+# times its size, one ray per pixel, and filtered the same way: a 2x2 box instead made the
+# thin edges' alpha 20-25 % higher than the reference's and the next ring's 8 % lower, which
+# was no error of the light.
+SUPER = 4
+FILTER_WIDTH = 1.5
+
+
+def pixel_filter(img, f=SUPER, width=FILTER_WIDTH):
+    """img at f times the size, filtered down with the reference's window (separable)."""
+    off = (np.arange(-2 * f, 2 * f) + 0.5) / f  # sub-pixel centres about the pixel's centre
+    t = off / width + 0.5
+    w = np.where(np.abs(off) < width / 2, 0.35875 - 0.48829 * np.cos(2 * np.pi * t) + 0.14128 * np.cos(4 * np.pi * t)
+                 - 0.01168 * np.cos(6 * np.pi * t), 0.0)
+    w = np.maximum(w, 0.0) / np.maximum(w, 0.0).sum()
+    h, wd = img.shape[0] // f, img.shape[1] // f
+    # Pixel i's centre is between samples i*f + f/2 - 1 and i*f + f/2: tap k is sample i*f + f/2 - 2f + k.
+    pad = np.pad(img, ((2 * f, 2 * f), (2 * f, 2 * f), (0, 0)), mode="edge")
+    rows = sum(w[k] * pad[f // 2 + k:f // 2 + k + h * f:f] for k in range(len(w)) if w[k] > 0)
+    return sum(w[k] * rows[:, f // 2 + k:f // 2 + k + wd * f:f] for k in range(len(w)) if w[k] > 0)
 
 
 def prepare(name, args):
@@ -196,17 +215,18 @@ def compare(name, args, extra):
     work, vdb, scene, kappa = prepare(name, args)
     ref = np.load(os.path.join(args.refs, name + ".npz"))
     out = os.path.join(work, "cloudrender.exr")
-    r = run([args.cloudrender, vdb, "--scene", scene, "--res", "%dx%d" % (2 * WIDTH, 2 * HEIGHT), "--transparent",
+    res = "%dx%d" % (SUPER * WIDTH, SUPER * HEIGHT)
+    r = run([args.cloudrender, vdb, "--scene", scene, "--res", res, "--transparent",
              "-o", out, "--threads", str(args.threads), "--samples", "1"] + extra)
     secs = float(r.stderr.split(" in ")[1].split()[0].rstrip("s")) if " in " in r.stderr else float("nan")
     if os.environ.get("CLOUDBAKE_PHYSICAL_THREADS_CHECK"):
         # Deterministic: the same bytes for one thread as for several.
         one = os.path.join(work, "cloudrender_1thread.exr")
-        run([args.cloudrender, vdb, "--scene", scene, "--res", "%dx%d" % (2 * WIDTH, 2 * HEIGHT), "--transparent",
+        run([args.cloudrender, vdb, "--scene", scene, "--res", res, "--transparent",
              "-o", one, "--threads", "1", "--samples", "1"] + extra)
         if not np.array_equal(read_exr(one), read_exr(out)):
             raise AssertionError("%s: --threads 1 and --threads %d differ" % (name, args.threads))
-    A = downsample2(read_exr(out))
+    A = pixel_filter(read_exr(out))
     la_img = A[..., :3] @ LUMA
     lb_img = ref["lum"].astype(np.float64)
     mask = (A[..., 3] > 0.1) & (ref["alpha"].astype(np.float64) > 0.1)
