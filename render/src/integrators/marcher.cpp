@@ -139,7 +139,7 @@ struct Marcher::Impl {
             if (light.physical) {
                 if (t >= tSun + double(light.sunEvery) * h0) {
                     tSun = t;
-                    sunIn = sunPhase * (sun ? std::exp(-sun->opticalDepth(p)) : 1.0);
+                    sunIn = sunPhase * (sun ? sun->meanTransmittance(p) : 1.0);
                 }
                 if (light.field && t >= tMs + double(light.skyEvery) * h0) {
                     tMs = t;
@@ -207,7 +207,7 @@ struct Marcher::Impl {
                 const Vec3 ip{p[0], p[1], p[2]};
                 if (k >= kSun + double(light.sunEvery)) {
                     kSun = k;
-                    sunIn = sunPhase * (light.sun ? std::exp(-light.sun->opticalDepth(ip)) : 1.0);  // no pass: unshadowed
+                    sunIn = sunPhase * (light.sun ? light.sun->meanTransmittance(ip) : 1.0);  // no pass: unshadowed
                 }
                 if (light.field && k >= kMs + double(light.skyEvery)) {
                     kMs = k;

@@ -392,11 +392,16 @@ int runRenderJob(const RenderJob& job)
         // at most the file's last) at 2^-k of the step: the same texels and lattice again.
         const int lightLevel = viewRead && levels.size() > 1 && view.lightLevel > 0 ? view.lightLevel : 1;
         const FogGrid& lightGrid = viewRead && levels.size() > 1 && view.lightLevel > 0 ? view.light : levels.size() > 1 ? levels[1] : grid;
-        const bool coarseLight = levels.size() > 1 && job.shadowStep >= 2.0 && job.exportLight.empty();
+        // The physical model's single scattering is exact but for the pass's texels: at half
+        // their side, as at the rims of a cloud in front of the sun, where the light changes
+        // across one texel from the cloud's shadow to the open sun (the lookups stay every
+        // --shadow-step).
+        const double passStep = physical ? 0.5 * job.shadowStep : job.shadowStep;
+        const bool coarseLight = levels.size() > 1 && passStep >= 2.0 && job.exportLight.empty();
         if (physical || sp.cast_shadows) {
             const double scale = std::exp2(double(lightLevel));
             sunPass = std::make_unique<LightPass>(coarseLight ? lightGrid : grid, scene.sun.direction, sp.kappa,
-                                                  coarseLight ? job.shadowStep / scale : job.shadowStep, job.threads);
+                                                  coarseLight ? passStep / scale : passStep, job.threads);
             if (coarseLight) sunPass->lookUpFrom(lightGrid, grid);
         }
         // The physical model: the sun single-scattered through the sun pass, everything

@@ -103,6 +103,29 @@ struct LightPass::Impl {
         return c0 + (m - kf) * (c1 - c0);
     }
 
+    // tauAt's lookup with the four texels' transmittances averaged instead (meanTransmittance).
+    double meanTransmittanceAt(const Vec3& p) const
+    {
+        if (empty) return 1.0;
+        const double fu = (dot3(p, u) - u0) / h - 0.5, fv = (dot3(p, v) - v0) / h - 0.5;
+        const double t = sFar - dot3(p, s);
+        if (!std::isfinite(fu) || !std::isfinite(fv) || !std::isfinite(t)) return 1.0;
+        if (fu < -1 || fv < -1 || fu > nu || fv > nv) return 1.0;
+        if (!(t > 0)) return 1.0;
+        const double iu = double(floorToInt(fu)), iv = double(floorToInt(fv));
+        const double wu = fu - iu, wv = fv - iv;
+        const int i = int(iu), j = int(iv);
+        const double m = t / h, kf = double(floorToInt(m));
+        const Texel* t0 = &tex[size_t(j + 1) * stride + size_t(i + 1)];
+        const Texel* t1 = t0 + stride;
+        auto T = [&](const Texel* x) {
+            const double tau = texelTau(x, m, kf);
+            return tau > 0 ? std::exp(-tau) : 1.0;
+        };
+        const double T00 = T(t0), T10 = T(t0 + 1), T01 = T(t1), T11 = T(t1 + 1);
+        return std::min(1.0, (1 - wv) * ((1 - wu) * T00 + wu * T10) + wv * ((1 - wu) * T01 + wu * T11));
+    }
+
     double tauAt(const Vec3& p) const
     {
         if (empty) return 0.0;
@@ -304,6 +327,10 @@ double LightPass::opticalDepth(const Vec3& p) const
     return mImpl->tauAt(mImpl->mapped ? mImpl->toIndex.apply(mImpl->fromIndex.apply(p)) : p);
 }
 double LightPass::transmittance(const Vec3& p) const { return std::exp(-opticalDepth(p)); }
+double LightPass::meanTransmittance(const Vec3& p) const
+{
+    return mImpl->meanTransmittanceAt(mImpl->mapped ? mImpl->toIndex.apply(mImpl->fromIndex.apply(p)) : p);
+}
 
 void LightPass::lookUpFrom(const FogGrid& built, const FogGrid& lookups)
 {

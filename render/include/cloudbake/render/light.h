@@ -69,6 +69,12 @@ public:
     // Optical depth towards the light from an index-space point (κ included); ≥ 0, finite.
     double opticalDepth(const Vec3& indexPos) const;
     double transmittance(const Vec3& indexPos) const;
+    // The bilinear mean of the four texels' transmittances e^{−τ}, not e^{−(bilinear τ)}: the
+    // mean of the light over the texel's footprint. Where a cloud's edge passes between the
+    // texels (a silver lining's rim: one texel's sun ray through the cloud, its neighbour's
+    // past it) e^{−mean τ} is far below the mean light (Jensen's inequality). The physical
+    // model's single scattering looks its sun up so.
+    double meanTransmittance(const Vec3& indexPos) const;
     // Take lookups in `lookups`' index space from now on (the pass was built on `built`, a
     // coarser level of detail of the same grid: marcher.h, LevelsOfDetail).
     void lookUpFrom(const FogGrid& built, const FogGrid& lookups);
