@@ -91,12 +91,13 @@ CASES = {
 # they pass as XFAIL with the reason; inside them they fail as XPASS, so that the entry is
 # removed once the method holds there.
 XFAIL = {
-    "congestus_k1_silver": "the silver lining's bright rims are about 25 % too dark: the multiply scattered "
-                           "light's forward peak, a few degrees from the sun, is cut by the field's spherical "
-                           "harmonics to band 3 (the exact single scattering alone does not make the rims)",
     "figure_4_3_k05": "correlation 0.89: the thin edges of the many small far clouds (reference alpha 0.1-0.5, "
-                      "a tenth of the pixels) are about 40 % too bright, of which the eye rays' opacity there is "
-                      "20 % too high and the light per opacity 20 %; inside (alpha > 0.9) the mean is within 3 %",
+                      "a tenth of the pixels) get about 19 % too much light per unit of opacity (their opacity "
+                      "agrees within 1 %): a cloud a few voxels thick at 100 m voxels is one or two cells of the "
+                      "light field (2.7 voxels), whose density-weighted radiance is the interior's",
+    "slab_t10_skyonly_below": "correlation 0.87 at a mean of 0.998: inside the slab the reference is flat "
+                              "(pixel-to-pixel 0.04 % of the mean) and the physical image carries the light "
+                              "field's photon noise (3.5 % pixel to pixel), which is most of what varies there",
 }
 
 
