@@ -107,6 +107,33 @@ TEST(LightPass, SlabBetweenSunAndProbeAttenuatesByBeerLambert)
 
 // Energy-conserving step integration: a homogeneous probe lit with τ_sun = 0 everywhere
 // (no light pass) gives L = albedo·E·p(μ)·(1 − T) exactly, for any step.
+// Under the edge of a dense block lit from straight above, swept across the edge: the mean of
+// the texels' transmittances follows the light of each point's own sun ray (a pass 8 times
+// finer), where e^{−(mean τ)} of the same texels darkens the texel the edge passes through.
+TEST(LightPass, MeanTransmittanceFollowsTheLightAcrossAnEdge)
+{
+    const double kappa = 1.0;  // optical depth 10 through the block
+    const FogGrid g = makeBoxes({{{0, 40, 0}, {31, 49, 15}, 1.0f}, {{0, 0, 0}, {63, 3, 15}, 0.01f}});
+    const Vec3 sun{0, 1, 0};
+    const LightPass coarse(g, sun, kappa, 2.0, 1), fine(g, sun, kappa, 0.25, 1);
+    double sumFine = 0, sumMean = 0, sumPlain = 0;
+    int n = 0;
+    for (double x = 20.05; x < 44.0; x += 0.1, ++n) {
+        const Vec3 p{x, 20.0, 7.6};
+        sumFine += fine.transmittance(p);
+        sumMean += coarse.meanTransmittance(p);
+        sumPlain += coarse.transmittance(p);
+        EXPECT_GE(coarse.meanTransmittance(p), coarse.transmittance(p) - 1e-12) << "x " << x;
+    }
+    ASSERT_GT(sumFine / n, 0.4);
+    const double errMean = std::fabs(sumMean / sumFine - 1.0), errPlain = std::fabs(sumPlain / sumFine - 1.0);
+    EXPECT_LT(errMean, 0.02) << "plain " << errPlain;
+    EXPECT_GT(errPlain, 2.0 * errMean);
+    // Away from the edge both lookups are the same light.
+    EXPECT_NEAR(coarse.meanTransmittance(Vec3{10, 20, 7.6}), coarse.transmittance(Vec3{10, 20, 7.6}), 1e-9);
+    EXPECT_NEAR(coarse.meanTransmittance(Vec3{50, 20, 7.6}), coarse.transmittance(Vec3{50, 20, 7.6}), 1e-9);
+}
+
 TEST(LightPass, StepIntegrationConservesEnergy)
 {
     const FogGrid probe = makeBoxes({kProbe});

@@ -392,11 +392,16 @@ int runRenderJob(const RenderJob& job)
         // at most the file's last) at 2^-k of the step: the same texels and lattice again.
         const int lightLevel = viewRead && levels.size() > 1 && view.lightLevel > 0 ? view.lightLevel : 1;
         const FogGrid& lightGrid = viewRead && levels.size() > 1 && view.lightLevel > 0 ? view.light : levels.size() > 1 ? levels[1] : grid;
-        // The physical model's single scattering is exact but for the pass's texels: at half
-        // their side, as at the rims of a cloud in front of the sun, where the light changes
-        // across one texel from the cloud's shadow to the open sun (the lookups stay every
-        // --shadow-step).
-        const double passStep = physical ? 0.5 * job.shadowStep : job.shadowStep;
+        // The physical model's single scattering is exact but for the pass's texels. Where one
+        // texel's side holds an optical depth above kThickTexel at the grid's densest voxel,
+        // the pass is built at half the side: there a cloud's rim in front of the sun goes from
+        // its shadow to the open sun within one texel (the silver lining's rims were 25 % too
+        // dark at 2 voxels). Thinner texels' mean transmittance (LightPass::meanTransmittance)
+        // is right to second order in their spread; their lookups stay every --shadow-step.
+        constexpr double kThickTexel = 4.0;
+        const Vec3 vs = grid.voxelSize();
+        const double texelTau = sp.kappa * double(grid.maxValue()) * job.shadowStep * (vs.x + vs.y + vs.z) / 3.0;
+        const double passStep = physical && texelTau > kThickTexel ? 0.5 * job.shadowStep : job.shadowStep;
         const bool coarseLight = levels.size() > 1 && passStep >= 2.0 && job.exportLight.empty();
         if (physical || sp.cast_shadows) {
             const double scale = std::exp2(double(lightLevel));

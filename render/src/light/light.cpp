@@ -58,6 +58,9 @@ double dot3(const Vec3& a, const Vec3& b) { return a.x * b.x + a.y * b.y + a.z *
 
 } // namespace
 
+// meanTransmittance: below this spread of the four texels' optical depths, e^{−mean τ}.
+constexpr double kMeanSpread = 0.05;
+
 struct LightPass::Impl {
     bool empty = true;
     // lookUpFrom(): lookups come in another grid's index space, mapped to this pass's.
@@ -118,12 +121,14 @@ struct LightPass::Impl {
         const double m = t / h, kf = double(floorToInt(m));
         const Texel* t0 = &tex[size_t(j + 1) * stride + size_t(i + 1)];
         const Texel* t1 = t0 + stride;
-        auto T = [&](const Texel* x) {
-            const double tau = texelTau(x, m, kf);
-            return tau > 0 ? std::exp(-tau) : 1.0;
-        };
-        const double T00 = T(t0), T10 = T(t0 + 1), T01 = T(t1), T11 = T(t1 + 1);
-        return std::min(1.0, (1 - wv) * ((1 - wu) * T00 + wu * T10) + wv * ((1 - wu) * T01 + wu * T11));
+        const double t00 = std::max(0.0, texelTau(t0, m, kf)), t10 = std::max(0.0, texelTau(t0 + 1, m, kf));
+        const double t01 = std::max(0.0, texelTau(t1, m, kf)), t11 = std::max(0.0, texelTau(t1 + 1, m, kf));
+        const double tau = (1 - wv) * ((1 - wu) * t00 + wu * t10) + wv * ((1 - wu) * t01 + wu * t11);
+        // Where the four differ by less than kMeanSpread the two means differ by less than
+        // spread²/8 of the light (0.03 %): one exponential instead of four.
+        if (std::max({t00, t10, t01, t11}) - std::min({t00, t10, t01, t11}) < kMeanSpread) return std::exp(-tau);
+        return std::min(1.0, (1 - wv) * ((1 - wu) * std::exp(-t00) + wu * std::exp(-t10)) +
+                                 wv * ((1 - wu) * std::exp(-t01) + wu * std::exp(-t11)));
     }
 
     double tauAt(const Vec3& p) const

@@ -43,12 +43,7 @@ private:
     GridSampler& mG;
     int64_t* mAcc;
     double p[3] = {0, 0, 0}, di[3] = {0, 0, 0}, s = 1.0;
-    double w[3] = {0, 0, 0}, wy[kShCoeffs] = {}, wz[kZonal] = {};
-    bool mSky = false;
-    // The tentative collisions' weights ρ/ρ_maj summed since the last deposit: between two
-    // scatterings in one cell the direction is the same, so they deposit once.
-    double mPending = 0.0;
-    int32_t mPendingSlot = -1;
+    double w[3] = {0, 0, 0}, wy[kShCoeffs] = {};
     int c[3] = {0, 0, 0};
     // The DDA from p in direction di within cell c: distance to the next face per axis.
     double tNext[3] = {0, 0, 0}, tDelta[3] = {0, 0, 0}, t = 0.0;
@@ -65,32 +60,12 @@ private:
         shBasis(dw, wy);
         const double wm = (w[0] + w[1] + w[2]) / 3.0;
         for (double& v : wy) v *= wm;
-        if (!mSky) {
-            zonalBasis(-dot(dw, mP.sunDir), wz);
-            for (double& v : wz) v *= wm;
-        }
-    }
-    // The pending deposits into their cell's sums, with the direction they were made in.
-    void flush()
-    {
-        if (mPendingSlot < 0) return;
-        const double r = mPending;
-        int64_t* A = mAcc + size_t(mPendingSlot) * kAcc;
-        if (!mSky) {
-            for (int k = 0; k < kShCoeffs; ++k) add(A + k, wy[k] * r);
-            for (int k = 0; k < kZonal; ++k) add(A + kZonalOffset + k, wz[k] * r);
-        } else {
-            for (int k = 0; k < kShCoeffs; ++k) add(A + kShCoeffs + k, wy[k] * r);
-            for (int k = 0; k < 3; ++k) add(A + 2 * kShCoeffs + k, w[k] * r);
-        }
-        mPending = 0.0;
-        mPendingSlot = -1;
     }
     bool enterLattice();
     void initDda();
     // Delta tracking through occupied cell `slot` up to tExit; true when the photon scattered
     // (its state then restarted there), and `dead` when its walk ended.
-    bool track(Rng& rng, int32_t slot, double tExit, bool& deposit, int& scatterings, Vec3& dw, uint64_t& collisions,
+    bool track(Rng& rng, int32_t slot, double tExit, bool sky, bool& deposit, int& scatterings, Vec3& dw, uint64_t& collisions,
                bool& dead);
     // Across an empty (super-)brick at once; false when the photon left the lattice.
     bool jump(int shift, double tExit, bool& jumped);
@@ -135,7 +110,7 @@ void PhotonWalk::initDda()
     }
 }
 
-bool PhotonWalk::track(Rng& rng, int32_t slot, double tExit, bool& deposit, int& scatterings, Vec3& dw,
+bool PhotonWalk::track(Rng& rng, int32_t slot, double tExit, bool sky, bool& deposit, int& scatterings, Vec3& dw,
                        uint64_t& collisions, bool& dead)
 {
     const double kappa = mP.kappa;
@@ -146,10 +121,7 @@ bool PhotonWalk::track(Rng& rng, int32_t slot, double tExit, bool& deposit, int&
     const double rhoToRatio = kappa / (s * sigma);
     for (;;) {
         const double dt = -std::log(1.0 - rng.next()) / sigma;
-        if (t + dt >= tExit) {
-            flush();
-            return false;
-        }
+        if (t + dt >= tExit) return false;
         t += dt;
         const double x[3] = {p[0] + di[0] * t, p[1] + di[1] * t, p[2] + di[2] * t};
         const float rho = mG.sample(x);
@@ -157,12 +129,16 @@ bool PhotonWalk::track(Rng& rng, int32_t slot, double tExit, bool& deposit, int&
         const double r = std::min(1.0, double(rho) * rhoToRatio);
         ++collisions;
         if (deposit) {
-            mPending += r;
-            mPendingSlot = slot;
+            int64_t* A = mAcc + size_t(slot) * kAcc;
+            if (!sky) {
+                for (int k = 0; k < kShCoeffs; ++k) add(A + k, wy[k] * r);
+            } else {
+                for (int k = 0; k < kShCoeffs; ++k) add(A + kShCoeffs + k, wy[k] * r);
+                for (int k = 0; k < 3; ++k) add(A + 2 * kShCoeffs + k, w[k] * r);
+            }
         }
         if (rng.next() < r) {
-            // A real collision: scatter (what was deposited before it, in the old direction).
-            flush();
+            // A real collision: scatter.
             if (++scatterings > kMaxScatterings) return dead = true;
             deposit = true;
             for (double& v : w) v *= mP.albedo;
@@ -223,9 +199,6 @@ void PhotonWalk::run(Rng& rng, Vec3 pos, Vec3 dir, const double w0[3], bool sky,
     setDir(dir);
     if (!enterLattice()) return;
     for (int k = 0; k < 3; ++k) w[k] = w0[k];
-    mSky = sky;
-    mPending = 0.0;
-    mPendingSlot = -1;
     bool deposit = sky;  // sun photons deposit only once they have scattered
     int scatterings = 0;
     initDda();
@@ -237,7 +210,7 @@ void PhotonWalk::run(Rng& rng, Vec3 pos, Vec3 dir, const double w0[3], bool sky,
         const int32_t slot = mL.brickFull[mL.brickIndex(c[0], c[1], c[2])] ? mL.slot[mL.slotIndex(c[0], c[1], c[2])] : -1;
         if (slot >= 0) {
             bool dead = false;
-            const bool scattered = track(rng, slot, tExit, deposit, scatterings, dw, collisions, dead);
+            const bool scattered = track(rng, slot, tExit, sky, deposit, scatterings, dw, collisions, dead);
             if (dead) return;
             if (scattered) continue;
         }

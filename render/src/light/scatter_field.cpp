@@ -24,7 +24,6 @@ ScatterField::ScatterField(const FogGrid& grid, const ScatterFieldParams& P)
 {
     const auto t0 = std::chrono::steady_clock::now();
     mSunColor = P.sunIrradiance;
-    mSunTravel = P.sunDir * -1.0;
     scatter::phaseMoments(P.phase, P.g, mMoment);
     if (grid.empty() || !(P.kappa > 0)) return;
     const FogGridData& d = grid.data();
@@ -81,7 +80,6 @@ void ScatterField::setCells(const std::vector<int64_t>& acc, const std::vector<f
             cl.sky[c] = float(double(A[kShCoeffs + c]) * sk);
         }
         for (int c = 0; c < 3; ++c) cl.skyRgb[c] = float(double(A[2 * kShCoeffs + c]) * sk);
-        for (int c = 0; c < kZonal; ++c) cl.zonal[c] = float(double(A[scatter::kZonalOffset + c]) * su);
     }
 }
 
@@ -137,8 +135,6 @@ ScatterField::Direction ScatterField::direction(const Vec3& wo) const
     scatter::shBasis(wo, d.y);
     for (int l = 0, k = 0; l < kShBands; ++l)
         for (int m = -l; m <= l; ++m, ++k) d.y[k] *= mMoment[l];
-    scatter::zonalBasis(dot(wo, mSunTravel), d.z);
-    for (int k = 0; k < kZonal; ++k) d.z[k] *= mMoment[kShBands + k];
     return d;
 }
 
@@ -167,7 +163,6 @@ Vec3 ScatterField::inscatter(const Vec3& p, const Direction& dir) const
             su += double(c.sun[j]) * dir.y[j];
             sk += double(c.sky[j]) * dir.y[j];
         }
-        for (int j = 0; j < kZonal; ++j) su += double(c.zonal[j]) * dir.z[j];
         den += w * double(c.mass);
         sun += w * su;
         sky += w * sk;

@@ -31,9 +31,6 @@
 //    trilinear tent reaches, and the field is divided by it: the density-weighted mean
 //    radiance that in-scattering at a cell's density sees. A mass-weighted 1-2-1 filter
 //    smooths the photon noise of optically thin cells (thick ones keep their own values).
-//    Sun photons also deposit the zonal harmonics of bands 4 to 15 about the sun's beam of
-//    their direction (kZonalBands): the forward cone of the light scattered a few times, which
-//    bands 0 to 3 cut (the silver lining of a cloud in front of the sun was 25 % too dark).
 //  - Lookup: trilinear over the eight cells around x, each weighted also by its density
 //    mass (cells outside the cloud drop out, so the cloud's edge does not average in the
 //    light of the empty air beside it), then in-scattering towards ω_o by Funk–Hecke: band l
@@ -59,12 +56,6 @@ namespace cloudbake::render {
 // The field's angular resolution: real spherical harmonics of bands 0 .. kShBands − 1.
 constexpr int kShBands = 4;
 constexpr int kShCoeffs = kShBands * kShBands;
-// And the sun's light on from there, bands kShBands .. kZonalBands − 1, by their zonal
-// harmonics about the sun's direction alone: light scattered once or a few times travels in a
-// cone about the sun's beam, as sharp as the phase function (g 0.7–0.9), which bands 0 to 3
-// cut off; that cone is nearly symmetric about the beam, so one coefficient per band holds it.
-constexpr int kZonalBands = 16;
-constexpr int kZonal = kZonalBands - kShBands;
 
 struct ScatterFieldParams {
     Vec3 sunDir;         // unit, towards the sun (world)
@@ -93,7 +84,6 @@ public:
     // minus the eye ray's direction): the SH basis there times the phase's moments. Once per ray.
     struct Direction {
         double y[kShCoeffs];
-        double z[kZonal];  // the sun's zonal bands there (zero: the field's bands 0 to 3 alone)
     };
     Direction direction(const Vec3& towardsEye) const;
     // L_ms (above) at an index-space point towards the Direction's ω_o. RGB radiance, ≥ 0.
@@ -108,7 +98,6 @@ private:
         float sun[kShCoeffs];  // ∫ L(ω) Y_lm(ω) dω per unit sun irradiance
         float sky[kShCoeffs];  // the same of the sky's mean channel
         float skyRgb[3];       // the sky's band 0 per channel (its colour)
-        float zonal[kZonal];   // the sun's bands kShBands.. about its beam, per unit irradiance
     };
     double mOrigin[3] = {0, 0, 0};  // index position of the lattice's corner
     double mInvCell = 1;
@@ -125,8 +114,7 @@ private:
     }
     std::vector<Cell> mCells;
     Vec3 mSunColor;
-    double mMoment[kZonalBands] = {1};  // the phase function's Legendre moments
-    Vec3 mSunTravel{0, -1, 0};          // the direction the sun's beam travels
+    double mMoment[kShBands] = {1, 0, 0, 0};  // the phase function's Legendre moments
     bool mEmpty = true;
     Stats mStats;
     // The deposits of the photon trace (light/photon_trace.h) as the cells' radiance sums.

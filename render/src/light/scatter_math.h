@@ -19,10 +19,8 @@ constexpr double kPi = 3.14159265358979323846;
 // Fixed point of the deposits: a photon's relative weight (≤ 1) times ρ/ρ_maj (≤ 1) in
 // units of 2^-32; a cell can take 2^31 full deposits before its sum could overflow.
 constexpr double kFixed = 4294967296.0;
-// Per cell: the sun's and the sky's (mean channel) SH coefficients, the sky's RGB band 0,
-// the sun's zonal bands (kZonalOffset on).
-constexpr int kZonalOffset = 2 * kShCoeffs + 3;
-constexpr int kAcc = kZonalOffset + kZonal;
+// Per cell: the sun's and the sky's (mean channel) SH coefficients, the sky's RGB band 0.
+constexpr int kAcc = 2 * kShCoeffs + 3;
 
 // splitmix64 as a stream: one per photon, seeded by its index, so that no photon's numbers
 // depend on which thread traces it or in what order.
@@ -66,18 +64,6 @@ inline void shBasis(const Vec3& d, double y[kShCoeffs])
     y[15] = -0.59004358992664352 * x * (x2 - 3.0 * y2);
 }
 
-// The zonal harmonics Y_l0(μ) = √((2l+1)/4π)·P_l(μ) of bands kShBands .. kZonalBands − 1 at
-// μ, the cosine to the zonal axis (Legendre's recurrence).
-inline void zonalBasis(double mu, double z[kZonal])
-{
-    double p0 = 1.0, p1 = mu;
-    for (int l = 1; l < kZonalBands - 1; ++l) {
-        const double p2 = ((2 * l + 1) * mu * p1 - l * p0) / (l + 1);
-        p0 = p1, p1 = p2;
-        if (l + 1 >= kShBands) z[l + 1 - kShBands] = std::sqrt((2 * (l + 1) + 1) / (4.0 * kPi)) * p2;
-    }
-}
-
 // Two unit vectors orthogonal to n and to each other (Duff et al. 2017).
 inline void basis(const Vec3& n, Vec3& a, Vec3& b)
 {
@@ -113,22 +99,21 @@ inline Vec3 samplePhase(format::PhaseFunction f, double g, const Vec3& in, Rng& 
 
 // The phase function's Legendre moments a_l = 2π ∫ p(μ) P_l(μ) dμ (a_0 = 1): in-scattering
 // multiplies a radiance field's band l by a_l (Funk-Hecke). Henyey-Greenstein's are g^l;
-// the others by quadrature (midpoint, 16384 steps: the forward peak of g 0.9 is some 0.01
-// wide in μ, and band 15 oscillates 15 times over [−1, 1]).
-inline void phaseMoments(format::PhaseFunction f, double g, double a[kZonalBands])
+// the others by quadrature (midpoint, 4096 steps: smooth integrands).
+inline void phaseMoments(format::PhaseFunction f, double g, double a[kShBands])
 {
-    constexpr int kSteps = 16384;
-    double sum[kZonalBands] = {};
+    constexpr int kSteps = 4096;
+    double sum[kShBands] = {};
     for (int i = 0; i < kSteps; ++i) {
         const double mu = -1.0 + (i + 0.5) * (2.0 / kSteps);
         const double p = phase(f, g, mu) * 2.0 * kPi * (2.0 / kSteps);
-        double Pl[kZonalBands + 1];
+        double Pl[kShBands + 1];
         Pl[0] = 1.0;
         Pl[1] = mu;
-        for (int l = 1; l < kZonalBands; ++l) Pl[l + 1] = ((2 * l + 1) * mu * Pl[l] - l * Pl[l - 1]) / (l + 1);
-        for (int l = 0; l < kZonalBands; ++l) sum[l] += p * Pl[l];
+        for (int l = 1; l < kShBands; ++l) Pl[l + 1] = ((2 * l + 1) * mu * Pl[l] - l * Pl[l - 1]) / (l + 1);
+        for (int l = 0; l < kShBands; ++l) sum[l] += p * Pl[l];
     }
-    for (int l = 0; l < kZonalBands; ++l) a[l] = sum[l] / sum[0];
+    for (int l = 0; l < kShBands; ++l) a[l] = sum[l] / sum[0];
 }
 
 // Deposits go to the tracing thread's own integer sums, added up at the end: integer
