@@ -93,8 +93,9 @@ CASES = {
 XFAIL = {
     "figure_4_3_k05": "correlation 0.89: the thin edges of the many small far clouds (reference alpha 0.1-0.5, "
                       "a tenth of the pixels) get about 19 % too much light per unit of opacity (their opacity "
-                      "agrees within 1 %); neither a sun pass twice as fine nor field cells of 1.8 voxels "
-                      "instead of 2.7 change that by more than 2 %: the cause is not found",
+                      "agrees within 1 %); 96 % of that light is the field's, whose cells of 2.7 voxels and "
+                      "smoothing account for some (1.8-voxel cells unsmoothed: 12 % too much, but correlation "
+                      "0.73 from photon noise); the rest is not found",
     "slab_t10_skyonly_below": "correlation 0.87 at a mean of 0.998: inside the slab the reference is flat "
                               "(pixel-to-pixel 0.04 % of the mean) and the physical image carries the light "
                               "field's photon noise (3.5 % pixel to pixel), which is most of what varies there",
