@@ -58,9 +58,6 @@ double dot3(const Vec3& a, const Vec3& b) { return a.x * b.x + a.y * b.y + a.z *
 
 } // namespace
 
-// meanTransmittance: below this spread of the four texels' optical depths, e^{−mean τ}.
-constexpr double kMeanSpread = 0.05;
-
 struct LightPass::Impl {
     bool empty = true;
     // lookUpFrom(): lookups come in another grid's index space, mapped to this pass's.
@@ -106,49 +103,47 @@ struct LightPass::Impl {
         return c0 + (m - kf) * (c1 - c0);
     }
 
-    // tauAt's lookup with the four texels' transmittances averaged instead (meanTransmittance).
-    double meanTransmittanceAt(const Vec3& p) const
+    // The optical depths of the four texels around p's projection at p's depth, and p's
+    // bilinear weights between them; false where p sees none (τ = 0).
+    bool corners(const Vec3& p, double c[4], double& wu, double& wv) const
     {
-        if (empty) return 1.0;
+        if (empty) return false;
         const double fu = (dot3(p, u) - u0) / h - 0.5, fv = (dot3(p, v) - v0) / h - 0.5;
         const double t = sFar - dot3(p, s);
-        if (!std::isfinite(fu) || !std::isfinite(fv) || !std::isfinite(t)) return 1.0;
-        if (fu < -1 || fv < -1 || fu > nu || fv > nv) return 1.0;
-        if (!(t > 0)) return 1.0;
+        if (!std::isfinite(fu) || !std::isfinite(fv) || !std::isfinite(t)) return false;
+        if (fu < -1 || fv < -1 || fu > nu || fv > nv || !(t > 0)) return false;
         const double iu = double(floorToInt(fu)), iv = double(floorToInt(fv));
-        const double wu = fu - iu, wv = fv - iv;
-        const int i = int(iu), j = int(iv);
+        wu = fu - iu, wv = fv - iv;
         const double m = t / h, kf = double(floorToInt(m));
-        const Texel* t0 = &tex[size_t(j + 1) * stride + size_t(i + 1)];
+        const Texel* t0 = &tex[size_t(int(iv) + 1) * stride + size_t(int(iu) + 1)];
         const Texel* t1 = t0 + stride;
-        const double t00 = std::max(0.0, texelTau(t0, m, kf)), t10 = std::max(0.0, texelTau(t0 + 1, m, kf));
-        const double t01 = std::max(0.0, texelTau(t1, m, kf)), t11 = std::max(0.0, texelTau(t1 + 1, m, kf));
-        const double tau = (1 - wv) * ((1 - wu) * t00 + wu * t10) + wv * ((1 - wu) * t01 + wu * t11);
-        // Where the four differ by less than kMeanSpread the two means differ by less than
-        // spread²/8 of the light (0.03 %): one exponential instead of four.
-        if (std::max({t00, t10, t01, t11}) - std::min({t00, t10, t01, t11}) < kMeanSpread) return std::exp(-tau);
-        return std::min(1.0, (1 - wv) * ((1 - wu) * std::exp(-t00) + wu * std::exp(-t10)) +
-                                 wv * ((1 - wu) * std::exp(-t01) + wu * std::exp(-t11)));
+        c[0] = texelTau(t0, m, kf), c[1] = texelTau(t0 + 1, m, kf), c[2] = texelTau(t1, m, kf), c[3] = texelTau(t1 + 1, m, kf);
+        return true;
+    }
+    static double bilinear(const double c[4], double wu, double wv)
+    {
+        return (1 - wv) * ((1 - wu) * c[0] + wu * c[1]) + wv * ((1 - wu) * c[2] + wu * c[3]);
     }
 
     double tauAt(const Vec3& p) const
     {
-        if (empty) return 0.0;
-        const double fu = (dot3(p, u) - u0) / h - 0.5, fv = (dot3(p, v) - v0) / h - 0.5;
-        const double t = sFar - dot3(p, s);
-        if (!std::isfinite(fu) || !std::isfinite(fv) || !std::isfinite(t)) return 0.0;
-        if (fu < -1 || fv < -1 || fu > nu || fv > nv) return 0.0;
-        if (!(t > 0)) return 0.0;
-        const double iu = double(floorToInt(fu)), iv = double(floorToInt(fv));
-        const double wu = fu - iu, wv = fv - iv;
-        const int i = int(iu), j = int(iv);
-        const double m = t / h, kf = double(floorToInt(m));
-        const Texel* t0 = &tex[size_t(j + 1) * stride + size_t(i + 1)];
-        const Texel* t1 = t0 + stride;
-        const double t00 = texelTau(t0, m, kf), t10 = texelTau(t0 + 1, m, kf);
-        const double t01 = texelTau(t1, m, kf), t11 = texelTau(t1 + 1, m, kf);
-        const double tau = (1 - wv) * ((1 - wu) * t00 + wu * t10) + wv * ((1 - wu) * t01 + wu * t11);
-        return tau > 0 ? tau : 0.0;
+        double c[4], wu = 0, wv = 0;
+        if (!corners(p, c, wu, wv)) return 0.0;
+        return std::max(0.0, bilinear(c, wu, wv));  // 0 for NaN too
+    }
+
+    // tauAt's lookup with the four texels' transmittances averaged instead (meanTransmittance).
+    double meanTransmittanceAt(const Vec3& p) const
+    {
+        double c[4], wu = 0, wv = 0;
+        if (!corners(p, c, wu, wv)) return 1.0;
+        for (double& x : c) x = std::max(0.0, x);
+        // Where the four differ by less than kSpread the two means differ by less than
+        // spread²/8 of the light (0.03 %): one exponential instead of four.
+        constexpr double kSpread = 0.05;
+        if (std::max({c[0], c[1], c[2], c[3]}) - std::min({c[0], c[1], c[2], c[3]}) < kSpread) return std::exp(-bilinear(c, wu, wv));
+        const double T[4] = {std::exp(-c[0]), std::exp(-c[1]), std::exp(-c[2]), std::exp(-c[3])};
+        return std::min(1.0, bilinear(T, wu, wv));
     }
 };
 
