@@ -4,7 +4,8 @@ The matrix spans optical depths from about 1 to 200 (cubes, a slab, the examples
 0.002 to 0.2, a field), the sun overhead, at the side, behind the camera and behind the
 cloud, sky-lit and sun-lit. For each case the grid is made here (pyopenvdb cubes and slabs,
 cloudbake bakes of the examples at a coarse voxel size), cloudrender renders a linear
-transparent EXR at twice the reference's size (box-filtered 2x2 down), and inside the cloud
+transparent EXR at four times the reference's size (filtered down with the reference's own
+pixel filter, Blackman-Harris 1.5 pixels wide), and inside the cloud
 (alpha > 0.1 in both) the Rec. 709 luminance must agree with the reference: mean within
 +-10 % and per-pixel Pearson correlation >= 0.9.
 
@@ -12,7 +13,8 @@ The references are made once with --make-references, by default with cloudrender
 unbiased path tracer (--lighting reference, 512 samples per pixel), with --tracer cycles by
 Blender Cycles (512 samples, 512 volume bounces), and stored small (float16 luminance and
 alpha, tests/render/physical_refs/NAME.npz) so that CTest needs neither. The cases after
-field_humilis_k02 were added after the method's constants were fixed (held out).
+field_humilis_k02 were added after the method's constants were fixed (held out); those after
+cube_t10_albedo09 before the forward peak and the thin edges were fixed (held out again).
 
     physical_matrix.py --cloudbake B --cloudrender R --examples DIR --work DIR
                        [--refs DIR] [--cases a,b] [--picture PNG] [--no-check]
@@ -44,8 +46,9 @@ def cam(pos, look, fov):
 
 # name: (grid, kappa, camera, sun direction or None (sky only), sun strength, background
 #        [, shading overrides: albedo, anisotropy_u])
-# grid: ("box", (sx, sy, sz) metres, voxel m) or ("bake", template, voxel m).
+# grid: ("box", (sx, sy, sz) metres, voxel m) or ("bake", template, voxel m[, seed]).
 SUN_5_DEG = [0.6, 0.0872, 0.795]  # elevation asin(0.0872 / |v|) = 5 degrees
+SUN_10_DEG_BEHIND = [0.1, 0.1772, -1]  # 10 degrees above the horizon, behind the clouds
 CASES = {
     "cube_t2_top_dim": (("box", (40, 40, 40), 1.0), 0.05, cam([0, 25, 150], [0, 0, 0], 25), [0.05, 1, 0.02], 4.0, DIM),
     "slab_t1_top_dim": (("box", (160, 8, 160), 1.0), 0.125, cam([0, 90, 260], [0, 0, 0], 40), [0.05, 1, 0.1], 4.0, DIM),
@@ -72,18 +75,30 @@ CASES = {
     "cube_t20_u05_side": (("box", (40, 40, 40), 1.0), 0.5, cam([0, 25, 150], [0, 0, 0], 25), [1, 0.2, 0.1], 4.0, BLUE, {"anisotropy_u": 0.5}),
     "cube_t10_u09_backlit": (("box", (40, 40, 40), 1.0), 0.25, cam([0, 25, 150], [0, 0, 0], 25), [0.3, 0.4, -1], 4.0, BLUE, {"anisotropy_u": 0.9}),
     "cube_t10_albedo09": (("box", (40, 40, 40), 1.0), 0.25, cam([0, 25, 150], [0, 0, 0], 25), [0.3, 0.6, 1], 4.0, BLUE, {"albedo": 0.9}),
+    # Held out a second time: written and their figures recorded before the silver lining's
+    # and figure 4.3's fixes were worked on, never tuned on.
+    "mediocris_s7_k05_side": (("bake", "cumulus_mediocris.json", 25, 7), 0.05, cam([0, 1700, 7000], [0, 1600, 0], 22), [1, 0.3, 0.2], 4.0, BLUE),
+    "humilis_k2_side": (("bake", "cumulus_humilis.json", 25), 0.2, cam([0, 1300, 6000], [0, 1300, 0], 25), [1, 0.5, 0.3], 4.0, BLUE),
+    "congestus_k002_top": (("bake", "cumulus_congestus.json", 50), 0.002, cam([0, 2500, 12000], [0, 2500, 0], 22), [0.1, 1, 0.2], 4.0, BLUE),
+    "field_humilis_s3_overhead": (("bake", "field_humilis.json", 40, 3), 0.03, cam([0, 2500, 14000], [0, 900, 0], 40), [0, 1, 0], 4.0, BLUE),
+    "slab_t10_skyonly_below": (("box", (160, 8, 160), 1.0), 1.25, cam([0, -90, 260], [0, 0, 0], 40), None, 0.0, BLUE),
+    "field_humilis_backlit10": (("bake", "field_humilis.json", 40), 0.05, cam([0, 2500, 14000], [0, 900, 0], 40), SUN_10_DEG_BEHIND, 4.0, BLUE),
+    "cube_t20_albedo099_u06": (("box", (40, 40, 40), 1.0), 0.5, cam([0, 25, 150], [0, 0, 0], 25), [0.6, 0.5, 1], 4.0, BLUE,
+                               {"albedo": 0.99, "anisotropy_u": 0.6}),
 }
 
 # Held-out cases the method does not yet meet, still run and reported: outside the bounds
 # they pass as XFAIL with the reason; inside them they fail as XPASS, so that the entry is
 # removed once the method holds there.
 XFAIL = {
-    "congestus_k1_silver": "the silver lining's bright rims are about 25 % too dark: the multiply scattered "
-                           "light's forward peak, a few degrees from the sun, is cut by the field's spherical "
-                           "harmonics to band 3 (the exact single scattering alone does not make the rims)",
     "figure_4_3_k05": "correlation 0.89: the thin edges of the many small far clouds (reference alpha 0.1-0.5, "
-                      "a tenth of the pixels) are about 40 % too bright, of which the eye rays' opacity there is "
-                      "20 % too high and the light per opacity 20 %; inside (alpha > 0.9) the mean is within 3 %",
+                      "a tenth of the pixels) get about 19 % too much light per unit of opacity (their opacity "
+                      "agrees within 1 %); 96 % of that light is the field's, whose cells of 2.7 voxels and "
+                      "smoothing account for some (1.8-voxel cells unsmoothed: 12 % too much, but correlation "
+                      "0.73 from photon noise); the rest is not found",
+    "slab_t10_skyonly_below": "correlation 0.87 at a mean of 0.998: inside the slab the reference is flat "
+                              "(pixel-to-pixel 0.04 % of the mean) and the physical image carries the light "
+                              "field's photon noise (3.5 % pixel to pixel), which is most of what varies there",
 }
 
 
@@ -124,9 +139,27 @@ def read_exr(path):
     return a
 
 
-def downsample2(img):
-    h, w = img.shape[0] // 2, img.shape[1] // 2
-    return img[:2 * h, :2 * w].reshape(h, 2, w, 2, -1).mean(axis=(1, 3))
+# The reference's pixel filter: a Blackman-Harris window 1.5 pixels wide (cloudrender
+# --lighting reference, as Cycles' film). The image compared with it is rendered at SUPER
+# times its size, one ray per pixel, and filtered the same way: a 2x2 box instead made the
+# thin edges' alpha 20-25 % higher than the reference's and the next ring's 8 % lower, which
+# was no error of the light.
+SUPER = 4
+FILTER_WIDTH = 1.5
+
+
+def pixel_filter(img, f=SUPER, width=FILTER_WIDTH):
+    """img at f times the size, filtered down with the reference's window (separable)."""
+    off = (np.arange(-2 * f, 2 * f) + 0.5) / f  # sub-pixel centres about the pixel's centre
+    t = off / width + 0.5
+    w = np.where(np.abs(off) < width / 2, 0.35875 - 0.48829 * np.cos(2 * np.pi * t) + 0.14128 * np.cos(4 * np.pi * t)
+                 - 0.01168 * np.cos(6 * np.pi * t), 0.0)
+    w = np.maximum(w, 0.0) / np.maximum(w, 0.0).sum()
+    h, wd = img.shape[0] // f, img.shape[1] // f
+    # Pixel i's centre is between samples i*f + f/2 - 1 and i*f + f/2: tap k is sample i*f + f/2 - 2f + k.
+    pad = np.pad(img, ((2 * f, 2 * f), (2 * f, 2 * f), (0, 0)), mode="edge")
+    rows = sum(w[k] * pad[f // 2 + k:f // 2 + k + h * f:f] for k in range(len(w)) if w[k] > 0)
+    return sum(w[k] * rows[:, f // 2 + k:f // 2 + k + wd * f:f] for k in range(len(w)) if w[k] > 0)
 
 
 def prepare(name, args):
@@ -139,7 +172,8 @@ def prepare(name, args):
         if spec[0] == "box":
             make_box(vdb, spec[1], spec[2])
         else:
-            run([args.cloudbake, os.path.join(args.examples, spec[1]), "-o", vdb, "--voxel-size", str(spec[2]), "--quiet"])
+            seed = ["--seed", str(spec[3])] if len(spec) > 3 else []
+            run([args.cloudbake, os.path.join(args.examples, spec[1]), "-o", vdb, "--voxel-size", str(spec[2]), "--quiet"] + seed)
     # The scene file's schema wants clouds; the renderers read the grid given instead.
     template = os.path.abspath(os.path.join(args.examples, spec[1] if spec[0] == "bake" else "cumulus_humilis.json"))
     scene = {"cloudbake": 1, "clouds": [{"template": template}], "camera": dict(camera, resolution=[WIDTH, HEIGHT]),
@@ -183,17 +217,18 @@ def compare(name, args, extra):
     work, vdb, scene, kappa = prepare(name, args)
     ref = np.load(os.path.join(args.refs, name + ".npz"))
     out = os.path.join(work, "cloudrender.exr")
-    r = run([args.cloudrender, vdb, "--scene", scene, "--res", "%dx%d" % (2 * WIDTH, 2 * HEIGHT), "--transparent",
+    res = "%dx%d" % (SUPER * WIDTH, SUPER * HEIGHT)
+    r = run([args.cloudrender, vdb, "--scene", scene, "--res", res, "--transparent",
              "-o", out, "--threads", str(args.threads), "--samples", "1"] + extra)
     secs = float(r.stderr.split(" in ")[1].split()[0].rstrip("s")) if " in " in r.stderr else float("nan")
     if os.environ.get("CLOUDBAKE_PHYSICAL_THREADS_CHECK"):
         # Deterministic: the same bytes for one thread as for several.
         one = os.path.join(work, "cloudrender_1thread.exr")
-        run([args.cloudrender, vdb, "--scene", scene, "--res", "%dx%d" % (2 * WIDTH, 2 * HEIGHT), "--transparent",
+        run([args.cloudrender, vdb, "--scene", scene, "--res", res, "--transparent",
              "-o", one, "--threads", "1", "--samples", "1"] + extra)
         if not np.array_equal(read_exr(one), read_exr(out)):
             raise AssertionError("%s: --threads 1 and --threads %d differ" % (name, args.threads))
-    A = downsample2(read_exr(out))
+    A = pixel_filter(read_exr(out))
     la_img = A[..., :3] @ LUMA
     lb_img = ref["lum"].astype(np.float64)
     mask = (A[..., 3] > 0.1) & (ref["alpha"].astype(np.float64) > 0.1)
