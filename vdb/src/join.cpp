@@ -89,7 +89,8 @@ public:
         if (!t.stubOf.empty()) t.stubOf.resize(t.leafCount, -1);
         out.leavesDecoded = 0;
         out.bytesDecoded = 0;
-        for (const FogGridData* g : mGrids) out.bytesDecoded += g->bytesDecoded;
+        out.leavesInFile = 0;
+        for (const FogGridData* g : mGrids) out.bytesDecoded += g->bytesDecoded, out.leavesInFile += g->leavesInFile;
         for (size_t i = 0; i < t.leafCount; ++i) out.leavesDecoded += t.decoded(i);
         summarizeTree(chunks, out);
     }

@@ -101,7 +101,7 @@ Bytes readAllBytes(const std::string& path)
         const int err = errno;
         ::close(fd);
         if (p == MAP_FAILED) throwInput(path + ": cannot read: " + std::strerror(err));
-        ::madvise(p, bytes.n, MADV_WILLNEED);  // read ahead: the walks go through it in order
+        // Read ahead grid by grid (decode), not the whole file: a view may skip most of it.
         bytes.mapped = std::unique_ptr<void, Unmap>(p, Unmap{bytes.n});
         return bytes;
     }
@@ -230,7 +230,7 @@ GridFile& GridFile::operator=(GridFile&&) noexcept = default;
 const FileInfo& GridFile::info() const { return mImpl->info; }
 const std::vector<std::string>& GridFile::uniqueNames() const { return mImpl->uniqueNames; }
 
-void GridFile::decode(size_t index, FogGridData& out, const LeafSelect* select) const
+void GridFile::decode(size_t index, FogGridData& out, const LeafSelect* select, Refused refused) const
 {
     const Impl& m = *mImpl;
     const std::string& path = m.info.path;
@@ -248,6 +248,7 @@ void GridFile::decode(size_t index, FogGridData& out, const LeafSelect* select) 
             throwLimit(path + ": grid '" + chosen.info.name + "' needs about " + formatBytes(need) + " in memory, more than half of this machine's " +
                        formatBytes(double(mem)));
         decodeGuarded(path, chosen.info.name, list, out, [&](FogGridData& d) { decodeNanoGrid(m.bytes.data(), chosen, d); });
+        out.leavesInFile = out.tree.leafCount;
         return;
     }
     const GridRecord& chosen = m.archive.grids[index];
@@ -267,6 +268,12 @@ void GridFile::decode(size_t index, FogGridData& out, const LeafSelect* select) 
     }
     const uint8_t* data = m.bytes.data();
     const size_t size = m.bytes.size();
+    if (m.bytes.mapped && chosen.endPos > chosen.gridPos && uint64_t(chosen.endPos) <= size) {
+        // The walks go through the grid's bytes in order: read them ahead.
+        const uintptr_t page = uintptr_t(::sysconf(_SC_PAGESIZE));
+        const uintptr_t from = (reinterpret_cast<uintptr_t>(data) + uintptr_t(chosen.gridPos)) / page * page;
+        ::madvise(reinterpret_cast<void*>(from), reinterpret_cast<uintptr_t>(data) + uintptr_t(chosen.endPos) - from, MADV_WILLNEED);
+    }
     decodeGuarded(path, chosen.info.name, list, out, [&](FogGridData& d) {
         GridRecord g = chosen;
         // A stream's grids were walked (and counted) when the archive was read.
@@ -280,7 +287,8 @@ void GridFile::decode(size_t index, FogGridData& out, const LeafSelect* select) 
         // whose leaf room is address space only).
         if (!select) check(treeBytes(counts), counts.leafNodes);
         g = chosen;
-        const TreePlan plan = planTree(data, g, counts, d, /*noReserve=*/select != nullptr);
+        TreePlan plan = planTree(data, g, counts, d, /*noReserve=*/select != nullptr);
+        d.leavesInFile = plan.chunks.size();
         std::vector<uint8_t> keep;
         if (select) {
             keep.resize(plan.chunks.size());
@@ -291,7 +299,12 @@ void GridFile::decode(size_t index, FogGridData& out, const LeafSelect* select) 
             }
             check(treeBytes(counts, kept), kept);
         }
-        decodeLeaves(data, plan, d, select ? &keep : nullptr);
+        if (select && refused == Refused::Drop) {
+            dropLeaves(plan, d.tree, keep);
+            decodeLeaves(data, plan, d);
+        } else {
+            decodeLeaves(data, plan, d, select ? &keep : nullptr);
+        }
     });
 }
 

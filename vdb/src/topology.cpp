@@ -345,6 +345,47 @@ void decodeLeaves(const uint8_t* data, const TreePlan& plan, FogGridData& out, c
     summarizeTree(chunks, out);
 }
 
+void dropLeaves(TreePlan& plan, FogTree& tree, const std::vector<uint8_t>& keep)
+{
+    std::vector<int32_t> to(keep.size(), -1);
+    size_t n = 0;
+    for (size_t i = 0; i < keep.size(); ++i)
+        if (keep[i]) to[i] = int32_t(n), plan.chunks[n++] = plan.chunks[i];
+    plan.chunks.resize(n);
+    plan.chunks.shrink_to_fit();
+    for (const FogTree::RootEntry& e : tree.root) {
+        if (e.upper < 0) continue;
+        FogTree::Upper& up = tree.uppers[size_t(e.upper)];
+        for (uint32_t a = 0; a < UpperLevel::kCount; ++a) {
+            if (up.child[a] < 0) continue;
+            FogTree::Lower& low = tree.lowers[size_t(up.child[a])];
+            uint64_t childMask[LowerLevel::kMaskWords] = {}, valueMask[LowerLevel::kMaskWords] = {};
+            bool any = false;
+            for (uint32_t b = 0; b < LowerLevel::kCount; ++b) {
+                const uint64_t bitb = uint64_t(1) << (b & 63);
+                if (low.child[b] >= 0) {
+                    low.child[b] = to[size_t(low.child[b])];
+                    if (low.child[b] < 0) {
+                        low.tile[b] = tree.background;
+                        continue;
+                    }
+                    childMask[b >> 6] |= bitb, valueMask[b >> 6] |= bitb;
+                    any = true;
+                } else if (FogTree::bit(low.tileActive, b)) {
+                    valueMask[b >> 6] |= bitb;
+                    any = true;
+                } else {
+                    any = any || low.tile[b] != tree.background;
+                }
+            }
+            setLowerMasks(low, childMask, valueMask);
+            // Unlinked, it is not met again (a join copies only linked nodes).
+            if (!any) up.child[a] = -1, up.tile[a] = tree.background;
+        }
+    }
+    tree.leafCount = n;
+}
+
 void summarizeTree(const std::vector<LeafChunk>& chunks, FogGridData& out)
 {
     FogTree& tree = out.tree;

@@ -52,6 +52,12 @@ TreePlan planTree(const uint8_t* data, GridRecord& g, const TreeCounts& counts, 
 // FogTree::stubOf), and out's active count, index and node boxes and maximum value.
 void decodeLeaves(const uint8_t* data, const TreePlan& plan, FogGridData& out, const std::vector<uint8_t>* keep = nullptr);
 
+// The leaves whose `keep` byte is clear left out of the tree (before decodeLeaves, which then
+// decodes every leaf left): their lower node's slot a background tile, a lower node left
+// with nothing a background tile of its upper node; plan.chunks and the leaf indices
+// compacted in tree order.
+void dropLeaves(TreePlan& plan, FogTree& tree, const std::vector<uint8_t>& keep);
+
 // The active count, index and node boxes and maximum value of a built tree whose leaf i
 // lies at chunks[i].origin (decodeLeaves' last step; the NanoVDB reader's too).
 void summarizeTree(const std::vector<LeafChunk>& chunks, FogGridData& out);

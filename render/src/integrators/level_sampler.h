@@ -11,7 +11,9 @@
 // (v_l: level l's voxel along the ray), so the work falls with the distance, and skips empty
 // space by the DDA over level 0's tree (the tightest: a coarse level's leaves hold the gaps
 // between clouds), its spans widened by the ramps of the coarsest level read. Before B_0
-// (L < 0) level 0 alone, on its own lattice.
+// (L < 0) level 0 alone, on its own lattice. When the finer levels hold only the leaves the
+// view samples (lod_levels.h), the DDA runs over the first level that holds them all (the
+// skip level): its leaves cover the finer ones', so the samples with a density are the same.
 // Deterministic: every position depends on the ray only.
 #pragma once
 
@@ -30,7 +32,9 @@ namespace cloudbake::render {
 class LevelSampler {
 public:
     // `levels[0]` is the grid rendered, `levels[l]` its level l (consecutive, at least two).
-    LevelSampler(const std::vector<FogGrid>& levels, double pixelAngle, double bias) : mTheta(pixelAngle), mBias(bias)
+    // `skip`: the level whose DDA skips the empty space (0: level 0's).
+    LevelSampler(const std::vector<FogGrid>& levels, double pixelAngle, double bias, int skip = 0)
+        : mTheta(pixelAngle), mBias(bias), mSkip(std::max(0, std::min(skip, int(levels.size()) - 1)))
     {
         for (const FogGrid& g : levels) mSamplers.push_back(std::make_unique<GridSampler>(g));
     }
@@ -40,8 +44,8 @@ public:
     GridSampler& sampler(int level) { return *mSamplers[size_t(level)]; }
 
     // One ray: visit(tw, rho, ds, leaf) for every sample with rho > 0 at world distance tw <
-    // tMax (ds: its world length; leaf: level 0's leaf whose widened span holds it, −1 for a
-    // tile), in ray order, until visit returns false. `used` gets the bit
+    // tMax (ds: its world length; leaf: the skip level's leaf whose widened span holds it, −1
+    // for a tile), in ray order, until visit returns false. `used` gets the bit
     // of every level a sample read.
     template <typename Visit>
     void walk(const Ray& wr, double tMax, double step, uint64_t& samples, uint32_t& used, Visit&& visit)
@@ -67,8 +71,12 @@ public:
             // between clouds). Its spans are widened by the ramps of the coarsest level read:
             // level l's trilinear support reaches 1.5 of its voxels, 1.5·2^l of level 0's,
             // past level 0's active voxels.
-            const int c = 0;
-            const double pad = kSpanPadding * std::exp2(double(blend ? l + 1 : l));
+            // With a skip level S (finer levels partial), band l < S runs over level l's DDA:
+            // level l holds every leaf where the band samples it (and its leaves hold level 0's:
+            // a coarse voxel is active where one of its children is); the bands from S on over
+            // S's. The same world padding is 2^-c as many of level c's voxels.
+            const int c = mSkip > 0 ? std::min(l, mSkip) : 0;
+            const double pad = kSpanPadding * std::exp2(double(blend ? l + 1 : l) - double(c));
             GridSampler& gc = sampler(c);
             if (gc.empty) continue;
             const Level& rc = lv[c];
@@ -76,7 +84,8 @@ public:
             const double o[3] = {rc.o[0], rc.o[1], rc.o[2]}, dn[3] = {rc.d[0] * inv, rc.d[1] * inv, rc.d[2] * inv};
             // Clipped to the coarser level's box, which holds both levels' ramps (in world
             // units, then level 0's index units).
-            const int cb = std::min(l + 1, n - 1);
+            // (With a skip level, the first level whose box is whole.)
+            const int cb = std::max(std::min(l + 1, n - 1), mSkip);
             const Level& rb = lv[cb];
             const double invb = 1.0 / rb.len;
             const double ob[3] = {rb.o[0], rb.o[1], rb.o[2]}, db[3] = {rb.d[0] * invb, rb.d[1] * invb, rb.d[2] * invb};
@@ -88,7 +97,9 @@ public:
             const double h = step / lv[l].len;  // world length per sample of band l (level l's --step)
             double kNext = -kInf;  // within a segment; segments do not overlap
             bool go = true;
-            gc.traverse(o, dn, t0, t1, [&](double ta, double tb, int32_t leaf) {
+            gc.traverse(o, dn, t0, t1, [&](double ta, double tb, int32_t leafC) {
+                // The leaf given on is the skip level's, which the cloud boxes index.
+                const int32_t leaf = c == mSkip || leafC < 0 ? leafC : skipLeaf(c, o, dn, 0.5 * (ta + tb));
                 // The span in world units, widened for the trilinear ramps, within the band.
                 const double s0 = std::max(lo, (ta - pad) * inv), s1 = std::min(hi, (tb + pad) * inv);
                 double k = std::max(kNext, std::ceil(s0 / h - 0.5));
@@ -128,6 +139,17 @@ private:
         double len;         // |d|: index units per world unit along the ray
     };
     double bandStart(int l, double v0) const { return v0 * std::exp2(double(l) - mBias) / mTheta; }
+    // The skip level's leaf that holds level c's position o + t·dir (its index axes are level
+    // c's, 2^(S−c) times as wide), or −1.
+    int32_t skipLeaf(int c, const double o[3], const double dir[3], double t)
+    {
+        const double k = std::exp2(double(c - mSkip));
+        int32_t p[3];
+        for (int a = 0; a < 3; ++a) p[a] = int32_t(std::floor((o[a] + t * dir[a]) * k));
+        GridSampler& s = sampler(mSkip);
+        const FogTree::Leaf* leaf = s.acc.probeLeaf(p[0], p[1], p[2]);
+        return leaf ? int32_t(leaf - s.tree.leaves) : -1;
+    }
     float sampleAt(int l, const Level& r, double t)
     {
         const double p[3] = {r.o[0] + t * r.d[0], r.o[1] + t * r.d[1], r.o[2] + t * r.d[2]};
@@ -135,6 +157,7 @@ private:
     }
 
     double mTheta, mBias;
+    int mSkip = 0;
     std::vector<std::unique_ptr<GridSampler>> mSamplers;
 };
 

@@ -34,7 +34,7 @@ struct Marcher::Impl {
         : g(grid), density(g, motion), d(grid.data()), kappa(kappa_), step(step_), empty(grid.empty()), light(light_)
     {
         if (lod && lod->levels && lod->levels->size() > 1)
-            levels = std::make_unique<LevelSampler>(*lod->levels, lod->pixelAngle, lod->bias);
+            levels = std::make_unique<LevelSampler>(*lod->levels, lod->pixelAngle, lod->bias, lod->skipLevel);
         if (!empty) {
             const BBox3 wb = d.worldBBox;
             yMin = wb.min.y;
@@ -149,7 +149,7 @@ struct Marcher::Impl {
             } else {
                 double y0 = yMin, yI = yInv;
                 if (clouds) {
-                    // The cloud of level 0's span, as march() takes it.
+                    // The cloud of the span (level 0's, or the skipping level's), as march() takes it.
                     const int32_t c = leaf >= 0 ? clouds->leafCloud[size_t(leaf)] : -1;
                     y0 = c >= 0 ? clouds->yMin[size_t(c)] : clouds->gridYMin;
                     yI = c >= 0 ? clouds->yInv[size_t(c)] : clouds->gridYInv;

@@ -262,7 +262,10 @@ int runRenderJob(const RenderJob& job)
         // --shadow-step of 2^k voxels or more.
         const int fullLevel =
             !resolved.shading.cast_shadows ? -1 : std::max(0, int(std::floor(std::log2(std::min(job.shadowStep, 65536.0)) + 1e-9)));
-        view = loadForView(one, inputsOf(job), job.gridName, frameCamera(resolved.camera, BBox3()), job.lodBias, fullLevel);
+        // Nothing marches level 0 alone but a sea's reflections: without a sea the finer levels
+        // keep only what the view samples of them.
+        view = loadForView(one, inputsOf(job), job.gridName, frameCamera(resolved.camera, BBox3()), job.lodBias, fullLevel,
+                           /*dropFiner=*/!resolved.ocean);
         opened.reset();
     }
     // κ from the grid's densest line of sight (below) needs every leaf of level 0: a foreign
@@ -382,7 +385,10 @@ int runRenderJob(const RenderJob& job)
                 if (t.joinable()) t.join();
             }
         } joiner{oceanThread};
-        const CloudBoxes clouds = findClouds(grid);
+        // The skip level's leaves index the cloud boxes where the finer levels hold only what
+        // the view samples (lod_levels.h).
+        const bool skipping = viewRead && view.skipLevel > 0 && levels.size() > size_t(view.skipLevel);
+        const CloudBoxes clouds = findClouds(skipping ? view.skip : grid);
         std::unique_ptr<LightPass> sunPass;
         // With levels of detail and texels of 2 voxels or more, the sun pass marches level 1
         // at half the step: the same texels and lattice, a quarter of the leaves (its
@@ -467,6 +473,7 @@ int runRenderJob(const RenderJob& job)
             ro.lod.levels = &levels;
             ro.lod.pixelAngle = pixelAngle(camera);
             ro.lod.bias = job.lodBias;
+            ro.lod.skipLevel = skipping ? view.skipLevel : 0;
             if (blur) {
                 ro.motion.velocity = &velocity;
                 ro.motion.shutterSeconds = resolved.camera.shutter / fps;
@@ -482,6 +489,9 @@ int runRenderJob(const RenderJob& job)
                         (viewRead && view.leaves > view.leavesDecoded
                              ? " (decoded " + formatCount(double(view.leavesDecoded)) + " of " + formatCount(double(view.leaves)) + " leaves, " +
                                    formatCount(double(view.level0Decoded)) + " of level 0's " + formatCount(double(view.level0Leaves)) + "; " +
+                                   (skipping ? "level 0 kept " + formatCount(double(view.level0Kept)) + ", walked in " +
+                                                   std::to_string(view.level0Read) + " of " + std::to_string(view.sources) + " files; "
+                                             : std::string()) +
                                    formatBytes(double(view.bytesDecoded)) + ")"
                              : std::string()) +
                         ", " + formatCount(double(img.samples)) + " samples" + antialiasing(img) + ", in " + formatSeconds(seconds(t0, tWritten)) +

@@ -161,11 +161,27 @@ FogGrid loadFogGrid(const vdb::GridFile& file, const std::string& gridName) { re
 
 FogGrid loadFogGrid(const vdb::GridFile& file, const std::string& gridName, const std::function<vdb::LeafSelect(const GridInfo&)>& selectFor)
 {
+    return loadFogGrid(file, gridName, selectFor, nullptr);
+}
+
+FogGrid loadFogGrid(const vdb::GridFile& file, const std::string& gridName, const std::function<vdb::LeafSelect(const GridInfo&)>& selectFor,
+                    const std::function<bool(const GridInfo&, vdb::Refused&)>& skip)
+{
+    vdb::Refused refused = vdb::Refused::Stub;
     const size_t chosen = chooseGrid(file.info().path, file.grids(), file.uniqueNames(), gridName);
     auto data = std::make_shared<FogGridData>();
-    if (selectFor) {
-        const vdb::LeafSelect select = selectFor(file.grids()[chosen]);
-        file.decode(chosen, *data, select ? &select : nullptr);
+    const GridInfo& info = file.grids()[chosen];
+    if (skip && skip(info, refused) && info.hasTransform) {
+        // Nothing of it is needed: its description gives the transform, the tree stays empty.
+        data->path = file.info().path;
+        data->name = info.name;
+        data->info = info;
+        data->fileGrids = file.grids();
+        data->indexToWorld = info.indexToWorld;
+        data->tree.allocate(0, 0, 0);
+    } else if (selectFor) {
+        const vdb::LeafSelect select = selectFor(info);
+        file.decode(chosen, *data, select ? &select : nullptr, refused);
     } else {
         file.decode(chosen, *data);
     }

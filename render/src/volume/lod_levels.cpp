@@ -5,7 +5,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <memory>
+#include <stdexcept>
 
 namespace cloudbake::render {
 namespace {
@@ -16,30 +18,53 @@ constexpr double kHuge = 1e300;
 
 std::string levelName(const FogGrid& grid, int level) { return grid.name() + "_level_" + std::to_string(level); }
 
-// The leaves of a level (transform `indexToWorld`) that a view from `eye` samples: L(t) =
-// log2(t·θ / v₀) + bias within (lo, hi) somewhere on the leaf's box widened by two voxels
-// (a trilinear sample reads one voxel beyond its cell; the other for rounding). v₀: level
-// 0's voxel, its smallest and largest axes bounding L from both sides.
-vdb::LeafSelect viewSelect(const Vec3& eye, double theta, double bias, double v0Min, double v0Max, const Affine& indexToWorld, double lo,
-                           double hi)
+// The index-space boxes of a level (transform `indexToWorld`) that a view from `eye`
+// samples: L(t) = log2(t·θ / v₀) + bias within (lo, hi) somewhere on the box. v₀: level 0's
+// voxel, its smallest and largest axes bounding L from both sides.
+using BoxSelect = std::function<bool(const double lo[3], const double hi[3])>;
+BoxSelect viewBox(const Vec3& eye, double theta, double bias, double v0Min, double v0Max, const Affine& indexToWorld, double lo, double hi)
 {
-    return [=](const int32_t o[3]) {
+    return [=](const double a[3], const double b[3]) {
         BBox3 box;
-        for (int c = 0; c < 8; ++c) {
-            const Vec3 p(o[0] + ((c & 1) ? 10.0 : -2.0), o[1] + ((c & 2) ? 10.0 : -2.0), o[2] + ((c & 4) ? 10.0 : -2.0));
-            box.expand(indexToWorld.apply(p));
-        }
+        for (int c = 0; c < 8; ++c) box.expand(indexToWorld.apply(Vec3((c & 1) ? b[0] : a[0], (c & 2) ? b[1] : a[1], (c & 4) ? b[2] : a[2])));
         double near2 = 0.0, far2 = 0.0;
         const double e[3] = {eye.x, eye.y, eye.z}, bmin[3] = {box.min.x, box.min.y, box.min.z}, bmax[3] = {box.max.x, box.max.y, box.max.z};
-        for (int a = 0; a < 3; ++a) {
-            const double d = e[a] < bmin[a] ? bmin[a] - e[a] : e[a] > bmax[a] ? e[a] - bmax[a] : 0.0;
-            const double f = std::max(std::abs(e[a] - bmin[a]), std::abs(e[a] - bmax[a]));
+        for (int k = 0; k < 3; ++k) {
+            const double d = e[k] < bmin[k] ? bmin[k] - e[k] : e[k] > bmax[k] ? e[k] - bmax[k] : 0.0;
+            const double f = std::max(std::abs(e[k] - bmin[k]), std::abs(e[k] - bmax[k]));
             near2 += d * d, far2 += f * f;
         }
         const double lNear = near2 > 0 ? std::log2(std::sqrt(near2) * theta / v0Max) + bias : -kHuge;
         const double lFar = far2 > 0 ? std::log2(std::sqrt(far2) * theta / v0Min) + bias : -kHuge;
         return lNear < hi && lFar > lo;
     };
+}
+
+// A leaf at origin o: its box widened by two voxels (a trilinear sample reads one voxel
+// beyond its cell; the other for rounding).
+vdb::LeafSelect leafSelect(BoxSelect box)
+{
+    return [box = std::move(box)](const int32_t o[3]) {
+        const double a[3] = {o[0] - 2.0, o[1] - 2.0, o[2] - 2.0}, b[3] = {o[0] + 10.0, o[1] + 10.0, o[2] + 10.0};
+        return box(a, b);
+    };
+}
+
+// A grid none of whose leaves the box select accepts: its claimed box of active voxels,
+// out to its leaves' bounds and widened as a leaf's.
+bool noLeafSelected(const BoxSelect& box, const GridInfo& g)
+{
+    if (!g.hasBox || g.boxMin[0] > g.boxMax[0] || g.boxMin[1] > g.boxMax[1] || g.boxMin[2] > g.boxMax[2]) return false;
+    double a[3], b[3];
+    for (int k = 0; k < 3; ++k) a[k] = double(vdb::LeafLevel::originOf(g.boxMin[k])) - 2.0, b[k] = double(vdb::LeafLevel::originOf(g.boxMax[k])) + 10.0;
+    return !box(a, b);
+}
+
+// The grid of a joined level, held here alone, to amend.
+FogGridData& held(FogGrid& g)
+{
+    if (!g.sole()) throw std::logic_error("lod_levels: a level shared before it is complete");
+    return const_cast<FogGridData&>(g.data());
 }
 
 } // namespace
@@ -97,43 +122,69 @@ std::vector<FogGrid> loadLevels(const vdb::GridFile& file, const FogGrid& grid, 
 }
 
 ViewGrids loadForView(const vdb::GridFile* file, const std::vector<std::string>& paths, const std::string& gridName, const Camera& camera,
-                      double bias, int fullLevel)
+                      double bias, int fullLevel, bool dropFiner)
 {
     const double theta = pixelAngle(camera);
     const size_t sources = file ? 1 : paths.size();
     std::vector<std::vector<FogGrid>> perLevel;  // [level][source]
-    int count = 0;
+    int count = 0, skip = 0;
+    uint64_t claimed = 0;  // level 0's active voxels as the files give them
+    bool allClaimed = true;
     for (size_t s = 0; s < sources; ++s) {
         // One tile's file at a time: its bytes go once its grids are decoded.
         std::unique_ptr<vdb::GridFile> opened;
         if (!file) opened = std::make_unique<vdb::GridFile>(paths[s]);
         const vdb::GridFile& f = file ? *file : *opened;
         double v0Min = 0, v0Max = 0;
-        int n = 0;
-        // Level 0's voxel and the file's level count from the chosen grid's description.
+        int n = 0, full = -1, coarse = 0;
+        // Level 0's voxel, the file's level count, the level decoded everywhere and the one
+        // that gives the cloud boxes and the empty-space skipping, from the chosen grid's
+        // description.
+        auto learn = [&](const GridInfo& g) {
+            n = levelsInFile(f.grids(), g.name);
+            if (g.hasTransform) {
+                const Affine& m = g.indexToWorld;
+                const double x = length(m.row(0)), y = length(m.row(1)), z = length(m.row(2));
+                v0Min = std::min(x, std::min(y, z)), v0Max = std::max(x, std::max(y, z));
+            }
+            full = fullLevel < 0 ? -1 : std::min(fullLevel, n - 1);
+            coarse = dropFiner && n > 1 && g.hasTransform && v0Min > 0 ? std::max(full, 0) : 0;
+            if (g.hasVoxelCount) claimed += g.voxelCount;
+            else allClaimed = false;
+        };
+        auto boxFor = [&](int level, const GridInfo& g) -> BoxSelect {
+            if (level == full || !g.hasTransform || !(v0Min > 0) || n < 2) return nullptr;
+            const double lo = level == 0 ? -kHuge : double(level) - 1.0, hi = level == n - 1 ? kHuge : double(level) + 1.0;
+            return viewBox(camera.position(), theta, bias, v0Min, v0Max, g.indexToWorld, lo, hi);
+        };
         auto selectFor = [&](int level) {
             return [&, level](const GridInfo& g) -> vdb::LeafSelect {
-                if (level == 0) {
-                    n = levelsInFile(f.grids(), g.name);
-                    if (g.hasTransform) {
-                        const Affine& m = g.indexToWorld;
-                        const double x = length(m.row(0)), y = length(m.row(1)), z = length(m.row(2));
-                        v0Min = std::min(x, std::min(y, z)), v0Max = std::max(x, std::max(y, z));
-                    }
-                }
-                if (level == std::min(fullLevel, n - 1) || !g.hasTransform || !(v0Min > 0) || n < 2) return nullptr;
-                const double lo = level == 0 ? -kHuge : double(level) - 1.0, hi = level == n - 1 ? kHuge : double(level) + 1.0;
-                return viewSelect(camera.position(), theta, bias, v0Min, v0Max, g.indexToWorld, lo, hi);
+                BoxSelect box = boxFor(level, g);
+                return box ? leafSelect(std::move(box)) : nullptr;
             };
         };
-        FogGrid g0 = loadFogGrid(f, gridName, selectFor(0));
-        if (s == 0) count = n;
+        // Levels finer than `coarse` are left out where the view does not sample them, a
+        // tile's grid whole when its box lies there (none of its bytes read).
+        auto skipFor = [&](int level) {
+            return [&, level](const GridInfo& g, vdb::Refused& refused) {
+                if (level == 0) learn(g);
+                if (level >= coarse) return false;
+                refused = vdb::Refused::Drop;
+                const BoxSelect box = boxFor(level, g);
+                return box && noLeafSelected(box, g);
+            };
+        };
+        auto load = [&](int level, const std::string& name) {
+            return loadFogGrid(f, name, selectFor(level), skipFor(level));
+        };
+        FogGrid g0 = load(0, gridName);
+        if (s == 0) count = n, skip = coarse;
         else if (n != count)
             throwInput(f.info().path + ": holds " + std::to_string(n) + " levels of detail, " + paths[0] + " " + std::to_string(count) +
                        "; the tiles of one bake share their --lod");
         perLevel.resize(size_t(count));
         for (int l = 1; l < count; ++l) {
-            FogGrid g = loadFogGrid(f, levelName(g0, l), selectFor(l));
+            FogGrid g = load(l, levelName(g0, l));
             const Vec3 a = g0.voxelSize(), c = g.voxelSize();
             const double ratio = std::exp2(double(l));
             if (!(std::abs(c.x / a.x - ratio) < 1e-6 * ratio && std::abs(c.y / a.y - ratio) < 1e-6 * ratio &&
@@ -148,20 +199,43 @@ ViewGrids loadForView(const vdb::GridFile* file, const std::vector<std::string>&
     ViewGrids out;
     for (int l = 0; l < count; ++l) {
         for (const FogGrid& g : perLevel[size_t(l)]) {
-            out.leaves += g.data().tree.leafCount;
+            out.leaves += g.data().leavesInFile;
             out.leavesDecoded += g.data().leavesDecoded;
             out.bytesDecoded += g.data().bytesDecoded;
-            if (l == 0) out.level0Leaves += g.data().tree.leafCount, out.level0Decoded += g.data().leavesDecoded;
+            if (l == 0) out.level0Leaves += g.data().leavesInFile, out.level0Decoded += g.data().leavesDecoded;
+            if (l == 0) out.level0Kept += g.data().tree.leafCount, out.level0Read += g.data().leavesInFile > 0 || g.data().tree.leafCount > 0;
         }
         out.levels.push_back(joinFogGrids(std::move(perLevel[size_t(l)]), /*mergeLeaves=*/l > 0));
+    }
+    out.sources = sources;
+    if (skip > 0) {
+        // Level 0 holds only what the view samples of it: its support and count are the
+        // whole grid's, from the level that holds it all, and that level's cloud boxes are
+        // the grid's instances (light.h).
+        FogGridData& d0 = held(out.levels[0]);
+        const FogGridData& ds = out.levels[size_t(skip)].data();
+        d0.worldBBox = ds.worldBBox;
+        d0.activeVoxels = allClaimed ? claimed : std::max(d0.activeVoxels, ds.activeVoxels);
+        const int32_t k = int32_t(1) << skip;
+        for (int a = 0; a < 3; ++a) d0.indexMin[a] = ds.indexMin[a] * k, d0.indexMax[a] = ds.indexMax[a] * k + k - 1;
+        std::string boxes;
+        for (const GridInfo& g : d0.fileGrids)
+            if (g.name == d0.name) boxes = g.instanceBoxes;
+        FogGridData& dsm = held(out.levels[size_t(skip)]);
+        for (GridInfo& g : dsm.fileGrids)
+            if (g.name == dsm.name && g.instanceBoxes.empty()) g.instanceBoxes = boxes;
     }
     out.grid = out.levels.front();
     out.lightLevel = fullLevel < 0 ? -1 : std::min(fullLevel, count - 1);
     if (out.lightLevel >= 0) out.light = out.levels[size_t(out.lightLevel)];
     // As loadLevels: up to the coarsest level the view asks for (the same sampler, bands and
-    // boxes as a full read); none when it asks for level 0 alone.
+    // boxes as a full read); none when it asks for level 0 alone (then level 0 is whole: its
+    // footprint level below 1 everywhere). At least up to the level whose leaves skip the
+    // empty space for the finer ones.
     const int last = coarsestLevelNeeded(out.grid, camera, bias);
-    out.levels.resize(last > 0 ? size_t(last) + 1 : 0);
+    out.skipLevel = last > 0 ? skip : 0;
+    if (out.skipLevel > 0) out.skip = out.levels[size_t(skip)];
+    out.levels.resize(last > 0 ? size_t(std::max(last, skip)) + 1 : 0);
     return out;
 }
 

@@ -35,16 +35,27 @@ std::vector<FogGrid> loadLevels(const vdb::GridFile& file, const FogGrid& grid, 
 // level the view asks for (coarsestLevelNeeded), as loadLevels; a tile's level leaves are
 // merged with the other tiles' (a coarse voxel that straddles a cut is active in both tiles,
 // each holding its own children's share of the mean: the two are summed).
+//
+// `dropFiner` (nothing marches level 0 alone: no sea's reflections): the levels finer than
+// the one decoded everywhere (`light`, when it is level 1 or coarser) keep only the leaves
+// the view samples, the others left out of the tree, a tile's grid whole when its box lies
+// where the view does not sample that level (none of its bytes read). The light's level then
+// gives the cloud boxes and the empty-space skipping (`skip`, level_sampler.h), and level 0's
+// box and active count are the whole grid's.
 struct ViewGrids {
     FogGrid grid;
     std::vector<FogGrid> levels;
-    uint64_t leaves = 0, leavesDecoded = 0, bytesDecoded = 0;  // over every level read
+    uint64_t leaves = 0, leavesDecoded = 0, bytesDecoded = 0;  // over every level read (in the files)
     uint64_t level0Leaves = 0, level0Decoded = 0;               // of level 0 alone
+    uint64_t level0Kept = 0;   // level 0's leaves in the tree (decoded or their masks)
+    size_t level0Read = 0, sources = 0;  // files whose level 0 was walked, of all
     FogGrid light;       // the level decoded everywhere (fullLevel), when one is
     int lightLevel = -1;
+    FogGrid skip;        // the level of the cloud boxes and the empty-space skipping, when not 0
+    int skipLevel = 0;
 };
 ViewGrids loadForView(const vdb::GridFile* file, const std::vector<std::string>& paths, const std::string& gridName, const Camera& camera,
-                      double bias, int fullLevel);
+                      double bias, int fullLevel, bool dropFiner = false);
 
 // How many levels of detail a file holds for the grid to render (as levelsInFile).
 int levelsInFile(const std::vector<GridInfo>& grids, const std::string& name);

@@ -71,6 +71,12 @@ FogGrid loadFogGrid(const vdb::GridFile& file, const std::string& gridName);
 // (vdb::LeafSelect; the others keep their masks, not their values).
 FogGrid loadFogGrid(const vdb::GridFile& file, const std::string& gridName,
                     const std::function<vdb::LeafSelect(const GridInfo&)>& selectFor);
+// The same, first asking skip(the chosen grid's description, refused): true, none of its
+// bytes are read (an empty grid on its transform); else `refused` says what becomes of the
+// leaves selectFor refuses (vdb::Refused, Stub unless skip sets it).
+FogGrid loadFogGrid(const vdb::GridFile& file, const std::string& gridName,
+                    const std::function<vdb::LeafSelect(const GridInfo&)>& selectFor,
+                    const std::function<bool(const GridInfo&, vdb::Refused& refused)>& skip);
 
 // Several files as one grid: the tiles of one bake (cloudbake --tile I/N), rendered without
 // merging them into one file first. Each file's grid is chosen and decoded as loadFogGrid()

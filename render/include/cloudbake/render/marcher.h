@@ -104,6 +104,10 @@ struct LevelsOfDetail {
     const std::vector<FogGrid>* levels = nullptr;  // [0]: the grid rendered, [l]: its level l; none or one: no levels
     double pixelAngle = 0.0;                       // a pixel's angle, radians (camera fov / height)
     double bias = 0.0;                             // --lod-bias: levels added to L (negative: finer)
+    // The level whose leaves skip the empty space and index the cloud boxes (Lighting's
+    // clouds are then that level's): 0, or a coarser one where the finer levels hold only
+    // what the view samples of them (lod_levels.h).
+    int skipLevel = 0;
 };
 
 // Motion blur (cloudrender --shutter; render/src/integrators/motion.h): each eye ray's density

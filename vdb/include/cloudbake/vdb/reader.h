@@ -38,6 +38,12 @@ namespace cloudbake::vdb {
 // (FogTree::stubOf). For the levels of detail, where a view samples only some of a level.
 using LeafSelect = std::function<bool(const int32_t origin[3])>;
 
+// What a partial read does with the leaves its LeafSelect refuses: keep their masks in the
+// tree (Stub: the cloud boxes and the empty-space skipping can use them), or leave them out
+// of it (Drop: their slots background tiles, a lower node left without a child a tile too),
+// where a coarser level gives those.
+enum class Refused { Stub, Drop };
+
 // One file, read whole into memory and its grids described (told apart by the magic
 // number, whatever the name). Movable, not copyable.
 class GridFile {
@@ -61,7 +67,7 @@ public:
     // Error(Input) for an instanced grid, a claimed box beyond the limits or corrupt
     // bytes, Error(Limit) when the tree would take more than half the memory.
     // With `select`, only the leaves it accepts are decoded (the memory check counts those).
-    void decode(size_t index, FogGridData& out, const LeafSelect* select = nullptr) const;
+    void decode(size_t index, FogGridData& out, const LeafSelect* select = nullptr, Refused refused = Refused::Stub) const;
 
 private:
     void describe(const std::string& path);  // the archive of the bytes read

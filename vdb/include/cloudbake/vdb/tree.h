@@ -175,6 +175,9 @@ struct FogGridData {
     // What the read decoded: leaves whose values were decompressed, and their chunks' bytes
     // in the file (all of them without a LeafSelect).
     uint64_t leavesDecoded = 0, bytesDecoded = 0;
+    // Leaves the file holds for the grid (those a partial read dropped, reader.h's Refused,
+    // included); tree.leafCount is those kept.
+    uint64_t leavesInFile = 0;
 };
 
 // Decoded trees whose leaves are disjoint (the tiles of one bake) joined into out.tree, in
