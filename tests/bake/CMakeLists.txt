@@ -37,9 +37,10 @@ foreach(case levels_keep_the_mean names_and_voxel_sizes deterministic_threads ti
                    --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender> --examples ${PROJECT_SOURCE_DIR}/examples Lod.test_${case})
   set_tests_properties(bake_lod_${case} PROPERTIES SKIP_RETURN_CODE 77)
 endforeach()
-# Levels read for the view: no level-0 leaf decoded from far away, level 0 only near, tiles
-# with levels as the merged file.
-foreach(case far_view_decodes_no_level0_leaf near_and_far_decodes_level0_only_near tiles_with_levels_equal_merged
+# Levels read for the view: no level-0 leaf decoded from far away, level 0 only near (and
+# only those leaves kept), tiles with levels as the merged file.
+foreach(case far_view_decodes_no_level0_leaf near_and_far_decodes_level0_only_near level0_kept_only_where_sampled
+             tiles_with_levels_equal_merged
              tiles_whose_coarse_voxels_straddle_the_cuts foreign_levels_take_kappa_from_the_whole_grid
              large_tiles_joined_as_merged)
   add_test(NAME bake_lod_read_${case}

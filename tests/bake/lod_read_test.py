@@ -6,7 +6,8 @@ usage: lod_read_test.py --cloudbake EXE --cloudrender EXE --examples DIR [LodRea
 Each level's leaves are decoded only where the view samples that level; the summary line
 counts them ("decoded D of N leaves, D0 of level 0's N0"). From far away no leaf of level 0
 is decoded and the picture still matches level 0's (--no-lod); a view from inside the field
-decodes level 0 near the camera only; the tiles of a bake rendered directly with their
+decodes level 0 near the camera only, and keeps only those of its leaves in the tree (the
+sun pass's level gives the cloud boxes and skips the empty space); the tiles of a bake rendered directly with their
 levels give the merged file's bytes, as do tiles large enough for the join to give their
 leaves' memory back as it copies them.
 """
@@ -25,6 +26,7 @@ import ctest_unittest  # noqa: E402
 
 ARGS = None
 DECODED = re.compile(r"decoded (\S+) of (\S+) leaves, (\S+) of level 0's (\S+);")
+KEPT = re.compile(r"level 0 kept (\S+), walked in (\d+) of (\d+) files;")
 
 
 def run(exe, *args):
@@ -91,13 +93,20 @@ class LodRead(unittest.TestCase):
         self.assertAlmostEqual(la.mean() / lb.mean(), 1.0, delta=0.03)
         self.assertGreaterEqual(np.corrcoef(la.ravel(), lb.ravel())[0, 1], 0.95)
 
+    def kept(self, err):
+        """(level 0's leaves kept, files whose level 0 was walked, files) from the summary line."""
+        m = KEPT.search(err)
+        self.assertIsNotNone(m, err)
+        return count(m.group(1)), int(m.group(2)), int(m.group(3))
+
     def test_far_view_decodes_no_level0_leaf(self):
-        """40 km away: no leaf of level 0 decoded (its masks give the cloud boxes), the picture level 0's."""
+        """40 km away: no leaf of level 0 decoded, none even walked (level 1, the sun pass's, gives the cloud boxes), the picture level 0's."""
         view = ["--camera", "0,1500,40000", "--look-at", "0,800,0", "--fov", "12"]
         a, err = self.render([self.field], self.path("far.png"), view)
         d, n, d0, n0 = self.decoded(err)
         self.assertEqual(d0, 0, err)
-        self.assertGreater(n0, 1000, err)
+        self.assertEqual(self.kept(err), (0, 0, 1), err)
+        self.assertGreater(n, 500, err)
         self.assertLess(d, n, err)
         b, err0 = self.render([self.field], self.path("far0.png"), view, "--no-lod")
         self.assertNotRegex(err0, "decoded")
@@ -124,6 +133,30 @@ class LodRead(unittest.TestCase):
         # Finer levels asked for (--lod-bias -1: level 0 twice as far): more of level 0 decoded.
         c, errc = self.render([self.field], self.path("finer.png"), view, "--lod-bias", "-1")
         self.assertGreater(self.decoded(errc)[2], d0, errc)
+
+    def test_level0_kept_only_where_sampled(self):
+        """Levels finer than the sun pass's keep only the leaves the view samples: from inside the field, level 0's kept leaves are its decoded ones, a fraction of the file's; the tiles far from the camera not walked; the picture level 0's."""
+        view = ["--camera", "0,900,6000", "--look-at", "0,700,-20000", "--fov", "50"]
+        tiles, _ = self.bake_tiles("k", 3, "--lod", "4")
+        a, err = self.render(tiles, self.path("kept.png"), view)
+        d, n, d0, n0 = self.decoded(err)
+        kept, walked, files = self.kept(err)
+        self.assertEqual(kept, d0, err)
+        self.assertGreater(kept, 0, err)
+        self.assertLess(kept, n0, err)
+        self.assertEqual(files, 3, err)
+        self.assertLess(walked, 3, err)
+        b, _ = self.render(tiles, self.path("kept0.png"), view, "--no-lod")
+        self.assertSamePicture(a, b)
+        # The sun pass on level 2 (--shadow-step 4): levels 0 and 1 partial, the picture the same.
+        c, errc = self.render(tiles, self.path("kept4.png"), view, "--shadow-step", "4")
+        self.assertEqual(self.kept(errc)[0], self.decoded(errc)[2], errc)
+        c0, _ = self.render(tiles, self.path("kept40.png"), view, "--shadow-step", "4", "--no-lod")
+        self.assertSamePicture(c, c0)
+        # The sun pass on level 0 (--shadow-step 1): level 0 whole, no level partial.
+        _, err1 = self.render(tiles, self.path("kept1.png"), view, "--shadow-step", "1")
+        self.assertNotRegex(err1, KEPT, err1)
+        self.assertLess(kept, self.decoded(err1)[3] // 2, err + err1)  # of all the files' level 0
 
     def test_tiles_with_levels_equal_merged(self):
         """Three tiles rendered directly, with their levels (coarse leaves span the cuts), give the merged file's bytes."""
