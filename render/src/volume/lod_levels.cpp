@@ -148,7 +148,9 @@ ViewGrids loadForView(const vdb::GridFile* file, const std::vector<std::string>&
                 v0Min = std::min(x, std::min(y, z)), v0Max = std::max(x, std::max(y, z));
             }
             full = fullLevel < 0 ? -1 : std::min(fullLevel, n - 1);
-            coarse = dropFiner && n > 1 && g.hasTransform && v0Min > 0 ? std::max(full, 0) : 0;
+            // A NanoVDB file's description has no transform: its levels are read whole, but
+            // the skip level is the same as for the .vdb, so that both give the same picture.
+            coarse = dropFiner && n > 1 && (v0Min > 0 || g.nanovdb) ? std::max(full, 0) : 0;
             if (g.hasVoxelCount) claimed += g.voxelCount;
             else allClaimed = false;
         };
