@@ -26,7 +26,8 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
 {
     checkImageSize(camera.width(), camera.height());
     if (!(opt.stepVoxels > 0) || !std::isfinite(opt.stepVoxels)) throwUsage("--step must be a positive number of voxels");
-    const double work = estimateSamples(grid, camera, opt.stepVoxels);
+    // Motion blur marches level 0 alone.
+    const double work = estimateSamples(grid, camera, opt.stepVoxels, opt.motion.velocity ? LevelsOfDetail{} : opt.lod);
     if (work > kMaxSamples)
         throwLimit("rendering " + std::to_string(camera.width()) + "x" + std::to_string(camera.height()) + " of grid '" + grid.name() +
                    "' could take up to " + formatCount(work) + " samples (limit " + formatCount(kMaxSamples) +

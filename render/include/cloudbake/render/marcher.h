@@ -181,8 +181,9 @@ struct RenderOptions {
     LevelsOfDetail lod;                // the eye rays' levels of detail (none: level 0 only)
 };
 
-// Work estimate (samples) for the budget check: pixels × the longest possible ray.
-double estimateSamples(const FogGrid& grid, const Camera& camera, double stepVoxels);
+// Work estimate (samples) for the budget check: pixels × the longest possible ray (with
+// levels of detail: its bands at their own levels' lattices).
+double estimateSamples(const FogGrid& grid, const Camera& camera, double stepVoxels, const LevelsOfDetail& lod = {});
 constexpr double kMaxSamples = 4e10;  // about ten minutes on two cores
 
 // Render the image (eq. 3.16–3.20 per pixel). Throws Error(Limit) before allocating when
