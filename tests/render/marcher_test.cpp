@@ -282,3 +282,30 @@ TEST(Render, EmptyGridRendersBackground)
     // The sky is a gradient: the top row is nearer the zenith colour than the bottom row.
     EXPECT_NE(img.rgba[2], img.rgba[(size_t(img.height - 1) * img.width) * 4 + 2]);
 }
+
+// The sample budget with levels of detail: a far view counts its bands at their coarser
+// lattices (far fewer than level 0's diagonal at level 0's), a view from inside the box at
+// most level 0's, and one level alone as before.
+TEST(Budget, LevelsCountEachBandAtItsLattice)
+{
+    const FogGrid g = makeFogGrid(makeBox(64, 1.f, openvdb::math::Transform::createLinearTransform(10.0)));
+    const std::vector<FogGrid> levels(6, g);  // the budget reads their count only
+    const Vec3 centre = g.worldBBox().center();
+    const Camera far(centre + Vec3(0, 0, 60000.0), centre, Vec3(0, 1, 0), 5.0, 320, 200);
+    const Camera inside(centre, centre + Vec3(0, 0, -1), Vec3(0, 1, 0), 60.0, 320, 200);
+    LevelsOfDetail lod;
+    lod.levels = &levels;
+    lod.pixelAngle = 5.0 * M_PI / 180.0 / 200.0;
+    const double plainFar = estimateSamples(g, far, 0.5), plainInside = estimateSamples(g, inside, 0.5);
+    EXPECT_DOUBLE_EQ(plainFar, plainInside);  // level 0 alone: the diagonal, wherever the camera
+    // 60 km away at 0.44 mrad a pixel: level log2(60000 * 4.4e-4 / 10) = 1.4, band 1's lattice.
+    const double far1 = estimateSamples(g, far, 0.5, lod);
+    EXPECT_LT(far1, plainFar / 1.9);
+    EXPECT_GT(far1, plainFar / 8.0);
+    lod.pixelAngle = 60.0 * M_PI / 180.0 / 200.0;
+    EXPECT_LE(estimateSamples(g, inside, 0.5, lod), plainInside);
+    EXPECT_GT(estimateSamples(g, inside, 0.5, lod), plainInside / 8.0);
+    const std::vector<FogGrid> one(1, g);
+    lod.levels = &one;
+    EXPECT_DOUBLE_EQ(estimateSamples(g, far, 0.5, lod), plainFar);
+}

@@ -12,17 +12,34 @@ double estimateSamples(const FogGrid& grid, const Camera& camera, double stepVox
     const BBox3 ib = grid.indexBBox();
     const Vec3 e = ib.extent();
     const double diag = std::sqrt((e.x + 3) * (e.x + 3) + (e.y + 3) * (e.y + 3) + (e.z + 3) * (e.z + 3));
+    const double pixels = double(camera.width()) * double(camera.height());
+    const double plain = diag / stepVoxels + 2.0;
     const int n = lod.levels ? int(lod.levels->size()) : 0;
-    if (n < 2 || !(lod.pixelAngle > 0)) return double(camera.width()) * double(camera.height()) * (diag / stepVoxels + 2.0);
-    // With levels (level_sampler.h), the stretch before B_0 and each band up to the last
-    // level's are 2^-bias/θ voxels of their own level long, sampled every `stepVoxels` of them;
-    // the last level samples the rest of the ray at its own voxel. Each is at most the
-    // diagonal at its lattice.
-    const double band = std::exp2(-lod.bias) / lod.pixelAngle / stepVoxels;
+    if (n < 2 || !(lod.pixelAngle > 0)) return pixels * plain;
+    // With levels (level_sampler.h) a ray's samples inside the box lie between its nearest and
+    // farthest points from the camera, each segment's at its own level's lattice: before B_0
+    // and band 0 at level 0's, band l at 2^l of it, the last level's from B_{n−1} on.
+    const BBox3 wb = grid.worldBBox();
+    const Vec3 p = camera.position();
+    double near2 = 0.0, far2 = 0.0;
+    const double c[3] = {p.x, p.y, p.z}, lo[3] = {wb.min.x, wb.min.y, wb.min.z}, hi[3] = {wb.max.x, wb.max.y, wb.max.z};
+    for (int a = 0; a < 3; ++a) {
+        const double d = c[a] < lo[a] ? lo[a] - c[a] : c[a] > hi[a] ? c[a] - hi[a] : 0.0;
+        const double f = std::max(std::abs(c[a] - lo[a]), std::abs(c[a] - hi[a]));
+        near2 += d * d, far2 += f * f;
+    }
+    const double tNear = std::sqrt(near2), tFar = std::sqrt(far2);
+    const Vec3 vs = grid.voxelSize();
+    const double v0 = std::min(vs.x, std::min(vs.y, vs.z));
+    auto bandStart = [&](int l) { return v0 * std::exp2(double(l) - lod.bias) / lod.pixelAngle; };
     double perRay = 0.0;
-    for (int l = -1; l < n - 1; ++l) perRay += std::min(band, diag / std::exp2(double(std::max(l, 0))) / stepVoxels) + 2.0;
-    perRay += diag / std::exp2(double(n - 1)) / stepVoxels + 2.0;
-    return double(camera.width()) * double(camera.height()) * perRay;
+    for (int seg = -1; seg < n; ++seg) {
+        const int l = std::max(seg, 0);
+        const double a = seg < 0 ? 0.0 : bandStart(l), b = seg < 0 ? bandStart(0) : l + 1 < n ? bandStart(l + 1) : tFar;
+        const double len = std::min(b, tFar) - std::max(a, tNear);
+        if (len > 0) perRay += len / (stepVoxels * v0 * std::exp2(double(l))) + 2.0;
+    }
+    return pixels * std::min(plain, perRay);
 }
 
 } // namespace cloudbake::render
