@@ -104,6 +104,10 @@ struct LevelsOfDetail {
     const std::vector<FogGrid>* levels = nullptr;  // [0]: the grid rendered, [l]: its level l; none or one: no levels
     double pixelAngle = 0.0;                       // a pixel's angle, radians (camera fov / height)
     double bias = 0.0;                             // --lod-bias: levels added to L (negative: finer)
+    // The level whose leaves skip the empty space and index the cloud boxes (Lighting's
+    // clouds are then that level's): 0, or a coarser one where the finer levels hold only
+    // what the view samples of them (lod_levels.h).
+    int skipLevel = 0;
 };
 
 // Motion blur (cloudrender --shutter; render/src/integrators/motion.h): each eye ray's density
@@ -177,8 +181,9 @@ struct RenderOptions {
     LevelsOfDetail lod;                // the eye rays' levels of detail (none: level 0 only)
 };
 
-// Work estimate (samples) for the budget check: pixels × the longest possible ray.
-double estimateSamples(const FogGrid& grid, const Camera& camera, double stepVoxels);
+// Work estimate (samples) for the budget check: pixels × the longest possible ray (with
+// levels of detail: its bands at their own levels' lattices).
+double estimateSamples(const FogGrid& grid, const Camera& camera, double stepVoxels, const LevelsOfDetail& lod = {});
 constexpr double kMaxSamples = 4e10;  // about ten minutes on two cores
 
 // Render the image (eq. 3.16–3.20 per pixel). Throws Error(Limit) before allocating when
