@@ -15,8 +15,11 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
+#include <array>
 #include <cstring>
 #include <dlfcn.h>
+#include <map>
 
 namespace cloudbake::render {
 namespace {
@@ -91,6 +94,80 @@ std::vector<OutLeaf> collectLeaves(const FogGrid& grid)
     return out;
 }
 
+// The light grids' leaves: the density's active voxels dilated by one voxel in every
+// direction (the 3x3x3 box). A renderer samples the grids trilinearly, as the density: a
+// lookup where the density is not zero reads the eight voxels around it, which lie within
+// one voxel of an active density voxel. Were the light 0 there (the background), the lit
+// skin of a thick cloud, where the density ends within a voxel and all the light is, would
+// be dimmed by the light falling to 0 across that voxel while cloudrender's sun pass
+// stays lit: measured, EEVEE 1.46x darker than cloudrender on the congestus at kappa 0.05.
+struct LightLeaf {
+    std::array<int32_t, 3> origin;
+    uint64_t mask[LeafLevel::kMaskWords];
+};
+
+std::vector<LightLeaf> dilatedLeaves(const std::vector<OutLeaf>& leaves)
+{
+    constexpr int W = int(LeafLevel::kWidth), B = W + 2;  // a leaf and a voxel around it
+    std::map<std::array<int32_t, 3>, LightLeaf> out;      // ordered: the same file for any input order
+    std::vector<uint8_t> buf(size_t(B) * B * B), tmp(buf.size());
+    auto at = [](int x, int y, int z) { return (size_t(x) * B + size_t(y)) * B + size_t(z); };
+    for (const OutLeaf& o : leaves) {
+        std::fill(buf.begin(), buf.end(), uint8_t(0));
+        for (uint32_t v = 0; v < LeafLevel::kCount; ++v)
+            if (!o.leaf || FogTree::bit(o.leaf->valueMask, v))
+                buf[at(int(LeafLevel::localX(v)) + 1, int(LeafLevel::localY(v)) + 1, int(LeafLevel::localZ(v)) + 1)] = 1;
+        // The 3x3x3 box is separable: dilate along x, then y, then z.
+        for (int axis = 0; axis < 3; ++axis) {
+            tmp = buf;
+            for (int x = 0; x < B; ++x)
+                for (int y = 0; y < B; ++y)
+                    for (int z = 0; z < B; ++z) {
+                        int c[3] = {x, y, z};
+                        uint8_t m = tmp[at(x, y, z)];
+                        for (int d = -1; d <= 1; d += 2) {
+                            c[axis] = (axis == 0 ? x : axis == 1 ? y : z) + d;
+                            if (c[axis] >= 0 && c[axis] < B) m |= tmp[at(c[0], c[1], c[2])];
+                        }
+                        buf[at(x, y, z)] = m;
+                    }
+        }
+        // The buffer's voxels by the leaf they fall in: this one, or one of its 26 neighbours
+        // (the buffer's outer layer). One map lookup per leaf touched.
+        for (int nx = -1; nx <= 1; ++nx)
+            for (int ny = -1; ny <= 1; ++ny)
+                for (int nz = -1; nz <= 1; ++nz) {
+                    const int n3[3] = {nx, ny, nz};
+                    int lo[3], hi[3];
+                    for (int a = 0; a < 3; ++a) {
+                        lo[a] = n3[a] < 0 ? 0 : n3[a] == 0 ? 1 : B - 1;
+                        hi[a] = n3[a] < 0 ? 1 : n3[a] == 0 ? B - 1 : B;
+                    }
+                    LightLeaf* dst = nullptr;
+                    for (int x = lo[0]; x < hi[0]; ++x)
+                        for (int y = lo[1]; y < hi[1]; ++y)
+                            for (int z = lo[2]; z < hi[2]; ++z) {
+                                if (!buf[at(x, y, z)]) continue;
+                                if (!dst) {
+                                    const std::array<int32_t, 3> key{o.origin[0] + nx * W, o.origin[1] + ny * W, o.origin[2] + nz * W};
+                                    auto it = out.find(key);
+                                    if (it == out.end()) it = out.emplace(key, LightLeaf{key, {}}).first;
+                                    dst = &it->second;
+                                }
+                                // The voxel's offset in its leaf: the buffer's coordinate less one, modulo W.
+                                const uint32_t lx = uint32_t((x - 1 + W) % W), ly = uint32_t((y - 1 + W) % W),
+                                               lz = uint32_t((z - 1 + W) % W);
+                                const uint32_t v = (lx * W + ly) * W + lz;
+                                dst->mask[v >> 6] |= uint64_t(1) << (v & 63);
+                            }
+                }
+    }
+    std::vector<LightLeaf> res;
+    res.reserve(out.size());
+    for (auto& kv : out) res.push_back(kv.second);
+    return res;
+}
+
 std::string vec3Text(const Vec3& v) { return formatNumber(v.x) + "," + formatNumber(v.y) + "," + formatNumber(v.z); }
 
 } // namespace
@@ -118,11 +195,18 @@ LightExportResult exportLight(const FogGrid& grid, const LightPass& sun, const S
                               const LightExportParams& P, const std::string& path, const std::vector<std::string>& inputs)
 {
     const std::vector<OutLeaf> leaves = collectLeaves(grid);
+    const std::vector<LightLeaf> lightLeaves = dilatedLeaves(leaves);
     constexpr size_t kN = LeafLevel::kCount;
-    const size_t n = leaves.size();
-    std::vector<int32_t> origins(3 * n);
-    std::vector<uint64_t> masks(8 * n);
-    std::vector<float> density(kN * n), sunT(kN * n, 0.f), ms(3 * kN * n, 0.f);
+    const size_t n = leaves.size(), nl = lightLeaves.size();
+    std::vector<int32_t> origins(3 * n), lightOrigins(3 * nl);
+    std::vector<uint64_t> masks(8 * n), lightMasks(8 * nl);
+    std::vector<float> density(kN * n), sunT(kN * nl, 0.f), ms(3 * kN * nl, 0.f);
+    for (size_t l = 0; l < n; ++l) {
+        const OutLeaf& o = leaves[l];
+        for (int a = 0; a < 3; ++a) origins[3 * l + a] = o.origin[a];
+        for (int w = 0; w < 8; ++w) masks[8 * l + w] = o.leaf ? o.leaf->valueMask[w] : ~uint64_t(0);
+        for (uint32_t v = 0; v < kN; ++v) density[l * kN + v] = o.leaf ? o.leaf->values[v] : o.tile;
+    }
     // Band 0 of the field: its lookup with the SH basis of band 0 alone (Y_00, times the phase
     // function's zeroth moment, 1) is the radiance averaged over all directions, what
     // isotropic in-scattering sees.
@@ -130,14 +214,13 @@ LightExportResult exportLight(const FogGrid& grid, const LightPass& sun, const S
     iso.y[0] = 0.28209479177387814;
     // Each voxel's values depend on it alone: the same file for any thread count.
     tbb::task_arena arena(P.threads > 0 ? P.threads : tbb::task_arena::automatic);
-    arena.execute([&] { tbb::parallel_for(tbb::blocked_range<size_t>(0, n), [&](const tbb::blocked_range<size_t>& r) {
+    arena.execute([&] { tbb::parallel_for(tbb::blocked_range<size_t>(0, nl), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t l = r.begin(); l < r.end(); ++l) {
-            const OutLeaf& o = leaves[l];
-            for (int a = 0; a < 3; ++a) origins[3 * l + a] = o.origin[a];
-            for (int w = 0; w < 8; ++w) masks[8 * l + w] = o.leaf ? o.leaf->valueMask[w] : ~uint64_t(0);
+            const LightLeaf& o = lightLeaves[l];
+            for (int a = 0; a < 3; ++a) lightOrigins[3 * l + a] = o.origin[a];
+            for (int w = 0; w < 8; ++w) lightMasks[8 * l + w] = o.mask[w];
             for (uint32_t v = 0; v < kN; ++v) {
-                density[l * kN + v] = o.leaf ? o.leaf->values[v] : o.tile;
-                if (!FogTree::bit(&masks[8 * l], v)) continue;
+                if (!FogTree::bit(o.mask, v)) continue;
                 const Vec3 p{double(o.origin[0] + int32_t(LeafLevel::localX(v))), double(o.origin[1] + int32_t(LeafLevel::localY(v))),
                              double(o.origin[2] + int32_t(LeafLevel::localZ(v)))};
                 sunT[l * kN + v] = float(sun.transmittance(p));
@@ -159,8 +242,8 @@ LightExportResult exportLight(const FogGrid& grid, const LightPass& sun, const S
     const char* mVals[] = {mDesc.c_str(), sunDir.c_str(), sunE.c_str(), kappa.c_str(), albedo.c_str(), grid.name().c_str()};
     const CloudbakeVdbOutGrid grids[3] = {
         {grid.name().c_str(), 1, grid.data().tree.background, n, origins.data(), masks.data(), density.data(), 0, nullptr, nullptr},
-        {kSunTransmittanceGrid, 1, 0.f, n, origins.data(), masks.data(), sunT.data(), 6, tKeys, tVals},
-        {kMultipleScatteringGrid, 3, 0.f, n, origins.data(), masks.data(), ms.data(), 6, tKeys, mVals},
+        {kSunTransmittanceGrid, 1, 0.f, nl, lightOrigins.data(), lightMasks.data(), sunT.data(), 6, tKeys, tVals},
+        {kMultipleScatteringGrid, 3, 0.f, nl, lightOrigins.data(), lightMasks.data(), ms.data(), 6, tKeys, mVals},
     };
     double m[16];
     for (int r = 0; r < 4; ++r)
