@@ -138,7 +138,9 @@ LIGHT_GRIDS = ("sun_transmittance", "multiple_scattering")
 
 def light_grids(grids, grid_name):
     """The light grids' metadata when the file holds both for `grid_name`, else None:
-    {"sun_irradiance": (r, g, b), "albedo": a, "kappa": k}."""
+    {"sun_irradiance": (r, g, b), "albedo": a, "kappa": k, "phase": p}, p the sun's phase
+    function {"kind": "henyey_greenstein" | "cornette_shanks", "g": g, "sun_direction":
+    (x, y, z) in the grid's world}, or None for a file written without them (isotropic)."""
     by_name = {g["name"]: g for g in grids}
     if not all(n in by_name for n in LIGHT_GRIDS):
         return None
@@ -147,18 +149,81 @@ def light_grids(grids, grid_name):
         return None
     try:
         e = tuple(float(v) for v in str(meta["sun_irradiance"]).split(","))
-        return {"sun_irradiance": e, "albedo": float(meta["albedo"]), "kappa": float(meta["kappa"])}
+        out = {"sun_irradiance": e, "albedo": float(meta["albedo"]), "kappa": float(meta["kappa"]), "phase": None}
     except (KeyError, ValueError):
         return None
+    try:
+        d = tuple(float(v) for v in str(meta["sun_direction"]).split(","))
+        kind = str(meta["phase"])
+        if len(d) == 3 and kind in PHASES:
+            out["phase"] = {"kind": kind, "g": float(meta["anisotropy"]), "sun_direction": d}
+    except (KeyError, ValueError):
+        pass
+    return out
 
 
-def make_light_material(name, grid_name, density_multiplier, albedo, sun_irradiance):
+PHASES = ("henyey_greenstein", "cornette_shanks")
+
+
+def phase_nodes(nodes, links, phase):
+    """Nodes whose output is the sun's phase function p(mu) at the shading point, mu the
+    cosine between the sunlight's direction of travel and the way to the eye (Geometry
+    Incoming, taken into the object's space, the grid's world, where sun_direction is given:
+    the cloud may be moved or rotated after the import). As render/src/integrators/phase.cpp:
+    Henyey-Greenstein (1 - g^2) / (4 pi x^1.5), Cornette-Shanks
+    3 (1 - g^2) / (8 pi (2 + g^2)) (1 + mu^2) / x^1.5, x = 1 + g^2 - 2 g mu."""
+    g = phase["g"]
+    geo = nodes.new("ShaderNodeNewGeometry")
+    geo.location = (-900, -500)
+    tr = nodes.new("ShaderNodeVectorTransform")
+    tr.vector_type, tr.convert_from, tr.convert_to = "VECTOR", "WORLD", "OBJECT"
+    tr.location = (-700, -500)
+    links.new(geo.outputs["Incoming"], tr.inputs["Vector"])
+    unit = nodes.new("ShaderNodeVectorMath")
+    unit.operation = "NORMALIZE"
+    unit.location = (-550, -500)
+    links.new(tr.outputs["Vector"], unit.inputs[0])
+    dot = nodes.new("ShaderNodeVectorMath")  # mu = dot(incoming, -sun_direction)
+    dot.operation = "DOT_PRODUCT"
+    dot.location = (-400, -500)
+    links.new(unit.outputs["Vector"], dot.inputs[0])
+    sx, sy, sz = phase["sun_direction"]
+    norm = math.sqrt(sx * sx + sy * sy + sz * sz) or 1.0
+    dot.inputs[1].default_value = (-sx / norm, -sy / norm, -sz / norm)
+
+    def math_node(op, a, b, c=None, x=-250):
+        n = nodes.new("ShaderNodeMath")
+        n.operation = op
+        n.location = (x, -500)
+        for i, v in enumerate((a, b, c)):
+            if v is None:
+                continue
+            if isinstance(v, float):
+                n.inputs[i].default_value = v
+            else:
+                links.new(v, n.inputs[i])
+        return n.outputs["Value"]
+    mu = dot.outputs["Value"]
+    x = math_node("MULTIPLY_ADD", mu, -2.0 * g, 1.0 + g * g)
+    x15 = math_node("POWER", x, 1.5, x=-100)
+    if phase["kind"] == "cornette_shanks":
+        c = 3.0 * (1.0 - g * g) / (8.0 * math.pi * (2.0 + g * g))
+        num = math_node("MULTIPLY_ADD", mu, mu, 1.0, x=-100)  # 1 + mu^2
+        num = math_node("MULTIPLY", num, c, x=50)
+    else:
+        num = (1.0 - g * g) / (4.0 * math.pi)
+    return math_node("DIVIDE", num, x15, x=150)
+
+
+def make_light_material(name, grid_name, density_multiplier, albedo, sun_irradiance, phase=None):
     """The physical look as emission from the light grids (FORMATS.md "Light grids"):
     absorption only (black colour: no light of the scene reaches the cloud, the grids hold
     it), extinction density_multiplier * rho, and emission per scene unit
-        albedo * density_multiplier * rho * (E_sun * T_sun / (4 pi) + L_ms)
+        albedo * density_multiplier * rho * (E_sun * T_sun * p(mu) + L_ms)
     as Emission Strength (albedo * multiplier, rewritten by update_material) times Emission
-    Color (rho * (E_sun/(4 pi) * T_sun + L_ms), from Attribute nodes). Cycles and EEVEE."""
+    Color (rho * (E_sun * T_sun * p(mu) + L_ms), from Attribute nodes). p(mu) is the sun's
+    phase function towards the eye (phase_nodes) when `phase` is given (light_grids), else
+    its mean 1/(4 pi). Cycles and EEVEE."""
     mat = bpy.data.materials.new(name)
     mat.use_nodes = True
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
@@ -178,11 +243,20 @@ def make_light_material(name, grid_name, density_multiplier, albedo, sun_irradia
         a.attribute_name = n
         a.location = (-600, 200 - 200 * i)
         attrs[n] = a
-    mad = nodes.new("ShaderNodeVectorMath")  # T_sun * E_sun/(4 pi) + L_ms
+    mad = nodes.new("ShaderNodeVectorMath")  # T_sun * p(mu) * E_sun + L_ms
     mad.operation = "MULTIPLY_ADD"
     mad.location = (-300, -100)
-    links.new(attrs["sun_transmittance"].outputs["Fac"], mad.inputs[0])
-    mad.inputs[1].default_value = tuple(e / (4.0 * math.pi) for e in sun_irradiance)
+    if phase:
+        tp = nodes.new("ShaderNodeMath")
+        tp.operation = "MULTIPLY"
+        tp.location = (300, -400)
+        links.new(attrs["sun_transmittance"].outputs["Fac"], tp.inputs[0])
+        links.new(phase_nodes(nodes, links, phase), tp.inputs[1])
+        links.new(tp.outputs["Value"], mad.inputs[0])
+        mad.inputs[1].default_value = tuple(sun_irradiance)
+    else:
+        links.new(attrs["sun_transmittance"].outputs["Fac"], mad.inputs[0])
+        mad.inputs[1].default_value = tuple(e / (4.0 * math.pi) for e in sun_irradiance)
     links.new(attrs["multiple_scattering"].outputs["Vector"], mad.inputs[2])
     rho = nodes.new("ShaderNodeVectorMath")  # times rho
     rho.operation = "SCALE"
@@ -307,7 +381,7 @@ def import_vdb(context, filepath, kappa=DEFAULT_KAPPA, scale=1.0, sequence=True,
     if light:
         # A file of cloudrender --export-light: its physical look as emission.
         vol.materials.append(make_light_material(name + " light", grid["name"], density_multiplier(kappa, 1.0, scale),
-                                                 light["albedo"], light["sun_irradiance"]))
+                                                 light["albedo"], light["sun_irradiance"], light["phase"]))
     else:
         vol.materials.append(make_material(name + " volume", grid["name"],
                                            density_multiplier(kappa, 1.0, scale)))

@@ -446,6 +446,8 @@ int runRenderJob(const RenderJob& job)
             ep.sunIrradiance = light.sunIrradiance;
             ep.kappa = sp.kappa;
             ep.albedo = sp.albedo;
+            ep.phase = sp.phase == format::PhaseFunction::CornetteShanks ? "cornette_shanks" : "henyey_greenstein";
+            ep.g = light.g;
             ep.threads = job.threads;
             const auto tE0 = Clock::now();
             const LightExportResult r = exportLight(grid, *sunPass, field.get(), ep, job.exportLight, inputsOf(job));

@@ -233,17 +233,19 @@ LightExportResult exportLight(const FogGrid& grid, const LightPass& sun, const S
     }); });
 
     const std::string sunDir = vec3Text(P.sunDir), sunE = vec3Text(P.sunIrradiance), kappa = formatNumber(P.kappa),
-                      albedo = formatNumber(P.albedo);
-    const char* tKeys[] = {"cloudbake_light", "sun_direction", "sun_irradiance", "kappa", "albedo", "density_grid"};
+                      albedo = formatNumber(P.albedo), g = formatNumber(P.g);
+    const char* tKeys[] = {"cloudbake_light", "sun_direction", "sun_irradiance", "kappa", "albedo", "density_grid", "phase", "anisotropy"};
     const std::string tDesc = "sun transmittance exp(-tau_sun) towards the sun at each voxel (cloudrender --lighting physical)";
     const std::string mDesc = "multiply scattered in-scattered radiance, RGB, averaged over directions (band 0 of cloudrender's field; "
                               "everything but the sun's single scattering)";
-    const char* tVals[] = {tDesc.c_str(), sunDir.c_str(), sunE.c_str(), kappa.c_str(), albedo.c_str(), grid.name().c_str()};
-    const char* mVals[] = {mDesc.c_str(), sunDir.c_str(), sunE.c_str(), kappa.c_str(), albedo.c_str(), grid.name().c_str()};
+    const char* tVals[] = {tDesc.c_str(), sunDir.c_str(), sunE.c_str(), kappa.c_str(), albedo.c_str(), grid.name().c_str(),
+                           P.phase.c_str(), g.c_str()};
+    const char* mVals[] = {mDesc.c_str(), sunDir.c_str(), sunE.c_str(), kappa.c_str(), albedo.c_str(), grid.name().c_str(),
+                           P.phase.c_str(), g.c_str()};
     const CloudbakeVdbOutGrid grids[3] = {
         {grid.name().c_str(), 1, grid.data().tree.background, n, origins.data(), masks.data(), density.data(), 0, nullptr, nullptr},
-        {kSunTransmittanceGrid, 1, 0.f, nl, lightOrigins.data(), lightMasks.data(), sunT.data(), 6, tKeys, tVals},
-        {kMultipleScatteringGrid, 3, 0.f, nl, lightOrigins.data(), lightMasks.data(), ms.data(), 6, tKeys, mVals},
+        {kSunTransmittanceGrid, 1, 0.f, nl, lightOrigins.data(), lightMasks.data(), sunT.data(), 8, tKeys, tVals},
+        {kMultipleScatteringGrid, 3, 0.f, nl, lightOrigins.data(), lightMasks.data(), ms.data(), 8, tKeys, mVals},
     };
     double m[16];
     for (int r = 0; r < 4; ++r)

@@ -28,6 +28,11 @@ struct LightExportParams {
     Vec3 sunDir;         // unit, towards the sun (world)
     Vec3 sunIrradiance;  // sun.color × sun.strength
     double kappa = 0, albedo = 1;
+    // The phase function of the sun's single scattering ("henyey_greenstein" or
+    // "cornette_shanks") and its g: written as metadata so that an importer can make that
+    // light view-dependent as cloudrender's is (the grids hold T_sun, not the phase).
+    std::string phase = "henyey_greenstein";
+    double g = 0;
     int threads = 0;  // --threads (0: all cores)
 };
 
