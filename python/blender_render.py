@@ -243,23 +243,12 @@ def load_scene(path):
 
 
 def setup_eevee(scene, ob, samples):
-    """EEVEE with its volumetric froxels spread linearly over the distances from the camera
-    to the cloud's box (EEVEE integrates volumes only between volumetric start and end, in
-    slices: a cloud kilometres away needs them there, not near the camera)."""
-    import bpy
-    from mathutils import Vector
+    """EEVEE with the add-on's volumetrics over the cloud's depth range
+    (render_setup.setup_eevee_volumetrics) and min(samples, 64) TAA samples."""
+    from cloudbake_blender import render_setup
     scene.render.engine = "BLENDER_EEVEE"
-    bpy.context.view_layer.update()
-    cam = scene.camera.matrix_world.translation
-    d = [((ob.matrix_world @ Vector(c)) - cam).length for c in ob.bound_box]
-    eevee = scene.eevee
-    eevee.volumetric_start = max(0.01, 0.98 * min(d))
-    eevee.volumetric_end = 1.02 * max(d)
-    eevee.volumetric_sample_distribution = 0.0
-    eevee.volumetric_tile_size = "2"
-    eevee.volumetric_samples = 256
-    eevee.taa_render_samples = min(samples, 64)
-    scene.camera.data.clip_end = max(scene.camera.data.clip_end, 1.1 * max(d))
+    render_setup.setup_eevee_volumetrics(scene, ob)
+    scene.eevee.taa_render_samples = min(samples, 64)
 
 
 def render(opts):

@@ -27,6 +27,11 @@ _DECAY = 4.0
 # Blender has none); the viewport previews with fewer.
 RENDER_SAMPLES = 128
 PREVIEW_SAMPLES = 32
+# EEVEE's volumetric froxels for a cloud: slices spread linearly over the cloud's own depth
+# range, 2-pixel tiles. A cloud with light grids is all emission in a skin a voxel or two
+# deep; measured on it (docs/blender.md "Light grids at high kappa").
+EEVEE_TILE = "2"
+EEVEE_SLICES = 256
 
 
 def volume_bounces_for(tau, g=BOUNCE_G):
@@ -129,6 +134,31 @@ def remove_factory_objects(scene):
     return removed
 
 
+def setup_eevee_volumetrics(scene, ob, camera=None):
+    """EEVEE's volumetrics over the depth range of the volume object `ob` seen from `camera`
+    (default: the scene's camera; nothing is done without one): EEVEE integrates volumes only
+    between volumetric start and end, in EEVEE_SLICES slices, so a cloud kilometres away needs
+    them there, not spread from the camera on. Linear slices (distribution 0), tiles of
+    EEVEE_TILE pixels, volumetric shadows; the camera's clip end raised to reach past the
+    cloud. Returns (start, end) or None."""
+    from mathutils import Vector
+    camera = camera or scene.camera
+    if camera is None:
+        return None
+    bpy.context.view_layer.update()
+    eye = camera.matrix_world.translation
+    d = [((ob.matrix_world @ Vector(c)) - eye).length for c in ob.bound_box]
+    eevee = scene.eevee
+    eevee.use_volumetric_shadows = True
+    eevee.volumetric_start = max(0.01, 0.98 * min(d))
+    eevee.volumetric_end = 1.02 * max(d)
+    eevee.volumetric_sample_distribution = 0.0
+    eevee.volumetric_tile_size = EEVEE_TILE
+    eevee.volumetric_samples = EEVEE_SLICES
+    camera.data.clip_end = max(camera.data.clip_end, 1.1 * max(d))
+    return eevee.volumetric_start, eevee.volumetric_end
+
+
 def setup_render(scene, samples=None, volume_bounces=None, distance=None):
     """Render settings under which a cloud looks as the docs show it (docs/blender.md):
 
@@ -141,8 +171,10 @@ def setup_render(scene, samples=None, volume_bounces=None, distance=None):
       linear RGB and reach the image as sRGB, as in cloudrender's PNGs (Filmic washes the
       sky's blue out to grey and darkens the sunlit cloud; measured in docs/blender.md);
     * EEVEE, should the user switch to it: volumetrics over `distance` (the camera's
-      distance to the cloud, doubled), with volumetric shadows. EEVEE scatters light once,
-      so its clouds stay darker than Cycles'.
+      distance to the cloud, doubled), with volumetric shadows; the scene operator then
+      narrows them to the cloud's depth range (setup_eevee_volumetrics), which a cloud with
+      light grids needs. EEVEE scatters light once, so a cloud without light grids stays
+      darker than in Cycles.
     """
     cycles = scene.cycles
     scene.render.engine = "CYCLES"

@@ -26,7 +26,8 @@ from . import convert, grid_info, scene_format
 # The render settings and the sea, kept under their old names here for the callers.
 from .ocean_setup import OCEAN_HORIZON, OCEAN_IMAGE, ocean_slope_image, setup_ocean  # noqa: F401
 from .render_setup import (PREVIEW_SAMPLES, RENDER_SAMPLES, VOLUME_BOUNCES, has_denoiser,  # noqa: F401
-                           has_path_guiding, is_factory_scene, remove_factory_objects, setup_render)
+                           has_path_guiding, is_factory_scene, remove_factory_objects, setup_render,
+                           setup_eevee_volumetrics)
 
 
 class SceneError(ValueError):
@@ -348,6 +349,8 @@ def setup_from_scene(context, path, scale=1.0, volume=None, render=True):
     if render:
         distance = math.dist(position, look_at) * scale
         setup_render(scene, distance=distance)
+        if volume is not None:  # EEVEE's volumetrics over the cloud, should the user switch to it
+            setup_eevee_volumetrics(scene, volume)
         made.append("Cycles (%d volume bounces, %s)" % (
             scene.cycles.volume_bounces, "denoised" if scene.cycles.use_denoising else "no denoiser"))
         removed = remove_factory_objects(scene) if factory else []

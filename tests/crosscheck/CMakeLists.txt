@@ -117,8 +117,9 @@ set_tests_properties(crosscheck_light_reference PROPERTIES TIMEOUT 1800 PROCESSO
   LABELS "crosscheck;reference" SKIP_RETURN_CODE 77)
 
 # cloudrender --export-light in EEVEE: the exported light as the add-on's emission material
-# against cloudrender --lighting physical's picture of the front-lit congestus (160x107);
-# mean luminance in the cloud within +-15 %, correlation >= 0.85. About 40 s.
+# against cloudrender --lighting physical's picture (160x107) of the front-lit congestus at
+# kappa 0.01 and 0.05 and the towering cumulus at 0.05; mean luminance in the cloud within
+# +-15 %, correlation >= 0.85. About 40 s a case on an idle machine.
 add_test(NAME crosscheck_light_export
   COMMAND ${CLOUDBAKE_PYTHON} ${_cc}/test_light_export.py
           --cloudbake $<TARGET_FILE:cloudbake> --cloudrender $<TARGET_FILE:cloudrender>
