@@ -137,25 +137,28 @@ def remove_factory_objects(scene):
 def setup_eevee_volumetrics(scene, ob, camera=None):
     """EEVEE's volumetrics over the depth range of the volume object `ob` seen from `camera`
     (default: the scene's camera; nothing is done without one): EEVEE integrates volumes only
-    between volumetric start and end, in EEVEE_SLICES slices, so a cloud kilometres away needs
-    them there, not spread from the camera on. Linear slices (distribution 0), tiles of
-    EEVEE_TILE pixels, volumetric shadows; the camera's clip end raised to reach past the
-    cloud. Returns (start, end) or None."""
+    between volumetric start and end, view depths along the camera's axis, in EEVEE_SLICES
+    slices, so a cloud kilometres away needs them there, not spread from the camera on.
+    The depth is linear in the position, so the box's corners bound it (their distances do
+    not: a field's nearest cloud, in front of the camera, is nearer than any corner, and was
+    cut off). Linear slices (distribution 0), tiles of EEVEE_TILE pixels, volumetric
+    shadows; the camera's clip end raised to reach past the cloud. Returns (start, end) or
+    None."""
     from mathutils import Vector
     camera = camera or scene.camera
     if camera is None:
         return None
     bpy.context.view_layer.update()
-    eye = camera.matrix_world.translation
-    d = [((ob.matrix_world @ Vector(c)) - eye).length for c in ob.bound_box]
+    to_view = camera.matrix_world.inverted()
+    depth = [-(to_view @ (ob.matrix_world @ Vector(c))).z for c in ob.bound_box]
     eevee = scene.eevee
     eevee.use_volumetric_shadows = True
-    eevee.volumetric_start = max(0.01, 0.98 * min(d))
-    eevee.volumetric_end = 1.02 * max(d)
+    eevee.volumetric_start = max(0.01, 0.98 * min(depth))
+    eevee.volumetric_end = max(eevee.volumetric_start + 0.01, 1.02 * max(depth))
     eevee.volumetric_sample_distribution = 0.0
     eevee.volumetric_tile_size = EEVEE_TILE
     eevee.volumetric_samples = EEVEE_SLICES
-    camera.data.clip_end = max(camera.data.clip_end, 1.1 * max(d))
+    camera.data.clip_end = max(camera.data.clip_end, 1.1 * eevee.volumetric_end)
     return eevee.volumetric_start, eevee.volumetric_end
 
 
