@@ -333,7 +333,9 @@ class RenderCli(common.RenderCliCase):
 
     def assert_light_grids(self, src, out):
         """OUT holds the density (same name, values, transform, active voxels) and the light
-        grids on exactly its active voxels; returns (density, sun_transmittance, multiple_scattering)."""
+        grids on its active voxels and every voxel within one of them (a trilinear lookup
+        where the density is not zero reads those); returns (density, sun_transmittance,
+        multiple_scattering)."""
         names = {m.name: m for m in vdb.readAllGridMetadata(out)}
         self.assertEqual(set(names), {"density", "sun_transmittance", "multiple_scattering"}, f"{out}: grids")
         src_d = vdb.read(src, "density")
@@ -352,9 +354,10 @@ class RenderCli(common.RenderCliCase):
                 out.update((i, j, k) for i in range(lo[0], hi[0] + 1) for j in range(lo[1], hi[1] + 1) for k in range(lo[2], hi[2] + 1))
             return out
         want = active(src_d)
+        wider = {(i + a, j + b, k + c) for (i, j, k) in want for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)}
         self.assertEqual(active(d), want, "density: active voxels")
-        self.assertEqual(active(t), want, "sun_transmittance: active voxels")
-        self.assertEqual(active(ms), want, "multiple_scattering: active voxels")
+        self.assertEqual(active(t), wider, "sun_transmittance: active voxels")
+        self.assertEqual(active(ms), wider, "multiple_scattering: active voxels")
         sa, da = src_d.getConstAccessor(), d.getConstAccessor()
         self.assertTrue(all(sa.getValue(c) == da.getValue(c) for c in want), "density values changed")
         tv = np.array([v.value for v in t.citerOnValues()])
@@ -363,7 +366,7 @@ class RenderCli(common.RenderCliCase):
         self.assertTrue(np.all(np.isfinite(mv)) and np.all(mv >= 0) and mv.max() > 0, "multiple_scattering not finite, >= 0 and > 0 somewhere")
         self.assertEqual(t["sun_direction"], ms["sun_direction"])
         for g in (t, ms):
-            for key in ("cloudbake_light", "sun_direction", "sun_irradiance", "kappa", "albedo"):
+            for key in ("cloudbake_light", "sun_direction", "sun_irradiance", "kappa", "albedo", "phase", "anisotropy"):
                 self.assertIn(key, g.metadata, f"{g.name}: metadata {key}")
         return d, t, ms
 
@@ -392,6 +395,10 @@ class RenderCli(common.RenderCliCase):
             self.assertAlmostEqual(column[depth] / column[0], want, delta=0.1 * want,
                                    msg=f"T at depth {depth} voxels relative to the face")
         self.assertEqual(t["sun_direction"], "0,1,0")
+        # One voxel above the sunlit face, outside the density, the light is the sun's own.
+        self.assertGreaterEqual(ta.getValue((8, 16, 8)), column[0], "T just outside the sunlit face")
+        self.assertEqual(t["phase"], "henyey_greenstein")
+        self.assertAlmostEqual(float(t["anisotropy"]), 0.691786, places=5, msg="g of the default u = 0.75 (eq. 3.14-3.15)")
         self.assertIn("wrote " + self.path("again.vdb"), self.tool([common.ARGS.cloudrender, cube, "--export-light", self.path("again.vdb"),
                                                  "--lighting", "physical", "--sun", "0,1,0", "--kappa", "0.4"]).stderr)
         # Together with an image, the same grids.
