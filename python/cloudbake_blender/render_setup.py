@@ -29,7 +29,7 @@ RENDER_SAMPLES = 128
 PREVIEW_SAMPLES = 32
 # EEVEE's volumetric froxels for a cloud: slices spread linearly over the cloud's own depth
 # range, 2-pixel tiles. A cloud with light grids is all emission in a skin a voxel or two
-# deep; measured on it (docs/blender.md "Light grids at high kappa").
+# deep; measured on it (docs/blender.md "Light grids on thick clouds").
 EEVEE_TILE = "2"
 EEVEE_SLICES = 256
 
