@@ -223,7 +223,7 @@ LightExportResult exportLight(const FogGrid& grid, const LightPass& sun, const S
                 if (!FogTree::bit(o.mask, v)) continue;
                 const Vec3 p{double(o.origin[0] + int32_t(LeafLevel::localX(v))), double(o.origin[1] + int32_t(LeafLevel::localY(v))),
                              double(o.origin[2] + int32_t(LeafLevel::localZ(v)))};
-                sunT[l * kN + v] = float(sun.transmittance(p));
+                sunT[l * kN + v] = float(sun.meanTransmittance(p));  // the physical eye rays' lookup
                 if (field) {
                     const Vec3 L = field->inscatter(p, iso);
                     ms[3 * (l * kN + v)] = float(L.x), ms[3 * (l * kN + v) + 1] = float(L.y), ms[3 * (l * kN + v) + 2] = float(L.z);
