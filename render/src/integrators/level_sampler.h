@@ -25,6 +25,8 @@
 #include <cstdint>
 #include <limits>
 #include <memory>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace cloudbake::render {
@@ -36,6 +38,9 @@ public:
     LevelSampler(const std::vector<FogGrid>& levels, double pixelAngle, double bias, int skip = 0)
         : mTheta(pixelAngle), mBias(bias), mSkip(std::max(0, std::min(skip, int(levels.size()) - 1)))
     {
+        // walk() keeps each level's ray on the stack and blends a level with the next.
+        if (levels.size() < 2 || levels.size() > size_t(kMaxLevels))
+            throw std::logic_error("LevelSampler: expected 2 to " + std::to_string(kMaxLevels) + " levels, got " + std::to_string(levels.size()));
         for (const FogGrid& g : levels) mSamplers.push_back(std::make_unique<GridSampler>(g));
     }
 
@@ -51,6 +56,7 @@ public:
     void walk(const Ray& wr, double tMax, double step, uint64_t& samples, uint32_t& used, Visit&& visit)
     {
         const int n = levelCount();
+        if (n < 2 || n > kMaxLevels) return;  // the constructor refuses these
         Level lv[kMaxLevels];
         for (int l = 0; l < n; ++l) {
             const FogGridData& d = data(l);
@@ -99,7 +105,7 @@ public:
             bool go = true;
             gc.traverse(o, dn, t0, t1, [&](double ta, double tb, int32_t leafC) {
                 // The leaf given on is the skip level's, which the cloud boxes index.
-                const int32_t leaf = c == mSkip || leafC < 0 ? leafC : skipLeaf(c, o, dn, 0.5 * (ta + tb));
+                const int32_t leaf = c == mSkip || leafC < 0 ? leafC : skipLeaf(lv[mSkip], 0.5 * (ta + tb) * inv);
                 // The span in world units, widened for the trilinear ramps, within the band.
                 const double s0 = std::max(lo, (ta - pad) * inv), s1 = std::min(hi, (tb + pad) * inv);
                 double k = std::max(kNext, std::ceil(s0 / h - 0.5));
@@ -139,13 +145,13 @@ private:
         double len;         // |d|: index units per world unit along the ray
     };
     double bandStart(int l, double v0) const { return v0 * std::exp2(double(l) - mBias) / mTheta; }
-    // The skip level's leaf that holds level c's position o + t·dir (its index axes are level
-    // c's, 2^(S−c) times as wide), or −1.
-    int32_t skipLeaf(int c, const double o[3], const double dir[3], double t)
+    // The skip level's leaf that holds the ray's point at world distance tw, found in the skip
+    // level's own index space (a coarse voxel's centre is not at its children's scaled
+    // index: coarserTransform shifts it by half a fine voxel), or −1.
+    int32_t skipLeaf(const Level& skip, double tw)
     {
-        const double k = std::exp2(double(c - mSkip));
         int32_t p[3];
-        for (int a = 0; a < 3; ++a) p[a] = int32_t(std::floor((o[a] + t * dir[a]) * k));
+        for (int a = 0; a < 3; ++a) p[a] = int32_t(std::floor(skip.o[a] + tw * skip.d[a]));
         GridSampler& s = sampler(mSkip);
         const FogTree::Leaf* leaf = s.acc.probeLeaf(p[0], p[1], p[2]);
         return leaf ? int32_t(leaf - s.tree.leaves) : -1;
