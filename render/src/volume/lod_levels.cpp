@@ -137,6 +137,9 @@ ViewGrids loadForView(const vdb::GridFile* file, const std::vector<std::string>&
         const vdb::GridFile& f = file ? *file : *opened;
         double v0Min = 0, v0Max = 0;
         int n = 0, full = -1, coarse = 0;
+        // A grid is skipped whole by its claimed box only in cloudbake's own files, whose box
+        // is the bake's: a foreign file's may be stale, and a skipped grid is not checked.
+        bool ownBoxes = false;
         // Level 0's voxel, the file's level count, the level decoded everywhere and the one
         // that gives the cloud boxes and the empty-space skipping, from the chosen grid's
         // description.
@@ -169,11 +172,11 @@ ViewGrids loadForView(const vdb::GridFile* file, const std::vector<std::string>&
         // tile's grid whole when its box lies there (none of its bytes read).
         auto skipFor = [&](int level) {
             return [&, level](const GridInfo& g, vdb::Refused& refused) {
-                if (level == 0) learn(g);
+                if (level == 0) learn(g), ownBoxes = !g.cloudbakeVersion.empty();
                 if (level >= coarse) return false;
                 refused = vdb::Refused::Drop;
                 const BoxSelect box = boxFor(level, g);
-                return box && noLeafSelected(box, g);
+                return ownBoxes && box && noLeafSelected(box, g);
             };
         };
         auto load = [&](int level, const std::string& name) {
