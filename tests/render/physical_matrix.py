@@ -87,9 +87,10 @@ CASES = {
                                {"albedo": 0.99, "anisotropy_u": 0.6}),
 }
 
-# Held-out cases the method does not yet meet, still run and reported: outside the bounds
-# they pass as XFAIL with the reason; inside them they fail as XPASS, so that the entry is
-# removed once the method holds there.
+# Held-out cases the method does not yet meet on correlation, still run and reported: below
+# 0.9 they pass as XFAIL with the reason; inside the bounds they fail as XPASS, so that the
+# entry is removed once the method holds there. Their mean must still hold (+-10 %): a
+# regression of it fails as in any other case.
 XFAIL = {
     "figure_4_3_k05": "correlation 0.89: the thin edges of the many small far clouds (reference alpha 0.1-0.5, "
                       "a tenth of the pixels) get about 19 % too much light per unit of opacity (their opacity "
@@ -283,8 +284,12 @@ def main():
     for n in names:
         ratio, corr, px, secs, row = compare(n, args, args.extra)
         rows.append(row)
-        ok = 0.9 <= ratio <= 1.1 and corr >= 0.9
-        if n in XFAIL:
+        mean_ok = 0.9 <= ratio <= 1.1
+        ok = mean_ok and corr >= 0.9
+        if n in XFAIL and not mean_ok:
+            mark = " FAIL (mean outside +-10 %: an XFAIL entry excuses its correlation only)"
+            failed.append(n)
+        elif n in XFAIL:
             mark = " XPASS (listed in XFAIL but inside the bounds)" if ok else " XFAIL: " + XFAIL[n]
             if ok:
                 failed.append(n)
