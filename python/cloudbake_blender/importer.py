@@ -203,8 +203,10 @@ def phase_nodes(nodes, links, phase):
             else:
                 links.new(v, n.inputs[i])
         return n.outputs["Value"]
-    mu = dot.outputs["Value"]
-    x = math_node("MULTIPLY_ADD", mu, -2.0 * g, 1.0 + g * g)
+    # As phase.cpp: mu clamped to [-1, 1] (a normalized vector's dot can pass 1 by a rounding)
+    # and x kept above 1e-12, so that a g near 1 gives no 0 or NaN from POWER and DIVIDE.
+    mu = math_node("MINIMUM", math_node("MAXIMUM", dot.outputs["Value"], -1.0, x=-300), 1.0, x=-300)
+    x = math_node("MAXIMUM", math_node("MULTIPLY_ADD", mu, -2.0 * g, 1.0 + g * g), 1e-12)
     x15 = math_node("POWER", x, 1.5, x=-100)
     if phase["kind"] == "cornette_shanks":
         c = 3.0 * (1.0 - g * g) / (8.0 * math.pi * (2.0 + g * g))
