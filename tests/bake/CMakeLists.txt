@@ -40,7 +40,7 @@ endforeach()
 # Levels read for the view: no level-0 leaf decoded from far away, level 0 only near (and
 # only those leaves kept), tiles with levels as the merged file.
 foreach(case far_view_decodes_no_level0_leaf near_and_far_decodes_level0_only_near level0_kept_only_where_sampled
-             tiles_with_levels_equal_merged
+             tiles_with_levels_equal_merged cloud_boxes_are_the_instances_at_every_skip_level
              tiles_whose_coarse_voxels_straddle_the_cuts foreign_levels_take_kappa_from_the_whole_grid
              large_tiles_joined_as_merged)
   add_test(NAME bake_lod_read_${case}

@@ -158,6 +158,22 @@ class LodRead(unittest.TestCase):
         self.assertNotRegex(err1, KEPT, err1)
         self.assertLess(kept, self.decoded(err1)[3] // 2, err + err1)  # of all the files' level 0
 
+    def test_cloud_boxes_are_the_instances_at_every_skip_level(self):
+        """The cloud boxes from a coarse level's leaves (the view read) are the field's clouds, as level 0's: no coarse leaf left a cloud of its own, no neighbours joined; a .nvdb (no instance boxes) takes them from level 0."""
+        view = ["--camera", "0,900,6000", "--look-at", "0,700,-20000", "--fov", "50"]
+        nano = self.path("field.nvdb")
+        rc, _, err = run(ARGS.cloudbake, os.path.join(ARGS.examples, "field_humilis.json"), "--lod", "4", "-o", nano, "-q")
+        self.assertEqual(rc, 0, err)
+        clouds = re.compile(r"for (\d+) clouds")
+        for f in (self.field, nano):
+            for step in ("2", "4"):
+                _, err = self.render([f], self.path("c.png"), view, "--shadow-step", step)
+                _, err0 = self.render([f], self.path("c0.png"), view, "--shadow-step", step, "--no-lod")
+                n, n0 = clouds.search(err), clouds.search(err0)
+                self.assertIsNotNone(n, err)
+                self.assertIsNotNone(n0, err0)
+                self.assertEqual(n.group(1), n0.group(1), f + " --shadow-step " + step + ": " + err + err0)
+
     def test_tiles_with_levels_equal_merged(self):
         """Three tiles rendered directly, with their levels (coarse leaves span the cuts), give the merged file's bytes."""
         tiles, merged = self.bake_tiles("t", 3, "--lod", "4")

@@ -175,14 +175,18 @@ class Lod(unittest.TestCase):
         self.assertGreater(lb.mean(), 0.005)  # the cloud is in the picture
         self.assertAlmostEqual(la.mean() / lb.mean(), 1.0, delta=0.03)
         self.assertGreaterEqual(np.corrcoef(la.ravel(), lb.ravel())[0, 1], 0.95)
-        # The same bytes for 1 and 2 threads, and from the .nvdb's levels.
+        # The same bytes for 1 and 2 threads; the .nvdb's levels (read whole, their cloud box
+        # from level 0: a NanoVDB file has no instance boxes) the same picture.
         one, _ = self.render(lod, self.path("one.png"), "--threads", "1")
         two, _ = self.render(lod, self.path("two.png"), "--threads", "2")
         self.assertTrue(filecmp.cmp(one, two, shallow=False))
         self.assertTrue(filecmp.cmp(one, a, shallow=False))
         nano = self.bake(example("cumulus_humilis.json"), self.path("lod.nvdb"), "--lod", "5")
-        n, _ = self.render(nano, self.path("nano.png"))
-        self.assertTrue(filecmp.cmp(n, a, shallow=False))
+        n, errn = self.render(nano, self.path("nano.png"))
+        self.assertRegex(errn, r"levels? [1-9]", errn)
+        ln = self.luminance(n)
+        self.assertAlmostEqual(ln.mean() / la.mean(), 1.0, delta=0.01)
+        self.assertGreaterEqual(np.corrcoef(ln.ravel(), la.ravel())[0, 1], 0.99)
         # A file without levels renders exactly as --no-lod renders the file with them.
         plain = self.bake(example("cumulus_humilis.json"), self.path("plain.vdb"))
         c, _ = self.render(plain, self.path("plain.png"))

@@ -536,16 +536,16 @@ CloudBoxes findClouds(const FogGrid& grid)
             if (!active[i]) continue;
             const Vec3 c = d.indexToWorld.apply(Vec3{0.5 * (info[i].lo[0] + info[i].hi[0]), 0.5 * (info[i].lo[1] + info[i].hi[1]),
                                                      0.5 * (info[i].lo[2] + info[i].hi[2])});
-            double best = 1e300;
+            // Else (a coarse level's leaf, centre in no box) the nearest box within its half diagonal.
+            const double reach = 0.5 * length(d.indexToWorld.applyLinear(Vec3{double(info[i].hi[0] - info[i].lo[0] + 1),
+                                                                               double(info[i].hi[1] - info[i].lo[1] + 1),
+                                                                               double(info[i].hi[2] - info[i].lo[2] + 1)}));
+            double bestOut = reach, best = 1e300;
             for (const int32_t k : bins.at(c.x, c.z)) {
                 const auto& b = instances[size_t(k)];
-                if (!(c.x >= b[0] && c.y >= b[1] && c.z >= b[2] && c.x <= b[3] && c.y <= b[4] && c.z <= b[5])) continue;
-                const Vec3 m{0.5 * (b[0] + b[3]), 0.5 * (b[1] + b[4]), 0.5 * (b[2] + b[5])};
-                const double dist = length(c - m);
-                if (dist < best) {
-                    best = dist;
-                    group[i] = k;
-                }
+                const Vec3 e{std::max({b[0] - c.x, 0.0, c.x - b[3]}), std::max({b[1] - c.y, 0.0, c.y - b[4]}), std::max({b[2] - c.z, 0.0, c.z - b[5]})};
+                const double out = length(e), dist = length(c - Vec3{0.5 * (b[0] + b[3]), 0.5 * (b[1] + b[4]), 0.5 * (b[2] + b[5])});
+                if (out < bestOut || (out == bestOut && out <= reach && dist < best)) bestOut = out, best = dist, group[i] = k;
             }
         }
     });

@@ -151,9 +151,11 @@ ViewGrids loadForView(const vdb::GridFile* file, const std::vector<std::string>&
                 v0Min = std::min(x, std::min(y, z)), v0Max = std::max(x, std::max(y, z));
             }
             full = fullLevel < 0 ? -1 : std::min(fullLevel, n - 1);
-            // A NanoVDB file's description has no transform: its levels are read whole, but
-            // the skip level is the same as for the .vdb, so that both give the same picture.
-            coarse = dropFiner && n > 1 && (v0Min > 0 || g.nanovdb) ? std::max(full, 0) : 0;
+            // The skip level's leaves give the cloud boxes (light.h), which only the
+            // instances' boxes of cloudbake's .vdb files keep apart: a coarse level's blobs
+            // join neighbouring clouds. A file without them (foreign, or NanoVDB, whose
+            // levels are read whole) keeps its finer levels whole and its boxes from level 0.
+            coarse = dropFiner && n > 1 && v0Min > 0 && !g.instanceBoxes.empty() ? std::max(full, 0) : 0;
             if (g.hasVoxelCount) claimed += g.voxelCount;
             else allClaimed = false;
         };
