@@ -2,6 +2,7 @@
 // analytic truth. Grids are built here in memory; tolerances are explicit.
 #include "cloudbake/render/camera.h"
 #include "cloudbake/render/marcher.h"
+#include "cloudbake/render/ocean.h"
 #include "cloudbake/render/scene.h"
 #include "cloudbake/render/shading.h"
 
@@ -308,4 +309,25 @@ TEST(Budget, LevelsCountEachBandAtItsLattice)
     const std::vector<FogGrid> one(1, g);
     lod.levels = &one;
     EXPECT_DOUBLE_EQ(estimateSamples(g, far, 0.5, lod), plainFar);
+}
+
+TEST(Budget, ASeaAddsItsReflectedRaysToTheLevelsBands)
+{
+    const FogGrid g = makeFogGrid(makeBox(64, 1.f, openvdb::math::Transform::createLinearTransform(10.0)));
+    const std::vector<FogGrid> levels(6, g);
+    const Vec3 centre = g.worldBBox().center();
+    const Camera far(centre + Vec3(0, 0, 60000.0), centre, Vec3(0, 1, 0), 5.0, 320, 200);
+    RenderOptions opt;
+    opt.stepVoxels = 0.5;
+    opt.lod.levels = &levels;
+    opt.lod.pixelAngle = 5.0 * M_PI / 180.0 / 200.0;
+    const double bands = estimateRenderSamples(g, far, opt);
+    EXPECT_DOUBLE_EQ(bands, estimateSamples(g, far, 0.5, opt.lod));
+    // The reflected rays march level 0 alone at kReflectedStepFactor times the step.
+    const OceanView sea;
+    opt.ocean = &sea;
+    EXPECT_DOUBLE_EQ(estimateRenderSamples(g, far, opt), bands + estimateSamples(g, far, kReflectedStepFactor * 0.5));
+    // Without levels the plain diagonal holds both, as before.
+    opt.lod = LevelsOfDetail{};
+    EXPECT_DOUBLE_EQ(estimateRenderSamples(g, far, opt), estimateSamples(g, far, 0.5));
 }

@@ -26,14 +26,7 @@ Image renderImage(const FogGrid& grid, const Camera& camera, const RenderScene& 
 {
     checkImageSize(camera.width(), camera.height());
     if (!(opt.stepVoxels > 0) || !std::isfinite(opt.stepVoxels)) throwUsage("--step must be a positive number of voxels");
-    // Motion blur marches level 0 alone.
-    const LevelsOfDetail& lod = opt.motion.velocity ? LevelsOfDetail{} : opt.lod;
-    double work = estimateSamples(grid, camera, opt.stepVoxels, lod);
-    // With levels the eye rays are counted band by band, far below the plain diagonal, so the
-    // sea's reflected rays, which march level 0 alone across the grid, are no longer within
-    // the plain estimate's margin: they are counted as well.
-    if (opt.ocean && lod.levels && lod.levels->size() >= 2)
-        work += estimateSamples(grid, camera, kReflectedStepFactor * opt.stepVoxels);
+    const double work = estimateRenderSamples(grid, camera, opt);
     if (work > kMaxSamples)
         throwLimit("rendering " + std::to_string(camera.width()) + "x" + std::to_string(camera.height()) + " of grid '" + grid.name() +
                    "' could take up to " + formatCount(work) + " samples (limit " + formatCount(kMaxSamples) +

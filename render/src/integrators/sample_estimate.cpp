@@ -42,4 +42,17 @@ double estimateSamples(const FogGrid& grid, const Camera& camera, double stepVox
     return pixels * std::min(plain, perRay);
 }
 
+double estimateRenderSamples(const FogGrid& grid, const Camera& camera, const RenderOptions& opt)
+{
+    // Motion blur marches level 0 alone.
+    const LevelsOfDetail none;
+    const LevelsOfDetail& lod = opt.motion.velocity ? none : opt.lod;
+    double work = estimateSamples(grid, camera, opt.stepVoxels, lod);
+    // With levels the eye rays are counted band by band, far below the plain diagonal, so the
+    // sea's reflected rays, which march level 0 alone across the grid, are no longer within
+    // the plain estimate's margin: they are counted as well.
+    if (opt.ocean && lod.levels && lod.levels->size() >= 2) work += estimateSamples(grid, camera, kReflectedStepFactor * opt.stepVoxels);
+    return work;
+}
+
 } // namespace cloudbake::render

@@ -184,6 +184,9 @@ struct RenderOptions {
 // Work estimate (samples) for the budget check: pixels × the longest possible ray (with
 // levels of detail: its bands at their own levels' lattices).
 double estimateSamples(const FogGrid& grid, const Camera& camera, double stepVoxels, const LevelsOfDetail& lod = {});
+// renderImage's budget: the eye rays' estimate (level 0 alone with motion blur) and, with
+// levels of detail and a sea, the reflected rays', which march level 0 alone.
+double estimateRenderSamples(const FogGrid& grid, const Camera& camera, const RenderOptions& opt);
 constexpr double kMaxSamples = 4e10;  // about ten minutes on two cores
 
 // Render the image (eq. 3.16–3.20 per pixel). Throws Error(Limit) before allocating when
