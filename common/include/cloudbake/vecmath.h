@@ -48,6 +48,18 @@ struct BBox3 {
     bool empty() const { return min.x > max.x || min.y > max.y || min.z > max.z; }
     Vec3 center() const { return (min + max) * 0.5; }
     Vec3 extent() const { return max - min; }
+    // The distances from p to the box's nearest point (0 inside it) and to its farthest corner.
+    void distancesFrom(const Vec3& p, double& nearest, double& farthest) const
+    {
+        const double c[3] = {p.x, p.y, p.z}, lo[3] = {min.x, min.y, min.z}, hi[3] = {max.x, max.y, max.z};
+        double near2 = 0.0, far2 = 0.0;
+        for (int a = 0; a < 3; ++a) {
+            const double d = c[a] < lo[a] ? lo[a] - c[a] : c[a] > hi[a] ? c[a] - hi[a] : 0.0;
+            const double f = std::max(std::abs(c[a] - lo[a]), std::abs(c[a] - hi[a]));
+            near2 += d * d, far2 += f * f;
+        }
+        nearest = std::sqrt(near2), farthest = std::sqrt(far2);
+    }
     void expand(const Vec3& p)
     {
         if (empty()) {

@@ -19,16 +19,8 @@ double estimateSamples(const FogGrid& grid, const Camera& camera, double stepVox
     // With levels (level_sampler.h) a ray's samples inside the box lie between its nearest and
     // farthest points from the camera, each segment's at its own level's lattice: before B_0
     // and band 0 at level 0's, band l at 2^l of it, the last level's from B_{n−1} on.
-    const BBox3 wb = grid.worldBBox();
-    const Vec3 p = camera.position();
-    double near2 = 0.0, far2 = 0.0;
-    const double c[3] = {p.x, p.y, p.z}, lo[3] = {wb.min.x, wb.min.y, wb.min.z}, hi[3] = {wb.max.x, wb.max.y, wb.max.z};
-    for (int a = 0; a < 3; ++a) {
-        const double d = c[a] < lo[a] ? lo[a] - c[a] : c[a] > hi[a] ? c[a] - hi[a] : 0.0;
-        const double f = std::max(std::abs(c[a] - lo[a]), std::abs(c[a] - hi[a]));
-        near2 += d * d, far2 += f * f;
-    }
-    const double tNear = std::sqrt(near2), tFar = std::sqrt(far2);
+    double tNear = 0.0, tFar = 0.0;
+    grid.worldBBox().distancesFrom(camera.position(), tNear, tFar);
     const Vec3 vs = grid.voxelSize();
     const double v0 = std::min(vs.x, std::min(vs.y, vs.z));
     auto bandStart = [&](int l) { return v0 * std::exp2(double(l) - lod.bias) / lod.pixelAngle; };

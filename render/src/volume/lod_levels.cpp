@@ -27,15 +27,10 @@ BoxSelect viewBox(const Vec3& eye, double theta, double bias, double v0Min, doub
     return [=](const double a[3], const double b[3]) {
         BBox3 box;
         for (int c = 0; c < 8; ++c) box.expand(indexToWorld.apply(Vec3((c & 1) ? b[0] : a[0], (c & 2) ? b[1] : a[1], (c & 4) ? b[2] : a[2])));
-        double near2 = 0.0, far2 = 0.0;
-        const double e[3] = {eye.x, eye.y, eye.z}, bmin[3] = {box.min.x, box.min.y, box.min.z}, bmax[3] = {box.max.x, box.max.y, box.max.z};
-        for (int k = 0; k < 3; ++k) {
-            const double d = e[k] < bmin[k] ? bmin[k] - e[k] : e[k] > bmax[k] ? e[k] - bmax[k] : 0.0;
-            const double f = std::max(std::abs(e[k] - bmin[k]), std::abs(e[k] - bmax[k]));
-            near2 += d * d, far2 += f * f;
-        }
-        const double lNear = near2 > 0 ? std::log2(std::sqrt(near2) * theta / v0Max) + bias : -kHuge;
-        const double lFar = far2 > 0 ? std::log2(std::sqrt(far2) * theta / v0Min) + bias : -kHuge;
+        double tNear = 0.0, tFar = 0.0;
+        box.distancesFrom(eye, tNear, tFar);
+        const double lNear = tNear > 0 ? std::log2(tNear * theta / v0Max) + bias : -kHuge;
+        const double lFar = tFar > 0 ? std::log2(tFar * theta / v0Min) + bias : -kHuge;
         return lNear < hi && lFar > lo;
     };
 }
